@@ -1,0 +1,372 @@
+"""Analysis: Model -> Analysis (relative degrees, branches, decoupling matrix, gains).
+
+Per output, time derivatives of y_i are taken along the full dynamics until an
+input appears (relative degree r_i, Definition 1); the first derivative that
+depends on a disturbance gives r_d,i (Definition 2).  Disturbances enter as
+signals, so y_i^(k) may contain d and its derivatives: that is how d-dot
+reaches the law.  Outputs whose top derivatives share inputs or switching
+surfaces form a block; branches are enumerated per block, never over the
+product of all of them, so N independent valves cost N small blocks.
+
+Example:
+    >>> from synth.model import Model
+    >>> from synth.expressions import symbol
+    >>> x, v, u = symbol("x"), symbol("v"), symbol("u")
+    >>> a = analyze(Model.build("cart", states={"x": v, "v": u}, inputs=["u"], outputs={"y": x}))
+    >>> a.relative_degrees, a.internal_dynamics_dim
+    ((2,), 0)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy
+
+from . import gains as gains_mod
+from .branches import Sides, enumerate_sides, find_atoms, resolve
+from .calculus import Calculus
+from .errors import AnalysisError, SynthError
+from .model import Model
+from .sampling import evaluate, is_identically_zero, random_points
+
+Defs = tuple[tuple[sympy.Symbol, sympy.Expr], ...]
+
+
+@dataclass(frozen=True)
+class OutputAnalysis:
+    """What the analysis found for one output."""
+    name: str
+    relative_degree: int
+    #: r_d per disturbance (None: does not reach this output)
+    disturbance_relative_degrees: tuple[int | None, ...]
+    #: y, y', ..., y^(r-1) as expressions (input-free; may hold disturbance signals)
+    derivatives: tuple[sympy.Expr, ...]
+
+    @property
+    def disturbance_relative_degree(self) -> int | None:
+        known = [r for r in self.disturbance_relative_degrees if r is not None]
+        return min(known) if known else None
+
+    @property
+    def difference_relative_degree(self) -> int | None:
+        rd = self.disturbance_relative_degree
+        return None if rd is None else self.relative_degree - rd
+
+
+@dataclass(frozen=True)
+class Branch:
+    """One side of every switching surface of a block, and the law's pieces there."""
+    sides: Sides
+    #: input-dependent definitions resolved on this branch, kept by name
+    definitions: Defs
+    #: decoupling matrix A (block rows x block inputs) and drift b: y^(r) = b + A u
+    matrix: sympy.ImmutableMatrix
+    drift: tuple[sympy.Expr, ...]
+    determinant: sympy.Expr
+    singular_where: str | None
+
+    @property
+    def condition(self) -> str:
+        return self.sides.condition
+
+
+@dataclass(frozen=True)
+class Block:
+    """Outputs and inputs that are coupled through A(x) or through switching surfaces."""
+    outputs: tuple[int, ...]
+    inputs: tuple[int, ...]
+    branches: tuple[Branch, ...]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Error-ODE coefficients per output, c_0 first, and the sampled-loop check."""
+    coefficients: tuple[tuple[float, ...], ...]
+    poles: tuple[tuple[complex, ...], ...] | None
+    sample_time: float | None
+    #: |eigenvalues| per output of the sampled error loop (when sample_time is set)
+    sampled_magnitudes: tuple[tuple[float, ...], ...] | None
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Everything derived from a model before the law: immutable, shared by all emitters."""
+    model: Model
+    outputs: tuple[OutputAnalysis, ...]
+    blocks: tuple[Block, ...]
+    #: input-free definitions in dependency order, the model's and the derived ones
+    definitions: Defs
+    gains: Gains | None
+    warnings: tuple[str, ...]
+
+    @property
+    def relative_degrees(self) -> tuple[int, ...]:
+        return tuple(o.relative_degree for o in self.outputs)
+
+    @property
+    def max_difference_relative_degree(self) -> int:
+        rho = [o.difference_relative_degree for o in self.outputs]
+        return max([r for r in rho if r is not None] + [0])
+
+    @property
+    def disturbance_decouplable(self) -> bool:
+        return all(o.disturbance_relative_degree is None or
+                   o.disturbance_relative_degree >= o.relative_degree for o in self.outputs)
+
+    @property
+    def internal_dynamics_dim(self) -> int:
+        return len(self.model.states) - sum(self.relative_degrees)
+
+    @property
+    def disturbance_enters_law(self) -> bool:
+        return any(o.difference_relative_degree is not None and o.difference_relative_degree >= 0
+                   for o in self.outputs)
+
+
+def analyze(model: Model) -> Analysis:
+    """Analyze a square model; raises `AnalysisError`/`LawError` located in the model file."""
+    try:
+        return _Analyzer(model).run()
+    except SynthError as exc:
+        raise exc.located(file=model.source)
+
+
+class _Analyzer:
+    def __init__(self, model: Model):
+        self.model = model
+        self.inputs = model.input_syms
+        self.input_set = set(self.inputs)
+        self.warnings: list[str] = []
+        late: dict[sympy.Symbol, sympy.Expr] = {}
+        early: dict[sympy.Symbol, sympy.Expr] = {}
+        for d in model.definitions:
+            uses_late = d.expr.free_symbols & late.keys()
+            if uses_late or d.expr.free_symbols & self.input_set:
+                late[d.sym] = d.expr
+            else:
+                early[d.sym] = d.expr
+        self.late = late
+        self.calc = Calculus(model.state_syms, model.dynamics, early, model.disturbance_syms)
+        self.points = random_points(model, [])
+
+    def inline_late(self, expr: sympy.Expr) -> sympy.Expr:
+        for sym in reversed(list(self.late)):
+            if sym in expr.free_symbols:
+                expr = expr.xreplace({sym: self.late[sym]})
+        return expr
+
+    def depends_on_input(self, expr: sympy.Expr) -> bool:
+        return bool(expr.free_symbols & (self.input_set | self.late.keys()))
+
+    def run(self) -> Analysis:
+        m = self.model
+        if len(m.outputs) != len(m.inputs):
+            raise AnalysisError(f"the model is not square: {len(m.outputs)} output(s) but "
+                                f"{len(m.inputs)} input(s); the law needs as many outputs as inputs",
+                                **m.where("outputs"))
+        self.check_affine()
+        rows, tops = zip(*(self.output(i) for i in range(len(m.outputs))))
+        blocks = self.blocks(tops)
+        gains = self.gains(rows)
+        return Analysis(m, tuple(rows), blocks, tuple(self.calc.definitions.items()), gains,
+                        tuple(self.warnings))
+
+    def check_affine(self) -> None:
+        for state, rhs in zip(self.model.states, self.model.dynamics):
+            full = self.inline_late(rhs)
+            for sides in enumerate_sides(find_atoms(full, self.inputs)):
+                branch = resolve(full, sides.as_dict())
+                for u in self.inputs:
+                    coeff = sympy.diff(branch, u)
+                    if coeff.free_symbols & self.input_set:
+                        where = "" if sides.condition == "always" else f" on the branch {sides.condition}"
+                        raise AnalysisError(f"not input-affine{where}: the coefficient of {u} "
+                                            f"depends on the inputs ({sympy.sstr(coeff)})",
+                                            **self.model.where(f"dynamics.{state.name}"))
+
+    def output(self, i: int) -> tuple[OutputAnalysis, sympy.Expr]:
+        m = self.model
+        out = m.outputs[i]
+        n = len(m.states)
+        phi = self.inline_output(out.expr)
+        derivatives = []
+        first_seen: dict[str, int] = {}
+        for k in range(n + 1):
+            self.note_disturbances(phi, k, first_seen)
+            if self.depends_on_input(phi):
+                break
+            if k == n:
+                raise AnalysisError(f"relative degree undefined: no input reaches output '{out.name}' "
+                                    f"within {n} derivatives", **m.where(f"outputs.{out.name}"))
+            derivatives.append(phi)
+            phi = self.calc.time_derivative(phi)
+        r = len(derivatives)
+        if r == 0:
+            raise AnalysisError("an output may depend on the states only", **m.where(f"outputs.{out.name}"))
+        if len(first_seen) < len(m.disturbances):
+            self.disturbances_beyond(phi, r, n, first_seen)
+        rd = tuple(first_seen.get(d.name) for d in m.disturbances)
+        return OutputAnalysis(out.name, r, rd, tuple(derivatives)), phi
+
+    def inline_output(self, expr: sympy.Expr) -> sympy.Expr:
+        if self.depends_on_input(expr):
+            raise AnalysisError("an output may depend on the states only", **self.model.where("outputs"))
+        return expr
+
+    def note_disturbances(self, phi: sympy.Expr, k: int, first_seen: dict[str, int]) -> None:
+        for sym in self.calc.dependencies(self.inline_late(phi)):
+            signal = self.calc.signal_order(sym)
+            if signal is not None:
+                first_seen.setdefault(signal[0], k)
+
+    def disturbances_beyond(self, top: sympy.Expr, r: int, n: int, first_seen: dict[str, int]) -> None:
+        """r_d > r: continue along the drift (inputs at 0) up to order n."""
+        zero = {u: sympy.S.Zero for u in self.inputs}
+        drift = {s: self.inline_late(f).xreplace(zero) for s, f in self.calc.dynamics.items()}
+        reach = self.structural_reach(drift)
+        if not any(d.name in reach for d in self.model.disturbances):
+            return
+        psi = self.inline_late(top).xreplace(zero)
+        for k in range(r, n + 1):
+            self.note_disturbances(psi, k, first_seen)
+            if len(first_seen) == len(self.model.disturbances) or k == n:
+                return
+            psi = self.calc.time_derivative(psi, drift)
+
+    def structural_reach(self, flow) -> set[str]:
+        """Disturbances with a path to the output through the dependency graph (cheap pre-check)."""
+        dist = {d.sym: d.name for d in self.model.disturbances}
+        reach: set[str] = set()
+        for s, f in flow.items():
+            reach |= {dist[x] for x in self.calc.dependencies(f) if x in dist}
+        return reach
+
+    def blocks(self, tops) -> tuple[Block, ...]:
+        m = self.model
+        parent = list(range(len(tops) + len(self.inputs)))
+
+        def find(a: int) -> int:
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            return a
+
+        index = {u: len(tops) + j for j, u in enumerate(self.inputs)}
+        row_atoms = []
+        for i, top in enumerate(tops):
+            full = self.inline_late(top)
+            atoms = find_atoms(full, self.inputs)
+            row_atoms.append(atoms)
+            used = (full.free_symbols & self.input_set).union(*(a.inputs for a in atoms))
+            for u in used:
+                parent[find(i)] = find(index[u])
+        groups: dict[int, list[int]] = {}
+        for node in range(len(parent)):
+            groups.setdefault(find(node), []).append(node)
+        blocks = []
+        for members in sorted(groups.values()):
+            rows = tuple(x for x in members if x < len(tops))
+            cols = tuple(x - len(tops) for x in members if x >= len(tops))
+            if len(rows) != len(cols):
+                names = ", ".join(m.outputs[i].name for i in rows) or "none"
+                raise AnalysisError(
+                    "the decoupling matrix is singular identically: outputs "
+                    f"[{names}] are reached by inputs [{', '.join(m.inputs[j].name for j in cols)}]",
+                    **m.where("outputs"))
+            atoms = sorted({a for i in rows for a in row_atoms[i]}, key=lambda a: sympy.default_sort_key(a.g))
+            branches = tuple(self.branch(rows, cols, tops, sides) for sides in enumerate_sides(atoms))
+            self.check_consistent_degree(rows, branches)
+            blocks.append(Block(rows, cols, branches))
+        return tuple(blocks)
+
+    def branch(self, rows, cols, tops, sides: Sides) -> Branch:
+        side_map = sides.as_dict()
+        needed = set().union(*(tops[i].free_symbols for i in rows))
+        for sym in reversed(list(self.late)):
+            if sym in needed:
+                needed |= self.late[sym].free_symbols
+        kept, inline = [], {}
+        for sym, expr in self.late.items():
+            if sym not in needed:
+                continue
+            value = resolve(expr, side_map).xreplace(inline)
+            if value.free_symbols & self.input_set:
+                inline[sym] = value
+            else:
+                kept.append((sym, value))
+        us = [self.inputs[j] for j in cols]
+        tops_b = [resolve(tops[i], side_map).xreplace(inline) for i in rows]
+        matrix = sympy.ImmutableMatrix([[sympy.diff(t, u) for u in us] for t in tops_b])
+        if any(e.free_symbols & self.input_set for e in matrix):
+            raise AnalysisError(f"not input-affine on the branch {sides.condition}",
+                                **self.model.where("dynamics"))
+        zero = {u: sympy.S.Zero for u in us}
+        drift = tuple(t.xreplace(zero) for t in tops_b)
+        det = matrix[0, 0] if len(rows) == 1 else matrix.det(method="berkowitz")
+        defs = tuple(self.calc.definitions.items()) + tuple(kept)
+        extra = sorted(set().union(*(e.free_symbols for e in matrix)) - set(self.points[0])
+                       - {sym for sym, _ in defs}, key=str)
+        points = random_points(self.model, extra)
+        if is_identically_zero(det, defs, points):
+            raise AnalysisError("the decoupling matrix is singular identically"
+                                f"{'' if sides.condition == 'always' else ' on the branch ' + sides.condition}"
+                                f" (det A = {sympy.sstr(det)})", **self.model.where("outputs"))
+        return Branch(sides, tuple(kept), matrix, drift, det, self.singular_where(det))
+
+    def singular_where(self, det: sympy.Expr) -> str | None:
+        params = {p.sym for p in self.model.parameters}
+        numerator = sympy.fraction(sympy.together(det))[0]
+        factors = [f for f, _ in sympy.factor_list(numerator)[1]
+                   if not f.free_symbols <= params]
+        if not factors:
+            return None
+        return " or ".join(f"{sympy.sstr(f)} = 0" for f in factors)
+
+    def check_consistent_degree(self, rows, branches) -> None:
+        for k, i in enumerate(rows):
+            zero_in = [b.condition for b in branches if all(e == 0 for e in b.matrix.row(k))]
+            if zero_in:
+                name = self.model.outputs[i].name
+                raise AnalysisError(f"the relative degree of '{name}' differs across branches: "
+                                    f"no input appears in its derivative on {', '.join(zero_in)}",
+                                    **self.model.where(f"outputs.{name}"))
+
+    def gains(self, rows) -> Gains | None:
+        ctl = self.model.controller
+        if ctl is None:
+            return None
+        section = "poles" if ctl.poles is not None else "coefficients"
+        given = ctl.poles if ctl.poles is not None else ctl.coefficients
+        for name in given:
+            if name not in [o.name for o in rows]:
+                raise AnalysisError(f"'{name}' is not an output", **self.model.where(f"controller.{section}.{name}"))
+        coefficients, poles = [], []
+        for row in rows:
+            key = f"controller.{section}.{row.name}"
+            if row.name not in given:
+                raise AnalysisError(f"no {section} for output '{row.name}'", **self.model.where(f"controller.{section}"))
+            values = given[row.name]
+            if len(values) != row.relative_degree:
+                raise AnalysisError(f"output '{row.name}' has relative degree {row.relative_degree}: "
+                                    f"give {row.relative_degree} {section}, not {len(values)}",
+                                    **self.model.where(key))
+            try:
+                if ctl.poles is not None:
+                    coefficients.append(gains_mod.coefficients_from_poles(values))
+                    poles.append(tuple(complex(p) for p in values))
+                else:
+                    gains_mod.check_coefficients(values)
+                    coefficients.append(tuple(float(c) for c in values))
+            except SynthError as exc:
+                raise exc.located(**self.model.where(key))
+        sampled = None
+        if ctl.sample_time is not None:
+            sampled = tuple(tuple(gains_mod.sampled_eigenvalue_magnitudes(c, ctl.sample_time))
+                            for c in coefficients)
+            for row, mags in zip(rows, sampled):
+                if max(mags) >= 1.0:
+                    self.warnings.append(
+                        f"output '{row.name}': the sampled error loop at T = {ctl.sample_time:g} s is not "
+                        f"stable (|eigenvalues| {', '.join(f'{x:.3g}' for x in mags)}); "
+                        "choose slower poles or a shorter sample time")
+        return Gains(tuple(coefficients), tuple(poles) if poles else None, ctl.sample_time, sampled)

@@ -1,0 +1,58 @@
+"""Typed errors a user can cause, each able to say where it came from.
+
+Every error that bad input can trigger is a `SynthError` carrying the file,
+the line (when the YAML parser knows it) and the key, so the CLI can print
+`FILE:LINE: key: what is wrong` and exit 1.  Anything else is a bug (exit 2).
+
+Example:
+    >>> str(ModelError("unknown symbol 'x9'", file="m.yaml", line=12, key="dynamics.x1"))
+    "m.yaml:12: dynamics.x1: unknown symbol 'x9'"
+"""
+from __future__ import annotations
+
+
+class SynthError(Exception):
+    """Base of all errors caused by user input."""
+
+    def __init__(self, message: str, *, file: str | None = None,
+                 line: int | None = None, key: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.file = file
+        self.line = line
+        self.key = key
+
+    def located(self, *, file: str | None = None, line: int | None = None,
+                key: str | None = None) -> "SynthError":
+        """Fill in location fields that are still unknown; returns self."""
+        self.file = self.file or file
+        self.line = self.line or line
+        self.key = self.key or key
+        return self
+
+    def __str__(self) -> str:
+        where = self.file or "<model>"
+        if self.line:
+            where += f":{self.line}"
+        key = f" {self.key}:" if self.key else ""
+        return f"{where}:{key} {self.message}"
+
+
+class ModelError(SynthError):
+    """The model file or model description is malformed."""
+
+
+class ExpressionError(ModelError):
+    """An expression is outside the whitelist or names an unknown symbol."""
+
+
+class AnalysisError(SynthError):
+    """The model is well-formed but the analysis cannot go through."""
+
+
+class LawError(SynthError):
+    """The controller section does not define a valid law."""
+
+
+class ScenarioError(SynthError):
+    """A simulation scenario is malformed."""

@@ -1,0 +1,226 @@
+"""Safe parsing of user expressions into SymPy, through a whitelist of syntax nodes.
+
+User text is parsed with `ast.parse` and every node is checked against a
+whitelist before it is turned into SymPy; nothing is ever evaluated by Python,
+and `sympify`/`parse_expr` never see the raw string.  `Min` and `Max` become
+`Piecewise` here so that derivatives taken later are almost-everywhere ones
+(no Heaviside); `Abs` and `sign` of an input-dependent argument become
+`Piecewise` too, so that the switch in the input's sign is seen as a branch.
+
+Example:
+    >>> import sympy
+    >>> x = symbol("x")
+    >>> parse_expression("2*x**2 + sqrt(x)", {"x": x})
+    2*x**2 + sqrt(x)
+"""
+from __future__ import annotations
+
+import ast
+import difflib
+import math
+from typing import Callable, Mapping
+
+import sympy
+
+from .errors import ExpressionError
+
+FUNCTIONS: dict[str, Callable[..., sympy.Basic]] = {}
+CONSTANTS = {"pi": sympy.pi}
+#: Names a model may not declare: they are functions or constants of the syntax.
+RESERVED = frozenset({"sqrt", "exp", "log", "sin", "cos", "tan", "atan", "atan2",
+                      "sinh", "cosh", "tanh", "Abs", "abs", "sign", "Min", "Max",
+                      "Piecewise", "pi", "t", "True", "False"})
+
+
+def symbol(name: str) -> sympy.Symbol:
+    """The one SymPy symbol synth uses for a declared name (always real).
+
+    Example:
+        >>> symbol("E").is_real
+        True
+    """
+    return sympy.Symbol(name, real=True)
+
+
+def _min_max(pick_first: Callable[[sympy.Expr, sympy.Expr], sympy.Basic]):
+    def build(*args: sympy.Expr) -> sympy.Expr:
+        if len(args) < 2:
+            raise ExpressionError("Min/Max need at least two arguments")
+        result = args[0]
+        for arg in args[1:]:
+            result = sympy.Piecewise((result, pick_first(result, arg)), (arg, True))
+        return result
+    return build
+
+
+FUNCTIONS.update({
+    "sqrt": sympy.sqrt, "exp": sympy.exp, "log": sympy.log, "sin": sympy.sin,
+    "cos": sympy.cos, "tan": sympy.tan, "atan": sympy.atan, "atan2": sympy.atan2,
+    "sinh": sympy.sinh, "cosh": sympy.cosh, "tanh": sympy.tanh,
+    "Abs": sympy.Abs, "abs": sympy.Abs, "sign": sympy.sign,
+    "Min": _min_max(lambda a, b: a <= b), "Max": _min_max(lambda a, b: a >= b),
+})
+_ARITY = {"atan2": 2}
+
+_BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
+           ast.Pow: lambda a, b: a ** b,
+           ast.BitAnd: lambda a, b: sympy.And(a, b), ast.BitOr: lambda a, b: sympy.Or(a, b)}
+_COMPARE = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
+
+
+def number(value: float | int | str) -> sympy.Expr:
+    """A literal as SymPy: integral values exact, halves exact, others Float.
+
+    Example:
+        >>> number(2.0), number(0.5), number(0.1)
+        (2, 1/2, 0.100000000000000)
+    """
+    if isinstance(value, bool):
+        raise ExpressionError("a boolean is not a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ExpressionError(f"number {value} is not finite")
+    if value.is_integer() and abs(value) < 2**53:
+        return sympy.Integer(int(value))
+    if (2 * value).is_integer() and abs(value) < 2**52:
+        return sympy.Rational(int(2 * value), 2)
+    return sympy.Float(value)
+
+
+class _Converter:
+    def __init__(self, names: Mapping[str, sympy.Basic], inputs: frozenset):
+        self.names = names
+        self.inputs = inputs
+
+    def convert(self, node: ast.AST) -> sympy.Basic:
+        method = getattr(self, "_" + type(node).__name__, None)
+        if method is None:
+            raise ExpressionError(f"syntax not allowed in an expression: {_describe(node)}")
+        return method(node)
+
+    def _Expression(self, node: ast.Expression):
+        return self.convert(node.body)
+
+    def _Constant(self, node: ast.Constant):
+        if node.value is True:
+            return sympy.true
+        if isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+            return number(node.value)
+        raise ExpressionError(f"literal {node.value!r} is not allowed in an expression")
+
+    def _Name(self, node: ast.Name):
+        if node.id in self.names:
+            return self.names[node.id]
+        if node.id in CONSTANTS:
+            return CONSTANTS[node.id]
+        if node.id in FUNCTIONS:
+            raise ExpressionError(f"function '{node.id}' used without arguments")
+        close = difflib.get_close_matches(node.id, list(self.names), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ExpressionError(f"unknown symbol '{node.id}'{hint}")
+
+    def _BinOp(self, node: ast.BinOp):
+        op = _BINARY.get(type(node.op))
+        if op is None:
+            extra = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else ""
+            raise ExpressionError(f"operator {_describe(node.op)} is not allowed{extra}")
+        return op(self.convert(node.left), self.convert(node.right))
+
+    def _UnaryOp(self, node: ast.UnaryOp):
+        if isinstance(node.op, ast.USub):
+            return -self.convert(node.operand)
+        if isinstance(node.op, ast.UAdd):
+            return self.convert(node.operand)
+        raise ExpressionError(f"operator {_describe(node.op)} is not allowed")
+
+    def _Compare(self, node: ast.Compare):
+        terms = [self.convert(node.left)] + [self.convert(c) for c in node.comparators]
+        parts = []
+        for op, left, right in zip(node.ops, terms, terms[1:]):
+            rel = _COMPARE.get(type(op))
+            if rel is None:
+                raise ExpressionError(f"comparison {_describe(op)} is not allowed "
+                                      "(only < <= > >=: equality has measure zero)")
+            parts.append(rel(left, right))
+        return sympy.And(*parts) if len(parts) > 1 else parts[0]
+
+    def _Call(self, node: ast.Call):
+        if not isinstance(node.func, ast.Name):
+            raise ExpressionError(f"only plain function names may be called, not {_describe(node.func)}")
+        name = node.func.id
+        if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
+            raise ExpressionError(f"{name}(): keyword or starred arguments are not allowed")
+        if name == "Piecewise":
+            return self._piecewise(node)
+        if name not in FUNCTIONS:
+            raise ExpressionError(f"function '{name}' is not allowed "
+                                  f"(allowed: {', '.join(sorted(FUNCTIONS))}, Piecewise)")
+        args = [self.convert(a) for a in node.args]
+        arity = _ARITY.get(name, None if name in ("Min", "Max") else 1)
+        if arity is not None and len(args) != arity:
+            raise ExpressionError(f"{name}() takes {arity} argument(s), got {len(args)}")
+        if name in ("Abs", "abs", "sign") and args[0].free_symbols & self.inputs:
+            return _input_switch(name, args[0])
+        return FUNCTIONS[name](*args)
+
+    def _piecewise(self, node: ast.Call):
+        pieces = []
+        for arg in node.args:
+            if not isinstance(arg, ast.Tuple) or len(arg.elts) != 2:
+                raise ExpressionError("Piecewise takes (expression, condition) pairs")
+            value, cond = (self.convert(e) for e in arg.elts)
+            if not isinstance(cond, (sympy.logic.boolalg.Boolean, sympy.core.relational.Relational)):
+                raise ExpressionError("Piecewise condition must be a comparison or True")
+            pieces.append((value, cond))
+        if not pieces:
+            raise ExpressionError("Piecewise needs at least one (expression, condition) pair")
+        # The pieces are taken to cover the domain: the last one is the default.
+        pieces[-1] = (pieces[-1][0], sympy.true)
+        return sympy.Piecewise(*pieces)
+
+
+def _input_switch(name: str, arg: sympy.Expr) -> sympy.Expr:
+    if name == "sign":
+        return sympy.Piecewise((1, arg > 0), (-1, True))
+    return sympy.Piecewise((arg, arg >= 0), (-arg, True))
+
+
+def _describe(node: ast.AST) -> str:
+    return {ast.Attribute: "attribute access", ast.Subscript: "subscript",
+            ast.Lambda: "lambda", ast.Call: "call", ast.List: "list", ast.Dict: "dict",
+            ast.BoolOp: "'and'/'or' (use & and |)", ast.Not: "'not'",
+            ast.IfExp: "conditional expression", ast.Tuple: "tuple",
+            ast.NamedExpr: "assignment expression"}.get(type(node), type(node).__name__)
+
+
+def parse_expression(text: str | int | float, names: Mapping[str, sympy.Basic],
+                     inputs: frozenset = frozenset()) -> sympy.Basic:
+    """Parse `text` into SymPy, allowing only the documented syntax.
+
+    `names` maps every declared name to its SymPy value (a symbol, or for
+    outputs and definitions possibly an expression); `inputs` are the input
+    symbols, needed to turn `Abs`/`sign` of an input into an explicit branch.
+
+    Example:
+        >>> parse_expression("Max(x, 0)", {"x": symbol("x")})
+        Piecewise((x, x >= 0), (0, True))
+    """
+    if isinstance(text, bool):
+        raise ExpressionError("expected an expression, got a boolean")
+    if isinstance(text, (int, float)):
+        return number(text)
+    if not isinstance(text, str):
+        raise ExpressionError(f"expected an expression, got {type(text).__name__}")
+    if len(text) > 20000:
+        raise ExpressionError("expression is too long")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"invalid expression syntax: {exc.msg}") from None
+    try:
+        return _Converter(names, inputs).convert(tree)
+    except RecursionError:
+        raise ExpressionError("expression is nested too deeply") from None
+    except (TypeError, ValueError) as exc:
+        raise ExpressionError(f"invalid expression: {exc}") from None

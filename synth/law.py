@@ -1,0 +1,149 @@
+"""Law: Analysis -> ControlLaw, the tracking law with disturbance feedforward per branch.
+
+For output i with relative degree r_i the error e_i = y_rt,i - y_i must obey
+e_i^(r_i) + sum_j c_{j,i} e_i^(j) = 0 (paper eq. 2).  With y_i^(r_i) = b_i + A_i u
+on a branch that is linear in u, so each block solves A u = w with
+w_i = y_rt,i^(r_i) + sum_j c_{j,i} (y_rt,i^(j) - y_i^(j)) - b_i,
+as a linear system, never with a general equation solver.  Disturbances and
+their derivatives up to rho~ are signals of the law.
+
+Example:
+    >>> from synth.model import Model
+    >>> from synth.analysis import analyze
+    >>> from synth.expressions import symbol
+    >>> x, v, u = symbol("x"), symbol("v"), symbol("u")
+    >>> m = Model.build("cart", states={"x": v, "v": u}, inputs=["u"], outputs={"y": x},
+    ...                 controller={"poles": {"y": [-1, -2]}})
+    >>> derive_law(analyze(m)).blocks[0].branches[0].solution
+    (c0_y*(-x + y__ref0) + c1_y*(-v + y__ref1) + y__ref2,)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy
+
+from .analysis import Analysis
+from .branches import Sides
+from .calculus import derivative_symbol
+from .errors import LawError
+from .expressions import symbol
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One entry of the `ref` or `dist` array: a signal and its derivative order."""
+    signal: str
+    order: int
+    sym: sympy.Symbol
+
+
+@dataclass(frozen=True)
+class Gain:
+    """A gain field: coefficient c_order of the error ODE of `output`."""
+    output: str
+    order: int
+    value: float
+    sym: sympy.Symbol
+
+
+@dataclass(frozen=True)
+class BranchLaw:
+    """The law on one branch of a block: A u = rhs, solved as `solution`."""
+    sides: Sides
+    definitions: tuple[tuple[sympy.Symbol, sympy.Expr], ...]
+    matrix: sympy.ImmutableMatrix
+    rhs: tuple[sympy.Expr, ...]
+    solution: tuple[sympy.Expr, ...]
+
+    @property
+    def condition(self) -> str:
+        return self.sides.condition
+
+
+@dataclass(frozen=True)
+class BlockLaw:
+    """The law for a block of outputs and inputs; `rhs_shared` when no branch changes w."""
+    outputs: tuple[int, ...]
+    inputs: tuple[int, ...]
+    branches: tuple[BranchLaw, ...]
+    rhs_shared: bool
+
+
+@dataclass(frozen=True)
+class ControlLaw:
+    """The derived law with its signals and gains; input of every emitter."""
+    analysis: Analysis
+    references: tuple[Signal, ...]
+    disturbances: tuple[Signal, ...]
+    gains: tuple[Gain, ...]
+    blocks: tuple[BlockLaw, ...]
+
+    @property
+    def model(self):
+        return self.analysis.model
+
+    @property
+    def definitions(self):
+        return self.analysis.definitions
+
+
+def reference_symbol(output: str, order: int) -> sympy.Symbol:
+    """Symbol of y_rt^(order) for `output` in the law.
+
+    Example:
+        >>> reference_symbol("y", 2)
+        y__ref2
+    """
+    return symbol(f"{output}__ref{order}")
+
+
+def gain_symbol(output: str, order: int) -> sympy.Symbol:
+    """Symbol of the gain c_order of `output`'s error ODE (a params field)."""
+    return symbol(f"c{order}_{output}")
+
+
+def derive_law(analysis: Analysis) -> ControlLaw:
+    """The tracking law with disturbance feedforward for every block and branch."""
+    model = analysis.model
+    if analysis.gains is None:
+        raise LawError("the model has no 'controller' section: poles or coefficients are needed "
+                       "to derive a law", file=model.source, line=1, key="controller")
+    taken = {v.name for v in model.states + model.inputs + model.disturbances + model.parameters}
+    taken |= {d.name for d in model.definitions} | {o.name for o in model.outputs}
+    gains, references = [], []
+    for out, coeffs in zip(analysis.outputs, analysis.gains.coefficients):
+        for j, c in enumerate(coeffs):
+            sym = gain_symbol(out.name, j)
+            if str(sym) in taken:
+                raise LawError(f"the gain name '{sym}' is taken by a declared name; rename it",
+                               **model.where(str(sym)))
+            gains.append(Gain(out.name, j, c, sym))
+        references += [Signal(out.name, j, reference_symbol(out.name, j))
+                       for j in range(out.relative_degree + 1)]
+    rho = analysis.max_difference_relative_degree
+    disturbances = [Signal(d.name, k, derivative_symbol(d.name, k))
+                    for d in model.disturbances for k in range(rho + 1)]
+    targets = [_target(out) for out in analysis.outputs]
+    blocks = []
+    for block in analysis.blocks:
+        branches = []
+        for br in block.branches:
+            rhs = tuple(targets[i] - b for i, b in zip(block.outputs, br.drift))
+            if len(rhs) == 1:
+                solution = (rhs[0] / br.matrix[0, 0],)
+            else:
+                solution = tuple(br.matrix.LUsolve(sympy.Matrix(rhs)))
+            branches.append(BranchLaw(br.sides, br.definitions, br.matrix, rhs, solution))
+        shared = all(b.rhs == branches[0].rhs for b in branches)
+        blocks.append(BlockLaw(block.outputs, block.inputs, tuple(branches), shared))
+    return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks))
+
+
+def _target(out) -> sympy.Expr:
+    """y^(r) demanded by the error ODE: y_rt^(r) + sum_j c_j (y_rt^(j) - y^(j))."""
+    r = out.relative_degree
+    total = reference_symbol(out.name, r)
+    for j, phi in enumerate(out.derivatives):
+        total += gain_symbol(out.name, j) * (reference_symbol(out.name, j) - phi)
+    return total

@@ -1,0 +1,343 @@
+"""Loader: model.yaml text -> Model, with every error located by file, line and key.
+
+The YAML is composed into nodes (not loaded straight to Python objects) so that
+each key keeps its line; the schema below is strict: unknown sections and keys
+are errors, except `check_*` keys in state and disturbance mappings.
+
+Example:
+    >>> text = '''
+    ... name: lag
+    ... states: {x: position}
+    ... inputs: {u: {min: -1, max: 1}}
+    ... outputs: {y: x}
+    ... parameters: {a: 2.0}
+    ... dynamics: {x: -a*x + u}
+    ... '''
+    >>> load_model_text(text, "lag.yaml").dynamics
+    (-a*x + u,)
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import sympy
+import yaml
+
+from .errors import ModelError, SynthError
+from .expressions import parse_expression, symbol
+from .model import (Controller, Model, Named, Parameter, Scenario, Variable,
+                    check_identifier, check_model, order_definitions, parameter_value)
+
+TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
+            "parameters", "definitions", "dynamics", "controller", "scenarios"}
+REQUIRED = ("name", "states", "inputs", "outputs", "dynamics")
+VARIABLE_KEYS = {"description", "unit", "min", "max"}
+SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state",
+                 "disturbance_derivatives"}
+
+
+class _Doc:
+    """Plain data from YAML nodes plus the line of every dotted key path."""
+
+    def __init__(self, file: str):
+        self.file = file
+        self.lines: dict[str, int] = {}
+        self._constructor = yaml.constructor.SafeConstructor()
+
+    def convert(self, node: yaml.Node, path: str) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            out: dict[str, Any] = {}
+            for key_node, value_node in node.value:
+                key = self._constructor.construct_object(key_node)
+                if not isinstance(key, (str, int, float)) or isinstance(key, bool):
+                    raise ModelError(f"key {key!r} must be a name", file=self.file,
+                                     line=key_node.start_mark.line + 1, key=path or None)
+                key = str(key)
+                sub = f"{path}.{key}" if path else key
+                if key in out:
+                    raise ModelError("duplicate key", file=self.file,
+                                     line=key_node.start_mark.line + 1, key=sub)
+                self.lines[sub] = key_node.start_mark.line + 1
+                out[key] = self.convert(value_node, sub)
+            return out
+        if isinstance(node, yaml.SequenceNode):
+            return [self.convert(v, f"{path}.{i}") for i, v in enumerate(node.value)]
+        return self._constructor.construct_object(node)
+
+    def err(self, key: str) -> dict[str, Any]:
+        line = self.lines.get(key)
+        return {"file": self.file, "line": line, "key": key}
+
+
+def load_model(path: str | Path) -> Model:
+    """Read and check a model file.
+
+    Example:
+        >>> load_model("examples/hydraulic_cylinder.yaml").name  # doctest: +SKIP
+        'hydraulic_cylinder'
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(f"cannot read model file: {exc.strerror or exc}", file=str(path)) from None
+    return load_model_text(text, str(path))
+
+
+def load_model_text(text: str, file: str = "<string>") -> Model:
+    """Parse model YAML text; `file` names it in error messages."""
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        raise ModelError(f"YAML syntax error: {exc.problem or exc.context}", file=file,
+                         line=mark.line + 1 if mark else None) from None
+    except yaml.YAMLError as exc:
+        raise ModelError(f"YAML error: {exc}", file=file) from None
+    doc = _Doc(file)
+    data = doc.convert(node, "") if node is not None else None
+    if not isinstance(data, dict):
+        raise ModelError("the model file must be a mapping of sections", file=file, line=1)
+    try:
+        return _build(data, doc)
+    except SynthError as exc:
+        raise exc.located(file=file)
+
+
+def _mapping(value: Any, doc: _Doc, key: str, required: bool = False) -> dict[str, Any]:
+    if value is None and not required:
+        return {}
+    if not isinstance(value, dict):
+        raise ModelError("expected a mapping", **doc.err(key))
+    if required and not value:
+        raise ModelError("must not be empty", **doc.err(key))
+    return value
+
+
+def _unknown(given: Mapping[str, Any], allowed: set[str], doc: _Doc, key: str,
+             allow_check: bool = False) -> None:
+    for k in given:
+        if k in allowed or (allow_check and k.startswith("check_")):
+            continue
+        raise ModelError(f"unknown key '{k}' (allowed: {', '.join(sorted(allowed))})",
+                         **doc.err(f"{key}.{k}" if key else k))
+
+
+def _bound(value: Any, doc: _Doc, key: str) -> float | None:
+    if value is None:
+        return None
+    try:
+        return parameter_value(value, doc.err(key))
+    except ModelError:
+        raise ModelError(f"bound {value!r} is not a finite number", **doc.err(key)) from None
+
+
+def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) -> tuple[Variable, ...]:
+    out = []
+    for name, spec in raw.items():
+        key = f"{section}.{name}"
+        check_identifier(name, doc.err(key))
+        if spec is None or isinstance(spec, str):
+            out.append(Variable(name, spec or ""))
+            continue
+        if not isinstance(spec, dict):
+            raise ModelError("expected a description string or a mapping", **doc.err(key))
+        _unknown(spec, VARIABLE_KEYS, doc, key, allow_check)
+        out.append(Variable(name, str(spec.get("description") or ""), str(spec.get("unit") or ""),
+                            _bound(spec.get("min"), doc, f"{key}.min"),
+                            _bound(spec.get("max"), doc, f"{key}.max")))
+    return tuple(out)
+
+
+def _parameters(raw: dict[str, Any], doc: _Doc) -> tuple[Parameter, ...]:
+    out = []
+    for name, spec in raw.items():
+        key = f"parameters.{name}"
+        check_identifier(name, doc.err(key))
+        if isinstance(spec, dict):
+            _unknown(spec, {"value", "unit", "description"}, doc, key)
+            if "value" not in spec:
+                raise ModelError("missing key 'value'", **doc.err(key))
+            out.append(Parameter(name, parameter_value(spec["value"], doc.err(f"{key}.value")),
+                                 str(spec.get("unit") or ""), str(spec.get("description") or "")))
+        else:
+            out.append(Parameter(name, parameter_value(spec, doc.err(key))))
+    return tuple(out)
+
+
+def _parse(text: Any, names: Mapping[str, sympy.Basic], inputs: frozenset, doc: _Doc, key: str):
+    try:
+        return parse_expression(text, names, inputs)
+    except SynthError as exc:
+        raise exc.located(**doc.err(key))
+
+
+def _build(data: dict[str, Any], doc: _Doc) -> Model:
+    _unknown(data, TOP_KEYS, doc, "")
+    for key in REQUIRED:
+        if key not in data:
+            raise ModelError(f"missing section '{key}'", file=doc.file, line=1, key=key)
+    name = data["name"]
+    check_identifier(name, doc.err("name"))
+    states = _variables("states", _mapping(data["states"], doc, "states", True), doc, True)
+    inputs = _variables("inputs", _mapping(data["inputs"], doc, "inputs", True), doc, False)
+    disturbances = _variables("disturbances", _mapping(data.get("disturbances"), doc, "disturbances"),
+                              doc, True)
+    parameters = _parameters(_mapping(data.get("parameters"), doc, "parameters"), doc)
+    raw_defs = _mapping(data.get("definitions"), doc, "definitions")
+    raw_outputs = _mapping(data["outputs"], doc, "outputs", True)
+    raw_dynamics = _mapping(data["dynamics"], doc, "dynamics", True)
+
+    names: dict[str, sympy.Basic] = {}
+    for item in states + inputs + disturbances + parameters:
+        if item.name in names:
+            raise ModelError(f"name '{item.name}' is declared twice", **doc.err(_find(doc, item.name)))
+        names[item.name] = symbol(item.name)
+    for dname in raw_defs:
+        check_identifier(dname, doc.err(f"definitions.{dname}"))
+        if dname in names:
+            raise ModelError(f"name '{dname}' is declared twice", **doc.err(f"definitions.{dname}"))
+        names[dname] = symbol(dname)
+    input_syms = frozenset(symbol(i.name) for i in inputs)
+    definitions = order_definitions(
+        [Named(d, _parse(t, names, input_syms, doc, f"definitions.{d}")) for d, t in raw_defs.items()],
+        lambda d: doc.err(f"definitions.{d}"))
+    outputs = []
+    for oname, text in raw_outputs.items():
+        check_identifier(oname, doc.err(f"outputs.{oname}"))
+        if oname in names:
+            raise ModelError(f"name '{oname}' is declared twice", **doc.err(f"outputs.{oname}"))
+        outputs.append(Named(oname, _parse(text, names, input_syms, doc, f"outputs.{oname}")))
+    with_outputs = dict(names, **{o.name: o.expr for o in outputs})
+    state_names = [s.name for s in states]
+    for dname in raw_dynamics:
+        if dname not in state_names:
+            raise ModelError(f"dynamics entry '{dname}' is not a declared state",
+                             **doc.err(f"dynamics.{dname}"))
+    for sname in state_names:
+        if sname not in raw_dynamics:
+            raise ModelError(f"state '{sname}' has no dynamics entry", **doc.err(f"states.{sname}"))
+    dynamics = tuple(_parse(raw_dynamics[s], with_outputs, input_syms, doc, f"dynamics.{s}")
+                     for s in state_names)
+    controller = None
+    if data.get("controller") is not None:
+        controller = controller_from_mapping(_mapping(data["controller"], doc, "controller"),
+                                             doc.lines, doc.file)
+    model = Model(name=name, description=str(data.get("description") or ""), states=states,
+                  inputs=inputs, disturbances=disturbances, outputs=tuple(outputs),
+                  parameters=parameters, definitions=definitions, dynamics=dynamics,
+                  controller=controller, source=doc.file, lines=dict(doc.lines))
+    check_model(model)
+    scenarios = _scenarios(_mapping(data.get("scenarios"), doc, "scenarios"), model, doc)
+    if scenarios:
+        model = Model(**{**model.__dict__, "scenarios": scenarios})
+    return model
+
+
+def _find(doc: _Doc, name: str) -> str:
+    hits = [k for k in doc.lines if k.count(".") == 1 and k.endswith("." + name)]
+    return hits[-1] if hits else name
+
+
+def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], file: str) -> Controller:
+    """The `controller:` section as a `Controller` (poles are checked later, per output).
+
+    Example:
+        >>> controller_from_mapping({"poles": {"y": [-1, "-2+1j", "-2-1j"]}}, {}, "m.yaml").poles
+        {'y': ((-1+0j), (-2+1j), (-2-1j))}
+    """
+    def err(key: str) -> dict[str, Any]:
+        return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
+    for k in raw:
+        if k not in ("poles", "coefficients", "sample_time"):
+            raise ModelError(f"unknown key '{k}' (allowed: coefficients, poles, sample_time)",
+                             **err(f"controller.{k}"))
+    if ("poles" in raw) == ("coefficients" in raw):
+        raise ModelError("give exactly one of 'poles' or 'coefficients'", **err("controller"))
+    section = "poles" if "poles" in raw else "coefficients"
+    per_output = raw[section]
+    if not isinstance(per_output, Mapping) or not per_output:
+        raise ModelError("expected a mapping output -> list", **err(f"controller.{section}"))
+    parsed: dict[str, tuple] = {}
+    for out, values in per_output.items():
+        key = f"controller.{section}.{out}"
+        if not isinstance(values, (list, tuple)) or not values:
+            raise ModelError("expected a non-empty list", **err(key))
+        parsed[str(out)] = tuple(_complex(v, err(key)) if section == "poles"
+                                 else parameter_value(v, err(key)) for v in values)
+    sample_time = None
+    if raw.get("sample_time") is not None:
+        sample_time = parameter_value(raw["sample_time"], err("controller.sample_time"))
+        if sample_time <= 0:
+            raise ModelError("sample_time must be positive", **err("controller.sample_time"))
+    return Controller(poles=parsed if section == "poles" else None,
+                      coefficients=parsed if section == "coefficients" else None,
+                      sample_time=sample_time)
+
+
+def _complex(value: Any, err: dict[str, Any]) -> complex:
+    if isinstance(value, bool):
+        raise ModelError(f"pole {value!r} is not a number", **err)
+    try:
+        # complex() parses a literal like "-50+50j"; it evaluates nothing.
+        z = complex(value.replace(" ", "")) if isinstance(value, str) else complex(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"pole {value!r} is not a number (write complex poles as \"-50+50j\")",
+                         **err) from None
+    if not (math.isfinite(z.real) and math.isfinite(z.imag)):
+        raise ModelError(f"pole {value!r} is not finite", **err)
+    return z
+
+
+def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, ...]:
+    t = {"t": symbol("t")}
+    out = []
+    for name, spec in raw.items():
+        key = f"scenarios.{name}"
+        check_identifier(name, doc.err(key))
+        spec = _mapping(spec, doc, key, True)
+        _unknown(spec, SCENARIO_KEYS, doc, key)
+        for req in ("duration", "sample_time", "reference", "initial_state"):
+            if req not in spec:
+                raise ModelError(f"missing key '{req}'", **doc.err(key))
+        duration = parameter_value(spec["duration"], doc.err(f"{key}.duration"))
+        sample = parameter_value(spec["sample_time"], doc.err(f"{key}.sample_time"))
+        if duration <= 0 or sample <= 0 or sample > duration:
+            raise ModelError("need 0 < sample_time <= duration", **doc.err(f"{key}.sample_time"))
+        if duration / sample > 1e7:
+            raise ModelError("more than 1e7 samples", **doc.err(f"{key}.duration"))
+        refs = _signals(spec["reference"], [o.name for o in model.outputs], t, doc, f"{key}.reference", True)
+        dists = _signals(spec.get("disturbance"), [d.name for d in model.disturbances], t, doc,
+                         f"{key}.disturbance", False)
+        init = _mapping(spec["initial_state"], doc, f"{key}.initial_state", True)
+        _unknown(init, {s.name for s in model.states}, doc, f"{key}.initial_state")
+        initial = {}
+        for s in model.states:
+            if s.name not in init:
+                raise ModelError(f"missing initial value for state '{s.name}'",
+                                 **doc.err(f"{key}.initial_state"))
+            initial[s.name] = parameter_value(init[s.name], doc.err(f"{key}.initial_state.{s.name}"))
+        mode = spec.get("disturbance_derivatives", "exact")
+        if mode not in ("exact", "estimated"):
+            raise ModelError("must be 'exact' or 'estimated'", **doc.err(f"{key}.disturbance_derivatives"))
+        out.append(Scenario(name, duration, sample, refs, dists, initial, mode))
+    return tuple(out)
+
+
+def _signals(raw: Any, allowed: list[str], t: dict, doc: _Doc, key: str, all_required: bool):
+    raw = _mapping(raw, doc, key)
+    _unknown(raw, set(allowed), doc, key)
+    out = {}
+    for name in allowed:
+        if name not in raw:
+            if all_required:
+                raise ModelError(f"missing signal for '{name}'", **doc.err(key))
+            out[name] = sympy.Integer(0)
+            continue
+        expr = _parse(raw[name], t, frozenset(), doc, f"{key}.{name}")
+        if not isinstance(expr, sympy.Expr):
+            raise ModelError("expected a numeric expression of t", **doc.err(f"{key}.{name}"))
+        out[name] = expr
+    return out

@@ -1,0 +1,308 @@
+"""The Model: a plant as frozen data, from YAML (see loader) or built in Python.
+
+A `Model` holds ordered states, inputs, disturbances, outputs, parameters,
+definitions and dynamics as SymPy expressions over real symbols, plus the
+optional controller and scenario sections.  Every later stage reads it and
+none changes it.  `Model.build` is the Python entry point for new plants and
+runs the same checks as the YAML loader (except those about YAML syntax).
+
+Example:
+    >>> from synth.expressions import symbol
+    >>> x, v, u = symbol("x"), symbol("v"), symbol("u")
+    >>> m = Model.build("cart", states={"x": v, "v": u}, inputs=["u"],
+    ...                 outputs={"y": x}, controller={"poles": {"y": [-2, -3]}})
+    >>> [s.name for s in m.states], m.outputs[0].expr
+    (['x', 'v'], x)
+"""
+from __future__ import annotations
+
+import keyword
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import sympy
+
+from .errors import ModelError
+from .expressions import RESERVED, number, symbol
+
+_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A state, input or disturbance: name, optional description, unit and bounds."""
+    name: str
+    description: str = ""
+    unit: str = ""
+    min: float | None = None
+    max: float | None = None
+
+    @property
+    def sym(self) -> sympy.Symbol:
+        return symbol(self.name)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named constant with its value (the default the generated code ships with)."""
+    name: str
+    value: float
+    unit: str = ""
+    description: str = ""
+
+    @property
+    def sym(self) -> sympy.Symbol:
+        return symbol(self.name)
+
+
+@dataclass(frozen=True)
+class Named:
+    """A name bound to an expression: an output, a definition or a state's derivative."""
+    name: str
+    expr: sympy.Basic
+
+    @property
+    def sym(self) -> sympy.Symbol:
+        return symbol(self.name)
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Controller settings: poles or coefficients per output, optional sample time."""
+    poles: Mapping[str, tuple[complex, ...]] | None = None
+    coefficients: Mapping[str, tuple[float, ...]] | None = None
+    sample_time: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A closed-loop experiment: expressions of t for references and disturbances."""
+    name: str
+    duration: float
+    sample_time: float
+    reference: Mapping[str, sympy.Expr]
+    disturbance: Mapping[str, sympy.Expr]
+    initial_state: Mapping[str, float]
+    disturbance_derivatives: str = "exact"
+
+
+@dataclass(frozen=True)
+class Model:
+    """A plant model; `dynamics[i]` is the time derivative of `states[i]`."""
+    name: str
+    states: tuple[Variable, ...]
+    inputs: tuple[Variable, ...]
+    disturbances: tuple[Variable, ...]
+    outputs: tuple[Named, ...]
+    parameters: tuple[Parameter, ...]
+    definitions: tuple[Named, ...]
+    dynamics: tuple[sympy.Basic, ...]
+    controller: Controller | None = None
+    scenarios: tuple[Scenario, ...] = ()
+    description: str = ""
+    source: str = "<python>"
+    #: dotted key -> line in the source file, for error messages
+    lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
+
+    def where(self, key: str) -> dict[str, Any]:
+        """Location keywords for an error about `key` (file, line, key)."""
+        line = self.lines.get(key)
+        head = key
+        while line is None and "." in head:
+            head = head.rsplit(".", 1)[0]
+            line = self.lines.get(head)
+        return {"file": self.source, "line": line, "key": key}
+
+    @property
+    def state_syms(self) -> tuple[sympy.Symbol, ...]:
+        return tuple(s.sym for s in self.states)
+
+    @property
+    def input_syms(self) -> tuple[sympy.Symbol, ...]:
+        return tuple(s.sym for s in self.inputs)
+
+    @property
+    def disturbance_syms(self) -> tuple[sympy.Symbol, ...]:
+        return tuple(s.sym for s in self.disturbances)
+
+    @property
+    def parameter_values(self) -> dict[sympy.Symbol, float]:
+        return {p.sym: p.value for p in self.parameters}
+
+    @classmethod
+    def build(cls, name: str, *, states: Mapping[str, sympy.Basic],
+              inputs: Sequence[str | Variable], outputs: Mapping[str, sympy.Basic],
+              disturbances: Sequence[str | Variable] = (),
+              parameters: Mapping[str, float] | Sequence[Parameter] = (),
+              definitions: Mapping[str, sympy.Basic] | None = None,
+              controller: Controller | Mapping[str, Any] | None = None,
+              state_info: Mapping[str, Variable] | None = None,
+              description: str = "") -> "Model":
+        """Build a model from SymPy expressions (use `synth.symbol` for names).
+
+        `states` maps each state name to its time derivative, in order.  Inputs
+        and disturbances are names or `Variable`s (with limits).  `controller`
+        is a `Controller` or a mapping like the YAML section.
+
+        Example:
+            >>> from synth.expressions import symbol
+            >>> x, u = symbol("x"), symbol("u")
+            >>> Model.build("m", states={"x": -x + u}, inputs=["u"], outputs={"y": x}).name
+            'm'
+        """
+        def var(item):
+            return item if isinstance(item, Variable) else Variable(str(item))
+        info = state_info or {}
+        params = (tuple(parameters) if not isinstance(parameters, Mapping) else
+                  tuple(Parameter(k, float(v)) for k, v in parameters.items()))
+        if isinstance(controller, Mapping):
+            from .loader import controller_from_mapping
+            controller = controller_from_mapping(controller, {}, "<python>")
+        model = cls(name=name,
+                    states=tuple(info.get(k, Variable(k)) for k in states),
+                    inputs=tuple(var(i) for i in inputs),
+                    disturbances=tuple(var(d) for d in disturbances),
+                    outputs=tuple(Named(k, _expr(v)) for k, v in outputs.items()),
+                    parameters=params,
+                    definitions=order_definitions(
+                        [Named(k, _expr(v)) for k, v in (definitions or {}).items()],
+                        lambda n: {"key": f"definitions.{n}"}),
+                    dynamics=tuple(_expr(v) for v in states.values()),
+                    controller=controller, description=description)
+        check_model(model)
+        return model
+
+
+def _expr(value: Any) -> sympy.Basic:
+    if isinstance(value, sympy.Basic):
+        return value
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return number(value)
+    raise ModelError(f"expected a SymPy expression or a number, got {type(value).__name__} "
+                     "(strings are parsed only from model files)")
+
+
+def order_definitions(definitions: Sequence[Named], where) -> tuple[Named, ...]:
+    """Definitions in dependency order; a cycle is an error naming its members.
+
+    `where(name)` gives the error location keywords for a definition.
+
+    Example:
+        >>> from synth.expressions import symbol
+        >>> a, b, x = symbol("a"), symbol("b"), symbol("x")
+        >>> [d.name for d in order_definitions([Named("b", a + 1), Named("a", x)], lambda n: {})]
+        ['a', 'b']
+    """
+    by_sym = {d.sym: d for d in definitions}
+    done: dict[sympy.Symbol, Named] = {}
+    visiting: list[sympy.Symbol] = []
+
+    def visit(d: Named) -> None:
+        if d.sym in done:
+            return
+        if d.sym in visiting:
+            cycle = visiting[visiting.index(d.sym):] + [d.sym]
+            raise ModelError("cyclic definitions: " + " -> ".join(map(str, cycle)), **where(d.name))
+        visiting.append(d.sym)
+        for dep in sorted(d.expr.free_symbols & set(by_sym), key=str):
+            visit(by_sym[dep])
+        visiting.pop()
+        done[d.sym] = d
+
+    for d in definitions:
+        visit(d)
+    return tuple(done.values())
+
+
+def check_identifier(name: Any, err: dict[str, Any]) -> None:
+    """Reject names that are not plain identifiers or that synth reserves."""
+    if not isinstance(name, str) or not _IDENT.match(name):
+        raise ModelError(f"'{name}' is not a valid name (letters, digits, _; starting with a letter)", **err)
+    if "__" in name:
+        raise ModelError(f"'{name}': names with '__' are reserved for generated symbols", **err)
+    if keyword.iskeyword(name) or name in RESERVED:
+        raise ModelError(f"'{name}' is reserved (a keyword, function or constant)", **err)
+
+
+def check_model(model: Model) -> None:
+    """Checks shared by both ways of making a model: names, numbers, symbols, cycles."""
+    check_identifier(model.name, model.where("name"))
+    seen: dict[str, str] = {}
+    groups = [("states", model.states), ("inputs", model.inputs),
+              ("disturbances", model.disturbances), ("outputs", model.outputs),
+              ("parameters", model.parameters), ("definitions", model.definitions)]
+    for section, items in groups:
+        for item in items:
+            err = model.where(f"{section}.{item.name}")
+            check_identifier(item.name, err)
+            if item.name in seen:
+                raise ModelError(f"name '{item.name}' is declared twice "
+                                 f"(in {seen[item.name]} and {section})", **err)
+            seen[item.name] = section
+    if not model.states:
+        raise ModelError("the model has no states", **model.where("states"))
+    if not model.inputs:
+        raise ModelError("the model has no inputs", **model.where("inputs"))
+    if not model.outputs:
+        raise ModelError("the model has no outputs", **model.where("outputs"))
+    if len(model.dynamics) != len(model.states):
+        raise ModelError("every state needs exactly one dynamics entry", **model.where("dynamics"))
+    for p in model.parameters:
+        if not isinstance(p.value, float) or not math.isfinite(p.value):
+            raise ModelError(f"parameter value {p.value!r} is not a finite number",
+                             **model.where(f"parameters.{p.name}"))
+    for v in model.states + model.inputs + model.disturbances:
+        if v.min is not None and v.max is not None and not v.min < v.max:
+            raise ModelError(f"min ({v.min}) must be below max ({v.max})", **model.where(v.name))
+    _check_symbols(model)
+
+
+def _check_symbols(model: Model) -> None:
+    base = {s.sym for s in model.states + model.inputs + model.disturbances + model.parameters}
+    defined = set(base)
+    for d in model.definitions:
+        _check_expr(model, d.expr, defined, f"definitions.{d.name}", model.definitions)
+        defined.add(d.sym)
+    for o in model.outputs:
+        _check_expr(model, o.expr, defined, f"outputs.{o.name}", model.definitions)
+        if o.expr.free_symbols & set(model.input_syms + model.disturbance_syms):
+            raise ModelError("an output may depend on the states only", **model.where(f"outputs.{o.name}"))
+    for s, f in zip(model.states, model.dynamics):
+        _check_expr(model, f, defined, f"dynamics.{s.name}", model.definitions)
+
+
+def _check_expr(model: Model, expr: sympy.Basic, defined: set, key: str,
+                definitions: Sequence[Named]) -> None:
+    if not isinstance(expr, sympy.Expr):
+        raise ModelError("expected a numeric expression, got a condition", **model.where(key))
+    names = {d.sym for d in definitions}
+    for s in expr.free_symbols:
+        if s not in defined:
+            if s in names:
+                raise ModelError(f"definition '{s}' is used before it is defined "
+                                 "(definitions are ordered; cycles are not allowed)", **model.where(key))
+            raise ModelError(f"unknown symbol '{s}'", **model.where(key))
+    bad = [a for a in expr.atoms(sympy.Function) if isinstance(a, sympy.core.function.AppliedUndef)]
+    if bad:
+        raise ModelError(f"unknown function '{bad[0].func}'", **model.where(key))
+    if expr.has(sympy.I, sympy.nan, sympy.zoo, sympy.oo, -sympy.oo):
+        raise ModelError("expression is not real and finite (I, nan or oo)", **model.where(key))
+
+
+def parameter_value(raw: Any, err: dict[str, Any]) -> float:
+    """A parameter's numeric value from YAML: a number or numeric string, finite."""
+    if isinstance(raw, bool) or not isinstance(raw, (int, float, str)):
+        raise ModelError(f"parameter value {raw!r} is not a number", **err)
+    try:
+        value = float(raw)
+    except ValueError:
+        raise ModelError(f"parameter value {raw!r} is not a number", **err) from None
+    if not math.isfinite(value):
+        raise ModelError(f"parameter value {raw!r} is not a finite number", **err)
+    return value
+
+
+__all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Scenario",
+           "check_model", "check_identifier", "parameter_value"]
