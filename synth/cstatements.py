@@ -1,0 +1,194 @@
+"""Statement planning for generated C: named definitions, if/else groups, lazy CSE.
+
+Turns ordered (name, expression) definitions and law expressions into C
+statement lines.  Definitions that are a Piecewise over state conditions
+(friction's x2 >= 0) are grouped by condition into one if/else, so each arm
+computes only what it needs (one `exp`, not two).  Common subexpressions are
+found with SymPy's `cse` per scope and each temporary is declared right
+before its first use, after everything it depends on.
+
+Example:
+    >>> from synth.expressions import symbol
+    >>> from synth.cprinter import CPrinter
+    >>> x, a = symbol("x"), symbol("a")
+    >>> code = Scope(CPrinter({x: "x", a: "a"}), "double")
+    >>> code.define([(a, (x + 1)**2 + (x + 1)**3)])
+    >>> print("\\n".join(code.lines))
+    const double t__0 = x + 1.0;
+    const double a = (t__0*t__0*t__0) + (t__0*t__0);
+"""
+from __future__ import annotations
+
+import heapq
+import itertools
+from typing import Sequence
+
+import sympy
+
+from .cprinter import CPrinter
+
+Defs = Sequence[tuple[sympy.Symbol, sympy.Expr]]
+
+
+class Scope:
+    """Accumulates C lines at one indentation; shares the temporary counter with sub-scopes."""
+
+    def __init__(self, printer: CPrinter, real: str, indent: int = 0,
+                 counter: itertools.count | None = None):
+        self.printer = printer
+        self.real = real
+        self.indent = indent
+        self.counter = counter if counter is not None else itertools.count()
+        self.lines: list[str] = []
+
+    def sub(self) -> "Scope":
+        return Scope(self.printer, self.real, self.indent + 1, self.counter)
+
+    def line(self, text: str) -> None:
+        self.lines.append("    " * self.indent + text if text else "")
+
+    def extend(self, scope: "Scope") -> None:
+        self.lines.extend(scope.lines)
+
+    def c(self, expr: sympy.Basic) -> str:
+        return self.printer.doprint(expr)
+
+    def assign(self, items: Sequence[tuple[str, sympy.Expr]], declare: Sequence[bool] | None = None) -> None:
+        """Emit `lhs = expr;` for each item with CSE over all of them."""
+        declare = declare or [True] * len(items)
+        exprs = [e for _, e in items]
+        temps = (f"t__{next(self.counter)}" for _ in itertools.count())
+        replacements, reduced = sympy.cse(exprs, symbols=(sympy.Symbol(t, real=True) for t in temps),
+                                          order="none")
+        replacements, reduced = _numeric_temps_only(replacements, reduced)
+        pending = dict(replacements)
+        done: set[sympy.Symbol] = set()
+
+        def need(expr: sympy.Basic) -> None:
+            for s in sorted(expr.free_symbols & pending.keys(), key=lambda s: int(str(s)[3:])):
+                if s not in done:
+                    need(pending[s])
+                    done.add(s)
+                    self.printer.names[s] = str(s)
+                    self.line(f"const {self.real} {s} = {self.c(pending[s])};")
+
+        for (lhs, _), expr, decl in zip(items, reduced, declare):
+            need(expr)
+            prefix = f"const {self.real} " if decl else ""
+            self.line(f"{prefix}{lhs} = {self.c(expr)};")
+
+    def define(self, definitions: Defs) -> None:
+        """Named definitions as locals; Piecewise ones grouped into if/else by condition."""
+        plan = _plan(definitions)
+        flat: list[tuple[str, sympy.Expr]] = []
+        for item in plan:
+            if isinstance(item, _Group):
+                self.assign(flat)
+                flat = []
+                self._group(item)
+            else:
+                sym, expr = item
+                flat.append((self.printer.names[sym], expr))
+        self.assign(flat)
+
+    def _group(self, group: "_Group") -> None:
+        for sym in group.members:
+            self.line(f"{self.real} {self.printer.names[sym]};")
+        for k, cond in enumerate(group.conditions):
+            arm = self.sub()
+            arm.assign([(self.printer.names[s], e) for s, e in zip(group.members, group.arms[k])],
+                       [False] * len(group.members))
+            if cond == sympy.true:
+                self.line("} else {" if k else "{")
+            else:
+                self.line(f"{'} else if' if k else 'if'} ({_strip(self.c(cond))}) {{")
+            self.extend(arm)
+        self.line("}")
+
+
+def _strip(text: str) -> str:
+    return text[1:-1] if text.startswith("(") and text.endswith(")") and _balanced(text[1:-1]) else text
+
+
+def _balanced(text: str) -> bool:
+    depth = 0
+    for ch in text:
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+        if depth < 0:
+            return False
+    return depth == 0
+
+
+def _numeric_temps_only(replacements, reduced):
+    """Put conditions that cse factored out back in place: temporaries are reals."""
+    booleans = {}
+    kept = []
+    for sym, expr in replacements:
+        expr = expr.xreplace(booleans)
+        if isinstance(expr, sympy.logic.boolalg.Boolean):
+            booleans[sym] = expr
+        else:
+            kept.append((sym, expr))
+    if booleans:
+        reduced = [e.xreplace(booleans) for e in reduced]
+    return kept, reduced
+
+
+class _Group:
+    def __init__(self, conditions: tuple, members: list, arms: list):
+        self.conditions = conditions
+        self.members = members
+        self.arms = arms
+
+
+def _plan(definitions: Defs) -> list:
+    """Definitions and groups in an order that respects dependencies."""
+    index = {sym: k for k, (sym, _) in enumerate(definitions)}
+    groups: dict[tuple, list[int]] = {}
+    for k, (sym, expr) in enumerate(definitions):
+        if isinstance(expr, sympy.Piecewise):
+            groups.setdefault(tuple(c for _, c in expr.args), []).append(k)
+    node_of = {k: ("d", k) for k in range(len(definitions))}
+    for conds, members in groups.items():
+        for k in members:
+            node_of[k] = ("g", conds)
+    deps: dict[tuple, set] = {}
+    for k, (sym, expr) in enumerate(definitions):
+        node = node_of[k]
+        deps.setdefault(node, set())
+        for s in expr.free_symbols:
+            if s in index and node_of[index[s]] != node:
+                deps[node].add(node_of[index[s]])
+    order = _toposort(deps, {n: min(k for k, m in node_of.items() if m == n) for n in deps})
+    if order is None:
+        return list(definitions)
+    plan = []
+    for node in order:
+        if node[0] == "d":
+            plan.append(definitions[node[1]])
+        else:
+            members = groups[node[1]]
+            syms = [definitions[k][0] for k in members]
+            arms = [[definitions[k][1].args[j][0] for k in members] for j in range(len(node[1]))]
+            plan.append(_Group(node[1], syms, arms))
+    return plan
+
+
+def _toposort(deps: dict, rank: dict) -> list | None:
+    waiting = {n: set(d) for n, d in deps.items()}
+    users: dict = {n: [] for n in deps}
+    for n, ds in deps.items():
+        for d in ds:
+            users[d].append(n)
+    ready = [(rank[n], k, n) for k, n in enumerate(deps) if not waiting[n]]
+    heapq.heapify(ready)
+    order = []
+    seq = itertools.count(len(deps))
+    while ready:
+        _, _, n = heapq.heappop(ready)
+        order.append(n)
+        for u in users[n]:
+            waiting[u].discard(n)
+            if not waiting[u]:
+                heapq.heappush(ready, (rank[u], next(seq), u))
+    return order if len(order) == len(deps) else None

@@ -1,0 +1,197 @@
+"""C emitter: ControlLaw -> {"<name>.h": ..., "<name>.c": ...} for firmware.
+
+The Python side plans every statement (definitions as named locals, if/else
+groups, CSE, branch choice, saturation, fallbacks); the templates in
+`templates/` only lay them out.  The generated function is C99, reentrant,
+heap- and global-free, and returns a status bitmask (see `STATUS`).
+
+Example:
+    >>> from synth import api
+    >>> files = emit_c(api.derive_law(api.analyze(api.load_model("examples/hydraulic_cylinder.yaml"))))  # doctest: +SKIP
+    >>> sorted(files)  # doctest: +SKIP
+    ['hydraulic_cylinder.c', 'hydraulic_cylinder.h']
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy
+
+from .cprinter import CPrinter, c_name, real_literal
+from .cstatements import Scope
+from .law import BlockLaw, ControlLaw
+from .templating import render
+
+#: (name, bit, meaning): the contract of the return value, also in the manifest.
+STATUS = (
+    ("SATURATED", 1, "an input was clipped to its declared limits"),
+    ("INPUT_NONFINITE", 2, "x, ref or dist held NaN or Inf; the fallback was returned"),
+    ("FALLBACK", 4, "the law had no valid value and the fallback (0 clipped to the limits) was used"),
+    ("SINGULAR", 8, "the law's denominator / decoupling matrix was too close to singular"),
+    ("NO_BRANCH", 16, "no input-sign branch agreed with its own condition"),
+    ("DOMAIN", 32, "the law evaluated to NaN or Inf (sqrt/log domain, division by zero)"),
+)
+SINGULAR_TOL = {"double": 1e-12, "float": 1e-6}
+
+
+@dataclass(frozen=True)
+class Interface:
+    """Array layouts and params struct of the generated function (shared with the manifest)."""
+    states: tuple[str, ...]
+    inputs: tuple[tuple[str, float | None, float | None], ...]
+    ref: tuple[tuple[str, int], ...]
+    dist: tuple[tuple[str, int], ...]
+    #: (field, value, role, output, order)
+    params: tuple[tuple[str, float, str, str | None, int | None], ...]
+
+    @staticmethod
+    def of(law: ControlLaw) -> "Interface":
+        m = law.model
+        params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
+        params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
+        return Interface(tuple(s.name for s in m.states),
+                         tuple((u.name, u.min, u.max) for u in m.inputs),
+                         tuple((s.signal, s.order) for s in law.references),
+                         tuple((s.signal, s.order) for s in law.disturbances), params)
+
+
+def fallback_value(lo: float | None, hi: float | None) -> float:
+    """The safe value of an input: 0, clipped into its limits."""
+    value = 0.0
+    if lo is not None:
+        value = max(value, lo)
+    if hi is not None:
+        value = min(value, hi)
+    return value
+
+
+def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
+    """Header and source of the controller; `real` is "double" or "float"."""
+    name = law.model.name
+    context = _prepare(law, real)
+    return {f"{name}.h": render("c_header.h.j2", **context),
+            f"{name}.c": render("c_source.c.j2", **context)}
+
+
+def _prepare(law: ControlLaw, real: str) -> dict:
+    m = law.model
+    iface = Interface.of(law)
+    real_t = f"{m.name}_real_t"
+    names: dict[sympy.Symbol, str] = {}
+    loads: list[tuple[sympy.Symbol, str]] = []
+    for k, s in enumerate(m.states):
+        loads.append((s.sym, f"x[{k}]"))
+    for k, sig in enumerate(law.references):
+        loads.append((sig.sym, f"ref[{k}]"))
+    for k, sig in enumerate(law.disturbances):
+        loads.append((sig.sym, f"dist[{k}]"))
+    for p in iface.params:
+        loads.append((sympy.Symbol(p[0], real=True), f"p->{p[0]}"))
+    for sym, _ in law.definitions:
+        names[sym] = c_name(str(sym))
+    for block in law.blocks:
+        for br in block.branches:
+            names.update({sym: c_name(str(sym)) for sym, _ in br.definitions})
+    for u in m.inputs:
+        names[u.sym] = c_name(u.name)
+    for sym, _ in loads:
+        names[sym] = c_name(str(sym))
+    printer = CPrinter(names, real)
+    body = Scope(printer, real_t, indent=2)
+
+    needed = _needed_symbols(law)
+    defs = [(s, e) for s, e in law.definitions if s in needed]
+    used_loads = [(s, src) for s, src in loads if s in needed]
+    for sym, src in used_loads:
+        body.line(f"const {real_t} {names[sym]} = {src};")
+    body.define(defs)
+    for b, block in enumerate(law.blocks):
+        _block(body, law, b, block, real, m.name)
+    lit = lambda v: real_literal(v, real)  # noqa: E731
+    inputs = [{"name": n, "c": c_name(n), "index": j,
+               "min": None if lo is None else lit(lo), "max": None if hi is None else lit(hi),
+               "fallback": lit(fallback_value(lo, hi))}
+              for j, (n, lo, hi) in enumerate(iface.inputs)]
+    source = "\n".join(body.lines)
+    return {
+        "name": m.name, "NAME": m.name.upper(), "real": real, "real_t": real_t,
+        "description": m.description, "iface": iface, "inputs": inputs,
+        "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "zero": lit(0.0), "one": lit(1.0),
+        "params": [{"name": p[0], "value": lit(p[1]), "role": p[2], "output": p[3], "order": p[4]}
+                   for p in iface.params],
+        "body": source, "uses_sign": "synth__sign(" in source,
+        "uses_solve": f"{m.name}_solve(" in source,
+        "fabs": "fabsf" if real == "float" else "fabs",
+        "max_block": max(len(b.inputs) for b in law.blocks),
+        "blocks": [{"outputs": [m.outputs[i].name for i in b.outputs],
+                    "inputs": [m.inputs[j].name for j in b.inputs],
+                    "conditions": [br.condition for br in b.branches]} for b in law.blocks],
+    }
+
+
+def _needed_symbols(law: ControlLaw) -> set:
+    exprs = []
+    for block in law.blocks:
+        for br in block.branches:
+            exprs += list(br.matrix) + list(br.rhs) + [e for _, e in br.definitions]
+            exprs += [a.g for a in br.sides.atoms]
+    needed = set().union(*(e.free_symbols for e in exprs))
+    for sym, expr in reversed(law.definitions):
+        if sym in needed:
+            needed |= expr.free_symbols
+    return needed
+
+
+def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, name: str) -> None:
+    m = law.model
+    k = len(block.inputs)
+    fabs = "fabsf" if real == "float" else "fabs"
+    outs = ", ".join(m.outputs[i].name for i in block.outputs)
+    ins = ", ".join(m.inputs[j].name for j in block.inputs)
+    body.line("")
+    body.line(f"/* block {b}: outputs {outs}; inputs {ins} */")
+    solved, singular = f"solved{b}", f"singular{b}"
+    body.line(f"int {solved} = 0;")
+    body.line(f"int {singular} = 0;")
+    rhs_names = [f"w{b}_{r}" for r in range(k)]
+    if block.rhs_shared:
+        body.assign(list(zip(rhs_names, block.branches[0].rhs)))
+    for n, br in enumerate(block.branches):
+        body.line(("{" if n == 0 else f"if (!{solved}) {{") + f"  /* branch {br.condition} */")
+        scope = body.sub()
+        scope.define(list(br.definitions))
+        if not block.rhs_shared:
+            scope.assign(list(zip(rhs_names, br.rhs)))
+        cand = [c_name(m.inputs[j].name) for j in block.inputs]
+        cond = " && ".join(f"{_c_side(scope, a.g, v)}" for a, v in zip(br.sides.atoms, br.sides.values)) or "1"
+        stores = " ".join(f"u[{j}] = {c};" for j, c in zip(block.inputs, cand))
+        real_t = body.real
+        if k == 1:
+            scope.assign([(f"a{b}", br.matrix[0, 0])])
+            scope.line(f"if ({fabs}(a{b}) > {name.upper()}_SINGULAR_TOL * {fabs}({rhs_names[0]})) {{")
+            scope.line(f"    const {real_t} {cand[0]} = {rhs_names[0]} / a{b};")
+        else:
+            entries = [(f"M{b}[{r * k + c}]", br.matrix[r, c]) for r in range(k) for c in range(k)]
+            for w in rhs_names:
+                scope.printer.names[sympy.Symbol(w, real=True)] = w
+            scope.line(f"{real_t} M{b}[{k * k}];")
+            scope.line(f"{real_t} v{b}[{k}];")
+            scope.assign(entries + [(f"v{b}[{r}]", sympy.Symbol(w, real=True))
+                                    for r, w in enumerate(rhs_names)], [False] * (len(entries) + k))
+            scope.line(f"if ({name}_solve({k}, M{b}, v{b}) == 0) {{")
+            for r, c in enumerate(cand):
+                scope.line(f"    const {real_t} {c} = v{b}[{r}];")
+        scope.line(f"    if ({cond}) {{ {stores} {solved} = 1; }}")
+        scope.line(f"}} else {{ {singular} = 1; }}")
+        body.extend(scope)
+        body.line("}")
+    fallback = " ".join(f"u[{j}] = {name.upper()}_FALLBACK_{m.inputs[j].name};" for j in block.inputs)
+    body.line(f"if (!{solved}) {{")
+    body.line(f"    {fallback}")
+    body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ({singular} ? {name.upper()}_STATUS_SINGULAR "
+              f": {name.upper()}_STATUS_NO_BRANCH);")
+    body.line("}")
+
+
+def _c_side(scope: Scope, g: sympy.Expr, side: bool) -> str:
+    return f"{scope.c(g)} {'>=' if side else '<'} {scope.printer.lit(0)}"
