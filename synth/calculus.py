@@ -12,8 +12,8 @@ Example:
     >>> from synth.expressions import symbol
     >>> x, v, D = symbol("x"), symbol("v"), symbol("D")
     >>> calc = Calculus([x, v], [v, -D], {D: sympy.sin(x)}, [])
-    >>> calc.time_derivative(D)
-    v*cos(x)
+    >>> calc.time_derivative(D), calc.definitions[symbol("dD__dx")]
+    (dD__dx*v, cos(x))
 """
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ Example:
     >>> import sympy
     >>> x = symbol("x")
     >>> parse_expression("2*x**2 + sqrt(x)", {"x": x})
-    2*x**2 + sqrt(x)
+    sqrt(x) + 2*x**2
 """
 from __future__ import annotations
 

@@ -1,0 +1,43 @@
+# The whole set-up is `make demo` or `make test`: both create .venv and install synth.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test bench tools clean regenerate
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+# Cross compiler for the Cortex-M4F checks and valgrind for the benchmarks,
+# from Debian's packages; skipped (with a note) where apt-get is not usable.
+tools:
+	@if ! command -v arm-none-eabi-gcc >/dev/null 2>&1 || ! command -v valgrind >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	      gcc-arm-none-eabi libnewlib-arm-none-eabi valgrind >/dev/null) \
+	      || echo "note: could not install gcc-arm-none-eabi/valgrind; those checks will be skipped"; \
+	  else echo "note: gcc-arm-none-eabi/valgrind missing and apt-get not usable; those checks will be skipped"; fi; \
+	fi
+
+demo: $(STAMP)
+	$(VENV)/bin/synth analyze examples/hydraulic_cylinder.yaml
+	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
+	$(VENV)/bin/synth simulate examples/hydraulic_cylinder.yaml --scenario all
+
+test: $(STAMP) tools
+	$(PY) -m pytest -q
+
+bench: $(STAMP) tools
+	$(PY) bench/run.py
+
+# Rebuild the committed reference output after a change to the generators.
+regenerate: $(STAMP)
+	rm -rf generated/hydraulic_cylinder/*.c generated/hydraulic_cylinder/*.h
+	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
+
+clean:
+	rm -rf $(VENV) build *.egg-info bench/out

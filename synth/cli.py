@@ -1,0 +1,117 @@
+"""Command line: `synth MODEL.yaml`, `synth analyze`, `synth simulate`.
+
+User errors print `FILE:LINE: key: what is wrong` and exit 1, without a
+traceback; anything unexpected is an internal error and exits 2 (set
+SYNTH_DEBUG=1 for the traceback).
+
+Example:
+    >>> main(["--version"])  # doctest: +SKIP
+    synth 0.1.0
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import traceback
+from pathlib import Path
+
+from . import __version__
+from .errors import SynthError
+
+COMMANDS = ("build", "analyze", "simulate")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        self.print_usage(sys.stderr)
+        self.exit(1, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="synth", description=(
+        "Derive a nonlinear disturbance-attenuation tracking controller from a model file and "
+        "generate firmware C, a CasADi function, a manifest and a report. "
+        "'synth MODEL.yaml' is short for 'synth build MODEL.yaml'."))
+    parser.add_argument("--version", action="version", version=f"synth {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    build = sub.add_parser("build", help="analyze, derive the law and write generated/<name>/")
+    build.add_argument("model", help="model file (YAML)")
+    build.add_argument("-o", "--output", help="output directory (default: generated/<name>)")
+    build.add_argument("--float32", action="store_true", help="generate float (single precision) C")
+    analyze = sub.add_parser("analyze", help="print relative degrees, branches, decoupling matrix")
+    analyze.add_argument("model", help="model file (YAML)")
+    analyze.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    sim = sub.add_parser("simulate", help="run a closed-loop scenario with the generated C")
+    sim.add_argument("model", help="model file (YAML)")
+    sim.add_argument("--scenario", required=True, help="scenario name from the model file, or 'all'")
+    sim.add_argument("-o", "--output", help="output directory (default: generated/<name>/sim)")
+    return parser
+
+
+def _build(args) -> int:
+    from .analysis import analyze
+    from .build import build_files, write_files
+    from .law import derive_law
+    from .loader import load_model
+    model = load_model(args.model)
+    law = derive_law(analyze(model))
+    files = build_files(law, "float" if args.float32 else "double")
+    out = Path(args.output) if args.output else Path("generated") / model.name
+    for path in write_files(files, out):
+        print(path)
+    for warning in law.analysis.warnings:
+        print(f"{model.source}: warning: {warning}", file=sys.stderr)
+    return 0
+
+
+def _analyze(args) -> int:
+    from .analysis import analyze
+    from .loader import load_model
+    from .summary import analysis_data, analysis_text
+    analysis = analyze(load_model(args.model))
+    if args.json:
+        print(json.dumps(analysis_data(analysis), indent=2))
+    else:
+        print(analysis_text(analysis), end="")
+    return 0
+
+
+def _simulate(args) -> int:
+    from .loader import load_model
+    from .simulate import run_scenarios
+    model = load_model(args.model)
+    out = Path(args.output) if args.output else Path("generated") / model.name / "sim"
+    for result in run_scenarios(model, args.scenario, out):
+        print(result.summary())
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `synth` console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
+        argv.insert(0, "build")
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 1
+    try:
+        return {"build": _build, "analyze": _analyze, "simulate": _simulate}[args.command](args)
+    except SynthError as exc:
+        print(str(exc), file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit 2
+        if os.environ.get("SYNTH_DEBUG"):
+            traceback.print_exc()
+        print(f"synth: internal error: {type(exc).__name__}: {exc} "
+              "(please report it; SYNTH_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return 2
+
+
+def entry() -> None:
+    sys.exit(main())

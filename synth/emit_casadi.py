@@ -1,0 +1,178 @@
+"""CasADi emitter: the law (and the plant) as `casadi.Function`s, built from SymPy.
+
+`control_function` builds `<name>_control(x, ref, dist, p) -> u` from the same
+symbolic law as the C (not from the C), with the same branch choice, fallback
+and saturation through `if_else`/`fmin`/`fmax`; `emit_casadi` serializes it to
+`<name>.casadi`.  `plant_function` gives the right-hand side
+`<name>_plant(x, u, dist, p) -> xdot` for users who simulate or optimize.
+
+Example:
+    >>> from synth import api
+    >>> law = api.derive_law(api.analyze(api.load_model("examples/hydraulic_cylinder.yaml")))  # doctest: +SKIP
+    >>> control_function(law).name()  # doctest: +SKIP
+    'hydraulic_cylinder_control'
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import casadi as ca
+import sympy
+
+from .emit_c import SINGULAR_TOL, Interface, fallback_value
+from .law import ControlLaw
+from .model import Model
+
+_FUNCS = {sympy.exp: ca.exp, sympy.log: ca.log, sympy.sin: ca.sin, sympy.cos: ca.cos,
+          sympy.tan: ca.tan, sympy.atan: ca.atan, sympy.sinh: ca.sinh, sympy.cosh: ca.cosh,
+          sympy.tanh: ca.tanh, sympy.Abs: ca.fabs, sympy.sign: ca.sign, sympy.asin: ca.asin,
+          sympy.acos: ca.acos}
+_RELATIONS = {sympy.Ge: lambda a, b: a >= b, sympy.Gt: lambda a, b: a > b,
+              sympy.Le: lambda a, b: a <= b, sympy.Lt: lambda a, b: a < b}
+
+
+class Translator:
+    """SymPy -> CasADi SX for the expression language of synth (memoized)."""
+
+    def __init__(self, env: Mapping[sympy.Symbol, ca.SX]):
+        self.env = dict(env)
+        self.memo: dict[sympy.Basic, ca.SX] = {}
+
+    def bind(self, definitions) -> None:
+        for sym, expr in definitions:
+            self.env[sym] = self(expr)
+
+    def __call__(self, expr: sympy.Basic):
+        if expr in self.memo:
+            return self.memo[expr]
+        out = self._convert(expr)
+        self.memo[expr] = out
+        return out
+
+    def _convert(self, e: sympy.Basic):
+        if e.is_Symbol:
+            return self.env[e]
+        if e.is_Number or e in (sympy.pi, sympy.E):
+            return ca.SX(float(e))
+        if e.is_Add:
+            return sum((self(a) for a in e.args[1:]), self(e.args[0]))
+        if e.is_Mul:
+            out = self(e.args[0])
+            for a in e.args[1:]:
+                out = out * self(a)
+            return out
+        if e.is_Pow:
+            base, exp = self(e.base), e.exp
+            if exp == sympy.S.Half:
+                return ca.sqrt(base)
+            if exp.is_Integer:
+                return base ** int(exp)
+            return base ** self(exp)
+        if isinstance(e, sympy.Piecewise):
+            *pieces, (last, _) = e.args
+            out = self(last)
+            for value, cond in reversed(pieces):
+                out = ca.if_else(self(cond), self(value), out)
+            return out
+        if isinstance(e, sympy.atan2):
+            return ca.atan2(self(e.args[0]), self(e.args[1]))
+        if type(e) in _RELATIONS:
+            return _RELATIONS[type(e)](self(e.lhs), self(e.rhs))
+        if isinstance(e, sympy.And):
+            return _fold(ca.logic_and, [self(a) for a in e.args])
+        if isinstance(e, sympy.Or):
+            return _fold(ca.logic_or, [self(a) for a in e.args])
+        if isinstance(e, sympy.Not):
+            return ca.logic_not(self(e.args[0]))
+        if e == sympy.true:
+            return ca.SX(1)
+        if e == sympy.false:
+            return ca.SX(0)
+        if e.func in _FUNCS:
+            return _FUNCS[e.func](self(e.args[0]))
+        raise NotImplementedError(f"no CasADi translation for {type(e).__name__}")
+
+
+def _fold(op, items):
+    out = items[0]
+    for item in items[1:]:
+        out = op(out, item)
+    return out
+
+
+def control_function(law: ControlLaw) -> ca.Function:
+    """`<name>_control(x, ref, dist, p) -> u`; p is every params field in manifest order."""
+    m = law.model
+    iface = Interface.of(law)
+    x = ca.SX.sym("x", len(m.states))
+    ref = ca.SX.sym("ref", len(law.references))
+    dist = ca.SX.sym("dist", len(law.disturbances))
+    p = ca.SX.sym("p", len(iface.params))
+    env = {s.sym: x[k] for k, s in enumerate(m.states)}
+    env.update({s.sym: ref[k] for k, s in enumerate(law.references)})
+    env.update({s.sym: dist[k] for k, s in enumerate(law.disturbances)})
+    env.update({sympy.Symbol(f[0], real=True): p[k] for k, f in enumerate(iface.params)})
+    shared = Translator(env)
+    shared.bind(law.definitions)
+    u = [ca.SX(fallback_value(lo, hi)) for _, lo, hi in iface.inputs]
+    tol = SINGULAR_TOL["double"]
+    for block in law.blocks:
+        chosen = [u[j] for j in block.inputs]
+        for br in reversed(block.branches):
+            local = Translator(shared.env)
+            local.memo = dict(shared.memo)
+            local.bind(br.definitions)
+            rhs = ca.vertcat(*[local(w) for w in br.rhs])
+            matrix = ca.SX(len(block.inputs), len(block.inputs))
+            for r in range(len(block.inputs)):
+                for c in range(len(block.inputs)):
+                    matrix[r, c] = local(br.matrix[r, c])
+            if len(block.inputs) == 1:
+                cand = [rhs[0] / matrix[0, 0]]
+                ok = ca.fabs(matrix[0, 0]) > tol * ca.fabs(rhs[0])
+            else:
+                sol = ca.solve(matrix, rhs)
+                cand = [sol[r] for r in range(len(block.inputs))]
+                ok = ca.SX(1)
+            side_env = dict(local.env)
+            side_env.update({m.inputs[j].sym: c for j, c in zip(block.inputs, cand)})
+            sides = Translator(side_env)
+            for atom, side in zip(br.sides.atoms, br.sides.values):
+                g = sides(atom.g)
+                ok = ca.logic_and(ok, g >= 0 if side else g < 0)
+            chosen = [ca.if_else(ok, c, prev) for c, prev in zip(cand, chosen)]
+        for j, value in zip(block.inputs, chosen):
+            u[j] = value
+    for j, (_, lo, hi) in enumerate(iface.inputs):
+        if lo is not None:
+            u[j] = ca.fmax(u[j], lo)
+        if hi is not None:
+            u[j] = ca.fmin(u[j], hi)
+    return ca.Function(f"{m.name}_control", [x, ref, dist, p], [ca.vertcat(*u)],
+                       ["x", "ref", "dist", "p"], ["u"])
+
+
+def plant_function(model: Model) -> ca.Function:
+    """`<name>_plant(x, u, dist, p) -> xdot` with the model parameters as p (model order).
+
+    Input-sign branches become `if_else` on u, so the function is the plant as
+    modelled on both sides of every switch.  `dist` holds the disturbances
+    themselves (no derivatives).
+    """
+    x = ca.SX.sym("x", len(model.states))
+    u = ca.SX.sym("u", len(model.inputs))
+    d = ca.SX.sym("dist", len(model.disturbances))
+    p = ca.SX.sym("p", len(model.parameters))
+    env = {s.sym: x[k] for k, s in enumerate(model.states)}
+    env.update({s.sym: u[k] for k, s in enumerate(model.inputs)})
+    env.update({s.sym: d[k] for k, s in enumerate(model.disturbances)})
+    env.update({s.sym: p[k] for k, s in enumerate(model.parameters)})
+    tr = Translator(env)
+    tr.bind([(dd.sym, dd.expr) for dd in model.definitions])
+    xdot = ca.vertcat(*[tr(f) for f in model.dynamics])
+    return ca.Function(f"{model.name}_plant", [x, u, d, p], [xdot], ["x", "u", "dist", "p"], ["xdot"])
+
+
+def emit_casadi(law: ControlLaw) -> dict[str, str]:
+    """`{"<name>.casadi": serialized control function}` (text; load with casadi.Function.load)."""
+    return {f"{law.model.name}.casadi": control_function(law).serialize()}

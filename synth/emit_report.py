@@ -1,0 +1,114 @@
+"""Report and manifest emitters: ControlLaw -> report.md (LaTeX per branch) and manifest.json.
+
+The manifest is the machine-readable contract of the generated C (array
+layouts, params struct order, status bits) plus the analysis; the report is
+for people: model, analysis, the law on every branch, gains and usage.
+
+Example:
+    >>> latex_name("F_d__1"), latex_name("y__ref3"), latex_name("dF_f__dx2")
+    ('\\\\dot{F_{d}}', 'y_{\\\\mathrm{rt}}^{(3)}', '\\\\frac{\\\\partial F_{f}}{\\\\partial x_{2}}')
+"""
+from __future__ import annotations
+
+import json
+import re
+
+import sympy
+
+from .emit_c import STATUS, Interface, fallback_value
+from .law import ControlLaw
+from .summary import analysis_data
+from .templating import render
+
+_DOTS = {1: r"\dot", 2: r"\ddot", 3: r"\dddot"}
+
+
+def latex_name(name: str) -> str:
+    """LaTeX for a symbol name, including synth's generated ones."""
+    if m := re.fullmatch(r"(.+)__ref(\d+)", name):
+        k = int(m[2])
+        base = latex_name(m[1]) + r"_{\mathrm{rt}}"
+        return base if k == 0 else f"{base}^{{({k})}}"
+    if m := re.fullmatch(r"d(.+)__d([^_]+(?:_[^_]+)*)", name):
+        return rf"\frac{{\partial {latex_name(m[1])}}}{{\partial {latex_name(m[2])}}}"
+    if m := re.fullmatch(r"(.+)__(\d+)", name):
+        k = int(m[2])
+        base = latex_name(m[1])
+        return f"{_DOTS[k]}{{{base}}}" if k in _DOTS else f"{base}^{{({k})}}"
+    if m := re.fullmatch(r"c(\d+)_(.+)", name):
+        return f"c_{{{m[1]},{latex_name(m[2])}}}"
+    return sympy.latex(sympy.Symbol(name))
+
+
+def _latex(expr: sympy.Basic) -> str:
+    names = {s: latex_name(str(s)) for s in expr.free_symbols}
+    return sympy.latex(expr, symbol_names=names)
+
+
+def _solution(block, br, model) -> list[tuple[str, str]]:
+    names = [latex_name(model.inputs[j].name) for j in block.inputs]
+    if len(names) == 1:
+        return [(names[0], r"\frac{w_{0}}{A}")]
+    return [(n, _latex(s)) for n, s in zip(names, br.solution)]
+
+
+def manifest_data(law: ControlLaw, real: str) -> dict:
+    """The manifest as data (see the C interface contract)."""
+    iface = Interface.of(law)
+    params = []
+    for name, value, role, output, order in iface.params:
+        item = {"name": name, "value": value, "role": role}
+        if role == "gain":
+            item.update({"output": output, "order": order})
+        params.append(item)
+    return {
+        "name": law.model.name,
+        "real": real,
+        "function": f"{law.model.name}_control",
+        "x": list(iface.states),
+        "u": [{"name": n, "min": lo, "max": hi, "fallback": fallback_value(lo, hi)}
+              for n, lo, hi in iface.inputs],
+        "ref": [{"signal": s, "order": k} for s, k in iface.ref],
+        "dist": [{"signal": s, "order": k} for s, k in iface.dist],
+        "params": params,
+        "status": {name: bit for name, bit, _ in STATUS},
+        "status_meaning": {name: text for name, _, text in STATUS},
+        "files": {"header": f"{law.model.name}.h", "source": f"{law.model.name}.c",
+                  "casadi": f"{law.model.name}.casadi", "report": "report.md"},
+        "analysis": analysis_data(law.analysis),
+    }
+
+
+def emit_manifest(law: ControlLaw, real: str = "double") -> dict[str, str]:
+    """`{"manifest.json": ...}`."""
+    return {"manifest.json": json.dumps(manifest_data(law, real), indent=2) + "\n"}
+
+
+def emit_report(law: ControlLaw, real: str = "double") -> dict[str, str]:
+    """`{"report.md": ...}`: analysis and law in LaTeX, parameters, gains, usage."""
+    m = law.model
+    a = law.analysis
+    outputs = []
+    for o in a.outputs:
+        outputs.append({"name": o.name, "derivatives": [_latex(e) for e in o.derivatives],
+                        "r": o.relative_degree, "rd": o.disturbance_relative_degree,
+                        "rho": o.difference_relative_degree})
+    blocks = []
+    for block in law.blocks:
+        blocks.append({
+            "outputs": [m.outputs[i].name for i in block.outputs],
+            "inputs": [latex_name(m.inputs[j].name) for j in block.inputs],
+            "rhs": [_latex(w) for w in block.branches[0].rhs] if block.rhs_shared else [],
+            "branches": [{
+                "condition": br.condition,
+                "definitions": [(latex_name(str(s)), _latex(e)) for s, e in br.definitions],
+                "matrix": _latex(br.matrix),
+                "rhs": [] if block.rhs_shared else [_latex(w) for w in br.rhs],
+                "solution": _solution(block, br, m),
+            } for br in block.branches]})
+    data = analysis_data(a)
+    return {"report.md": render(
+        "report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
+        definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
+        gains=law.gains, status=STATUS, manifest=manifest_data(law, real),
+        parameters=m.parameters)}

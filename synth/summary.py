@@ -1,0 +1,90 @@
+"""Analysis -> plain data (for `synth analyze --json` and the manifest) and readable text.
+
+Example:
+    >>> from synth import api
+    >>> data = analysis_data(api.analyze(api.load_model("examples/hydraulic_cylinder.yaml")))  # doctest: +SKIP
+    >>> data["relative_degree"], data["disturbance_relative_degree"]  # doctest: +SKIP
+    ([3], [2])
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import sympy
+
+from .analysis import Analysis
+from .templating import render
+
+
+def _text(expr: sympy.Basic) -> str:
+    return sympy.sstr(expr)
+
+
+def analysis_data(a: Analysis) -> dict[str, Any]:
+    """The analysis as JSON-ready data; key order is fixed so output is deterministic."""
+    m = a.model
+    rho = [o.difference_relative_degree for o in a.outputs]
+    blocks = []
+    for block in a.blocks:
+        blocks.append({
+            "outputs": [m.outputs[i].name for i in block.outputs],
+            "inputs": [m.inputs[j].name for j in block.inputs],
+            "branches": [{
+                "condition": br.condition,
+                "definitions": {str(sym): _text(e) for sym, e in br.definitions},
+                "matrix": [[_text(e) for e in br.matrix.row(r)] for r in range(br.matrix.rows)],
+                "determinant": _text(br.determinant),
+                "nonsingular": True,
+                "singular_where": br.singular_where,
+            } for br in block.branches],
+        })
+    branches = [br.condition for block in a.blocks for br in block.branches if br.condition != "always"]
+    data: dict[str, Any] = {
+        "name": m.name,
+        "states": [s.name for s in m.states],
+        "inputs": [u.name for u in m.inputs],
+        "outputs": [o.name for o in m.outputs],
+        "disturbances": [d.name for d in m.disturbances],
+        "relative_degree": list(a.relative_degrees),
+        "disturbance_relative_degree": [o.disturbance_relative_degree for o in a.outputs],
+        "disturbance_relative_degree_by_disturbance": {
+            d.name: [o.disturbance_relative_degrees[k] for o in a.outputs]
+            for k, d in enumerate(m.disturbances)},
+        "difference_relative_degree": rho,
+        "max_difference_relative_degree": a.max_difference_relative_degree,
+        "disturbance_decouplable": a.disturbance_decouplable,
+        "internal_dynamics_dim": a.internal_dynamics_dim,
+        "branches": branches,
+        "decoupling_matrix": {
+            "nonsingular": True,
+            "note": "generically nonsingular on every branch (checked symbolically and at random points); "
+                    "singular_where gives the factors of det A that can vanish",
+            "blocks": blocks,
+        },
+        "output_derivatives": {o.name: [_text(e) for e in o.derivatives] for o in a.outputs},
+        "definitions": {str(s): _text(e) for s, e in a.definitions},
+        "controller": None,
+        "warnings": list(a.warnings),
+    }
+    if a.gains is not None:
+        g = a.gains
+        data["controller"] = {
+            "coefficients": {o.name: list(c) for o, c in zip(a.outputs, g.coefficients)},
+            "poles": None if g.poles is None else {
+                o.name: [_pole(p) for p in ps] for o, ps in zip(a.outputs, g.poles)},
+            "sample_time": g.sample_time,
+            "discrete_eigenvalue_magnitudes": None if g.sampled_magnitudes is None else {
+                o.name: [round(x, 6) for x in mags] for o, mags in zip(a.outputs, g.sampled_magnitudes)},
+            "sampled_loop_stable": None if g.sampled_magnitudes is None else
+            all(max(mags) < 1.0 for mags in g.sampled_magnitudes),
+        }
+    return data
+
+
+def _pole(p: complex) -> str | float:
+    return p.real if p.imag == 0 else f"{p.real:g}{p.imag:+g}j"
+
+
+def analysis_text(a: Analysis) -> str:
+    """A readable summary for the terminal."""
+    return render("analysis.txt.j2", data=analysis_data(a), model=a.model)
