@@ -20,11 +20,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
+import numpy as np
 import sympy
 
 from . import gains as gains_mod
 from .branches import Sides, enumerate_sides, find_atoms, resolve
 from .calculus import Calculus
+from .casadi_bridge import Translator
 from .errors import AnalysisError, SynthError
 from .model import Model
 from .sampling import evaluate, is_identically_zero, random_points
@@ -220,26 +223,43 @@ class _Analyzer:
                 first_seen.setdefault(signal[0], k)
 
     def disturbances_beyond(self, top: sympy.Expr, r: int, n: int, first_seen: dict[str, int]) -> None:
-        """r_d > r: continue along the drift (inputs at 0) up to order n."""
-        zero = {u: sympy.S.Zero for u in self.inputs}
-        drift = {s: self.inline_late(f).xreplace(zero) for s, f in self.calc.dynamics.items()}
-        reach = self.structural_reach(drift)
-        if not any(d.name in reach for d in self.model.disturbances):
-            return
-        psi = self.inline_late(top).xreplace(zero)
-        for k in range(r, n + 1):
-            self.note_disturbances(psi, k, first_seen)
-            if len(first_seen) == len(self.model.disturbances) or k == n:
-                return
-            psi = self.calc.time_derivative(psi, drift)
+        """r_d > r: continue along the drift (inputs at 0) up to order n.
 
-    def structural_reach(self, flow) -> set[str]:
-        """Disturbances with a path to the output through the dependency graph (cheap pre-check)."""
-        dist = {d.sym: d.name for d in self.model.disturbances}
-        reach: set[str] = set()
-        for s, f in flow.items():
-            reach |= {dist[x] for x in self.calc.dependencies(f) if x in dist}
-        return reach
+        The law does not need these orders, only the report does, so the Lie
+        derivatives are taken in CasADi (fast for high orders) and a
+        dependence on d counts where it is structural and nonzero at a
+        random point.
+        """
+        zero = {u: sympy.S.Zero for u in self.inputs}
+        m = self.model
+        x = ca.SX.sym("x", len(m.states))
+        signals = {d.name: ca.SX.sym(d.name, n + 1) for d in m.disturbances}
+        env = {s: x[k] for k, s in enumerate(m.state_syms)}
+        env.update({p.sym: ca.SX(p.value) for p in m.parameters})
+        for d in m.disturbances:
+            env.update({self.calc.signal_symbol(d.name, k): signals[d.name][k] for k in range(n + 1)})
+        tr = Translator(env)
+        tr.bind(list(self.calc.definitions.items()))
+        flow = ca.vertcat(*[tr(self.inline_late(f).xreplace(zero)) for f in self.calc.dynamics.values()])
+        psi = tr(self.inline_late(top).xreplace(zero))
+        everything = ca.vertcat(x, *signals.values())
+        rng = np.random.default_rng(7)
+        points = []
+        for base in self.points[:3]:
+            pt = rng.uniform(-1, 1, everything.shape[0])
+            pt[:len(m.states)] = [base[s] for s in m.state_syms]
+            points.append(pt)
+        for k in range(r, n + 1):
+            for d in m.disturbances:
+                if d.name in first_seen or not ca.depends_on(psi, signals[d.name]):
+                    continue
+                grad = ca.Function("g", [everything], [ca.gradient(psi, signals[d.name])])
+                if any(np.any(np.abs(np.asarray(grad(pt))) > 0) for pt in points):
+                    first_seen[d.name] = k
+            if len(first_seen) == len(m.disturbances) or k == n:
+                return
+            psi = ca.jtimes(psi, x, flow) + sum(
+                (ca.jtimes(psi, sig[:n], sig[1:]) for sig in signals.values()), ca.SX(0))
 
     def blocks(self, tops) -> tuple[Block, ...]:
         m = self.model

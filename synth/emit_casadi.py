@@ -14,91 +14,13 @@ Example:
 """
 from __future__ import annotations
 
-from typing import Mapping
-
 import casadi as ca
 import sympy
 
+from .casadi_bridge import Translator
 from .emit_c import SINGULAR_TOL, Interface, fallback_value
 from .law import ControlLaw
 from .model import Model
-
-_FUNCS = {sympy.exp: ca.exp, sympy.log: ca.log, sympy.sin: ca.sin, sympy.cos: ca.cos,
-          sympy.tan: ca.tan, sympy.atan: ca.atan, sympy.sinh: ca.sinh, sympy.cosh: ca.cosh,
-          sympy.tanh: ca.tanh, sympy.Abs: ca.fabs, sympy.sign: ca.sign, sympy.asin: ca.asin,
-          sympy.acos: ca.acos}
-_RELATIONS = {sympy.Ge: lambda a, b: a >= b, sympy.Gt: lambda a, b: a > b,
-              sympy.Le: lambda a, b: a <= b, sympy.Lt: lambda a, b: a < b}
-
-
-class Translator:
-    """SymPy -> CasADi SX for the expression language of synth (memoized)."""
-
-    def __init__(self, env: Mapping[sympy.Symbol, ca.SX]):
-        self.env = dict(env)
-        self.memo: dict[sympy.Basic, ca.SX] = {}
-
-    def bind(self, definitions) -> None:
-        for sym, expr in definitions:
-            self.env[sym] = self(expr)
-
-    def __call__(self, expr: sympy.Basic):
-        if expr in self.memo:
-            return self.memo[expr]
-        out = self._convert(expr)
-        self.memo[expr] = out
-        return out
-
-    def _convert(self, e: sympy.Basic):
-        if e.is_Symbol:
-            return self.env[e]
-        if e.is_Number or e in (sympy.pi, sympy.E):
-            return ca.SX(float(e))
-        if e.is_Add:
-            return sum((self(a) for a in e.args[1:]), self(e.args[0]))
-        if e.is_Mul:
-            out = self(e.args[0])
-            for a in e.args[1:]:
-                out = out * self(a)
-            return out
-        if e.is_Pow:
-            base, exp = self(e.base), e.exp
-            if exp == sympy.S.Half:
-                return ca.sqrt(base)
-            if exp.is_Integer:
-                return base ** int(exp)
-            return base ** self(exp)
-        if isinstance(e, sympy.Piecewise):
-            *pieces, (last, _) = e.args
-            out = self(last)
-            for value, cond in reversed(pieces):
-                out = ca.if_else(self(cond), self(value), out)
-            return out
-        if isinstance(e, sympy.atan2):
-            return ca.atan2(self(e.args[0]), self(e.args[1]))
-        if type(e) in _RELATIONS:
-            return _RELATIONS[type(e)](self(e.lhs), self(e.rhs))
-        if isinstance(e, sympy.And):
-            return _fold(ca.logic_and, [self(a) for a in e.args])
-        if isinstance(e, sympy.Or):
-            return _fold(ca.logic_or, [self(a) for a in e.args])
-        if isinstance(e, sympy.Not):
-            return ca.logic_not(self(e.args[0]))
-        if e == sympy.true:
-            return ca.SX(1)
-        if e == sympy.false:
-            return ca.SX(0)
-        if e.func in _FUNCS:
-            return _FUNCS[e.func](self(e.args[0]))
-        raise NotImplementedError(f"no CasADi translation for {type(e).__name__}")
-
-
-def _fold(op, items):
-    out = items[0]
-    for item in items[1:]:
-        out = op(out, item)
-    return out
-
 
 def control_function(law: ControlLaw) -> ca.Function:
     """`<name>_control(x, ref, dist, p) -> u`; p is every params field in manifest order."""

@@ -1,0 +1,110 @@
+"""Shared test helpers: building laws, compiling generated C, calling it through ctypes."""
+from __future__ import annotations
+
+import ctypes
+import functools
+import importlib.util
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+import synth
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = ROOT / "tests" / "models"
+CYLINDER = ROOT / "examples" / "hydraulic_cylinder.yaml"
+STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wshadow", "-Wconversion",
+          "-Wcast-qual", "-Wstrict-prototypes", "-Wmissing-prototypes"]
+FLOAT_STRICT = ["-Wdouble-promotion", "-Wfloat-conversion"]
+ZOO = ["first_order", "pendulum", "mimo", "decouplable", "unreached", "valves2"]
+
+
+@functools.lru_cache(maxsize=None)
+def law_of(path: str):
+    return synth.derive_law(synth.analyze(synth.load_model(path)))
+
+
+def chain_module():
+    spec = importlib.util.spec_from_file_location("chain", ROOT / "bench" / "chain.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def have(tool: str) -> bool:
+    return shutil.which(tool) is not None
+
+
+def write_sources(law, real: str, directory: Path) -> tuple[Path, Path]:
+    files = synth.build_files(law, real)
+    name = law.model.name
+    synth.write_files({k: v for k, v in files.items() if k.endswith((".c", ".h"))}, directory)
+    return directory / f"{name}.c", directory / f"{name}.h"
+
+
+def compile_object(source: Path, real: str, compiler: str = "gcc", extra=()) -> subprocess.CompletedProcess:
+    flags = STRICT + (FLOAT_STRICT if real == "float" else []) + list(extra)
+    return subprocess.run([compiler, *flags, "-O2", "-c", str(source), "-o", str(source.with_suffix(".o"))],
+                          capture_output=True, text=True)
+
+
+class CController:
+    """The generated controller compiled as a shared library and called via ctypes."""
+
+    def __init__(self, law, real: str, directory: Path):
+        source, _ = write_sources(law, real, directory)
+        lib = directory / f"lib{law.model.name}_{real}.so"
+        subprocess.run(["gcc", "-std=c99", "-O2", "-shared", "-fPIC", str(source), "-o", str(lib), "-lm"],
+                       check=True, capture_output=True)
+        self.dll = ctypes.CDLL(str(lib))
+        self.ctype = ctypes.c_double if real == "double" else ctypes.c_float
+        self.np_type = np.float64 if real == "double" else np.float32
+        self.fn = getattr(self.dll, f"{law.model.name}_control")
+        ptr = ctypes.POINTER(self.ctype)
+        self.fn.argtypes = [ptr, ptr, ptr, ptr, ptr]
+        self.fn.restype = ctypes.c_int
+        iface = synth.emit_c.Interface.of(law)
+        self.default_params = np.array([p[1] for p in iface.params], dtype=self.np_type)
+        self.nu = len(law.model.inputs)
+
+    def _ptr(self, array):
+        return array.ctypes.data_as(ctypes.POINTER(self.ctype))
+
+    def __call__(self, x, ref, dist, params=None):
+        x, ref, dist = (np.atleast_2d(np.asarray(a, dtype=self.np_type)) for a in (x, ref, dist))
+        p = self.default_params if params is None else np.asarray(params, dtype=self.np_type)
+        p = np.ascontiguousarray(p)
+        u = np.zeros((x.shape[0], self.nu), dtype=self.np_type)
+        status = np.zeros(x.shape[0], dtype=int)
+        empty = np.zeros(1, dtype=self.np_type)
+        for k in range(x.shape[0]):
+            xk = np.ascontiguousarray(x[k])
+            rk = np.ascontiguousarray(ref[k]) if ref.shape[1] else empty
+            dk = np.ascontiguousarray(dist[k]) if dist.shape[1] else empty
+            uk = np.zeros(self.nu, dtype=self.np_type)
+            status[k] = self.fn(self._ptr(p), self._ptr(xk), self._ptr(rk), self._ptr(dk), self._ptr(uk))
+            u[k] = uk
+        return u.astype(float), status
+
+
+def random_inputs(law, n: int, seed: int = 0):
+    """Random states inside declared bounds (pressures within [pt, p0] for the cylinder)."""
+    rng = np.random.default_rng(seed)
+    m = law.model
+    cols = []
+    for s in m.states:
+        lo = s.min if s.min is not None else -1.0
+        hi = s.max if s.max is not None else lo + 2.0
+        if m.name == "hydraulic_cylinder":
+            lo, hi = {"x1": (0.0, 0.5), "x2": (-0.2, 0.2), "x3": (1.5e5, 79e5), "x4": (1.5e5, 79e5)}[s.name]
+        cols.append(rng.uniform(lo, hi, n))
+    x = np.stack(cols, axis=1)
+    ref = np.stack([rng.normal(0, 0.3 if sig.order == 0 else 0.5 * 10 ** sig.order, n) +
+                    (0.25 if sig.order == 0 else 0) for sig in law.references], axis=1) \
+        if law.references else np.zeros((n, 0))
+    scale = 1e4 if m.name == "hydraulic_cylinder" else 1.0
+    dist = np.stack([rng.normal(0, scale, n) for _ in law.disturbances], axis=1) \
+        if law.disturbances else np.zeros((n, 0))
+    return x, ref, dist
