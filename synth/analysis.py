@@ -169,6 +169,7 @@ class _Analyzer:
                                 **m.where("outputs"))
         self.check_affine()
         rows, tops = zip(*(self.output(i) for i in range(len(m.outputs))))
+        self.degrees = [r.relative_degree for r in rows]
         blocks = self.blocks(tops)
         gains = self.gains(rows)
         return Analysis(m, tuple(rows), blocks, tuple(self.calc.definitions.items()), gains,
@@ -295,7 +296,6 @@ class _Analyzer:
                     **m.where("outputs"))
             atoms = sorted({a for i in rows for a in row_atoms[i]}, key=lambda a: sympy.default_sort_key(a.g))
             branches = tuple(self.branch(rows, cols, tops, sides) for sides in enumerate_sides(atoms))
-            self.check_consistent_degree(rows, branches)
             blocks.append(Block(rows, cols, branches))
         return tuple(blocks)
 
@@ -320,6 +320,12 @@ class _Analyzer:
         if any(e.free_symbols & self.input_set for e in matrix):
             raise AnalysisError(f"not input-affine on the branch {sides.condition}",
                                 **self.model.where("dynamics"))
+        for k, i in enumerate(rows):
+            if all(e == 0 for e in matrix.row(k)):
+                name = self.model.outputs[i].name
+                raise AnalysisError(f"the relative degree of '{name}' differs across branches: no input "
+                                    f"appears in {name}^({self.degrees[i]}) on the branch {sides.condition}",
+                                    **self.model.where(f"outputs.{name}"))
         zero = {u: sympy.S.Zero for u in us}
         drift = tuple(t.xreplace(zero) for t in tops_b)
         det = matrix[0, 0] if len(rows) == 1 else matrix.det(method="berkowitz")
@@ -341,15 +347,6 @@ class _Analyzer:
         if not factors:
             return None
         return " or ".join(f"{sympy.sstr(f)} = 0" for f in factors)
-
-    def check_consistent_degree(self, rows, branches) -> None:
-        for k, i in enumerate(rows):
-            zero_in = [b.condition for b in branches if all(e == 0 for e in b.matrix.row(k))]
-            if zero_in:
-                name = self.model.outputs[i].name
-                raise AnalysisError(f"the relative degree of '{name}' differs across branches: "
-                                    f"no input appears in its derivative on {', '.join(zero_in)}",
-                                    **self.model.where(f"outputs.{name}"))
 
     def gains(self, rows) -> Gains | None:
         ctl = self.model.controller

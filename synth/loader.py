@@ -191,10 +191,13 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     raw_dynamics = _mapping(data["dynamics"], doc, "dynamics", True)
 
     names: dict[str, sympy.Basic] = {}
-    for item in states + inputs + disturbances + parameters:
-        if item.name in names:
-            raise ModelError(f"name '{item.name}' is declared twice", **doc.err(_find(doc, item.name)))
-        names[item.name] = symbol(item.name)
+    sections = (("states", states), ("inputs", inputs), ("disturbances", disturbances),
+                ("parameters", parameters))
+    for section, items in sections:
+        for item in items:
+            if item.name in names:
+                raise ModelError(f"name '{item.name}' is declared twice", **doc.err(f"{section}.{item.name}"))
+            names[item.name] = symbol(item.name)
     for dname in raw_defs:
         check_identifier(dname, doc.err(f"definitions.{dname}"))
         if dname in names:
@@ -234,11 +237,6 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     if scenarios:
         model = Model(**{**model.__dict__, "scenarios": scenarios})
     return model
-
-
-def _find(doc: _Doc, name: str) -> str:
-    hits = [k for k in doc.lines if k.count(".") == 1 and k.endswith("." + name)]
-    return hits[-1] if hits else name
 
 
 def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], file: str) -> Controller:

@@ -73,7 +73,8 @@ class CController:
         return array.ctypes.data_as(ctypes.POINTER(self.ctype))
 
     def __call__(self, x, ref, dist, params=None):
-        x, ref, dist = (np.atleast_2d(np.asarray(a, dtype=self.np_type)) for a in (x, ref, dist))
+        with np.errstate(over="ignore"):  # 1e300 becomes Inf in float32, on purpose
+            x, ref, dist = (np.atleast_2d(np.asarray(a, dtype=self.np_type)) for a in (x, ref, dist))
         p = self.default_params if params is None else np.asarray(params, dtype=self.np_type)
         p = np.ascontiguousarray(p)
         u = np.zeros((x.shape[0], self.nu), dtype=self.np_type)

@@ -1,0 +1,16 @@
+name: bad
+states:
+  x1: position
+  x2: velocity
+inputs:
+  u: {min: -1.0, max: 1.0}
+outputs:
+  y: x1
+parameters:
+  a: 2.0
+definitions:
+  b: c + 1
+  c: 2*b
+dynamics:
+  x1: x2
+  x2: b*u

@@ -1,0 +1,209 @@
+"""Generated C: strict compilation, firmware target, agreement with SymPy and CasADi, safety."""
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+
+import numpy as np
+import pytest
+
+import synth
+from synth.emit_c import STATUS
+
+from helpers import (CYLINDER, MODELS, ZOO, CController, compile_object, have, law_of,
+                     random_inputs, write_sources)
+
+BITS = {name: bit for name, bit, _ in STATUS}
+ALL = [str(CYLINDER)] + [str(MODELS / f"{z}.yaml") for z in ZOO]
+
+
+def unlimited(law):
+    """The same law with the input limits removed, to compare the raw law values."""
+    m = law.model
+    inputs = tuple(dataclasses.replace(u, min=None, max=None) for u in m.inputs)
+    return synth.derive_law(synth.analyze(dataclasses.replace(m, inputs=inputs)))
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.rsplit("/", 1)[-1])
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_compiles_clean_under_strict_flags(path, real, tmp_path):
+    source, _ = write_sources(law_of(path), real, tmp_path)
+    result = compile_object(source, real)
+    assert result.returncode == 0, result.stderr
+
+
+def test_no_pow_for_small_powers_and_definitions_are_locals():
+    code = synth.build_files(law_of(str(CYLINDER)))["hydraulic_cylinder.c"]
+    assert "pow(" not in code
+    for name in ("V_A", "V_B", "F_f", "dF_f__dx2", "a1", "a2"):
+        assert f" {name} = " in code or f" {name};" in code, name
+    assert code.count("exp(") == 2  # one per friction arm, never both
+
+
+@pytest.mark.skipif(not have("arm-none-eabi-gcc"), reason="gcc-arm-none-eabi not installed")
+def test_float32_cortex_m4f_calls_no_double_helpers(tmp_path):
+    source, _ = write_sources(law_of(str(CYLINDER)), "float", tmp_path)
+    result = compile_object(source, "float", "arm-none-eabi-gcc",
+                            ["-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-mthumb"])
+    assert result.returncode == 0, result.stderr
+    symbols = subprocess.run(["arm-none-eabi-nm", "-u", str(source.with_suffix(".o"))],
+                             capture_output=True, text=True, check=True).stdout.split()
+    undefined = [s for s in symbols if s != "U"]
+    assert not [s for s in undefined if s.startswith("__aeabi_d")], undefined
+    double_libm = {"exp", "sqrt", "log", "pow", "sin", "cos", "tan", "atan", "atan2", "fabs",
+                   "sinh", "cosh", "tanh"}
+    assert not double_libm & set(undefined), undefined
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.rsplit("/", 1)[-1])
+def test_c_matches_sympy_law_and_casadi(path, tmp_path):
+    law = unlimited(law_of(path))
+    c = CController(law, "double", tmp_path)
+    x, ref, dist = random_inputs(law, 2000, seed=1)
+    u_c, st_c = c(x, ref, dist)
+    u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+    ok = st_ref == 0
+    assert ok.mean() > 0.9
+    np.testing.assert_array_equal(st_c, st_ref)
+    np.testing.assert_allclose(u_c[ok], u_ref[ok], rtol=1e-9, atol=1e-300)
+    f = synth.control_function(law)
+    u_ca = np.array([np.asarray(f(x[k], ref[k], dist[k], c.default_params)).ravel() for k in range(200)])
+    np.testing.assert_allclose(u_c[:200][ok[:200]], u_ca[ok[:200]], rtol=1e-9)
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.rsplit("/", 1)[-1])
+def test_saturated_c_matches_reference_and_casadi(path, tmp_path):
+    law = law_of(path)
+    c = CController(law, "double", tmp_path)
+    x, ref, dist = random_inputs(law, 1000, seed=2)
+    u_c, st_c = c(x, ref, dist)
+    u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+    np.testing.assert_array_equal(st_c, st_ref)
+    np.testing.assert_allclose(u_c, u_ref, rtol=1e-9, atol=1e-12)
+    f = synth.control_function(law)
+    u_ca = np.array([np.asarray(f(x[k], ref[k], dist[k], c.default_params)).ravel() for k in range(300)])
+    np.testing.assert_allclose(u_c[:300], u_ca, rtol=1e-9, atol=1e-12)
+    for j, u in enumerate(law.model.inputs):
+        if u.min is not None:
+            assert (u_c[:, j] >= u.min).all()
+        if u.max is not None:
+            assert (u_c[:, j] <= u.max).all()
+    assert ((st_c & BITS["SATURATED"]) != 0).any() or all(u.min is None for u in law.model.inputs)
+
+
+def test_float32_agrees_with_double(tmp_path):
+    law = unlimited(law_of(str(CYLINDER)))
+    x, ref, dist = random_inputs(law, 2000, seed=3)
+    u_d, st_d = CController(law, "double", tmp_path)(x, ref, dist)
+    u_f, st_f = CController(law, "float", tmp_path)(x, ref, dist)
+    ok = (st_d == 0) & (st_f == 0)
+    assert ok.mean() > 0.9
+    # float32 carries ~7 digits; the law sums terms of very different size
+    err = np.abs(u_f[ok] - u_d[ok]) / np.maximum(np.abs(u_d[ok]), 1.0)
+    assert np.median(err) < 1e-4 and err.max() < 1e-1
+
+
+def eq19(x, ref, dist, p):
+    """The paper's eq. 19, written out independently: U = U_n / U_d, right valve branch, clipped."""
+    x1, x2, x3, x4 = x
+    y0, y1, y2, y3 = ref
+    Fd, dFd = dist
+    m, A, phi, E = p["m_ta"], p["A_A"], p["phi"], p["E_oil"]
+    VA = p["V_pipeA"] + x1 * A
+    VB = p["V_pipeB"] + (p["H"] - x1) * A / phi
+    s = 1.0 if x2 >= 0 else -1.0
+    Ff = p["f_vi"] * x2 + s * (p["F_c"] + p["F_s"] * np.exp(-abs(x2) / p["c_s"]))
+    dFf = p["f_vi"] - p["F_s"] / p["c_s"] * np.exp(-abs(x2) / p["c_s"])
+    c0, c1, c2 = p["c0_y"], p["c1_y"], p["c2_y"]
+    Un = (y3 * VA * VB * phi**2 * m**2 + E * A**2 * m * VB * phi**2 * x2 + E * A**2 * m * VA * x2
+          + dFd * VA * VB * phi**2 * m + dFf * VA * VB * phi * (phi * A * x3 - A * x4)
+          - dFf * VA * VB * phi**2 * (Ff + Fd)
+          + c2 * VA * VB * phi * m * (phi * m * y2 - phi * A * x3 + A * x4)
+          + c2 * VA * VB * phi**2 * m * (Ff + Fd)
+          + c1 * VA * VB * phi**2 * m**2 * (y1 - x2) + c0 * VA * VB * phi**2 * m**2 * (y0 - x1))
+    sg = lambda v: np.sign(v) * np.sqrt(abs(v))  # noqa: E731
+    p0, pt = p["p0"], p["pt"]
+    for a1, a2, keep in ((sg(p0 - x3), sg(x4 - pt), lambda u: u >= 0),
+                         (sg(x3 - pt), sg(p0 - x4), lambda u: u < 0)):
+        Ud = E * A * m * phi * p["B_v"] * p["K_v"] * (VB * phi * a1 + VA * a2)
+        if keep(Un / Ud):
+            return float(np.clip(Un / Ud, -1.0, 1.0))
+    return None
+
+
+def test_cylinder_c_matches_paper_eq19(tmp_path):
+    law = law_of(str(CYLINDER))
+    c = CController(law, "double", tmp_path)
+    names = [p[0] for p in synth.emit_c.Interface.of(law).params]
+    params = dict(zip(names, c.default_params))
+    x, ref, dist = random_inputs(law, 3000, seed=4)
+    rng = np.random.default_rng(4)
+    # Near force balance and near the reference, so that most points are unsaturated.
+    friction = np.sign(x[:, 1]) * 500.0 + 2000.0 * x[:, 1]
+    dist[:, 0] = (x[:, 2] - x[:, 3] / params["phi"]) * params["A_A"] - friction + rng.normal(0, 50, len(x))
+    ref = np.stack([x[:, 0] + rng.normal(0, 1e-3, len(x)), x[:, 1] + rng.normal(0, 1e-2, len(x)),
+                    rng.normal(0, 1.0, len(x)), rng.normal(0, 100.0, len(x))], axis=1)
+    u_c, status = c(x, ref, dist)
+    checked = 0
+    for k in range(len(x)):
+        expected = eq19(x[k], ref[k], dist[k], params)
+        if expected is None:
+            assert status[k] & BITS["FALLBACK"]
+            continue
+        checked += 1
+        assert u_c[k, 0] == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    assert checked > 2900
+    assert ((status & BITS["SATURATED"]) == 0).sum() > 300
+
+
+BAD = [
+    ("nan state", lambda x, r, d: x.__setitem__(2, np.nan), "INPUT_NONFINITE"),
+    ("inf reference", lambda x, r, d: r.__setitem__(3, np.inf), "INPUT_NONFINITE"),
+    ("-inf disturbance", lambda x, r, d: d.__setitem__(1, -np.inf), "INPUT_NONFINITE"),
+    ("nan velocity", lambda x, r, d: x.__setitem__(1, np.nan), "INPUT_NONFINITE"),
+]
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_bad_numbers_give_safe_output_and_status(real, tmp_path):
+    law = law_of(str(CYLINDER))
+    c = CController(law, real, tmp_path)
+    base_x = np.array([0.25, 0.0, 40e5, 40e5])
+    base_r = np.array([0.25, 0.0, 0.0, 0.0])
+    base_d = np.array([0.0, 0.0])
+    for label, spoil, bit in BAD:
+        x, r, d = base_x.copy(), base_r.copy(), base_d.copy()
+        spoil(x, r, d)
+        u, st = c(x, r, d)
+        assert np.isfinite(u).all() and abs(u[0, 0]) <= 1.0, label
+        assert st[0] & BITS[bit] and st[0] & BITS["FALLBACK"], label
+        assert u[0, 0] == 0.0, label
+    cases = {
+        "pressures at p0 and pt": ([0.25, 0.0, 80e5, 1e5], [0.25, 0, 0, 0], [0, 0]),
+        "pressures beyond p0 and pt": ([0.25, 0.0, 90e5, 0.5e5], [0.26, 0, 0, 0], [0, 0]),
+        "both pressures at pt": ([0.25, 0.0, 1e5, 1e5], [0.3, 0, 0, 0], [0, 0]),
+        "zero velocity": ([0.25, 0.0, 40e5, 40e5], [0.25, 0, 0, 0], [0, 0]),
+        "huge reference": ([0.25, 0.0, 40e5, 40e5], [1e30, 1e30, 1e30, 1e30], [1e20, 1e20]),
+        "volume zero": ([-0.2 / 3.1172, 0.1, 40e5, 40e5], [0.25, 0, 0, 0], [0, 0]),
+        "max floats": ([1e38, -1e38, 1e38, -1e38], [1e38, 1e38, -1e38, 1e38], [1e38, -1e38]),
+    }
+    for label, (x, r, d) in cases.items():
+        u, st = c(np.array(x), np.array(r), np.array(d))
+        assert np.isfinite(u).all() and -1.0 <= u[0, 0] <= 1.0, (label, u, st)
+        if not np.isfinite(u).all() or st[0] & BITS["FALLBACK"]:
+            assert st[0] & (BITS["SINGULAR"] | BITS["NO_BRANCH"] | BITS["DOMAIN"]), label
+    rng = np.random.default_rng(5)
+    specials = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e300, -1e300, 1e-300, 80e5, 1e5])
+    for _ in range(500):
+        x = rng.choice(specials, 4) if rng.random() < 0.5 else rng.normal(0, 1e6, 4)
+        r = rng.choice(specials, 4) if rng.random() < 0.5 else rng.normal(0, 1e3, 4)
+        d = rng.choice(specials, 2)
+        u, st = c(x, r, d)
+        assert np.isfinite(u).all() and -1.0 <= u[0, 0] <= 1.0
+        if not (np.isfinite(x).all() and np.isfinite(r).all() and np.isfinite(d).all()):
+            assert st[0] == BITS["INPUT_NONFINITE"] | BITS["FALLBACK"]
+
+
+def test_mimo_uses_linear_solve_and_tracks(tmp_path):
+    code = synth.build_files(law_of(str(MODELS / "mimo.yaml")))["mimo.c"]
+    assert "mimo_solve(2, M0, v0)" in code

@@ -1,0 +1,97 @@
+"""Every bad input exits 1 with one located message and no traceback, for analyze and build."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from synth.cli import main
+
+BAD = Path("tests/models/bad")
+#: file -> (key, line or None, message fragment)
+CASES = {
+    "yaml_syntax": (None, 13, "YAML syntax error"),
+    "missing_dynamics": ("dynamics", 1, "missing section 'dynamics'"),
+    "unknown_section": ("extras", 14, "unknown key 'extras'"),
+    "unknown_key": ("states.x1.units", 3, "unknown key 'units'"),
+    "state_without_dynamics": ("states.x2", 4, "state 'x2' has no dynamics entry"),
+    "dynamics_without_state": ("dynamics.x3", 14, "dynamics entry 'x3' is not a declared state"),
+    "unknown_symbol": ("dynamics.x2", 13, "unknown symbol 'aa' (did you mean 'a'?)"),
+    "import": ("dynamics.x2", 13, "only plain function names may be called"),
+    "attribute": ("dynamics.x2", 13, "attribute access"),
+    "subscript": ("dynamics.x2", 13, "subscript"),
+    "lambda": ("dynamics.x2", 13, "lambda"),
+    "function_not_allowed": ("dynamics.x2", 13, "function 'open' is not allowed"),
+    "xor_power": ("dynamics.x2", 13, "use ** for powers"),
+    "cyclic": ("definitions.b", 12, "cyclic definitions: b -> c -> b"),
+    "parameter_nan": ("parameters.a", 9, "not a finite number"),
+    "parameter_text": ("parameters.a", 9, "is not a number"),
+    "bad_name": ("states.x-1", 3, "not a valid name"),
+    "name_clash": ("parameters.x1", 9, "declared twice"),
+    "not_square": ("outputs", 8, "not square: 1 output(s) but 2 input(s)"),
+    "not_affine": ("dynamics.x2", 13, "not input-affine"),
+    "relative_degree_undefined": ("outputs.y", 9, "relative degree undefined: no input reaches output 'y'"),
+    "relative_degree_per_branch": ("outputs.y", 8, "differs across branches"),
+    "singular": ("outputs", 8, "singular identically"),
+    "poles_count": ("controller.poles.y", 15, "give 2 poles, not 3"),
+    "poles_not_conjugate": ("controller.poles.y", 15, "needs its conjugate"),
+    "poles_unstable": ("controller.poles.y", 15, "pole 0.5 is not stable"),
+    "controller_unknown_key": ("controller.gain", 16, "unknown key 'gain'"),
+}
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("command", ["analyze", "build"])
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_model_is_reported_located(case, command, capsys, tmp_path, monkeypatch):
+    key, line, fragment = CASES[case]
+    path = BAD / f"{case}.yaml"
+    argv = ["analyze", str(path)] if command == "analyze" else [str(path), "-o", str(tmp_path / "out")]
+    monkeypatch.chdir(Path.cwd())
+    code, out, err = run(capsys, *argv)
+    assert code == 1, err
+    assert "Traceback" not in err and out == ""
+    assert err.count("\n") == 1, err
+    where = f"{path}:{line}:" if line else f"{path}:"
+    assert err.startswith(where), err
+    if key:
+        assert err.startswith(f"{where} {key}: "), err
+    assert fragment in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_nothing_in_an_expression_runs(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, _ = run(capsys, "analyze", str(Path(__file__).parent / "models/bad/import.yaml"))
+    assert code == 1
+    assert not (tmp_path / "synth_pwned").exists()
+
+
+def test_missing_file_and_usage_errors(capsys):
+    code, _, err = run(capsys, "analyze", "no/such/model.yaml")
+    assert code == 1 and err.startswith("no/such/model.yaml: cannot read model file")
+    code, _, err = run(capsys, "simulate", "examples/hydraulic_cylinder.yaml")
+    assert code == 1 and "--scenario" in err
+
+
+def test_build_without_controller_section(capsys, tmp_path):
+    src = Path("tests/models/unreached.yaml").read_text()
+    model = tmp_path / "noctl.yaml"
+    model.write_text(src.split("controller:")[0])
+    code, _, err = run(capsys, str(model), "-o", str(tmp_path / "o"))
+    assert code == 1 and re.match(rf"{re.escape(str(model))}:1: controller: .*no 'controller' section", err)
+    code, out, _ = run(capsys, "analyze", str(model))
+    assert code == 0 and "relative degree r             = 2" in out
+
+
+def test_internal_error_exits_2(capsys, monkeypatch):
+    import synth.analysis
+    monkeypatch.setattr(synth.analysis, "analyze", lambda m: 1 / 0)
+    code, _, err = run(capsys, "analyze", "examples/hydraulic_cylinder.yaml")
+    assert code == 2 and "internal error" in err and "Traceback" not in err
