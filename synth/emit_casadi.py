@@ -14,6 +14,9 @@ Example:
 """
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import casadi as ca
 import sympy
 
@@ -96,5 +99,13 @@ def plant_function(model: Model) -> ca.Function:
 
 
 def emit_casadi(law: ControlLaw) -> dict[str, str]:
-    """`{"<name>.casadi": serialized control function}` (text; load with casadi.Function.load)."""
-    return {f"{law.model.name}.casadi": control_function(law).serialize()}
+    """`{"<name>.casadi": ...}`: the control function in CasADi's file format (text).
+
+    CasADi writes that format only to a file, so it goes through a private
+    temporary directory; load the result with `casadi.Function.load(path)`.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "f.casadi"
+        control_function(law).save(str(path))
+        text = path.read_text(encoding="ascii")
+    return {f"{law.model.name}.casadi": text}

@@ -66,6 +66,8 @@ _BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
            ast.Pow: lambda a, b: a ** b,
            ast.BitAnd: lambda a, b: sympy.And(a, b), ast.BitOr: lambda a, b: sympy.Or(a, b)}
+_CONDITIONS = (sympy.core.relational.Relational, sympy.And, sympy.Or, sympy.Not,
+               sympy.logic.boolalg.BooleanAtom)
 _COMPARE = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
 
 
@@ -170,7 +172,7 @@ class _Converter:
             if not isinstance(arg, ast.Tuple) or len(arg.elts) != 2:
                 raise ExpressionError("Piecewise takes (expression, condition) pairs")
             value, cond = (self.convert(e) for e in arg.elts)
-            if not isinstance(cond, (sympy.logic.boolalg.Boolean, sympy.core.relational.Relational)):
+            if not isinstance(cond, _CONDITIONS):
                 raise ExpressionError("Piecewise condition must be a comparison or True")
             pieces.append((value, cond))
         if not pieces:

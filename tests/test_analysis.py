@@ -1,0 +1,112 @@
+"""Analysis: the reference plant's facts and the model zoo."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+import sympy
+
+import synth
+from synth.expressions import symbol
+from synth.summary import analysis_data
+
+from helpers import CYLINDER, MODELS, chain_module
+
+
+def data_of(path):
+    return analysis_data(synth.analyze(synth.load_model(path)))
+
+
+def test_cylinder_reference_results():
+    d = data_of(CYLINDER)
+    assert d["relative_degree"] == [3]
+    assert d["disturbance_relative_degree"] == [2]
+    assert d["difference_relative_degree"] == [1]
+    assert d["max_difference_relative_degree"] == 1
+    assert d["disturbance_decouplable"] is False
+    assert d["internal_dynamics_dim"] == 1
+    assert d["branches"] == ["U >= 0", "U < 0"]
+    assert d["decoupling_matrix"]["nonsingular"] is True
+    branch = d["decoupling_matrix"]["blocks"][0]["branches"][0]
+    assert branch["singular_where"] == "V_A*a2 + V_B*a1*phi = 0"
+    c = d["controller"]
+    assert c["coefficients"]["y"] == pytest.approx([1.5e6, 35000.0, 400.0])
+    assert [round(m, 2) for m in c["discrete_eigenvalue_magnitudes"]["y"]] == [0.82, 0.82, 0.50]
+    assert c["sampled_loop_stable"] is True
+    json.dumps(d)
+
+
+def test_friction_derivative_is_taken_almost_everywhere():
+    a = synth.analyze(synth.load_model(CYLINDER))
+    defs = dict(a.definitions)
+    dff = defs[symbol("dF_f__dx2")]
+    x2, f_vi, F_s, c_s = (symbol(n) for n in ("x2", "f_vi", "F_s", "c_s"))
+    paper = f_vi - F_s / c_s * sympy.exp(-abs(x2) / c_s)
+    for value in (0.003, 0.5, -0.003, -0.5):
+        got = dff.subs(x2, value)
+        want = paper.subs(x2, value)
+        assert sympy.simplify(got - want) == 0
+    everything = [e for _, e in a.definitions] + list(a.outputs[0].derivatives)
+    everything += [e for b in a.blocks for br in b.branches for e in list(br.matrix) + list(br.drift)]
+    assert not any(e.has(sympy.DiracDelta, sympy.Heaviside, sympy.Derivative) for e in everything)
+
+
+@pytest.mark.parametrize("name, r, rd, rho_max, decouplable, internal, blocks", [
+    ("first_order", [1], [1], 0, True, 0, [["u"]]),
+    ("pendulum", [2], [2], 0, True, 0, [["tau"]]),
+    ("mimo", [2, 2], [2, 3], 0, True, 0, [["u1", "u2"]]),
+    ("decouplable", [2], [3], 0, True, 1, [["u"]]),
+    ("unreached", [2], [None], 0, True, 1, [["u"]]),
+    ("valves2", [1, 1], [1, 2], 0, True, 0, [["v1"], ["v2"]]),
+])
+def test_zoo(name, r, rd, rho_max, decouplable, internal, blocks):
+    d = data_of(MODELS / f"{name}.yaml")
+    assert d["relative_degree"] == r
+    assert d["disturbance_relative_degree"] == rd
+    assert d["difference_relative_degree"] == [None if b is None else a - b for a, b in zip(r, rd)]
+    assert d["max_difference_relative_degree"] == rho_max
+    assert d["disturbance_decouplable"] is decouplable
+    assert d["internal_dynamics_dim"] == internal
+    assert [b["inputs"] for b in d["decoupling_matrix"]["blocks"]] == blocks
+
+
+def test_mimo_decoupling_matrix_is_coupled():
+    d = data_of(MODELS / "mimo.yaml")
+    matrix = d["decoupling_matrix"]["blocks"][0]["branches"][0]["matrix"]
+    assert matrix == [["1", "k*s"], ["c*cos(x1)", "1"]]
+
+
+def test_valve_branches_stay_per_block():
+    d = data_of(MODELS / "valves2.yaml")
+    assert d["branches"] == ["v1 >= 0", "v1 < 0", "v2 >= 0", "v2 < 0"]
+
+
+def test_chain_blocks_grow_linearly():
+    chain = chain_module()
+    for n in (1, 3):
+        a = synth.analyze(synth.load_model_text(chain.chain_yaml(n), f"chain{n}.yaml"))
+        assert len(a.blocks) == n and all(len(b.branches) == 2 for b in a.blocks)
+        assert a.relative_degrees == (3,) * n
+        assert [o.disturbance_relative_degree for o in a.outputs] == [2 * (n - i) + 2 for i in range(1, n + 1)]
+
+
+def test_sampled_loop_warning():
+    text = (MODELS / "pendulum.yaml").read_text().replace("sample_time: 0.001", "sample_time: 0.5")
+    a = synth.analyze(synth.load_model_text(text, "p.yaml"))
+    assert a.warnings and "not stable" in a.warnings[0]
+    assert max(a.gains.sampled_magnitudes[0]) > 1
+
+
+def test_model_built_in_python_matches_yaml():
+    x, v, u, d = (symbol(n) for n in ("x", "v", "u", "d"))
+    k = symbol("k")
+    model = synth.Model.build("cart", states={"x": v, "v": -k * v + u + d}, inputs=["u"],
+                              disturbances=["d"], outputs={"y": x}, parameters={"k": 0.5},
+                              controller={"poles": {"y": [-2, -3]}})
+    a = synth.analyze(model)
+    assert a.relative_degrees == (2,) and a.outputs[0].disturbance_relative_degree == 2
+    law = synth.derive_law(a)
+    assert law.gains[0].value == pytest.approx(6.0) and law.gains[1].value == pytest.approx(5.0)
+    assert math.isclose(float(law.blocks[0].branches[0].solution[0].subs(
+        {s.sym: 0 for s in law.references + law.disturbances} | {x: 0, v: 0})), 0.0)

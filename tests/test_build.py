@@ -1,0 +1,100 @@
+"""Build and CLI: golden files, determinism, the JSON contract, help and version."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from pathlib import Path
+
+import synth
+from synth.cli import main
+
+from helpers import CYLINDER
+
+GOLDEN = Path("generated/hydraulic_cylinder")
+
+
+def test_committed_reference_output_is_what_a_build_makes_now(tmp_path):
+    assert main([str(CYLINDER), "-o", str(tmp_path)]) == 0
+    made = sorted(p.name for p in tmp_path.iterdir())
+    committed = sorted(p.name for p in GOLDEN.iterdir() if p.is_file())
+    assert made == committed, "run `make regenerate` and commit generated/"
+    for name in made:
+        assert (tmp_path / name).read_bytes() == (GOLDEN / name).read_bytes(), \
+            f"generated/hydraulic_cylinder/{name} is stale: run `make regenerate` and commit it"
+
+
+def test_two_builds_are_byte_identical_and_float32_differs(tmp_path):
+    a = synth.build_files(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))))
+    b = synth.build_files(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))))
+    assert a == b
+    f = synth.build_files(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))), "float")
+    assert "typedef float hydraulic_cylinder_real_t;" in f["hydraulic_cylinder.h"]
+    assert json.loads(f["manifest.json"])["real"] == "float"
+
+
+def test_analyze_json_is_exactly_one_object(capsys):
+    assert main(["analyze", str(CYLINDER), "--json"]) == 0
+    out = capsys.readouterr().out
+    data = json.loads(out)
+    for key in ("relative_degree", "disturbance_relative_degree", "difference_relative_degree",
+                "max_difference_relative_degree", "disturbance_decouplable", "internal_dynamics_dim",
+                "branches", "decoupling_matrix"):
+        assert key in data
+
+
+def test_manifest_contract():
+    files = synth.build_files(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))))
+    m = json.loads(files["manifest.json"])
+    assert m["name"] == "hydraulic_cylinder" and m["real"] == "double"
+    assert m["x"] == ["x1", "x2", "x3", "x4"]
+    assert m["u"] == [{"name": "U", "min": -1.0, "max": 1.0, "fallback": 0.0}]
+    assert m["ref"] == [{"signal": "y", "order": k} for k in range(4)]
+    assert m["dist"] == [{"signal": "F_d", "order": 0}, {"signal": "F_d", "order": 1}]
+    names = [p["name"] for p in m["params"]]
+    assert names[:3] == ["m_ta", "A_A", "phi"] and names[-3:] == ["c0_y", "c1_y", "c2_y"]
+    assert m["params"][-1] == {"name": "c2_y", "value": 400.0, "role": "gain", "output": "y", "order": 2}
+    assert m["status"]["SATURATED"] == 1 and m["status"]["INPUT_NONFINITE"] == 2
+    assert m["analysis"] == json.loads(json.dumps(synth.analysis_data(synth.analyze(synth.load_model(CYLINDER)))))
+    header = files["hydraulic_cylinder.h"]
+    struct = header.split("typedef struct {")[1].split("}")[0]
+    assert [line.split()[1].rstrip(";") for line in struct.strip().splitlines()] == names
+
+
+def test_casadi_file_loads(tmp_path):
+    import casadi
+    files = synth.build_files(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))))
+    path = tmp_path / "f.casadi"
+    path.write_text(files["hydraulic_cylinder.casadi"])
+    f = casadi.Function.load(str(path))
+    assert f.name() == "hydraulic_cylinder_control"
+    assert f.name_in() == ["x", "ref", "dist", "p"] and f.name_out() == ["u"]
+
+
+def test_plant_function_matches_model():
+    import casadi
+    model = synth.load_model(CYLINDER)
+    f = synth.plant_function(model)
+    p = [q.value for q in model.parameters]
+    xdot = casadi.DM(f([0.25, 0.0, 40e5, 30e5], [0.5], [100.0], p)).full().ravel()
+    assert xdot[0] == 0.0 and xdot[1] == pytest.approx(((40e5 - 30e5 / 1.6754) * 3.1172e-3 - 500 - 100) / 100)
+    assert xdot[2] > 0 and xdot[3] < 0  # U > 0 fills A, empties B
+    xdot_neg = casadi.DM(f([0.25, 0.0, 40e5, 30e5], [-0.5], [0.0], p)).full().ravel()
+    assert xdot_neg[2] < 0 and xdot_neg[3] > 0
+
+
+def test_help_and_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"synth {synth.__version__}"
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "analyze" in out and "simulate" in out
+    assert main(["analyze", "--help"]) == 0
+    assert main([]) == 1
+
+
+def test_text_summary(capsys):
+    assert main(["analyze", str(CYLINDER)]) == 0
+    out = capsys.readouterr().out
+    assert "relative degree r             = 3" in out and "rho~ = 1" in out
+    assert "0.818, 0.818, 0.502" in out
