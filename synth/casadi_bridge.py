@@ -75,9 +75,9 @@ class Translator:
         if type(e) in _RELATIONS:
             return _RELATIONS[type(e)](self(e.lhs), self(e.rhs))
         if isinstance(e, sympy.And):
-            return _fold(ca.logic_and, [self(a) for a in e.args])
+            return fold(ca.logic_and, [self(a) for a in e.args])
         if isinstance(e, sympy.Or):
-            return _fold(ca.logic_or, [self(a) for a in e.args])
+            return fold(ca.logic_or, [self(a) for a in e.args])
         if isinstance(e, sympy.Not):
             return ca.logic_not(self(e.args[0]))
         if e == sympy.true:
@@ -89,7 +89,7 @@ class Translator:
         raise NotImplementedError(f"no CasADi translation for {type(e).__name__}")
 
 
-def _fold(op, items):
+def fold(op, items):
     out = items[0]
     for item in items[1:]:
         out = op(out, item)

@@ -60,6 +60,11 @@ def real_literal(value: float, real: str) -> str:
     return text + ("f" if real == "float" else "")
 
 
+class CopySign(sympy.Function):
+    """|x| with the sign of y, as C's copysign; only ever built by the printer."""
+    nargs = 2
+
+
 class CPrinter(C99CodePrinter):
     """C99 printer with synth's conventions; `names` maps every SymPy symbol to C text."""
 
@@ -71,6 +76,9 @@ class CPrinter(C99CodePrinter):
 
     def lit(self, value: float) -> str:
         return real_literal(value, self.real)
+
+    def _print_CopySign(self, expr):
+        return f"copysign{self.suffix}({self._print(expr.args[0])}, {self._print(expr.args[1])})"
 
     def _print_Symbol(self, expr):
         try:
@@ -115,8 +123,20 @@ class CPrinter(C99CodePrinter):
             return f"({self._print(base ** whole)}*sqrt{self.suffix}({self._print(base)}))"
         return f"pow{self.suffix}({self._print(base)}, {self._print(exp)})"
 
+    def _signed_power(self, factors: list) -> list:
+        """sign(a)*|a|**k (k > 0) is copysign(|a|**k, a): equal everywhere, and branch-free."""
+        for s in [f for f in factors if isinstance(f, sympy.sign)]:
+            arg = s.args[0]
+            for f in factors:
+                if (f.is_Pow and isinstance(f.base, sympy.Abs) and f.exp.is_positive
+                        and f.base.args[0] in (arg, -arg)):
+                    rest = [g for g in factors if g is not s and g is not f]
+                    return rest + [CopySign(f, arg)]
+        return factors
+
     def _print_Mul(self, expr):
         coeff, factors = expr.as_coeff_mul()
+        factors = self._signed_power(list(factors))
         sign = ""
         if coeff < 0:
             sign, coeff = "-", -coeff

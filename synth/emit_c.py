@@ -31,7 +31,10 @@ STATUS = (
     ("NO_BRANCH", 16, "no input-sign branch agreed with its own condition"),
     ("DOMAIN", 32, "the law evaluated to NaN or Inf (sqrt/log domain, division by zero)"),
 )
+#: pivot threshold of the linear solve, relative to the row's size
 SINGULAR_TOL = {"double": 1e-12, "float": 1e-6}
+#: a branch's solution with |u| at or above this (or NaN) counts as singular
+SINGULAR_LIMIT = {"double": 1e12, "float": 1e6}
 
 
 @dataclass(frozen=True)
@@ -113,12 +116,17 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                "fallback": lit(fallback_value(lo, hi))}
               for j, (n, lo, hi) in enumerate(iface.inputs)]
     source = "\n".join(body.lines)
+    arguments = [(a, k) for a, n in (("x", len(m.states)), ("ref", len(law.references)),
+                                     ("dist", len(law.disturbances))) for k in range(n)]
     return {
         "name": m.name, "NAME": m.name.upper(), "real": real, "real_t": real_t,
         "description": m.description, "iface": iface, "inputs": inputs,
-        "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "zero": lit(0.0), "one": lit(1.0),
+        "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]), "zero": lit(0.0), "one": lit(1.0),
         "params": [{"name": p[0], "value": lit(p[1]), "role": p[2], "output": p[3], "order": p[4]}
                    for p in iface.params],
+        "input_sum": " + ".join(f"{a}[{k}]" for a, k in arguments),
+        "input_probe": "(" + " + ".join(f"({a}[{k}] - {a}[{k}])" for a, k in arguments) + ")",
+        "output_probe": "(" + " + ".join(f"(u[{j}] - u[{j}])" for j in range(len(m.inputs))) + ")",
         "body": source, "uses_sign": "synth__sign(" in source,
         "uses_solve": f"{m.name}_solve(" in source,
         "fabs": "fabsf" if real == "float" else "fabs",
@@ -168,8 +176,8 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
         real_t = body.real
         if k == 1:
             scope.assign([(f"a{b}", br.matrix[0, 0])])
-            scope.line(f"if ({fabs}(a{b}) > {name.upper()}_SINGULAR_TOL * {fabs}({rhs_names[0]})) {{")
-            scope.line(f"    const {real_t} {cand[0]} = {rhs_names[0]} / a{b};")
+            scope.line(f"const {real_t} {cand[0]} = {rhs_names[0]} / a{b};")
+            scope.line(f"if ({fabs}({cand[0]}) < {name.upper()}_SINGULAR_LIMIT) {{")
         else:
             entries = [(f"M{b}[{r * k + c}]", br.matrix[r, c]) for r in range(k) for c in range(k)]
             for w in rhs_names:
@@ -178,7 +186,8 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             scope.line(f"{real_t} v{b}[{k}];")
             scope.assign(entries + [(f"v{b}[{r}]", sympy.Symbol(w, real=True))
                                     for r, w in enumerate(rhs_names)], [False] * (len(entries) + k))
-            scope.line(f"if ({name}_solve({k}, M{b}, v{b}) == 0) {{")
+            bounded = " && ".join(f"{fabs}(v{b}[{r}]) < {name.upper()}_SINGULAR_LIMIT" for r in range(k))
+            scope.line(f"if ({name}_solve({k}, M{b}, v{b}) == 0 && {bounded}) {{")
             for r, c in enumerate(cand):
                 scope.line(f"    const {real_t} {c} = v{b}[{r}];")
         scope.line(f"    if ({cond}) {{ {stores} {solved} = 1; }}")

@@ -20,8 +20,8 @@ from pathlib import Path
 import casadi as ca
 import sympy
 
-from .casadi_bridge import Translator
-from .emit_c import SINGULAR_TOL, Interface, fallback_value
+from .casadi_bridge import Translator, fold
+from .emit_c import SINGULAR_LIMIT, Interface, fallback_value
 from .law import ControlLaw
 from .model import Model
 
@@ -40,7 +40,7 @@ def control_function(law: ControlLaw) -> ca.Function:
     shared = Translator(env)
     shared.bind(law.definitions)
     u = [ca.SX(fallback_value(lo, hi)) for _, lo, hi in iface.inputs]
-    tol = SINGULAR_TOL["double"]
+    limit = SINGULAR_LIMIT["double"]
     for block in law.blocks:
         chosen = [u[j] for j in block.inputs]
         for br in reversed(block.branches):
@@ -54,11 +54,10 @@ def control_function(law: ControlLaw) -> ca.Function:
                     matrix[r, c] = local(br.matrix[r, c])
             if len(block.inputs) == 1:
                 cand = [rhs[0] / matrix[0, 0]]
-                ok = ca.fabs(matrix[0, 0]) > tol * ca.fabs(rhs[0])
             else:
                 sol = ca.solve(matrix, rhs)
                 cand = [sol[r] for r in range(len(block.inputs))]
-                ok = ca.SX(1)
+            ok = fold(ca.logic_and, [ca.fabs(c) < limit for c in cand])
             side_env = dict(local.env)
             side_env.update({m.inputs[j].sym: c for j, c in zip(block.inputs, cand)})
             sides = Translator(side_env)

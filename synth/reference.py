@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from .emit_c import SINGULAR_TOL, STATUS, Interface, fallback_value
+from .emit_c import SINGULAR_LIMIT, STATUS, Interface, fallback_value
 from .law import ControlLaw
 
 BITS = {name: bit for name, bit, _ in STATUS}
@@ -98,7 +98,7 @@ class LawEvaluator:
         k = len(block.inputs)
         solved = np.zeros(n, dtype=bool)
         singular = np.zeros(n, dtype=bool)
-        tol = SINGULAR_TOL["double"]
+        limit = SINGULAR_LIMIT["double"]
         for defs, mat, rhs, atoms in branches:
             local = dict(values)
             for sym, fn in defs:
@@ -106,12 +106,12 @@ class LawEvaluator:
             w = np.stack([self._eval(f, local, n) for f in rhs], axis=1)
             a = np.stack([np.stack([self._eval(f, local, n) for f in row], axis=1) for row in mat], axis=1)
             if k == 1:
-                ok = np.abs(a[:, 0, 0]) > tol * np.abs(w[:, 0])
                 cand = (w[:, 0] / a[:, 0, 0])[:, None]
             else:
-                ok = np.abs(np.linalg.det(a)) > 0
+                solvable = np.isfinite(a).all(axis=(1, 2)) & (np.abs(np.linalg.det(np.nan_to_num(a))) > 0)
                 cand = np.full((n, k), np.nan)
-                cand[ok] = np.linalg.solve(a[ok], w[ok][..., None])[..., 0]
+                cand[solvable] = np.linalg.solve(a[solvable], w[solvable][..., None])[..., 0]
+            ok = (np.abs(cand) < limit).all(axis=1)
             singular |= ~ok & ~solved
             side_vals = dict(local)
             for c, j in enumerate(block.inputs):

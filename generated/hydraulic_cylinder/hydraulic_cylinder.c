@@ -28,11 +28,6 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     400.0  /* c2_y */
 };
 
-static hydraulic_cylinder_real_t synth__sign(hydraulic_cylinder_real_t v)
-{
-    return (v > 0.0) ? 1.0 : ((v < 0.0) ? -1.0 : 0.0);
-}
-
 int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                const hydraulic_cylinder_real_t x[],
                                const hydraulic_cylinder_real_t ref[],
@@ -40,19 +35,11 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                hydraulic_cylinder_real_t u[])
 {
     int status = 0;
-    int i;
-    /* x - x is 0 for every finite x and NaN for NaN and +-Inf. */
-    hydraulic_cylinder_real_t probe = 0.0;
-    for (i = 0; i < HYDRAULIC_CYLINDER_NX; ++i) {
-        probe += x[i] - x[i];
-    }
-    for (i = 0; i < HYDRAULIC_CYLINDER_NREF; ++i) {
-        probe += ref[i] - ref[i];
-    }
-    for (i = 0; i < HYDRAULIC_CYLINDER_NDIST; ++i) {
-        probe += dist[i] - dist[i];
-    }
-    if (!(probe == 0.0)) {
+    /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
+     * is the cheap test; only when it fails (NaN/Inf somewhere, or an overflowing sum of
+     * finite values) is every input tested on its own. */
+    const hydraulic_cylinder_real_t sum = x[0] + x[1] + x[2] + x[3] + ref[0] + ref[1] + ref[2] + ref[3] + dist[0] + dist[1];
+    if (!(sum - sum == 0.0) && !(((x[0] - x[0]) + (x[1] - x[1]) + (x[2] - x[2]) + (x[3] - x[3]) + (ref[0] - ref[0]) + (ref[1] - ref[1]) + (ref[2] - ref[2]) + (ref[3] - ref[3]) + (dist[0] - dist[0]) + (dist[1] - dist[1])) == 0.0)) {
         u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
         return HYDRAULIC_CYLINDER_STATUS_INPUT_NONFINITE | HYDRAULIC_CYLINDER_STATUS_FALLBACK;
     }
@@ -110,25 +97,25 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         const hydraulic_cylinder_real_t w0_0 = F_d__1*t__4 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-t__4*t__5 + y__ref2) + dF_f__dx2*t__5/(m_ta*m_ta) + y__ref3 + t__6/(V_B*(phi*phi)) + t__6/V_A;
         {  /* branch U >= 0 */
             const hydraulic_cylinder_real_t t__7 = p0 - x3;
-            const hydraulic_cylinder_real_t a1 = sqrt(fabs(t__7))*synth__sign(t__7);
+            const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__7)), t__7);
             const hydraulic_cylinder_real_t t__8 = pt - x4;
-            const hydraulic_cylinder_real_t a2 = -sqrt(fabs(t__8))*synth__sign(t__8);
+            const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__8)), t__8);
             const hydraulic_cylinder_real_t t__9 = A_A*B_v*E_oil*K_v/m_ta;
             const hydraulic_cylinder_real_t a0 = a2*t__9/(V_B*phi) + a1*t__9/V_A;
-            if (fabs(a0) > HYDRAULIC_CYLINDER_SINGULAR_TOL * fabs(w0_0)) {
-                const hydraulic_cylinder_real_t U = w0_0 / a0;
+            const hydraulic_cylinder_real_t U = w0_0 / a0;
+            if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
                 if (U >= 0.0) { u[0] = U; solved0 = 1; }
             } else { singular0 = 1; }
         }
         if (!solved0) {  /* branch U < 0 */
             const hydraulic_cylinder_real_t t__10 = pt - x3;
-            const hydraulic_cylinder_real_t a1 = -sqrt(fabs(t__10))*synth__sign(t__10);
+            const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__10)), t__10);
             const hydraulic_cylinder_real_t t__11 = p0 - x4;
-            const hydraulic_cylinder_real_t a2 = sqrt(fabs(t__11))*synth__sign(t__11);
+            const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__11)), t__11);
             const hydraulic_cylinder_real_t t__12 = A_A*B_v*E_oil*K_v/m_ta;
             const hydraulic_cylinder_real_t a0 = a2*t__12/(V_B*phi) + a1*t__12/V_A;
-            if (fabs(a0) > HYDRAULIC_CYLINDER_SINGULAR_TOL * fabs(w0_0)) {
-                const hydraulic_cylinder_real_t U = w0_0 / a0;
+            const hydraulic_cylinder_real_t U = w0_0 / a0;
+            if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
                 if (U < 0.0) { u[0] = U; solved0 = 1; }
             } else { singular0 = 1; }
         }
@@ -138,11 +125,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         }
     }
     /* NaN or Inf from the law (domain of sqrt/log, division by zero): fall back. */
-    probe = 0.0;
-    for (i = 0; i < HYDRAULIC_CYLINDER_NU; ++i) {
-        probe += u[i] - u[i];
-    }
-    if (!(probe == 0.0)) {
+    if (!(((u[0] - u[0])) == 0.0)) {
         u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
         status |= HYDRAULIC_CYLINDER_STATUS_DOMAIN | HYDRAULIC_CYLINDER_STATUS_FALLBACK;
     }

@@ -64,7 +64,9 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_MAX_U (1.0)
 #define HYDRAULIC_CYLINDER_FALLBACK_U (0.0)
 
-/* A branch's solution counts as singular when |u| would exceed 1/TOL. */
+/* A branch's solution counts as singular when |u| reaches LIMIT (or is NaN), and the
+ * linear solve of a coupled block when a pivot is below TOL times its row's size. */
+#define HYDRAULIC_CYLINDER_SINGULAR_LIMIT (1000000000000.0)
 #define HYDRAULIC_CYLINDER_SINGULAR_TOL (1e-12)
 
 typedef struct {

@@ -1,0 +1,211 @@
+"""`make bench`: analysis/law/build times, C instructions per call, Cortex-M4F code size, simulation speed.
+
+Prints figures; asserts nothing.  Instruction counts come from valgrind's
+callgrind with collection toggled on inside the measured function only
+(inclusive of the libm calls it makes), averaged over the same 1000 operating
+points for synth's controller and the two baselines of eq. 19.
+"""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+import baselines  # noqa: E402
+import chain  # noqa: E402
+
+import synth  # noqa: E402
+
+CYLINDER = ROOT / "examples" / "hydraulic_cylinder.yaml"
+POINTS = 1000
+
+
+def timed(fn, repeat=3):
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def bench_analysis() -> None:
+    print("== Analysis and law derivation (in-process, best of 3)")
+    models = [("hydraulic_cylinder", CYLINDER.read_text())]
+    models += [(f"chain N={n}", chain.chain_yaml(n)) for n in (1, 2, 3, 4)]
+    print(f"{'model':<20}{'states':>7}{'analysis s':>12}{'law s':>9}{'emit s':>9}")
+    for label, text in models:
+        model = synth.load_model_text(text, label)
+        t_a, analysis = timed(lambda: synth.analyze(model))
+        t_l, law = timed(lambda: synth.derive_law(analysis))
+        t_e, _ = timed(lambda: synth.build_files(law), repeat=1)
+        print(f"{label:<20}{len(model.states):>7}{t_a:>12.3f}{t_l:>9.3f}{t_e:>9.3f}")
+
+
+def bench_build(tmp: Path) -> None:
+    print("\n== Build time, whole process (`synth MODEL.yaml`, interpreter start included, best of 3)")
+    synth_exe = Path(sys.executable).parent / "synth"
+    items = [("hydraulic_cylinder", CYLINDER)]
+    for n in (1, 2, 3, 4):
+        path = tmp / f"chain{n}.yaml"
+        path.write_text(chain.chain_yaml(n))
+        items.append((f"chain N={n}", path))
+    for label, path in items:
+        t, _ = timed(lambda: subprocess.run([str(synth_exe), str(path), "-o", str(tmp / "out")],
+                                            check=True, capture_output=True))
+        print(f"{label:<20}{t:>8.2f} s")
+
+
+def operating_points(seed: int = 3):
+    """States in range, near force balance, both velocity and command signs."""
+    rng = np.random.default_rng(seed)
+    n = POINTS
+    x = np.stack([rng.uniform(0.05, 0.45, n), rng.uniform(-0.1, 0.1, n),
+                  rng.uniform(10e5, 70e5, n), rng.uniform(10e5, 70e5, n)], axis=1)
+    friction = np.sign(x[:, 1]) * 500.0 + 2000.0 * x[:, 1]
+    force = (x[:, 2] - x[:, 3] / 1.6754) * 3.1172e-3 - friction
+    dist = np.stack([force + rng.normal(0, 200, n), rng.normal(0, 1e4, n)], axis=1)
+    ref = np.stack([x[:, 0] + rng.normal(0, 2e-3, n), x[:, 1] + rng.normal(0, 2e-2, n),
+                    rng.normal(0, 2.0, n), rng.normal(0, 100.0, n)], axis=1)
+    return x, ref, dist
+
+
+HARNESS = r"""
+#include <stdio.h>
+#include <string.h>
+#include "hydraulic_cylinder.h"
+#include "points.h"
+
+extern double sympy_eq19(const double *p, const double *x, const double *ref, const double *dist);
+extern int casadi_eq19(const double **arg, double **res, long long *iw, double *w, int mem);
+
+int main(int argc, char **argv)
+{
+    const char *which = argc > 1 ? argv[1] : "synth";
+    double p[18];
+    double acc = 0.0;
+    int k;
+    int status_nonzero = 0;
+    const hydraulic_cylinder_params_t *P = &hydraulic_cylinder_params_default;
+    const double *pp = (const double *)P;
+    for (k = 0; k < 18; ++k) p[k] = pp[k];
+    for (k = 0; k < NPOINTS; ++k) {
+        double u[1];
+        if (strcmp(which, "sympy") == 0) {
+            acc += sympy_eq19(p, X[k], REF[k], DIST[k]);
+        } else if (strcmp(which, "casadi") == 0) {
+            const double *arg[4];
+            double *res[1];
+            double w[64];
+            arg[0] = X[k]; arg[1] = REF[k]; arg[2] = DIST[k]; arg[3] = p;
+            res[0] = u;
+            casadi_eq19(arg, res, 0, w, 0);
+            acc += u[0];
+        } else {
+            status_nonzero += hydraulic_cylinder_control(P, X[k], REF[k], DIST[k], u) != 0;
+            acc += u[0];
+        }
+    }
+    printf("%s %g %d\n", which, acc, status_nonzero);
+    return 0;
+}
+"""
+
+
+def _table(name: str, rows: np.ndarray) -> str:
+    body = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in rows)
+    return f"static const double {name}[{len(rows)}][{rows.shape[1]}] = {{\n{body}\n}};\n"
+
+
+def bench_instructions(tmp: Path) -> None:
+    print("\n== Instructions per call of the controller (valgrind callgrind, inside the function only)")
+    if not shutil.which("valgrind"):
+        print("valgrind not installed: skipped")
+        return
+    law = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
+    synth.write_files({k: v for k, v in synth.build_files(law).items() if k.endswith((".c", ".h"))}, tmp)
+    (tmp / "sympy_eq19.c").write_text(baselines.sympy_source("sympy_eq19"))
+    (tmp / "casadi_eq19.c").write_text(baselines.casadi_source("casadi_eq19"))
+    x, ref, dist = operating_points()
+    (tmp / "points.h").write_text(f"#define NPOINTS {POINTS}\n" + _table("X", x) + _table("REF", ref)
+                                  + _table("DIST", dist))
+    (tmp / "harness.c").write_text(HARNESS)
+    exe = tmp / "harness"
+    subprocess.run(["gcc", "-O2", "-std=c99", "-o", str(exe), str(tmp / "harness.c"),
+                    str(tmp / "hydraulic_cylinder.c"), str(tmp / "sympy_eq19.c"), str(tmp / "casadi_eq19.c"),
+                    "-lm"], check=True, cwd=tmp, capture_output=True)
+    results = {}
+    for label, arg, fn in (("synth (branch choice, saturation, guards)", "synth", "hydraulic_cylinder_control"),
+                           ("CasADi codegen of eq. 19 (SX, one branch)", "casadi", "casadi_eq19"),
+                           ("SymPy cse+ccode of eq. 19 (one branch)", "sympy", "sympy_eq19")):
+        out = tmp / f"callgrind.{arg}"
+        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+                        f"--toggle-collect={fn}", str(exe), arg], check=True, capture_output=True)
+        totals = re.search(r"^(?:totals|summary):\s+(\d+)", out.read_text(), re.M)
+        results[arg] = int(totals.group(1)) / POINTS
+        print(f"{label:<46}{results[arg]:>8.1f} instructions/call")
+    print(f"ratio synth / SymPy-structured baseline: {results['synth'] / results['sympy']:.2f} (goal <= 0.90)")
+    print(f"ratio synth / CasADi baseline:           {results['synth'] / results['casadi']:.2f}")
+
+
+def bench_size(tmp: Path) -> None:
+    print("\n== Code size, float32 object for Cortex-M4F (arm-none-eabi-gcc -O2)")
+    if not shutil.which("arm-none-eabi-gcc"):
+        print("arm-none-eabi-gcc not installed: skipped")
+        return
+    law = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
+    d = tmp / "arm"
+    synth.write_files({k: v for k, v in synth.build_files(law, "float").items() if k.endswith((".c", ".h"))}, d)
+    for opt in ("-O2", "-Os"):
+        obj = d / f"hc{opt}.o"
+        subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
+                        "-mfloat-abi=hard", "-mthumb", "-c", str(d / "hydraulic_cylinder.c"), "-o", str(obj)],
+                       check=True)
+        size = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True, check=True)
+        text, data, bss = size.stdout.splitlines()[1].split()[:3]
+        undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True, text=True).stdout.split()
+        print(f"{opt}: text {text} B, data {data} B, bss {bss} B; external calls: "
+              f"{', '.join(s for s in undefined if s != 'U')}")
+
+
+def bench_simulation(tmp: Path) -> None:
+    print("\n== Closed-loop simulation (generated C controller + compiled plant)")
+    try:
+        from synth import simulate
+    except ImportError:
+        print("simulation not available: skipped")
+        return
+    model = synth.load_model(CYLINDER)
+    for scenario in model.scenarios:
+        result = simulate.run_scenario(model, scenario.name)
+        print(f"{scenario.name:<16}{result.metrics['wall_time_s']:>8.3f} s for {result.metrics['steps']} samples; "
+              f"max|e| {result.metrics['max_abs_error']['y'] * 1e3:.3f} mm")
+    t_py = simulate.python_rk4_reference_time(model, model.scenarios[0].name)
+    first = simulate.run_scenario(model, model.scenarios[0].name).metrics["wall_time_s"]
+    print(f"plain-Python RK4, 40 substeps/sample, same scenario: {t_py:.2f} s "
+          f"-> speed-up {t_py / first:.0f}x (goal >= 30x)")
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        bench_analysis()
+        bench_build(tmp)
+        bench_instructions(tmp)
+        bench_size(tmp)
+        bench_simulation(tmp)
+    print(json.dumps({"done": True}))
+
+
+if __name__ == "__main__":
+    main()
