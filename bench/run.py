@@ -190,10 +190,50 @@ def bench_simulation(tmp: Path) -> None:
         result = simulate.run_scenario(model, scenario.name)
         print(f"{scenario.name:<16}{result.metrics['wall_time_s']:>8.3f} s for {result.metrics['steps']} samples; "
               f"max|e| {result.metrics['max_abs_error']['y'] * 1e3:.3f} mm")
-    t_py = simulate.python_rk4_reference_time(model, model.scenarios[0].name)
+    t_py = python_rk4_loop_time(model, model.scenarios[0].name)
     first = simulate.run_scenario(model, model.scenarios[0].name).metrics["wall_time_s"]
     print(f"plain-Python RK4, 40 substeps/sample, same scenario: {t_py:.2f} s "
           f"-> speed-up {t_py / first:.0f}x (goal >= 30x)")
+
+
+def python_rk4_loop_time(model, scenario_name: str, substeps: int = 40) -> float:
+    """Wall time of the same closed loop with a plain-Python RK4 plant (the comparison baseline)."""
+    import math
+
+    import sympy
+    from synth import simulate
+    scenario = {s.name: s for s in model.scenarios}[scenario_name]
+    law = synth.derive_law(synth.analyze(model))
+    compiled = simulate._Compiled(law)
+    expand = {}
+    for d in model.definitions:
+        expand[d.sym] = d.expr.xreplace(expand)
+    exprs = [f.xreplace(expand).xreplace(model.parameter_values) for f in model.dynamics]
+    args = [s.sym for s in model.states] + [u.sym for u in model.inputs] + [d.sym for d in model.disturbances]
+    rhs = sympy.lambdify(args, exprs, modules=[{"sign": lambda v: math.copysign(1.0, v) if v else 0.0}, "math"])
+    n = int(round(scenario.duration / scenario.sample_time))
+    times = np.arange(n) * scenario.sample_time
+    ref, dist = simulate._signals(scenario, law, times)
+    dfun = sympy.lambdify(simulate.T_SYM, scenario.disturbance.get(model.disturbances[0].name, 0), "math")
+    params = np.array([p.value for p in model.parameters] + [g.value for g in law.gains])
+    x = np.array([scenario.initial_state[s.name] for s in model.states], dtype=float)
+    u = np.zeros(len(model.inputs))
+    h = scenario.sample_time / substeps
+    start = time.perf_counter()
+    for k in range(n):
+        compiled.control(params.ctypes.data, x.ctypes.data, ref[k].ctypes.data, dist[k].ctypes.data, u.ctypes.data)
+        xs, uk = list(x), float(u[0])
+        t = times[k]
+        for _ in range(substeps):
+            d0, dm, d1 = dfun(t), dfun(t + h / 2), dfun(t + h)
+            k1 = rhs(*xs, uk, d0)
+            k2 = rhs(*[a + h / 2 * b for a, b in zip(xs, k1)], uk, dm)
+            k3 = rhs(*[a + h / 2 * b for a, b in zip(xs, k2)], uk, dm)
+            k4 = rhs(*[a + h * b for a, b in zip(xs, k3)], uk, d1)
+            xs = [a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(xs, k1, k2, k3, k4)]
+            t += h
+        x[:] = xs
+    return time.perf_counter() - start
 
 
 def main() -> None:

@@ -20,8 +20,10 @@ from .law import ControlLaw, derive_law
 from .loader import load_model, load_model_text
 from .model import Controller, Model, Parameter, Variable
 from .reference import LawEvaluator
+from .simulate import SimulationResult, run_scenario, run_scenarios, write_result
 from .summary import analysis_data, analysis_text
 
-__all__ = ["Analysis", "ControlLaw", "Controller", "LawEvaluator", "Model", "Parameter", "Variable",
-           "analysis_data", "analysis_text", "analyze", "build_files", "control_function",
-           "derive_law", "load_model", "load_model_text", "plant_function", "symbol", "write_files"]
+__all__ = ["Analysis", "ControlLaw", "Controller", "LawEvaluator", "Model", "Parameter",
+           "SimulationResult", "Variable", "analysis_data", "analysis_text", "analyze", "build_files",
+           "control_function", "derive_law", "load_model", "load_model_text", "plant_function",
+           "run_scenario", "run_scenarios", "symbol", "write_files", "write_result"]

@@ -1,0 +1,41 @@
+"""Plant emitter: Model -> C source of the right-hand side and an RK4 stepper, for simulation.
+
+Not firmware: this C runs on the host inside `synth simulate`, so the closed
+loop is compiled code end to end (the controller is the generated firmware C).
+Input-sign branches of the model are plain conditions on the held input.
+
+Example:
+    >>> from synth import api
+    >>> src = emit_plant(api.load_model("examples/hydraulic_cylinder.yaml"))  # doctest: +SKIP
+    >>> "hydraulic_cylinder_plant_advance" in src  # doctest: +SKIP
+    True
+"""
+from __future__ import annotations
+
+import sympy
+
+from .cprinter import CPrinter, c_name
+from .cstatements import Scope
+from .model import Model
+from .templating import render
+
+
+def emit_plant(model: Model) -> str:
+    """C source with `<name>_plant_advance(p, x, u, dgrid, n, h, lo, hi)`; p in model order."""
+    names: dict[sympy.Symbol, str] = {}
+    body = Scope(CPrinter(names, "double"), "double", indent=1)
+    groups = (("x", model.states), ("u", model.inputs), ("d", model.disturbances), ("p", model.parameters))
+    for array, items in groups:
+        for k, item in enumerate(items):
+            names[item.sym] = c_name(item.name)
+            body.line(f"const double {names[item.sym]} = {array}[{k}];")
+    for d in model.definitions:
+        names[d.sym] = c_name(d.name)
+    body.define([(d.sym, d.expr) for d in model.definitions])
+    body.assign([(f"xdot[{k}]", f) for k, f in enumerate(model.dynamics)], [False] * len(model.dynamics))
+    for array, items in groups:
+        if not items:
+            body.line(f"(void){array};")
+    source = "\n".join(body.lines)
+    return render("plant.c.j2", name=model.name, body=source, nx=len(model.states),
+                  nd_stride=max(len(model.disturbances), 1), uses_sign="synth__sign(" in source)

@@ -1,0 +1,82 @@
+"""Plots of a simulation result (matplotlib, file output only), in the style of the paper's figures.
+
+Panels: outputs against references; tracking errors; disturbances; inputs with
+their limits and saturated intervals shaded; the other states with their
+declared bounds (for the cylinder: the pressures, with 0 marked).
+
+Example:
+    >>> from synth import simulate, api
+    >>> r = simulate.run_scenario(api.load_model("examples/hydraulic_cylinder.yaml"), "bell")  # doctest: +SKIP
+    >>> plot_result(r, "bell.png")  # doctest: +SKIP
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def _label(v) -> str:
+    text = v.description or v.name
+    return f"{text} [{v.unit}]" if v.unit else text
+
+
+def plot_result(result, path: str | Path) -> None:
+    """Write the figure of `result` to `path` (PNG)."""
+    m = result.law.model
+    output_states = {str(o.expr) for o in m.outputs}
+    others = [j for j, s in enumerate(m.states) if s.name not in output_states and
+              (s.min is not None or s.max is not None)] or \
+        [j for j, s in enumerate(m.states) if s.name not in output_states]
+    t = result.t
+    panels = 4 + (1 if others else 0)
+    fig, axes = plt.subplots(panels, 1, figsize=(10, 2.3 * panels), sharex=True)
+    ax = axes[0]
+    for i, o in enumerate(m.outputs):
+        ax.plot(t, result.y[:, i], label=f"{o.name}")
+        ax.plot(t, result.y_ref[:, i], "--", label=f"{o.name} reference")
+    ax.set_ylabel("outputs")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{m.name}: scenario '{result.scenario.name}' "
+                 f"(derivatives of d: {result.scenario.disturbance_derivatives})")
+    ax = axes[1]
+    for i, o in enumerate(m.outputs):
+        ax.plot(t, (result.y_ref[:, i] - result.y[:, i]) * 1e3, label=f"e_{o.name}")
+    ax.set_ylabel("tracking error [1e-3]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[2]
+    for k, sig in enumerate(result.law.disturbances):
+        if sig.order == 0:
+            ax.plot(t, result.dist[:, k], label=sig.signal)
+    ax.set_ylabel("disturbances")
+    if result.law.disturbances:
+        ax.legend(loc="upper right", fontsize=8)
+    ax = axes[3]
+    for j, u in enumerate(m.inputs):
+        ax.plot(t, result.u[:, j], label=u.name)
+        for bound in (u.min, u.max):
+            if bound is not None:
+                ax.axhline(bound, color="k", lw=0.8, ls=":")
+    for a, b in result.metrics["saturation_intervals"]:
+        ax.axvspan(a, b, color="tab:red", alpha=0.2, lw=0)
+    ax.set_ylabel("inputs (saturated: shaded)")
+    ax.legend(loc="upper right", fontsize=8)
+    if others:
+        ax = axes[4]
+        for j in others:
+            s = m.states[j]
+            line, = ax.plot(t, result.x[:, j], label=_label(s))
+            for bound in (s.min, s.max):
+                if bound is not None:
+                    ax.axhline(bound, color=line.get_color(), lw=0.8, ls=":")
+        for v in result.metrics["state_violations"]:
+            ax.axvspan(v["t_start"], v["t_end"], color="tab:orange", alpha=0.25, lw=0)
+        ax.set_ylabel("states (bounds dotted)")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90, metadata={"Software": None})
+    plt.close(fig)

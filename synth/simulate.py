@@ -1,0 +1,274 @@
+"""Closed-loop simulation of a scenario: the generated C controller against the compiled plant.
+
+The controller is the firmware C that `synth MODEL.yaml` writes, compiled with
+the system compiler and called through ctypes once per sample (zero-order
+hold).  The plant is compiled C too (see `emit_plant`): classic RK4 with a
+fixed step of sample_time / substeps (default 40) inside each sample.  The
+input is constant over a sample, so the valve's switch at U = 0 never falls
+inside a step; the friction jump at x2 = 0 is crossed with those small steps.
+Metrics report, and never hide, where a state leaves its declared bounds.
+
+Example:
+    >>> from synth import api
+    >>> result = run_scenario(api.load_model("examples/hydraulic_cylinder.yaml"), "bell")  # doctest: +SKIP
+    >>> result.metrics["max_abs_error"]["y"] < 1.5e-3  # doctest: +SKIP
+    True
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import sympy
+
+from .analysis import analyze
+from .emit_c import STATUS, emit_c
+from .emit_plant import emit_plant
+from .errors import ScenarioError
+from .law import ControlLaw, derive_law
+from .model import Model, Scenario
+from .signals import T_SYM, derivative_functions, estimate_derivatives
+
+BITS = {name: bit for name, bit, _ in STATUS}
+SUBSTEPS = 40
+
+
+@dataclass
+class SimulationResult:
+    """Arrays (one row per sample) and metrics of one scenario run."""
+    scenario: Scenario
+    law: ControlLaw
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    ref: np.ndarray          # the controller's ref array per sample
+    dist: np.ndarray         # the controller's dist array per sample (as fed)
+    y: np.ndarray
+    y_ref: np.ndarray
+    status: np.ndarray
+    x_lo: np.ndarray         # each state's minimum over the sample interval
+    x_hi: np.ndarray
+    metrics: dict = field(default_factory=dict)
+
+    def summary(self) -> str:
+        m = self.metrics
+        errs = ", ".join(f"max|e_{k}| = {v:.3g}" for k, v in m["max_abs_error"].items())
+        viol = "; ".join(f"{v['state']} {v['bound']} bound left {v['t_start']:.3f}-{v['t_end']:.3f} s "
+                         f"(extreme {v['extreme']:.4g})" for v in m["state_violations"]) or "none"
+        return (f"{self.scenario.name}: {m['steps']} samples in {m['wall_time_s']:.3f} s; {errs}; "
+                f"saturated {100 * m['saturated_fraction']:.1f}% of samples; state violations: {viol}")
+
+
+class _Compiled:
+    """Controller and plant compiled into one shared library in a private temporary directory."""
+
+    def __init__(self, law: ControlLaw):
+        cc = shutil.which("cc") or shutil.which("gcc")
+        if cc is None:
+            raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
+        self._dir = tempfile.TemporaryDirectory(prefix="synth-sim-")
+        d = Path(self._dir.name)
+        name = law.model.name
+        for rel, text in emit_c(law, "double").items():
+            (d / rel).write_text(text)
+        (d / "plant.c").write_text(emit_plant(law.model))
+        lib = d / "libsim.so"
+        proc = subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", str(d / f"{name}.c"),
+                               str(d / "plant.c"), "-o", str(lib), "-lm"], capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the simulation failed:\n{proc.stderr}")
+        self.dll = ctypes.CDLL(str(lib))
+        vp = ctypes.c_void_p
+        self.control = getattr(self.dll, f"{name}_control")
+        self.control.argtypes = [vp] * 5
+        self.control.restype = ctypes.c_int
+        self.advance = getattr(self.dll, f"{name}_plant_advance")
+        self.advance.argtypes = [vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
+        self.advance.restype = ctypes.c_int
+
+
+def _ptr(array: np.ndarray, row: int = 0) -> int:
+    return array.ctypes.data + row * array.strides[0] if array.ndim > 1 else array.ctypes.data
+
+
+def _signals(scenario: Scenario, law: ControlLaw, times: np.ndarray):
+    ref = np.zeros((len(times), len(law.references)))
+    for name, expr in scenario.reference.items():
+        cols = [k for k, s in enumerate(law.references) if s.signal == name]
+        fns = derivative_functions(expr, len(cols) - 1)
+        for col, fn in zip(cols, fns):
+            ref[:, col] = fn(times)
+    dist = np.zeros((len(times), len(law.disturbances)))
+    for name, expr in scenario.disturbance.items():
+        cols = [k for k, s in enumerate(law.disturbances) if s.signal == name]
+        if not cols:
+            continue
+        if scenario.disturbance_derivatives == "exact":
+            for col, fn in zip(cols, derivative_functions(expr, len(cols) - 1)):
+                dist[:, col] = fn(times)
+        else:
+            sampled = derivative_functions(expr, 0)[0](times)
+            dist[:, cols] = estimate_derivatives(sampled, scenario.sample_time, len(cols) - 1)
+    return ref, dist
+
+
+def _plant_disturbances(scenario: Scenario, model: Model, times: np.ndarray, substeps: int) -> np.ndarray:
+    h = scenario.sample_time / substeps
+    grid = times[:, None] + np.arange(2 * substeps + 1)[None, :] * (h / 2)
+    out = np.zeros((len(times), 2 * substeps + 1, max(len(model.disturbances), 1)))
+    for k, d in enumerate(model.disturbances):
+        expr = scenario.disturbance.get(d.name, sympy.Integer(0))
+        out[:, :, k] = derivative_functions(expr, 0)[0](grid)
+    return out
+
+
+def _output_function(model: Model):
+    expand = {}
+    for d in model.definitions:
+        expand[d.sym] = d.expr.xreplace(expand)
+    exprs = [o.expr.xreplace(expand).xreplace(model.parameter_values) for o in model.outputs]
+    fn = sympy.lambdify([s.sym for s in model.states], exprs, modules="numpy")
+    return lambda x: np.stack([np.broadcast_to(np.asarray(v, dtype=float), (len(x),))
+                               for v in fn(*x.T)], axis=1)
+
+
+def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
+                 substeps: int = SUBSTEPS) -> SimulationResult:
+    """Run one scenario of `model` and compute its metrics (nothing is written)."""
+    scenario = {s.name: s for s in model.scenarios}.get(name)
+    if scenario is None:
+        known = ", ".join(s.name for s in model.scenarios) or "none"
+        raise ScenarioError(f"no scenario '{name}' (the model has: {known})", **model.where("scenarios"))
+    law = law or derive_law(analyze(model))
+    compiled = _Compiled(law)
+    n = int(round(scenario.duration / scenario.sample_time))
+    times = np.arange(n) * scenario.sample_time
+    ref, dist = _signals(scenario, law, times)
+    dgrid = np.ascontiguousarray(_plant_disturbances(scenario, model, times, substeps))
+    params = np.array([p.value for p in model.parameters] + [g.value for g in law.gains])
+    plant_params = np.array([p.value for p in model.parameters] or [0.0])
+    nx, nu = len(model.states), len(model.inputs)
+    x = np.array([scenario.initial_state[s.name] for s in model.states], dtype=float)
+    xs, us = np.zeros((n, nx)), np.zeros((n, nu))
+    lo, hi = np.zeros((n, nx)), np.zeros((n, nx))
+    status = np.zeros(n, dtype=np.int64)
+    u = np.zeros(nu)
+    ref_c, dist_c = np.ascontiguousarray(ref), np.ascontiguousarray(dist if dist.size else np.zeros((n, 1)))
+    h = scenario.sample_time / substeps
+    control, advance = compiled.control, compiled.advance
+    p_ptr, pp_ptr, x_ptr, u_ptr = _ptr(params), _ptr(plant_params), _ptr(x), _ptr(u)
+    steps = n
+    start = time.perf_counter()
+    for k in range(n):
+        xs[k] = x
+        status[k] = control(p_ptr, x_ptr, _ptr(ref_c, k), _ptr(dist_c, k), u_ptr)
+        us[k] = u
+        if advance(pp_ptr, x_ptr, u_ptr, _ptr(dgrid, k), substeps, h, _ptr(lo, k), _ptr(hi, k)):
+            steps = k + 1
+            break
+    wall = time.perf_counter() - start
+    y = _output_function(model)(xs[:steps])
+    y_ref = np.stack([ref[:steps, [k for k, s in enumerate(law.references) if s.signal == o.name][0]]
+                      for o in model.outputs], axis=1)
+    result = SimulationResult(scenario, law, times[:steps], xs[:steps], us[:steps], ref[:steps],
+                              dist[:steps], y, y_ref, status[:steps], lo[:steps], hi[:steps])
+    result.metrics = _metrics(result, wall, steps < n, substeps)
+    return result
+
+
+def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) sample indices of each run of True."""
+    runs, start = [], None
+    for k, flag in enumerate(mask):
+        if flag and start is None:
+            start = k
+        if not flag and start is not None:
+            runs.append((start, k - 1))
+            start = None
+    if start is not None:
+        runs.append((start, len(mask) - 1))
+    return runs
+
+
+def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) -> dict:
+    m = r.law.model
+    period = r.scenario.sample_time
+    e = r.y_ref - r.y
+    saturated = (r.status & BITS["SATURATED"]) != 0
+    violations = []
+    for j, s in enumerate(m.states):
+        for bound, limit, values, worse in (("min", s.min, r.x_lo[:, j], np.min),
+                                            ("max", s.max, r.x_hi[:, j], np.max)):
+            if limit is None:
+                continue
+            outside = values < limit if bound == "min" else values > limit
+            for a, b in _intervals(outside):
+                violations.append({"state": s.name, "bound": bound, "t_start": round(float(r.t[a]), 9),
+                                   "t_end": round(float(r.t[b] + period), 9),
+                                   "extreme": float(worse(values[a:b + 1]))})
+    counts = {"OK": int((r.status == 0).sum())}
+    for name, bit, _ in STATUS:
+        counts[name] = int(((r.status & bit) != 0).sum())
+    return {
+        "scenario": r.scenario.name,
+        "max_abs_error": {o.name: float(np.max(np.abs(e[:, i]))) for i, o in enumerate(m.outputs)},
+        "rms_error": {o.name: float(np.sqrt(np.mean(e[:, i] ** 2))) for i, o in enumerate(m.outputs)},
+        "saturated_fraction": float(saturated.mean()),
+        "saturation_intervals": [[round(float(r.t[a]), 9), round(float(r.t[b] + period), 9)]
+                                 for a, b in _intervals(saturated)],
+        "state_violations": violations,
+        "status_counts": counts,
+        "steps": int(len(r.t)),
+        "diverged": diverged,
+        "disturbance_derivatives": r.scenario.disturbance_derivatives,
+        "substeps": substeps,
+        "wall_time_s": round(wall, 6),
+    }
+
+
+def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
+    """Write NAME.csv, NAME.json and NAME.png of a result into `directory`."""
+    from .plotting import plot_result
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    name = result.scenario.name
+    m = result.law.model
+    columns = (["t"] + [s.name for s in m.states] + [f"{o.name}_ref" for o in m.outputs]
+               + [u.name for u in m.inputs] + [str(s.sym) for s in result.law.disturbances]
+               + [f"e_{o.name}" for o in m.outputs] + ["status"])
+    table = np.hstack([result.t[:, None], result.x, result.y_ref, result.u, result.dist,
+                       result.y_ref - result.y, result.status[:, None]])
+    csv = directory / f"{name}.csv"
+    with csv.open("w", encoding="utf-8", newline="\n") as fh:
+        fh.write(",".join(columns) + "\n")
+        for row in table:
+            fh.write(",".join(f"{v:.10g}" for v in row[:-1]) + f",{int(row[-1])}\n")
+    js = directory / f"{name}.json"
+    js.write_text(json.dumps(result.metrics, indent=2) + "\n", encoding="utf-8")
+    png = directory / f"{name}.png"
+    plot_result(result, png)
+    return [csv, js, png]
+
+
+def run_scenarios(model: Model, which: str, directory: str | Path) -> list[SimulationResult]:
+    """Run one scenario (or 'all') and write its files; returns the results."""
+    if not model.scenarios:
+        raise ScenarioError("the model has no 'scenarios' section", file=model.source, line=1, key="scenarios")
+    names = [s.name for s in model.scenarios] if which == "all" else [which]
+    law = derive_law(analyze(model))
+    results = []
+    for name in names:
+        result = run_scenario(model, name, law)
+        write_result(result, directory)
+        results.append(result)
+    return results
+
+
+__all__ = ["SimulationResult", "run_scenario", "run_scenarios", "write_result", "T_SYM"]

@@ -1,0 +1,120 @@
+"""Closed-loop simulation of the paper's experiments with the generated C in the loop."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import synth
+from synth import simulate
+from synth.cli import main
+from synth.errors import ModelError, ScenarioError
+from synth.signals import estimate_derivatives, filter_corner
+
+from helpers import CYLINDER
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    model = synth.load_model(CYLINDER)
+    return model, synth.derive_law(synth.analyze(model))
+
+
+@pytest.fixture(scope="module")
+def results(cylinder):
+    model, law = cylinder
+    return {s.name: simulate.run_scenario(model, s.name, law) for s in model.scenarios}
+
+
+def test_bell_tracks_within_1_5_mm_without_saturation(results):
+    m = results["bell"].metrics
+    assert m["max_abs_error"]["y"] < 1.5e-3
+    assert m["saturated_fraction"] == 0.0 and m["saturation_intervals"] == []
+    assert m["state_violations"] == []
+    assert m["steps"] == 2500 and not m["diverged"]
+    assert m["status_counts"]["OK"] == 2500
+
+
+def test_damped_reports_chamber_a_below_zero_near_first_reversal(results):
+    m = results["damped"].metrics
+    hits = [v for v in m["state_violations"] if v["state"] == "x3" and v["bound"] == "min"]
+    assert hits, m["state_violations"]
+    first = hits[0]
+    assert first["t_start"] < 1.0 < first["t_end"] and first["extreme"] < 0.0
+    r = results["damped"]
+    k = int(round(1.0 / 0.004))
+    assert r.dist[k, 0] == pytest.approx(-14.5e3, rel=0.02)
+
+
+def test_estimated_derivatives_still_track_within_3_mm(results):
+    m = results["bell_estimated"].metrics
+    assert m["disturbance_derivatives"] == "estimated"
+    assert m["max_abs_error"]["y"] < 3e-3
+    exact = results["bell"].dist[:, 1]
+    estimated = results["bell_estimated"].dist[:, 1]
+    assert np.max(np.abs(estimated - exact)) < 0.1 * np.max(np.abs(exact))
+    np.testing.assert_array_equal(results["bell_estimated"].dist[:, 0], results["bell"].dist[:, 0])
+
+
+def test_simulated_states_match_the_casadi_plant(results, cylinder):
+    """The compiled plant and the CasADi plant agree on x-dot along the simulated trajectory."""
+    model, _ = cylinder
+    r = results["bell"]
+    f = synth.plant_function(model)
+    p = [q.value for q in model.parameters]
+    k = 1000
+    xdot = np.asarray(f(r.x[k], r.u[k], r.dist[k, :1], p)).ravel()
+    approx = (r.x[k + 1] - r.x[k]) / 0.004
+    assert np.allclose(xdot[:2], approx[:2], rtol=0.2, atol=1e-3)
+
+
+def test_estimator_follows_a_ramp_and_a_sine():
+    T = 0.004
+    t = np.arange(2000) * T
+    ramp = estimate_derivatives(5.0 * t, T, 1)
+    assert ramp[-1, 1] == pytest.approx(5.0, rel=1e-6)
+    sine = estimate_derivatives(np.sin(2 * t), T, 2)
+    w = filter_corner(T)
+    assert w == pytest.approx(np.pi / T / 5)
+    # a second-order lag of corner w delays by ~ 3/w at low frequency
+    assert np.max(np.abs(sine[500:, 1] - 2 * np.cos(2 * (t[500:] - 3 / w)))) < 0.02
+    np.testing.assert_array_equal(sine[:, 0], np.sin(2 * t))
+
+
+def test_cli_writes_csv_png_json(tmp_path, capsys):
+    assert main(["simulate", str(CYLINDER), "--scenario", "bell", "-o", str(tmp_path)]) == 0
+    assert "bell: 2500 samples" in capsys.readouterr().out
+    header = (tmp_path / "bell.csv").read_text().splitlines()
+    assert header[0] == "t,x1,x2,x3,x4,y_ref,U,F_d,F_d__1,e_y,status"
+    assert len(header) == 2501
+    metrics = json.loads((tmp_path / "bell.json").read_text())
+    for key in ("max_abs_error", "rms_error", "saturated_fraction", "saturation_intervals",
+                "state_violations", "status_counts", "steps", "wall_time_s"):
+        assert key in metrics
+    png = (tmp_path / "bell.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 20000
+
+
+def test_unknown_scenario_and_model_without_scenarios(tmp_path, capsys, cylinder):
+    assert main(["simulate", str(CYLINDER), "--scenario", "nope", "-o", str(tmp_path)]) == 1
+    assert "no scenario 'nope' (the model has: bell, damped, bell_estimated)" in capsys.readouterr().err
+    with pytest.raises(ScenarioError):
+        simulate.run_scenarios(synth.load_model("tests/models/pendulum.yaml"), "all", tmp_path)
+
+
+@pytest.mark.parametrize("patch", [
+    ("duration: 10.0", "duration: -1", "need 0 < sample_time <= duration"),
+    ("disturbance_derivatives: exact", "disturbance_derivatives: guessed", "must be 'exact' or 'estimated'"),
+    ("initial_state: {x1: 0.25, x2: 0.075, x3: 25.3284e5, x4: 40.0e5}",
+     "initial_state: {x1: 0.25, x2: 0.075, x3: 25.3284e5}", "missing initial value for state 'x4'"),
+    ('reference: {y: "0.05*sin(1.5*t) + 0.25"}', 'reference: {y: "0.05*sin(1.5*tt)"}', "unknown symbol 'tt'"),
+    ("sample_time: 0.004\n    reference", "sample_time: 0.004\n    speed: 2\n    reference",
+     "unknown key 'speed'"),
+], ids=["duration", "mode", "initial", "symbol", "key"])
+def test_bad_scenarios_are_model_errors(patch):
+    old, new, fragment = patch
+    text = CYLINDER.read_text().replace(old, new, 1)
+    with pytest.raises(ModelError) as info:
+        synth.load_model_text(text, "m.yaml")
+    assert fragment in str(info.value) and str(info.value).startswith("m.yaml:")
