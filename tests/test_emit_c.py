@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import subprocess
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -10,11 +11,20 @@ import pytest
 import synth
 from synth.emit_c import STATUS
 
+import paper
+
 from helpers import (CYLINDER, MODELS, ZOO, CController, compile_object, have, law_of,
                      random_inputs, write_sources)
 
 BITS = {name: bit for name, bit, _ in STATUS}
 ALL = [str(CYLINDER)] + [str(MODELS / f"{z}.yaml") for z in ZOO]
+
+
+def casadi_eval(f, x, ref, dist, params):
+    """The CasADi control function at every row at once (f.map)."""
+    n = len(x)
+    out = f.map(n)(x.T, ref.T, dist.T if dist.size else np.zeros((0, n)), np.tile(params, (n, 1)).T)
+    return np.asarray(out).T.reshape(n, -1)
 
 
 def unlimited(law):
@@ -66,23 +76,21 @@ def test_c_matches_sympy_law_and_casadi(path, tmp_path):
     assert ok.mean() > 0.9
     np.testing.assert_array_equal(st_c, st_ref)
     np.testing.assert_allclose(u_c[ok], u_ref[ok], rtol=1e-9, atol=1e-300)
-    f = synth.control_function(law)
-    u_ca = np.array([np.asarray(f(x[k], ref[k], dist[k], c.default_params)).ravel() for k in range(200)])
-    np.testing.assert_allclose(u_c[:200][ok[:200]], u_ca[ok[:200]], rtol=1e-9)
+    u_ca = casadi_eval(synth.control_function(law), x, ref, dist, c.default_params)
+    np.testing.assert_allclose(u_c[ok], u_ca[ok], rtol=1e-9, atol=1e-300)
 
 
 @pytest.mark.parametrize("path", ALL, ids=lambda p: p.rsplit("/", 1)[-1])
 def test_saturated_c_matches_reference_and_casadi(path, tmp_path):
     law = law_of(path)
     c = CController(law, "double", tmp_path)
-    x, ref, dist = random_inputs(law, 1000, seed=2)
+    x, ref, dist = random_inputs(law, 3000, seed=2)
     u_c, st_c = c(x, ref, dist)
     u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
     np.testing.assert_array_equal(st_c, st_ref)
     np.testing.assert_allclose(u_c, u_ref, rtol=1e-9, atol=1e-12)
-    f = synth.control_function(law)
-    u_ca = np.array([np.asarray(f(x[k], ref[k], dist[k], c.default_params)).ravel() for k in range(300)])
-    np.testing.assert_allclose(u_c[:300], u_ca, rtol=1e-9, atol=1e-12)
+    u_ca = casadi_eval(synth.control_function(law), x, ref, dist, c.default_params)
+    np.testing.assert_allclose(u_c, u_ca, rtol=1e-9, atol=1e-12)
     for j, u in enumerate(law.model.inputs):
         if u.min is not None:
             assert (u_c[:, j] >= u.min).all()
@@ -96,38 +104,25 @@ def test_float32_agrees_with_double(tmp_path):
     x, ref, dist = random_inputs(law, 2000, seed=3)
     u_d, st_d = CController(law, "double", tmp_path)(x, ref, dist)
     u_f, st_f = CController(law, "float", tmp_path)(x, ref, dist)
+    u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+    np.testing.assert_allclose(u_d, u_ref, rtol=1e-9)
     ok = (st_d == 0) & (st_f == 0)
     assert ok.mean() > 0.9
-    # float32 carries ~7 digits; the law sums terms of very different size
+    # float32 carries ~7 digits; measured here: median 8e-8, max 1.6e-6
     err = np.abs(u_f[ok] - u_d[ok]) / np.maximum(np.abs(u_d[ok]), 1.0)
-    assert np.median(err) < 1e-4 and err.max() < 1e-1
+    assert np.median(err) < 1e-6 and err.max() < 1e-5
 
 
-def eq19(x, ref, dist, p):
-    """The paper's eq. 19, written out independently: U = U_n / U_d, right valve branch, clipped."""
-    x1, x2, x3, x4 = x
-    y0, y1, y2, y3 = ref
-    Fd, dFd = dist
-    m, A, phi, E = p["m_ta"], p["A_A"], p["phi"], p["E_oil"]
-    VA = p["V_pipeA"] + x1 * A
-    VB = p["V_pipeB"] + (p["H"] - x1) * A / phi
-    s = 1.0 if x2 >= 0 else -1.0
-    Ff = p["f_vi"] * x2 + s * (p["F_c"] + p["F_s"] * np.exp(-abs(x2) / p["c_s"]))
-    dFf = p["f_vi"] - p["F_s"] / p["c_s"] * np.exp(-abs(x2) / p["c_s"])
-    c0, c1, c2 = p["c0_y"], p["c1_y"], p["c2_y"]
-    Un = (y3 * VA * VB * phi**2 * m**2 + E * A**2 * m * VB * phi**2 * x2 + E * A**2 * m * VA * x2
-          + dFd * VA * VB * phi**2 * m + dFf * VA * VB * phi * (phi * A * x3 - A * x4)
-          - dFf * VA * VB * phi**2 * (Ff + Fd)
-          + c2 * VA * VB * phi * m * (phi * m * y2 - phi * A * x3 + A * x4)
-          + c2 * VA * VB * phi**2 * m * (Ff + Fd)
-          + c1 * VA * VB * phi**2 * m**2 * (y1 - x2) + c0 * VA * VB * phi**2 * m**2 * (y0 - x1))
-    sg = lambda v: np.sign(v) * np.sqrt(abs(v))  # noqa: E731
-    p0, pt = p["p0"], p["pt"]
-    for a1, a2, keep in ((sg(p0 - x3), sg(x4 - pt), lambda u: u >= 0),
-                         (sg(x3 - pt), sg(p0 - x4), lambda u: u < 0)):
-        Ud = E * A * m * phi * p["B_v"] * p["K_v"] * (VB * phi * a1 + VA * a2)
-        if keep(Un / Ud):
-            return float(np.clip(Un / Ud, -1.0, 1.0))
+NUMPY = SimpleNamespace(exp=np.exp, sqrt=np.sqrt, abs=np.abs, sign=np.sign,
+                       friction=lambda v, a, b: a if v >= 0 else b)
+
+
+def clipped_eq19(x, ref, dist, p):
+    """Eq. 19 on the valve branch that agrees with its own sign, clipped; None if none does."""
+    for valve, keep in (("U >= 0", lambda u: u >= 0), ("U < 0", lambda u: u < 0)):
+        un, ud = paper.eq19(x, ref, dist, p, NUMPY, valve)
+        if keep(un / ud):
+            return float(np.clip(un / ud, -1.0, 1.0))
     return None
 
 
@@ -146,7 +141,7 @@ def test_cylinder_c_matches_paper_eq19(tmp_path):
     u_c, status = c(x, ref, dist)
     checked = 0
     for k in range(len(x)):
-        expected = eq19(x[k], ref[k], dist[k], params)
+        expected = clipped_eq19(x[k], ref[k], dist[k], params)
         if expected is None:
             assert status[k] & BITS["FALLBACK"]
             continue

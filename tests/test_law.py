@@ -1,6 +1,8 @@
 """The law: eq. 19 symbolically, and u solving the tracking-error ODE (computed independently)."""
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import sympy
@@ -8,41 +10,33 @@ import sympy
 import synth
 from synth.expressions import symbol as S
 
+import paper
 from helpers import CYLINDER, MODELS, ZOO, CController, law_of, random_inputs
 from test_emit_c import unlimited
 
 
-def paper_eq19():
-    x1, x2, x3, x4 = (S(f"x{i}") for i in range(1, 5))
-    m, A, phi, E, VpA, VpB, H, Bv, Kv, fvi, Fc, Fs, cs, p0, pt = (
-        S(n) for n in "m_ta A_A phi E_oil V_pipeA V_pipeB H B_v K_v f_vi F_c F_s c_s p0 pt".split())
-    Fd, dFd = S("F_d"), S("F_d__1")
-    y0, y1, y2, y3 = (S(f"y__ref{j}") for j in range(4))
-    c0, c1, c2 = (S(f"c{j}_y") for j in range(3))
-    VA, VB = VpA + x1 * A, VpB + (H - x1) * A / phi
-    friction = {"x2 >= 0": (fvi * x2 + Fc + Fs * sympy.exp(-x2 / cs), fvi - Fs / cs * sympy.exp(-x2 / cs)),
-                "x2 < 0": (fvi * x2 - Fc - Fs * sympy.exp(x2 / cs), fvi - Fs / cs * sympy.exp(x2 / cs))}
-    sg = lambda v: sympy.sign(v) * sympy.sqrt(abs(v))  # noqa: E731
-    valve = {"U >= 0": (sg(p0 - x3), sg(x4 - pt)), "U < 0": (sg(x3 - pt), sg(p0 - x4))}
-    laws = {}
-    for fname, (Ff, dFf) in friction.items():
-        for vname, (a1, a2) in valve.items():
-            Un = (y3 * VA * VB * phi**2 * m**2 + E * A**2 * m * VB * phi**2 * x2 + E * A**2 * m * VA * x2
-                  + dFd * VA * VB * phi**2 * m + dFf * VA * VB * phi * (phi * A * x3 - A * x4)
-                  - dFf * VA * VB * phi**2 * (Ff + Fd)
-                  + c2 * VA * VB * phi * m * (phi * m * y2 - phi * A * x3 + A * x4)
-                  + c2 * VA * VB * phi**2 * m * (Ff + Fd)
-                  + c1 * VA * VB * phi**2 * m**2 * (y1 - x2) + c0 * VA * VB * phi**2 * m**2 * (y0 - x1))
-            Ud = E * A * m * phi * Bv * Kv * (VB * phi * a1 + VA * a2)
-            laws[fname, vname] = (Un / Ud, {S("V_A"): VA, S("V_B"): VB, S("F_f"): Ff, S("dF_f__dx2"): dFf})
-    return laws
+def paper_eq19(friction: str, valve: str):
+    """Eq. 19 on one friction and one valve branch, and synth's definitions in the same terms."""
+    x = [S(f"x{i}") for i in range(1, 5)]
+    ref = [S(f"y__ref{j}") for j in range(4)]
+    p = {n: S(n) for n in paper.PARAMS}
+    pick = (lambda v, a, b: a) if friction == "x2 >= 0" else (lambda v, a, b: b)
+    ops = SimpleNamespace(exp=sympy.exp, sqrt=sympy.sqrt, abs=sympy.Abs, sign=sympy.sign, friction=pick)
+    un, ud = paper.eq19(x, ref, [S("F_d"), S("F_d__1")], p, ops, valve)
+    x1, x2 = x[0], x[1]
+    defs = {S("V_A"): p["V_pipeA"] + x1 * p["A_A"], S("V_B"): p["V_pipeB"] + (p["H"] - x1) * p["A_A"] / p["phi"],
+            S("F_f"): pick(x2, p["f_vi"] * x2 + p["F_c"] + p["F_s"] * sympy.exp(-x2 / p["c_s"]),
+                           p["f_vi"] * x2 - p["F_c"] - p["F_s"] * sympy.exp(x2 / p["c_s"])),
+            S("dF_f__dx2"): pick(x2, p["f_vi"] - p["F_s"] / p["c_s"] * sympy.exp(-x2 / p["c_s"]),
+                                 p["f_vi"] - p["F_s"] / p["c_s"] * sympy.exp(x2 / p["c_s"]))}
+    return un / ud, defs
 
 
 @pytest.mark.parametrize("friction", ["x2 >= 0", "x2 < 0"])
 @pytest.mark.parametrize("valve", ["U >= 0", "U < 0"])
 def test_cylinder_law_equals_paper_eq19(friction, valve):
     law = law_of(str(CYLINDER))
-    expected, defs = paper_eq19()[friction, valve]
+    expected, defs = paper_eq19(friction, valve)
     branch = {br.condition: br for br in law.blocks[0].branches}[valve]
     ours = branch.solution[0].xreplace(dict(branch.definitions)).xreplace(defs)
     assert sympy.simplify(ours - expected) == 0
