@@ -39,27 +39,43 @@ def timed(fn, repeat=3):
     return best, out
 
 
-def bench_analysis() -> None:
-    print("== Analysis and law derivation (in-process, best of 3)")
-    models = [("hydraulic_cylinder", CYLINDER.read_text())]
-    models += [(f"chain N={n}", chain.chain_yaml(n)) for n in (1, 2, 3, 4)]
-    print(f"{'model':<20}{'states':>7}{'analysis s':>12}{'law s':>9}{'emit s':>9}")
-    for label, text in models:
-        model = synth.load_model_text(text, label)
-        t_a, analysis = timed(lambda: synth.analyze(model))
-        t_l, law = timed(lambda: synth.derive_law(analysis))
-        t_e, _ = timed(lambda: synth.build_files(law), repeat=1)
-        print(f"{label:<20}{len(model.states):>7}{t_a:>12.3f}{t_l:>9.3f}{t_e:>9.3f}")
+ANALYSIS_PROBE = r"""
+import sys, time, json
+t0 = time.perf_counter()
+import synth
+t1 = time.perf_counter()
+model = synth.load_model(sys.argv[1])
+t2 = time.perf_counter()
+analysis = synth.analyze(model)
+t3 = time.perf_counter()
+law = synth.derive_law(analysis)
+t4 = time.perf_counter()
+synth.build_files(law)
+t5 = time.perf_counter()
+print(json.dumps([len(model.states), t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4]))
+"""
 
 
-def bench_build(tmp: Path) -> None:
-    print("\n== Build time, whole process (`synth MODEL.yaml`, interpreter start included, best of 3)")
-    synth_exe = Path(sys.executable).parent / "synth"
+def bench_analysis(tmp: Path) -> None:
+    print("== Analysis and law derivation after start-up (fresh process each, SymPy cache cold)")
     items = [("hydraulic_cylinder", CYLINDER)]
     for n in (1, 2, 3, 4):
         path = tmp / f"chain{n}.yaml"
         path.write_text(chain.chain_yaml(n))
         items.append((f"chain N={n}", path))
+    print(f"{'model':<20}{'states':>7}{'import s':>10}{'load s':>8}{'analysis s':>12}{'law s':>8}"
+          f"{'analysis+law':>14}{'emit all s':>12}")
+    for label, path in items:
+        out = subprocess.run([sys.executable, "-c", ANALYSIS_PROBE, str(path)], capture_output=True,
+                             text=True, check=True).stdout
+        nx, imp, load, ana, law, emit = json.loads(out)
+        print(f"{label:<20}{nx:>7}{imp:>10.2f}{load:>8.3f}{ana:>12.3f}{law:>8.3f}{ana + law:>14.3f}{emit:>12.3f}")
+
+
+def bench_build(tmp: Path) -> None:
+    print("\n== Build time, whole process (`synth MODEL.yaml`, interpreter start included, best of 3)")
+    synth_exe = Path(sys.executable).parent / "synth"
+    items = [("hydraulic_cylinder", CYLINDER)] + [(f"chain N={n}", tmp / f"chain{n}.yaml") for n in (1, 2, 3, 4)]
     for label, path in items:
         t, _ = timed(lambda: subprocess.run([str(synth_exe), str(path), "-o", str(tmp / "out")],
                                             check=True, capture_output=True))
@@ -239,7 +255,7 @@ def python_rk4_loop_time(model, scenario_name: str, substeps: int = 40) -> float
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
-        bench_analysis()
+        bench_analysis(tmp)
         bench_build(tmp)
         bench_instructions(tmp)
         bench_size(tmp)

@@ -120,11 +120,6 @@ class Analysis:
     def internal_dynamics_dim(self) -> int:
         return len(self.model.states) - sum(self.relative_degrees)
 
-    @property
-    def disturbance_enters_law(self) -> bool:
-        return any(o.difference_relative_degree is not None and o.difference_relative_degree >= 0
-                   for o in self.outputs)
-
 
 def analyze(model: Model) -> Analysis:
     """Analyze a square model; raises `AnalysisError`/`LawError` located in the model file."""
@@ -192,7 +187,7 @@ class _Analyzer:
         m = self.model
         out = m.outputs[i]
         n = len(m.states)
-        phi = self.inline_output(out.expr)
+        phi = out.expr
         derivatives = []
         first_seen: dict[str, int] = {}
         for k in range(n + 1):
@@ -211,11 +206,6 @@ class _Analyzer:
             self.disturbances_beyond(phi, r, n, first_seen)
         rd = tuple(first_seen.get(d.name) for d in m.disturbances)
         return OutputAnalysis(out.name, r, rd, tuple(derivatives)), phi
-
-    def inline_output(self, expr: sympy.Expr) -> sympy.Expr:
-        if self.depends_on_input(expr):
-            raise AnalysisError("an output may depend on the states only", **self.model.where("outputs"))
-        return expr
 
     def note_disturbances(self, phi: sympy.Expr, k: int, first_seen: dict[str, int]) -> None:
         for sym in self.calc.dependencies(self.inline_late(phi)):
