@@ -32,7 +32,9 @@ switch typedef union unsigned void volatile while _Bool _Complex _Imaginary bool
 exp log sin cos tan atan atan2 sinh cosh tanh sqrt pow fabs floor ceil round fmin fmax fmod
 y0 y1 yn j0 j1 jn gamma lgamma tgamma erf erfc expm1 log1p log2 log10 cbrt hypot trunc rint
 abs labs div ldiv rand exit free malloc calloc realloc signal raise time clock index isnan
-isinf isfinite signbit nan NAN INFINITY HUGE_VAL errno assert main p x u ref dist status""".split())
+isinf isfinite signbit nan NAN INFINITY HUGE_VAL errno assert main p x u ref dist status sum
+copysign""".split())
+C_RESERVED = C_RESERVED | {n + "f" for n in C_RESERVED if n.islower() and len(n) > 2}
 
 
 def c_name(name: str) -> str:

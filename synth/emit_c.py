@@ -158,10 +158,12 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     ins = ", ".join(m.inputs[j].name for j in block.inputs)
     body.line("")
     body.line(f"/* block {b}: outputs {outs}; inputs {ins} */")
-    solved, singular = f"solved{b}", f"singular{b}"
+    # Generated locals carry "synth__": model names cannot contain "__", so they never clash.
+    solved, singular = f"synth__solved{b}", f"synth__singular{b}"
+    a_name, m_name, v_name = f"synth__a{b}", f"synth__M{b}", f"synth__v{b}"
     body.line(f"int {solved} = 0;")
     body.line(f"int {singular} = 0;")
-    rhs_names = [f"w{b}_{r}" for r in range(k)]
+    rhs_names = [f"synth__w{b}_{r}" for r in range(k)]
     if block.rhs_shared:
         body.assign(list(zip(rhs_names, block.branches[0].rhs)))
     for n, br in enumerate(block.branches):
@@ -175,21 +177,21 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
         stores = " ".join(f"u[{j}] = {c};" for j, c in zip(block.inputs, cand))
         real_t = body.real
         if k == 1:
-            scope.assign([(f"a{b}", br.matrix[0, 0])])
-            scope.line(f"const {real_t} {cand[0]} = {rhs_names[0]} / a{b};")
+            scope.assign([(a_name, br.matrix[0, 0])])
+            scope.line(f"const {real_t} {cand[0]} = {rhs_names[0]} / {a_name};")
             scope.line(f"if ({fabs}({cand[0]}) < {name.upper()}_SINGULAR_LIMIT) {{")
         else:
-            entries = [(f"M{b}[{r * k + c}]", br.matrix[r, c]) for r in range(k) for c in range(k)]
+            entries = [(f"{m_name}[{r * k + c}]", br.matrix[r, c]) for r in range(k) for c in range(k)]
             for w in rhs_names:
                 scope.printer.names[sympy.Symbol(w, real=True)] = w
-            scope.line(f"{real_t} M{b}[{k * k}];")
-            scope.line(f"{real_t} v{b}[{k}];")
-            scope.assign(entries + [(f"v{b}[{r}]", sympy.Symbol(w, real=True))
+            scope.line(f"{real_t} {m_name}[{k * k}];")
+            scope.line(f"{real_t} {v_name}[{k}];")
+            scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
                                     for r, w in enumerate(rhs_names)], [False] * (len(entries) + k))
-            bounded = " && ".join(f"{fabs}(v{b}[{r}]) < {name.upper()}_SINGULAR_LIMIT" for r in range(k))
-            scope.line(f"if ({name}_solve({k}, M{b}, v{b}) == 0 && {bounded}) {{")
+            bounded = " && ".join(f"{fabs}({v_name}[{r}]) < {name.upper()}_SINGULAR_LIMIT" for r in range(k))
+            scope.line(f"if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
             for r, c in enumerate(cand):
-                scope.line(f"    const {real_t} {c} = v{b}[{r}];")
+                scope.line(f"    const {real_t} {c} = {v_name}[{r}];")
         scope.line(f"    if ({cond}) {{ {stores} {solved} = 1; }}")
         scope.line(f"}} else {{ {singular} = 1; }}")
         body.extend(scope)

@@ -201,4 +201,4 @@ def test_bad_numbers_give_safe_output_and_status(real, tmp_path):
 
 def test_mimo_uses_linear_solve_and_tracks(tmp_path):
     code = synth.build_files(law_of(str(MODELS / "mimo.yaml")))["mimo.c"]
-    assert "mimo_solve(2, M0, v0)" in code
+    assert "mimo_solve(2, synth__M0, synth__v0)" in code

@@ -89,39 +89,39 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         }
 
         /* block 0: outputs y; inputs U */
-        int solved0 = 0;
-        int singular0 = 0;
+        int synth__solved0 = 0;
+        int synth__singular0 = 0;
         const hydraulic_cylinder_real_t t__4 = (1.0/m_ta);
         const hydraulic_cylinder_real_t t__5 = A_A*(x3 - x4/phi) - F_d - F_f;
         const hydraulic_cylinder_real_t t__6 = E_oil*t__4*x2*(A_A*A_A);
-        const hydraulic_cylinder_real_t w0_0 = F_d__1*t__4 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-t__4*t__5 + y__ref2) + dF_f__dx2*t__5/(m_ta*m_ta) + y__ref3 + t__6/(V_B*(phi*phi)) + t__6/V_A;
+        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*t__4 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-t__4*t__5 + y__ref2) + dF_f__dx2*t__5/(m_ta*m_ta) + y__ref3 + t__6/(V_B*(phi*phi)) + t__6/V_A;
         {  /* branch U >= 0 */
             const hydraulic_cylinder_real_t t__7 = p0 - x3;
             const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__7)), t__7);
             const hydraulic_cylinder_real_t t__8 = pt - x4;
             const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__8)), t__8);
             const hydraulic_cylinder_real_t t__9 = A_A*B_v*E_oil*K_v/m_ta;
-            const hydraulic_cylinder_real_t a0 = a2*t__9/(V_B*phi) + a1*t__9/V_A;
-            const hydraulic_cylinder_real_t U = w0_0 / a0;
+            const hydraulic_cylinder_real_t synth__a0 = a2*t__9/(V_B*phi) + a1*t__9/V_A;
+            const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
             if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
-                if (U >= 0.0) { u[0] = U; solved0 = 1; }
-            } else { singular0 = 1; }
+                if (U >= 0.0) { u[0] = U; synth__solved0 = 1; }
+            } else { synth__singular0 = 1; }
         }
-        if (!solved0) {  /* branch U < 0 */
+        if (!synth__solved0) {  /* branch U < 0 */
             const hydraulic_cylinder_real_t t__10 = pt - x3;
             const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__10)), t__10);
             const hydraulic_cylinder_real_t t__11 = p0 - x4;
             const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__11)), t__11);
             const hydraulic_cylinder_real_t t__12 = A_A*B_v*E_oil*K_v/m_ta;
-            const hydraulic_cylinder_real_t a0 = a2*t__12/(V_B*phi) + a1*t__12/V_A;
-            const hydraulic_cylinder_real_t U = w0_0 / a0;
+            const hydraulic_cylinder_real_t synth__a0 = a2*t__12/(V_B*phi) + a1*t__12/V_A;
+            const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
             if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
-                if (U < 0.0) { u[0] = U; solved0 = 1; }
-            } else { singular0 = 1; }
+                if (U < 0.0) { u[0] = U; synth__solved0 = 1; }
+            } else { synth__singular0 = 1; }
         }
-        if (!solved0) {
+        if (!synth__solved0) {
             u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
-            status |= HYDRAULIC_CYLINDER_STATUS_FALLBACK | (singular0 ? HYDRAULIC_CYLINDER_STATUS_SINGULAR : HYDRAULIC_CYLINDER_STATUS_NO_BRANCH);
+            status |= HYDRAULIC_CYLINDER_STATUS_FALLBACK | (synth__singular0 ? HYDRAULIC_CYLINDER_STATUS_SINGULAR : HYDRAULIC_CYLINDER_STATUS_NO_BRANCH);
         }
     }
     /* NaN or Inf from the law (domain of sqrt/log, division by zero): fall back. */

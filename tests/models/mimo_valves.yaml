@@ -1,0 +1,26 @@
+# A coupled 2x2 block whose two inputs both switch the model: 4 branches, solved as a
+# linear system on each. No disturbance (an empty dist array), and names that
+# collide with C and with synth's own locals (sum, a0, gamma, exp2).
+name: mimo_valves
+states:
+  p1: {description: pressure 1, min: 0.0, max: 10.0}
+  p2: {description: pressure 2, min: 0.0, max: 10.0}
+inputs:
+  v1: {min: -1.0, max: 1.0}
+  v2: {min: -1.0, max: 1.0}
+outputs:
+  y1: p1
+  y2: p2
+parameters:
+  a0: 1.5
+  gamma: 0.4
+  sum: 10.0
+  exp2: 0.5
+definitions:
+  g1: Piecewise((sqrt(Abs(sum - p1)), v1 >= 0), (sqrt(Abs(p1)), True))
+  g2: Piecewise((sqrt(Abs(sum - p2)), v2 >= 0), (sqrt(Abs(p2)), True))
+dynamics:
+  p1: a0*g1*v1 + gamma*g2*v2 - exp2*p1
+  p2: gamma*g1*v1 + a0*g2*v2 - exp2*p2
+controller:
+  poles: {y1: [-5], y2: [-6]}
