@@ -122,8 +122,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
         "name": m.name, "NAME": m.name.upper(), "real": real, "real_t": real_t,
         "description": m.description, "iface": iface, "inputs": inputs,
         "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]), "zero": lit(0.0), "one": lit(1.0),
-        "params": [{"name": p[0], "value": lit(p[1]), "role": p[2], "output": p[3], "order": p[4]}
-                   for p in iface.params],
+        "params": [{"name": p[0], "value": lit(p[1]), "comment": comment}
+                   for p, comment in zip(iface.params, _param_comments(law))],
         "input_sum": " + ".join(f"{a}[{k}]" for a, k in arguments),
         "input_probe": "(" + " + ".join(f"({a}[{k}] - {a}[{k}])" for a, k in arguments) + ")",
         "output_probe": "(" + " + ".join(f"(u[{j}] - u[{j}])" for j in range(len(m.inputs))) + ")",
@@ -135,6 +135,13 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                     "inputs": [m.inputs[j].name for j in b.inputs],
                     "conditions": [br.condition for br in b.branches]} for b in law.blocks],
     }
+
+
+def _param_comments(law: ControlLaw) -> list[str]:
+    comments = [", ".join(x for x in (p.description, f"[{p.unit}]" if p.unit else "") if x)
+                for p in law.model.parameters]
+    comments += [f"gain c{g.order} of output {g.output}" for g in law.gains]
+    return [c.replace("*/", "* /") for c in comments]
 
 
 def _needed_symbols(law: ControlLaw) -> set:

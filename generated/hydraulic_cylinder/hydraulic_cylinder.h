@@ -15,8 +15,8 @@
  *   INPUT_NONFINITE    2  x, ref or dist held NaN or Inf; the fallback was returned
  *   FALLBACK           4  the law had no valid value and the fallback (0 clipped to the limits) was used
  *   SINGULAR           8  the law's denominator / decoupling matrix was too close to singular
- *   NO_BRANCH          16  no input-sign branch agreed with its own condition
- *   DOMAIN             32  the law evaluated to NaN or Inf (sqrt/log domain, division by zero)
+ *   NO_BRANCH         16  no input-sign branch agreed with its own condition
+ *   DOMAIN            32  the law evaluated to NaN or Inf (sqrt/log domain, division by zero)
  *
  * Parameters and gains are fields of hydraulic_cylinder_params_t, so firmware can
  * retune at run time; hydraulic_cylinder_params_default holds the model file's values.
@@ -70,21 +70,21 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_SINGULAR_TOL (1e-12)
 
 typedef struct {
-    hydraulic_cylinder_real_t m_ta;
-    hydraulic_cylinder_real_t A_A;
-    hydraulic_cylinder_real_t phi;
-    hydraulic_cylinder_real_t E_oil;
-    hydraulic_cylinder_real_t V_pipeA;
-    hydraulic_cylinder_real_t V_pipeB;
-    hydraulic_cylinder_real_t H;
-    hydraulic_cylinder_real_t B_v;
-    hydraulic_cylinder_real_t K_v;
-    hydraulic_cylinder_real_t f_vi;
-    hydraulic_cylinder_real_t F_c;
-    hydraulic_cylinder_real_t F_s;
-    hydraulic_cylinder_real_t c_s;
-    hydraulic_cylinder_real_t p0;
-    hydraulic_cylinder_real_t pt;
+    hydraulic_cylinder_real_t m_ta;  /* total accelerated mass, [kg] */
+    hydraulic_cylinder_real_t A_A;  /* piston area (bore 63 mm), [m^2] */
+    hydraulic_cylinder_real_t phi;  /* area ratio A_A/A_B (rod 40 mm), [-] */
+    hydraulic_cylinder_real_t E_oil;  /* bulk modulus of the oil, [Pa] */
+    hydraulic_cylinder_real_t V_pipeA;  /* pipe and port volume on side A, [m^3] */
+    hydraulic_cylinder_real_t V_pipeB;  /* pipe and port volume on side B, [m^3] */
+    hydraulic_cylinder_real_t H;  /* cylinder stroke, [m] */
+    hydraulic_cylinder_real_t B_v;  /* valve flow coefficient, [m^3/(s sqrt(Pa))] */
+    hydraulic_cylinder_real_t K_v;  /* valve amplification, [-] */
+    hydraulic_cylinder_real_t f_vi;  /* viscous friction, [N s/m] */
+    hydraulic_cylinder_real_t F_c;  /* Coulomb friction, [N] */
+    hydraulic_cylinder_real_t F_s;  /* static (Stribeck) friction excess, [N] */
+    hydraulic_cylinder_real_t c_s;  /* Stribeck velocity, [m/s] */
+    hydraulic_cylinder_real_t p0;  /* supply pressure, [Pa] */
+    hydraulic_cylinder_real_t pt;  /* tank pressure, [Pa] */
     hydraulic_cylinder_real_t c0_y;  /* gain c0 of output y */
     hydraulic_cylinder_real_t c1_y;  /* gain c1 of output y */
     hydraulic_cylinder_real_t c2_y;  /* gain c2 of output y */
