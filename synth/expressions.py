@@ -66,6 +66,7 @@ _BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
            ast.Pow: lambda a, b: a ** b,
            ast.BitAnd: lambda a, b: sympy.And(a, b), ast.BitOr: lambda a, b: sympy.Or(a, b)}
+MAX_EXPONENT = 1000
 _CONDITIONS = (sympy.core.relational.Relational, sympy.And, sympy.Or, sympy.Not,
                sympy.logic.boolalg.BooleanAtom)
 _COMPARE = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
@@ -127,7 +128,12 @@ class _Converter:
         if op is None:
             extra = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else ""
             raise ExpressionError(f"operator {_describe(node.op)} is not allowed{extra}")
-        return op(self.convert(node.left), self.convert(node.right))
+        left, right = self.convert(node.left), self.convert(node.right)
+        if (isinstance(node.op, ast.Pow) and getattr(right, "is_Number", False)
+                and abs(float(right)) > MAX_EXPONENT):
+            # SymPy folds number**number exactly: 9**9**9 would not finish.
+            raise ExpressionError(f"exponent {right} is too large (at most {MAX_EXPONENT})")
+        return op(left, right)
 
     def _UnaryOp(self, node: ast.UnaryOp):
         if isinstance(node.op, ast.USub):

@@ -38,6 +38,9 @@ SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial
                  "disturbance_derivatives"}
 
 
+_PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("map", "seq", "str", "int", "float", "bool", "null")}
+
+
 class _Doc:
     """Plain data from YAML nodes plus the line of every dotted key path."""
 
@@ -45,8 +48,18 @@ class _Doc:
         self.file = file
         self.lines: dict[str, int] = {}
         self._constructor = yaml.constructor.SafeConstructor()
+        self._seen: set[int] = set()
 
     def convert(self, node: yaml.Node, path: str) -> Any:
+        if node.tag not in _PLAIN_TAGS:
+            raise ModelError(f"YAML tag '{node.tag}' is not allowed", file=self.file,
+                             line=node.start_mark.line + 1, key=path or None)
+        if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)):
+            if id(node) in self._seen:
+                # An alias would be expanded again at every use ("billion laughs").
+                raise ModelError("YAML anchors and aliases are not supported", file=self.file,
+                                 line=node.start_mark.line + 1, key=path or None)
+            self._seen.add(id(node))
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Any] = {}
             for key_node, value_node in node.value:

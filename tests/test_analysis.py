@@ -111,3 +111,18 @@ def test_model_built_in_python_matches_yaml():
     assert law.gains[0].value == pytest.approx(6.0) and law.gains[1].value == pytest.approx(5.0)
     assert math.isclose(float(law.blocks[0].branches[0].solution[0].subs(
         {s.sym: 0 for s in law.references + law.disturbances} | {x: 0, v: 0})), 0.0)
+
+
+def test_several_disturbances_take_the_smallest_degree():
+    x, v, w, u, d1, d2 = (symbol(n) for n in ("x", "v", "w", "u", "d1", "d2"))
+    model = synth.Model.build("two", states={"x": v, "v": w + d2, "w": u + d1}, inputs=["u"],
+                              disturbances=["d1", "d2"], outputs={"y": x},
+                              controller={"poles": {"y": [-1, -2, -3]}})
+    d = analysis_data(synth.analyze(model))
+    assert d["relative_degree"] == [3]
+    assert d["disturbance_relative_degree_by_disturbance"] == {"d1": [3], "d2": [2]}
+    assert d["disturbance_relative_degree"] == [2] and d["max_difference_relative_degree"] == 1
+    law = synth.derive_law(synth.analyze(model))
+    assert [(s.signal, s.order) for s in law.disturbances] == [("d1", 0), ("d1", 1), ("d2", 0), ("d2", 1)]
+    solution = law.blocks[0].branches[0].solution[0]
+    assert symbol("d2__1") in solution.free_symbols and symbol("d1") in solution.free_symbols

@@ -95,3 +95,19 @@ def test_internal_error_exits_2(capsys, monkeypatch):
     monkeypatch.setattr(synth.analysis, "analyze", lambda m: 1 / 0)
     code, _, err = run(capsys, "analyze", "examples/hydraulic_cylinder.yaml")
     assert code == 2 and "internal error" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("name: m\nstates: !!python/object/apply:os.system ['touch synth_pwned']\n", "is not allowed"),
+    ("a: &a [1, 2]\nb: &b [*a, *a]\nc: [*b, *b]\n", "anchors and aliases are not supported"),
+    ("- just\n- a list\n", "must be a mapping"),
+    ("", "must be a mapping"),
+    ("name: m\nname: n\n", "duplicate key"),
+])
+def test_hostile_yaml(text, fragment, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "m.yaml"
+    path.write_text(text)
+    code, _, err = run(capsys, "analyze", str(path))
+    assert code == 1 and fragment in err and "Traceback" not in err
+    assert not (tmp_path / "synth_pwned").exists()

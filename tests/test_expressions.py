@@ -81,6 +81,8 @@ def test_sign_and_abs_of_an_input_become_branches():
     ("Piecewise((x, y))", "condition must be a comparison"),
     ("(x > 1) + 1", "invalid expression"),
     ("1e999", "not finite"),
+    ("9**9**9", "too large"),
+    ("x**(10**6)", "too large"),
     ("(" * 500 + "x" + ")" * 500, "nested"),
 ])
 def test_rejected(text, fragment):
