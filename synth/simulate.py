@@ -90,12 +90,12 @@ class _Compiled:
         self.control.argtypes = [vp] * 5
         self.control.restype = ctypes.c_int
         self.advance = getattr(self.dll, f"{name}_plant_advance")
-        self.advance.argtypes = [vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
+        self.advance.argtypes = [vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
         self.advance.restype = ctypes.c_int
 
 
-def _ptr(array: np.ndarray, row: int = 0) -> int:
-    return array.ctypes.data + row * array.strides[0] if array.ndim > 1 else array.ctypes.data
+def _ptr(array: np.ndarray) -> int:
+    return array.ctypes.data
 
 
 def _signals(scenario: Scenario, law: ControlLaw, times: np.ndarray):
@@ -155,25 +155,28 @@ def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
     params = np.array([p.value for p in model.parameters] + [g.value for g in law.gains])
     plant_params = np.array([p.value for p in model.parameters] or [0.0])
     nx, nu = len(model.states), len(model.inputs)
-    x = np.array([scenario.initial_state[s.name] for s in model.states], dtype=float)
-    xs, us = np.zeros((n, nx)), np.zeros((n, nu))
-    lo, hi = np.zeros((n, nx)), np.zeros((n, nx))
+    # Every array is written in place by the C code: row k of xs is the state the
+    # controller sees at t_k, the plant advances it into row k + 1.
+    xs = np.zeros((n + 1, nx))
+    xs[0] = [scenario.initial_state[s.name] for s in model.states]
+    us, lo, hi = np.zeros((n, nu)), np.zeros((n, nx)), np.zeros((n, nx))
     status = np.zeros(n, dtype=np.int64)
-    u = np.zeros(nu)
     ref_c, dist_c = np.ascontiguousarray(ref), np.ascontiguousarray(dist if dist.size else np.zeros((n, 1)))
     h = scenario.sample_time / substeps
     control, advance = compiled.control, compiled.advance
-    p_ptr, pp_ptr, x_ptr, u_ptr = _ptr(params), _ptr(plant_params), _ptr(x), _ptr(u)
+    p_ptr, pp_ptr = _ptr(params), _ptr(plant_params)
+    rows = [(arr.ctypes.data, arr.strides[0]) for arr in (xs, us, ref_c, dist_c, dgrid, lo, hi)]
+    (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s) = rows
     steps = n
     start = time.perf_counter()
     for k in range(n):
-        xs[k] = x
-        status[k] = control(p_ptr, x_ptr, _ptr(ref_c, k), _ptr(dist_c, k), u_ptr)
-        us[k] = u
-        if advance(pp_ptr, x_ptr, u_ptr, _ptr(dgrid, k), substeps, h, _ptr(lo, k), _ptr(hi, k)):
+        x_k, u_k = x0 + k * xs_s, u0 + k * us_s
+        status[k] = control(p_ptr, x_k, r0 + k * r_s, d0 + k * d_s, u_k)
+        if advance(pp_ptr, x_k, x_k + xs_s, u_k, g0 + k * g_s, substeps, h, lo0 + k * lo_s, hi0 + k * hi_s):
             steps = k + 1
             break
     wall = time.perf_counter() - start
+    xs = xs[:n]
     y = _output_function(model)(xs[:steps])
     y_ref = np.stack([ref[:steps, [k for k, s in enumerate(law.references) if s.signal == o.name][0]]
                       for o in model.outputs], axis=1)
