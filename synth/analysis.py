@@ -122,7 +122,14 @@ class Analysis:
 
 
 def analyze(model: Model) -> Analysis:
-    """Analyze a square model; raises `AnalysisError`/`LawError` located in the model file."""
+    """Analyze a square model; raises `AnalysisError`/`LawError` located in the model file.
+
+    Example:
+        >>> from synth import load_model
+        >>> a = analyze(load_model("examples/hydraulic_cylinder.yaml"))
+        >>> a.relative_degrees, a.max_difference_relative_degree, a.disturbance_decouplable
+        ((3,), 1, False)
+    """
     try:
         return _Analyzer(model).run()
     except SynthError as exc:

@@ -23,7 +23,14 @@ from .law import ControlLaw
 
 
 def build_files(law: ControlLaw, real: str = "double") -> dict[str, str]:
-    """All generated files for `law`; `real` is "double" or "float" (the C type)."""
+    """All generated files for `law`; `real` is "double" or "float" (the C type).
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> law = derive_law(analyze(load_model("tests/models/pendulum.yaml")))
+        >>> sorted(build_files(law, "float"))
+        ['manifest.json', 'pendulum.c', 'pendulum.casadi', 'pendulum.h', 'report.md']
+    """
     files: dict[str, str] = {}
     for part in (emit_c(law, real), emit_casadi(law), emit_manifest(law, real), emit_report(law, real)):
         overlap = files.keys() & part.keys()
@@ -38,6 +45,12 @@ def write_files(files: Mapping[str, str], directory: str | Path) -> list[Path]:
 
     Each file is written to a temporary name and renamed, so a reader never
     sees half a file.
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> out = pathlib.Path(tempfile.mkdtemp())
+        >>> [p.name for p in write_files({"a/b.txt": "hello"}, out)]
+        ['b.txt']
     """
     directory = Path(directory)
     written = []

@@ -59,7 +59,12 @@ class Interface:
 
 
 def fallback_value(lo: float | None, hi: float | None) -> float:
-    """The safe value of an input: 0, clipped into its limits."""
+    """The safe value of an input: 0, clipped into its limits.
+
+    Example:
+        >>> fallback_value(-1.0, 1.0), fallback_value(0.2, 1.0), fallback_value(None, None)
+        (0.0, 0.2, 0.0)
+    """
     value = 0.0
     if lo is not None:
         value = max(value, lo)
@@ -69,7 +74,14 @@ def fallback_value(lo: float | None, hi: float | None) -> float:
 
 
 def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
-    """Header and source of the controller; `real` is "double" or "float"."""
+    """Header and source of the controller; `real` is "double" or "float".
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> files = emit_c(derive_law(analyze(load_model("tests/models/pendulum.yaml"))), "float")
+        >>> "typedef float pendulum_real_t;" in files["pendulum.h"]
+        True
+    """
     name = law.model.name
     context = _prepare(law, real)
     return {f"{name}.h": render("c_header.h.j2", **context),

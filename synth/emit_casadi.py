@@ -26,7 +26,14 @@ from .law import ControlLaw
 from .model import Model
 
 def control_function(law: ControlLaw) -> ca.Function:
-    """`<name>_control(x, ref, dist, p) -> u`; p is every params field in manifest order."""
+    """`<name>_control(x, ref, dist, p) -> u`; p is every params field in manifest order.
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> f = control_function(derive_law(analyze(load_model("tests/models/pendulum.yaml"))))
+        >>> f.name(), f.name_in(), float(f([0, 0], [0, 0, 0], [0], [1, .5, 9.81, .1, 2, 100, 20]))
+        ('pendulum_control', ['x', 'ref', 'dist', 'p'], 0.0)
+    """
     m = law.model
     iface = Interface.of(law)
     x = ca.SX.sym("x", len(m.states))
@@ -82,6 +89,12 @@ def plant_function(model: Model) -> ca.Function:
     Input-sign branches become `if_else` on u, so the function is the plant as
     modelled on both sides of every switch.  `dist` holds the disturbances
     themselves (no derivatives).
+
+    Example:
+        >>> from synth import load_model
+        >>> f = plant_function(load_model("tests/models/first_order.yaml"))
+        >>> float(f([1.0], [1.0], [0.0], [0.5, 0.02, 0.1]))
+        0.16
     """
     x = ca.SX.sym("x", len(model.states))
     u = ca.SX.sym("u", len(model.inputs))
@@ -102,6 +115,11 @@ def emit_casadi(law: ControlLaw) -> dict[str, str]:
 
     CasADi writes that format only to a file, so it goes through a private
     temporary directory; load the result with `casadi.Function.load(path)`.
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> list(emit_casadi(derive_law(analyze(load_model("tests/models/pendulum.yaml")))))
+        ['pendulum.casadi']
     """
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "f.casadi"

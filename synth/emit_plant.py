@@ -21,7 +21,13 @@ from .templating import render
 
 
 def emit_plant(model: Model) -> str:
-    """C source with `<name>_plant_advance(p, x, u, dgrid, n, h, lo, hi)`; p in model order."""
+    """C source with `<name>_plant_advance(p, x_in, x, u, dgrid, n, h, lo, hi)`; p in model order.
+
+    Example:
+        >>> from synth import load_model
+        >>> "int first_order_plant_advance(" in emit_plant(load_model("tests/models/first_order.yaml"))
+        True
+    """
     names: dict[sympy.Symbol, str] = {}
     body = Scope(CPrinter(names, "double"), "double", indent=1)
     groups = (("x", model.states), ("u", model.inputs), ("d", model.disturbances), ("p", model.parameters))

@@ -80,12 +80,27 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
 
 
 def emit_manifest(law: ControlLaw, real: str = "double") -> dict[str, str]:
-    """`{"manifest.json": ...}`."""
+    """`{"manifest.json": ...}`.
+
+    Example:
+        >>> import json
+        >>> from synth import analyze, derive_law, load_model
+        >>> law = derive_law(analyze(load_model("tests/models/pendulum.yaml")))
+        >>> json.loads(emit_manifest(law)["manifest.json"])["ref"]
+        [{'signal': 'y', 'order': 0}, {'signal': 'y', 'order': 1}, {'signal': 'y', 'order': 2}]
+    """
     return {"manifest.json": json.dumps(manifest_data(law, real), indent=2) + "\n"}
 
 
 def emit_report(law: ControlLaw, real: str = "double") -> dict[str, str]:
-    """`{"report.md": ...}`: analysis and law in LaTeX, parameters, gains, usage."""
+    """`{"report.md": ...}`: analysis and law in LaTeX, parameters, gains, usage.
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> law = derive_law(analyze(load_model("tests/models/pendulum.yaml")))
+        >>> emit_report(law)["report.md"].splitlines()[0]
+        '# pendulum: synthesized disturbance-attenuation controller'
+    """
     m = law.model
     a = law.analysis
     outputs = []

@@ -99,12 +99,24 @@ def reference_symbol(output: str, order: int) -> sympy.Symbol:
 
 
 def gain_symbol(output: str, order: int) -> sympy.Symbol:
-    """Symbol of the gain c_order of `output`'s error ODE (a params field)."""
+    """Symbol of the gain c_order of `output`'s error ODE (a params field).
+
+    Example:
+        >>> gain_symbol("y", 2)
+        c2_y
+    """
     return symbol(f"c{order}_{output}")
 
 
 def derive_law(analysis: Analysis) -> ControlLaw:
-    """The tracking law with disturbance feedforward for every block and branch."""
+    """The tracking law with disturbance feedforward for every block and branch.
+
+    Example:
+        >>> from synth import analyze, load_model
+        >>> law = derive_law(analyze(load_model("examples/hydraulic_cylinder.yaml")))
+        >>> [(g.output, g.order, g.value) for g in law.gains]
+        [('y', 0, 1500000.0), ('y', 1, 35000.0), ('y', 2, 400.0)]
+    """
     model = analysis.model
     if analysis.gains is None:
         raise LawError("the model has no 'controller' section: poles or coefficients are needed "

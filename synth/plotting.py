@@ -25,7 +25,16 @@ def _label(v) -> str:
 
 
 def plot_result(result, path: str | Path) -> None:
-    """Write the figure of `result` to `path` (PNG)."""
+    """Write the figure of `result` to `path` (PNG).
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> from synth import load_model, run_scenario
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "bell.png"
+        >>> plot_result(run_scenario(load_model("examples/hydraulic_cylinder.yaml"), "bell"), path)
+        >>> path.read_bytes()[:4]
+        b'\x89PNG'
+    """
     m = result.law.model
     output_states = {str(o.expr) for o in m.outputs}
     others = [j for j, s in enumerate(m.states) if s.name not in output_states and

@@ -141,7 +141,14 @@ def _output_function(model: Model):
 
 def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
                  substeps: int = SUBSTEPS) -> SimulationResult:
-    """Run one scenario of `model` and compute its metrics (nothing is written)."""
+    """Run one scenario of `model` and compute its metrics (nothing is written).
+
+    Example:
+        >>> from synth import load_model
+        >>> r = run_scenario(load_model("examples/hydraulic_cylinder.yaml"), "bell")
+        >>> r.metrics["max_abs_error"]["y"] < 1.5e-3, r.metrics["state_violations"]
+        (True, [])
+    """
     scenario = {s.name: s for s in model.scenarios}.get(name)
     if scenario is None:
         known = ", ".join(s.name for s in model.scenarios) or "none"
@@ -237,7 +244,15 @@ def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) ->
 
 
 def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
-    """Write NAME.csv, NAME.json and NAME.png of a result into `directory`."""
+    """Write NAME.csv, NAME.json and NAME.png of a result into `directory`.
+
+    Example:
+        >>> import tempfile
+        >>> from synth import load_model
+        >>> r = run_scenario(load_model("examples/hydraulic_cylinder.yaml"), "bell")
+        >>> [p.name for p in write_result(r, tempfile.mkdtemp())]
+        ['bell.csv', 'bell.json', 'bell.png']
+    """
     from .plotting import plot_result
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -261,7 +276,15 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
 
 
 def run_scenarios(model: Model, which: str, directory: str | Path) -> list[SimulationResult]:
-    """Run one scenario (or 'all') and write its files; returns the results."""
+    """Run one scenario (or 'all') and write its files; returns the results.
+
+    Example:
+        >>> import tempfile
+        >>> from synth import load_model
+        >>> results = run_scenarios(load_model("examples/hydraulic_cylinder.yaml"), "all", tempfile.mkdtemp())
+        >>> [r.scenario.name for r in results]
+        ['bell', 'damped', 'bell_estimated']
+    """
     if not model.scenarios:
         raise ScenarioError("the model has no 'scenarios' section", file=model.source, line=1, key="scenarios")
     names = [s.name for s in model.scenarios] if which == "all" else [which]

@@ -21,7 +21,13 @@ def _text(expr: sympy.Basic) -> str:
 
 
 def analysis_data(a: Analysis) -> dict[str, Any]:
-    """The analysis as JSON-ready data; key order is fixed so output is deterministic."""
+    """The analysis as JSON-ready data; key order is fixed so output is deterministic.
+
+    Example:
+        >>> from synth import analyze, load_model
+        >>> analysis_data(analyze(load_model("tests/models/mimo.yaml")))["disturbance_relative_degree"]
+        [2, 3]
+    """
     m = a.model
     rho = [o.difference_relative_degree for o in a.outputs]
     blocks = []
@@ -86,5 +92,11 @@ def _pole(p: complex) -> str | float:
 
 
 def analysis_text(a: Analysis) -> str:
-    """A readable summary for the terminal."""
+    """A readable summary for the terminal.
+
+    Example:
+        >>> from synth import analyze, load_model
+        >>> analysis_text(analyze(load_model("tests/models/pendulum.yaml"))).splitlines()[0]
+        'Model pendulum: 2 states, 1 input(s), 1 output(s), 1 disturbance(s)'
+    """
     return render("analysis.txt.j2", data=analysis_data(a), model=a.model)
