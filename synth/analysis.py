@@ -25,7 +25,7 @@ import numpy as np
 import sympy
 
 from . import gains as gains_mod
-from .branches import Sides, enumerate_sides, find_atoms, resolve
+from .branches import Sides, enumerate_sides, explicit_switches, find_atoms, resolve
 from .calculus import Calculus
 from .casadi_bridge import Translator
 from .errors import AnalysisError, SynthError
@@ -147,11 +147,12 @@ class _Analyzer:
         for d in model.definitions:
             uses_late = d.expr.free_symbols & late.keys()
             if uses_late or d.expr.free_symbols & self.input_set:
-                late[d.sym] = d.expr
+                late[d.sym] = explicit_switches(d.expr, self.input_set)
             else:
                 early[d.sym] = d.expr
         self.late = late
-        self.calc = Calculus(model.state_syms, model.dynamics, early, model.disturbance_syms)
+        dynamics = [explicit_switches(f, self.input_set) for f in model.dynamics]
+        self.calc = Calculus(model.state_syms, dynamics, early, model.disturbance_syms)
         self.points = random_points(model, [])
 
     def inline_late(self, expr: sympy.Expr) -> sympy.Expr:
@@ -178,7 +179,7 @@ class _Analyzer:
                         tuple(self.warnings))
 
     def check_affine(self) -> None:
-        for state, rhs in zip(self.model.states, self.model.dynamics):
+        for state, rhs in zip(self.model.states, self.calc.dynamics.values()):
             full = self.inline_late(rhs)
             for sides in enumerate_sides(find_atoms(full, self.inputs)):
                 branch = resolve(full, sides.as_dict())

@@ -41,6 +41,24 @@ class Atom:
         return frozenset(self.g.free_symbols)
 
 
+def explicit_switches(expr: sympy.Basic, inputs: set) -> sympy.Basic:
+    """`Abs` and `sign` of an argument with an input, as Piecewise: the switch becomes a branch.
+
+    Example:
+        >>> from synth.expressions import symbol
+        >>> u, x = symbol("u"), symbol("x")
+        >>> explicit_switches(x * abs(u), {u})
+        x*Piecewise((u, u >= 0), (-u, True))
+    """
+    def switch(e):
+        arg = e.args[0]
+        if isinstance(e, sympy.sign):
+            return sympy.Piecewise((1, arg > 0), (-1, True))
+        return sympy.Piecewise((arg, arg >= 0), (-arg, True))
+    return expr.replace(lambda e: isinstance(e, (sympy.Abs, sympy.sign)) and bool(e.args[0].free_symbols & inputs),
+                        switch)
+
+
 def _orient(rel: Relational) -> tuple[Atom, bool]:
     """The atom of a relational and whether the relation holds on its True side."""
     g = sympy.expand(rel.lhs - rel.rhs)

@@ -78,6 +78,8 @@ class Translator:
             return fold(ca.logic_and, [self(a) for a in e.args])
         if isinstance(e, sympy.Or):
             return fold(ca.logic_or, [self(a) for a in e.args])
+        if isinstance(e, sympy.ITE):
+            return ca.if_else(self(e.args[0]), self(e.args[1]), self(e.args[2]))
         if isinstance(e, sympy.Not):
             return ca.logic_not(self(e.args[0]))
         if e == sympy.true:

@@ -114,7 +114,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"synth: internal error: {type(exc).__name__}: {exc} "
               "(please report it; SYNTH_DEBUG=1 shows the traceback)", file=sys.stderr)
         return 2
-
-
-def entry() -> None:
-    sys.exit(main())

@@ -192,6 +192,10 @@ class CPrinter(C99CodePrinter):
     def _print_Or(self, expr):
         return "(" + " || ".join(self._print(a) for a in expr.args) + ")"
 
+    def _print_ITE(self, expr):
+        cond, then, other = (self._print(a) for a in expr.args)
+        return f"({cond} ? {then} : {other})"
+
     def _print_Not(self, expr):
         return f"(!{self._print(expr.args[0])})"
 

@@ -4,8 +4,7 @@ User text is parsed with `ast.parse` and every node is checked against a
 whitelist before it is turned into SymPy; nothing is ever evaluated by Python,
 and `sympify`/`parse_expr` never see the raw string.  `Min` and `Max` become
 `Piecewise` here so that derivatives taken later are almost-everywhere ones
-(no Heaviside); `Abs` and `sign` of an input-dependent argument become
-`Piecewise` too, so that the switch in the input's sign is seen as a branch.
+(no Heaviside).
 
 Example:
     >>> import sympy
@@ -92,9 +91,8 @@ def number(value: float | int | str) -> sympy.Expr:
 
 
 class _Converter:
-    def __init__(self, names: Mapping[str, sympy.Basic], inputs: frozenset):
+    def __init__(self, names: Mapping[str, sympy.Basic]):
         self.names = names
-        self.inputs = inputs
 
     def convert(self, node: ast.AST) -> sympy.Basic:
         method = getattr(self, "_" + type(node).__name__, None)
@@ -168,8 +166,6 @@ class _Converter:
         arity = _ARITY.get(name, None if name in ("Min", "Max") else 1)
         if arity is not None and len(args) != arity:
             raise ExpressionError(f"{name}() takes {arity} argument(s), got {len(args)}")
-        if name in ("Abs", "abs", "sign") and args[0].free_symbols & self.inputs:
-            return _input_switch(name, args[0])
         return FUNCTIONS[name](*args)
 
     def _piecewise(self, node: ast.Call):
@@ -188,12 +184,6 @@ class _Converter:
         return sympy.Piecewise(*pieces)
 
 
-def _input_switch(name: str, arg: sympy.Expr) -> sympy.Expr:
-    if name == "sign":
-        return sympy.Piecewise((1, arg > 0), (-1, True))
-    return sympy.Piecewise((arg, arg >= 0), (-arg, True))
-
-
 def _describe(node: ast.AST) -> str:
     return {ast.Attribute: "attribute access", ast.Subscript: "subscript",
             ast.Lambda: "lambda", ast.Call: "call", ast.List: "list", ast.Dict: "dict",
@@ -202,13 +192,11 @@ def _describe(node: ast.AST) -> str:
             ast.NamedExpr: "assignment expression"}.get(type(node), type(node).__name__)
 
 
-def parse_expression(text: str | int | float, names: Mapping[str, sympy.Basic],
-                     inputs: frozenset = frozenset()) -> sympy.Basic:
+def parse_expression(text: str | int | float, names: Mapping[str, sympy.Basic]) -> sympy.Basic:
     """Parse `text` into SymPy, allowing only the documented syntax.
 
     `names` maps every declared name to its SymPy value (a symbol, or for
-    outputs and definitions possibly an expression); `inputs` are the input
-    symbols, needed to turn `Abs`/`sign` of an input into an explicit branch.
+    outputs possibly an expression).
 
     Example:
         >>> parse_expression("Max(x, 0)", {"x": symbol("x")})
@@ -227,7 +215,7 @@ def parse_expression(text: str | int | float, names: Mapping[str, sympy.Basic],
     except SyntaxError as exc:
         raise ExpressionError(f"invalid expression syntax: {exc.msg}") from None
     try:
-        return _Converter(names, inputs).convert(tree)
+        return _Converter(names).convert(tree)
     except RecursionError:
         raise ExpressionError("expression is nested too deeply") from None
     except (TypeError, ValueError) as exc:

@@ -180,9 +180,9 @@ def _parameters(raw: dict[str, Any], doc: _Doc) -> tuple[Parameter, ...]:
     return tuple(out)
 
 
-def _parse(text: Any, names: Mapping[str, sympy.Basic], inputs: frozenset, doc: _Doc, key: str):
+def _parse(text: Any, names: Mapping[str, sympy.Basic], doc: _Doc, key: str):
     try:
-        return parse_expression(text, names, inputs)
+        return parse_expression(text, names)
     except SynthError as exc:
         raise exc.located(**doc.err(key))
 
@@ -216,16 +216,15 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
         if dname in names:
             raise ModelError(f"name '{dname}' is declared twice", **doc.err(f"definitions.{dname}"))
         names[dname] = symbol(dname)
-    input_syms = frozenset(symbol(i.name) for i in inputs)
     definitions = order_definitions(
-        [Named(d, _parse(t, names, input_syms, doc, f"definitions.{d}")) for d, t in raw_defs.items()],
+        [Named(d, _parse(t, names, doc, f"definitions.{d}")) for d, t in raw_defs.items()],
         lambda d: doc.err(f"definitions.{d}"))
     outputs = []
     for oname, text in raw_outputs.items():
         check_identifier(oname, doc.err(f"outputs.{oname}"))
         if oname in names:
             raise ModelError(f"name '{oname}' is declared twice", **doc.err(f"outputs.{oname}"))
-        outputs.append(Named(oname, _parse(text, names, input_syms, doc, f"outputs.{oname}")))
+        outputs.append(Named(oname, _parse(text, names, doc, f"outputs.{oname}")))
     with_outputs = dict(names, **{o.name: o.expr for o in outputs})
     state_names = [s.name for s in states]
     for dname in raw_dynamics:
@@ -235,7 +234,7 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     for sname in state_names:
         if sname not in raw_dynamics:
             raise ModelError(f"state '{sname}' has no dynamics entry", **doc.err(f"states.{sname}"))
-    dynamics = tuple(_parse(raw_dynamics[s], with_outputs, input_syms, doc, f"dynamics.{s}")
+    dynamics = tuple(_parse(raw_dynamics[s], with_outputs, doc, f"dynamics.{s}")
                      for s in state_names)
     controller = None
     if data.get("controller") is not None:
@@ -347,7 +346,7 @@ def _signals(raw: Any, allowed: list[str], t: dict, doc: _Doc, key: str, all_req
                 raise ModelError(f"missing signal for '{name}'", **doc.err(key))
             out[name] = sympy.Integer(0)
             continue
-        expr = _parse(raw[name], t, frozenset(), doc, f"{key}.{name}")
+        expr = _parse(raw[name], t, doc, f"{key}.{name}")
         if not isinstance(expr, sympy.Expr):
             raise ModelError("expected a numeric expression of t", **doc.err(f"{key}.{name}"))
         out[name] = expr

@@ -28,7 +28,7 @@ def _sign(v):
 _MODULES = [{"sign": _sign, "Abs": np.abs}, "numpy"]
 
 
-def _compile(expr: sympy.Basic, syms: list):
+def _compile(expr: sympy.Basic):
     args = sorted(expr.free_symbols, key=str)
     fn = sympy.lambdify(args, expr, modules=_MODULES)
     return fn, args
@@ -40,16 +40,16 @@ class LawEvaluator:
     def __init__(self, law: ControlLaw):
         self.law = law
         self.iface = Interface.of(law)
-        self.shared = [(s, _compile(e, [])) for s, e in law.definitions]
+        self.shared = [(s, _compile(e)) for s, e in law.definitions]
         self.blocks = []
         for block in law.blocks:
             branches = []
             for br in block.branches:
-                defs = [(s, _compile(e, [])) for s, e in br.definitions]
-                mat = [[_compile(br.matrix[r, c], []) for c in range(br.matrix.cols)]
+                defs = [(s, _compile(e)) for s, e in br.definitions]
+                mat = [[_compile(br.matrix[r, c]) for c in range(br.matrix.cols)]
                        for r in range(br.matrix.rows)]
-                rhs = [_compile(w, []) for w in br.rhs]
-                atoms = [(_compile(a.g, []), v) for a, v in zip(br.sides.atoms, br.sides.values)]
+                rhs = [_compile(w) for w in br.rhs]
+                atoms = [(_compile(a.g), v) for a, v in zip(br.sides.atoms, br.sides.values)]
                 branches.append((defs, mat, rhs, atoms))
             self.blocks.append((block, branches))
 

@@ -18,7 +18,8 @@ CYLINDER = ROOT / "examples" / "hydraulic_cylinder.yaml"
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wshadow", "-Wconversion",
           "-Wcast-qual", "-Wstrict-prototypes", "-Wmissing-prototypes"]
 FLOAT_STRICT = ["-Wdouble-promotion", "-Wfloat-conversion"]
-ZOO = ["first_order", "pendulum", "mimo", "decouplable", "unreached", "valves2", "mimo_valves"]
+ZOO = ["first_order", "pendulum", "mimo", "decouplable", "unreached", "valves2", "mimo_valves",
+       "nonsmooth", "signed_input"]
 
 
 @functools.lru_cache(maxsize=None)

@@ -60,6 +60,8 @@ def test_friction_derivative_is_taken_almost_everywhere():
     ("unreached", [2], [None], 0, True, 1, [["u"]]),
     ("valves2", [1, 1], [1, 2], 0, True, 0, [["v1"], ["v2"]]),
     ("mimo_valves", [1, 1], [None, None], 0, True, 0, [["v1", "v2"]]),
+    ("nonsmooth", [2], [None], 0, True, 0, [["u"]]),
+    ("signed_input", [1], [1], 0, True, 0, [["q"]]),
 ])
 def test_zoo(name, r, rd, rho_max, decouplable, internal, blocks):
     d = data_of(MODELS / f"{name}.yaml")

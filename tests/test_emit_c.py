@@ -202,3 +202,18 @@ def test_bad_numbers_give_safe_output_and_status(real, tmp_path):
 def test_mimo_uses_linear_solve_and_tracks(tmp_path):
     code = synth.build_files(law_of(str(MODELS / "mimo.yaml")))["mimo.c"]
     assert "mimo_solve(2, synth__M0, synth__v0)" in code
+
+
+def test_infeasible_sign_gives_no_branch_and_the_fallback(tmp_path):
+    """x' = -x + |u| cannot make x fall faster than -x: no branch agrees, the C says so."""
+    x, u = synth.symbol("x"), synth.symbol("u")
+    model = synth.Model.build("onesided", states={"x": -x + abs(u)},
+                              inputs=[synth.Variable("u", min=-3.0, max=3.0)], outputs={"y": x},
+                              controller={"poles": {"y": [-10]}})
+    law = synth.derive_law(synth.analyze(model))
+    c = CController(law, "double", tmp_path)
+    u_c, st = c([[1.0]], [[0.0, 0.0]], np.zeros((1, 0)))   # wants x' = -10: impossible
+    assert st[0] == BITS["FALLBACK"] | BITS["NO_BRANCH"] and u_c[0, 0] == 0.0
+    u_c, st = c([[1.0]], [[2.0, 0.0]], np.zeros((1, 0)))   # wants x' = +10: u = 11, saturated
+    assert st[0] == BITS["SATURATED"] and u_c[0, 0] == 3.0
+    np.testing.assert_array_equal(synth.LawEvaluator(law)([[1.0]], [[0.0, 0.0]], np.zeros((1, 0)))[1], [20])

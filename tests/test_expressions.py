@@ -10,8 +10,8 @@ from synth.expressions import parse_expression, symbol
 NAMES = {n: symbol(n) for n in ["x", "y", "u", "E", "I", "N", "S", "Q", "O", "gamma", "beta", "zeta"]}
 
 
-def parse(text, inputs=()):
-    return parse_expression(text, NAMES, frozenset(symbol(i) for i in inputs))
+def parse(text):
+    return parse_expression(text, NAMES)
 
 
 def test_arithmetic_and_functions():
@@ -47,9 +47,11 @@ def test_piecewise_and_conditions():
 
 
 def test_sign_and_abs_of_an_input_become_branches():
-    u = NAMES["u"]
-    assert parse("Abs(u)", inputs=["u"]) == sympy.Piecewise((u, u >= 0), (-u, True))
-    assert parse("sign(u)*x", inputs=["u"]).has(sympy.Piecewise)
+    from synth.branches import explicit_switches
+    u, x = NAMES["u"], NAMES["x"]
+    assert explicit_switches(parse("Abs(u)"), {u}) == sympy.Piecewise((u, u >= 0), (-u, True))
+    assert explicit_switches(parse("sign(u)*x + Abs(x)"), {u}).has(sympy.Piecewise)
+    assert explicit_switches(parse("Abs(x)"), {u}) == abs(x)
 
 
 @pytest.mark.parametrize("text, fragment", [
