@@ -34,10 +34,11 @@ test: $(STAMP) tools
 bench: $(STAMP) tools
 	$(PY) bench/run.py
 
-# Rebuild the committed reference output after a change to the generators.
+# Rebuild the committed reference output and the golden C after a change to the generators.
 regenerate: $(STAMP)
-	rm -rf generated/hydraulic_cylinder/*.c generated/hydraulic_cylinder/*.h
 	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
+	$(VENV)/bin/synth tests/models/mimo_valves.yaml -o build/golden
+	cp build/golden/mimo_valves.c build/golden/mimo_valves.h tests/golden/mimo_valves/
 
 clean:
 	rm -rf $(VENV) build *.egg-info bench/out

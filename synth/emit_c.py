@@ -101,7 +101,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     for k, sig in enumerate(law.disturbances):
         loads.append((sig.sym, f"dist[{k}]"))
     for p in iface.params:
-        loads.append((sympy.Symbol(p[0], real=True), f"p->{p[0]}"))
+        loads.append((sympy.Symbol(p[0], real=True), f"p->{c_name(p[0])}"))
     for sym, _ in law.definitions:
         names[sym] = c_name(str(sym))
     for block in law.blocks:
@@ -134,7 +134,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
         "name": m.name, "NAME": m.name.upper(), "real": real, "real_t": real_t,
         "description": m.description, "iface": iface, "inputs": inputs,
         "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]), "zero": lit(0.0), "one": lit(1.0),
-        "params": [{"name": p[0], "value": lit(p[1]), "comment": comment}
+        "params": [{"name": c_name(p[0]), "value": lit(p[1]), "comment": comment}
                    for p, comment in zip(iface.params, _param_comments(law))],
         "input_sum": " + ".join(f"{a}[{k}]" for a, k in arguments),
         "input_probe": "(" + " + ".join(f"({a}[{k}] - {a}[{k}])" for a, k in arguments) + ")",

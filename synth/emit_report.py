@@ -15,6 +15,7 @@ import re
 
 import sympy
 
+from .cprinter import c_name
 from .emit_c import STATUS, Interface, fallback_value
 from .law import ControlLaw
 from .summary import analysis_data
@@ -58,6 +59,8 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
     params = []
     for name, value, role, output, order in iface.params:
         item = {"name": name, "value": value, "role": role}
+        if c_name(name) != name:
+            item["field"] = c_name(name)
         if role == "gain":
             item.update({"output": output, "order": order})
         params.append(item)

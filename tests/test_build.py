@@ -24,6 +24,14 @@ def test_committed_reference_output_is_what_a_build_makes_now(tmp_path):
             f"generated/hydraulic_cylinder/{name} is stale: run `make regenerate` and commit it"
 
 
+def test_coupled_block_golden_c_is_unchanged():
+    """A second golden file: the MIMO solve path with branches (tests/golden/, `make regenerate`)."""
+    files = synth.build_files(synth.derive_law(synth.analyze(synth.load_model("tests/models/mimo_valves.yaml"))))
+    for name in ("mimo_valves.c", "mimo_valves.h"):
+        assert files[name] == Path(f"tests/golden/mimo_valves/{name}").read_text(), \
+            f"tests/golden/mimo_valves/{name} is stale: run `make regenerate` after checking the change"
+
+
 def test_two_builds_are_byte_identical_and_float32_differs(tmp_path):
     a = synth.build_files(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))))
     b = synth.build_files(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))))

@@ -1,6 +1,6 @@
 # A coupled 2x2 block whose two inputs both switch the model: 4 branches, solved as a
 # linear system on each. No disturbance (an empty dist array), and names that
-# collide with C and with synth's own locals (sum, a0, gamma, exp2).
+# collide with C and with synth's own locals (sum, a0, gamma, exp2, int).
 name: mimo_valves
 states:
   p1: {description: pressure 1, min: 0.0, max: 10.0}
@@ -15,12 +15,13 @@ parameters:
   a0: 1.5
   gamma: 0.4
   sum: 10.0
+  int: 1.0
   exp2: 0.5
 definitions:
   g1: Piecewise((sqrt(Abs(sum - p1)), v1 >= 0), (sqrt(Abs(p1)), True))
   g2: Piecewise((sqrt(Abs(sum - p2)), v2 >= 0), (sqrt(Abs(p2)), True))
 dynamics:
-  p1: a0*g1*v1 + gamma*g2*v2 - exp2*p1
+  p1: a0*g1*v1 + gamma*g2*v2 - exp2*p1*int
   p2: gamma*g1*v1 + a0*g2*v2 - exp2*p2
 controller:
   poles: {y1: [-5], y2: [-6]}
