@@ -18,12 +18,22 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
-import sympy
 
 from .casadi_bridge import Translator, fold
 from .emit_c import SINGULAR_LIMIT, Interface, fallback_value
+from .expressions import symbol
 from .law import ControlLaw
 from .model import Model
+
+def _arguments(*groups):
+    """One SX vector per (name, symbols) group, and the map from each symbol to its entry."""
+    vectors, env = [], {}
+    for name, syms in groups:
+        vec = ca.SX.sym(name, len(syms))
+        vectors.append(vec)
+        env.update({sym: vec[k] for k, sym in enumerate(syms)})
+    return vectors, env
+
 
 def control_function(law: ControlLaw) -> ca.Function:
     """`<name>_control(x, ref, dist, p) -> u`; p is every params field in manifest order.
@@ -36,14 +46,9 @@ def control_function(law: ControlLaw) -> ca.Function:
     """
     m = law.model
     iface = Interface.of(law)
-    x = ca.SX.sym("x", len(m.states))
-    ref = ca.SX.sym("ref", len(law.references))
-    dist = ca.SX.sym("dist", len(law.disturbances))
-    p = ca.SX.sym("p", len(iface.params))
-    env = {s.sym: x[k] for k, s in enumerate(m.states)}
-    env.update({s.sym: ref[k] for k, s in enumerate(law.references)})
-    env.update({s.sym: dist[k] for k, s in enumerate(law.disturbances)})
-    env.update({sympy.Symbol(f[0], real=True): p[k] for k, f in enumerate(iface.params)})
+    (x, ref, dist, p), env = _arguments(
+        ("x", [s.sym for s in m.states]), ("ref", [s.sym for s in law.references]),
+        ("dist", [s.sym for s in law.disturbances]), ("p", [symbol(f[0]) for f in iface.params]))
     shared = Translator(env)
     shared.bind(law.definitions)
     u = [ca.SX(fallback_value(lo, hi)) for _, lo, hi in iface.inputs]
@@ -96,14 +101,9 @@ def plant_function(model: Model) -> ca.Function:
         >>> float(f([1.0], [1.0], [0.0], [0.5, 0.02, 0.1]))
         0.16
     """
-    x = ca.SX.sym("x", len(model.states))
-    u = ca.SX.sym("u", len(model.inputs))
-    d = ca.SX.sym("dist", len(model.disturbances))
-    p = ca.SX.sym("p", len(model.parameters))
-    env = {s.sym: x[k] for k, s in enumerate(model.states)}
-    env.update({s.sym: u[k] for k, s in enumerate(model.inputs)})
-    env.update({s.sym: d[k] for k, s in enumerate(model.disturbances)})
-    env.update({s.sym: p[k] for k, s in enumerate(model.parameters)})
+    (x, u, d, p), env = _arguments(
+        ("x", model.state_syms), ("u", model.input_syms), ("dist", model.disturbance_syms),
+        ("p", [q.sym for q in model.parameters]))
     tr = Translator(env)
     tr.bind([(dd.sym, dd.expr) for dd in model.definitions])
     xdot = ca.vertcat(*[tr(f) for f in model.dynamics])
