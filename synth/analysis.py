@@ -30,7 +30,7 @@ from .calculus import Calculus
 from .casadi_bridge import Translator
 from .errors import AnalysisError, SynthError
 from .model import Model
-from .sampling import evaluate, is_identically_zero, random_points
+from .sampling import is_identically_zero, random_points
 
 Defs = tuple[tuple[sympy.Symbol, sympy.Expr], ...]
 

@@ -41,6 +41,7 @@ def test_piecewise_and_conditions():
     x, u = NAMES["x"], NAMES["u"]
     e = parse("Piecewise((x, (u >= 0) & (x > 1)), (-x, (u < 0) | (x < 1)), (0, True))")
     assert isinstance(e, sympy.Piecewise) and len(e.args) == 3
+    assert e.args[0][1] == sympy.And(u >= 0, x > 1) and e.args[1][1] == sympy.Or(u < 0, x < 1)
     assert parse("Piecewise((x, 0 < x < 1), (1, True))").args[0][1] == sympy.And(x > 0, x < 1)
     # the last piece is the default: the pieces are taken to cover the domain
     assert parse("Piecewise((x, u >= 0), (-x, u < 0))").args[-1][1] == sympy.true
