@@ -25,6 +25,7 @@ import baselines  # noqa: E402
 import chain  # noqa: E402
 
 import synth  # noqa: E402
+from synth.emit_c import emit_c  # noqa: E402
 
 CYLINDER = ROOT / "examples" / "hydraulic_cylinder.yaml"
 POINTS = 1000
@@ -138,6 +139,11 @@ int main(int argc, char **argv)
 """
 
 
+def write_cylinder_c(real: str, directory: Path) -> None:
+    law = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
+    synth.write_files(emit_c(law, real), directory)
+
+
 def _table(name: str, rows: np.ndarray) -> str:
     body = ",\n".join("{" + ", ".join(repr(float(v)) for v in row) + "}" for row in rows)
     return f"static const double {name}[{len(rows)}][{rows.shape[1]}] = {{\n{body}\n}};\n"
@@ -148,8 +154,7 @@ def bench_instructions(tmp: Path) -> None:
     if not shutil.which("valgrind"):
         print("valgrind not installed: skipped")
         return
-    law = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
-    synth.write_files({k: v for k, v in synth.build_files(law).items() if k.endswith((".c", ".h"))}, tmp)
+    write_cylinder_c("double", tmp)
     (tmp / "sympy_eq19.c").write_text(baselines.sympy_source("sympy_eq19"))
     (tmp / "casadi_eq19.c").write_text(baselines.casadi_source("casadi_eq19"))
     x, ref, dist = operating_points()
@@ -179,9 +184,8 @@ def bench_size(tmp: Path) -> None:
     if not shutil.which("arm-none-eabi-gcc"):
         print("arm-none-eabi-gcc not installed: skipped")
         return
-    law = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
     d = tmp / "arm"
-    synth.write_files({k: v for k, v in synth.build_files(law, "float").items() if k.endswith((".c", ".h"))}, d)
+    write_cylinder_c("float", d)
     for opt in ("-O2", "-Os"):
         obj = d / f"hc{opt}.o"
         subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 import synth
+from synth.emit_c import emit_c
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "tests" / "models"
@@ -39,9 +40,8 @@ def have(tool: str) -> bool:
 
 
 def write_sources(law, real: str, directory: Path) -> tuple[Path, Path]:
-    files = synth.build_files(law, real)
     name = law.model.name
-    synth.write_files({k: v for k, v in files.items() if k.endswith((".c", ".h"))}, directory)
+    synth.write_files(emit_c(law, real), directory)
     return directory / f"{name}.c", directory / f"{name}.h"
 
 
