@@ -53,19 +53,26 @@ class Scope:
     def c(self, expr: sympy.Basic) -> str:
         return self.printer.doprint(expr)
 
-    def assign(self, items: Sequence[tuple[str, sympy.Expr]], declare: Sequence[bool] | None = None) -> None:
-        """Emit `lhs = expr;` for each item with CSE over all of them."""
+    def assign(self, items: Sequence[tuple[str, sympy.Expr]], declare: Sequence[bool] | None = None,
+               available: Defs = ()) -> None:
+        """Emit `lhs = expr;` for each item with CSE over all of them.
+
+        `available` are temporaries found earlier (by `hoist`) that the items may
+        use; each is declared here, before its first use, only if it is used.
+        """
         declare = declare or [True] * len(items)
         exprs = [e for _, e in items]
         temps = (f"t__{next(self.counter)}" for _ in itertools.count())
         replacements, reduced = sympy.cse(exprs, symbols=(sympy.Symbol(t, real=True) for t in temps),
                                           order="none")
         replacements, reduced = _numeric_temps_only(replacements, reduced)
-        pending = dict(replacements)
+        pending = dict(available)
+        pending.update(replacements)
+        rank = {sym: k for k, sym in enumerate(pending)}
         done: set[sympy.Symbol] = set()
 
         def need(expr: sympy.Basic) -> None:
-            for s in sorted(expr.free_symbols & pending.keys(), key=lambda s: int(str(s)[3:])):
+            for s in sorted(expr.free_symbols & pending.keys(), key=rank.__getitem__):
                 if s not in done:
                     need(pending[s])
                     done.add(s)
@@ -76,6 +83,12 @@ class Scope:
             need(expr)
             prefix = f"const {self.real} " if decl else ""
             self.line(f"{prefix}{lhs} = {self.c(expr)};")
+
+    def declare(self, temps: Defs) -> None:
+        """Declare temporaries (already in dependency order) as locals of this scope."""
+        for sym, expr in temps:
+            self.printer.names[sym] = str(sym)
+            self.line(f"const {self.real} {sym} = {self.c(expr)};")
 
     def define(self, definitions: Defs) -> None:
         """Named definitions as locals; Piecewise ones grouped into if/else by condition."""
@@ -104,6 +117,58 @@ class Scope:
                 self.line(f"{'} else if' if k else 'if'} ({_strip(self.c(cond))}) {{")
             self.extend(arm)
         self.line("}")
+
+
+def hoist(branches: Sequence[Sequence[sympy.Expr]], local: Sequence[set], prefix: str,
+          before: Sequence[sympy.Expr] = ()):
+    """Common subexpressions across branch scopes, and where each must be computed.
+
+    `branches[n]` are the expressions of branch n and `local[n]` the symbols only
+    that branch defines (already distinct between branches); `before` are
+    expressions computed before the branches in any case.  Returns the
+    temporaries to compute once before the branches (those `before` or the
+    first branch needs, so nothing is wasted when the first branch succeeds),
+    `before` rewritten over them, and per branch its expressions rewritten with
+    the temporaries it still has to compute itself.
+
+    Example:
+        >>> from synth.expressions import symbol
+        >>> a, b, k = symbol("a"), symbol("b"), symbol("k")
+        >>> shared, _, per_branch = hoist([[a * k**2 + 1], [b * k**2 - 1]], [{a}, {b}], "h")
+        >>> shared, per_branch[1][0]
+        ([(h0, k**2)], [b*h0 - 1])
+    """
+    branches = [list(before)] + [list(exprs) for exprs in branches]
+    local = [set()] + list(local)
+    flat = [e for exprs in branches for e in exprs]
+    names = (sympy.Symbol(f"{prefix}{k}", real=True) for k in itertools.count())
+    replacements, reduced = sympy.cse(flat, symbols=names, order="none")
+    replacements, reduced = _numeric_temps_only(replacements, reduced)
+    table = dict(replacements)
+    closure: dict[sympy.Symbol, set] = {}
+    for sym, expr in replacements:
+        inner = expr.free_symbols & table.keys()
+        closure[sym] = inner.union(*(closure[t] for t in inner))
+    users: dict[sympy.Symbol, set] = {sym: set() for sym in table}
+    out, start = [], 0
+    for n, exprs in enumerate(branches):
+        part = reduced[start:start + len(exprs)]
+        start += len(exprs)
+        out.append(part)
+        used = set().union(*(e.free_symbols & table.keys() for e in part))
+        for sym in used.union(*(closure[t] for t in used)):
+            users[sym].add(n)
+    all_local = set().union(*local)
+    shared: list[tuple[sympy.Symbol, sympy.Expr]] = []
+    for sym, expr in replacements:
+        inner_shared = all(t in dict(shared) for t in closure[sym])
+        wanted = 0 in users[sym] or (1 in users[sym] and len(users[sym]) > 1)
+        if wanted and inner_shared and not expr.free_symbols & all_local:
+            shared.append((sym, expr))
+    hoisted = dict(shared)
+    per_branch = [[(sym, expr) for sym, expr in replacements if n in users[sym] and sym not in hoisted]
+                  for n in range(len(branches))]
+    return shared, out[0], [(out[n], per_branch[n]) for n in range(1, len(branches))]
 
 
 def _strip(text: str) -> str:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import sympy
 
 from .cprinter import CPrinter, c_name, real_literal
-from .cstatements import Scope
+from .cstatements import Scope, hoist
 from .law import BlockLaw, ControlLaw
 from .templating import render
 
@@ -183,30 +183,44 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.line(f"int {solved} = 0;")
     body.line(f"int {singular} = 0;")
     rhs_names = [f"synth__w{b}_{r}" for r in range(k)]
-    if block.rhs_shared:
-        body.assign(list(zip(rhs_names, block.branches[0].rhs)))
+    # Branch-local definitions (a1, a2) get a distinct symbol per branch so that
+    # common subexpressions across branches never mix them up; they print alike.
+    renames = [{sym: sympy.Symbol(f"synth__b{n}_{sym}", real=True) for sym, _ in br.definitions}
+               for n, br in enumerate(block.branches)]
+    for mapping in renames:
+        body.printer.names.update({new: body.printer.names[old] for old, new in mapping.items()})
+    pieces = [[e.xreplace(mapping) for e in list(br.matrix) + ([] if block.rhs_shared else list(br.rhs))]
+              for br, mapping in zip(block.branches, renames)]
+    shared, before, per_branch = hoist(pieces, [set(mp.values()) for mp in renames], f"synth__h{b}_",
+                                       block.branches[0].rhs if block.rhs_shared else ())
+    body.declare(shared)
+    for name_w, expr in zip(rhs_names, before):
+        body.line(f"const {body.real} {name_w} = {body.c(expr)};")
     for n, br in enumerate(block.branches):
         body.line(("{" if n == 0 else f"if (!{solved}) {{") + f"  /* branch {br.condition} */")
         scope = body.sub()
         scope.define(list(br.definitions))
+        reduced, temps = per_branch[n]
+        matrix, rhs = reduced[:k * k], reduced[k * k:]
         if not block.rhs_shared:
-            scope.assign(list(zip(rhs_names, br.rhs)))
+            scope.assign(list(zip(rhs_names, rhs)), available=temps)
         cand = [c_name(m.inputs[j].name) for j in block.inputs]
         cond = " && ".join(f"{_c_side(scope, a.g, v)}" for a, v in zip(br.sides.atoms, br.sides.values)) or "1"
         stores = " ".join(f"u[{j}] = {c};" for j, c in zip(block.inputs, cand))
         real_t = body.real
         if k == 1:
-            scope.assign([(a_name, br.matrix[0, 0])])
+            scope.assign([(a_name, matrix[0])], available=temps)
             scope.line(f"const {real_t} {cand[0]} = {rhs_names[0]} / {a_name};")
             scope.line(f"if ({fabs}({cand[0]}) < {name.upper()}_SINGULAR_LIMIT) {{")
         else:
-            entries = [(f"{m_name}[{r * k + c}]", br.matrix[r, c]) for r in range(k) for c in range(k)]
+            entries = [(f"{m_name}[{r * k + c}]", matrix[r * k + c]) for r in range(k) for c in range(k)]
             for w in rhs_names:
                 scope.printer.names[sympy.Symbol(w, real=True)] = w
             scope.line(f"{real_t} {m_name}[{k * k}];")
             scope.line(f"{real_t} {v_name}[{k}];")
             scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
-                                    for r, w in enumerate(rhs_names)], [False] * (len(entries) + k))
+                                    for r, w in enumerate(rhs_names)], [False] * (len(entries) + k),
+                         available=temps)
             bounded = " && ".join(f"{fabs}({v_name}[{r}]) < {name.upper()}_SINGULAR_LIMIT" for r in range(k))
             scope.line(f"if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
             for r, c in enumerate(cand):

@@ -91,29 +91,34 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         /* block 0: outputs y; inputs U */
         int synth__solved0 = 0;
         int synth__singular0 = 0;
-        const hydraulic_cylinder_real_t t__4 = (1.0/m_ta);
-        const hydraulic_cylinder_real_t t__5 = A_A*(x3 - x4/phi) - F_d - F_f;
-        const hydraulic_cylinder_real_t t__6 = E_oil*t__4*x2*(A_A*A_A);
-        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*t__4 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-t__4*t__5 + y__ref2) + dF_f__dx2*t__5/(m_ta*m_ta) + y__ref3 + t__6/(V_B*(phi*phi)) + t__6/V_A;
+        const hydraulic_cylinder_real_t synth__h0_0 = (1.0/m_ta);
+        const hydraulic_cylinder_real_t synth__h0_1 = (1.0/phi);
+        const hydraulic_cylinder_real_t synth__h0_2 = A_A*(-synth__h0_1*x4 + x3) - F_d - F_f;
+        const hydraulic_cylinder_real_t synth__h0_3 = E_oil*synth__h0_0;
+        const hydraulic_cylinder_real_t synth__h0_4 = synth__h0_3/V_A;
+        const hydraulic_cylinder_real_t synth__h0_5 = x2*(A_A*A_A);
+        const hydraulic_cylinder_real_t synth__h0_6 = synth__h0_3/V_B;
+        const hydraulic_cylinder_real_t synth__h0_7 = A_A*B_v*K_v;
+        const hydraulic_cylinder_real_t synth__h0_8 = synth__h0_4*synth__h0_7;
+        const hydraulic_cylinder_real_t synth__h0_9 = synth__h0_1*synth__h0_6*synth__h0_7;
+        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*synth__h0_0 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-synth__h0_0*synth__h0_2 + y__ref2) + dF_f__dx2*synth__h0_2/(m_ta*m_ta) + synth__h0_4*synth__h0_5 + y__ref3 + synth__h0_5*synth__h0_6/(phi*phi);
         {  /* branch U >= 0 */
-            const hydraulic_cylinder_real_t t__7 = p0 - x3;
-            const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__7)), t__7);
-            const hydraulic_cylinder_real_t t__8 = pt - x4;
-            const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__8)), t__8);
-            const hydraulic_cylinder_real_t t__9 = A_A*B_v*E_oil*K_v/m_ta;
-            const hydraulic_cylinder_real_t synth__a0 = a2*t__9/(V_B*phi) + a1*t__9/V_A;
+            const hydraulic_cylinder_real_t t__4 = p0 - x3;
+            const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__4)), t__4);
+            const hydraulic_cylinder_real_t t__5 = pt - x4;
+            const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__5)), t__5);
+            const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_8 + a2*synth__h0_9;
             const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
             if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
                 if (U >= 0.0) { u[0] = U; synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch U < 0 */
-            const hydraulic_cylinder_real_t t__10 = pt - x3;
-            const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__10)), t__10);
-            const hydraulic_cylinder_real_t t__11 = p0 - x4;
-            const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__11)), t__11);
-            const hydraulic_cylinder_real_t t__12 = A_A*B_v*E_oil*K_v/m_ta;
-            const hydraulic_cylinder_real_t synth__a0 = a2*t__12/(V_B*phi) + a1*t__12/V_A;
+            const hydraulic_cylinder_real_t t__6 = pt - x3;
+            const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__6)), t__6);
+            const hydraulic_cylinder_real_t t__7 = p0 - x4;
+            const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__7)), t__7);
+            const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_8 + a2*synth__h0_9;
             const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
             if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
                 if (U < 0.0) { u[0] = U; synth__solved0 = 1; }

@@ -122,8 +122,8 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
             synth__M0[0] = a0*g1;
-            synth__M0[1] = g2*gamma__;
-            synth__M0[2] = g1*gamma__;
+            synth__M0[1] = gamma__*g2;
+            synth__M0[2] = gamma__*g1;
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
@@ -139,8 +139,8 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
             synth__M0[0] = a0*g1;
-            synth__M0[1] = g2*gamma__;
-            synth__M0[2] = g1*gamma__;
+            synth__M0[1] = gamma__*g2;
+            synth__M0[2] = gamma__*g1;
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
@@ -156,8 +156,8 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
             synth__M0[0] = a0*g1;
-            synth__M0[1] = g2*gamma__;
-            synth__M0[2] = g1*gamma__;
+            synth__M0[1] = gamma__*g2;
+            synth__M0[2] = gamma__*g1;
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
@@ -173,8 +173,8 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
             synth__M0[0] = a0*g1;
-            synth__M0[1] = g2*gamma__;
-            synth__M0[2] = g1*gamma__;
+            synth__M0[1] = gamma__*g2;
+            synth__M0[2] = gamma__*g1;
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
