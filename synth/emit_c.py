@@ -116,9 +116,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
 
     needed = _needed_symbols(law)
     defs = [(s, e) for s, e in law.definitions if s in needed]
-    used_loads = [(s, src) for s, src in loads if s in needed]
-    for sym, src in used_loads:
-        body.line(f"const {real_t} {names[sym]} = {src};")
+    loaded = {src: names[sym] for sym, src in loads if sym in needed}
+    load_lines = [f"    const {real_t} {name} = {src};" for src, name in loaded.items()]
     body.define(defs)
     for b, block in enumerate(law.blocks):
         _block(body, law, b, block, real, m.name)
@@ -128,18 +127,20 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                "fallback": lit(fallback_value(lo, hi))}
               for j, (n, lo, hi) in enumerate(iface.inputs)]
     source = "\n".join(body.lines)
-    arguments = [(a, k) for a, n in (("x", len(m.states)), ("ref", len(law.references)),
-                                     ("dist", len(law.disturbances))) for k in range(n)]
+    # The probe reads the locals where there are some, so every input is loaded once.
+    arguments = [loaded.get(f"{a}[{k}]", f"{a}[{k}]") for a, n in
+                 (("x", len(m.states)), ("ref", len(law.references)), ("dist", len(law.disturbances)))
+                 for k in range(n)]
     return {
         "name": m.name, "NAME": m.name.upper(), "real": real, "real_t": real_t,
         "description": m.description, "iface": iface, "inputs": inputs,
-        "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]), "zero": lit(0.0), "one": lit(1.0),
+        "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]),
+        "zero": lit(0.0), "one": lit(1.0),
         "params": [{"name": c_name(p[0]), "value": lit(p[1]), "comment": comment}
                    for p, comment in zip(iface.params, _param_comments(law))],
-        "input_sum": " + ".join(f"{a}[{k}]" for a, k in arguments),
-        "input_probe": "(" + " + ".join(f"({a}[{k}] - {a}[{k}])" for a, k in arguments) + ")",
-        "output_probe": "(" + " + ".join(f"(u[{j}] - u[{j}])" for j in range(len(m.inputs))) + ")",
-        "body": source, "uses_sign": "synth__sign(" in source,
+        "input_sum": " + ".join(arguments),
+        "input_probe": "(" + " + ".join(f"({a} - {a})" for a in arguments) + ")",
+        "loads": "\n".join(load_lines), "body": source, "uses_sign": "synth__sign(" in source,
         "uses_solve": f"{m.name}_solve(" in source,
         "fabs": "fabsf" if real == "float" else "fabs",
         "max_block": max(len(b.inputs) for b in law.blocks),
@@ -178,10 +179,11 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.line("")
     body.line(f"/* block {b}: outputs {outs}; inputs {ins} */")
     # Generated locals carry "synth__": model names cannot contain "__", so they never clash.
-    solved, singular = f"synth__solved{b}", f"synth__singular{b}"
+    solved, singular, domain = f"synth__solved{b}", f"synth__singular{b}", f"synth__domain{b}"
     a_name, m_name, v_name = f"synth__a{b}", f"synth__M{b}", f"synth__v{b}"
     body.line(f"int {solved} = 0;")
     body.line(f"int {singular} = 0;")
+    body.line(f"int {domain} = 0;")
     rhs_names = [f"synth__w{b}_{r}" for r in range(k)]
     # Branch-local definitions (a1, a2) get a distinct symbol per branch so that
     # common subexpressions across branches never mix them up; they print alike.
@@ -212,6 +214,8 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             scope.assign([(a_name, matrix[0])], available=temps)
             scope.line(f"const {real_t} {cand[0]} = {rhs_names[0]} / {a_name};")
             scope.line(f"if ({fabs}({cand[0]}) < {name.upper()}_SINGULAR_LIMIT) {{")
+            nan = f"{rhs_names[0]} != {rhs_names[0]} || {a_name} != {a_name}"
+            rare = f"if ({nan}) {{ {domain} = 1; }} else {{ {singular} = 1; }}"
         else:
             entries = [(f"{m_name}[{r * k + c}]", matrix[r * k + c]) for r in range(k) for c in range(k)]
             for w in rhs_names:
@@ -223,17 +227,20 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
                          available=temps)
             bounded = " && ".join(f"{fabs}({v_name}[{r}]) < {name.upper()}_SINGULAR_LIMIT" for r in range(k))
             scope.line(f"if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
+            nan = " || ".join([f"{v_name}[{r}] != {v_name}[{r}]" for r in range(k)] +
+                              [f"{m_name}[{r}] != {m_name}[{r}]" for r in range(k * k)])
+            rare = f"if ({nan}) {{ {domain} = 1; }} else {{ {singular} = 1; }}"
             for r, c in enumerate(cand):
                 scope.line(f"    const {real_t} {c} = {v_name}[{r}];")
         scope.line(f"    if ({cond}) {{ {stores} {solved} = 1; }}")
-        scope.line(f"}} else {{ {singular} = 1; }}")
+        scope.line(f"}} else {{ {rare} }}")
         body.extend(scope)
         body.line("}")
     fallback = " ".join(f"u[{j}] = {name.upper()}_FALLBACK_{m.inputs[j].name};" for j in block.inputs)
     body.line(f"if (!{solved}) {{")
     body.line(f"    {fallback}")
-    body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ({singular} ? {name.upper()}_STATUS_SINGULAR "
-              f": {name.upper()}_STATUS_NO_BRANCH);")
+    body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ({domain} ? {name.upper()}_STATUS_DOMAIN "
+              f": {singular} ? {name.upper()}_STATUS_SINGULAR : {name.upper()}_STATUS_NO_BRANCH);")
     body.line("}")
 
 

@@ -73,9 +73,6 @@ class LawEvaluator:
                 values[sym] = self._eval(fn, values, n)
             for block, branches in self.blocks:
                 self._block(block, branches, values, u, status, n)
-            nonfinite = ~np.isfinite(u).all(axis=1)
-            u[nonfinite] = fallback
-            status[nonfinite] |= BITS["DOMAIN"] | BITS["FALLBACK"]
         for j, (_, lo, hi) in enumerate(self.iface.inputs):
             if hi is not None:
                 over = u[:, j] > hi
@@ -98,6 +95,7 @@ class LawEvaluator:
         k = len(block.inputs)
         solved = np.zeros(n, dtype=bool)
         singular = np.zeros(n, dtype=bool)
+        domain = np.zeros(n, dtype=bool)
         limit = SINGULAR_LIMIT["double"]
         for defs, mat, rhs, atoms in branches:
             local = dict(values)
@@ -112,7 +110,10 @@ class LawEvaluator:
                 cand = np.full((n, k), np.nan)
                 cand[solvable] = np.linalg.solve(a[solvable], w[solvable][..., None])[..., 0]
             ok = (np.abs(cand) < limit).all(axis=1)
-            singular |= ~ok & ~solved
+            # DOMAIN when the branch's own terms are NaN (sqrt/log domain, 0*Inf), else SINGULAR
+            nan = np.isnan(w).any(axis=1) | np.isnan(a).any(axis=(1, 2))
+            domain |= ~ok & ~solved & nan
+            singular |= ~ok & ~solved & ~nan
             side_vals = dict(local)
             for c, j in enumerate(block.inputs):
                 side_vals[self.law.model.inputs[j].sym] = cand[:, c]
@@ -124,4 +125,5 @@ class LawEvaluator:
             u[np.ix_(take, list(block.inputs))] = cand[take]
             solved |= take
         failed = ~solved
-        status[failed] |= BITS["FALLBACK"] | np.where(singular[failed], BITS["SINGULAR"], BITS["NO_BRANCH"])
+        status[failed] |= BITS["FALLBACK"] | np.where(
+            domain[failed], BITS["DOMAIN"], np.where(singular[failed], BITS["SINGULAR"], BITS["NO_BRANCH"]))

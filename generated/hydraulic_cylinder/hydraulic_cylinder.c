@@ -35,43 +35,43 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                hydraulic_cylinder_real_t u[])
 {
     int status = 0;
+    const hydraulic_cylinder_real_t x1 = x[0];
+    const hydraulic_cylinder_real_t x2 = x[1];
+    const hydraulic_cylinder_real_t x3 = x[2];
+    const hydraulic_cylinder_real_t x4 = x[3];
+    const hydraulic_cylinder_real_t y__ref0 = ref[0];
+    const hydraulic_cylinder_real_t y__ref1 = ref[1];
+    const hydraulic_cylinder_real_t y__ref2 = ref[2];
+    const hydraulic_cylinder_real_t y__ref3 = ref[3];
+    const hydraulic_cylinder_real_t F_d = dist[0];
+    const hydraulic_cylinder_real_t F_d__1 = dist[1];
+    const hydraulic_cylinder_real_t m_ta = p->m_ta;
+    const hydraulic_cylinder_real_t A_A = p->A_A;
+    const hydraulic_cylinder_real_t phi = p->phi;
+    const hydraulic_cylinder_real_t E_oil = p->E_oil;
+    const hydraulic_cylinder_real_t V_pipeA = p->V_pipeA;
+    const hydraulic_cylinder_real_t V_pipeB = p->V_pipeB;
+    const hydraulic_cylinder_real_t H = p->H;
+    const hydraulic_cylinder_real_t B_v = p->B_v;
+    const hydraulic_cylinder_real_t K_v = p->K_v;
+    const hydraulic_cylinder_real_t f_vi = p->f_vi;
+    const hydraulic_cylinder_real_t F_c = p->F_c;
+    const hydraulic_cylinder_real_t F_s = p->F_s;
+    const hydraulic_cylinder_real_t c_s = p->c_s;
+    const hydraulic_cylinder_real_t p0 = p->p0;
+    const hydraulic_cylinder_real_t pt = p->pt;
+    const hydraulic_cylinder_real_t c0_y = p->c0_y;
+    const hydraulic_cylinder_real_t c1_y = p->c1_y;
+    const hydraulic_cylinder_real_t c2_y = p->c2_y;
     /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
      * is the cheap test; only when it fails (NaN/Inf somewhere, or an overflowing sum of
      * finite values) is every input tested on its own. */
-    const hydraulic_cylinder_real_t sum = x[0] + x[1] + x[2] + x[3] + ref[0] + ref[1] + ref[2] + ref[3] + dist[0] + dist[1];
-    if (!(sum - sum == 0.0) && !(((x[0] - x[0]) + (x[1] - x[1]) + (x[2] - x[2]) + (x[3] - x[3]) + (ref[0] - ref[0]) + (ref[1] - ref[1]) + (ref[2] - ref[2]) + (ref[3] - ref[3]) + (dist[0] - dist[0]) + (dist[1] - dist[1])) == 0.0)) {
+    const hydraulic_cylinder_real_t sum = x1 + x2 + x3 + x4 + y__ref0 + y__ref1 + y__ref2 + y__ref3 + F_d + F_d__1;
+    if (!(sum - sum == 0.0) && !(((x1 - x1) + (x2 - x2) + (x3 - x3) + (x4 - x4) + (y__ref0 - y__ref0) + (y__ref1 - y__ref1) + (y__ref2 - y__ref2) + (y__ref3 - y__ref3) + (F_d - F_d) + (F_d__1 - F_d__1)) == 0.0)) {
         u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
         return HYDRAULIC_CYLINDER_STATUS_INPUT_NONFINITE | HYDRAULIC_CYLINDER_STATUS_FALLBACK;
     }
     {
-        const hydraulic_cylinder_real_t x1 = x[0];
-        const hydraulic_cylinder_real_t x2 = x[1];
-        const hydraulic_cylinder_real_t x3 = x[2];
-        const hydraulic_cylinder_real_t x4 = x[3];
-        const hydraulic_cylinder_real_t y__ref0 = ref[0];
-        const hydraulic_cylinder_real_t y__ref1 = ref[1];
-        const hydraulic_cylinder_real_t y__ref2 = ref[2];
-        const hydraulic_cylinder_real_t y__ref3 = ref[3];
-        const hydraulic_cylinder_real_t F_d = dist[0];
-        const hydraulic_cylinder_real_t F_d__1 = dist[1];
-        const hydraulic_cylinder_real_t m_ta = p->m_ta;
-        const hydraulic_cylinder_real_t A_A = p->A_A;
-        const hydraulic_cylinder_real_t phi = p->phi;
-        const hydraulic_cylinder_real_t E_oil = p->E_oil;
-        const hydraulic_cylinder_real_t V_pipeA = p->V_pipeA;
-        const hydraulic_cylinder_real_t V_pipeB = p->V_pipeB;
-        const hydraulic_cylinder_real_t H = p->H;
-        const hydraulic_cylinder_real_t B_v = p->B_v;
-        const hydraulic_cylinder_real_t K_v = p->K_v;
-        const hydraulic_cylinder_real_t f_vi = p->f_vi;
-        const hydraulic_cylinder_real_t F_c = p->F_c;
-        const hydraulic_cylinder_real_t F_s = p->F_s;
-        const hydraulic_cylinder_real_t c_s = p->c_s;
-        const hydraulic_cylinder_real_t p0 = p->p0;
-        const hydraulic_cylinder_real_t pt = p->pt;
-        const hydraulic_cylinder_real_t c0_y = p->c0_y;
-        const hydraulic_cylinder_real_t c1_y = p->c1_y;
-        const hydraulic_cylinder_real_t c2_y = p->c2_y;
         const hydraulic_cylinder_real_t V_A = A_A*x1 + V_pipeA;
         const hydraulic_cylinder_real_t V_B = A_A*(H - x1)/phi + V_pipeB;
         hydraulic_cylinder_real_t F_f;
@@ -91,6 +91,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         /* block 0: outputs y; inputs U */
         int synth__solved0 = 0;
         int synth__singular0 = 0;
+        int synth__domain0 = 0;
         const hydraulic_cylinder_real_t synth__h0_0 = (1.0/m_ta);
         const hydraulic_cylinder_real_t synth__h0_1 = (1.0/phi);
         const hydraulic_cylinder_real_t synth__h0_2 = A_A*(-synth__h0_1*x4 + x3) - F_d - F_f;
@@ -111,7 +112,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
             const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
             if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
                 if (U >= 0.0) { u[0] = U; synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+            } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {  /* branch U < 0 */
             const hydraulic_cylinder_real_t t__6 = pt - x3;
@@ -122,18 +123,15 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
             const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
             if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
                 if (U < 0.0) { u[0] = U; synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+            } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {
             u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
-            status |= HYDRAULIC_CYLINDER_STATUS_FALLBACK | (synth__singular0 ? HYDRAULIC_CYLINDER_STATUS_SINGULAR : HYDRAULIC_CYLINDER_STATUS_NO_BRANCH);
+            status |= HYDRAULIC_CYLINDER_STATUS_FALLBACK | (synth__domain0 ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : synth__singular0 ? HYDRAULIC_CYLINDER_STATUS_SINGULAR : HYDRAULIC_CYLINDER_STATUS_NO_BRANCH);
         }
     }
-    /* NaN or Inf from the law (domain of sqrt/log, division by zero): fall back. */
-    if (!(((u[0] - u[0])) == 0.0)) {
-        u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
-        status |= HYDRAULIC_CYLINDER_STATUS_DOMAIN | HYDRAULIC_CYLINDER_STATUS_FALLBACK;
-    }
+    /* u is finite here: a branch's solution is taken only when |u| < SINGULAR_LIMIT
+     * (NaN fails that test), and the fallback is a constant. */
     if (u[0] > HYDRAULIC_CYLINDER_MAX_U) {
         u[0] = HYDRAULIC_CYLINDER_MAX_U;
         status |= HYDRAULIC_CYLINDER_STATUS_SATURATED;

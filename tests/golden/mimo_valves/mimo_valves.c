@@ -86,33 +86,34 @@ int mimo_valves_control(const mimo_valves_params_t *p,
 {
     int status = 0;
     (void)dist;  /* the model has no disturbance: the array is empty */
+    const mimo_valves_real_t p1 = x[0];
+    const mimo_valves_real_t p2 = x[1];
+    const mimo_valves_real_t y1__ref0 = ref[0];
+    const mimo_valves_real_t y1__ref1 = ref[1];
+    const mimo_valves_real_t y2__ref0 = ref[2];
+    const mimo_valves_real_t y2__ref1 = ref[3];
+    const mimo_valves_real_t a0 = p->a0;
+    const mimo_valves_real_t gamma__ = p->gamma__;
+    const mimo_valves_real_t sum__ = p->sum__;
+    const mimo_valves_real_t int__ = p->int__;
+    const mimo_valves_real_t exp2 = p->exp2;
+    const mimo_valves_real_t c0_y1 = p->c0_y1;
+    const mimo_valves_real_t c0_y2 = p->c0_y2;
     /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
      * is the cheap test; only when it fails (NaN/Inf somewhere, or an overflowing sum of
      * finite values) is every input tested on its own. */
-    const mimo_valves_real_t sum = x[0] + x[1] + ref[0] + ref[1] + ref[2] + ref[3];
-    if (!(sum - sum == 0.0) && !(((x[0] - x[0]) + (x[1] - x[1]) + (ref[0] - ref[0]) + (ref[1] - ref[1]) + (ref[2] - ref[2]) + (ref[3] - ref[3])) == 0.0)) {
+    const mimo_valves_real_t sum = p1 + p2 + y1__ref0 + y1__ref1 + y2__ref0 + y2__ref1;
+    if (!(sum - sum == 0.0) && !(((p1 - p1) + (p2 - p2) + (y1__ref0 - y1__ref0) + (y1__ref1 - y1__ref1) + (y2__ref0 - y2__ref0) + (y2__ref1 - y2__ref1)) == 0.0)) {
         u[0] = MIMO_VALVES_FALLBACK_v1;
         u[1] = MIMO_VALVES_FALLBACK_v2;
         return MIMO_VALVES_STATUS_INPUT_NONFINITE | MIMO_VALVES_STATUS_FALLBACK;
     }
     {
-        const mimo_valves_real_t p1 = x[0];
-        const mimo_valves_real_t p2 = x[1];
-        const mimo_valves_real_t y1__ref0 = ref[0];
-        const mimo_valves_real_t y1__ref1 = ref[1];
-        const mimo_valves_real_t y2__ref0 = ref[2];
-        const mimo_valves_real_t y2__ref1 = ref[3];
-        const mimo_valves_real_t a0 = p->a0;
-        const mimo_valves_real_t gamma__ = p->gamma__;
-        const mimo_valves_real_t sum__ = p->sum__;
-        const mimo_valves_real_t int__ = p->int__;
-        const mimo_valves_real_t exp2 = p->exp2;
-        const mimo_valves_real_t c0_y1 = p->c0_y1;
-        const mimo_valves_real_t c0_y2 = p->c0_y2;
 
         /* block 0: outputs y1, y2; inputs v1, v2 */
         int synth__solved0 = 0;
         int synth__singular0 = 0;
+        int synth__domain0 = 0;
         const mimo_valves_real_t synth__w0_0 = c0_y1*(-p1 + y1__ref0) + exp2*int__*p1 + y1__ref1;
         const mimo_valves_real_t synth__w0_1 = c0_y2*(-p2 + y2__ref0) + exp2*p2 + y2__ref1;
         {  /* branch v1 >= 0 & v2 >= 0 */
@@ -131,7 +132,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
                 if (v1 >= 0.0 && v2 >= 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {  /* branch v1 >= 0 & v2 < 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1 - sum__));
@@ -148,7 +149,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
                 if (v1 >= 0.0 && v2 < 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 >= 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1));
@@ -165,7 +166,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
                 if (v1 < 0.0 && v2 >= 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 < 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1));
@@ -182,19 +183,15 @@ int mimo_valves_control(const mimo_valves_params_t *p,
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
                 if (v1 < 0.0 && v2 < 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {
             u[0] = MIMO_VALVES_FALLBACK_v1; u[1] = MIMO_VALVES_FALLBACK_v2;
-            status |= MIMO_VALVES_STATUS_FALLBACK | (synth__singular0 ? MIMO_VALVES_STATUS_SINGULAR : MIMO_VALVES_STATUS_NO_BRANCH);
+            status |= MIMO_VALVES_STATUS_FALLBACK | (synth__domain0 ? MIMO_VALVES_STATUS_DOMAIN : synth__singular0 ? MIMO_VALVES_STATUS_SINGULAR : MIMO_VALVES_STATUS_NO_BRANCH);
         }
     }
-    /* NaN or Inf from the law (domain of sqrt/log, division by zero): fall back. */
-    if (!(((u[0] - u[0]) + (u[1] - u[1])) == 0.0)) {
-        u[0] = MIMO_VALVES_FALLBACK_v1;
-        u[1] = MIMO_VALVES_FALLBACK_v2;
-        status |= MIMO_VALVES_STATUS_DOMAIN | MIMO_VALVES_STATUS_FALLBACK;
-    }
+    /* u is finite here: a branch's solution is taken only when |u| < SINGULAR_LIMIT
+     * (NaN fails that test), and the fallback is a constant. */
     if (u[0] > MIMO_VALVES_MAX_v1) {
         u[0] = MIMO_VALVES_MAX_v1;
         status |= MIMO_VALVES_STATUS_SATURATED;
