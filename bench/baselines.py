@@ -37,14 +37,18 @@ def casadi_source(name: str) -> str:
     return gen.dump()
 
 
-def sympy_source(name: str) -> str:
-    """C of the structured eq. 19 by SymPy cse + ccode, as a hand-written controller would look."""
+def sympy_source(name: str, friction_fixed: bool = False) -> str:
+    """C of the structured eq. 19 by SymPy cse + ccode, as a hand-written controller would look.
+
+    With `friction_fixed` the friction is its x2 >= 0 arm only: no branch at all,
+    the cheapest possible code, but not a usable controller (wrong for x2 < 0).
+    """
     xs = sp.symbols("x1:5", real=True)
     refs = sp.symbols("y0:4", real=True)
     dists = sp.symbols("F_d dF_d", real=True)
     ps = sp.symbols(" ".join(PARAMS), real=True)
-    ops = SimpleNamespace(exp=sp.exp, sqrt=sp.sqrt, abs=sp.Abs, sign=sp.sign,
-                          friction=lambda v, a, b: sp.Piecewise((a, v >= 0), (b, True)))
+    friction = (lambda v, a, b: a) if friction_fixed else (lambda v, a, b: sp.Piecewise((a, v >= 0), (b, True)))
+    ops = SimpleNamespace(exp=sp.exp, sqrt=sp.sqrt, abs=sp.Abs, sign=sp.sign, friction=friction)
     u = _eq19(xs, refs, dists, ps, ops)
     replacements, (reduced,) = sp.cse(u)
     printer = C99CodePrinter()

@@ -104,6 +104,7 @@ HARNESS = r"""
 #include "points.h"
 
 extern double sympy_eq19(const double *p, const double *x, const double *ref, const double *dist);
+extern double sympy_eq19_fixed(const double *p, const double *x, const double *ref, const double *dist);
 extern int casadi_eq19(const double **arg, double **res, long long *iw, double *w, int mem);
 
 int main(int argc, char **argv)
@@ -120,6 +121,8 @@ int main(int argc, char **argv)
         double u[1];
         if (strcmp(which, "sympy") == 0) {
             acc += sympy_eq19(p, X[k], REF[k], DIST[k]);
+        } else if (strcmp(which, "fixed") == 0) {
+            acc += sympy_eq19_fixed(p, X[k], REF[k], DIST[k]);
         } else if (strcmp(which, "casadi") == 0) {
             const double *arg[4];
             double *res[1];
@@ -156,6 +159,7 @@ def bench_instructions(tmp: Path) -> None:
         return
     write_cylinder_c("double", tmp)
     (tmp / "sympy_eq19.c").write_text(baselines.sympy_source("sympy_eq19"))
+    (tmp / "sympy_eq19_fixed.c").write_text(baselines.sympy_source("sympy_eq19_fixed", friction_fixed=True))
     (tmp / "casadi_eq19.c").write_text(baselines.casadi_source("casadi_eq19"))
     x, ref, dist = operating_points()
     (tmp / "points.h").write_text(f"#define NPOINTS {POINTS}\n" + _table("X", x) + _table("REF", ref)
@@ -164,11 +168,13 @@ def bench_instructions(tmp: Path) -> None:
     exe = tmp / "harness"
     subprocess.run(["gcc", "-O2", "-std=c99", "-o", str(exe), str(tmp / "harness.c"),
                     str(tmp / "hydraulic_cylinder.c"), str(tmp / "sympy_eq19.c"), str(tmp / "casadi_eq19.c"),
+                    str(tmp / "sympy_eq19_fixed.c"),
                     "-lm"], check=True, cwd=tmp, capture_output=True)
     results = {}
     for label, arg, fn in (("synth (branch choice, saturation, guards)", "synth", "hydraulic_cylinder_control"),
                            ("CasADi codegen of eq. 19 (SX, one branch)", "casadi", "casadi_eq19"),
-                           ("SymPy cse+ccode of eq. 19 (one branch)", "sympy", "sympy_eq19")):
+                           ("SymPy cse+ccode of eq. 19 (one branch)", "sympy", "sympy_eq19"),
+                           ("  same, friction x2 >= 0 arm only (no branch)", "fixed", "sympy_eq19_fixed")):
         out = tmp / f"callgrind.{arg}"
         subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
                         f"--toggle-collect={fn}", str(exe), arg], check=True, capture_output=True)
@@ -177,6 +183,8 @@ def bench_instructions(tmp: Path) -> None:
         print(f"{label:<46}{results[arg]:>8.1f} instructions/call")
     print(f"ratio synth / SymPy-structured baseline: {results['synth'] / results['sympy']:.2f} (goal <= 0.90)")
     print(f"ratio synth / CasADi baseline:           {results['synth'] / results['casadi']:.2f}")
+    print(f"ratio synth / branch-free SymPy code:    {results['synth'] / results['fixed']:.2f} "
+          "(that code is wrong for x2 < 0 and U < 0)")
 
 
 def bench_size(tmp: Path) -> None:
@@ -264,7 +272,6 @@ def main() -> None:
         bench_instructions(tmp)
         bench_size(tmp)
         bench_simulation(tmp)
-    print(json.dumps({"done": True}))
 
 
 if __name__ == "__main__":
