@@ -98,3 +98,12 @@ def test_u_solves_the_tracking_error_ode(name, tmp_path):
             terms = [refs[r][k], -vals[r]] + [gains[out.name, j] * (refs[j][k] - vals[j]) for j in range(r)]
             residual = sum(terms)
             assert abs(residual) <= 1e-8 * sum(abs(t) for t in terms) + 1e-12, (name, out.name, k, residual)
+
+
+def test_third_derivative_has_dFd_dt_where_eq12_prints_Fd():
+    """Eq. 12 has a typo: its -F_d/m_ta must read -dF_d/dt/m_ta (as eq. 18 has it)."""
+    analysis = synth.analyze(synth.load_model(CYLINDER))
+    b = analysis.blocks[0].branches[0].drift[0]   # y''' at U = 0
+    m, dff = S("m_ta"), S("dF_f__dx2")
+    assert sympy.simplify(sympy.diff(b, S("F_d__1")) + 1 / m) == 0
+    assert sympy.simplify(sympy.diff(b, S("F_d")) - dff / m**2) == 0   # no stray -1/m_ta
