@@ -41,50 +41,48 @@ def plot_result(result, path: str | Path) -> None:
               (s.min is not None or s.max is not None)] or \
         [j for j, s in enumerate(m.states) if s.name not in output_states]
     t = result.t
-    panels = 4 + (1 if others else 0)
-    fig, axes = plt.subplots(panels, 1, figsize=(10, 2.3 * panels), sharex=True)
-    ax = axes[0]
+    has_dist = bool(m.disturbances)
+    panels = ["outputs", "errors"] + (["disturbances"] if has_dist else []) + ["inputs"] + \
+        (["states"] if others else [])
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.3 * len(panels)), sharex=True)
+    ax = dict(zip(panels, axes))
     for i, o in enumerate(m.outputs):
-        ax.plot(t, result.y[:, i], label=f"{o.name}")
-        ax.plot(t, result.y_ref[:, i], "--", label=f"{o.name} reference")
-    ax.set_ylabel("outputs")
-    ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(f"{m.name}: scenario '{result.scenario.name}' "
-                 f"(derivatives of d: {result.scenario.disturbance_derivatives})")
-    ax = axes[1]
+        ax["outputs"].plot(t, result.y[:, i], label=f"{o.name}")
+        ax["outputs"].plot(t, result.y_ref[:, i], "--", label=f"{o.name} reference")
+    ax["outputs"].set_ylabel("outputs")
+    ax["outputs"].legend(loc="upper right", fontsize=8)
+    mode = f" (derivatives of d: {result.scenario.disturbance_derivatives})" if has_dist else ""
+    ax["outputs"].set_title(f"{m.name}: scenario '{result.scenario.name}'{mode}")
     for i, o in enumerate(m.outputs):
-        ax.plot(t, (result.y_ref[:, i] - result.y[:, i]) * 1e3, label=f"e_{o.name}")
-    ax.set_ylabel("tracking error [1e-3]")
-    ax.legend(loc="upper right", fontsize=8)
-    ax = axes[2]
-    for k, sig in enumerate(result.law.disturbances):
-        if sig.order == 0:
-            ax.plot(t, result.dist[:, k], label=sig.signal)
-    ax.set_ylabel("disturbances")
-    if result.law.disturbances:
-        ax.legend(loc="upper right", fontsize=8)
-    ax = axes[3]
+        ax["errors"].plot(t, (result.y_ref[:, i] - result.y[:, i]) * 1e3, label=f"e_{o.name}")
+    ax["errors"].set_ylabel("tracking error [1e-3]")
+    ax["errors"].legend(loc="upper right", fontsize=8)
+    if has_dist:
+        for k, sig in enumerate(result.law.disturbances):
+            if sig.order == 0:
+                ax["disturbances"].plot(t, result.dist[:, k], label=sig.signal)
+        ax["disturbances"].set_ylabel("disturbances")
+        ax["disturbances"].legend(loc="upper right", fontsize=8)
     for j, u in enumerate(m.inputs):
-        ax.plot(t, result.u[:, j], label=u.name)
+        ax["inputs"].plot(t, result.u[:, j], label=u.name)
         for bound in (u.min, u.max):
             if bound is not None:
-                ax.axhline(bound, color="k", lw=0.8, ls=":")
+                ax["inputs"].axhline(bound, color="k", lw=0.8, ls=":")
     for a, b in result.metrics["saturation_intervals"]:
-        ax.axvspan(a, b, color="tab:red", alpha=0.2, lw=0)
-    ax.set_ylabel("inputs (saturated: shaded)")
-    ax.legend(loc="upper right", fontsize=8)
+        ax["inputs"].axvspan(a, b, color="tab:red", alpha=0.2, lw=0)
+    ax["inputs"].set_ylabel("inputs (saturated: shaded)")
+    ax["inputs"].legend(loc="upper right", fontsize=8)
     if others:
-        ax = axes[4]
         for j in others:
             s = m.states[j]
-            line, = ax.plot(t, result.x[:, j], label=_label(s))
+            line, = ax["states"].plot(t, result.x[:, j], label=_label(s))
             for bound in (s.min, s.max):
                 if bound is not None:
-                    ax.axhline(bound, color=line.get_color(), lw=0.8, ls=":")
+                    ax["states"].axhline(bound, color=line.get_color(), lw=0.8, ls=":")
         for v in result.metrics["state_violations"]:
-            ax.axvspan(v["t_start"], v["t_end"], color="tab:orange", alpha=0.25, lw=0)
-        ax.set_ylabel("states (bounds dotted)")
-        ax.legend(loc="upper right", fontsize=8)
+            ax["states"].axvspan(v["t_start"], v["t_end"], color="tab:orange", alpha=0.25, lw=0)
+        ax["states"].set_ylabel("states (bounds dotted)")
+        ax["states"].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=90, metadata={"Software": None})

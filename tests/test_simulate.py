@@ -118,3 +118,16 @@ def test_bad_scenarios_are_model_errors(patch):
     with pytest.raises(ModelError) as info:
         synth.load_model_text(text, "m.yaml")
     assert fragment in str(info.value) and str(info.value).startswith("m.yaml:")
+
+
+def test_coupled_block_without_disturbance_simulates(tmp_path):
+    model = synth.load_model("tests/models/mimo_valves.yaml")
+    result = simulate.run_scenario(model, "steps")
+    m = result.metrics
+    assert m["steps"] == 1500 and not m["diverged"] and m["state_violations"] == []
+    # starts 0.1 off the reference, converges; saturates only on the steep part of y1's step
+    assert abs(result.y_ref[-1, 0] - result.y[-1, 0]) < 1e-3 and m["max_abs_error"]["y2"] < 0.02
+    assert m["status_counts"]["FALLBACK"] == 0 and 0 < m["saturated_fraction"] < 0.2
+    paths = simulate.write_result(result, tmp_path)
+    assert (tmp_path / "steps.csv").read_text().splitlines()[0] == "t,p1,p2,y1_ref,y2_ref,v1,v2,e_y1,e_y2,status"
+    assert [p.name for p in paths] == ["steps.csv", "steps.json", "steps.png"]

@@ -25,3 +25,9 @@ dynamics:
   p2: gamma*g1*v1 + a0*g2*v2 - exp2*p2
 controller:
   poles: {y1: [-5], y2: [-6]}
+scenarios:
+  steps:
+    duration: 3.0
+    sample_time: 0.002
+    reference: {y1: "5 + 0.5*tanh(3*(t - 1))", y2: "4 - 0.5*sin(2*t)"}
+    initial_state: {p1: 4.6, p2: 4.0}
