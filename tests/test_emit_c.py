@@ -51,8 +51,9 @@ def test_no_pow_for_small_powers_and_definitions_are_locals():
 
 
 @pytest.mark.skipif(not have("arm-none-eabi-gcc"), reason="gcc-arm-none-eabi not installed")
-def test_float32_cortex_m4f_calls_no_double_helpers(tmp_path):
-    source, _ = write_sources(law_of(str(CYLINDER)), "float", tmp_path)
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.rsplit("/", 1)[-1])
+def test_float32_cortex_m4f_calls_no_double_helpers(path, tmp_path):
+    source, _ = write_sources(law_of(path), "float", tmp_path)
     result = compile_object(source, "float", "arm-none-eabi-gcc",
                             ["-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-mthumb"])
     assert result.returncode == 0, result.stderr
