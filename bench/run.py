@@ -40,6 +40,16 @@ def timed(fn, repeat=3):
     return best, out
 
 
+def models(tmp: Path) -> list[tuple[str, Path]]:
+    """The reference plant and the N-cylinder chains (N = 1..4), as model files."""
+    items = [("hydraulic_cylinder", CYLINDER)]
+    for n in (1, 2, 3, 4):
+        path = tmp / f"chain{n}.yaml"
+        path.write_text(chain.chain_yaml(n))
+        items.append((f"chain N={n}", path))
+    return items
+
+
 ANALYSIS_PROBE = r"""
 import sys, time, json
 t0 = time.perf_counter()
@@ -59,11 +69,7 @@ print(json.dumps([len(model.states), t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
 
 def bench_analysis(tmp: Path) -> None:
     print("== Analysis and law derivation after start-up (fresh process each, SymPy cache cold)")
-    items = [("hydraulic_cylinder", CYLINDER)]
-    for n in (1, 2, 3, 4):
-        path = tmp / f"chain{n}.yaml"
-        path.write_text(chain.chain_yaml(n))
-        items.append((f"chain N={n}", path))
+    items = models(tmp)
     print(f"{'model':<20}{'states':>7}{'import s':>10}{'load s':>8}{'analysis s':>12}{'law s':>8}"
           f"{'analysis+law':>14}{'emit all s':>12}")
     for label, path in items:
@@ -74,13 +80,17 @@ def bench_analysis(tmp: Path) -> None:
 
 
 def bench_build(tmp: Path) -> None:
-    print("\n== Build time, whole process (`synth MODEL.yaml`, interpreter start included, best of 3)")
+    print("\n== Build time and peak memory, whole process (`synth MODEL.yaml`, interpreter start "
+          "included, best of 3)")
     synth_exe = Path(sys.executable).parent / "synth"
-    items = [("hydraulic_cylinder", CYLINDER)] + [(f"chain N={n}", tmp / f"chain{n}.yaml") for n in (1, 2, 3, 4)]
-    for label, path in items:
+    for label, path in models(tmp):
         t, _ = timed(lambda: subprocess.run([str(synth_exe), str(path), "-o", str(tmp / "out")],
                                             check=True, capture_output=True))
-        print(f"{label:<20}{t:>8.2f} s")
+        probe = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, capture_output=True);"
+                 "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+        rss = subprocess.run([sys.executable, "-c", probe, str(synth_exe), str(path), "-o", str(tmp / "out")],
+                             check=True, capture_output=True, text=True).stdout.strip()
+        print(f"{label:<20}{t:>8.2f} s{int(rss) / 1024:>9.0f} MB")
 
 
 def operating_points(seed: int = 3):
