@@ -82,6 +82,8 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
         >>> "typedef float pendulum_real_t;" in files["pendulum.h"]
         True
     """
+    if real not in SINGULAR_LIMIT:
+        raise ValueError(f"real must be 'double' or 'float', not {real!r}")
     name = law.model.name
     context = _prepare(law, real)
     return {f"{name}.h": render("c_header.h.j2", **context),
