@@ -242,7 +242,7 @@ def python_rk4_loop_time(model, scenario_name: str, substeps: int = 40) -> float
     from synth import simulate
     scenario = {s.name: s for s in model.scenarios}[scenario_name]
     law = synth.derive_law(synth.analyze(model))
-    compiled = simulate._Compiled(law)
+    compiled = simulate.compiled_loop(law)
     expand = {}
     for d in model.definitions:
         expand[d.sym] = d.expr.xreplace(expand)

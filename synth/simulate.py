@@ -23,6 +23,7 @@ import subprocess
 import tempfile
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -69,16 +70,14 @@ class SimulationResult:
 class _Compiled:
     """Controller and plant compiled into one shared library in a private temporary directory."""
 
-    def __init__(self, law: ControlLaw):
+    def __init__(self, name: str, sources: tuple[tuple[str, str], ...]):
         cc = shutil.which("cc") or shutil.which("gcc")
         if cc is None:
             raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
         self._dir = tempfile.TemporaryDirectory(prefix="synth-sim-")
         d = Path(self._dir.name)
-        name = law.model.name
-        for rel, text in emit_c(law, "double").items():
+        for rel, text in sources:
             (d / rel).write_text(text)
-        (d / "plant.c").write_text(emit_plant(law.model))
         lib = d / "libsim.so"
         proc = subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", str(d / f"{name}.c"),
                                str(d / "plant.c"), "-o", str(lib), "-lm"], capture_output=True, text=True)
@@ -92,6 +91,21 @@ class _Compiled:
         self.advance = getattr(self.dll, f"{name}_plant_advance")
         self.advance.argtypes = [vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
         self.advance.restype = ctypes.c_int
+
+
+@lru_cache(maxsize=8)
+def _compile(name: str, sources: tuple[tuple[str, str], ...]) -> _Compiled:
+    return _Compiled(name, sources)
+
+
+def compiled_loop(law: ControlLaw) -> _Compiled:
+    """The controller and plant of `law` as a loaded library; built once per distinct source.
+
+    Keyed on the generated C text itself, so the scenarios of one model share one
+    compilation and a changed model never reuses a stale library.
+    """
+    sources = tuple(emit_c(law, "double").items()) + (("plant.c", emit_plant(law.model)),)
+    return _compile(law.model.name, sources)
 
 
 def _ptr(array: np.ndarray) -> int:
@@ -154,7 +168,7 @@ def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
         known = ", ".join(s.name for s in model.scenarios) or "none"
         raise ScenarioError(f"no scenario '{name}' (the model has: {known})", **model.where("scenarios"))
     law = law or derive_law(analyze(model))
-    compiled = _Compiled(law)
+    compiled = compiled_loop(law)
     n = int(round(scenario.duration / scenario.sample_time))
     times = np.arange(n) * scenario.sample_time
     ref, dist = _signals(scenario, law, times)
