@@ -14,12 +14,13 @@ Example:
 """
 from __future__ import annotations
 
+import math
+import re
 from typing import Mapping
 
 import numpy as np
 import sympy
 from sympy.printing.c import C99CodePrinter
-from sympy.printing.precedence import PRECEDENCE, precedence
 
 MATH = {"exp": "exp", "log": "log", "sin": "sin", "cos": "cos", "tan": "tan", "atan": "atan",
         "atan2": "atan2", "sinh": "sinh", "cosh": "cosh", "tanh": "tanh", "asin": "asin",
@@ -47,6 +48,10 @@ def c_name(name: str) -> str:
     return name + "__" if name in C_RESERVED else name
 
 
+class LiteralRangeError(ValueError):
+    """A constant that the chosen C real type cannot represent (non-finite there)."""
+
+
 def real_literal(value: float, real: str) -> str:
     """A C floating literal of the real type: always has a '.' or exponent.
 
@@ -54,12 +59,43 @@ def real_literal(value: float, real: str) -> str:
         >>> real_literal(2, "double"), real_literal(0.1, "float")
         ('2.0', '0.1f')
     """
-    text = repr(float(value)) if real == "double" else str(np.float32(value))
+    try:
+        as_float = float(value)
+    except OverflowError:
+        as_float = math.inf
+    with np.errstate(over="ignore"):
+        text = repr(as_float) if real == "double" else str(np.float32(as_float))
     if text in ("inf", "-inf", "nan"):
-        raise ValueError(f"non-finite literal {value}")
+        raise LiteralRangeError(f"the constant {value:.6g} is outside the range of C {real}")
     if "." not in text and "e" not in text:
         text += ".0"
     return text + ("f" if real == "float" else "")
+
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_LITERAL = re.compile(r"[0-9][0-9.]*(e[+-]?[0-9]+)?f?")
+
+
+def is_atomic(text: str) -> bool:
+    """True for C text that no operator can regroup: a name, a non-negative literal,
+    a call `f(...)` or a group `(...)` whose parentheses enclose all of it.
+
+    Example:
+        >>> is_atomic("x1"), is_atomic("2.5e-3f"), is_atomic("exp(x)"), is_atomic("(a) + (b)")
+        (True, True, True, False)
+    """
+    if _NAME.fullmatch(text) or _LITERAL.fullmatch(text):
+        return True
+    head = _NAME.match(text)
+    rest = text[head.end():] if head else text
+    if not rest.startswith("("):
+        return False
+    depth = 0
+    for k, ch in enumerate(rest):
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+        if depth == 0:
+            return k == len(rest) - 1
+    return False
 
 
 class CopySign(sympy.Function):
@@ -107,22 +143,33 @@ class CPrinter(C99CodePrinter):
     def _print_Exp1(self, expr):
         return self.lit(float(sympy.E))
 
+    # Arithmetic is printed with explicit parentheses: every operand whose text is
+    # not atomic (a name, a non-negative literal, a call or a fully parenthesized
+    # group) is wrapped, so C's precedence can never regroup what SymPy meant.
+
+    def _operand(self, expr) -> str:
+        """`expr` as an operand of *, / or a power: parenthesized unless atomic."""
+        text = self._print(expr)
+        return text if is_atomic(text) else f"({text})"
+
+    def _repeat(self, base, n: int) -> str:
+        b = self._operand(base)
+        return b if n == 1 else "(" + "*".join([b] * n) + ")"
+
     def _print_Pow(self, expr):
         base, exp = expr.base, expr.exp
         if base == sympy.E:
             return f"exp{self.suffix}({self._print(exp)})"
-        b = self.parenthesize(base, PRECEDENCE["Mul"] + 1)
+        one = self.lit(1)
         if exp.is_Integer and 0 < exp <= MAX_MUL_POWER:
-            return "(" + "*".join([b] * int(exp)) + ")" if exp > 1 else b
+            return self._repeat(base, int(exp))
         if exp.is_Integer and -MAX_MUL_POWER <= exp < 0:
-            return f"({self.lit(1)}/{self._print(base ** -exp)})"
-        if exp == sympy.S.Half:
-            return f"sqrt{self.suffix}({self._print(base)})"
-        if exp == -sympy.S.Half:
-            return f"({self.lit(1)}/sqrt{self.suffix}({self._print(base)}))"
-        if exp.is_Rational and exp.q == 2 and 0 < exp.p <= 2 * MAX_MUL_POWER + 1:
-            whole = sympy.Integer(exp.p // 2)
-            return f"({self._print(base ** whole)}*sqrt{self.suffix}({self._print(base)}))"
+            return f"({one}/{self._repeat(base, int(-exp))})"
+        if exp.is_Rational and exp.q == 2 and abs(exp.p) <= 2 * MAX_MUL_POWER + 1:
+            root = f"sqrt{self.suffix}({self._print(base)})"
+            whole = abs(exp.p) // 2
+            value = root if whole == 0 else f"({self._repeat(base, whole)}*{root})"
+            return value if exp > 0 else f"({one}/{value})"
         return f"pow{self.suffix}({self._print(base)}, {self._print(exp)})"
 
     def _signed_power(self, factors: list) -> list:
@@ -145,19 +192,29 @@ class CPrinter(C99CodePrinter):
         num, den = [], []
         for f in factors:
             if f.is_Pow and f.exp.is_Rational and f.exp.is_negative and f.base != sympy.E:
-                den.append(f.base ** -f.exp)
+                den.append(sympy.Pow(f.base, -f.exp))
             else:
                 num.append(f)
-        prec = PRECEDENCE["Mul"]
-        parts = ([] if coeff == 1 else [self._print(coeff)]) + [self.parenthesize(f, prec) for f in num]
+        parts = ([] if coeff == 1 else [self._print(coeff)]) + [self._operand(f) for f in num]
         text = "*".join(parts) if parts else self.lit(1)
         if den:
-            d = sympy.Mul(*den)
-            dtext = self._print(d)
-            if len(den) > 1 or precedence(d) <= prec or dtext.startswith("-"):
-                dtext = f"({dtext})"
-            text = f"{text}/{dtext}"
+            dens = [self._operand(d) for d in den]
+            text += "/" + (dens[0] if len(dens) == 1 else "(" + "*".join(dens) + ")")
         return sign + text
+
+    def _print_Add(self, expr, order=None):
+        out = []
+        for term in self._as_ordered_terms(expr, order=order):
+            text = self._print(term)
+            negative = text.startswith("-") and (term.is_Mul or term.is_Number)
+            if negative:
+                text = text[1:]
+            if not (term.is_Mul or term.is_Number or is_atomic(text)):
+                text = f"({text})"
+            out.append(("- " if negative else "+ ") + text)
+        first = out[0]
+        return (("-" + first[2:]) if first.startswith("-") else first[2:]) + \
+            "".join(" " + t for t in out[1:])
 
     def _print_Function(self, expr):
         name = type(expr).__name__

@@ -41,14 +41,51 @@ def symbol(name: str) -> sympy.Symbol:
     return sympy.Symbol(name, real=True)
 
 
-def _min_max(pick_first: Callable[[sympy.Expr, sympy.Expr], sympy.Basic]):
+#: a condition lifted out of Piecewise operands may have at most this many alternatives
+MAX_LIFTED_TERMS = 256
+
+
+def relation(rel: type, lhs: sympy.Expr, rhs: sympy.Expr) -> sympy.Basic:
+    """`rel(lhs, rhs)` with any Piecewise operand lifted out into a plain condition.
+
+    A comparison of a Piecewise value (a Min, a Max) is the disjunction over its
+    pieces of "this piece is active and its value compares", so conditions only
+    ever compare Piecewise-free expressions (SymPy would build ITE terms that
+    neither lambdify nor the code printers take).
+
+    Example:
+        >>> x, y = symbol("x"), symbol("y")
+        >>> relation(sympy.Ge, sympy.Piecewise((x, x >= y), (y, True)), 1)
+        ((x >= 1) & (x >= y)) | ((y >= 1) & (x < y))
+    """
+    lhs, rhs = (number(v) if isinstance(v, (int, float)) else v for v in (lhs, rhs))
+    for side in (lhs, rhs):
+        pieces = [p for p in sympy.preorder_traversal(side) if isinstance(p, sympy.Piecewise)]
+        if not pieces:
+            continue
+        pw = pieces[0]
+        terms, earlier = [], []
+        for value, cond in pw.args:
+            guard = sympy.And(cond, *[sympy.Not(c) for c in earlier])
+            inner = relation(rel, lhs.xreplace({pw: value}), rhs.xreplace({pw: value}))
+            terms.append(sympy.And(guard, inner))
+            earlier.append(cond)
+        out = sympy.Or(*terms)
+        if len(sympy.Or.make_args(out)) > MAX_LIFTED_TERMS:
+            raise ExpressionError(f"a comparison of Piecewise/Min/Max values is too complex "
+                                  f"(more than {MAX_LIFTED_TERMS} alternatives)")
+        return out
+    return rel(lhs, rhs)
+
+
+def _min_max(rel: type):
     def build(*args: sympy.Expr) -> sympy.Expr:
+        """Min/Max of n arguments as n pieces: argument i wins if it beats every later one."""
         if len(args) < 2:
             raise ExpressionError("Min/Max need at least two arguments")
-        result = args[0]
-        for arg in args[1:]:
-            result = sympy.Piecewise((result, pick_first(result, arg)), (arg, True))
-        return result
+        pieces = [(a, sympy.And(*[relation(rel, a, b) for b in args[i + 1:]]))
+                  for i, a in enumerate(args[:-1])]
+        return sympy.Piecewise(*pieces, (args[-1], True))
     return build
 
 
@@ -57,7 +94,7 @@ FUNCTIONS.update({
     "cos": sympy.cos, "tan": sympy.tan, "atan": sympy.atan, "atan2": sympy.atan2,
     "sinh": sympy.sinh, "cosh": sympy.cosh, "tanh": sympy.tanh,
     "Abs": sympy.Abs, "abs": sympy.Abs, "sign": sympy.sign,
-    "Min": _min_max(lambda a, b: a <= b), "Max": _min_max(lambda a, b: a >= b),
+    "Min": _min_max(sympy.Le), "Max": _min_max(sympy.Ge),
 })
 _ARITY = {"atan2": 2}
 
@@ -69,6 +106,21 @@ MAX_EXPONENT = 1000
 _CONDITIONS = (sympy.core.relational.Relational, sympy.And, sympy.Or, sympy.Not,
                sympy.logic.boolalg.BooleanAtom)
 _COMPARE = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
+
+
+def not_real_reason(expr: sympy.Basic) -> str | None:
+    """Why `expr` is not a real, finite expression (None when it is).
+
+    Example:
+        >>> not_real_reason(symbol("x") * (-1) ** sympy.Rational(1, 3))
+        'a root of a negative number, (-1)**(1/3)'
+    """
+    if expr.has(sympy.I, sympy.nan, sympy.zoo, sympy.oo, -sympy.oo):
+        return "contains I, nan or oo"
+    for p in expr.atoms(sympy.Pow):
+        if p.base.is_Number and p.base < 0 and not p.exp.is_Integer:
+            return f"a root of a negative number, {sympy.sstr(p)}"
+    return None
 
 
 def number(value: float | int | str) -> sympy.Expr:
@@ -148,7 +200,7 @@ class _Converter:
             if rel is None:
                 raise ExpressionError(f"comparison {_describe(op)} is not allowed "
                                       "(only < <= > >=: equality has measure zero)")
-            parts.append(rel(left, right))
+            parts.append(relation(rel, left, right))
         return sympy.And(*parts) if len(parts) > 1 else parts[0]
 
     def _Call(self, node: ast.Call):

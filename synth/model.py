@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 import sympy
 
 from .errors import ModelError
-from .expressions import RESERVED, number, symbol
+from .expressions import RESERVED, not_real_reason, number, symbol
 
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -287,8 +287,9 @@ def _check_expr(model: Model, expr: sympy.Basic, defined: set, key: str,
     bad = [a for a in expr.atoms(sympy.Function) if isinstance(a, sympy.core.function.AppliedUndef)]
     if bad:
         raise ModelError(f"unknown function '{bad[0].func}'", **model.where(key))
-    if expr.has(sympy.I, sympy.nan, sympy.zoo, sympy.oo, -sympy.oo):
-        raise ModelError("expression is not real and finite (I, nan or oo)", **model.where(key))
+    reason = not_real_reason(expr)
+    if reason:
+        raise ModelError(f"expression is not real and finite: {reason}", **model.where(key))
 
 
 def parameter_value(raw: Any, err: dict[str, Any]) -> float:

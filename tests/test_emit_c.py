@@ -218,3 +218,11 @@ def test_infeasible_sign_gives_no_branch_and_the_fallback(tmp_path):
     u_c, st = c([[1.0]], [[2.0, 0.0]], np.zeros((1, 0)))   # wants x' = +10: u = 11, saturated
     assert st[0] == BITS["SATURATED"] and u_c[0, 0] == 3.0
     np.testing.assert_array_equal(synth.LawEvaluator(law)([[1.0]], [[0.0, 0.0]], np.zeros((1, 0)))[1], [20])
+
+
+def test_pow_minus_one_c_equals_the_reference(tmp_path):
+    """Issue 7 defect 1: u/(k + x**2) printed as 1.0/k + x*x gave 0.333 instead of 1.5 at x = 1."""
+    law = law_of(str(MODELS / "pow_minus_one.yaml"))
+    u_c, st = CController(law, "double", tmp_path)([[1.0]], [[1.5, 0.0]], np.zeros((1, 0)))
+    u_ref, _ = synth.LawEvaluator(law)([[1.0]], [[1.5, 0.0]], np.zeros((1, 0)))
+    assert st[0] == 0 and u_c[0, 0] == pytest.approx(1.5, rel=1e-12) and u_ref[0, 0] == pytest.approx(1.5)
