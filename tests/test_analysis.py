@@ -62,7 +62,7 @@ def test_friction_derivative_is_taken_almost_everywhere():
     ("mimo_valves", [1, 1], [None, None], 0, True, 0, [["v1", "v2"]]),
     ("nonsmooth", [2], [None], 0, True, 0, [["u"]]),
     ("signed_input", [1], [1], 0, True, 0, [["q"]]),
-    ("pow_minus_one", [1], [], 0, True, 0, [["u"]]),
+    ("pow_minus_one", [1], [None], 0, True, 0, [["u"]]),
 ])
 def test_zoo(name, r, rd, rho_max, decouplable, internal, blocks):
     d = data_of(MODELS / f"{name}.yaml")
