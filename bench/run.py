@@ -25,7 +25,7 @@ import baselines  # noqa: E402
 import chain  # noqa: E402
 
 import synth  # noqa: E402
-from synth.emit_c import emit_c  # noqa: E402
+from synth.emit.c_code import emit_c  # noqa: E402
 
 CYLINDER = ROOT / "examples" / "hydraulic_cylinder.yaml"
 POINTS = 1000
@@ -219,7 +219,7 @@ def bench_size(tmp: Path) -> None:
 def bench_simulation(tmp: Path) -> None:
     print("\n== Closed-loop simulation (generated C controller + compiled plant)")
     try:
-        from synth import simulate
+        from synth.sim import simulate
     except ImportError:
         print("simulation not available: skipped")
         return
@@ -239,7 +239,7 @@ def python_rk4_loop_time(model, scenario_name: str, substeps: int = 40) -> float
     import math
 
     import sympy
-    from synth import simulate
+    from synth.sim import simulate
     scenario = {s.name: s for s in model.scenarios}[scenario_name]
     law = synth.derive_law(synth.analyze(model))
     compiled = simulate.compiled_loop(law)

@@ -1,8 +1,9 @@
 """synth: from a nonlinear plant model to a verified disturbance-attenuation controller.
 
-The stages, each a module: loader (YAML -> Model), analysis (-> Analysis),
-law (-> ControlLaw), emitters (C, CasADi, report) and build (files).  The
-public API is re-exported here and in `synth.api`.
+The stages, each a subpackage: `model` (YAML -> Model), `symbolic` (analysis
+-> Analysis, law -> ControlLaw), `emit` (C, CasADi, manifest, report), then
+`build` (files) and `sim` (closed loop).  The public API is re-exported here
+and in `synth.api`.
 
 Example:
     >>> import synth
@@ -11,5 +12,5 @@ Example:
 """
 __version__ = "0.1.0"
 
-from .api import *  # noqa: F401,F403
-from .api import __all__  # noqa: F401
+from synth.api import *  # noqa: F401,F403
+from synth.api import __all__  # noqa: F401

@@ -12,16 +12,16 @@ Example:
 """
 from __future__ import annotations
 
-from .analysis import Analysis, analyze
-from .build import build_files, write_files
-from .emit_casadi import control_function, plant_function
-from .expressions import symbol
-from .law import ControlLaw, derive_law
-from .loader import load_model, load_model_text
-from .model import Controller, Model, Parameter, Variable
-from .reference import LawEvaluator
-from .simulate import SimulationResult, run_scenario, run_scenarios, write_result
-from .summary import analysis_data, analysis_text
+from synth.symbolic.analysis import Analysis, analyze
+from synth.build import build_files, write_files
+from synth.emit.casadi_function import control_function, plant_function
+from synth.model.expressions import symbol
+from synth.symbolic.law import ControlLaw, derive_law
+from synth.model.loader import load_model, load_model_text
+from synth.model.model import Controller, Model, Parameter, Variable
+from synth.symbolic.evaluator import LawEvaluator
+from synth.sim.simulate import SimulationResult, run_scenario, run_scenarios, write_result
+from synth.emit.summary import analysis_data, analysis_text
 
 __all__ = ["Analysis", "ControlLaw", "Controller", "LawEvaluator", "Model", "Parameter",
            "SimulationResult", "Variable", "analysis_data", "analysis_text", "analyze", "build_files",

@@ -16,10 +16,10 @@ import os
 from pathlib import Path
 from typing import Mapping
 
-from .emit_c import emit_c
-from .emit_casadi import emit_casadi
-from .emit_report import emit_manifest, emit_report
-from .law import ControlLaw
+from synth.emit.c_code import emit_c
+from synth.emit.casadi_function import emit_casadi
+from synth.emit.report import emit_manifest, emit_report
+from synth.symbolic.law import ControlLaw
 
 
 def build_files(law: ControlLaw, real: str = "double") -> dict[str, str]:

@@ -17,8 +17,8 @@ import sys
 import traceback
 from pathlib import Path
 
-from . import __version__
-from .errors import SynthError
+from synth import __version__
+from synth.errors import SynthError
 
 COMMANDS = ("build", "analyze", "simulate")
 
@@ -51,10 +51,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _build(args) -> int:
-    from .analysis import analyze
-    from .build import build_files, write_files
-    from .law import derive_law
-    from .loader import load_model
+    from synth.symbolic.analysis import analyze
+    from synth.build import build_files, write_files
+    from synth.symbolic.law import derive_law
+    from synth.model.loader import load_model
     model = load_model(args.model)
     law = derive_law(analyze(model))
     files = build_files(law, "float" if args.float32 else "double")
@@ -67,9 +67,9 @@ def _build(args) -> int:
 
 
 def _analyze(args) -> int:
-    from .analysis import analyze
-    from .loader import load_model
-    from .summary import analysis_data, analysis_text
+    from synth.symbolic.analysis import analyze
+    from synth.model.loader import load_model
+    from synth.emit.summary import analysis_data, analysis_text
     analysis = analyze(load_model(args.model))
     if args.json:
         print(json.dumps(analysis_data(analysis), indent=2))
@@ -79,8 +79,8 @@ def _analyze(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .loader import load_model
-    from .simulate import run_scenarios
+    from synth.model.loader import load_model
+    from synth.sim.simulate import run_scenarios
     model = load_model(args.model)
     out = Path(args.output) if args.output else Path("generated") / model.name / "sim"
     for result in run_scenarios(model, args.scenario, out):

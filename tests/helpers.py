@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 import synth
-from synth.emit_c import emit_c
+from synth.emit.c_code import emit_c
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "tests" / "models"
@@ -66,7 +66,7 @@ class CController:
         ptr = ctypes.POINTER(self.ctype)
         self.fn.argtypes = [ptr, ptr, ptr, ptr, ptr]
         self.fn.restype = ctypes.c_int
-        iface = synth.emit_c.Interface.of(law)
+        iface = synth.emit.c_code.Interface.of(law)
         self.default_params = np.array([p[1] for p in iface.params], dtype=self.np_type)
         self.nu = len(law.model.inputs)
 

@@ -8,8 +8,8 @@ import pytest
 import sympy
 
 import synth
-from synth.expressions import symbol
-from synth.summary import analysis_data
+from synth.model.expressions import symbol
+from synth.emit.summary import analysis_data
 
 from helpers import CYLINDER, MODELS, chain_module
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import synth
-from synth.emit_c import STATUS
+from synth.emit.c_code import STATUS
 
 import paper
 
@@ -130,7 +130,7 @@ def clipped_eq19(x, ref, dist, p):
 def test_cylinder_c_matches_paper_eq19(tmp_path):
     law = law_of(str(CYLINDER))
     c = CController(law, "double", tmp_path)
-    names = [p[0] for p in synth.emit_c.Interface.of(law).params]
+    names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
     params = dict(zip(names, c.default_params))
     x, ref, dist = random_inputs(law, 3000, seed=4)
     rng = np.random.default_rng(4)

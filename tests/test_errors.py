@@ -91,8 +91,8 @@ def test_build_without_controller_section(capsys, tmp_path):
 
 
 def test_internal_error_exits_2(capsys, monkeypatch):
-    import synth.analysis
-    monkeypatch.setattr(synth.analysis, "analyze", lambda m: 1 / 0)
+    import synth.symbolic.analysis
+    monkeypatch.setattr(synth.symbolic.analysis, "analyze", lambda m: 1 / 0)
     code, _, err = run(capsys, "analyze", "examples/hydraulic_cylinder.yaml")
     assert code == 2 and "internal error" in err and "Traceback" not in err
 

@@ -5,7 +5,7 @@ import pytest
 import sympy
 
 from synth.errors import ExpressionError
-from synth.expressions import parse_expression, symbol
+from synth.model.expressions import parse_expression, symbol
 
 NAMES = {n: symbol(n) for n in ["x", "y", "u", "E", "I", "N", "S", "Q", "O", "gamma", "beta", "zeta"]}
 
@@ -48,7 +48,7 @@ def test_piecewise_and_conditions():
 
 
 def test_sign_and_abs_of_an_input_become_branches():
-    from synth.branches import explicit_switches
+    from synth.symbolic.branches import explicit_switches
     u, x = NAMES["u"], NAMES["x"]
     assert explicit_switches(parse("Abs(u)"), {u}) == sympy.Piecewise((u, u >= 0), (-u, True))
     assert explicit_switches(parse("sign(u)*x + Abs(x)"), {u}).has(sympy.Piecewise)

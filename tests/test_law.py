@@ -8,7 +8,7 @@ import pytest
 import sympy
 
 import synth
-from synth.expressions import symbol as S
+from synth.model.expressions import symbol as S
 
 import paper
 from helpers import CYLINDER, MODELS, ZOO, CController, law_of, random_inputs

@@ -22,11 +22,11 @@ import sympy
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from synth.casadi_bridge import Translator
-from synth.cprinter import CPrinter, LiteralRangeError
-from synth.cstatements import Scope
+from synth.symbolic.casadi_bridge import Translator
+from synth.emit.cprinter import CPrinter, LiteralRangeError
+from synth.emit.cstatements import Scope
 from synth.errors import ExpressionError
-from synth.expressions import not_real_reason, parse_expression, symbol
+from synth.model.expressions import not_real_reason, parse_expression, symbol
 
 from helpers import FLOAT_STRICT, STRICT
 from trees import VARIABLES, trees

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import synth
-from synth import simulate
+from synth.sim import simulate
 from synth.cli import main
 from synth.errors import ModelError, ScenarioError
-from synth.signals import estimate_derivatives, filter_corner
+from synth.sim.signals import estimate_derivatives, filter_corner
 
 from helpers import CYLINDER
 

@@ -9,7 +9,7 @@ surface itself belongs to the side its first matching condition says; it has
 measure zero.
 
 Example:
-    >>> from synth.expressions import symbol
+    >>> from synth.model.expressions import symbol
     >>> import sympy
     >>> U, x = symbol("U"), symbol("x")
     >>> e = sympy.Piecewise((x, U >= 0), (-x, True))
@@ -45,7 +45,7 @@ def explicit_switches(expr: sympy.Basic, inputs: set) -> sympy.Basic:
     """`Abs` and `sign` of an argument with an input, as Piecewise: the switch becomes a branch.
 
     Example:
-        >>> from synth.expressions import symbol
+        >>> from synth.model.expressions import symbol
         >>> u, x = symbol("u"), symbol("x")
         >>> explicit_switches(x * abs(u), {u})
         x*Piecewise((u, u >= 0), (-u, True))
@@ -114,7 +114,7 @@ def enumerate_sides(atoms: Sequence[Atom]) -> list[Sides]:
     """Every assignment of sides, True (g >= 0) first.
 
     Example:
-        >>> from synth.expressions import symbol
+        >>> from synth.model.expressions import symbol
         >>> [s.condition for s in enumerate_sides([Atom(symbol("U"))])]
         ['U >= 0', 'U < 0']
     """

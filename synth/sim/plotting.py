@@ -5,7 +5,8 @@ their limits and saturated intervals shaded; the other states with their
 declared bounds (for the cylinder: the pressures, with 0 marked).
 
 Example:
-    >>> from synth import simulate, api
+    >>> from synth import api
+    >>> from synth.sim import simulate
     >>> r = simulate.run_scenario(api.load_model("examples/hydraulic_cylinder.yaml"), "bell")  # doctest: +SKIP
     >>> plot_result(r, "bell.png")  # doctest: +SKIP
 """

@@ -25,9 +25,9 @@ from typing import Any, Mapping
 import sympy
 import yaml
 
-from .errors import ModelError, SynthError
-from .expressions import parse_expression, symbol
-from .model import (Controller, Model, Named, Parameter, Scenario, Variable,
+from synth.errors import ModelError, SynthError
+from synth.model.expressions import parse_expression, symbol
+from synth.model.model import (Controller, Model, Named, Parameter, Scenario, Variable,
                     check_identifier, check_model, order_definitions, parameter_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",

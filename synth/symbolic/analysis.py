@@ -9,8 +9,8 @@ surfaces form a block; branches are enumerated per block, never over the
 product of all of them, so N independent valves cost N small blocks.
 
 Example:
-    >>> from synth.model import Model
-    >>> from synth.expressions import symbol
+    >>> from synth.model.model import Model
+    >>> from synth.model.expressions import symbol
     >>> x, v, u = symbol("x"), symbol("v"), symbol("u")
     >>> a = analyze(Model.build("cart", states={"x": v, "v": u}, inputs=["u"], outputs={"y": x}))
     >>> a.relative_degrees, a.internal_dynamics_dim
@@ -24,13 +24,13 @@ import casadi as ca
 import numpy as np
 import sympy
 
-from . import gains as gains_mod
-from .branches import Sides, enumerate_sides, explicit_switches, find_atoms, resolve
-from .calculus import Calculus
-from .casadi_bridge import Translator
-from .errors import AnalysisError, SynthError
-from .model import Model
-from .sampling import is_identically_zero, random_points
+from synth.symbolic import gains as gains_mod
+from synth.symbolic.branches import Sides, enumerate_sides, explicit_switches, find_atoms, resolve
+from synth.symbolic.calculus import Calculus
+from synth.symbolic.casadi_bridge import Translator
+from synth.errors import AnalysisError, SynthError
+from synth.model.model import Model
+from synth.symbolic.sampling import is_identically_zero, random_points
 
 Defs = tuple[tuple[sympy.Symbol, sympy.Expr], ...]
 

@@ -8,8 +8,8 @@ found with SymPy's `cse` per scope and each temporary is declared right
 before its first use, after everything it depends on.
 
 Example:
-    >>> from synth.expressions import symbol
-    >>> from synth.cprinter import CPrinter
+    >>> from synth.model.expressions import symbol
+    >>> from synth.emit.cprinter import CPrinter
     >>> x, a = symbol("x"), symbol("a")
     >>> code = Scope(CPrinter({x: "x", a: "a"}), "double")
     >>> code.define([(a, (x + 1)**2 + (x + 1)**3)])
@@ -25,7 +25,7 @@ from typing import Sequence
 
 import sympy
 
-from .cprinter import CPrinter
+from synth.emit.cprinter import CPrinter
 
 Defs = Sequence[tuple[sympy.Symbol, sympy.Expr]]
 
@@ -132,7 +132,7 @@ def hoist(branches: Sequence[Sequence[sympy.Expr]], local: Sequence[set], prefix
     the temporaries it still has to compute itself.
 
     Example:
-        >>> from synth.expressions import symbol
+        >>> from synth.model.expressions import symbol
         >>> a, b, k = symbol("a"), symbol("b"), symbol("k")
         >>> shared, _, per_branch = hoist([[a * k**2 + 1], [b * k**2 - 1]], [{a}, {b}], "h")
         >>> shared, per_branch[1][0]

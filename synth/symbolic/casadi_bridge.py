@@ -5,7 +5,7 @@ needed only to report a disturbance relative degree beyond r (CasADi's
 expression graphs grow far slower than SymPy trees).
 
 Example:
-    >>> from synth.expressions import symbol
+    >>> from synth.model.expressions import symbol
     >>> import casadi as ca, sympy
     >>> x = symbol("x"); X = ca.SX.sym("x")
     >>> f = ca.Function("f", [X], [Translator({x: X})(sympy.Piecewise((x**2, x >= 0), (-x, True)))])

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from .emit_c import SINGULAR_LIMIT, STATUS, Interface, fallback_value
-from .law import ControlLaw
+from synth.emit.c_code import SINGULAR_LIMIT, STATUS, Interface, fallback_value
+from synth.symbolic.law import ControlLaw
 
 BITS = {name: bit for name, bit, _ in STATUS}
 

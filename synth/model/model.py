@@ -7,7 +7,7 @@ none changes it.  `Model.build` is the Python entry point for new plants and
 runs the same checks as the YAML loader (except those about YAML syntax).
 
 Example:
-    >>> from synth.expressions import symbol
+    >>> from synth.model.expressions import symbol
     >>> x, v, u = symbol("x"), symbol("v"), symbol("u")
     >>> m = Model.build("cart", states={"x": v, "v": u}, inputs=["u"],
     ...                 outputs={"y": x}, controller={"poles": {"y": [-2, -3]}})
@@ -24,8 +24,8 @@ from typing import Any, Mapping, Sequence
 
 import sympy
 
-from .errors import ModelError
-from .expressions import RESERVED, not_real_reason, number, symbol
+from synth.errors import ModelError
+from synth.model.expressions import RESERVED, not_real_reason, number, symbol
 
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -147,7 +147,7 @@ class Model:
         is a `Controller` or a mapping like the YAML section.
 
         Example:
-            >>> from synth.expressions import symbol
+            >>> from synth.model.expressions import symbol
             >>> x, u = symbol("x"), symbol("u")
             >>> Model.build("m", states={"x": -x + u}, inputs=["u"], outputs={"y": x}).name
             'm'
@@ -158,7 +158,7 @@ class Model:
         params = (tuple(parameters) if not isinstance(parameters, Mapping) else
                   tuple(Parameter(k, float(v)) for k, v in parameters.items()))
         if isinstance(controller, Mapping):
-            from .loader import controller_from_mapping
+            from synth.model.loader import controller_from_mapping
             controller = controller_from_mapping(controller, {}, "<python>")
         model = cls(name=name,
                     states=tuple(info.get(k, Variable(k)) for k in states),
@@ -190,7 +190,7 @@ def order_definitions(definitions: Sequence[Named], where) -> tuple[Named, ...]:
     `where(name)` gives the error location keywords for a definition.
 
     Example:
-        >>> from synth.expressions import symbol
+        >>> from synth.model.expressions import symbol
         >>> a, b, x = symbol("a"), symbol("b"), symbol("x")
         >>> [d.name for d in order_definitions([Named("b", a + 1), Named("a", x)], lambda n: {})]
         ['a', 'b']

@@ -8,9 +8,9 @@ as a linear system, never with a general equation solver.  Disturbances and
 their derivatives up to rho~ are signals of the law.
 
 Example:
-    >>> from synth.model import Model
-    >>> from synth.analysis import analyze
-    >>> from synth.expressions import symbol
+    >>> from synth.model.model import Model
+    >>> from synth.symbolic.analysis import analyze
+    >>> from synth.model.expressions import symbol
     >>> x, v, u = symbol("x"), symbol("v"), symbol("u")
     >>> m = Model.build("cart", states={"x": v, "v": u}, inputs=["u"], outputs={"y": x},
     ...                 controller={"poles": {"y": [-1, -2]}})
@@ -23,11 +23,11 @@ from dataclasses import dataclass
 
 import sympy
 
-from .analysis import Analysis
-from .branches import Sides
-from .calculus import derivative_symbol
-from .errors import LawError
-from .expressions import symbol
+from synth.symbolic.analysis import Analysis
+from synth.symbolic.branches import Sides
+from synth.symbolic.calculus import derivative_symbol
+from synth.errors import LawError
+from synth.model.expressions import symbol
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ named locals.  Derivatives are taken almost everywhere: the jumps of `sign`,
 
 Example:
     >>> import sympy
-    >>> from synth.expressions import symbol
+    >>> from synth.model.expressions import symbol
     >>> x, v, D = symbol("x"), symbol("v"), symbol("D")
     >>> calc = Calculus([x, v], [v, -D], {D: sympy.sin(x)}, [])
     >>> calc.time_derivative(D), calc.definitions[symbol("dD__dx")]
@@ -21,14 +21,14 @@ from typing import Iterable, Mapping, Sequence
 
 import sympy
 
-from .expressions import symbol
+from synth.model.expressions import symbol
 
 
 def ae_diff(expr: sympy.Basic, var: sympy.Symbol) -> sympy.Expr:
     """d expr / d var almost everywhere: distributions from jumps are dropped.
 
     Example:
-        >>> from synth.expressions import symbol
+        >>> from synth.model.expressions import symbol
         >>> x = symbol("x")
         >>> ae_diff(sympy.sign(x) * x, x)
         sign(x)

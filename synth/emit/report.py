@@ -15,11 +15,11 @@ import re
 
 import sympy
 
-from .cprinter import c_name
-from .emit_c import STATUS, Interface, fallback_value
-from .law import ControlLaw
-from .summary import analysis_data
-from .templating import render
+from synth.emit.cprinter import c_name
+from synth.emit.c_code import STATUS, Interface, fallback_value
+from synth.symbolic.law import ControlLaw
+from synth.emit.summary import analysis_data
+from synth.emit.templating import render
 
 _DOTS = {1: r"\dot", 2: r"\ddot", 3: r"\dddot"}
 

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import sympy
 
-from .cprinter import CPrinter, c_name
-from .cstatements import Scope
-from .model import Model
-from .templating import render
+from synth.emit.cprinter import CPrinter, c_name
+from synth.emit.cstatements import Scope
+from synth.model.model import Model
+from synth.emit.templating import render
 
 
 def emit_plant(model: Model) -> str:

@@ -10,7 +10,7 @@ The controller gets the raw sample as the order-0 value and the filter's
 internal derivatives as the higher orders.
 
 Example:
-    >>> from synth.expressions import symbol
+    >>> from synth.model.expressions import symbol
     >>> import sympy
     >>> fns = derivative_functions(sympy.sin(2 * symbol("t")), 1)
     >>> [round(float(f(0.0)), 6) for f in fns]
@@ -23,7 +23,7 @@ import math
 import numpy as np
 import sympy
 
-from .expressions import symbol
+from synth.model.expressions import symbol
 
 T_SYM = symbol("t")
 

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import casadi as ca
 
-from .casadi_bridge import Translator, fold
-from .emit_c import SINGULAR_LIMIT, Interface, fallback_value
-from .expressions import symbol
-from .law import ControlLaw
-from .model import Model
+from synth.symbolic.casadi_bridge import Translator, fold
+from synth.emit.c_code import SINGULAR_LIMIT, Interface, fallback_value
+from synth.model.expressions import symbol
+from synth.symbolic.law import ControlLaw
+from synth.model.model import Model
 
 def _arguments(*groups):
     """One SX vector per (name, symbols) group, and the map from each symbol to its entry."""

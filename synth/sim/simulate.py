@@ -29,13 +29,13 @@ from pathlib import Path
 import numpy as np
 import sympy
 
-from .analysis import analyze
-from .emit_c import STATUS, emit_c
-from .emit_plant import emit_plant
-from .errors import ScenarioError
-from .law import ControlLaw, derive_law
-from .model import Model, Scenario
-from .signals import T_SYM, derivative_functions, estimate_derivatives
+from synth.symbolic.analysis import analyze
+from synth.emit.c_code import STATUS, emit_c
+from synth.emit.plant_code import emit_plant
+from synth.errors import ScenarioError
+from synth.symbolic.law import ControlLaw, derive_law
+from synth.model.model import Model, Scenario
+from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
 BITS = {name: bit for name, bit, _ in STATUS}
 SUBSTEPS = 40
@@ -267,7 +267,7 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
         >>> [p.name for p in write_result(r, tempfile.mkdtemp())]
         ['bell.csv', 'bell.json', 'bell.png']
     """
-    from .plotting import plot_result
+    from synth.sim.plotting import plot_result
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     name = result.scenario.name

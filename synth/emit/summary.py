@@ -12,8 +12,8 @@ from typing import Any
 
 import sympy
 
-from .analysis import Analysis
-from .templating import render
+from synth.symbolic.analysis import Analysis
+from synth.emit.templating import render
 
 
 def _text(expr: sympy.Basic) -> str:

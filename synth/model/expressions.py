@@ -21,7 +21,7 @@ from typing import Callable, Mapping
 
 import sympy
 
-from .errors import ExpressionError
+from synth.errors import ExpressionError
 
 FUNCTIONS: dict[str, Callable[..., sympy.Basic]] = {}
 CONSTANTS = {"pi": sympy.pi}

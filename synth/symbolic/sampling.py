@@ -6,7 +6,7 @@ points inside the declared bounds, with the parameter values of the model:
 cheaper than `simplify` and immune to SymPy failing to find a cancellation.
 
 Example:
-    >>> from synth.expressions import symbol
+    >>> from synth.model.expressions import symbol
     >>> import sympy
     >>> x = symbol("x")
     >>> is_identically_zero(sympy.sin(x)**2 + sympy.cos(x)**2 - 1, [], [{x: 0.3}, {x: 1.1}])

@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import LawError
+from synth.errors import LawError
 
 
 def coefficients_from_poles(poles: Sequence[complex]) -> tuple[float, ...]:

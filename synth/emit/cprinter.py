@@ -7,7 +7,7 @@ forms in float32.  Symbols print through a name map prepared by the emitter.
 
 Example:
     >>> import sympy
-    >>> from synth.expressions import symbol
+    >>> from synth.model.expressions import symbol
     >>> x, y = symbol("x"), symbol("y")
     >>> CPrinter({x: "x", y: "y"}, "float").doprint(3*x**2/(y + 1) + sympy.sqrt(y))
     '3.0f*(x*x)/(y + 1.0f) + sqrtf(y)'

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import sympy
 
-from .cprinter import CPrinter, c_name, real_literal
-from .cstatements import Scope, hoist
-from .law import BlockLaw, ControlLaw
-from .templating import render
+from synth.emit.cprinter import CPrinter, c_name, real_literal
+from synth.emit.cstatements import Scope, hoist
+from synth.symbolic.law import BlockLaw, ControlLaw
+from synth.emit.templating import render
 
 #: (name, bit, meaning): the contract of the return value, also in the manifest.
 STATUS = (

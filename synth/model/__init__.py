@@ -1,0 +1,1 @@
+"""Model stage: the expression whitelist, the Model dataclasses and the YAML loader."""

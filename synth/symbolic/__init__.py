@@ -1,0 +1,1 @@
+"""Symbolic stage: Lie derivatives, branches, analysis, the law, gains and numeric checks."""
