@@ -61,9 +61,13 @@ def _build(args) -> int:
     out = Path(args.output) if args.output else Path("generated") / model.name
     for path in write_files(files, out):
         print(path)
-    for warning in law.analysis.warnings:
-        print(f"{model.source}: warning: {warning}", file=sys.stderr)
+    _warn(law.analysis)
     return 0
+
+
+def _warn(analysis) -> None:
+    for warning in analysis.warnings:
+        print(f"{analysis.model.source}: warning: {warning}", file=sys.stderr)
 
 
 def _analyze(args) -> int:
@@ -80,11 +84,15 @@ def _analyze(args) -> int:
 
 def _simulate(args) -> int:
     from synth.model.loader import load_model
-    from synth.sim.simulate import run_scenarios
+    from synth.sim.simulate import check_results, run_scenarios
     model = load_model(args.model)
     out = Path(args.output) if args.output else Path("generated") / model.name / "sim"
-    for result in run_scenarios(model, args.scenario, out):
+    results = run_scenarios(model, args.scenario, out)
+    _warn(results[0].law.analysis)
+    for result in results:
         print(result.summary())
+    sys.stdout.flush()
+    check_results(results, out)
     return 0
 
 
@@ -102,12 +110,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 1
     try:
-        return {"build": _build, "analyze": _analyze, "simulate": _simulate}[args.command](args)
+        code = {"build": _build, "analyze": _analyze, "simulate": _simulate}[args.command](args)
+        sys.stdout.flush()   # a closed pipe shows here, not at interpreter exit
+        return code
     except SynthError as exc:
         print(str(exc), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader closed the pipe (`synth analyze --json | head -1`): stop quietly, with
+        # the status of a Unix tool ended by SIGPIPE, and let nothing flush into the pipe.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into exit 2
         if os.environ.get("SYNTH_DEBUG"):
             traceback.print_exc()

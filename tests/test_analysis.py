@@ -63,6 +63,10 @@ def test_friction_derivative_is_taken_almost_everywhere():
     ("nonsmooth", [2], [None], 0, True, 0, [["u"]]),
     ("signed_input", [1], [1], 0, True, 0, [["q"]]),
     ("pow_minus_one", [1], [None], 0, True, 0, [["u"]]),
+    ("hidden_zero", [2], [None], 0, True, 0, [["u"]]),
+    ("hidden_zero_numbers", [2], [None], 0, True, 0, [["u"]]),
+    ("late_definition", [3], [None], 0, True, 0, [["u"]]),
+    ("cstr_unbounded", [2], [None], 0, True, 0, [["Tc"]]),
 ])
 def test_zoo(name, r, rd, rho_max, decouplable, internal, blocks):
     d = data_of(MODELS / f"{name}.yaml")
@@ -129,3 +133,72 @@ def test_several_disturbances_take_the_smallest_degree():
     assert [(s.signal, s.order) for s in law.disturbances] == [("d1", 0), ("d1", 1), ("d2", 0), ("d2", 1)]
     solution = law.blocks[0].branches[0].solution[0]
     assert symbol("d2__1") in solution.free_symbols and symbol("d1") in solution.free_symbols
+
+
+def test_cancellations_hidden_in_coefficients_and_definitions():
+    """Issue 7 defects 2 and 3: r is decided on the coefficient's value, not on the spelling."""
+    for name, r in (("hidden_zero", 2), ("hidden_zero_numbers", 2), ("late_definition", 3)):
+        a = synth.analyze(synth.load_model(MODELS / f"{name}.yaml"))
+        assert a.relative_degrees == (r,), name
+    # with the definition written out by hand the answer is the same
+    p, v, w, u, a_ = (symbol(n) for n in ("p", "v", "w", "u", "a"))
+    inlined = synth.Model.build("inlined", states={"p": v, "v": (-p - u) / a_, "w": u}, inputs=["u"],
+                                outputs={"y": a_ * v + w}, parameters={"a": 2.0})
+    assert synth.analyze(inlined).relative_degrees == (3,)
+
+
+def test_structure_that_holds_only_at_the_parameter_values_is_refused():
+    x, u, a = symbol("x"), symbol("u"), symbol("a")
+    model = synth.Model.build("tuned", states={"x": (a - 2) * u + x}, inputs=["u"], outputs={"y": x},
+                              parameters={"a": 2.0})
+    with pytest.raises(synth.errors.AnalysisError) as info:
+        synth.analyze(model)
+    assert "vanishes at the given parameter values but not identically" in str(info.value)
+
+
+def test_numerically_zero_but_not_provably_is_refused():
+    """atan(x) + atan(1/x) = pi/2 for x > 0 only: zero on the domain, not an identity SymPy shows."""
+    x, z, u = symbol("x"), symbol("z"), symbol("u")
+    model = synth.Model.build("undecided", states={"x": sympy.Integer(0), "z": u * (sympy.atan(x) + sympy.atan(1 / x)
+                                                                                     - sympy.pi / 2)},
+                              inputs=["u"], outputs={"y": z},
+                              state_info={"x": synth.Variable("x", min=0.1, max=10.0)})
+    with pytest.raises(synth.errors.AnalysisError) as info:
+        synth.analyze(model)
+    assert "cannot decide whether the coefficient of u in y^(1) is identically zero" in str(info.value)
+
+
+def test_arrhenius_cstr_without_bounds_samples_where_exp_is_finite():
+    """Issue 7 defect 4: with T sampled in [-1, 1], exp(-8750/T) under/overflowed: 'singular'."""
+    a = synth.analyze(synth.load_model(MODELS / "cstr_unbounded.yaml"))
+    assert a.relative_degrees == (2,)
+    assert a.blocks[0].branches[0].singular_where == "CA = 0"
+
+
+def test_sampling_domain_follows_bounds_nominal_and_scenarios():
+    from synth.symbolic.domain import sample
+    x, v, w, u = (symbol(n) for n in ("x", "v", "w", "u"))
+    model = synth.Model.build("dom", states={"x": v, "v": w, "w": u}, inputs=[synth.Variable("u", min=-2, max=3)],
+                              outputs={"y": x},
+                              state_info={"x": synth.Variable("x", min=10.0, max=20.0),
+                                          "v": synth.Variable("v", nominal=1e5),
+                                          "w": synth.Variable("w", min=0.0)})
+    pts = sample(model, count=8)
+    assert ((pts[x] >= 10) & (pts[x] <= 20)).all()
+    assert ((pts[v] >= 0.5e5) & (pts[v] <= 1.5e5)).all()
+    assert (pts[w] > 0).all() and ((pts[u] >= -2) & (pts[u] <= 3)).all()
+
+
+def test_singular_identically_names_only_what_the_user_wrote():
+    text = """
+name: twins
+states: {x1: {}, x2: {}, x3: {}, x4: {}}
+inputs: {u1: {}, u2: {}}
+outputs: {y1: x1, y2: x2}
+definitions: {F: sin(x3)**2, G: 1 - cos(x3)**2}
+dynamics: {x1: F + x4, x2: G + x4, x3: u1, x4: u2}
+"""
+    with pytest.raises(synth.errors.AnalysisError) as info:
+        synth.analyze(synth.load_model_text(text, "twins.yaml"))
+    message = str(info.value)
+    assert "singular identically" in message and "__" not in message

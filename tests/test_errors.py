@@ -63,6 +63,7 @@ def test_bad_model_is_reported_located(case, command, capsys, tmp_path, monkeypa
     if key:
         assert err.startswith(f"{where} {key}: "), err
     assert fragment in err
+    assert "__" not in err, "a message names a generated symbol the user never wrote"
     assert not (tmp_path / "out").exists()
 
 
@@ -111,3 +112,15 @@ def test_hostile_yaml(text, fragment, tmp_path, monkeypatch, capsys):
     code, _, err = run(capsys, "analyze", str(path))
     assert code == 1 and fragment in err and "Traceback" not in err
     assert not (tmp_path / "synth_pwned").exists()
+
+
+def test_closed_pipe_is_not_an_internal_error(monkeypatch, capsys):
+    """`synth analyze --json | head -1`: the reader leaves early; no exit 2, no traceback."""
+    import os
+    read, write = os.pipe()
+    os.close(read)
+    with os.fdopen(write, "w") as closed:
+        monkeypatch.setattr("sys.stdout", closed)
+        code = main(["analyze", "examples/hydraulic_cylinder.yaml", "--json"])
+    assert code == 141
+    assert "internal error" not in capsys.readouterr().err

@@ -109,8 +109,10 @@ def numpy_evaluators(exprs):
     """SymPy's NumPy translation of each expression (lambdify)."""
     fns = []
     for expr in exprs:
-        # integers beyond int64 would make NumPy arrays of Python objects
-        expr = expr.xreplace({i: sympy.Float(i) for i in expr.atoms(sympy.Integer) if abs(i) > 2**62})
+        # exact constants as doubles: huge integers and fractions would overflow Python's
+        # int -> float conversion or make NumPy arrays of Python objects
+        expr = expr.xreplace({r: sympy.Float(r) for r in expr.atoms(sympy.Rational)
+                              if not r.is_Integer or abs(r) > 2**53})
         fns.append(sympy.lambdify(SYMS, expr, modules=_MODULES))
     return fns
 

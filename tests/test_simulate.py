@@ -131,3 +131,21 @@ def test_coupled_block_without_disturbance_simulates(tmp_path):
     paths = simulate.write_result(result, tmp_path)
     assert (tmp_path / "steps.csv").read_text().splitlines()[0] == "t,p1,p2,y1_ref,y2_ref,v1,v2,e_y1,e_y2,status"
     assert [p.name for p in paths] == ["steps.csv", "steps.json", "steps.png"]
+
+
+def test_a_scenario_that_always_falls_back_fails_loudly(tmp_path, capsys):
+    """Ball and beam from rest: every sample is singular; the analysis warns, simulate exits 1."""
+    path = "tests/models/published/ball_beam.yaml"
+    analysis = synth.analyze(synth.load_model(path))
+    assert any("from_rest" in w and "singular set" in w for w in analysis.warnings)
+    code = main(["simulate", path, "--scenario", "from_rest", "-o", str(tmp_path)])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert "FELL BACK in 100.0% of samples (SINGULAR 200)" in out
+    lines = [line for line in err.splitlines() if "warning" not in line]
+    assert len(lines) == 1 and lines[0].startswith(f"{path}:") and "scenarios.from_rest:" in lines[0]
+    assert "fell back to the safe input in 100%" in lines[0]
+    metrics = json.loads((tmp_path / "from_rest.json").read_text())
+    assert metrics["fallback_fraction"] == 1.0
+    assert metrics["fallback_intervals"] == [[0.0, 2.0, ["SINGULAR"]]]
+    assert (tmp_path / "from_rest.png").exists() and (tmp_path / "from_rest.csv").exists()

@@ -123,23 +123,31 @@ def not_real_reason(expr: sympy.Basic) -> str | None:
     return None
 
 
+#: the largest magnitude a number may have (beyond it, double precision is infinite)
+MAX_MAGNITUDE = 1.7976931348623157e308
+
+
 def number(value: float | int | str) -> sympy.Expr:
-    """A literal as SymPy: integral values exact, halves exact, others Float.
+    """A literal as an exact SymPy number: the decimal it is written as, never a binary Float.
+
+    Exact literals keep arithmetic on constants exact, so 1/(0.3 - 0.1) + 1/(0.1 - 0.3)
+    is 0 and not a rounding residue that would pass for a coefficient.
 
     Example:
-        >>> number(2.0), number(0.5), number(0.1)
-        (2, 1/2, 0.100000000000000)
+        >>> number(2.0), number(0.5), number(0.1), number("2.5e-7")
+        (2, 1/2, 1/10, 1/4000000)
     """
     if isinstance(value, bool):
         raise ExpressionError("a boolean is not a number")
+    if isinstance(value, int):
+        if abs(value) > MAX_MAGNITUDE:
+            raise ExpressionError(f"number with {len(str(abs(value)))} digits is too large "
+                                  "(beyond double precision)")
+        return sympy.Integer(value)
     value = float(value)
     if not math.isfinite(value):
         raise ExpressionError(f"number {value} is not finite")
-    if value.is_integer() and abs(value) < 2**53:
-        return sympy.Integer(int(value))
-    if (2 * value).is_integer() and abs(value) < 2**52:
-        return sympy.Rational(int(2 * value), 2)
-    return sympy.Float(value)
+    return sympy.Rational(repr(value))
 
 
 class _Converter:
@@ -179,11 +187,18 @@ class _Converter:
             extra = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else ""
             raise ExpressionError(f"operator {_describe(node.op)} is not allowed{extra}")
         left, right = self.convert(node.left), self.convert(node.right)
-        if (isinstance(node.op, ast.Pow) and getattr(right, "is_Number", False)
-                and abs(float(right)) > MAX_EXPONENT):
-            # SymPy folds number**number exactly: 9**9**9 would not finish.
-            raise ExpressionError(f"exponent {right} is too large (at most {MAX_EXPONENT})")
-        return op(left, right)
+        if isinstance(node.op, ast.Pow) and getattr(right, "is_Number", False):
+            # SymPy folds number**number exactly: 9**9**9 would not finish, and an
+            # exact power of a huge base is as bad as a huge exponent.
+            if abs(right) > MAX_EXPONENT:
+                raise ExpressionError(f"exponent {right} is too large (at most {MAX_EXPONENT})")
+            if getattr(left, "is_Number", False) and left != 0 and \
+                    abs(float(right)) * abs(math.log10(abs(float(left)))) > 308:
+                raise ExpressionError(f"the constant {left}**{right} is beyond double precision")
+        result = op(left, right)
+        if getattr(result, "is_Number", False) and abs(result) > MAX_MAGNITUDE:
+            raise ExpressionError("a constant in this expression is beyond double precision")
+        return result
 
     def _UnaryOp(self, node: ast.UnaryOp):
         if isinstance(node.op, ast.USub):

@@ -33,7 +33,7 @@ from synth.model.model import (Controller, Model, Named, Parameter, Scenario, Va
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
             "parameters", "definitions", "dynamics", "controller", "scenarios"}
 REQUIRED = ("name", "states", "inputs", "outputs", "dynamics")
-VARIABLE_KEYS = {"description", "unit", "min", "max"}
+VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state",
                  "disturbance_derivatives"}
 
@@ -160,7 +160,8 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
         _unknown(spec, VARIABLE_KEYS, doc, key, allow_check)
         out.append(Variable(name, str(spec.get("description") or ""), str(spec.get("unit") or ""),
                             _bound(spec.get("min"), doc, f"{key}.min"),
-                            _bound(spec.get("max"), doc, f"{key}.max")))
+                            _bound(spec.get("max"), doc, f"{key}.max"),
+                            _bound(spec.get("nominal"), doc, f"{key}.nominal")))
     return tuple(out)
 
 

@@ -32,12 +32,17 @@ _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 @dataclass(frozen=True)
 class Variable:
-    """A state, input or disturbance: name, optional description, unit and bounds."""
+    """A state, input or disturbance: name, optional description, unit, bounds, nominal value.
+
+    `min`/`max` are the physical range (input limits for inputs); `nominal` is a
+    typical value.  Both steer where the analysis samples its numeric checks.
+    """
     name: str
     description: str = ""
     unit: str = ""
     min: float | None = None
     max: float | None = None
+    nominal: float | None = None
 
     @property
     def sym(self) -> sympy.Symbol:
@@ -254,8 +259,13 @@ def check_model(model: Model) -> None:
             raise ModelError(f"parameter value {p.value!r} is not a finite number",
                              **model.where(f"parameters.{p.name}"))
     for v in model.states + model.inputs + model.disturbances:
+        section = ("states" if v in model.states else "inputs" if v in model.inputs else "disturbances")
+        key = f"{section}.{v.name}"
         if v.min is not None and v.max is not None and not v.min < v.max:
-            raise ModelError(f"min ({v.min}) must be below max ({v.max})", **model.where(v.name))
+            raise ModelError(f"min ({v.min:g}) must be below max ({v.max:g})", **model.where(f"{key}.min"))
+        if v.nominal is not None and not ((v.min is None or v.min <= v.nominal)
+                                          and (v.max is None or v.nominal <= v.max)):
+            raise ModelError(f"nominal ({v.nominal:g}) lies outside [min, max]", **model.where(f"{key}.nominal"))
     _check_symbols(model)
 
 

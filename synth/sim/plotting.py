@@ -71,7 +71,13 @@ def plot_result(result, path: str | Path) -> None:
                 ax["inputs"].axhline(bound, color="k", lw=0.8, ls=":")
     for a, b in result.metrics["saturation_intervals"]:
         ax["inputs"].axvspan(a, b, color="tab:red", alpha=0.2, lw=0)
-    ax["inputs"].set_ylabel("inputs (saturated: shaded)")
+    for k, (a, b, why) in enumerate(result.metrics["fallback_intervals"]):
+        ax["inputs"].axvspan(a, b, color="tab:purple", alpha=0.35, lw=0,
+                             label="fallback" if k == 0 else None)
+        if b - a > 0.05 * (t[-1] - t[0] if len(t) > 1 else 1.0):
+            ax["inputs"].text((a + b) / 2, 0.95, "/".join(why), transform=ax["inputs"].get_xaxis_transform(),
+                              ha="center", va="top", fontsize=7, color="tab:purple")
+    ax["inputs"].set_ylabel("inputs (saturated: red,\nfallback: purple)")
     ax["inputs"].legend(loc="upper right", fontsize=8)
     if others:
         for j in others:

@@ -39,6 +39,10 @@ from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
 BITS = {name: bit for name, bit, _ in STATUS}
 SUBSTEPS = 40
+#: status bits that say why the law fell back to the safe input
+FALLBACK_REASONS = ("SINGULAR", "DOMAIN", "NO_BRANCH", "INPUT_NONFINITE")
+#: `synth simulate` fails when more than this fraction of the samples fell back
+FALLBACK_LIMIT = 0.5
 
 
 @dataclass
@@ -63,8 +67,12 @@ class SimulationResult:
         errs = ", ".join(f"max|e_{k}| = {v:.3g}" for k, v in m["max_abs_error"].items())
         viol = "; ".join(f"{v['state']} {v['bound']} bound left {v['t_start']:.3f}-{v['t_end']:.3f} s "
                          f"(extreme {v['extreme']:.4g})" for v in m["state_violations"]) or "none"
+        fell = ""
+        if m["fallback_fraction"] > 0:
+            why = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if k in FALLBACK_REASONS and v)
+            fell = f"; FELL BACK in {100 * m['fallback_fraction']:.1f}% of samples ({why})"
         return (f"{self.scenario.name}: {m['steps']} samples in {m['wall_time_s']:.3f} s; {errs}; "
-                f"saturated {100 * m['saturated_fraction']:.1f}% of samples; state violations: {viol}")
+                f"saturated {100 * m['saturated_fraction']:.1f}% of samples{fell}; state violations: {viol}")
 
 
 class _Compiled:
@@ -226,6 +234,7 @@ def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) ->
     period = r.scenario.sample_time
     e = r.y_ref - r.y
     saturated = (r.status & BITS["SATURATED"]) != 0
+    fallback = (r.status & BITS["FALLBACK"]) != 0
     violations = []
     for j, s in enumerate(m.states):
         for bound, limit, values, worse in (("min", s.min, r.x_lo[:, j], np.min),
@@ -247,6 +256,11 @@ def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) ->
         "saturated_fraction": float(saturated.mean()),
         "saturation_intervals": [[round(float(r.t[a]), 9), round(float(r.t[b] + period), 9)]
                                  for a, b in _intervals(saturated)],
+        "fallback_fraction": float(fallback.mean()),
+        "fallback_intervals": [
+            [round(float(r.t[a]), 9), round(float(r.t[b] + period), 9),
+             [name for name in FALLBACK_REASONS if (np.bitwise_or.reduce(r.status[a:b + 1]) & BITS[name])]]
+            for a, b in _intervals(fallback)],
         "state_violations": violations,
         "status_counts": counts,
         "steps": int(len(r.t)),
@@ -309,6 +323,18 @@ def run_scenarios(model: Model, which: str, directory: str | Path) -> list[Simul
         write_result(result, directory)
         results.append(result)
     return results
+
+
+def check_results(results: list[SimulationResult], directory: str | Path) -> None:
+    """Raise a located error if a scenario fell back in more than FALLBACK_LIMIT of its samples."""
+    for r in results:
+        m = r.metrics
+        if m["fallback_fraction"] > FALLBACK_LIMIT:
+            why = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if k in FALLBACK_REASONS and v)
+            model = r.law.model
+            raise ScenarioError(f"the law fell back to the safe input in {100 * m['fallback_fraction']:.0f}% "
+                                f"of the samples ({why}); see {Path(directory) / r.scenario.name}.png",
+                                **model.where(f"scenarios.{r.scenario.name}"))
 
 
 __all__ = ["SimulationResult", "run_scenario", "run_scenarios", "write_result", "T_SYM"]

@@ -18,6 +18,7 @@ Example:
 """
 from __future__ import annotations
 
+from collections import ChainMap
 from dataclasses import dataclass
 
 import casadi as ca
@@ -26,11 +27,14 @@ import sympy
 
 from synth.symbolic import gains as gains_mod
 from synth.symbolic.branches import Sides, enumerate_sides, explicit_switches, find_atoms, resolve
+from synth.model.expressions import symbol
 from synth.symbolic.calculus import Calculus
 from synth.symbolic.casadi_bridge import Translator
 from synth.errors import AnalysisError, SynthError
 from synth.model.model import Model
-from synth.symbolic.sampling import is_identically_zero, random_points
+from synth.symbolic.domain import sample
+from synth.symbolic.numeric import Points
+from synth.symbolic.zero_test import ZeroTest
 
 Defs = tuple[tuple[sympy.Symbol, sympy.Expr], ...]
 
@@ -153,7 +157,29 @@ class _Analyzer:
         self.late = late
         dynamics = [explicit_switches(f, self.input_set) for f in model.dynamics]
         self.calc = Calculus(model.state_syms, dynamics, early, model.disturbance_syms)
-        self.points = random_points(model, [])
+        n = len(model.states)
+        signals = {d.name: [self.calc.signal_symbol(d.name, k) for k in range(1, n + 2)]
+                   for d in model.disturbances}
+        self.base = sample(model, signals=signals)
+        # live view: derived definitions created later are evaluated on demand
+        self.all_definitions = ChainMap(self.calc.definitions, self.late)
+        self.zero = ZeroTest(Points(self.all_definitions, self.base), self.inline_all, model.parameter_values)
+        self._inlined: dict[sympy.Symbol, sympy.Expr] = {}
+
+    def inline_all(self, expr: sympy.Basic) -> sympy.Basic:
+        """`expr` over base symbols only: every definition (model's, derived, input-dependent) inlined."""
+        defs = self.all_definitions
+        for sym in sorted(expr.free_symbols & defs.keys(), key=str):
+            if sym not in self._inlined:
+                self._inlined[sym] = self.inline_all(defs[sym])
+        return expr.xreplace({s: self._inlined[s] for s in expr.free_symbols & defs.keys()})
+
+    def user_text(self, expr: sympy.Basic) -> str:
+        """`expr` as text in the names the user wrote: derived definitions (dF_f__dx2) written out."""
+        derived = {s for s in self.calc.definitions if "__" in str(s)}
+        while expr.free_symbols & derived:
+            expr = expr.xreplace({s: self.calc.definitions[s] for s in expr.free_symbols & derived})
+        return sympy.sstr(expr)
 
     def inline_late(self, expr: sympy.Expr) -> sympy.Expr:
         for sym in reversed(list(self.late)):
@@ -174,6 +200,7 @@ class _Analyzer:
         rows, tops = zip(*(self.output(i) for i in range(len(m.outputs))))
         self.degrees = [r.relative_degree for r in rows]
         blocks = self.blocks(tops)
+        self.check_operating_points(blocks)
         gains = self.gains(rows)
         return Analysis(m, tuple(rows), blocks, tuple(self.calc.definitions.items()), gains,
                         tuple(self.warnings))
@@ -183,13 +210,15 @@ class _Analyzer:
             full = self.inline_late(rhs)
             for sides in enumerate_sides(find_atoms(full, self.inputs)):
                 branch = resolve(full, sides.as_dict())
+                key = self.model.where(f"dynamics.{state.name}")
                 for u in self.inputs:
                     coeff = sympy.diff(branch, u)
-                    if coeff.free_symbols & self.input_set:
+                    for v in sorted(coeff.free_symbols & self.input_set, key=str):
+                        if self.zero(sympy.diff(coeff, v), f"d2({state.name}')/d{u}d{v}", key):
+                            continue
                         where = "" if sides.condition == "always" else f" on the branch {sides.condition}"
                         raise AnalysisError(f"not input-affine{where}: the coefficient of {u} "
-                                            f"depends on the inputs ({sympy.sstr(coeff)})",
-                                            **self.model.where(f"dynamics.{state.name}"))
+                                            f"depends on the inputs ({self.user_text(coeff)})", **key)
 
     def output(self, i: int) -> tuple[OutputAnalysis, sympy.Expr]:
         m = self.model
@@ -200,7 +229,8 @@ class _Analyzer:
         first_seen: dict[str, int] = {}
         for k in range(n + 1):
             self.note_disturbances(phi, k, first_seen)
-            if self.depends_on_input(phi):
+            reached, phi = self.reached(phi, out.name, k)
+            if reached:
                 break
             if k == n:
                 raise AnalysisError(f"relative degree undefined: no input reaches output '{out.name}' "
@@ -215,11 +245,40 @@ class _Analyzer:
         rd = tuple(first_seen.get(d.name) for d in m.disturbances)
         return OutputAnalysis(out.name, r, rd, tuple(derivatives)), phi
 
+    def reached(self, phi: sympy.Expr, name: str, k: int) -> tuple[bool, sympy.Expr]:
+        """Does an input reach y^(k) with a coefficient that is not identically zero?
+
+        Returns (True, phi) if so; otherwise (False, y^(k)) with the cancelled
+        input terms removed (and input-dependent definitions written out).
+        """
+        if not self.depends_on_input(phi):
+            return False, phi
+        where = self.model.where(f"outputs.{name}")
+        full = self.inline_late(phi)
+        zero = {u: sympy.S.Zero for u in self.inputs}
+        drifts = []
+        for sides in enumerate_sides(find_atoms(full, self.inputs)):
+            branch = resolve(full, sides.as_dict())
+            for u in sorted(branch.free_symbols & self.input_set, key=str):
+                if not self.zero(sympy.diff(branch, u), f"the coefficient of {u} in {name}^({k})", where):
+                    return True, phi
+            drifts.append(branch.xreplace(zero))
+        for other in drifts[1:]:
+            if not self.zero(other - drifts[0], f"the change of {name}^({k}) across input signs", where):
+                raise AnalysisError(f"the inputs cancel in {name}^({k}), but its value still switches with "
+                                    "the sign of an input: the model is not input-affine there", **where)
+        return False, drifts[0]
+
     def note_disturbances(self, phi: sympy.Expr, k: int, first_seen: dict[str, int]) -> None:
-        for sym in self.calc.dependencies(self.inline_late(phi)):
+        full = self.inline_late(phi)
+        for sym in sorted(self.calc.dependencies(full), key=str):
             signal = self.calc.signal_order(sym)
-            if signal is not None:
-                first_seen.setdefault(signal[0], k)
+            if signal is None or signal[0] in first_seen:
+                continue
+            coefficient = self.calc.partial(full, sym, named=False)
+            if not self.zero(coefficient, f"the coefficient of {sym} in the output's derivative {k}",
+                             self.model.where(f"disturbances.{signal[0]}")):
+                first_seen[signal[0]] = k
 
     def disturbances_beyond(self, top: sympy.Expr, r: int, n: int, first_seen: dict[str, int]) -> None:
         """r_d > r: continue along the drift (inputs at 0) up to order n.
@@ -244,9 +303,9 @@ class _Analyzer:
         everything = ca.vertcat(x, *signals.values())
         rng = np.random.default_rng(7)
         points = []
-        for base in self.points[:3]:
+        for j in range(3):
             pt = rng.uniform(-1, 1, everything.shape[0])
-            pt[:len(m.states)] = [base[s] for s in m.state_syms]
+            pt[:len(m.states)] = [self.base[s][j % len(self.base[s])] for s in m.state_syms]
             points.append(pt)
         for k in range(r, n + 1):
             for d in m.disturbances:
@@ -318,33 +377,69 @@ class _Analyzer:
         if any(e.free_symbols & self.input_set for e in matrix):
             raise AnalysisError(f"not input-affine on the branch {sides.condition}",
                                 **self.model.where("dynamics"))
+        kept_map = dict(kept)
         for k, i in enumerate(rows):
-            if all(e == 0 for e in matrix.row(k)):
-                name = self.model.outputs[i].name
+            name = self.model.outputs[i].name
+            where = self.model.where(f"outputs.{name}")
+            if all(self.zero(e.xreplace(kept_map), f"the coefficient of an input in {name}^({self.degrees[i]})",
+                             where) for e in matrix.row(k)):
                 raise AnalysisError(f"the relative degree of '{name}' differs across branches: no input "
                                     f"appears in {name}^({self.degrees[i]}) on the branch {sides.condition}",
-                                    **self.model.where(f"outputs.{name}"))
+                                    **where)
         zero = {u: sympy.S.Zero for u in us}
         drift = tuple(t.xreplace(zero) for t in tops_b)
         det = matrix[0, 0] if len(rows) == 1 else matrix.det(method="berkowitz")
-        defs = tuple(self.calc.definitions.items()) + tuple(kept)
-        extra = sorted(set().union(*(e.free_symbols for e in matrix)) - set(self.points[0])
-                       - {sym for sym, _ in defs}, key=str)
-        points = random_points(self.model, extra)
-        if is_identically_zero(det, defs, points):
-            raise AnalysisError("the decoupling matrix is singular identically"
-                                f"{'' if sides.condition == 'always' else ' on the branch ' + sides.condition}"
-                                f" (det A = {sympy.sstr(det)})", **self.model.where("outputs"))
+        on = "" if sides.condition == "always" else " on the branch " + sides.condition
+        if self.zero(det.xreplace(kept_map), f"det A{on}", self.model.where("outputs")):
+            raise AnalysisError(f"the decoupling matrix is singular identically{on} "
+                                f"(det A = {self.user_text(det)})", **self.model.where("outputs"))
         return Branch(sides, tuple(kept), matrix, drift, det, self.singular_where(det))
 
     def singular_where(self, det: sympy.Expr) -> str | None:
+        """The factors of det A's numerator that can vanish, simplified, in the user's names."""
+        derived = {sym for sym in self.calc.definitions if "__" in str(sym)}
+        while det.free_symbols & derived:
+            det = det.xreplace({sym: self.calc.definitions[sym] for sym in det.free_symbols & derived})
         params = {p.sym for p in self.model.parameters}
         numerator = sympy.fraction(sympy.together(det))[0]
-        factors = [f for f, _ in sympy.factor_list(numerator)[1]
-                   if not f.free_symbols <= params]
+        factors = []
+        for f, _ in sympy.factor_list(numerator)[1]:
+            if f.has(sympy.sin, sympy.cos, sympy.tan):
+                f = sympy.trigsimp(f)
+            if f.free_symbols <= params or f.is_nonzero:   # constants, exp(...): never zero
+                continue
+            factors.append(f)
         if not factors:
             return None
         return " or ".join(f"{sympy.sstr(f)} = 0" for f in factors)
+
+    def check_operating_points(self, blocks) -> None:
+        """Warn when a scenario starts on (or next to) the singular set of the decoupling matrix."""
+        m = self.model
+        t = symbol("t")
+        for sc in m.scenarios:
+            base = {p.sym: np.array([p.value]) for p in m.parameters}
+            base.update({s.sym: np.array([sc.initial_state[s.name]]) for s in m.states})
+            base.update({u.sym: np.array([0.0]) for u in m.inputs})
+            for d in m.disturbances:
+                expr = sc.disturbance.get(d.name, sympy.S.Zero)
+                for k in range(len(m.states) + 2):
+                    base[self.calc.signal_symbol(d.name, k)] = np.array(
+                        [float(sympy.diff(expr, t, k).subs(t, 0))])
+            start = Points(self.all_definitions, base)
+            for block in blocks:
+                near = []
+                for br in block.branches:
+                    det = br.determinant.xreplace(dict(br.definitions))
+                    typical = np.nanmedian(np.abs(self.zero.points.value(det)))
+                    near.append(not abs(float(start.value(det)[0])) > 1e-6 * typical)
+                if all(near):
+                    where = block.branches[0].singular_where or "det A = 0"
+                    names = ", ".join(m.outputs[i].name for i in block.outputs)
+                    self.warnings.append(
+                        f"scenario '{sc.name}': the initial state lies on (or next to) the singular set of "
+                        f"the decoupling matrix of {names} ({where}); the law has no value there and falls "
+                        "back until the state leaves it")
 
     def gains(self, rows) -> Gains | None:
         ctl = self.model.controller

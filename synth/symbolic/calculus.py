@@ -76,6 +76,7 @@ class Calculus:
         self._signal_of: dict[sympy.Symbol, tuple[str, int]] = {
             s: (str(s), 0) for s in self.signal_names}
         self._partials: dict[tuple[sympy.Symbol, sympy.Symbol], sympy.Expr] = {}
+        self._raw_partials: dict[tuple[sympy.Symbol, sympy.Symbol], sympy.Expr] = {}
         self._deps: dict[sympy.Symbol, frozenset] = {}
 
     def dependencies(self, expr: sympy.Basic) -> frozenset:
@@ -90,14 +91,25 @@ class Calculus:
                 out.add(s)
         return frozenset(out)
 
-    def partial(self, expr: sympy.Expr, var: sympy.Symbol) -> sympy.Expr:
-        """Total partial derivative by a base symbol, chain rule through definitions."""
+    def partial(self, expr: sympy.Expr, var: sympy.Symbol, named: bool = True) -> sympy.Expr:
+        """Total partial derivative by a base symbol, chain rule through definitions.
+
+        With `named=False` no derived definition is created: partials of
+        definitions are written out (for checks that must not change the law).
+        """
         result = ae_diff(expr, var)
         for d in sorted(expr.free_symbols & self.definitions.keys(), key=str):
-            inner = self.definition_partial(d, var)
+            inner = self.definition_partial(d, var) if named else self._raw_partial(d, var)
             if inner != 0:
                 result += ae_diff(expr, d) * inner
         return result
+
+    def _raw_partial(self, d: sympy.Symbol, var: sympy.Symbol) -> sympy.Expr:
+        key = (d, var)
+        if key not in self._raw_partials:
+            self._raw_partials[key] = (self.partial(self.definitions[d], var, named=False)
+                                       if var in self.dependencies(d) else sympy.S.Zero)
+        return self._raw_partials[key]
 
     def definition_partial(self, d: sympy.Symbol, var: sympy.Symbol) -> sympy.Expr:
         """d(definition)/d(var): inline when trivial, else a named derived definition."""
