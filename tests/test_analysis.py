@@ -202,3 +202,29 @@ dynamics: {x1: F + x4, x2: G + x4, x3: u1, x4: u2}
         synth.analyze(synth.load_model_text(text, "twins.yaml"))
     message = str(info.value)
     assert "singular identically" in message and "__" not in message
+
+
+def test_cylinder_zero_dynamics_is_the_pressure_level():
+    """n - r = 1: under perfect tracking x1, x2 and the force balance are fixed; x4 is left.
+
+    At every operating point of the example U* = 0 and the pressure level has eigenvalue 0:
+    a continuum of equilibria, neither attracting nor repelling.
+    """
+    d = data_of(CYLINDER)["zero_dynamics"]
+    assert d["dimension"] == 1 and d["coordinates"] == ["x4"]
+    assert d["equations"] == {"x4": "E_oil*(A_A*x2/phi - B_v*K_v*U*a2)/V_B"}
+    assert d["constraints"][:2] == ["x1 = y_rt", "x2 = y_rt'"]
+    assert [e["scenario"] for e in d["equilibria"]] == ["bell", "damped", "bell_estimated"]
+    for e in d["equilibria"]:
+        assert e["state"]["x1"] == pytest.approx(0.25) and e["state"]["x2"] == 0.0
+        assert abs(e["input"]["U"]) < 1e-12
+        force = (e["state"]["x3"] - e["state"]["x4"] / 1.6754) * 3.1172e-3 - 500.0
+        assert force == pytest.approx({"bell": 2.468, "damped": 19999.9}[e["scenario"].split("_")[0]], abs=0.5)
+        assert abs(e["eigenvalues"][0]["re"]) < 1e-6 and e["stable"] == "unknown"
+    assert d["stable"] == "unknown" and "not isolated" in d["note"]
+
+
+def test_zero_dynamics_of_a_minimum_phase_model():
+    d = data_of(MODELS / "decouplable.yaml")["zero_dynamics"]
+    assert d["coordinates"] == ["x3"] and d["stable"] is True
+    assert d["equilibria"][0]["eigenvalues"] == [{"re": pytest.approx(-1.0), "im": 0.0}]

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from synth.symbolic.casadi_bridge import Translator, fold
+from synth.symbolic.casadi_bridge import Translator, choose_inputs
 from synth.emit.c_code import SINGULAR_LIMIT, Interface, fallback_value
 from synth.model.expressions import symbol
 from synth.symbolic.law import ControlLaw
@@ -52,33 +52,7 @@ def control_function(law: ControlLaw) -> ca.Function:
     shared = Translator(env)
     shared.bind(law.definitions)
     u = [ca.SX(fallback_value(lo, hi)) for _, lo, hi in iface.inputs]
-    limit = SINGULAR_LIMIT["double"]
-    for block in law.blocks:
-        chosen = [u[j] for j in block.inputs]
-        for br in reversed(block.branches):
-            local = Translator(shared.env)
-            local.memo = dict(shared.memo)
-            local.bind(br.definitions)
-            rhs = ca.vertcat(*[local(w) for w in br.rhs])
-            matrix = ca.SX(len(block.inputs), len(block.inputs))
-            for r in range(len(block.inputs)):
-                for c in range(len(block.inputs)):
-                    matrix[r, c] = local(br.matrix[r, c])
-            if len(block.inputs) == 1:
-                cand = [rhs[0] / matrix[0, 0]]
-            else:
-                sol = ca.solve(matrix, rhs)
-                cand = [sol[r] for r in range(len(block.inputs))]
-            ok = fold(ca.logic_and, [ca.fabs(c) < limit for c in cand])
-            side_env = dict(local.env)
-            side_env.update({m.inputs[j].sym: c for j, c in zip(block.inputs, cand)})
-            sides = Translator(side_env)
-            for atom, side in zip(br.sides.atoms, br.sides.values):
-                g = sides(atom.g)
-                ok = ca.logic_and(ok, g >= 0 if side else g < 0)
-            chosen = [ca.if_else(ok, c, prev) for c, prev in zip(cand, chosen)]
-        for j, value in zip(block.inputs, chosen):
-            u[j] = value
+    u = choose_inputs(law.blocks, shared, lambda br: br.rhs, m.input_syms, u, SINGULAR_LIMIT["double"])
     for j, (_, lo, hi) in enumerate(iface.inputs):
         if lo is not None:
             u[j] = ca.fmax(u[j], lo)

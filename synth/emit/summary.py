@@ -67,6 +67,7 @@ def analysis_data(a: Analysis) -> dict[str, Any]:
                     "singular_where gives the factors of det A that can vanish",
             "blocks": blocks,
         },
+        "zero_dynamics": zero_dynamics_data(a),
         "output_derivatives": {o.name: [_text(e) for e in o.derivatives] for o in a.outputs},
         "definitions": {str(s): _text(e) for s, e in a.definitions},
         "controller": None,
@@ -85,6 +86,44 @@ def analysis_data(a: Analysis) -> dict[str, Any]:
             all(max(mags) < 1.0 for mags in g.sampled_magnitudes),
         }
     return data
+
+
+def _stable(flag: bool | None) -> bool | str:
+    return "unknown" if flag is None else flag
+
+
+def zero_dynamics_data(a: Analysis) -> dict[str, Any] | None:
+    """The zero dynamics as JSON-ready data (None when the analysis has none)."""
+    z = a.zero_dynamics
+    if z is None:
+        return None
+    m = a.model
+    equilibria = [{
+        "scenario": e.scenario,
+        "reference": dict(zip([o.name for o in m.outputs], e.reference)),
+        "state": dict(zip([s.name for s in m.states], e.state)),
+        "input": dict(zip([u.name for u in m.inputs], e.inputs)),
+        "eigenvalues": [{"re": float(v.real), "im": float(v.imag)} for v in e.eigenvalues],
+        "stable": _stable(e.stable),
+    } for e in z.equilibria]
+    note = None
+    if z.dimension and z.stable is None and z.equilibria and all(
+            max(abs(v) for v in e.eigenvalues) < 1e-6 for e in z.equilibria):
+        note = ("eigenvalue 0 at every equilibrium checked: the equilibria are not isolated (the internal "
+                f"state {', '.join(z.coordinates)} can rest at any level on the tracking manifold); it neither "
+                "returns nor runs off at rest, and the linearization cannot decide more")
+    return {
+        "dimension": z.dimension,
+        "coordinates": list(z.coordinates),
+        "equations": dict(z.equations),
+        "constraints": list(z.constraints),
+        "inputs": "the law at zero error: u solves A(x) u = y_rt^(r) - b(x) on the branch that agrees "
+                  "with its own sign",
+        "equilibria": equilibria,
+        "unresolved": list(z.unresolved),
+        "stable": _stable(z.stable),
+        "note": note,
+    }
 
 
 def _pole(p: complex) -> str | float:

@@ -34,6 +34,7 @@ from synth.errors import AnalysisError, SynthError
 from synth.model.model import Model
 from synth.symbolic.domain import sample
 from synth.symbolic.numeric import Points
+from synth.symbolic.zero_dynamics import ZeroDynamics, zero_dynamics
 from synth.symbolic.zero_test import ZeroTest
 
 Defs = tuple[tuple[sympy.Symbol, sympy.Expr], ...]
@@ -105,6 +106,7 @@ class Analysis:
     definitions: Defs
     gains: Gains | None
     warnings: tuple[str, ...]
+    zero_dynamics: ZeroDynamics | None = None
 
     @property
     def relative_degrees(self) -> tuple[int, ...]:
@@ -202,8 +204,18 @@ class _Analyzer:
         blocks = self.blocks(tops)
         self.check_operating_points(blocks)
         gains = self.gains(rows)
+        zd = zero_dynamics(m, rows, blocks, tuple(self.calc.definitions.items()), self.calc.signal_symbol,
+                           self.base, self.user_text)
+        for eq in zd.equilibria:
+            if eq.stable is False:
+                at = f"scenario '{eq.scenario}'" if eq.scenario else "the sampled operating point"
+                worst = max(eq.eigenvalues, key=lambda z: z.real)
+                self.warnings.append(
+                    f"the zero dynamics ({', '.join(zd.coordinates)}) are unstable at the equilibrium of {at} "
+                    f"(eigenvalue {worst.real:.4g}{worst.imag:+.4g}j): the plant is non-minimum phase there, "
+                    "and perfect tracking drives the internal states away")
         return Analysis(m, tuple(rows), blocks, tuple(self.calc.definitions.items()), gains,
-                        tuple(self.warnings))
+                        tuple(self.warnings), zd)
 
     def check_affine(self) -> None:
         for state, rhs in zip(self.model.states, self.calc.dynamics.values()):

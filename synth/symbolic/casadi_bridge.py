@@ -98,3 +98,42 @@ def fold(op, items):
     return out
 
 
+
+
+def choose_inputs(blocks, shared: Translator, rhs_of, input_syms, fallback: list, limit: float) -> list:
+    """u per block from the first branch whose solution agrees with its own condition, as the C does.
+
+    `blocks` are law or analysis blocks (`inputs`, `branches` with `sides`,
+    `definitions`, `matrix`); `rhs_of(branch)` gives the right-hand side w of
+    A u = w; a branch's solution counts only when every |u_j| < `limit`;
+    `fallback` holds the values where no branch is taken.  Returns the list of u.
+    """
+    u = list(fallback)
+    for block in blocks:
+        k = len(block.inputs)
+        chosen = [u[j] for j in block.inputs]
+        for br in reversed(block.branches):
+            local = Translator(shared.env)
+            local.memo = dict(shared.memo)
+            local.bind(br.definitions)
+            rhs = ca.vertcat(*[local(w) for w in rhs_of(br)])
+            matrix = ca.SX(k, k)
+            for r in range(k):
+                for c in range(k):
+                    matrix[r, c] = local(br.matrix[r, c])
+            if k == 1:
+                cand = [rhs[0] / matrix[0, 0]]
+            else:
+                sol = ca.solve(matrix, rhs)
+                cand = [sol[r] for r in range(k)]
+            ok = fold(ca.logic_and, [ca.fabs(c) < limit for c in cand])
+            side_env = dict(local.env)
+            side_env.update({input_syms[j]: c for j, c in zip(block.inputs, cand)})
+            sides = Translator(side_env)
+            for atom, side in zip(br.sides.atoms, br.sides.values):
+                g = sides(atom.g)
+                ok = ca.logic_and(ok, g >= 0 if side else g < 0)
+            chosen = [ca.if_else(ok, c, prev) for c, prev in zip(cand, chosen)]
+        for j, value in zip(block.inputs, chosen):
+            u[j] = value
+    return u
