@@ -21,6 +21,22 @@ STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wshadow", "-
 FLOAT_STRICT = ["-Wdouble-promotion", "-Wfloat-conversion"]
 ZOO = ["first_order", "pendulum", "mimo", "decouplable", "unreached", "valves2", "mimo_valves",
        "nonsmooth", "signed_input", "pow_minus_one", "hidden_zero", "hidden_zero_numbers", "late_definition"]
+PUBLISHED = MODELS / "published"
+
+
+def published_models() -> list[tuple[Path, list[int] | None]]:
+    """Every published plant with the relative degree its source gives (None: no vector relative degree)."""
+    out = []
+    for path in sorted(PUBLISHED.glob("*.yaml")):
+        line = next(ln for ln in path.read_text().splitlines() if ln.startswith("# published_relative_degree:"))
+        value = line.split(":", 1)[1].strip()
+        out.append((path, None if value.startswith("none") else [int(v) for v in value.strip("[]").split(",")]))
+    return out
+
+
+#: every model with a law: the cylinder, the zoo and the published plants that have one
+LAW_MODELS = [str(CYLINDER)] + [str(MODELS / f"{z}.yaml") for z in ZOO] + [
+    str(p) for p, r in published_models() if r is not None and "controller:" in p.read_text()]
 
 
 @functools.lru_cache(maxsize=None)
@@ -92,17 +108,17 @@ class CController:
 
 
 def random_inputs(law, n: int, seed: int = 0):
-    """Random states inside declared bounds (pressures within [pt, p0] for the cylinder)."""
+    """Random states where the plant lives (its sampling domain; pressures in [pt, p0] for the cylinder)."""
+    from synth.symbolic.domain import sample
     rng = np.random.default_rng(seed)
     m = law.model
-    cols = []
-    for s in m.states:
-        lo = s.min if s.min is not None else -1.0
-        hi = s.max if s.max is not None else lo + 2.0
-        if m.name == "hydraulic_cylinder":
-            lo, hi = {"x1": (0.0, 0.5), "x2": (-0.2, 0.2), "x3": (1.5e5, 79e5), "x4": (1.5e5, 79e5)}[s.name]
-        cols.append(rng.uniform(lo, hi, n))
-    x = np.stack(cols, axis=1)
+    if m.name == "hydraulic_cylinder":
+        ranges = {"x1": (0.0, 0.5), "x2": (-0.2, 0.2), "x3": (1.5e5, 79e5), "x4": (1.5e5, 79e5)}
+        x = np.stack([rng.uniform(*ranges[s.name], n) for s in m.states], axis=1)
+    else:
+        points = sample(m, count=n, seed=seed)
+        x = np.stack([points[s.sym] for s in m.states], axis=1)
+        n = len(x)
     ref = np.stack([rng.normal(0, 0.3 if sig.order == 0 else 0.5 * 10 ** sig.order, n) +
                     (0.25 if sig.order == 0 else 0) for sig in law.references], axis=1) \
         if law.references else np.zeros((n, 0))

@@ -13,11 +13,11 @@ from synth.emit.c_code import STATUS
 
 import paper
 
-from helpers import (CYLINDER, MODELS, ZOO, CController, compile_object, have, law_of,
+from helpers import (CYLINDER, LAW_MODELS, MODELS, CController, compile_object, have, law_of,
                      random_inputs, write_sources)
 
 BITS = {name: bit for name, bit, _ in STATUS}
-ALL = [str(CYLINDER)] + [str(MODELS / f"{z}.yaml") for z in ZOO]
+ALL = LAW_MODELS
 
 
 def casadi_eval(f, x, ref, dist, params):

@@ -1,6 +1,7 @@
 """The law: eq. 19 symbolically, and u solving the tracking-error ODE (computed independently)."""
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -11,7 +12,7 @@ import synth
 from synth.model.expressions import symbol as S
 
 import paper
-from helpers import CYLINDER, MODELS, ZOO, CController, law_of, random_inputs
+from helpers import CYLINDER, LAW_MODELS, MODELS, CController, law_of, random_inputs
 from test_emit_c import unlimited
 
 
@@ -74,10 +75,10 @@ def naive_output_derivatives(model, r, output, dist_orders):
     return y
 
 
-@pytest.mark.parametrize("name", ["hydraulic_cylinder"] + ZOO)
-def test_u_solves_the_tracking_error_ode(name, tmp_path):
-    path = CYLINDER if name == "hydraulic_cylinder" else MODELS / f"{name}.yaml"
-    law = unlimited(law_of(str(path)))
+@pytest.mark.parametrize("path", LAW_MODELS, ids=lambda p: Path(p).stem)
+def test_u_solves_the_tracking_error_ode(path, tmp_path):
+    name = Path(path).stem
+    law = unlimited(law_of(path))
     model = law.model
     x, ref, dist = random_inputs(law, 300, seed=11)
     u, status = CController(law, "double", tmp_path)(x, ref, dist)

@@ -27,12 +27,14 @@ import yaml
 
 from synth.errors import ModelError, SynthError
 from synth.model.expressions import parse_expression, symbol
+from synth.model.mechanics import lagrange_accelerations, solve_mass_matrix
 from synth.model.model import (Controller, Model, Named, Parameter, Scenario, Variable,
                     check_identifier, check_model, order_definitions, parameter_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
-            "parameters", "definitions", "dynamics", "controller", "scenarios"}
-REQUIRED = ("name", "states", "inputs", "outputs", "dynamics")
+            "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios"}
+REQUIRED = ("name", "inputs", "outputs")
+MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces", "mass_matrix"}
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state",
                  "disturbance_derivatives"}
@@ -195,14 +197,19 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
             raise ModelError(f"missing section '{key}'", file=doc.file, line=1, key=key)
     name = data["name"]
     check_identifier(name, doc.err("name"))
-    states = _variables("states", _mapping(data["states"], doc, "states", True), doc, True)
+    mech = _mapping(data.get("mechanics"), doc, "mechanics", "mechanics" in data)
+    for key in ("states", "dynamics"):
+        if key not in data and not mech:
+            raise ModelError(f"missing section '{key}' (or a 'mechanics' section)", file=doc.file, line=1, key=key)
+    mech_states = _mechanical_states(mech, doc) if mech else ()
+    states = mech_states + _variables("states", _mapping(data.get("states"), doc, "states", not mech), doc, True)
     inputs = _variables("inputs", _mapping(data["inputs"], doc, "inputs", True), doc, False)
     disturbances = _variables("disturbances", _mapping(data.get("disturbances"), doc, "disturbances"),
                               doc, True)
     parameters = _parameters(_mapping(data.get("parameters"), doc, "parameters"), doc)
     raw_defs = _mapping(data.get("definitions"), doc, "definitions")
     raw_outputs = _mapping(data["outputs"], doc, "outputs", True)
-    raw_dynamics = _mapping(data["dynamics"], doc, "dynamics", True)
+    raw_dynamics = _mapping(data.get("dynamics"), doc, "dynamics", not mech)
 
     names: dict[str, sympy.Basic] = {}
     sections = (("states", states), ("inputs", inputs), ("disturbances", disturbances),
@@ -228,15 +235,18 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
         outputs.append(Named(oname, _parse(text, names, doc, f"outputs.{oname}")))
     with_outputs = dict(names, **{o.name: o.expr for o in outputs})
     state_names = [s.name for s in states]
+    mech_names = {s.name for s in mech_states}
     for dname in raw_dynamics:
-        if dname not in state_names:
-            raise ModelError(f"dynamics entry '{dname}' is not a declared state",
-                             **doc.err(f"dynamics.{dname}"))
+        if dname not in state_names or dname in mech_names:
+            what = "is given by the mechanics section" if dname in mech_names else "is not a declared state"
+            raise ModelError(f"dynamics entry '{dname}' {what}", **doc.err(f"dynamics.{dname}"))
     for sname in state_names:
-        if sname not in raw_dynamics:
+        if sname not in raw_dynamics and sname not in mech_names:
             raise ModelError(f"state '{sname}' has no dynamics entry", **doc.err(f"states.{sname}"))
-    dynamics = tuple(_parse(raw_dynamics[s], with_outputs, doc, f"dynamics.{s}")
-                     for s in state_names)
+    given = _mechanical_dynamics(mech, mech_states, with_outputs, definitions, doc) if mech else {}
+    given.update({s: _parse(raw_dynamics[s], with_outputs, doc, f"dynamics.{s}")
+                  for s in state_names if s not in mech_names})
+    dynamics = tuple(given[s] for s in state_names)
     controller = None
     if data.get("controller") is not None:
         controller = controller_from_mapping(_mapping(data["controller"], doc, "controller"),
@@ -250,6 +260,73 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     if scenarios:
         model = Model(**{**model.__dict__, "scenarios": scenarios})
     return model
+
+
+def _mechanical_states(raw: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:
+    """The coordinates, then their velocities (named by `velocities`, default `<q>_dot`)."""
+    _unknown(raw, MECHANICS_KEYS, doc, "mechanics")
+    coords = _variables("mechanics.coordinates",
+                        _mapping(raw.get("coordinates"), doc, "mechanics.coordinates", True), doc, True)
+    for c in coords:
+        doc.lines.setdefault(f"states.{c.name}", doc.lines.get(f"mechanics.coordinates.{c.name}"))
+    velocities = _mapping(raw.get("velocities"), doc, "mechanics.velocities")
+    _unknown(velocities, {c.name for c in coords}, doc, "mechanics.velocities")
+    out = []
+    for c in coords:
+        key = f"mechanics.velocities.{c.name}"
+        spec = velocities.get(c.name)
+        if spec is None or isinstance(spec, str):
+            vname, meta = spec or f"{c.name}_dot", {}
+        elif isinstance(spec, dict) and isinstance(spec.get("name"), str):
+            vname, meta = spec["name"], {k: v for k, v in spec.items() if k != "name"}
+        else:
+            raise ModelError("expected a name, or a mapping with 'name' and the keys of a state", **doc.err(key))
+        check_identifier(vname, doc.err(key))
+        doc.lines.setdefault(f"states.{vname}", doc.lines.get(key, doc.lines.get("mechanics")))
+        out.append(_variables("mechanics.velocities", {vname: meta}, doc, True)[0])
+    for v in coords + tuple(out):
+        doc.lines.setdefault(f"dynamics.{v.name}", doc.lines.get("mechanics"))
+    return coords + tuple(out)
+
+
+def _mechanical_dynamics(raw: dict[str, Any], states: tuple[Variable, ...], names, definitions,
+                         doc: _Doc) -> dict[str, sympy.Expr]:
+    """q' = v and v' = M(q)^-1 (...) from a Lagrangian or the manipulator form."""
+    n = len(states) // 2
+    q, v = [s.sym for s in states[:n]], [s.sym for s in states[n:]]
+    inline: dict[sympy.Symbol, sympy.Basic] = {}
+    for d in definitions:
+        inline[d.sym] = d.expr.xreplace(inline)
+
+    def expr(text, key):
+        return _parse(text, names, doc, key).xreplace(inline)
+
+    forces_raw = _mapping(raw.get("forces"), doc, "mechanics.forces")
+    _unknown(forces_raw, {s.name for s in states[:n]}, doc, "mechanics.forces")
+    forces = [expr(forces_raw[s.name], f"mechanics.forces.{s.name}") if s.name in forces_raw else sympy.S.Zero
+              for s in states[:n]]
+    if ("kinetic" in raw) == ("mass_matrix" in raw):
+        raise ModelError("give exactly one of 'kinetic' (a Lagrangian) or 'mass_matrix'", **doc.err("mechanics"))
+    if "kinetic" in raw:
+        where = doc.err("mechanics.kinetic")
+        acc = lagrange_accelerations(expr(raw["kinetic"], "mechanics.kinetic"),
+                                     expr(raw.get("potential", 0), "mechanics.potential"), q, v, forces, where)
+    else:
+        if "potential" in raw:
+            raise ModelError("'potential' belongs to a Lagrangian; with 'mass_matrix', 'forces' is the "
+                             "whole right-hand side", **doc.err("mechanics.potential"))
+        rows = raw["mass_matrix"]
+        key = "mechanics.mass_matrix"
+        if not (isinstance(rows, list) and len(rows) == n and all(isinstance(r, list) and len(r) == n
+                                                                  for r in rows)):
+            raise ModelError(f"expected a {n} x {n} list of lists", **doc.err(key))
+        mass = sympy.Matrix([[expr(e, f"{key}.{i}.{j}") for j, e in enumerate(r)] for i, r in enumerate(rows)])
+        if any(e.free_symbols & set(v) for e in mass):
+            raise ModelError("the mass matrix may depend on the coordinates only", **doc.err(key))
+        acc = solve_mass_matrix(mass, forces, doc.err(key))
+    out = {s.name: vel for s, vel in zip(states[:n], v)}
+    out.update({s.name: a for s, a in zip(states[n:], acc)})
+    return out
 
 
 def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], file: str) -> Controller:

@@ -418,7 +418,8 @@ class _Analyzer:
         for f, _ in sympy.factor_list(numerator)[1]:
             if f.has(sympy.sin, sympy.cos, sympy.tan):
                 f = sympy.trigsimp(f)
-            if f.free_symbols <= params or f.is_nonzero:   # constants, exp(...): never zero
+            # constants (parameters, definitions of parameters only), exp(...): never zero
+            if self.calc.dependencies(f) <= params or f.is_nonzero:
                 continue
             factors.append(f)
         if not factors:

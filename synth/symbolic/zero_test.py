@@ -82,7 +82,7 @@ class ZeroTest:
         full = exact(self.inline(expr))
         if symbolically_zero(full):
             return True
-        shown = sympy.sstr(full)
+        shown = sympy.sstr(sympy.trigsimp(full) if full.has(sympy.sin, sympy.cos) else full)
         shown = shown if len(shown) <= 200 else shown[:197] + "..."
         if verdict is None:
             raise AnalysisError(f"cannot decide whether {what} is zero: it is NaN or infinite at every "

@@ -1,0 +1,50 @@
+# Quadruple-tank process, operating point P+.
+# Source: K. H. Johansson, "The quadruple-tank process: a multivariable laboratory process
+# with an adjustable zero", IEEE Trans. Control Systems Technology 8(3):456-465, 2000,
+# eq. (1) and Tables I-II: A1 = A3 = 28 cm^2, A2 = A4 = 32 cm^2, a1 = a3 = 0.071 cm^2,
+# a2 = a4 = 0.057 cm^2, kc = 0.50 V/cm, g = 981 cm/s^2; at P+: h0 = (12.6, 13.0, 4.8, 4.9) cm,
+# v0 = (3.15, 3.15) V, (k1, k2) = (3.14, 3.29) cm^3/(V s), (gamma1, gamma2) = (0.43, 0.34).
+# Published: outputs y = kc*(h1, h2), vector relative degree (1, 1) with a diagonal
+# decoupling matrix; gamma1 + gamma2 = 0.77 < 1: non-minimum phase (a zero in the right half plane; the zero dynamics are unstable).
+# published_relative_degree: [1, 1]
+name: quadruple_tank_nonmin_phase
+states:
+  h1: {description: level of tank 1, unit: cm, min: 1.0, max: 20.0}
+  h2: {description: level of tank 2, unit: cm, min: 1.0, max: 20.0}
+  h3: {description: level of tank 3, unit: cm, min: 0.5, max: 20.0}
+  h4: {description: level of tank 4, unit: cm, min: 0.5, max: 20.0}
+inputs:
+  v1: {description: pump 1 voltage, unit: V, min: 0.0, max: 10.0}
+  v2: {description: pump 2 voltage, unit: V, min: 0.0, max: 10.0}
+outputs:
+  y1: kc*h1
+  y2: kc*h2
+parameters:
+  A1: 28.0
+  A2: 32.0
+  A3: 28.0
+  A4: 32.0
+  a1: 0.071
+  a2: 0.057
+  a3: 0.071
+  a4: 0.057
+  kc: 0.5
+  g: 981.0
+  k1: 3.14
+  k2: 3.29
+  gamma1: 0.43
+  gamma2: 0.34
+dynamics:
+  h1: -a1/A1*sqrt(2*g*h1) + a3/A1*sqrt(2*g*h3) + gamma1*k1/A1*v1
+  h2: -a2/A2*sqrt(2*g*h2) + a4/A2*sqrt(2*g*h4) + gamma2*k2/A2*v2
+  h3: -a3/A3*sqrt(2*g*h3) + (1 - gamma2)*k2/A3*v2
+  h4: -a4/A4*sqrt(2*g*h4) + (1 - gamma1)*k1/A4*v1
+controller:
+  poles: {y1: [-0.1], y2: [-0.1]}
+  sample_time: 1.0
+scenarios:
+  hold:
+    duration: 300.0
+    sample_time: 1.0
+    reference: {y1: "6.3 + 0.5*(1 - exp(-t/30))", y2: "6.5"}
+    initial_state: {h1: 12.6, h2: 13.0, h3: 4.8, h4: 4.9}
