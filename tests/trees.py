@@ -52,5 +52,10 @@ def _extend(children):
     )
 
 
+def expressions(variables=VARIABLES, max_leaves: int = 14):
+    """Expressions over `variables` as model-file text."""
+    return st.recursive(st.one_of(st.sampled_from(tuple(variables)), NUMBERS), _extend, max_leaves=max_leaves)
+
+
 #: one expression as model-file text
-trees = st.recursive(st.one_of(st.sampled_from(VARIABLES), NUMBERS), _extend, max_leaves=14)
+trees = expressions()

@@ -414,8 +414,12 @@ class _Analyzer:
             det = det.xreplace({sym: self.calc.definitions[sym] for sym in det.free_symbols & derived})
         params = {p.sym for p in self.model.parameters}
         numerator = sympy.fraction(sympy.together(det))[0]
+        try:
+            candidates = [f for f, _ in sympy.factor_list(numerator)[1]]
+        except sympy.PolynomialError:   # not a polynomial in any generators (symbolic powers)
+            candidates = list(sympy.Mul.make_args(sympy.factor_terms(numerator)))
         factors = []
-        for f, _ in sympy.factor_list(numerator)[1]:
+        for f in candidates:
             if f.has(sympy.sin, sympy.cos, sympy.tan):
                 f = sympy.trigsimp(f)
             # constants (parameters, definitions of parameters only), exp(...): never zero

@@ -1,0 +1,152 @@
+"""Differential test of the whole pipeline on random plants (hypothesis), independent of the zoo.
+
+Two families of plants with random nonlinearities F, G, H (expression trees
+over the whole whitelist) whose structure fixes the right answers:
+
+- plain:  x1' = x2, x2' = F(x) + (2 + sin(G(x))) u + d, x3' = -x3 + tanh(H(x)); y = x1
+- hidden: as plain, plus x1' = x2 + K(x) u and x3' = -x3 + tanh(H(x)) - K'(x) u, where K' is
+          K spelt differently (K*(1 + x1) - K*x1), so u cancels in y' = (x1 + x3)' only
+          on the mathematics, not on the spelling; y = x1 + x3
+- switched: as plain, but the input's coefficient switches with its sign, like a valve:
+          x2' = F + Piecewise((2 + sin(G), u >= 0), (3 + cos(H), True)) u + d
+
+Both have r = 2, r_d = 2 and one internal state.  For every plant the
+analysis must find exactly that, and at random points of the domain the
+generated C (compiled, double), SymPy's law (NumPy evaluator) and the CasADi
+function must agree, and the C's u must solve the tracking-error ODE computed
+independently with every definition written out (test_law.naive_output_derivatives).
+"""
+from __future__ import annotations
+
+import ctypes
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+import synth
+from synth.emit.c_code import Interface, emit_c
+from synth.errors import SynthError
+
+from helpers import STRICT, random_inputs
+from test_emit_c import casadi_eval
+from test_law import naive_output_derivatives
+from trees import expressions
+
+PLANTS = 8
+ALLOWED_REFUSALS = ("not finite", "not real", "NaN or infinite", "cannot decide", "beyond double precision")
+STATES = ("x1", "x2", "x3")
+
+
+def plant_text(k: int, family: str, f: str, g: str, h: str, kk: str) -> str:
+    hidden = family == "hidden"
+    gain = f"Piecewise((2 + sin(G), u >= 0), (3 + cos({h}), True))" if family == "switched" else "(2 + sin(G))"
+    x1 = f"x2 + ({kk})*u" if hidden else "x2"
+    x3 = f"-x3 + tanh({h})" + (f" - (({kk})*(1 + x1) - ({kk})*x1)*u" if hidden else "")
+    return f"""
+name: plant{k}
+states: {{x1: {{min: -2, max: 2}}, x2: {{min: -2, max: 2}}, x3: {{min: -2, max: 2}}}}
+inputs: {{u: {{}}}}
+disturbances: {{d: {{min: -1, max: 1}}}}
+outputs: {{y: {"x1 + x3" if hidden else "x1"}}}
+definitions:
+  F: "{f}"
+  G: "{g}"
+dynamics:
+  x1: "{x1}"
+  x2: F + {gain}*u + d
+  x3: "{x3}"
+controller: {{poles: {{y: [-2, -3]}}}}
+"""
+
+
+plant = st.tuples(st.sampled_from(("plain", "hidden", "switched")), *[expressions(STATES, max_leaves=8)] * 4)
+
+
+def laws_of(specs):
+    """(text, law) for the plants the front end accepts; a refusal must be a located SynthError."""
+    out = []
+    for k, (family, f, g, h, kk) in enumerate(specs):
+        text = plant_text(k, family, f, g, h, kk)
+        try:
+            model = synth.load_model_text(text, f"plant{k}.yaml")
+            law = synth.derive_law(synth.analyze(model))
+        except SynthError as exc:
+            # a refusal must be located, and only about what random trees can legitimately
+            # do (be undefined everywhere, or beyond what the numbers can show); never about
+            # the structure, which is right by construction
+            assert str(exc).startswith(f"plant{k}.yaml"), str(exc)
+            assert any(f in str(exc) for f in ALLOWED_REFUSALS), str(exc)
+            continue
+        a = law.analysis
+        assert a.relative_degrees == (2,), text
+        assert a.outputs[0].disturbance_relative_degree == 2 and a.internal_dynamics_dim == 1, text
+        out.append((text, law))
+    return out
+
+
+def compiled(laws, tmp: Path):
+    sources = []
+    for _, law in laws:
+        files = emit_c(law)
+        for name, body in files.items():
+            (tmp / name).write_text(body)
+        sources.append(str(tmp / f"{law.model.name}.c"))
+    lib = tmp / "plants.so"
+    proc = subprocess.run(["gcc", *STRICT, "-O0", "-shared", "-fPIC", *sources, "-o", str(lib), "-lm"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[:3000]
+    return ctypes.CDLL(str(lib))
+
+
+def c_eval(dll, law, x, ref, dist):
+    fn = getattr(dll, f"{law.model.name}_control")
+    p = np.array([v for _, v, *_ in Interface.of(law).params])
+    u = np.zeros((len(x), 1))
+    status = np.zeros(len(x), dtype=int)
+    for k in range(len(x)):
+        rows = [np.ascontiguousarray(a[k]) for a in (x, ref, dist)]
+        out = np.zeros(1)
+        status[k] = fn(*(a.ctypes.data_as(ctypes.c_void_p) for a in [p] + rows + [out]))
+        u[k] = out
+    return u, status
+
+
+@settings(max_examples=5, deadline=None, derandomize=True, database=None, phases=[Phase.generate],
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(st.lists(plant, min_size=PLANTS, max_size=PLANTS))
+def test_random_plants_get_the_right_law_and_c(specs):
+    laws = laws_of(specs)
+    assert len(laws) >= PLANTS // 2, "most random plants must be accepted"
+    with tempfile.TemporaryDirectory() as tmp:
+        dll = compiled(laws, Path(tmp))
+        for text, law in laws:
+            x, ref, dist = random_inputs(law, 40, seed=3)
+            u_c, st_c = c_eval(dll, law, x, ref, dist)
+            u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+            np.testing.assert_array_equal(st_c, st_ref, err_msg=text)
+            ok = st_c == 0
+            np.testing.assert_allclose(u_c[ok], u_ref[ok], rtol=1e-8, atol=1e-12, err_msg=text)
+            u_ca = casadi_eval(synth.control_function(law), x, ref, dist, [v for _, v, *_ in Interface.of(law).params])
+            np.testing.assert_allclose(u_c[ok], u_ca[ok], rtol=1e-8, atol=1e-12, err_msg=text)
+            check_error_ode(law, x, ref, dist, u_c, ok, text)
+
+
+def check_error_ode(law, x, ref, dist, u, ok, text):
+    model = law.model
+    ys = naive_output_derivatives(model, 2, model.outputs[0], law.analysis.max_difference_relative_degree)
+    syms = [s.sym for s in model.states] + [s.sym for s in model.inputs] + [s.sym for s in law.disturbances]
+    fns = [sympy.lambdify(syms, e, modules=[{"sign": np.sign, "Abs": np.abs}, "numpy"]) for e in ys]
+    c0, c1 = (g.value for g in law.gains)
+    values = np.hstack([x, u, dist])
+    for k in np.flatnonzero(ok):
+        y0, y1, y2 = (float(f(*values[k])) for f in fns)
+        terms = [ref[k, 2], -y2, c1 * (ref[k, 1] - y1), c0 * (ref[k, 0] - y0)]
+        if not all(np.isfinite(terms)):
+            continue
+        assert abs(sum(terms)) <= 1e-7 * sum(abs(t) for t in terms) + 1e-10, (text, k, terms)
