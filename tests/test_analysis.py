@@ -228,3 +228,20 @@ def test_zero_dynamics_of_a_minimum_phase_model():
     d = data_of(MODELS / "decouplable.yaml")["zero_dynamics"]
     assert d["coordinates"] == ["x3"] and d["stable"] is True
     assert d["equilibria"][0]["eigenvalues"] == [{"re": pytest.approx(-1.0), "im": 0.0}]
+
+
+def test_reference_through_the_singular_set_warns():
+    text = """
+name: rod
+states: {th: {min: -3, max: 3}, w: {min: -5, max: 5}}
+inputs: {u: {}}
+outputs: {y: th}
+parameters: {k: 2.0}
+dynamics: {th: w, w: -k*sin(th) + cos(th)*u}
+controller: {poles: {y: [-2, -3]}}
+scenarios:
+  swing: {duration: 4.0, sample_time: 0.01, reference: {y: "1.0*t"}, initial_state: {th: 0.0, w: 0.0}}
+  small: {duration: 4.0, sample_time: 0.01, reference: {y: "0.5*sin(t)"}, initial_state: {th: 0.0, w: 0.0}}
+"""
+    warnings = synth.analyze(synth.load_model_text(text, "rod.yaml")).warnings
+    assert len(warnings) == 1 and "scenario 'swing'" in warnings[0] and "t = 1.57 s" in warnings[0]

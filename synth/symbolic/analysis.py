@@ -450,13 +450,47 @@ class _Analyzer:
                     det = br.determinant.xreplace(dict(br.definitions))
                     typical = np.nanmedian(np.abs(self.zero.points.value(det)))
                     near.append(not abs(float(start.value(det)[0])) > 1e-6 * typical)
+                where = block.branches[0].singular_where or "det A = 0"
+                names = ", ".join(m.outputs[i].name for i in block.outputs)
                 if all(near):
-                    where = block.branches[0].singular_where or "det A = 0"
-                    names = ", ".join(m.outputs[i].name for i in block.outputs)
                     self.warnings.append(
                         f"scenario '{sc.name}': the initial state lies on (or next to) the singular set of "
                         f"the decoupling matrix of {names} ({where}); the law has no value there and falls "
                         "back until the state leaves it")
+                    continue
+                crossing = self.reference_crossing(block, sc)
+                if crossing is not None:
+                    self.warnings.append(
+                        f"scenario '{sc.name}': the reference of {names} passes through (or next to) the "
+                        f"singular set of the decoupling matrix ({where}) at t = {crossing:.4g} s; the law has "
+                        "no value there")
+
+    def reference_crossing(self, block, sc) -> float | None:
+        """First time at which det A, where it depends only on tracked outputs' states, nears 0 on the reference."""
+        m = self.model
+        tracked = {m.outputs[i].expr: m.outputs[i].name for i in block.outputs if m.outputs[i].expr in m.state_syms}
+        params = {p.sym for p in m.parameters}
+        times = np.linspace(0.0, sc.duration, 401)
+        t = symbol("t")
+        for br in block.branches:
+            det = br.determinant.xreplace(dict(br.definitions))
+            deps = self.calc.dependencies(det)
+            if not deps - params or not deps - params <= tracked.keys():
+                return None
+            base = {p.sym: np.full(len(times), p.value) for p in m.parameters}
+            for state, output in tracked.items():
+                fn = sympy.lambdify(t, sc.reference[output], modules="numpy")
+                base[state] = np.broadcast_to(np.asarray(fn(times), dtype=float), times.shape).copy()
+            for s in m.state_syms:
+                base.setdefault(s, np.zeros(len(times)))
+            values = Points(self.all_definitions, base).value(det)
+            typical = np.nanmedian(np.abs(self.zero.points.value(det)))
+            # near zero, or a change of sign between two grid points (det A is continuous there)
+            near = ~(np.abs(values) > 1e-3 * typical)
+            near[1:] |= np.sign(values[1:]) * np.sign(values[:-1]) < 0
+            if not near.any():
+                return None
+        return float(times[np.flatnonzero(near)[0]])
 
     def gains(self, rows) -> Gains | None:
         ctl = self.model.controller
