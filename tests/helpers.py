@@ -51,6 +51,17 @@ def chain_module():
     return module
 
 
+def fuzz_settings(examples: int):
+    """Hypothesis settings of the property tests: `examples` derandomized examples in `make test`;
+    with SYNTH_FUZZ_SCALE=k (`make fuzz`) k times as many, from a fresh random seed each run."""
+    import os
+    from hypothesis import HealthCheck, Phase, settings
+    scale = int(os.environ.get("SYNTH_FUZZ_SCALE", "0"))
+    return settings(max_examples=examples * max(scale, 1), deadline=None, derandomize=scale == 0,
+                    database=None, phases=[Phase.generate], print_blob=scale > 0,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
 def have(tool: str) -> bool:
     return shutil.which(tool) is not None
 

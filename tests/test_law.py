@@ -1,6 +1,7 @@
 """The law: eq. 19 symbolically, and u solving the tracking-error ODE (computed independently)."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -57,15 +58,49 @@ def test_law_uses_no_equation_solver(monkeypatch):
     synth.derive_law(synth.analyze(model))
 
 
+def _piecewise_forms(expr):
+    """sign and Abs as Piecewise, whose derivatives SymPy takes piece by piece (0 and +-1)."""
+    expr = expr.replace(sympy.sign, lambda a: sympy.Piecewise((1, a > 0), (-1, a < 0), (0, True)))
+    return expr.replace(sympy.Abs, lambda a: sympy.Piecewise((a, a >= 0), (-a, True)))
+
+
+def scalar_function(syms, expr, digits: int | None = None):
+    """expr as a Python function of floats, NaN where it is undefined (sqrt or log outside their
+    domain): through `math` (the libm the C uses), or with `digits` through mpmath at that
+    precision (an evaluation whose own rounding is negligible)."""
+    if digits is None:
+        fn = sympy.lambdify(syms, expr, modules=[{"sign": lambda v: math.copysign(1.0, v) if v else 0.0,
+                                                  "Abs": abs}, "math"])
+    else:
+        import mpmath
+        inner = sympy.lambdify(syms, expr, modules="mpmath")
+
+        def fn(*args):
+            with mpmath.workdps(digits):
+                value = inner(*(mpmath.mpf(float(a)) for a in args))
+                return math.nan if isinstance(value, mpmath.mpc) and value.imag else float(mpmath.re(value))
+
+    def value(*args):
+        try:
+            return float(fn(*args))
+        except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+            return math.nan
+    return value
+
+
 def naive_output_derivatives(model, r, output, dist_orders):
-    """y, y', ..., y^(r) with every definition inlined: independent of synth's structured calculus."""
+    """y, y', ..., y^(r) with every definition inlined: independent of synth's structured calculus.
+
+    Derivatives are plain `sympy.diff` of the written-out expressions, with sign and Abs
+    as Piecewise (synth itself differentiates them directly and drops DiracDelta terms).
+    """
     expand = {}
     for d in model.definitions:
-        expand[d.sym] = d.expr.xreplace(expand)
-    flow = {s.sym: f.xreplace(expand) for s, f in zip(model.states, model.dynamics)}
+        expand[d.sym] = _piecewise_forms(d.expr.xreplace(expand))
+    flow = {s.sym: _piecewise_forms(f.xreplace(expand)) for s, f in zip(model.states, model.dynamics)}
     signals = {d.name: [S(d.name)] + [S(f"{d.name}__{k}") for k in range(1, dist_orders + 2)]
                for d in model.disturbances}
-    y = [output.expr.xreplace(expand)]
+    y = [_piecewise_forms(output.expr.xreplace(expand))]
     for _ in range(r):
         prev = y[-1]
         nxt = sum((sympy.diff(prev, s) * f for s, f in flow.items()), sympy.S.Zero)

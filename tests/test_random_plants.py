@@ -26,20 +26,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 import synth
 from synth.emit.c_code import Interface, emit_c
 from synth.errors import SynthError
 
-from helpers import STRICT, random_inputs
+from helpers import STRICT, fuzz_settings, random_inputs
 from test_emit_c import casadi_eval
-from test_law import naive_output_derivatives
+from test_law import naive_output_derivatives, scalar_function
 from trees import expressions
 
 PLANTS = 8
-ALLOWED_REFUSALS = ("not finite", "not real", "NaN or infinite", "cannot decide", "beyond double precision")
+ALLOWED_REFUSALS = ("not finite", "not real", "NaN or infinite", "cannot decide", "beyond double precision",
+                    "is too large", "divides by zero")
 STATES = ("x1", "x2", "x3")
 
 
@@ -117,8 +118,7 @@ def c_eval(dll, law, x, ref, dist):
     return u, status
 
 
-@settings(max_examples=5, deadline=None, derandomize=True, database=None, phases=[Phase.generate],
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@fuzz_settings(5)
 @given(st.lists(plant, min_size=PLANTS, max_size=PLANTS))
 def test_random_plants_get_the_right_law_and_c(specs):
     laws = laws_of(specs)
@@ -127,6 +127,10 @@ def test_random_plants_get_the_right_law_and_c(specs):
         dll = compiled(laws, Path(tmp))
         for text, law in laws:
             x, ref, dist = random_inputs(law, 40, seed=3)
+            keep = well_conditioned(law.model, x, dist)
+            if not keep.any():
+                continue
+            x, ref, dist = x[keep], ref[keep], dist[keep]
             u_c, st_c = c_eval(dll, law, x, ref, dist)
             u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
             np.testing.assert_array_equal(st_c, st_ref, err_msg=text)
@@ -137,16 +141,43 @@ def test_random_plants_get_the_right_law_and_c(specs):
             check_error_ode(law, x, ref, dist, u_c, ok, text)
 
 
+def well_conditioned(model, x, dist) -> np.ndarray:
+    """Points where no sin/cos/tan of the model has an argument beyond 1e6 in size: there one
+    rounding step of the argument is a large part of a period, and two correct evaluations
+    (C, NumPy) that round differently before the function disagree completely."""
+    inline = {}
+    for d in model.definitions:
+        inline[d.sym] = d.expr.xreplace(inline)
+    zero = {u.sym: 0 for u in model.inputs}
+    args = {f.args[0].xreplace(zero) for e in model.dynamics for f in e.xreplace(inline).atoms(
+        sympy.sin, sympy.cos, sympy.tan)}
+    syms = [s.sym for s in model.states] + [d.sym for d in model.disturbances]
+    keep = np.ones(len(x), dtype=bool)
+    values = np.hstack([x, dist[:, :len(model.disturbances)]])
+    for arg in args:
+        fn = sympy.lambdify(syms, arg, modules=[{"sign": np.sign, "Abs": np.abs}, "numpy"])
+        with np.errstate(all="ignore"):
+            a = np.broadcast_to(np.asarray(fn(*values.T), dtype=float), (len(x),))
+        keep &= ~(np.abs(a) > 1e6)
+    return keep
+
+
 def check_error_ode(law, x, ref, dist, u, ok, text):
+    """The second derivative of y, written out independently and evaluated with 30 digits at
+    the C's u, equals the one the error ODE demands, y_rt'' + c1 (y_rt' - y') + c0 (y_rt - y),
+    up to the rounding of u itself."""
     model = law.model
     ys = naive_output_derivatives(model, 2, model.outputs[0], law.analysis.max_difference_relative_degree)
+    drift = ys[2].xreplace({s.sym: 0 for s in model.inputs})
     syms = [s.sym for s in model.states] + [s.sym for s in model.inputs] + [s.sym for s in law.disturbances]
-    fns = [sympy.lambdify(syms, e, modules=[{"sign": np.sign, "Abs": np.abs}, "numpy"]) for e in ys]
+    fns = [scalar_function(syms, e, digits=30) for e in ys + [drift]]
     c0, c1 = (g.value for g in law.gains)
-    values = np.hstack([x, u, dist])
-    for k in np.flatnonzero(ok):
-        y0, y1, y2 = (float(f(*values[k])) for f in fns)
-        terms = [ref[k, 2], -y2, c1 * (ref[k, 1] - y1), c0 * (ref[k, 0] - y0)]
-        if not all(np.isfinite(terms)):
-            continue
-        assert abs(sum(terms)) <= 1e-7 * sum(abs(t) for t in terms) + 1e-10, (text, k, terms)
+    values = np.hstack([x, u, dist])[ok]
+    r = ref[ok]
+    y0, y1, y2, b = (np.array([f(*row) for row in values]) for f in fns)
+    terms = np.stack([r[:, 2], -y2, c1 * (r[:, 1] - y1), c0 * (r[:, 0] - y0)])
+    scale = np.abs(terms).sum(axis=0) + np.abs(b) + np.abs(y2 - b)
+    finite = np.isfinite(scale)
+    residual = np.abs(terms.sum(axis=0))
+    bad = finite & ~(residual <= 1e-9 * scale + 1e-12)
+    assert not bad.any(), (text, terms[:, bad][:, 0], scale[bad][0])

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import pytest
 import sympy
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from synth.symbolic.casadi_bridge import Translator
@@ -28,7 +28,7 @@ from synth.emit.cstatements import Scope
 from synth.errors import ExpressionError
 from synth.model.expressions import not_real_reason, parse_expression, symbol
 
-from helpers import FLOAT_STRICT, STRICT
+from helpers import FLOAT_STRICT, STRICT, fuzz_settings
 from trees import VARIABLES, trees
 
 SYMS = [symbol(v) for v in VARIABLES]
@@ -117,6 +117,12 @@ def numpy_evaluators(exprs):
     return fns
 
 
+def _real(value) -> float:
+    """A real number, or NaN for a complex one (Python's float powers of negatives are complex)."""
+    value = complex(value)
+    return value.real if value.imag == 0 else np.nan
+
+
 def numpy_eval(fns, points: np.ndarray) -> np.ndarray:
     """Every evaluator at every point, computed in the points' dtype."""
     out = np.empty((len(fns), len(points)))
@@ -125,7 +131,7 @@ def numpy_eval(fns, points: np.ndarray) -> np.ndarray:
             try:
                 value = np.asarray(fn(*points.T), dtype=points.dtype)
             except TypeError:  # np.select on a Piecewise of mixed constants: go point by point
-                value = np.array([fn(*row) for row in points], dtype=points.dtype)
+                value = np.array([_real(fn(*row)) for row in points], dtype=points.dtype)
             out[k] = np.broadcast_to(value, (len(points),)).astype(np.float64)
     return out
 
@@ -144,6 +150,31 @@ def trustworthy(ref64, ref_ext):
             np.abs(ref64 - ref_ext) <= 1e-10 * np.abs(ref_ext)) & (np.abs(ref64) < 1e300)
 
 
+def ill_posed(expr, points: np.ndarray) -> np.ndarray:
+    """Points where no double evaluation means anything: a sin/cos/tan argument beyond 1e6 (one
+    ulp of it is a large part of a period), or atan2 exactly on its branch cut (y = 0, where
+    the sign of a zero decides between pi and -pi, and SymPy's rewriting changes zero signs)."""
+    mask = np.zeros(len(points), dtype=bool)
+    for f in expr.atoms(sympy.sin, sympy.cos, sympy.tan):
+        arg = numpy_eval(numpy_evaluators([f.args[0]]), points)[0]
+        with np.errstate(invalid="ignore"):
+            mask |= ~(np.abs(arg) <= 1e6)
+    for f in expr.atoms(sympy.atan2):
+        mask |= numpy_eval(numpy_evaluators([f.args[0]]), points)[0] == 0
+    return mask
+
+
+def float32_constants(expr) -> bool:
+    """Every constant subexpression fits float32 (NumPy folds constants in double, the C's
+    float32 code does not: cosh(123.4) is finite for one and Inf for the other)."""
+    for sub in sympy.preorder_traversal(expr):
+        if isinstance(sub, sympy.Expr) and not sub.free_symbols and not sub.is_Rational:
+            value = abs(complex(sub.evalf(20)))
+            if value > 1e37 or 0 < value < 1e-37:
+                return False
+    return True
+
+
 def close(got, ref, rtol):
     with np.errstate(invalid="ignore"):
         return np.abs(got - ref) <= rtol * np.abs(ref)
@@ -156,8 +187,7 @@ def sample_points(seed: int) -> np.ndarray:
     return pts
 
 
-@settings(max_examples=8, deadline=None, derandomize=True, database=None, phases=[Phase.generate],
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@fuzz_settings(8)
 @given(st.lists(trees, min_size=BATCH, max_size=BATCH), st.integers(0, 2**31))
 def test_printed_c_and_casadi_equal_sympy_on_random_trees(texts, seed):
     texts, exprs = zip(*parsed(texts))
@@ -170,7 +200,7 @@ def test_printed_c_and_casadi_equal_sympy_on_random_trees(texts, seed):
     refs32, cas = numpy_eval(fns, points.astype(np.float32)), casadi_eval(exprs, points)
     for k, expr in enumerate(exprs):
         ref = refs[k]
-        ok = trustworthy(ref, exts[k])
+        ok = trustworthy(ref, exts[k]) & ~ill_posed(expr, points)
         checked += int(ok.sum())
         bad = ok & ~close(c64[k], ref, 1e-9)
         assert not bad.any(), (f"C (double) != SymPy for {texts[k]!r} at {points[bad][0]}: "
@@ -182,7 +212,8 @@ def test_printed_c_and_casadi_equal_sympy_on_random_trees(texts, seed):
         # float32: only where SymPy's own float32 evaluation is accurate; a C value that
         # is not finite there is a float32 overflow of an intermediate (counted below)
         ref32 = refs32[k]
-        ok32 = ok & np.isfinite(ref32) & close(ref32, ref, 1e-4) & (np.abs(ref) < 1e30)
+        ok32 = ok & np.isfinite(ref32) & close(ref32, ref, 1e-4) & (np.abs(ref) < 1e30) & \
+            float32_constants(expr)
         overflow = ok32 & ~np.isfinite(c32[k])
         overflows += int(overflow.sum())
         ok32 &= ~overflow

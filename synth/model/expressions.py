@@ -103,6 +103,8 @@ _BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Pow: lambda a, b: a ** b,
            ast.BitAnd: lambda a, b: sympy.And(a, b), ast.BitOr: lambda a, b: sympy.Or(a, b)}
 MAX_EXPONENT = 1000
+#: a constant's power with a root larger than this is evaluated numerically, not exactly
+MAX_ROOT = 12
 _CONDITIONS = (sympy.core.relational.Relational, sympy.And, sympy.Or, sympy.Not,
                sympy.logic.boolalg.BooleanAtom)
 _COMPARE = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
@@ -195,10 +197,12 @@ class _Converter:
             if getattr(left, "is_Number", False) and left != 0 and \
                     abs(float(right)) * abs(math.log10(abs(float(left)))) > 308:
                 raise ExpressionError(f"the constant {left}**{right} is beyond double precision")
-        result = op(left, right)
-        if getattr(result, "is_Number", False) and abs(result) > MAX_MAGNITUDE:
-            raise ExpressionError("a constant in this expression is beyond double precision")
-        return result
+            if getattr(left, "is_Number", False) and left > 0 and right.is_Rational and right.q > MAX_ROOT:
+                # SymPy's exact Rational**Rational factors integers: with a large root it does not
+                # finish. Such a constant is irrational anyway: take its value.
+                value = sympy.Pow(left, right, evaluate=False).evalf(30)
+                return _finite_real(sympy.Float(value, 17), node)
+        return _finite_real(op(left, right), node)
 
     def _UnaryOp(self, node: ast.UnaryOp):
         if isinstance(node.op, ast.USub):
@@ -233,7 +237,7 @@ class _Converter:
         arity = _ARITY.get(name, None if name in ("Min", "Max") else 1)
         if arity is not None and len(args) != arity:
             raise ExpressionError(f"{name}() takes {arity} argument(s), got {len(args)}")
-        return FUNCTIONS[name](*args)
+        return _finite_real(FUNCTIONS[name](*args), node)
 
     def _piecewise(self, node: ast.Call):
         pieces = []
@@ -249,6 +253,26 @@ class _Converter:
         # The pieces are taken to cover the domain: the last one is the default.
         pieces[-1] = (pieces[-1][0], sympy.true)
         return sympy.Piecewise(*pieces)
+
+
+_NOT_FINITE = (sympy.zoo, sympy.nan, sympy.oo, -sympy.oo)
+
+
+def _finite_real(result, node: ast.AST):
+    """`result` if the operation that made it kept it finite and real (its operands were checked)."""
+    if not isinstance(result, sympy.Expr):
+        return result
+    top = (result,) + result.args
+    if any(a in _NOT_FINITE for a in top):
+        raise ExpressionError(f"the expression divides by zero or is not finite: {ast.unparse(node)[:80]}")
+    if any(a == sympy.I or (a.is_Pow and a.base.is_Number and a.base < 0 and not a.exp.is_Integer)
+           for a in top):
+        raise ExpressionError(f"the expression is not real: {ast.unparse(node)[:80]}")
+    if not result.free_symbols:   # a constant: it must be a real number within double precision
+        value = complex(result.evalf(30))
+        if value.imag or not abs(value.real) <= MAX_MAGNITUDE:
+            raise ExpressionError(f"the constant {ast.unparse(node)[:60]} is not real or beyond double precision")
+    return result
 
 
 def _describe(node: ast.AST) -> str:

@@ -38,6 +38,8 @@ from synth.symbolic.zero_dynamics import ZeroDynamics, zero_dynamics
 from synth.symbolic.zero_test import ZeroTest
 
 Defs = tuple[tuple[sympy.Symbol, sympy.Expr], ...]
+#: singular-set factors larger than this (count_ops) are not trig-simplified
+FACTOR_LIMIT = 150
 
 
 @dataclass(frozen=True)
@@ -414,14 +416,18 @@ class _Analyzer:
             det = det.xreplace({sym: self.calc.definitions[sym] for sym in det.free_symbols & derived})
         params = {p.sym for p in self.model.parameters}
         numerator = sympy.fraction(sympy.together(det))[0]
-        try:
-            candidates = [f for f, _ in sympy.factor_list(numerator)[1]]
-        except sympy.PolynomialError:   # not a polynomial in any generators (symbolic powers)
-            candidates = list(sympy.Mul.make_args(sympy.factor_terms(numerator)))
+        # common factors only: a full factorization (factor_list) expands powers and can take
+        # minutes on an innocent-looking model, and this is for the report
+        candidates = list(sympy.Mul.make_args(sympy.factor_terms(numerator)))
         factors = []
         for f in candidates:
-            if f.has(sympy.sin, sympy.cos, sympy.tan):
-                f = sympy.trigsimp(f)
+            if f.is_Pow and f.exp.is_positive:
+                f = f.base
+            if f.has(sympy.sin, sympy.cos, sympy.tan) and sympy.count_ops(f) <= FACTOR_LIMIT // 3:
+                try:
+                    f = sympy.trigsimp(f)
+                except (TypeError, ValueError, sympy.PolynomialError):   # SymPy's own failures: keep f
+                    pass
             # constants (parameters, definitions of parameters only), exp(...): never zero
             if self.calc.dependencies(f) <= params or f.is_nonzero:
                 continue

@@ -28,8 +28,8 @@ from sympy.core.relational import Relational
 
 #: |argument| of exp/sinh/cosh beyond which double precision over- or underflows
 EXP_LIMIT = 700.0
-#: relative size below which a value counts as zero against its scale
-ZERO_RTOL = 1e-9
+#: relative size below which a value counts as zero against its scale (45000 units of rounding)
+ZERO_RTOL = 1e-11
 
 Value = tuple[np.ndarray, np.ndarray]
 

@@ -122,6 +122,9 @@ def zero_dynamics(model, outputs, blocks, definitions, signal_symbol, base, text
             unresolved.append(f"{name or 'sampled point'}: {found}")
             continue
         jac, dxi, u = (np.asarray(v) for v in found[1:])
+        if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(dxi))):
+            unresolved.append(f"{name or 'sampled point'}: the linearization is not finite at the equilibrium")
+            continue
         if eta is None:
             eta = _coordinates(dxi, dim)
         t = np.vstack([dxi, np.eye(n)[list(eta)]])

@@ -34,8 +34,10 @@ from synth.errors import AnalysisError
 from synth.model.expressions import number
 from synth.symbolic.numeric import Points, vanishes
 
-#: expressions larger than this (count_ops) get only the cheap symbolic simplifications
-SIMPLIFY_LIMIT = 400
+#: expressions larger than this (count_ops) get only the cheap symbolic simplifications ...
+SIMPLIFY_LIMIT = 120
+#: ... and beyond this none: the answer is then "cannot decide", in bounded time
+CANCEL_LIMIT = 3000
 
 
 def exact(expr: sympy.Basic) -> sympy.Basic:
@@ -52,9 +54,12 @@ def symbolically_zero(expr: sympy.Basic) -> bool:
     if isinstance(expr, sympy.Piecewise):
         return all(symbolically_zero(value) for value, _ in expr.args)
     try:
+        size = sympy.count_ops(expr)
+        if size > CANCEL_LIMIT:
+            return False
         if sympy.cancel(sympy.together(expr)) == 0:
             return True
-        return sympy.count_ops(expr) <= SIMPLIFY_LIMIT and sympy.simplify(expr) == 0
+        return size <= SIMPLIFY_LIMIT and sympy.simplify(expr) == 0
     except (sympy.PolynomialError, TypeError, ValueError, RecursionError):
         return False
 
