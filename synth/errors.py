@@ -31,11 +31,10 @@ class SynthError(Exception):
         return self
 
     def __str__(self) -> str:
-        where = self.file or "<model>"
-        if self.line:
-            where += f":{self.line}"
-        key = f" {self.key}:" if self.key else ""
-        return f"{where}:{key} {self.message}"
+        """Always one line, always `FILE:LINE: key: message` (line 1 and key `document` when
+        nothing more precise is known)."""
+        message = " ".join(str(self.message).split())
+        return f"{self.file or '<model>'}:{self.line or 1}: {self.key or 'document'}: {message}"
 
 
 class ModelError(SynthError):

@@ -76,7 +76,7 @@ def test_nothing_in_an_expression_runs(capsys, tmp_path, monkeypatch):
 
 def test_missing_file_and_usage_errors(capsys):
     code, _, err = run(capsys, "analyze", "no/such/model.yaml")
-    assert code == 1 and err.startswith("no/such/model.yaml: cannot read model file")
+    assert code == 1 and err.startswith("no/such/model.yaml:1: file: cannot read model file")
     code, _, err = run(capsys, "simulate", "examples/hydraulic_cylinder.yaml")
     assert code == 1 and "--scenario" in err
 

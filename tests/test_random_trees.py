@@ -26,6 +26,8 @@ from synth.symbolic.casadi_bridge import Translator
 from synth.emit.cprinter import CPrinter, LiteralRangeError
 from synth.emit.cstatements import Scope
 from synth.errors import ExpressionError
+from sympy.printing.numpy import NumPyPrinter
+
 from synth.model.expressions import not_real_reason, parse_expression, symbol
 
 from helpers import FLOAT_STRICT, STRICT, fuzz_settings
@@ -105,15 +107,34 @@ def run_c(exprs, points: np.ndarray, real: str, syms=SYMS) -> np.ndarray:
         return out.astype(np.float64)
 
 
-def numpy_evaluators(exprs):
-    """SymPy's NumPy translation of each expression (lambdify)."""
+class _Float32Printer(NumPyPrinter):
+    """NumPy code with every constant a float32, so that all of it runs in float32 like the C."""
+
+    def _print_Float(self, expr):
+        return f"float32({float(expr)!r})"
+
+    _print_Integer = _print_Rational = _print_Float
+
+    def _print_Pi(self, expr):
+        return f"float32({float(expr)!r})"
+
+    def _print_Pow(self, expr, rational=False):
+        if expr.exp.is_Integer:   # integer powers stay exact (x**3, not x**float32(3))
+            return f"({self._print(expr.base)})**({int(expr.exp)})"
+        return super()._print_Pow(expr, rational)
+
+
+def numpy_evaluators(exprs, float32: bool = False):
+    """SymPy's NumPy translation of each expression (lambdify); with `float32`, constants too."""
     fns = []
     for expr in exprs:
         # exact constants as doubles: huge integers and fractions would overflow Python's
         # int -> float conversion or make NumPy arrays of Python objects
         expr = expr.xreplace({r: sympy.Float(r) for r in expr.atoms(sympy.Rational)
                               if not r.is_Integer or abs(r) > 2**53})
-        fns.append(sympy.lambdify(SYMS, expr, modules=_MODULES))
+        printer = _Float32Printer({"fully_qualified_modules": False, "inline": True,
+                                   "allow_unknown_functions": True, "user_functions": {}}) if float32 else None
+        fns.append(sympy.lambdify(SYMS, expr, modules=_MODULES, printer=printer))
     return fns
 
 
@@ -143,11 +164,24 @@ def casadi_eval(exprs, points: np.ndarray) -> np.ndarray:
     return np.asarray(f.map(len(points))(points.T))
 
 
-def trustworthy(ref64, ref_ext):
-    """Finite, and the double evaluation agrees with extended precision (no cancellation)."""
+def trustworthy(ref64, ref_ext, ref_perturbed):
+    """Finite, and well conditioned: the double evaluation agrees with extended precision (no
+    cancellation of inputs) and with the constants perturbed by a few ulps (no cancellation of
+    constants, which extended precision cannot see: they are doubles in both)."""
     with np.errstate(invalid="ignore"):
-        return np.isfinite(ref64) & np.isfinite(ref_ext) & (
-            np.abs(ref64 - ref_ext) <= 1e-10 * np.abs(ref_ext)) & (np.abs(ref64) < 1e300)
+        return np.isfinite(ref64) & np.isfinite(ref_ext) & (np.abs(ref64) < 1e300) & (
+            np.abs(ref64 - ref_ext) <= 1e-10 * np.abs(ref_ext)) & (
+            np.abs(ref64 - ref_perturbed) <= 1e-9 * np.abs(ref64))
+
+
+def perturbed(exprs, seed: int):
+    """The expressions with every constant multiplied by 1 +- 4e-15."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for e in exprs:
+        consts = [c for c in e.atoms(sympy.Number) if c != 0 and not (c.is_Integer and abs(c) < 10)]
+        out.append(e.xreplace({c: sympy.Float(c) * (1 + rng.choice([-4e-15, 4e-15])) for c in consts}))
+    return out
 
 
 def ill_posed(expr, points: np.ndarray) -> np.ndarray:
@@ -197,10 +231,12 @@ def test_printed_c_and_casadi_equal_sympy_on_random_trees(texts, seed):
     checked = checked32 = overflows = 0
     fns = numpy_evaluators(exprs)
     refs, exts = numpy_eval(fns, points), numpy_eval(fns, points.astype(np.longdouble))
-    refs32, cas = numpy_eval(fns, points.astype(np.float32)), casadi_eval(exprs, points)
+    perts = numpy_eval(numpy_evaluators(perturbed(exprs, seed)), points)
+    refs32 = numpy_eval(numpy_evaluators(exprs, float32=True), points.astype(np.float32))
+    cas = casadi_eval(exprs, points)
     for k, expr in enumerate(exprs):
         ref = refs[k]
-        ok = trustworthy(ref, exts[k]) & ~ill_posed(expr, points)
+        ok = trustworthy(ref, exts[k], perts[k]) & ~ill_posed(expr, points)
         checked += int(ok.sum())
         bad = ok & ~close(c64[k], ref, 1e-9)
         assert not bad.any(), (f"C (double) != SymPy for {texts[k]!r} at {points[bad][0]}: "

@@ -103,6 +103,10 @@ _BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Pow: lambda a, b: a ** b,
            ast.BitAnd: lambda a, b: sympy.And(a, b), ast.BitOr: lambda a, b: sympy.Or(a, b)}
 MAX_EXPONENT = 1000
+#: limits of one expression (characters, syntax-tree nodes, nesting depth), each with its message
+MAX_EXPRESSION_LENGTH = 10000
+MAX_EXPRESSION_NODES = 4000
+MAX_EXPRESSION_DEPTH = 100
 #: a constant's power with a root larger than this is evaluated numerically, not exactly
 MAX_ROOT = 12
 _CONDITIONS = (sympy.core.relational.Relational, sympy.And, sympy.Or, sympy.Not,
@@ -299,15 +303,53 @@ def parse_expression(text: str | int | float, names: Mapping[str, sympy.Basic]) 
         return number(text)
     if not isinstance(text, str):
         raise ExpressionError(f"expected an expression, got {type(text).__name__}")
-    if len(text) > 20000:
-        raise ExpressionError("expression is too long")
+    if len(text) > MAX_EXPRESSION_LENGTH:
+        raise ExpressionError(f"expression is longer than {MAX_EXPRESSION_LENGTH} characters")
+    if _nesting(text) > MAX_EXPRESSION_DEPTH:
+        raise ExpressionError(f"expression is nested more than {MAX_EXPRESSION_DEPTH} levels deep")
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"invalid expression syntax: {exc.msg}") from None
+    except (RecursionError, MemoryError):
+        raise ExpressionError(f"expression is nested more than {MAX_EXPRESSION_DEPTH} levels deep") from None
+    nodes, depth = _tree_size(tree)
+    if depth > MAX_EXPRESSION_DEPTH:
+        raise ExpressionError(f"expression is nested more than {MAX_EXPRESSION_DEPTH} levels deep")
+    if nodes > MAX_EXPRESSION_NODES:
+        raise ExpressionError(f"expression has more than {MAX_EXPRESSION_NODES} terms and operators")
     try:
         return _Converter(names).convert(tree)
     except RecursionError:
-        raise ExpressionError("expression is nested too deeply") from None
+        raise ExpressionError(f"expression is nested more than {MAX_EXPRESSION_DEPTH} levels deep") from None
     except (TypeError, ValueError) as exc:
-        raise ExpressionError(f"invalid expression: {exc}") from None
+        raise ExpressionError(f"invalid expression: {' '.join(str(exc).split())[:120]}") from None
+
+
+def _nesting(text: str) -> int:
+    """Bracket depth and the longest run of unary operators: both nest the syntax tree."""
+    depth = deepest = run = longest = 0
+    for ch in text:
+        if ch in "([{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in ")]}":
+            depth -= 1
+        if ch in "+-~":
+            run += 1
+            longest = max(longest, run)
+        elif not ch.isspace():
+            run = 0
+    return max(deepest, longest)
+
+
+def _tree_size(tree: ast.AST) -> tuple[int, int]:
+    """(node count, depth) of a syntax tree, without recursion."""
+    count, deepest = 0, 0
+    stack = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        count += 1
+        deepest = max(deepest, depth)
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+    return count, deepest

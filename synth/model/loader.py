@@ -43,6 +43,79 @@ SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial
 _PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("map", "seq", "str", "int", "float", "bool", "null")}
 
 
+#: limits of a model file, each with its own message
+MAX_FILE_BYTES = 1_000_000
+MAX_NESTING = 64
+#: the key of errors about the file as a whole (its encoding, its YAML, its top level)
+DOCUMENT = "document"
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _join(base: str, part) -> str:
+    return f"{base}.{part}" if base else str(part)
+
+
+def _scan(text: str, file: str) -> None:
+    """Parse the YAML as events (no recursion): syntax errors and nesting depth, with the key path.
+
+    Composing nodes recurses once per level; a file nested 1,500 deep would end in a
+    RecursionError there, so depth is checked here first.
+    """
+    stack: list[dict] = []
+
+    def child(top) -> str:
+        if top is None:
+            return ""
+        return _join(top["path"], top["key"] if top["kind"] == "map" else top["index"])
+
+    def here() -> str:
+        top = stack[-1] if stack else None
+        if top is None:
+            return DOCUMENT
+        if top["kind"] == "map" and top["key"] is None:
+            return top["path"] or DOCUMENT
+        return child(top) or DOCUMENT
+
+    def value_done() -> None:
+        if stack:
+            top = stack[-1]
+            if top["kind"] == "map":
+                top["expect_key"] = not top["expect_key"]
+            else:
+                top["index"] += 1
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            top = stack[-1] if stack else None
+            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                kind = "map" if isinstance(event, yaml.MappingStartEvent) else "seq"
+                stack.append({"kind": kind, "path": child(top), "key": None, "expect_key": True, "index": 0})
+                if len(stack) > MAX_NESTING:
+                    raise ModelError(f"the YAML is nested more than {MAX_NESTING} levels deep", file=file,
+                                     line=event.start_mark.line + 1, key=here())
+            elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                stack.pop()
+                value_done()
+            elif isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
+                if top is not None and top["kind"] == "map" and top["expect_key"]:
+                    value = getattr(event, "value", "")
+                    top["key"] = _one_line(value)[:60] or "?"
+                value_done()
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        raise ModelError(f"YAML syntax error: {_one_line(exc.problem or exc.context)}", file=file,
+                         line=mark.line + 1 if mark else 1, key=here()) from None
+    except yaml.reader.ReaderError as exc:
+        line = text[:exc.position].count("\n") + 1
+        char = exc.character if isinstance(exc.character, str) else chr(exc.character)
+        raise ModelError(f"the character {char!r} (U+{ord(char):04X}) is not allowed in YAML", file=file,
+                         line=line, key=here()) from None
+    except yaml.YAMLError as exc:
+        raise ModelError(f"YAML error: {_one_line(exc)}", file=file, line=1, key=here()) from None
+
+
 class _Doc:
     """Plain data from YAML nodes plus the line of every dotted key path."""
 
@@ -52,69 +125,102 @@ class _Doc:
         self._constructor = yaml.constructor.SafeConstructor()
         self._seen: set[int] = set()
 
+    def _error(self, message: str, node: yaml.Node, path: str) -> ModelError:
+        return ModelError(message, file=self.file, line=node.start_mark.line + 1, key=path or DOCUMENT)
+
+    def _scalar(self, node: yaml.Node, path: str) -> Any:
+        if node.tag == "tag:yaml.org,2002:merge":
+            raise self._error("YAML merge keys (<<) are not supported", node, path)
+        if node.tag not in _PLAIN_TAGS:
+            raise self._error(f"YAML tag '{node.tag}' is not allowed", node, path)
+        try:
+            return self._constructor.construct_object(node)
+        except (yaml.YAMLError, ValueError, OverflowError, TypeError) as exc:
+            reason = _one_line(getattr(exc, "problem", None) or exc)
+            raise self._error(f"invalid value {_one_line(node.value)[:40]!r}: {reason[:120]}", node, path) from None
+
     def convert(self, node: yaml.Node, path: str) -> Any:
         if node.tag not in _PLAIN_TAGS:
-            raise ModelError(f"YAML tag '{node.tag}' is not allowed", file=self.file,
-                             line=node.start_mark.line + 1, key=path or None)
+            raise self._error(f"YAML tag '{node.tag}' is not allowed", node, path)
         if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)):
             if id(node) in self._seen:
                 # An alias would be expanded again at every use ("billion laughs").
-                raise ModelError("YAML anchors and aliases are not supported", file=self.file,
-                                 line=node.start_mark.line + 1, key=path or None)
+                raise self._error("YAML anchors and aliases are not supported", node, path)
             self._seen.add(id(node))
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Any] = {}
             for key_node, value_node in node.value:
-                key = self._constructor.construct_object(key_node)
+                if not isinstance(key_node, yaml.ScalarNode):
+                    raise self._error("a key must be a name, not a mapping or list", key_node, path)
+                key = self._scalar(key_node, path)
                 if not isinstance(key, (str, int, float)) or isinstance(key, bool):
-                    raise ModelError(f"key {key!r} must be a name", file=self.file,
-                                     line=key_node.start_mark.line + 1, key=path or None)
+                    raise self._error(f"key {_one_line(key_node.value)[:40]!r} must be a name", key_node, path)
                 key = str(key)
                 sub = f"{path}.{key}" if path else key
                 if key in out:
-                    raise ModelError("duplicate key", file=self.file,
-                                     line=key_node.start_mark.line + 1, key=sub)
+                    raise self._error("duplicate key", key_node, sub)
                 self.lines[sub] = key_node.start_mark.line + 1
                 out[key] = self.convert(value_node, sub)
             return out
         if isinstance(node, yaml.SequenceNode):
-            return [self.convert(v, f"{path}.{i}") for i, v in enumerate(node.value)]
-        return self._constructor.construct_object(node)
+            items = []
+            for i, v in enumerate(node.value):
+                self.lines[f"{path}.{i}"] = v.start_mark.line + 1
+                items.append(self.convert(v, f"{path}.{i}"))
+            return items
+        return self._scalar(node, path)
 
     def err(self, key: str) -> dict[str, Any]:
         line = self.lines.get(key)
-        return {"file": self.file, "line": line, "key": key}
+        head = key
+        while line is None and "." in head:
+            head = head.rsplit(".", 1)[0]
+            line = self.lines.get(head)
+        return {"file": self.file, "line": line or 1, "key": key}
 
 
 def load_model(path: str | Path) -> Model:
-    """Read and check a model file.
+    """Read and check a model file (UTF-8 YAML, at most MAX_FILE_BYTES).
 
     Example:
         >>> load_model("examples/hydraulic_cylinder.yaml").name  # doctest: +SKIP
         'hydraulic_cylinder'
     """
     path = Path(path)
+    where = {"file": str(path), "line": 1, "key": "file"}
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelError(f"cannot read model file: {exc.strerror or exc}", file=str(path)) from None
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ModelError(f"the model file is larger than {MAX_FILE_BYTES // 1000} kB", **where)
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read model file: {_one_line(exc.strerror or exc)}", **where) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ModelError(f"the file is not UTF-8 text (byte 0x{data[exc.start]:02x} cannot start a character)",
+                         file=str(path), line=line, key="file") from None
     return load_model_text(text, str(path))
 
 
 def load_model_text(text: str, file: str = "<string>") -> Model:
     """Parse model YAML text; `file` names it in error messages."""
+    if len(text) > MAX_FILE_BYTES:
+        raise ModelError(f"the model file is larger than {MAX_FILE_BYTES // 1000} kB", file=file, line=1,
+                         key="file")
+    _scan(text, file)
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
-        raise ModelError(f"YAML syntax error: {exc.problem or exc.context}", file=file,
-                         line=mark.line + 1 if mark else None) from None
+        raise ModelError(f"YAML syntax error: {_one_line(exc.problem or exc.context)}", file=file,
+                         line=mark.line + 1 if mark else 1, key=DOCUMENT) from None
     except yaml.YAMLError as exc:
-        raise ModelError(f"YAML error: {exc}", file=file) from None
+        raise ModelError(f"YAML error: {_one_line(exc)}", file=file, line=1, key=DOCUMENT) from None
     doc = _Doc(file)
     data = doc.convert(node, "") if node is not None else None
     if not isinstance(data, dict):
-        raise ModelError("the model file must be a mapping of sections", file=file, line=1)
+        raise ModelError("the model file must be a mapping of sections", file=file, line=1, key=DOCUMENT)
     try:
         return _build(data, doc)
     except SynthError as exc:

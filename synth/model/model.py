@@ -189,10 +189,15 @@ def _expr(value: Any) -> sympy.Basic:
                      "(strings are parsed only from model files)")
 
 
+#: the most definitions a model may have
+MAX_DEFINITIONS = 1000
+
+
 def order_definitions(definitions: Sequence[Named], where) -> tuple[Named, ...]:
     """Definitions in dependency order; a cycle is an error naming its members.
 
-    `where(name)` gives the error location keywords for a definition.
+    `where(name)` gives the error location keywords for a definition.  Depth-first
+    without recursion, so a long chain of definitions costs linear time.
 
     Example:
         >>> from synth.model.expressions import symbol
@@ -200,24 +205,32 @@ def order_definitions(definitions: Sequence[Named], where) -> tuple[Named, ...]:
         >>> [d.name for d in order_definitions([Named("b", a + 1), Named("a", x)], lambda n: {})]
         ['a', 'b']
     """
+    if len(definitions) > MAX_DEFINITIONS:
+        raise ModelError(f"more than {MAX_DEFINITIONS} definitions", **where(definitions[MAX_DEFINITIONS].name))
     by_sym = {d.sym: d for d in definitions}
     done: dict[sympy.Symbol, Named] = {}
-    visiting: list[sympy.Symbol] = []
-
-    def visit(d: Named) -> None:
-        if d.sym in done:
-            return
-        if d.sym in visiting:
-            cycle = visiting[visiting.index(d.sym):] + [d.sym]
-            raise ModelError("cyclic definitions: " + " -> ".join(map(str, cycle)), **where(d.name))
-        visiting.append(d.sym)
-        for dep in sorted(d.expr.free_symbols & set(by_sym), key=str):
-            visit(by_sym[dep])
-        visiting.pop()
-        done[d.sym] = d
-
-    for d in definitions:
-        visit(d)
+    for first in definitions:
+        if first.sym in done:
+            continue
+        path = [first.sym]
+        on_path = {first.sym}
+        todo = [iter(sorted(first.expr.free_symbols & by_sym.keys(), key=str))]
+        while todo:
+            dep = next(todo[-1], None)
+            if dep is None:
+                todo.pop()
+                sym = path.pop()
+                on_path.discard(sym)
+                done[sym] = by_sym[sym]
+                continue
+            if dep in done:
+                continue
+            if dep in on_path:
+                cycle = path[path.index(dep):] + [dep]
+                raise ModelError("cyclic definitions: " + " -> ".join(map(str, cycle)), **where(str(dep)))
+            path.append(dep)
+            on_path.add(dep)
+            todo.append(iter(sorted(by_sym[dep].expr.free_symbols & by_sym.keys(), key=str)))
     return tuple(done.values())
 
 
@@ -306,12 +319,15 @@ def parameter_value(raw: Any, err: dict[str, Any]) -> float:
     """A parameter's numeric value from YAML: a number or numeric string, finite."""
     if isinstance(raw, bool) or not isinstance(raw, (int, float, str)):
         raise ModelError(f"parameter value {raw!r} is not a number", **err)
+    shown = repr(raw) if len(repr(raw)) <= 40 else repr(raw)[:37] + "..."
     try:
         value = float(raw)
     except ValueError:
-        raise ModelError(f"parameter value {raw!r} is not a number", **err) from None
+        raise ModelError(f"parameter value {shown} is not a number", **err) from None
+    except OverflowError:
+        raise ModelError(f"parameter value {shown} is beyond double precision", **err) from None
     if not math.isfinite(value):
-        raise ModelError(f"parameter value {raw!r} is not a finite number", **err)
+        raise ModelError(f"parameter value {shown} is not a finite number", **err)
     return value
 
 

@@ -90,6 +90,8 @@ class Points:
             if e in self.definitions:
                 return self.evaluate(self.definitions[e])
             raise KeyError(f"no value for symbol {e}")
+        if e in (sympy.zoo, sympy.nan):
+            return np.float64(np.nan), np.float64(np.nan)
         if e.is_Number or e in (sympy.pi, sympy.E):
             v = float(e)
             return np.float64(v), np.float64(abs(v))
