@@ -22,6 +22,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
 import sympy
 import yaml
 
@@ -135,7 +136,8 @@ class _Doc:
             raise self._error(f"YAML tag '{node.tag}' is not allowed", node, path)
         try:
             return self._constructor.construct_object(node)
-        except (yaml.YAMLError, ValueError, OverflowError, TypeError) as exc:
+        except (yaml.YAMLError, ValueError, OverflowError, TypeError, KeyError) as exc:
+            # KeyError: PyYAML's bool constructor looks the text up in a table (!!bool maybe).
             reason = _one_line(getattr(exc, "problem", None) or exc)
             raise self._error(f"invalid value {_one_line(node.value)[:40]!r}: {reason[:120]}", node, path) from None
 
@@ -505,6 +507,9 @@ def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, 
         refs = _signals(spec["reference"], [o.name for o in model.outputs], t, doc, f"{key}.reference", True)
         dists = _signals(spec.get("disturbance"), [d.name for d in model.disturbances], t, doc,
                          f"{key}.disturbance", False)
+        for part, signals in (("reference", refs), ("disturbance", dists)):
+            for sig, expr in signals.items():
+                _check_signal(expr, duration, len(model.states) + 1, doc.err(f"{key}.{part}.{sig}"))
         init = _mapping(spec["initial_state"], doc, f"{key}.initial_state", True)
         _unknown(init, {s.name for s in model.states}, doc, f"{key}.initial_state")
         initial = {}
@@ -518,6 +523,38 @@ def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, 
             raise ModelError("must be 'exact' or 'estimated'", **doc.err(f"{key}.disturbance_derivatives"))
         out.append(Scenario(name, duration, sample, refs, dists, initial, mode))
     return tuple(out)
+
+
+SIGNAL_CHECK_POINTS = 1001
+SIGNAL_CHECK_OPS = 5000
+
+
+def _check_signal(expr: sympy.Expr, duration: float, order: int, err: dict) -> None:
+    """Refuse a scenario signal that is not real and finite on [0, duration], with its derivatives.
+
+    The law needs derivatives of references and disturbances up to the
+    relative degree (at most the number of states); derivatives are checked
+    while their expression stays below SIGNAL_CHECK_OPS operations.
+    """
+    t = symbol("t")
+    grid = np.linspace(0.0, duration, SIGNAL_CHECK_POINTS)
+    current = expr
+    for k in range(order + 1):
+        what = "the signal" if k == 0 else f"its derivative of order {k}"
+        try:
+            fn = sympy.lambdify(t, current, modules="numpy")
+            with np.errstate(all="ignore"):
+                values = np.broadcast_to(np.asarray(fn(grid), dtype=complex), grid.shape)
+        except (TypeError, ValueError, ZeroDivisionError, OverflowError, AttributeError):
+            raise ModelError(f"{what} cannot be evaluated on [0, {duration:g}] s", **err) from None
+        bad = ~np.isfinite(values) | (np.abs(np.imag(values)) > 1e-9 * np.maximum(1.0, np.abs(np.real(values))))
+        if bad.any():
+            at = float(grid[int(np.argmax(bad))])
+            raise ModelError(f"{what} is not real and finite at t = {at:g} s (within [0, {duration:g}] s)",
+                             **err)
+        if k == order or sympy.count_ops(current) > SIGNAL_CHECK_OPS:
+            return
+        current = sympy.diff(current, t)
 
 
 def _signals(raw: Any, allowed: list[str], t: dict, doc: _Doc, key: str, all_required: bool):

@@ -201,8 +201,14 @@ def _equilibrium(fns, x0, d0, ref, outputs, model):
         return "the law at zero error is not finite there (singular decoupling matrix or outside the domain)"
     weights = 1.0 / np.maximum(np.linalg.norm(jac0, axis=1), 1e-300)
     if free.any():
-        sol = least_squares(lambda z: parts(z)[0] * weights, z0, jac=lambda z: parts(z)[1] * weights[:, None],
-                            method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200 * len(x0))
+        try:
+            with np.errstate(all="ignore"):
+                sol = least_squares(lambda z: parts(z)[0] * weights, z0,
+                                    jac=lambda z: parts(z)[1] * weights[:, None], method="lm",
+                                    xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200 * len(x0))
+        except (ValueError, np.linalg.LinAlgError):
+            # least_squares refuses residuals that overflow once weighted.
+            return "no equilibrium of the zero dynamics found near it (the residual is not finite)"
         z, fun = sol.x, sol.fun
     else:
         z, fun = z0, res0 * weights
