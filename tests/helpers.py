@@ -20,7 +20,8 @@ STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wshadow", "-
           "-Wcast-qual", "-Wstrict-prototypes", "-Wmissing-prototypes"]
 FLOAT_STRICT = ["-Wdouble-promotion", "-Wfloat-conversion"]
 ZOO = ["first_order", "pendulum", "mimo", "decouplable", "unreached", "valves2", "mimo_valves",
-       "nonsmooth", "signed_input", "pow_minus_one", "hidden_zero", "hidden_zero_numbers", "late_definition"]
+       "nonsmooth", "signed_input", "pow_minus_one", "hidden_zero", "hidden_zero_numbers", "late_definition",
+       "switched_definition"]
 PUBLISHED = MODELS / "published"
 
 

@@ -26,7 +26,8 @@ import numpy as np
 import sympy
 
 from synth.symbolic import gains as gains_mod
-from synth.symbolic.branches import Sides, enumerate_sides, explicit_switches, find_atoms, resolve
+from synth.symbolic.branches import (MAX_BRANCHES, Sides, TooManyBranches, enumerate_branches,
+                                     explicit_switches, find_atoms, resolve)
 from synth.model.expressions import symbol
 from synth.symbolic.calculus import Calculus
 from synth.symbolic.casadi_bridge import Translator
@@ -222,9 +223,9 @@ class _Analyzer:
     def check_affine(self) -> None:
         for state, rhs in zip(self.model.states, self.calc.dynamics.values()):
             full = self.inline_late(rhs)
-            for sides in enumerate_sides(find_atoms(full, self.inputs)):
+            key = self.model.where(f"dynamics.{state.name}")
+            for sides in self.branches([full], key):
                 branch = resolve(full, sides.as_dict())
-                key = self.model.where(f"dynamics.{state.name}")
                 for u in self.inputs:
                     coeff = sympy.diff(branch, u)
                     for v in sorted(coeff.free_symbols & self.input_set, key=str):
@@ -271,7 +272,7 @@ class _Analyzer:
         full = self.inline_late(phi)
         zero = {u: sympy.S.Zero for u in self.inputs}
         drifts = []
-        for sides in enumerate_sides(find_atoms(full, self.inputs)):
+        for sides in self.branches([full], where):
             branch = resolve(full, sides.as_dict())
             for u in sorted(branch.free_symbols & self.input_set, key=str):
                 if not self.zero(sympy.diff(branch, u), f"the coefficient of {u} in {name}^({k})", where):
@@ -344,12 +345,10 @@ class _Analyzer:
             return a
 
         index = {u: len(tops) + j for j, u in enumerate(self.inputs)}
-        row_atoms = []
         for i, top in enumerate(tops):
             full = self.inline_late(top)
             atoms = find_atoms(full, self.inputs)
-            row_atoms.append(atoms)
-            used = (full.free_symbols & self.input_set).union(*(a.inputs for a in atoms))
+            used = full.free_symbols.union(*(a.g.free_symbols for a in atoms)) & self.input_set
             for u in used:
                 parent[find(i)] = find(index[u])
         groups: dict[int, list[int]] = {}
@@ -365,10 +364,20 @@ class _Analyzer:
                     "the decoupling matrix is singular identically: outputs "
                     f"[{names}] are reached by inputs [{', '.join(m.inputs[j].name for j in cols)}]",
                     **m.where("outputs"))
-            atoms = sorted({a for i in rows for a in row_atoms[i]}, key=lambda a: sympy.default_sort_key(a.g))
-            branches = tuple(self.branch(rows, cols, tops, sides) for sides in enumerate_sides(atoms))
+            full = [self.inline_late(tops[i]) for i in rows]
+            branches = tuple(self.branch(rows, cols, tops, sides)
+                             for sides in self.branches(full, m.where("outputs")))
             blocks.append(Block(rows, cols, branches))
         return tuple(blocks)
+
+    def branches(self, exprs, where) -> list[Sides]:
+        """The input-switched branches of `exprs` (see branches.enumerate_branches), or a located refusal."""
+        try:
+            return enumerate_branches(exprs, self.inputs)
+        except TooManyBranches:
+            raise AnalysisError(f"more than {MAX_BRANCHES} input-switched branches (Piecewise, Min, Max, Abs or "
+                                "sign of expressions with inputs); each branch becomes a law of its own: "
+                                "simplify the switching", **where) from None
 
     def branch(self, rows, cols, tops, sides: Sides) -> Branch:
         side_map = sides.as_dict()

@@ -3,7 +3,8 @@
 A condition such as `U >= 0` in a definition or a state equation makes the
 model input-affine on each side of the surface, not globally.  Each distinct
 surface is an `Atom` (orientation normalised, so `U < 0` and `-U <= 0` name
-the same one); a `Branch` fixes the side of every atom of a block and
+the same one); a `Branch` fixes the sides of the atoms a block's decision tree meets
+(`enumerate_branches`) and
 `resolve` turns the model's Piecewise into the expressions valid on it.  The
 surface itself belongs to the side its first matching condition says; it has
 measure zero.
@@ -21,7 +22,6 @@ Example:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import product
 from typing import Iterable, Mapping, Sequence
 
 import sympy
@@ -35,10 +35,6 @@ class Atom:
 
     def text(self, side: bool) -> str:
         return f"{sympy.sstr(self.g)} {'>=' if side else '<'} 0"
-
-    @property
-    def inputs(self) -> frozenset:
-        return frozenset(self.g.free_symbols)
 
 
 def explicit_switches(expr: sympy.Basic, inputs: set) -> sympy.Basic:
@@ -110,13 +106,110 @@ class Sides:
         return " & ".join(a.text(v) for a, v in zip(self.atoms, self.values)) or "always"
 
 
-def enumerate_sides(atoms: Sequence[Atom]) -> list[Sides]:
-    """Every assignment of sides, True (g >= 0) first.
+
+#: at most this many input-switched branches per block (each is a law of its own in the C)
+MAX_BRANCHES = 64
+
+
+class TooManyBranches(ValueError):
+    """More than MAX_BRANCHES branches: the caller says where."""
+
+
+def _bound(atom: Atom, side: bool) -> tuple[sympy.Symbol, str, float] | None:
+    """`atom` on `side` as a bound on one input (u >= c, u < c, ...) if g = a*u + b with numbers a, b."""
+    syms = atom.g.free_symbols
+    if len(syms) != 1:
+        return None
+    (u,) = syms
+    poly = atom.g.as_poly(u)
+    if poly is None or poly.degree() != 1 or not all(c.is_number for c in poly.all_coeffs()):
+        return None
+    a, b = (float(c) for c in poly.all_coeffs())
+    c = -b / a
+    if a > 0:
+        return u, (">=" if side else "<"), c
+    return u, ("<=" if side else ">"), c
+
+
+class _Interval:
+    """What the sides decided so far say about each input: lower and upper bounds (value, strict)."""
+
+    def __init__(self, bounds=None):
+        self.bounds = dict(bounds or {})
+
+    def implied(self, u, op: str, c: float) -> bool:
+        lo, hi = self.bounds.get(u, ((-float("inf"), True), (float("inf"), True)))
+        if op == ">=":
+            return lo[0] >= c
+        if op == ">":
+            return lo[0] > c or (lo[0] == c and lo[1])
+        if op == "<=":
+            return hi[0] <= c
+        return hi[0] < c or (hi[0] == c and hi[1])
+
+    def with_bound(self, u, op: str, c: float) -> "_Interval":
+        lo, hi = self.bounds.get(u, ((-float("inf"), True), (float("inf"), True)))
+        if op in (">=", ">"):
+            new = (c, op == ">")
+            lo = max(lo, new, key=lambda b: (b[0], b[1]))
+        else:
+            new = (c, op == "<")
+            hi = min(hi, new, key=lambda b: (b[0], not b[1]))
+        out = _Interval(self.bounds)
+        out.bounds[u] = (lo, hi)
+        return out
+
+    def empty(self) -> bool:
+        for lo, hi in self.bounds.values():
+            if lo[0] > hi[0] or (lo[0] == hi[0] and (lo[1] or hi[1])):
+                return True
+        return False
+
+
+def enumerate_branches(exprs: Sequence[sympy.Basic], inputs: Iterable[sympy.Symbol],
+                       limit: int = MAX_BRANCHES) -> list[Sides]:
+    """The branches of `exprs`: a decision tree over the input conditions still present.
+
+    Only atoms that remain after the sides chosen so far are decided (a
+    Piecewise with k ordered input thresholds has k + 1 branches, not 2^k);
+    sides that contradict bounds already decided on one input (U >= 1 after
+    U < 0) are not branches, and sides they imply are resolved without a
+    branch.  Branches list True (g >= 0) before False.  Raises
+    TooManyBranches beyond `limit`.
 
     Example:
         >>> from synth.model.expressions import symbol
-        >>> [s.condition for s in enumerate_sides([Atom(symbol("U"))])]
-        ['U >= 0', 'U < 0']
+        >>> U, x = symbol("U"), symbol("x")
+        >>> e = sympy.Piecewise((x, U >= 0), (2*x, U >= 1), (3*x, U >= -1), (4*x, True))
+        >>> [s.condition for s in enumerate_branches([e], {U})]
+        ['U >= 0', 'U < 0 & U + 1 >= 0', 'U < 0 & U + 1 < 0']
     """
-    atoms = tuple(atoms)
-    return [Sides(atoms, values) for values in product((True, False), repeat=len(atoms))]
+    inputs = set(inputs)
+    out: list[Sides] = []
+    stack = [(tuple(exprs), (), (), _Interval())]
+    while stack:
+        current, atoms, values, interval = stack.pop()
+        found = find_atoms(sympy.Tuple(*current), inputs)
+        if not found:
+            if len(out) == limit:
+                raise TooManyBranches(f"more than {limit} input-switched branches")
+            out.append(Sides(atoms, values))
+            continue
+        atom = found[0]
+        if len(atoms) > 4 * limit:
+            raise RuntimeError("branch enumeration does not terminate")  # an atom resolve cannot decide
+        children = []
+        for side in (True, False):
+            bound = _bound(atom, side)
+            if bound is not None and interval.implied(*_bound(atom, not side)):
+                continue  # contradicts what is decided
+            if bound is not None and interval.implied(*bound):
+                children = [(tuple(resolve(e, {atom: side}) for e in current), atoms, values, interval)]
+                break
+            narrowed = interval.with_bound(*bound) if bound is not None else interval
+            if narrowed.empty():
+                continue
+            children.append((tuple(resolve(e, {atom: side}) for e in current), atoms + (atom,),
+                             values + (side,), narrowed))
+        stack.extend(reversed(children))
+    return out

@@ -147,9 +147,27 @@ def derive_law(analysis: Analysis) -> ControlLaw:
             else:
                 solution = tuple(br.matrix.LUsolve(sympy.Matrix(rhs)))
             branches.append(BranchLaw(br.sides, br.definitions, br.matrix, rhs, solution))
-        shared = all(b.rhs == branches[0].rhs for b in branches)
+        shared = _rhs_shared(branches)
         blocks.append(BlockLaw(block.outputs, block.inputs, tuple(branches), shared))
     return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks))
+
+
+def _rhs_shared(branches: list[BranchLaw]) -> bool:
+    """Is w the same on every branch: the same expression over the same branch-local definitions?
+
+    A definition that switches with an input (g = Piecewise((2*x1, U >= 0), (x1, True)))
+    is branch-local: the same text `g` in w means another value on each branch.
+    """
+    first = branches[0]
+    if any(b.rhs != first.rhs for b in branches):
+        return False
+    local = dict(first.definitions)
+    needed = set().union(*(e.free_symbols for e in first.rhs))
+    for sym, expr in reversed(first.definitions):
+        if sym in needed:
+            needed |= expr.free_symbols
+    needed &= set(local)
+    return all(all(dict(b.definitions).get(sym) == local[sym] for sym in needed) for b in branches)
 
 
 def _target(out) -> sympy.Expr:
