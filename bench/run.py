@@ -154,7 +154,9 @@ int main(int argc, char **argv)
 
 def write_cylinder_c(real: str, directory: Path) -> None:
     law = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
-    synth.write_files(emit_c(law, real), directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    for rel, text in emit_c(law, real).items():   # beside the baselines and objects of the bench
+        (directory / rel).write_text(text, encoding="utf-8")
 
 
 def _table(name: str, rows: np.ndarray) -> str:

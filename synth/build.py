@@ -1,7 +1,9 @@
 """Build: ControlLaw -> every artifact as {relative path: text}, and writing them to disk.
 
 `build_files` calls the pure emitters (C, CasADi, manifest, report) and merges
-their outputs; `write_files` is the only place that touches the file system.
+their outputs; `write_files` is the only place that touches the file system,
+and `check_c_compiles` proves the C with the system compiler before a build
+reports success.
 The same model always gives byte-identical files.
 
 Example:
@@ -12,13 +14,22 @@ Example:
 """
 from __future__ import annotations
 
+import json
 import os
+import shutil
+import subprocess
+import tempfile
 from pathlib import Path
 from typing import Mapping
 
+import numpy as np
+import sympy
+
 from synth.emit.c_code import emit_c
+from synth.emit.cprinter import LiteralRangeError
 from synth.emit.casadi_function import emit_casadi
 from synth.emit.report import emit_manifest, emit_report
+from synth.errors import BuildError
 from synth.symbolic.law import ControlLaw
 
 
@@ -31,8 +42,15 @@ def build_files(law: ControlLaw, real: str = "double") -> dict[str, str]:
         >>> sorted(build_files(law, "float"))
         ['manifest.json', 'pendulum.c', 'pendulum.casadi', 'pendulum.h', 'report.md']
     """
+    if real == "float":
+        check_float_range(law)
+    try:
+        c_files = emit_c(law, real)
+    except LiteralRangeError as exc:
+        raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
+                         **law.model.where("document")) from None
     files: dict[str, str] = {}
-    for part in (emit_c(law, real), emit_casadi(law), emit_manifest(law, real), emit_report(law, real)):
+    for part in (c_files, emit_casadi(law), emit_manifest(law, real), emit_report(law, real)):
         overlap = files.keys() & part.keys()
         if overlap:
             raise RuntimeError(f"two emitters produced {sorted(overlap)}")
@@ -40,25 +58,151 @@ def build_files(law: ControlLaw, real: str = "double") -> dict[str, str]:
     return dict(sorted(files.items()))
 
 
-def write_files(files: Mapping[str, str], directory: str | Path) -> list[Path]:
-    """Write `files` under `directory` (created if needed); returns the paths written.
+FLT_MAX = float(np.finfo(np.float32).max)
 
-    Each file is written to a temporary name and renamed, so a reader never
-    sees half a file.
+
+def check_float_range(law: ControlLaw) -> None:
+    """With --float32, every number the user gave must fit in float: refused where it was written."""
+    m = law.model
+
+    def check(value, key: str) -> None:
+        if abs(float(value)) > FLT_MAX:
+            raise BuildError(f"{float(value):g} is outside the range of float (|x| <= {FLT_MAX:.4g}); "
+                             "--float32 cannot represent it", **m.where(key))
+
+    for p in m.parameters:
+        check(p.value, f"parameters.{p.name}")
+    for u in m.inputs:
+        for bound in ("min", "max"):
+            if getattr(u, bound) is not None:
+                check(getattr(u, bound), f"inputs.{u.name}.{bound}")
+    section = "poles" if m.controller and m.controller.poles is not None else "coefficients"
+    for g in law.gains:
+        check(g.value, f"controller.{section}.{g.output}")
+    for section, items in (("dynamics", zip(m.states, m.dynamics)), ("definitions", ((d, d.expr) for d in m.definitions)),
+                           ("outputs", ((o, o.expr) for o in m.outputs))):
+        for item, expr in items:
+            for number in sympy.preorder_traversal(expr):
+                if isinstance(number, sympy.Number) and number.is_finite:
+                    check(number, f"{section}.{item.name}")
+
+
+def write_files(files: Mapping[str, str], directory: str | Path) -> list[Path]:
+    """Write `files` under `directory`, all or nothing; returns the paths written.
+
+    Everything is written into a temporary directory beside `directory`, and
+    the two are swapped with renames: a failed build leaves the old files as
+    they were and no temporaries.  An existing `directory` may hold only
+    what synth writes there (this or the previous build's files, and the
+    `sim/` folder of `synth simulate`, which is carried over); anything else,
+    or an output that cannot be written, raises BuildError.
 
     Example:
         >>> import tempfile, pathlib
-        >>> out = pathlib.Path(tempfile.mkdtemp())
+        >>> out = pathlib.Path(tempfile.mkdtemp()) / "m"
         >>> [p.name for p in write_files({"a/b.txt": "hello"}, out)]
         ['b.txt']
     """
     directory = Path(directory)
-    written = []
-    for rel, text in files.items():
-        path = directory / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text, encoding="utf-8", newline="\n")
-        os.replace(tmp, path)
-        written.append(path)
-    return written
+    try:
+        return _swap_in(files, directory)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise BuildError(f"cannot write the output directory '{directory}': {reason}"
+                         + (f" ({exc.filename})" if exc.filename and str(exc.filename) != str(directory) else ""),
+                         key="output") from None
+
+
+def _swap_in(files: Mapping[str, str], directory: Path) -> list[Path]:
+    if directory.exists() and not directory.is_dir():
+        raise BuildError(f"'{directory}' exists and is not a directory", key="output")
+    if directory.exists():
+        foreign = sorted(e.name for e in directory.iterdir() if e.name not in _ours(files, directory))
+        if foreign:
+            shown = ", ".join(foreign[:4]) + (", ..." if len(foreign) > 4 else "")
+            raise BuildError(f"the output directory '{directory}' holds files synth did not write ({shown}); "
+                             "a build replaces its directory as a whole: give it a directory of its own",
+                             key="output")
+    parent = directory.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=parent))
+    old = None
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        for rel, text in files.items():
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8", newline="\n")
+        if directory.exists():
+            sim = directory / CARRIED_OVER
+            if sim.is_dir() and not sim.is_symlink() and CARRIED_OVER not in files:
+                shutil.copytree(sim, tmp / CARRIED_OVER, symlinks=True, copy_function=_link_or_copy)
+            old = Path(tempfile.mkdtemp(prefix=f".{directory.name}.old-", dir=parent))
+            os.rename(directory, old / "previous")
+            try:
+                os.rename(tmp, directory)
+            except OSError:
+                os.rename(old / "previous", directory)
+                raise
+        else:
+            os.rename(tmp, directory)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    return [directory / rel for rel in files]
+
+
+#: the folder of simulation results inside a build directory, kept across builds
+CARRIED_OVER = "sim"
+
+
+def _ours(files: Mapping[str, str], directory: Path) -> set[str]:
+    """Names in `directory` a build may replace: what it writes now, what the last build wrote, sim/."""
+    names = {Path(rel).parts[0] for rel in files} | {CARRIED_OVER, "manifest.json", "report.md"}
+    try:
+        previous = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
+        stem = str(previous["name"])
+        names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi"}
+        names |= {str(v) for v in previous.get("files", {}).values()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass
+    return names
+
+
+def _link_or_copy(src, dst) -> None:
+    """A hard link where the file system allows one (no data copied), else a copy."""
+    try:
+        os.link(src, dst, follow_symlinks=False)
+    except OSError:
+        shutil.copy2(src, dst, follow_symlinks=False)
+
+
+#: flags the generated C is checked with before a build reports success
+STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wshadow")
+
+
+def check_c_compiles(files: Mapping[str, str], real: str = "double", compiler: str | None = None) -> None:
+    """Compile every generated .c with the system compiler and the strict flags (object only).
+
+    Raises BuildError when no compiler is found, RuntimeError (an internal
+    error: a bug in synth) when the compiler rejects the generated C.
+    """
+    compiler = compiler or os.environ.get("CC") or "cc"
+    if shutil.which(compiler) is None:
+        raise BuildError(f"no C compiler '{compiler}' to check the generated C (install gcc, set CC, "
+                         "or pass --no-compile-check)", key="output")
+    flags = list(STRICT_FLAGS) + (["-Wdouble-promotion"] if real == "float" else [])
+    with tempfile.TemporaryDirectory(prefix="synth-check-") as tmp:
+        for rel, text in files.items():
+            path = Path(tmp) / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+        for rel in sorted(r for r in files if r.endswith(".c")):
+            proc = subprocess.run([compiler, *flags, "-c", str(Path(tmp) / rel), "-o", os.devnull],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip())
+                raise RuntimeError(f"the generated {rel} does not compile: {first.replace(tmp, '')}")

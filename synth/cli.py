@@ -18,7 +18,7 @@ import traceback
 from pathlib import Path
 
 from synth import __version__
-from synth.errors import SynthError
+from synth.errors import BuildError, SynthError
 
 COMMANDS = ("build", "analyze", "simulate")
 
@@ -40,6 +40,9 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("model", help="model file (YAML)")
     build.add_argument("-o", "--output", help="output directory (default: generated/<name>)")
     build.add_argument("--float32", action="store_true", help="generate float (single precision) C")
+    build.add_argument("--no-compile-check", action="store_true",
+                       help="do not compile the generated C with the system compiler (CC, else cc) "
+                            "before writing it (for machines without a C compiler)")
     analyze = sub.add_parser("analyze", help="print relative degrees, branches, decoupling matrix")
     analyze.add_argument("model", help="model file (YAML)")
     analyze.add_argument("--json", action="store_true", help="print exactly one JSON object")
@@ -52,14 +55,21 @@ def _parser() -> argparse.ArgumentParser:
 
 def _build(args) -> int:
     from synth.symbolic.analysis import analyze
-    from synth.build import build_files, write_files
+    from synth.build import build_files, check_c_compiles, write_files
     from synth.symbolic.law import derive_law
     from synth.model.loader import load_model
     model = load_model(args.model)
     law = derive_law(analyze(model))
-    files = build_files(law, "float" if args.float32 else "double")
+    real = "float" if args.float32 else "double"
+    files = build_files(law, real)
     out = Path(args.output) if args.output else Path("generated") / model.name
-    for path in write_files(files, out):
+    try:
+        if not args.no_compile_check:
+            check_c_compiles(files, real)
+        written = write_files(files, out)
+    except SynthError as exc:
+        raise exc.located(file=args.model, line=1, key="output")
+    for path in written:
         print(path)
     _warn(law.analysis)
     return 0
@@ -87,7 +97,11 @@ def _simulate(args) -> int:
     from synth.sim.simulate import check_results, run_scenarios
     model = load_model(args.model)
     out = Path(args.output) if args.output else Path("generated") / model.name / "sim"
-    results = run_scenarios(model, args.scenario, out)
+    try:
+        results = run_scenarios(model, args.scenario, out)
+    except OSError as exc:
+        raise BuildError(f"cannot write the simulation results to '{out}': {exc.strerror or exc}",
+                         file=args.model, line=1, key="output") from None
     _warn(results[0].law.analysis)
     for result in results:
         print(result.summary())

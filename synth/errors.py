@@ -55,3 +55,7 @@ class LawError(SynthError):
 
 class ScenarioError(SynthError):
     """A simulation scenario is malformed."""
+
+
+class BuildError(SynthError):
+    """The output cannot be written, or the C cannot be checked (no compiler, a float32 constant out of range)."""

@@ -68,8 +68,11 @@ def have(tool: str) -> bool:
 
 
 def write_sources(law, real: str, directory: Path) -> tuple[Path, Path]:
+    """The C of `law` as plain files in `directory` (next to objects and libraries of the tests)."""
     name = law.model.name
-    synth.write_files(emit_c(law, real), directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    for rel, text in emit_c(law, real).items():
+        (directory / rel).write_text(text, encoding="utf-8")
     return directory / f"{name}.c", directory / f"{name}.h"
 
 

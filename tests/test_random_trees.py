@@ -23,7 +23,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from synth.symbolic.casadi_bridge import Translator
-from synth.emit.cprinter import CPrinter, LiteralRangeError
+from synth.emit.c_code import guard_source
+from synth.emit.cprinter import CPrinter, LiteralRangeError, used_guards
 from synth.emit.cstatements import Scope
 from synth.errors import ExpressionError
 from sympy.printing.numpy import NumPyPrinter
@@ -56,11 +57,7 @@ def parsed(texts):
 def c_source(exprs, real: str, syms) -> str:
     """One C function per expression (printed like the emitter does) and a loop over points."""
     zero, one = ("0.0f", "1.0f") if real == "float" else ("0.0", "1.0")
-    lines = ["#include <math.h>", f"typedef {real} real_t;",
-             "real_t synth__sign(real_t v);",
-             f"real_t synth__sign(real_t v) {{ return (v > {zero}) ? {one} : "
-             f"((v < {zero}) ? -{one} : {zero}); }}",
-             "void eval_all(int np, const real_t *pts, real_t *out);"]
+    lines = []
     for k, expr in enumerate(exprs):
         scope = Scope(CPrinter({s: str(s) for s in syms}, real), "real_t", indent=1)
         try:
@@ -74,6 +71,10 @@ def c_source(exprs, real: str, syms) -> str:
             lines.append(f"    (void){s};")
         lines.extend(scope.lines)
         lines.append("}")
+    head = ["#include <math.h>", f"typedef {real} real_t;",
+            guard_source("real_t", real, used_guards("\n".join(lines))),
+            "void eval_all(int np, const real_t *pts, real_t *out);"]
+    lines = head + lines
     lines.append("typedef void (*fn_t)(const real_t *, real_t *);")
     lines.append("static const fn_t table[] = {" + ", ".join(f"f{k}" for k in range(len(exprs))) + "};")
     lines.append(f"""void eval_all(int np, const real_t *pts, real_t *out)
@@ -186,8 +187,9 @@ def perturbed(exprs, seed: int):
 
 def ill_posed(expr, points: np.ndarray) -> np.ndarray:
     """Points where no double evaluation means anything: a sin/cos/tan argument beyond 1e6 (one
-    ulp of it is a large part of a period), or atan2 exactly on its branch cut (y = 0, where
-    the sign of a zero decides between pi and -pi, and SymPy's rewriting changes zero signs)."""
+    ulp of it is a large part of a period), atan2 exactly on its branch cut (y = 0, where
+    the sign of a zero decides between pi and -pi, and SymPy's rewriting changes zero signs),
+    a zero divisor or a log of zero."""
     mask = np.zeros(len(points), dtype=bool)
     for f in expr.atoms(sympy.sin, sympy.cos, sympy.tan):
         arg = numpy_eval(numpy_evaluators([f.args[0]]), points)[0]
@@ -195,6 +197,12 @@ def ill_posed(expr, points: np.ndarray) -> np.ndarray:
             mask |= ~(np.abs(arg) <= 1e6)
     for f in expr.atoms(sympy.atan2):
         mask |= numpy_eval(numpy_evaluators([f.args[0]]), points)[0] == 0
+    # A divisor that is exactly zero, or log of zero: the mathematics is undefined there; IEEE's
+    # limits (1/(1/0) = 0) are not it, and the C tests divisors and reports a domain error.
+    divisors = [p.base for p in expr.atoms(sympy.Pow) if p.exp.is_negative and not p.base.is_number]
+    divisors += [f.args[0] for f in expr.atoms(sympy.log)]
+    for d in divisors:
+        mask |= numpy_eval(numpy_evaluators([d]), points)[0] == 0
     return mask
 
 

@@ -28,6 +28,13 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     400.0  /* c2_y */
 };
 
+/* n / d with the divisor tested first: d = 0 gives a quiet NaN (reported as a domain
+ * error by the caller) instead of a division by zero that traps where FP exceptions are on. */
+static hydraulic_cylinder_real_t synth__div(hydraulic_cylinder_real_t n, hydraulic_cylinder_real_t d)
+{
+    return (d != 0.0) ? n / d : (hydraulic_cylinder_real_t)NAN;
+}
+
 int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                const hydraulic_cylinder_real_t x[],
                                const hydraulic_cylinder_real_t ref[],
@@ -73,16 +80,16 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     }
     {
         const hydraulic_cylinder_real_t V_A = A_A*x1 + V_pipeA;
-        const hydraulic_cylinder_real_t V_B = A_A*(H - x1)/phi + V_pipeB;
+        const hydraulic_cylinder_real_t V_B = synth__div(A_A*(H - x1), phi) + V_pipeB;
         hydraulic_cylinder_real_t F_f;
         hydraulic_cylinder_real_t dF_f__dx2;
-        if (x2 >= 0.0) {
-            const hydraulic_cylinder_real_t t__0 = (1.0/c_s);
+        if (isgreaterequal(x2, 0.0)) {
+            const hydraulic_cylinder_real_t t__0 = synth__div(1.0, c_s);
             const hydraulic_cylinder_real_t t__1 = F_s*exp(-t__0*x2);
             F_f = F_c + f_vi*x2 + t__1;
             dF_f__dx2 = f_vi - t__0*t__1;
         } else {
-            const hydraulic_cylinder_real_t t__2 = (1.0/c_s);
+            const hydraulic_cylinder_real_t t__2 = synth__div(1.0, c_s);
             const hydraulic_cylinder_real_t t__3 = F_s*exp(t__2*x2);
             F_f = -F_c + f_vi*x2 - t__3;
             dF_f__dx2 = f_vi - t__2*t__3;
@@ -92,26 +99,26 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         int synth__solved0 = 0;
         int synth__singular0 = 0;
         int synth__domain0 = 0;
-        const hydraulic_cylinder_real_t synth__h0_0 = (1.0/m_ta);
-        const hydraulic_cylinder_real_t synth__h0_1 = (1.0/phi);
+        const hydraulic_cylinder_real_t synth__h0_0 = synth__div(1.0, m_ta);
+        const hydraulic_cylinder_real_t synth__h0_1 = synth__div(1.0, phi);
         const hydraulic_cylinder_real_t synth__h0_2 = A_A*(-synth__h0_1*x4 + x3) - F_d - F_f;
         const hydraulic_cylinder_real_t synth__h0_3 = E_oil*synth__h0_0;
-        const hydraulic_cylinder_real_t synth__h0_4 = synth__h0_3/V_A;
+        const hydraulic_cylinder_real_t synth__h0_4 = synth__div(synth__h0_3, V_A);
         const hydraulic_cylinder_real_t synth__h0_5 = x2*(A_A*A_A);
-        const hydraulic_cylinder_real_t synth__h0_6 = synth__h0_3/V_B;
+        const hydraulic_cylinder_real_t synth__h0_6 = synth__div(synth__h0_3, V_B);
         const hydraulic_cylinder_real_t synth__h0_7 = A_A*B_v*K_v;
         const hydraulic_cylinder_real_t synth__h0_8 = synth__h0_4*synth__h0_7;
         const hydraulic_cylinder_real_t synth__h0_9 = synth__h0_1*synth__h0_6*synth__h0_7;
-        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*synth__h0_0 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-synth__h0_0*synth__h0_2 + y__ref2) + dF_f__dx2*synth__h0_2/(m_ta*m_ta) + synth__h0_4*synth__h0_5 + y__ref3 + synth__h0_5*synth__h0_6/(phi*phi);
+        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*synth__h0_0 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-synth__h0_0*synth__h0_2 + y__ref2) + synth__div(dF_f__dx2*synth__h0_2, m_ta*m_ta) + synth__h0_4*synth__h0_5 + y__ref3 + synth__div(synth__h0_5*synth__h0_6, phi*phi);
         {  /* branch U >= 0 */
             const hydraulic_cylinder_real_t t__4 = p0 - x3;
             const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__4)), t__4);
             const hydraulic_cylinder_real_t t__5 = pt - x4;
             const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__5)), t__5);
             const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_8 + a2*synth__h0_9;
-            const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-            if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
-                if (U >= 0.0) { u[0] = U; synth__solved0 = 1; }
+            if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
+                const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                if (isgreaterequal(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
             } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {  /* branch U < 0 */
@@ -120,9 +127,9 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
             const hydraulic_cylinder_real_t t__7 = p0 - x4;
             const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__7)), t__7);
             const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_8 + a2*synth__h0_9;
-            const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-            if (fabs(U) < HYDRAULIC_CYLINDER_SINGULAR_LIMIT) {
-                if (U < 0.0) { u[0] = U; synth__solved0 = 1; }
+            if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
+                const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                if (isless(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
             } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
         }
         if (!synth__solved0) {

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import sympy
 
-from synth.emit.cprinter import CPrinter, c_name, real_literal
+from synth.emit.cprinter import GUARDS, CPrinter, c_name, limit_literals, real_literal, used_guards
 from synth.emit.cstatements import Scope, hoist
 from synth.symbolic.law import BlockLaw, ControlLaw
 from synth.emit.templating import render
@@ -124,9 +124,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     for b, block in enumerate(law.blocks):
         _block(body, law, b, block, real, m.name)
     lit = lambda v: real_literal(v, real)  # noqa: E731
-    inputs = [{"name": n, "c": c_name(n), "index": j,
-               "min": None if lo is None else lit(lo), "max": None if hi is None else lit(hi),
-               "fallback": lit(fallback_value(lo, hi))}
+    inputs = [dict(zip(("min", "max", "fallback"), limit_literals(lo, hi, fallback_value(lo, hi), real)),
+                   name=n, c=c_name(n), index=j)
               for j, (n, lo, hi) in enumerate(iface.inputs)]
     source = "\n".join(body.lines)
     # The probe reads the locals where there are some, so every input is loaded once.
@@ -142,7 +141,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                    for p, comment in zip(iface.params, _param_comments(law))],
         "input_sum": " + ".join(arguments),
         "input_probe": "(" + " + ".join(f"({a} - {a})" for a in arguments) + ")",
-        "loads": "\n".join(load_lines), "body": source, "uses_sign": "synth__sign(" in source,
+        "loads": "\n".join(load_lines), "body": source, "guards": used_guards(source), "suffix": "f" if real == "float" else "",
         "uses_solve": f"{m.name}_solve(" in source,
         "fabs": "fabsf" if real == "float" else "fabs",
         "max_block": max(len(b.inputs) for b in law.blocks),
@@ -157,6 +156,12 @@ def _param_comments(law: ControlLaw) -> list[str]:
                 for p in law.model.parameters]
     comments += [f"gain c{g.order} of output {g.output}" for g in law.gains]
     return [c.replace("*/", "* /") for c in comments]
+
+
+def guard_source(real_t: str, real: str, guards=GUARDS) -> str:
+    """C definitions of the guarded operations (templates/c_guards.j2), for code printed outside a model."""
+    return render("c_guards.j2", guards=guards, real_t=real_t, zero=real_literal(0.0, real),
+                  one=real_literal(1.0, real), suffix="f" if real == "float" else "")
 
 
 def _needed_symbols(law: ControlLaw) -> set:
@@ -214,8 +219,10 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
         real_t = body.real
         if k == 1:
             scope.assign([(a_name, matrix[0])], available=temps)
-            scope.line(f"const {real_t} {cand[0]} = {rhs_names[0]} / {a_name};")
-            scope.line(f"if ({fabs}({cand[0]}) < {name.upper()}_SINGULAR_LIMIT) {{")
+            # |w| < LIMIT |a| tests the divisor before dividing (false for a = 0 and for NaN,
+            # quietly) and bounds |u| by LIMIT without computing an overflowing quotient.
+            scope.line(f"if (isless({fabs}({rhs_names[0]}), {name.upper()}_SINGULAR_LIMIT * {fabs}({a_name}))) {{")
+            scope.line(f"    const {real_t} {cand[0]} = {rhs_names[0]} / {a_name};")
             nan = f"{rhs_names[0]} != {rhs_names[0]} || {a_name} != {a_name}"
             rare = f"if ({nan}) {{ {domain} = 1; }} else {{ {singular} = 1; }}"
         else:
@@ -227,11 +234,15 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
                                     for r, w in enumerate(rhs_names)], [False] * (len(entries) + k),
                          available=temps)
-            bounded = " && ".join(f"{fabs}({v_name}[{r}]) < {name.upper()}_SINGULAR_LIMIT" for r in range(k))
-            scope.line(f"if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
+            bounded = " && ".join(f"isless({fabs}({v_name}[{r}]), {name.upper()}_SINGULAR_LIMIT)"
+                                  for r in range(k))
             nan = " || ".join([f"{v_name}[{r}] != {v_name}[{r}]" for r in range(k)] +
                               [f"{m_name}[{r}] != {m_name}[{r}]" for r in range(k * k)])
-            rare = f"if ({nan}) {{ {domain} = 1; }} else {{ {singular} = 1; }}"
+            # NaN entries are found before the elimination compares them (quietly, with !=).
+            scope.line(f"if ({nan}) {{")
+            scope.line(f"    {domain} = 1;")
+            scope.line(f"}} else if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
+            rare = f"{singular} = 1;"
             for r, c in enumerate(cand):
                 scope.line(f"    const {real_t} {c} = {v_name}[{r}];")
         scope.line(f"    if ({cond}) {{ {stores} {solved} = 1; }}")
@@ -247,4 +258,4 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
 
 
 def _c_side(scope: Scope, g: sympy.Expr, side: bool) -> str:
-    return f"{scope.c(g)} {'>=' if side else '<'} {scope.printer.lit(0)}"
+    return f"{'isgreaterequal' if side else 'isless'}({scope.c(g)}, {scope.printer.lit(0)})"

@@ -5,12 +5,20 @@ Small integer powers become multiplications (never `pow`), halves become
 float32, so no double promotion), and the math functions take their `f`
 forms in float32.  Symbols print through a name map prepared by the emitter.
 
+No operation can raise a floating-point exception on a value outside its
+domain: a divisor that is not a constant is tested first (`synth__div`),
+`sqrt`, `log` and `pow` of arguments that can leave their real domain are
+guarded (`synth__sqrt`, ...), each giving a quiet NaN that the law reports as
+a domain error, and ordered comparisons use C99's quiet macros (`isless`).
+
 Example:
     >>> import sympy
     >>> from synth.model.expressions import symbol
     >>> x, y = symbol("x"), symbol("y")
     >>> CPrinter({x: "x", y: "y"}, "float").doprint(3*x**2/(y + 1) + sympy.sqrt(y))
-    '3.0f*(x*x)/(y + 1.0f) + sqrtf(y)'
+    'synth__div(3.0f*(x*x), y + 1.0f) + synth__sqrt(y)'
+    >>> CPrinter({x: "x"}, "double").doprint(x**2/3 + sympy.sqrt(x**2 + 1))
+    '0.3333333333333333*(x*x) + sqrt((x*x) + 1.0)'
 """
 from __future__ import annotations
 
@@ -26,16 +34,46 @@ MATH = {"exp": "exp", "log": "log", "sin": "sin", "cos": "cos", "tan": "tan", "a
         "atan2": "atan2", "sinh": "sinh", "cosh": "cosh", "tanh": "tanh", "asin": "asin",
         "acos": "acos"}
 MAX_MUL_POWER = 8
-#: C keywords and names from <math.h>/<stdlib.h> a local must not take.
+#: C99 comparison macros that do not raise FE_INVALID on NaN
+QUIET = {"<": "isless", "<=": "islessequal", ">": "isgreater", ">=": "isgreaterequal"}
+#: guarded operations the printer may call (defined by templates/c_guards.j2 where used)
+GUARDS = ("synth__div", "synth__sqrt", "synth__log", "synth__pow", "synth__sign")
+_MATH_FUNCTIONS = """acos asin atan atan2 cos sin tan acosh asinh atanh cosh sinh tanh exp exp2 expm1 frexp
+ilogb ldexp log log10 log1p log2 logb modf scalbn scalbln cbrt fabs hypot pow sqrt erf erfc lgamma tgamma
+ceil floor nearbyint rint lrint llrint round lround llround trunc fmod remainder remquo copysign nan
+nextafter nexttoward fdim fmax fmin fma y0 y1 yn j0 j1 jn gamma drem finite significand exp10 pow10 sincos
+isinf isnan""".split()
+#: Identifiers a model name must not become in C: C99/C11/C23 and C++ keywords; everything <math.h>
+#: declares or defines (C99 7.12, POSIX M_* constants, SVID/glibc extras, with f/l variants); common
+#: macros and types of the standard headers firmware includes next to ours; the generated code's own
+#: parameter names.  A model name in this set is renamed by appending "__" (model names never contain
+#: "__", generated locals start with "synth__").
 C_RESERVED = frozenset("""auto break case char const continue default do double else enum extern
 float for goto if inline int long register restrict return short signed sizeof static struct
 switch typedef union unsigned void volatile while _Bool _Complex _Imaginary bool true false
-exp log sin cos tan atan atan2 sinh cosh tanh sqrt pow fabs floor ceil round fmin fmax fmod
-y0 y1 yn j0 j1 jn gamma lgamma tgamma erf erfc expm1 log1p log2 log10 cbrt hypot trunc rint
-abs labs div ldiv rand exit free malloc calloc realloc signal raise time clock index isnan
-isinf isfinite signbit nan NAN INFINITY HUGE_VAL errno assert main p x u ref dist status sum
-copysign""".split())
-C_RESERVED = C_RESERVED | {n + "f" for n in C_RESERVED if n.islower() and len(n) > 2}
+_Alignas _Atomic _Generic _Noreturn _Static_assert _Thread_local alignas alignof static_assert
+thread_local noreturn nullptr typeof typeof_unqual constexpr complex imaginary I
+and and_eq asm bitand bitor catch class compl concept consteval constinit co_await co_return co_yield
+decltype delete explicit export friend mutable namespace new noexcept not not_eq operator or or_eq
+private protected public reinterpret_cast requires static_cast dynamic_cast const_cast template this
+throw try typeid typename using virtual wchar_t xor xor_eq char8_t char16_t char32_t
+HUGE_VAL HUGE_VALF HUGE_VALL INFINITY NAN FP_INFINITE FP_NAN FP_NORMAL FP_SUBNORMAL FP_ZERO
+FP_FAST_FMA FP_FAST_FMAF FP_FAST_FMAL FP_ILOGB0 FP_ILOGBNAN FP_INT_UPWARD FP_INT_DOWNWARD
+FP_INT_TOWARDZERO FP_INT_TONEARESTFROMZERO FP_INT_TONEAREST MATH_ERRNO MATH_ERREXCEPT math_errhandling
+fpclassify isfinite isnormal signbit isgreater isgreaterequal isless islessequal islessgreater
+isunordered iscanonical issignaling issubnormal iszero float_t double_t signgam
+M_E M_LOG2E M_LOG10E M_LN2 M_LN10 M_PI M_PI_2 M_PI_4 M_1_PI M_2_PI M_2_SQRTPI M_SQRT2 M_SQRT1_2
+M_El M_LOG2El M_LOG10El M_LN2l M_LN10l M_PIl M_PI_2l M_PI_4l M_1_PIl M_2_PIl M_2_SQRTPIl M_SQRT2l
+M_SQRT1_2l MAXFLOAT HUGE DOMAIN SING OVERFLOW UNDERFLOW TLOSS PLOSS X_TLOSS exception matherr
+FE_DIVBYZERO FE_INEXACT FE_INVALID FE_OVERFLOW FE_UNDERFLOW FE_ALL_EXCEPT FE_DOWNWARD FE_TONEAREST
+FE_TOWARDZERO FE_UPWARD FE_DFL_ENV fenv_t fexcept_t
+errno EDOM ERANGE EILSEQ NULL EOF BUFSIZ FILE stdin stdout stderr size_t ptrdiff_t max_align_t
+offsetof assert CHAR_BIT INT_MAX INT_MIN UINT_MAX LONG_MAX LONG_MIN SIZE_MAX FLT_MAX FLT_MIN
+FLT_EPSILON DBL_MAX DBL_MIN DBL_EPSILON int8_t int16_t int32_t int64_t uint8_t uint16_t uint32_t
+uint64_t intptr_t uintptr_t intmax_t uintmax_t
+abs labs div ldiv rand exit free malloc calloc realloc signal raise time clock index main
+p x u ref dist status sum""".split())
+C_RESERVED = C_RESERVED | set(_MATH_FUNCTIONS) | {f + s for f in _MATH_FUNCTIONS for s in ("f", "l")}
 
 
 def c_name(name: str) -> str:
@@ -46,6 +84,37 @@ def c_name(name: str) -> str:
         ('V_A', 'gamma__')
     """
     return name + "__" if name in C_RESERVED else name
+
+
+def limit_literals(lo: float | None, hi: float | None, fallback: float, real: str) -> tuple[str | None, str | None, str]:
+    """C literals of an input's limits, rounded inward, and its fallback value within them.
+
+    With float, 0.1 is 0.100000001490116; as a maximum it must not let u
+    exceed the declared 0.1, so the limit is the next float toward the inside.
+
+    Example:
+        >>> limit_literals(-0.1, 0.1, 0.0, "float")
+        ('-0.099999994f', '0.099999994f', '0.0f')
+        >>> limit_literals(-0.1, 0.1, 0.0, "double")
+        ('-0.1', '0.1', '0.0')
+    """
+    if real == "double":
+        lit = lambda v: None if v is None else real_literal(v, real)  # noqa: E731
+        return lit(lo), lit(hi), real_literal(fallback, real)
+    f32 = np.float32
+    lo_f = None if lo is None else f32(lo)
+    hi_f = None if hi is None else f32(hi)
+    if lo_f is not None and float(lo_f) < lo:
+        lo_f = np.nextafter(lo_f, f32(np.inf))
+    if hi_f is not None and float(hi_f) > hi:
+        hi_f = np.nextafter(hi_f, f32(-np.inf))
+    fb = f32(fallback)
+    if lo_f is not None and fb < lo_f:
+        fb = lo_f
+    if hi_f is not None and fb > hi_f:
+        fb = hi_f
+    lit = lambda v: None if v is None else real_literal(float(v), real)  # noqa: E731
+    return lit(lo_f), lit(hi_f), lit(fb)
 
 
 class LiteralRangeError(ValueError):
@@ -96,6 +165,11 @@ def is_atomic(text: str) -> bool:
         if depth == 0:
             return k == len(rest) - 1
     return False
+
+
+def used_guards(source: str) -> tuple[str, ...]:
+    """The guarded operations (GUARDS) that generated C text calls."""
+    return tuple(g for g in GUARDS if g + "(" in source)
 
 
 class CopySign(sympy.Function):
@@ -164,13 +238,25 @@ class CPrinter(C99CodePrinter):
         if exp.is_Integer and 0 < exp <= MAX_MUL_POWER:
             return self._repeat(base, int(exp))
         if exp.is_Integer and -MAX_MUL_POWER <= exp < 0:
-            return f"({one}/{self._repeat(base, int(-exp))})"
+            return self._divide(one, self._repeat(base, int(-exp)), base)
         if exp.is_Rational and exp.q == 2 and abs(exp.p) <= 2 * MAX_MUL_POWER + 1:
-            root = f"sqrt{self.suffix}({self._print(base)})"
+            sqrt = f"sqrt{self.suffix}" if base.is_nonnegative else "synth__sqrt"
+            root = f"{sqrt}({self._print(base)})"
             whole = abs(exp.p) // 2
             value = root if whole == 0 else f"({self._repeat(base, whole)}*{root})"
-            return value if exp > 0 else f"({one}/{value})"
-        return f"pow{self.suffix}({self._print(base)}, {self._print(exp)})"
+            return value if exp > 0 else self._divide(one, value, base)
+        plain = base.is_positive or (base.is_nonnegative and exp.is_nonnegative) or \
+            (exp.is_Integer and exp > 0)
+        power = f"pow{self.suffix}" if plain else "synth__pow"
+        return f"{power}({self._print(base)}, {self._print(exp)})"
+
+    def _divide(self, num: str, den: str, den_expr) -> str:
+        """num / den; a divisor that can be zero is tested first (synth__div: a quiet NaN, no trap)."""
+        if den_expr.is_number:
+            return f"({num}/{den})"
+        if den.startswith("(") and is_atomic(den):
+            den = den[1:-1]
+        return f"synth__div({num}, {den})"
 
     def _signed_power(self, factors: list) -> list:
         """sign(a)*|a|**k (k > 0) is copysign(|a|**k, a): equal everywhere, and branch-free."""
@@ -199,7 +285,11 @@ class CPrinter(C99CodePrinter):
         text = "*".join(parts) if parts else self.lit(1)
         if den:
             dens = [self._operand(d) for d in den]
-            text += "/" + (dens[0] if len(dens) == 1 else "(" + "*".join(dens) + ")")
+            divisor = dens[0] if len(dens) == 1 else "(" + "*".join(dens) + ")"
+            if all(d.is_number for d in den):
+                text += "/" + divisor
+            else:
+                text = self._divide(text, divisor, sympy.Mul(*den))
         return sign + text
 
     def _print_Add(self, expr, order=None):
@@ -216,6 +306,11 @@ class CPrinter(C99CodePrinter):
         return (("-" + first[2:]) if first.startswith("-") else first[2:]) + \
             "".join(" " + t for t in out[1:])
 
+    def _print_log(self, expr):
+        arg = expr.args[0]
+        log = f"log{self.suffix}" if arg.is_positive else "synth__log"
+        return f"{log}({self._print(arg)})"
+
     def _print_Function(self, expr):
         name = type(expr).__name__
         if name in MATH:
@@ -224,7 +319,8 @@ class CPrinter(C99CodePrinter):
         raise NotImplementedError(f"no C translation for function {name}")
 
     for _name in MATH:
-        locals()[f"_print_{_name}"] = _print_Function
+        if _name != "log":
+            locals()[f"_print_{_name}"] = _print_Function
     del _name
 
     def _print_Abs(self, expr):
@@ -241,7 +337,12 @@ class CPrinter(C99CodePrinter):
         return text
 
     def _print_Relational(self, expr):
-        return f"({self._print(expr.lhs)} {expr.rel_op} {self._print(expr.rhs)})"
+        """Ordered comparisons as C99's quiet macros (isless, ...): a NaN operand gives false
+        without raising FE_INVALID, where `<` would trap on a target with exceptions enabled."""
+        lhs, rhs = self._print(expr.lhs), self._print(expr.rhs)
+        if expr.rel_op in QUIET:
+            return f"{QUIET[expr.rel_op]}({lhs}, {rhs})"
+        return f"({lhs} {expr.rel_op} {rhs})"
 
     def _print_And(self, expr):
         return "(" + " && ".join(self._print(a) for a in expr.args) + ")"

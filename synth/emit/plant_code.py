@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sympy
 
-from synth.emit.cprinter import CPrinter, c_name
+from synth.emit.cprinter import CPrinter, c_name, used_guards
 from synth.emit.cstatements import Scope
 from synth.model.model import Model
 from synth.emit.templating import render
@@ -44,4 +44,5 @@ def emit_plant(model: Model) -> str:
             body.line(f"(void){array};")
     source = "\n".join(body.lines)
     return render("plant.c.j2", name=model.name, body=source, nx=len(model.states),
-                  nd_stride=max(len(model.disturbances), 1), uses_sign="synth__sign(" in source)
+                  nd_stride=max(len(model.disturbances), 1), guards=used_guards(source),
+                  real_t="double", zero="0.0", one="1.0", suffix="")

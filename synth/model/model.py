@@ -244,6 +244,16 @@ def check_identifier(name: Any, err: dict[str, Any]) -> None:
         raise ModelError(f"'{name}' is reserved (a keyword, function or constant)", **err)
 
 
+def _check_generated_prefix(model_name: str, name: str, err: dict[str, Any]) -> None:
+    """Names that begin like the C synth generates for this model (m_control, M_NX, M_MAX_U) are refused."""
+    for prefix, examples in ((f"{model_name}_", "control, _solve, _params_t, _real_t"),
+                             (f"{model_name.upper()}_", "NX, _MAX_<input>, _STATUS_OK")):
+        if name.startswith(prefix):
+            shown = ", ".join(prefix + e.lstrip("_") for e in examples.split(", "))
+            raise ModelError(f"'{name}' collides with the C names generated for model '{model_name}' "
+                             f"({shown}, ...): names must not begin with '{prefix}'", **err)
+
+
 def check_model(model: Model) -> None:
     """Checks shared by both ways of making a model: names, numbers, symbols, cycles."""
     check_identifier(model.name, model.where("name"))
@@ -259,6 +269,7 @@ def check_model(model: Model) -> None:
                 raise ModelError(f"name '{item.name}' is declared twice "
                                  f"(in {seen[item.name]} and {section})", **err)
             seen[item.name] = section
+            _check_generated_prefix(model.name, item.name, err)
     if not model.states:
         raise ModelError("the model has no states", **model.where("states"))
     if not model.inputs:

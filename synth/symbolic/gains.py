@@ -37,12 +37,26 @@ def coefficients_from_poles(poles: Sequence[complex]) -> tuple[float, ...]:
             if not match:
                 raise LawError(f"complex pole {_fmt(p)} needs its conjugate {_fmt(p.conjugate())}")
             remaining.remove(match[0])
-    monic = np.real(np.poly(poles))
-    return tuple(float(c) for c in monic[::-1][:-1])
+    with np.errstate(all="ignore"):
+        monic = np.real(np.poly(poles))
+    coefficients = tuple(float(c) for c in monic[::-1][:-1])
+    _check_finite(coefficients)
+    return coefficients
+
+
+def _check_finite(coefficients: Sequence[float]) -> None:
+    if not all(math.isfinite(c) and abs(c) <= MAX_COEFFICIENT for c in coefficients):
+        raise LawError(f"the error-ODE coefficients overflow (beyond {MAX_COEFFICIENT:g}): the poles are too "
+                       "fast for double precision")
+
+
+#: larger coefficients leave no headroom for the products of the law in double precision
+MAX_COEFFICIENT = 1e150
 
 
 def check_coefficients(coefficients: Sequence[float]) -> None:
     """Coefficients given directly must make the error ODE Hurwitz-stable."""
+    _check_finite(coefficients)
     roots = np.roots([1.0] + list(coefficients)[::-1])
     unstable = [r for r in roots if r.real >= 0]
     if unstable:

@@ -12,7 +12,7 @@ const mimo_valves_params_t mimo_valves_params_default = {
     0.4,  /* gamma__ */
     10.0,  /* sum__ */
     1.0,  /* int__ */
-    0.5,  /* exp2 */
+    0.5,  /* exp2__ */
     5.0,  /* c0_y1 */
     6.0  /* c0_y2 */
 };
@@ -96,7 +96,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
     const mimo_valves_real_t gamma__ = p->gamma__;
     const mimo_valves_real_t sum__ = p->sum__;
     const mimo_valves_real_t int__ = p->int__;
-    const mimo_valves_real_t exp2 = p->exp2;
+    const mimo_valves_real_t exp2__ = p->exp2__;
     const mimo_valves_real_t c0_y1 = p->c0_y1;
     const mimo_valves_real_t c0_y2 = p->c0_y2;
     /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
@@ -114,8 +114,8 @@ int mimo_valves_control(const mimo_valves_params_t *p,
         int synth__solved0 = 0;
         int synth__singular0 = 0;
         int synth__domain0 = 0;
-        const mimo_valves_real_t synth__w0_0 = c0_y1*(-p1 + y1__ref0) + exp2*int__*p1 + y1__ref1;
-        const mimo_valves_real_t synth__w0_1 = c0_y2*(-p2 + y2__ref0) + exp2*p2 + y2__ref1;
+        const mimo_valves_real_t synth__w0_0 = c0_y1*(-p1 + y1__ref0) + exp2__*int__*p1 + y1__ref1;
+        const mimo_valves_real_t synth__w0_1 = c0_y2*(-p2 + y2__ref0) + exp2__*p2 + y2__ref1;
         {  /* branch v1 >= 0 & v2 >= 0 */
             const mimo_valves_real_t t__0 = -sum__;
             const mimo_valves_real_t g1 = sqrt(fabs(p1 + t__0));
@@ -128,11 +128,13 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
-            if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && fabs(synth__v0[0]) < MIMO_VALVES_SINGULAR_LIMIT && fabs(synth__v0[1]) < MIMO_VALVES_SINGULAR_LIMIT) {
+            if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
+                synth__domain0 = 1;
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (v1 >= 0.0 && v2 >= 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+                if (isgreaterequal(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+            } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 >= 0 & v2 < 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1 - sum__));
@@ -145,11 +147,13 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
-            if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && fabs(synth__v0[0]) < MIMO_VALVES_SINGULAR_LIMIT && fabs(synth__v0[1]) < MIMO_VALVES_SINGULAR_LIMIT) {
+            if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
+                synth__domain0 = 1;
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (v1 >= 0.0 && v2 < 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+                if (isgreaterequal(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+            } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 >= 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1));
@@ -162,11 +166,13 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
-            if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && fabs(synth__v0[0]) < MIMO_VALVES_SINGULAR_LIMIT && fabs(synth__v0[1]) < MIMO_VALVES_SINGULAR_LIMIT) {
+            if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
+                synth__domain0 = 1;
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (v1 < 0.0 && v2 >= 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+                if (isless(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+            } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 < 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1));
@@ -179,11 +185,13 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__M0[3] = a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
-            if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && fabs(synth__v0[0]) < MIMO_VALVES_SINGULAR_LIMIT && fabs(synth__v0[1]) < MIMO_VALVES_SINGULAR_LIMIT) {
+            if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
+                synth__domain0 = 1;
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (v1 < 0.0 && v2 < 0.0) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
-            } else { if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+                if (isless(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+            } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {
             u[0] = MIMO_VALVES_FALLBACK_v1; u[1] = MIMO_VALVES_FALLBACK_v2;

@@ -74,7 +74,7 @@ typedef struct {
     mimo_valves_real_t gamma__;
     mimo_valves_real_t sum__;
     mimo_valves_real_t int__;
-    mimo_valves_real_t exp2;
+    mimo_valves_real_t exp2__;
     mimo_valves_real_t c0_y1;  /* gain c0 of output y1 */
     mimo_valves_real_t c0_y2;  /* gain c0 of output y2 */
 } mimo_valves_params_t;
