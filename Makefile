@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench tools clean regenerate
+.PHONY: demo test bench fuzz tools clean regenerate
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,13 @@ test: $(STAMP) tools
 
 bench: $(STAMP) tools
 	$(PY) bench/run.py
+
+# Mutation fuzzer over the model files (tests/fuzzing.py): FUZZ_MINUTES of cases, then the table
+# of outcomes; cases that broke a promise are saved in fuzz/out/.
+FUZZ_MINUTES ?= 30
+FUZZ_SEED ?= 1
+fuzz: $(STAMP)
+	$(PY) fuzz/run.py --minutes $(FUZZ_MINUTES) --seed $(FUZZ_SEED)
 
 # Rebuild the committed reference output and the golden C after a change to the generators.
 regenerate: $(STAMP)

@@ -44,7 +44,7 @@ def _batch(seed: int, timeout: int) -> list[tuple[bytes, list[tuple[str, str, st
             _, data = rng.choice(corpus)
             case = fuzzing.mutate(rng, data)
             try:
-                outcomes = fuzzing.check_case(case, work, timeout)
+                outcomes = fuzzing.check_case(case, work, timeout, float32=rng.random() < 0.3)
             except MemoryError:
                 outcomes = [fuzzing.Outcome("any", "memory", "over 2 GiB")]
             results.append((case, [(o.command, o.kind, o.detail) for o in outcomes]))
@@ -71,7 +71,8 @@ def main() -> int:
     ap.add_argument("--timeout", type=int, default=20)
     args = ap.parse_args()
     out = HERE / "out"
-    out.mkdir(exist_ok=True)
+    shutil.rmtree(out, ignore_errors=True)   # the cases of this run only
+    out.mkdir()
     counts: collections.Counter = collections.Counter()
     kept: collections.Counter = collections.Counter()
     causes: collections.Counter = collections.Counter()

@@ -195,6 +195,13 @@ def check_c_compiles(files: Mapping[str, str], real: str = "double", compiler: s
         raise BuildError(f"no C compiler '{compiler}' to check the generated C (install gcc, set CC, "
                          "or pass --no-compile-check)", key="output")
     flags = list(STRICT_FLAGS) + (["-Wdouble-promotion"] if real == "float" else [])
+    try:
+        _compile_all(files, compiler, flags)
+    except OSError as exc:
+        raise BuildError(f"cannot check the generated C: {exc.strerror or exc}", key="output") from None
+
+
+def _compile_all(files: Mapping[str, str], compiler: str, flags: list[str]) -> None:
     with tempfile.TemporaryDirectory(prefix="synth-check-") as tmp:
         for rel, text in files.items():
             path = Path(tmp) / rel

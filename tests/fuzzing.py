@@ -164,14 +164,18 @@ def run_cli(argv: list[str], seconds: int) -> tuple[int | None, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
-def check_case(data: bytes, workdir: Path, seconds: int = 20, compile_c: bool = True) -> list[Outcome]:
-    """Run analyze --json and build on one model file; every promise broken becomes an Outcome."""
+def check_case(data: bytes, workdir: Path, seconds: int = 20, compile_c: bool = True,
+               float32: bool = False) -> list[Outcome]:
+    """Run analyze --json and build (with --float32 if asked) on one model file; every promise
+    broken becomes an Outcome."""
     path = workdir / "case.yaml"
     path.write_bytes(data)
     outcomes = []
     for command in ("analyze", "build"):
         out_dir = workdir / "out"
         argv = ["analyze", str(path), "--json"] if command == "analyze" else [str(path), "-o", str(out_dir)]
+        if command == "build" and float32:
+            argv.append("--float32")
         code, out, err = run_cli(argv, seconds)
         if code is None:
             outcomes.append(Outcome(command, "hang", f"over {seconds} s"))
@@ -185,7 +189,7 @@ def check_case(data: bytes, workdir: Path, seconds: int = 20, compile_c: bool = 
             if out or not located or not located["file"].startswith(str(path)):
                 outcomes.append(Outcome(command, "bad-message", err[:300]))
             else:
-                outcomes.append(Outcome(command, "error", located["msg"][:80]))
+                outcomes.append(Outcome(command, "error", located["msg"][:300]))
             continue
         if code != 0:
             outcomes.append(Outcome(command, "internal", f"exit {code}: {err[:200]}"))
@@ -203,7 +207,8 @@ def check_case(data: bytes, workdir: Path, seconds: int = 20, compile_c: bool = 
                 continue
             sources = list(out_dir.glob("*.c"))
             if compile_c and sources:
-                proc = subprocess.run(["gcc", *STRICT, "-c", str(sources[0]), "-o", os.devnull],
+                flags = STRICT + (["-Wdouble-promotion"] if float32 else [])
+                proc = subprocess.run(["gcc", *flags, "-c", str(sources[0]), "-o", os.devnull],
                                       capture_output=True, text=True)
                 if proc.returncode:
                     outcomes.append(Outcome(command, "bad-c", proc.stderr[:300]))

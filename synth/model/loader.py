@@ -136,8 +136,12 @@ class _Doc:
             raise self._error(f"YAML tag '{node.tag}' is not allowed", node, path)
         try:
             return self._constructor.construct_object(node)
-        except (yaml.YAMLError, ValueError, OverflowError, TypeError, KeyError) as exc:
-            # KeyError: PyYAML's bool constructor looks the text up in a table (!!bool maybe).
+        except (KeyError, IndexError):
+            # PyYAML's constructors for explicit tags index the text: !!bool maybe, !!int ''
+            tag = node.tag.rsplit(":", 1)[-1]
+            raise self._error(f"invalid value {_one_line(node.value)[:40]!r}: not a valid !!{tag}",
+                              node, path) from None
+        except (yaml.YAMLError, ValueError, OverflowError, TypeError) as exc:
             reason = _one_line(getattr(exc, "problem", None) or exc)
             raise self._error(f"invalid value {_one_line(node.value)[:40]!r}: {reason[:120]}", node, path) from None
 
