@@ -245,3 +245,35 @@ scenarios:
 """
     warnings = synth.analyze(synth.load_model_text(text, "rod.yaml")).warnings
     assert len(warnings) == 1 and "scenario 'swing'" in warnings[0] and "t = 1.57 s" in warnings[0]
+
+
+def _full_search_disturbance_degrees(model, monkeypatch):
+    """r_d with the structural search replaced by the full Lie-derivative search (the reference)."""
+    from synth.symbolic import analysis as analysis_module
+    monkeypatch.setattr(analysis_module._Analyzer, "disturbances_beyond",
+                        lambda self, top, r, n, seen: self._disturbances_by_lie_derivatives(top, r, n, seen))
+    try:
+        return [o.disturbance_relative_degrees for o in synth.analyze(model).outputs]
+    finally:
+        monkeypatch.undo()
+
+
+@pytest.mark.parametrize("source", ["chain1", "chain2", "chain3", "hidden_disturbance", "mimo", "decouplable",
+                                    "valves2", "cylinder"])
+def test_structural_disturbance_degrees_equal_the_full_search(source, monkeypatch, tmp_path):
+    """Beyond r, r_d comes from layered dependency sets and one Jacobian product per disturbance;
+    it must equal the Lie derivatives taken in full (a cancellation falls back to them)."""
+    if source.startswith("chain"):
+        path = tmp_path / f"{source}.yaml"
+        path.write_text(chain_module().chain_yaml(int(source[-1])))
+    elif source == "cylinder":
+        path = CYLINDER
+    else:
+        path = MODELS / f"{source}.yaml"
+    model = synth.load_model(path)
+    fast = [o.disturbance_relative_degrees for o in synth.analyze(model).outputs]
+    assert fast == _full_search_disturbance_degrees(model, monkeypatch)
+    if source == "chain3":
+        assert fast == [(6,), (4,), (2,)]
+    if source == "hidden_disturbance":
+        assert fast == [(None,)]     # the two structural paths cancel

@@ -296,32 +296,114 @@ class _Analyzer:
                 first_seen[signal[0]] = k
 
     def disturbances_beyond(self, top: sympy.Expr, r: int, n: int, first_seen: dict[str, int]) -> None:
-        """r_d > r: continue along the drift (inputs at 0) up to order n.
+        """r_d > r: the first order beyond r at which y depends on each remaining disturbance.
 
-        The law does not need these orders, only the report does, so the Lie
-        derivatives are taken in CasADi (fast for high orders) and a
-        dependence on d counts where it is structural and nonzero at a
-        random point.
+        Structural search first, along the drift (inputs at 0): the states
+        y^(r) depends on form layer L_0, the states their equations add that
+        are not yet reached form L_1, and so on; a disturbance in the
+        equation of a state of L_j can first appear in y^(r+j+1).  That is
+        a lower bound, and exact when the derivative is not identically zero.
+        Because every state of L_j is new in y^(r+j),
+            d y^(r+j+1)/dd = d y^(r)/dL_0 * df_{L_0}/dL_1 * ... * df_{L_j}/dd,
+        a product of first-order Jacobian blocks: evaluated at sampled points
+        (CasADi), one nonzero value proves the order.  Only when it vanishes
+        at every point (a cancellation the structure cannot see) are the Lie
+        derivatives taken in full from there on.  Nothing grows with the
+        order, so long chains stay cheap.
         """
+        m = self.model
+        remaining = [d for d in m.disturbances if d.name not in first_seen]
+        if not remaining:
+            return
         zero = {u: sympy.S.Zero for u in self.inputs}
+        states = list(m.state_syms)
+        index = {sym: k for k, sym in enumerate(states)}
+        flows = [self.inline_late(f).xreplace(zero) for f in self.calc.dynamics.values()]
+        psi = self.inline_late(top).xreplace(zero)
+
+        def split(expr):
+            deps = self.calc.dependencies(expr)
+            signals = {self.calc.signal_order(sym)[0] for sym in deps if self.calc.signal_order(sym)}
+            return {index[v] for v in deps if v in index}, signals
+
+        flow_deps = [split(f) for f in flows]
+        layers = [sorted(split(psi)[0])]
+        reached = set(layers[0])
+        structural: dict[str, int] = {}
+        for j in range(n - r):
+            for d in remaining:
+                if d.name not in structural and any(d.name in flow_deps[s][1] for s in layers[j]):
+                    structural[d.name] = j
+            new = sorted(set().union(*(flow_deps[s][0] for s in layers[j])) - reached) if layers[j] else []
+            if len(structural) == len(remaining) or not new:
+                break
+            reached |= set(new)
+            layers.append(new)
+        if not structural:
+            return
+        confirmed = self._confirm_layers(psi, flows, layers, structural)
+        for name, j in structural.items():
+            if confirmed[name]:
+                first_seen[name] = r + j + 1
+        if any(not ok for ok in confirmed.values()):
+            self._disturbances_by_lie_derivatives(top, r, n, first_seen)
+
+    def _sampled_points(self, size: int, count: int = 3) -> list[np.ndarray]:
+        """States at the analysis' sampled points, other entries uniform in [-1, 1]."""
+        rng = np.random.default_rng(7)
+        points = []
+        for j in range(count):
+            pt = rng.uniform(-1, 1, size)
+            pt[:len(self.model.states)] = [self.base[s][j % len(self.base[s])] for s in self.model.state_syms]
+            points.append(pt)
+        return points
+
+    def _casadi_env(self, n_signals: int):
         m = self.model
         x = ca.SX.sym("x", len(m.states))
-        signals = {d.name: ca.SX.sym(d.name, n + 1) for d in m.disturbances}
+        signals = {d.name: ca.SX.sym(d.name, n_signals) for d in m.disturbances}
         env = {s: x[k] for k, s in enumerate(m.state_syms)}
         env.update({p.sym: ca.SX(p.value) for p in m.parameters})
         for d in m.disturbances:
-            env.update({self.calc.signal_symbol(d.name, k): signals[d.name][k] for k in range(n + 1)})
+            env.update({self.calc.signal_symbol(d.name, k): signals[d.name][k] for k in range(n_signals)})
         tr = Translator(env)
         tr.bind(list(self.calc.definitions.items()))
+        return x, signals, tr
+
+    def _confirm_layers(self, psi, flows, layers, structural) -> dict[str, bool]:
+        """Is the layered Jacobian product nonzero at some sampled point, per disturbance?"""
+        m = self.model
+        x, signals, tr = self._casadi_env(len(m.states) + 2)
+        f = ca.vertcat(*[tr(e) for e in flows])
+        p = tr(psi)
+        d0 = ca.vertcat(*[signals[d.name][0] for d in m.disturbances])
+        everything = ca.vertcat(x, *signals.values())
+        fn = ca.Function("layers", [everything], [ca.gradient(p, x), ca.jacobian(f, x), ca.jacobian(f, d0)])
+        names = [d.name for d in m.disturbances]
+        out = {name: False for name in structural}
+        with np.errstate(all="ignore"):
+            for pt in self._sampled_points(everything.shape[0]):
+                grad, jx, jd = (np.asarray(v) for v in fn(pt))
+                row = grad.ravel()[layers[0]]
+                for j, layer in enumerate(layers):
+                    for name, at in structural.items():
+                        if at == j:
+                            value = row @ jd[np.ix_(layer, [names.index(name)])]
+                            if np.all(np.isfinite(value)) and np.any(np.abs(value) > 0):
+                                out[name] = True
+                    if j + 1 < len(layers):
+                        row = row @ jx[np.ix_(layer, layers[j + 1])]
+        return out
+
+    def _disturbances_by_lie_derivatives(self, top: sympy.Expr, r: int, n: int, first_seen: dict[str, int]) -> None:
+        """The full search: Lie derivatives along the drift in CasADi up to order n (costly for long chains)."""
+        zero = {u: sympy.S.Zero for u in self.inputs}
+        m = self.model
+        x, signals, tr = self._casadi_env(n + 1)
         flow = ca.vertcat(*[tr(self.inline_late(f).xreplace(zero)) for f in self.calc.dynamics.values()])
         psi = tr(self.inline_late(top).xreplace(zero))
         everything = ca.vertcat(x, *signals.values())
-        rng = np.random.default_rng(7)
-        points = []
-        for j in range(3):
-            pt = rng.uniform(-1, 1, everything.shape[0])
-            pt[:len(m.states)] = [self.base[s][j % len(self.base[s])] for s in m.state_syms]
-            points.append(pt)
+        points = self._sampled_points(everything.shape[0])
         for k in range(r, n + 1):
             for d in m.disturbances:
                 if d.name in first_seen or not ca.depends_on(psi, signals[d.name]):

@@ -14,8 +14,10 @@ variable (state, input, disturbance), in this order of preference:
 
 Parameters take their values.  A candidate point is kept only where every
 definition and every state equation is finite and no exp/sinh/cosh argument
-leaves +-700 (where double precision over- or underflows); if too few
-candidates survive, the analysis says which declaration would help.
+leaves +-700 (where double precision over- or underflows); a failing
+candidate has the variables of its failing expressions drawn again, up to
+_REPAIRS times.  If too few candidates survive, the analysis says which
+declaration would help.
 
 Example:
     >>> from synth.model.model import Model
@@ -41,6 +43,8 @@ from synth.symbolic.numeric import Points
 COUNT = 8
 _CANDIDATES = 64
 _ROUNDS = 6
+#: times a failing candidate's implicated variables are drawn again
+_REPAIRS = 12
 
 
 def _anchors(model, v) -> list[float]:
@@ -75,6 +79,34 @@ def _scale(v, anchors: Sequence[float]) -> float:
     return max(known) if known and max(known) > 0 else 1.0
 
 
+def _variables_of(exprs, defs) -> list[set]:
+    """The base symbols each expression depends on, through the definitions (iteratively)."""
+    memo: dict = {}
+
+    def deps(sym):
+        stack, order = [sym], []
+        while stack:
+            cur = stack.pop()
+            if cur in memo or cur in order:
+                continue
+            order.append(cur)
+            stack.extend(s for s in defs[cur].free_symbols if s in defs and s not in memo)
+        for cur in reversed(order):
+            out = set()
+            for s in defs[cur].free_symbols:
+                out |= memo.get(s, set()) if s in defs else {s}
+            memo[cur] = out
+        return memo[sym]
+
+    result = []
+    for e in exprs:
+        out = set()
+        for s in e.free_symbols:
+            out |= deps(s) if s in defs else {s}
+        result.append(out)
+    return result
+
+
 def sample(model, extra: Sequence[sympy.Symbol] = (), definitions=None, checks=(), count: int = COUNT,
            seed: int = 1, signals=None) -> dict[sympy.Symbol, np.ndarray]:
     """`count` points (arrays per symbol) in the plant's domain where the model evaluates finitely.
@@ -83,28 +115,46 @@ def sample(model, extra: Sequence[sympy.Symbol] = (), definitions=None, checks=(
     disturbance's magnitude); `extra` symbols get a random sign and a magnitude
     log-uniform in [1e-2, 1e2].  `checks` are further expressions (besides the
     model's definitions and dynamics) that must be finite at a kept point.
+
+    A candidate that fails is repaired rather than dropped: only the variables
+    of the expressions that are not finite there are drawn again (with 32
+    velocities each in its own exp(-v/c), whole points almost never pass).
     """
     rng = np.random.default_rng(seed)
     defs = {d.sym: d.expr for d in model.definitions} if definitions is None else dict(definitions)
     must_be_finite = list(defs.values()) + list(model.dynamics) + list(checks)
     kept: dict[sympy.Symbol, list] = {}
     total = 0
-    for _ in range(_ROUNDS):
+    drawers = {}
+    for v in model.states + model.inputs + model.disturbances:
+        anchors = _anchors(model, v)
+        drawers[v.sym] = lambda n, v=v, anchors=anchors: _draw(v, anchors, rng, n)
+        for sym in (signals or {}).get(v.name, ()):
+            drawers[sym] = lambda n, scale=_scale(v, anchors): rng.choice([-1.0, 1.0], n) * scale * \
+                10.0 ** rng.uniform(-2, 1, n)
+    for s in extra:
+        drawers.setdefault(s, lambda n: rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-2, 2, n))
+    variables = [vs & drawers.keys() for vs in _variables_of(must_be_finite, defs)]
+    for _ in range(_ROUNDS // 2):
         batch: dict[sympy.Symbol, np.ndarray] = {p.sym: np.full(_CANDIDATES, p.value) for p in model.parameters}
-        for v in model.states + model.inputs + model.disturbances:
-            anchors = _anchors(model, v)
-            batch[v.sym] = _draw(v, anchors, rng, _CANDIDATES)
-            for sym in (signals or {}).get(v.name, ()):
-                batch[sym] = rng.choice([-1.0, 1.0], _CANDIDATES) * _scale(v, anchors) * \
-                    10.0 ** rng.uniform(-2, 1, _CANDIDATES)
-        for s in extra:
-            if s not in batch:
-                batch[s] = rng.choice([-1.0, 1.0], _CANDIDATES) * 10.0 ** rng.uniform(-2, 2, _CANDIDATES)
-        pts = Points(defs, batch)
-        ok = np.ones(_CANDIDATES, dtype=bool)
-        for expr in must_be_finite:
-            ok &= np.isfinite(pts.value(expr))
-        ok &= ~pts.overflow
+        batch.update({sym: draw(_CANDIDATES) for sym, draw in drawers.items()})
+        for _ in range(_REPAIRS):
+            pts = Points(defs, batch)
+            bad = np.zeros(_CANDIDATES, dtype=bool)
+            implicated = {}
+            for expr, syms in zip(must_be_finite, variables):
+                # overflow is attributed to the first expression that evaluates it (memoized after)
+                pts.overflow = np.zeros(_CANDIDATES, dtype=bool)
+                fails = ~np.isfinite(pts.value(expr)) | pts.overflow
+                if fails.any():
+                    bad |= fails
+                    for sym in syms:
+                        implicated[sym] = implicated.get(sym, False) | fails
+            if not bad.any():
+                break
+            for sym, where in implicated.items():
+                batch[sym] = np.where(where, drawers[sym](_CANDIDATES), batch[sym])
+        ok = ~bad
         for sym, values in batch.items():
             kept.setdefault(sym, []).extend(values[ok].tolist())
         total += int(ok.sum())
