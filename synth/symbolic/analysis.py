@@ -160,6 +160,12 @@ class _Analyzer:
             else:
                 early[d.sym] = d.expr
         self.late = late
+        # each late definition with the late ones it uses written out (definitions come ordered)
+        self._late_full: dict[sympy.Symbol, sympy.Expr] = {}
+        for sym, expr in late.items():
+            used = expr.free_symbols & self._late_full.keys()
+            self._late_full[sym] = expr.xreplace({u: self._late_full[u] for u in used}) if used else expr
+        self._drift_cache = None
         dynamics = [explicit_switches(f, self.input_set) for f in model.dynamics]
         self.calc = Calculus(model.state_syms, dynamics, early, model.disturbance_syms)
         n = len(model.states)
@@ -174,9 +180,19 @@ class _Analyzer:
     def inline_all(self, expr: sympy.Basic) -> sympy.Basic:
         """`expr` over base symbols only: every definition (model's, derived, input-dependent) inlined."""
         defs = self.all_definitions
-        for sym in sorted(expr.free_symbols & defs.keys(), key=str):
+        # depth-first without recursion: a chain of 1000 definitions must not hit Python's limit
+        stack = [s for s in expr.free_symbols & defs.keys() if s not in self._inlined]
+        while stack:
+            sym = stack[-1]
+            missing = [s for s in defs[sym].free_symbols & defs.keys() if s not in self._inlined]
+            if missing:
+                stack.extend(missing)
+                continue
+            stack.pop()
             if sym not in self._inlined:
-                self._inlined[sym] = self.inline_all(defs[sym])
+                inner = defs[sym].free_symbols & defs.keys()
+                self._inlined[sym] = defs[sym].xreplace({s: self._inlined[s] for s in inner}) if inner \
+                    else defs[sym]
         return expr.xreplace({s: self._inlined[s] for s in expr.free_symbols & defs.keys()})
 
     def user_text(self, expr: sympy.Basic) -> str:
@@ -187,10 +203,9 @@ class _Analyzer:
         return sympy.sstr(expr)
 
     def inline_late(self, expr: sympy.Expr) -> sympy.Expr:
-        for sym in reversed(list(self.late)):
-            if sym in expr.free_symbols:
-                expr = expr.xreplace({sym: self.late[sym]})
-        return expr
+        """`expr` with the input-dependent definitions written out (one substitution)."""
+        used = expr.free_symbols & self._late_full.keys()
+        return expr.xreplace({sym: self._late_full[sym] for sym in used}) if used else expr
 
     def depends_on_input(self, expr: sympy.Expr) -> bool:
         return bool(expr.free_symbols & (self.input_set | self.late.keys()))
@@ -316,18 +331,9 @@ class _Analyzer:
         if not remaining:
             return
         zero = {u: sympy.S.Zero for u in self.inputs}
-        states = list(m.state_syms)
-        index = {sym: k for k, sym in enumerate(states)}
-        flows = [self.inline_late(f).xreplace(zero) for f in self.calc.dynamics.values()]
         psi = self.inline_late(top).xreplace(zero)
-
-        def split(expr):
-            deps = self.calc.dependencies(expr)
-            signals = {self.calc.signal_order(sym)[0] for sym in deps if self.calc.signal_order(sym)}
-            return {index[v] for v in deps if v in index}, signals
-
-        flow_deps = [split(f) for f in flows]
-        layers = [sorted(split(psi)[0])]
+        flows, flow_deps, _ = self._drift()
+        layers = [sorted(self._split(psi)[0])]
         reached = set(layers[0])
         structural: dict[str, int] = {}
         for j in range(n - r):
@@ -341,12 +347,34 @@ class _Analyzer:
             layers.append(new)
         if not structural:
             return
-        confirmed = self._confirm_layers(psi, flows, layers, structural)
+        confirmed = self._confirm_layers(psi, layers, structural)
         for name, j in structural.items():
             if confirmed[name]:
                 first_seen[name] = r + j + 1
         if any(not ok for ok in confirmed.values()):
             self._disturbances_by_lie_derivatives(top, r, n, first_seen)
+
+    def _split(self, expr) -> tuple[set, set]:
+        """(indices of the states, names of the disturbances) `expr` depends on, through definitions."""
+        index = self._state_index
+        deps = self.calc.dependencies(expr)
+        signals = {self.calc.signal_order(sym)[0] for sym in deps if self.calc.signal_order(sym)}
+        return {index[v] for v in deps if v in index}, signals
+
+    def _drift(self):
+        """The drift (inputs at 0) per state, its dependency sets and CasADi Jacobians: built once."""
+        if self._drift_cache is None:
+            m = self.model
+            self._state_index = {sym: k for k, sym in enumerate(m.state_syms)}
+            zero = {u: sympy.S.Zero for u in self.inputs}
+            flows = [self.inline_late(f).xreplace(zero) for f in self.calc.dynamics.values()]
+            x, signals, tr = self._casadi_env(len(m.states) + 2)
+            f = ca.vertcat(*[tr(e) for e in flows])
+            d0 = ca.vertcat(*[signals[d.name][0] for d in m.disturbances])
+            everything = ca.vertcat(x, *signals.values())
+            jac = ca.Function("drift_jacobians", [everything], [ca.jacobian(f, x), ca.jacobian(f, d0)])
+            self._drift_cache = (flows, [self._split(e) for e in flows], (x, everything, tr, jac))
+        return self._drift_cache
 
     def _sampled_points(self, size: int, count: int = 3) -> list[np.ndarray]:
         """States at the analysis' sampled points, other entries uniform in [-1, 1]."""
@@ -370,20 +398,19 @@ class _Analyzer:
         tr.bind(list(self.calc.definitions.items()))
         return x, signals, tr
 
-    def _confirm_layers(self, psi, flows, layers, structural) -> dict[str, bool]:
+    def _confirm_layers(self, psi, layers, structural) -> dict[str, bool]:
         """Is the layered Jacobian product nonzero at some sampled point, per disturbance?"""
         m = self.model
-        x, signals, tr = self._casadi_env(len(m.states) + 2)
-        f = ca.vertcat(*[tr(e) for e in flows])
-        p = tr(psi)
-        d0 = ca.vertcat(*[signals[d.name][0] for d in m.disturbances])
-        everything = ca.vertcat(x, *signals.values())
-        fn = ca.Function("layers", [everything], [ca.gradient(p, x), ca.jacobian(f, x), ca.jacobian(f, d0)])
+        x, everything, tr, jac = self._drift()[2]
+        # definitions derived since the translator was made (partials of later outputs)
+        tr.bind([(sym, e) for sym, e in self.calc.definitions.items() if sym not in tr.env])
+        grad_fn = ca.Function("grad_psi", [everything], [ca.gradient(tr(psi), x)])
         names = [d.name for d in m.disturbances]
         out = {name: False for name in structural}
         with np.errstate(all="ignore"):
             for pt in self._sampled_points(everything.shape[0]):
-                grad, jx, jd = (np.asarray(v) for v in fn(pt))
+                grad = np.asarray(grad_fn(pt))
+                jx, jd = (np.asarray(v) for v in jac(pt))
                 row = grad.ravel()[layers[0]]
                 for j, layer in enumerate(layers):
                     for name, at in structural.items():

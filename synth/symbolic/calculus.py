@@ -81,14 +81,20 @@ class Calculus:
 
     def dependencies(self, expr: sympy.Basic) -> frozenset:
         """Base symbols `expr` depends on, looking through definitions."""
+        stack = [s for s in expr.free_symbols if s in self.definitions and s not in self._deps]
+        while stack:   # iteratively: chains of definitions may be 1000 long
+            sym = stack[-1]
+            inner = self.definitions[sym].free_symbols
+            missing = [s for s in inner if s in self.definitions and s not in self._deps]
+            if missing:
+                stack.extend(missing)
+                continue
+            stack.pop()
+            self._deps[sym] = frozenset().union(
+                *(self._deps[s] if s in self.definitions else {s} for s in inner))
         out = set()
         for s in expr.free_symbols:
-            if s in self.definitions:
-                if s not in self._deps:
-                    self._deps[s] = self.dependencies(self.definitions[s])
-                out |= self._deps[s]
-            else:
-                out.add(s)
+            out |= self._deps[s] if s in self.definitions else {s}
         return frozenset(out)
 
     def partial(self, expr: sympy.Expr, var: sympy.Symbol, named: bool = True) -> sympy.Expr:
