@@ -40,10 +40,13 @@ def timed(fn, repeat=3):
     return best, out
 
 
+CHAIN_SIZES = (1, 2, 4, 8, 16, 32)
+
+
 def models(tmp: Path) -> list[tuple[str, Path]]:
-    """The reference plant and the N-cylinder chains (N = 1..4), as model files."""
+    """The reference plant and the N-cylinder chains (N = 1 .. 32), as model files."""
     items = [("hydraulic_cylinder", CYLINDER)]
-    for n in (1, 2, 3, 4):
+    for n in CHAIN_SIZES:
         path = tmp / f"chain{n}.yaml"
         path.write_text(chain.chain_yaml(n))
         items.append((f"chain N={n}", path))
@@ -80,17 +83,25 @@ def bench_analysis(tmp: Path) -> None:
 
 
 def bench_build(tmp: Path) -> None:
-    print("\n== Build time and peak memory, whole process (`synth MODEL.yaml`, interpreter start "
-          "included, best of 3)")
+    print("\n== Build time and peak memory, whole process (`synth MODEL.yaml`: interpreter start, "
+          "analysis, law, all emitters, the compile check; best of 3)")
+    print("goals: N=8 within 4x and N=16 within 10x of N=1; peak RSS <= 500 MB at N=16")
     synth_exe = Path(sys.executable).parent / "synth"
+    base = None
+    print(f"{'model':<20}{'states':>7}{'build s':>9}{'x N=1':>7}{'peak RSS':>10}")
     for label, path in models(tmp):
         t, _ = timed(lambda: subprocess.run([str(synth_exe), str(path), "-o", str(tmp / "out")],
                                             check=True, capture_output=True))
+        # the largest resident set of the synth process itself (the compiler runs as its child)
         probe = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, capture_output=True);"
                  "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
         rss = subprocess.run([sys.executable, "-c", probe, str(synth_exe), str(path), "-o", str(tmp / "out")],
                              check=True, capture_output=True, text=True).stdout.strip()
-        print(f"{label:<20}{t:>8.2f} s{int(rss) / 1024:>9.0f} MB")
+        states = len(synth.load_model(path).states)
+        if label == "chain N=1":
+            base = t
+        ratio = f"{t / base:>7.1f}" if base and label.startswith("chain") else f"{'':>7}"
+        print(f"{label:<20}{states:>7}{t:>9.2f}{ratio}{int(rss) / 1024:>7.0f} MB")
 
 
 def operating_points(seed: int = 3):

@@ -87,6 +87,7 @@ CAUSES = {
     "state_to_a_state_power": (model(dyn="x2**x1 + U"), None),
     "log_in_a_condition": (model(dyn="Piecewise((U, log(x1) >= 0), (0, True))"), None),
     "huge_coefficient": (model(dyn="U + 10**400*x1"), "beyond double precision"),
+    "pole_of_320_digits": (model(poles="[-" + "1" * 320 + ", -2]"), "beyond double precision"),
     "poles_minus_1e200": (model(poles="[-1.0e+200, -1.0e+200]"), "coefficients overflow"),
     "complex_disturbance_signal": (model(dyn="-a*x1 + U + F_d", params="a: 2.0").replace(
         "outputs:", "disturbances: {F_d: {}}\noutputs:") + """scenarios:

@@ -483,8 +483,10 @@ def _complex(value: Any, err: dict[str, Any]) -> complex:
     try:
         # complex() parses a literal like "-50+50j"; it evaluates nothing.
         z = complex(value.replace(" ", "")) if isinstance(value, str) else complex(value)
+    except OverflowError:   # an integer of 309 digits
+        raise ModelError(f"pole {str(value)[:40]} is beyond double precision", **err) from None
     except (TypeError, ValueError):
-        raise ModelError(f"pole {value!r} is not a number (write complex poles as \"-50+50j\")",
+        raise ModelError(f"pole {str(value)[:40]!r} is not a number (write complex poles as \"-50+50j\")",
                          **err) from None
     if not (math.isfinite(z.real) and math.isfinite(z.imag)):
         raise ModelError(f"pole {value!r} is not finite", **err)
