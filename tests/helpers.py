@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 import synth
-from synth.emit.c_code import emit_c
+from synth.emit.c_code import emit_c, params_struct
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "tests" / "models"
@@ -97,8 +97,10 @@ class CController:
         ptr = ctypes.POINTER(self.ctype)
         self.fn.argtypes = [ptr, ptr, ptr, ptr, ptr]
         self.fn.restype = ctypes.c_int
-        iface = synth.emit.c_code.Interface.of(law)
-        self.default_params = np.array([p[1] for p in iface.params], dtype=self.np_type)
+        self.law = law
+        #: the params fields (model parameters, then gains), as the CasADi function takes them
+        self.param_values = np.array([v for _, v, *_ in synth.emit.c_code.Interface.of(law).params])
+        self.default_params = params_struct(self.dll, law, dtype=self.np_type)
         self.nu = len(law.model.inputs)
 
     def _ptr(self, array):
@@ -107,8 +109,8 @@ class CController:
     def __call__(self, x, ref, dist, params=None):
         with np.errstate(over="ignore"):  # 1e300 becomes Inf in float32, on purpose
             x, ref, dist = (np.atleast_2d(np.asarray(a, dtype=self.np_type)) for a in (x, ref, dist))
-        p = self.default_params if params is None else np.asarray(params, dtype=self.np_type)
-        p = np.ascontiguousarray(p)
+        # values for the fields; derived[] from the library's own <name>_params_update
+        p = self.default_params if params is None else params_struct(self.dll, self.law, params, self.np_type)
         u = np.zeros((x.shape[0], self.nu), dtype=self.np_type)
         status = np.zeros(x.shape[0], dtype=int)
         empty = np.zeros(1, dtype=self.np_type)

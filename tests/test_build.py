@@ -66,7 +66,10 @@ def test_manifest_contract():
     assert m["analysis"] == json.loads(json.dumps(synth.analysis_data(synth.analyze(synth.load_model(CYLINDER)))))
     header = files["hydraulic_cylinder.h"]
     struct = header.split("typedef struct {")[1].split("}")[0]
-    assert [line.split()[1].rstrip(";") for line in struct.strip().splitlines()] == names
+    fields = [line.split()[1].rstrip(";") for line in struct.strip().splitlines()
+              if not line.strip().startswith("/*")]
+    assert fields == names + [f"derived[{len(m['derived'])}]"]
+    assert m["params_update"] == "hydraulic_cylinder_params_update" and "1/m_ta" in m["derived"]
 
 
 def test_casadi_file_loads(tmp_path):

@@ -77,7 +77,7 @@ def test_c_matches_sympy_law_and_casadi(path, tmp_path):
     assert ok.mean() > 0.9
     np.testing.assert_array_equal(st_c, st_ref)
     np.testing.assert_allclose(u_c[ok], u_ref[ok], rtol=1e-9, atol=1e-300)
-    u_ca = casadi_eval(synth.control_function(law), x, ref, dist, c.default_params)
+    u_ca = casadi_eval(synth.control_function(law), x, ref, dist, c.param_values)
     np.testing.assert_allclose(u_c[ok], u_ca[ok], rtol=1e-9, atol=1e-300)
 
 
@@ -90,7 +90,7 @@ def test_saturated_c_matches_reference_and_casadi(path, tmp_path):
     u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
     np.testing.assert_array_equal(st_c, st_ref)
     np.testing.assert_allclose(u_c, u_ref, rtol=1e-9, atol=1e-12)
-    u_ca = casadi_eval(synth.control_function(law), x, ref, dist, c.default_params)
+    u_ca = casadi_eval(synth.control_function(law), x, ref, dist, c.param_values)
     np.testing.assert_allclose(u_c, u_ca, rtol=1e-9, atol=1e-12)
     for j, u in enumerate(law.model.inputs):
         if u.min is not None:
@@ -131,7 +131,7 @@ def test_cylinder_c_matches_paper_eq19(tmp_path):
     law = law_of(str(CYLINDER))
     c = CController(law, "double", tmp_path)
     names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
-    params = dict(zip(names, c.default_params))
+    params = dict(zip(names, c.param_values))
     x, ref, dist = random_inputs(law, 3000, seed=4)
     rng = np.random.default_rng(4)
     # Near force balance and near the reference, so that most points are unsaturated.
@@ -226,3 +226,25 @@ def test_pow_minus_one_c_equals_the_reference(tmp_path):
     u_c, st = CController(law, "double", tmp_path)([[1.0]], [[1.5, 0.0]], np.zeros((1, 0)))
     u_ref, _ = synth.LawEvaluator(law)([[1.0]], [[1.5, 0.0]], np.zeros((1, 0)))
     assert st[0] == 0 and u_c[0, 0] == pytest.approx(1.5, rel=1e-12) and u_ref[0, 0] == pytest.approx(1.5)
+
+
+@pytest.mark.parametrize("path", [str(CYLINDER), str(MODELS / "mimo_valves.yaml")], ids=lambda p: p.rsplit("/", 1)[-1])
+def test_params_update_and_defaults_agree(path, tmp_path):
+    """derived[] in <name>_params_default is what <name>_params_update computes; gains are never
+    part of it (a retuned gain acts at once); a changed physical parameter acts after the update."""
+    law = law_of(path)
+    c = CController(law, "double", tmp_path)
+    import ctypes
+    default = np.ctypeslib.as_array(ctypes.cast(getattr(c.dll, f"{law.model.name}_params_default"),
+                                                ctypes.POINTER(ctypes.c_double)), (len(c.default_params),))
+    np.testing.assert_allclose(default, c.default_params, rtol=1e-15)
+    assert not any(str(g.sym) in str(e) for _, e in synth.emit.c_code.derived_terms(law) for g in law.gains)
+    x, ref, dist = random_inputs(law, 200, seed=5)
+    values = c.param_values.copy()
+    names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
+    values[names.index(str(law.gains[0].sym))] *= 1.5          # a gain
+    values[0] *= 1.1                                           # a physical parameter
+    u_c, st_c = c(x, ref, dist, values)
+    u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist, values)
+    np.testing.assert_array_equal(st_c, st_ref)
+    np.testing.assert_allclose(u_c, u_ref, rtol=1e-9, atol=1e-12)

@@ -246,7 +246,8 @@ int main(void)
         int status = hydraulic_cylinder_control(&p, cases[k], ref, dist, u);
         printf("%d %.17g\n", status, u[0]);
     }
-    p.m_ta = 0.0;   /* a parameter of zero at run time: a divisor, tested */
+    p.m_ta = 0.0;   /* a parameter of zero at run time: a divisor, tested when derived[] is updated */
+    printf("%d update\n", hydraulic_cylinder_params_update(&p));
     {
         double u[1];
         int status = hydraulic_cylinder_control(&p, cases[0], ref, dist, u);
@@ -267,7 +268,9 @@ def test_no_floating_point_trap_where_divisors_vanish(tmp_path):
                     str(src / "hydraulic_cylinder.c"), "-o", str(exe), "-lm"], check=True)
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
     assert proc.returncode == 0, f"trapped (signal {-proc.returncode})"
-    rows = [line.split() for line in proc.stdout.split("\n") if line]
+    lines = proc.stdout.split("\n")
+    assert "32 update" in lines          # params_update reports the zero divisor (STATUS_DOMAIN)
+    rows = [line.split() for line in lines if line and not line.endswith("update")]
     assert len(rows) == 5
     for status, u in rows:
         assert -1.0 <= float(u) <= 1.0

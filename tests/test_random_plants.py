@@ -30,7 +30,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import synth
-from synth.emit.c_code import Interface, emit_c
+from synth.emit.c_code import Interface, emit_c, params_struct
 from synth.errors import SynthError
 
 from helpers import STRICT, fuzz_settings, random_inputs
@@ -107,7 +107,7 @@ def compiled(laws, tmp: Path):
 
 def c_eval(dll, law, x, ref, dist):
     fn = getattr(dll, f"{law.model.name}_control")
-    p = np.array([v for _, v, *_ in Interface.of(law).params])
+    p = params_struct(dll, law)
     u = np.zeros((len(x), 1))
     status = np.zeros(len(x), dtype=int)
     for k in range(len(x)):

@@ -25,7 +25,21 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     100000.0,  /* pt */
     1500000.0,  /* c0_y */
     35000.0,  /* c1_y */
-    400.0  /* c2_y */
+    400.0,  /* c2_y */
+    {
+        0.0018605706100035813,  /* A_A/phi */
+        -100.0,  /* -1/c_s */
+        100.0,  /* 1/c_s */
+        -20000.0,  /* -F_s/c_s */
+        0.0093516,  /* A_A*B_v*E_oil*K_v/m_ta */
+        0.005581711830010744,  /* A_A*B_v*E_oil*K_v/(m_ta*phi) */
+        0.01,  /* 1/m_ta */
+        -0.5968723886832995,  /* -1/phi */
+        -0.01,  /* -1/m_ta */
+        0.0001,  /* m_ta**(-2) */
+        116.60323008000002,  /* A_A**2*E_oil/m_ta */
+        41.54067593770919  /* A_A**2*E_oil/(m_ta*phi**2) */
+    }
 };
 
 /* n / d with the divisor tested first: d = 0 gives a quiet NaN (reported as a domain
@@ -33,6 +47,46 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
 static hydraulic_cylinder_real_t synth__div(hydraulic_cylinder_real_t n, hydraulic_cylinder_real_t d)
 {
     return (d != 0.0) ? n / d : (hydraulic_cylinder_real_t)NAN;
+}
+
+int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
+{
+    const hydraulic_cylinder_real_t m_ta = p->m_ta;
+    const hydraulic_cylinder_real_t A_A = p->A_A;
+    const hydraulic_cylinder_real_t phi = p->phi;
+    const hydraulic_cylinder_real_t E_oil = p->E_oil;
+    const hydraulic_cylinder_real_t B_v = p->B_v;
+    const hydraulic_cylinder_real_t K_v = p->K_v;
+    const hydraulic_cylinder_real_t F_s = p->F_s;
+    const hydraulic_cylinder_real_t c_s = p->c_s;
+    const hydraulic_cylinder_real_t t__0 = synth__div(1.0, phi);
+    const hydraulic_cylinder_real_t t__1 = A_A*t__0;
+    p->derived[0] = t__1;
+    const hydraulic_cylinder_real_t t__2 = synth__div(1.0, c_s);
+    p->derived[1] = -t__2;
+    p->derived[2] = t__2;
+    p->derived[3] = -F_s*t__2;
+    const hydraulic_cylinder_real_t t__3 = synth__div(1.0, m_ta);
+    const hydraulic_cylinder_real_t t__4 = E_oil*t__3;
+    const hydraulic_cylinder_real_t t__5 = B_v*K_v*t__4;
+    p->derived[4] = A_A*t__5;
+    p->derived[5] = t__1*t__5;
+    p->derived[6] = t__3;
+    p->derived[7] = -t__0;
+    p->derived[8] = -t__3;
+    p->derived[9] = synth__div(1.0, m_ta*m_ta);
+    const hydraulic_cylinder_real_t t__6 = t__4*(A_A*A_A);
+    p->derived[10] = t__6;
+    p->derived[11] = synth__div(t__6, phi*phi);
+    {
+        /* finite check as in _control: v - v is 0 unless v is NaN or Inf */
+        hydraulic_cylinder_real_t synth__probe = 0.0;
+        int synth__k;
+        for (synth__k = 0; synth__k < HYDRAULIC_CYLINDER_NDERIVED; ++synth__k) {
+            synth__probe += p->derived[synth__k] - p->derived[synth__k];
+        }
+        return (synth__probe == 0.0) ? 0 : HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
 }
 
 int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
@@ -52,24 +106,30 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     const hydraulic_cylinder_real_t y__ref3 = ref[3];
     const hydraulic_cylinder_real_t F_d = dist[0];
     const hydraulic_cylinder_real_t F_d__1 = dist[1];
-    const hydraulic_cylinder_real_t m_ta = p->m_ta;
     const hydraulic_cylinder_real_t A_A = p->A_A;
-    const hydraulic_cylinder_real_t phi = p->phi;
-    const hydraulic_cylinder_real_t E_oil = p->E_oil;
     const hydraulic_cylinder_real_t V_pipeA = p->V_pipeA;
     const hydraulic_cylinder_real_t V_pipeB = p->V_pipeB;
     const hydraulic_cylinder_real_t H = p->H;
-    const hydraulic_cylinder_real_t B_v = p->B_v;
-    const hydraulic_cylinder_real_t K_v = p->K_v;
     const hydraulic_cylinder_real_t f_vi = p->f_vi;
     const hydraulic_cylinder_real_t F_c = p->F_c;
     const hydraulic_cylinder_real_t F_s = p->F_s;
-    const hydraulic_cylinder_real_t c_s = p->c_s;
     const hydraulic_cylinder_real_t p0 = p->p0;
     const hydraulic_cylinder_real_t pt = p->pt;
     const hydraulic_cylinder_real_t c0_y = p->c0_y;
     const hydraulic_cylinder_real_t c1_y = p->c1_y;
     const hydraulic_cylinder_real_t c2_y = p->c2_y;
+    const hydraulic_cylinder_real_t synth__q0 = p->derived[0];
+    const hydraulic_cylinder_real_t synth__q1 = p->derived[1];
+    const hydraulic_cylinder_real_t synth__q2 = p->derived[2];
+    const hydraulic_cylinder_real_t synth__q3 = p->derived[3];
+    const hydraulic_cylinder_real_t synth__q4 = p->derived[4];
+    const hydraulic_cylinder_real_t synth__q5 = p->derived[5];
+    const hydraulic_cylinder_real_t synth__q6 = p->derived[6];
+    const hydraulic_cylinder_real_t synth__q7 = p->derived[7];
+    const hydraulic_cylinder_real_t synth__q8 = p->derived[8];
+    const hydraulic_cylinder_real_t synth__q9 = p->derived[9];
+    const hydraulic_cylinder_real_t synth__q10 = p->derived[10];
+    const hydraulic_cylinder_real_t synth__q11 = p->derived[11];
     /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
      * is the cheap test; only when it fails (NaN/Inf somewhere, or an overflowing sum of
      * finite values) is every input tested on its own. */
@@ -80,57 +140,54 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     }
     {
         const hydraulic_cylinder_real_t V_A = A_A*x1 + V_pipeA;
-        const hydraulic_cylinder_real_t V_B = synth__div(A_A*(H - x1), phi) + V_pipeB;
+        const hydraulic_cylinder_real_t V_B = V_pipeB + synth__q0*(H - x1);
         hydraulic_cylinder_real_t F_f;
         hydraulic_cylinder_real_t dF_f__dx2;
         if (isgreaterequal(x2, 0.0)) {
-            const hydraulic_cylinder_real_t t__0 = synth__div(1.0, c_s);
-            const hydraulic_cylinder_real_t t__1 = F_s*exp(-t__0*x2);
-            F_f = F_c + f_vi*x2 + t__1;
-            dF_f__dx2 = f_vi - t__0*t__1;
+            const hydraulic_cylinder_real_t t__0 = exp(synth__q1*x2);
+            F_f = F_c + F_s*t__0 + f_vi*x2;
+            dF_f__dx2 = f_vi + synth__q3*t__0;
         } else {
-            const hydraulic_cylinder_real_t t__2 = synth__div(1.0, c_s);
-            const hydraulic_cylinder_real_t t__3 = F_s*exp(t__2*x2);
-            F_f = -F_c + f_vi*x2 - t__3;
-            dF_f__dx2 = f_vi - t__2*t__3;
+            const hydraulic_cylinder_real_t t__1 = exp(synth__q2*x2);
+            F_f = -F_c - F_s*t__1 + f_vi*x2;
+            dF_f__dx2 = f_vi + synth__q3*t__1;
         }
 
         /* block 0: outputs y; inputs U */
         int synth__solved0 = 0;
         int synth__singular0 = 0;
         int synth__domain0 = 0;
-        const hydraulic_cylinder_real_t synth__h0_0 = synth__div(1.0, m_ta);
-        const hydraulic_cylinder_real_t synth__h0_1 = synth__div(1.0, phi);
-        const hydraulic_cylinder_real_t synth__h0_2 = A_A*(-synth__h0_1*x4 + x3) - F_d - F_f;
-        const hydraulic_cylinder_real_t synth__h0_3 = E_oil*synth__h0_0;
-        const hydraulic_cylinder_real_t synth__h0_4 = synth__div(synth__h0_3, V_A);
-        const hydraulic_cylinder_real_t synth__h0_5 = x2*(A_A*A_A);
-        const hydraulic_cylinder_real_t synth__h0_6 = synth__div(synth__h0_3, V_B);
-        const hydraulic_cylinder_real_t synth__h0_7 = A_A*B_v*K_v;
-        const hydraulic_cylinder_real_t synth__h0_8 = synth__h0_4*synth__h0_7;
-        const hydraulic_cylinder_real_t synth__h0_9 = synth__h0_1*synth__h0_6*synth__h0_7;
-        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*synth__h0_0 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(-synth__h0_0*synth__h0_2 + y__ref2) + synth__div(dF_f__dx2*synth__h0_2, m_ta*m_ta) + synth__h0_4*synth__h0_5 + y__ref3 + synth__div(synth__h0_5*synth__h0_6, phi*phi);
-        {  /* branch U >= 0 */
-            const hydraulic_cylinder_real_t t__4 = p0 - x3;
-            const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__4)), t__4);
-            const hydraulic_cylinder_real_t t__5 = pt - x4;
-            const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__5)), t__5);
-            const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_8 + a2*synth__h0_9;
-            if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
-                const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-                if (isgreaterequal(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
-            } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
-        }
-        if (!synth__solved0) {  /* branch U < 0 */
-            const hydraulic_cylinder_real_t t__6 = pt - x3;
-            const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__6)), t__6);
-            const hydraulic_cylinder_real_t t__7 = p0 - x4;
-            const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__7)), t__7);
-            const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_8 + a2*synth__h0_9;
-            if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
-                const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-                if (isless(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
-            } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+        const hydraulic_cylinder_real_t synth__h0_0 = A_A*(synth__q7*x4 + x3) - F_d - F_f;
+        const hydraulic_cylinder_real_t synth__h0_1 = synth__div(1.0, V_A);
+        const hydraulic_cylinder_real_t synth__h0_2 = synth__div(1.0, V_B);
+        const hydraulic_cylinder_real_t synth__h0_3 = synth__h0_1*synth__q4;
+        const hydraulic_cylinder_real_t synth__h0_4 = synth__h0_2*synth__q5;
+        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*synth__q6 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(synth__h0_0*synth__q8 + y__ref2) + dF_f__dx2*synth__h0_0*synth__q9 + synth__h0_1*synth__q10*x2 + synth__h0_2*synth__q11*x2 + y__ref3;
+        /* a is positive on both branches: the sign of w picks the branch to try first */
+        const int synth__first0 = isless(synth__w0_0, 0.0);
+        int synth__pass0;
+        for (synth__pass0 = 0; synth__pass0 < 2 && !synth__solved0; ++synth__pass0) {
+            if (synth__pass0 == synth__first0) {  /* branch U >= 0 */
+                const hydraulic_cylinder_real_t t__2 = p0 - x3;
+                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__2)), t__2);
+                const hydraulic_cylinder_real_t t__3 = pt - x4;
+                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
+                const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
+                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if (isgreaterequal(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
+                } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+            } else {  /* branch U < 0 */
+                const hydraulic_cylinder_real_t t__4 = pt - x3;
+                const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__4)), t__4);
+                const hydraulic_cylinder_real_t t__5 = p0 - x4;
+                const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__5)), t__5);
+                const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
+                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if (isless(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
+                } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+            }
         }
         if (!synth__solved0) {
             u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;

@@ -20,6 +20,11 @@
  *
  * Parameters and gains are fields of hydraulic_cylinder_params_t, so firmware can
  * retune at run time; hydraulic_cylinder_params_default holds the model file's values.
+ * Gains take effect at once. After changing a physical parameter, call
+ * hydraulic_cylinder_params_update(): it recomputes derived[], the parameter-only
+ * terms of the law (1/m, products of constants) that are computed once
+ * instead of on every call, and returns HYDRAULIC_CYLINDER_STATUS_DOMAIN if one of
+ * them is not finite (a zero divisor), 0 otherwise.
  */
 #ifndef HYDRAULIC_CYLINDER_H
 #define HYDRAULIC_CYLINDER_H
@@ -35,6 +40,7 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_NREF 4
 #define HYDRAULIC_CYLINDER_NDIST 2
 #define HYDRAULIC_CYLINDER_NPARAMS 18
+#define HYDRAULIC_CYLINDER_NDERIVED 12
 
 #define HYDRAULIC_CYLINDER_STATUS_SATURATED 1
 #define HYDRAULIC_CYLINDER_STATUS_INPUT_NONFINITE 2
@@ -88,9 +94,13 @@ typedef struct {
     hydraulic_cylinder_real_t c0_y;  /* gain c0 of output y */
     hydraulic_cylinder_real_t c1_y;  /* gain c1 of output y */
     hydraulic_cylinder_real_t c2_y;  /* gain c2 of output y */
+    /* maintained by hydraulic_cylinder_params_update(); do not write */
+    hydraulic_cylinder_real_t derived[12];
 } hydraulic_cylinder_params_t;
 
 extern const hydraulic_cylinder_params_t hydraulic_cylinder_params_default;
+
+int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p);
 
 int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                const hydraulic_cylinder_real_t x[],

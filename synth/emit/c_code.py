@@ -13,14 +13,22 @@ Example:
 """
 from __future__ import annotations
 
+import math
+from collections import ChainMap
 from dataclasses import dataclass
 
+import numpy as np
 import sympy
 
+from synth.emit.cparams import ParameterLift
 from synth.emit.cprinter import GUARDS, CPrinter, c_name, limit_literals, real_literal, used_guards
 from synth.emit.cstatements import Scope, hoist
-from synth.symbolic.law import BlockLaw, ControlLaw
 from synth.emit.templating import render
+from synth.errors import BuildError
+from synth.symbolic.branches import Atom
+from synth.symbolic.domain import sample
+from synth.symbolic.law import BlockLaw, ControlLaw
+from synth.symbolic.numeric import Points
 
 #: (name, bit, meaning): the contract of the return value, also in the manifest.
 STATUS = (
@@ -104,9 +112,12 @@ def _prepare(law: ControlLaw, real: str) -> dict:
         loads.append((sig.sym, f"dist[{k}]"))
     for p in iface.params:
         loads.append((sympy.Symbol(p[0], real=True), f"p->{c_name(p[0])}"))
-    for sym, _ in law.definitions:
+    lift, definitions, blocks = _lifted(law)
+    for k, (sym, _) in enumerate(lift.derived):
+        loads.append((sym, f"p->derived[{k}]"))
+    for sym, _ in definitions:
         names[sym] = c_name(str(sym))
-    for block in law.blocks:
+    for block in blocks:
         for br in block.branches:
             names.update({sym: c_name(str(sym)) for sym, _ in br.definitions})
     for u in m.inputs:
@@ -116,13 +127,14 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     printer = CPrinter(names, real)
     body = Scope(printer, real_t, indent=2)
 
-    needed = _needed_symbols(law)
-    defs = [(s, e) for s, e in law.definitions if s in needed]
+    needed = _needed_symbols(blocks, definitions)
+    defs = [(s, e) for s, e in definitions if s in needed]
     loaded = {src: names[sym] for sym, src in loads if sym in needed}
     load_lines = [f"    const {real_t} {name} = {src};" for src, name in loaded.items()]
     body.define(defs)
-    for b, block in enumerate(law.blocks):
-        _block(body, law, b, block, real, m.name)
+    for b, block in enumerate(blocks):
+        _block(body, law, b, block, real, m.name, _sign_of_gain(law, b))
+    update, derived_values = _params_update(law, lift.derived, real, real_t)
     lit = lambda v: real_literal(v, real)  # noqa: E731
     inputs = [dict(zip(("min", "max", "fallback"), limit_literals(lo, hi, fallback_value(lo, hi), real)),
                    name=n, c=c_name(n), index=j)
@@ -141,7 +153,10 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                    for p, comment in zip(iface.params, _param_comments(law))],
         "input_sum": " + ".join(arguments),
         "input_probe": "(" + " + ".join(f"({a} - {a})" for a in arguments) + ")",
-        "loads": "\n".join(load_lines), "body": source, "guards": used_guards(source), "suffix": "f" if real == "float" else "",
+        "loads": "\n".join(load_lines), "body": source, "guards": used_guards(source + "\n" + update),
+        "suffix": "f" if real == "float" else "", "update": update,
+        "derived": [{"value": v, "expr": sympy.sstr(e).replace("*/", "* /")}
+                    for v, (_, e) in zip(derived_values, lift.derived)],
         "uses_solve": f"{m.name}_solve(" in source,
         "fabs": "fabsf" if real == "float" else "fabs",
         "max_block": max(len(b.inputs) for b in law.blocks),
@@ -164,20 +179,97 @@ def guard_source(real_t: str, real: str, guards=GUARDS) -> str:
                   one=real_literal(1.0, real), suffix="f" if real == "float" else "")
 
 
-def _needed_symbols(law: ControlLaw) -> set:
+def _params_update(law: ControlLaw, derived, real: str, real_t: str) -> tuple[str, list[str]]:
+    """The body of <name>_params_update() and the derived values at the model's parameters (literals)."""
+    m = law.model
+    names = {p.sym: c_name(p.name) for p in m.parameters}
+    scope = Scope(CPrinter(names, real), real_t, indent=1)
+    used = set().union(*(e.free_symbols for _, e in derived)) if derived else set()
+    for p in m.parameters:
+        if p.sym in used:
+            scope.line(f"const {real_t} {names[p.sym]} = p->{c_name(p.name)};")
+    scope.assign([(f"p->derived[{k}]", e) for k, (_, e) in enumerate(derived)], [False] * len(derived))
+    values = []
+    for sym, e in derived:
+        value = complex(e.xreplace(m.parameter_values).evalf(30))
+        if value.imag != 0 or not math.isfinite(value.real):
+            raise BuildError(f"the parameter values make {sympy.sstr(e)} (a constant of the law) not finite",
+                             **m.where("parameters"))
+        values.append(real_literal(value.real, real))
+    return "\n".join(scope.lines), values
+
+
+def _lifted(law: ControlLaw):
+    """The law's definitions and blocks with parameter-only subexpressions lifted (cparams)."""
+    lift = ParameterLift({p.sym for p in law.model.parameters})
+    definitions = [(s, lift(e)) for s, e in law.definitions]
+    blocks = [lift.block(block) for block in law.blocks]
+    return lift, definitions, blocks
+
+
+def derived_terms(law: ControlLaw) -> list[tuple[sympy.Symbol, sympy.Expr]]:
+    """The parameter-only terms kept in `derived[]` of the params struct, in field order."""
+    return list(_lifted(law)[0].derived)
+
+
+def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.ndarray:
+    """A `<name>_params_t` for the compiled C of `law` (ctypes callers): `values` (default: the
+    model's) in the fields, then `derived[]` filled by the library's own `<name>_params_update`."""
+    import ctypes
+    iface = Interface.of(law)
+    values = [v for _, v, *_ in iface.params] if values is None else list(values)
+    n_derived = len(derived_terms(law))
+    buf = np.zeros(len(iface.params) + n_derived, dtype=dtype)
+    buf[:len(iface.params)] = values
+    update = getattr(dll, f"{law.model.name}_params_update")
+    update.argtypes = [ctypes.c_void_p]
+    update.restype = ctypes.c_int
+    update(buf.ctypes.data)
+    return buf
+
+
+def _sign_of_gain(law: ControlLaw, b: int) -> str | None:
+    """'positive'/'negative' when block b has one input u, two branches u >= 0 / u < 0, and its
+    gain a has that sign on both branches at 3/4 of the points of the analysis' sampling domain.
+
+    Only the order in which the branches are tried depends on it (every branch still checks
+    its own condition), so a sign that is wrong at some points costs time, never correctness.
+    For the cylinder, a > 0 wherever both chamber pressures lie between pt and p0."""
+    block = law.blocks[b]
+    if len(block.inputs) != 1 or len(block.branches) != 2 or not block.rhs_shared:
+        return None
+    u = law.model.inputs[block.inputs[0]].sym
+    sides = [(br.sides.atoms, br.sides.values) for br in block.branches]
+    if sides != [((Atom(u),), (True,)), ((Atom(u),), (False,))]:
+        return None
+    base = sample(law.model, count=32)
+    values = []
+    for br in block.branches:
+        pts = Points(ChainMap(dict(br.definitions), dict(law.definitions)), base)
+        with np.errstate(all="ignore"):
+            values.append(pts.value(br.matrix[0, 0]))
+    a = np.concatenate(values)
+    for sign, name in ((1, "positive"), (-1, "negative")):
+        if np.mean(np.sign(a) == sign) >= 0.75:
+            return name
+    return None
+
+
+def _needed_symbols(blocks, definitions) -> set:
     exprs = []
-    for block in law.blocks:
+    for block in blocks:
         for br in block.branches:
             exprs += list(br.matrix) + list(br.rhs) + [e for _, e in br.definitions]
             exprs += [a.g for a in br.sides.atoms]
     needed = set().union(*(e.free_symbols for e in exprs))
-    for sym, expr in reversed(law.definitions):
+    for sym, expr in reversed(definitions):
         if sym in needed:
             needed |= expr.free_symbols
     return needed
 
 
-def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, name: str) -> None:
+def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, name: str,
+           predict: str | None = None) -> None:
     m = law.model
     k = len(block.inputs)
     fabs = "fabsf" if real == "float" else "fabs"
@@ -205,9 +297,24 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.declare(shared)
     for name_w, expr in zip(rhs_names, before):
         body.line(f"const {body.real} {name_w} = {body.c(expr)};")
+    pass_name, first = f"synth__pass{b}", f"synth__first{b}"
+    if predict is not None:
+        # The sign of a is the same on both branches, so the sign of w says which branch's
+        # condition the solution will meet: that branch is tried first, the other only if needed.
+        body.line(f"/* a is {'positive' if predict == 'positive' else 'negative'} on both branches: "
+                  f"the sign of w picks the branch to try first */")
+        test = "isless" if predict == "positive" else "isgreater"
+        body.line(f"const int {first} = {test}({rhs_names[0]}, {body.printer.lit(0)});")
+        body.line(f"int {pass_name};")
+        body.line(f"for ({pass_name} = 0; {pass_name} < 2 && !{solved}; ++{pass_name}) {{")
     for n, br in enumerate(block.branches):
-        body.line(("{" if n == 0 else f"if (!{solved}) {{") + f"  /* branch {br.condition} */")
-        scope = body.sub()
+        if predict is None:
+            body.line(("{" if n == 0 else f"if (!{solved}) {{") + f"  /* branch {br.condition} */")
+            scope = body.sub()
+        else:
+            body.line((f"    if ({pass_name} == {first}) {{" if n == 0 else "    } else {")
+                      + f"  /* branch {br.condition} */")
+            scope = body.sub().sub()
         scope.define(list(br.definitions))
         reduced, temps = per_branch[n]
         matrix, rhs = reduced[:k * k], reduced[k * k:]
@@ -248,6 +355,10 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
         scope.line(f"    if ({cond}) {{ {stores} {solved} = 1; }}")
         scope.line(f"}} else {{ {rare} }}")
         body.extend(scope)
+        if predict is None:
+            body.line("}")
+    if predict is not None:
+        body.line("    }")
         body.line("}")
     fallback = " ".join(f"u[{j}] = {name.upper()}_FALLBACK_{m.inputs[j].name};" for j in block.inputs)
     body.line(f"if (!{solved}) {{")

@@ -16,7 +16,7 @@ import re
 import sympy
 
 from synth.emit.cprinter import c_name
-from synth.emit.c_code import STATUS, Interface, fallback_value
+from synth.emit.c_code import STATUS, Interface, derived_terms, fallback_value
 from synth.symbolic.law import ControlLaw
 from synth.emit.summary import analysis_data
 from synth.emit.templating import render
@@ -74,6 +74,8 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
         "ref": [{"signal": s, "order": k} for s, k in iface.ref],
         "dist": [{"signal": s, "order": k} for s, k in iface.dist],
         "params": params,
+        "params_update": f"{law.model.name}_params_update",
+        "derived": [sympy.sstr(e) for _, e in derived_terms(law)],
         "status": {name: bit for name, bit, _ in STATUS},
         "status_meaning": {name: text for name, _, text in STATUS},
         "files": {"header": f"{law.model.name}.h", "source": f"{law.model.name}.c",

@@ -30,7 +30,7 @@ import numpy as np
 import sympy
 
 from synth.symbolic.analysis import analyze
-from synth.emit.c_code import STATUS, emit_c
+from synth.emit.c_code import STATUS, emit_c, params_struct
 from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
@@ -181,7 +181,7 @@ def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
     times = np.arange(n) * scenario.sample_time
     ref, dist = _signals(scenario, law, times)
     dgrid = np.ascontiguousarray(_plant_disturbances(scenario, model, times, substeps))
-    params = np.array([p.value for p in model.parameters] + [g.value for g in law.gains])
+    params = params_struct(compiled.dll, law)
     plant_params = np.array([p.value for p in model.parameters] or [0.0])
     nx, nu = len(model.states), len(model.inputs)
     # Every array is written in place by the C code: row k of xs is the state the

@@ -14,8 +14,21 @@ const mimo_valves_params_t mimo_valves_params_default = {
     1.0,  /* int__ */
     0.5,  /* exp2__ */
     5.0,  /* c0_y1 */
-    6.0  /* c0_y2 */
+    6.0,  /* c0_y2 */
+    {
+        0.5,  /* exp2*int */
+        -0.10666666666666669,  /* -gamma**2/a0 */
+        -0.26666666666666666,  /* -gamma/a0 */
+        0.6666666666666666  /* 1/a0 */
+    }
 };
+
+/* n / d with the divisor tested first: d = 0 gives a quiet NaN (reported as a domain
+ * error by the caller) instead of a division by zero that traps where FP exceptions are on. */
+static mimo_valves_real_t synth__div(mimo_valves_real_t n, mimo_valves_real_t d)
+{
+    return (d != 0.0) ? n / d : (mimo_valves_real_t)NAN;
+}
 
 /* Solve M v = rhs in place (n x n, row-major) by Gaussian elimination with scaled
  * partial pivoting; returns 1 when a pivot is below TOL times its row's size. */
@@ -78,6 +91,28 @@ static int mimo_valves_solve(int n, mimo_valves_real_t M[], mimo_valves_real_t v
     return 0;
 }
 
+int mimo_valves_params_update(mimo_valves_params_t *p)
+{
+    const mimo_valves_real_t a0 = p->a0;
+    const mimo_valves_real_t gamma__ = p->gamma__;
+    const mimo_valves_real_t int__ = p->int__;
+    const mimo_valves_real_t exp2__ = p->exp2__;
+    p->derived[0] = exp2__*int__;
+    const mimo_valves_real_t t__0 = synth__div(1.0, a0);
+    p->derived[1] = -t__0*(gamma__*gamma__);
+    p->derived[2] = -gamma__*t__0;
+    p->derived[3] = t__0;
+    {
+        /* finite check as in _control: v - v is 0 unless v is NaN or Inf */
+        mimo_valves_real_t synth__probe = 0.0;
+        int synth__k;
+        for (synth__k = 0; synth__k < MIMO_VALVES_NDERIVED; ++synth__k) {
+            synth__probe += p->derived[synth__k] - p->derived[synth__k];
+        }
+        return (synth__probe == 0.0) ? 0 : MIMO_VALVES_STATUS_DOMAIN;
+    }
+}
+
 int mimo_valves_control(const mimo_valves_params_t *p,
                         const mimo_valves_real_t x[],
                         const mimo_valves_real_t ref[],
@@ -95,10 +130,10 @@ int mimo_valves_control(const mimo_valves_params_t *p,
     const mimo_valves_real_t a0 = p->a0;
     const mimo_valves_real_t gamma__ = p->gamma__;
     const mimo_valves_real_t sum__ = p->sum__;
-    const mimo_valves_real_t int__ = p->int__;
     const mimo_valves_real_t exp2__ = p->exp2__;
     const mimo_valves_real_t c0_y1 = p->c0_y1;
     const mimo_valves_real_t c0_y2 = p->c0_y2;
+    const mimo_valves_real_t synth__q0 = p->derived[0];
     /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
      * is the cheap test; only when it fails (NaN/Inf somewhere, or an overflowing sum of
      * finite values) is every input tested on its own. */
@@ -114,7 +149,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
         int synth__solved0 = 0;
         int synth__singular0 = 0;
         int synth__domain0 = 0;
-        const mimo_valves_real_t synth__w0_0 = c0_y1*(-p1 + y1__ref0) + exp2__*int__*p1 + y1__ref1;
+        const mimo_valves_real_t synth__w0_0 = c0_y1*(-p1 + y1__ref0) + p1*synth__q0 + y1__ref1;
         const mimo_valves_real_t synth__w0_1 = c0_y2*(-p2 + y2__ref0) + exp2__*p2 + y2__ref1;
         {  /* branch v1 >= 0 & v2 >= 0 */
             const mimo_valves_real_t t__0 = -sum__;

@@ -20,6 +20,11 @@
  *
  * Parameters and gains are fields of mimo_valves_params_t, so firmware can
  * retune at run time; mimo_valves_params_default holds the model file's values.
+ * Gains take effect at once. After changing a physical parameter, call
+ * mimo_valves_params_update(): it recomputes derived[], the parameter-only
+ * terms of the law (1/m, products of constants) that are computed once
+ * instead of on every call, and returns MIMO_VALVES_STATUS_DOMAIN if one of
+ * them is not finite (a zero divisor), 0 otherwise.
  */
 #ifndef MIMO_VALVES_H
 #define MIMO_VALVES_H
@@ -35,6 +40,7 @@ typedef double mimo_valves_real_t;
 #define MIMO_VALVES_NREF 4
 #define MIMO_VALVES_NDIST 0
 #define MIMO_VALVES_NPARAMS 7
+#define MIMO_VALVES_NDERIVED 4
 
 #define MIMO_VALVES_STATUS_SATURATED 1
 #define MIMO_VALVES_STATUS_INPUT_NONFINITE 2
@@ -77,9 +83,13 @@ typedef struct {
     mimo_valves_real_t exp2__;
     mimo_valves_real_t c0_y1;  /* gain c0 of output y1 */
     mimo_valves_real_t c0_y2;  /* gain c0 of output y2 */
+    /* maintained by mimo_valves_params_update(); do not write */
+    mimo_valves_real_t derived[4];
 } mimo_valves_params_t;
 
 extern const mimo_valves_params_t mimo_valves_params_default;
+
+int mimo_valves_params_update(mimo_valves_params_t *p);
 
 int mimo_valves_control(const mimo_valves_params_t *p,
                         const mimo_valves_real_t x[],
