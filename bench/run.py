@@ -227,6 +227,41 @@ def bench_size(tmp: Path) -> None:
         undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True, text=True).stdout.split()
         print(f"{opt}: text {text} B, data {data} B, bss {bss} B; external calls: "
               f"{', '.join(s for s in undefined if s != 'U')}")
+        if opt == "-O2":
+            cycles, counted = m4_cycle_estimate(obj, "hydraulic_cylinder_control")
+            print(f"     Cortex-M4F cycle estimate of hydraulic_cylinder_control: {cycles} cycles for its "
+                  f"{counted} instructions each run once (both friction arms and both valve branches, so "
+                  "an upper bound of one call's own code), plus one expf call")
+
+
+#: Cortex-M4 with FPv4-SP, cycles per instruction (ARM DDI 0439B, tables 3-1 and 7-1): most
+#: are 1; loads/stores 2; divide and square root 14; multiply-accumulate 3; a taken branch
+#: about 3 (counted for every branch); push/pop 1 + registers.
+M4_CYCLES = {"vdiv.f32": 14, "vsqrt.f32": 14, "vldr": 2, "vstr": 2, "ldr": 2, "str": 2, "vmla.f32": 3,
+             "vmls.f32": 3, "vnmla.f32": 3, "vnmls.f32": 3, "vfma.f32": 3, "vfms.f32": 3, "bl": 4}
+
+
+def m4_cycle_estimate(obj: Path, function: str) -> tuple[int, int]:
+    """Static cycle count of one function of an ARM object: every instruction once, M4 costs."""
+    dump = subprocess.run(["arm-none-eabi-objdump", "-d", str(obj)], capture_output=True, text=True,
+                          check=True).stdout
+    body = dump.split(f"<{function}>:", 1)[1].split("\n\n", 1)[0]
+    total = count = 0
+    for line in body.splitlines():
+        parts = line.split("\t")
+        if len(parts) < 3 or parts[2].startswith("."):
+            continue
+        op = parts[2].strip()
+        if op.startswith(("b", "cb")) and op != "bl":
+            cost = 3
+        elif op.startswith(("push", "pop", "vpush", "vpop")):
+            cost = 2 + (parts[3].count(",") if len(parts) > 3 else 0)
+        else:   # conditional forms (vdivne.f32, vldreq) cost as their base instruction
+            cost = next((v for k, v in M4_CYCLES.items() if op.startswith(k[:4]) and
+                         op.endswith(k[4:].split(".")[-1] if "." in k else "")), 1)
+        total += cost
+        count += 1
+    return total, count
 
 
 def bench_simulation(tmp: Path) -> None:
