@@ -13,7 +13,7 @@ import synth
 from synth.model.expressions import symbol as S
 
 import paper
-from helpers import CYLINDER, LAW_MODELS, MODELS, CController, law_of, random_inputs
+from helpers import CYLINDER, LAW_MODELS, MODELS, CController, chain_module, law_of, random_inputs
 from test_emit_c import unlimited
 
 
@@ -112,16 +112,37 @@ def naive_output_derivatives(model, r, output, dist_orders):
 
 @pytest.mark.parametrize("path", LAW_MODELS, ids=lambda p: Path(p).stem)
 def test_u_solves_the_tracking_error_ode(path, tmp_path):
-    name = Path(path).stem
-    law = unlimited(law_of(path))
+    check_error_ode(unlimited(law_of(path)), tmp_path, Path(path).stem)
+
+
+def test_chain_of_eight_cylinders_solves_the_error_ode(tmp_path):
+    """The structural shortcuts for long chains (issue 9) change nothing in the law: N = 8
+    (32 states) still solves the error ODE, and its C equals the NumPy evaluator."""
+    path = tmp_path / "chain8.yaml"
+    path.write_text(chain_module().chain_yaml(8))
+    law = unlimited(law_of(str(path)))
+    x, ref, dist = random_inputs(law, 200, seed=12)
+    u_c, st_c = CController(law, "double", tmp_path)(x, ref, dist)
+    u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+    np.testing.assert_array_equal(st_c, st_ref)
+    ok = st_ref == 0
+    np.testing.assert_allclose(u_c[ok], u_ref[ok], rtol=1e-9, atol=1e-300)
+    check_error_ode(law, tmp_path, "chain8", outputs=(0, 3, 7), points=60)
+
+
+def check_error_ode(law, tmp_path, name, outputs=None, points=300):
+    """At random points where the C applied the law (status 0), y^(r) computed by hand-style
+    naive derivatives with the C's u satisfies the error ODE to rounding."""
     model = law.model
-    x, ref, dist = random_inputs(law, 300, seed=11)
+    x, ref, dist = random_inputs(law, points, seed=11)
     u, status = CController(law, "double", tmp_path)(x, ref, dist)
     ok = status == 0
     assert ok.mean() > 0.9
     rho = law.analysis.max_difference_relative_degree
     gains = {(g.output, g.order): g.value for g in law.gains}
     for i, out in enumerate(model.outputs):
+        if outputs is not None and i not in outputs:
+            continue
         r = law.analysis.outputs[i].relative_degree
         ys = naive_output_derivatives(model, r, out, rho)
         syms = [s.sym for s in model.states] + [s.sym for s in model.inputs] + \
