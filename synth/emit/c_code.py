@@ -132,8 +132,9 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     loaded = {src: names[sym] for sym, src in loads if sym in needed}
     load_lines = [f"    const {real_t} {name} = {src};" for src, name in loaded.items()]
     body.define(defs)
+    base = sample(m, count=32) if any(len(b.inputs) == 1 and len(b.branches) == 2 for b in blocks) else None
     for b, block in enumerate(blocks):
-        _block(body, law, b, block, real, m.name, _sign_of_gain(law, b))
+        _block(body, law, b, block, real, m.name, _sign_of_gain(law, b, base))
     update, derived_values = _params_update(law, lift.derived, real, real_t)
     lit = lambda v: real_literal(v, real)  # noqa: E731
     inputs = [dict(zip(("min", "max", "fallback"), limit_literals(lo, hi, fallback_value(lo, hi), real)),
@@ -199,12 +200,18 @@ def _params_update(law: ControlLaw, derived, real: str, real_t: str) -> tuple[st
     return "\n".join(scope.lines), values
 
 
+_LIFTED: list = [None, None]   # the last law lifted (by identity) and its result: the C, manifest and
+                               # report emitters of one build all need it
+
+
 def _lifted(law: ControlLaw):
     """The law's definitions and blocks with parameter-only subexpressions lifted (cparams)."""
-    lift = ParameterLift({p.sym for p in law.model.parameters})
-    definitions = [(s, lift(e)) for s, e in law.definitions]
-    blocks = [lift.block(block) for block in law.blocks]
-    return lift, definitions, blocks
+    if _LIFTED[0] is not law:
+        lift = ParameterLift({p.sym for p in law.model.parameters})
+        definitions = [(s, lift(e)) for s, e in law.definitions]
+        blocks = [lift.block(block) for block in law.blocks]
+        _LIFTED[:] = [law, (lift, definitions, blocks)]
+    return _LIFTED[1]
 
 
 def derived_terms(law: ControlLaw) -> list[tuple[sympy.Symbol, sympy.Expr]]:
@@ -228,7 +235,7 @@ def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.nda
     return buf
 
 
-def _sign_of_gain(law: ControlLaw, b: int) -> str | None:
+def _sign_of_gain(law: ControlLaw, b: int, base) -> str | None:
     """'positive'/'negative' when block b has one input u, two branches u >= 0 / u < 0, and its
     gain a has that sign on both branches at 3/4 of the points of the analysis' sampling domain.
 
@@ -242,7 +249,6 @@ def _sign_of_gain(law: ControlLaw, b: int) -> str | None:
     sides = [(br.sides.atoms, br.sides.values) for br in block.branches]
     if sides != [((Atom(u),), (True,)), ((Atom(u),), (False,))]:
         return None
-    base = sample(law.model, count=32)
     values = []
     for br in block.branches:
         pts = Points(ChainMap(dict(br.definitions), dict(law.definitions)), base)

@@ -8,6 +8,8 @@ Example:
 """
 from __future__ import annotations
 
+import json
+
 from typing import Any
 
 import sympy
@@ -20,7 +22,17 @@ def _text(expr: sympy.Basic) -> str:
     return sympy.sstr(expr)
 
 
+_LAST: list = [None, None]   # the last analysis rendered (by identity): a build renders it three times
+
+
 def analysis_data(a: Analysis) -> dict[str, Any]:
+    """The analysis as JSON-ready data (a fresh copy of a cached rendering)."""
+    if _LAST[0] is not a:
+        _LAST[:] = [a, json.dumps(_analysis_data(a))]
+    return json.loads(_LAST[1])
+
+
+def _analysis_data(a: Analysis) -> dict[str, Any]:
     """The analysis as JSON-ready data; key order is fixed so output is deterministic.
 
     Example:
