@@ -94,6 +94,11 @@ CAUSES = {
   s: {duration: 1, sample_time: 0.01, reference: {y: "0"}, initial_state: {x1: 0, x2: 0},
       disturbance: {F_d: "(t - 0.5)**0.5"}}
 """, "not real and finite at t = 0 s"),
+    "sample_time_1e308": (model().replace("controller: {poles: {y: [-2, -3]}}",
+                                          "controller: {poles: {y: [-2, -3]}, sample_time: 1e308}"),
+                          "too long to check the sampled loop"),
+    "condition_as_potential": ((MODELS / "published" / "cartpole.yaml").read_text().replace(
+        "potential: ", "potential: g > ", 1), "expected a numeric expression, not a condition"),
     # 6. messages without a line
     "min_not_below_max": (model(limits="{min: 1, max: -1}"), "min (1) must be below max (-1)"),
     "control_character": (model(dyn="-a*x1 + U\x07"), "is not allowed in YAML"),

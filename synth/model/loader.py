@@ -411,7 +411,10 @@ def _mechanical_dynamics(raw: dict[str, Any], states: tuple[Variable, ...], name
         inline[d.sym] = d.expr.xreplace(inline)
 
     def expr(text, key):
-        return _parse(text, names, doc, key).xreplace(inline)
+        value = _parse(text, names, doc, key)
+        if not isinstance(value, sympy.Expr):   # a comparison such as "-m > g*l*cos(theta)"
+            raise ModelError("expected a numeric expression, not a condition", **doc.err(key))
+        return value.xreplace(inline)
 
     forces_raw = _mapping(raw.get("forces"), doc, "mechanics.forces")
     _unknown(forces_raw, {s.name for s in states[:n]}, doc, "mechanics.forces")

@@ -646,8 +646,11 @@ class _Analyzer:
                 raise exc.located(**self.model.where(key))
         sampled = None
         if ctl.sample_time is not None:
-            sampled = tuple(tuple(gains_mod.sampled_eigenvalue_magnitudes(c, ctl.sample_time))
-                            for c in coefficients)
+            try:
+                sampled = tuple(tuple(gains_mod.sampled_eigenvalue_magnitudes(c, ctl.sample_time))
+                                for c in coefficients)
+            except SynthError as exc:
+                raise exc.located(**self.model.where("controller.sample_time"))
             for row, mags in zip(rows, sampled):
                 if max(mags) >= 1.0:
                     self.warnings.append(

@@ -67,11 +67,14 @@ def check_coefficients(coefficients: Sequence[float]) -> None:
 def sampled_eigenvalue_magnitudes(coefficients: Sequence[float], period: float) -> list[float]:
     """|eigenvalues| of the r-integrator chain under sampled feedback with zero-order hold."""
     r = len(coefficients)
-    a = np.diag(np.ones(r - 1), 1) * period
-    ad = sum(np.linalg.matrix_power(a, k) / math.factorial(k) for k in range(r + 1))
-    bd = np.array([[period ** (r - i) / math.factorial(r - i)] for i in range(r)])
-    k = np.array([list(coefficients)])
-    return sorted((float(abs(z)) for z in np.linalg.eigvals(ad - bd @ k)), reverse=True)
+    with np.errstate(all="ignore"):
+        a = np.diag(np.ones(r - 1), 1) * period
+        ad = sum(np.linalg.matrix_power(a, k) / math.factorial(k) for k in range(r + 1))
+        bd = np.array([[np.float64(period) ** (r - i) / math.factorial(r - i)] for i in range(r)])
+        loop = ad - bd @ np.array([list(coefficients)])
+    if not np.all(np.isfinite(loop)):
+        raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (it overflows)")
+    return sorted((float(abs(z)) for z in np.linalg.eigvals(loop)), reverse=True)
 
 
 def _fmt(z: complex) -> str:
