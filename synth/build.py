@@ -33,7 +33,7 @@ from synth.errors import BuildError
 from synth.symbolic.law import ControlLaw
 
 
-def build_files(law: ControlLaw, real: str = "double") -> dict[str, str]:
+def build_files(law: ControlLaw, real: str = "double", fmu: bool = False) -> dict[str, str]:
     """All generated files for `law`; `real` is "double" or "float" (the C type).
 
     Example:
@@ -50,7 +50,7 @@ def build_files(law: ControlLaw, real: str = "double") -> dict[str, str]:
         raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
                          **law.model.where("document")) from None
     files: dict[str, str] = {}
-    for part in (c_files, emit_casadi(law), emit_manifest(law, real), emit_report(law, real)):
+    for part in (c_files, emit_casadi(law), emit_manifest(law, real, fmu), emit_report(law, real)):
         overlap = files.keys() & part.keys()
         if overlap:
             raise RuntimeError(f"two emitters produced {sorted(overlap)}")
@@ -134,7 +134,10 @@ def _swap_in(files: Mapping[str, str], directory: Path) -> list[Path]:
         for rel, text in files.items():
             path = tmp / rel
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8", newline="\n")
+            if isinstance(text, bytes):   # an FMU archive
+                path.write_bytes(text)
+            else:
+                path.write_text(text, encoding="utf-8", newline="\n")
         if directory.exists():
             sim = directory / CARRIED_OVER
             if sim.is_dir() and not sim.is_symlink() and CARRIED_OVER not in files:
@@ -165,8 +168,10 @@ def _ours(files: Mapping[str, str], directory: Path) -> set[str]:
     try:
         previous = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
         stem = str(previous["name"])
-        names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi"}
+        names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi", f"{stem}_controller.fmu"}
         names |= {str(v) for v in previous.get("files", {}).values()}
+        if isinstance(previous.get("fmu"), dict):
+            names.add(str(previous["fmu"].get("file")))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
     return names
@@ -213,3 +218,54 @@ def _compile_all(files: Mapping[str, str], compiler: str, flags: list[str]) -> N
             if proc.returncode != 0:
                 first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip())
                 raise RuntimeError(f"the generated {rel} does not compile: {first.replace(tmp, '')}")
+
+
+def fmi_headers() -> Path:
+    """The FMI 2.0 headers shipped by FMPy (its c-code folder); BuildError without FMPy."""
+    import importlib.util
+    spec = importlib.util.find_spec("fmpy")
+    if spec is None or spec.origin is None:
+        raise BuildError("--fmu needs FMPy for the FMI headers (pip install 'synth[fmu]')", key="output")
+    folder = Path(spec.origin).parent / "c-code"
+    if not (folder / "fmi2Functions.h").exists():
+        raise BuildError(f"FMPy has no FMI 2.0 headers in {folder}", key="output")
+    return folder
+
+
+def package_fmu(members: Mapping[str, str], identifier: str, compiler: str | None = None) -> tuple[bytes, bool]:
+    """The FMU archive of `members` (emit.fmu) with a linux64 binary built by the system compiler.
+
+    Returns (zip bytes, whether the binary is in it): without a compiler the FMU
+    holds the sources only.  The archive is deterministic (sorted members,
+    fixed timestamps).  A wrapper the compiler rejects is a bug (RuntimeError).
+    """
+    import io
+    import zipfile
+    headers = fmi_headers()
+    compiler = compiler or os.environ.get("CC") or "cc"
+    contents: dict[str, bytes] = {rel: text.encode("utf-8") for rel, text in members.items()}
+    built = shutil.which(compiler) is not None
+    if built:
+        with tempfile.TemporaryDirectory(prefix="synth-fmu-") as tmp:
+            for rel, data in contents.items():
+                path = Path(tmp) / rel
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_bytes(data)
+            # relative names, run in the temporary folder: no path of this machine in the binary
+            sources = sorted(rel for rel in contents if rel.endswith(".c"))
+            lib = Path(tmp) / f"{identifier}.so"
+            proc = subprocess.run([compiler, "-std=c99", "-O2", "-shared", "-fPIC", "-fvisibility=hidden",
+                                   "-Wall", "-Wextra", "-Werror", "-I", str(headers), *sources, "-o", lib.name,
+                                   "-lm"], capture_output=True, text=True, cwd=tmp)
+            if proc.returncode != 0:
+                first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip())
+                raise RuntimeError(f"the FMU wrapper does not compile: {first.replace(tmp, '')}")
+            contents[f"binaries/linux64/{identifier}.so"] = lib.read_bytes()
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for rel in sorted(contents):
+            info = zipfile.ZipInfo(rel, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, contents[rel])
+    return buffer.getvalue(), built

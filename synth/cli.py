@@ -40,6 +40,8 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("model", help="model file (YAML)")
     build.add_argument("-o", "--output", help="output directory (default: generated/<name>)")
     build.add_argument("--float32", action="store_true", help="generate float (single precision) C")
+    build.add_argument("--fmu", action="store_true",
+                       help="also write <name>_controller.fmu (FMI 2.0 co-simulation; needs FMPy)")
     build.add_argument("--no-compile-check", action="store_true",
                        help="do not compile the generated C with the system compiler (CC, else cc) "
                             "before writing it (for machines without a C compiler)")
@@ -61,16 +63,25 @@ def _build(args) -> int:
     model = load_model(args.model)
     law = derive_law(analyze(model))
     real = "float" if args.float32 else "double"
-    files = build_files(law, real)
+    files = build_files(law, real, fmu=args.fmu)
     out = Path(args.output) if args.output else Path("generated") / model.name
+    binary = True
     try:
         if not args.no_compile_check:
             check_c_compiles(files, real)
+        if args.fmu:
+            from synth.build import package_fmu
+            from synth.emit.fmu import controller_identifier, emit_controller_fmu
+            ident = controller_identifier(law)
+            files[f"{ident}.fmu"], binary = package_fmu(emit_controller_fmu(law), ident)
         written = write_files(files, out)
     except SynthError as exc:
         raise exc.located(file=args.model, line=1, key="output")
     for path in written:
         print(path)
+    if not binary:
+        raise BuildError("no C compiler (CC, else cc): the FMU holds the sources only, no linux64 binary",
+                         file=args.model, line=1, key="output")
     _warn(law.analysis)
     return 0
 

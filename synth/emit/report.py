@@ -84,7 +84,7 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
     }
 
 
-def emit_manifest(law: ControlLaw, real: str = "double") -> dict[str, str]:
+def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False) -> dict[str, str]:
     """`{"manifest.json": ...}`.
 
     Example:
@@ -94,7 +94,14 @@ def emit_manifest(law: ControlLaw, real: str = "double") -> dict[str, str]:
         >>> json.loads(emit_manifest(law)["manifest.json"])["ref"]
         [{'signal': 'y', 'order': 0}, {'signal': 'y', 'order': 1}, {'signal': 'y', 'order': 2}]
     """
-    return {"manifest.json": json.dumps(manifest_data(law, real), indent=2) + "\n"}
+    data = manifest_data(law, real)
+    if fmu:
+        from synth.emit.fmu import controller_identifier, fmu_variables
+        data["fmu"] = {"file": f"{controller_identifier(law)}.fmu", "fmi_version": "2.0",
+                       "variables": [{"name": v["name"], "causality": v["causality"], "array": v["array"],
+                                      "index": v["index"], "value_reference": v["vr"], "type": v["type"]}
+                                     for v in fmu_variables(law)]}
+    return {"manifest.json": json.dumps(data, indent=2) + "\n"}
 
 
 def emit_report(law: ControlLaw, real: str = "double") -> dict[str, str]:

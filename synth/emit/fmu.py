@@ -1,0 +1,139 @@
+"""FMU emitter: the controller as an FMI 2.0 co-simulation unit, as {path inside the FMU: text}.
+
+`emit_controller_fmu` returns the FMU's text members: `modelDescription.xml`
+and `sources/` (the generated C of the law in double precision, and the FMI
+wrapper from templates/fmu_controller.c.j2).  Compiling the binary and
+zipping are the build's job (synth.build.package_fmu).  The variables:
+
+- parameters (model parameters and gains), causality "parameter",
+  variability "tunable", start = the model file's value, with unit;
+- inputs: the states `x.<name>`, references `ref.<output>` (order 0) and
+  `ref.<output>.d<k>`, disturbances `dist.<name>` and `dist.<name>.d<k>`, in
+  the order of the C arrays;
+- outputs: the inputs of the plant `u.<name>` and the status bitmask
+  `status` (Integer), direct feedthrough from every input.
+
+`fmu_variables` gives the same list for the manifest, each with the C array
+and slot it maps to.  The GUID is a hash of the model description's content
+and the sources, so the same model always gives the same FMU.
+
+Example:
+    >>> from synth import analyze, derive_law, load_model
+    >>> law = derive_law(analyze(load_model("tests/models/pendulum.yaml")))
+    >>> sorted(emit_controller_fmu(law))
+    ['modelDescription.xml', 'sources/fmu_wrapper.c', 'sources/pendulum.c', 'sources/pendulum.h']
+    >>> [v["name"] for v in fmu_variables(law) if v["causality"] == "output"]
+    ['u.tau', 'status']
+"""
+from __future__ import annotations
+
+import hashlib
+from xml.sax.saxutils import escape
+
+from synth import __version__
+from synth.emit.c_code import Interface, emit_c
+from synth.emit.cprinter import c_name
+from synth.emit.templating import render
+from synth.symbolic.law import ControlLaw
+
+
+def controller_identifier(law: ControlLaw) -> str:
+    """The FMU's modelIdentifier (a C identifier: also the binary's file name)."""
+    return f"{law.model.name}_controller"
+
+
+def fmu_variables(law: ControlLaw) -> list[dict]:
+    """Every FMU variable: name, value reference, causality, type and the C slot it maps to."""
+    m = law.model
+    iface = Interface.of(law)
+    units = {v.name: v.unit for v in m.states + m.inputs + m.disturbances}
+    units.update({p.name: p.unit for p in m.parameters})
+    descriptions = {v.name: v.description for v in m.states + m.inputs + m.disturbances + m.parameters}
+    out: list[dict] = []
+    physical = {p.name for p in m.parameters}
+    for k, (field, value, role, output, order) in enumerate(iface.params):
+        out.append({"name": field, "causality": "parameter", "variability": "tunable", "type": "Real",
+                    "array": "p", "index": k, "field": c_name(field), "start": value,
+                    "unit": units.get(field), "physical": field in physical,
+                    "description": descriptions.get(field) or (f"gain c{order} of output {output}"
+                                                               if role == "gain" else None)})
+    for k, name in enumerate(iface.states):
+        out.append({"name": f"x.{name}", "causality": "input", "array": "x", "index": k, "unit": units.get(name),
+                    "description": descriptions.get(name)})
+    for k, (signal, order) in enumerate(iface.ref):
+        out.append({"name": f"ref.{signal}" + (f".d{order}" if order else ""), "causality": "input",
+                    "array": "ref", "index": k, "unit": None,
+                    "description": f"reference of {signal}" + (f", derivative {order}" if order else "")})
+    for k, (signal, order) in enumerate(iface.dist):
+        out.append({"name": f"dist.{signal}" + (f".d{order}" if order else ""), "causality": "input",
+                    "array": "dist", "index": k, "unit": None if order else units.get(signal),
+                    "description": f"disturbance {signal}" + (f", derivative {order}" if order else "")})
+    for k, (name, _, _) in enumerate(iface.inputs):
+        out.append({"name": f"u.{name}", "causality": "output", "array": "u", "index": k,
+                    "unit": units.get(name), "description": descriptions.get(name)})
+    for vr, v in enumerate(out):
+        v["vr"] = vr
+        v.setdefault("type", "Real")
+        v.setdefault("variability", "continuous")
+        if v["causality"] == "input":
+            v["start"] = 0.0
+    out.append({"name": "status", "causality": "output", "array": "status", "index": 0, "vr": 0,
+                "type": "Integer", "variability": "discrete", "unit": None,
+                "description": "the law's status bitmask (see the C header)"})
+    return out
+
+
+def _number(value: float) -> str:
+    return repr(float(value))
+
+
+def emit_controller_fmu(law: ControlLaw) -> dict[str, str]:
+    """The text members of `<name>_controller.fmu` (FMI 2.0 co-simulation)."""
+    m = law.model
+    ident = controller_identifier(law)
+    variables = fmu_variables(law)
+    c_files = emit_c(law, "double")
+    lvalue = {"p": lambda v: f"s->p.{v['field']}", "x": lambda v: f"s->x[{v['index']}]",
+              "ref": lambda v: f"s->ref[{v['index']}]", "dist": lambda v: f"s->dist[{v['index']}]",
+              "u": lambda v: f"s->u[{v['index']}]"}
+    reals = [dict(v, lvalue=lvalue[v["array"]](v), physical=v.get("physical", False))
+             for v in variables if v["type"] == "Real"]
+    settable = [v for v in reals if v["causality"] in ("parameter", "input")]
+    inputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "input"]
+    outputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "output"]
+    sources = sorted([f"{m.name}.c", "fmu_wrapper.c"])
+    iface = Interface.of(law)
+    starts = [{"lvalue": v["lvalue"].replace("s->", "c->"), "start": _number(v["start"])}
+              for v in reals if v["causality"] == "input" and v["start"] != 0.0]
+    wrapper_context = dict(name=m.name, id=ident, nx=len(iface.states), nref=max(len(iface.ref), 1),
+                           ndist=max(len(iface.dist), 1), nu=len(iface.inputs), reals=reals,
+                           settable=settable, status_vr=0, starts=starts)
+    scenario_steps = [s.sample_time for s in m.scenarios]
+    step = (m.controller.sample_time if m.controller and m.controller.sample_time else
+            scenario_steps[0] if scenario_steps else 1e-3)
+    described = []
+    for v in variables:
+        d = dict(v)
+        d["start"] = None if d.get("start") is None else _number(d["start"])
+        d["initial"] = "calculated" if d["causality"] == "output" else None
+        d["description"] = escape(d["description"], {'"': "&quot;"}) if d.get("description") else None
+        d["unit"] = escape(d["unit"], {'"': "&quot;"}) if d.get("unit") else None
+        d["name"] = escape(d["name"])
+        described.append(d)
+    units = sorted({d["unit"] for d in described if d["unit"]})
+    # the GUID covers everything but itself: model description with a placeholder, and the sources
+    def description(guid: str) -> str:
+        return render("fmu_model_description.xml.j2", model_name=escape(m.name), guid=guid,
+                      description=escape(m.description or f"synth controller of {m.name}", {'"': "&quot;"}),
+                      version=__version__, id=ident, sources=sources, units=units, stop=None,
+                      step=_number(step), variables=described, outputs=outputs,
+                      dependencies=" ".join(str(i) for i in inputs))
+    digest = hashlib.sha256(description("").encode())
+    for rel in sorted(c_files):
+        digest.update(c_files[rel].encode())
+    h = digest.hexdigest()
+    guid = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
+    wrapper = render("fmu_controller.c.j2", guid=guid, **wrapper_context)
+    files = {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": wrapper}
+    files.update({f"sources/{rel}": text for rel, text in c_files.items()})
+    return dict(sorted(files.items()))

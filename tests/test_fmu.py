@@ -1,0 +1,135 @@
+"""The controller FMU (FMI 2.0 co-simulation), checked with FMPy as the independent client."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.model_description import read_model_description  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+import synth  # noqa: E402
+from synth.build import package_fmu  # noqa: E402
+from synth.cli import main  # noqa: E402
+from synth.emit.fmu import controller_identifier, emit_controller_fmu  # noqa: E402
+from synth.sim import simulate  # noqa: E402
+
+from helpers import CYLINDER, LAW_MODELS, CController, law_of, random_inputs  # noqa: E402
+
+
+def build_fmu(law, directory: Path) -> Path:
+    ident = controller_identifier(law)
+    data, built = package_fmu(emit_controller_fmu(law), ident)
+    assert built
+    path = directory / f"{ident}.fmu"
+    path.write_bytes(data)
+    return path
+
+
+class Controller:
+    """The FMU through FMPy: set the inputs of a point, read u and status, step."""
+
+    def __init__(self, path: Path, tmp: Path):
+        self.md = read_model_description(str(path))
+        unzipped = fmpy.extract(str(path), unzipdir=str(tmp / "unzipped"))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="ctl")
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def names(self, causality, prefix=""):
+        return [v.name for v in self.md.modelVariables if v.causality == causality and v.name.startswith(prefix)]
+
+    def __call__(self, t, h, inputs: dict[str, float], outputs: list[str]):
+        self.fmu.setReal([self.vr[n] for n in inputs], list(inputs.values()))
+        u = self.fmu.getReal([self.vr[n] for n in outputs])
+        status = self.fmu.getInteger([self.vr["status"]])[0]
+        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        return u, status
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("path", LAW_MODELS, ids=lambda p: Path(p).stem)
+def test_fmu_validates(path, tmp_path):
+    fmu = build_fmu(law_of(path), tmp_path)
+    assert validate_fmu(str(fmu)) == []
+
+
+def test_fmu_replays_the_simulation_exactly(tmp_path):
+    """FMPy drives the FMU with the states, references and disturbances of `synth simulate`'s
+    bell run: u and status equal the simulation's at every sample."""
+    model = synth.load_model(CYLINDER)
+    law = law_of(str(CYLINDER))
+    result = simulate.run_scenario(model, "bell", law=law)
+    times = result.t
+    ref, dist = simulate._signals(result.scenario, law, times)
+    ctl = Controller(build_fmu(law, tmp_path), tmp_path)
+    xs, refs, dists = ctl.names("input", "x."), ctl.names("input", "ref."), ctl.names("input", "dist.")
+    outputs = ctl.names("output", "u.")
+    h = result.scenario.sample_time
+    for k in range(len(times)):
+        inputs = dict(zip(xs, result.x[k])) | dict(zip(refs, ref[k])) | dict(zip(dists, dist[k]))
+        u, status = ctl(times[k], h, inputs, outputs)
+        np.testing.assert_allclose(u, result.u[k], rtol=1e-12, atol=0)
+        assert status == result.status[k]
+    ctl.close()
+
+
+def test_a_gain_set_in_the_fmu_acts_like_the_params_struct(tmp_path):
+    law = law_of(str(CYLINDER))
+    c = CController(law, "double", tmp_path)
+    x, ref, dist = random_inputs(law, 50, seed=21)
+    values = c.param_values.copy()
+    names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
+    values[names.index("c1_y")] *= 2.0
+    values[names.index("m_ta")] *= 1.2      # a physical parameter: params_update inside the FMU
+    u_c, st_c = c(x, ref, dist, values)
+    ctl = Controller(build_fmu(law, tmp_path), tmp_path)
+    ctl.fmu.setReal([ctl.vr["c1_y"], ctl.vr["m_ta"]], [values[names.index("c1_y")], values[names.index("m_ta")]])
+    xs, refs, dists = ctl.names("input", "x."), ctl.names("input", "ref."), ctl.names("input", "dist.")
+    for k in range(len(x)):
+        inputs = dict(zip(xs, x[k])) | dict(zip(refs, ref[k])) | dict(zip(dists, dist[k]))
+        u, status = ctl(0.004 * k, 0.004, inputs, ctl.names("output", "u."))
+        np.testing.assert_allclose(u, u_c[k], rtol=1e-12, atol=0)
+        assert status == st_c[k]
+    ctl.close()
+
+
+def test_cli_writes_the_fmu_and_the_manifest_maps_it(tmp_path, capsys):
+    out = tmp_path / "hc"
+    assert main([str(CYLINDER), "-o", str(out), "--fmu"]) == 0
+    fmu = out / "hydraulic_cylinder_controller.fmu"
+    assert fmu.exists() and validate_fmu(str(fmu)) == []
+    manifest = json.loads((out / "manifest.json").read_text())
+    md = read_model_description(str(fmu))
+    by_name = {v.name: v for v in md.modelVariables}
+    for v in manifest["fmu"]["variables"]:
+        assert by_name[v["name"]].valueReference == v["value_reference"]
+        assert by_name[v["name"]].causality == v["causality"]
+    assert {"name": "x.x3", "causality": "input", "array": "x", "index": 2} == \
+        {k: next(w for w in manifest["fmu"]["variables"] if w["name"] == "x.x3")[k]
+         for k in ("name", "causality", "array", "index")}
+    first = fmu.read_bytes()
+    assert main([str(CYLINDER), "-o", str(out), "--fmu"]) == 0
+    assert fmu.read_bytes() == first, "the FMU must be byte-identical across builds"
+    assert main([str(CYLINDER), "-o", str(out)]) == 0     # a later build without --fmu is allowed
+
+
+def test_fmu_without_fmpy_is_a_located_error(tmp_path, capsys, monkeypatch):
+    import importlib.util
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "fmpy" else real(name, *a))
+    code = main([str(CYLINDER), "-o", str(tmp_path / "o"), "--fmu"])
+    err = capsys.readouterr().err
+    assert code == 1 and err.startswith(f"{CYLINDER}:1: output: --fmu needs FMPy") and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
