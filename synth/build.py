@@ -33,7 +33,8 @@ from synth.errors import BuildError
 from synth.symbolic.law import ControlLaw
 
 
-def build_files(law: ControlLaw, real: str = "double", fmu: bool = False) -> dict[str, str]:
+def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
+                fmu_plant: bool = False) -> dict[str, str]:
     """All generated files for `law`; `real` is "double" or "float" (the C type).
 
     Example:
@@ -50,7 +51,7 @@ def build_files(law: ControlLaw, real: str = "double", fmu: bool = False) -> dic
         raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
                          **law.model.where("document")) from None
     files: dict[str, str] = {}
-    for part in (c_files, emit_casadi(law), emit_manifest(law, real, fmu), emit_report(law, real)):
+    for part in (c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant), emit_report(law, real)):
         overlap = files.keys() & part.keys()
         if overlap:
             raise RuntimeError(f"two emitters produced {sorted(overlap)}")
@@ -168,10 +169,11 @@ def _ours(files: Mapping[str, str], directory: Path) -> set[str]:
     try:
         previous = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
         stem = str(previous["name"])
-        names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi", f"{stem}_controller.fmu"}
+        names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi", f"{stem}_controller.fmu", f"{stem}_plant.fmu"}
         names |= {str(v) for v in previous.get("files", {}).values()}
-        if isinstance(previous.get("fmu"), dict):
-            names.add(str(previous["fmu"].get("file")))
+        for key in ("fmu", "fmu_plant"):
+            if isinstance(previous.get(key), dict):
+                names.add(str(previous[key].get("file")))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
     return names

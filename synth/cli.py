@@ -42,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--float32", action="store_true", help="generate float (single precision) C")
     build.add_argument("--fmu", action="store_true",
                        help="also write <name>_controller.fmu (FMI 2.0 co-simulation; needs FMPy)")
+    build.add_argument("--fmu-plant", action="store_true",
+                       help="also write <name>_plant.fmu: the model as an FMI 2.0 co-simulation unit")
     build.add_argument("--no-compile-check", action="store_true",
                        help="do not compile the generated C with the system compiler (CC, else cc) "
                             "before writing it (for machines without a C compiler)")
@@ -63,7 +65,7 @@ def _build(args) -> int:
     model = load_model(args.model)
     law = derive_law(analyze(model))
     real = "float" if args.float32 else "double"
-    files = build_files(law, real, fmu=args.fmu)
+    files = build_files(law, real, fmu=args.fmu, fmu_plant=args.fmu_plant)
     out = Path(args.output) if args.output else Path("generated") / model.name
     binary = True
     try:
@@ -74,6 +76,12 @@ def _build(args) -> int:
             from synth.emit.fmu import controller_identifier, emit_controller_fmu
             ident = controller_identifier(law)
             files[f"{ident}.fmu"], binary = package_fmu(emit_controller_fmu(law), ident)
+        if args.fmu_plant:
+            from synth.build import package_fmu
+            from synth.emit.fmu import emit_plant_fmu, plant_identifier
+            ident = plant_identifier(model)
+            files[f"{ident}.fmu"], built = package_fmu(emit_plant_fmu(model), ident)
+            binary = binary and built
         written = write_files(files, out)
     except SynthError as exc:
         raise exc.located(file=args.model, line=1, key="output")

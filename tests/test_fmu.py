@@ -22,6 +22,7 @@ from helpers import CYLINDER, LAW_MODELS, CController, law_of, random_inputs  # 
 
 
 def build_fmu(law, directory: Path) -> Path:
+    directory.mkdir(parents=True, exist_ok=True)
     ident = controller_identifier(law)
     data, built = package_fmu(emit_controller_fmu(law), ident)
     assert built
@@ -133,3 +134,84 @@ def test_fmu_without_fmpy_is_a_located_error(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert code == 1 and err.startswith(f"{CYLINDER}:1: output: --fmu needs FMPy") and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def build_plant_fmu(model, directory: Path) -> Path:
+    from synth.emit.fmu import emit_plant_fmu, plant_identifier
+    directory.mkdir(parents=True, exist_ok=True)
+    ident = plant_identifier(model)
+    data, built = package_fmu(emit_plant_fmu(model), ident)
+    assert built
+    path = directory / f"{ident}.fmu"
+    path.write_bytes(data)
+    return path
+
+
+@pytest.mark.parametrize("path", LAW_MODELS, ids=lambda p: Path(p).stem)
+def test_plant_fmu_validates(path, tmp_path):
+    assert validate_fmu(str(build_plant_fmu(synth.load_model(path), tmp_path))) == []
+
+
+def test_controller_and_plant_fmus_reproduce_the_bell_run(tmp_path):
+    """A co-simulation loop written with FMPy's API: the plant FMU's states go to the controller
+    FMU (once per sample), its u back to the plant, which communicates at each of simulate's 40
+    RK4 steps per sample with the disturbance and its derivatives (orders 1-5, FMI input
+    derivatives). The states follow `synth simulate`'s bell trajectory to 1e-9 until the velocity
+    first slows into the Stribeck region, where the loop becomes sensitive to rounding (below)."""
+    from synth.emit.fmu import PLANT_INPUT_ORDER, PLANT_SUBSTEPS
+    from synth.sim.signals import derivative_functions
+    model = synth.load_model(CYLINDER)
+    law = law_of(str(CYLINDER))
+    result = simulate.run_scenario(model, "bell", law=law)
+    scenario, times, h = result.scenario, result.t, result.scenario.sample_time
+    ref, dist = simulate._signals(scenario, law, times)
+    ctl = Controller(build_fmu(law, tmp_path / "c"), tmp_path / "c")
+    plant_md = read_model_description(str(build_plant_fmu(model, tmp_path / "p")))
+    unzipped = fmpy.extract(str(tmp_path / "p" / "hydraulic_cylinder_plant.fmu"), unzipdir=str(tmp_path / "pu"))
+    plant = FMU2Slave(guid=plant_md.guid, unzipDirectory=unzipped,
+                      modelIdentifier=plant_md.coSimulation.modelIdentifier, instanceName="plant")
+    pvr = {v.name: v.valueReference for v in plant_md.modelVariables}
+    plant.instantiate()
+    plant.setupExperiment(startTime=0.0)
+    substeps = PLANT_SUBSTEPS
+    plant.setInteger([0], [1])          # one RK4 step per plant communication step
+    plant.enterInitializationMode()
+    plant.exitInitializationMode()
+    states = [f"x.{s.name}" for s in model.states]
+    dnames = [d.name for d in model.disturbances]
+    dfuns = {d: derivative_functions(scenario.disturbance.get(d, 0), PLANT_INPUT_ORDER) for d in dnames}
+    xs, refs, dists = ctl.names("input", "x."), ctl.names("input", "ref."), ctl.names("input", "dist.")
+    outputs = ctl.names("output", "u.")
+    trajectory = []
+    for k in range(len(times)):
+        x = plant.getReal([pvr[n] for n in states])
+        trajectory.append(x)
+        u, status = ctl(times[k], h, dict(zip(xs, x)) | dict(zip(refs, ref[k])) | dict(zip(dists, dist[k])),
+                        outputs)
+        assert status == result.status[k]
+        plant.setReal([pvr[f"u.{u_.name}"] for u_ in model.inputs], u)
+        for j in range(substeps):     # the plant communicates at every RK4 step of synth simulate
+            t = times[k] + j * (h / substeps)
+            for d in dnames:
+                values = [float(f(np.array([t]))[0]) for f in dfuns[d]]
+                plant.setReal([pvr[f"d.{d}"]], [values[0]])
+                plant.setRealInputDerivatives([pvr[f"d.{d}"]] * PLANT_INPUT_ORDER,
+                                              list(range(1, PLANT_INPUT_ORDER + 1)), values[1:])
+            plant.doStep(currentCommunicationPoint=t, communicationStepSize=h / substeps)
+    trajectory = np.array(trajectory)
+    scale = np.max(np.abs(result.x), axis=0)
+    err = np.max(np.abs(trajectory - result.x[:len(times)]) / scale, axis=1)
+    # Until the velocity first enters the Stribeck region (|x2| < c_s) the two runs agree to 1e-9. After it, the friction law's
+    # jump at x2 = 0 (F_s/c_s = 20 kN s/m) makes the loop itself sensitive to rounding: scaling
+    # simulate's own disturbance by 1 + 1e-12 separates its trajectory the same way (measured:
+    # above 1e-9 from t = 1.088 s on). The FMUs cannot do better than that; past it the loop
+    # must still track as well.
+    c_s = model.parameter_values[next(p.sym for p in model.parameters if p.name == "c_s")]
+    slow = int(np.argmax(np.abs(result.x[:, 1]) < float(c_s)))   # the Stribeck region begins
+    assert slow > 100
+    assert err[:slow].max() < 1e-9, err[:slow].max()
+    tracking = np.abs(trajectory[:, 0] - ref[:, 0])
+    assert tracking.max() < 2 * result.metrics["max_abs_error"]["y"]
+    ctl.close()
+    plant.terminate()
+    plant.freeInstance()

@@ -72,7 +72,7 @@ offsetof assert CHAR_BIT INT_MAX INT_MIN UINT_MAX LONG_MAX LONG_MIN SIZE_MAX FLT
 FLT_EPSILON DBL_MAX DBL_MIN DBL_EPSILON int8_t int16_t int32_t int64_t uint8_t uint16_t uint32_t
 uint64_t intptr_t uintptr_t intmax_t uintmax_t
 abs labs div ldiv rand exit free malloc calloc realloc signal raise time clock index main
-p x u ref dist status sum derived""".split())
+p x u ref dist status sum derived d xdot y""".split())
 C_RESERVED = C_RESERVED | set(_MATH_FUNCTIONS) | {f + s for f in _MATH_FUNCTIONS for s in ("f", "l")}
 
 

@@ -111,29 +111,138 @@ def emit_controller_fmu(law: ControlLaw) -> dict[str, str]:
     scenario_steps = [s.sample_time for s in m.scenarios]
     step = (m.controller.sample_time if m.controller and m.controller.sample_time else
             scenario_steps[0] if scenario_steps else 1e-3)
-    described = []
-    for v in variables:
-        d = dict(v)
-        d["start"] = None if d.get("start") is None else _number(d["start"])
-        d["initial"] = "calculated" if d["causality"] == "output" else None
-        d["description"] = escape(d["description"], {'"': "&quot;"}) if d.get("description") else None
-        d["unit"] = escape(d["unit"], {'"': "&quot;"}) if d.get("unit") else None
-        d["name"] = escape(d["name"])
-        described.append(d)
+    described = _described(variables)
     units = sorted({d["unit"] for d in described if d["unit"]})
     # the GUID covers everything but itself: model description with a placeholder, and the sources
     def description(guid: str) -> str:
         return render("fmu_model_description.xml.j2", model_name=escape(m.name), guid=guid,
                       description=escape(m.description or f"synth controller of {m.name}", {'"': "&quot;"}),
-                      version=__version__, id=ident, sources=sources, units=units, stop=None,
+                      version=__version__, id=ident, sources=sources, units=units, stop=None, interpolate="false",
                       step=_number(step), variables=described, outputs=outputs,
                       dependencies=" ".join(str(i) for i in inputs))
-    digest = hashlib.sha256(description("").encode())
-    for rel in sorted(c_files):
-        digest.update(c_files[rel].encode())
-    h = digest.hexdigest()
-    guid = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
+    guid = _guid(description(""), [c_files[rel] for rel in sorted(c_files)])
     wrapper = render("fmu_controller.c.j2", guid=guid, **wrapper_context)
     files = {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": wrapper}
     files.update({f"sources/{rel}": text for rel, text in c_files.items()})
     return dict(sorted(files.items()))
+
+
+#: disturbance derivatives the plant FMU takes through fmi2SetRealInputDerivatives
+PLANT_INPUT_ORDER = 5
+#: RK4 steps per communication step, as `synth simulate` takes per sample
+PLANT_SUBSTEPS = 40
+
+
+def plant_identifier(model) -> str:
+    return f"{model.name}_plant"
+
+
+def plant_fmu_variables(model) -> list[dict]:
+    """The plant FMU's variables: parameters, initial states, inputs u and d, outputs x and y."""
+    first = model.scenarios[0].initial_state if model.scenarios else {}
+    out: list[dict] = []
+    for k, p in enumerate(model.parameters):
+        out.append({"name": p.name, "causality": "parameter", "variability": "tunable", "array": "p", "index": k,
+                    "start": p.value, "unit": p.unit, "description": p.description})
+    for k, s in enumerate(model.states):
+        out.append({"name": f"x0.{s.name}", "causality": "parameter", "variability": "fixed", "array": "x0",
+                    "index": k, "start": first.get(s.name, 0.0), "unit": s.unit,
+                    "description": f"initial value of {s.name}"})
+    for k, u in enumerate(model.inputs):
+        out.append({"name": f"u.{u.name}", "causality": "input", "array": "u", "index": k, "start": 0.0,
+                    "unit": u.unit, "description": u.description})
+    for k, d in enumerate(model.disturbances):
+        out.append({"name": f"d.{d.name}", "causality": "input", "array": "d", "index": k, "start": 0.0,
+                    "unit": d.unit, "description": d.description})
+    for k, s in enumerate(model.states):
+        out.append({"name": f"x.{s.name}", "causality": "output", "array": "x", "index": k, "unit": s.unit,
+                    "description": s.description})
+    for k, o in enumerate(model.outputs):
+        out.append({"name": f"y.{o.name}", "causality": "output", "array": "y", "index": k, "unit": None,
+                    "description": f"output {o.name}"})
+    for vr, v in enumerate(out):
+        v["vr"] = vr
+        v["type"] = "Real"
+        v.setdefault("variability", "continuous")
+    out.append({"name": "substeps", "causality": "parameter", "variability": "fixed", "array": "substeps",
+                "index": 0, "vr": 0, "type": "Integer", "start": PLANT_SUBSTEPS, "unit": None,
+                "description": "RK4 steps per communication step"})
+    return out
+
+
+def emit_plant_fmu(model) -> dict[str, str]:
+    """The text members of `<name>_plant.fmu`: the model with synth simulate's fixed-step RK4."""
+    from synth.emit.cstatements import Scope
+    from synth.emit.cprinter import CPrinter, real_literal
+    from synth.emit.plant_code import emit_plant
+    ident = plant_identifier(model)
+    variables = plant_fmu_variables(model)
+    lvalue = {"p": "s->p[{}]", "x0": "s->x0[{}]", "u": "s->u[{}]", "d": "s->d[{}][0]", "x": "s->x[{}]",
+              "y": "y[{}]"}
+    reals = [dict(v, lvalue=lvalue[v["array"]].format(v["index"])) for v in variables if v["type"] == "Real"]
+    settable = [v for v in reals if v["causality"] in ("parameter", "input")]
+    names = {p.sym: c_name(p.name) for p in model.parameters}
+    names.update({s.sym: c_name(s.name) for s in model.states})
+    names.update({d.sym: c_name(d.name) for d in model.definitions})
+    scope = Scope(CPrinter(names, "double"), "double", indent=1)
+    used = set().union(*(o.expr.free_symbols for o in model.outputs))
+    for d in reversed(model.definitions):
+        if d.sym in used:
+            used |= d.expr.free_symbols
+    for k, p in enumerate(model.parameters):
+        if p.sym in used:
+            scope.line(f"const double {names[p.sym]} = p[{k}];")
+    for k, st in enumerate(model.states):
+        if st.sym in used:
+            scope.line(f"const double {names[st.sym]} = x[{k}];")
+    scope.define([(d.sym, d.expr) for d in model.definitions if d.sym in used])
+    scope.assign([(f"y[{k}]", o.expr) for k, o in enumerate(model.outputs)], [False] * len(model.outputs))
+    scope.line("(void)p;")
+    scope.line("(void)x;")
+    lit = lambda v: real_literal(float(v), "double")  # noqa: E731
+    outputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "output"]
+    sources = sorted(["plant.c", "fmu_wrapper.c"])
+    described = _described(variables)
+    units = sorted({d["unit"] for d in described if d["unit"]})
+    steps = [s.sample_time for s in model.scenarios]
+    plant_c = emit_plant(model)
+
+    def description(guid: str) -> str:
+        return render("fmu_model_description.xml.j2", model_name=escape(model.name), guid=guid,
+                      description=escape(f"plant model of {model.name} (synth)", {'"': "&quot;"}),
+                      version=__version__, id=ident, sources=sources, units=units, stop=None,
+                      interpolate="true", step=_number(steps[0] if steps else 1e-3), variables=described,
+                      outputs=outputs, dependencies="")
+    guid = _guid(description(""), [plant_c])
+    context = dict(name=model.name, id=ident, guid=guid, nx=len(model.states), nu=len(model.inputs),
+                   nd=max(len(model.disturbances), 1), np=max(len(model.parameters), 1),
+                   ny=len(model.outputs), max_order=PLANT_INPUT_ORDER, substeps=PLANT_SUBSTEPS,
+                   p_default=", ".join(lit(p.value) for p in model.parameters) or "0.0",
+                   x0_default=", ".join(lit(v["start"]) for v in variables if v["array"] == "x0"),
+                   outputs_body="\n".join(scope.lines), reals=reals, settable=settable)
+    return {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": render("fmu_plant.c.j2", **context),
+            "sources/plant.c": plant_c}
+
+
+def _described(variables: list[dict]) -> list[dict]:
+    """Variables with the attributes of the model description, XML-escaped."""
+    out = []
+    for v in variables:
+        d = dict(v)
+        d["start"] = None if d.get("start") is None else (str(d["start"]) if d["type"] == "Integer"
+                                                          else _number(d["start"]))
+        d["initial"] = "calculated" if d["causality"] == "output" else None
+        d["description"] = escape(d["description"], {'"': "&quot;"}) if d.get("description") else None
+        d["unit"] = escape(d["unit"], {'"': "&quot;"}) if d.get("unit") else None
+        d["name"] = escape(d["name"])
+        out.append(d)
+    return out
+
+
+def _guid(description: str, sources) -> str:
+    """A GUID from the model description (without its GUID) and the sources."""
+    digest = hashlib.sha256(description.encode())
+    for text in sources:
+        digest.update(text.encode())
+    h = digest.hexdigest()
+    return "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"

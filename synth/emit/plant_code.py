@@ -31,16 +31,23 @@ def emit_plant(model: Model) -> str:
     names: dict[sympy.Symbol, str] = {}
     body = Scope(CPrinter(names, "double"), "double", indent=1)
     groups = (("x", model.states), ("u", model.inputs), ("d", model.disturbances), ("p", model.parameters))
+    used = set().union(*(e.free_symbols for e in model.dynamics))
+    for d in reversed(model.definitions):
+        if d.sym in used:
+            used |= d.expr.free_symbols
+    loaded = set()
     for array, items in groups:
         for k, item in enumerate(items):
             names[item.sym] = c_name(item.name)
-            body.line(f"const double {names[item.sym]} = {array}[{k}];")
+            if item.sym in used:   # unused locals would warn where this C is built with -Wall
+                body.line(f"const double {names[item.sym]} = {array}[{k}];")
+                loaded.add(array)
     for d in model.definitions:
         names[d.sym] = c_name(d.name)
-    body.define([(d.sym, d.expr) for d in model.definitions])
+    body.define([(d.sym, d.expr) for d in model.definitions if d.sym in used])
     body.assign([(f"xdot[{k}]", f) for k, f in enumerate(model.dynamics)], [False] * len(model.dynamics))
     for array, items in groups:
-        if not items:
+        if array not in loaded:
             body.line(f"(void){array};")
     source = "\n".join(body.lines)
     return render("plant.c.j2", name=model.name, body=source, nx=len(model.states),

@@ -84,7 +84,8 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
     }
 
 
-def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False) -> dict[str, str]:
+def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
+                  fmu_plant: bool = False) -> dict[str, str]:
     """`{"manifest.json": ...}`.
 
     Example:
@@ -101,6 +102,12 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False) -> d
                        "variables": [{"name": v["name"], "causality": v["causality"], "array": v["array"],
                                       "index": v["index"], "value_reference": v["vr"], "type": v["type"]}
                                      for v in fmu_variables(law)]}
+    if fmu_plant:
+        from synth.emit.fmu import plant_fmu_variables, plant_identifier
+        data["fmu_plant"] = {"file": f"{plant_identifier(law.model)}.fmu", "fmi_version": "2.0",
+                             "variables": [{"name": v["name"], "causality": v["causality"], "array": v["array"],
+                                            "index": v["index"], "value_reference": v["vr"], "type": v["type"]}
+                                           for v in plant_fmu_variables(law.model)]}
     return {"manifest.json": json.dumps(data, indent=2) + "\n"}
 
 
