@@ -215,3 +215,14 @@ def test_controller_and_plant_fmus_reproduce_the_bell_run(tmp_path):
     ctl.close()
     plant.terminate()
     plant.freeInstance()
+
+
+def test_fmu_without_a_compiler_holds_the_sources_and_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-synth")
+    out = tmp_path / "o"
+    code = main([str(CYLINDER), "-o", str(out), "--fmu", "--no-compile-check"])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1 and "the FMU holds the sources only" in err
+    import zipfile
+    names = zipfile.ZipFile(out / "hydraulic_cylinder_controller.fmu").namelist()
+    assert "sources/fmu_wrapper.c" in names and not any(n.startswith("binaries/") for n in names)
