@@ -21,14 +21,17 @@ from synth.sim import simulate  # noqa: E402
 from helpers import CYLINDER, LAW_MODELS, CController, law_of, random_inputs  # noqa: E402
 
 
-def build_fmu(law, directory: Path) -> Path:
+def _write_fmu(members, ident: str, directory: Path) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
-    ident = controller_identifier(law)
-    data, built = package_fmu(emit_controller_fmu(law), ident)
+    data, built = package_fmu(members, ident)
     assert built
     path = directory / f"{ident}.fmu"
     path.write_bytes(data)
     return path
+
+
+def build_fmu(law, directory: Path) -> Path:
+    return _write_fmu(emit_controller_fmu(law), controller_identifier(law), directory)
 
 
 class Controller:
@@ -138,13 +141,7 @@ def test_fmu_without_fmpy_is_a_located_error(tmp_path, capsys, monkeypatch):
 
 def build_plant_fmu(model, directory: Path) -> Path:
     from synth.emit.fmu import emit_plant_fmu, plant_identifier
-    directory.mkdir(parents=True, exist_ok=True)
-    ident = plant_identifier(model)
-    data, built = package_fmu(emit_plant_fmu(model), ident)
-    assert built
-    path = directory / f"{ident}.fmu"
-    path.write_bytes(data)
-    return path
+    return _write_fmu(emit_plant_fmu(model), plant_identifier(model), directory)
 
 
 @pytest.mark.parametrize("path", LAW_MODELS, ids=lambda p: Path(p).stem)
