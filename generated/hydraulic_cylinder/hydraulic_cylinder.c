@@ -106,30 +106,6 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     const hydraulic_cylinder_real_t y__ref3 = ref[3];
     const hydraulic_cylinder_real_t F_d = dist[0];
     const hydraulic_cylinder_real_t F_d__1 = dist[1];
-    const hydraulic_cylinder_real_t A_A = p->A_A;
-    const hydraulic_cylinder_real_t V_pipeA = p->V_pipeA;
-    const hydraulic_cylinder_real_t V_pipeB = p->V_pipeB;
-    const hydraulic_cylinder_real_t H = p->H;
-    const hydraulic_cylinder_real_t f_vi = p->f_vi;
-    const hydraulic_cylinder_real_t F_c = p->F_c;
-    const hydraulic_cylinder_real_t F_s = p->F_s;
-    const hydraulic_cylinder_real_t p0 = p->p0;
-    const hydraulic_cylinder_real_t pt = p->pt;
-    const hydraulic_cylinder_real_t c0_y = p->c0_y;
-    const hydraulic_cylinder_real_t c1_y = p->c1_y;
-    const hydraulic_cylinder_real_t c2_y = p->c2_y;
-    const hydraulic_cylinder_real_t synth__q0 = p->derived[0];
-    const hydraulic_cylinder_real_t synth__q1 = p->derived[1];
-    const hydraulic_cylinder_real_t synth__q2 = p->derived[2];
-    const hydraulic_cylinder_real_t synth__q3 = p->derived[3];
-    const hydraulic_cylinder_real_t synth__q4 = p->derived[4];
-    const hydraulic_cylinder_real_t synth__q5 = p->derived[5];
-    const hydraulic_cylinder_real_t synth__q6 = p->derived[6];
-    const hydraulic_cylinder_real_t synth__q7 = p->derived[7];
-    const hydraulic_cylinder_real_t synth__q8 = p->derived[8];
-    const hydraulic_cylinder_real_t synth__q9 = p->derived[9];
-    const hydraulic_cylinder_real_t synth__q10 = p->derived[10];
-    const hydraulic_cylinder_real_t synth__q11 = p->derived[11];
     /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
      * is the cheap test; only when it fails (NaN/Inf somewhere, or an overflowing sum of
      * finite values) is every input tested on its own. */
@@ -139,38 +115,38 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         return HYDRAULIC_CYLINDER_STATUS_INPUT_NONFINITE | HYDRAULIC_CYLINDER_STATUS_FALLBACK;
     }
     {
-        const hydraulic_cylinder_real_t V_A = A_A*x1 + V_pipeA;
-        const hydraulic_cylinder_real_t V_B = V_pipeB + synth__q0*(H - x1);
+        const hydraulic_cylinder_real_t V_A = p->A_A*x1 + p->V_pipeA;
+        const hydraulic_cylinder_real_t V_B = p->V_pipeB + p->derived[0]*(p->H - x1);
         hydraulic_cylinder_real_t F_f;
         hydraulic_cylinder_real_t dF_f__dx2;
         if (isgreaterequal(x2, 0.0)) {
-            const hydraulic_cylinder_real_t t__0 = exp(synth__q1*x2);
-            F_f = F_c + F_s*t__0 + f_vi*x2;
-            dF_f__dx2 = f_vi + synth__q3*t__0;
+            const hydraulic_cylinder_real_t t__0 = exp(p->derived[1]*x2);
+            F_f = p->F_c + p->F_s*t__0 + p->f_vi*x2;
+            dF_f__dx2 = p->f_vi + p->derived[3]*t__0;
         } else {
-            const hydraulic_cylinder_real_t t__1 = exp(synth__q2*x2);
-            F_f = -F_c - F_s*t__1 + f_vi*x2;
-            dF_f__dx2 = f_vi + synth__q3*t__1;
+            const hydraulic_cylinder_real_t t__1 = exp(p->derived[2]*x2);
+            F_f = -p->F_c - p->F_s*t__1 + p->f_vi*x2;
+            dF_f__dx2 = p->f_vi + p->derived[3]*t__1;
         }
 
         /* block 0: outputs y; inputs U */
         int synth__solved0 = 0;
         int synth__singular0 = 0;
         int synth__domain0 = 0;
-        const hydraulic_cylinder_real_t synth__h0_0 = A_A*(synth__q7*x4 + x3) - F_d - F_f;
+        const hydraulic_cylinder_real_t synth__h0_0 = p->A_A*(p->derived[7]*x4 + x3) - F_d - F_f;
         const hydraulic_cylinder_real_t synth__h0_1 = synth__div(1.0, V_A);
         const hydraulic_cylinder_real_t synth__h0_2 = synth__div(1.0, V_B);
-        const hydraulic_cylinder_real_t synth__h0_3 = synth__h0_1*synth__q4;
-        const hydraulic_cylinder_real_t synth__h0_4 = synth__h0_2*synth__q5;
-        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*synth__q6 + c0_y*(-x1 + y__ref0) + c1_y*(-x2 + y__ref1) + c2_y*(synth__h0_0*synth__q8 + y__ref2) + dF_f__dx2*synth__h0_0*synth__q9 + synth__h0_1*synth__q10*x2 + synth__h0_2*synth__q11*x2 + y__ref3;
+        const hydraulic_cylinder_real_t synth__h0_3 = synth__h0_1*p->derived[4];
+        const hydraulic_cylinder_real_t synth__h0_4 = synth__h0_2*p->derived[5];
+        const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*p->derived[6] + p->c0_y*(-x1 + y__ref0) + p->c1_y*(-x2 + y__ref1) + p->c2_y*(synth__h0_0*p->derived[8] + y__ref2) + dF_f__dx2*synth__h0_0*p->derived[9] + synth__h0_1*p->derived[10]*x2 + synth__h0_2*p->derived[11]*x2 + y__ref3;
         /* a is positive on both branches: the sign of w picks the branch to try first */
         const int synth__first0 = isless(synth__w0_0, 0.0);
         int synth__pass0;
         for (synth__pass0 = 0; synth__pass0 < 2 && !synth__solved0; ++synth__pass0) {
             if (synth__pass0 == synth__first0) {  /* branch U >= 0 */
-                const hydraulic_cylinder_real_t t__2 = p0 - x3;
+                const hydraulic_cylinder_real_t t__2 = p->p0 - x3;
                 const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__2)), t__2);
-                const hydraulic_cylinder_real_t t__3 = pt - x4;
+                const hydraulic_cylinder_real_t t__3 = p->pt - x4;
                 const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
@@ -178,9 +154,9 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                     if (isgreaterequal(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
                 } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
             } else {  /* branch U < 0 */
-                const hydraulic_cylinder_real_t t__4 = pt - x3;
+                const hydraulic_cylinder_real_t t__4 = p->pt - x3;
                 const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__4)), t__4);
-                const hydraulic_cylinder_real_t t__5 = p0 - x4;
+                const hydraulic_cylinder_real_t t__5 = p->p0 - x4;
                 const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__5)), t__5);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {

@@ -124,12 +124,17 @@ def _prepare(law: ControlLaw, real: str) -> dict:
         names[u.sym] = c_name(u.name)
     for sym, _ in loads:
         names[sym] = c_name(str(sym))
+    # Parameters are read where they are used (p->m_ta), not copied into locals at the top:
+    # a call such as exp() may, for all the compiler knows, change *p, so locals loaded before it
+    # would be kept across it in spilled registers (about 2 instructions each per call).
+    params = {sym: src for sym, src in loads if src.startswith("p->")}
+    names.update(params)
     printer = CPrinter(names, real)
     body = Scope(printer, real_t, indent=2)
 
     needed = _needed_symbols(blocks, definitions)
     defs = [(s, e) for s, e in definitions if s in needed]
-    loaded = {src: names[sym] for sym, src in loads if sym in needed}
+    loaded = {src: names[sym] for sym, src in loads if sym in needed and sym not in params}
     load_lines = [f"    const {real_t} {name} = {src};" for src, name in loaded.items()]
     body.define(defs)
     base = sample(m, count=32) if any(len(b.inputs) == 1 and len(b.branches) == 2 for b in blocks) else None

@@ -142,6 +142,8 @@ def real_literal(value: float, real: str) -> str:
 
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+#: a field of the params struct, read in place: p->m_ta, p->derived[3]
+_FIELD = re.compile(r"p->[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?")
 _LITERAL = re.compile(r"[0-9][0-9.]*(e[+-]?[0-9]+)?f?")
 
 
@@ -153,7 +155,7 @@ def is_atomic(text: str) -> bool:
         >>> is_atomic("x1"), is_atomic("2.5e-3f"), is_atomic("exp(x)"), is_atomic("(a) + (b)")
         (True, True, True, False)
     """
-    if _NAME.fullmatch(text) or _LITERAL.fullmatch(text):
+    if _NAME.fullmatch(text) or _LITERAL.fullmatch(text) or _FIELD.fullmatch(text):
         return True
     head = _NAME.match(text)
     rest = text[head.end():] if head else text

@@ -127,13 +127,6 @@ int mimo_valves_control(const mimo_valves_params_t *p,
     const mimo_valves_real_t y1__ref1 = ref[1];
     const mimo_valves_real_t y2__ref0 = ref[2];
     const mimo_valves_real_t y2__ref1 = ref[3];
-    const mimo_valves_real_t a0 = p->a0;
-    const mimo_valves_real_t gamma__ = p->gamma__;
-    const mimo_valves_real_t sum__ = p->sum__;
-    const mimo_valves_real_t exp2__ = p->exp2__;
-    const mimo_valves_real_t c0_y1 = p->c0_y1;
-    const mimo_valves_real_t c0_y2 = p->c0_y2;
-    const mimo_valves_real_t synth__q0 = p->derived[0];
     /* v - v is 0 for every finite v and NaN for NaN and +-Inf. The sum of all inputs
      * is the cheap test; only when it fails (NaN/Inf somewhere, or an overflowing sum of
      * finite values) is every input tested on its own. */
@@ -149,18 +142,18 @@ int mimo_valves_control(const mimo_valves_params_t *p,
         int synth__solved0 = 0;
         int synth__singular0 = 0;
         int synth__domain0 = 0;
-        const mimo_valves_real_t synth__w0_0 = c0_y1*(-p1 + y1__ref0) + p1*synth__q0 + y1__ref1;
-        const mimo_valves_real_t synth__w0_1 = c0_y2*(-p2 + y2__ref0) + exp2__*p2 + y2__ref1;
+        const mimo_valves_real_t synth__w0_0 = p->c0_y1*(-p1 + y1__ref0) + p1*p->derived[0] + y1__ref1;
+        const mimo_valves_real_t synth__w0_1 = p->c0_y2*(-p2 + y2__ref0) + p->exp2__*p2 + y2__ref1;
         {  /* branch v1 >= 0 & v2 >= 0 */
-            const mimo_valves_real_t t__0 = -sum__;
+            const mimo_valves_real_t t__0 = -p->sum__;
             const mimo_valves_real_t g1 = sqrt(fabs(p1 + t__0));
             const mimo_valves_real_t g2 = sqrt(fabs(p2 + t__0));
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
-            synth__M0[0] = a0*g1;
-            synth__M0[1] = gamma__*g2;
-            synth__M0[2] = gamma__*g1;
-            synth__M0[3] = a0*g2;
+            synth__M0[0] = p->a0*g1;
+            synth__M0[1] = p->gamma__*g2;
+            synth__M0[2] = p->gamma__*g1;
+            synth__M0[3] = p->a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
@@ -172,14 +165,14 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 >= 0 & v2 < 0 */
-            const mimo_valves_real_t g1 = sqrt(fabs(p1 - sum__));
+            const mimo_valves_real_t g1 = sqrt(fabs(p1 - p->sum__));
             const mimo_valves_real_t g2 = sqrt(fabs(p2));
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
-            synth__M0[0] = a0*g1;
-            synth__M0[1] = gamma__*g2;
-            synth__M0[2] = gamma__*g1;
-            synth__M0[3] = a0*g2;
+            synth__M0[0] = p->a0*g1;
+            synth__M0[1] = p->gamma__*g2;
+            synth__M0[2] = p->gamma__*g1;
+            synth__M0[3] = p->a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
@@ -192,13 +185,13 @@ int mimo_valves_control(const mimo_valves_params_t *p,
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 >= 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1));
-            const mimo_valves_real_t g2 = sqrt(fabs(p2 - sum__));
+            const mimo_valves_real_t g2 = sqrt(fabs(p2 - p->sum__));
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
-            synth__M0[0] = a0*g1;
-            synth__M0[1] = gamma__*g2;
-            synth__M0[2] = gamma__*g1;
-            synth__M0[3] = a0*g2;
+            synth__M0[0] = p->a0*g1;
+            synth__M0[1] = p->gamma__*g2;
+            synth__M0[2] = p->gamma__*g1;
+            synth__M0[3] = p->a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
@@ -214,10 +207,10 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             const mimo_valves_real_t g2 = sqrt(fabs(p2));
             mimo_valves_real_t synth__M0[4];
             mimo_valves_real_t synth__v0[2];
-            synth__M0[0] = a0*g1;
-            synth__M0[1] = gamma__*g2;
-            synth__M0[2] = gamma__*g1;
-            synth__M0[3] = a0*g2;
+            synth__M0[0] = p->a0*g1;
+            synth__M0[1] = p->gamma__*g2;
+            synth__M0[2] = p->gamma__*g1;
+            synth__M0[3] = p->a0*g2;
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
