@@ -73,6 +73,21 @@ scenarios:
       F_d: "sqrt(20e3**2 + (0.1*3.25*20e3)**2/3.2337**2)*exp(-0.1*3.25*t)*cos(3.2337*t - 0.1002)"
     initial_state: {x1: 0.25, x2: 0.075, x3: 71.5688e5, x4: 10.0e5}
     disturbance_derivatives: exact
+  damped_physical:
+    # damped on a physical plant: absolute pressures cannot fall below zero (cavitation) and
+    # the piston stops at the end of its stroke, as on the testbed; the controller is unchanged.
+    duration: 10.0
+    sample_time: 0.004
+    reference: {y: "0.05*sin(1.5*t) + 0.25"}
+    disturbance:
+      F_d: "sqrt(20e3**2 + (0.1*3.25*20e3)**2/3.2337**2)*exp(-0.1*3.25*t)*cos(3.2337*t - 0.1002)"
+    initial_state: {x1: 0.25, x2: 0.075, x3: 71.5688e5, x4: 10.0e5}
+    disturbance_derivatives: exact
+    plant:
+      limits:
+        x1: {min: 0.0, max: 0.5, stop: x2}
+        x3: {min: 0.0}
+        x4: {min: 0.0}
   bell_estimated:
     duration: 10.0
     sample_time: 0.004

@@ -205,7 +205,7 @@ def emit_plant_fmu(model) -> dict[str, str]:
     described = _described(variables)
     units = sorted({d["unit"] for d in described if d["unit"]})
     steps = [s.sample_time for s in model.scenarios]
-    plant_c = emit_plant(model)
+    plant_c = emit_plant(model)   # the model as written: no scenario's limits
 
     def description(guid: str) -> str:
         return render("fmu_model_description.xml.j2", model_name=escape(model.name), guid=guid,

@@ -20,8 +20,11 @@ from synth.model.model import Model
 from synth.emit.templating import render
 
 
-def emit_plant(model: Model) -> str:
+def emit_plant(model: Model, limits=()) -> str:
     """C source with `<name>_plant_advance(p, x_in, x, u, dgrid, n, h, lo, hi)`; p in model order.
+
+    `limits` (model.Limit) act after every RK4 step: the state is held at its bound and, for an
+    end stop, the stopped velocity is set to 0 where it points further out.
 
     Example:
         >>> from synth import load_model
@@ -50,6 +53,10 @@ def emit_plant(model: Model) -> str:
         if array not in loaded:
             body.line(f"(void){array};")
     source = "\n".join(body.lines)
-    return render("plant.c.j2", name=model.name, body=source, nx=len(model.states),
+    index = {st.name: k for k, st in enumerate(model.states)}
+    acting = [{"i": index[lim.state], "min": None if lim.min is None else repr(float(lim.min)),
+               "max": None if lim.max is None else repr(float(lim.max)),
+               "stop": None if lim.stop is None else index[lim.stop]} for lim in limits]
+    return render("plant.c.j2", name=model.name, body=source, nx=len(model.states), limits=acting,
                   nd_stride=max(len(model.disturbances), 1), guards=used_guards(source),
                   real_t="double", zero="0.0", one="1.0", suffix="")

@@ -29,7 +29,7 @@ import yaml
 from synth.errors import ModelError, SynthError
 from synth.model.expressions import parse_expression, symbol
 from synth.model.mechanics import lagrange_accelerations, solve_mass_matrix
-from synth.model.model import (Controller, Model, Named, Parameter, Scenario, Variable,
+from synth.model.model import (Controller, Limit, Model, Named, Parameter, Plant, Scenario, Variable,
                     check_identifier, check_model, order_definitions, parameter_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
@@ -37,7 +37,7 @@ TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs"
 REQUIRED = ("name", "inputs", "outputs")
 MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces", "mass_matrix"}
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
-SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state",
+SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
                  "disturbance_derivatives"}
 
 
@@ -530,8 +530,58 @@ def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, 
         mode = spec.get("disturbance_derivatives", "exact")
         if mode not in ("exact", "estimated"):
             raise ModelError("must be 'exact' or 'estimated'", **doc.err(f"{key}.disturbance_derivatives"))
-        out.append(Scenario(name, duration, sample, refs, dists, initial, mode))
+        plant = _plant(spec.get("plant"), model, doc, f"{key}.plant")
+        out.append(Scenario(name, duration, sample, refs, dists, initial, mode, plant))
     return tuple(out)
+
+
+PLANT_KEYS = {"parameters", "limits"}
+LIMIT_KEYS = {"min", "max", "stop"}
+
+
+def _plant(raw: Any, model: Model, doc: _Doc, key: str) -> Plant:
+    """A scenario's `plant:` section: parameter values (or factors) and limits that act."""
+    if raw is None:
+        return Plant()
+    raw = _mapping(raw, doc, key, True)
+    _unknown(raw, PLANT_KEYS, doc, key)
+    values = {p.name: p.value for p in model.parameters}
+    params: dict[str, float] = {}
+    for name, spec in _mapping(raw.get("parameters"), doc, f"{key}.parameters").items():
+        where = doc.err(f"{key}.parameters.{name}")
+        if name not in values:
+            raise ModelError(f"'{name}' is not a parameter of the model", **where)
+        if isinstance(spec, dict):
+            _unknown(spec, {"factor", "value"}, doc, f"{key}.parameters.{name}")
+            if len(spec) != 1:
+                raise ModelError("give one of 'factor' or 'value'", **where)
+            if "factor" in spec:
+                factor = parameter_value(spec["factor"], where)
+                params[name] = values[name] * factor
+            else:
+                params[name] = parameter_value(spec["value"], where)
+        else:
+            params[name] = parameter_value(spec, where)
+    states = {s.name for s in model.states}
+    limits = []
+    for name, spec in _mapping(raw.get("limits"), doc, f"{key}.limits").items():
+        where = doc.err(f"{key}.limits.{name}")
+        if name not in states:
+            raise ModelError(f"'{name}' is not a state of the model", **where)
+        spec = _mapping(spec, doc, f"{key}.limits.{name}", True)
+        _unknown(spec, LIMIT_KEYS, doc, f"{key}.limits.{name}")
+        lo = parameter_value(spec["min"], doc.err(f"{key}.limits.{name}.min")) if "min" in spec else None
+        hi = parameter_value(spec["max"], doc.err(f"{key}.limits.{name}.max")) if "max" in spec else None
+        if lo is None and hi is None:
+            raise ModelError("a limit needs 'min' or 'max'", **where)
+        if lo is not None and hi is not None and not lo < hi:
+            raise ModelError(f"min ({lo:g}) must be below max ({hi:g})", **where)
+        stop = spec.get("stop")
+        if stop is not None and (not isinstance(stop, str) or stop not in states or stop == name):
+            raise ModelError(f"stop: '{stop}' must be another state (the velocity stopped at the limit)",
+                             **doc.err(f"{key}.limits.{name}.stop"))
+        limits.append(Limit(name, lo, hi, stop))
+    return Plant(params, tuple(limits))
 
 
 SIGNAL_CHECK_POINTS = 1001

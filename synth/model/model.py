@@ -82,6 +82,23 @@ class Controller:
 
 
 @dataclass(frozen=True)
+class Limit:
+    """A physical limit of the plant that acts: the state is held at [min, max]; with `stop`, the
+    named state (a velocity) is set to 0 where it would push the state further out (an end stop)."""
+    state: str
+    min: float | None = None
+    max: float | None = None
+    stop: str | None = None
+
+
+@dataclass(frozen=True)
+class Plant:
+    """What a scenario's plant differs in from the controller's model: parameter values and limits."""
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    limits: tuple[Limit, ...] = ()
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A closed-loop experiment: expressions of t for references and disturbances."""
     name: str
@@ -91,6 +108,7 @@ class Scenario:
     disturbance: Mapping[str, sympy.Expr]
     initial_state: Mapping[str, float]
     disturbance_derivatives: str = "exact"
+    plant: Plant = field(default_factory=Plant)
 
 
 @dataclass(frozen=True)

@@ -106,13 +106,14 @@ def _compile(name: str, sources: tuple[tuple[str, str], ...]) -> _Compiled:
     return _Compiled(name, sources)
 
 
-def compiled_loop(law: ControlLaw) -> _Compiled:
+def compiled_loop(law: ControlLaw, limits=()) -> _Compiled:
     """The controller and plant of `law` as a loaded library; built once per distinct source.
 
     Keyed on the generated C text itself, so the scenarios of one model share one
-    compilation and a changed model never reuses a stale library.
+    compilation and a changed model never reuses a stale library.  `limits` are the
+    plant's acting limits (a scenario's `plant:` section).
     """
-    sources = tuple(emit_c(law, "double").items()) + (("plant.c", emit_plant(law.model)),)
+    sources = tuple(emit_c(law, "double").items()) + (("plant.c", emit_plant(law.model, limits)),)
     return _compile(law.model.name, sources)
 
 
@@ -176,13 +177,14 @@ def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
         known = ", ".join(s.name for s in model.scenarios) or "none"
         raise ScenarioError(f"no scenario '{name}' (the model has: {known})", **model.where("scenarios"))
     law = law or derive_law(analyze(model))
-    compiled = compiled_loop(law)
+    compiled = compiled_loop(law, scenario.plant.limits)
     n = int(round(scenario.duration / scenario.sample_time))
     times = np.arange(n) * scenario.sample_time
     ref, dist = _signals(scenario, law, times)
     dgrid = np.ascontiguousarray(_plant_disturbances(scenario, model, times, substeps))
     params = params_struct(compiled.dll, law)
-    plant_params = np.array([p.value for p in model.parameters] or [0.0])
+    # the plant may differ from the controller's model (scenario `plant: parameters`)
+    plant_params = np.array([scenario.plant.parameters.get(p.name, p.value) for p in model.parameters] or [0.0])
     nx, nu = len(model.states), len(model.inputs)
     # Every array is written in place by the C code: row k of xs is the state the
     # controller sees at t_k, the plant advances it into row k + 1.
@@ -246,6 +248,17 @@ def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) ->
                 violations.append({"state": s.name, "bound": bound, "t_start": round(float(r.t[a]), 9),
                                    "t_end": round(float(r.t[b] + period), 9),
                                    "extreme": float(worse(values[a:b + 1]))})
+    contacts = []   # the plant's acting limits (scenario `plant: limits`): where the state sat on one
+    index = {st.name: j for j, st in enumerate(m.states)}
+    for lim in r.scenario.plant.limits:
+        j = index[lim.state]
+        for bound, limit, values in (("min", lim.min, r.x_lo[:, j]), ("max", lim.max, r.x_hi[:, j])):
+            if limit is None:
+                continue
+            touching = values <= limit if bound == "min" else values >= limit
+            for a, b in _intervals(touching):
+                contacts.append({"state": lim.state, "bound": bound, "t_start": round(float(r.t[a]), 9),
+                                 "t_end": round(float(r.t[b] + period), 9)})
     counts = {"OK": int((r.status == 0).sum())}
     for name, bit, _ in STATUS:
         counts[name] = int(((r.status & bit) != 0).sum())
@@ -262,6 +275,8 @@ def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) ->
              [name for name in FALLBACK_REASONS if (np.bitwise_or.reduce(r.status[a:b + 1]) & BITS[name])]]
             for a, b in _intervals(fallback)],
         "state_violations": violations,
+        "limit_contacts": contacts,
+        "plant_parameters": dict(r.scenario.plant.parameters),
         "status_counts": counts,
         "steps": int(len(r.t)),
         "diverged": diverged,
@@ -311,7 +326,7 @@ def run_scenarios(model: Model, which: str, directory: str | Path) -> list[Simul
         >>> from synth import load_model
         >>> results = run_scenarios(load_model("examples/hydraulic_cylinder.yaml"), "all", tempfile.mkdtemp())
         >>> [r.scenario.name for r in results]
-        ['bell', 'damped', 'bell_estimated']
+        ['bell', 'damped', 'damped_physical', 'bell_estimated']
     """
     if not model.scenarios:
         raise ScenarioError("the model has no 'scenarios' section", file=model.source, line=1, key="scenarios")
