@@ -322,6 +322,29 @@ def python_rk4_loop_time(model, scenario_name: str, substeps: int = 40) -> float
     return time.perf_counter() - start
 
 
+def bench_sweep(tmp: Path) -> None:
+    print("\n== Sweep on Dask (Monte Carlo of bell over m_ta and E_oil; cluster start-up included)")
+    print("goals: per-run cost <= 1.5x the loop, >= 30 runs/s/core; 2 workers >= 1.7x one")
+    from synth.sim.simulate import ScenarioRunner
+    from synth.sweep.runs import Vary, sweep
+    runner = ScenarioRunner(synth.load_model(CYLINDER), "bell")
+    runner.run()
+    t0 = time.perf_counter()
+    loops = [runner.run(plant={"m_ta": 95.0 + k}).metrics["wall_time_s"] for k in range(20)]
+    per_run = (time.perf_counter() - t0) / 20
+    print(f"one run {per_run * 1e3:.1f} ms, of it the loop {np.mean(loops) * 1e3:.1f} ms "
+          f"(ratio {per_run / np.mean(loops):.2f})")
+    varies = [Vary("m_ta", 90.0, 110.0), Vary("E_oil", 0.8e9, 1.4e9)]
+    rates = {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        sweep(CYLINDER, "bell", varies, samples=1000, seed=1, workers=workers)
+        rates[workers] = 1000 / (time.perf_counter() - t0)
+        print(f"{workers} worker(s): {rates[workers]:.1f} runs/s")
+    print(f"speed-up of 2 workers: {rates[2] / rates[1]:.2f}; a 10,000-run Monte Carlo: "
+          f"about {10000 / rates[2]:.0f} s with 2 workers")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -330,6 +353,7 @@ def main() -> None:
         bench_instructions(tmp)
         bench_size(tmp)
         bench_simulation(tmp)
+        bench_sweep(tmp)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from pathlib import Path
 from synth import __version__
 from synth.errors import BuildError, SynthError
 
-COMMANDS = ("build", "analyze", "simulate")
+COMMANDS = ("build", "analyze", "simulate", "sweep")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -54,7 +54,41 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("model", help="model file (YAML)")
     sim.add_argument("--scenario", required=True, help="scenario name from the model file, or 'all'")
     sim.add_argument("-o", "--output", help="output directory (default: generated/<name>/sim)")
+    sw = sub.add_parser("sweep", help="Monte Carlo or grid runs of a scenario on Dask")
+    sw.add_argument("model", help="model file (YAML)")
+    sw.add_argument("--scenario", required=True, help="scenario name from the model file")
+    sw.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI",
+                    help="a model parameter (varies the plant) or a gain field (varies the controller)")
+    sw.add_argument("--samples", type=int, default=100, help="runs (Monte Carlo) or points per axis (--grid)")
+    sw.add_argument("--grid", action="store_true", help="a grid of --samples points per varied quantity")
+    sw.add_argument("--seed", type=int, default=1)
+    sw.add_argument("--workers", type=int, default=2, help="Dask workers of the local cluster")
+    sw.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    sw.add_argument("-o", "--output", help="output directory (default: generated/<name>/sweep/<scenario>)")
     return parser
+
+
+def _sweep(args) -> int:
+    from synth.model.loader import load_model
+    from synth.sweep.runs import parse_vary, sweep
+    model = load_model(args.model)
+    where = {"file": args.model, "line": 1, "key": "sweep"}
+    varies = [parse_vary(v, where) for v in args.vary]
+    if args.workers < 1:
+        raise BuildError("--workers must be at least 1", **where)
+    out = Path(args.output) if args.output else Path("generated") / model.name / "sweep" / args.scenario
+
+    def progress(done, total):
+        print(f"\r{done}/{total} batches", end="", file=sys.stderr, flush=True)
+    table, summary = sweep(args.model, args.scenario, varies, args.samples, args.seed, args.grid,
+                           args.workers, args.scheduler, out, progress)
+    print("", file=sys.stderr)
+    for o in model.outputs:
+        q = summary[f"max_abs_error_{o.name}"]
+        print(f"{summary['runs']} runs in {summary['wall_time_s']:.1f} s; max|e_{o.name}| "
+              f"p50 {q['p50']:.4g}, p90 {q['p90']:.4g}, max {q['max']:.4g}; diverged "
+              f"{summary['diverged_fraction']:.1%}; written to {out}")
+    return 0
 
 
 def _build(args) -> int:
@@ -143,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 1
     try:
-        code = {"build": _build, "analyze": _analyze, "simulate": _simulate}[args.command](args)
+        code = {"build": _build, "analyze": _analyze, "simulate": _simulate, "sweep": _sweep}[args.command](args)
         sys.stdout.flush()   # a closed pipe shows here, not at interpreter exit
         return code
     except SynthError as exc:

@@ -30,7 +30,7 @@ import numpy as np
 import sympy
 
 from synth.symbolic.analysis import analyze
-from synth.emit.c_code import STATUS, emit_c, params_struct
+from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
 from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
@@ -172,49 +172,76 @@ def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
         >>> r.metrics["max_abs_error"]["y"] < 1.5e-3, r.metrics["state_violations"]
         (True, [])
     """
-    scenario = {s.name: s for s in model.scenarios}.get(name)
-    if scenario is None:
-        known = ", ".join(s.name for s in model.scenarios) or "none"
-        raise ScenarioError(f"no scenario '{name}' (the model has: {known})", **model.where("scenarios"))
-    law = law or derive_law(analyze(model))
-    compiled = compiled_loop(law, scenario.plant.limits)
-    n = int(round(scenario.duration / scenario.sample_time))
-    times = np.arange(n) * scenario.sample_time
-    ref, dist = _signals(scenario, law, times)
-    dgrid = np.ascontiguousarray(_plant_disturbances(scenario, model, times, substeps))
-    params = params_struct(compiled.dll, law)
-    # the plant may differ from the controller's model (scenario `plant: parameters`)
-    plant_params = np.array([scenario.plant.parameters.get(p.name, p.value) for p in model.parameters] or [0.0])
-    nx, nu = len(model.states), len(model.inputs)
-    # Every array is written in place by the C code: row k of xs is the state the
-    # controller sees at t_k, the plant advances it into row k + 1.
-    xs = np.zeros((n + 1, nx))
-    xs[0] = [scenario.initial_state[s.name] for s in model.states]
-    us, lo, hi = np.zeros((n, nu)), np.zeros((n, nx)), np.zeros((n, nx))
-    status = np.zeros(n, dtype=np.int64)
-    ref_c, dist_c = np.ascontiguousarray(ref), np.ascontiguousarray(dist if dist.size else np.zeros((n, 1)))
-    h = scenario.sample_time / substeps
-    control, advance = compiled.control, compiled.advance
-    p_ptr, pp_ptr = _ptr(params), _ptr(plant_params)
-    rows = [(arr.ctypes.data, arr.strides[0]) for arr in (xs, us, ref_c, dist_c, dgrid, lo, hi)]
-    (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s) = rows
-    steps = n
-    start = time.perf_counter()
-    for k in range(n):
-        x_k, u_k = x0 + k * xs_s, u0 + k * us_s
-        status[k] = control(p_ptr, x_k, r0 + k * r_s, d0 + k * d_s, u_k)
-        if advance(pp_ptr, x_k, x_k + xs_s, u_k, g0 + k * g_s, substeps, h, lo0 + k * lo_s, hi0 + k * hi_s):
-            steps = k + 1
-            break
-    wall = time.perf_counter() - start
-    xs = xs[:n]
-    y = _output_function(model)(xs[:steps])
-    y_ref = np.stack([ref[:steps, [k for k, s in enumerate(law.references) if s.signal == o.name][0]]
-                      for o in model.outputs], axis=1)
-    result = SimulationResult(scenario, law, times[:steps], xs[:steps], us[:steps], ref[:steps],
-                              dist[:steps], y, y_ref, status[:steps], lo[:steps], hi[:steps])
-    result.metrics = _metrics(result, wall, steps < n, substeps)
-    return result
+    return ScenarioRunner(model, name, law, substeps).run()
+
+
+class ScenarioRunner:
+    """One scenario prepared once (law, compiled loop, signals, disturbance grid), run many times.
+
+    `run(controller=..., plant=...)` varies params-struct fields of the controller (gains,
+    or its model parameters) and parameters of the plant by name; everything else is reused,
+    so a run costs the loop and its metrics only (sweeps call it thousands of times).
+    """
+
+    def __init__(self, model: Model, name: str, law: ControlLaw | None = None, substeps: int = SUBSTEPS):
+        scenario = {s.name: s for s in model.scenarios}.get(name)
+        if scenario is None:
+            known = ", ".join(s.name for s in model.scenarios) or "none"
+            raise ScenarioError(f"no scenario '{name}' (the model has: {known})", **model.where("scenarios"))
+        self.model, self.scenario, self.substeps = model, scenario, substeps
+        self.law = law = law or derive_law(analyze(model))
+        self.compiled = compiled_loop(law, scenario.plant.limits)
+        self.n = int(round(scenario.duration / scenario.sample_time))
+        self.times = np.arange(self.n) * scenario.sample_time
+        self.ref, self.dist = _signals(scenario, law, self.times)
+        self.dgrid = np.ascontiguousarray(_plant_disturbances(scenario, model, self.times, substeps))
+        self.fields = [f[0] for f in Interface.of(law).params]
+        self.field_values = [v for _, v, *_ in Interface.of(law).params]
+        # the plant may differ from the controller's model (scenario `plant: parameters`)
+        self.plant_values = {p.name: scenario.plant.parameters.get(p.name, p.value) for p in model.parameters}
+        self.outputs = _output_function(model)
+
+    def run(self, controller: dict | None = None, plant: dict | None = None) -> SimulationResult:
+        model, scenario, law, n, substeps = self.model, self.scenario, self.law, self.n, self.substeps
+        compiled = self.compiled
+        values = list(self.field_values)
+        for name, value in (controller or {}).items():
+            values[self.fields.index(name)] = value
+        params = params_struct(compiled.dll, law, values)
+        plant_values = dict(self.plant_values, **(plant or {}))
+        plant_params = np.array([plant_values[p.name] for p in model.parameters] or [0.0])
+        nx, nu = len(model.states), len(model.inputs)
+        # Every array is written in place by the C code: row k of xs is the state the
+        # controller sees at t_k, the plant advances it into row k + 1.
+        xs = np.zeros((n + 1, nx))
+        xs[0] = [scenario.initial_state[s.name] for s in model.states]
+        us, lo, hi = np.zeros((n, nu)), np.zeros((n, nx)), np.zeros((n, nx))
+        status = np.zeros(n, dtype=np.int64)
+        ref, dist = self.ref, self.dist
+        ref_c, dist_c = np.ascontiguousarray(ref), np.ascontiguousarray(dist if dist.size else np.zeros((n, 1)))
+        h = scenario.sample_time / substeps
+        control, advance = compiled.control, compiled.advance
+        p_ptr, pp_ptr = _ptr(params), _ptr(plant_params)
+        rows = [(arr.ctypes.data, arr.strides[0]) for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi)]
+        (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s) = rows
+        steps = n
+        start = time.perf_counter()
+        for k in range(n):
+            x_k, u_k = x0 + k * xs_s, u0 + k * us_s
+            status[k] = control(p_ptr, x_k, r0 + k * r_s, d0 + k * d_s, u_k)
+            if advance(pp_ptr, x_k, x_k + xs_s, u_k, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
+                       hi0 + k * hi_s):
+                steps = k + 1
+                break
+        wall = time.perf_counter() - start
+        xs = xs[:n]
+        y = self.outputs(xs[:steps])
+        y_ref = np.stack([ref[:steps, [k for k, s in enumerate(law.references) if s.signal == o.name][0]]
+                          for o in model.outputs], axis=1)
+        result = SimulationResult(scenario, law, self.times[:steps], xs[:steps], us[:steps], ref[:steps],
+                                  dist[:steps], y, y_ref, status[:steps], lo[:steps], hi[:steps])
+        result.metrics = _metrics(result, wall, steps < n, substeps)
+        return result
 
 
 def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:

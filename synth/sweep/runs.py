@@ -1,0 +1,202 @@
+"""`synth sweep`: Monte Carlo or grid runs of a scenario on Dask, as a table and a summary.
+
+A varied name is a model parameter (it varies the *plant*: the controller keeps
+the model's value, so the sweep measures robustness to that mismatch) or a
+gain field `c<j>_<output>` (it varies the controller).  Runs are planned up
+front from the seed (uniform samples in each range, or a grid), grouped into
+batches of BATCH runs per Dask task, and executed by workers that each load
+the model, derive the law and compile the loop once (ScenarioRunner, cached
+per process).  So results do not depend on the number of workers, and a
+task's overhead is paid once per batch.  A run that diverges is recorded as
+diverged and the sweep goes on.
+
+Example:
+    >>> plan([Vary("m_ta", 90.0, 110.0)], samples=3, seed=1)[0]["m_ta"]  # doctest: +ELLIPSIS
+    10...
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from synth.errors import ScenarioError
+
+#: runs per Dask task: the scheduler's per-task overhead (about 1 ms) is paid per batch
+BATCH = 25
+#: an existing cluster must answer within this time
+CONNECT_TIMEOUT_S = 10
+
+
+@dataclass(frozen=True)
+class Vary:
+    """A varied quantity: a model parameter (plant) or a gain field (controller), over [lo, hi]."""
+    name: str
+    lo: float
+    hi: float
+
+
+def parse_vary(text: str, where: dict) -> Vary:
+    """`NAME=LO:HI` from the command line."""
+    name, sep, rng = text.partition("=")
+    lo_text, sep2, hi_text = rng.partition(":")
+    try:
+        if not (sep and sep2):
+            raise ValueError
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        raise ScenarioError(f"--vary {text!r}: write NAME=LO:HI", **where) from None
+    if not (np.isfinite(lo) and np.isfinite(hi)) or not lo < hi:
+        raise ScenarioError(f"--vary {text!r}: the range must be finite with LO < HI", **where)
+    return Vary(name.strip(), lo, hi)
+
+
+def plan(varies: list[Vary], samples: int, seed: int, grid: bool = False) -> list[dict]:
+    """The runs' varied values: `samples` uniform draws (seeded) or a grid of `samples` per axis."""
+    if grid:
+        axes = [np.linspace(v.lo, v.hi, samples) for v in varies]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        return [{v.name: float(m.flat[k]) for v, m in zip(varies, mesh)} for k in range(mesh[0].size)]
+    rng = np.random.default_rng(seed)
+    draws = {v.name: rng.uniform(v.lo, v.hi, samples) for v in varies}
+    return [{name: float(values[k]) for name, values in draws.items()} for k in range(samples)]
+
+
+_RUNNERS: dict = {}
+
+
+def _runner(model_text: str, source: str, scenario: str):
+    """The ScenarioRunner of this model and scenario in this process (built on first use)."""
+    key = (model_text, scenario)
+    if key not in _RUNNERS:
+        from synth.model.loader import load_model_text
+        from synth.sim.simulate import ScenarioRunner
+        _RUNNERS.clear()
+        _RUNNERS[key] = ScenarioRunner(load_model_text(model_text, source), scenario)
+    return _RUNNERS[key]
+
+
+def _scalar_metrics(metrics: dict, outputs) -> dict:
+    row = {f"max_abs_error_{o}": metrics["max_abs_error"][o] for o in outputs}
+    row.update({f"rms_error_{o}": metrics["rms_error"][o] for o in outputs})
+    row.update({"saturated_fraction": metrics["saturated_fraction"],
+                "fallback_fraction": metrics["fallback_fraction"],
+                "state_violations": len(metrics["state_violations"]),
+                "diverged": bool(metrics["diverged"]), "steps": metrics["steps"],
+                "wall_time_s": metrics["wall_time_s"]})
+    return row
+
+
+def run_batch(model_text: str, source: str, scenario: str, runs: list[tuple[int, dict]]) -> list[dict]:
+    """Run a batch of planned runs in this worker; one row each."""
+    runner = _runner(model_text, source, scenario)
+    gains = set(runner.fields) - {p.name for p in runner.model.parameters}
+    outputs = [o.name for o in runner.model.outputs]
+    rows = []
+    for index, values in runs:
+        controller = {k: v for k, v in values.items() if k in gains}
+        plant = {k: v for k, v in values.items() if k not in gains}
+        with np.errstate(all="ignore"):
+            metrics = runner.run(controller=controller, plant=plant).metrics
+        rows.append({"run": index, **values, **_scalar_metrics(metrics, outputs)})
+    return rows
+
+
+def check_varies(model, varies: list[Vary], where: dict) -> None:
+    from synth.symbolic.analysis import analyze
+    from synth.symbolic.law import derive_law
+    from synth.emit.c_code import Interface
+    fields = {f[0] for f in Interface.of(derive_law(analyze(model))).params}
+    for v in varies:
+        if v.name not in fields:
+            raise ScenarioError(f"--vary {v.name}: not a parameter or gain of the model "
+                                f"(known: {', '.join(sorted(fields))})", **where)
+
+
+def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: int = 100, seed: int = 1,
+          grid: bool = False, workers: int = 2, scheduler: str | None = None, output: str | Path | None = None,
+          progress=None):
+    """Run the sweep on Dask and return (pandas DataFrame of the runs, summary dict); with `output`,
+    write runs.csv, summary.json and max_abs_error.png there."""
+    import pandas as pd
+    from dask.distributed import Client, LocalCluster, as_completed
+    from synth.model.loader import load_model
+    model_path = Path(model_path)
+    model = load_model(model_path)
+    where = {"file": str(model_path), "line": 1, "key": "sweep"}
+    if samples < 1:
+        raise ScenarioError("--samples must be at least 1", **where)
+    if not varies:
+        raise ScenarioError("nothing to vary: give --vary NAME=LO:HI", **where)
+    if scenario not in {s.name for s in model.scenarios}:
+        known = ", ".join(s.name for s in model.scenarios) or "none"
+        raise ScenarioError(f"no scenario '{scenario}' (the model has: {known})", **where)
+    check_varies(model, varies, where)
+    runs = list(enumerate(plan(varies, samples, seed, grid)))
+    text = model_path.read_text(encoding="utf-8")
+    started = time.perf_counter()
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError) as exc:
+                raise ScenarioError(f"cannot reach the Dask scheduler {scheduler}: {exc}", **where) from None
+        else:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        batches = [runs[k:k + BATCH] for k in range(0, len(runs), BATCH)]
+        futures = [client.submit(run_batch, text, str(model_path), scenario, batch, pure=False, retries=2)
+                   for batch in batches]
+        rows = []
+        for done, future in enumerate(as_completed(futures), 1):
+            rows += future.result()
+            if progress:
+                progress(done, len(futures))
+        client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+    table = pd.DataFrame(rows).sort_values("run").reset_index(drop=True)
+    summary = summarize(table, model, scenario, varies, time.perf_counter() - started)
+    if output is not None:
+        write_sweep(table, summary, Path(output))
+    return table, summary
+
+
+def summarize(table, model, scenario: str, varies: list[Vary], wall: float) -> dict:
+    out: dict = {"scenario": scenario, "runs": int(len(table)), "wall_time_s": round(wall, 3),
+                 "varied": {v.name: [v.lo, v.hi] for v in varies},
+                 "diverged_fraction": float(table["diverged"].mean()),
+                 "saturated_runs_fraction": float((table["saturated_fraction"] > 0).mean()),
+                 "violating_runs_fraction": float((table["state_violations"] > 0).mean())}
+    for o in model.outputs:
+        col = table[f"max_abs_error_{o.name}"]
+        out[f"max_abs_error_{o.name}"] = {q: float(col.quantile(x)) for q, x in
+                                          (("min", 0), ("p50", 0.5), ("p90", 0.9), ("p99", 0.99), ("max", 1))}
+        worst = table.nlargest(min(5, len(table)), f"max_abs_error_{o.name}")
+        out[f"worst_{o.name}"] = worst[["run"] + [v.name for v in varies] +
+                                       [f"max_abs_error_{o.name}"]].to_dict("records")
+    return out
+
+
+def write_sweep(table, summary: dict, directory: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    directory.mkdir(parents=True, exist_ok=True)
+    table.to_csv(directory / "runs.csv", index=False)
+    (directory / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    cols = [c for c in table.columns if c.startswith("max_abs_error_")]
+    fig, axes = plt.subplots(1, len(cols), figsize=(5 * len(cols), 3.5), squeeze=False)
+    for ax, col in zip(axes[0], cols):
+        ax.hist(table[col] * 1e3, bins=40)
+        ax.set_xlabel(f"{col} [1e-3]")
+        ax.set_ylabel("runs")
+    fig.tight_layout()
+    fig.savefig(directory / "max_abs_error.png", dpi=100)
+    plt.close(fig)

@@ -1,0 +1,66 @@
+"""`synth sweep` on Dask: seeded plans, plant and gain variations, results independent of the workers."""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from synth.cli import main
+from synth.sweep.runs import Vary, plan, sweep
+
+from helpers import CYLINDER
+from test_front_end import run
+
+
+def test_plan_is_seeded_and_grids_cover_the_corners():
+    a = plan([Vary("m_ta", 90, 110)], 5, seed=3)
+    assert a == plan([Vary("m_ta", 90, 110)], 5, seed=3) and a != plan([Vary("m_ta", 90, 110)], 5, seed=4)
+    g = plan([Vary("m_ta", 90, 110), Vary("c0_y", 1e6, 2e6)], 3, seed=0, grid=True)
+    assert len(g) == 9 and {"m_ta": 90.0, "c0_y": 1e6} in g and {"m_ta": 110.0, "c0_y": 2e6} in g
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
+    varies = [Vary("m_ta", 80.0, 120.0), Vary("c1_y", 2.0e4, 5.0e4)]
+    one, _ = sweep(CYLINDER, "bell", varies, samples=30, seed=2, workers=1)
+    two, summary = sweep(CYLINDER, "bell", varies, samples=30, seed=2, workers=2, output=tmp_path / "sw")
+    cols = ["run", "m_ta", "c1_y", "max_abs_error_y", "rms_error_y", "saturated_fraction"]
+    assert one[cols].equals(two[cols])
+    assert summary["runs"] == 30 and summary["diverged_fraction"] == 0.0
+    assert (tmp_path / "sw" / "runs.csv").exists() and (tmp_path / "sw" / "max_abs_error.png").exists()
+    assert json.loads((tmp_path / "sw" / "summary.json").read_text())["runs"] == 30
+    # a heavier plant (the controller keeps m_ta = 100) tracks worse than the nominal one
+    worst = two.loc[two["max_abs_error_y"].idxmax()]
+    assert abs(worst["m_ta"] - 100) > 5
+
+
+def test_cli_sweep(tmp_path, capsys):
+    code = main(["sweep", str(CYLINDER), "--scenario", "damped_physical", "--vary", "E_oil=1.0e9:1.4e9",
+                 "--samples", "10", "--workers", "1", "-o", str(tmp_path / "s")])
+    out = capsys.readouterr().out
+    assert code == 0 and "10 runs" in out and (tmp_path / "s" / "runs.csv").exists()
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--vary", "mass=1:2"], "not a parameter or gain of the model"),
+    (["--vary", "m_ta=110:90"], "LO < HI"),
+    (["--vary", "m_ta=90"], "write NAME=LO:HI"),
+    (["--vary", "m_ta=90:110", "--samples", "0"], "--samples must be at least 1"),
+    ([], "nothing to vary"),
+    (["--vary", "m_ta=90:110", "--scenario", "nope"], "no scenario 'nope'"),
+])
+def test_bad_sweeps_are_one_line(argv, fragment, capsys, tmp_path):
+    args = ["sweep", str(CYLINDER), "--scenario", "bell", "-o", str(tmp_path / "s")] + argv
+    if "--scenario" in argv:
+        args = ["sweep", str(CYLINDER), "-o", str(tmp_path / "s")] + argv
+    code, out, err = run(capsys, *args)
+    assert code == 1 and err.count("\n") == 1 and fragment in err, err
+
+
+def test_unreachable_scheduler_fails_within_ten_seconds(capsys, tmp_path):
+    start = time.monotonic()
+    code, _, err = run(capsys, "sweep", str(CYLINDER), "--scenario", "bell", "--vary", "m_ta=90:110",
+                       "--scheduler", "tcp://127.0.0.1:9", "-o", str(tmp_path / "s"))
+    assert code == 1 and "cannot reach the Dask scheduler" in err and err.count("\n") == 1
+    assert time.monotonic() - start < 20
