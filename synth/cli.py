@@ -20,7 +20,7 @@ from pathlib import Path
 from synth import __version__
 from synth.errors import BuildError, SynthError
 
-COMMANDS = ("build", "analyze", "simulate", "sweep")
+COMMANDS = ("build", "analyze", "simulate", "sweep", "tune")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,7 +65,42 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=2, help="Dask workers of the local cluster")
     sw.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://HOST:PORT)")
     sw.add_argument("-o", "--output", help="output directory (default: generated/<name>/sweep/<scenario>)")
+    tn = sub.add_parser("tune", help="optimize the poles against closed-loop runs; prints a controller section")
+    tn.add_argument("model", help="model file (YAML)")
+    tn.add_argument("--scenario", action="append", required=True, help="scenario(s) the cost runs")
+    tn.add_argument("--plant", action="append", default=[], metavar="NAME=V1,V2,...",
+                    help="plant variations: each value of a model parameter is one more plant")
+    tn.add_argument("--runs", type=int, default=300, help="closed-loop runs the optimizer may spend")
     return parser
+
+
+def _tune(args) -> int:
+    from synth.model.loader import load_model
+    from synth.sweep.tune import controller_section, tune
+    model = load_model(args.model)
+    where = {"file": args.model, "line": 1, "key": "tune"}
+    known = {p.name for p in model.parameters}
+    variations = []
+    for text in args.plant:
+        name, _, values = text.partition("=")
+        if name not in known:
+            raise BuildError(f"--plant {text!r}: '{name}' is not a parameter of the model", **where)
+        try:
+            variations += [{name: float(v)} for v in values.split(",")]
+        except ValueError:
+            raise BuildError(f"--plant {text!r}: write NAME=V1,V2,...", **where) from None
+    for name in args.scenario:
+        if name not in {s.name for s in model.scenarios}:
+            raise BuildError(f"no scenario '{name}' (the model has: "
+                             f"{', '.join(s.name for s in model.scenarios) or 'none'})", **where)
+    if args.runs < 1:
+        raise BuildError("--runs must be at least 1", **where)
+    poles, report = tune(model, args.scenario, variations, args.runs)
+    print(f"# worst-case cost {report['cost']:.4g} (the model's poles: {report['nominal_cost']:.4g}) after "
+          f"{report['evaluations']} evaluations; worst case: scenario {report['worst_case'][0]}, plant "
+          f"{report['worst_case'][1] or 'nominal'}, max|e| {report['worst_case'][2]}")
+    print(controller_section(poles, model.controller.sample_time), end="")
+    return 0
 
 
 def _sweep(args) -> int:
@@ -177,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 1
     try:
-        code = {"build": _build, "analyze": _analyze, "simulate": _simulate, "sweep": _sweep}[args.command](args)
+        code = {"build": _build, "analyze": _analyze, "simulate": _simulate, "sweep": _sweep,
+                "tune": _tune}[args.command](args)
         sys.stdout.flush()   # a closed pipe shows here, not at interpreter exit
         return code
     except SynthError as exc:

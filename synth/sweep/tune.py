@@ -1,0 +1,165 @@
+"""`synth tune`: poles of each output's error ODE optimized against closed-loop runs.
+
+The poles of an output with relative degree r are parametrized as in the
+paper: one real pole -a per odd order and complex pairs -b (cos t +- j sin t)
+(for r = 3: -a and -b e^(+-jt)), with a, b > 0 and 0 < t < pi/2 kept by
+optimizing log a, log b and a logistic angle.  The coefficients follow from
+the poles and are fields of the params struct, so no candidate recompiles
+anything: each cost evaluation is a few ScenarioRunner runs.
+
+The cost of a candidate is the worst case over the scenarios and the plant
+variations (the nominal plant and each variation given) of
+
+    max_y max|e_y| / scale_y + 10 * saturated_fraction + 100 * fallback_fraction
+    + 100 * (state violations > 0) + 1000 * diverged,
+
+with scale_y the nominal design's max|e_y|, and a candidate whose sampled error
+loop (at the controller's sample time) is not stable costs 1e6.  Nelder-Mead
+(scipy.optimize) from the model's own poles.
+
+Example:
+    >>> [round(abs(p), 3) for p in poles_of((300.0, 70.711, 0.7854), 3)]
+    [300.0, 70.711, 70.711]
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from synth.errors import ScenarioError
+
+
+def poles_of(params, r: int) -> list[complex]:
+    """Poles from (a..., b, t, b, t, ...): real poles -a for an odd r, then pairs -b e^(+-jt)."""
+    out: list[complex] = []
+    k = 0
+    if r % 2:
+        out.append(complex(-params[k]))
+        k += 1
+    while len(out) < r:
+        b, t = params[k], params[k + 1]
+        out += [complex(-b * math.cos(t), b * math.sin(t)), complex(-b * math.cos(t), -b * math.sin(t))]
+        k += 2
+    return out
+
+
+def _initial(poles) -> list[float]:
+    """(a..., b, t, ...) of given poles: the real one first, then one of each pair."""
+    poles = sorted((complex(p) for p in poles), key=lambda p: (abs(p.imag) > 1e-9, -p.imag))
+    out: list[float] = []
+    reals = [p for p in poles if abs(p.imag) <= 1e-9]
+    pairs = [p for p in poles if p.imag > 1e-9]
+    if len(reals) % 2:
+        out.append(-reals.pop(0).real)
+    for a, b in zip(reals[::2], reals[1::2]):   # two real poles as a pair with a small angle
+        out += [math.sqrt(a.real * b.real), 1e-3]
+    for p in pairs:
+        out += [abs(p), math.atan2(p.imag, -p.real)]
+    return out
+
+
+def _encode(values: list[float], r: int) -> list[float]:
+    z, k = [], 0
+    if r % 2:
+        z.append(math.log(values[0]))
+        k = 1
+    for b, t in zip(values[k::2], values[k + 1::2]):
+        t = min(max(t, 1e-3), math.pi / 2 - 1e-3)
+        z += [math.log(b), math.log(t / (math.pi / 2 - t))]
+    return z
+
+
+def _decode(z, r: int) -> list[float]:
+    values, k = [], 0
+    if r % 2:
+        values.append(math.exp(z[0]))
+        k = 1
+    for lb, lt in zip(z[k::2], z[k + 1::2]):
+        values += [math.exp(lb), (math.pi / 2) / (1 + math.exp(-lt))]
+    return values
+
+
+def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_runs: int = 300):
+    """Tuned poles per output and a report: (poles dict, {"cost": ..., "nominal_cost": ..., ...})."""
+    from scipy.optimize import minimize
+    from synth.sim.simulate import ScenarioRunner
+    from synth.symbolic.analysis import analyze
+    from synth.symbolic.gains import coefficients_from_poles, sampled_eigenvalue_magnitudes
+    from synth.symbolic.law import derive_law, gain_symbol
+    if model.controller is None or model.controller.poles is None:
+        raise ScenarioError("tune needs a controller with poles", **model.where("controller"))
+    law = derive_law(analyze(model))
+    runners = [ScenarioRunner(model, name, law) for name in scenarios]
+    plants = [{}] + list(variations or [])
+    outputs = [(o.name, o.relative_degree) for o in law.analysis.outputs]
+    start_poles = {name: model.controller.poles[name] for name, _ in outputs}
+    sample_time = model.controller.sample_time
+
+    def gains(values_per_output) -> dict | None:
+        fields = {}
+        for (name, r), values in zip(outputs, values_per_output):
+            coeffs = coefficients_from_poles(poles_of(values, r))
+            if sample_time and max(sampled_eigenvalue_magnitudes(coeffs, sample_time)) >= 1.0:
+                return None
+            fields.update({str(gain_symbol(name, j)): c for j, c in enumerate(coeffs)})
+        return fields
+
+    def evaluate(fields, scale=None):
+        worst, detail = 0.0, None
+        for runner in runners:
+            for plant in plants:
+                m = runner.run(controller=fields, plant=plant).metrics
+                errors = [m["max_abs_error"][o] / (scale[o] if scale else 1.0) for o, _ in outputs]
+                cost = max(errors) + 10 * m["saturated_fraction"] + 100 * m["fallback_fraction"] + \
+                    100 * (len(m["state_violations"]) > 0) + 1000 * m["diverged"]
+                if not np.isfinite(cost):
+                    cost = 1e6
+                if cost >= worst:
+                    worst, detail = cost, (runner.scenario.name, plant, m["max_abs_error"])
+        return worst, detail
+
+    start = [_initial(start_poles[name]) for name, _ in outputs]
+    sizes = [len(_encode(v, r)) for v, (_, r) in zip(start, outputs)]
+    # scale: the nominal design's worst max|e| per output, so outputs weigh alike
+    base_fields = gains(start) or {}
+    scale = {}
+    for o, _ in outputs:
+        scale[o] = max(runner.run(controller=base_fields, plant=plant).metrics["max_abs_error"][o]
+                       for runner in runners for plant in plants) or 1.0
+    nominal_cost, nominal_detail = evaluate(base_fields, scale)
+
+    def split(z):
+        out, k = [], 0
+        for size, (_, r) in zip(sizes, outputs):
+            out.append(_decode(z[k:k + size], r))
+            k += size
+        return out
+
+    def cost(z):
+        fields = gains(split(z))
+        return 1e6 if fields is None else evaluate(fields, scale)[0]
+
+    z0 = np.concatenate([_encode(v, r) for v, (_, r) in zip(start, outputs)])
+    evals = max(1, max_runs // max(1, len(runners) * len(plants)))
+    result = minimize(cost, z0, method="Nelder-Mead", options={"maxfev": evals, "xatol": 1e-3, "fatol": 1e-4})
+    best = split(result.x)
+    tuned = {name: poles_of(values, r) for (name, r), values in zip(outputs, best)}
+    final_cost, detail = evaluate(gains(best) or base_fields, scale)
+    if final_cost > nominal_cost:    # never worse than the start
+        tuned, final_cost, detail = {k: list(v) for k, v in start_poles.items()}, nominal_cost, nominal_detail
+    return tuned, {"cost": final_cost, "nominal_cost": nominal_cost, "evaluations": int(result.nfev),
+                   "worst_case": detail, "nominal_worst_case": nominal_detail, "scale": scale}
+
+
+def controller_section(poles: dict, sample_time: float | None) -> str:
+    """The tuned `controller:` section as model-file YAML."""
+    def text(p: complex) -> str:
+        if abs(p.imag) < 1e-9:
+            return f"{p.real:.6g}"
+        return f'"{p.real:.6g}{p.imag:+.6g}j"'
+    lines = ["controller:", "  poles:"]
+    lines += [f"    {name}: [{', '.join(text(p) for p in values)}]" for name, values in poles.items()]
+    if sample_time:
+        lines.append(f"  sample_time: {sample_time:g}")
+    return "\n".join(lines) + "\n"
