@@ -326,7 +326,7 @@ def bench_sweep(tmp: Path) -> None:
     print("\n== Sweep on Dask (Monte Carlo of bell over m_ta and E_oil; cluster start-up included)")
     print("goals: per-run cost <= 1.5x the loop, >= 30 runs/s/core; 2 workers >= 1.7x one")
     from synth.sim.simulate import ScenarioRunner
-    from synth.sweep.runs import Vary, sweep
+    from synth.sweeps.runs import Vary, sweep
     runner = ScenarioRunner(synth.load_model(CYLINDER), "bell")
     runner.run()
     t0 = time.perf_counter()

@@ -22,9 +22,10 @@ from synth.model.model import Controller, Model, Parameter, Variable
 from synth.symbolic.evaluator import LawEvaluator
 from synth.sim.simulate import SimulationResult, run_scenario, run_scenarios, write_result
 from synth.emit.summary import analysis_data, analysis_text
-from synth.sweep.runs import Vary, sweep
+from synth.sweeps.runs import Vary, sweep
+from synth.sweeps.tune import tune
 
 __all__ = ["Analysis", "ControlLaw", "Controller", "LawEvaluator", "Model", "Parameter",
            "SimulationResult", "Variable", "analysis_data", "analysis_text", "analyze", "build_files",
            "control_function", "derive_law", "load_model", "load_model_text", "plant_function",
-           "run_scenario", "run_scenarios", "sweep", "symbol", "Vary", "write_files", "write_result"]
+           "run_scenario", "run_scenarios", "sweep", "symbol", "tune", "Vary", "write_files", "write_result"]

@@ -76,7 +76,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _tune(args) -> int:
     from synth.model.loader import load_model
-    from synth.sweep.tune import controller_section, tune
+    from synth.sweeps.tune import controller_section, tune
     model = load_model(args.model)
     where = {"file": args.model, "line": 1, "key": "tune"}
     known = {p.name for p in model.parameters}
@@ -105,7 +105,7 @@ def _tune(args) -> int:
 
 def _sweep(args) -> int:
     from synth.model.loader import load_model
-    from synth.sweep.runs import parse_vary, sweep
+    from synth.sweeps.runs import parse_vary, sweep
     model = load_model(args.model)
     where = {"file": args.model, "line": 1, "key": "sweep"}
     varies = [parse_vary(v, where) for v in args.vary]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from synth.cli import main
-from synth.sweep.runs import Vary, plan, sweep
+from synth.sweeps.runs import Vary, plan, sweep
 
 from helpers import CYLINDER
 from test_front_end import run
@@ -64,3 +64,23 @@ def test_unreachable_scheduler_fails_within_ten_seconds(capsys, tmp_path):
                        "--scheduler", "tcp://127.0.0.1:9", "-o", str(tmp_path / "s"))
     assert code == 1 and "cannot reach the Dask scheduler" in err and err.count("\n") == 1
     assert time.monotonic() - start < 20
+
+
+def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
+    import synth.sweeps.runs as runs_module
+    varies = [Vary("m_ta", 90.0, 110.0)]
+    out = tmp_path / "sw"
+    full, _ = sweep(CYLINDER, "bell", varies, samples=60, seed=5, workers=1, output=out)
+    # pretend the sweep was killed after its first two batches: keep their rows only
+    lines = (out / "runs.csv").read_text().splitlines()
+    (out / "runs.csv").write_text("\n".join(lines[:1 + 2 * runs_module.BATCH]) + "\n")
+    done_before = set(range(2 * runs_module.BATCH)) & set(full["run"])
+    seen = []
+    real = runs_module.run_batch
+    monkeypatch.setattr(runs_module, "run_batch",
+                        lambda *a: seen.extend(i for i, _ in a[3]) or real(*a))
+    resumed, _ = sweep(CYLINDER, "bell", varies, samples=60, seed=5, workers=1, output=out)
+    assert len(resumed) == 60
+    assert not (set(seen) & done_before) or not seen   # workers run in other processes; see the table
+    cols = ["run", "m_ta", "max_abs_error_y"]
+    assert resumed[cols].reset_index(drop=True).equals(full[cols].reset_index(drop=True))

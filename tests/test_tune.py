@@ -5,7 +5,7 @@ import pytest
 
 import synth
 from synth.cli import main
-from synth.sweep.tune import controller_section, poles_of, tune
+from synth.sweeps.tune import controller_section, poles_of, tune
 
 from helpers import CYLINDER
 from test_front_end import run

@@ -138,6 +138,10 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
     runs = list(enumerate(plan(varies, samples, seed, grid)))
     text = model_path.read_text(encoding="utf-8")
     started = time.perf_counter()
+    journal = _Journal(Path(output), text, scenario, varies, samples, seed, grid) if output is not None else None
+    done_rows = journal.finished() if journal else []
+    finished = {row["run"] for row in done_rows}
+    runs = [run for run in runs if run[0] not in finished]
     cluster = None
     try:
         if scheduler:
@@ -152,9 +156,12 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
         batches = [runs[k:k + BATCH] for k in range(0, len(runs), BATCH)]
         futures = [client.submit(run_batch, text, str(model_path), scenario, batch, pure=False, retries=2)
                    for batch in batches]
-        rows = []
+        rows = list(done_rows)
         for done, future in enumerate(as_completed(futures), 1):
-            rows += future.result()
+            batch_rows = future.result()
+            rows += batch_rows
+            if journal:
+                journal.append(batch_rows)     # an interrupted sweep resumes from here
             if progress:
                 progress(done, len(futures))
         client.close()
@@ -162,10 +169,61 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
         if cluster is not None:
             cluster.close()
     table = pd.DataFrame(rows).sort_values("run").reset_index(drop=True)
+    table["run"] = table["run"].astype(int)
     summary = summarize(table, model, scenario, varies, time.perf_counter() - started)
     if output is not None:
         write_sweep(table, summary, Path(output))
     return table, summary
+
+
+class _Journal:
+    """runs.csv written as batches arrive, with plan.json saying which sweep it belongs to.
+
+    A sweep started again with the same model text, scenario, ranges, samples, seed and
+    grid skips the runs already in runs.csv; any other sweep starts the directory afresh.
+    """
+
+    def __init__(self, directory: Path, text: str, scenario: str, varies, samples, seed, grid):
+        import hashlib
+        self.directory = directory
+        self.plan = {"model_sha256": hashlib.sha256(text.encode()).hexdigest(), "scenario": scenario,
+                     "vary": [[v.name, v.lo, v.hi] for v in varies], "samples": samples, "seed": seed,
+                     "grid": grid}
+        self.csv = directory / "runs.csv"
+        self.columns: list[str] | None = None
+
+    def finished(self) -> list[dict]:
+        import pandas as pd
+        plan_file = self.directory / "plan.json"
+        try:
+            same = json.loads(plan_file.read_text(encoding="utf-8")) == self.plan
+        except (OSError, ValueError):
+            same = False
+        self.directory.mkdir(parents=True, exist_ok=True)
+        if same and self.csv.exists():
+            try:
+                table = pd.read_csv(self.csv)
+            except (ValueError, pd.errors.ParserError):   # a row cut by the interruption
+                table = None
+            if table is not None and len(table):
+                self.columns = list(table.columns)
+                return table.dropna().to_dict("records")
+        plan_file.write_text(json.dumps(self.plan, indent=2) + "\n", encoding="utf-8")
+        self.csv.unlink(missing_ok=True)
+        return []
+
+    def append(self, rows: list[dict]) -> None:
+        import csv
+        if not rows:
+            return
+        new = self.columns is None
+        if new:
+            self.columns = list(rows[0])
+        with self.csv.open("a", newline="", encoding="utf-8") as fh:
+            writer = csv.DictWriter(fh, fieldnames=self.columns)
+            if new:
+                writer.writeheader()
+            writer.writerows(rows)
 
 
 def summarize(table, model, scenario: str, varies: list[Vary], wall: float) -> dict:
