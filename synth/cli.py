@@ -54,6 +54,8 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("model", help="model file (YAML)")
     sim.add_argument("--scenario", required=True, help="scenario name from the model file, or 'all'")
     sim.add_argument("-o", "--output", help="output directory (default: generated/<name>/sim)")
+    sim.add_argument("--plant", help="another model file to run the controller on (same inputs and "
+                                     "disturbances, the controller's states by name, possibly more)")
     sw = sub.add_parser("sweep", help="Monte Carlo or grid runs of a scenario on Dask")
     sw.add_argument("model", help="model file (YAML)")
     sw.add_argument("--scenario", required=True, help="scenario name from the model file")
@@ -186,7 +188,8 @@ def _simulate(args) -> int:
     model = load_model(args.model)
     out = Path(args.output) if args.output else Path("generated") / model.name / "sim"
     try:
-        results = run_scenarios(model, args.scenario, out)
+        plant = load_model(args.plant) if args.plant else None
+        results = run_scenarios(model, args.scenario, out, plant)
     except OSError as exc:
         raise BuildError(f"cannot write the simulation results to '{out}': {exc.strerror or exc}",
                          file=args.model, line=1, key="output") from None

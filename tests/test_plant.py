@@ -88,3 +88,32 @@ def test_bad_plant_sections_are_located(plant, fragment, cylinder, tmp_path, cap
     code, out, err = run(capsys, "analyze", str(path))
     assert code == 1 and out == "" and err.count("\n") == 1 and fragment in err, err
     assert err.startswith(f"{path}:") and "scenarios.bad.plant" in err
+
+
+SPOOL = CYLINDER.parent.parent / "tests" / "models" / "plants" / "cylinder_spool.yaml"
+
+
+def test_another_plant_model_with_more_states(cylinder):
+    """The law designed on the cylinder runs on a plant with a valve spool lag (one more state)."""
+    model, law = cylinder
+    plant = synth.load_model(SPOOL)
+    r = simulate.run_scenario(model, "bell", law=law, plant=plant)
+    ideal = simulate.run_scenario(model, "bell", law=law)
+    assert r.plant_x.shape[1] == 5 and r.x.shape[1] == 4
+    np.testing.assert_array_equal(r.x, r.plant_x[:, :4])       # the controller sees its own states
+    assert ideal.metrics["max_abs_error"]["y"] < r.metrics["max_abs_error"]["y"] < 5e-3
+    # the spool follows the command
+    assert np.corrcoef(r.plant_x[1:, 4], r.u[:-1, 0])[0, 1] > 0.9
+
+
+def test_plant_that_does_not_fit_the_controller(cylinder, tmp_path, capsys):
+    text = SPOOL.read_text()
+    wrong_input = tmp_path / "p1.yaml"
+    wrong_input.write_text(text.replace("  U: {", "  V: {").replace("(U - s)", "(V - s)"))
+    no_state = tmp_path / "p2.yaml"
+    no_state.write_text(text.replace("x4", "x5"))
+    for path, fragment in ((wrong_input, "the plant's inputs (V) are not the controller's (U)"),
+                           (no_state, "the plant has no state x4")):
+        code, _, err = run(capsys, "simulate", str(CYLINDER), "--scenario", "bell", "--plant", str(path),
+                           "-o", str(tmp_path / "o"))
+        assert code == 1 and err.count("\n") == 1 and fragment in err, err

@@ -78,7 +78,7 @@ class SimulationResult:
 class _Compiled:
     """Controller and plant compiled into one shared library in a private temporary directory."""
 
-    def __init__(self, name: str, sources: tuple[tuple[str, str], ...]):
+    def __init__(self, name: str, sources: tuple[tuple[str, str], ...], plant_name: str | None = None):
         cc = shutil.which("cc") or shutil.which("gcc")
         if cc is None:
             raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
@@ -96,25 +96,26 @@ class _Compiled:
         self.control = getattr(self.dll, f"{name}_control")
         self.control.argtypes = [vp] * 5
         self.control.restype = ctypes.c_int
-        self.advance = getattr(self.dll, f"{name}_plant_advance")
+        self.advance = getattr(self.dll, f"{plant_name or name}_plant_advance")
         self.advance.argtypes = [vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
         self.advance.restype = ctypes.c_int
 
 
 @lru_cache(maxsize=8)
-def _compile(name: str, sources: tuple[tuple[str, str], ...]) -> _Compiled:
-    return _Compiled(name, sources)
+def _compile(name: str, sources: tuple[tuple[str, str], ...], plant_name: str | None = None) -> _Compiled:
+    return _Compiled(name, sources, plant_name)
 
 
-def compiled_loop(law: ControlLaw, limits=()) -> _Compiled:
+def compiled_loop(law: ControlLaw, limits=(), plant: Model | None = None) -> _Compiled:
     """The controller and plant of `law` as a loaded library; built once per distinct source.
 
     Keyed on the generated C text itself, so the scenarios of one model share one
     compilation and a changed model never reuses a stale library.  `limits` are the
     plant's acting limits (a scenario's `plant:` section).
     """
-    sources = tuple(emit_c(law, "double").items()) + (("plant.c", emit_plant(law.model, limits)),)
-    return _compile(law.model.name, sources)
+    plant = plant or law.model
+    sources = tuple(emit_c(law, "double").items()) + (("plant.c", emit_plant(plant, limits)),)
+    return _compile(law.model.name, sources, plant.name)
 
 
 def _ptr(array: np.ndarray) -> int:
@@ -163,8 +164,12 @@ def _output_function(model: Model):
 
 
 def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
-                 substeps: int = SUBSTEPS) -> SimulationResult:
+                 substeps: int = SUBSTEPS, plant: Model | None = None) -> SimulationResult:
     """Run one scenario of `model` and compute its metrics (nothing is written).
+
+    `plant` is another model to run the controller on (same inputs and
+    disturbances, at least the controller's states by name; more states such as
+    a valve spool's are fine); by default the plant is `model` itself.
 
     Example:
         >>> from synth import load_model
@@ -172,7 +177,7 @@ def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
         >>> r.metrics["max_abs_error"]["y"] < 1.5e-3, r.metrics["state_violations"]
         (True, [])
     """
-    return ScenarioRunner(model, name, law, substeps).run()
+    return ScenarioRunner(model, name, law, substeps, plant).run()
 
 
 class ScenarioRunner:
@@ -183,22 +188,30 @@ class ScenarioRunner:
     so a run costs the loop and its metrics only (sweeps call it thousands of times).
     """
 
-    def __init__(self, model: Model, name: str, law: ControlLaw | None = None, substeps: int = SUBSTEPS):
+    def __init__(self, model: Model, name: str, law: ControlLaw | None = None, substeps: int = SUBSTEPS,
+                 plant: Model | None = None):
         scenario = {s.name: s for s in model.scenarios}.get(name)
         if scenario is None:
             known = ", ".join(s.name for s in model.scenarios) or "none"
             raise ScenarioError(f"no scenario '{name}' (the model has: {known})", **model.where("scenarios"))
         self.model, self.scenario, self.substeps = model, scenario, substeps
+        self.plant = plant = plant or model
+        _check_plant(model, plant, scenario)
         self.law = law = law or derive_law(analyze(model))
-        self.compiled = compiled_loop(law, scenario.plant.limits)
+        self.compiled = compiled_loop(law, scenario.plant.limits, plant if plant is not model else None)
         self.n = int(round(scenario.duration / scenario.sample_time))
         self.times = np.arange(self.n) * scenario.sample_time
         self.ref, self.dist = _signals(scenario, law, self.times)
-        self.dgrid = np.ascontiguousarray(_plant_disturbances(scenario, model, self.times, substeps))
+        self.dgrid = np.ascontiguousarray(_plant_disturbances(scenario, plant, self.times, substeps))
         self.fields = [f[0] for f in Interface.of(law).params]
         self.field_values = [v for _, v, *_ in Interface.of(law).params]
-        # the plant may differ from the controller's model (scenario `plant: parameters`)
-        self.plant_values = {p.name: scenario.plant.parameters.get(p.name, p.value) for p in model.parameters}
+        # the plant may differ from the controller's model (scenario `plant: parameters`, another model)
+        self.plant_values = {p.name: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters}
+        plant_states = [st.name for st in plant.states]
+        #: where each of the controller's states is among the plant's
+        self.gather = np.array([plant_states.index(st.name) for st in model.states])
+        self.initial = np.array([scenario.initial_state.get(st.name, st.nominal if st.nominal is not None else 0.0)
+                                 for st in plant.states])
         self.outputs = _output_function(model)
 
     def run(self, controller: dict | None = None, plant: dict | None = None) -> SimulationResult:
@@ -209,12 +222,15 @@ class ScenarioRunner:
             values[self.fields.index(name)] = value
         params = params_struct(compiled.dll, law, values)
         plant_values = dict(self.plant_values, **(plant or {}))
-        plant_params = np.array([plant_values[p.name] for p in model.parameters] or [0.0])
-        nx, nu = len(model.states), len(model.inputs)
-        # Every array is written in place by the C code: row k of xs is the state the
-        # controller sees at t_k, the plant advances it into row k + 1.
+        plant_params = np.array([plant_values[p.name] for p in self.plant.parameters] or [0.0])
+        nx, nu = len(self.plant.states), len(model.inputs)
+        same = self.plant is model
+        # Every array is written in place by the C code: row k of xs is the plant's state at
+        # t_k, the plant advances it into row k + 1; the controller sees its own states of it
+        # (xc, gathered by name where the plant is another model).
         xs = np.zeros((n + 1, nx))
-        xs[0] = [scenario.initial_state[s.name] for s in model.states]
+        xs[0] = self.initial
+        xc = xs if same else np.zeros((n + 1, len(model.states)))
         us, lo, hi = np.zeros((n, nu)), np.zeros((n, nx)), np.zeros((n, nx))
         status = np.zeros(n, dtype=np.int64)
         ref, dist = self.ref, self.dist
@@ -222,26 +238,59 @@ class ScenarioRunner:
         h = scenario.sample_time / substeps
         control, advance = compiled.control, compiled.advance
         p_ptr, pp_ptr = _ptr(params), _ptr(plant_params)
-        rows = [(arr.ctypes.data, arr.strides[0]) for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi)]
-        (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s) = rows
+        rows = [(arr.ctypes.data, arr.strides[0]) for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi, xc)]
+        (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s), (c0, c_s) = rows
+        gather = self.gather
         steps = n
         start = time.perf_counter()
         for k in range(n):
             x_k, u_k = x0 + k * xs_s, u0 + k * us_s
-            status[k] = control(p_ptr, x_k, r0 + k * r_s, d0 + k * d_s, u_k)
+            if not same:
+                xc[k] = xs[k, gather]
+            status[k] = control(p_ptr, c0 + k * c_s, r0 + k * r_s, d0 + k * d_s, u_k)
             if advance(pp_ptr, x_k, x_k + xs_s, u_k, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
                        hi0 + k * hi_s):
                 steps = k + 1
                 break
         wall = time.perf_counter() - start
-        xs = xs[:n]
+        if not same:
+            xc[:n] = xs[:n, gather]
+            lo, hi = lo[:, gather], hi[:, gather]
+        plant_x = xs[:n]
+        xs = xc[:n]
         y = self.outputs(xs[:steps])
         y_ref = np.stack([ref[:steps, [k for k, s in enumerate(law.references) if s.signal == o.name][0]]
                           for o in model.outputs], axis=1)
         result = SimulationResult(scenario, law, self.times[:steps], xs[:steps], us[:steps], ref[:steps],
                                   dist[:steps], y, y_ref, status[:steps], lo[:steps], hi[:steps])
         result.metrics = _metrics(result, wall, steps < n, substeps)
+        result.plant_x = plant_x[:steps]
         return result
+
+
+def _check_plant(model: Model, plant: Model, scenario: Scenario) -> None:
+    """A plant model must take the controller's inputs and disturbances and have its states (by name)."""
+    where = plant.where("states")
+    for kind in ("inputs", "disturbances"):
+        mine, theirs = [v.name for v in getattr(model, kind)], [v.name for v in getattr(plant, kind)]
+        if mine != theirs:
+            raise ScenarioError(f"the plant's {kind} ({', '.join(theirs) or 'none'}) are not the controller's "
+                                f"({', '.join(mine) or 'none'})", **plant.where(kind))
+    missing = [st.name for st in model.states if st.name not in {p.name for p in plant.states}]
+    if missing:
+        raise ScenarioError(f"the plant has no state {', '.join(missing)} (the controller needs every state "
+                            "of its model, by name)", **where)
+    plant_params = {p.name for p in plant.parameters}
+    unknown = [name for name in scenario.plant.parameters if name not in plant_params]
+    if unknown:
+        raise ScenarioError(f"scenario '{scenario.name}' varies {', '.join(unknown)}, which the plant does not "
+                            "have", **plant.where("parameters"))
+    plant_states = {p.name for p in plant.states}
+    for lim in scenario.plant.limits:
+        for name in (lim.state, lim.stop):
+            if name is not None and name not in plant_states:
+                raise ScenarioError(f"scenario '{scenario.name}' limits {name}, which the plant does not have",
+                                    **where)
 
 
 def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -345,7 +394,7 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
     return [csv, js, png]
 
 
-def run_scenarios(model: Model, which: str, directory: str | Path) -> list[SimulationResult]:
+def run_scenarios(model: Model, which: str, directory: str | Path, plant: Model | None = None) -> list[SimulationResult]:
     """Run one scenario (or 'all') and write its files; returns the results.
 
     Example:
@@ -361,7 +410,7 @@ def run_scenarios(model: Model, which: str, directory: str | Path) -> list[Simul
     law = derive_law(analyze(model))
     results = []
     for name in names:
-        result = run_scenario(model, name, law)
+        result = run_scenario(model, name, law, plant=plant)
         write_result(result, directory)
         results.append(result)
     return results
