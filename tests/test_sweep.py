@@ -35,6 +35,13 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     assert abs(worst["m_ta"] - 100) > 5
 
 
+def test_grid_sweep_writes_a_heatmap(tmp_path):
+    table, summary = sweep(CYLINDER, "bell", [Vary("m_ta", 90.0, 110.0), Vary("c0_y", 1.2e6, 1.8e6)],
+                           samples=3, grid=True, workers=1, output=tmp_path / "g")
+    assert len(table) == 9 and summary["grid"]
+    assert (tmp_path / "g" / "heatmap.png").exists() and (tmp_path / "g" / "against_varied.png").exists()
+
+
 def test_cli_sweep(tmp_path, capsys):
     code = main(["sweep", str(CYLINDER), "--scenario", "damped_physical", "--vary", "E_oil=1.0e9:1.4e9",
                  "--samples", "10", "--workers", "1", "-o", str(tmp_path / "s")])

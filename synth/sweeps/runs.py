@@ -120,7 +120,8 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
           grid: bool = False, workers: int = 2, scheduler: str | None = None, output: str | Path | None = None,
           progress=None):
     """Run the sweep on Dask and return (pandas DataFrame of the runs, summary dict); with `output`,
-    write runs.csv, summary.json and max_abs_error.png there."""
+    write runs.csv, summary.json and plots there (max_abs_error.png, against_varied.png,
+    heatmap.png for a two-dimensional grid)."""
     import pandas as pd
     from dask.distributed import Client, LocalCluster, as_completed
     from synth.model.loader import load_model
@@ -170,7 +171,7 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
             cluster.close()
     table = pd.DataFrame(rows).sort_values("run").reset_index(drop=True)
     table["run"] = table["run"].astype(int)
-    summary = summarize(table, model, scenario, varies, time.perf_counter() - started)
+    summary = summarize(table, model, scenario, varies, time.perf_counter() - started, grid)
     if output is not None:
         write_sweep(table, summary, Path(output))
     return table, summary
@@ -226,8 +227,8 @@ class _Journal:
             writer.writerows(rows)
 
 
-def summarize(table, model, scenario: str, varies: list[Vary], wall: float) -> dict:
-    out: dict = {"scenario": scenario, "runs": int(len(table)), "wall_time_s": round(wall, 3),
+def summarize(table, model, scenario: str, varies: list[Vary], wall: float, grid: bool = False) -> dict:
+    out: dict = {"scenario": scenario, "runs": int(len(table)), "wall_time_s": round(wall, 3), "grid": grid,
                  "varied": {v.name: [v.lo, v.hi] for v in varies},
                  "diverged_fraction": float(table["diverged"].mean()),
                  "saturated_runs_fraction": float((table["saturated_fraction"] > 0).mean()),
@@ -258,3 +259,24 @@ def write_sweep(table, summary: dict, directory: Path) -> None:
     fig.tight_layout()
     fig.savefig(directory / "max_abs_error.png", dpi=100)
     plt.close(fig)
+    varied = list(summary["varied"])
+    fig, axes = plt.subplots(len(cols), len(varied), figsize=(4 * len(varied), 3 * len(cols)), squeeze=False)
+    for i, col in enumerate(cols):
+        for j, name in enumerate(varied):
+            axes[i][j].plot(table[name], table[col] * 1e3, ".", markersize=3)
+            axes[i][j].set_xlabel(name)
+            axes[i][j].set_ylabel(f"{col} [1e-3]")
+    fig.tight_layout()
+    fig.savefig(directory / "against_varied.png", dpi=100)
+    plt.close(fig)
+    if summary.get("grid") and len(varied) == 2:
+        a, b = varied
+        pivot = table.pivot_table(index=b, columns=a, values=cols[0])
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        mesh = ax.pcolormesh(pivot.columns, pivot.index, pivot.values * 1e3, shading="nearest")
+        fig.colorbar(mesh, ax=ax, label=f"{cols[0]} [1e-3]")
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        fig.tight_layout()
+        fig.savefig(directory / "heatmap.png", dpi=100)
+        plt.close(fig)
