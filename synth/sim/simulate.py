@@ -71,8 +71,13 @@ class SimulationResult:
         if m["fallback_fraction"] > 0:
             why = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if k in FALLBACK_REASONS and v)
             fell = f"; FELL BACK in {100 * m['fallback_fraction']:.1f}% of samples ({why})"
+        held = ""
+        if m.get("limit_contacts"):
+            held = "; plant limits held: " + ", ".join(
+                f"{c['state']} {c['bound']} {c['t_start']:.3f}-{c['t_end']:.3f} s" for c in m["limit_contacts"][:4])
+            held += " ..." if len(m["limit_contacts"]) > 4 else ""
         return (f"{self.scenario.name}: {m['steps']} samples in {m['wall_time_s']:.3f} s; {errs}; "
-                f"saturated {100 * m['saturated_fraction']:.1f}% of samples{fell}; state violations: {viol}")
+                f"saturated {100 * m['saturated_fraction']:.1f}% of samples{fell}; state violations: {viol}{held}")
 
 
 class _Compiled:
