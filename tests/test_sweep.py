@@ -30,9 +30,10 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     assert summary["runs"] == 30 and summary["diverged_fraction"] == 0.0
     assert (tmp_path / "sw" / "runs.csv").exists() and (tmp_path / "sw" / "max_abs_error.png").exists()
     assert json.loads((tmp_path / "sw" / "summary.json").read_text())["runs"] == 30
-    # a heavier plant (the controller keeps m_ta = 100) tracks worse than the nominal one
+    # a plant far from the controller's m_ta = 100 tracks worse than the nominal one
     worst = two.loc[two["max_abs_error_y"].idxmax()]
     assert abs(worst["m_ta"] - 100) > 5
+    assert set(summary["worst_share_y"]) == {"m_ta", "c1_y"}
 
 
 def test_grid_sweep_writes_a_heatmap(tmp_path):

@@ -240,6 +240,21 @@ def summarize(table, model, scenario: str, varies: list[Vary], wall: float, grid
         worst = table.nlargest(min(5, len(table)), f"max_abs_error_{o.name}")
         out[f"worst_{o.name}"] = worst[["run"] + [v.name for v in varies] +
                                        [f"max_abs_error_{o.name}"]].to_dict("records")
+        out[f"worst_share_{o.name}"] = _what_the_worst_share(table, f"max_abs_error_{o.name}", varies)
+    return out
+
+
+def _what_the_worst_share(table, column: str, varies: list[Vary]) -> dict:
+    """Where the worst tenth of the runs lie in each varied range, as a position in [0, 1]
+    (0 = LO, 1 = HI) next to that of all runs (about 0.5): a varied value far from 0.5 in
+    the worst runs is what they share."""
+    if len(table) < 10:
+        return {}
+    worst = table.nlargest(max(1, len(table) // 10), column)
+    out = {}
+    for v in varies:
+        position = lambda values: float(((values - v.lo) / (v.hi - v.lo)).mean())  # noqa: E731
+        out[v.name] = {"worst_tenth": round(position(worst[v.name]), 3), "all": round(position(table[v.name]), 3)}
     return out
 
 
