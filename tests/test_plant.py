@@ -117,3 +117,34 @@ def test_plant_that_does_not_fit_the_controller(cylinder, tmp_path, capsys):
         code, _, err = run(capsys, "simulate", str(CYLINDER), "--scenario", "bell", "--plant", str(path),
                            "-o", str(tmp_path / "o"))
         assert code == 1 and err.count("\n") == 1 and fragment in err, err
+
+
+def test_actuators_delay_lag_rate_limit_and_overlap(cylinder, tmp_path):
+    model, law = cylinder
+    path = with_plant(model, "act", "      actuators: {U: {delay: 2, lag: 0.002, rate_limit: 20, overlap: 0.02}}",
+                      tmp_path)
+    r = simulate.run_scenario(synth.load_model(path), "act", law=law)
+    plain = with_plant(model, "plain", "      actuators: {U: {delay: 2}}", tmp_path)
+    d = simulate.run_scenario(synth.load_model(plain), "plain", law=law)
+    np.testing.assert_array_equal(d.u_applied[2:, 0], d.u[:-2, 0])          # a pure delay of 2 samples
+    assert np.all(d.u_applied[:2] == 0)
+    a = r.u_applied[:, 0]
+    assert np.max(np.abs(np.diff(a))) <= 20 * 0.004 + 1e-12                  # the rate limit
+    assert np.all(np.abs(a) <= np.abs(r.u).max())
+    ideal = simulate.run_scenario(model, "damped", law=law)
+    assert r.metrics["max_abs_error"]["y"] > ideal.metrics["max_abs_error"]["y"]
+
+
+@pytest.mark.parametrize("plant, fragment", [
+    ("      actuators: {V: {delay: 1}}", "'V' is not an input of the model"),
+    ("      actuators: {U: {delay: 1.5}}", "whole number of samples"),
+    ("      actuators: {U: {lag: -1}}", "lag must not be negative"),
+    ("      actuators: {U: {rate_limit: 0}}", "rate_limit must be positive"),
+    ("      actuators: {U: {overlap: 2}}", "outside the input's range"),
+    ("      actuators: {U: {spool: 1}}", "unknown key 'spool'"),
+])
+def test_bad_actuators_are_located(plant, fragment, cylinder, tmp_path, capsys):
+    model, _ = cylinder
+    path = with_plant(model, "bad", plant, tmp_path)
+    code, _, err = run(capsys, "analyze", str(path))
+    assert code == 1 and err.count("\n") == 1 and fragment in err and "scenarios.bad.plant.actuators" in err, err

@@ -29,7 +29,7 @@ import yaml
 from synth.errors import ModelError, SynthError
 from synth.model.expressions import parse_expression, symbol
 from synth.model.mechanics import lagrange_accelerations, solve_mass_matrix
-from synth.model.model import (Controller, Limit, Model, Named, Parameter, Plant, Scenario, Variable,
+from synth.model.model import (Actuator, Controller, Limit, Model, Named, Parameter, Plant, Scenario, Variable,
                     check_identifier, check_model, order_definitions, parameter_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
@@ -535,7 +535,8 @@ def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, 
     return tuple(out)
 
 
-PLANT_KEYS = {"parameters", "limits"}
+PLANT_KEYS = {"parameters", "limits", "actuators"}
+ACTUATOR_KEYS = {"delay", "lag", "rate_limit", "overlap"}
 LIMIT_KEYS = {"min", "max", "stop"}
 
 
@@ -581,7 +582,30 @@ def _plant(raw: Any, model: Model, doc: _Doc, key: str) -> Plant:
             raise ModelError(f"stop: '{stop}' must be another state (the velocity stopped at the limit)",
                              **doc.err(f"{key}.limits.{name}.stop"))
         limits.append(Limit(name, lo, hi, stop))
-    return Plant(params, tuple(limits))
+    inputs = {u.name: u for u in model.inputs}
+    actuators = []
+    for name, spec in _mapping(raw.get("actuators"), doc, f"{key}.actuators").items():
+        akey = f"{key}.actuators.{name}"
+        if name not in inputs:
+            raise ModelError(f"'{name}' is not an input of the model", **doc.err(akey))
+        spec = _mapping(spec, doc, akey, True)
+        _unknown(spec, ACTUATOR_KEYS, doc, akey)
+        values = {k: parameter_value(v, doc.err(f"{akey}.{k}")) for k, v in spec.items()}
+        delay = values.get("delay", 0.0)
+        if delay < 0 or delay != int(delay) or delay > 1000:
+            raise ModelError("delay is a whole number of samples, 0 to 1000", **doc.err(f"{akey}.delay"))
+        for k in ("lag", "rate_limit", "overlap"):
+            if k in values and not values[k] >= 0:
+                raise ModelError(f"{k} must not be negative", **doc.err(f"{akey}.{k}"))
+        if "rate_limit" in values and values["rate_limit"] == 0:
+            raise ModelError("rate_limit must be positive", **doc.err(f"{akey}.rate_limit"))
+        u = inputs[name]
+        span = [abs(b) for b in (u.min, u.max) if b is not None]
+        if "overlap" in values and span and values["overlap"] >= min(span):
+            raise ModelError(f"overlap {values['overlap']:g} is outside the input's range", **doc.err(f"{akey}.overlap"))
+        actuators.append(Actuator(name, int(delay), values.get("lag", 0.0), values.get("rate_limit"),
+                                  values.get("overlap", 0.0)))
+    return Plant(params, tuple(limits), tuple(actuators))
 
 
 SIGNAL_CHECK_POINTS = 1001

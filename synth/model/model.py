@@ -92,10 +92,23 @@ class Limit:
 
 
 @dataclass(frozen=True)
+class Actuator:
+    """How the plant receives an input: `delay` whole samples, a first-order `lag` [s] (sampled),
+    a `rate_limit` [1/s], and a valve `overlap`: no flow while |u| <= overlap, u - sign(u) overlap
+    beyond it."""
+    input: str
+    delay: int = 0
+    lag: float = 0.0
+    rate_limit: float | None = None
+    overlap: float = 0.0
+
+
+@dataclass(frozen=True)
 class Plant:
-    """What a scenario's plant differs in from the controller's model: parameter values and limits."""
+    """What a scenario's plant differs in from the controller's model: parameters, limits, actuators."""
     parameters: Mapping[str, float] = field(default_factory=dict)
     limits: tuple[Limit, ...] = ()
+    actuators: tuple[Actuator, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
 import shutil
 import subprocess
 import tempfile
@@ -243,8 +244,12 @@ class ScenarioRunner:
         h = scenario.sample_time / substeps
         control, advance = compiled.control, compiled.advance
         p_ptr, pp_ptr = _ptr(params), _ptr(plant_params)
-        rows = [(arr.ctypes.data, arr.strides[0]) for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi, xc)]
-        (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s), (c0, c_s) = rows
+        actuate = _Actuators(scenario, model) if scenario.plant.actuators else None
+        applied = np.zeros((n, nu)) if actuate else us   # what the plant receives
+        rows = [(arr.ctypes.data, arr.strides[0])
+                for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi, xc, applied)]
+        (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s), (c0, c_s), \
+            (a0, a_s) = rows
         gather = self.gather
         steps = n
         start = time.perf_counter()
@@ -253,7 +258,9 @@ class ScenarioRunner:
             if not same:
                 xc[k] = xs[k, gather]
             status[k] = control(p_ptr, c0 + k * c_s, r0 + k * r_s, d0 + k * d_s, u_k)
-            if advance(pp_ptr, x_k, x_k + xs_s, u_k, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
+            if actuate:
+                applied[k] = actuate(us, k)
+            if advance(pp_ptr, x_k, x_k + xs_s, a0 + k * a_s, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
                        hi0 + k * hi_s):
                 steps = k + 1
                 break
@@ -270,7 +277,36 @@ class ScenarioRunner:
                                   dist[:steps], y, y_ref, status[:steps], lo[:steps], hi[:steps])
         result.metrics = _metrics(result, wall, steps < n, substeps)
         result.plant_x = plant_x[:steps]
+        result.u_applied = applied[:steps]
         return result
+
+
+class _Actuators:
+    """The inputs as the plant receives them (scenario `plant: actuators`), one sample at a time:
+    the command of `delay` samples ago, through a sampled first-order lag, a rate limit, and a
+    valve overlap (no flow while |u| <= overlap, u - sign(u) overlap beyond)."""
+
+    def __init__(self, scenario: Scenario, model: Model):
+        period = scenario.sample_time
+        by_name = {a.input: a for a in scenario.plant.actuators}
+        self.specs = [by_name.get(u.name) for u in model.inputs]
+        self.alpha = [1.0 if a is None or a.lag == 0 else 1.0 - math.exp(-period / a.lag) for a in self.specs]
+        self.step = [math.inf if a is None or a.rate_limit is None else a.rate_limit * period for a in self.specs]
+        self.state = np.zeros(len(model.inputs))     # the actuator's output, starting closed
+
+    def __call__(self, commands: np.ndarray, k: int) -> np.ndarray:
+        out = np.empty(len(self.specs))
+        for j, a in enumerate(self.specs):
+            delay = a.delay if a else 0
+            cmd = commands[k - delay, j] if k >= delay else 0.0
+            target = cmd if self.alpha[j] == 1.0 else self.state[j] + self.alpha[j] * (cmd - self.state[j])
+            if math.isinf(self.step[j]):
+                self.state[j] = target
+            else:
+                self.state[j] += min(max(target - self.state[j], -self.step[j]), self.step[j])
+            v, overlap = self.state[j], (a.overlap if a else 0.0)
+            out[j] = math.copysign(max(abs(v) - overlap, 0.0), v)
+        return out
 
 
 def _check_plant(model: Model, plant: Model, scenario: Scenario) -> None:
