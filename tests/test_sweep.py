@@ -92,3 +92,32 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_runs(tmp_path, mo
     assert not (set(seen) & done_before) or not seen   # workers run in other processes; see the table
     cols = ["run", "m_ta", "max_abs_error_y"]
     assert resumed[cols].reset_index(drop=True).equals(full[cols].reset_index(drop=True))
+
+
+def test_a_worker_killed_mid_sweep_loses_no_run(tmp_path):
+    """A worker process dies while the sweep runs: Dask restarts it and retries its batch;
+    the table is complete and equal to a sweep that ran undisturbed."""
+    import os
+    import signal
+    import threading
+    from dask.distributed import Client, LocalCluster
+    varies = [Vary("m_ta", 90.0, 110.0)]
+    reference, _ = sweep(CYLINDER, "bell", varies, samples=100, seed=7, workers=1)
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(cluster)
+    pids = list(client.run(os.getpid).values())
+
+    def kill_one():
+        time.sleep(1.5)            # the workers are busy with their first batches by now
+        os.kill(pids[0], signal.SIGKILL)
+    killer = threading.Thread(target=kill_one)
+    killer.start()
+    try:
+        table, summary = sweep(CYLINDER, "bell", varies, samples=100, seed=7,
+                               scheduler=cluster.scheduler_address, output=tmp_path / "k")
+    finally:
+        killer.join()
+        client.close()
+        cluster.close()
+    cols = ["run", "m_ta", "max_abs_error_y"]
+    assert len(table) == 100 and table[cols].equals(reference[cols])
