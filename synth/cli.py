@@ -142,17 +142,15 @@ def _build(args) -> int:
     try:
         if not args.no_compile_check:
             check_c_compiles(files, real)
-        if args.fmu:
+        if args.fmu or args.fmu_plant:
             from synth.build import package_fmu
-            from synth.emit.fmu import controller_identifier, emit_controller_fmu
-            ident = controller_identifier(law)
-            files[f"{ident}.fmu"], binary = package_fmu(emit_controller_fmu(law), ident)
-        if args.fmu_plant:
-            from synth.build import package_fmu
-            from synth.emit.fmu import emit_plant_fmu, plant_identifier
-            ident = plant_identifier(model)
-            files[f"{ident}.fmu"], built = package_fmu(emit_plant_fmu(model), ident)
-            binary = binary and built
+            from synth.emit import fmu
+            wanted = [(fmu.controller_identifier(law), lambda: fmu.emit_controller_fmu(law))] if args.fmu else []
+            if args.fmu_plant:
+                wanted.append((fmu.plant_identifier(model), lambda: fmu.emit_plant_fmu(model)))
+            for ident, members in wanted:
+                files[f"{ident}.fmu"], built = package_fmu(members(), ident)
+                binary = binary and built
         written = write_files(files, out)
     except SynthError as exc:
         raise exc.located(file=args.model, line=1, key="output")

@@ -81,13 +81,20 @@ def test_end_stop_holds_the_piston_and_stops_it(cylinder, tmp_path):
     ("      limits: {x3: {stop: x2}}", "a limit needs 'min' or 'max'"),
     ("      limits: {x1: {min: 0, stop: x1}}", "must be another state"),
     ("      valves: 2", "unknown key 'valves'"),
+    ("      actuators: {V: {delay: 1}}", "'V' is not an input of the model"),
+    ("      actuators: {U: {delay: 1.5}}", "whole number of samples"),
+    ("      actuators: {U: {lag: -1}}", "lag must not be negative"),
+    ("      actuators: {U: {rate_limit: 0}}", "rate_limit must be positive"),
+    ("      actuators: {U: {overlap: 2}}", "outside the input's range"),
+    ("      actuators: {U: {spool: 1}}", "unknown key 'spool'"),
 ])
 def test_bad_plant_sections_are_located(plant, fragment, cylinder, tmp_path, capsys):
     model, _ = cylinder
     path = with_plant(model, "bad", plant, tmp_path)
     code, out, err = run(capsys, "analyze", str(path))
     assert code == 1 and out == "" and err.count("\n") == 1 and fragment in err, err
-    assert err.startswith(f"{path}:") and "scenarios.bad.plant" in err
+    section = plant.split(":", 1)[0].strip()     # the key is located inside its own section
+    assert err.startswith(f"{path}:") and f"scenarios.bad.plant.{section}" in err, err
 
 
 SPOOL = CYLINDER.parent.parent / "tests" / "models" / "plants" / "cylinder_spool.yaml"
@@ -133,18 +140,3 @@ def test_actuators_delay_lag_rate_limit_and_overlap(cylinder, tmp_path):
     assert np.all(np.abs(a) <= np.abs(r.u).max())
     ideal = simulate.run_scenario(model, "damped", law=law)
     assert r.metrics["max_abs_error"]["y"] > ideal.metrics["max_abs_error"]["y"]
-
-
-@pytest.mark.parametrize("plant, fragment", [
-    ("      actuators: {V: {delay: 1}}", "'V' is not an input of the model"),
-    ("      actuators: {U: {delay: 1.5}}", "whole number of samples"),
-    ("      actuators: {U: {lag: -1}}", "lag must not be negative"),
-    ("      actuators: {U: {rate_limit: 0}}", "rate_limit must be positive"),
-    ("      actuators: {U: {overlap: 2}}", "outside the input's range"),
-    ("      actuators: {U: {spool: 1}}", "unknown key 'spool'"),
-])
-def test_bad_actuators_are_located(plant, fragment, cylinder, tmp_path, capsys):
-    model, _ = cylinder
-    path = with_plant(model, "bad", plant, tmp_path)
-    code, _, err = run(capsys, "analyze", str(path))
-    assert code == 1 and err.count("\n") == 1 and fragment in err and "scenarios.bad.plant.actuators" in err, err

@@ -312,8 +312,7 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     if predict is not None:
         # The sign of a is the same on both branches, so the sign of w says which branch's
         # condition the solution will meet: that branch is tried first, the other only if needed.
-        body.line(f"/* a is {'positive' if predict == 'positive' else 'negative'} on both branches: "
-                  f"the sign of w picks the branch to try first */")
+        body.line(f"/* a is {predict} on both branches: the sign of w picks the branch to try first */")
         test = "isless" if predict == "positive" else "isgreater"
         body.line(f"const int {first} = {test}({rhs_names[0]}, {body.printer.lit(0)});")
         body.line(f"int {pass_name};")

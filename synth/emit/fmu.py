@@ -83,6 +83,13 @@ def fmu_variables(law: ControlLaw) -> list[dict]:
     return out
 
 
+def manifest_entry(file: str, variables: list[dict]) -> dict:
+    """The manifest's description of one FMU: its file and each variable's C slot."""
+    return {"file": file, "fmi_version": "2.0",
+            "variables": [{"name": v["name"], "causality": v["causality"], "array": v["array"],
+                           "index": v["index"], "value_reference": v["vr"], "type": v["type"]} for v in variables]}
+
+
 def _number(value: float) -> str:
     return repr(float(value))
 

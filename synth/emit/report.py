@@ -96,18 +96,14 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
         [{'signal': 'y', 'order': 0}, {'signal': 'y', 'order': 1}, {'signal': 'y', 'order': 2}]
     """
     data = manifest_data(law, real)
+    if fmu or fmu_plant:
+        from synth.emit import fmu as fmu_module
     if fmu:
-        from synth.emit.fmu import controller_identifier, fmu_variables
-        data["fmu"] = {"file": f"{controller_identifier(law)}.fmu", "fmi_version": "2.0",
-                       "variables": [{"name": v["name"], "causality": v["causality"], "array": v["array"],
-                                      "index": v["index"], "value_reference": v["vr"], "type": v["type"]}
-                                     for v in fmu_variables(law)]}
+        data["fmu"] = fmu_module.manifest_entry(f"{fmu_module.controller_identifier(law)}.fmu",
+                                                fmu_module.fmu_variables(law))
     if fmu_plant:
-        from synth.emit.fmu import plant_fmu_variables, plant_identifier
-        data["fmu_plant"] = {"file": f"{plant_identifier(law.model)}.fmu", "fmi_version": "2.0",
-                             "variables": [{"name": v["name"], "causality": v["causality"], "array": v["array"],
-                                            "index": v["index"], "value_reference": v["vr"], "type": v["type"]}
-                                           for v in plant_fmu_variables(law.model)]}
+        data["fmu_plant"] = fmu_module.manifest_entry(f"{fmu_module.plant_identifier(law.model)}.fmu",
+                                                      fmu_module.plant_fmu_variables(law.model))
     return {"manifest.json": json.dumps(data, indent=2) + "\n"}
 
 

@@ -204,13 +204,14 @@ class ScenarioRunner:
         self.plant = plant = plant or model
         _check_plant(model, plant, scenario)
         self.law = law = law or derive_law(analyze(model))
-        self.compiled = compiled_loop(law, scenario.plant.limits, plant if plant is not model else None)
+        self.compiled = compiled_loop(law, scenario.plant.limits, plant)
         self.n = int(round(scenario.duration / scenario.sample_time))
         self.times = np.arange(self.n) * scenario.sample_time
         self.ref, self.dist = _signals(scenario, law, self.times)
         self.dgrid = np.ascontiguousarray(_plant_disturbances(scenario, plant, self.times, substeps))
-        self.fields = [f[0] for f in Interface.of(law).params]
-        self.field_values = [v for _, v, *_ in Interface.of(law).params]
+        params = Interface.of(law).params
+        self.fields = [f[0] for f in params]
+        self.field_values = [f[1] for f in params]
         # the plant may differ from the controller's model (scenario `plant: parameters`, another model)
         self.plant_values = {p.name: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters}
         plant_states = [st.name for st in plant.states]
@@ -265,8 +266,7 @@ class ScenarioRunner:
                 steps = k + 1
                 break
         wall = time.perf_counter() - start
-        if not same:
-            xc[:n] = xs[:n, gather]
+        if not same:   # xc was filled row by row in the loop; the extremes are the plant's
             lo, hi = lo[:, gather], hi[:, gather]
         plant_x = xs[:n]
         xs = xc[:n]
