@@ -57,6 +57,14 @@ controller:
   poles: {y: [-300, "-50+50j", "-50-50j"]}
   sample_time: 0.004
 
+# What the testbed measures (position by an incremental encoder, both chamber pressures, the
+# load force); <name>_step reconstructs the velocity and dF_d/dt (and F_d where it is not measured).
+measurements:
+  s:   {expr: x1, unit: m, description: incremental encoder, noise: 3.0e-7}
+  p_A: {expr: x3, unit: Pa, description: pressure transducer A, noise: 5.0e+3}
+  p_B: {expr: x4, unit: Pa, description: pressure transducer B, noise: 5.0e+3}
+  F:   {expr: F_d, unit: N, description: force sensor, noise: 20.0}
+
 scenarios:
   bell:
     duration: 10.0
@@ -95,3 +103,40 @@ scenarios:
     disturbance: {F_d: "20e3*exp(-(t - 3)**2/1.0)"}
     initial_state: {x1: 0.25, x2: 0.075, x3: 25.3284e5, x4: 40.0e5}
     disturbance_derivatives: estimated
+  bell_measured:
+    # bell on what the testbed measures: <name>_step estimates the velocity and dF_d/dt (EKF)
+    duration: 10.0
+    sample_time: 0.004
+    reference: {y: "0.05*sin(1.5*t) + 0.25"}
+    disturbance: {F_d: "20e3*exp(-(t - 3)**2/1.0)"}
+    initial_state: {x1: 0.25, x2: 0.075, x3: 25.3284e5, x4: 40.0e5}
+    sensors:
+      s:   {resolution: 1.0e-6}
+      p_A: {noise: 5.0e+3}
+      p_B: {noise: 5.0e+3}
+      F:   {noise: 20.0}
+  damped_measured:
+    duration: 10.0
+    sample_time: 0.004
+    reference: {y: "0.05*sin(1.5*t) + 0.25"}
+    disturbance:
+      F_d: "sqrt(20e3**2 + (0.1*3.25*20e3)**2/3.2337**2)*exp(-0.1*3.25*t)*cos(3.2337*t - 0.1002)"
+    initial_state: {x1: 0.25, x2: 0.075, x3: 71.5688e5, x4: 10.0e5}
+    sensors:
+      s:   {resolution: 1.0e-6}
+      p_A: {noise: 5.0e+3}
+      p_B: {noise: 5.0e+3}
+      F:   {noise: 20.0}
+  bell_no_force_sensor:
+    # bell without the force sensor: the EKF estimates F_d and dF_d/dt (a disturbance observer)
+    duration: 10.0
+    sample_time: 0.004
+    reference: {y: "0.05*sin(1.5*t) + 0.25"}
+    disturbance: {F_d: "20e3*exp(-(t - 3)**2/1.0)"}
+    initial_state: {x1: 0.25, x2: 0.075, x3: 25.3284e5, x4: 40.0e5}
+    sensors:
+      s:   {resolution: 1.0e-6}
+      p_A: {noise: 5.0e+3}
+      p_B: {noise: 5.0e+3}
+      F:   {present: false}
+

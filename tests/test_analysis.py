@@ -214,7 +214,8 @@ def test_cylinder_zero_dynamics_is_the_pressure_level():
     assert d["dimension"] == 1 and d["coordinates"] == ["x4"]
     assert d["equations"] == {"x4": "E_oil*(A_A*x2/phi - B_v*K_v*U*a2)/V_B"}
     assert d["constraints"][:2] == ["x1 = y_rt", "x2 = y_rt'"]
-    assert [e["scenario"] for e in d["equilibria"]] == ["bell", "damped", "damped_physical", "bell_estimated"]
+    assert [e["scenario"] for e in d["equilibria"]] == ["bell", "damped", "damped_physical", "bell_estimated",
+                                                          "bell_measured", "damped_measured", "bell_no_force_sensor"]
     for e in d["equilibria"]:
         assert e["state"]["x1"] == pytest.approx(0.25) and e["state"]["x2"] == 0.0
         assert abs(e["input"]["U"]) < 1e-12

@@ -60,8 +60,19 @@ def test_manifest_contract():
     assert m["ref"] == [{"signal": "y", "order": k} for k in range(4)]
     assert m["dist"] == [{"signal": "F_d", "order": 0}, {"signal": "F_d", "order": 1}]
     names = [p["name"] for p in m["params"]]
-    assert names[:3] == ["m_ta", "A_A", "phi"] and names[-3:] == ["c0_y", "c1_y", "c2_y"]
-    assert m["params"][-1] == {"name": "c2_y", "value": 400.0, "role": "gain", "output": "y", "order": 2}
+    gains = [p for p in m["params"] if p["role"] == "gain"]
+    assert names[:3] == ["m_ta", "A_A", "phi"] and [g["name"] for g in gains] == ["c0_y", "c1_y", "c2_y"]
+    assert gains[-1] == {"name": "c2_y", "value": 400.0, "role": "gain", "output": "y", "order": 2}
+    tuning = [p["name"] for p in m["params"] if p["role"] == "estimator"]
+    assert tuning[0] == "T_s" and "q_F_d_1" in tuning and "r_F" in tuning
+    step = m["step"]
+    assert step["function"] == "hydraulic_cylinder_step" and step["init"] == "hydraulic_cylinder_init"
+    assert step["meas"] == [{"name": "s", "expr": "x1", "unit": "m"}, {"name": "p_A", "expr": "x3", "unit": "Pa"},
+                            {"name": "p_B", "expr": "x4", "unit": "Pa"}, {"name": "F", "expr": "F_d", "unit": "N"}]
+    assert step["ref"] == m["ref"] and step["estimator"] == "ekf"
+    assert step["estimated"] == ["x1", "x2", "x3", "x4", "F_d_0", "F_d_1"]
+    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "z", "P"]
+    assert step["status"] == {"MEAS_NONFINITE": 64, "ESTIMATOR": 128}
     assert m["status"]["SATURATED"] == 1 and m["status"]["INPUT_NONFINITE"] == 2
     assert m["analysis"] == json.loads(json.dumps(synth.analysis_data(synth.analyze(synth.load_model(CYLINDER)))))
     header = files["hydraulic_cylinder.h"]
@@ -69,6 +80,9 @@ def test_manifest_contract():
     fields = [line.split()[1].rstrip(";") for line in struct.strip().splitlines()
               if not line.strip().startswith("/*")]
     assert fields == names + [f"derived[{len(m['derived'])}]"]
+    state = header.split("typedef struct {")[2].split("}")[0]
+    members = [line.split()[1].rstrip(";") for line in state.strip().splitlines()]
+    assert members == [f"{s['member']}[{s['size']}]" for s in step["state"]]
     assert m["params_update"] == "hydraulic_cylinder_params_update" and "1/m_ta" in m["derived"]
 
 

@@ -47,7 +47,11 @@ def test_no_pow_for_small_powers_and_definitions_are_locals():
     assert "pow(" not in code
     for name in ("V_A", "V_B", "F_f", "dF_f__dx2", "a1", "a2"):
         assert f" {name} = " in code or f" {name};" in code, name
-    assert code.count("exp(") == 2  # one per friction arm, never both
+    control = code[code.index("int hydraulic_cylinder_control("):]
+    control = control[:control.index("\n}\n")]
+    assert control.count("exp(") == 2  # one per friction arm, never both
+    model = code[code.index("static void hydraulic_cylinder_est_model("):]
+    assert model[:model.index("\n}\n")].count("exp(") == 2  # the estimator's model too
 
 
 @pytest.mark.skipif(not have("arm-none-eabi-gcc"), reason="gcc-arm-none-eabi not installed")

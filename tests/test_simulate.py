@@ -98,7 +98,8 @@ def test_cli_writes_csv_png_json(tmp_path, capsys):
 
 def test_unknown_scenario_and_model_without_scenarios(tmp_path, capsys, cylinder):
     assert main(["simulate", str(CYLINDER), "--scenario", "nope", "-o", str(tmp_path)]) == 1
-    assert "no scenario 'nope' (the model has: bell, damped, damped_physical, bell_estimated)" in capsys.readouterr().err
+    assert ("no scenario 'nope' (the model has: bell, damped, damped_physical, bell_estimated, "
+            "bell_measured, damped_measured, bell_no_force_sensor)") in capsys.readouterr().err
     with pytest.raises(ScenarioError):
         simulate.run_scenarios(synth.load_model("tests/models/pendulum.yaml"), "all", tmp_path)
 

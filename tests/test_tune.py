@@ -19,9 +19,9 @@ def test_tuned_poles_are_no_worse_and_make_a_valid_controller_section(tmp_path):
     # the printed section is a controller the model accepts (stable sampled loop, conjugate pairs)
     text = CYLINDER.read_text()
     head, _, tail = text.partition("controller:")
-    rest = tail.split("\nscenarios:", 1)[1]
+    rest = tail.split("\n\n", 1)[1]    # the section ends at the first blank line
     path = tmp_path / "tuned.yaml"
-    path.write_text(head + controller_section(poles, model.controller.sample_time) + "\nscenarios:" + rest)
+    path.write_text(head + controller_section(poles, model.controller.sample_time) + "\n" + rest)
     analysis = synth.analyze(synth.load_model(path))
     assert max(analysis.gains.sampled_magnitudes[0]) < 1.0
 

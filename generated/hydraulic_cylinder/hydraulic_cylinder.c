@@ -26,6 +26,23 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     1500000.0,  /* c0_y */
     35000.0,  /* c1_y */
     400.0,  /* c2_y */
+    0.004,  /* T_s */
+    0.005,  /* q_x1 */
+    0.00075,  /* q_x2 */
+    71568.8,  /* q_x3 */
+    40000.0,  /* q_x4 */
+    0.0,  /* q_F_d_0 */
+    560686.4989183282,  /* q_F_d_1 */
+    0.5,  /* sigma0_x1 */
+    0.075,  /* sigma0_x2 */
+    7156880.0,  /* sigma0_x3 */
+    4000000.0,  /* sigma0_x4 */
+    20000.0,  /* sigma0_F_d_0 */
+    56068.649891832814,  /* sigma0_F_d_1 */
+    3e-07,  /* r_s */
+    5000.0,  /* r_p_A */
+    5000.0,  /* r_p_B */
+    20.0,  /* r_F */
     {
         0.0018605706100035813,  /* A_A/phi */
         -100.0,  /* -1/c_s */
@@ -42,6 +59,11 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     }
 };
 
+static hydraulic_cylinder_real_t synth__sign(hydraulic_cylinder_real_t v)
+{
+    return isgreater(v, 0.0) ? 1.0 : (isless(v, 0.0) ? -1.0 : 0.0);
+}
+
 /* n / d with the divisor tested first: d = 0 gives a quiet NaN (reported as a domain
  * error by the caller) instead of a division by zero that traps where FP exceptions are on. */
 static hydraulic_cylinder_real_t synth__div(hydraulic_cylinder_real_t n, hydraulic_cylinder_real_t d)
@@ -51,6 +73,7 @@ static hydraulic_cylinder_real_t synth__div(hydraulic_cylinder_real_t n, hydraul
 
 int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
 {
+    int synth__status = 0;
     const hydraulic_cylinder_real_t m_ta = p->m_ta;
     const hydraulic_cylinder_real_t A_A = p->A_A;
     const hydraulic_cylinder_real_t phi = p->phi;
@@ -85,8 +108,64 @@ int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
         for (synth__k = 0; synth__k < HYDRAULIC_CYLINDER_NDERIVED; ++synth__k) {
             synth__probe += p->derived[synth__k] - p->derived[synth__k];
         }
-        return (synth__probe == 0.0) ? 0 : HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+        if (!(synth__probe == 0.0)) {
+            synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+        }
     }
+    /* the estimator's tuning: noise levels not negative (initial and measurement ones
+     * positive), the sample time positive, every value finite */
+    if (!(p->T_s - p->T_s == 0.0) || !isgreater(p->T_s, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_x1 - p->q_x1 == 0.0) || isless(p->q_x1, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_x2 - p->q_x2 == 0.0) || isless(p->q_x2, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_x3 - p->q_x3 == 0.0) || isless(p->q_x3, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_x4 - p->q_x4 == 0.0) || isless(p->q_x4, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_F_d_0 - p->q_F_d_0 == 0.0) || isless(p->q_F_d_0, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_F_d_1 - p->q_F_d_1 == 0.0) || isless(p->q_F_d_1, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_x1 - p->sigma0_x1 == 0.0) || !isgreater(p->sigma0_x1, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_x2 - p->sigma0_x2 == 0.0) || !isgreater(p->sigma0_x2, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_x3 - p->sigma0_x3 == 0.0) || !isgreater(p->sigma0_x3, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_x4 - p->sigma0_x4 == 0.0) || !isgreater(p->sigma0_x4, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_F_d_0 - p->sigma0_F_d_0 == 0.0) || !isgreater(p->sigma0_F_d_0, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_F_d_1 - p->sigma0_F_d_1 == 0.0) || !isgreater(p->sigma0_F_d_1, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->r_s - p->r_s == 0.0) || !isgreater(p->r_s, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->r_p_A - p->r_p_A == 0.0) || !isgreater(p->r_p_A, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->r_p_B - p->r_p_B == 0.0) || !isgreater(p->r_p_B, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->r_F - p->r_F == 0.0) || !isgreater(p->r_F, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    return synth__status;
 }
 
 int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
@@ -179,6 +258,406 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     if (u[0] < HYDRAULIC_CYLINDER_MIN_U) {
         u[0] = HYDRAULIC_CYLINDER_MIN_U;
         status |= HYDRAULIC_CYLINDER_STATUS_SATURATED;
+    }
+    return status;
+}
+
+/* 1 when every v[i] is finite: v - v is 0 for finite v and NaN for NaN and +-Inf. */
+static int hydraulic_cylinder_finite(const hydraulic_cylinder_real_t v[], int n)
+{
+    hydraulic_cylinder_real_t probe = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        probe += v[i] - v[i];
+    }
+    return probe == 0.0;
+}
+
+/* Scale of each estimated quantity: the covariance lives in z / scale. */
+static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.075, 7156880.0, 4000000.0, 20000.0, 56068.649891832814 };
+
+/* The augmented model: dz = f(z, u) and its Jacobian in scaled coordinates (row-major). */
+static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t synth__z[],
+                                         const hydraulic_cylinder_real_t synth__u[], hydraulic_cylinder_real_t synth__dz[], hydraulic_cylinder_real_t synth__A[])
+{
+    int synth__i;
+    (void)p;
+    for (synth__i = 0; synth__i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++synth__i) {
+        synth__A[synth__i] = 0.0;
+    }
+    const hydraulic_cylinder_real_t x1 = synth__z[0];
+    const hydraulic_cylinder_real_t x2 = synth__z[1];
+    const hydraulic_cylinder_real_t x3 = synth__z[2];
+    const hydraulic_cylinder_real_t x4 = synth__z[3];
+    const hydraulic_cylinder_real_t F_d = synth__z[4];
+    const hydraulic_cylinder_real_t F_d__1 = synth__z[5];
+    const hydraulic_cylinder_real_t U = synth__u[0];
+    const hydraulic_cylinder_real_t V_A = p->A_A*x1 + p->V_pipeA;
+    const hydraulic_cylinder_real_t V_B = synth__div(p->A_A*(p->H - x1), p->phi) + p->V_pipeB;
+    hydraulic_cylinder_real_t F_f;
+    hydraulic_cylinder_real_t synth__D_F_f_1;
+    if (isgreaterequal(x2, 0.0)) {
+        const hydraulic_cylinder_real_t t__0 = synth__div(1.0, p->c_s);
+        const hydraulic_cylinder_real_t t__1 = p->F_s*exp(-t__0*x2);
+        F_f = p->F_c + p->f_vi*x2 + t__1;
+        synth__D_F_f_1 = p->f_vi - t__0*t__1;
+    } else {
+        const hydraulic_cylinder_real_t t__2 = synth__div(1.0, p->c_s);
+        const hydraulic_cylinder_real_t t__3 = p->F_s*exp(t__2*x2);
+        F_f = -p->F_c + p->f_vi*x2 - t__3;
+        synth__D_F_f_1 = p->f_vi - t__2*t__3;
+    }
+    hydraulic_cylinder_real_t a1;
+    hydraulic_cylinder_real_t a2;
+    hydraulic_cylinder_real_t synth__D_a1_2;
+    hydraulic_cylinder_real_t synth__D_a2_3;
+    if (isgreaterequal(U, 0.0)) {
+        const hydraulic_cylinder_real_t t__4 = p->p0 - x3;
+        const hydraulic_cylinder_real_t t__5 = sqrt(fabs(t__4));
+        const hydraulic_cylinder_real_t t__6 = synth__sign(t__4);
+        a1 = t__5*t__6;
+        const hydraulic_cylinder_real_t t__7 = p->pt - x4;
+        const hydraulic_cylinder_real_t t__8 = sqrt(fabs(t__7));
+        const hydraulic_cylinder_real_t t__9 = -synth__sign(t__7);
+        a2 = t__8*t__9;
+        synth__D_a1_2 = -synth__div(0.5*(t__6*t__6), t__5);
+        synth__D_a2_3 = -synth__div(0.5*t__9*synth__sign(t__7), t__8);
+    } else {
+        const hydraulic_cylinder_real_t t__10 = p->pt - x3;
+        const hydraulic_cylinder_real_t t__11 = sqrt(fabs(t__10));
+        const hydraulic_cylinder_real_t t__12 = -synth__sign(t__10);
+        a1 = t__11*t__12;
+        const hydraulic_cylinder_real_t t__13 = p->p0 - x4;
+        const hydraulic_cylinder_real_t t__14 = sqrt(fabs(t__13));
+        const hydraulic_cylinder_real_t t__15 = synth__sign(t__13);
+        a2 = t__14*t__15;
+        synth__D_a1_2 = -synth__div(0.5*t__12*synth__sign(t__10), t__11);
+        synth__D_a2_3 = -synth__div(0.5*(t__15*t__15), t__14);
+    }
+    const hydraulic_cylinder_real_t synth__D_V_A_0 = p->A_A;
+    const hydraulic_cylinder_real_t synth__D_V_B_0 = -synth__div(p->A_A, p->phi);
+    synth__dz[0] = x2;
+    const hydraulic_cylinder_real_t t__16 = synth__div(1.0, p->m_ta);
+    const hydraulic_cylinder_real_t t__17 = synth__div(1.0, p->phi);
+    synth__dz[1] = t__16*(p->A_A*(-t__17*x4 + x3) - F_d - F_f);
+    const hydraulic_cylinder_real_t t__18 = p->A_A*x2;
+    const hydraulic_cylinder_real_t t__19 = p->B_v*p->K_v*U*a1 - t__18;
+    const hydraulic_cylinder_real_t t__20 = synth__div(p->E_oil, V_A);
+    synth__dz[2] = t__19*t__20;
+    const hydraulic_cylinder_real_t t__21 = synth__div(1.0, V_B);
+    const hydraulic_cylinder_real_t t__22 = p->B_v*p->K_v*U;
+    const hydraulic_cylinder_real_t t__23 = p->E_oil*(-a2*t__22 + t__17*t__18);
+    synth__dz[3] = t__21*t__23;
+    synth__dz[4] = F_d__1;
+    synth__dz[5] = 0.0;
+    synth__A[1] = 0.15;
+    synth__A[7] = -1.0*synth__D_F_f_1*t__16;
+    const hydraulic_cylinder_real_t t__24 = p->A_A*t__16;
+    synth__A[8] = 95425066.66666667*t__24;
+    synth__A[9] = -53333333.333333336*t__17*t__24;
+    synth__A[10] = -266666.6666666667*t__16;
+    synth__A[12] = -synth__div(6.986284526218129e-08*p->E_oil*synth__D_V_A_0*t__19, V_A*V_A);
+    synth__A[13] = -1.0479426789327192e-08*p->A_A*t__20;
+    const hydraulic_cylinder_real_t t__25 = 1.0*t__22;
+    synth__A[14] = synth__D_a1_2*t__20*t__25;
+    synth__A[18] = -synth__div(1.25e-07*synth__D_V_B_0*t__23, V_B*V_B);
+    const hydraulic_cylinder_real_t t__26 = p->E_oil*t__21;
+    synth__A[19] = 1.875e-08*p->A_A*t__17*t__26;
+    synth__A[21] = -synth__D_a2_3*t__25*t__26;
+    synth__A[29] = 2.803432494591641;
+}
+
+/* The measurements h(z) and their Jacobian, columns scaled. */
+static void hydraulic_cylinder_est_meas(const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t synth__z[],
+                                        hydraulic_cylinder_real_t synth__h[], hydraulic_cylinder_real_t synth__H[])
+{
+    int synth__i;
+    (void)p;
+    for (synth__i = 0; synth__i < HYDRAULIC_CYLINDER_NM * HYDRAULIC_CYLINDER_NZ; ++synth__i) {
+        synth__H[synth__i] = 0.0;
+    }
+    const hydraulic_cylinder_real_t x1 = synth__z[0];
+    const hydraulic_cylinder_real_t x3 = synth__z[2];
+    const hydraulic_cylinder_real_t x4 = synth__z[3];
+    const hydraulic_cylinder_real_t F_d = synth__z[4];
+    synth__h[0] = x1;
+    synth__h[1] = x3;
+    synth__h[2] = x4;
+    synth__h[3] = F_d;
+    synth__H[0] = 0.5;
+    synth__H[8] = 7156880.0;
+    synth__H[15] = 4000000.0;
+    synth__H[22] = 20000.0;
+}
+
+/* c = a b for NZ x NZ row-major matrices. */
+static void hydraulic_cylinder_mul(const hydraulic_cylinder_real_t a[], const hydraulic_cylinder_real_t b[], hydraulic_cylinder_real_t c[])
+{
+    int i;
+    int j;
+    int k;
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            hydraulic_cylinder_real_t acc = 0.0;
+            for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
+                acc += a[i * HYDRAULIC_CYLINDER_NZ + k] * b[k * HYDRAULIC_CYLINDER_NZ + j];
+            }
+            c[i * HYDRAULIC_CYLINDER_NZ + j] = acc;
+        }
+    }
+}
+
+/* Prediction over one sample with u held: RK4 substeps of the model and of its tangent
+ * (Phi, the Jacobian of the discrete map), then P <- Phi P Phi^T + Q T. */
+static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t u[])
+{
+    hydraulic_cylinder_real_t phi[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t pt[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t tangent[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t acc[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t A[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t kz[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t zacc[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t zt[HYDRAULIC_CYLINDER_NZ];
+    const hydraulic_cylinder_real_t h = p->T_s * 0.25;
+    int i;
+    int j;
+    int s;
+    int stage;
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
+        phi[i] = (i % (HYDRAULIC_CYLINDER_NZ + 1) == 0) ? 1.0 : 0.0;
+    }
+    for (s = 0; s < 4; ++s) {
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            zt[i] = z[i];
+            zacc[i] = 0.0;
+        }
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
+            pt[i] = phi[i];
+            acc[i] = 0.0;
+        }
+        for (stage = 0; stage < 4; ++stage) {
+            const hydraulic_cylinder_real_t weight = (stage == 0 || stage == 3) ? 1.0 : 2.0;
+            const hydraulic_cylinder_real_t offset = (stage < 2) ? 0.5 * h : h;
+            hydraulic_cylinder_est_model(p, zt, u, kz, A);
+            hydraulic_cylinder_mul(A, pt, tangent);
+            for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+                zacc[i] += weight * kz[i];
+            }
+            for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
+                acc[i] += weight * tangent[i];
+            }
+            if (stage < 3) {
+                for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+                    zt[i] = z[i] + offset * kz[i];
+                }
+                for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
+                    pt[i] = phi[i] + offset * tangent[i];
+                }
+            }
+        }
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            z[i] += h / 6.0 * zacc[i];
+        }
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
+            phi[i] += h / 6.0 * acc[i];
+        }
+    }
+    hydraulic_cylinder_mul(phi, P, pt);
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            hydraulic_cylinder_real_t sum_ = 0.0;
+            for (s = 0; s < HYDRAULIC_CYLINDER_NZ; ++s) {
+                sum_ += pt[i * HYDRAULIC_CYLINDER_NZ + s] * phi[j * HYDRAULIC_CYLINDER_NZ + s];
+            }
+            A[i * HYDRAULIC_CYLINDER_NZ + j] = sum_;
+        }
+    }
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            P[i * HYDRAULIC_CYLINDER_NZ + j] = 0.5 * (A[i * HYDRAULIC_CYLINDER_NZ + j] + A[j * HYDRAULIC_CYLINDER_NZ + i]);
+        }
+    }
+    P[0] += (p->q_x1 * 2.0) * (p->q_x1 * 2.0) * p->T_s;
+    P[7] += (p->q_x2 * 13.333333333333334) * (p->q_x2 * 13.333333333333334) * p->T_s;
+    P[14] += (p->q_x3 * 1.3972569052436258e-07) * (p->q_x3 * 1.3972569052436258e-07) * p->T_s;
+    P[21] += (p->q_x4 * 2.5e-07) * (p->q_x4 * 2.5e-07) * p->T_s;
+    P[28] += (p->q_F_d_0 * 5e-05) * (p->q_F_d_0 * 5e-05) * p->T_s;
+    P[35] += (p->q_F_d_1 * 1.7835278750766997e-05) * (p->q_F_d_1 * 1.7835278750766997e-05) * p->T_s;
+}
+
+/* Measurement update, one measurement at a time (R diagonal): the Jacobian is taken once at
+ * the prediction, each later measurement sees the correction so far. A non-finite measurement
+ * is skipped (MEAS_NONFINITE), as is one whose innovation variance is not positive (ESTIMATOR). */
+static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t meas[])
+{
+    hydraulic_cylinder_real_t hv[HYDRAULIC_CYLINDER_NM];
+    hydraulic_cylinder_real_t H[HYDRAULIC_CYLINDER_NM * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t dz[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t ph[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t r[HYDRAULIC_CYLINDER_NM];
+    int status = 0;
+    int i;
+    int j;
+    int k;
+    r[0] = p->r_s;
+    r[1] = p->r_p_A;
+    r[2] = p->r_p_B;
+    r[3] = p->r_F;
+    hydraulic_cylinder_est_meas(p, z, hv, H);
+    for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+        dz[j] = 0.0;
+    }
+    for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+        hydraulic_cylinder_real_t nu;
+        hydraulic_cylinder_real_t S = r[i] * r[i];
+        if (!(meas[i] - meas[i] == 0.0)) {
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+            continue;
+        }
+        nu = meas[i] - hv[i];
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            hydraulic_cylinder_real_t a = 0.0;
+            nu -= H[i * HYDRAULIC_CYLINDER_NZ + j] * dz[j];
+            for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
+                a += P[j * HYDRAULIC_CYLINDER_NZ + k] * H[i * HYDRAULIC_CYLINDER_NZ + k];
+            }
+            ph[j] = a;
+            S += H[i * HYDRAULIC_CYLINDER_NZ + j] * a;
+        }
+        if (!(S - S == 0.0) || !isgreater(S, 0.0) || !(nu - nu == 0.0)) {
+            status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+            continue;
+        }
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            const hydraulic_cylinder_real_t g = ph[j] / S;
+            dz[j] += g * nu;
+            for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
+                P[j * HYDRAULIC_CYLINDER_NZ + k] -= g * ph[k];
+            }
+        }
+    }
+    for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+        z[j] += hydraulic_cylinder_scale[j] * dz[j];
+    }
+    return status;
+}
+
+/* 1 when z and P are finite and P's diagonal is positive. */
+static int hydraulic_cylinder_healthy(const hydraulic_cylinder_real_t z[], const hydraulic_cylinder_real_t P[])
+{
+    int i;
+    if (!hydraulic_cylinder_finite(z, HYDRAULIC_CYLINDER_NZ) || !hydraulic_cylinder_finite(P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ)) {
+        return 0;
+    }
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        if (!isgreater(P[i * (HYDRAULIC_CYLINDER_NZ + 1)], 0.0)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void hydraulic_cylinder_copy(const hydraulic_cylinder_real_t from[], hydraulic_cylinder_real_t to[], int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        to[i] = from[i];
+    }
+}
+
+int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[])
+{
+    int status = 0;
+    int i;
+    for (i = 0; i < 4; ++i) {
+        s->x[i] = 0.0;
+    }
+    for (i = 0; i < 2; ++i) {
+        s->dist[i] = 0.0;
+    }
+    for (i = 0; i < 4; ++i) {
+        s->ref[i] = 0.0;
+    }
+    for (i = 0; i < 1; ++i) {
+        s->u[i] = 0.0;
+    }
+    for (i = 0; i < 6; ++i) {
+        s->z[i] = 0.0;
+    }
+    for (i = 0; i < 36; ++i) {
+        s->P[i] = 0.0;
+    }
+    for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+        if (!(meas[i] - meas[i] == 0.0)) {
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        }
+    }
+    s->z[0] = (meas[0] - meas[0] == 0.0) ? meas[0] : 0.25;
+    s->P[0] = (meas[0] - meas[0] == 0.0)
+        ? (p->r_s * 2.0) * (p->r_s * 2.0)
+        : (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
+    s->z[1] = 0.0;
+    s->P[7] = (p->sigma0_x2 * 13.333333333333334) * (p->sigma0_x2 * 13.333333333333334);
+    s->z[2] = (meas[1] - meas[1] == 0.0) ? meas[1] : 0.0;
+    s->P[14] = (meas[1] - meas[1] == 0.0)
+        ? (p->r_p_A * 1.3972569052436258e-07) * (p->r_p_A * 1.3972569052436258e-07)
+        : (p->sigma0_x3 * 1.3972569052436258e-07) * (p->sigma0_x3 * 1.3972569052436258e-07);
+    s->z[3] = (meas[2] - meas[2] == 0.0) ? meas[2] : 0.0;
+    s->P[21] = (meas[2] - meas[2] == 0.0)
+        ? (p->r_p_B * 2.5e-07) * (p->r_p_B * 2.5e-07)
+        : (p->sigma0_x4 * 2.5e-07) * (p->sigma0_x4 * 2.5e-07);
+    s->z[4] = (meas[3] - meas[3] == 0.0) ? meas[3] : 0.0;
+    s->P[28] = (meas[3] - meas[3] == 0.0)
+        ? (p->r_F * 5e-05) * (p->r_F * 5e-05)
+        : (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
+    s->z[5] = 0.0;
+    s->P[35] = (p->sigma0_F_d_1 * 1.7835278750766997e-05) * (p->sigma0_F_d_1 * 1.7835278750766997e-05);
+    s->x[0] = s->z[0];
+    s->x[1] = s->z[1];
+    s->x[2] = s->z[2];
+    s->x[3] = s->z[3];
+    s->dist[0] = s->z[4];
+    s->dist[1] = s->z[5];
+    (void)p;
+    return status;
+}
+
+int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_state_t *s, const hydraulic_cylinder_real_t meas[],
+                           const hydraulic_cylinder_real_t ref[], hydraulic_cylinder_real_t u[])
+{
+    int status = 0;
+    hydraulic_cylinder_real_t z_keep[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t P_keep[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
+    hydraulic_cylinder_copy(s->P, P_keep, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
+    status |= hydraulic_cylinder_update(p, s->z, s->P, meas);
+    if (!hydraulic_cylinder_healthy(s->z, s->P)) {
+        hydraulic_cylinder_copy(z_keep, s->z, HYDRAULIC_CYLINDER_NZ);
+        hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
+        status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+    }
+    s->x[0] = s->z[0];
+    s->x[1] = s->z[1];
+    s->x[2] = s->z[2];
+    s->x[3] = s->z[3];
+    s->dist[0] = s->z[4];
+    s->dist[1] = s->z[5];
+    {
+        int i;
+        for (i = 0; i < HYDRAULIC_CYLINDER_NREF; ++i) {
+            s->ref[i] = ref[i];
+        }
+    }
+    status |= hydraulic_cylinder_control(p, s->x, s->ref, s->dist, u);
+    s->u[0] = u[0];
+    hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
+    hydraulic_cylinder_copy(s->P, P_keep, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
+    hydraulic_cylinder_predict(p, s->z, s->P, s->u);
+    if (!hydraulic_cylinder_healthy(s->z, s->P)) {
+        hydraulic_cylinder_copy(z_keep, s->z, HYDRAULIC_CYLINDER_NZ);
+        hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
+        status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     return status;
 }

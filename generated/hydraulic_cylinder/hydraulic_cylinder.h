@@ -39,7 +39,7 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_NU 1
 #define HYDRAULIC_CYLINDER_NREF 4
 #define HYDRAULIC_CYLINDER_NDIST 2
-#define HYDRAULIC_CYLINDER_NPARAMS 18
+#define HYDRAULIC_CYLINDER_NPARAMS 35
 #define HYDRAULIC_CYLINDER_NDERIVED 12
 
 #define HYDRAULIC_CYLINDER_STATUS_SATURATED 1
@@ -48,6 +48,8 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_STATUS_SINGULAR 8
 #define HYDRAULIC_CYLINDER_STATUS_NO_BRANCH 16
 #define HYDRAULIC_CYLINDER_STATUS_DOMAIN 32
+#define HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE 64  /* hydraulic_cylinder_step: a measurement or raw setpoint was NaN or Inf: it was skipped, the last estimate kept */
+#define HYDRAULIC_CYLINDER_STATUS_ESTIMATOR 128  /* hydraulic_cylinder_step: an estimator step was not finite (or an innovation variance not positive): it was skipped, the last estimate kept */
 
 /* x[]: states, model order */
 #define HYDRAULIC_CYLINDER_X_x1 0
@@ -94,6 +96,23 @@ typedef struct {
     hydraulic_cylinder_real_t c0_y;  /* gain c0 of output y */
     hydraulic_cylinder_real_t c1_y;  /* gain c1 of output y */
     hydraulic_cylinder_real_t c2_y;  /* gain c2 of output y */
+    hydraulic_cylinder_real_t T_s;  /* sample time of hydraulic_cylinder_step [s] */
+    hydraulic_cylinder_real_t q_x1;  /* estimator process noise of x1 [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_x2;  /* estimator process noise of x2 [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_x3;  /* estimator process noise of x3 [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_x4;  /* estimator process noise of x4 [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_F_d_0;  /* estimator process noise of F_d_0 [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_F_d_1;  /* estimator process noise of F_d_1 [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t sigma0_x1;  /* estimator initial std of x1 */
+    hydraulic_cylinder_real_t sigma0_x2;  /* estimator initial std of x2 */
+    hydraulic_cylinder_real_t sigma0_x3;  /* estimator initial std of x3 */
+    hydraulic_cylinder_real_t sigma0_x4;  /* estimator initial std of x4 */
+    hydraulic_cylinder_real_t sigma0_F_d_0;  /* estimator initial std of F_d_0 */
+    hydraulic_cylinder_real_t sigma0_F_d_1;  /* estimator initial std of F_d_1 */
+    hydraulic_cylinder_real_t r_s;  /* measurement noise std of s */
+    hydraulic_cylinder_real_t r_p_A;  /* measurement noise std of p_A */
+    hydraulic_cylinder_real_t r_p_B;  /* measurement noise std of p_B */
+    hydraulic_cylinder_real_t r_F;  /* measurement noise std of F */
     /* maintained by hydraulic_cylinder_params_update(); do not write */
     hydraulic_cylinder_real_t derived[12];
 } hydraulic_cylinder_params_t;
@@ -107,6 +126,42 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                const hydraulic_cylinder_real_t ref[],
                                const hydraulic_cylinder_real_t dist[],
                                hydraulic_cylinder_real_t u[]);
+
+/*
+ * Firmware that runs on what is measured: hydraulic_cylinder_step() estimates what is not
+ * measured (an extended Kalman filter on the states and each disturbance as an integrator chain),
+ * takes ref[] in the layout of hydraulic_cylinder_control (the reference and its derivatives),
+ * calls hydraulic_cylinder_control() on the estimates and writes u[].
+ * Call hydraulic_cylinder_init() once with the first measurements, then hydraulic_cylinder_step() once per
+ * sample of T_s seconds (a field of the params struct). One state per controller instance:
+ * the functions are reentrant. The estimates stay readable in the state (x[], dist[], ref[]).
+ * A NaN or Inf measurement is skipped (STATUS_MEAS_NONFINITE) and never enters the state.
+ */
+#define HYDRAULIC_CYLINDER_NM 4
+#define HYDRAULIC_CYLINDER_NREF_STEP 4
+#define HYDRAULIC_CYLINDER_NZ 6
+#define HYDRAULIC_CYLINDER_NY 1
+#define HYDRAULIC_CYLINDER_NFILTER 0
+
+/* meas[]: the measurements, model order */
+#define HYDRAULIC_CYLINDER_MEAS_s 0  /* x1 [m] */
+#define HYDRAULIC_CYLINDER_MEAS_p_A 1  /* x3 [Pa] */
+#define HYDRAULIC_CYLINDER_MEAS_p_B 2  /* x4 [Pa] */
+#define HYDRAULIC_CYLINDER_MEAS_F 3  /* F_d [N] */
+
+typedef struct {
+    hydraulic_cylinder_real_t x[4];  /* the states passed to <name>_control (estimated or measured) */
+    hydraulic_cylinder_real_t dist[2];  /* the disturbances and derivatives passed to <name>_control */
+    hydraulic_cylinder_real_t ref[4];  /* the reference and derivatives passed to <name>_control */
+    hydraulic_cylinder_real_t u[1];  /* the law's input as the estimator's model assumes it (before overlap compensation, inside the limits) */
+    hydraulic_cylinder_real_t z[6];  /* EKF: the augmented state predicted for the next sample */
+    hydraulic_cylinder_real_t P[36];  /* EKF: its covariance in scaled coordinates (row-major) */
+} hydraulic_cylinder_state_t;
+
+int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[]);
+
+int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_state_t *s, const hydraulic_cylinder_real_t meas[],
+                           const hydraulic_cylinder_real_t ref[], hydraulic_cylinder_real_t u[]);
 
 #ifdef __cplusplus
 }

@@ -27,6 +27,7 @@ from synth.emit.templating import render
 from synth.errors import BuildError
 from synth.symbolic.branches import Atom
 from synth.symbolic.domain import sample
+from synth.symbolic.estimator import cascade_coefficients, estimator_of
 from synth.symbolic.law import BlockLaw, ControlLaw
 from synth.symbolic.numeric import Points
 
@@ -60,6 +61,9 @@ class Interface:
         m = law.model
         params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
         params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
+        design = estimator_of(law)
+        if design is not None:
+            params += tuple((f, v, "estimator", None, None) for f, v, _ in design.parameters())
         return Interface(tuple(s.name for s in m.states),
                          tuple((u.name, u.min, u.max) for u in m.inputs),
                          tuple((s.signal, s.order) for s in law.references),
@@ -94,6 +98,22 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
         raise ValueError(f"real must be 'double' or 'float', not {real!r}")
     name = law.model.name
     context = _prepare(law, real)
+    design = estimator_of(law)
+    context["step"] = None
+    context["filter"] = []
+    if design is not None:
+        from synth.emit.c_estimator import step_context
+        step = step_context(design, real, context["real_t"])
+        context["step"] = step
+        context.update({k: step[k] for k in ("half", "two", "six", "eighty", "eps")})
+        context["guards"] = tuple(sorted(set(context["guards"]) | set(step["step_guards"])))
+        defaults = dict((f, v) for f, v, _ in design.parameters())
+        values = []
+        for c in design.cascades:
+            phi, gamma = cascade_coefficients(defaults[c.corner], defaults["T_s"], c.order)
+            values += [real_literal(v, real) for v in list(phi) + list(gamma)]
+        context["filter"] = values
+        context["estimator_checks"] = _tuning_checks(design)
     return {f"{name}.h": render("c_header.h.j2", **context),
             f"{name}.c": render("c_source.c.j2", **context)}
 
@@ -172,10 +192,23 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     }
 
 
+def _tuning_checks(design) -> list[dict]:
+    """params_update's tests of the estimator's tuning: (field, strict) -- strict means > 0, else >= 0."""
+    out = [{"field": "T_s", "strict": True}]
+    out += [{"field": c_name(f), "strict": False} for f, _ in design.process_noise]
+    out += [{"field": c_name(f), "strict": True} for f, _ in design.initial_std + design.meas_noise]
+    for _, f, _, bf, _ in design.overlaps:
+        out += [{"field": c_name(f), "strict": False}, {"field": c_name(bf), "strict": False}]
+    return out
+
+
 def _param_comments(law: ControlLaw) -> list[str]:
     comments = [", ".join(x for x in (p.description, f"[{p.unit}]" if p.unit else "") if x)
                 for p in law.model.parameters]
     comments += [f"gain c{g.order} of output {g.output}" for g in law.gains]
+    design = estimator_of(law)
+    if design is not None:
+        comments += [c.replace("<name>", law.model.name) for _, _, c in design.parameters()]
     return [c.replace("*/", "* /") for c in comments]
 
 
@@ -231,7 +264,9 @@ def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.nda
     iface = Interface.of(law)
     values = [v for _, v, *_ in iface.params] if values is None else list(values)
     n_derived = len(derived_terms(law))
-    buf = np.zeros(len(iface.params) + n_derived, dtype=dtype)
+    design = estimator_of(law)
+    n_filter = design.n_filter_values if design is not None else 0
+    buf = np.zeros(len(iface.params) + n_derived + n_filter, dtype=dtype)
     buf[:len(iface.params)] = values
     update = getattr(dll, f"{law.model.name}_params_update")
     update.argtypes = [ctypes.c_void_p]

@@ -81,7 +81,34 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
         "files": {"header": f"{law.model.name}.h", "source": f"{law.model.name}.c",
                   "casadi": f"{law.model.name}.casadi", "report": "report.md"},
         "analysis": analysis_data(law.analysis),
+        **_step_data(law),
     }
+
+
+def _step_data(law: ControlLaw) -> dict:
+    """The manifest's `step` entry: the contract of <name>_init/_step (none without measurements)."""
+    from synth.emit.c_estimator import STEP_STATUS, state_layout
+    from synth.symbolic.estimator import estimator_of
+    design = estimator_of(law)
+    if design is None:
+        return {}
+    name = law.model.name
+    if design.reference_filters:
+        ref = [{"signal": rf.output, "order": 0, "raw": True} for rf in design.reference_filters]
+    else:
+        ref = [{"signal": s.signal, "order": s.order} for s in law.references]
+    return {"step": {
+        "function": f"{name}_step", "init": f"{name}_init", "state_type": f"{name}_state_t",
+        "estimator": design.kind,
+        "meas": [{"name": mm.name, "expr": sympy.sstr(mm.expr), "unit": mm.unit} for mm in design.measurements],
+        "ref": ref,
+        "estimated": list(design.z_names) if design.kind == "ekf" else list(design.estimated),
+        "state": [{"member": member, "size": size, "meaning": meaning}
+                  for member, size, meaning in state_layout(design)],
+        "status": {n: bit for n, bit, _ in STEP_STATUS},
+        "status_meaning": {n: text for n, _, text in STEP_STATUS},
+        "overlap": {law.model.inputs[j].name: {"overlap": v, "band": b} for j, _, v, _, b in design.overlaps},
+    }}
 
 
 def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,

@@ -29,16 +29,22 @@ import yaml
 from synth.errors import ModelError, SynthError
 from synth.model.expressions import parse_expression, symbol
 from synth.model.mechanics import lagrange_accelerations, solve_mass_matrix
-from synth.model.model import (Actuator, Controller, Limit, Model, Named, Parameter, Plant, Scenario, Variable,
-                    check_identifier, check_model, order_definitions, parameter_value)
+from synth.model.model import (Actuator, Controller, EstimatorSpec, Limit, Measurement, Model, Named, Parameter,
+                               Plant, Scenario, Sensor, Variable, check_identifier, check_model,
+                               order_definitions, parameter_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
-            "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios"}
+            "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios",
+            "measurements", "estimator", "reference_filter"}
 REQUIRED = ("name", "inputs", "outputs")
 MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces", "mass_matrix"}
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
-                 "disturbance_derivatives"}
+                 "disturbance_derivatives", "sensors", "seed"}
+INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band"}
+MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
+ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner"}
+SENSOR_KEYS = {"resolution", "noise", "delay", "bias", "present"}
 
 
 _PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("map", "seq", "str", "int", "float", "bool", "null")}
@@ -271,12 +277,31 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
             continue
         if not isinstance(spec, dict):
             raise ModelError("expected a description string or a mapping", **doc.err(key))
-        _unknown(spec, VARIABLE_KEYS, doc, key, allow_check)
-        out.append(Variable(name, str(spec.get("description") or ""), str(spec.get("unit") or ""),
-                            _bound(spec.get("min"), doc, f"{key}.min"),
-                            _bound(spec.get("max"), doc, f"{key}.max"),
-                            _bound(spec.get("nominal"), doc, f"{key}.nominal")))
+        _unknown(spec, INPUT_KEYS if section == "inputs" else VARIABLE_KEYS, doc, key, allow_check)
+        var = Variable(name, str(spec.get("description") or ""), str(spec.get("unit") or ""),
+                       _bound(spec.get("min"), doc, f"{key}.min"),
+                       _bound(spec.get("max"), doc, f"{key}.max"),
+                       _bound(spec.get("nominal"), doc, f"{key}.nominal"))
+        if section == "inputs" and ("overlap" in spec or "overlap_band" in spec):
+            var = _overlap(var, spec, doc, key)
+        out.append(var)
     return tuple(out)
+
+
+def _overlap(var: Variable, spec: dict, doc: _Doc, key: str) -> Variable:
+    """An input's valve overlap (compensated by `<name>_step`) and its linear band around 0."""
+    overlap = parameter_value(spec.get("overlap", 0.0), doc.err(f"{key}.overlap"))
+    span = [abs(b) for b in (var.min, var.max) if b is not None]
+    if var.min is None or var.max is None or not var.min < 0 < var.max:
+        raise ModelError("an overlap needs the input's min < 0 < max (the valve's range)", **doc.err(f"{key}.overlap"))
+    if not 0 <= overlap < min(span):
+        raise ModelError(f"overlap {overlap:g} is outside the input's range (0 <= overlap < {min(span):g})",
+                         **doc.err(f"{key}.overlap"))
+    band = parameter_value(spec.get("overlap_band", overlap / 10.0), doc.err(f"{key}.overlap_band"))
+    if overlap > 0 and not 0 < band < min(span) - overlap:
+        raise ModelError(f"overlap_band {band:g} must lie in (0, {min(span) - overlap:g})",
+                         **doc.err(f"{key}.overlap_band"))
+    return Variable(var.name, var.description, var.unit, var.min, var.max, var.nominal, overlap, band)
 
 
 def _parameters(raw: dict[str, Any], doc: _Doc) -> tuple[Parameter, ...]:
@@ -363,15 +388,89 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     if data.get("controller") is not None:
         controller = controller_from_mapping(_mapping(data["controller"], doc, "controller"),
                                              doc.lines, doc.file)
+    measurements = _measurements(_mapping(data.get("measurements"), doc, "measurements", "measurements" in data),
+                                 names, doc)
+    estimator = _estimator(data.get("estimator"), doc) if "estimator" in data else None
+    if estimator is not None and not measurements:
+        raise ModelError("an estimator needs a 'measurements' section", **doc.err("estimator"))
+    ref_filter = None
+    if "reference_filter" in data:
+        raw = _mapping(data["reference_filter"], doc, "reference_filter", True)
+        _unknown(raw, {o.name for o in outputs}, doc, "reference_filter")
+        ref_filter = {}
+        for oname, corner in raw.items():
+            value = parameter_value(corner, doc.err(f"reference_filter.{oname}"))
+            if not value > 0:
+                raise ModelError("the corner of a reference filter is a positive frequency [rad/s]",
+                                 **doc.err(f"reference_filter.{oname}"))
+            ref_filter[oname] = value
+        missing = [o.name for o in outputs if o.name not in ref_filter]
+        if missing:
+            raise ModelError(f"every output needs a corner (missing: {', '.join(missing)})",
+                             **doc.err("reference_filter"))
     model = Model(name=name, description=str(data.get("description") or ""), states=states,
                   inputs=inputs, disturbances=disturbances, outputs=tuple(outputs),
                   parameters=parameters, definitions=definitions, dynamics=dynamics,
-                  controller=controller, source=doc.file, lines=dict(doc.lines))
+                  controller=controller, measurements=measurements, estimator=estimator,
+                  reference_filter=ref_filter, source=doc.file, lines=dict(doc.lines))
     check_model(model)
     scenarios = _scenarios(_mapping(data.get("scenarios"), doc, "scenarios"), model, doc)
     if scenarios:
         model = Model(**{**model.__dict__, "scenarios": scenarios})
     return model
+
+
+def _measurements(raw: dict[str, Any], names: Mapping[str, sympy.Basic], doc: _Doc) -> tuple[Measurement, ...]:
+    """The `measurements:` section: name -> expression, or a mapping with expr, unit, description, noise."""
+    out = []
+    for mname, spec in raw.items():
+        key = f"measurements.{mname}"
+        check_identifier(mname, doc.err(key))
+        meta: dict[str, Any] = {}
+        if isinstance(spec, dict):
+            _unknown(spec, MEASUREMENT_KEYS, doc, key)
+            if "expr" not in spec:
+                raise ModelError("missing key 'expr' (the measured expression)", **doc.err(key))
+            meta, spec, key_expr = spec, spec["expr"], f"{key}.expr"
+        else:
+            key_expr = key
+        expr = _parse(spec, names, doc, key_expr)
+        if not isinstance(expr, sympy.Expr):
+            raise ModelError("expected an expression of states and disturbances, not a condition", **doc.err(key_expr))
+        noise = None
+        if meta.get("noise") is not None:
+            noise = parameter_value(meta["noise"], doc.err(f"{key}.noise"))
+            if not noise > 0:
+                raise ModelError("noise is a standard deviation: positive", **doc.err(f"{key}.noise"))
+        out.append(Measurement(mname, expr, str(meta.get("unit") or ""), str(meta.get("description") or ""), noise))
+    return tuple(out)
+
+
+def _estimator(raw: Any, doc: _Doc) -> EstimatorSpec:
+    """The `estimator:` section (checked against the model later, in the estimator design)."""
+    raw = _mapping(raw, doc, "estimator")
+    _unknown(raw, ESTIMATOR_KEYS, doc, "estimator")
+    kind = raw.get("type", "auto")
+    if kind not in ("auto", "ekf", "filters"):
+        raise ModelError("type must be 'auto', 'ekf' or 'filters'", **doc.err("estimator.type"))
+    tables = {}
+    for section in ("process_noise", "initial_std"):
+        table = {}
+        for qname, value in _mapping(raw.get(section), doc, f"estimator.{section}").items():
+            v = parameter_value(value, doc.err(f"estimator.{section}.{qname}"))
+            if not v > 0:
+                raise ModelError("a standard deviation must be positive", **doc.err(f"estimator.{section}.{qname}"))
+            table[qname] = v
+        tables[section] = table
+    substeps = parameter_value(raw.get("substeps", 4), doc.err("estimator.substeps"))
+    if substeps != int(substeps) or not 1 <= substeps <= 64:
+        raise ModelError("substeps is a whole number from 1 to 64", **doc.err("estimator.substeps"))
+    corner = None
+    if raw.get("filter_corner") is not None:
+        corner = parameter_value(raw["filter_corner"], doc.err("estimator.filter_corner"))
+        if not corner > 0:
+            raise ModelError("filter_corner is a positive frequency [rad/s]", **doc.err("estimator.filter_corner"))
+    return EstimatorSpec(kind, tables["process_noise"], tables["initial_std"], int(substeps), corner)
 
 
 def _mechanical_states(raw: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:
@@ -531,7 +630,37 @@ def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, 
         if mode not in ("exact", "estimated"):
             raise ModelError("must be 'exact' or 'estimated'", **doc.err(f"{key}.disturbance_derivatives"))
         plant = _plant(spec.get("plant"), model, doc, f"{key}.plant")
-        out.append(Scenario(name, duration, sample, refs, dists, initial, mode, plant))
+        sensors = _sensors(spec.get("sensors"), model, doc, f"{key}.sensors") if "sensors" in spec else ()
+        seed = parameter_value(spec.get("seed", 0), doc.err(f"{key}.seed"))
+        if seed != int(seed) or not 0 <= seed < 2**32:
+            raise ModelError("seed is a whole number from 0 to 2**32 - 1", **doc.err(f"{key}.seed"))
+        out.append(Scenario(name, duration, sample, refs, dists, initial, mode, plant, sensors, int(seed)))
+    return tuple(out)
+
+
+def _sensors(raw: Any, model: Model, doc: _Doc, key: str) -> tuple[Sensor, ...]:
+    """A scenario's `sensors:` section: per measurement, resolution, noise, delay, bias, present."""
+    raw = _mapping(raw, doc, key, True)
+    if not model.measurements:
+        raise ModelError("sensors need a 'measurements' section in the model", **doc.err(key))
+    _unknown(raw, {m.name for m in model.measurements}, doc, key)
+    out = []
+    for mname, spec in raw.items():
+        skey = f"{key}.{mname}"
+        spec = _mapping(spec, doc, skey, True)
+        _unknown(spec, SENSOR_KEYS, doc, skey)
+        present = spec.get("present", True)
+        if not isinstance(present, bool):
+            raise ModelError("present is true or false", **doc.err(f"{skey}.present"))
+        values = {k: parameter_value(v, doc.err(f"{skey}.{k}")) for k, v in spec.items() if k != "present"}
+        for k in ("resolution", "noise"):
+            if k in values and not values[k] >= 0:
+                raise ModelError(f"{k} must not be negative", **doc.err(f"{skey}.{k}"))
+        delay = values.get("delay", 0.0)
+        if delay != int(delay) or not 0 <= delay <= 1000:
+            raise ModelError("delay is a whole number of samples, 0 to 1000", **doc.err(f"{skey}.delay"))
+        out.append(Sensor(mname, values.get("resolution", 0.0), values.get("noise", 0.0), int(delay),
+                          values.get("bias", 0.0), present))
     return tuple(out)
 
 

@@ -43,10 +43,59 @@ class Variable:
     min: float | None = None
     max: float | None = None
     nominal: float | None = None
+    #: inputs only: the valve overlap the firmware compensates (`<name>_step`) and the band
+    #: around 0 inside which the compensation is linear (so it does not chatter)
+    overlap: float = 0.0
+    overlap_band: float = 0.0
 
     @property
     def sym(self) -> sympy.Symbol:
         return symbol(self.name)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A sensor signal: name = expression of states and disturbances (definitions inlined).
+
+    `noise` is the sensor's expected standard deviation in its unit (the estimator's
+    measurement noise); None lets the estimator choose."""
+    name: str
+    expr: sympy.Expr
+    unit: str = ""
+    description: str = ""
+    noise: float | None = None
+
+    @property
+    def sym(self) -> sympy.Symbol:
+        return symbol(self.name)
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """The `estimator:` section: which design reconstructs what is not measured, and its tuning.
+
+    `kind` is "ekf" (extended Kalman filter on the states and each disturbance as an
+    integrator chain), "filters" (derivative filters on measured signals only) or "auto".
+    `process_noise` maps a state or disturbance name to a standard deviation per sqrt(s)
+    (for a disturbance: of its highest modelled derivative); `initial_std` the starting
+    uncertainty; `filter_corner` the corner [rad/s] of the derivative filters."""
+    kind: str = "auto"
+    process_noise: Mapping[str, float] = field(default_factory=dict)
+    initial_std: Mapping[str, float] = field(default_factory=dict)
+    substeps: int = 4
+    filter_corner: float | None = None
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """How a scenario's sensor differs from ideal: quantization, noise (seeded), delay, bias;
+    `present: false` runs the scenario without that measurement (the estimator is rebuilt)."""
+    measurement: str
+    resolution: float = 0.0
+    noise: float = 0.0
+    delay: int = 0
+    bias: float = 0.0
+    present: bool = True
 
 
 @dataclass(frozen=True)
@@ -122,6 +171,9 @@ class Scenario:
     initial_state: Mapping[str, float]
     disturbance_derivatives: str = "exact"
     plant: Plant = field(default_factory=Plant)
+    #: sensors: the loop runs `<name>_step` on measurements when this is not empty
+    sensors: tuple[Sensor, ...] = ()
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -138,6 +190,10 @@ class Model:
     controller: Controller | None = None
     scenarios: tuple[Scenario, ...] = ()
     description: str = ""
+    measurements: tuple[Measurement, ...] = ()
+    estimator: EstimatorSpec | None = None
+    #: output name -> corner [rad/s] of its reference prefilter (order r + 1, all poles there)
+    reference_filter: Mapping[str, float] | None = None
     source: str = "<python>"
     #: dotted key -> line in the source file, for error messages
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
@@ -301,6 +357,10 @@ def check_model(model: Model) -> None:
                                  f"(in {seen[item.name]} and {section})", **err)
             seen[item.name] = section
             _check_generated_prefix(model.name, item.name, err)
+    for meas in model.measurements:
+        err = model.where(f"measurements.{meas.name}")
+        check_identifier(meas.name, err)
+        _check_generated_prefix(model.name, meas.name, err)
     if not model.states:
         raise ModelError("the model has no states", **model.where("states"))
     if not model.inputs:
@@ -336,6 +396,12 @@ def _check_symbols(model: Model) -> None:
             raise ModelError("an output may depend on the states only", **model.where(f"outputs.{o.name}"))
     for s, f in zip(model.states, model.dynamics):
         _check_expr(model, f, defined, f"dynamics.{s.name}", model.definitions)
+    for meas in model.measurements:
+        key = f"measurements.{meas.name}"
+        _check_expr(model, meas.expr, defined, key, model.definitions)
+        if meas.expr.free_symbols & set(model.input_syms):
+            raise ModelError("a measurement may depend on states, disturbances and parameters only, "
+                             "not on an input", **model.where(key))
 
 
 def _check_expr(model: Model, expr: sympy.Basic, defined: set, key: str,
@@ -373,5 +439,6 @@ def parameter_value(raw: Any, err: dict[str, Any]) -> float:
     return value
 
 
-__all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Scenario",
+__all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Scenario", "Measurement",
+           "EstimatorSpec", "Sensor",
            "check_model", "check_identifier", "parameter_value"]

@@ -105,6 +105,13 @@ class _Compiled:
         self.advance = getattr(self.dll, f"{plant_name or name}_plant_advance")
         self.advance.argtypes = [vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
         self.advance.restype = ctypes.c_int
+        self.init = getattr(self.dll, f"{name}_init", None)
+        self.step = getattr(self.dll, f"{name}_step", None)
+        if self.step is not None:
+            self.init.argtypes = [vp] * 3
+            self.init.restype = ctypes.c_int
+            self.step.argtypes = [vp] * 5
+            self.step.restype = ctypes.c_int
 
 
 @lru_cache(maxsize=8)
@@ -203,7 +210,13 @@ class ScenarioRunner:
         self.model, self.scenario, self.substeps = model, scenario, substeps
         self.plant = plant = plant or model
         _check_plant(model, plant, scenario)
-        self.law = law = law or derive_law(analyze(model))
+        law = law or derive_law(analyze(model))
+        #: measured mode: the loop runs <name>_step on sensor signals (scenario `sensors:`)
+        self.sensors = None
+        if scenario.sensors:
+            law = _law_with_sensors(law, scenario)
+            self.sensors = _Sensors(law, scenario, plant)
+        self.law = law
         self.compiled = compiled_loop(law, scenario.plant.limits, plant)
         self.n = int(round(scenario.duration / scenario.sample_time))
         self.times = np.arange(self.n) * scenario.sample_time
@@ -253,12 +266,29 @@ class ScenarioRunner:
             (a0, a_s) = rows
         gather = self.gather
         steps = n
+        sensors = self.sensors
+        if sensors is not None:
+            est = sensors.start(n)
+            state = np.zeros(sensors.state_size)
+            s_ptr = _ptr(state)
+            meas = np.zeros(max(len(sensors.design.measurements), 1))
+            m_ptr = _ptr(meas)
+            step_ref = np.ascontiguousarray(sensors.step_reference(ref, self.times))
+            sr0, sr_s = step_ref.ctypes.data, step_ref.strides[0]
+            step, init = compiled.step, compiled.init
         start = time.perf_counter()
         for k in range(n):
             x_k, u_k = x0 + k * xs_s, u0 + k * us_s
             if not same:
                 xc[k] = xs[k, gather]
-            status[k] = control(p_ptr, c0 + k * c_s, r0 + k * r_s, d0 + k * d_s, u_k)
+            if sensors is None:
+                status[k] = control(p_ptr, c0 + k * c_s, r0 + k * r_s, d0 + k * d_s, u_k)
+            else:
+                meas[:] = sensors.measure(k, xs[k], self.dgrid[k, 0])
+                if k == 0:
+                    init(s_ptr, p_ptr, m_ptr)
+                status[k] = step(p_ptr, s_ptr, m_ptr, sr0 + k * sr_s, u_k)
+                est[k] = state[:est.shape[1]]
             if actuate:
                 applied[k] = actuate(us, k)
             if advance(pp_ptr, x_k, x_k + xs_s, a0 + k * a_s, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
@@ -278,7 +308,119 @@ class ScenarioRunner:
         result.metrics = _metrics(result, wall, steps < n, substeps)
         result.plant_x = plant_x[:steps]
         result.u_applied = applied[:steps]
+        result.estimates = None
+        if sensors is not None:
+            result.estimates = sensors.estimates(est[:steps], xs[:steps], self.times[:steps])
+            result.metrics["estimation"] = sensors.errors(result.estimates)
+            result.metrics["sensors"] = sensors.describe()
         return result
+
+
+def _law_with_sensors(law: ControlLaw, scenario: Scenario) -> ControlLaw:
+    """The law whose model keeps only the measurements present in the scenario (its estimator is
+    designed for them: without a force sensor the EKF estimates F_d as a disturbance observer)."""
+    from dataclasses import replace
+    from synth.symbolic.estimator import with_measurements
+    absent = {se.measurement for se in scenario.sensors if not se.present}
+    if not absent:
+        return law
+    model = law.model
+    sub = with_measurements(model, [mm.name for mm in model.measurements if mm.name not in absent])
+    if not sub.measurements:
+        raise ScenarioError(f"scenario '{scenario.name}' removes every measurement",
+                            **model.where(f"scenarios.{scenario.name}.sensors"))
+    return replace(law, analysis=replace(law.analysis, model=sub))
+
+
+class _Sensors:
+    """The measurements as a scenario's sensors deliver them, one sample at a time: the model's
+    expression on the plant's state and disturbances, plus bias and seeded Gaussian noise,
+    quantized to the resolution, `delay` samples late.  Also the bookkeeping of the estimates."""
+
+    def __init__(self, law: ControlLaw, scenario: Scenario, plant: Model):
+        from synth.emit.c_estimator import state_layout
+        from synth.symbolic.estimator import estimator_of
+        self.law, self.scenario = law, scenario
+        model = law.model
+        self.design = design = estimator_of(law)
+        if design is None:
+            raise ScenarioError(f"scenario '{scenario.name}' has sensors but the model no measurements",
+                                **model.where(f"scenarios.{scenario.name}.sensors"))
+        self.layout = state_layout(design)
+        self.state_size = sum(size for _, size, _ in self.layout)
+        plant_states = [st.sym for st in plant.states]
+        inline = {}
+        for d in model.definitions:
+            inline[d.sym] = d.expr.xreplace(inline)
+        values = {p.sym: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters}
+        exprs = [mm.expr.xreplace(inline).xreplace(values) for mm in design.measurements]
+        self._fn = sympy.lambdify([plant_states, list(plant.disturbance_syms)], exprs, modules="math")
+        by_name = {se.measurement: se for se in scenario.sensors}
+        self.specs = [by_name.get(mm.name) for mm in design.measurements]
+        rng = np.random.default_rng(scenario.seed)
+        self.n_meas = len(exprs)
+        self._rng = rng
+
+    def start(self, n: int) -> np.ndarray:
+        """Reset the noise and delay lines for a run of n samples; returns the estimate buffer."""
+        rng = np.random.default_rng(self.scenario.seed)
+        self.noise = np.stack([rng.standard_normal(n) * (se.noise if se else 0.0) for se in self.specs], axis=1) \
+            if self.specs else np.zeros((n, 0))
+        self.history: list[np.ndarray] = []
+        width = len(self.law.model.states) + len(self.law.disturbances)
+        return np.zeros((n, width))
+
+    def measure(self, k: int, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+        raw = np.array(self._fn(list(x), list(d)), dtype=float)
+        for i, se in enumerate(self.specs):
+            if se is None:
+                continue
+            v = raw[i] + se.bias + self.noise[k, i]
+            if se.resolution > 0:
+                v = se.resolution * math.floor(v / se.resolution + 0.5)
+            raw[i] = v
+        self.history.append(raw)
+        out = raw.copy()
+        for i, se in enumerate(self.specs):
+            if se is not None and se.delay:
+                out[i] = self.history[max(k - se.delay, 0)][i]
+        return out
+
+    def step_reference(self, ref: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The ref[] of <name>_step: the law's layout, or one raw setpoint per output when filtered."""
+        if not self.design.reference_filters:
+            return ref
+        cols = [[k for k, s in enumerate(self.law.references) if s.signal == rf.output and s.order == 0][0]
+                for rf in self.design.reference_filters]
+        return ref[:, cols]
+
+    def estimates(self, est: np.ndarray, x_true: np.ndarray, times: np.ndarray) -> dict:
+        """Estimated and true value of each quantity the law receives that is not measured as it is."""
+        m, law, sc = self.law.model, self.law, self.scenario
+        nx = len(m.states)
+        out = {}
+        for j, (st, src) in enumerate(zip(m.states, self.design.x_source)):
+            if src[0] != "meas":
+                out[st.name] = (est[:, j], x_true[:, j])
+        for k, (sig, src) in enumerate(zip(law.disturbances, self.design.dist_source)):
+            if src[0] in ("meas", "zero"):
+                continue
+            expr = sc.disturbance.get(sig.signal, sympy.Integer(0))
+            true = derivative_functions(expr, sig.order)[sig.order](times)
+            out[f"{sig.signal}_{sig.order}"] = (est[:, nx + k], true)
+        return out
+
+    @staticmethod
+    def errors(estimates: dict) -> dict:
+        return {name: {"max_abs": float(np.max(np.abs(e - t))), "rms": float(np.sqrt(np.mean((e - t) ** 2)))}
+                for name, (e, t) in estimates.items()}
+
+    def describe(self) -> dict:
+        return {"estimator": self.design.kind,
+                "measurements": [mm.name for mm in self.design.measurements],
+                "sensors": {se.measurement: {"resolution": se.resolution, "noise": se.noise, "delay": se.delay,
+                                             "bias": se.bias, "present": se.present}
+                            for se in self.scenario.sensors}}
 
 
 class _Actuators:
@@ -443,7 +585,7 @@ def run_scenarios(model: Model, which: str, directory: str | Path, plant: Model 
         >>> from synth import load_model
         >>> results = run_scenarios(load_model("examples/hydraulic_cylinder.yaml"), "all", tempfile.mkdtemp())
         >>> [r.scenario.name for r in results]
-        ['bell', 'damped', 'damped_physical', 'bell_estimated']
+        ['bell', 'damped', 'damped_physical', 'bell_estimated', 'bell_measured', 'damped_measured', 'bell_no_force_sensor']
     """
     if not model.scenarios:
         raise ScenarioError("the model has no 'scenarios' section", file=model.source, line=1, key="scenarios")

@@ -93,6 +93,7 @@ static int mimo_valves_solve(int n, mimo_valves_real_t M[], mimo_valves_real_t v
 
 int mimo_valves_params_update(mimo_valves_params_t *p)
 {
+    int synth__status = 0;
     const mimo_valves_real_t a0 = p->a0;
     const mimo_valves_real_t gamma__ = p->gamma__;
     const mimo_valves_real_t int__ = p->int__;
@@ -109,8 +110,11 @@ int mimo_valves_params_update(mimo_valves_params_t *p)
         for (synth__k = 0; synth__k < MIMO_VALVES_NDERIVED; ++synth__k) {
             synth__probe += p->derived[synth__k] - p->derived[synth__k];
         }
-        return (synth__probe == 0.0) ? 0 : MIMO_VALVES_STATUS_DOMAIN;
+        if (!(synth__probe == 0.0)) {
+            synth__status = MIMO_VALVES_STATUS_DOMAIN;
+        }
     }
+    return synth__status;
 }
 
 int mimo_valves_control(const mimo_valves_params_t *p,

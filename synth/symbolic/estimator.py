@@ -1,0 +1,485 @@
+"""Estimator design: ControlLaw + measurements -> EstimatorDesign (what the firmware reconstructs, and how).
+
+The law needs every state, each disturbance with its derivatives up to the
+order it uses, and the reference with its derivatives.  Whatever the
+`measurements:` section does not give directly is reconstructed by one of two
+generated designs (README, "Estimation"):
+
+* `ekf`: an extended Kalman filter on the augmented state z = (x, d, d', ...):
+  each disturbance the law uses becomes an integrator chain up to the order the
+  law needs, driven by white noise at its top (a disturbance observer; the law
+  then also runs without a force sensor).  The prediction integrates the
+  model's own equations over the sample (RK4 substeps) together with their
+  tangent (the exact Jacobian of the discrete map, from SymPy Jacobians taken
+  through the definitions by the chain rule); the update processes the
+  measurements one at a time (diagonal R, no matrix inverse).  Covariances
+  live in coordinates scaled by each quantity's typical magnitude, so that a
+  float32 build can hold pressures of 1e7 Pa beside positions of 1e-6 m.
+* `filters`: state-variable derivative filters on measured signals, for
+  quantities that are derivatives of measured ones (a state whose equation is
+  another measured state, or a measured disturbance's derivatives): a cascade
+  of n equal first-order lags (corner w), discretized exactly in closed form;
+  its derivatives up to n - 1 are algebraic in the cascade's state.
+
+`auto` picks `filters` when every state and every disturbance the law uses is
+measured directly (only disturbance derivatives are missing), else `ekf`.
+A quantity the chosen design cannot reconstruct is a located `measurements:`
+error: unobservable directions are found by the rank of the linearized
+observability matrix at points of the analysis' sampling domain.
+
+Example:
+    >>> from synth import analyze, derive_law, load_model
+    >>> law = derive_law(analyze(load_model("examples/hydraulic_cylinder.yaml")))
+    >>> design = design_estimator(law)
+    >>> design.kind, design.z_names
+    ('ekf', ('x1', 'x2', 'x3', 'x4', 'F_d_0', 'F_d_1'))
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import sympy
+
+from synth.errors import ModelError
+from synth.model.model import Measurement, Model
+from synth.model.expressions import symbol
+from synth.symbolic.calculus import derivative_symbol
+from synth.symbolic.domain import _anchors, _scale, sample
+from synth.symbolic.law import ControlLaw
+
+#: relative singular-value threshold of the observability rank test
+OBSERVABILITY_TOL = 1e-9
+#: default tuning, relative to each quantity's typical magnitude (README, "Estimation")
+DEFAULT_STATE_NOISE = 1e-2      # per sqrt(s)
+DEFAULT_CHAIN_NOISE = 10.0      # the top derivative of a disturbance chain, per sqrt(s)
+DEFAULT_MEAS_NOISE = 1e-3
+
+
+@dataclass(frozen=True)
+class Filter:
+    """A derivative filter: binomial cascade of `order` lags on measurement `meas`, corner field `corner`."""
+    meas: int
+    order: int
+    corner: str
+    corner_value: float
+
+
+@dataclass(frozen=True)
+class ReferenceFilter:
+    """The prefilter of one output: a binomial cascade of order r + 1 (corner field `corner`)."""
+    output: str
+    order: int
+    corner: str
+    corner_value: float
+
+
+@dataclass(frozen=True)
+class EstimatorDesign:
+    """What `<name>_step` computes before and after the law, as plain data for the emitters.
+
+    Sources say where the law's inputs come from: ("z", i) an EKF estimate,
+    ("meas", i) a measurement as it is, ("filter", f, k) the k-th derivative of
+    filter f, ("zero",) nothing (a disturbance the design does not estimate).
+    """
+    kind: str                                   # "ekf" or "filters"
+    law: ControlLaw
+    measurements: tuple[Measurement, ...]
+    meas_exprs: tuple[sympy.Expr, ...]          # definitions inlined
+    sample_time: float
+    # --- EKF (empty for filters)
+    z: tuple[sympy.Symbol, ...] = ()
+    z_names: tuple[str, ...] = ()
+    z_scale: tuple[float, ...] = ()
+    z_initial: tuple[float, ...] = ()
+    z_from_meas: tuple[int | None, ...] = ()    # a measurement that is this quantity itself (for init)
+    f: tuple[sympy.Expr, ...] = ()              # dz/dt over the model's definitions
+    definitions: tuple[tuple[sympy.Symbol, sympy.Expr], ...] = ()   # model definitions + their derivatives
+    jac: tuple[tuple[sympy.Expr, ...], ...] = ()     # d f / d z, scaled: A_s[i][j] = A[i][j] s_j / s_i
+    h: tuple[sympy.Expr, ...] = ()
+    hjac: tuple[tuple[sympy.Expr, ...], ...] = ()    # d h / d z, scaled: H[i][j] s_j
+    process_noise: tuple[tuple[str, float], ...] = ()     # (field, std per sqrt(s)) per z
+    meas_noise: tuple[tuple[str, float], ...] = ()        # (field, std) per measurement
+    initial_std: tuple[tuple[str, float], ...] = ()       # (field, std) per z
+    substeps: int = 4
+    # --- filters
+    filters: tuple[Filter, ...] = ()
+    # --- both
+    x_source: tuple[tuple, ...] = ()            # per model state
+    dist_source: tuple[tuple, ...] = ()         # per law.disturbances entry
+    reference_filters: tuple[ReferenceFilter, ...] = ()
+    overlaps: tuple[tuple[int, str, float, str, float], ...] = ()   # (input, field, value, band field, band)
+
+    @property
+    def model(self) -> Model:
+        return self.law.model
+
+    @property
+    def estimated(self) -> tuple[str, ...]:
+        """The quantities the law receives that are not measured as they are (manifest)."""
+        m, law = self.model, self.law
+        names = [s.name for s, src in zip(m.states, self.x_source) if src[0] != "meas"]
+        names += [f"{s.signal}_{s.order}" for s, src in zip(law.disturbances, self.dist_source)
+                  if src[0] not in ("meas", "zero")]
+        return tuple(names)
+
+    def parameters(self) -> tuple[tuple[str, float, str], ...]:
+        """(field, default value, comment) of the tuning fields in the params struct."""
+        out = [("T_s", self.sample_time, "sample time of <name>_step [s]")]
+        out += [(f, v, f"estimator process noise of {n} [unit/sqrt(s)]")
+                for (f, v), n in zip(self.process_noise, self.z_names)]
+        out += [(f, v, f"estimator initial std of {n}") for (f, v), n in zip(self.initial_std, self.z_names)]
+        out += [(f, v, f"measurement noise std of {mm.name}") for (f, v), mm in zip(self.meas_noise, self.measurements)]
+        out += [(fl.corner, fl.corner_value, f"derivative filter corner of {self.measurements[fl.meas].name} [rad/s]")
+                for fl in self.filters]
+        out += [(rf.corner, rf.corner_value, f"reference filter corner of {rf.output} [rad/s]")
+                for rf in self.reference_filters]
+        for j, field, value, band_field, band in self.overlaps:
+            name = self.model.inputs[j].name
+            out += [(field, value, f"valve overlap of {name} (compensated)"),
+                    (band_field, band, f"linear band of the overlap compensation of {name}")]
+        return tuple(out)
+
+    @property
+    def n_filter_values(self) -> int:
+        """Size of `filter[]` in the params struct: Phi's first column and Gamma per cascade."""
+        return sum(2 * c.order for c in self.cascades)
+
+    @property
+    def cascades(self) -> tuple:
+        return self.filters + self.reference_filters
+
+
+def _inline(model: Model):
+    table: dict[sympy.Symbol, sympy.Expr] = {}
+    for d in model.definitions:
+        table[d.sym] = d.expr.xreplace(table)
+    return table
+
+
+def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | None = None) -> EstimatorDesign | None:
+    """The estimator for the model's measurements (or the given subset); None without measurements."""
+    m = law.model
+    measurements = m.measurements if measurements is None else measurements
+    if not measurements:
+        return None
+    spec = m.estimator
+    where = m.where("measurements")
+    sample_time = m.controller.sample_time if m.controller and m.controller.sample_time else None
+    if sample_time is None:
+        raise ModelError("measurements need the controller's sample_time (the estimator runs once per sample)",
+                         **m.where("controller"))
+    inline = _inline(m)
+    exprs = tuple(sympy.sympify(mm.expr).xreplace(inline) for mm in measurements)
+    for mm, e in zip(measurements, exprs):
+        if e.free_symbols & set(m.input_syms):
+            raise ModelError("a measurement may not depend on an input (through its definitions)",
+                             **m.where(f"measurements.{mm.name}"))
+    direct = {}
+    for i, e in enumerate(exprs):
+        if e.is_Symbol and (e in m.state_syms or e in m.disturbance_syms):
+            direct.setdefault(e, i)
+    needed_dist = {}
+    for s in law.disturbances:
+        needed_dist[s.signal] = max(needed_dist.get(s.signal, 0), s.order + 1)
+    kind = spec.kind if spec else "auto"
+    if kind == "auto":
+        covered = all(s in direct for s in m.state_syms) and all(
+            symbol(d) in direct for d in needed_dist)
+        kind = "filters" if covered else "ekf"
+    common = dict(law=law, measurements=tuple(measurements), meas_exprs=exprs, sample_time=sample_time,
+                  reference_filters=_reference_filters(law), overlaps=_overlaps(m))
+    if kind == "filters":
+        return _filters_design(law, spec, direct, needed_dist, common)
+    return _ekf_design(law, spec, direct, needed_dist, common, where)
+
+
+def _reference_filters(law: ControlLaw) -> tuple[ReferenceFilter, ...]:
+    m = law.model
+    if not m.reference_filter:
+        return ()
+    out = []
+    for o, a in zip(m.outputs, law.analysis.outputs):
+        out.append(ReferenceFilter(o.name, a.relative_degree + 1, f"wr_{o.name}", m.reference_filter[o.name]))
+    return tuple(out)
+
+
+def _overlaps(m: Model):
+    return tuple((j, f"overlap_{u.name}", u.overlap, f"overlap_band_{u.name}", u.overlap_band)
+                 for j, u in enumerate(m.inputs) if u.overlap > 0)
+
+
+def _filters_design(law, spec, direct, needed_dist, common) -> EstimatorDesign:
+    """Derivative filters only: each missing quantity must be a derivative of a measured signal."""
+    m = law.model
+    meas_names = [mm.name for mm in common["measurements"]]
+    order_of: dict[int, int] = {}            # measurement -> highest derivative asked of it
+    x_source = []
+    # a state is the k-th derivative of measured state x_i when x_i' = x_a, x_a' = x_b, ... (plain symbols)
+    integrator = {s: f for s, f in zip(m.state_syms, m.dynamics) if f.is_Symbol and f in m.state_syms}
+    for s in m.state_syms:
+        if s in direct:
+            x_source.append(("meas", direct[s]))
+            continue
+        found = None
+        for base, i in direct.items():
+            cur, k = base, 0
+            while cur in integrator and k < len(m.states):
+                cur, k = integrator[cur], k + 1
+                if cur == s:
+                    found = (i, k)
+                    break
+            if found:
+                break
+        if found is None:
+            raise ModelError(f"{s} is not measured and not a derivative of a measured state; the estimator "
+                             f"type 'filters' cannot reconstruct it (use type 'ekf', an observer from the model)",
+                             **m.where("measurements"))
+        order_of[found[0]] = max(order_of.get(found[0], 0), found[1])
+        x_source.append(("derive", found[0], found[1]))
+    dist_source = []
+    for sig in law.disturbances:
+        d = symbol(sig.signal)
+        if d not in direct:
+            raise ModelError(f"the disturbance {sig.signal} is not measured; the estimator type 'filters' "
+                                 f"cannot reconstruct it (use type 'ekf': a disturbance observer)",
+                                 **m.where("measurements"))
+        i = direct[d]
+        if sig.order == 0:
+            dist_source.append(("meas", i))
+        else:
+            order_of[i] = max(order_of.get(i, 0), sig.order)
+            dist_source.append(("derive", i, sig.order))
+    corner = (spec.filter_corner if spec and spec.filter_corner else math.pi / common["sample_time"] / 5.0)
+    filters = tuple(Filter(i, k + 1, f"wf_{meas_names[i]}", corner) for i, k in sorted(order_of.items()))
+    index = {fl.meas: n for n, fl in enumerate(filters)}
+    resolve = lambda src: src if src[0] != "derive" else ("filter", index[src[1]], src[2])  # noqa: E731
+    _check_tuning_names(m, spec, [], ("process_noise", "initial_std"))
+    return EstimatorDesign(kind="filters", filters=filters, x_source=tuple(map(resolve, x_source)),
+                           dist_source=tuple(map(resolve, dist_source)), **common)
+
+
+def _check_tuning_names(m: Model, spec, allowed, sections) -> None:
+    if spec is None:
+        return
+    for section in sections:
+        for name in getattr(spec, section):
+            if name not in allowed:
+                shown = ", ".join(allowed) or "none with this estimator type"
+                raise ModelError(f"'{name}' is not a quantity the estimator models (allowed: {shown})",
+                                 **m.where(f"estimator.{section}.{name}"))
+
+
+def _signal_scale(m: Model, name: str, order: int) -> float:
+    """The largest |d^(order)| of a disturbance over the scenarios (sampled), else 1."""
+    from synth.sim.signals import derivative_functions
+    best = 0.0
+    for sc in m.scenarios:
+        expr = sc.disturbance.get(name)
+        if expr is None or expr == 0:
+            continue
+        grid = np.linspace(0.0, sc.duration, 2001)
+        with np.errstate(all="ignore"):
+            values = derivative_functions(expr, order)[order](grid)
+        finite = values[np.isfinite(values)]
+        if finite.size:
+            best = max(best, float(np.max(np.abs(finite))))
+    return best if best > 0 else 1.0
+
+
+def _jacobian(exprs, z, definitions):
+    """Jacobians of `exprs` w.r.t. `z` through `definitions` by the chain rule.
+
+    Returns (derivative definitions, rows): each definition w that depends on z_j
+    gets a symbol synth__D_<w>_<j> = dw/dz_j, defined after w's own dependencies.
+    DiracDelta (the derivative of sign) is zero almost everywhere and dropped.
+    """
+    deriv: dict[tuple[sympy.Symbol, int], sympy.Symbol] = {}
+    defs_out = []
+
+    def total(expr, j):
+        out = _clean(sympy.diff(expr, z[j]))
+        for s in expr.free_symbols:
+            key = (s, j)
+            if key in deriv:
+                out += _clean(sympy.diff(expr, s)) * deriv[key]
+        return out
+
+    for sym, expr in definitions:
+        for j in range(len(z)):
+            d = total(expr, j)
+            if d != 0:
+                dsym = symbol(f"synth__D_{sym}_{j}")
+                deriv[(sym, j)] = dsym
+                defs_out.append((dsym, d))
+    rows = tuple(tuple(total(e, j) for j in range(len(z))) for e in exprs)
+    return tuple(defs_out), rows
+
+
+def _clean(expr):
+    expr = expr.replace(lambda e: isinstance(e, sympy.DiracDelta), lambda e: sympy.S.Zero)
+    expr = expr.replace(lambda e: isinstance(e, sympy.Heaviside),
+                        lambda e: sympy.Piecewise((1, e.args[0] >= 0), (0, True)))
+    if expr.has(sympy.Derivative, sympy.Subs):
+        raise ModelError("the estimator needs a derivative SymPy cannot take in closed form: "
+                         f"{sympy.sstr(expr)[:80]}")
+    return expr
+
+
+def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesign:
+    m = law.model
+    z = list(m.state_syms)
+    names = [s.name for s in m.states]
+    scale = [_scale(v, _anchors(m, v)) for v in m.states]
+    initial = []
+    for v in m.states:
+        lo, hi = v.min, v.max
+        initial.append(v.nominal if v.nominal is not None else
+                       0.5 * (lo + hi) if lo is not None and hi is not None else
+                       (lo if lo is not None and lo > 0 else hi if hi is not None and hi < 0 else 0.0))
+    f = list(m.dynamics)
+    dist_index = {}
+    for d in m.disturbances:
+        k_max = needed_dist.get(d.name, 0)
+        for k in range(k_max):
+            sym = derivative_symbol(d.name, k)
+            dist_index[(d.name, k)] = len(z)
+            z.append(sym)
+            names.append(f"{d.name}_{k}")
+            scale.append(_signal_scale(m, d.name, k))
+            initial.append(0.0)
+            f.append(derivative_symbol(d.name, k + 1) if k + 1 < k_max else sympy.S.Zero)
+    unused = [d.sym for d in m.disturbances if d.name not in needed_dist]
+    # a disturbance the law does not use is taken as 0 in the estimator's model
+    f = [e.xreplace({s: 0 for s in unused}) for e in f]
+    definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused})) for d in m.definitions)
+    meas = [e.xreplace({s: 0 for s in unused}) for e in common["meas_exprs"]]
+    # measured quantities of a disturbance chain that the law does not need are refused
+    for mm, e in zip(common["measurements"], meas):
+        if not (e.free_symbols & set(z)):
+            raise ModelError(f"measurement {mm.name} does not depend on any quantity the estimator models",
+                             **m.where(f"measurements.{mm.name}"))
+    ddefs, jac = _jacobian(f, z, definitions)
+    hdefs, hjac = _jacobian(meas, z, [])
+    jac_s = tuple(tuple(a * sympy.Float(scale[j] / scale[i]) if a != 0 else a for j, a in enumerate(row))
+                  for i, row in enumerate(jac))
+    hjac_s = tuple(tuple(a * sympy.Float(scale[j]) if a != 0 else a for j, a in enumerate(row)) for row in hjac)
+    allowed = [s.name for s in m.states] + [d for d in needed_dist]
+    _check_tuning_names(m, spec, allowed, ("process_noise", "initial_std"))
+    pn, ini = (spec.process_noise, spec.initial_std) if spec else ({}, {})
+    process, init_std = [], []
+    tops = {dist_index[(d, k - 1)] for d, k in needed_dist.items() if k > 0}
+    for i, n in enumerate(names):
+        base = n if i < len(m.states) else n.rsplit("_", 1)[0]
+        default_q = scale[i] * (DEFAULT_CHAIN_NOISE if i in tops else DEFAULT_STATE_NOISE if i < len(m.states) else 0.0)
+        q = pn.get(base, default_q) if (i < len(m.states) or i in tops) else 0.0
+        process.append((f"q_{n}", float(q)))
+        init_std.append((f"sigma0_{n}", float(ini.get(base, scale[i])) if i < len(m.states) or
+                         int(n.rsplit("_", 1)[1]) == 0 else float(scale[i])))
+    z_from_meas = tuple(direct.get(s) for s in z)
+    meas_noise = []
+    for i, (mm, e) in enumerate(zip(common["measurements"], meas)):
+        if mm.noise is not None:
+            meas_noise.append((f"r_{mm.name}", mm.noise))
+            continue
+        j = z.index(e) if e in z else None
+        meas_noise.append((f"r_{mm.name}", DEFAULT_MEAS_NOISE * (scale[j] if j is not None else 1.0)))
+    design = EstimatorDesign(
+        kind="ekf", z=tuple(z), z_names=tuple(names), z_scale=tuple(float(s) for s in scale),
+        z_initial=tuple(float(v) for v in initial), z_from_meas=z_from_meas, f=tuple(f),
+        definitions=definitions + ddefs + hdefs, jac=jac_s, h=tuple(meas), hjac=hjac_s,
+        process_noise=tuple(process), meas_noise=tuple(meas_noise), initial_std=tuple(init_std),
+        substeps=spec.substeps if spec else 4,
+        x_source=tuple(("z", i) for i in range(len(m.states))),
+        dist_source=tuple(("z", dist_index[(s.signal, s.order)]) for s in law.disturbances),
+        **common)
+    _check_observable(design, where)
+    return design
+
+
+def _check_observable(design: EstimatorDesign, where) -> None:
+    """Refuse when the linearized system (A, H) is unobservable at every sampled point, naming the quantities."""
+    m = design.model
+    z = design.z
+    n = len(z)
+    chain = z[len(m.states):]
+    points = sample(m, count=8, signals={d.name: [s for s in z if str(s).startswith(f"{d.name}__")]
+                                         for d in m.disturbances})
+    values = dict(points)
+    for s in chain:
+        values.setdefault(s, np.ones(len(next(iter(points.values())))))
+    inline = {}
+    for sym, e in design.definitions:
+        inline[sym] = e.xreplace(inline)
+    args = list(z) + list(m.input_syms) + [p.sym for p in m.parameters]
+    a_fn = sympy.lambdify(args, [[a.xreplace(inline) for a in row] for row in design.jac], modules="numpy")
+    h_fn = sympy.lambdify(args, [[h.xreplace(inline) for h in row] for row in design.hjac], modules="numpy")
+    count = len(next(iter(points.values())))
+    period = design.sample_time
+    worst_null = None
+    for k in range(count):
+        vals = [float(values.get(s, np.zeros(count))[k]) for s in args[:n + len(m.inputs)]]
+        vals += [p.value for p in m.parameters]
+        with np.errstate(all="ignore"):
+            a = np.array(a_fn(*vals), dtype=float).reshape(n, n) * period
+            c = np.array(h_fn(*vals), dtype=float).reshape(len(design.h), n)
+        if not (np.isfinite(a).all() and np.isfinite(c).all()):
+            continue
+        blocks, cur = [], c
+        for _ in range(n):
+            norm = np.linalg.norm(cur)
+            blocks.append(cur / norm if norm > 0 else cur)
+            cur = cur @ a
+        obs = np.vstack(blocks)
+        _, sv, vt = np.linalg.svd(obs)
+        if sv[0] == 0 or sv[-1] > OBSERVABILITY_TOL * sv[0] and len(sv) >= n:
+            return   # observable at this point
+        null = vt[-1]
+        worst_null = null if worst_null is None else worst_null
+    if worst_null is None:
+        return   # no point where the Jacobians are finite: nothing to conclude
+    hidden = [design.z_names[i] for i in np.argsort(-np.abs(worst_null)) if abs(worst_null[i]) > 1e-3]
+    used = ", ".join(mm.name for mm in design.measurements)
+    raise ModelError(f"{', '.join(hidden)} cannot be reconstructed: not observable from the measurements "
+                     f"({used}) at any sampled point of the domain; measure it or a signal it drives", **where)
+
+
+def cascade_coefficients(w: float, period: float, order: int) -> tuple[list[float], list[float]]:
+    """Phi's first column and Gamma of a cascade of `order` lags w/(s + w) sampled with `period`
+    (input held): Phi[i][j] = e^-a a^(i-j) / (i-j)!, Gamma[i] = e^-a sum_{k>i} a^k / k!, a = w T.
+
+    Example:
+        >>> phi, gamma = cascade_coefficients(10.0, 0.1, 2)
+        >>> [round(v, 6) for v in phi], [round(v, 6) for v in gamma]
+        ([0.367879, 0.367879], [0.632121, 0.264241])
+    """
+    a = w * period
+    phi = [math.exp(-a) * a ** m / math.factorial(m) for m in range(order)]
+    gamma = [1.0 - math.exp(-a) * sum(a ** k / math.factorial(k) for k in range(m + 1)) if a >= 1 else
+             math.exp(-a) * sum(a ** k / math.factorial(k) for k in range(m + 1, m + 40))
+             for m in range(order)]
+    return phi, gamma
+
+
+_DESIGNS: list = []   # (law, design) of the last laws asked for: every emitter of one build needs it
+
+
+def estimator_of(law: ControlLaw) -> EstimatorDesign | None:
+    """`design_estimator(law)` for the model's measurements, computed once per law."""
+    for known, design in _DESIGNS:
+        if known is law:
+            return design
+    design = design_estimator(law)
+    _DESIGNS.insert(0, (law, design))
+    del _DESIGNS[4:]
+    return design
+
+
+def with_measurements(model: Model, names) -> Model:
+    """The model with only the named measurements (a scenario without some sensors)."""
+    return replace(model, measurements=tuple(mm for mm in model.measurements if mm.name in set(names)))
+
+
+__all__ = ["EstimatorDesign", "Filter", "ReferenceFilter", "cascade_coefficients", "design_estimator",
+           "estimator_of", "with_measurements"]
