@@ -3,7 +3,8 @@
 `control_function` builds `<name>_control(x, ref, dist, p) -> u` from the same
 symbolic law as the C (not from the C), with the same branch choice, fallback
 and saturation through `if_else`/`fmin`/`fmax`; `emit_casadi` serializes it to
-`<name>.casadi`.  `plant_function` gives the right-hand side
+`<name>.casadi`; with measurements, `estimator_function` (the estimator of
+`<name>_step`) goes to `<name>_estimator.casadi`.  `plant_function` gives the right-hand side
 `<name>_plant(x, u, dist, p) -> xdot` for users who simulate or optimize.
 
 Example:
@@ -14,6 +15,7 @@ Example:
 """
 from __future__ import annotations
 
+import math
 import tempfile
 from pathlib import Path
 
@@ -95,8 +97,111 @@ def emit_casadi(law: ControlLaw) -> dict[str, str]:
         >>> list(emit_casadi(derive_law(analyze(load_model("tests/models/pendulum.yaml")))))
         ['pendulum.casadi']
     """
+    out = {}
+    functions = [(f"{law.model.name}.casadi", control_function(law)),
+                 (f"{law.model.name}_estimator.casadi", estimator_function(law))]
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "f.casadi"
-        control_function(law).save(str(path))
-        text = path.read_text(encoding="ascii")
-    return {f"{law.model.name}.casadi": text}
+        for name, function in functions:
+            if function is None:
+                continue
+            path = Path(tmp) / "f.casadi"
+            function.save(str(path))
+            out[name] = path.read_text(encoding="ascii")
+    return out
+
+
+def estimator_function(law: ControlLaw) -> ca.Function | None:
+    """The estimator of `<name>_step` as `<name>_estimator`, from the same design as the C (None
+    without measurements).  EKF: `(z, P, meas, u, p) -> (z_post, P_post, z_next, P_next)`, P
+    row-major in scaled coordinates, u the input the model assumes (the state's u[]); its
+    Jacobians come from CasADi's own differentiation, not from synth's chain rule, so the
+    two implementations check each other.  Filters: `(filt, meas, p) -> (filt_next)`.
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> f = estimator_function(derive_law(analyze(load_model("examples/hydraulic_cylinder.yaml"))))
+        >>> f.name(), f.name_in(), f.name_out()
+        ('hydraulic_cylinder_estimator', ['z', 'P', 'meas', 'u', 'p'], ['z_post', 'P_post', 'z_next', 'P_next'])
+    """
+    from synth.symbolic.estimator import estimator_of
+    design = estimator_of(law)
+    if design is None:
+        return None
+    m = law.model
+    iface = Interface.of(law)
+    nm = len(design.measurements)
+    p = ca.SX.sym("p", len(iface.params))
+    field = {f[0]: p[k] for k, f in enumerate(iface.params)}
+    meas = ca.SX.sym("meas", nm)
+    if design.kind == "filters":
+        return _filters_function(design, field, meas, p)
+    nz = len(design.z)
+    z, pflat, u = ca.SX.sym("z", nz), ca.SX.sym("P", nz * nz), ca.SX.sym("u", len(m.inputs))
+    env = {s: z[i] for i, s in enumerate(design.z)}
+    env.update({s.sym: u[j] for j, s in enumerate(m.inputs)})
+    env.update({q.sym: field[q.name] for q in m.parameters})
+    tr = Translator(env)
+    tr.bind([(s, e) for s, e in design.definitions if not str(s).startswith("synth__D_")])
+    scale = ca.DM(list(design.z_scale))
+    f = ca.vertcat(*[tr(e) for e in design.f])
+    a_scaled = ca.jacobian(f, z) * ca.mtimes(1 / scale, scale.T)
+    model = ca.Function("model", [z, u, p], [f, a_scaled])
+    h = ca.vertcat(*[tr(e) for e in design.h])
+    h_jac = ca.jacobian(h, z) * ca.mtimes(ca.DM.ones(nm, 1), scale.T)
+    P = ca.SX(nz, nz)
+    for i in range(nz):
+        for j in range(nz):
+            P[i, j] = pflat[i * nz + j]
+    # update: one measurement at a time, the Jacobian taken at the prediction
+    dz = ca.SX.zeros(nz, 1)
+    for i, (rf, _) in enumerate(design.meas_noise):
+        row = h_jac[i, :]
+        nu = meas[i] - h[i] - ca.mtimes(row, dz)
+        ph = ca.mtimes(P, row.T)
+        s = ca.mtimes(row, ph) + field[rf] ** 2
+        ok = s > 0
+        g = ph / s
+        dz = ca.if_else(ok, dz + g * nu, dz)
+        P = ca.if_else(ok, P - ca.mtimes(g, ph.T), P)
+    z_post = z + scale * dz
+    # prediction: RK4 substeps of the model and its tangent
+    h_step = field["T_s"] / design.substeps
+    zk, phi = z_post, ca.SX.eye(nz)
+    for _ in range(design.substeps):
+        k1, a1 = model(zk, u, p)
+        t1 = ca.mtimes(a1, phi)
+        k2, a2 = model(zk + h_step / 2 * k1, u, p)
+        t2 = ca.mtimes(a2, phi + h_step / 2 * t1)
+        k3, a3 = model(zk + h_step / 2 * k2, u, p)
+        t3 = ca.mtimes(a3, phi + h_step / 2 * t2)
+        k4, a4 = model(zk + h_step * k3, u, p)
+        t4 = ca.mtimes(a4, phi + h_step * t3)
+        zk = zk + h_step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        phi = phi + h_step / 6 * (t1 + 2 * t2 + 2 * t3 + t4)
+    p_next = ca.mtimes(ca.mtimes(phi, P), phi.T)
+    p_next = 0.5 * (p_next + p_next.T)
+    for i, (qf, _) in enumerate(design.process_noise):
+        p_next[i, i] += (field[qf] / design.z_scale[i]) ** 2 * field["T_s"]
+    flat = lambda M: ca.vertcat(*[M[i, j] for i in range(nz) for j in range(nz)])  # noqa: E731
+    return ca.Function(f"{m.name}_estimator", [z, pflat, meas, u, p], [z_post, flat(P), zk, flat(p_next)],
+                       ["z", "P", "meas", "u", "p"], ["z_post", "P_post", "z_next", "P_next"])
+
+
+def _filters_function(design, field, meas, p) -> ca.Function:
+    """The derivative filters' sample: each cascade's closed-form coefficients from its corner and T_s."""
+    n_total = sum(f.order for f in design.filters)
+    filt = ca.SX.sym("filt", n_total)
+    out, pos = [], 0
+    for fl in design.filters:
+        a = field[fl.corner] * field["T_s"]
+        e = ca.exp(-a)
+        phi = [e * a ** k / math.factorial(k) for k in range(fl.order)]
+        gamma = [ca.if_else(a >= 1, 1 - e * sum(a ** k / math.factorial(k) for k in range(mm + 1)),
+                            e * sum(a ** k / math.factorial(k) for k in range(mm + 1, mm + 40)))
+                 for mm in range(fl.order)]
+        xi = [filt[pos + i] for i in range(fl.order)]
+        y = meas[fl.meas]
+        out += [sum(phi[i - j] * xi[j] for j in range(i + 1)) + gamma[i] * y for i in range(fl.order)]
+        pos += fl.order
+    return ca.Function(f"{design.model.name}_estimator", [filt, meas, p], [ca.vertcat(*out)],
+                       ["filt", "meas", "p"], ["filt_next"])

@@ -1,0 +1,395 @@
+"""Generated estimators, filters and `<name>_step` (issue 10): C against CasADi and SciPy, bad input.
+
+The EKF's C (Jacobians by synth's chain rule through the definitions) is compared
+with the CasADi estimator (Jacobians by CasADi's own differentiation) step by
+step; the cascades (derivative and reference filters) with SciPy's exact ZOH
+discretization of the same continuous filter; the overlap compensation with its
+formula; random plants (hypothesis) check the EKF beyond the zoo.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import synth
+from synth.emit.casadi_function import estimator_function
+from synth.errors import ModelError, SynthError
+from synth.sim.simulate import ScenarioRunner, run_scenario
+from synth.symbolic.estimator import cascade_coefficients, design_estimator
+
+from estimator_helpers import CStep
+from helpers import CYLINDER, MODELS, fuzz_settings, law_of
+from test_random_plants import ALLOWED_REFUSALS, STATES, plant_text
+from trees import expressions
+
+CART = MODELS / "measured_cart.yaml"
+
+
+def _replay(scenario: str, steps: int):
+    """Measurements of a closed-loop run of the cylinder (plant state and disturbance, with noise)."""
+    result = run_scenario(synth.load_model(CYLINDER), scenario)
+    rng = np.random.default_rng(3)
+    x, d = result.plant_x[:steps], result.dist[:steps, 0]
+    meas = np.stack([x[:, 0], x[:, 2], x[:, 3], d], axis=1)
+    meas += rng.normal(0, 1, meas.shape) * np.array([3e-7, 5e3, 5e3, 20.0])
+    return meas, result.ref[:steps]
+
+
+def test_step_equals_the_casadi_estimator(tmp_path):
+    law = law_of(str(CYLINDER))
+    c = CStep(law, tmp_path)
+    f = estimator_function(law)
+    design = c.design
+    nx, nz = len(law.model.states), len(design.z)
+    p = c.params[:f.size1_in(4)]
+    scale = np.array(design.z_scale)
+    meas, ref = _replay("bell", 300)
+    assert c.init(meas[0]) == 0
+    worst = 0.0
+    for k in range(len(meas)):
+        z0, p0 = c.member("z").copy(), c.member("P").copy()
+        status, _ = c.step(meas[k], ref[k])
+        assert status & 0xC0 == 0, status
+        z_post, _, z_next, p_next = (np.asarray(v).ravel() for v in f(z0, p0, meas[k], c.member("u"), p))
+        worst = max(worst, np.max(np.abs(z_post[:nx] - c.member("x")) / scale[:nx]),
+                    np.max(np.abs(z_next - c.member("z")) / scale),
+                    np.max(np.abs(p_next - c.member("P")) / np.maximum(1.0, np.abs(p_next))))
+        assert np.allclose(c.member("dist"), z_post[nx:], rtol=0, atol=1e-9 * scale[nx:].max())
+    assert worst < 1e-9, worst
+    assert nz == 6
+
+
+def test_float32_step_follows_the_double_one(tmp_path):
+    law = law_of(str(CYLINDER))
+    double, single = CStep(law, tmp_path / "d"), CStep(law, tmp_path / "f", "float")
+    meas, ref = _replay("bell", 1000)
+    double.init(meas[0])
+    single.init(meas[0])
+    scale = np.array(double.design.z_scale)
+    worst = 0.0
+    for k in range(len(meas)):
+        double.step(meas[k], ref[k])
+        status, u = single.step(meas[k], ref[k])
+        assert status & 0xC0 == 0 and np.isfinite(u).all()
+        worst = max(worst, np.max(np.abs(single.member("z") - double.member("z")) / scale))
+    # scaled covariances keep float32 close: 1e-7 resolution of pressures of 1e7 Pa beside 1e-6 m
+    assert worst < 2e-3, worst
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_nonfinite_measurement_is_skipped_and_never_poisons_the_state(tmp_path, bad):
+    law = law_of(str(CYLINDER))
+    c = CStep(law, tmp_path)
+    meas, ref = _replay("bell", 60)
+    c.init(meas[0])
+    for k in range(50):
+        c.step(meas[k], ref[k])
+    for slot in range(4):
+        before = c.state.copy()
+        m = meas[50].copy()
+        m[slot] = bad
+        status, u = c.step(m, ref[50])
+        assert status & 64 and np.isfinite(c.state).all() and np.isfinite(u).all() and abs(u[0]) <= 1.0
+        assert not np.array_equal(before, c.state)    # the other measurements and the prediction still act
+    status, u = c.step(np.full(4, bad), ref[51])
+    assert status & 64 and np.isfinite(c.state).all()
+    assert c.init(np.full(4, bad)) & 64 and np.isfinite(c.state).all()
+
+
+def test_bad_tuning_is_reported_by_params_update_and_never_poisons_the_state(tmp_path):
+    law = law_of(str(CYLINDER))
+    c = CStep(law, tmp_path)
+    fields = [f[0] for f in synth.emit.c_code.Interface.of(law).params]
+    values = [f[1] for f in synth.emit.c_code.Interface.of(law).params]
+    update = getattr(c.dll, "hydraulic_cylinder_params_update")
+    meas, ref = _replay("bell", 5)
+    for field, value in (("r_s", 0.0), ("T_s", -1.0), ("q_x2", np.nan), ("sigma0_x2", -1.0)):
+        vals = list(values)
+        vals[fields.index(field)] = value
+        c.set_params(vals)
+        assert update(c.params.ctypes.data) & 32, field
+        c.init(meas[0])
+        for k in range(5):
+            _, u = c.step(meas[k], ref[k])
+            assert np.isfinite(c.state).all() and np.isfinite(u).all(), field
+
+
+def test_disturbance_observer_without_the_force_sensor():
+    """bell_no_force_sensor: the EKF estimates F_d and dF_d/dt from position and pressures."""
+    result = run_scenario(synth.load_model(CYLINDER), "bell_no_force_sensor")
+    est = result.metrics["estimation"]
+    assert result.metrics["sensors"]["measurements"] == ["s", "p_A", "p_B"]
+    assert est["F_d_0"]["rms"] < 200.0        # of a 20 kN bell
+    assert result.metrics["max_abs_error"]["y"] < 3e-3
+    assert result.metrics["fallback_fraction"] == 0
+
+
+def test_measured_scenarios_are_seeded_and_report_estimation_errors(tmp_path):
+    model = synth.load_model(CYLINDER)
+    runner = ScenarioRunner(model, "bell_measured")
+    a, b = runner.run(), runner.run()
+    assert a.metrics["max_abs_error"] == b.metrics["max_abs_error"]
+    assert set(a.metrics["estimation"]) == {"x1", "x2", "x3", "x4", "F_d_0", "F_d_1"}
+    assert a.metrics["estimation"]["x2"]["rms"] < 5e-3
+    other = dataclasses.replace({s.name: s for s in model.scenarios}["bell_measured"], seed=7)
+    changed = dataclasses.replace(model, scenarios=(other,))
+    c = ScenarioRunner(changed, "bell_measured").run()
+    assert c.metrics["max_abs_error"] != a.metrics["max_abs_error"]
+    paths = synth.write_result(a, tmp_path)
+    assert [p.name for p in paths] == ["bell_measured.csv", "bell_measured.json", "bell_measured.png"]
+
+
+def test_sensor_delay_bias_and_resolution():
+    from synth.sim.simulate import _Sensors
+    model = synth.load_model(CART)
+    scenario = dataclasses.replace(model.scenarios[0], sensors=(
+        synth.model.model.Sensor("pos", resolution=0.01, delay=2, bias=0.003),))
+    sensors = _Sensors(law_of(str(CART)), scenario, model)
+    sensors.start(10)
+    seen = [sensors.measure(k, np.array([0.1 * k, 0.0]), np.array([0.0]))[0] for k in range(5)]
+    # 0.1 k + 0.003 rounded to 0.01, two samples late (the first held)
+    assert seen == pytest.approx([0.0, 0.0, 0.0, 0.1, 0.2])
+
+
+# --- filters, reference filter, overlap: the cart on position and force only
+
+def _cascade_reference(w: float, period: float, order: int):
+    """SciPy's exact ZOH discretization of n lags w/(s + w) in series: (Phi, Gamma)."""
+    from scipy.signal import cont2discrete
+    a = np.diag(np.full(order, -w)) + np.diag(np.full(order - 1, w), -1)
+    b = np.zeros((order, 1))
+    b[0, 0] = w
+    phi, gamma, *_ = cont2discrete((a, b, np.eye(order), np.zeros((order, 1))), period, method="zoh")
+    return phi, gamma[:, 0]
+
+
+@pytest.mark.parametrize("w,period,order", [(200.0, 0.002, 2), (20.0, 0.002, 3), (5.0, 1.0, 4), (1e3, 1.0, 2)])
+def test_cascade_coefficients_equal_scipy(w, period, order):
+    phi_col, gamma = cascade_coefficients(w, period, order)
+    phi, gamma_ref = _cascade_reference(w, period, order)
+    for i in range(order):
+        for j in range(order):
+            assert phi[i, j] == pytest.approx(phi_col[i - j] if i >= j else 0.0, abs=1e-12)
+    assert gamma == pytest.approx(list(gamma_ref), rel=1e-9, abs=1e-15)
+
+
+def test_filters_reference_filter_and_overlap_in_c(tmp_path):
+    law = law_of(str(CART))
+    design = design_estimator(law)
+    assert design.kind == "filters" and [f.order for f in design.filters] == [2]
+    assert design.estimated == ("v",)
+    c = CStep(law, tmp_path)
+    period, w, wr = 0.002, 200.0, 20.0
+    phi, gamma = _cascade_reference(w, period, 2)
+    rphi, rgamma = _cascade_reference(wr, period, 3)
+    t = np.arange(600) * period
+    pos = 0.1 * np.sin(2 * t)
+    c.init(np.array([pos[0], 0.0]))
+    xi, rxi = np.full(2, pos[0]), np.zeros(3)
+    for k in range(len(t)):
+        status, u = c.step(np.array([pos[k], 0.1]), np.array([0.2]))
+        xi = phi @ xi + gamma * pos[k]
+        rxi = rphi @ rxi + rgamma * 0.2
+        assert c.member("filt") == pytest.approx(xi, abs=1e-12)
+        assert c.member("rfilt") == pytest.approx(rxi, abs=1e-12)
+        # the law gets the raw position, the cascade's derivative as velocity and the filtered reference
+        assert c.member("x") == pytest.approx([pos[k], w * (xi[0] - xi[1])], abs=1e-9)
+        assert c.member("ref") == pytest.approx([rxi[2], wr * (rxi[1] - rxi[2]),
+                                                 wr * wr * (rxi[0] - 2 * rxi[1] + rxi[2])], abs=1e-9)
+        # overlap 0.5 with a linear band of 0.1: the command, and what the model assumes it does
+        v = c.member("u")[0]
+        if abs(u[0]) < 10.0:
+            expect = v + math.copysign(0.5, v) if abs(v) >= 0.1 else v * 6.0
+            assert u[0] == pytest.approx(expect, abs=1e-9)
+        else:
+            assert status & 1 and v == pytest.approx(math.copysign(9.5, u[0]))
+    # after the transient the filtered velocity follows 0.2 cos(2t) within the cascade's lag (2/w and
+    # at most a sample): |error| <= amplitude * omega * lag
+    assert abs(c.member("x")[1] - 0.2 * math.cos(2 * t[-1])) < 0.2 * 2 * (2 / w + period)
+
+
+def test_casadi_filters_function_equals_the_c(tmp_path):
+    law = law_of(str(CART))
+    c = CStep(law, tmp_path)
+    f = estimator_function(law)
+    assert f.name_in() == ["filt", "meas", "p"]
+    p = c.params[:f.size1_in(2)]
+    c.init(np.array([0.0, 0.0]))
+    for k in range(50):
+        before = c.member("filt").copy()
+        meas = np.array([0.01 * k, 0.0])
+        c.step(meas, np.array([0.2]))
+        assert np.asarray(f(before, meas, p)).ravel() == pytest.approx(c.member("filt"), abs=1e-12)
+
+
+def test_overlap_compensation_restores_the_zero_lapped_valve():
+    """A drive with the overlap the model declares: compensated, the cart tracks as with a zero-lapped
+    drive and no compensation; uncompensated, the deadband leaves an error several times larger."""
+    base = synth.load_model(CART)
+    scenario = base.scenarios[0]
+    lapped = dataclasses.replace(scenario, plant=synth.model.model.Plant(
+        actuators=(synth.model.model.Actuator("u", overlap=0.5),)))
+    plain = (dataclasses.replace(base.inputs[0], overlap=0.0, overlap_band=0.0),)
+
+    def settled_error(model, sc):
+        r = ScenarioRunner(dataclasses.replace(model, scenarios=(sc,)), "step").run()
+        return float(np.abs(r.y_ref - r.y)[r.t > 1.0].max())
+    ideal = settled_error(dataclasses.replace(base, inputs=plain), scenario)
+    compensated = settled_error(base, lapped)
+    uncompensated = settled_error(dataclasses.replace(base, inputs=plain), lapped)
+    assert compensated < 1.5 * ideal and uncompensated > 3 * compensated, (ideal, compensated, uncompensated)
+
+
+# --- bad input: located, one line, exit 1
+
+def _with(text: str, old: str, new: str) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+BAD = [
+    ("  s:   {expr: x1, unit: m, description: incremental encoder, noise: 3.0e-7}",
+     "  s:   {expr: x9, unit: m}", "measurements.s.expr", "unknown symbol 'x9'"),
+    ("  s:   {expr: x1, unit: m, description: incremental encoder, noise: 3.0e-7}",
+     "  s:   {expr: U, unit: m}", "measurements.s", "not on an input"),
+    ("noise: 3.0e-7}", "noise: -1.0}", "measurements.s.noise", "positive"),
+    ("noise: 3.0e-7}", "noise: .nan}", "measurements.s.noise", "not a finite number"),
+    ("      s:   {resolution: 1.0e-6}", "      s:   {delay: 1.5}", "scenarios.bell_measured.sensors.s.delay",
+     "whole number"),
+    ("      s:   {resolution: 1.0e-6}", "      s:   {noise: -3}", "scenarios.bell_measured.sensors.s.noise",
+     "must not be negative"),
+    ("      s:   {resolution: 1.0e-6}", "      s:   {noise: .nan}", "scenarios.bell_measured.sensors.s.noise",
+     "not a finite number"),
+    ("      s:   {resolution: 1.0e-6}", "      speed: {noise: 1}", "scenarios.bell_measured.sensors.speed",
+     "unknown key 'speed'"),
+    ("min: -1.0, max: 1.0}", "min: -1.0, max: 1.0, overlap: 1.5}", "inputs.U.overlap",
+     "outside the input's range"),
+    ("min: -1.0, max: 1.0}", "min: -1.0, max: 1.0, overlap: -0.1}", "inputs.U.overlap",
+     "outside the input's range"),
+]
+
+
+@pytest.mark.parametrize("old,new,key,message", BAD, ids=[b[2] + ":" + b[3][:12] for b in BAD])
+def test_bad_measurement_input_is_located(old, new, key, message, tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(_with(CYLINDER.read_text(), old, new))
+    assert main([str(path), "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f": {key}: " in err and message in err, err
+    line = int(err.split(":")[1])
+    assert line == next(i for i, ln in enumerate(path.read_text().splitlines(), 1) if new.strip() in ln), err
+
+
+UNOBSERVABLE = """
+name: hidden_position
+states: {x: {min: -1, max: 1}, v: {min: -1, max: 1}}
+inputs: {u: {min: -1, max: 1}}
+outputs: {y: x}
+dynamics: {x: v, v: -v + u}
+controller: {poles: {y: [-2, -3]}, sample_time: 0.01}
+measurements: {speed: v}
+"""
+
+
+def test_an_unobservable_quantity_is_named(tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "hidden.yaml"
+    path.write_text(UNOBSERVABLE)
+    assert main([str(path), "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert ": measurements: x cannot be reconstructed: not observable from the measurements (speed)" in err, err
+
+
+@pytest.mark.parametrize("extra,key,message", [
+    ("estimator: {type: filters}\n", "measurements", "x is not measured and not a derivative"),
+    ("estimator: {process_noise: {w: 1.0}}\n", "estimator.process_noise.w", "not a quantity the estimator models"),
+    ("estimator: {type: kalman}\n", "estimator.type", "must be 'auto', 'ekf' or 'filters'"),
+    ("estimator: {substeps: 0}\n", "estimator.substeps", "whole number from 1 to 64"),
+    ("reference_filter: {y: -3}\n", "reference_filter.y", "positive frequency"),
+])
+def test_bad_estimator_sections_are_located(extra, key, message, tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    measured = "{speed: v}" if "filters" in extra else "{pos: x}"
+    path.write_text(UNOBSERVABLE.replace("measurements: {speed: v}", f"measurements: {measured}") + extra)
+    assert main([str(path), "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert f": {key}: " in err and message in err, err
+
+
+def test_a_model_without_disturbances_gets_a_step(tmp_path):
+    text = UNOBSERVABLE.replace("{speed: v}", "{pos: x}")
+    law = synth.derive_law(synth.analyze(synth.load_model_text(text, "m.yaml")))
+    c = CStep(law, tmp_path)
+    assert c.design.kind == "ekf" and c.init(np.array([0.1])) == 0
+    for _ in range(200):
+        status, u = c.step(np.array([0.1]), np.array([0.1, 0.0, 0.0]))
+    assert status & 0xC0 == 0 and c.member("x") == pytest.approx([0.1, 0.0], abs=1e-3)
+
+
+def test_measurements_need_a_sample_time(tmp_path):
+    text = UNOBSERVABLE.replace(", sample_time: 0.01", "").replace("{speed: v}", "{pos: x}")
+    law = synth.derive_law(synth.analyze(synth.load_model_text(text, "m.yaml")))
+    with pytest.raises(ModelError, match="sample_time"):
+        design_estimator(law)
+
+
+# --- random plants: the EKF's C against the CasADi estimator, beyond the zoo
+
+COMPARED: list = []
+MEASURED = """
+  sample_time: 0.02
+measurements:
+  m1: x1
+  m2: x3 + 0.1*x2
+"""
+
+
+@fuzz_settings(examples=4)
+@given(st.lists(st.tuples(st.sampled_from(("plain", "switched")), *[expressions(STATES, max_leaves=6)] * 4),
+                min_size=3, max_size=3))
+def test_random_plants_ekf_c_equals_casadi(specs):
+    import tempfile
+    from pathlib import Path
+    for k, (family, f, g, h, kk) in enumerate(specs):
+        text = plant_text(k, family, f, g, h, kk).replace("controller: {poles: {y: [-2, -3]}}",
+                                                          "controller:\n  poles: {y: [-2, -3]}" + MEASURED)
+        try:
+            law = synth.derive_law(synth.analyze(synth.load_model_text(text, f"plant{k}.yaml")))
+            design = design_estimator(law)
+        except SynthError as exc:
+            assert str(exc).startswith(f"plant{k}.yaml"), str(exc)
+            assert any(m in str(exc) for m in ALLOWED_REFUSALS + ("not observable",)), str(exc)
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            c = CStep(law, Path(tmp))
+            fn = estimator_function(law)
+            p = c.params[:fn.size1_in(4)]
+            rng = np.random.default_rng(k)
+            c.init(np.array([0.1, 0.2]))
+            scale = np.array(design.z_scale)
+            for step in range(20):
+                z0, p0 = c.member("z").copy(), c.member("P").copy()
+                meas = rng.uniform(-1, 1, 2)
+                status, _ = c.step(meas, np.array([0.3, 0.0, 0.0]))
+                if status & 0xC0 or not np.isfinite(c.state).all():
+                    break      # a random plant may leave its domain; the C then keeps its last estimate
+                _, _, z_next, p_next = (np.asarray(v).ravel() for v in fn(z0, p0, meas, c.member("u"), p))
+                if not (np.isfinite(z_next).all() and np.isfinite(p_next).all()):
+                    break
+                COMPARED.append(1)
+                assert np.max(np.abs(z_next - c.member("z")) / scale) < 1e-8, text
+                assert np.max(np.abs(p_next - c.member("P")) / np.maximum(1, np.abs(p_next))) < 1e-8, text
+
+
+def test_random_plants_were_compared():
+    """The property test above compared steps (random trees may leave their domain, but not all)."""
+    if not COMPARED:
+        test_random_plants_ekf_c_equals_casadi()
+    assert len(COMPARED) >= 20, len(COMPARED)
