@@ -1,4 +1,5 @@
-"""`make bench`: analysis/law/build times, C instructions per call, Cortex-M4F code size, simulation speed.
+"""`make bench`: analysis/law/build times, C instructions per call, Cortex-M4F code size, simulation speed,
+the measured-signal firmware in the loop, sweeps.
 
 Prints figures; asserts nothing.  Instruction counts come from valgrind's
 callgrind with collection toggled on inside the measured function only
@@ -152,6 +153,13 @@ int main(int argc, char **argv)
             res[0] = u;
             casadi_eq19(arg, res, 0, w, 0);
             acc += u[0];
+        } else if (strcmp(which, "step") == 0) {
+            static hydraulic_cylinder_state_t s;
+            if (k == 0) {
+                hydraulic_cylinder_init(&s, P, MEAS[0]);
+            }
+            status_nonzero += hydraulic_cylinder_step(P, &s, MEAS[k], SREF[k], u) != 0;
+            acc += u[0];
         } else {
             status_nonzero += hydraulic_cylinder_control(P, X[k], REF[k], DIST[k], u) != 0;
             acc += u[0];
@@ -163,8 +171,13 @@ int main(int argc, char **argv)
 """
 
 
-def write_cylinder_c(real: str, directory: Path) -> None:
-    law = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
+def write_cylinder_c(real: str, directory: Path, measured: bool = True) -> None:
+    """The cylinder's C; without `measured`, as if the model had no measurements (the law alone)."""
+    import dataclasses
+    model = synth.load_model(CYLINDER)
+    if not measured:
+        model = dataclasses.replace(model, measurements=(), estimator=None)
+    law = synth.derive_law(synth.analyze(model))
     directory.mkdir(parents=True, exist_ok=True)
     for rel, text in emit_c(law, real).items():   # beside the baselines and objects of the bench
         (directory / rel).write_text(text, encoding="utf-8")
@@ -185,8 +198,9 @@ def bench_instructions(tmp: Path) -> None:
     (tmp / "sympy_eq19_fixed.c").write_text(baselines.sympy_source("sympy_eq19_fixed", friction_fixed=True))
     (tmp / "casadi_eq19.c").write_text(baselines.casadi_source("casadi_eq19"))
     x, ref, dist = operating_points()
+    meas, step_ref = measured_points()
     (tmp / "points.h").write_text(f"#define NPOINTS {POINTS}\n" + _table("X", x) + _table("REF", ref)
-                                  + _table("DIST", dist))
+                                  + _table("DIST", dist) + _table("MEAS", meas) + _table("SREF", step_ref))
     (tmp / "harness.c").write_text(HARNESS)
     exe = tmp / "harness"
     subprocess.run(["gcc", "-O2", "-std=c99", "-o", str(exe), str(tmp / "harness.c"),
@@ -197,7 +211,8 @@ def bench_instructions(tmp: Path) -> None:
     for label, arg, fn in (("synth (branch choice, saturation, guards)", "synth", "hydraulic_cylinder_control"),
                            ("CasADi codegen of eq. 19 (SX, one branch)", "casadi", "casadi_eq19"),
                            ("SymPy cse+ccode of eq. 19 (one branch)", "sympy", "sympy_eq19"),
-                           ("  same, friction x2 >= 0 arm only (no branch)", "fixed", "sympy_eq19_fixed")):
+                           ("  same, friction x2 >= 0 arm only (no branch)", "fixed", "sympy_eq19_fixed"),
+                           ("synth _step: EKF update, law, prediction (4x RK4)", "step", "hydraulic_cylinder_step")):
         out = tmp / f"callgrind.{arg}"
         subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
                         f"--toggle-collect={fn}", str(exe), arg], check=True, capture_output=True)
@@ -208,6 +223,19 @@ def bench_instructions(tmp: Path) -> None:
     print(f"ratio synth / CasADi baseline:           {results['synth'] / results['casadi']:.2f}")
     print(f"ratio synth / branch-free SymPy code:    {results['synth'] / results['fixed']:.2f} "
           "(that code is wrong for x2 < 0 and U < 0)")
+    print(f"_step / _control: {results['step'] / results['synth']:.1f} (the step runs on 1000 samples of "
+          "bell_measured: encoder, pressures and force with their noise)")
+
+
+def measured_points():
+    """POINTS consecutive samples of bell_measured as the sensors deliver them, and the step's ref[]."""
+    from synth.sim.simulate import ScenarioRunner
+    runner = ScenarioRunner(synth.load_model(CYLINDER), "bell_measured")
+    result = runner.run()
+    sensors = runner.sensors
+    sensors.start(len(result.t))
+    meas = np.array([sensors.measure(k, result.plant_x[k], runner.dgrid[k, 0]) for k in range(POINTS)])
+    return meas, result.ref[:POINTS]
 
 
 def bench_size(tmp: Path) -> None:
@@ -217,6 +245,15 @@ def bench_size(tmp: Path) -> None:
         return
     d = tmp / "arm"
     write_cylinder_c("float", d)
+    law_only = tmp / "arm_law"
+    write_cylinder_c("float", law_only, measured=False)
+    for opt in ("-O2", "-Os"):
+        obj = law_only / f"hc{opt}.o"
+        subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
+                        "-mfloat-abi=hard", "-mthumb", "-c", str(law_only / "hydraulic_cylinder.c"), "-o", str(obj)],
+                       check=True)
+        size = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True, check=True)
+        print(f"{opt}: the law alone (_control, _params_update): text {size.stdout.splitlines()[1].split()[0]} B")
     for opt in ("-O2", "-Os"):
         obj = d / f"hc{opt}.o"
         subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
@@ -225,7 +262,7 @@ def bench_size(tmp: Path) -> None:
         size = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True, check=True)
         text, data, bss = size.stdout.splitlines()[1].split()[:3]
         undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True, text=True).stdout.split()
-        print(f"{opt}: text {text} B, data {data} B, bss {bss} B; external calls: "
+        print(f"{opt}: with _init and _step (EKF): text {text} B, data {data} B, bss {bss} B; external calls: "
               f"{', '.join(s for s in undefined if s != 'U')}")
         if opt == "-O2":
             cycles, counted = m4_cycle_estimate(obj, "hydraulic_cylinder_control")
@@ -322,6 +359,33 @@ def python_rk4_loop_time(model, scenario_name: str, substeps: int = 40) -> float
     return time.perf_counter() - start
 
 
+#: the friction of the controller model, smoothed (the plant keeps the paper's discontinuous one)
+SMOOTH_FRICTION = 'f_vi*x2 + (F_c + F_s*exp(-Abs(x2)/c_s))*tanh(x2/0.005)'
+EXACT_FRICTION = '''"Piecewise((f_vi*x2 + F_c + F_s*exp(-x2/c_s), x2 >= 0),
+                  (f_vi*x2 - F_c - F_s*exp(x2/c_s), x2 < 0))"'''
+
+
+def bench_estimation(tmp: Path) -> None:
+    print("\n== Firmware on what is measured (<name>_step: EKF, law, overlap compensation) in the loop")
+    print("goals: bell_measured max|e| <= 1.5 mm, rms <= 0.2 mm, no saturation; bell_no_force_sensor "
+          "max|e| <= 3 mm")
+    from synth.sim.simulate import ScenarioRunner
+    plant = synth.load_model(CYLINDER)
+    text = CYLINDER.read_text()
+    assert EXACT_FRICTION in text
+    smooth = synth.load_model_text(text.replace(EXACT_FRICTION, f'"{SMOOTH_FRICTION}"'), "smooth.yaml")
+    print(f"{'controller model':<34}{'scenario':<22}{'max|e| mm':>10}{'rms mm':>8}{'sat %':>7}"
+          f"  estimation rms (x2 mm/s, F_d N, dF_d/dt N/s)")
+    for label, model in (("paper's friction (the example)", plant), ("friction smoothed, eps 5 mm/s", smooth)):
+        for scenario in ("bell", "bell_measured", "damped_measured", "bell_no_force_sensor"):
+            m = ScenarioRunner(model, scenario, plant=plant).run().metrics
+            est = m.get("estimation") or {}
+            detail = (f"  {est['x2']['rms'] * 1e3:.2f}, {est['F_d_0']['rms']:.0f}, {est['F_d_1']['rms']:.0f}"
+                      if est else "  (full state, exact dF_d/dt)")
+            print(f"{label:<34}{scenario:<22}{m['max_abs_error']['y'] * 1e3:>10.3f}"
+                  f"{m['rms_error']['y'] * 1e3:>8.3f}{m['saturated_fraction'] * 100:>7.1f}{detail}")
+
+
 def bench_sweep(tmp: Path) -> None:
     print("\n== Sweep on Dask (Monte Carlo of bell over m_ta and E_oil; cluster start-up included)")
     print("goals: per-run cost <= 1.5x the loop, >= 30 runs/s/core; 2 workers >= 1.7x one")
@@ -353,6 +417,7 @@ def main() -> None:
         bench_instructions(tmp)
         bench_size(tmp)
         bench_simulation(tmp)
+        bench_estimation(tmp)
         bench_sweep(tmp)
 
 

@@ -65,6 +65,13 @@ measurements:
   p_B: {expr: x4, unit: Pa, description: pressure transducer B, noise: 5.0e+3}
   F:   {expr: F_d, unit: N, description: force sensor, noise: 20.0}
 
+# The EKF's tuning (fields of the params struct; README "Estimation"): typical magnitudes (the
+# starting uncertainty, and the scale of the covariance) and process noise per sqrt(s).
+estimator:
+  type: ekf
+  initial_std: {x1: 0.5, x2: 0.1, x3: 5.0e+6, x4: 5.0e+6, F_d: 2.0e+4}
+  process_noise: {x1: 1.0e-4, x2: 1.0e-2, x3: 5.0e+4, x4: 5.0e+4, F_d: 1.0e+6}
+
 scenarios:
   bell:
     duration: 10.0

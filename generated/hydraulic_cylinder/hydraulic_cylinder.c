@@ -27,18 +27,18 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     35000.0,  /* c1_y */
     400.0,  /* c2_y */
     0.004,  /* T_s */
-    0.005,  /* q_x1 */
-    0.00075,  /* q_x2 */
-    71568.8,  /* q_x3 */
-    40000.0,  /* q_x4 */
+    0.0001,  /* q_x1 */
+    0.01,  /* q_x2 */
+    50000.0,  /* q_x3 */
+    50000.0,  /* q_x4 */
     0.0,  /* q_F_d_0 */
-    560686.4989183282,  /* q_F_d_1 */
+    1000000.0,  /* q_F_d_1 */
     0.5,  /* sigma0_x1 */
-    0.075,  /* sigma0_x2 */
-    7156880.0,  /* sigma0_x3 */
-    4000000.0,  /* sigma0_x4 */
+    0.1,  /* sigma0_x2 */
+    5000000.0,  /* sigma0_x3 */
+    5000000.0,  /* sigma0_x4 */
     20000.0,  /* sigma0_F_d_0 */
-    56068.649891832814,  /* sigma0_F_d_1 */
+    500000.0,  /* sigma0_F_d_1 */
     3e-07,  /* r_s */
     5000.0,  /* r_p_A */
     5000.0,  /* r_p_B */
@@ -274,7 +274,7 @@ static int hydraulic_cylinder_finite(const hydraulic_cylinder_real_t v[], int n)
 }
 
 /* Scale of each estimated quantity: the covariance lives in z / scale. */
-static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.075, 7156880.0, 4000000.0, 20000.0, 56068.649891832814 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.1, 5000000.0, 5000000.0, 20000.0, 500000.0 };
 
 /* The augmented model: dz = f(z, u) and its Jacobian in scaled coordinates (row-major). */
 static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t synth__z[],
@@ -350,21 +350,63 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
     synth__dz[3] = t__21*t__23;
     synth__dz[4] = F_d__1;
     synth__dz[5] = 0.0;
-    synth__A[1] = 0.15;
+    synth__A[1] = 0.2;
     synth__A[7] = -1.0*synth__D_F_f_1*t__16;
-    const hydraulic_cylinder_real_t t__24 = p->A_A*t__16;
-    synth__A[8] = 95425066.66666667*t__24;
-    synth__A[9] = -53333333.333333336*t__17*t__24;
-    synth__A[10] = -266666.6666666667*t__16;
-    synth__A[12] = -synth__div(6.986284526218129e-08*p->E_oil*synth__D_V_A_0*t__19, V_A*V_A);
-    synth__A[13] = -1.0479426789327192e-08*p->A_A*t__20;
-    const hydraulic_cylinder_real_t t__25 = 1.0*t__22;
-    synth__A[14] = synth__D_a1_2*t__20*t__25;
-    synth__A[18] = -synth__div(1.25e-07*synth__D_V_B_0*t__23, V_B*V_B);
-    const hydraulic_cylinder_real_t t__26 = p->E_oil*t__21;
-    synth__A[19] = 1.875e-08*p->A_A*t__17*t__26;
-    synth__A[21] = -synth__D_a2_3*t__25*t__26;
-    synth__A[29] = 2.803432494591641;
+    const hydraulic_cylinder_real_t t__24 = 50000000.0*p->A_A*t__16;
+    synth__A[8] = t__24;
+    synth__A[9] = -t__17*t__24;
+    synth__A[10] = -200000.0*t__16;
+    synth__A[12] = -synth__div(1e-07*p->E_oil*synth__D_V_A_0*t__19, V_A*V_A);
+    const hydraulic_cylinder_real_t t__25 = 2e-08*p->A_A;
+    synth__A[13] = -t__20*t__25;
+    const hydraulic_cylinder_real_t t__26 = 1.0*t__22;
+    synth__A[14] = synth__D_a1_2*t__20*t__26;
+    synth__A[18] = -synth__div(1e-07*synth__D_V_B_0*t__23, V_B*V_B);
+    const hydraulic_cylinder_real_t t__27 = p->E_oil*t__21;
+    synth__A[19] = t__17*t__25*t__27;
+    synth__A[21] = -synth__D_a2_3*t__26*t__27;
+    synth__A[29] = 25.0;
+}
+
+/* out = a m for the Jacobian a (its structural nonzeros only) and an NZ x NZ matrix m. */
+static void hydraulic_cylinder_tangent(const hydraulic_cylinder_real_t a[], const hydraulic_cylinder_real_t m[], hydraulic_cylinder_real_t out[])
+{
+    out[0] = a[1] * m[6];
+    out[1] = a[1] * m[7];
+    out[2] = a[1] * m[8];
+    out[3] = a[1] * m[9];
+    out[4] = a[1] * m[10];
+    out[5] = a[1] * m[11];
+    out[6] = a[7] * m[6] + a[8] * m[12] + a[9] * m[18] + a[10] * m[24];
+    out[7] = a[7] * m[7] + a[8] * m[13] + a[9] * m[19] + a[10] * m[25];
+    out[8] = a[7] * m[8] + a[8] * m[14] + a[9] * m[20] + a[10] * m[26];
+    out[9] = a[7] * m[9] + a[8] * m[15] + a[9] * m[21] + a[10] * m[27];
+    out[10] = a[7] * m[10] + a[8] * m[16] + a[9] * m[22] + a[10] * m[28];
+    out[11] = a[7] * m[11] + a[8] * m[17] + a[9] * m[23] + a[10] * m[29];
+    out[12] = a[12] * m[0] + a[13] * m[6] + a[14] * m[12];
+    out[13] = a[12] * m[1] + a[13] * m[7] + a[14] * m[13];
+    out[14] = a[12] * m[2] + a[13] * m[8] + a[14] * m[14];
+    out[15] = a[12] * m[3] + a[13] * m[9] + a[14] * m[15];
+    out[16] = a[12] * m[4] + a[13] * m[10] + a[14] * m[16];
+    out[17] = a[12] * m[5] + a[13] * m[11] + a[14] * m[17];
+    out[18] = a[18] * m[0] + a[19] * m[6] + a[21] * m[18];
+    out[19] = a[18] * m[1] + a[19] * m[7] + a[21] * m[19];
+    out[20] = a[18] * m[2] + a[19] * m[8] + a[21] * m[20];
+    out[21] = a[18] * m[3] + a[19] * m[9] + a[21] * m[21];
+    out[22] = a[18] * m[4] + a[19] * m[10] + a[21] * m[22];
+    out[23] = a[18] * m[5] + a[19] * m[11] + a[21] * m[23];
+    out[24] = a[29] * m[30];
+    out[25] = a[29] * m[31];
+    out[26] = a[29] * m[32];
+    out[27] = a[29] * m[33];
+    out[28] = a[29] * m[34];
+    out[29] = a[29] * m[35];
+    out[30] = 0.0;
+    out[31] = 0.0;
+    out[32] = 0.0;
+    out[33] = 0.0;
+    out[34] = 0.0;
+    out[35] = 0.0;
 }
 
 /* The measurements h(z) and their Jacobian, columns scaled. */
@@ -385,8 +427,8 @@ static void hydraulic_cylinder_est_meas(const hydraulic_cylinder_params_t *p, co
     synth__h[2] = x4;
     synth__h[3] = F_d;
     synth__H[0] = 0.5;
-    synth__H[8] = 7156880.0;
-    synth__H[15] = 4000000.0;
+    synth__H[8] = 5000000.0;
+    synth__H[15] = 5000000.0;
     synth__H[22] = 20000.0;
 }
 
@@ -408,7 +450,8 @@ static void hydraulic_cylinder_mul(const hydraulic_cylinder_real_t a[], const hy
 }
 
 /* Prediction over one sample with u held: RK4 substeps of the model and of its tangent
- * (Phi, the Jacobian of the discrete map), then P <- Phi P Phi^T + Q T. */
+ * (Phi, the Jacobian of the discrete map: each stage's Jacobian acts on its stage's tangent),
+ * then P <- Phi P Phi^T + Q T. */
 static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t u[])
 {
     hydraulic_cylinder_real_t phi[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
@@ -440,7 +483,7 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
             const hydraulic_cylinder_real_t weight = (stage == 0 || stage == 3) ? 1.0 : 2.0;
             const hydraulic_cylinder_real_t offset = (stage < 2) ? 0.5 * h : h;
             hydraulic_cylinder_est_model(p, zt, u, kz, A);
-            hydraulic_cylinder_mul(A, pt, tangent);
+            hydraulic_cylinder_tangent(A, pt, tangent);
             for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
                 zacc[i] += weight * kz[i];
             }
@@ -479,11 +522,11 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
         }
     }
     P[0] += (p->q_x1 * 2.0) * (p->q_x1 * 2.0) * p->T_s;
-    P[7] += (p->q_x2 * 13.333333333333334) * (p->q_x2 * 13.333333333333334) * p->T_s;
-    P[14] += (p->q_x3 * 1.3972569052436258e-07) * (p->q_x3 * 1.3972569052436258e-07) * p->T_s;
-    P[21] += (p->q_x4 * 2.5e-07) * (p->q_x4 * 2.5e-07) * p->T_s;
+    P[7] += (p->q_x2 * 10.0) * (p->q_x2 * 10.0) * p->T_s;
+    P[14] += (p->q_x3 * 2e-07) * (p->q_x3 * 2e-07) * p->T_s;
+    P[21] += (p->q_x4 * 2e-07) * (p->q_x4 * 2e-07) * p->T_s;
     P[28] += (p->q_F_d_0 * 5e-05) * (p->q_F_d_0 * 5e-05) * p->T_s;
-    P[35] += (p->q_F_d_1 * 1.7835278750766997e-05) * (p->q_F_d_1 * 1.7835278750766997e-05) * p->T_s;
+    P[35] += (p->q_F_d_1 * 2e-06) * (p->q_F_d_1 * 2e-06) * p->T_s;
 }
 
 /* Measurement update, one measurement at a time (R diagonal): the Jacobian is taken once at
@@ -598,21 +641,21 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         ? (p->r_s * 2.0) * (p->r_s * 2.0)
         : (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
     s->z[1] = 0.0;
-    s->P[7] = (p->sigma0_x2 * 13.333333333333334) * (p->sigma0_x2 * 13.333333333333334);
+    s->P[7] = (p->sigma0_x2 * 10.0) * (p->sigma0_x2 * 10.0);
     s->z[2] = (meas[1] - meas[1] == 0.0) ? meas[1] : 0.0;
     s->P[14] = (meas[1] - meas[1] == 0.0)
-        ? (p->r_p_A * 1.3972569052436258e-07) * (p->r_p_A * 1.3972569052436258e-07)
-        : (p->sigma0_x3 * 1.3972569052436258e-07) * (p->sigma0_x3 * 1.3972569052436258e-07);
+        ? (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07)
+        : (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
     s->z[3] = (meas[2] - meas[2] == 0.0) ? meas[2] : 0.0;
     s->P[21] = (meas[2] - meas[2] == 0.0)
-        ? (p->r_p_B * 2.5e-07) * (p->r_p_B * 2.5e-07)
-        : (p->sigma0_x4 * 2.5e-07) * (p->sigma0_x4 * 2.5e-07);
+        ? (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07)
+        : (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
     s->z[4] = (meas[3] - meas[3] == 0.0) ? meas[3] : 0.0;
     s->P[28] = (meas[3] - meas[3] == 0.0)
         ? (p->r_F * 5e-05) * (p->r_F * 5e-05)
         : (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
     s->z[5] = 0.0;
-    s->P[35] = (p->sigma0_F_d_1 * 1.7835278750766997e-05) * (p->sigma0_F_d_1 * 1.7835278750766997e-05);
+    s->P[35] = (p->sigma0_F_d_1 * 2e-06) * (p->sigma0_F_d_1 * 2e-06);
     s->x[0] = s->z[0];
     s->x[1] = s->z[1];
     s->x[2] = s->z[2];

@@ -108,7 +108,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     """Template variables of `c_step.c.j2` (and the header's step part)."""
     m, law = design.model, design.law
     lit = lambda v: real_literal(v, real)  # noqa: E731
-    ctx: dict = {"kind": design.kind, "half": lit(0.5), "two": lit(2.0), "six": lit(6.0), "eighty": lit(80.0),
+    ctx: dict = {"kind": design.kind, "zero": lit(0.0), "half": lit(0.5), "two": lit(2.0), "six": lit(6.0), "eighty": lit(80.0),
                  "eps": lit(1e-17 if real == "double" else 1e-8), "nz": len(design.z), "nm": len(design.measurements),
                  "layout": state_layout(design), "step_status": STEP_STATUS,
                  "meas": [{"name": mm.name, "c": mm.name, "expr": sympy.sstr(mm.expr), "unit": mm.unit,
@@ -122,6 +122,14 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         outputs += [(f"synth__A[{i * nz + j}]", a) for i, row in enumerate(design.jac)
                     for j, a in enumerate(row) if a != 0]
         ctx["model_body"] = _function_body(design, real, real_t, loads, outputs, True)
+        # the tangent's product A M over A's structural nonzeros only (the cylinder's A: 13 of 36)
+        tangent = []
+        for i, row in enumerate(design.jac):
+            cols = [k for k, a in enumerate(row) if a != 0]
+            for j in range(nz):
+                terms = " + ".join(f"a[{i * nz + k}] * m[{k * nz + j}]" for k in cols) or ctx["zero"]
+                tangent.append(f"    out[{i * nz + j}] = {terms};")
+        ctx["tangent_body"] = "\n".join(tangent)
         zl = [(s, f"synth__z[{i}]") for i, s in enumerate(design.z)]
         houts = [(f"synth__h[{i}]", h) for i, h in enumerate(design.h)]
         houts += [(f"synth__H[{i * nz + j}]", a) for i, row in enumerate(design.hjac)

@@ -2,7 +2,8 @@
 
 Panels: outputs against references; tracking errors; disturbances; inputs with
 their limits and saturated intervals shaded; the other states with their
-declared bounds (for the cylinder: the pressures, with 0 marked).
+declared bounds (for the cylinder: the pressures, with 0 marked); in a scenario with sensors,
+one panel per estimated quantity, the estimate against the true value.
 
 Example:
     >>> from synth import api
@@ -43,8 +44,9 @@ def plot_result(result, path: str | Path) -> None:
         [j for j, s in enumerate(m.states) if s.name not in output_states]
     t = result.t
     has_dist = bool(m.disturbances)
+    estimates = getattr(result, "estimates", None) or {}
     panels = ["outputs", "errors"] + (["disturbances"] if has_dist else []) + ["inputs"] + \
-        (["states"] if others else [])
+        (["states"] if others else []) + [f"estimate:{name}" for name in estimates]
     fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.3 * len(panels)), sharex=True)
     ax = dict(zip(panels, axes))
     for i, o in enumerate(m.outputs):
@@ -90,6 +92,12 @@ def plot_result(result, path: str | Path) -> None:
             ax["states"].axvspan(v["t_start"], v["t_end"], color="tab:orange", alpha=0.25, lw=0)
         ax["states"].set_ylabel("states (bounds dotted)")
         ax["states"].legend(loc="upper right", fontsize=8)
+    for name, (estimate, true) in estimates.items():
+        a = ax[f"estimate:{name}"]
+        a.plot(t, true, color="k", lw=1.0, label=f"{name} (true)")
+        a.plot(t, estimate, color="tab:green", lw=0.8, label=f"{name} (estimated)")
+        a.set_ylabel(name)
+        a.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=90, metadata={"Software": None})

@@ -272,7 +272,8 @@ def _check_tuning_names(m: Model, spec, allowed, sections) -> None:
 
 
 def _signal_scale(m: Model, name: str, order: int) -> float:
-    """The largest |d^(order)| of a disturbance over the scenarios (sampled), else 1."""
+    """The largest |d^(order)| of a disturbance over the scenarios (sampled), else 1 (used only
+    where neither the estimator's initial_std nor the disturbance's declaration gives a magnitude)."""
     from synth.sim.signals import derivative_functions
     best = 0.0
     for sc in m.scenarios:
@@ -331,7 +332,11 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     m = law.model
     z = list(m.state_syms)
     names = [s.name for s in m.states]
-    scale = [_scale(v, _anchors(m, v)) for v in m.states]
+    given = dict(spec.initial_std) if spec else {}
+    # each quantity's typical magnitude: its declared initial_std, else its declared range or
+    # nominal value (or the scenarios' initial states), so the C depends on the scenarios only
+    # where the model leaves a magnitude open
+    scale = [given.get(v.name) or _scale(v, _anchors(m, v)) for v in m.states]
     initial = []
     for v in m.states:
         lo, hi = v.min, v.max
@@ -347,7 +352,10 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
             dist_index[(d.name, k)] = len(z)
             z.append(sym)
             names.append(f"{d.name}_{k}")
-            scale.append(_signal_scale(m, d.name, k))
+            base = given.get(d.name) or (_scale(d, _anchors(m, d)) if d.min is not None or d.max is not None
+                                         or d.nominal is not None else _signal_scale(m, d.name, 0))
+            # a derivative's magnitude: the signal's, changing within ten samples
+            scale.append(base / (10.0 * common["sample_time"]) ** k)
             initial.append(0.0)
             f.append(derivative_symbol(d.name, k + 1) if k + 1 < k_max else sympy.S.Zero)
     unused = [d.sym for d in m.disturbances if d.name not in needed_dist]
