@@ -78,7 +78,7 @@ def test_float32_step_follows_the_double_one(tmp_path):
         assert status & 0xC0 == 0 and np.isfinite(u).all()
         worst = max(worst, np.max(np.abs(single.member("z") - double.member("z")) / scale))
     # scaled covariances keep float32 close: 1e-7 resolution of pressures of 1e7 Pa beside 1e-6 m
-    assert worst < 2e-3, worst
+    assert worst < 1e-3, worst
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])

@@ -122,7 +122,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         outputs += [(f"synth__A[{i * nz + j}]", a) for i, row in enumerate(design.jac)
                     for j, a in enumerate(row) if a != 0]
         ctx["model_body"] = _function_body(design, real, real_t, loads, outputs, True)
-        # the tangent's product A M over A's structural nonzeros only (the cylinder's A: 13 of 36)
+        # the tangent's product A M over A's structural nonzeros only (the cylinder's A: 12 of 36)
         tangent = []
         for i, row in enumerate(design.jac):
             cols = [k for k, a in enumerate(row) if a != 0]
