@@ -169,11 +169,12 @@ def _ours(files: Mapping[str, str], directory: Path) -> set[str]:
     try:
         previous = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
         stem = str(previous["name"])
-        names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi", f"{stem}_controller.fmu", f"{stem}_plant.fmu"}
+        names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi", f"{stem}_estimator.casadi", f"{stem}_controller.fmu",
+                  f"{stem}_plant.fmu"}
         names |= {str(v) for v in previous.get("files", {}).values()}
-        for key in ("fmu", "fmu_plant"):
+        for key, field in (("fmu", "file"), ("fmu_plant", "file"), ("step", "casadi")):
             if isinstance(previous.get(key), dict):
-                names.add(str(previous[key].get("file")))
+                names.add(str(previous[key].get(field)))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
     return names

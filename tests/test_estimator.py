@@ -333,6 +333,15 @@ def test_a_model_without_disturbances_gets_a_step(tmp_path):
     assert status & 0xC0 == 0 and c.member("x") == pytest.approx([0.1, 0.0], abs=1e-3)
 
 
+def test_a_tuning_field_may_not_repeat_a_model_name(tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(_with(CYLINDER.read_text(), "  pt:      {value: 1.0e5,", "  T_s: 1.0\n  pt:      {value: 1.0e5,"))
+    assert main([str(path), "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert ": measurements: the estimator's tuning field 'T_s' is already a parameter" in err, err
+
+
 def test_measurements_need_a_sample_time(tmp_path):
     text = UNOBSERVABLE.replace(", sample_time: 0.01", "").replace("{speed: v}", "{pos: x}")
     law = synth.derive_law(synth.analyze(synth.load_model_text(text, "m.yaml")))

@@ -82,7 +82,7 @@ def test_sign_and_abs_of_an_input_become_branches():
     ("x +", "invalid expression syntax"),
     ("Piecewise(x)", "pairs"),
     ("Piecewise((x, y))", "condition must be a comparison"),
-    ("(x > 1) + 1", "invalid expression"),
+    ("(x > 1) + 1", "'+' takes numbers, not a condition"),
     ("1e999", "not finite"),
     ("9**9**9", "too large"),
     ("x**(10**6)", "too large"),

@@ -103,6 +103,10 @@ CAUSES = {
     "min_not_below_max": (model(limits="{min: 1, max: -1}"), "min (1) must be below max (-1)"),
     "control_character": (model(dyn="-a*x1 + U\x07"), "is not allowed in YAML"),
     "gain_name_clash": (model(params="a: 2.0, c0_y: 1.0", dyn="-c0_y*x1 + U"), "gain name 'c0_y' is taken"),
+    # 7. found by the fuzzer after the measurements arrived (issue 10): a condition as a number
+    "condition_as_argument": (model(dyn="-a*x1 + sin(True)*U"), "sin() takes numeric arguments, not a condition"),
+    "condition_in_arithmetic": (model(dyn="-a*x1 + (x1 > 0)*U"), "'*' takes numbers, not a condition"),
+    "condition_negated": (model(dyn="-(x1 > 0) + U"), "a sign takes a number, not a condition"),
 }
 
 

@@ -98,6 +98,7 @@ def _step_data(law: ControlLaw) -> dict:
     else:
         ref = [{"signal": s.signal, "order": s.order} for s in law.references]
     return {"step": {
+        "casadi": f"{name}_estimator.casadi",
         "function": f"{name}_step", "init": f"{name}_init", "state_type": f"{name}_state_t",
         "estimator": design.kind,
         "meas": [{"name": mm.name, "expr": sympy.sstr(mm.expr), "unit": mm.unit} for mm in design.measurements],

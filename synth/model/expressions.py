@@ -111,6 +111,7 @@ MAX_EXPRESSION_DEPTH = 100
 MAX_ROOT = 12
 _CONDITIONS = (sympy.core.relational.Relational, sympy.And, sympy.Or, sympy.Not,
                sympy.logic.boolalg.BooleanAtom)
+_SYMBOLS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _COMPARE = {ast.Lt: sympy.Lt, ast.LtE: sympy.Le, ast.Gt: sympy.Gt, ast.GtE: sympy.Ge}
 
 
@@ -193,6 +194,9 @@ class _Converter:
             extra = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else ""
             raise ExpressionError(f"operator {_describe(node.op)} is not allowed{extra}")
         left, right = self.convert(node.left), self.convert(node.right)
+        arithmetic = not isinstance(node.op, (ast.BitAnd, ast.BitOr))
+        if arithmetic and (isinstance(left, _CONDITIONS) or isinstance(right, _CONDITIONS)):
+            raise ExpressionError(f"'{_SYMBOLS.get(type(node.op), '?')}' takes numbers, not a condition")
         if isinstance(node.op, ast.Pow) and getattr(right, "is_Number", False):
             # SymPy folds number**number exactly: 9**9**9 would not finish, and an
             # exact power of a huge base is as bad as a huge exponent.
@@ -209,10 +213,11 @@ class _Converter:
         return _finite_real(op(left, right), node)
 
     def _UnaryOp(self, node: ast.UnaryOp):
-        if isinstance(node.op, ast.USub):
-            return -self.convert(node.operand)
-        if isinstance(node.op, ast.UAdd):
-            return self.convert(node.operand)
+        if isinstance(node.op, (ast.USub, ast.UAdd)):
+            operand = self.convert(node.operand)
+            if isinstance(operand, _CONDITIONS):
+                raise ExpressionError("a sign takes a number, not a condition")
+            return -operand if isinstance(node.op, ast.USub) else operand
         raise ExpressionError(f"operator {_describe(node.op)} is not allowed")
 
     def _Compare(self, node: ast.Compare):
@@ -238,6 +243,8 @@ class _Converter:
             raise ExpressionError(f"function '{name}' is not allowed "
                                   f"(allowed: {', '.join(sorted(FUNCTIONS))}, Piecewise)")
         args = [self.convert(a) for a in node.args]
+        if any(isinstance(a, _CONDITIONS) for a in args):
+            raise ExpressionError(f"{name}() takes numeric arguments, not a condition")
         arity = _ARITY.get(name, None if name in ("Min", "Max") else 1)
         if arity is not None and len(args) != arity:
             raise ExpressionError(f"{name}() takes {arity} argument(s), got {len(args)}")

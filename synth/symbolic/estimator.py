@@ -191,8 +191,25 @@ def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | No
     common = dict(law=law, measurements=tuple(measurements), meas_exprs=exprs, sample_time=sample_time,
                   reference_filters=_reference_filters(law), overlaps=_overlaps(m))
     if kind == "filters":
-        return _filters_design(law, spec, direct, needed_dist, common)
-    return _ekf_design(law, spec, direct, needed_dist, common, where)
+        design = _filters_design(law, spec, direct, needed_dist, common)
+    else:
+        design = _ekf_design(law, spec, direct, needed_dist, common, where)
+    _check_field_names(design)
+    return design
+
+
+def _check_field_names(design: EstimatorDesign) -> None:
+    """The tuning fields join the params struct: none may repeat a model name or a gain."""
+    m = design.model
+    taken = {v.name: "a state, input or disturbance" for v in m.states + m.inputs + m.disturbances}
+    taken.update({p.name: "a parameter" for p in m.parameters})
+    taken.update({d.name: "a definition" for d in m.definitions})
+    taken.update({o.name: "an output" for o in m.outputs})
+    taken.update({str(g.sym): "a gain" for g in design.law.gains})
+    for field, _, _ in design.parameters():
+        if field in taken:
+            raise ModelError(f"the estimator's tuning field '{field}' is already {taken[field]} of the model; "
+                             "rename that", **m.where("measurements"))
 
 
 def _reference_filters(law: ControlLaw) -> tuple[ReferenceFilter, ...]:
