@@ -148,42 +148,46 @@ def estimator_function(law: ControlLaw) -> ca.Function | None:
     model = ca.Function("model", [z, u, p], [f, a_scaled])
     h = ca.vertcat(*[tr(e) for e in design.h])
     h_jac = ca.jacobian(h, z) * ca.mtimes(ca.DM.ones(nm, 1), scale.T)
-    P = ca.SX(nz, nz)
-    for i in range(nz):
-        for j in range(nz):
-            P[i, j] = pflat[i * nz + j]
+    meas_fn = ca.Function("meas", [z, p], [h, h_jac])
+    # the sample itself is an MX graph calling these two SX functions: one copy of the model
+    # in the file, not one per RK4 stage
+    Z, PF, MEAS, U, PP = (ca.MX.sym(n, k) for n, k in (("z", nz), ("P", nz * nz), ("meas", nm),
+                                                        ("u", len(m.inputs)), ("p", len(iface.params))))
+    arg = {f[0]: PP[k] for k, f in enumerate(iface.params)}
+    hv, H = meas_fn(Z, PP)
+    P = ca.reshape(PF, nz, nz).T          # row-major in, as the C stores it
     # update: one measurement at a time, the Jacobian taken at the prediction
-    dz = ca.SX.zeros(nz, 1)
+    dz = ca.MX.zeros(nz, 1)
     for i, (rf, _) in enumerate(design.meas_noise):
-        row = h_jac[i, :]
-        nu = meas[i] - h[i] - ca.mtimes(row, dz)
+        row = H[i, :]
+        nu = MEAS[i] - hv[i] - ca.mtimes(row, dz)
         ph = ca.mtimes(P, row.T)
-        s = ca.mtimes(row, ph) + field[rf] ** 2
-        ok = s > 0
-        g = ph / s
+        var = ca.mtimes(row, ph) + arg[rf] ** 2
+        ok = var > 0
+        g = ph / var
         dz = ca.if_else(ok, dz + g * nu, dz)
         P = ca.if_else(ok, P - ca.mtimes(g, ph.T), P)
-    z_post = z + scale * dz
-    # prediction: RK4 substeps of the model and its tangent
-    h_step = field["T_s"] / design.substeps
-    zk, phi = z_post, ca.SX.eye(nz)
+    z_post = Z + scale * dz
+    # prediction: RK4 substeps of the model and of its tangent (each stage's own Jacobian)
+    h_step = arg["T_s"] / design.substeps
+    zk, phi = z_post, ca.MX.eye(nz)
     for _ in range(design.substeps):
-        k1, a1 = model(zk, u, p)
+        k1, a1 = model(zk, U, PP)
         t1 = ca.mtimes(a1, phi)
-        k2, a2 = model(zk + h_step / 2 * k1, u, p)
+        k2, a2 = model(zk + h_step / 2 * k1, U, PP)
         t2 = ca.mtimes(a2, phi + h_step / 2 * t1)
-        k3, a3 = model(zk + h_step / 2 * k2, u, p)
+        k3, a3 = model(zk + h_step / 2 * k2, U, PP)
         t3 = ca.mtimes(a3, phi + h_step / 2 * t2)
-        k4, a4 = model(zk + h_step * k3, u, p)
+        k4, a4 = model(zk + h_step * k3, U, PP)
         t4 = ca.mtimes(a4, phi + h_step * t3)
         zk = zk + h_step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         phi = phi + h_step / 6 * (t1 + 2 * t2 + 2 * t3 + t4)
     p_next = ca.mtimes(ca.mtimes(phi, P), phi.T)
-    p_next = 0.5 * (p_next + p_next.T)
-    for i, (qf, _) in enumerate(design.process_noise):
-        p_next[i, i] += (field[qf] / design.z_scale[i]) ** 2 * field["T_s"]
-    flat = lambda M: ca.vertcat(*[M[i, j] for i in range(nz) for j in range(nz)])  # noqa: E731
-    return ca.Function(f"{m.name}_estimator", [z, pflat, meas, u, p], [z_post, flat(P), zk, flat(p_next)],
+    noise = ca.vertcat(*[(arg[qf] / design.z_scale[i]) ** 2 * arg["T_s"]
+                         for i, (qf, _) in enumerate(design.process_noise)])
+    p_next = 0.5 * (p_next + p_next.T) + ca.diag(noise)
+    flat = lambda M: ca.reshape(M.T, nz * nz, 1)  # noqa: E731
+    return ca.Function(f"{m.name}_estimator", [Z, PF, MEAS, U, PP], [z_post, flat(P), zk, flat(p_next)],
                        ["z", "P", "meas", "u", "p"], ["z_post", "P_post", "z_next", "P_next"])
 
 
