@@ -366,6 +366,7 @@ EXACT_FRICTION = '''"Piecewise((f_vi*x2 + F_c + F_s*exp(-x2/c_s), x2 >= 0),
 
 
 def bench_estimation(tmp: Path) -> None:
+    import dataclasses
     print("\n== Firmware on what is measured (<name>_step: EKF, law, overlap compensation) in the loop")
     print("goals: bell_measured max|e| <= 1.5 mm, rms <= 0.2 mm, no saturation; bell_no_force_sensor "
           "max|e| <= 3 mm")
@@ -374,7 +375,7 @@ def bench_estimation(tmp: Path) -> None:
     text = CYLINDER.read_text()
     assert EXACT_FRICTION in text
     smooth = synth.load_model_text(text.replace(EXACT_FRICTION, f'"{SMOOTH_FRICTION}"'), "smooth.yaml")
-    print(f"{'controller model':<34}{'scenario':<22}{'max|e| mm':>10}{'rms mm':>8}{'sat %':>7}"
+    print(f"{'controller model':<34}{'scenario':<22}{'max|e| mm':>10}{'6 seeds':>14}{'rms mm':>8}{'sat %':>7}"
           f"  estimation rms (x2 mm/s, F_d N, dF_d/dt N/s)")
     for label, model in (("paper's friction (the example)", plant), ("friction smoothed, eps 5 mm/s", smooth)):
         for scenario in ("bell", "bell_measured", "damped_measured", "bell_no_force_sensor"):
@@ -382,7 +383,16 @@ def bench_estimation(tmp: Path) -> None:
             est = m.get("estimation") or {}
             detail = (f"  {est['x2']['rms'] * 1e3:.2f}, {est['F_d_0']['rms']:.0f}, {est['F_d_1']['rms']:.0f}"
                       if est else "  (full state, exact dF_d/dt)")
-            print(f"{label:<34}{scenario:<22}{m['max_abs_error']['y'] * 1e3:>10.3f}"
+            spread = ""
+            if est:   # the same scenario with other noise seeds
+                errors = [m["max_abs_error"]["y"]]
+                for seed in range(1, 6):
+                    sc = dataclasses.replace({s.name: s for s in model.scenarios}[scenario], seed=seed)
+                    other = dataclasses.replace(model, scenarios=tuple(sc if s.name == scenario else s
+                                                                       for s in model.scenarios))
+                    errors.append(ScenarioRunner(other, scenario, plant=plant).run().metrics["max_abs_error"]["y"])
+                spread = f"{min(errors) * 1e3:.2f}-{max(errors) * 1e3:.2f}"
+            print(f"{label:<34}{scenario:<22}{m['max_abs_error']['y'] * 1e3:>10.3f}{spread:>14}"
                   f"{m['rms_error']['y'] * 1e3:>8.3f}{m['saturated_fraction'] * 100:>7.1f}{detail}")
 
 

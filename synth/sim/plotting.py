@@ -54,7 +54,7 @@ def plot_result(result, path: str | Path) -> None:
         ax["outputs"].plot(t, result.y_ref[:, i], "--", label=f"{o.name} reference")
     ax["outputs"].set_ylabel("outputs")
     ax["outputs"].legend(loc="upper right", fontsize=8)
-    mode = f" (derivatives of d: {result.scenario.disturbance_derivatives})" if has_dist else ""
+    mode = f" (derivatives of d: {result.metrics['disturbance_derivatives']})" if has_dist else ""
     ax["outputs"].set_title(f"{m.name}: scenario '{result.scenario.name}'{mode}")
     for i, o in enumerate(m.outputs):
         ax["errors"].plot(t, (result.y_ref[:, i] - result.y[:, i]) * 1e3, label=f"e_{o.name}")

@@ -77,8 +77,12 @@ class SimulationResult:
             held = "; plant limits held: " + ", ".join(
                 f"{c['state']} {c['bound']} {c['t_start']:.3f}-{c['t_end']:.3f} s" for c in m["limit_contacts"][:4])
             held += " ..." if len(m["limit_contacts"]) > 4 else ""
+        measured = ""
+        if m.get("sensors"):
+            measured = f"; on sensors {', '.join(m['sensors']['measurements'])} ({m['sensors']['estimator']})"
         return (f"{self.scenario.name}: {m['steps']} samples in {m['wall_time_s']:.3f} s; {errs}; "
-                f"saturated {100 * m['saturated_fraction']:.1f}% of samples{fell}; state violations: {viol}{held}")
+                f"saturated {100 * m['saturated_fraction']:.1f}% of samples{fell}; state violations: {viol}{held}"
+                f"{measured}")
 
 
 class _Compiled:
@@ -225,6 +229,8 @@ class ScenarioRunner:
         params = Interface.of(law).params
         self.fields = [f[0] for f in params]
         self.field_values = [f[1] for f in params]
+        if self.sensors is not None:   # the firmware's sample time is the loop's
+            self.field_values[self.fields.index("T_s")] = scenario.sample_time
         # the plant may differ from the controller's model (scenario `plant: parameters`, another model)
         self.plant_values = {p.name: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters}
         plant_states = [st.name for st in plant.states]
@@ -311,8 +317,10 @@ class ScenarioRunner:
         result.estimates = None
         if sensors is not None:
             result.estimates = sensors.estimates(est[:steps], xs[:steps], self.times[:steps])
+            result.dist = est[:steps, len(model.states):]       # what the law was fed: the estimates
             result.metrics["estimation"] = sensors.errors(result.estimates)
             result.metrics["sensors"] = sensors.describe()
+            result.metrics["disturbance_derivatives"] = f"from the sensors ({sensors.design.kind})"
         return result
 
 
@@ -352,7 +360,8 @@ class _Sensors:
         inline = {}
         for d in model.definitions:
             inline[d.sym] = d.expr.xreplace(inline)
-        values = {p.sym: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters}
+        values = {p.sym: p.value for p in model.parameters}      # the controller's, where the plant lacks one
+        values.update({p.sym: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters})
         exprs = [mm.expr.xreplace(inline).xreplace(values) for mm in design.measurements]
         self._fn = sympy.lambdify([plant_states, list(plant.disturbance_syms)], exprs, modules="math")
         by_name = {se.measurement: se for se in scenario.sensors}
