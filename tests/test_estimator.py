@@ -402,3 +402,16 @@ def test_random_plants_were_compared():
     if not COMPARED:
         test_random_plants_ekf_c_equals_casadi()
     assert len(COMPARED) >= 20, len(COMPARED)
+
+
+def test_manifest_and_report_of_a_model_with_filters():
+    import json
+    files = synth.build_files(law_of(str(CART)))
+    step = json.loads(files["manifest.json"])["step"]
+    assert step["estimator"] == "filters" and step["estimated"] == ["v"]
+    assert step["ref"] == [{"signal": "y", "order": 0, "raw": True}]
+    assert step["overlap"] == {"u": {"overlap": 0.5, "band": 0.1}}
+    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "filt", "rfilt"]
+    report = files["report.md"]
+    assert "## Firmware on what is measured" in report and "filters one raw setpoint per output" in report
+    assert "measured_cart_estimator.casadi" in files

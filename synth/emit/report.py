@@ -165,8 +165,9 @@ def emit_report(law: ControlLaw, real: str = "double") -> dict[str, str]:
                 "solution": _solution(block, br, m),
             } for br in block.branches]})
     data = analysis_data(a)
+    manifest = manifest_data(law, real)
     return {"report.md": render(
         "report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
-        gains=law.gains, status=STATUS, manifest=manifest_data(law, real),
-        parameters=m.parameters)}
+        gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
+        tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters)}
