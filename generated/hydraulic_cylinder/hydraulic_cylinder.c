@@ -175,8 +175,19 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                hydraulic_cylinder_real_t u[])
 {
     int status = 0;
-    const hydraulic_cylinder_real_t x1 = x[0];
     const hydraulic_cylinder_real_t x2 = x[1];
+    hydraulic_cylinder_real_t F_f;
+    hydraulic_cylinder_real_t dF_f__dx2;
+    if (isgreaterequal(x2, 0.0)) {
+        const hydraulic_cylinder_real_t t__0 = exp(p->derived[1]*x2);
+        F_f = p->F_c + p->F_s*t__0 + p->f_vi*x2;
+        dF_f__dx2 = p->f_vi + p->derived[3]*t__0;
+    } else {
+        const hydraulic_cylinder_real_t t__1 = exp(p->derived[2]*x2);
+        F_f = -p->F_c - p->F_s*t__1 + p->f_vi*x2;
+        dF_f__dx2 = p->f_vi + p->derived[3]*t__1;
+    }
+    const hydraulic_cylinder_real_t x1 = x[0];
     const hydraulic_cylinder_real_t x3 = x[2];
     const hydraulic_cylinder_real_t x4 = x[3];
     const hydraulic_cylinder_real_t y__ref0 = ref[0];
@@ -196,17 +207,6 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     {
         const hydraulic_cylinder_real_t V_A = p->A_A*x1 + p->V_pipeA;
         const hydraulic_cylinder_real_t V_B = p->V_pipeB + p->derived[0]*(p->H - x1);
-        hydraulic_cylinder_real_t F_f;
-        hydraulic_cylinder_real_t dF_f__dx2;
-        if (isgreaterequal(x2, 0.0)) {
-            const hydraulic_cylinder_real_t t__0 = exp(p->derived[1]*x2);
-            F_f = p->F_c + p->F_s*t__0 + p->f_vi*x2;
-            dF_f__dx2 = p->f_vi + p->derived[3]*t__0;
-        } else {
-            const hydraulic_cylinder_real_t t__1 = exp(p->derived[2]*x2);
-            F_f = -p->F_c - p->F_s*t__1 + p->f_vi*x2;
-            dF_f__dx2 = p->f_vi + p->derived[3]*t__1;
-        }
 
         /* block 0: outputs y; inputs U */
         int synth__solved0 = 0;
@@ -230,7 +230,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-                    if (isgreaterequal(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
+                    if (isgreaterequal(U, 0.0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U)) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
                 } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
             } else {  /* branch U < 0 */
                 const hydraulic_cylinder_real_t t__4 = p->pt - x3;
@@ -240,7 +240,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-                    if (isless(U, 0.0)) { u[0] = U; synth__solved0 = 1; }
+                    if (isless(U, 0.0)) { u[0] = U; if (isless(u[0], HYDRAULIC_CYLINDER_MIN_U)) { u[0] = HYDRAULIC_CYLINDER_MIN_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
                 } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
             }
         }
@@ -249,16 +249,8 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
             status |= HYDRAULIC_CYLINDER_STATUS_FALLBACK | (synth__domain0 ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : synth__singular0 ? HYDRAULIC_CYLINDER_STATUS_SINGULAR : HYDRAULIC_CYLINDER_STATUS_NO_BRANCH);
         }
     }
-    /* u is finite here: a branch's solution is taken only when |u| < SINGULAR_LIMIT
-     * (NaN fails that test), and the fallback is a constant. */
-    if (u[0] > HYDRAULIC_CYLINDER_MAX_U) {
-        u[0] = HYDRAULIC_CYLINDER_MAX_U;
-        status |= HYDRAULIC_CYLINDER_STATUS_SATURATED;
-    }
-    if (u[0] < HYDRAULIC_CYLINDER_MIN_U) {
-        u[0] = HYDRAULIC_CYLINDER_MIN_U;
-        status |= HYDRAULIC_CYLINDER_STATUS_SATURATED;
-    }
+    /* u is inside its limits here: each branch clips the solution it takes, and the
+     * fallback is a constant inside them. */
     return status;
 }
 

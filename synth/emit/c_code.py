@@ -154,9 +154,21 @@ def _prepare(law: ControlLaw, real: str) -> dict:
 
     needed = _needed_symbols(blocks, definitions)
     defs = [(s, e) for s, e in definitions if s in needed]
+    early_defs = _calls_first(defs, {sym for sym, src in loads if sym in needed and sym not in params})
+    early_syms = set().union(*(e.free_symbols for _, e in early_defs)) if early_defs else set()
     loaded = {src: names[sym] for sym, src in loads if sym in needed and sym not in params}
-    load_lines = [f"    const {real_t} {name} = {src};" for src, name in loaded.items()]
-    body.define(defs)
+    load_of = {src: sym for sym, src in loads}
+    load_lines = [f"    const {real_t} {name} = {src};" for src, name in loaded.items()
+                  if load_of[src] not in early_syms]
+    # The definitions that call a library function (the friction's exp) come first, with only the
+    # inputs they need loaded: nothing else is live across the call, so nothing is spilled to
+    # the stack and read back (about 28 instructions of the cylinder's 253).
+    early = Scope(printer, real_t, indent=1, counter=body.counter)
+    for src, name_ in loaded.items():
+        if load_of[src] in early_syms:
+            early.line(f"const {real_t} {name_} = {src};")
+    early.define(early_defs)
+    body.define([d for d in defs if d not in early_defs])
     base = sample(m, count=32) if any(len(b.inputs) == 1 and len(b.branches) == 2 for b in blocks) else None
     for b, block in enumerate(blocks):
         _block(body, law, b, block, real, m.name, _sign_of_gain(law, b, base))
@@ -179,7 +191,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                    for p, comment in zip(iface.params, _param_comments(law))],
         "input_sum": " + ".join(arguments),
         "input_probe": "(" + " + ".join(f"({a} - {a})" for a in arguments) + ")",
-        "loads": "\n".join(load_lines), "body": source, "guards": used_guards(source + "\n" + update),
+        "early": "\n".join(early.lines), "loads": "\n".join(load_lines), "body": source,
+        "guards": used_guards(source + "\n" + update + "\n" + "\n".join(early.lines)),
         "suffix": "f" if real == "float" else "", "update": update,
         "derived": [{"value": v, "expr": sympy.sstr(e).replace("*/", "* /")}
                     for v, (_, e) in zip(derived_values, lift.derived)],
@@ -301,6 +314,33 @@ def _sign_of_gain(law: ControlLaw, b: int, base) -> str | None:
     return None
 
 
+#: functions that are library calls in the generated C (sqrt, fabs and copysign are instructions)
+_CALLS = (sympy.exp, sympy.log, sympy.sin, sympy.cos, sympy.tan, sympy.atan, sympy.atan2, sympy.sinh,
+          sympy.cosh, sympy.tanh, sympy.asin, sympy.acos)
+
+
+def _calls_first(defs, inputs: set) -> list:
+    """The definitions (with the ones they depend on) that call a library function, when they need
+    fewer than all of the loaded inputs: the C computes them before loading the others."""
+    by_sym = dict(defs)
+    calls = [s for s, e in defs if any(e.atoms(f) for f in _CALLS)]
+    if not calls:
+        return []
+    chosen = set()
+    todo = list(calls)
+    while todo:
+        sym = todo.pop()
+        if sym in chosen:
+            continue
+        chosen.add(sym)
+        todo.extend(d for d in by_sym[sym].free_symbols if d in by_sym)
+    early = [(s, e) for s, e in defs if s in chosen]
+    used = set().union(*(e.free_symbols for _, e in early)) & inputs
+    if len(used) >= len(inputs):
+        return []
+    return early
+
+
 def _needed_symbols(blocks, definitions) -> set:
     exprs = []
     for block in blocks:
@@ -367,7 +407,7 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             scope.assign(list(zip(rhs_names, rhs)), available=temps)
         cand = [c_name(m.inputs[j].name) for j in block.inputs]
         cond = " && ".join(f"{_c_side(scope, a.g, v)}" for a, v in zip(br.sides.atoms, br.sides.values)) or "1"
-        stores = " ".join(f"u[{j}] = {c};" for j, c in zip(block.inputs, cand))
+        stores = " ".join(f"u[{j}] = {c};" for j, c in zip(block.inputs, cand)) + _clips(m, block, br, name)
         real_t = body.real
         if k == 1:
             scope.assign([(a_name, matrix[0])], available=temps)
@@ -411,6 +451,31 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ({domain} ? {name.upper()}_STATUS_DOMAIN "
               f": {singular} ? {name.upper()}_STATUS_SINGULAR : {name.upper()}_STATUS_NO_BRANCH);")
     body.line("}")
+
+
+def _clips(m, block: BlockLaw, br, name: str) -> str:
+    """Saturation of a branch's accepted solution (u is finite there: |u| < SINGULAR_LIMIT).
+
+    A bound the branch's own condition already keeps is not tested: on u >= 0 a lower limit
+    at or below 0, on u < 0 an upper limit at or above 0.  The fallback needs no clipping (a
+    constant inside the limits), so this is the only saturation."""
+    sign = {}
+    for atom, value in zip(br.sides.atoms, br.sides.values):
+        for j in block.inputs:
+            if atom.g == m.inputs[j].sym:
+                sign[j] = value
+    out = []
+    for j in block.inputs:
+        u = m.inputs[j]
+        tests = []
+        if u.max is not None and not (sign.get(j) is False and u.max >= 0):
+            tests.append(("isgreater", "MAX"))
+        if u.min is not None and not (sign.get(j) is True and u.min <= 0):
+            tests.append(("isless", "MIN"))
+        for test, bound in tests:
+            limit = f"{name.upper()}_{bound}_{u.name}"
+            out.append(f" if ({test}(u[{j}], {limit})) {{ u[{j}] = {limit}; status |= {name.upper()}_STATUS_SATURATED; }}")
+    return "".join(out)
 
 
 def _c_side(scope: Scope, g: sympy.Expr, side: bool) -> str:

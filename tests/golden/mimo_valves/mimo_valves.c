@@ -165,7 +165,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isgreaterequal(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+                if (isgreaterequal(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1)) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2)) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 >= 0 & v2 < 0 */
@@ -184,7 +184,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isgreaterequal(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+                if (isgreaterequal(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1)) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2)) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 >= 0 */
@@ -203,7 +203,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isless(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+                if (isless(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1)) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2)) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 < 0 */
@@ -222,7 +222,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isless(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; synth__solved0 = 1; }
+                if (isless(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1)) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2)) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {
@@ -230,23 +230,7 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             status |= MIMO_VALVES_STATUS_FALLBACK | (synth__domain0 ? MIMO_VALVES_STATUS_DOMAIN : synth__singular0 ? MIMO_VALVES_STATUS_SINGULAR : MIMO_VALVES_STATUS_NO_BRANCH);
         }
     }
-    /* u is finite here: a branch's solution is taken only when |u| < SINGULAR_LIMIT
-     * (NaN fails that test), and the fallback is a constant. */
-    if (u[0] > MIMO_VALVES_MAX_v1) {
-        u[0] = MIMO_VALVES_MAX_v1;
-        status |= MIMO_VALVES_STATUS_SATURATED;
-    }
-    if (u[0] < MIMO_VALVES_MIN_v1) {
-        u[0] = MIMO_VALVES_MIN_v1;
-        status |= MIMO_VALVES_STATUS_SATURATED;
-    }
-    if (u[1] > MIMO_VALVES_MAX_v2) {
-        u[1] = MIMO_VALVES_MAX_v2;
-        status |= MIMO_VALVES_STATUS_SATURATED;
-    }
-    if (u[1] < MIMO_VALVES_MIN_v2) {
-        u[1] = MIMO_VALVES_MIN_v2;
-        status |= MIMO_VALVES_STATUS_SATURATED;
-    }
+    /* u is inside its limits here: each branch clips the solution it takes, and the
+     * fallback is a constant inside them. */
     return status;
 }
