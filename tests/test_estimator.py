@@ -415,3 +415,19 @@ def test_manifest_and_report_of_a_model_with_filters():
     report = files["report.md"]
     assert "## Firmware on what is measured" in report and "filters one raw setpoint per output" in report
     assert "measured_cart_estimator.casadi" in files
+
+
+def test_a_scenario_without_the_sensors_it_needs_is_located(tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    text = _with(CYLINDER.read_text(), """      s:   {resolution: 1.0e-6}
+      p_A: {noise: 5.0e+3}
+      p_B: {noise: 5.0e+3}
+      F:   {present: false}""", """      s:   {present: false}
+      p_A: {present: false}
+      p_B: {present: false}""")
+    path.write_text(text)
+    assert main(["simulate", str(path), "--scenario", "bell_no_force_sensor", "-o", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert ": scenarios.bell_no_force_sensor.sensors: without p_A, p_B, s: x1, x2, x3, x4 cannot be " \
+           "reconstructed: not observable from the measurements (F)" in err, err

@@ -337,7 +337,15 @@ def _law_with_sensors(law: ControlLaw, scenario: Scenario) -> ControlLaw:
     if not sub.measurements:
         raise ScenarioError(f"scenario '{scenario.name}' removes every measurement",
                             **model.where(f"scenarios.{scenario.name}.sensors"))
-    return replace(law, analysis=replace(law.analysis, model=sub))
+    reduced = replace(law, analysis=replace(law.analysis, model=sub))
+    from synth.errors import ModelError
+    from synth.symbolic.estimator import estimator_of
+    try:
+        estimator_of(reduced)
+    except ModelError as exc:
+        raise ScenarioError(f"without {', '.join(sorted(absent))}: {exc.message}",
+                            **model.where(f"scenarios.{scenario.name}.sensors")) from None
+    return reduced
 
 
 class _Sensors:

@@ -458,13 +458,15 @@ def _check_observable(design: EstimatorDesign, where) -> None:
             cur = cur @ a
         obs = np.vstack(blocks)
         _, sv, vt = np.linalg.svd(obs)
-        if sv[0] == 0 or sv[-1] > OBSERVABILITY_TOL * sv[0] and len(sv) >= n:
+        rank = int(np.sum(sv > OBSERVABILITY_TOL * sv[0])) if sv[0] > 0 else 0
+        if rank == n:
             return   # observable at this point
-        null = vt[-1]
-        worst_null = null if worst_null is None else worst_null
+        if worst_null is None:
+            # how much of each quantity lies in the unobservable subspace
+            worst_null = np.sqrt(np.sum(vt[rank:] ** 2, axis=0))
     if worst_null is None:
         return   # no point where the Jacobians are finite: nothing to conclude
-    hidden = [design.z_names[i] for i in np.argsort(-np.abs(worst_null)) if abs(worst_null[i]) > 1e-3]
+    hidden = [design.z_names[i] for i in np.argsort(-worst_null, kind="stable") if worst_null[i] > 1e-3]
     used = ", ".join(mm.name for mm in design.measurements)
     raise ModelError(f"{', '.join(hidden)} cannot be reconstructed: not observable from the measurements "
                      f"({used}) at any sampled point of the domain; measure it or a signal it drives", **where)
