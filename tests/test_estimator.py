@@ -196,9 +196,10 @@ def test_filters_reference_filter_and_overlap_in_c(tmp_path):
         xi = phi @ xi + gamma * pos[k]
         rxi = rphi @ rxi + rgamma * 0.2
         assert c.member("filt") == pytest.approx(xi, abs=1e-12)
-        assert c.member("rfilt") == pytest.approx(rxi, abs=1e-12)
         # the law gets the raw position, the cascade's derivative as velocity and the filtered reference
         assert c.member("x") == pytest.approx([pos[k], w * (xi[0] - xi[1])], abs=1e-9)
+        # (the C's prefilter is a scaled companion form: another realization of the same w^3/(s + w)^3,
+        # sampled exactly too, so its outputs equal the cascade's)
         assert c.member("ref") == pytest.approx([rxi[2], wr * (rxi[1] - rxi[2]),
                                                  wr * wr * (rxi[0] - 2 * rxi[1] + rxi[2])], abs=1e-9)
         # overlap 0.5 with a linear band of 0.1: the command, and what the model assumes it does
@@ -211,6 +212,28 @@ def test_filters_reference_filter_and_overlap_in_c(tmp_path):
     # after the transient the filtered velocity follows 0.2 cos(2t) within the cascade's lag (2/w and
     # at most a sample): |error| <= amplitude * omega * lag
     assert abs(c.member("x")[1] - 0.2 * math.cos(2 * t[-1])) < 0.2 * 2 * (2 / w + period)
+
+
+@pytest.mark.parametrize("poles", [["-20", "-30+10j", "-30-10j"], ["-5", "-400", "-3000"], ["-50", "-50", "-50"]])
+def test_reference_prefilter_with_its_own_poles_equals_scipy(poles, tmp_path):
+    """Declared poles (complex pairs, widely spread): y_f and its derivatives equal SciPy's exact ZOH
+    discretization of the unscaled companion form (states y_f, y_f', y_f'') of the same polynomial."""
+    from scipy.signal import cont2discrete
+    text = CART.read_text().replace("reference_filter: {y: 20}", f"reference_filter: {{y: [{', '.join(poles)}]}}")
+    law = synth.derive_law(synth.analyze(synth.load_model_text(text, "cart.yaml")))
+    c = CStep(law, tmp_path)
+    coeffs = np.poly([complex(p) for p in poles]).real          # s^3 + c1 s^2 + c2 s + c3
+    a = np.array([[0, 1, 0], [0, 0, 1], [-coeffs[3], -coeffs[2], -coeffs[1]]])
+    b = np.array([[0], [0], [coeffs[3]]])
+    phi, gamma, *_ = cont2discrete((a, b, np.eye(3), np.zeros((3, 1))), 0.002, method="zoh")
+    c.init(np.array([0.0, 0.0]))
+    xi = np.zeros(3)
+    rng = np.random.default_rng(1)
+    for k in range(400):
+        r = 0.2 if k < 200 else float(rng.uniform(-0.5, 0.5))
+        c.step(np.array([0.0, 0.0]), np.array([r]))
+        xi = phi @ xi + gamma[:, 0] * r
+        assert c.member("ref") == pytest.approx(xi, rel=1e-9, abs=1e-9 * np.max(np.abs(xi)) + 1e-12)
 
 
 def test_casadi_filters_function_equals_the_c(tmp_path):
@@ -312,6 +335,10 @@ def test_an_unobservable_quantity_is_named(tmp_path, capsys):
     ("estimator: {type: kalman}\n", "estimator.type", "must be 'auto', 'ekf' or 'filters'"),
     ("estimator: {substeps: 0}\n", "estimator.substeps", "whole number from 1 to 64"),
     ("reference_filter: {y: -3}\n", "reference_filter.y", "positive frequency"),
+    ("reference_filter: {y: [-3, -4]}\n", "reference_filter.y", "order r + 1 = 3: give 3 poles"),
+    ("reference_filter: {y: [-3, 4, -5]}\n", "reference_filter.y", "negative real parts"),
+    ("reference_filter: {y: [-3, '-4+1j', '-4+2j']}\n", "reference_filter.y", "conjugate pairs"),
+    ("reference_filter: {y: [-3, -4, nope]}\n", "reference_filter.y", "is not a number"),
 ])
 def test_bad_estimator_sections_are_located(extra, key, message, tmp_path, capsys):
     from synth.cli import main

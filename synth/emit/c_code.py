@@ -27,7 +27,7 @@ from synth.emit.templating import render
 from synth.errors import BuildError
 from synth.symbolic.branches import Atom
 from synth.symbolic.domain import sample
-from synth.symbolic.estimator import cascade_coefficients, estimator_of
+from synth.symbolic.estimator import cascade_coefficients, estimator_of, prefilter_matrices
 from synth.symbolic.law import BlockLaw, ControlLaw
 from synth.symbolic.numeric import Points
 
@@ -109,9 +109,12 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
         context["guards"] = tuple(sorted(set(context["guards"]) | set(step["step_guards"])))
         defaults = dict((f, v) for f, v, _ in design.parameters())
         values = []
-        for c in design.cascades:
+        for c in design.filters:
             phi, gamma = cascade_coefficients(defaults[c.corner], defaults["T_s"], c.order)
             values += [real_literal(v, real) for v in list(phi) + list(gamma)]
+        for rf in design.reference_filters:
+            phi, gamma = prefilter_matrices(defaults[rf.corner], [v for _, v in rf.coefficients], defaults["T_s"])
+            values += [real_literal(v, real) for v in list(phi.ravel()) + list(gamma)]
         context["filter"] = values
         context["estimator_checks"] = _tuning_checks(design)
     return {f"{name}.h": render("c_header.h.j2", **context),
@@ -210,6 +213,7 @@ def _tuning_checks(design) -> list[dict]:
     out = [{"field": "T_s", "strict": True}]
     out += [{"field": c_name(f), "strict": False} for f, _ in design.process_noise]
     out += [{"field": c_name(f), "strict": True} for f, _ in design.initial_std + design.meas_noise]
+    # a prefilter's coefficients may take any finite value (a wrong one shows in its matrices)
     for _, f, _, bf, _ in design.overlaps:
         out += [{"field": c_name(f), "strict": False}, {"field": c_name(bf), "strict": False}]
     return out

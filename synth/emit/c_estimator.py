@@ -160,11 +160,18 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     ctx["x_src"] = [{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.x_source]
     ctx["dist_src"] = [{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.dist_source]
     offsets, pos = [], 0
-    for c in design.cascades:
+    for c in design.filters:
         offsets.append(pos)
         pos += 2 * c.order
-    ctx["cascades"] = [{"order": c.order, "corner": c.corner, "offset": o} for c, o in zip(design.cascades, offsets)]
+    ctx["cascades"] = [{"order": c.order, "corner": c.corner, "offset": o} for c, o in zip(design.filters, offsets)]
+    prefilters = []
+    for rf in design.reference_filters:
+        prefilters.append({"order": rf.order, "corner": rf.corner, "offset": pos,
+                           "coefficients": [c_name(f) for f, _ in rf.coefficients]})
+        pos += rf.n_values
+    ctx["prefilters"] = prefilters
     ctx["nfilter"] = pos
+    ctx["max_prefilter"] = max([rf.order for rf in design.reference_filters] or [0]) + 1
     filt_offsets, pos = [], 0
     for f in design.filters:
         filt_offsets.append(pos)
@@ -175,11 +182,11 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     refs = []
     rpos = 0
     for k, rf in enumerate(design.reference_filters):
-        cascade = len(design.filters) + k
         cols = [n for n, s in enumerate(law.references) if s.signal == rf.output]
-        refs.append({"raw": k, "offset": rpos, "order": rf.order, "cascade": cascade,
-                     "out": [{"col": c, "src": _cascade_derivative(f"p->{rf.corner}", f"(s->rfilt + {rpos})",
-                                                                   rf.order, law.references[c].order, lit)}
+        # y_f^(i) = w^i xi_i (the prefilter's state is scaled by its time scale w)
+        refs.append({"raw": k, "offset": rpos, "order": rf.order, "filter": prefilters[k]["offset"],
+                     "out": [{"col": c, "src": " * ".join([f"p->{rf.corner}"] * law.references[c].order +
+                                                          [f"s->rfilt[{rpos + law.references[c].order}]"])}
                              for c in cols],
                      "output": [o.name for o in m.outputs].index(rf.output)})
         rpos += rf.order

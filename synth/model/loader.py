@@ -398,11 +398,21 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
         raw = _mapping(data["reference_filter"], doc, "reference_filter", True)
         _unknown(raw, {o.name for o in outputs}, doc, "reference_filter")
         ref_filter = {}
-        for oname, corner in raw.items():
-            value = parameter_value(corner, doc.err(f"reference_filter.{oname}"))
+        for oname, spec in raw.items():
+            rkey = f"reference_filter.{oname}"
+            if isinstance(spec, list):
+                if not spec:
+                    raise ModelError("expected a corner [rad/s] or a list of poles", **doc.err(rkey))
+                poles = tuple(_complex(v, doc.err(rkey)) for v in spec)
+                if any(not z.real < 0 for z in poles):
+                    raise ModelError("the poles of a reference filter need negative real parts", **doc.err(rkey))
+                if sorted((z.real, z.imag) for z in poles) != sorted((z.real, -z.imag) for z in poles):
+                    raise ModelError("complex poles of a reference filter come in conjugate pairs", **doc.err(rkey))
+                ref_filter[oname] = poles
+                continue
+            value = parameter_value(spec, doc.err(rkey))
             if not value > 0:
-                raise ModelError("the corner of a reference filter is a positive frequency [rad/s]",
-                                 **doc.err(f"reference_filter.{oname}"))
+                raise ModelError("the corner of a reference filter is a positive frequency [rad/s]", **doc.err(rkey))
             ref_filter[oname] = value
         missing = [o.name for o in outputs if o.name not in ref_filter]
         if missing:

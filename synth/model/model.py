@@ -192,8 +192,8 @@ class Model:
     description: str = ""
     measurements: tuple[Measurement, ...] = ()
     estimator: EstimatorSpec | None = None
-    #: output name -> corner [rad/s] of its reference prefilter (order r + 1, all poles there)
-    reference_filter: Mapping[str, float] | None = None
+    #: output name -> its reference prefilter (order r + 1): a corner [rad/s] (all poles there) or the poles
+    reference_filter: Mapping[str, float | tuple[complex, ...]] | None = None
     source: str = "<python>"
     #: dotted key -> line in the source file, for error messages
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
@@ -378,6 +378,15 @@ def check_model(model: Model) -> None:
         key = f"{section}.{v.name}"
         if v.min is not None and v.max is not None and not v.min < v.max:
             raise ModelError(f"min ({v.min:g}) must be below max ({v.max:g})", **model.where(f"{key}.min"))
+        if v.overlap or v.overlap_band:
+            if v not in model.inputs:
+                raise ModelError("only an input has an overlap", **model.where(key))
+            span = [abs(b) for b in (v.min, v.max) if b is not None]
+            if not (math.isfinite(v.overlap) and 0 <= v.overlap < min(span or [math.inf])):
+                raise ModelError(f"overlap {v.overlap:g} is outside the input's range", **model.where(f"{key}.overlap"))
+            if not (math.isfinite(v.overlap_band) and 0 < v.overlap_band < min(span or [math.inf]) - v.overlap):
+                raise ModelError(f"overlap_band {v.overlap_band:g} must be positive and leave room in the input's "
+                                 "range", **model.where(f"{key}.overlap_band"))
         if v.nominal is not None and not ((v.min is None or v.min <= v.nominal)
                                           and (v.max is None or v.nominal <= v.max)):
             raise ModelError(f"nominal ({v.nominal:g}) lies outside [min, max]", **model.where(f"{key}.nominal"))

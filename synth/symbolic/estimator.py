@@ -68,11 +68,21 @@ class Filter:
 
 @dataclass(frozen=True)
 class ReferenceFilter:
-    """The prefilter of one output: a binomial cascade of order r + 1 (corner field `corner`)."""
+    """The prefilter of one output, of order n = r + 1 with unit DC gain and the declared poles.
+
+    Its state holds the filtered reference and its derivatives scaled by a time scale w
+    (field `corner`): xi_i = y_f^(i) / w^i, with xi' = w (A~ xi + b~ r) in companion form of
+    the normalized polynomial s~^n + a~_{n-1} s~^(n-1) + ... + a~_0 (s~ = s / w; fields
+    `coefficients`), so the matrix stays of size about w whatever n is."""
     output: str
     order: int
     corner: str
     corner_value: float
+    coefficients: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def n_values(self) -> int:
+        return self.order * self.order + self.order      # Phi (row-major), then Gamma
 
 
 @dataclass(frozen=True)
@@ -133,8 +143,10 @@ class EstimatorDesign:
         out += [(f, v, f"measurement noise std of {mm.name}") for (f, v), mm in zip(self.meas_noise, self.measurements)]
         out += [(fl.corner, fl.corner_value, f"derivative filter corner of {self.measurements[fl.meas].name} [rad/s]")
                 for fl in self.filters]
-        out += [(rf.corner, rf.corner_value, f"reference filter corner of {rf.output} [rad/s]")
-                for rf in self.reference_filters]
+        for rf in self.reference_filters:
+            out.append((rf.corner, rf.corner_value, f"reference filter time scale of {rf.output} [rad/s]"))
+            out += [(f, v, f"reference filter coefficient a~{k} of {rf.output}")
+                    for k, (f, v) in enumerate(rf.coefficients)]
         for j, field, value, band_field, band in self.overlaps:
             name = self.model.inputs[j].name
             out += [(field, value, f"valve overlap of {name} (compensated)"),
@@ -143,8 +155,9 @@ class EstimatorDesign:
 
     @property
     def n_filter_values(self) -> int:
-        """Size of `filter[]` in the params struct: Phi's first column and Gamma per cascade."""
-        return sum(2 * c.order for c in self.cascades)
+        """Size of `filter[]` in the params struct: per derivative cascade Phi's first column and
+        Gamma; per reference prefilter Phi and Gamma."""
+        return sum(2 * f.order for f in self.filters) + sum(rf.n_values for rf in self.reference_filters)
 
     @property
     def cascades(self) -> tuple:
@@ -218,8 +231,43 @@ def _reference_filters(law: ControlLaw) -> tuple[ReferenceFilter, ...]:
         return ()
     out = []
     for o, a in zip(m.outputs, law.analysis.outputs):
-        out.append(ReferenceFilter(o.name, a.relative_degree + 1, f"wr_{o.name}", m.reference_filter[o.name]))
+        n = a.relative_degree + 1
+        spec = m.reference_filter[o.name]
+        poles = (-float(spec),) * n if isinstance(spec, float) else tuple(spec)
+        if len(poles) != n:
+            raise ModelError(f"the prefilter of {o.name} has order r + 1 = {n}: give {n} poles (or one corner)",
+                             **m.where(f"reference_filter.{o.name}"))
+        w, coefficients = prefilter_polynomial(poles)
+        out.append(ReferenceFilter(o.name, n, f"wr_{o.name}", w,
+                                   tuple((f"ar{k}_{o.name}", c) for k, c in enumerate(coefficients))))
     return tuple(out)
+
+
+def prefilter_polynomial(poles) -> tuple[float, list[float]]:
+    """The time scale w (geometric mean of |p|) and the normalized coefficients a~_0 .. a~_{n-1} of
+    prod (s~ - p / w), s~ = s / w, for poles with negative real parts (complex ones in pairs).
+
+    Example:
+        >>> prefilter_polynomial([-2.0, -2.0])
+        (2.0, [1.0, 2.0])
+    """
+    w = float(np.exp(np.mean(np.log(np.abs(np.asarray(poles, dtype=complex))))))
+    poly = np.poly(np.asarray(poles, dtype=complex) / w)
+    return w, [float(c) for c in poly.real[::-1][:-1]]
+
+
+def prefilter_matrices(w: float, coefficients, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Phi and Gamma of a reference prefilter (ReferenceFilter's scaled companion form) sampled with
+    `period`, the setpoint held over the sample: the exact discretization, by SciPy's expm."""
+    from scipy.linalg import expm
+    n = len(coefficients)
+    a = np.diag(np.ones(n - 1), 1)
+    a[-1, :] = -np.asarray(coefficients)
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = w * a
+    aug[n - 1, n] = w * coefficients[0]
+    e = expm(aug * period)
+    return e[:n, :n], e[:n, n]
 
 
 def _overlaps(m: Model):
@@ -509,4 +557,5 @@ def with_measurements(model: Model, names) -> Model:
 
 
 __all__ = ["EstimatorDesign", "Filter", "ReferenceFilter", "cascade_coefficients", "design_estimator",
+           "prefilter_matrices", "prefilter_polynomial",
            "estimator_of", "with_measurements"]
