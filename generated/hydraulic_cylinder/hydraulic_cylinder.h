@@ -148,11 +148,18 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
 #define HYDRAULIC_CYLINDER_MEAS_p_A 1  /* x3 [Pa] */
 #define HYDRAULIC_CYLINDER_MEAS_p_B 2  /* x4 [Pa] */
 #define HYDRAULIC_CYLINDER_MEAS_F 3  /* F_d [N] */
+/* z[] of the state: the EKF's augmented state, the states then each disturbance's chain (d, d', ...) */
+#define HYDRAULIC_CYLINDER_Z_x1 0
+#define HYDRAULIC_CYLINDER_Z_x2 1
+#define HYDRAULIC_CYLINDER_Z_x3 2
+#define HYDRAULIC_CYLINDER_Z_x4 3
+#define HYDRAULIC_CYLINDER_Z_F_d_0 4
+#define HYDRAULIC_CYLINDER_Z_F_d_1 5
 
 typedef struct {
-    hydraulic_cylinder_real_t x[4];  /* the states passed to <name>_control (estimated or measured) */
-    hydraulic_cylinder_real_t dist[2];  /* the disturbances and derivatives passed to <name>_control */
-    hydraulic_cylinder_real_t ref[4];  /* the reference and derivatives passed to <name>_control */
+    hydraulic_cylinder_real_t x[4];  /* the states passed to hydraulic_cylinder_control (estimated or measured) */
+    hydraulic_cylinder_real_t dist[2];  /* the disturbances and derivatives passed to hydraulic_cylinder_control */
+    hydraulic_cylinder_real_t ref[4];  /* the reference and derivatives passed to hydraulic_cylinder_control */
     hydraulic_cylinder_real_t u[1];  /* the law's input as the estimator's model assumes it (before overlap compensation, inside the limits) */
     hydraulic_cylinder_real_t z[6];  /* EKF: the augmented state predicted for the next sample */
     hydraulic_cylinder_real_t P[36];  /* EKF: its covariance in scaled coordinates (row-major) */

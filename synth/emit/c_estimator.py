@@ -110,7 +110,9 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     lit = lambda v: real_literal(v, real)  # noqa: E731
     ctx: dict = {"kind": design.kind, "zero": lit(0.0), "half": lit(0.5), "two": lit(2.0), "six": lit(6.0), "eighty": lit(80.0),
                  "eps": lit(1e-17 if real == "double" else 1e-8), "nz": len(design.z), "nm": len(design.measurements),
-                 "layout": state_layout(design), "step_status": STEP_STATUS,
+                 "layout": [(member, size, meaning.replace("<name>", m.name))
+                            for member, size, meaning in state_layout(design)],
+                 "z_names": list(design.z_names), "step_status": STEP_STATUS,
                  "meas": [{"name": mm.name, "c": mm.name, "expr": sympy.sstr(mm.expr), "unit": mm.unit,
                            "index": i} for i, mm in enumerate(design.measurements)]}
     bodies = []

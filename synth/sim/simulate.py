@@ -580,8 +580,12 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
     columns = (["t"] + [s.name for s in m.states] + [f"{o.name}_ref" for o in m.outputs]
                + [u.name for u in m.inputs] + [str(s.sym) for s in result.law.disturbances]
                + [f"e_{o.name}" for o in m.outputs] + ["status"])
-    table = np.hstack([result.t[:, None], result.x, result.y_ref, result.u, result.dist,
-                       result.y_ref - result.y, result.status[:, None]])
+    parts = [result.t[:, None], result.x, result.y_ref, result.u, result.dist, result.y_ref - result.y]
+    estimates = getattr(result, "estimates", None) or {}
+    if estimates:   # a scenario on sensors: each estimate beside the true values above
+        columns[-1:-1] = [f"{name}_est" for name in estimates]
+        parts += [np.stack([e for e, _ in estimates.values()], axis=1)]
+    table = np.hstack(parts + [result.status[:, None]])
     csv = directory / f"{name}.csv"
     with csv.open("w", encoding="utf-8", newline="\n") as fh:
         fh.write(",".join(columns) + "\n")

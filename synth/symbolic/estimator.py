@@ -219,7 +219,12 @@ def _check_field_names(design: EstimatorDesign) -> None:
     taken.update({d.name: "a definition" for d in m.definitions})
     taken.update({o.name: "an output" for o in m.outputs})
     taken.update({str(g.sym): "a gain" for g in design.law.gains})
+    seen: set[str] = set()
     for field, _, _ in design.parameters():
+        if field in seen:
+            raise ModelError(f"the estimator's tuning field '{field}' would be there twice (a state named like a "
+                             "disturbance's chain entry <d>_<k>?); rename that", **m.where("measurements"))
+        seen.add(field)
         if field in taken:
             raise ModelError(f"the estimator's tuning field '{field}' is already {taken[field]} of the model; "
                              "rename that", **m.where("measurements"))
