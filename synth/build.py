@@ -170,9 +170,9 @@ def _ours(files: Mapping[str, str], directory: Path) -> set[str]:
         previous = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
         stem = str(previous["name"])
         names |= {f"{stem}.c", f"{stem}.h", f"{stem}.casadi", f"{stem}_estimator.casadi", f"{stem}_controller.fmu",
-                  f"{stem}_plant.fmu"}
+                  f"{stem}_plant.fmu", f"{stem}_firmware.fmu"}
         names |= {str(v) for v in previous.get("files", {}).values()}
-        for key, field in (("fmu", "file"), ("fmu_plant", "file"), ("step", "casadi")):
+        for key, field in (("fmu", "file"), ("fmu_plant", "file"), ("fmu_firmware", "file"), ("step", "casadi")):
             if isinstance(previous.get(key), dict):
                 names.add(str(previous[key].get(field)))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):

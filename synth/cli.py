@@ -41,7 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("-o", "--output", help="output directory (default: generated/<name>)")
     build.add_argument("--float32", action="store_true", help="generate float (single precision) C")
     build.add_argument("--fmu", action="store_true",
-                       help="also write <name>_controller.fmu (FMI 2.0 co-simulation; needs FMPy)")
+                       help="also write <name>_controller.fmu (FMI 2.0 co-simulation; needs FMPy), and with "
+                            "measurements <name>_firmware.fmu around <name>_step")
     build.add_argument("--fmu-plant", action="store_true",
                        help="also write <name>_plant.fmu: the model as an FMI 2.0 co-simulation unit")
     build.add_argument("--no-compile-check", action="store_true",
@@ -146,6 +147,8 @@ def _build(args) -> int:
             from synth.build import package_fmu
             from synth.emit import fmu
             wanted = [(fmu.controller_identifier(law), lambda: fmu.emit_controller_fmu(law))] if args.fmu else []
+            if args.fmu and model.measurements:
+                wanted.append((fmu.firmware_identifier(law), lambda: fmu.emit_firmware_fmu(law)))
             if args.fmu_plant:
                 wanted.append((fmu.plant_identifier(model), lambda: fmu.emit_plant_fmu(model)))
             for ident, members in wanted:

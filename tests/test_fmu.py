@@ -223,3 +223,68 @@ def test_fmu_without_a_compiler_holds_the_sources_and_says_so(tmp_path, capsys, 
     import zipfile
     names = zipfile.ZipFile(out / "hydraulic_cylinder_controller.fmu").namelist()
     assert "sources/fmu_wrapper.c" in names and not any(n.startswith("binaries/") for n in names)
+
+
+def test_firmware_fmu_on_the_plant_fmu_reproduces_the_measured_run(tmp_path):
+    """<name>_firmware.fmu (the step: EKF, law) on the plant FMU, fed the plant's states and the
+    disturbance as ideal sensors would, follows `synth simulate`'s run of the same scenario to 1e-9
+    until the Stribeck region (as the controller FMU above); reading the outputs twice at a point
+    never steps twice; the estimates it outputs are the ones simulate records."""
+    from synth.emit.fmu import PLANT_INPUT_ORDER, PLANT_SUBSTEPS, emit_firmware_fmu, firmware_identifier
+    from synth.sim.signals import derivative_functions
+    text = CYLINDER.read_text()
+    block = text[text.index("  bell_measured:"):text.index("  damped_measured:")]
+    ideal = block[:block.index("    sensors:")] + "    sensors:\n      s: {resolution: 0}\n"
+    model = synth.load_model_text(text.replace(block, ideal), str(CYLINDER))
+    law = synth.derive_law(synth.analyze(model))
+    runner = simulate.ScenarioRunner(model, "bell_measured", law)
+    result = runner.run()
+    times, h = result.t, result.scenario.sample_time
+    path = _write_fmu(emit_firmware_fmu(law), firmware_identifier(law), tmp_path / "f")
+    assert validate_fmu(str(path)) == []
+    fw = Controller(path, tmp_path / "f")
+    plant_md = read_model_description(str(build_plant_fmu(model, tmp_path / "p")))
+    unzipped = fmpy.extract(str(tmp_path / "p" / "hydraulic_cylinder_plant.fmu"), unzipdir=str(tmp_path / "pu"))
+    plant = FMU2Slave(guid=plant_md.guid, unzipDirectory=unzipped,
+                      modelIdentifier=plant_md.coSimulation.modelIdentifier, instanceName="plant")
+    pvr = {v.name: v.valueReference for v in plant_md.modelVariables}
+    plant.instantiate()
+    plant.setupExperiment(startTime=0.0)
+    plant.setInteger([0], [1])
+    plant.enterInitializationMode()
+    plant.exitInitializationMode()
+    dfun = derivative_functions(result.scenario.disturbance["F_d"], PLANT_INPUT_ORDER)
+    refs = fw.names("input", "ref.")
+    outputs = fw.names("output", "u.") + fw.names("output", "est.")
+    trajectory, estimates = [], []
+    for k in range(len(times)):
+        x = plant.getReal([pvr[f"x.{s.name}"] for s in model.states])
+        trajectory.append(x)
+        meas = {"meas.s": x[0], "meas.p_A": x[2], "meas.p_B": x[3], "meas.F": float(dfun[0](np.array([times[k]]))[0])}
+        fw.fmu.setReal([fw.vr[n] for n in meas], list(meas.values()))
+        fw.fmu.setReal([fw.vr[n] for n in refs], list(result.ref[k]))
+        first = fw.fmu.getReal([fw.vr[n] for n in outputs])
+        again = fw.fmu.getReal([fw.vr[n] for n in outputs])
+        assert first == again
+        assert fw.fmu.getInteger([fw.vr["status"]])[0] == result.status[k]
+        estimates.append(first[1:])
+        fw.fmu.doStep(currentCommunicationPoint=times[k], communicationStepSize=h)
+        plant.setReal([pvr["u.U"]], first[:1])
+        for j in range(PLANT_SUBSTEPS):
+            t = times[k] + j * (h / PLANT_SUBSTEPS)
+            values = [float(f(np.array([t]))[0]) for f in dfun]
+            plant.setReal([pvr["d.F_d"]], [values[0]])
+            plant.setRealInputDerivatives([pvr["d.F_d"]] * PLANT_INPUT_ORDER, list(range(1, PLANT_INPUT_ORDER + 1)),
+                                          values[1:])
+            plant.doStep(currentCommunicationPoint=t, communicationStepSize=h / PLANT_SUBSTEPS)
+    trajectory, estimates = np.array(trajectory), np.array(estimates)
+    scale = np.max(np.abs(result.x), axis=0)
+    err = np.max(np.abs(trajectory - result.x) / scale, axis=1)
+    slow = int(np.argmax(np.abs(result.x[:, 1]) < 0.01))    # the Stribeck region begins (|x2| < c_s)
+    assert slow > 100 and err[:slow].max() < 1e-9, err[:slow].max()
+    est_scale = np.maximum(np.max(np.abs(result.estimates["x2"][0])), 1e-9)
+    assert np.max(np.abs(estimates[:slow, 1] - result.estimates["x2"][0][:slow])) < 1e-9 * est_scale
+    assert np.abs(trajectory[:, 0] - result.ref[:, 0]).max() < 2 * result.metrics["max_abs_error"]["y"]
+    fw.close()
+    plant.terminate()
+    plant.freeInstance()

@@ -134,6 +134,101 @@ def emit_controller_fmu(law: ControlLaw) -> dict[str, str]:
     return dict(sorted(files.items()))
 
 
+def firmware_identifier(law: ControlLaw) -> str:
+    """The modelIdentifier of the FMU around `<name>_step` (a model with measurements only)."""
+    return f"{law.model.name}_firmware"
+
+
+def firmware_fmu_variables(law: ControlLaw) -> list[dict]:
+    """The firmware FMU's variables: parameters (with the estimator's tuning), the measurements
+    `meas.<name>` and the step's reference inputs as inputs; u, the estimates the law was fed
+    (`est.<state>`, `est.<disturbance>[.d<k>]`) and the status as outputs."""
+    from synth.symbolic.estimator import estimator_of
+    m = law.model
+    design = estimator_of(law)
+    tuning = {f for f, _, _ in design.parameters()}
+    # the estimator's tuning feeds params_update (the filters' sampled coefficients) like a physical one
+    out = [dict(v, physical=v.get("physical") or v["name"] in tuning)
+           for v in fmu_variables(law) if v["causality"] == "parameter"]
+    for k, mm in enumerate(design.measurements):
+        out.append({"name": f"meas.{mm.name}", "causality": "input", "array": "meas", "index": k,
+                    "unit": mm.unit or None, "description": mm.description or f"measurement {mm.name}"})
+    if design.reference_filters:
+        for k, rf in enumerate(design.reference_filters):
+            out.append({"name": f"ref.{rf.output}", "causality": "input", "array": "ref", "index": k, "unit": None,
+                        "description": f"raw setpoint of {rf.output} (filtered by the FMU)"})
+    else:
+        for k, sig in enumerate(law.references):
+            out.append({"name": f"ref.{sig.signal}" + (f".d{sig.order}" if sig.order else ""), "causality": "input",
+                        "array": "ref", "index": k, "unit": None,
+                        "description": f"reference of {sig.signal}" + (f", derivative {sig.order}" if sig.order else "")})
+    units = {v.name: v.unit for v in m.states + m.inputs + m.disturbances}
+    for k, u in enumerate(m.inputs):
+        out.append({"name": f"u.{u.name}", "causality": "output", "array": "u", "index": k,
+                    "unit": units.get(u.name), "description": u.description})
+    for k, st in enumerate(m.states):
+        out.append({"name": f"est.{st.name}", "causality": "output", "array": "est_x", "index": k,
+                    "unit": st.unit or None, "description": f"{st.name} as the law got it"})
+    for k, sig in enumerate(law.disturbances):
+        out.append({"name": f"est.{sig.signal}" + (f".d{sig.order}" if sig.order else ""), "causality": "output",
+                    "array": "est_dist", "index": k, "unit": None if sig.order else units.get(sig.signal),
+                    "description": f"disturbance {sig.signal}" + (f", derivative {sig.order}" if sig.order else "")
+                    + " as the law got it"})
+    for vr, v in enumerate(out):
+        v["vr"] = vr
+        v.setdefault("type", "Real")
+        v.setdefault("variability", "continuous")
+        if v["causality"] == "input":
+            v["start"] = 0.0
+    out.append({"name": "status", "causality": "output", "array": "status", "index": 0, "vr": 0,
+                "type": "Integer", "variability": "discrete", "unit": None,
+                "description": "the step's status bitmask (see the C header)"})
+    return out
+
+
+def emit_firmware_fmu(law: ControlLaw) -> dict[str, str]:
+    """The text members of `<name>_firmware.fmu`: `<name>_step` as an FMI 2.0 co-simulation unit.
+
+    Sampled, as on the controller board: at a communication point, reading u (or an estimate,
+    or the status) runs one `<name>_step` on the measurements set there, from the state of the
+    last communication point (so reading twice never steps twice); fmi2DoStep keeps that state
+    and holds u over the step. The first evaluation initializes the state from the measurements.
+    """
+    from synth.symbolic.estimator import estimator_of
+    m = law.model
+    design = estimator_of(law)
+    ident = firmware_identifier(law)
+    variables = firmware_fmu_variables(law)
+    c_files = emit_c(law, "double")
+    lvalue = {"p": lambda v: f"s->p.{v['field']}", "meas": lambda v: f"s->meas[{v['index']}]",
+              "ref": lambda v: f"s->ref[{v['index']}]", "u": lambda v: f"s->u[{v['index']}]",
+              "est_x": lambda v: f"s->next.x[{v['index']}]", "est_dist": lambda v: f"s->next.dist[{v['index']}]"}
+    reals = [dict(v, lvalue=lvalue[v["array"]](v), physical=v.get("physical", False))
+             for v in variables if v["type"] == "Real"]
+    settable = [v for v in reals if v["causality"] in ("parameter", "input")]
+    inputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "input"]
+    outputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "output"]
+    sources = sorted([f"{m.name}.c", "fmu_wrapper.c"])
+    nref = len(design.reference_filters) or len(law.references)
+    wrapper_context = dict(name=m.name, id=ident, nm=len(design.measurements), nref=nref, nu=len(m.inputs),
+                           reals=reals, settable=settable, status_vr=0)
+    described = _described(variables)
+    units = sorted({d["unit"] for d in described if d["unit"]})
+
+    def description(guid: str) -> str:
+        return render("fmu_model_description.xml.j2", model_name=escape(m.name), guid=guid,
+                      description=escape(f"synth firmware of {m.name}: estimator, law and compensation",
+                                         {'"': "&quot;"}),
+                      version=__version__, id=ident, sources=sources, units=units, stop=None, interpolate="false",
+                      step=_number(design.sample_time), variables=described, outputs=outputs,
+                      dependencies=" ".join(str(i) for i in inputs))
+    guid = _guid(description(""), [c_files[rel] for rel in sorted(c_files)])
+    wrapper = render("fmu_firmware.c.j2", guid=guid, **wrapper_context)
+    files = {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": wrapper}
+    files.update({f"sources/{rel}": text for rel, text in c_files.items()})
+    return dict(sorted(files.items()))
+
+
 #: disturbance derivatives the plant FMU takes through fmi2SetRealInputDerivatives
 PLANT_INPUT_ORDER = 5
 #: RK4 steps per communication step, as `synth simulate` takes per sample

@@ -129,6 +129,9 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
     if fmu:
         data["fmu"] = fmu_module.manifest_entry(f"{fmu_module.controller_identifier(law)}.fmu",
                                                 fmu_module.fmu_variables(law))
+        if law.model.measurements:
+            data["fmu_firmware"] = fmu_module.manifest_entry(f"{fmu_module.firmware_identifier(law)}.fmu",
+                                                             fmu_module.firmware_fmu_variables(law))
     if fmu_plant:
         data["fmu_plant"] = fmu_module.manifest_entry(f"{fmu_module.plant_identifier(law.model)}.fmu",
                                                       fmu_module.plant_fmu_variables(law.model))
