@@ -374,9 +374,6 @@ class _Sensors:
         self._fn = sympy.lambdify([plant_states, list(plant.disturbance_syms)], exprs, modules="math")
         by_name = {se.measurement: se for se in scenario.sensors}
         self.specs = [by_name.get(mm.name) for mm in design.measurements]
-        rng = np.random.default_rng(scenario.seed)
-        self.n_meas = len(exprs)
-        self._rng = rng
 
     def start(self, n: int) -> np.ndarray:
         """Reset the noise and delay lines for a run of n samples; returns the estimate buffer."""

@@ -159,10 +159,6 @@ class EstimatorDesign:
         Gamma; per reference prefilter Phi and Gamma."""
         return sum(2 * f.order for f in self.filters) + sum(rf.n_values for rf in self.reference_filters)
 
-    @property
-    def cascades(self) -> tuple:
-        return self.filters + self.reference_filters
-
 
 def _inline(model: Model):
     table: dict[sympy.Symbol, sympy.Expr] = {}
@@ -313,8 +309,8 @@ def _filters_design(law, spec, direct, needed_dist, common) -> EstimatorDesign:
         d = symbol(sig.signal)
         if d not in direct:
             raise ModelError(f"the disturbance {sig.signal} is not measured; the estimator type 'filters' "
-                                 f"cannot reconstruct it (use type 'ekf': a disturbance observer)",
-                                 **m.where("measurements"))
+                             "cannot reconstruct it (use type 'ekf': a disturbance observer)",
+                             **m.where("measurements"))
         i = direct[d]
         if sig.order == 0:
             dist_source.append(("meas", i))
@@ -415,6 +411,9 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
                        (lo if lo is not None and lo > 0 else hi if hi is not None and hi < 0 else 0.0))
     f = list(m.dynamics)
     dist_index = {}
+    #: per z: the name its tuning is declared under (a state's, or its disturbance's) and, for a
+    #: chain entry, its derivative order
+    owner = [(s.name, None) for s in m.states]
     for d in m.disturbances:
         k_max = needed_dist.get(d.name, 0)
         for k in range(k_max):
@@ -422,6 +421,7 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
             dist_index[(d.name, k)] = len(z)
             z.append(sym)
             names.append(f"{d.name}_{k}")
+            owner.append((d.name, k))
             base = given.get(d.name) or (_scale(d, _anchors(m, d)) if d.min is not None or d.max is not None
                                          or d.nominal is not None else _signal_scale(m, d.name, 0))
             # a derivative's magnitude: the signal's, changing within ten samples
@@ -433,7 +433,7 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     f = [e.xreplace({s: 0 for s in unused}) for e in f]
     definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused})) for d in m.definitions)
     meas = [e.xreplace({s: 0 for s in unused}) for e in common["meas_exprs"]]
-    # measured quantities of a disturbance chain that the law does not need are refused
+    # a measurement of nothing the estimator models (a disturbance the law does not use) is refused
     for mm, e in zip(common["measurements"], meas):
         if not (e.free_symbols & set(z)):
             raise ModelError(f"measurement {mm.name} does not depend on any quantity the estimator models",
@@ -448,16 +448,19 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     pn, ini = (spec.process_noise, spec.initial_std) if spec else ({}, {})
     process, init_std = [], []
     tops = {dist_index[(d, k - 1)] for d, k in needed_dist.items() if k > 0}
-    for i, n in enumerate(names):
-        base = n if i < len(m.states) else n.rsplit("_", 1)[0]
-        default_q = scale[i] * (DEFAULT_CHAIN_NOISE if i in tops else DEFAULT_STATE_NOISE if i < len(m.states) else 0.0)
-        q = pn.get(base, default_q) if (i < len(m.states) or i in tops) else 0.0
-        process.append((f"q_{n}", float(q)))
-        init_std.append((f"sigma0_{n}", float(ini.get(base, scale[i])) if i < len(m.states) or
-                         int(n.rsplit("_", 1)[1]) == 0 else float(scale[i])))
+    for i, (n, (base, order)) in enumerate(zip(names, owner)):
+        # process noise drives the states and the top of each chain (its other entries are exact
+        # integrators); the declared initial_std of a disturbance is that of its value (order 0)
+        if order is None or i in tops:
+            default = scale[i] * (DEFAULT_STATE_NOISE if order is None else DEFAULT_CHAIN_NOISE)
+            process.append((f"q_{n}", float(pn.get(base, default))))
+        else:
+            process.append((f"q_{n}", 0.0))
+        declared = ini.get(base) if order in (None, 0) else None
+        init_std.append((f"sigma0_{n}", float(declared if declared is not None else scale[i])))
     z_from_meas = tuple(direct.get(s) for s in z)
     meas_noise = []
-    for i, (mm, e) in enumerate(zip(common["measurements"], meas)):
+    for mm, e in zip(common["measurements"], meas):
         if mm.noise is not None:
             meas_noise.append((f"r_{mm.name}", mm.noise))
             continue
