@@ -163,6 +163,10 @@ def _build(args) -> int:
         raise BuildError("no C compiler (CC, else cc): the FMU holds the sources only, no linux64 binary",
                          file=args.model, line=1, key="output")
     _warn(law.analysis)
+    from synth.symbolic.estimator import estimator_of
+    design = estimator_of(law)
+    for warning in design.warnings if design else ():
+        print(f"{model.source}: warning: measurements: {warning}", file=sys.stderr)
     return 0
 
 

@@ -458,3 +458,21 @@ def test_a_scenario_without_the_sensors_it_needs_is_located(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert ": scenarios.bell_no_force_sensor.sensors: without p_A, p_B, s: x1, x2, x3, x4 cannot be " \
            "reconstructed: not observable from the measurements (F)" in err, err
+
+
+def test_a_weakly_observable_design_warns(tmp_path, capsys):
+    """Only chamber B's pressure: observable in rank, but so poorly conditioned that the build warns."""
+    from synth.cli import main
+    text = CYLINDER.read_text()
+    text = text[:text.index("scenarios:")]
+    for name in ("s", "p_A", "F"):
+        line = next(ln for ln in text.splitlines() if ln.startswith(f"  {name}:") and "expr:" in ln)
+        text = text.replace(line + "\n", "")
+    path = tmp_path / "pb.yaml"
+    path.write_text(text)
+    assert main([str(path), "-o", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert ": warning: measurements: " in err and "only weakly observable from the measurements (p_B)" in err, err
+    import json
+    assert json.loads((tmp_path / "out" / "manifest.json").read_text())["step"]["warnings"]
+    assert not design_estimator(law_of(str(CYLINDER))).warnings

@@ -108,8 +108,9 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     """Template variables of `c_step.c.j2` (and the header's step part)."""
     m, law = design.model, design.law
     lit = lambda v: real_literal(v, real)  # noqa: E731
-    ctx: dict = {"kind": design.kind, "zero": lit(0.0), "half": lit(0.5), "two": lit(2.0), "six": lit(6.0), "eighty": lit(80.0),
-                 "eps": lit(1e-17 if real == "double" else 1e-8), "nz": len(design.z), "nm": len(design.measurements),
+    ctx: dict = {"kind": design.kind, "zero": lit(0.0), "half": lit(0.5), "two": lit(2.0), "six": lit(6.0),
+                 "eighty": lit(80.0), "eps": lit(1e-17 if real == "double" else 1e-8), "nz": len(design.z),
+                 "nm": len(design.measurements),
                  "layout": [(member, size, meaning.replace("<name>", m.name))
                             for member, size, meaning in state_layout(design)],
                  "z_names": list(design.z_names), "step_status": STEP_STATUS,

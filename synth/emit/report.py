@@ -109,6 +109,7 @@ def _step_data(law: ControlLaw) -> dict:
         "status": {n: bit for n, bit, _ in STEP_STATUS},
         "status_meaning": {n: text for n, _, text in STEP_STATUS},
         "overlap": {law.model.inputs[j].name: {"overlap": v, "band": b} for j, _, v, _, b in design.overlaps},
+        "warnings": list(design.warnings),
     }}
 
 

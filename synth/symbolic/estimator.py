@@ -51,6 +51,9 @@ from synth.symbolic.law import ControlLaw
 
 #: relative singular-value threshold of the observability rank test
 OBSERVABILITY_TOL = 1e-9
+#: below this smallest relative singular value (at the best sampled point) the design warns: the
+#: estimates of the weak direction converge slowly and follow noise and model errors
+WEAK_OBSERVABILITY = 1e-5
 #: default tuning, relative to each quantity's typical magnitude (README, "Estimation")
 DEFAULT_STATE_NOISE = 1e-2      # per sqrt(s)
 DEFAULT_CHAIN_NOISE = 10.0      # the top derivative of a disturbance chain, per sqrt(s)
@@ -120,6 +123,7 @@ class EstimatorDesign:
     dist_source: tuple[tuple, ...] = ()         # per law.disturbances entry
     reference_filters: tuple[ReferenceFilter, ...] = ()
     overlaps: tuple[tuple[int, str, float, str, float], ...] = ()   # (input, field, value, band field, band)
+    warnings: tuple[str, ...] = ()
 
     @property
     def model(self) -> Model:
@@ -475,12 +479,13 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         x_source=tuple(("z", i) for i in range(len(m.states))),
         dist_source=tuple(("z", dist_index[(s.signal, s.order)]) for s in law.disturbances),
         **common)
-    _check_observable(design, where)
-    return design
+    warning = _check_observable(design, where)
+    return replace(design, warnings=(warning,)) if warning else design
 
 
-def _check_observable(design: EstimatorDesign, where) -> None:
-    """Refuse when the linearized system (A, H) is unobservable at every sampled point, naming the quantities."""
+def _check_observable(design: EstimatorDesign, where) -> str | None:
+    """Refuse when the linearized system (A, H) is unobservable at every sampled point, naming the
+    quantities; a warning (returned) when it is observable only weakly at every point."""
     m = design.model
     z = design.z
     n = len(z)
@@ -499,6 +504,7 @@ def _check_observable(design: EstimatorDesign, where) -> None:
     count = len(next(iter(points.values())))
     period = design.sample_time
     worst_null = None
+    best = (0.0, None)        # the best-conditioned point: its smallest relative singular value, direction
     for k in range(count):
         vals = [float(values.get(s, np.zeros(count))[k]) for s in args[:n + len(m.inputs)]]
         vals += [p.value for p in m.parameters]
@@ -516,14 +522,24 @@ def _check_observable(design: EstimatorDesign, where) -> None:
         _, sv, vt = np.linalg.svd(obs)
         rank = int(np.sum(sv > OBSERVABILITY_TOL * sv[0])) if sv[0] > 0 else 0
         if rank == n:
-            return   # observable at this point
+            ratio = sv[-1] / sv[0]
+            if ratio >= WEAK_OBSERVABILITY:
+                return None   # well observable at this point
+            if ratio > best[0]:
+                best = (ratio, np.abs(vt[-1]))
+            continue
         if worst_null is None:
             # how much of each quantity lies in the unobservable subspace
             worst_null = np.sqrt(np.sum(vt[rank:] ** 2, axis=0))
-    if worst_null is None:
-        return   # no point where the Jacobians are finite: nothing to conclude
-    hidden = [design.z_names[i] for i in np.argsort(-worst_null, kind="stable") if worst_null[i] > 1e-3]
     used = ", ".join(mm.name for mm in design.measurements)
+    if best[1] is not None:
+        weak = [design.z_names[i] for i in np.argsort(-best[1], kind="stable") if best[1][i] > 0.1]
+        return (f"{', '.join(weak)} only weakly observable from the measurements ({used}): relative "
+                f"conditioning {best[0]:.1e} at the best sampled point; estimates in that direction "
+                "converge slowly and follow noise and model errors")
+    if worst_null is None:
+        return None   # no point where the Jacobians are finite: nothing to conclude
+    hidden = [design.z_names[i] for i in np.argsort(-worst_null, kind="stable") if worst_null[i] > 1e-3]
     raise ModelError(f"{', '.join(hidden)} cannot be reconstructed: not observable from the measurements "
                      f"({used}) at any sampled point of the domain; measure it or a signal it drives", **where)
 
