@@ -476,3 +476,12 @@ def test_a_weakly_observable_design_warns(tmp_path, capsys):
     import json
     assert json.loads((tmp_path / "out" / "manifest.json").read_text())["step"]["warnings"]
     assert not design_estimator(law_of(str(CYLINDER))).warnings
+
+
+def test_observability_is_not_fooled_by_a_huge_input_range(tmp_path, capsys):
+    """Found by the fuzzer: with U's min at -1e200 every drawn point overflowed the observability test
+    (an internal error, then a false 'not observable'); points with the inputs near rest decide it."""
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(_with(CYLINDER.read_text(), "min: -1.0, max: 1.0}", "min: -1.0e+200, max: 1.0}"))
+    assert main([str(path), "-o", str(tmp_path / "out")]) == 0, capsys.readouterr().err

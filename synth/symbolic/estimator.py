@@ -505,21 +505,39 @@ def _check_observable(design: EstimatorDesign, where) -> str | None:
     period = design.sample_time
     worst_null = None
     best = (0.0, None)        # the best-conditioned point: its smallest relative singular value, direction
+    # each sampled state also with the inputs near rest (0 and a tenth of a unit or of the range, signs
+    # alternating): inputs drawn across a huge declared range alone can make every point numerically
+    # degenerate, and a verdict of unobservable needs every kind of point to agree
+    small = [0.1 * min([1.0] + [abs(b) for b in (u.min, u.max) if b is not None and b != 0]) for u in m.inputs]
+    trials = []
     for k in range(count):
-        vals = [float(values.get(s, np.zeros(count))[k]) for s in args[:n + len(m.inputs)]]
-        vals += [p.value for p in m.parameters]
+        base = [float(values.get(s, np.zeros(count))[k]) for s in args[:n]]
+        drawn = [float(values.get(u.sym, np.zeros(count))[k]) for u in m.inputs]
+        for inputs in (drawn, [0.0] * len(m.inputs), [(-1) ** (k + j) * v for j, v in enumerate(small)]):
+            clipped = [min(max(v, u.min if u.min is not None else -math.inf), u.max if u.max is not None else math.inf)
+                       for v, u in zip(inputs, m.inputs)]
+            trials.append(base + clipped)
+    for vals in trials:
+        vals = vals + [p.value for p in m.parameters]
         with np.errstate(all="ignore"):
             a = np.array(a_fn(*vals), dtype=float).reshape(n, n) * period
             c = np.array(h_fn(*vals), dtype=float).reshape(len(design.h), n)
         if not (np.isfinite(a).all() and np.isfinite(c).all()):
             continue
         blocks, cur = [], c
-        for _ in range(n):
-            norm = np.linalg.norm(cur)
-            blocks.append(cur / norm if norm > 0 else cur)
-            cur = cur @ a
+        with np.errstate(all="ignore"):
+            for _ in range(n):
+                norm = np.linalg.norm(cur)
+                cur = cur / norm if norm > 0 else cur     # normalized before it can overflow
+                blocks.append(cur)
+                cur = cur @ a
         obs = np.vstack(blocks)
-        _, sv, vt = np.linalg.svd(obs)
+        if not np.isfinite(obs).all():
+            continue
+        try:
+            _, sv, vt = np.linalg.svd(obs)
+        except np.linalg.LinAlgError:
+            continue
         rank = int(np.sum(sv > OBSERVABILITY_TOL * sv[0])) if sv[0] > 0 else 0
         if rank == n:
             ratio = sv[-1] / sv[0]
