@@ -265,6 +265,14 @@ def bench_size(tmp: Path) -> None:
         print(f"{opt}: with _init and _step (EKF): text {text} B, data {data} B, bss {bss} B; external calls: "
               f"{', '.join(s for s in undefined if s != 'U')}")
         if opt == "-O2":
+            subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
+                            "-mfloat-abi=hard", "-mthumb", "-fstack-usage", "-c", str(d / "hydraulic_cylinder.c"),
+                            "-o", str(obj)], check=True, cwd=d)
+            usage = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
+                     for line in obj.with_suffix(".su").read_text().splitlines()}
+            print(f"     stack: _control {usage.get('hydraulic_cylinder_control')} B, _step "
+                  f"{usage.get('hydraulic_cylinder_step')} B (its static callees inlined; it calls _control), _init "
+                  f"{usage.get('hydraulic_cylinder_init')} B")
             cycles, counted = m4_cycle_estimate(obj, "hydraulic_cylinder_control")
             print(f"     Cortex-M4F cycle estimate of hydraulic_cylinder_control: {cycles} cycles for its "
                   f"{counted} instructions each run once (both friction arms and both valve branches, so "
