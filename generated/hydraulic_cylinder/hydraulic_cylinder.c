@@ -268,15 +268,12 @@ static int hydraulic_cylinder_finite(const hydraulic_cylinder_real_t v[], int n)
 /* Scale of each estimated quantity: the covariance lives in z / scale. */
 static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.1, 5000000.0, 5000000.0, 20000.0, 500000.0 };
 
-/* The augmented model: dz = f(z, u) and its Jacobian in scaled coordinates (row-major). */
+/* The augmented model: dz = f(z, u) and its Jacobian in scaled coordinates (row-major). Only the
+ * structural nonzeros of A are written: _tangent reads nothing else. */
 static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t synth__z[],
                                          const hydraulic_cylinder_real_t synth__u[], hydraulic_cylinder_real_t synth__dz[], hydraulic_cylinder_real_t synth__A[])
 {
-    int synth__i;
     (void)p;
-    for (synth__i = 0; synth__i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++synth__i) {
-        synth__A[synth__i] = 0.0;
-    }
     const hydraulic_cylinder_real_t x1 = synth__z[0];
     const hydraulic_cylinder_real_t x2 = synth__z[1];
     const hydraulic_cylinder_real_t x3 = synth__z[2];
