@@ -113,7 +113,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                  "nm": len(design.measurements),
                  "layout": [(member, size, meaning.replace("<name>", m.name))
                             for member, size, meaning in state_layout(design)],
-                 "z_names": list(design.z_names), "step_status": STEP_STATUS,
+                 "z_names": list(design.z_names), "step_status": STEP_STATUS, "ny": len(m.outputs),
                  "meas": [{"name": mm.name, "c": mm.name, "expr": sympy.sstr(mm.expr), "unit": mm.unit,
                            "index": i} for i, mm in enumerate(design.measurements)]}
     bodies = []

@@ -174,4 +174,5 @@ def emit_report(law: ControlLaw, real: str = "double") -> dict[str, str]:
         "report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
         gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
+        step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters)}
