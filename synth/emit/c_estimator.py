@@ -140,6 +140,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         ctx["meas_body"] = _function_body(design, real, real_t, zl, houts, False)
         bodies += [ctx["model_body"], ctx["meas_body"]]
         ctx["inv_scale"] = [lit(1.0 / s) for s in design.z_scale]
+        ctx["diag"] = [i * (nz + 1) for i in range(nz)]     # P[i][i] in the row-major array
         ctx["scale"] = [lit(s) for s in design.z_scale]
         ctx["initial"] = [lit(v) for v in design.z_initial]
         ctx["from_meas"] = list(design.z_from_meas)
@@ -175,6 +176,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     ctx["prefilters"] = prefilters
     ctx["nfilter"] = pos
     ctx["max_prefilter"] = max([rf.order for rf in design.reference_filters] or [0]) + 1
+    ctx["max_prefilter_square"] = ctx["max_prefilter"] ** 2
     filt_offsets, pos = [], 0
     for f in design.filters:
         filt_offsets.append(pos)
