@@ -485,3 +485,12 @@ def test_observability_is_not_fooled_by_a_huge_input_range(tmp_path, capsys):
     path = tmp_path / "m.yaml"
     path.write_text(_with(CYLINDER.read_text(), "min: -1.0, max: 1.0}", "min: -1.0e+200, max: 1.0}"))
     assert main([str(path), "-o", str(tmp_path / "out")]) == 0, capsys.readouterr().err
+
+
+def test_the_default_tuning_works_for_the_cylinder():
+    """Without an estimator section (scales from the declarations and scenarios, default noise levels)
+    the measured scenarios still track within a few millimetres and never fall back."""
+    model = dataclasses.replace(synth.load_model(CYLINDER), estimator=None)
+    for scenario in ("bell_measured", "bell_no_force_sensor"):
+        m = ScenarioRunner(model, scenario).run().metrics
+        assert m["max_abs_error"]["y"] < 3e-3 and m["fallback_fraction"] == 0, (scenario, m["max_abs_error"])
