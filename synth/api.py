@@ -14,18 +14,20 @@ from __future__ import annotations
 
 from synth.symbolic.analysis import Analysis, analyze
 from synth.build import build_files, write_files
-from synth.emit.casadi_function import control_function, plant_function
+from synth.emit.casadi_function import control_function, estimator_function, plant_function
 from synth.model.expressions import symbol
 from synth.symbolic.law import ControlLaw, derive_law
 from synth.model.loader import load_model, load_model_text
-from synth.model.model import Controller, Model, Parameter, Variable
+from synth.model.model import Controller, EstimatorSpec, Measurement, Model, Parameter, Sensor, Variable
+from synth.symbolic.estimator import EstimatorDesign, design_estimator
 from synth.symbolic.evaluator import LawEvaluator
 from synth.sim.simulate import SimulationResult, run_scenario, run_scenarios, write_result
 from synth.emit.summary import analysis_data, analysis_text
 from synth.sweeps.runs import Vary, sweep
 from synth.sweeps.tune import tune
 
-__all__ = ["Analysis", "ControlLaw", "Controller", "LawEvaluator", "Model", "Parameter",
-           "SimulationResult", "Variable", "analysis_data", "analysis_text", "analyze", "build_files",
-           "control_function", "derive_law", "load_model", "load_model_text", "plant_function",
-           "run_scenario", "run_scenarios", "sweep", "symbol", "tune", "Vary", "write_files", "write_result"]
+__all__ = ["Analysis", "ControlLaw", "Controller", "EstimatorDesign", "EstimatorSpec", "LawEvaluator",
+           "Measurement", "Model", "Parameter", "Sensor", "SimulationResult", "Variable", "analysis_data",
+           "analysis_text", "analyze", "build_files", "control_function", "derive_law", "design_estimator",
+           "estimator_function", "load_model", "load_model_text", "plant_function", "run_scenario",
+           "run_scenarios", "sweep", "symbol", "tune", "Vary", "write_files", "write_result"]
