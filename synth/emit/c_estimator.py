@@ -48,21 +48,14 @@ def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
     return [r for r in rows if r[1] > 0]
 
 
-def _printer(design: EstimatorDesign, real: str) -> CPrinter:
-    names: dict[sympy.Symbol, str] = {}
-    m = design.model
-    for p in m.parameters:
-        names[p.sym] = f"p->{c_name(p.name)}"
-    return CPrinter(names, real)
-
-
-def _function_body(design: EstimatorDesign, real: str, real_t: str, loads, outputs, needs_u: bool) -> str:
-    """Statements computing `outputs` ((lhs, expr)) from `loads` ((sym, source)) through the definitions."""
-    printer = _printer(design, real)
+def _function_body(m, real: str, real_t: str, loads, outputs, definitions, needs_u: bool = False) -> str:
+    """Statements computing `outputs` ((lhs, expr)) from `loads` ((sym, source)) through `definitions`
+    (only those the outputs need); model parameters are read in place (p->name)."""
+    printer = CPrinter({q.sym: f"p->{c_name(q.name)}" for q in m.parameters}, real)
     scope = Scope(printer, real_t, indent=1)
     exprs = [e for _, e in outputs]
     needed = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) if exprs else set()
-    defs = list(design.definitions)
+    defs = list(definitions)
     for sym, expr in reversed(defs):
         if sym in needed:
             needed |= expr.free_symbols
@@ -76,9 +69,8 @@ def _function_body(design: EstimatorDesign, real: str, real_t: str, loads, outpu
         printer.names[sym] = c_name(str(sym))
     scope.define([(s, e) for s, e in defs if s in needed])
     scope.assign(list(outputs), [False] * len(outputs))
-    for array in ("synth__u",) if needs_u else ():
-        if array not in used_arrays:
-            scope.line(f"(void){array};")
+    if needs_u and "synth__u" not in used_arrays:
+        scope.line("(void)synth__u;")
     return "\n".join(scope.lines)
 
 
@@ -124,7 +116,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         outputs = [(f"synth__dz[{i}]", f) for i, f in enumerate(design.f)]
         outputs += [(f"synth__A[{i * nz + j}]", a) for i, row in enumerate(design.jac)
                     for j, a in enumerate(row) if a != 0]
-        ctx["model_body"] = _function_body(design, real, real_t, loads, outputs, True)
+        ctx["model_body"] = _function_body(m, real, real_t, loads, outputs, design.definitions, True)
         # the tangent's product A M over A's structural nonzeros only (the cylinder's A: 12 of 36)
         tangent = []
         for i, row in enumerate(design.jac):
@@ -137,7 +129,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         houts = [(f"synth__h[{i}]", h) for i, h in enumerate(design.h)]
         houts += [(f"synth__H[{i * nz + j}]", a) for i, row in enumerate(design.hjac)
                   for j, a in enumerate(row) if a != 0]
-        ctx["meas_body"] = _function_body(design, real, real_t, zl, houts, False)
+        ctx["meas_body"] = _function_body(m, real, real_t, zl, houts, design.definitions)
         bodies += [ctx["model_body"], ctx["meas_body"]]
         ctx["inv_scale"] = [lit(1.0 / s) for s in design.z_scale]
         ctx["diag"] = [i * (nz + 1) for i in range(nz)]     # P[i][i] in the row-major array
@@ -208,19 +200,6 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
 
 def _outputs_body(m, real: str, real_t: str) -> str:
     """y = h(x) through the model's definitions (for the reference filters' initial value)."""
-    names: dict[sympy.Symbol, str] = {p.sym: f"p->{c_name(p.name)}" for p in m.parameters}
-    scope = Scope(CPrinter(names, real), real_t, indent=1)
-    exprs = [o.expr for o in m.outputs]
-    needed = set().union(*(e.free_symbols for e in exprs))
-    for d in reversed(m.definitions):
-        if d.sym in needed:
-            needed |= d.expr.free_symbols
-    for i, s in enumerate(m.states):
-        names[s.sym] = c_name(s.name)
-        if s.sym in needed:
-            scope.line(f"const {real_t} {c_name(s.name)} = synth__x[{i}];")
-    for d in m.definitions:
-        names[d.sym] = c_name(d.name)
-    scope.define([(d.sym, d.expr) for d in m.definitions if d.sym in needed])
-    scope.assign([(f"synth__y[{i}]", e) for i, e in enumerate(exprs)], [False] * len(exprs))
-    return "\n".join(scope.lines)
+    return _function_body(m, real, real_t, [(st.sym, f"synth__x[{i}]") for i, st in enumerate(m.states)],
+                          [(f"synth__y[{i}]", o.expr) for i, o in enumerate(m.outputs)],
+                          [(d.sym, d.expr) for d in m.definitions])
