@@ -21,7 +21,7 @@ import numpy as np
 import sympy
 
 from synth.emit.cparams import ParameterLift
-from synth.emit.cprinter import GUARDS, CPrinter, c_name, limit_literals, real_literal, used_guards
+from synth.emit.cprinter import GUARDS, MATH, CPrinter, c_name, limit_literals, real_literal, used_guards
 from synth.emit.cstatements import Scope, hoist
 from synth.emit.templating import render
 from synth.errors import BuildError
@@ -318,9 +318,9 @@ def _sign_of_gain(law: ControlLaw, b: int, base) -> str | None:
     return None
 
 
-#: functions that are library calls in the generated C (sqrt, fabs and copysign are instructions)
-_CALLS = (sympy.exp, sympy.log, sympy.sin, sympy.cos, sympy.tan, sympy.atan, sympy.atan2, sympy.sinh,
-          sympy.cosh, sympy.tanh, sympy.asin, sympy.acos)
+#: functions that are library calls in the generated C: the printer's math.h table (sqrt, fabs and
+#: copysign, instructions, are not in it)
+_CALLS = tuple(getattr(sympy, name) for name in MATH)
 
 
 def _calls_first(defs, inputs: set) -> list:

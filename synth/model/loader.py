@@ -31,7 +31,7 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.mechanics import lagrange_accelerations, solve_mass_matrix
 from synth.model.model import (Actuator, Controller, EstimatorSpec, Limit, Measurement, Model, Named, Parameter,
                                Plant, Scenario, Sensor, Variable, check_identifier, check_model,
-                               order_definitions, parameter_value)
+                               inline_definitions, order_definitions, parameter_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
             "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios",
@@ -515,9 +515,7 @@ def _mechanical_dynamics(raw: dict[str, Any], states: tuple[Variable, ...], name
     """q' = v and v' = M(q)^-1 (...) from a Lagrangian or the manipulator form."""
     n = len(states) // 2
     q, v = [s.sym for s in states[:n]], [s.sym for s in states[n:]]
-    inline: dict[sympy.Symbol, sympy.Basic] = {}
-    for d in definitions:
-        inline[d.sym] = d.expr.xreplace(inline)
+    inline = inline_definitions(definitions)
 
     def expr(text, key):
         value = _parse(text, names, doc, key)

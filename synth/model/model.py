@@ -321,6 +321,22 @@ def order_definitions(definitions: Sequence[Named], where) -> tuple[Named, ...]:
     return tuple(done.values())
 
 
+def inline_definitions(definitions) -> dict[sympy.Symbol, sympy.Basic]:
+    """Each definition's symbol -> its expression with the earlier definitions written out;
+    `definitions` are (symbol, expression) pairs or `Named`, in dependency order.
+
+    Example:
+        >>> a, b, x = symbol("a"), symbol("b"), symbol("x")
+        >>> inline_definitions([(a, x + 1), (b, 2 * a)])[b]
+        2*x + 2
+    """
+    table: dict[sympy.Symbol, sympy.Basic] = {}
+    for item in definitions:
+        sym, expr = (item.sym, item.expr) if isinstance(item, Named) else item
+        table[sym] = expr.xreplace(table)
+    return table
+
+
 def check_identifier(name: Any, err: dict[str, Any]) -> None:
     """Reject names that are not plain identifiers or that synth reserves."""
     if not isinstance(name, str) or not _IDENT.match(name):
@@ -448,6 +464,6 @@ def parameter_value(raw: Any, err: dict[str, Any]) -> float:
     return value
 
 
-__all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Scenario", "Measurement",
+__all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Scenario", "Measurement", "inline_definitions",
            "EstimatorSpec", "Sensor",
            "check_model", "check_identifier", "parameter_value"]

@@ -35,7 +35,7 @@ from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
 from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
-from synth.model.model import Model, Scenario
+from synth.model.model import Model, Scenario, inline_definitions
 from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
 BITS = {name: bit for name, bit, _ in STATUS}
@@ -171,9 +171,7 @@ def _plant_disturbances(scenario: Scenario, model: Model, times: np.ndarray, sub
 
 
 def _output_function(model: Model):
-    expand = {}
-    for d in model.definitions:
-        expand[d.sym] = d.expr.xreplace(expand)
+    expand = inline_definitions(model.definitions)
     exprs = [o.expr.xreplace(expand).xreplace(model.parameter_values) for o in model.outputs]
     fn = sympy.lambdify([s.sym for s in model.states], exprs, modules="numpy")
     return lambda x: np.stack([np.broadcast_to(np.asarray(v, dtype=float), (len(x),))
@@ -365,12 +363,10 @@ class _Sensors:
         self.layout = state_layout(design)
         self.state_size = sum(size for _, size, _ in self.layout)
         plant_states = [st.sym for st in plant.states]
-        inline = {}
-        for d in model.definitions:
-            inline[d.sym] = d.expr.xreplace(inline)
         values = {p.sym: p.value for p in model.parameters}      # the controller's, where the plant lacks one
         values.update({p.sym: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters})
-        exprs = [mm.expr.xreplace(inline).xreplace(values) for mm in design.measurements]
+        # the design's measurement expressions have the model's definitions written out already
+        exprs = [e.xreplace(values) for e in design.meas_exprs]
         self._fn = sympy.lambdify([plant_states, list(plant.disturbance_syms)], exprs, modules="math")
         by_name = {se.measurement: se for se in scenario.sensors}
         self.specs = [by_name.get(mm.name) for mm in design.measurements]

@@ -43,7 +43,7 @@ import numpy as np
 import sympy
 
 from synth.errors import ModelError
-from synth.model.model import Measurement, Model
+from synth.model.model import Measurement, Model, inline_definitions
 from synth.model.expressions import symbol
 from synth.symbolic.calculus import derivative_symbol
 from synth.symbolic.domain import _anchors, _scale, sample
@@ -164,13 +164,6 @@ class EstimatorDesign:
         return sum(2 * f.order for f in self.filters) + sum(rf.n_values for rf in self.reference_filters)
 
 
-def _inline(model: Model):
-    table: dict[sympy.Symbol, sympy.Expr] = {}
-    for d in model.definitions:
-        table[d.sym] = d.expr.xreplace(table)
-    return table
-
-
 def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | None = None) -> EstimatorDesign | None:
     """The estimator for the model's measurements (or the given subset); None without measurements."""
     m = law.model
@@ -183,7 +176,7 @@ def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | No
     if sample_time is None:
         raise ModelError("measurements need the controller's sample_time (the estimator runs once per sample)",
                          **m.where("controller"))
-    inline = _inline(m)
+    inline = inline_definitions(m.definitions)
     exprs = tuple(sympy.sympify(mm.expr).xreplace(inline) for mm in measurements)
     for mm, e in zip(measurements, exprs):
         if e.free_symbols & set(m.input_syms):
@@ -495,9 +488,7 @@ def _check_observable(design: EstimatorDesign, where) -> str | None:
     values = dict(points)
     for s in chain:
         values.setdefault(s, np.ones(len(next(iter(points.values())))))
-    inline = {}
-    for sym, e in design.definitions:
-        inline[sym] = e.xreplace(inline)
+    inline = inline_definitions(design.definitions)
     args = list(z) + list(m.input_syms) + [p.sym for p in m.parameters]
     a_fn = sympy.lambdify(args, [[a.xreplace(inline) for a in row] for row in design.jac], modules="numpy")
     h_fn = sympy.lambdify(args, [[h.xreplace(inline) for h in row] for row in design.hjac], modules="numpy")
