@@ -71,15 +71,22 @@ def fmu_variables(law: ControlLaw) -> list[dict]:
     for k, (name, _, _) in enumerate(iface.inputs):
         out.append({"name": f"u.{name}", "causality": "output", "array": "u", "index": k,
                     "unit": units.get(name), "description": descriptions.get(name)})
-    for vr, v in enumerate(out):
-        v["vr"] = vr
+    return _numbered(out, "the law's status bitmask (see the C header)")
+
+
+def _numbered(reals: list[dict], status: str) -> list[dict]:
+    """The Real variables with value references 0, 1, ... (inputs start at 0), then the Integer
+    `status` output (its own value reference 0)."""
+    out = []
+    for vr, v in enumerate(reals):
+        v = dict(v, vr=vr)
         v.setdefault("type", "Real")
         v.setdefault("variability", "continuous")
         if v["causality"] == "input":
             v["start"] = 0.0
+        out.append(v)
     out.append({"name": "status", "causality": "output", "array": "status", "index": 0, "vr": 0,
-                "type": "Integer", "variability": "discrete", "unit": None,
-                "description": "the law's status bitmask (see the C header)"})
+                "type": "Integer", "variability": "discrete", "unit": None, "description": status})
     return out
 
 
@@ -97,38 +104,49 @@ def _number(value: float) -> str:
 def emit_controller_fmu(law: ControlLaw) -> dict[str, str]:
     """The text members of `<name>_controller.fmu` (FMI 2.0 co-simulation)."""
     m = law.model
-    ident = controller_identifier(law)
-    variables = fmu_variables(law)
-    c_files = emit_c(law, "double")
+    iface = Interface.of(law)
     lvalue = {"p": lambda v: f"s->p.{v['field']}", "x": lambda v: f"s->x[{v['index']}]",
               "ref": lambda v: f"s->ref[{v['index']}]", "dist": lambda v: f"s->dist[{v['index']}]",
               "u": lambda v: f"s->u[{v['index']}]"}
+    scenario_steps = [s.sample_time for s in m.scenarios]
+    step = (m.controller.sample_time if m.controller and m.controller.sample_time else
+            scenario_steps[0] if scenario_steps else 1e-3)
+
+    def context(reals):
+        starts = [{"lvalue": v["lvalue"].replace("s->", "c->"), "start": _number(v["start"])}
+                  for v in reals if v["causality"] == "input" and v["start"] != 0.0]
+        return dict(nx=len(iface.states), nref=max(len(iface.ref), 1), ndist=max(len(iface.dist), 1),
+                    nu=len(iface.inputs), starts=starts)
+    return _emit_wrapped(law, controller_identifier(law), fmu_variables(law), lvalue, "fmu_controller.c.j2",
+                         m.description or f"synth controller of {m.name}", step, context)
+
+
+def _emit_wrapped(law: ControlLaw, ident: str, variables: list[dict], lvalue: dict, template: str,
+                  description_text: str, step: float, context) -> dict[str, str]:
+    """The members of an FMU around the model's generated C: model description (GUID from its content and
+    the sources), the wrapper rendered from `template` with the variables' C lvalues, the C itself.
+    `context(reals)` gives the wrapper's own template variables."""
+    m = law.model
+    c_files = emit_c(law, "double")
     reals = [dict(v, lvalue=lvalue[v["array"]](v), physical=v.get("physical", False))
              for v in variables if v["type"] == "Real"]
     settable = [v for v in reals if v["causality"] in ("parameter", "input")]
     inputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "input"]
     outputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "output"]
     sources = sorted([f"{m.name}.c", "fmu_wrapper.c"])
-    iface = Interface.of(law)
-    starts = [{"lvalue": v["lvalue"].replace("s->", "c->"), "start": _number(v["start"])}
-              for v in reals if v["causality"] == "input" and v["start"] != 0.0]
-    wrapper_context = dict(name=m.name, id=ident, nx=len(iface.states), nref=max(len(iface.ref), 1),
-                           ndist=max(len(iface.dist), 1), nu=len(iface.inputs), reals=reals,
-                           settable=settable, status_vr=0, starts=starts)
-    scenario_steps = [s.sample_time for s in m.scenarios]
-    step = (m.controller.sample_time if m.controller and m.controller.sample_time else
-            scenario_steps[0] if scenario_steps else 1e-3)
     described = _described(variables)
     units = sorted({d["unit"] for d in described if d["unit"]})
+
     # the GUID covers everything but itself: model description with a placeholder, and the sources
     def description(guid: str) -> str:
         return render("fmu_model_description.xml.j2", model_name=escape(m.name), guid=guid,
-                      description=escape(m.description or f"synth controller of {m.name}", {'"': "&quot;"}),
+                      description=escape(description_text, {'"': "&quot;"}),
                       version=__version__, id=ident, sources=sources, units=units, stop=None, interpolate="false",
                       step=_number(step), variables=described, outputs=outputs,
                       dependencies=" ".join(str(i) for i in inputs))
     guid = _guid(description(""), [c_files[rel] for rel in sorted(c_files)])
-    wrapper = render("fmu_controller.c.j2", guid=guid, **wrapper_context)
+    wrapper = render(template, guid=guid, name=m.name, id=ident, reals=reals, settable=settable, status_vr=0,
+                     **context(reals))
     files = {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": wrapper}
     files.update({f"sources/{rel}": text for rel, text in c_files.items()})
     return dict(sorted(files.items()))
@@ -147,43 +165,29 @@ def firmware_fmu_variables(law: ControlLaw) -> list[dict]:
     m = law.model
     design = estimator_of(law)
     tuning = {f for f, _, _ in design.parameters()}
+    law_vars = fmu_variables(law)
+
+    def of(array):
+        return [v for v in law_vars if v["array"] == array]
     # the estimator's tuning feeds params_update (the filters' sampled coefficients) like a physical one
-    out = [dict(v, physical=v.get("physical") or v["name"] in tuning)
-           for v in fmu_variables(law) if v["causality"] == "parameter"]
-    for k, mm in enumerate(design.measurements):
-        out.append({"name": f"meas.{mm.name}", "causality": "input", "array": "meas", "index": k,
-                    "unit": mm.unit or None, "description": mm.description or f"measurement {mm.name}"})
+    out = [dict(v, physical=v.get("physical") or v["name"] in tuning) for v in of("p")]
+    out += [{"name": f"meas.{mm.name}", "causality": "input", "array": "meas", "index": k,
+             "unit": mm.unit or None, "description": mm.description or f"measurement {mm.name}"}
+            for k, mm in enumerate(design.measurements)]
     if design.reference_filters:
-        for k, rf in enumerate(design.reference_filters):
-            out.append({"name": f"ref.{rf.output}", "causality": "input", "array": "ref", "index": k, "unit": None,
-                        "description": f"raw setpoint of {rf.output} (filtered by the FMU)"})
+        out += [{"name": f"ref.{rf.output}", "causality": "input", "array": "ref", "index": k, "unit": None,
+                 "description": f"raw setpoint of {rf.output} (filtered by the FMU)"}
+                for k, rf in enumerate(design.reference_filters)]
     else:
-        for k, sig in enumerate(law.references):
-            out.append({"name": f"ref.{sig.signal}" + (f".d{sig.order}" if sig.order else ""), "causality": "input",
-                        "array": "ref", "index": k, "unit": None,
-                        "description": f"reference of {sig.signal}" + (f", derivative {sig.order}" if sig.order else "")})
-    units = {v.name: v.unit for v in m.states + m.inputs + m.disturbances}
-    for k, u in enumerate(m.inputs):
-        out.append({"name": f"u.{u.name}", "causality": "output", "array": "u", "index": k,
-                    "unit": units.get(u.name), "description": u.description})
-    for k, st in enumerate(m.states):
-        out.append({"name": f"est.{st.name}", "causality": "output", "array": "est_x", "index": k,
-                    "unit": st.unit or None, "description": f"{st.name} as the law got it"})
-    for k, sig in enumerate(law.disturbances):
-        out.append({"name": f"est.{sig.signal}" + (f".d{sig.order}" if sig.order else ""), "causality": "output",
-                    "array": "est_dist", "index": k, "unit": None if sig.order else units.get(sig.signal),
-                    "description": f"disturbance {sig.signal}" + (f", derivative {sig.order}" if sig.order else "")
-                    + " as the law got it"})
-    for vr, v in enumerate(out):
-        v["vr"] = vr
-        v.setdefault("type", "Real")
-        v.setdefault("variability", "continuous")
-        if v["causality"] == "input":
-            v["start"] = 0.0
-    out.append({"name": "status", "causality": "output", "array": "status", "index": 0, "vr": 0,
-                "type": "Integer", "variability": "discrete", "unit": None,
-                "description": "the step's status bitmask (see the C header)"})
-    return out
+        out += of("ref")
+    out += of("u")
+    # the estimates: the law's x[] and dist[] as the step fed them (outputs, so without a start value)
+    def estimate(v, name, array, description):
+        return {**{k: w for k, w in v.items() if k != "start"}, "name": f"est.{name}", "causality": "output",
+                "array": array, "description": f"{description} as the law got it"}
+    out += [estimate(v, v["name"][2:], "est_x", v["name"][2:]) for v in of("x")]
+    out += [estimate(v, v["name"][5:], "est_dist", v["description"]) for v in of("dist")]
+    return _numbered(out, "the step's status bitmask (see the C header)")
 
 
 def emit_firmware_fmu(law: ControlLaw) -> dict[str, str]:
@@ -197,36 +201,13 @@ def emit_firmware_fmu(law: ControlLaw) -> dict[str, str]:
     from synth.symbolic.estimator import estimator_of
     m = law.model
     design = estimator_of(law)
-    ident = firmware_identifier(law)
-    variables = firmware_fmu_variables(law)
-    c_files = emit_c(law, "double")
     lvalue = {"p": lambda v: f"s->p.{v['field']}", "meas": lambda v: f"s->meas[{v['index']}]",
               "ref": lambda v: f"s->ref[{v['index']}]", "u": lambda v: f"s->u[{v['index']}]",
               "est_x": lambda v: f"s->next.x[{v['index']}]", "est_dist": lambda v: f"s->next.dist[{v['index']}]"}
-    reals = [dict(v, lvalue=lvalue[v["array"]](v), physical=v.get("physical", False))
-             for v in variables if v["type"] == "Real"]
-    settable = [v for v in reals if v["causality"] in ("parameter", "input")]
-    inputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "input"]
-    outputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "output"]
-    sources = sorted([f"{m.name}.c", "fmu_wrapper.c"])
     nref = len(design.reference_filters) or len(law.references)
-    wrapper_context = dict(name=m.name, id=ident, nm=len(design.measurements), nref=nref, nu=len(m.inputs),
-                           reals=reals, settable=settable, status_vr=0)
-    described = _described(variables)
-    units = sorted({d["unit"] for d in described if d["unit"]})
-
-    def description(guid: str) -> str:
-        return render("fmu_model_description.xml.j2", model_name=escape(m.name), guid=guid,
-                      description=escape(f"synth firmware of {m.name}: estimator, law and compensation",
-                                         {'"': "&quot;"}),
-                      version=__version__, id=ident, sources=sources, units=units, stop=None, interpolate="false",
-                      step=_number(design.sample_time), variables=described, outputs=outputs,
-                      dependencies=" ".join(str(i) for i in inputs))
-    guid = _guid(description(""), [c_files[rel] for rel in sorted(c_files)])
-    wrapper = render("fmu_firmware.c.j2", guid=guid, **wrapper_context)
-    files = {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": wrapper}
-    files.update({f"sources/{rel}": text for rel, text in c_files.items()})
-    return dict(sorted(files.items()))
+    return _emit_wrapped(law, firmware_identifier(law), firmware_fmu_variables(law), lvalue, "fmu_firmware.c.j2",
+                         f"synth firmware of {m.name}: estimator, law and compensation", design.sample_time,
+                         lambda reals: dict(nm=len(design.measurements), nref=nref, nu=len(m.inputs)))
 
 
 #: disturbance derivatives the plant FMU takes through fmi2SetRealInputDerivatives
