@@ -144,6 +144,49 @@ def build_plant_fmu(model, directory: Path) -> Path:
     return _write_fmu(emit_plant_fmu(model), plant_identifier(model), directory)
 
 
+class PlantSlave:
+    """The plant FMU of `model` through FMPy, one RK4 step per communication step, so that it
+    communicates at each of simulate's RK4 steps inside a sample, with the scenario's disturbances
+    and their derivatives (orders 1-5, FMI input derivatives)."""
+
+    def __init__(self, model, scenario, tmp: Path):
+        from synth.emit.fmu import PLANT_INPUT_ORDER
+        from synth.sim.signals import derivative_functions
+        md = read_model_description(str(build_plant_fmu(model, tmp / "p")))
+        unzipped = fmpy.extract(str(tmp / "p" / f"{model.name}_plant.fmu"), unzipdir=str(tmp / "pu"))
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName="plant")
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.model = model
+        self.dfuns = {d.name: derivative_functions(scenario.disturbance.get(d.name, 0), PLANT_INPUT_ORDER)
+                      for d in model.disturbances}
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.setInteger([0], [1])          # one RK4 step per plant communication step
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def states(self) -> list[float]:
+        return self.fmu.getReal([self.vr[f"x.{s.name}"] for s in self.model.states])
+
+    def sample(self, t0: float, h: float, u) -> None:
+        """Hold u over one controller sample of length h, communicating at every RK4 step."""
+        from synth.emit.fmu import PLANT_INPUT_ORDER, PLANT_SUBSTEPS
+        self.fmu.setReal([self.vr[f"u.{u_.name}"] for u_ in self.model.inputs], list(u))
+        for j in range(PLANT_SUBSTEPS):
+            t = t0 + j * (h / PLANT_SUBSTEPS)
+            for d, funs in self.dfuns.items():
+                values = [float(f(np.array([t]))[0]) for f in funs]
+                self.fmu.setReal([self.vr[f"d.{d}"]], [values[0]])
+                self.fmu.setRealInputDerivatives([self.vr[f"d.{d}"]] * PLANT_INPUT_ORDER,
+                                                 list(range(1, PLANT_INPUT_ORDER + 1)), values[1:])
+            self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h / PLANT_SUBSTEPS)
+
+    def close(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
 @pytest.mark.parametrize("path", LAW_MODELS, ids=lambda p: Path(p).stem)
 def test_plant_fmu_validates(path, tmp_path):
     assert validate_fmu(str(build_plant_fmu(synth.load_model(path), tmp_path))) == []
@@ -155,46 +198,23 @@ def test_controller_and_plant_fmus_reproduce_the_bell_run(tmp_path):
     RK4 steps per sample with the disturbance and its derivatives (orders 1-5, FMI input
     derivatives). The states follow `synth simulate`'s bell trajectory to 1e-9 until the velocity
     first slows into the Stribeck region, where the loop becomes sensitive to rounding (below)."""
-    from synth.emit.fmu import PLANT_INPUT_ORDER, PLANT_SUBSTEPS
-    from synth.sim.signals import derivative_functions
     model = synth.load_model(CYLINDER)
     law = law_of(str(CYLINDER))
     result = simulate.run_scenario(model, "bell", law=law)
     scenario, times, h = result.scenario, result.t, result.scenario.sample_time
     ref, dist = simulate._signals(scenario, law, times)
     ctl = Controller(build_fmu(law, tmp_path / "c"), tmp_path / "c")
-    plant_md = read_model_description(str(build_plant_fmu(model, tmp_path / "p")))
-    unzipped = fmpy.extract(str(tmp_path / "p" / "hydraulic_cylinder_plant.fmu"), unzipdir=str(tmp_path / "pu"))
-    plant = FMU2Slave(guid=plant_md.guid, unzipDirectory=unzipped,
-                      modelIdentifier=plant_md.coSimulation.modelIdentifier, instanceName="plant")
-    pvr = {v.name: v.valueReference for v in plant_md.modelVariables}
-    plant.instantiate()
-    plant.setupExperiment(startTime=0.0)
-    substeps = PLANT_SUBSTEPS
-    plant.setInteger([0], [1])          # one RK4 step per plant communication step
-    plant.enterInitializationMode()
-    plant.exitInitializationMode()
-    states = [f"x.{s.name}" for s in model.states]
-    dnames = [d.name for d in model.disturbances]
-    dfuns = {d: derivative_functions(scenario.disturbance.get(d, 0), PLANT_INPUT_ORDER) for d in dnames}
+    plant = PlantSlave(model, scenario, tmp_path)
     xs, refs, dists = ctl.names("input", "x."), ctl.names("input", "ref."), ctl.names("input", "dist.")
     outputs = ctl.names("output", "u.")
     trajectory = []
     for k in range(len(times)):
-        x = plant.getReal([pvr[n] for n in states])
+        x = plant.states()
         trajectory.append(x)
         u, status = ctl(times[k], h, dict(zip(xs, x)) | dict(zip(refs, ref[k])) | dict(zip(dists, dist[k])),
                         outputs)
         assert status == result.status[k]
-        plant.setReal([pvr[f"u.{u_.name}"] for u_ in model.inputs], u)
-        for j in range(substeps):     # the plant communicates at every RK4 step of synth simulate
-            t = times[k] + j * (h / substeps)
-            for d in dnames:
-                values = [float(f(np.array([t]))[0]) for f in dfuns[d]]
-                plant.setReal([pvr[f"d.{d}"]], [values[0]])
-                plant.setRealInputDerivatives([pvr[f"d.{d}"]] * PLANT_INPUT_ORDER,
-                                              list(range(1, PLANT_INPUT_ORDER + 1)), values[1:])
-            plant.doStep(currentCommunicationPoint=t, communicationStepSize=h / substeps)
+        plant.sample(times[k], h, u)
     trajectory = np.array(trajectory)
     scale = np.max(np.abs(result.x), axis=0)
     err = np.max(np.abs(trajectory - result.x[:len(times)]) / scale, axis=1)
@@ -210,8 +230,7 @@ def test_controller_and_plant_fmus_reproduce_the_bell_run(tmp_path):
     tracking = np.abs(trajectory[:, 0] - ref[:, 0])
     assert tracking.max() < 2 * result.metrics["max_abs_error"]["y"]
     ctl.close()
-    plant.terminate()
-    plant.freeInstance()
+    plant.close()
 
 
 def test_fmu_without_a_compiler_holds_the_sources_and_says_so(tmp_path, capsys, monkeypatch):
@@ -230,8 +249,7 @@ def test_firmware_fmu_on_the_plant_fmu_reproduces_the_measured_run(tmp_path):
     disturbance as ideal sensors would, follows `synth simulate`'s run of the same scenario to 1e-9
     until the Stribeck region (as the controller FMU above); reading the outputs twice at a point
     never steps twice; the estimates it outputs are the ones simulate records."""
-    from synth.emit.fmu import PLANT_INPUT_ORDER, PLANT_SUBSTEPS, emit_firmware_fmu, firmware_identifier
-    from synth.sim.signals import derivative_functions
+    from synth.emit.fmu import emit_firmware_fmu, firmware_identifier
     text = CYLINDER.read_text()
     block = text[text.index("  bell_measured:"):text.index("  damped_measured:")]
     ideal = block[:block.index("    sensors:")] + "    sensors:\n      s: {resolution: 0}\n"
@@ -243,24 +261,15 @@ def test_firmware_fmu_on_the_plant_fmu_reproduces_the_measured_run(tmp_path):
     path = _write_fmu(emit_firmware_fmu(law), firmware_identifier(law), tmp_path / "f")
     assert validate_fmu(str(path)) == []
     fw = Controller(path, tmp_path / "f")
-    plant_md = read_model_description(str(build_plant_fmu(model, tmp_path / "p")))
-    unzipped = fmpy.extract(str(tmp_path / "p" / "hydraulic_cylinder_plant.fmu"), unzipdir=str(tmp_path / "pu"))
-    plant = FMU2Slave(guid=plant_md.guid, unzipDirectory=unzipped,
-                      modelIdentifier=plant_md.coSimulation.modelIdentifier, instanceName="plant")
-    pvr = {v.name: v.valueReference for v in plant_md.modelVariables}
-    plant.instantiate()
-    plant.setupExperiment(startTime=0.0)
-    plant.setInteger([0], [1])
-    plant.enterInitializationMode()
-    plant.exitInitializationMode()
-    dfun = derivative_functions(result.scenario.disturbance["F_d"], PLANT_INPUT_ORDER)
+    plant = PlantSlave(model, result.scenario, tmp_path)
+    force = plant.dfuns["F_d"][0]
     refs = fw.names("input", "ref.")
     outputs = fw.names("output", "u.") + fw.names("output", "est.")
     trajectory, estimates = [], []
     for k in range(len(times)):
-        x = plant.getReal([pvr[f"x.{s.name}"] for s in model.states])
+        x = plant.states()
         trajectory.append(x)
-        meas = {"meas.s": x[0], "meas.p_A": x[2], "meas.p_B": x[3], "meas.F": float(dfun[0](np.array([times[k]]))[0])}
+        meas = {"meas.s": x[0], "meas.p_A": x[2], "meas.p_B": x[3], "meas.F": float(force(np.array([times[k]]))[0])}
         fw.fmu.setReal([fw.vr[n] for n in meas], list(meas.values()))
         fw.fmu.setReal([fw.vr[n] for n in refs], list(result.ref[k]))
         first = fw.fmu.getReal([fw.vr[n] for n in outputs])
@@ -269,14 +278,7 @@ def test_firmware_fmu_on_the_plant_fmu_reproduces_the_measured_run(tmp_path):
         assert fw.fmu.getInteger([fw.vr["status"]])[0] == result.status[k]
         estimates.append(first[1:])
         fw.fmu.doStep(currentCommunicationPoint=times[k], communicationStepSize=h)
-        plant.setReal([pvr["u.U"]], first[:1])
-        for j in range(PLANT_SUBSTEPS):
-            t = times[k] + j * (h / PLANT_SUBSTEPS)
-            values = [float(f(np.array([t]))[0]) for f in dfun]
-            plant.setReal([pvr["d.F_d"]], [values[0]])
-            plant.setRealInputDerivatives([pvr["d.F_d"]] * PLANT_INPUT_ORDER, list(range(1, PLANT_INPUT_ORDER + 1)),
-                                          values[1:])
-            plant.doStep(currentCommunicationPoint=t, communicationStepSize=h / PLANT_SUBSTEPS)
+        plant.sample(times[k], h, first[:1])
     trajectory, estimates = np.array(trajectory), np.array(estimates)
     scale = np.max(np.abs(result.x), axis=0)
     err = np.max(np.abs(trajectory - result.x) / scale, axis=1)
@@ -286,5 +288,4 @@ def test_firmware_fmu_on_the_plant_fmu_reproduces_the_measured_run(tmp_path):
     assert np.max(np.abs(estimates[:slow, 1] - result.estimates["x2"][0][:slow])) < 1e-9 * est_scale
     assert np.abs(trajectory[:, 0] - result.ref[:, 0]).max() < 2 * result.metrics["max_abs_error"]["y"]
     fw.close()
-    plant.terminate()
-    plant.freeInstance()
+    plant.close()
