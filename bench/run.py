@@ -247,27 +247,24 @@ def bench_size(tmp: Path) -> None:
     write_cylinder_c("float", d)
     law_only = tmp / "arm_law"
     write_cylinder_c("float", law_only, measured=False)
-    for opt in ("-O2", "-Os"):
-        obj = law_only / f"hc{opt}.o"
+
+    def compile_m4(directory: Path, opt: str) -> tuple[Path, list[str]]:
+        """The float32 object for the Cortex-M4F (with its stack usage) and its size columns."""
+        obj = directory / f"hc{opt}.o"
         subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
-                        "-mfloat-abi=hard", "-mthumb", "-c", str(law_only / "hydraulic_cylinder.c"), "-o", str(obj)],
-                       check=True)
+                        "-mfloat-abi=hard", "-mthumb", "-fstack-usage", "-c", str(directory / "hydraulic_cylinder.c"),
+                        "-o", str(obj)], check=True, cwd=directory)
         size = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True, check=True)
-        print(f"{opt}: the law alone (_control, _params_update): text {size.stdout.splitlines()[1].split()[0]} B")
+        return obj, size.stdout.splitlines()[1].split()[:3]
     for opt in ("-O2", "-Os"):
-        obj = d / f"hc{opt}.o"
-        subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
-                        "-mfloat-abi=hard", "-mthumb", "-c", str(d / "hydraulic_cylinder.c"), "-o", str(obj)],
-                       check=True)
-        size = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True, check=True)
-        text, data, bss = size.stdout.splitlines()[1].split()[:3]
+        _, (text, _, _) = compile_m4(law_only, opt)
+        print(f"{opt}: the law alone (_control, _params_update): text {text} B")
+    for opt in ("-O2", "-Os"):
+        obj, (text, data, bss) = compile_m4(d, opt)
         undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True, text=True).stdout.split()
         print(f"{opt}: with _init and _step (EKF): text {text} B, data {data} B, bss {bss} B; external calls: "
               f"{', '.join(s for s in undefined if s != 'U')}")
         if opt == "-O2":
-            subprocess.run(["arm-none-eabi-gcc", "-std=c99", opt, "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
-                            "-mfloat-abi=hard", "-mthumb", "-fstack-usage", "-c", str(d / "hydraulic_cylinder.c"),
-                            "-o", str(obj)], check=True, cwd=d)
             usage = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
                      for line in obj.with_suffix(".su").read_text().splitlines()}
             print(f"     stack: _control {usage.get('hydraulic_cylinder_control')} B, _step "
