@@ -28,7 +28,7 @@ from synth.errors import BuildError
 from synth.symbolic.branches import Atom
 from synth.symbolic.domain import sample
 from synth.symbolic.estimator import cascade_coefficients, estimator_of, prefilter_matrices
-from synth.symbolic.law import BlockLaw, ControlLaw
+from synth.symbolic.law import BlockLaw, ControlLaw, per_law
 from synth.symbolic.numeric import Points
 
 #: (name, bit, meaning): the contract of the return value, also in the manifest.
@@ -255,18 +255,14 @@ def _params_update(law: ControlLaw, derived, real: str, real_t: str) -> tuple[st
     return "\n".join(scope.lines), values
 
 
-_LIFTED: list = [None, None]   # the last law lifted (by identity) and its result: the C, manifest and
-                               # report emitters of one build all need it
-
-
+@per_law()
 def _lifted(law: ControlLaw):
-    """The law's definitions and blocks with parameter-only subexpressions lifted (cparams)."""
-    if _LIFTED[0] is not law:
-        lift = ParameterLift({p.sym for p in law.model.parameters})
-        definitions = [(s, lift(e)) for s, e in law.definitions]
-        blocks = [lift.block(block) for block in law.blocks]
-        _LIFTED[:] = [law, (lift, definitions, blocks)]
-    return _LIFTED[1]
+    """The law's definitions and blocks with parameter-only subexpressions lifted (cparams); the C,
+    manifest and report emitters of one build all need it."""
+    lift = ParameterLift({p.sym for p in law.model.parameters})
+    definitions = [(s, lift(e)) for s, e in law.definitions]
+    blocks = [lift.block(block) for block in law.blocks]
+    return lift, definitions, blocks
 
 
 def derived_terms(law: ControlLaw) -> list[tuple[sympy.Symbol, sympy.Expr]]:

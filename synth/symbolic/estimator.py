@@ -47,7 +47,7 @@ from synth.model.model import Measurement, Model, inline_definitions
 from synth.model.expressions import symbol
 from synth.symbolic.calculus import derivative_symbol
 from synth.symbolic.domain import _anchors, _scale, sample
-from synth.symbolic.law import ControlLaw
+from synth.symbolic.law import ControlLaw, per_law
 
 #: relative singular-value threshold of the observability rank test
 OBSERVABILITY_TOL = 1e-9
@@ -570,18 +570,10 @@ def cascade_coefficients(w: float, period: float, order: int) -> tuple[list[floa
     return phi, gamma
 
 
-_DESIGNS: list = []   # (law, design) of the last laws asked for: every emitter of one build needs it
-
-
+@per_law()
 def estimator_of(law: ControlLaw) -> EstimatorDesign | None:
     """`design_estimator(law)` for the model's measurements, computed once per law."""
-    for known, design in _DESIGNS:
-        if known is law:
-            return design
-    design = design_estimator(law)
-    _DESIGNS.insert(0, (law, design))
-    del _DESIGNS[4:]
-    return design
+    return design_estimator(law)
 
 
 def with_measurements(model: Model, names) -> Model:

@@ -19,6 +19,7 @@ Example:
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import sympy
@@ -86,6 +87,25 @@ class ControlLaw:
     @property
     def definitions(self):
         return self.analysis.definitions
+
+
+def per_law(size: int = 4):
+    """Decorator: the function of a law computed once per law object (by identity, the `size` most
+    recent), for derived data that every emitter of one build needs (lifted terms, the estimator)."""
+    def wrap(fn):
+        recent: list = []
+
+        @functools.wraps(fn)
+        def cached(law):
+            for known, value in recent:
+                if known is law:
+                    return value
+            value = fn(law)
+            recent.insert(0, (law, value))
+            del recent[size:]
+            return value
+        return cached
+    return wrap
 
 
 def reference_symbol(output: str, order: int) -> sympy.Symbol:
