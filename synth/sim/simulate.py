@@ -406,7 +406,7 @@ class _Sensors:
 
     def estimates(self, est: np.ndarray, x_true: np.ndarray, times: np.ndarray) -> dict:
         """Estimated and true value of each quantity the law receives that is not measured as it is."""
-        m, law, sc = self.law.model, self.law, self.scenario
+        m, law = self.law.model, self.law
         nx = len(m.states)
         out = {}
         for j, (st, src) in enumerate(zip(m.states, self.design.x_source)):
@@ -415,10 +415,15 @@ class _Sensors:
         for k, (sig, src) in enumerate(zip(law.disturbances, self.design.dist_source)):
             if src[0] in ("meas", "zero"):
                 continue
-            expr = sc.disturbance.get(sig.signal, sympy.Integer(0))
-            true = derivative_functions(expr, sig.order)[sig.order](times)
-            out[f"{sig.signal}_{sig.order}"] = (est[:, nx + k], true)
+            out[f"{sig.signal}_{sig.order}"] = (est[:, nx + k], self._true_signal(sig.signal, sig.order)(times))
         return out
+
+    @lru_cache(maxsize=None)
+    def _true_signal(self, signal: str, order: int):
+        """The exact order-th derivative of a scenario disturbance, as a function of t (derived once,
+        not on every run of a sweep)."""
+        expr = self.scenario.disturbance.get(signal, sympy.Integer(0))
+        return derivative_functions(expr, order)[order]
 
     @staticmethod
     def errors(estimates: dict) -> dict:
