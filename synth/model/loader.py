@@ -289,18 +289,10 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
 
 
 def _overlap(var: Variable, spec: dict, doc: _Doc, key: str) -> Variable:
-    """An input's valve overlap (compensated by `<name>_step`) and its linear band around 0."""
+    """An input's valve overlap (compensated by `<name>_step`) and its linear band around 0 (a tenth
+    of the overlap unless given); check_model checks both against the input's range."""
     overlap = parameter_value(spec.get("overlap", 0.0), doc.err(f"{key}.overlap"))
-    span = [abs(b) for b in (var.min, var.max) if b is not None]
-    if var.min is None or var.max is None or not var.min < 0 < var.max:
-        raise ModelError("an overlap needs the input's min < 0 < max (the valve's range)", **doc.err(f"{key}.overlap"))
-    if not 0 <= overlap < min(span):
-        raise ModelError(f"overlap {overlap:g} is outside the input's range (0 <= overlap < {min(span):g})",
-                         **doc.err(f"{key}.overlap"))
     band = parameter_value(spec.get("overlap_band", overlap / 10.0), doc.err(f"{key}.overlap_band"))
-    if overlap > 0 and not 0 < band < min(span) - overlap:
-        raise ModelError(f"overlap_band {band:g} must lie in (0, {min(span) - overlap:g})",
-                         **doc.err(f"{key}.overlap_band"))
     return Variable(var.name, var.description, var.unit, var.min, var.max, var.nominal, overlap, band)
 
 

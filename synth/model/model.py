@@ -397,16 +397,22 @@ def check_model(model: Model) -> None:
         if v.overlap or v.overlap_band:
             if v not in model.inputs:
                 raise ModelError("only an input has an overlap", **model.where(key))
-            span = [abs(b) for b in (v.min, v.max) if b is not None]
-            if not (math.isfinite(v.overlap) and 0 <= v.overlap < min(span or [math.inf])):
-                raise ModelError(f"overlap {v.overlap:g} is outside the input's range", **model.where(f"{key}.overlap"))
-            if not (math.isfinite(v.overlap_band) and 0 < v.overlap_band < min(span or [math.inf]) - v.overlap):
-                raise ModelError(f"overlap_band {v.overlap_band:g} must be positive and leave room in the input's "
-                                 "range", **model.where(f"{key}.overlap_band"))
+            _check_overlap(v, model.where(f"{key}.overlap"), model.where(f"{key}.overlap_band"))
         if v.nominal is not None and not ((v.min is None or v.min <= v.nominal)
                                           and (v.max is None or v.nominal <= v.max)):
             raise ModelError(f"nominal ({v.nominal:g}) lies outside [min, max]", **model.where(f"{key}.nominal"))
     _check_symbols(model)
+
+
+def _check_overlap(v: Variable, at_overlap: dict[str, Any], at_band: dict[str, Any]) -> None:
+    """A valve overlap needs the input's range around 0, lies inside it, and leaves room for its band."""
+    if v.overlap > 0 and (v.min is None or v.max is None or not v.min < 0 < v.max):
+        raise ModelError("an overlap needs the input's min < 0 < max (the valve's range)", **at_overlap)
+    span = min([abs(b) for b in (v.min, v.max) if b is not None] or [math.inf])
+    if not (math.isfinite(v.overlap) and 0 <= v.overlap < span):
+        raise ModelError(f"overlap {v.overlap:g} is outside the input's range (0 <= overlap < {span:g})", **at_overlap)
+    if v.overlap > 0 and not (math.isfinite(v.overlap_band) and 0 < v.overlap_band < span - v.overlap):
+        raise ModelError(f"overlap_band {v.overlap_band:g} must lie in (0, {span - v.overlap:g})", **at_band)
 
 
 def _check_symbols(model: Model) -> None:
