@@ -201,6 +201,8 @@ def _simulate(args) -> int:
     _warn(results[0].law.analysis)
     for result in results:
         print(result.summary())
+        for warning in result.metrics.get("warnings", []):
+            print(f"{model.source}: warning: {warning}", file=sys.stderr)
     sys.stdout.flush()
     check_results(results, out)
     return 0

@@ -28,6 +28,7 @@ from synth.errors import BuildError
 from synth.symbolic.branches import Atom
 from synth.symbolic.domain import sample
 from synth.symbolic.estimator import cascade_coefficients, estimator_of, prefilter_matrices
+from synth.symbolic.jumps import erfc_
 from synth.symbolic.law import BlockLaw, ControlLaw, per_law
 from synth.symbolic.numeric import Points
 
@@ -61,6 +62,7 @@ class Interface:
         m = law.model
         params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
         params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
+        params += tuple((str(f.sym), 0.0, "uncertainty", f.state, None) for f in law.jump_fields)
         design = estimator_of(law)
         if design is not None:
             params += tuple((f, v, "estimator", None, None) for f, v, _ in design.parameters())
@@ -117,6 +119,11 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
             values += [real_literal(v, real) for v in list(phi.ravel()) + list(gamma)]
         context["filter"] = values
         context["estimator_checks"] = _tuning_checks(design)
+        # _step's copy of the params for the law: the estimated parameters, and the derived[]
+        # terms that depend on them recomputed (not the whole _params_update)
+        estimated = {sympy.Symbol(n, real=True) for n, *_ in design.parameters_estimated}
+        picked = [(k, e) for k, (_, e) in enumerate(_lifted(law)[0].derived) if e.free_symbols & estimated]
+        step["derived_update"] = _derived_assignments(law, picked, real, context["real_t"]) if picked else ""
     return {f"{name}.h": render("c_header.h.j2", **context),
             f"{name}.c": render("c_source.c.j2", **context)}
 
@@ -223,6 +230,8 @@ def _param_comments(law: ControlLaw) -> list[str]:
     comments = [", ".join(x for x in (p.description, f"[{p.unit}]" if p.unit else "") if x)
                 for p in law.model.parameters]
     comments += [f"gain c{g.order} of output {g.output}" for g in law.gains]
+    comments += [f"std of the estimate of {f.state}: its jumps taken in expectation (0: plain; set by "
+                 f"<name>_step)".replace("<name>", law.model.name) for f in law.jump_fields]
     design = estimator_of(law)
     if design is not None:
         comments += [c.replace("<name>", law.model.name) for _, _, c in design.parameters()]
@@ -235,16 +244,23 @@ def guard_source(real_t: str, real: str, guards=GUARDS) -> str:
                   one=real_literal(1.0, real), suffix="f" if real == "float" else "")
 
 
-def _params_update(law: ControlLaw, derived, real: str, real_t: str) -> tuple[str, list[str]]:
-    """The body of <name>_params_update() and the derived values at the model's parameters (literals)."""
+def _derived_assignments(law: ControlLaw, entries, real: str, real_t: str) -> str:
+    """Statements `p->derived[k] = <term>` for the (k, term) entries, reading the parameters from p."""
     m = law.model
     names = {p.sym: c_name(p.name) for p in m.parameters}
     scope = Scope(CPrinter(names, real), real_t, indent=1)
-    used = set().union(*(e.free_symbols for _, e in derived)) if derived else set()
+    used = set().union(*(e.free_symbols for _, e in entries)) if entries else set()
     for p in m.parameters:
         if p.sym in used:
             scope.line(f"const {real_t} {names[p.sym]} = p->{c_name(p.name)};")
-    scope.assign([(f"p->derived[{k}]", e) for k, (_, e) in enumerate(derived)], [False] * len(derived))
+    scope.assign([(f"p->derived[{k}]", e) for k, e in entries], [False] * len(entries))
+    return "\n".join(scope.lines)
+
+
+def _params_update(law: ControlLaw, derived, real: str, real_t: str) -> tuple[str, list[str]]:
+    """The body of <name>_params_update() and the derived values at the model's parameters (literals)."""
+    m = law.model
+    body = _derived_assignments(law, [(k, e) for k, (_, e) in enumerate(derived)], real, real_t)
     values = []
     for sym, e in derived:
         value = complex(e.xreplace(m.parameter_values).evalf(30))
@@ -252,7 +268,7 @@ def _params_update(law: ControlLaw, derived, real: str, real_t: str) -> tuple[st
             raise BuildError(f"the parameter values make {sympy.sstr(e)} (a constant of the law) not finite",
                              **m.where("parameters"))
         values.append(real_literal(value.real, real))
-    return "\n".join(scope.lines), values
+    return body, values
 
 
 @per_law()
@@ -316,7 +332,7 @@ def _sign_of_gain(law: ControlLaw, b: int, base) -> str | None:
 
 #: functions that are library calls in the generated C: the printer's math.h table (sqrt, fabs and
 #: copysign, instructions, are not in it)
-_CALLS = tuple(getattr(sympy, name) for name in MATH)
+_CALLS = tuple(erfc_ if name == "erfc_" else getattr(sympy, name) for name in MATH)
 
 
 def _calls_first(defs, inputs: set) -> list:

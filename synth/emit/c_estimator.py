@@ -48,10 +48,12 @@ def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
     return [r for r in rows if r[1] > 0]
 
 
-def _function_body(m, real: str, real_t: str, loads, outputs, definitions, needs_u: bool = False) -> str:
+def _function_body(m, real: str, real_t: str, loads, outputs, definitions, needs_u: bool = False,
+                   jump_fields=()) -> str:
     """Statements computing `outputs` ((lhs, expr)) from `loads` ((sym, source)) through `definitions`
     (only those the outputs need); model parameters are read in place (p->name)."""
     printer = CPrinter({q.sym: f"p->{c_name(q.name)}" for q in m.parameters}, real)
+    printer.names.update({f.sym: f"p->{c_name(str(f.sym))}" for f in jump_fields})
     scope = Scope(printer, real_t, indent=1)
     exprs = [e for _, e in outputs]
     needed = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) if exprs else set()
@@ -116,7 +118,8 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         outputs = [(f"synth__dz[{i}]", f) for i, f in enumerate(design.f)]
         outputs += [(f"synth__A[{i * nz + j}]", a) for i, row in enumerate(design.jac)
                     for j, a in enumerate(row) if a != 0]
-        ctx["model_body"] = _function_body(m, real, real_t, loads, outputs, design.definitions, True)
+        ctx["model_body"] = _function_body(m, real, real_t, loads, outputs, design.definitions, True,
+                                           law.jump_fields)
         # the tangent's product A M over A's structural nonzeros only (the cylinder's A: 12 of 36)
         tangent = []
         for i, row in enumerate(design.jac):
@@ -129,12 +132,27 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         houts = [(f"synth__h[{i}]", h) for i, h in enumerate(design.h)]
         houts += [(f"synth__H[{i * nz + j}]", a) for i, row in enumerate(design.hjac)
                   for j, a in enumerate(row) if a != 0]
-        ctx["meas_body"] = _function_body(m, real, real_t, zl, houts, design.definitions)
+        ctx["meas_body"] = _function_body(m, real, real_t, zl, houts, design.definitions,
+                                          jump_fields=law.jump_fields)
         bodies += [ctx["model_body"], ctx["meas_body"]]
         ctx["inv_scale"] = [lit(1.0 / s) for s in design.z_scale]
         ctx["diag"] = [i * (nz + 1) for i in range(nz)]     # P[i][i] in the row-major array
         ctx["scale"] = [lit(s) for s in design.z_scale]
         ctx["initial"] = [lit(v) for v in design.z_initial]
+        for name, i, _, _ in design.parameters_estimated:   # an estimate starts at the params' value
+            ctx["initial"][i] = f"p->{c_name(name)}"
+        ctx["projections"] = [{"index": i, "name": name, "min": lit(lo), "max": lit(hi)}
+                              for name, i, lo, hi in design.parameters_estimated]
+        ctx["law_params"] = [{"field": c_name(name), "src": f"s->z[{i}]"}
+                             for name, i, _, _ in design.parameters_estimated]
+        if law.jump_fields:
+            # the law takes its jumps in expectation over the posterior std of the estimate
+            for f in law.jump_fields:
+                i = [s.name for s in m.states].index(f.state)
+                d = f"s->P[{i * (nz + 1)}]"
+                ctx["law_params"].append({"field": c_name(str(f.sym)),
+                                          "src": f"isgreater({d}, {lit(0.0)}) ? {lit(design.z_scale[i])} * "
+                                                 f"sqrt{'f' if real == 'float' else ''}({d}) : {lit(0.0)}"})
         ctx["from_meas"] = list(design.z_from_meas)
         ctx["q"] = [c_name(f) for f, _ in design.process_noise]
         ctx["sigma0"] = [c_name(f) for f, _ in design.initial_std]
@@ -194,6 +212,10 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         bodies.append(ctx["outputs_body"])
     ctx["overlaps"] = [{"index": j, "field": c_name(f), "band": c_name(bf), "name": m.inputs[j].name}
                        for j, f, _, bf, _ in design.overlaps]
+    ctx.setdefault("projections", [])
+    ctx.setdefault("law_params", [])
+    ctx["derived_update"] = ""      # c_code fills it: the derived[] terms of the estimated parameters
+    ctx["law_p"] = "&law_p" if ctx["law_params"] else "p"
     ctx["step_guards"] = used_guards("\n".join(bodies))
     return ctx
 

@@ -127,68 +127,121 @@ def estimator_function(law: ControlLaw) -> ca.Function | None:
     design = estimator_of(law)
     if design is None:
         return None
-    m = law.model
     iface = Interface.of(law)
     nm = len(design.measurements)
-    p = ca.SX.sym("p", len(iface.params))
-    field = {f[0]: p[k] for k, f in enumerate(iface.params)}
-    meas = ca.SX.sym("meas", nm)
     if design.kind == "filters":
-        return _filters_function(design, field, meas, p)
-    nz = len(design.z)
-    z, pflat, u = ca.SX.sym("z", nz), ca.SX.sym("P", nz * nz), ca.SX.sym("u", len(m.inputs))
-    env = {s: z[i] for i, s in enumerate(design.z)}
-    env.update({s.sym: u[j] for j, s in enumerate(m.inputs)})
-    env.update({q.sym: field[q.name] for q in m.parameters})
-    tr = Translator(env)
-    tr.bind([(s, e) for s, e in design.definitions if not str(s).startswith("synth__D_")])
-    scale = ca.DM(list(design.z_scale))
-    f = ca.vertcat(*[tr(e) for e in design.f])
-    a_scaled = ca.jacobian(f, z) * ca.mtimes(1 / scale, scale.T)
-    model = ca.Function("model", [z, u, p], [f, a_scaled])
-    h = ca.vertcat(*[tr(e) for e in design.h])
-    h_jac = ca.jacobian(h, z) * ca.mtimes(ca.DM.ones(nm, 1), scale.T)
-    meas_fn = ca.Function("meas", [z, p], [h, h_jac])
-    # the sample itself is an MX graph calling these two SX functions: one copy of the model
-    # in the file, not one per RK4 stage
-    Z, PF, MEAS, U, PP = (ca.MX.sym(n, k) for n, k in (("z", nz), ("P", nz * nz), ("meas", nm),
-                                                        ("u", len(m.inputs)), ("p", len(iface.params))))
-    arg = {f[0]: PP[k] for k, f in enumerate(iface.params)}
-    hv, H = meas_fn(Z, PP)
-    P = ca.reshape(PF, nz, nz).T          # row-major in, as the C stores it
-    # update: one measurement at a time, the Jacobian taken at the prediction
-    dz = ca.MX.zeros(nz, 1)
-    for i, (rf, _) in enumerate(design.meas_noise):
-        row = H[i, :]
-        nu = MEAS[i] - hv[i] - ca.mtimes(row, dz)
-        ph = ca.mtimes(P, row.T)
-        var = ca.mtimes(row, ph) + arg[rf] ** 2
-        ok = var > 0
-        g = ph / var
-        dz = ca.if_else(ok, dz + g * nu, dz)
-        P = ca.if_else(ok, P - ca.mtimes(g, ph.T), P)
-    z_post = Z + scale * dz
-    # prediction: RK4 substeps of the model and of its tangent (each stage's own Jacobian)
-    h_step = arg["T_s"] / design.substeps
-    zk, phi = z_post, ca.MX.eye(nz)
-    for _ in range(design.substeps):
-        k1, a1 = model(zk, U, PP)
-        t1 = ca.mtimes(a1, phi)
-        k2, a2 = model(zk + h_step / 2 * k1, U, PP)
-        t2 = ca.mtimes(a2, phi + h_step / 2 * t1)
-        k3, a3 = model(zk + h_step / 2 * k2, U, PP)
-        t3 = ca.mtimes(a3, phi + h_step / 2 * t2)
-        k4, a4 = model(zk + h_step * k3, U, PP)
-        t4 = ca.mtimes(a4, phi + h_step * t3)
-        zk = zk + h_step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        phi = phi + h_step / 6 * (t1 + 2 * t2 + 2 * t3 + t4)
-    p_next = ca.mtimes(ca.mtimes(phi, P), phi.T)
-    noise = ca.vertcat(*[(arg[qf] / design.z_scale[i]) ** 2 * arg["T_s"]
-                         for i, (qf, _) in enumerate(design.process_noise)])
-    p_next = 0.5 * (p_next + p_next.T) + ca.diag(noise)
-    flat = lambda M: ca.reshape(M.T, nz * nz, 1)  # noqa: E731
-    return ca.Function(f"{m.name}_estimator", [Z, PF, MEAS, U, PP], [z_post, flat(P), zk, flat(p_next)],
+        p = ca.SX.sym("p", len(iface.params))
+        field = {f[0]: p[k] for k, f in enumerate(iface.params)}
+        return _filters_function(design, field, ca.SX.sym("meas", nm), p)
+    ekf = EkfGraph(law)
+    Z, PF, MEAS, U, PP = (ca.MX.sym(n, k) for n, k in (("z", ekf.nz), ("P", ekf.nz ** 2), ("meas", nm),
+                                                        ("u", len(law.model.inputs)), ("p", len(iface.params))))
+    z_post, p_post = ekf.update(Z, PF, MEAS, PP)
+    z_next, p_next = ekf.predict(z_post, p_post, U, ekf.law_params(PP, z_post, p_post))
+    return ca.Function(f"{law.model.name}_estimator", [Z, PF, MEAS, U, PP], [z_post, p_post, z_next, p_next],
                        ["z", "P", "meas", "u", "p"], ["z_post", "P_post", "z_next", "P_next"])
+
+
+class EkfGraph:
+    """The EKF of `<name>_step` as CasADi MX pieces over the SX model and measurement functions
+    (one copy of each in a graph, not one per RK4 stage): `update` and `predict`, with P
+    row-major in scaled coordinates as the C stores it."""
+
+    def __init__(self, law: ControlLaw):
+        from synth.symbolic.estimator import estimator_of
+        self.design = design = estimator_of(law)
+        m = law.model
+        iface = Interface.of(law)
+        self.nz = nz = len(design.z)
+        self.nm = nm = len(design.measurements)
+        p = ca.SX.sym("p", len(iface.params))
+        field = {f[0]: p[k] for k, f in enumerate(iface.params)}
+        z, u = ca.SX.sym("z", nz), ca.SX.sym("u", len(m.inputs))
+        env = {q.sym: field[q.name] for q in m.parameters}
+        env.update({f.sym: field[str(f.sym)] for f in law.jump_fields})
+        env.update({s: z[i] for i, s in enumerate(design.z)})      # estimated parameters are in z
+        env.update({s.sym: u[j] for j, s in enumerate(m.inputs)})
+        tr = Translator(env)
+        tr.bind([(s, e) for s, e in design.definitions if not str(s).startswith("synth__D_")])
+        self.scale = scale = ca.DM(list(design.z_scale))
+        f = ca.vertcat(*[tr(e) for e in design.f])
+        a_scaled = ca.jacobian(f, z) * ca.mtimes(1 / scale, scale.T)
+        self.model = ca.Function("model", [z, u, p], [f, a_scaled])
+        h = ca.vertcat(*[tr(e) for e in design.h])
+        h_jac = ca.jacobian(h, z) * ca.mtimes(ca.DM.ones(nm, 1), scale.T)
+        self.meas = ca.Function("meas", [z, p], [h, h_jac])
+        self.fields = [f[0] for f in iface.params]
+
+    def _arg(self, PP):
+        return {name: PP[k] for k, name in enumerate(self.fields)}
+
+    def law_params(self, PP, z_post, p_post):
+        """The params `<name>_step` gives the law and the prediction: the estimated parameters from
+        z_post and, where the law takes its jumps in expectation, the posterior std of those states."""
+        design, law = self.design, self.design.law
+        out = [PP[k] for k in range(len(self.fields))]
+        for name, i, _, _ in design.parameters_estimated:
+            out[self.fields.index(name)] = z_post[i]
+        if law.jump_fields:
+            names = [s.name for s in law.model.states]
+            for f in law.jump_fields:
+                i = names.index(f.state)
+                d = p_post[i * (self.nz + 1)]
+                out[self.fields.index(str(f.sym))] = ca.if_else(d > 0, design.z_scale[i] * ca.sqrt(d), 0)
+        return ca.vertcat(*out)
+
+    def update(self, Z, PF, MEAS, PP):
+        """(z_post, P_post): one measurement at a time, the Jacobian taken at the prediction; the
+        estimated parameters projected onto their ranges, as the C."""
+        design, nz, arg = self.design, self.nz, self._arg(PP)
+        hv, H = self.meas(Z, PP)
+        P = ca.reshape(PF, nz, nz).T          # row-major in, as the C stores it
+        dz = ca.MX.zeros(nz, 1)
+        for i, (rf, _) in enumerate(design.meas_noise):
+            row = H[i, :]
+            nu = MEAS[i] - hv[i] - ca.mtimes(row, dz)
+            ph = ca.mtimes(P, row.T)
+            var = ca.mtimes(row, ph) + arg[rf] ** 2
+            ok = var > 0
+            g = ph / var
+            dz = ca.if_else(ok, dz + g * nu, dz)
+            P = ca.if_else(ok, P - ca.mtimes(g, ph.T), P)
+        z_post = Z + self.scale * dz
+        for _, i, lo, hi in design.parameters_estimated:
+            z_post[i] = ca.if_else(z_post[i] < lo, lo, ca.if_else(z_post[i] > hi, hi, z_post[i]))
+        return z_post, _flat(P, nz)
+
+    def predict(self, z_post, PF, U, PP, covariance: bool = True):
+        """(z_next, P_next): RK4 substeps of the model and of its tangent (each stage's own
+        Jacobian); without `covariance`, z_next alone (P_next is None)."""
+        design, nz, arg, model = self.design, self.nz, self._arg(PP), self.model
+        h_step = arg["T_s"] / design.substeps
+        zk, phi = z_post, ca.MX.eye(nz)
+        for _ in range(design.substeps):
+            k1, a1 = model(zk, U, PP)
+            k2, a2 = model(zk + h_step / 2 * k1, U, PP)
+            k3, a3 = model(zk + h_step / 2 * k2, U, PP)
+            k4, a4 = model(zk + h_step * k3, U, PP)
+            if covariance:
+                t1 = ca.mtimes(a1, phi)
+                t2 = ca.mtimes(a2, phi + h_step / 2 * t1)
+                t3 = ca.mtimes(a3, phi + h_step / 2 * t2)
+                t4 = ca.mtimes(a4, phi + h_step * t3)
+                phi = phi + h_step / 6 * (t1 + 2 * t2 + 2 * t3 + t4)
+            zk = zk + h_step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if not covariance:
+            return zk, None
+        P = ca.reshape(PF, nz, nz).T
+        p_next = ca.mtimes(ca.mtimes(phi, P), phi.T)
+        noise = ca.vertcat(*[(arg[qf] / design.z_scale[i]) ** 2 * arg["T_s"]
+                             for i, (qf, _) in enumerate(design.process_noise)])
+        p_next = 0.5 * (p_next + p_next.T) + ca.diag(noise)
+        return zk, _flat(p_next, nz)
+
+
+def _flat(M, n: int):
+    """A matrix as the row-major vector the C stores."""
+    return ca.reshape(M.T, n * n, 1)
 
 
 def _filters_function(design, field, meas, p) -> ca.Function:

@@ -32,7 +32,7 @@ from sympy.printing.c import C99CodePrinter
 
 MATH = {"exp": "exp", "log": "log", "sin": "sin", "cos": "cos", "tan": "tan", "atan": "atan",
         "atan2": "atan2", "sinh": "sinh", "cosh": "cosh", "tanh": "tanh", "asin": "asin",
-        "acos": "acos"}
+        "acos": "acos", "erfc_": "erfc"}
 MAX_MUL_POWER = 8
 #: C99 comparison macros that do not raise FE_INVALID on NaN
 QUIET = {"<": "isless", "<=": "islessequal", ">": "isgreater", ">=": "isgreaterequal"}

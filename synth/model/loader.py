@@ -43,7 +43,7 @@ SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial
                  "disturbance_derivatives", "sensors", "seed"}
 INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band"}
 MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
-ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner"}
+ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps"}
 SENSOR_KEYS = {"resolution", "noise", "delay", "bias", "present"}
 
 
@@ -302,11 +302,12 @@ def _parameters(raw: dict[str, Any], doc: _Doc) -> tuple[Parameter, ...]:
         key = f"parameters.{name}"
         check_identifier(name, doc.err(key))
         if isinstance(spec, dict):
-            _unknown(spec, {"value", "unit", "description"}, doc, key)
+            _unknown(spec, {"value", "unit", "description", "min", "max"}, doc, key)
             if "value" not in spec:
                 raise ModelError("missing key 'value'", **doc.err(key))
+            bounds = [_bound(spec.get(b), doc, f"{key}.{b}") for b in ("min", "max")]
             out.append(Parameter(name, parameter_value(spec["value"], doc.err(f"{key}.value")),
-                                 str(spec.get("unit") or ""), str(spec.get("description") or "")))
+                                 str(spec.get("unit") or ""), str(spec.get("description") or ""), *bounds))
         else:
             out.append(Parameter(name, parameter_value(spec, doc.err(key))))
     return tuple(out)
@@ -472,7 +473,18 @@ def _estimator(raw: Any, doc: _Doc) -> EstimatorSpec:
         corner = parameter_value(raw["filter_corner"], doc.err("estimator.filter_corner"))
         if not corner > 0:
             raise ModelError("filter_corner is a positive frequency [rad/s]", **doc.err("estimator.filter_corner"))
-    return EstimatorSpec(kind, tables["process_noise"], tables["initial_std"], int(substeps), corner)
+    params = raw.get("parameters") or []
+    if not isinstance(params, list) or not all(isinstance(n, str) for n in params):
+        raise ModelError("parameters is a list of parameter names (to estimate online)",
+                         **doc.err("estimator.parameters"))
+    for i, pname in enumerate(params):
+        if pname in params[:i]:
+            raise ModelError(f"'{pname}' is listed twice", **doc.err(f"estimator.parameters.{i}"))
+    jumps = raw.get("jumps", "plain")
+    if jumps not in ("expected", "plain"):
+        raise ModelError("jumps must be 'expected' or 'plain'", **doc.err("estimator.jumps"))
+    return EstimatorSpec(kind, tables["process_noise"], tables["initial_std"], int(substeps), corner,
+                         tuple(params), jumps)
 
 
 def _mechanical_states(raw: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:

@@ -78,12 +78,18 @@ class EstimatorSpec:
     integrator chain), "filters" (derivative filters on measured signals only) or "auto".
     `process_noise` maps a state or disturbance name to a standard deviation per sqrt(s)
     (for a disturbance: of its highest modelled derivative); `initial_std` the starting
-    uncertainty; `filter_corner` the corner [rad/s] of the derivative filters."""
+    uncertainty; `filter_corner` the corner [rad/s] of the derivative filters.
+    `parameters` names uncertain parameters (with a declared range) that the EKF estimates
+    online as slowly varying states, projected onto their range; `jumps` says how `<name>_step`
+    evaluates a definition of the law that jumps in an estimated state: "plain" (at the estimate
+    itself, the default) or "expected" (its expectation under the estimate's variance)."""
     kind: str = "auto"
     process_noise: Mapping[str, float] = field(default_factory=dict)
     initial_std: Mapping[str, float] = field(default_factory=dict)
     substeps: int = 4
     filter_corner: float | None = None
+    parameters: tuple[str, ...] = ()
+    jumps: str = "plain"
 
 
 @dataclass(frozen=True)
@@ -100,15 +106,26 @@ class Sensor:
 
 @dataclass(frozen=True)
 class Parameter:
-    """A named constant with its value (the default the generated code ships with)."""
+    """A named constant with its value (the default the generated code ships with).
+
+    `min`/`max` declare the range the real plant may have (declared uncertainty): the
+    robustness analysis varies the plant over it, the build chooses gains that are stable on
+    all of it, and the estimator may estimate the parameter online within it.  `value` is
+    the design point and lies inside."""
     name: str
     value: float
     unit: str = ""
     description: str = ""
+    min: float | None = None
+    max: float | None = None
 
     @property
     def sym(self) -> sympy.Symbol:
         return symbol(self.name)
+
+    @property
+    def uncertain(self) -> bool:
+        return self.min is not None and self.max is not None
 
 
 @dataclass(frozen=True)
@@ -389,6 +406,7 @@ def check_model(model: Model) -> None:
         if not isinstance(p.value, float) or not math.isfinite(p.value):
             raise ModelError(f"parameter value {p.value!r} is not a finite number",
                              **model.where(f"parameters.{p.name}"))
+        _check_range(p, model)
     for v in model.states + model.inputs + model.disturbances:
         section = ("states" if v in model.states else "inputs" if v in model.inputs else "disturbances")
         key = f"{section}.{v.name}"
@@ -402,6 +420,25 @@ def check_model(model: Model) -> None:
                                           and (v.max is None or v.nominal <= v.max)):
             raise ModelError(f"nominal ({v.nominal:g}) lies outside [min, max]", **model.where(f"{key}.nominal"))
     _check_symbols(model)
+
+
+def _check_range(p: Parameter, model: Model) -> None:
+    """A declared range: both bounds, finite, min < max, and the design value inside."""
+    if p.min is None and p.max is None:
+        return
+    key = f"parameters.{p.name}"
+    for bound in ("min", "max"):
+        value = getattr(p, bound)
+        if value is None:
+            other = "max" if bound == "min" else "min"
+            raise ModelError(f"a range needs both min and max ({other} is given)", **model.where(f"{key}.{other}"))
+        if not isinstance(value, float) or not math.isfinite(value):
+            raise ModelError(f"{bound} {value!r} is not a finite number", **model.where(f"{key}.{bound}"))
+    if not p.min < p.max:
+        raise ModelError(f"min ({p.min:g}) must be below max ({p.max:g})", **model.where(f"{key}.min"))
+    if not p.min <= p.value <= p.max:
+        raise ModelError(f"the range [{p.min:g}, {p.max:g}] does not contain the value {p.value:g}",
+                         **model.where(f"{key}.value" if f"{key}.value" in model.lines else key))
 
 
 def _check_overlap(v: Variable, at_overlap: dict[str, Any], at_band: dict[str, Any]) -> None:

@@ -44,6 +44,9 @@ SUBSTEPS = 40
 FALLBACK_REASONS = ("SINGULAR", "DOMAIN", "NO_BRANCH", "INPUT_NONFINITE")
 #: `synth simulate` fails when more than this fraction of the samples fell back
 FALLBACK_LIMIT = 0.5
+#: an estimated parameter whose std never falls below this fraction of its initial std in a
+#: scenario is not excited by it (a warning that names it)
+EXCITATION_STD_RATIO = 0.5
 
 
 @dataclass
@@ -292,7 +295,7 @@ class ScenarioRunner:
                 if k == 0:
                     init(s_ptr, p_ptr, m_ptr)
                 status[k] = step(p_ptr, s_ptr, m_ptr, sr0 + k * sr_s, u_k)
-                est[k] = state[:est.shape[1]]
+                est[k] = state
             if actuate:
                 applied[k] = actuate(us, k)
             if advance(pp_ptr, x_k, x_k + xs_s, a0 + k * a_s, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
@@ -314,9 +317,19 @@ class ScenarioRunner:
         result.u_applied = applied[:steps]
         result.estimates = None
         if sensors is not None:
-            result.estimates = sensors.estimates(est[:steps], xs[:steps], self.times[:steps])
-            result.dist = est[:steps, len(model.states):]       # what the law was fed: the estimates
+            result.step_state = est[:steps]
+            result.estimates = sensors.estimates(est[:steps], xs[:steps], self.times[:steps], plant_values)
+            nx = len(model.states)
+            result.dist = est[:steps, nx:nx + len(law.disturbances)]     # what the law was fed: the estimates
             result.metrics["estimation"] = sensors.errors(result.estimates)
+            if sensors.design.parameters_estimated:
+                result.metrics["parameter_estimation"] = sensors.parameter_report(
+                    est[:steps], self.times[:steps], plant_values)
+                result.metrics["warnings"] = [
+                    f"scenario {scenario.name} hardly excites {name}: the std of its estimate falls only to "
+                    f"{100 * rep['std_ratio']:.0f}% of its initial value, so the estimate stays near where it started"
+                    for name, rep in result.metrics["parameter_estimation"].items()
+                    if rep["std_ratio"] > EXCITATION_STD_RATIO]
             result.metrics["sensors"] = sensors.describe()
             result.metrics["disturbance_derivatives"] = f"from the sensors ({sensors.design.kind})"
         return result
@@ -372,13 +385,46 @@ class _Sensors:
         self.specs = [by_name.get(mm.name) for mm in design.measurements]
 
     def start(self, n: int) -> np.ndarray:
-        """Reset the noise and delay lines for a run of n samples; returns the estimate buffer."""
+        """Reset the noise and delay lines for a run of n samples; returns the buffer of the step's
+        state after each sample (`<name>_state_t` as an array: x, dist, ... first)."""
         rng = np.random.default_rng(self.scenario.seed)
         self.noise = np.stack([rng.standard_normal(n) * (se.noise if se else 0.0) for se in self.specs], axis=1) \
             if self.specs else np.zeros((n, 0))
         self.history: list[np.ndarray] = []
-        width = len(self.law.model.states) + len(self.law.disturbances)
-        return np.zeros((n, width))
+        return np.zeros((n, self.state_size))
+
+    def member(self, states: np.ndarray, name: str) -> np.ndarray:
+        """The columns of one member of the step's state (`z`, `P`, ...) in a buffer of states."""
+        pos = 0
+        for member, size, _ in self.layout:
+            if member == name:
+                return states[:, pos:pos + size]
+            pos += size
+        raise KeyError(name)
+
+    def parameter_report(self, states: np.ndarray, times: np.ndarray, plant_values: dict) -> dict:
+        """Per estimated parameter: the plant's value, the estimate at the end and its relative error,
+        the time after which it stays within 5 % of the plant's value, and how far the EKF's std
+        fell (std_ratio: final / initial; near 1 means the scenario does not excite it)."""
+        design = self.design
+        z, cov = self.member(states, "z"), self.member(states, "P")
+        nz = len(design.z)
+        out = {}
+        for name, i, _, _ in design.parameters_estimated:
+            true = plant_values.get(name, dict((p.name, p.value) for p in self.law.model.parameters)[name])
+            est = z[:, i]
+            std = np.sqrt(np.maximum(cov[:, i * (nz + 1)], 0.0)) * design.z_scale[i]
+            rel = np.abs(est - true) / abs(true) if true else np.abs(est - true)
+            outside = np.nonzero(rel > 0.05)[0]
+            settled = (float(times[outside[-1] + 1]) if outside.size and outside[-1] + 1 < len(times)
+                       else None if outside.size else float(times[0]))
+            sigma0 = dict(design.initial_std)[f"sigma0_{name}"]
+            out[name] = {"true": float(true), "final": float(est[-1]), "relative_error_final": float(rel[-1]),
+                         "max_relative_error_after_3s": float(np.max(rel[times >= 3.0])) if np.any(times >= 3.0)
+                         else None,
+                         "within_5_percent_from_s": settled, "std_final": float(std[-1]),
+                         "std_ratio": float(np.min(std) / sigma0)}
+        return out
 
     def measure(self, k: int, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         raw = np.array(self._fn(list(x), list(d)), dtype=float)
@@ -404,8 +450,9 @@ class _Sensors:
                 for rf in self.design.reference_filters]
         return ref[:, cols]
 
-    def estimates(self, est: np.ndarray, x_true: np.ndarray, times: np.ndarray) -> dict:
-        """Estimated and true value of each quantity the law receives that is not measured as it is."""
+    def estimates(self, est: np.ndarray, x_true: np.ndarray, times: np.ndarray, plant_values: dict) -> dict:
+        """Estimated and true value of each quantity the law receives that is not measured as it is
+        (and of each estimated parameter: the plant's value)."""
         m, law = self.law.model, self.law
         nx = len(m.states)
         out = {}
@@ -416,6 +463,10 @@ class _Sensors:
             if src[0] in ("meas", "zero"):
                 continue
             out[f"{sig.signal}_{sig.order}"] = (est[:, nx + k], self._true_signal(sig.signal, sig.order)(times))
+        z = self.member(est, "z") if self.design.parameters_estimated else None
+        defaults = {p.name: p.value for p in m.parameters}
+        for name, i, _, _ in self.design.parameters_estimated:
+            out[name] = (z[:, i], np.full(len(times), plant_values.get(name, defaults[name])))
         return out
 
     @lru_cache(maxsize=None)

@@ -145,6 +145,20 @@ def analyze(model: Model) -> Analysis:
         raise exc.located(file=model.source)
 
 
+def law_terms(model: Model) -> tuple[tuple[OutputAnalysis, ...], tuple[Block, ...], Defs]:
+    """The output derivatives, the blocks with their branches, and the input-free definitions of
+    `model`, without the checks and reports the law does not need: for the model whose jumps are
+    taken in expectation (`jumps.expected_model`), which shares the structure already analyzed."""
+    try:
+        an = _Analyzer(model)
+        rows, tops = zip(*(an.output(i) for i in range(len(model.outputs))))
+        an.degrees = [r.relative_degree for r in rows]
+        blocks = an.blocks(tops)
+    except SynthError as exc:
+        raise exc.located(file=model.source)
+    return tuple(rows), blocks, tuple(an.calc.definitions.items())
+
+
 class _Analyzer:
     def __init__(self, model: Model):
         self.model = model

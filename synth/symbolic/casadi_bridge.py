@@ -19,10 +19,12 @@ from typing import Mapping
 import casadi as ca
 import sympy
 
+from synth.symbolic.jumps import erfc_
+
 _FUNCS = {sympy.exp: ca.exp, sympy.log: ca.log, sympy.sin: ca.sin, sympy.cos: ca.cos,
           sympy.tan: ca.tan, sympy.atan: ca.atan, sympy.sinh: ca.sinh, sympy.cosh: ca.cosh,
           sympy.tanh: ca.tanh, sympy.Abs: ca.fabs, sympy.sign: ca.sign, sympy.asin: ca.asin,
-          sympy.acos: ca.acos}
+          sympy.acos: ca.acos, erfc_: lambda v: 1 - ca.erf(v)}
 _RELATIONS = {sympy.Ge: lambda a, b: a >= b, sympy.Gt: lambda a, b: a > b,
               sympy.Le: lambda a, b: a <= b, sympy.Lt: lambda a, b: a < b}
 

@@ -58,6 +58,10 @@ WEAK_OBSERVABILITY = 1e-5
 DEFAULT_STATE_NOISE = 1e-2      # per sqrt(s)
 DEFAULT_CHAIN_NOISE = 10.0      # the top derivative of a disturbance chain, per sqrt(s)
 DEFAULT_MEAS_NOISE = 1e-3
+#: an estimated parameter's default process noise, relative to its initial std, per sqrt(s)
+DEFAULT_PARAMETER_NOISE = 1e-2
+#: an estimated parameter's default initial std, relative to the width of its declared range
+DEFAULT_PARAMETER_STD = 0.25
 
 
 @dataclass(frozen=True)
@@ -123,6 +127,9 @@ class EstimatorDesign:
     dist_source: tuple[tuple, ...] = ()         # per law.disturbances entry
     reference_filters: tuple[ReferenceFilter, ...] = ()
     overlaps: tuple[tuple[int, str, float, str, float], ...] = ()   # (input, field, value, band field, band)
+    #: EKF: the parameters estimated online, (name, z index, min, max): projected onto [min, max]
+    #: after every update and fed to the law by `<name>_step`
+    parameters_estimated: tuple[tuple[str, int, float, float], ...] = ()
     warnings: tuple[str, ...] = ()
 
     @property
@@ -136,6 +143,7 @@ class EstimatorDesign:
         names = [s.name for s, src in zip(m.states, self.x_source) if src[0] != "meas"]
         names += [f"{s.signal}_{s.order}" for s, src in zip(law.disturbances, self.dist_source)
                   if src[0] not in ("meas", "zero")]
+        names += [name for name, *_ in self.parameters_estimated]
         return tuple(names)
 
     def parameters(self) -> tuple[tuple[str, float, str], ...]:
@@ -425,10 +433,20 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
             scale.append(base / (10.0 * common["sample_time"]) ** k)
             initial.append(0.0)
             f.append(derivative_symbol(d.name, k + 1) if k + 1 < k_max else sympy.S.Zero)
+    estimated = _estimated_parameters(m, spec, f, common["meas_exprs"])
+    for p in estimated:
+        z.append(p.sym)
+        names.append(p.name)
+        owner.append((p.name, "parameter"))
+        scale.append(given.get(p.name) or DEFAULT_PARAMETER_STD * (p.max - p.min))
+        initial.append(p.value)
+        f.append(sympy.S.Zero)
     unused = [d.sym for d in m.disturbances if d.name not in needed_dist]
     # a disturbance the law does not use is taken as 0 in the estimator's model
     f = [e.xreplace({s: 0 for s in unused}) for e in f]
-    definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused})) for d in m.definitions)
+    # with jumps in a state, the prediction takes them in expectation as the law does (jumps.py)
+    source = law.expected_model or m
+    definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused})) for d in source.definitions)
     meas = [e.xreplace({s: 0 for s in unused}) for e in common["meas_exprs"]]
     # a measurement of nothing the estimator models (a disturbance the law does not use) is refused
     for mm, e in zip(common["measurements"], meas):
@@ -440,7 +458,7 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     jac_s = tuple(tuple(a * sympy.Float(scale[j] / scale[i]) if a != 0 else a for j, a in enumerate(row))
                   for i, row in enumerate(jac))
     hjac_s = tuple(tuple(a * sympy.Float(scale[j]) if a != 0 else a for j, a in enumerate(row)) for row in hjac)
-    allowed = [s.name for s in m.states] + [d for d in needed_dist]
+    allowed = [s.name for s in m.states] + [d for d in needed_dist] + [p.name for p in estimated]
     _check_tuning_names(m, spec, allowed, ("process_noise", "initial_std"))
     pn, ini = (spec.process_noise, spec.initial_std) if spec else ({}, {})
     process, init_std = [], []
@@ -448,12 +466,14 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     for i, (n, (base, order)) in enumerate(zip(names, owner)):
         # process noise drives the states and the top of each chain (its other entries are exact
         # integrators); the declared initial_std of a disturbance is that of its value (order 0)
-        if order is None or i in tops:
+        if order == "parameter":
+            process.append((f"q_{n}", float(pn.get(base, DEFAULT_PARAMETER_NOISE * scale[i]))))
+        elif order is None or i in tops:
             default = scale[i] * (DEFAULT_STATE_NOISE if order is None else DEFAULT_CHAIN_NOISE)
             process.append((f"q_{n}", float(pn.get(base, default))))
         else:
             process.append((f"q_{n}", 0.0))
-        declared = ini.get(base) if order in (None, 0) else None
+        declared = ini.get(base) if order in (None, 0, "parameter") else None
         init_std.append((f"sigma0_{n}", float(declared if declared is not None else scale[i])))
     z_from_meas = tuple(direct.get(s) for s in z)
     meas_noise = []
@@ -471,9 +491,34 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         substeps=spec.substeps if spec else 4,
         x_source=tuple(("z", i) for i in range(len(m.states))),
         dist_source=tuple(("z", dist_index[(s.signal, s.order)]) for s in law.disturbances),
+        parameters_estimated=tuple((p.name, z.index(p.sym), p.min, p.max) for p in estimated),
         **common)
     warning = _check_observable(design, where)
     return replace(design, warnings=(warning,)) if warning else design
+
+
+def _estimated_parameters(m: Model, spec, dynamics, meas_exprs) -> list:
+    """The parameters the EKF estimates (`estimator: parameters:`): each declared with a range and
+    used by the dynamics or a measurement (through the definitions), else a located error."""
+    if spec is None or not spec.parameters:
+        return []
+    by_name = {p.name: p for p in m.parameters}
+    inline = inline_definitions(m.definitions)
+    used = set().union(*(sympy.sympify(e).xreplace(inline).free_symbols for e in list(dynamics) + list(meas_exprs)))
+    out = []
+    for i, name in enumerate(spec.parameters):
+        where = m.where(f"estimator.parameters.{i}")
+        p = by_name.get(name)
+        if p is None:
+            raise ModelError(f"'{name}' is not a parameter of the model", **where)
+        if not p.uncertain:
+            raise ModelError(f"'{name}' has no declared range: estimating it needs min and max under "
+                             f"parameters.{name} (the estimate is kept inside them)", **where)
+        if p.sym not in used:
+            raise ModelError(f"no equation uses '{name}' (neither the dynamics nor a measurement): it "
+                             "cannot be estimated", **where)
+        out.append(p)
+    return out
 
 
 def _check_observable(design: EstimatorDesign, where) -> str | None:
@@ -488,14 +533,18 @@ def _check_observable(design: EstimatorDesign, where) -> str | None:
     values = dict(points)
     for s in chain:
         values.setdefault(s, np.ones(len(next(iter(points.values())))))
-    inline = inline_definitions(design.definitions)
-    args = list(z) + list(m.input_syms) + [p.sym for p in m.parameters]
+    # the plain model (the jump fields at 0): the rank does not depend on how jumps are evaluated
+    plain = {f.sym: sympy.S.Zero for f in design.law.jump_fields}
+    inline = {s: e.xreplace(plain) for s, e in inline_definitions(design.definitions).items()}
+    fixed = [p for p in m.parameters if p.sym not in set(z)]
+    args = list(z) + list(m.input_syms) + [p.sym for p in fixed]
+    for p in m.parameters:
+        if p.sym in set(z):
+            values[p.sym] = np.full(len(next(iter(points.values()))), p.value)
     a_fn = sympy.lambdify(args, [[a.xreplace(inline) for a in row] for row in design.jac], modules="numpy")
     h_fn = sympy.lambdify(args, [[h.xreplace(inline) for h in row] for row in design.hjac], modules="numpy")
     count = len(next(iter(points.values())))
     period = design.sample_time
-    worst_null = None
-    best = (0.0, None)        # the best-conditioned point: its smallest relative singular value, direction
     # each sampled state also with the inputs near rest (0 and a tenth of a unit or of the range, signs
     # alternating): inputs drawn across a huge declared range alone can make every point numerically
     # degenerate, and a verdict of unobservable needs every kind of point to agree
@@ -508,13 +557,34 @@ def _check_observable(design: EstimatorDesign, where) -> str | None:
             clipped = [min(max(v, u.min if u.min is not None else -math.inf), u.max if u.max is not None else math.inf)
                        for v, u in zip(inputs, m.inputs)]
             trials.append(base + clipped)
+    linearized = []
     for vals in trials:
-        vals = vals + [p.value for p in m.parameters]
+        vals = vals + [p.value for p in fixed]
         with np.errstate(all="ignore"):
             a = np.array(a_fn(*vals), dtype=float).reshape(n, n) * period
             c = np.array(h_fn(*vals), dtype=float).reshape(len(design.h), n)
-        if not (np.isfinite(a).all() and np.isfinite(c).all()):
-            continue
+        if np.isfinite(a).all() and np.isfinite(c).all():
+            linearized.append((a, c))
+    used = ", ".join(mm.name for mm in design.measurements)
+    # the states and disturbance chains first; then each estimated parameter beside them: a
+    # constant parameter is identifiable only against the others through excitation along a
+    # trajectory, which a frozen linearization cannot see (checked per scenario in simulation)
+    params = [i for _, i, _, _ in design.parameters_estimated]
+    base = [i for i in range(n) if i not in params]
+    warning = _rank_test(design, linearized, base, used, where, None)
+    for i in params:
+        extra = _rank_test(design, linearized, base + [i], used, where, design.z_names[i])
+        warning = warning or extra
+    return warning
+
+
+def _rank_test(design: EstimatorDesign, linearized, idx, used: str, where, parameter) -> str | None:
+    """The observability rank test of the quantities `idx` at the linearized points (A T, H)."""
+    n = len(idx)
+    worst_null = None
+    best = (0.0, None)        # the best-conditioned point: its smallest relative singular value, direction
+    for a_full, c_full in linearized:
+        a, c = a_full[np.ix_(idx, idx)], c_full[:, idx]
         blocks, cur = [], c
         with np.errstate(all="ignore"):
             for _ in range(n):
@@ -540,15 +610,21 @@ def _check_observable(design: EstimatorDesign, where) -> str | None:
         if worst_null is None:
             # how much of each quantity lies in the unobservable subspace
             worst_null = np.sqrt(np.sum(vt[rank:] ** 2, axis=0))
-    used = ", ".join(mm.name for mm in design.measurements)
+    names = [design.z_names[i] for i in idx]
     if best[1] is not None:
-        weak = [design.z_names[i] for i in np.argsort(-best[1], kind="stable") if best[1][i] > 0.1]
+        weak = [names[i] for i in np.argsort(-best[1], kind="stable") if best[1][i] > 0.1]
         return (f"{', '.join(weak)} only weakly observable from the measurements ({used}): relative "
                 f"conditioning {best[0]:.1e} at the best sampled point; estimates in that direction "
                 "converge slowly and follow noise and model errors")
     if worst_null is None:
         return None   # no point where the Jacobians are finite: nothing to conclude
-    hidden = [design.z_names[i] for i in np.argsort(-worst_null, kind="stable") if worst_null[i] > 1e-3]
+    hidden = [names[i] for i in np.argsort(-worst_null, kind="stable") if worst_null[i] > 1e-3]
+    if parameter is not None:
+        m = design.model
+        index = list(m.estimator.parameters).index(parameter)
+        raise ModelError(f"the parameter {parameter} cannot be estimated: with it, {', '.join(hidden)} are not "
+                         f"observable from the measurements ({used}) at any sampled point of the domain",
+                         **m.where(f"estimator.parameters.{index}"))
     raise ModelError(f"{', '.join(hidden)} cannot be reconstructed: not observable from the measurements "
                      f"({used}) at any sampled point of the domain; measure it or a signal it drives", **where)
 

@@ -25,7 +25,12 @@ def _sign(v):
     return np.sign(v)
 
 
-_MODULES = [{"sign": _sign, "Abs": np.abs}, "numpy"]
+def _erfc(v):
+    from scipy.special import erfc
+    return erfc(v)
+
+
+_MODULES = [{"sign": _sign, "Abs": np.abs, "erfc_": _erfc}, "numpy"]
 
 
 def _compile(expr: sympy.Basic):

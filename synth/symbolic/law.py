@@ -73,12 +73,22 @@ class BlockLaw:
 
 @dataclass(frozen=True)
 class ControlLaw:
-    """The derived law with its signals and gains; input of every emitter."""
+    """The derived law with its signals and gains; input of every emitter.
+
+    `law_definitions` are the analysis' input-free definitions as the law evaluates them: where
+    the model has measurements, a definition that jumps in a state is taken in expectation over
+    the estimate's uncertainty (`jumps`), with one params field per such state (`jump_fields`,
+    default 0: the plain Piecewise)."""
     analysis: Analysis
     references: tuple[Signal, ...]
     disturbances: tuple[Signal, ...]
     gains: tuple[Gain, ...]
     blocks: tuple[BlockLaw, ...]
+    law_definitions: tuple[tuple[sympy.Symbol, sympy.Expr], ...] | None = None
+    jump_fields: tuple = ()
+    #: the model with its jumps in expectation (the fields as parameters of value 0), which the
+    #: estimator's prediction uses too; None without jump fields
+    expected_model: object = None
 
     @property
     def model(self):
@@ -86,7 +96,7 @@ class ControlLaw:
 
     @property
     def definitions(self):
-        return self.analysis.definitions
+        return self.analysis.definitions if self.law_definitions is None else self.law_definitions
 
 
 def per_law(size: int = 4):
@@ -156,9 +166,25 @@ def derive_law(analysis: Analysis) -> ControlLaw:
     rho = analysis.max_difference_relative_degree
     disturbances = [Signal(d.name, k, derivative_symbol(d.name, k))
                     for d in model.disturbances for k in range(rho + 1)]
-    targets = [_target(out) for out in analysis.outputs]
+    # where the model has measurements, a definition that jumps in a state is taken in expectation
+    # over the estimate's uncertainty (jumps.py): the law's terms come from that model's analysis
+    law_definitions, jump_fields, outputs, law_blocks = None, (), analysis.outputs, analysis.blocks
+    expected = None
+    if _estimates_states(model):
+        from synth.symbolic.analysis import law_terms
+        from synth.symbolic.jumps import expected_model
+        expected, jump_fields = expected_model(model)
+        for f in jump_fields:
+            if str(f.sym) in taken | {str(g.sym) for g in gains}:
+                raise LawError(f"the field name '{f.sym}' (the std of the estimate of {f.state}) is taken by a "
+                               "declared name; rename it", **model.where(str(f.sym)))
+        if jump_fields:
+            outputs, law_blocks, law_definitions = law_terms(expected)
+        else:
+            expected = None
+    targets = [_target(out) for out in outputs]
     blocks = []
-    for block in analysis.blocks:
+    for block in law_blocks:
         branches = []
         for br in block.branches:
             rhs = tuple(targets[i] - b for i, b in zip(block.outputs, br.drift))
@@ -169,7 +195,19 @@ def derive_law(analysis: Analysis) -> ControlLaw:
             branches.append(BranchLaw(br.sides, br.definitions, br.matrix, rhs, solution))
         shared = _rhs_shared(branches)
         blocks.append(BlockLaw(block.outputs, block.inputs, tuple(branches), shared))
-    return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks))
+    return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks),
+                      law_definitions, jump_fields, expected)
+
+
+def _estimates_states(model) -> bool:
+    """Does `<name>_step` feed the law estimated states whose jumps it takes in expectation: a model
+    with measurements whose estimator is an EKF (declared, or `auto` with a state not measured as
+    it is) and `jumps: expected`."""
+    spec = model.estimator
+    if not model.measurements or spec is None or spec.jumps != "expected" or spec.kind == "filters":
+        return False
+    measured = {mm.expr for mm in model.measurements}
+    return spec.kind == "ekf" or not all(s.sym in measured for s in model.states)
 
 
 def _rhs_shared(branches: list[BranchLaw]) -> bool:

@@ -26,6 +26,8 @@ import numpy as np
 import sympy
 from sympy.core.relational import Relational
 
+from synth.symbolic.jumps import erfc_
+
 #: |argument| of exp/sinh/cosh beyond which double precision over- or underflows
 EXP_LIMIT = 700.0
 #: relative size below which a value counts as zero against its scale (45000 units of rounding)
@@ -108,7 +110,15 @@ class Points:
             return self._pow(e)
         if isinstance(e, sympy.Piecewise):
             conds = [self.condition(c) for _, c in e.args]
-            vals = [self.evaluate(v) for v, _ in e.args]
+            vals = []
+            taken = np.zeros(self.n, dtype=bool)
+            for (v, _), c in zip(e.args, conds):
+                # an exp that overflows in a piece not selected at a point does not mark that point
+                before = self.overflow.copy()
+                vals.append(self.evaluate(v))
+                chosen = np.broadcast_to(c, (self.n,)) & ~taken
+                self.overflow = before | (self.overflow & chosen)
+                taken |= chosen
             value = np.select(conds, [np.broadcast_to(v[0], (self.n,)) for v in vals], np.nan)
             scale = np.select(conds, [np.broadcast_to(v[1], (self.n,)) for v in vals], np.nan)
             return value, scale
@@ -153,6 +163,10 @@ class Points:
         if isinstance(e, sympy.sign):
             v = np.sign(a)
             return v, np.abs(v)
+        if isinstance(e, erfc_):
+            from scipy.special import erfc
+            v = erfc(a)
+            return v, np.abs(v) + 2 / np.sqrt(np.pi) * np.exp(-a * a) * sa
         if type(e) in table:
             fn, slope = table[type(e)]
             v = fn(a)
