@@ -262,3 +262,112 @@ def _filters_function(design, field, meas, p) -> ca.Function:
         pos += fl.order
     return ca.Function(f"{design.model.name}_estimator", [filt, meas, p], [ca.vertcat(*out)],
                        ["filt", "meas", "p"], ["filt_next"])
+
+
+class StepGraph:
+    """`<name>_step` without its reference prefilter, as CasADi MX: the estimator's update (EKF) or
+    derivative filters, the law on what they give, the overlap compensation and clipping, and the
+    EKF's prediction with the input the model assumes.  `ref` is in the law's layout (the prefilter
+    acts on the setpoint alone, outside any loop).  Used by the sampled-loop analysis and to check
+    the C step."""
+
+    def __init__(self, law: ControlLaw):
+        from synth.symbolic.estimator import estimator_of
+        self.law = law
+        self.design = design = estimator_of(law)
+        self.iface = Interface.of(law)
+        self.control = control_function(law)
+        self.ekf = EkfGraph(law) if design.kind == "ekf" else None
+        self.fields = [f[0] for f in self.iface.params]
+        if design.kind == "filters":
+            p = ca.SX.sym("p", len(self.fields))
+            field = {f: p[k] for k, f in enumerate(self.fields)}
+            self.filters = _filters_function(design, field, ca.SX.sym("meas", len(design.measurements)), p)
+
+    @property
+    def state_size(self) -> int:
+        """Entries of the estimator's own state: z (EKF) or the filters' cascades."""
+        d = self.design
+        return len(d.z) if d.kind == "ekf" else sum(f.order for f in d.filters)
+
+    def __call__(self, est, PF, MEAS, REF, PP):
+        """dict(u: the command, est_next, model_u: the input the estimator's model assumes, and for the
+        EKF z_post, P_post)."""
+        design, m = self.design, self.law.model
+        nx = len(m.states)
+        out = {}
+        if self.ekf is not None:
+            z_post, p_post = self.ekf.update(est, PF, MEAS, PP)
+            law_p = self.ekf.law_params(PP, z_post, p_post)
+            x = z_post[:nx]
+            dist = [z_post[s[1]] if s[0] == "z" else ca.MX(0) for s in design.dist_source]
+            out.update(z_post=z_post, P_post=p_post)
+        else:
+            filt = self.filters(est, MEAS, PP)
+            law_p = PP
+            x = ca.vertcat(*[self._source(s, filt, MEAS, PP) for s in design.x_source])
+            dist = [self._source(s, filt, MEAS, PP) for s in design.dist_source]
+            out["est_next"] = filt
+        dist = ca.vertcat(*dist) if dist else ca.MX.zeros(max(len(self.iface.dist), 1), 1)
+        u = self.control(x, REF, dist, law_p)
+        cmd, model_u = [u[j] for j in range(len(m.inputs))], [u[j] for j in range(len(m.inputs))]
+        arg = {f: PP[k] for k, f in enumerate(self.fields)}
+        for j, field, _, band_field, _ in design.overlaps:
+            cmd[j], model_u[j] = _overlap(u[j], arg[field], arg[band_field], self.iface.inputs[j][1:])
+        cmd, model_u = ca.vertcat(*cmd), ca.vertcat(*model_u)
+        if self.ekf is not None:
+            out["est_next"], _ = self.ekf.predict(out["z_post"], out["P_post"], model_u, law_p, covariance=False)
+        out.update(u=cmd, model_u=model_u)
+        return out
+
+    def _source(self, src, filt, MEAS, PP):
+        """Where the law's input comes from: a measurement, a derivative of a filter cascade, or 0."""
+        if src[0] == "meas":
+            return MEAS[src[1]]
+        if src[0] == "filter":
+            fl = self.design.filters[src[1]]
+            offset = sum(f.order for f in self.design.filters[:src[1]])
+            w = PP[self.fields.index(fl.corner)]
+            k, last = src[2], fl.order - 1
+            return w ** k * sum(math.comb(k, i) * (-1) ** i * filt[offset + last - k + i] for i in range(k + 1))
+        return ca.MX(0)
+
+
+def _overlap(v, ov, band, limits):
+    """(the command, what the overlapped valve makes of it as the zero-lapped model sees it): U +
+    sign(U) overlap, linear inside |U| < band, clipped to the limits, as `<name>_step` does."""
+    lo, hi = limits
+    cmd = ca.if_else(ca.logic_and(band > 0, ca.fabs(v) < band), v * ((band + ov) / band),
+                     ca.if_else(v != 0, v + ov * ca.sign(v), v))
+    if hi is not None:
+        cmd = ca.fmin(cmd, hi)
+    if lo is not None:
+        cmd = ca.fmax(cmd, lo)
+    seen = ca.if_else(ca.fabs(cmd) >= band + ov, cmd - ov * ca.sign(cmd),
+                      ca.if_else(band + ov > 0, cmd * (band / (band + ov)), cmd))
+    return cmd, seen
+
+
+def step_function(law: ControlLaw) -> ca.Function | None:
+    """`<name>_step` (without the reference prefilter) as a CasADi function `(est, P, meas, ref, p) ->
+    (u, est_next)`: est is z (EKF, P its covariance) or the filters' state (P empty), ref in the law's
+    layout; None without measurements.
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> f = step_function(derive_law(analyze(load_model("examples/hydraulic_cylinder.yaml"))))
+        >>> f.name_in(), f.name_out()
+        (['est', 'P', 'meas', 'ref', 'p'], ['u', 'est_next'])
+    """
+    from synth.symbolic.estimator import estimator_of
+    if estimator_of(law) is None:
+        return None
+    graph = StepGraph(law)
+    n = graph.state_size
+    np_ = n * n if graph.ekf is not None else 0
+    est, PF, MEAS, REF, PP = (ca.MX.sym(name, k) for name, k in (
+        ("est", n), ("P", np_), ("meas", len(graph.design.measurements)), ("ref", len(law.references)),
+        ("p", len(graph.fields))))
+    out = graph(est, PF, MEAS, REF, PP)
+    return ca.Function(f"{law.model.name}_step", [est, PF, MEAS, REF, PP], [out["u"], out["est_next"]],
+                       ["est", "P", "meas", "ref", "p"], ["u", "est_next"])
