@@ -41,6 +41,14 @@ class ModelError(SynthError):
     """The model file or model description is malformed."""
 
 
+class UnobservableParameter(ModelError):
+    """A parameter the estimator is asked to estimate is not observable from the measurements."""
+
+    def __init__(self, message: str, parameter: str, **where):
+        super().__init__(message, **where)
+        self.parameter = parameter
+
+
 class ExpressionError(ModelError):
     """An expression is outside the whitelist or names an unknown symbol."""
 

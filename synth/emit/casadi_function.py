@@ -167,6 +167,7 @@ class EkfGraph:
         f = ca.vertcat(*[tr(e) for e in design.f])
         a_scaled = ca.jacobian(f, z) * ca.mtimes(1 / scale, scale.T)
         self.model = ca.Function("model", [z, u, p], [f, a_scaled])
+        self.flow = ca.Function("flow", [z, u, p], [f])      # without the Jacobian (z alone)
         h = ca.vertcat(*[tr(e) for e in design.h])
         h_jac = ca.jacobian(h, z) * ca.mtimes(ca.DM.ones(nm, 1), scale.T)
         self.meas = ca.Function("meas", [z, p], [h, h_jac])
@@ -211,26 +212,54 @@ class EkfGraph:
             z_post[i] = ca.if_else(z_post[i] < lo, lo, ca.if_else(z_post[i] > hi, hi, z_post[i]))
         return z_post, _flat(P, nz)
 
+    def frozen_gain(self, Z, PF, PP):
+        """(K, P_post) of the update linearized at the prediction Z with its covariance P: with the
+        measurement Jacobian H there, the sequential scalar updates are the batch update
+        K = S P Hs^T (Hs P Hs^T + R)^-1 (S the scale, Hs = H S).  K is nz x nm, flattened row-major."""
+        design, nz, arg = self.design, self.nz, self._arg(PP)
+        _, H = self.meas(Z, PP)
+        P = ca.reshape(PF, nz, nz).T
+        R = ca.diag(ca.vertcat(*[arg[rf] ** 2 for rf, _ in design.meas_noise]))
+        ph = ca.mtimes(P, H.T)
+        gain = ca.mtimes(ph, ca.inv(ca.mtimes(H, ph) + R))
+        p_post = P - ca.mtimes(gain, ph.T)
+        return _flat(ca.mtimes(ca.diag(self.scale), gain), nz, self.nm), _flat(p_post, nz)
+
+    def update_frozen(self, Z, K, MEAS, PP):
+        """z_post of the update with the gain K frozen (from `frozen_gain`), projected as the C."""
+        design, nz = self.design, self.nz
+        hv, _ = self.meas(Z, PP)
+        z_post = Z + ca.mtimes(ca.reshape(K, self.nm, nz).T, MEAS - hv)
+        for _, i, lo, hi in design.parameters_estimated:
+            z_post[i] = ca.if_else(z_post[i] < lo, lo, ca.if_else(z_post[i] > hi, hi, z_post[i]))
+        return z_post
+
     def predict(self, z_post, PF, U, PP, covariance: bool = True):
         """(z_next, P_next): RK4 substeps of the model and of its tangent (each stage's own
         Jacobian); without `covariance`, z_next alone (P_next is None)."""
         design, nz, arg, model = self.design, self.nz, self._arg(PP), self.model
         h_step = arg["T_s"] / design.substeps
         zk, phi = z_post, ca.MX.eye(nz)
+        if not covariance:
+            flow = self.flow
+            for _ in range(design.substeps):
+                k1 = flow(zk, U, PP)
+                k2 = flow(zk + h_step / 2 * k1, U, PP)
+                k3 = flow(zk + h_step / 2 * k2, U, PP)
+                k4 = flow(zk + h_step * k3, U, PP)
+                zk = zk + h_step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return zk, None
         for _ in range(design.substeps):
             k1, a1 = model(zk, U, PP)
             k2, a2 = model(zk + h_step / 2 * k1, U, PP)
             k3, a3 = model(zk + h_step / 2 * k2, U, PP)
             k4, a4 = model(zk + h_step * k3, U, PP)
-            if covariance:
-                t1 = ca.mtimes(a1, phi)
-                t2 = ca.mtimes(a2, phi + h_step / 2 * t1)
-                t3 = ca.mtimes(a3, phi + h_step / 2 * t2)
-                t4 = ca.mtimes(a4, phi + h_step * t3)
-                phi = phi + h_step / 6 * (t1 + 2 * t2 + 2 * t3 + t4)
+            t1 = ca.mtimes(a1, phi)
+            t2 = ca.mtimes(a2, phi + h_step / 2 * t1)
+            t3 = ca.mtimes(a3, phi + h_step / 2 * t2)
+            t4 = ca.mtimes(a4, phi + h_step * t3)
+            phi = phi + h_step / 6 * (t1 + 2 * t2 + 2 * t3 + t4)
             zk = zk + h_step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if not covariance:
-            return zk, None
         P = ca.reshape(PF, nz, nz).T
         p_next = ca.mtimes(ca.mtimes(phi, P), phi.T)
         noise = ca.vertcat(*[(arg[qf] / design.z_scale[i]) ** 2 * arg["T_s"]
@@ -239,9 +268,9 @@ class EkfGraph:
         return zk, _flat(p_next, nz)
 
 
-def _flat(M, n: int):
-    """A matrix as the row-major vector the C stores."""
-    return ca.reshape(M.T, n * n, 1)
+def _flat(M, n: int, cols: int | None = None):
+    """An n x cols matrix (square by default) as the row-major vector the C stores."""
+    return ca.reshape(M.T, n * (cols or n), 1)
 
 
 def _filters_function(design, field, meas, p) -> ca.Function:
@@ -290,14 +319,18 @@ class StepGraph:
         d = self.design
         return len(d.z) if d.kind == "ekf" else sum(f.order for f in d.filters)
 
-    def __call__(self, est, PF, MEAS, REF, PP):
+    def __call__(self, est, PF, MEAS, REF, PP, frozen=None):
         """dict(u: the command, est_next, model_u: the input the estimator's model assumes, and for the
-        EKF z_post, P_post)."""
+        EKF z_post, P_post).  With `frozen` = (K, P_post) the EKF's update uses that gain (a
+        linearization of the loop along a run, `EkfGraph.frozen_gain`) and PF is not read."""
         design, m = self.design, self.law.model
         nx = len(m.states)
         out = {}
         if self.ekf is not None:
-            z_post, p_post = self.ekf.update(est, PF, MEAS, PP)
+            if frozen is None:
+                z_post, p_post = self.ekf.update(est, PF, MEAS, PP)
+            else:
+                z_post, p_post = self.ekf.update_frozen(est, frozen[0], MEAS, PP), frozen[1]
             law_p = self.ekf.law_params(PP, z_post, p_post)
             x = z_post[:nx]
             dist = [z_post[s[1]] if s[0] == "z" else ca.MX(0) for s in design.dist_source]

@@ -45,28 +45,43 @@ from typing import Mapping
 
 import casadi as ca
 import numpy as np
+import sympy
 
 from synth.emit.c_code import Interface
 from synth.symbolic.casadi_bridge import Translator
 from synth.symbolic.law import ControlLaw
 
-#: a loop with rho above 1 + STABILITY_TOL grows deviations (unstable); within the tolerance it is
-#: marginal (the cylinder's pressure level at rest: a continuum of equilibria, eigenvalue exactly 1)
+#: at rest (every sample's Jacobian the same) a loop with a spectral radius above 1 + STABILITY_TOL is
+#: unstable; within the tolerance it is marginal (the cylinder's pressure level at rest: a continuum of
+#: equilibria, eigenvalue exactly 1)
 STABILITY_TOL = 1e-6
+#: along a moving trajectory of N samples, rho is a finite-time rate: a deviation that grows less than
+#: tenfold over the whole scenario (rho <= 10^(1/N)) shows no exponential growth.  An estimated
+#: parameter's deviation decays like 1/k (information accumulates), not exponentially, so its rho
+#: sits at 1 within that band
+MARGINAL_GROWTH = 10.0
 #: a margin's end is found to this fraction of the parameter's value (or declared half-width)
 MARGIN_RESOLUTION = 0.02
 #: a margin is searched out to this many declared half-widths beyond the value
 MARGIN_REACH = 8.0
+#: samples within this fraction of the largest |g| of a jump surface g = 0 along a trajectory do not
+#: count in rho (the cylinder: velocities below a quarter of the top speed, around each reversal):
+#: there the friction's jump governs how deviations evolve, which no linearization represents
+JUMP_BAND = 0.25
+#: Jacobians multiplied together between two steps of the growth rate's power iteration
+BLOCK = 8
 #: corners of the declared box, at most (beyond, a seeded sample of them)
 MAX_CORNERS = 64
 
 
 @dataclass(frozen=True)
 class LoopCase:
-    """One plant: the parameter values that differ from the scenario's own, and rho per scenario."""
+    """One plant: the parameter values that differ from the scenario's own, rho per scenario, and
+    the rho up to which each scenario counts as stable (`limit`)."""
     label: str
     parameters: Mapping[str, float]
     radius: Mapping[str, float]
+    limit: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def worst(self) -> float:
@@ -74,7 +89,7 @@ class LoopCase:
 
     @property
     def stable(self) -> bool:
-        return self.worst <= 1.0 + STABILITY_TOL
+        return all(rho <= self.limit.get(name, 1.0 + STABILITY_TOL) for name, rho in self.radius.items())
 
 
 @dataclass(frozen=True)
@@ -161,10 +176,21 @@ class _Loop:
             graph = StepGraph(law)
             n_est = graph.state_size
             EST = ca.MX.sym("est", n_est)
-            PF = ca.MX.sym("P", n_est * n_est if graph.ekf is not None else 0)
             meas = _measurement(graph.design, m, X, D, PPL)
-            out = graph(EST, PF, meas, REF, PC)
-            state, extra, cmd, est_next = ca.vertcat(X, EST), [REF, PF], out["u"], out["est_next"]
+            if graph.ekf is not None:
+                # the EKF's gain and posterior covariance frozen along the run (a linearization holds
+                # P, and with it K, at the run's values)
+                nm = graph.ekf.nm
+                K, PPOST = ca.MX.sym("K", n_est * nm), ca.MX.sym("Ppost", n_est * n_est)
+                out = graph(EST, None, meas, REF, PC, frozen=(K, PPOST))
+                extra = [REF, K, PPOST]
+                Z, PF, PAR = ca.MX.sym("z", n_est), ca.MX.sym("P", n_est * n_est), ca.MX.sym("p", np_ctrl)
+                self.gain = ca.Function("synth_gain", [Z, PF, PAR], list(graph.ekf.frozen_gain(Z, PF, PAR)))
+            else:
+                out = graph(EST, None, meas, REF, PC)
+                extra = [REF, ca.MX.sym("K", 0), ca.MX.sym("Ppost", 0)]
+                self.gain = None
+            state, cmd, est_next = ca.vertcat(X, EST), out["u"], out["est_next"]
         # the plant over one sample with the command held: tangent of the substeps by the chain rule
         xk, tangent = X, ca.MX.eye(nx)
         du = ca.MX.zeros(nx, nu)
@@ -177,6 +203,17 @@ class _Loop:
         if est_next is not None:
             jac = ca.vertcat(jac, ca.jacobian(est_next, state))
         self.inputs = [state] + extra + [D, PPL, PC]
+        from synth.model.model import inline_definitions
+        from synth.symbolic.jumps import jump_surfaces
+        inline = inline_definitions(m.definitions)
+        syms = [s.sym for s in m.states] + [p.sym for p in m.parameters]
+        self.surfaces = [sympy.lambdify(syms, g.xreplace(inline), modules="numpy") for g in jump_surfaces(m)]
+        self.away = None
+        #: (row of the loop state, index among the plant's parameters) of each estimated parameter
+        self.estimated = []
+        if self.sensors and graph.ekf is not None:
+            names = [p.name for p in m.parameters]
+            self.estimated = [(nx + i, names.index(name)) for name, i, _, _ in graph.design.parameters_estimated]
         self.size = state.shape[0]
         self.function = _compiled(ca.Function("synth_loop", self.inputs, [jac]))
         self._maps: dict[int, ca.Function] = {}
@@ -188,6 +225,7 @@ class _Loop:
         d = runner.dgrid[:n, 0, :]
         pp = np.tile(np.array([plant_values[p.name] for p in m.parameters] or [0.0])[:, None], (1, n))
         pc = np.tile(np.asarray(controller_values, dtype=float)[:, None], (1, n))
+        self.away = self._away(result.x, plant_values)
         if not self.sensors:
             dist = result.dist if result.dist.size else np.zeros((n, 1))
             return [result.x.T, result.ref.T, dist.T, d.T, pp, pc]
@@ -197,25 +235,62 @@ class _Loop:
         est = sensors.member(states, est_name)
         # the estimator state going into sample k is what sample k - 1 left (the first: after _init)
         est_in = np.vstack([est[:1], est[:-1]])
-        if sensors.design.kind == "ekf":
+        if self.gain is not None:
             cov = sensors.member(states, "P")
             cov_in = np.vstack([cov[:1], cov[:-1]])
+            gain, p_post = (v.full() for v in self.gain.map(n)(est_in.T, cov_in.T, pc))
         else:
-            cov_in = np.zeros((n, 0))
+            gain, p_post = np.zeros((0, n)), np.zeros((0, n))
         ref = sensors.member(states, "ref")
-        return [np.vstack([result.x.T, est_in.T]), ref.T, cov_in.T, d.T, pp, pc]
+        return [np.vstack([result.x.T, est_in.T]), ref.T, gain, p_post, d.T, pp, pc]
+
+    def _away(self, x: np.ndarray, plant_values: Mapping[str, float]) -> np.ndarray | None:
+        """The samples away from the model's jumps in a state (None: every sample counts): where each
+        switching surface g = 0 is farther than JUMP_BAND of the largest |g| along the trajectory."""
+        if not self.surfaces:
+            return None
+        m = self.law.model
+        args = [x[:, j] for j in range(len(m.states))] + [plant_values[p.name] for p in m.parameters]
+        away = np.ones(len(x), dtype=bool)
+        with np.errstate(all="ignore"):
+            for fn in self.surfaces:
+                g = np.abs(np.broadcast_to(np.asarray(fn(*args), dtype=float), (len(x),)))
+                top = np.max(g[np.isfinite(g)], initial=0.0)
+                away &= g > JUMP_BAND * top
+        return away if away.any() else None
 
     def radii(self, args: list[np.ndarray], plants: list[np.ndarray]) -> list[float]:
         """rho along the trajectory for each plant parameter vector in `plants` (one mapped call)."""
+        return list(_growth(self.jacobians(args, plants), self.away))
+
+    def jacobians(self, args: list[np.ndarray], plants: list[np.ndarray]) -> np.ndarray:
+        """The loop's Jacobians [plant, sample, row, col] along the trajectory, in coordinates scaled by
+        each state's size along it.  An estimated parameter is taken at the plant's value in the
+        estimator too, and held there: the loop is linearized as it runs once the EKF has found it
+        (the adaptation itself is slow, its deviation decays like 1/k, and the start-up is the
+        simulations' part)."""
         n, k = args[0].shape[1], self.size
         batch = [np.tile(a, (1, len(plants))) for a in args]
         batch[-2] = np.hstack([np.tile(pp[:, None], (1, n)) for pp in plants])
+        for row, index in self.estimated:
+            batch[0][row] = np.repeat([pp[index] for pp in plants], n)
         jac = self._mapped(n * len(plants))(*batch).full()
         jac = jac.reshape(k, len(plants), n, k).transpose(1, 2, 0, 3)      # [plant, sample, row, col]
+        if self.estimated:
+            keep = [i for i in range(k) if i not in {row for row, _ in self.estimated}]
+            jac = jac[:, :, keep][:, :, :, keep]
+        else:
+            keep = list(range(k))
         # deviations are measured relative to each state's size along the trajectory
-        size = np.max(np.abs(args[0]), axis=1)
+        size = np.max(np.abs(args[0][keep]), axis=1)
         size = np.where(size > 0, size, 1.0)
-        return list(_growth(jac * size[None, None, None, :] / size[None, None, :, None]))
+        return jac * size[None, None, None, :] / size[None, None, :, None]
+
+    def limit(self, args: list[np.ndarray]) -> float:
+        """The rho up to which the loop counts as stable on this trajectory (see MARGINAL_GROWTH)."""
+        n = args[0].shape[1] if self.away is None else int(np.sum(self.away))
+        at_rest = all(np.allclose(a, a[:, :1], rtol=1e-12, atol=0.0) for a in args)
+        return 1.0 + STABILITY_TOL if at_rest else MARGINAL_GROWTH ** (1.0 / n)
 
     def _mapped(self, count: int) -> ca.Function:
         fn = self._maps.get(count)
@@ -224,22 +299,33 @@ class _Loop:
         return fn
 
 
-def _growth(jac: np.ndarray) -> np.ndarray:
+def _growth(jac: np.ndarray, away: np.ndarray | None = None) -> np.ndarray:
     """rho of sequences of Jacobians [plant, sample, row, col]: the spectral radius where a sequence
     is all the same matrix (at rest), else the mean log growth of a deviation per sample (power
-    iteration from a fixed direction, renormalized every sample)."""
+    iteration from a fixed direction), counted over the samples `away` from the model's jumps (the
+    deviation is carried through the others).  Runs of samples on the same side of that mask are
+    multiplied in blocks of BLOCK first (batched), so the iteration steps once per block."""
     plants, n, k = jac.shape[0], jac.shape[1], jac.shape[2]
     out = np.empty(plants)
+    mask = np.ones(n, dtype=bool) if away is None else away
     with np.errstate(all="ignore"):
         finite = np.all(np.isfinite(jac), axis=(1, 2, 3))
+        blocks, counted = [], []
+        edges = np.flatnonzero(np.diff(mask.astype(np.int8))) + 1
+        for a, b in zip(np.r_[0, edges], np.r_[edges, n]):
+            for c in range(a, b, BLOCK):
+                blocks.append(_product(jac[:, c:min(c + BLOCK, b)]))
+                counted.append(bool(mask[a]))
         v = np.tile(np.random.default_rng(0).standard_normal(k), (plants, 1))
         v /= np.linalg.norm(v, axis=1, keepdims=True)
         total = np.zeros(plants)
-        for i in range(n):
-            v = np.einsum("pij,pj->pi", jac[:, i], v)
+        for block, count in zip(blocks, counted):
+            v = np.einsum("pij,pj->pi", block, v)
             norm = np.linalg.norm(v, axis=1)
-            total += np.log(np.maximum(norm, 1e-300))
+            if count:
+                total += np.log(np.maximum(norm, 1e-300))
             v /= np.where(norm > 0, norm, 1.0)[:, None]
+    samples = int(np.sum(mask))
     for p in range(plants):
         if not finite[p]:
             out[p] = math.inf
@@ -247,8 +333,24 @@ def _growth(jac: np.ndarray) -> np.ndarray:
             # at rest: every sample's Jacobian is the same, and rho is its spectral radius
             out[p] = float(np.max(np.abs(np.linalg.eigvals(jac[p, 0]))))
         else:
-            out[p] = math.exp(total[p] / n)
+            out[p] = math.exp(total[p] / samples)
     return out
+
+
+def _product(jac: np.ndarray) -> np.ndarray:
+    """J_m ... J_1 of [plant, m, row, col] (later samples on the left), by a batched tree of products."""
+    while jac.shape[1] > 1:
+        if jac.shape[1] % 2:
+            tail = jac[:, -1:]
+            jac = jac[:, :-1]
+        else:
+            tail = None
+        jac = np.matmul(jac[:, 1::2], jac[:, 0::2])
+        if tail is not None:
+            jac = np.concatenate([jac, tail], axis=1) if jac.shape[1] else tail
+            if jac.shape[1] > 1:      # the lone last sample multiplies the product of the others
+                jac = np.concatenate([jac[:, :-2], np.matmul(jac[:, -1:], jac[:, -2:-1])], axis=1)
+    return jac[:, 0]
 
 
 def _measurement(design, m, X, D, PPL):
@@ -285,57 +387,148 @@ def _compiled(function: ca.Function) -> ca.Function:
                                    str(lib), "-lm"], capture_output=True, text=True)
             if proc.returncode != 0:
                 return function
-            _LIBRARIES[key] = ca.external("synth_loop", str(lib))   # loaded: the file may go
+            _LIBRARIES[key] = ca.external(function.name(), str(lib))   # loaded: the file may go
         return _LIBRARIES[key]
+
+
+class LoopRuns:
+    """The scenarios of a law with their nominal closed-loop runs and loop Jacobians: rho of any
+    plant (parameter changes) and any gains, along the trajectories of the runs (frozen: a change
+    of gains moves the trajectory little; `retrace` runs them again)."""
+
+    def __init__(self, law: ControlLaw, controller: Mapping[str, float] | None = None,
+                 substeps: int | None = None):
+        from synth.sim.simulate import SUBSTEPS, ScenarioRunner
+        m = law.model
+        self.law = law
+        self.period = m.controller.sample_time
+        self.substeps = substeps or SUBSTEPS
+        self.runs = []
+        seen = []
+        for sc in m.scenarios:
+            key = replace(sc, name="")
+            if key in seen:        # the same loop under another name
+                continue
+            seen.append(key)
+            runner = ScenarioRunner(m, sc.name, law, self.substeps)
+            self.runs.append([sc.name, runner, _Loop(runner.law, runner, self.substeps), None])
+        self.retrace(controller)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(r[0] for r in self.runs)
+
+    def retrace(self, controller: Mapping[str, float] | None = None) -> list:
+        """Run the scenarios again with these controller fields (gains); returns the results."""
+        self.controller = dict(controller or {})
+        results = []
+        for run in self.runs:
+            _, runner, loop, _ = run
+            result = runner.run(controller=self.controller)
+            run[3] = loop.trajectory(result, runner.plant_values, self._values(runner))
+            results.append(result)
+        return results
+
+    def _values(self, runner, controller: Mapping[str, float] | None = None) -> np.ndarray:
+        values = list(runner.field_values)
+        for name, value in dict(self.controller, **(controller or {})).items():
+            values[runner.fields.index(name)] = value
+        return np.asarray(values, dtype=float)
+
+    def limits(self) -> dict[str, float]:
+        """Per scenario, the rho up to which its loop counts as stable."""
+        return {name: loop.limit(args) for name, _, loop, args in self.runs}
+
+    def stable(self, radius: Mapping[str, float]) -> bool:
+        limits = self.limits()
+        return all(rho <= limits[name] for name, rho in radius.items())
+
+    def radii(self, plants: list[Mapping[str, float]], controller: Mapping[str, float] | None = None,
+              names=None) -> dict[str, list[float]]:
+        """rho per scenario (all, or `names`) for each plant, all plants of a scenario in one call."""
+        out = {}
+        for name, runner, loop, args in self.runs:
+            if names is not None and name not in names:
+                continue
+            if controller:
+                args = list(args)
+                args[-1] = np.tile(self._values(runner, controller)[:, None], (1, args[0].shape[1]))
+            vectors = [np.array([dict(runner.plant_values, **c)[p.name] for p in runner.model.parameters] or [0.0])
+                       for c in plants]
+            out[name] = [float(v) for v in loop.radii(args, vectors)]
+        return out
+
+
+    def gain_model(self, pairs: list[tuple[str, Mapping[str, float]]], fields: list[str]) -> "GainModel":
+        """rho of (scenario, plant changes) pairs as a function of the `fields` (gains), along the
+        frozen trajectories: the loop's Jacobian is affine in the gains there (they enter the law's
+        w linearly), so it is taken at the present gains and once per gain moved by a small step."""
+        base = dict(self.controller)
+        terms = []
+        by_name = {name: (runner, loop, args) for name, runner, loop, args in self.runs}
+        limits = self.limits()
+        for name, changes in pairs:
+            runner, loop, args = by_name[name]
+            plant = [np.array([dict(runner.plant_values, **changes)[p.name] for p in runner.model.parameters] or [0.0])]
+            values = self._values(runner)
+            at = {f: values[runner.fields.index(f)] for f in fields}
+            j0 = loop.jacobians(args, plant)[0]
+            slopes = []
+            for f in fields:
+                step = 1e-3 * max(abs(at[f]), 1e-6)
+                moved = list(args)
+                moved[-1] = np.tile(self._values(runner, dict(base, **{f: at[f] + step}))[:, None],
+                                    (1, args[0].shape[1]))
+                slopes.append((loop.jacobians(moved, plant)[0] - j0) / step)
+            terms.append((j0, slopes, at, loop.away, limits[name]))
+        return GainModel(fields, terms)
+
+
+class GainModel:
+    """rho (relative to each scenario's stability limit) of a set of (scenario, plant) pairs for any
+    gains: J(c) = J(c0) + sum_j (c_j - c0_j) dJ/dc_j along the frozen trajectories."""
+
+    def __init__(self, fields: list[str], terms):
+        self.fields, self.terms = fields, terms
+
+    def worst(self, gains: Mapping[str, float]) -> float:
+        out = 0.0
+        for j0, slopes, at, away, limit in self.terms:
+            jac = j0 + sum((gains[f] - at[f]) * d for f, d in zip(self.fields, slopes))
+            out = max(out, float(_growth(jac[None], away)[0]) / limit)
+        return out
 
 
 def robustness(law: ControlLaw, controller: Mapping[str, float] | None = None, margins: bool = True,
                substeps: int | None = None) -> Robustness | None:
     """The sampled-loop analysis of `law` (None without a sample time or scenarios).  `controller`
     overrides params fields (gains) of the controller, as `ScenarioRunner.run` takes them."""
-    from synth.sim.simulate import SUBSTEPS, ScenarioRunner
     m = law.model
-    period = m.controller.sample_time if m.controller else None
-    if not period or not m.scenarios:
+    if not (m.controller and m.controller.sample_time) or not m.scenarios:
         return None
-    substeps = substeps or SUBSTEPS
-    runs = []
-    seen = []
-    for sc in m.scenarios:
-        key = replace(sc, name="")
-        if key in seen:        # the same loop under another name
-            continue
-        seen.append(key)
-        runner = ScenarioRunner(m, sc.name, law, substeps)
-        values = list(runner.field_values)
-        for name, value in (controller or {}).items():
-            values[runner.fields.index(name)] = value
-        result = runner.run(controller=controller)
-        loop = _Loop(runner.law, runner, substeps)
-        runs.append((sc.name, runner, loop, loop.trajectory(result, runner.plant_values, values)))
-    return _analyze(law, runs, period, substeps, margins)
+    runs = LoopRuns(law, controller, substeps)
+    cases = declared_cases(runs)
+    found = [_margin(runs, p, cases) for p in uncertain_parameters(m)] if margins and cases[0].stable else []
+    warnings = []
+    unstable = [c for c in cases if not c.stable]
+    if unstable:
+        worst = max(unstable, key=lambda c: c.worst)
+        where = max(worst.radius, key=worst.radius.get)
+        what = "the nominal plant" if worst.label == "nominal" else \
+            f"declared plants ({len(unstable)} of {len(cases)})"
+        warnings.append(f"the sampled loop (T = {runs.period:g} s) is unstable on {what}: worst {worst.label}, "
+                        f"rho {worst.worst:.3f} in scenario {where} (deviations grow by that factor per sample)")
+    notes = tuple(f"scenario {name}: its plant's acting limits and actuators are not part of the linearization"
+                  for name, runner, *_ in runs.runs if runner.scenario.plant.limits or runner.scenario.plant.actuators)
+    return Robustness(runs.period, runs.names, tuple(cases), tuple(found), tuple(warnings), runs.substeps,
+                      _poles(law), notes)
 
 
-def _radius(runs, changes: Mapping[str, float], stop_unstable: bool = False) -> dict[str, float]:
-    """rho per scenario for the plant with `changes` to its parameters (early exit when asked)."""
-    return {name: r[0] for name, r in _radii(runs, [changes], stop_unstable).items()}
-
-
-def _radii(runs, plants: list[Mapping[str, float]], stop_unstable: bool = False) -> dict[str, list[float]]:
-    """rho per scenario for each plant (parameter changes), all plants of a scenario in one call."""
-    out = {}
-    for name, runner, loop, args in runs:
-        vectors = [np.array([dict(runner.plant_values, **c)[p.name] for p in runner.model.parameters] or [0.0])
-                   for c in plants]
-        out[name] = loop.radii(args, vectors)
-        if stop_unstable and max(out[name]) > 1.0 + STABILITY_TOL:
-            break
-    return out
-
-
-def _analyze(law, runs, period, substeps, with_margins) -> Robustness:
-    m = law.model
-    uncertain = uncertain_parameters(m)
+def declared_plants(model) -> list[tuple[str, dict]]:
+    """(label, parameter changes) of the plants the declared ranges allow: the nominal, each
+    uncertain parameter at its bounds, and the corners of the box (a seeded sample of at most
+    MAX_CORNERS of them)."""
+    uncertain = uncertain_parameters(model)
     plants = [("nominal", {})]
     for p in uncertain:
         plants += [(f"{p.name} = {bound}", {p.name: getattr(p, bound)}) for bound in ("min", "max")]
@@ -348,23 +541,21 @@ def _analyze(law, runs, period, substeps, with_margins) -> Robustness:
             label = "corner " + ", ".join(f"{p.name} = {'min' if v == p.min else 'max'}"
                                           for p, v in zip(uncertain, values))
             plants.append((label, {p.name: v for p, v in zip(uncertain, values)}))
-    radii = _radii(runs, [c for _, c in plants])
-    cases = [LoopCase(label, changes, {name: radii[name][i] for name in radii})
-             for i, (label, changes) in enumerate(plants)]
-    margins = []
-    if with_margins and cases[0].stable:
-        for p in uncertain:
-            margins.append(_margin(runs, p, cases))
-    warnings = []
-    unstable = [c for c in cases if not c.stable]
-    if unstable:
-        worst = max(unstable, key=lambda c: c.worst)
-        where = max(worst.radius, key=worst.radius.get)
-        what = "the nominal plant" if worst.label == "nominal" else f"declared plants ({len(unstable)} of {len(cases)})"
-        warnings.append(f"the sampled loop (T = {period:g} s) is unstable on {what}: worst {worst.label}, rho "
-                        f"{worst.worst:.3f} in scenario {where} (deviations grow by that factor per sample)")
-    return Robustness(period, tuple(name for name, *_ in runs), tuple(cases), tuple(margins), tuple(warnings),
-                      substeps, _poles(law))
+    return plants
+
+
+def declared_cases(runs: LoopRuns, controller: Mapping[str, float] | None = None) -> list[LoopCase]:
+    """rho of every declared plant on every scenario."""
+    plants = declared_plants(runs.law.model)
+    radii = runs.radii([c for _, c in plants], controller)
+    limits = runs.limits()
+    return [LoopCase(label, changes, {name: radii[name][i] for name in radii}, limits)
+            for i, (label, changes) in enumerate(plants)]
+
+
+def _radius(runs: LoopRuns, changes: Mapping[str, float], names=None) -> dict[str, float]:
+    """rho per scenario for the plant with `changes` to its parameters."""
+    return {name: r[0] for name, r in runs.radii([changes], names=names).items()}
 
 
 def _poles(law):
@@ -372,7 +563,7 @@ def _poles(law):
     return dict(c.poles) if c is not None and c.poles is not None else None
 
 
-def _margin(runs, p, cases) -> Margin:
+def _margin(runs: LoopRuns, p, cases) -> Margin:
     """The stable interval of parameter p (the others nominal): past each declared bound while the
     loop stays stable, then regula falsi (Illinois) on log rho of the scenario that is unstable at
     the outer end, each end confirmed on every scenario."""
@@ -393,29 +584,29 @@ def _margin(runs, p, cases) -> Margin:
     ends = []
     for bound, reach in ((p.min, reach_lo), (p.max, reach_hi)):
         inside, probe, step = p.value, bound, bound - p.value
-        while _is_stable(worst(probe)) and probe != reach:
+        while runs.stable(worst(probe)) and probe != reach:
             inside = probe
             step *= 2
             probe = reach if abs(step) >= abs(reach - p.value) else p.value + step
-        if _is_stable(worst(probe)):
+        if runs.stable(worst(probe)):
             ends.append(None)
             continue
         outside = probe
         while True:
             a = _crossing(runs, p, inside, outside, worst, tol)
-            if _is_stable(worst(a)):     # every scenario at the end found
+            if runs.stable(worst(a)):     # every scenario at the end found
                 break
             outside = a                  # another scenario is unstable there first: search below it
         ends.append(a)
     return Margin(p.name, p.value, (p.min, p.max), (ends[0], ends[1]), (reach_lo, reach_hi))
 
 
-def _crossing(runs, p, inside: float, outside: float, worst, tol: float) -> float:
+def _crossing(runs: LoopRuns, p, inside: float, outside: float, worst, tol: float) -> float:
     """The last stable point, to `tol`, of the scenario that is worst at `outside`, between the stable
     `inside` and `outside`: regula falsi (Illinois) on its log rho."""
-    critical = max(worst(outside), key=worst(outside).get)
-    run = [r for r in runs if r[0] == critical]
-    limit = math.log(1.0 + STABILITY_TOL)
+    limits = runs.limits()
+    critical = max(worst(outside), key=lambda name: worst(outside)[name] / limits[name])
+    limit = math.log(limits[critical])
     a, b = inside, outside
     fa, fb = math.log(worst(a)[critical]) - limit, math.log(worst(b)[critical]) - limit
     side = 0
@@ -423,7 +614,7 @@ def _crossing(runs, p, inside: float, outside: float, worst, tol: float) -> floa
         c = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
         lo, hi = min(a, b), max(a, b)
         c = min(max(c, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))   # a step of at least 5 %
-        fc = math.log(_radius(run, {p.name: c})[critical]) - limit
+        fc = math.log(_radius(runs, {p.name: c}, names={critical})[critical]) - limit
         if fc > 0:
             b, fb = c, fc
             if side == -1:
@@ -437,5 +628,3 @@ def _crossing(runs, p, inside: float, outside: float, worst, tol: float) -> floa
     return a
 
 
-def _is_stable(radius: Mapping[str, float]) -> bool:
-    return max(radius.values()) <= 1.0 + STABILITY_TOL

@@ -218,9 +218,15 @@ class ScenarioRunner:
         law = law or derive_law(analyze(model))
         #: measured mode: the loop runs <name>_step on sensor signals (scenario `sensors:`)
         self.sensors = None
+        #: estimated parameters the scenario's sensors cannot tell apart (not estimated in it)
+        self.dropped: tuple[str, ...] = ()
         if scenario.sensors:
+            full = law
             law = _law_with_sensors(law, scenario)
             self.sensors = _Sensors(law, scenario, plant)
+            if model.estimator is not None:
+                kept = set(law.model.estimator.parameters)
+                self.dropped = tuple(p for p in full.model.estimator.parameters if p not in kept)
         self.law = law
         self.compiled = compiled_loop(law, scenario.plant.limits, plant)
         self.n = int(round(scenario.duration / scenario.sample_time))
@@ -322,10 +328,14 @@ class ScenarioRunner:
             nx = len(model.states)
             result.dist = est[:steps, nx:nx + len(law.disturbances)]     # what the law was fed: the estimates
             result.metrics["estimation"] = sensors.errors(result.estimates)
+            result.metrics["warnings"] = [
+                f"scenario {scenario.name}: without {', '.join(se.measurement for se in scenario.sensors if not se.present)}"
+                f" {name} is not observable and not estimated (the law uses its declared value)"
+                for name in self.dropped]
             if sensors.design.parameters_estimated:
                 result.metrics["parameter_estimation"] = sensors.parameter_report(
                     est[:steps], self.times[:steps], plant_values)
-                result.metrics["warnings"] = [
+                result.metrics["warnings"] += [
                     f"scenario {scenario.name} hardly excites {name}: the std of its estimate falls only to "
                     f"{100 * rep['std_ratio']:.0f}% of its initial value, so the estimate stays near where it started"
                     for name, rep in result.metrics["parameter_estimation"].items()
@@ -348,15 +358,21 @@ def _law_with_sensors(law: ControlLaw, scenario: Scenario) -> ControlLaw:
     if not sub.measurements:
         raise ScenarioError(f"scenario '{scenario.name}' removes every measurement",
                             **model.where(f"scenarios.{scenario.name}.sensors"))
-    reduced = replace(law, analysis=replace(law.analysis, model=sub))
-    from synth.errors import ModelError
+    from synth.errors import ModelError, UnobservableParameter
     from synth.symbolic.estimator import estimator_of
-    try:
-        estimator_of(reduced)
-    except ModelError as exc:
-        raise ScenarioError(f"without {', '.join(sorted(absent))}: {exc.message}",
-                            **model.where(f"scenarios.{scenario.name}.sensors")) from None
-    return reduced
+    while True:
+        reduced = replace(law, analysis=replace(law.analysis, model=sub))
+        try:
+            estimator_of(reduced)
+            return reduced
+        except UnobservableParameter as exc:
+            # a parameter the remaining sensors cannot tell apart is not estimated in this scenario
+            # (`ScenarioRunner.dropped` names it)
+            sub = replace(sub, estimator=replace(sub.estimator, parameters=tuple(
+                p for p in sub.estimator.parameters if p != exc.parameter)))
+        except ModelError as exc:
+            raise ScenarioError(f"without {', '.join(sorted(absent))}: {exc.message}",
+                                **model.where(f"scenarios.{scenario.name}.sensors")) from None
 
 
 class _Sensors:

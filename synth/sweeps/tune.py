@@ -44,7 +44,7 @@ def poles_of(params, r: int) -> list[complex]:
     return out
 
 
-def _initial(poles) -> list[float]:
+def pole_parameters(poles) -> list[float]:
     """(a..., b, t, ...) of given poles: the real one first, then one of each pair."""
     poles = sorted((complex(p) for p in poles), key=lambda p: (abs(p.imag) > 1e-9, -p.imag))
     out: list[float] = []
@@ -59,7 +59,7 @@ def _initial(poles) -> list[float]:
     return out
 
 
-def _encode(values: list[float], r: int) -> list[float]:
+def encode_poles(values: list[float], r: int) -> list[float]:
     z, k = [], 0
     if r % 2:
         z.append(math.log(values[0]))
@@ -70,7 +70,7 @@ def _encode(values: list[float], r: int) -> list[float]:
     return z
 
 
-def _decode(z, r: int) -> list[float]:
+def decode_poles(z, r: int) -> list[float]:
     values, k = [], 0
     if r % 2:
         values.append(math.exp(z[0]))
@@ -119,8 +119,8 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
                     worst, detail = cost, (runner.scenario.name, plant, m["max_abs_error"])
         return worst, detail
 
-    start = [_initial(start_poles[name]) for name, _ in outputs]
-    sizes = [len(_encode(v, r)) for v, (_, r) in zip(start, outputs)]
+    start = [pole_parameters(start_poles[name]) for name, _ in outputs]
+    sizes = [len(encode_poles(v, r)) for v, (_, r) in zip(start, outputs)]
     # scale: the nominal design's worst max|e| per output, so outputs weigh alike
     base_fields = gains(start) or {}
     scale = {}
@@ -132,7 +132,7 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
     def split(z):
         out, k = [], 0
         for size, (_, r) in zip(sizes, outputs):
-            out.append(_decode(z[k:k + size], r))
+            out.append(decode_poles(z[k:k + size], r))
             k += size
         return out
 
@@ -140,7 +140,7 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
         fields = gains(split(z))
         return 1e6 if fields is None else evaluate(fields, scale)[0]
 
-    z0 = np.concatenate([_encode(v, r) for v, (_, r) in zip(start, outputs)])
+    z0 = np.concatenate([encode_poles(v, r) for v, (_, r) in zip(start, outputs)])
     evals = max(1, max_runs // max(1, len(runners) * len(plants)))
     result = minimize(cost, z0, method="Nelder-Mead", options={"maxfev": evals, "xatol": 1e-3, "fatol": 1e-4})
     best = split(result.x)

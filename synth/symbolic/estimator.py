@@ -42,7 +42,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import sympy
 
-from synth.errors import ModelError
+from synth.errors import ModelError, UnobservableParameter
 from synth.model.model import Measurement, Model, inline_definitions
 from synth.model.expressions import symbol
 from synth.symbolic.calculus import derivative_symbol
@@ -622,9 +622,9 @@ def _rank_test(design: EstimatorDesign, linearized, idx, used: str, where, param
     if parameter is not None:
         m = design.model
         index = list(m.estimator.parameters).index(parameter)
-        raise ModelError(f"the parameter {parameter} cannot be estimated: with it, {', '.join(hidden)} are not "
-                         f"observable from the measurements ({used}) at any sampled point of the domain",
-                         **m.where(f"estimator.parameters.{index}"))
+        raise UnobservableParameter(f"the parameter {parameter} cannot be estimated: with it, {', '.join(hidden)} "
+                                    f"are not observable from the measurements ({used}) at any sampled point of the "
+                                    "domain", parameter, **m.where(f"estimator.parameters.{index}"))
     raise ModelError(f"{', '.join(hidden)} cannot be reconstructed: not observable from the measurements "
                      f"({used}) at any sampled point of the domain; measure it or a signal it drives", **where)
 

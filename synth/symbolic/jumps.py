@@ -106,6 +106,42 @@ def expected_model(model, points=None):
     return replace(model, definitions=definitions, parameters=params), ordered
 
 
+def jump_surfaces(model, points=None) -> tuple[sympy.Expr, ...]:
+    """The g(x) of every switching surface g = 0 across which a definition or a state equation of
+    the model jumps in its value (a Piecewise on one relation of states, a sign of a state expression
+    whose factor does not vanish there), inputs excluded (the law's branches handle those).
+
+    Example:
+        >>> from synth import load_model
+        >>> jump_surfaces(load_model("examples/hydraulic_cylinder.yaml"))
+        (x2,)
+    """
+    states = {s.sym: s.name for s in model.states}
+    inputs = set(model.input_syms)
+    if points is None:
+        from synth.symbolic.domain import sample
+        points = sample(model, count=8)
+    known = dict(points)
+    known.update(model.parameter_values)
+    found: list[sympy.Expr] = []
+    exprs = [(d.sym, d.expr) for d in model.definitions] + [(None, f) for f in model.dynamics]
+    for sym, expr in exprs:
+        for node in sympy.preorder_traversal(expr):
+            if isinstance(node, sympy.Piecewise) and node.args[-1][1] == sympy.true:
+                for i, (value, cond) in enumerate(node.args[:-1]):
+                    g = _margin(cond, states, inputs)
+                    if g is not None and g not in found and _jumps(value, node.args[i + 1][0], g, states, known):
+                        found.append(g)
+            elif isinstance(node, sympy.sign):
+                g = node.args[0]
+                if (g.free_symbols & set(states) and not g.free_symbols & inputs and g not in found
+                        and _jumps(expr.xreplace({node: 1}), expr.xreplace({node: -1}), g, states, known)):
+                    found.append(g)
+        if sym is not None:
+            _extend(known, sym, expr)
+    return tuple(found)
+
+
 def _extend(known: dict, sym, expr) -> None:
     """The definition's values at the sample points, for later jump tests that use it."""
     try:
@@ -188,6 +224,7 @@ def _jumps(high, low, g, states, known) -> bool:
                 scale = np.asarray(fs(*[known[f] for f in free]), dtype=float)
         except (KeyError, TypeError, ValueError, ZeroDivisionError):
             return True      # cannot tell: take it in expectation (harmless where it is continuous)
+        d, scale = (np.atleast_1d(v) for v in np.broadcast_arrays(d, scale))
         finite = np.isfinite(d) & np.isfinite(scale)
         if not finite.any():
             return True
