@@ -34,8 +34,9 @@ from synth.symbolic.law import ControlLaw
 
 
 def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
-                fmu_plant: bool = False) -> dict[str, str]:
-    """All generated files for `law`; `real` is "double" or "float" (the C type).
+                fmu_plant: bool = False, robust: dict | None = None) -> dict[str, str]:
+    """All generated files for `law`; `real` is "double" or "float" (the C type); `robust` is what
+    the robust design did to the poles (`sweeps.robust_design.design_data`), for manifest and report.
 
     Example:
         >>> from synth import analyze, derive_law, load_model
@@ -51,7 +52,8 @@ def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
         raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
                          **law.model.where("document")) from None
     files: dict[str, str] = {}
-    for part in (c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant), emit_report(law, real)):
+    for part in (c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant, robust),
+                 emit_report(law, real, robust)):
         overlap = files.keys() & part.keys()
         if overlap:
             raise RuntimeError(f"two emitters produced {sorted(overlap)}")

@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     analyze = sub.add_parser("analyze", help="print relative degrees, branches, decoupling matrix")
     analyze.add_argument("model", help="model file (YAML)")
     analyze.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    analyze.add_argument("--no-robustness", action="store_true",
+                         help="skip the sampled loop as it runs (robustness cases and margins), which "
+                              "simulates the scenarios and linearizes the loop along them")
     sim = sub.add_parser("simulate", help="run a closed-loop scenario with the generated C")
     sim.add_argument("model", help="model file (YAML)")
     sim.add_argument("--scenario", required=True, help="scenario name from the model file, or 'all'")
@@ -134,10 +137,12 @@ def _build(args) -> int:
     from synth.build import build_files, check_c_compiles, write_files
     from synth.symbolic.law import derive_law
     from synth.model.loader import load_model
+    from synth.sweeps.robust_design import design_data, shipped_law
     model = load_model(args.model)
-    law = derive_law(analyze(model))
+    law, design = shipped_law(model, derive_law(analyze(model)))
     real = "float" if args.float32 else "double"
-    files = build_files(law, real, fmu=args.fmu, fmu_plant=args.fmu_plant)
+    files = build_files(law, real, fmu=args.fmu, fmu_plant=args.fmu_plant,
+                        robust=design_data(design) if design else None)
     out = Path(args.output) if args.output else Path("generated") / model.name
     binary = True
     try:
@@ -163,9 +168,11 @@ def _build(args) -> int:
         raise BuildError("no C compiler (CC, else cc): the FMU holds the sources only, no linux64 binary",
                          file=args.model, line=1, key="output")
     _warn(law.analysis)
+    if design is not None:
+        print(f"{model.source}: note: robust design: {design.text()}", file=sys.stderr)
     from synth.symbolic.estimator import estimator_of
-    design = estimator_of(law)
-    for warning in design.warnings if design else ():
+    estimator = estimator_of(law)
+    for warning in estimator.warnings if estimator else ():
         print(f"{model.source}: warning: measurements: {warning}", file=sys.stderr)
     return 0
 
@@ -179,22 +186,36 @@ def _analyze(args) -> int:
     from synth.symbolic.analysis import analyze
     from synth.model.loader import load_model
     from synth.emit.summary import analysis_data, analysis_text
-    analysis = analyze(load_model(args.model))
+    model = load_model(args.model)
+    analysis = analyze(model)
+    robust = None
+    if analysis.gains is not None and analysis.gains.sample_time and model.scenarios and not args.no_robustness:
+        from synth.sim.sampled_loop import robustness, robustness_data
+        from synth.symbolic.law import derive_law
+        found = robustness(derive_law(analysis))
+        robust = robustness_data(found) if found else None
     if args.json:
-        print(json.dumps(analysis_data(analysis), indent=2))
+        print(json.dumps(analysis_data(analysis, robust), indent=2))
     else:
-        print(analysis_text(analysis), end="")
+        print(analysis_text(analysis, robust), end="")
+    for warning in robust["warnings"] if robust else ():
+        print(f"{model.source}: warning: {warning}", file=sys.stderr)
     return 0
 
 
 def _simulate(args) -> int:
     from synth.model.loader import load_model
     from synth.sim.simulate import check_results, run_scenarios
+    from synth.sweeps.robust_design import shipped_law
     model = load_model(args.model)
     out = Path(args.output) if args.output else Path("generated") / model.name / "sim"
     try:
         plant = load_model(args.plant) if args.plant else None
-        results = run_scenarios(model, args.scenario, out, plant)
+        if args.scenario != "all" and args.scenario not in {s.name for s in model.scenarios}:
+            known = ", ".join(s.name for s in model.scenarios) or "none"
+            raise BuildError(f"no scenario '{args.scenario}' (the model has: {known})", **model.where("scenarios"))
+        law, _ = shipped_law(model) if model.scenarios else (None, None)
+        results = run_scenarios(model, args.scenario, out, plant, law)
     except OSError as exc:
         raise BuildError(f"cannot write the simulation results to '{out}': {exc.strerror or exc}",
                          file=args.model, line=1, key="output") from None

@@ -207,10 +207,18 @@ class EkfGraph:
             g = ph / var
             dz = ca.if_else(ok, dz + g * nu, dz)
             P = ca.if_else(ok, P - ca.mtimes(g, ph.T), P)
-        z_post = Z + self.scale * dz
-        for _, i, lo, hi in design.parameters_estimated:
-            z_post[i] = ca.if_else(z_post[i] < lo, lo, ca.if_else(z_post[i] > hi, hi, z_post[i]))
-        return z_post, _flat(P, nz)
+        return self._project(Z + self.scale * dz, P), _flat(P, nz)
+
+    def _project(self, z_post, P):
+        """The estimated parameters projected onto their declared ranges in the metric of P (the
+        states correlated with one move with it), as the C."""
+        for _, i, lo, hi in self.design.parameters_estimated:
+            bound = ca.if_else(z_post[i] < lo, lo, ca.if_else(z_post[i] > hi, hi, z_post[i]))
+            pii = P[i, i]
+            g = ca.if_else(ca.logic_and(bound != z_post[i], pii > 0), (bound - z_post[i]) / self.design.z_scale[i] / pii, 0)
+            z_post = z_post + self.scale * P[:, i] * g
+            z_post[i] = bound
+        return z_post
 
     def frozen_gain(self, Z, PF, PP):
         """(K, P_post) of the update linearized at the prediction Z with its covariance P: with the
@@ -226,13 +234,11 @@ class EkfGraph:
         return _flat(ca.mtimes(ca.diag(self.scale), gain), nz, self.nm), _flat(p_post, nz)
 
     def update_frozen(self, Z, K, MEAS, PP):
-        """z_post of the update with the gain K frozen (from `frozen_gain`), projected as the C."""
+        """z_post of the update with the gain K frozen (from `frozen_gain`); the linearization holds the
+        estimated parameters inside their ranges, where the projection does nothing."""
         design, nz = self.design, self.nz
         hv, _ = self.meas(Z, PP)
-        z_post = Z + ca.mtimes(ca.reshape(K, self.nm, nz).T, MEAS - hv)
-        for _, i, lo, hi in design.parameters_estimated:
-            z_post[i] = ca.if_else(z_post[i] < lo, lo, ca.if_else(z_post[i] > hi, hi, z_post[i]))
-        return z_post
+        return Z + ca.mtimes(ca.reshape(K, self.nm, nz).T, MEAS - hv)
 
     def predict(self, z_post, PF, U, PP, covariance: bool = True):
         """(z_next, P_next): RK4 substeps of the model and of its tangent (each stage's own

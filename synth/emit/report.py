@@ -114,7 +114,7 @@ def _step_data(law: ControlLaw) -> dict:
 
 
 def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
-                  fmu_plant: bool = False) -> dict[str, str]:
+                  fmu_plant: bool = False, robust: dict | None = None) -> dict[str, str]:
     """`{"manifest.json": ...}`.
 
     Example:
@@ -125,6 +125,8 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
         [{'signal': 'y', 'order': 0}, {'signal': 'y', 'order': 1}, {'signal': 'y', 'order': 2}]
     """
     data = manifest_data(law, real)
+    if robust is not None:
+        data["robust_design"] = robust
     if fmu or fmu_plant:
         from synth.emit import fmu as fmu_module
     if fmu:
@@ -139,7 +141,7 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
     return {"manifest.json": json.dumps(data, indent=2) + "\n"}
 
 
-def emit_report(law: ControlLaw, real: str = "double") -> dict[str, str]:
+def emit_report(law: ControlLaw, real: str = "double", robust: dict | None = None) -> dict[str, str]:
     """`{"report.md": ...}`: analysis and law in LaTeX, parameters, gains, usage.
 
     Example:
@@ -175,4 +177,17 @@ def emit_report(law: ControlLaw, real: str = "double") -> dict[str, str]:
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
         gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
-        tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters)}
+        tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
+        robust=robust, robust_rows=_robust_rows(robust))}
+
+
+def _robust_rows(robust: dict | None) -> list[str]:
+    """The robust design's check of the shipped poles as Markdown table rows (worst rho per plant)."""
+    if not robust:
+        return []
+    rows = []
+    for c in robust["cases"]:
+        worst = max(c["radius"], key=c["radius"].get)
+        stable = all(c["radius"][n] <= c["limit"][n] for n in c["radius"])
+        rows.append(f"| {c['label']} | {c['radius'][worst]:.3f} | {worst} | {'stable' if stable else 'UNSTABLE'} |")
+    return rows

@@ -25,11 +25,16 @@ def _text(expr: sympy.Basic) -> str:
 _LAST: list = [None, None]   # the last analysis rendered (by identity): a build renders it three times
 
 
-def analysis_data(a: Analysis) -> dict[str, Any]:
-    """The analysis as JSON-ready data (a fresh copy of a cached rendering)."""
+def analysis_data(a: Analysis, robustness: dict | None = None) -> dict[str, Any]:
+    """The analysis as JSON-ready data (a fresh copy of a cached rendering); `robustness` is the
+    sampled-loop analysis (`sim.sampled_loop.robustness_data`) where it was run."""
     if _LAST[0] is not a:
         _LAST[:] = [a, json.dumps(_analysis_data(a))]
-    return json.loads(_LAST[1])
+    data = json.loads(_LAST[1])
+    if robustness is not None:
+        data["robustness"] = robustness
+        data["warnings"] = data["warnings"] + list(robustness["warnings"])
+    return data
 
 
 def _analysis_data(a: Analysis) -> dict[str, Any]:
@@ -142,7 +147,7 @@ def _pole(p: complex) -> str | float:
     return p.real if p.imag == 0 else f"{p.real:g}{p.imag:+g}j"
 
 
-def analysis_text(a: Analysis) -> str:
+def analysis_text(a: Analysis, robustness: dict | None = None) -> str:
     """A readable summary for the terminal.
 
     Example:
@@ -150,4 +155,14 @@ def analysis_text(a: Analysis) -> str:
         >>> analysis_text(analyze(load_model("tests/models/pendulum.yaml"))).splitlines()[0]
         'Model pendulum: 2 states, 1 input(s), 1 output(s), 1 disturbance(s)'
     """
-    return render("analysis.txt.j2", data=analysis_data(a), model=a.model)
+    data = analysis_data(a, robustness)
+    rows = []
+    if robustness is not None:
+        names = robustness["scenarios"]
+        width = max(len(c["label"]) for c in robustness["cases"])
+        rows.append(f"{'plant':<{width}}  " + " ".join(f"{n[:12]:>12}" for n in names) + "  verdict")
+        for c in robustness["cases"]:
+            cells = " ".join(f"{c['radius'][n]:>11.3f}" + (" " if c["radius"][n] <= c["limit"][n] else "!")
+                             for n in names)
+            rows.append(f"{c['label']:<{width}}  {cells}  {'stable' if c['stable'] else 'UNSTABLE'}")
+    return render("analysis.txt.j2", data=data, model=a.model, robustness_rows=rows)

@@ -628,3 +628,26 @@ def _crossing(runs: LoopRuns, p, inside: float, outside: float, worst, tol: floa
     return a
 
 
+
+
+def robustness_data(r: Robustness) -> dict:
+    """The analysis as JSON-ready data (`synth analyze --json`'s `robustness`)."""
+    return {
+        "sample_time": r.sample_time,
+        "substeps": r.substeps,
+        "scenarios": list(r.scenarios),
+        "poles": None if r.poles is None else {o: [[p.real, p.imag] for p in ps] for o, ps in r.poles.items()},
+        "what": "rho: the growth of small deviations per sample of the closed loop as it runs (plant RK4 over "
+                "the sample with the input held, the law, the estimator), along each scenario's nominal run, "
+                "samples near a jump of the model in a state not counted; at rest the spectral radius of the "
+                "one-sample Jacobian. Stable where rho <= limit (1 + 1e-6 at rest, else a deviation growing at "
+                "most tenfold over the scenario)",
+        "cases": [{"label": c.label, "parameters": dict(c.parameters), "radius": dict(c.radius),
+                   "limit": dict(c.limit), "worst": c.worst, "stable": c.stable} for c in r.cases],
+        "margins": [{"parameter": mg.parameter, "value": mg.value, "declared": list(mg.declared),
+                     "stable": list(mg.stable), "searched": list(mg.reach), "covered": mg.covered,
+                     "text": mg.text()} for mg in r.margins],
+        "stable_on_declared": all(c.stable for c in r.cases),
+        "warnings": list(r.warnings),
+        "notes": list(r.notes),
+    }

@@ -663,8 +663,10 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
     return [csv, js, png]
 
 
-def run_scenarios(model: Model, which: str, directory: str | Path, plant: Model | None = None) -> list[SimulationResult]:
-    """Run one scenario (or 'all') and write its files; returns the results.
+def run_scenarios(model: Model, which: str, directory: str | Path, plant: Model | None = None,
+                  law: ControlLaw | None = None) -> list[SimulationResult]:
+    """Run one scenario (or 'all') and write its files; returns the results.  `law` is the controller
+    (default: the model's own law; `synth simulate` passes the one a build ships).
 
     Example:
         >>> import tempfile
@@ -676,7 +678,7 @@ def run_scenarios(model: Model, which: str, directory: str | Path, plant: Model 
     if not model.scenarios:
         raise ScenarioError("the model has no 'scenarios' section", file=model.source, line=1, key="scenarios")
     names = [s.name for s in model.scenarios] if which == "all" else [which]
-    law = derive_law(analyze(model))
+    law = law or derive_law(analyze(model))
     results = []
     for name in names:
         result = run_scenario(model, name, law, plant=plant)

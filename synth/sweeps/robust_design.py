@@ -17,8 +17,9 @@ the worst case over the declared set:
    fraction, 1000 if diverged) over the critical scenarios on the nominal and the critical plants,
    subject to rho < RHO_SEARCH on the critical set;
 3. the poles are rounded to three significant digits and checked on every declared plant and
-   scenario, with the scenarios run again at the new gains; a plant that is still unstable joins
-   the critical set and the search continues (at most ROUNDS times), else the build refuses.
+   scenario, with the scenarios run again at the new gains, rho and simulation; a plant that is
+   still unstable joins the critical set, each scenario's new worst plant the simulated set, and
+   the search continues (at most ROUNDS times), else the build refuses.
 
 The report says what changed and why.
 
@@ -126,17 +127,17 @@ def robust_design(law: ControlLaw) -> RobustDesign | None:
         return RobustDesign(False, given, given, f"the sampled loop is stable on all {len(cases)} declared plants: "
                             f"worst rho {before.worst:.3f} ({before.label})", before, before, tuple(cases))
     search = _Search(runs, outputs, cases, nominal_results)
+    cost_before = search.sweep(_fields(given))
     start = search.start(given)
     if start is None:
         pairs = ", ".join(f"{name} on {_label(changes)}" for name, changes in search.critical)
-        raise BuildError(f"no poles near the given ones (their real poles and pairs each scaled by "
-                         f"{GRID[0]:g}..{GRID[-1]:g}) keep the sampled loop stable on the critical declared plants "
+        raise BuildError(f"no poles near the given ones (their real poles scaled by {GRID_REAL[0]:g}..{GRID_REAL[-1]:g}, "
+                         f"their pairs by {GRID_PAIR[0]:g}..{GRID_PAIR[-1]:g}) keep the sampled loop stable on the critical declared plants "
                          f"({pairs}; worst {before.label}, rho {before.worst:.3f}): where no pole helps, the estimator's "
                          "loop is the unstable one (less process noise on a disturbance slows the observer); else "
                          "narrow the ranges, shorten the sample time or estimate the parameters online",
                          **m.where("controller.poles"))
     z = start
-    cost_before = search.cost(_fields(given))
     for _ in range(ROUNDS):
         z = search.minimize(z)
         poles = {name: tuple(_round(poles_of(v, r))) for (name, r), v in zip(outputs, search.split(z))}
@@ -144,13 +145,14 @@ def robust_design(law: ControlLaw) -> RobustDesign | None:
         runs.retrace(fields)
         checked = declared_cases(runs)
         after = max(checked, key=lambda c: c.worst)
+        cost_after = search.sweep(fields)       # every scenario on every declared plant
         if all(c.stable for c in checked):
-            cost_after = search.cost(fields)
             reason = (f"the sampled loop of the given poles was unstable on {len(unstable)} of {len(cases)} declared "
                       f"plants, worst {before.label} with rho {before.worst:.3f} in scenario "
                       f"{max(before.radius, key=before.radius.get)}; with these, the worst is rho {after.worst:.3f} "
-                      f"({after.label}), and the simulated worst case (max|e| relative to the given design's "
-                      f"nominal run, penalties added) went from {cost_before:.3g} to {cost_after:.3g}")
+                      f"({after.label}), and the simulated worst case over the declared plants (max|e| relative to the "
+                      f"given design's nominal run, penalties added; the mean over the scenarios) went from "
+                      f"{cost_before:.3g} to {cost_after:.3g}")
             return RobustDesign(True, given, poles, reason, before, after, tuple(checked), cost_before, cost_after,
                                 search.evaluations)
         search.watch(checked)
@@ -170,6 +172,7 @@ class _Search:
         self.evaluations = 0
         self.fields = [str(gain_symbol(name, j)) for name, r in outputs for j in range(r)]
         self.sizes = None
+        self.simulated: list[tuple[str, dict]] = []
         self.watch(cases)
 
     def watch(self, cases) -> None:
@@ -186,8 +189,27 @@ class _Search:
             self.critical.append((name, dict(changes)))
             added += 1
         self.model = self.runs.gain_model(self.critical, self.fields)
-        scenarios = sorted({n for n, _ in self.critical})
-        self.simulated = [(n, c) for n in scenarios for c in [{}] + [c for m, c in self.critical if m == n]]
+
+    def sweep(self, fields) -> float:
+        """The objective of these gains with every scenario on every declared plant; the worst plant of
+        each scenario joins the set the search simulates."""
+        from synth.sim.sampled_loop import declared_plants
+        worst = []
+        for name, runner, *_ in self.runs.runs:
+            costs = [(self._run_cost(runner, fields, changes), label, changes)
+                     for label, changes in declared_plants(self.runs.law.model)]
+            top = max(costs, key=lambda t: t[0])
+            worst.append(top[0])
+            for pair in ((name, {}), (name, top[2])):
+                if pair not in self.simulated:
+                    self.simulated.append(pair)
+        return float(np.mean(worst))
+
+    def _run_cost(self, runner, fields, changes) -> float:
+        metrics = runner.run(controller=fields, plant=changes).metrics
+        value = (max(metrics["max_abs_error"].values()) / self.scale[runner.scenario.name]
+                 + 10 * metrics["saturated_fraction"] + 100 * metrics["fallback_fraction"] + 1000 * metrics["diverged"])
+        return value if np.isfinite(value) else 1e6
 
     def split(self, z):
         out, k = [], 0
@@ -201,15 +223,13 @@ class _Search:
         return self.model.worst(fields)
 
     def cost(self, fields) -> float:
-        """The simulated worst case over the critical scenarios on the nominal and the critical plants."""
-        worst = 0.0
+        """The mean over the scenarios of each one's simulated worst case over its part of the simulated
+        set (the nominal plant and the declared plants that were its worst in a sweep)."""
         runners = {name: runner for name, runner, *_ in self.runs.runs}
+        worst: dict[str, float] = {}
         for name, changes in self.simulated:
-            metrics = runners[name].run(controller=fields, plant=changes).metrics
-            value = (max(metrics["max_abs_error"].values()) / self.scale[name] + 10 * metrics["saturated_fraction"]
-                     + 100 * metrics["fallback_fraction"] + 1000 * metrics["diverged"])
-            worst = max(worst, value if np.isfinite(value) else 1e6)
-        return worst
+            worst[name] = max(worst.get(name, 0.0), self._run_cost(runners[name], fields, changes))
+        return float(np.mean(list(worst.values())))
 
     def _fields_of(self, z):
         fields = {}
@@ -237,8 +257,8 @@ class _Search:
         values = [pole_parameters(given[name]) for name, _ in self.outputs]
         self.sizes = [len(encode_poles(v, r)) for v, (_, r) in zip(values, self.outputs)]
         feasible = []
-        for real in GRID:
-            for pair in GRID:
+        for real in GRID_REAL:
+            for pair in GRID_PAIR:
                 z = np.concatenate([encode_poles(_scaled(v, r, real, pair), r) for v, (_, r) in zip(values, self.outputs)])
                 fields = self._fields_of(z)
                 if fields is not None and self.rho(fields) < RHO_SEARCH:
@@ -256,8 +276,10 @@ class _Search:
         return result.x if result.fun <= best else z0
 
 
-#: factors the start of the search applies to the given real poles and, separately, to the pairs
-GRID = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0)
+#: factors the start of the search applies to the given real poles and, separately, to the pairs: a
+#: slower real pole with faster pairs is where a sampled hydraulic loop finds its margin
+GRID_REAL = (0.25, 0.35, 0.5, 0.7, 1.0)
+GRID_PAIR = (0.7, 1.0, 1.4, 2.0, 2.8)
 
 
 def _scaled(values: list[float], r: int, real: float, pair: float) -> list[float]:
@@ -271,3 +293,119 @@ def _scaled(values: list[float], r: int, real: float, pair: float) -> list[float
     return out
 
 
+
+
+def shipped_law(model, law: ControlLaw | None = None) -> tuple[ControlLaw, RobustDesign | None]:
+    """The law a build ships for `model`: with the robust design's poles where it changed them
+    (`robust_design`), else the model's own.  The design is remembered per model and synth version
+    (in this process, and on disk under SYNTH_CACHE, else $XDG_CACHE_HOME/synth or ~/.cache/synth),
+    so `synth simulate` and `synth sweep` run what `synth MODEL.yaml` wrote without designing again."""
+    from synth.symbolic.analysis import analyze
+    from synth.symbolic.law import derive_law
+    law = law or derive_law(analyze(model))
+    key = _cache_key(model)
+    if key in _MEMORY:
+        design = _MEMORY[key]
+    else:
+        found, design = _load(key)
+        if not found:
+            design = robust_design(law)
+            _store(key, design)
+        _MEMORY[key] = design
+    if design is not None and design.changed:
+        law = with_poles(law, design.poles)
+    return law, design
+
+
+_MEMORY: dict = {}
+_DIGEST: list = []
+#: stands for "nothing declared uncertain" in the cache
+_NONE = "none"
+
+
+def _source_digest() -> str:
+    """A hash of synth's own code and templates: a cached design is valid for this code only."""
+    if not _DIGEST:
+        import hashlib
+        from pathlib import Path
+        root = Path(__file__).resolve().parents[1]
+        h = hashlib.sha256()
+        for path in sorted(list(root.rglob("*.py")) + list((root.parent / "templates").glob("*"))):
+            if path.is_file():
+                h.update(str(path.relative_to(root.parent)).encode())
+                h.update(path.read_bytes())
+        _DIGEST.append(h.hexdigest())
+    return _DIGEST[0]
+
+
+def _cache_key(model) -> str:
+    import hashlib
+    from dataclasses import replace as _replace
+    text = repr(_replace(model, source="", lines={}))
+    return hashlib.sha256((_source_digest() + text).encode()).hexdigest()
+
+
+def _cache_dir():
+    import os
+    from pathlib import Path
+    base = os.environ.get("SYNTH_CACHE")
+    if base:
+        return Path(base)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "synth"
+
+
+def _case_data(c: LoopCase) -> dict:
+    return {"label": c.label, "parameters": dict(c.parameters), "radius": dict(c.radius), "limit": dict(c.limit)}
+
+
+def _case_of(data: dict) -> LoopCase:
+    return LoopCase(data["label"], data["parameters"], data["radius"], data["limit"])
+
+
+def design_data(d: RobustDesign) -> dict:
+    """The design as JSON-ready data (the manifest's `robust_design`)."""
+    def poles(ps):
+        return {name: [[p.real, p.imag] for p in values] for name, values in ps.items()}
+    return {"changed": d.changed, "given_poles": poles(d.given), "poles": poles(d.poles), "reason": d.reason,
+            "worst_before": _case_data(d.before), "worst_after": _case_data(d.after),
+            "cases": [_case_data(c) for c in d.cases], "simulated_cost_before": d.cost_before,
+            "simulated_cost_after": d.cost_after, "evaluations": d.evaluations}
+
+
+def _design_of(data: dict) -> RobustDesign:
+    def poles(ps):
+        return {name: tuple(complex(re, im) for re, im in values) for name, values in ps.items()}
+    return RobustDesign(data["changed"], poles(data["given_poles"]), poles(data["poles"]), data["reason"],
+                        _case_of(data["worst_before"]), _case_of(data["worst_after"]),
+                        tuple(_case_of(c) for c in data["cases"]), data["simulated_cost_before"],
+                        data["simulated_cost_after"], data["evaluations"])
+
+
+def _load(key: str) -> tuple[bool, RobustDesign | None]:
+    """(found, the design) from the disk cache."""
+    import json
+    path = _cache_dir() / "robust" / f"{key}.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return True, (None if data == _NONE else _design_of(data))
+    except (OSError, ValueError, KeyError, TypeError):
+        return False, None
+
+
+def _store(key: str, design) -> None:
+    import json
+    import os
+    import tempfile
+    folder = _cache_dir() / "robust"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(_NONE if design is None else design_data(design), fh)
+        os.replace(tmp, folder / f"{key}.json")
+    except OSError:
+        pass      # no cache: the next run designs again
+
+
+__all__ = ["RobustDesign", "design_data", "robust_design", "shipped_law", "with_poles"]

@@ -5,8 +5,8 @@ the model's value, so the sweep measures robustness to that mismatch) or a
 gain field `c<j>_<output>` (it varies the controller).  Runs are planned up
 front from the seed (uniform samples in each range, or a grid), grouped into
 batches of BATCH runs per Dask task, and executed by workers that each load
-the model, derive the law and compile the loop once (ScenarioRunner, cached
-per process).  So results do not depend on the number of workers, and a
+the model, take the law a build ships (with its robust poles, `shipped_law`) and
+compile the loop once (ScenarioRunner, cached per process).  So results do not depend on the number of workers, and a
 task's overhead is paid once per batch.  A run that diverges is recorded as
 diverged and the sweep goes on.
 
@@ -74,8 +74,10 @@ def _runner(model_text: str, source: str, scenario: str):
     if key not in _RUNNERS:
         from synth.model.loader import load_model_text
         from synth.sim.simulate import ScenarioRunner
+        from synth.sweeps.robust_design import shipped_law
         _RUNNERS.clear()
-        _RUNNERS[key] = ScenarioRunner(load_model_text(model_text, source), scenario)
+        model = load_model_text(model_text, source)
+        _RUNNERS[key] = ScenarioRunner(model, scenario, shipped_law(model)[0])
     return _RUNNERS[key]
 
 
@@ -136,6 +138,8 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
         known = ", ".join(s.name for s in model.scenarios) or "none"
         raise ScenarioError(f"no scenario '{scenario}' (the model has: {known})", **where)
     check_varies(model, varies, where)
+    from synth.sweeps.robust_design import shipped_law
+    shipped_law(model)      # the controller a build ships, designed once here (the workers read it back)
     runs = list(enumerate(plan(varies, samples, seed, grid)))
     text = model_path.read_text(encoding="utf-8")
     started = time.perf_counter()
