@@ -401,6 +401,94 @@ def bench_estimation(tmp: Path) -> None:
                   f"{m['rms_error']['y'] * 1e3:>8.3f}{m['saturated_fraction'] * 100:>7.1f}{detail}")
 
 
+CORNERS = [(e, m, f) for e in (0.8e9, 1.6e9) for m in (80.0, 120.0) for f in (200.0, 450.0)]
+#: the testbed: a 2 ms valve lag, a 5 % overlap the step compensates, a pressure floor, end stops
+TESTBED_PLANT = """    plant:
+      actuators: {U: {lag: 0.002, overlap: 0.05}}
+      limits:
+        x1: {min: 0.0, max: 0.5, stop: x2}
+        x3: {min: 0.0}
+        x4: {min: 0.0}
+"""
+
+
+def cylinder_variant(estimate: bool = True, testbed: bool = False):
+    """The example, without its parameter estimation, or with a `bell_testbed` scenario (bell_measured on
+    the testbed plant) and the valve's overlap declared, so that <name>_step compensates it."""
+    text = CYLINDER.read_text()
+    if not estimate:
+        text = text.replace("  parameters: [E_oil, m_ta, F_c]", "")
+    if testbed:
+        text = text.replace("min: -1.0, max: 1.0}", "min: -1.0, max: 1.0, overlap: 0.05, overlap_band: 0.005}", 1)
+        block = text[text.index("  bell_measured:"):text.index("  damped_measured:")]
+        text = text.replace(block, block + block.replace("bell_measured:", "bell_testbed:") + TESTBED_PLANT)
+    return synth.load_model_text(text, str(CYLINDER))
+
+
+def bench_robustness(tmp: Path) -> None:
+    """Issue 16: the sampled loop as it runs, the robust design, parameters estimated online."""
+    import os
+    from synth.sim.sampled_loop import robustness
+    from synth.sim.simulate import ScenarioRunner
+    from synth.sweeps import robust_design as rd
+    from synth.sweeps.runs import Vary, sweep
+    print("\n== Robust on the real plant: the sampled loop as it runs, robust poles, parameters estimated online")
+    print("goals: bell_measured max|e| <= 1.0 mm nominal, <= 2.0 mm on every corner of E_oil 0.8-1.6 GPa x "
+          "m_ta 80-120 kg x F_c 200-450 N and on the testbed plant, no run > 5 % saturated; 1000-run Monte Carlo "
+          "p99 <= 2.0 mm; E_oil within 5 % after 3 s")
+    model = synth.load_model(CYLINDER)
+    given = synth.derive_law(synth.analyze(model))
+    t0 = time.perf_counter()
+    r = robustness(given)
+    t_analysis = time.perf_counter() - t0
+    worst = max(r.cases, key=lambda c: c.worst)
+    print(f"the example's poles (-300, -50+-50j), {len(r.scenarios)} scenarios x {len(r.cases)} plants + margins "
+          f"in {t_analysis:.1f} s: nominal rho bell {r.cases[0].radius['bell']:.3f}, bell_measured "
+          f"{r.cases[0].radius['bell_measured']:.3f}; worst {worst.label}: {worst.worst:.3f}; unstable on "
+          f"{sum(not c.stable for c in r.cases)} of {len(r.cases)} plants")
+    for mg in r.margins:
+        print(f"  margin {mg.parameter}: stable for {mg.text()} (declared {mg.declared[0]:.4g} .. {mg.declared[1]:.4g}"
+              f"{'' if mg.covered else ', NOT covered'})")
+    os.environ["SYNTH_CACHE"] = str(tmp / "cache")          # a fresh design, timed
+    rd._MEMORY.clear()
+    t0 = time.perf_counter()
+    law, design = rd.shipped_law(model, given)
+    print(f"robust design in {time.perf_counter() - t0:.1f} s ({design.evaluations} objective evaluations): "
+          f"{design.text()}")
+    before_model = cylinder_variant(estimate=False)
+    cases = (("example's poles, no estimation (before)", before_model, synth.derive_law(synth.analyze(before_model)),
+              cylinder_variant(estimate=False, testbed=True), None),
+             ("as synth builds it from the example", model, law, cylinder_variant(testbed=True), design.poles))
+    print(f"{'controller':<42}{'nominal':>9}{'corners max':>12}{'testbed':>9}{'sat % max':>10}  the 8 corners (mm)")
+    for label, m_, law_, bed, poles in cases:
+        runner = ScenarioRunner(m_, "bell_measured", law_)
+        nominal = runner.run().metrics
+        corner = [runner.run(plant={"E_oil": e, "m_ta": mt, "F_c": f}).metrics for e, mt, f in CORNERS]
+        bed_law = synth.derive_law(synth.analyze(bed))
+        tb = ScenarioRunner(bed, "bell_testbed", rd.with_poles(bed_law, poles) if poles else bed_law).run().metrics
+        sat = max([nominal["saturated_fraction"], tb["saturated_fraction"]] + [c["saturated_fraction"] for c in corner])
+        print(f"{label:<42}{nominal['max_abs_error']['y'] * 1e3:>9.3f}"
+              f"{max(c['max_abs_error']['y'] for c in corner) * 1e3:>12.3f}{tb['max_abs_error']['y'] * 1e3:>9.3f}"
+              f"{sat * 100:>10.2f}  " + " ".join(f"{c['max_abs_error']['y'] * 1e3:.2f}" for c in corner))
+        if poles:
+            est = [c["parameter_estimation"]["E_oil"] for c in corner]
+            print(f"  E_oil estimate on the corners: within 5 % of the plant's from "
+                  f"{max(e['within_5_percent_from_s'] or 99.0 for e in est):.3f} s on; worst error after 3 s "
+                  f"{max(e['max_relative_error_after_3s'] for e in est) * 100:.2f} %")
+    varies = [Vary("E_oil", 0.8e9, 1.6e9), Vary("m_ta", 80.0, 120.0), Vary("F_c", 200.0, 450.0)]
+    t0 = time.perf_counter()
+    table, summary = sweep(CYLINDER, "bell_measured", varies, samples=1000, seed=1, workers=2)
+    q = summary["max_abs_error_y"]
+    e_oil = summary.get("E_oil_estimate", {})
+    print(f"Monte Carlo, 1000 runs of bell_measured over the three ranges ({time.perf_counter() - t0:.0f} s): max|e| "
+          f"p50 {q['p50'] * 1e3:.3f}, p90 {q['p90'] * 1e3:.3f}, p99 {q['p99'] * 1e3:.3f}, max {q['max'] * 1e3:.3f} mm; "
+          f"runs saturated {summary['saturated_runs_fraction'] * 100:.1f} % (at most "
+          f"{table['saturated_fraction'].max() * 100:.2f} % of the samples); E_oil within 5 % after 3 s in "
+          f"{e_oil.get('within_5_percent_after_3s', float('nan')) * 100:.1f} % of the runs (worst "
+          f"{e_oil.get('max_error_after_3s', float('nan')) * 100:.2f} %)")
+    del os.environ["SYNTH_CACHE"]
+
+
 def bench_sweep(tmp: Path) -> None:
     print("\n== Sweep on Dask (Monte Carlo of bell over m_ta and E_oil; cluster start-up included)")
     print("goals: per-run cost <= 1.5x the loop, >= 30 runs/s/core; 2 workers >= 1.7x one")
@@ -433,6 +521,7 @@ def main() -> None:
         bench_size(tmp)
         bench_simulation(tmp)
         bench_estimation(tmp)
+        bench_robustness(tmp)
         bench_sweep(tmp)
 
 

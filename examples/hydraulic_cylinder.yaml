@@ -1,5 +1,8 @@
 # Hydraulic differential cylinder with proportional valve (Broecker, eq. 7-9).
-# Parameter values: the reference set of the project (the paper gives none).
+# Parameter values: the reference set of the project (the paper gives none).  The values are the
+# design point; min/max declare what the real machine may have (E_oil moves by tens of percent with
+# entrained air and temperature): the build chooses poles that keep the sampled loop stable on all of
+# it, and the EKF estimates E_oil, m_ta and F_c online within those ranges.
 name: hydraulic_cylinder
 description: >-
   Differential cylinder driven by a proportional valve; nonlinear disturbance
@@ -21,17 +24,17 @@ outputs:
   y: x1
 
 parameters:
-  m_ta:    {value: 100.0,     unit: kg,   description: total accelerated mass}
+  m_ta:    {value: 100.0, min: 80.0, max: 120.0, unit: kg, description: total accelerated mass}
   A_A:     {value: 3.1172e-3, unit: m^2,  description: piston area (bore 63 mm)}
   phi:     {value: 1.6754,    unit: "-",  description: area ratio A_A/A_B (rod 40 mm)}
-  E_oil:   {value: 1.2e9,     unit: Pa,   description: bulk modulus of the oil}
+  E_oil:   {value: 1.2e9, min: 0.8e9, max: 1.6e9, unit: Pa, description: "bulk modulus of the oil (air, temperature)"}
   V_pipeA: {value: 2.0e-4,    unit: m^3,  description: pipe and port volume on side A}
   V_pipeB: {value: 2.0e-4,    unit: m^3,  description: pipe and port volume on side B}
   H:       {value: 0.5,       unit: m,    description: cylinder stroke}
   B_v:     {value: 2.5e-7,    unit: m^3/(s sqrt(Pa)), description: valve flow coefficient}
   K_v:     {value: 1.0,       unit: "-",  description: valve amplification}
   f_vi:    {value: 2000.0,    unit: N s/m, description: viscous friction}
-  F_c:     {value: 300.0,     unit: N,    description: Coulomb friction}
+  F_c:     {value: 300.0, min: 200.0, max: 450.0, unit: N, description: Coulomb friction}
   F_s:     {value: 200.0,     unit: N,    description: static (Stribeck) friction excess}
   c_s:     {value: 0.01,      unit: m/s,  description: Stribeck velocity}
   p0:      {value: 80.0e5,    unit: Pa,   description: supply pressure}
@@ -70,7 +73,10 @@ measurements:
 estimator:
   type: ekf
   initial_std: {x1: 0.5, x2: 0.1, x3: 5.0e+6, x4: 5.0e+6, F_d: 2.0e+4}
-  process_noise: {x1: 1.0e-4, x2: 1.0e-2, x3: 5.0e+4, x4: 5.0e+4, F_d: 1.0e+6}
+  # F_d's noise drives dF_d/dt: at 1e6 N/s/sqrt(s) the disturbance observer without the force sensor
+  # made the sampled loop unstable at E_oil = 1.6 GPa whatever the poles (synth analyze: rho 1.34)
+  process_noise: {x1: 1.0e-4, x2: 1.0e-2, x3: 5.0e+4, x4: 5.0e+4, F_d: 1.0e+5}
+  parameters: [E_oil, m_ta, F_c]   # estimated online as slowly varying states, kept inside their ranges
 
 scenarios:
   bell:

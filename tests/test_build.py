@@ -70,7 +70,7 @@ def test_manifest_contract():
     assert step["meas"] == [{"name": "s", "expr": "x1", "unit": "m"}, {"name": "p_A", "expr": "x3", "unit": "Pa"},
                             {"name": "p_B", "expr": "x4", "unit": "Pa"}, {"name": "F", "expr": "F_d", "unit": "N"}]
     assert step["ref"] == m["ref"] and step["estimator"] == "ekf"
-    assert step["estimated"] == ["x1", "x2", "x3", "x4", "F_d_0", "F_d_1"]
+    assert step["estimated"] == ["x1", "x2", "x3", "x4", "F_d_0", "F_d_1", "E_oil", "m_ta", "F_c"]
     assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "z", "P"]
     assert step["status"] == {"MEAS_NONFINITE": 64, "ESTIMATOR": 128}
     assert m["status"]["SATURATED"] == 1 and m["status"]["INPUT_NONFINITE"] == 2

@@ -59,9 +59,10 @@ def test_step_equals_the_casadi_estimator(tmp_path):
         worst = max(worst, np.max(np.abs(z_post[:nx] - c.member("x")) / scale[:nx]),
                     np.max(np.abs(z_next - c.member("z")) / scale),
                     np.max(np.abs(p_next - c.member("P")) / np.maximum(1.0, np.abs(p_next))))
-        assert np.allclose(c.member("dist"), z_post[nx:], rtol=0, atol=1e-9 * scale[nx:].max())
+        dist = [i for kind, i in design.dist_source]
+        assert np.allclose(c.member("dist"), z_post[dist], rtol=0, atol=1e-9 * scale[dist].max())
     assert worst < 1e-9, worst
-    assert nz == 6
+    assert nz == 9      # x, F_d and its derivative, E_oil, m_ta, F_c
 
 
 def test_float32_step_follows_the_double_one(tmp_path):
@@ -71,14 +72,20 @@ def test_float32_step_follows_the_double_one(tmp_path):
     double.init(meas[0])
     single.init(meas[0])
     scale = np.array(double.design.z_scale)
-    worst = 0.0
+    states = len(double.design.z) - len(double.design.parameters_estimated)
+    worst = worst_parameter = 0.0
     for k in range(len(meas)):
         double.step(meas[k], ref[k])
         status, u = single.step(meas[k], ref[k])
         assert status & 0xC0 == 0 and np.isfinite(u).all()
-        worst = max(worst, np.max(np.abs(single.member("z") - double.member("z")) / scale))
+        gap = np.abs(single.member("z") - double.member("z")) / scale
+        worst = max(worst, np.max(gap[:states]))
+        worst_parameter = max(worst_parameter, np.max(gap[states:]))
     # scaled covariances keep float32 close: 1e-7 resolution of pressures of 1e7 Pa beside 1e-6 m
     assert worst < 1e-3, worst
+    # an estimated parameter integrates small innovations over the run, weakly excited (m_ta: its std
+    # falls to an eighth): rounding moves it by a hundredth of its scale at most (0.1 kg of 100 kg)
+    assert worst_parameter < 1e-2, worst_parameter
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -120,8 +127,13 @@ def test_bad_tuning_is_reported_by_params_update_and_never_poisons_the_state(tmp
 
 
 def test_disturbance_observer_without_the_force_sensor():
-    """bell_no_force_sensor: the EKF estimates F_d and dF_d/dt from position and pressures."""
-    result = run_scenario(synth.load_model(CYLINDER), "bell_no_force_sensor")
+    """bell_no_force_sensor: the EKF estimates F_d and dF_d/dt from position and pressures (with the
+    poles a build ships; m_ta and F_c, confounded with F_d without the force sensor, are not estimated)."""
+    from synth.sweeps.robust_design import shipped_law
+    model = synth.load_model(CYLINDER)
+    result = run_scenario(model, "bell_no_force_sensor", shipped_law(model)[0])
+    assert result.metrics["warnings"] and all("is not observable and not estimated" in w
+                                              for w in result.metrics["warnings"])
     est = result.metrics["estimation"]
     assert result.metrics["sensors"]["measurements"] == ["s", "p_A", "p_B"]
     assert est["F_d_0"]["rms"] < 200.0        # of a 20 kN bell
@@ -134,7 +146,7 @@ def test_measured_scenarios_are_seeded_and_report_estimation_errors(tmp_path):
     runner = ScenarioRunner(model, "bell_measured")
     a, b = runner.run(), runner.run()
     assert a.metrics["max_abs_error"] == b.metrics["max_abs_error"]
-    assert set(a.metrics["estimation"]) == {"x1", "x2", "x3", "x4", "F_d_0", "F_d_1"}
+    assert set(a.metrics["estimation"]) == {"x1", "x2", "x3", "x4", "F_d_0", "F_d_1", "E_oil", "m_ta", "F_c"}
     assert a.metrics["estimation"]["x2"]["rms"] < 5e-3
     other = dataclasses.replace({s.name: s for s in model.scenarios}["bell_measured"], seed=7)
     changed = dataclasses.replace(model, scenarios=(other,))
@@ -465,6 +477,8 @@ def test_a_weakly_observable_design_warns(tmp_path, capsys):
     from synth.cli import main
     text = CYLINDER.read_text()
     text = text[:text.index("scenarios:")]
+    # the states alone (p_B cannot tell the parameters apart)
+    text = "\n".join(ln for ln in text.splitlines() if not ln.startswith("  parameters: [")) + "\n"
     for name in ("s", "p_A", "F"):
         line = next(ln for ln in text.splitlines() if ln.startswith(f"  {name}:") and "expr:" in ln)
         text = text.replace(line + "\n", "")

@@ -286,6 +286,10 @@ def test_firmware_fmu_on_the_plant_fmu_reproduces_the_measured_run(tmp_path):
     assert slow > 100 and err[:slow].max() < 1e-9, err[:slow].max()
     est_scale = np.maximum(np.max(np.abs(result.estimates["x2"][0])), 1e-9)
     assert np.max(np.abs(estimates[:slow, 1] - result.estimates["x2"][0][:slow])) < 1e-9 * est_scale
+    for name in ("E_oil", "m_ta", "F_c"):      # the parameters estimated online, as simulate records them
+        column = outputs[1:].index(f"est.{name}")
+        recorded = result.estimates[name][0]
+        assert np.max(np.abs(estimates[:slow, column] - recorded[:slow])) < 1e-9 * np.max(np.abs(recorded))
     assert np.abs(trajectory[:, 0] - result.ref[:, 0]).max() < 2 * result.metrics["max_abs_error"]["y"]
     fw.close()
     plant.close()

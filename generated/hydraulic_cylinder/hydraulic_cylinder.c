@@ -23,22 +23,28 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     0.01,  /* c_s */
     8000000.0,  /* p0 */
     100000.0,  /* pt */
-    1500000.0,  /* c0_y */
-    35000.0,  /* c1_y */
-    400.0,  /* c2_y */
+    1422255.294,  /* c0_y */
+    33088.16,  /* c1_y */
+    268.9,  /* c2_y */
     0.004,  /* T_s */
     0.0001,  /* q_x1 */
     0.01,  /* q_x2 */
     50000.0,  /* q_x3 */
     50000.0,  /* q_x4 */
     0.0,  /* q_F_d_0 */
-    1000000.0,  /* q_F_d_1 */
+    100000.0,  /* q_F_d_1 */
+    2000000.0,  /* q_E_oil */
+    0.1,  /* q_m_ta */
+    0.625,  /* q_F_c */
     0.5,  /* sigma0_x1 */
     0.1,  /* sigma0_x2 */
     5000000.0,  /* sigma0_x3 */
     5000000.0,  /* sigma0_x4 */
     20000.0,  /* sigma0_F_d_0 */
     500000.0,  /* sigma0_F_d_1 */
+    200000000.0,  /* sigma0_E_oil */
+    10.0,  /* sigma0_m_ta */
+    62.5,  /* sigma0_F_c */
     3e-07,  /* r_s */
     5000.0,  /* r_p_A */
     5000.0,  /* r_p_B */
@@ -135,6 +141,15 @@ int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
     if (!(p->q_F_d_1 - p->q_F_d_1 == 0.0) || isless(p->q_F_d_1, 0.0)) {
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
+    if (!(p->q_E_oil - p->q_E_oil == 0.0) || isless(p->q_E_oil, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_m_ta - p->q_m_ta == 0.0) || isless(p->q_m_ta, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->q_F_c - p->q_F_c == 0.0) || isless(p->q_F_c, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
     if (!(p->sigma0_x1 - p->sigma0_x1 == 0.0) || !isgreater(p->sigma0_x1, 0.0)) {
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
@@ -151,6 +166,15 @@ int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
     if (!(p->sigma0_F_d_1 - p->sigma0_F_d_1 == 0.0) || !isgreater(p->sigma0_F_d_1, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_E_oil - p->sigma0_E_oil == 0.0) || !isgreater(p->sigma0_E_oil, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_m_ta - p->sigma0_m_ta == 0.0) || !isgreater(p->sigma0_m_ta, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->sigma0_F_c - p->sigma0_F_c == 0.0) || !isgreater(p->sigma0_F_c, 0.0)) {
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
     if (!(p->r_s - p->r_s == 0.0) || !isgreater(p->r_s, 0.0)) {
@@ -266,7 +290,7 @@ static int hydraulic_cylinder_finite(const hydraulic_cylinder_real_t v[], int n)
 }
 
 /* Scale of each estimated quantity: the covariance lives in z / scale. */
-static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.1, 5000000.0, 5000000.0, 20000.0, 500000.0 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.1, 5000000.0, 5000000.0, 20000.0, 500000.0, 200000000.0, 10.0, 62.5 };
 
 /* The augmented model: dz = f(z, u) and its Jacobian in scaled coordinates (row-major). Only the
  * structural nonzeros of A are written: _tangent reads nothing else. */
@@ -280,21 +304,27 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
     const hydraulic_cylinder_real_t x4 = synth__z[3];
     const hydraulic_cylinder_real_t F_d = synth__z[4];
     const hydraulic_cylinder_real_t F_d__1 = synth__z[5];
+    const hydraulic_cylinder_real_t E_oil = synth__z[6];
+    const hydraulic_cylinder_real_t m_ta = synth__z[7];
+    const hydraulic_cylinder_real_t F_c = synth__z[8];
     const hydraulic_cylinder_real_t U = synth__u[0];
     const hydraulic_cylinder_real_t V_A = p->A_A*x1 + p->V_pipeA;
     const hydraulic_cylinder_real_t V_B = synth__div(p->A_A*(p->H - x1), p->phi) + p->V_pipeB;
     hydraulic_cylinder_real_t F_f;
     hydraulic_cylinder_real_t synth__D_F_f_1;
+    hydraulic_cylinder_real_t synth__D_F_f_8;
     if (isgreaterequal(x2, 0.0)) {
         const hydraulic_cylinder_real_t t__0 = synth__div(1.0, p->c_s);
         const hydraulic_cylinder_real_t t__1 = p->F_s*exp(-t__0*x2);
-        F_f = p->F_c + p->f_vi*x2 + t__1;
+        F_f = F_c + p->f_vi*x2 + t__1;
         synth__D_F_f_1 = p->f_vi - t__0*t__1;
+        synth__D_F_f_8 = 1.0;
     } else {
         const hydraulic_cylinder_real_t t__2 = synth__div(1.0, p->c_s);
         const hydraulic_cylinder_real_t t__3 = p->F_s*exp(t__2*x2);
-        F_f = -p->F_c + p->f_vi*x2 - t__3;
+        F_f = -F_c + p->f_vi*x2 - t__3;
         synth__D_F_f_1 = p->f_vi - t__2*t__3;
+        synth__D_F_f_8 = -1.0;
     }
     hydraulic_cylinder_real_t a1;
     hydraulic_cylinder_real_t a2;
@@ -326,76 +356,133 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
     const hydraulic_cylinder_real_t synth__D_V_A_0 = p->A_A;
     const hydraulic_cylinder_real_t synth__D_V_B_0 = -synth__div(p->A_A, p->phi);
     synth__dz[0] = x2;
-    const hydraulic_cylinder_real_t t__16 = synth__div(1.0, p->m_ta);
+    const hydraulic_cylinder_real_t t__16 = synth__div(1.0, m_ta);
     const hydraulic_cylinder_real_t t__17 = synth__div(1.0, p->phi);
-    synth__dz[1] = t__16*(p->A_A*(-t__17*x4 + x3) - F_d - F_f);
-    const hydraulic_cylinder_real_t t__18 = p->A_A*x2;
-    const hydraulic_cylinder_real_t t__19 = p->B_v*p->K_v*U*a1 - t__18;
-    const hydraulic_cylinder_real_t t__20 = synth__div(p->E_oil, V_A);
-    synth__dz[2] = t__19*t__20;
-    const hydraulic_cylinder_real_t t__21 = synth__div(1.0, V_B);
-    const hydraulic_cylinder_real_t t__22 = p->B_v*p->K_v*U;
-    const hydraulic_cylinder_real_t t__23 = p->E_oil*(-a2*t__22 + t__17*t__18);
-    synth__dz[3] = t__21*t__23;
+    const hydraulic_cylinder_real_t t__18 = p->A_A*(-t__17*x4 + x3) - F_d - F_f;
+    synth__dz[1] = t__16*t__18;
+    const hydraulic_cylinder_real_t t__19 = synth__div(1.0, V_A);
+    const hydraulic_cylinder_real_t t__20 = p->A_A*x2;
+    const hydraulic_cylinder_real_t t__21 = p->B_v*p->K_v*U*a1 - t__20;
+    const hydraulic_cylinder_real_t t__22 = t__19*t__21;
+    synth__dz[2] = E_oil*t__22;
+    const hydraulic_cylinder_real_t t__23 = synth__div(1.0, V_B);
+    const hydraulic_cylinder_real_t t__24 = p->B_v*p->K_v*U;
+    const hydraulic_cylinder_real_t t__25 = -a2*t__24 + t__17*t__20;
+    const hydraulic_cylinder_real_t t__26 = t__23*t__25;
+    synth__dz[3] = E_oil*t__26;
     synth__dz[4] = F_d__1;
     synth__dz[5] = 0.0;
+    synth__dz[6] = 0.0;
+    synth__dz[7] = 0.0;
+    synth__dz[8] = 0.0;
     synth__A[1] = 0.2;
-    synth__A[7] = -1.0*synth__D_F_f_1*t__16;
-    const hydraulic_cylinder_real_t t__24 = 50000000.0*p->A_A*t__16;
-    synth__A[8] = t__24;
-    synth__A[9] = -t__17*t__24;
-    synth__A[10] = -200000.0*t__16;
-    synth__A[12] = -synth__div(1e-07*p->E_oil*synth__D_V_A_0*t__19, V_A*V_A);
-    const hydraulic_cylinder_real_t t__25 = 2e-08*p->A_A;
-    synth__A[13] = -t__20*t__25;
-    const hydraulic_cylinder_real_t t__26 = 1.0*t__22;
-    synth__A[14] = synth__D_a1_2*t__20*t__26;
-    synth__A[18] = -synth__div(1e-07*synth__D_V_B_0*t__23, V_B*V_B);
-    const hydraulic_cylinder_real_t t__27 = p->E_oil*t__21;
-    synth__A[19] = t__17*t__25*t__27;
-    synth__A[21] = -synth__D_a2_3*t__26*t__27;
-    synth__A[29] = 25.0;
+    synth__A[10] = -1.0*synth__D_F_f_1*t__16;
+    const hydraulic_cylinder_real_t t__27 = 50000000.0*p->A_A*t__16;
+    synth__A[11] = t__27;
+    synth__A[12] = -t__17*t__27;
+    synth__A[13] = -200000.0*t__16;
+    synth__A[16] = -synth__div(100.0*t__18, m_ta*m_ta);
+    synth__A[17] = -625.0*synth__D_F_f_8*t__16;
+    const hydraulic_cylinder_real_t t__28 = 1e-07*E_oil;
+    synth__A[18] = -synth__div(synth__D_V_A_0*t__21*t__28, V_A*V_A);
+    const hydraulic_cylinder_real_t t__29 = E_oil*t__19;
+    const hydraulic_cylinder_real_t t__30 = 2e-08*p->A_A;
+    synth__A[19] = -t__29*t__30;
+    const hydraulic_cylinder_real_t t__31 = 1.0*t__24;
+    synth__A[20] = synth__D_a1_2*t__29*t__31;
+    synth__A[24] = 40.0*t__22;
+    synth__A[27] = -synth__div(synth__D_V_B_0*t__25*t__28, V_B*V_B);
+    const hydraulic_cylinder_real_t t__32 = E_oil*t__23;
+    synth__A[28] = t__17*t__30*t__32;
+    synth__A[30] = -synth__D_a2_3*t__31*t__32;
+    synth__A[33] = 40.0*t__26;
+    synth__A[41] = 25.0;
 }
 
 /* out = a m for the Jacobian a (its structural nonzeros only) and an NZ x NZ matrix m. */
 static void hydraulic_cylinder_tangent(const hydraulic_cylinder_real_t a[], const hydraulic_cylinder_real_t m[], hydraulic_cylinder_real_t out[])
 {
-    out[0] = a[1] * m[6];
-    out[1] = a[1] * m[7];
-    out[2] = a[1] * m[8];
-    out[3] = a[1] * m[9];
-    out[4] = a[1] * m[10];
-    out[5] = a[1] * m[11];
-    out[6] = a[7] * m[6] + a[8] * m[12] + a[9] * m[18] + a[10] * m[24];
-    out[7] = a[7] * m[7] + a[8] * m[13] + a[9] * m[19] + a[10] * m[25];
-    out[8] = a[7] * m[8] + a[8] * m[14] + a[9] * m[20] + a[10] * m[26];
-    out[9] = a[7] * m[9] + a[8] * m[15] + a[9] * m[21] + a[10] * m[27];
-    out[10] = a[7] * m[10] + a[8] * m[16] + a[9] * m[22] + a[10] * m[28];
-    out[11] = a[7] * m[11] + a[8] * m[17] + a[9] * m[23] + a[10] * m[29];
-    out[12] = a[12] * m[0] + a[13] * m[6] + a[14] * m[12];
-    out[13] = a[12] * m[1] + a[13] * m[7] + a[14] * m[13];
-    out[14] = a[12] * m[2] + a[13] * m[8] + a[14] * m[14];
-    out[15] = a[12] * m[3] + a[13] * m[9] + a[14] * m[15];
-    out[16] = a[12] * m[4] + a[13] * m[10] + a[14] * m[16];
-    out[17] = a[12] * m[5] + a[13] * m[11] + a[14] * m[17];
-    out[18] = a[18] * m[0] + a[19] * m[6] + a[21] * m[18];
-    out[19] = a[18] * m[1] + a[19] * m[7] + a[21] * m[19];
-    out[20] = a[18] * m[2] + a[19] * m[8] + a[21] * m[20];
-    out[21] = a[18] * m[3] + a[19] * m[9] + a[21] * m[21];
-    out[22] = a[18] * m[4] + a[19] * m[10] + a[21] * m[22];
-    out[23] = a[18] * m[5] + a[19] * m[11] + a[21] * m[23];
-    out[24] = a[29] * m[30];
-    out[25] = a[29] * m[31];
-    out[26] = a[29] * m[32];
-    out[27] = a[29] * m[33];
-    out[28] = a[29] * m[34];
-    out[29] = a[29] * m[35];
-    out[30] = 0.0;
-    out[31] = 0.0;
-    out[32] = 0.0;
-    out[33] = 0.0;
-    out[34] = 0.0;
-    out[35] = 0.0;
+    out[0] = a[1] * m[9];
+    out[1] = a[1] * m[10];
+    out[2] = a[1] * m[11];
+    out[3] = a[1] * m[12];
+    out[4] = a[1] * m[13];
+    out[5] = a[1] * m[14];
+    out[6] = a[1] * m[15];
+    out[7] = a[1] * m[16];
+    out[8] = a[1] * m[17];
+    out[9] = a[10] * m[9] + a[11] * m[18] + a[12] * m[27] + a[13] * m[36] + a[16] * m[63] + a[17] * m[72];
+    out[10] = a[10] * m[10] + a[11] * m[19] + a[12] * m[28] + a[13] * m[37] + a[16] * m[64] + a[17] * m[73];
+    out[11] = a[10] * m[11] + a[11] * m[20] + a[12] * m[29] + a[13] * m[38] + a[16] * m[65] + a[17] * m[74];
+    out[12] = a[10] * m[12] + a[11] * m[21] + a[12] * m[30] + a[13] * m[39] + a[16] * m[66] + a[17] * m[75];
+    out[13] = a[10] * m[13] + a[11] * m[22] + a[12] * m[31] + a[13] * m[40] + a[16] * m[67] + a[17] * m[76];
+    out[14] = a[10] * m[14] + a[11] * m[23] + a[12] * m[32] + a[13] * m[41] + a[16] * m[68] + a[17] * m[77];
+    out[15] = a[10] * m[15] + a[11] * m[24] + a[12] * m[33] + a[13] * m[42] + a[16] * m[69] + a[17] * m[78];
+    out[16] = a[10] * m[16] + a[11] * m[25] + a[12] * m[34] + a[13] * m[43] + a[16] * m[70] + a[17] * m[79];
+    out[17] = a[10] * m[17] + a[11] * m[26] + a[12] * m[35] + a[13] * m[44] + a[16] * m[71] + a[17] * m[80];
+    out[18] = a[18] * m[0] + a[19] * m[9] + a[20] * m[18] + a[24] * m[54];
+    out[19] = a[18] * m[1] + a[19] * m[10] + a[20] * m[19] + a[24] * m[55];
+    out[20] = a[18] * m[2] + a[19] * m[11] + a[20] * m[20] + a[24] * m[56];
+    out[21] = a[18] * m[3] + a[19] * m[12] + a[20] * m[21] + a[24] * m[57];
+    out[22] = a[18] * m[4] + a[19] * m[13] + a[20] * m[22] + a[24] * m[58];
+    out[23] = a[18] * m[5] + a[19] * m[14] + a[20] * m[23] + a[24] * m[59];
+    out[24] = a[18] * m[6] + a[19] * m[15] + a[20] * m[24] + a[24] * m[60];
+    out[25] = a[18] * m[7] + a[19] * m[16] + a[20] * m[25] + a[24] * m[61];
+    out[26] = a[18] * m[8] + a[19] * m[17] + a[20] * m[26] + a[24] * m[62];
+    out[27] = a[27] * m[0] + a[28] * m[9] + a[30] * m[27] + a[33] * m[54];
+    out[28] = a[27] * m[1] + a[28] * m[10] + a[30] * m[28] + a[33] * m[55];
+    out[29] = a[27] * m[2] + a[28] * m[11] + a[30] * m[29] + a[33] * m[56];
+    out[30] = a[27] * m[3] + a[28] * m[12] + a[30] * m[30] + a[33] * m[57];
+    out[31] = a[27] * m[4] + a[28] * m[13] + a[30] * m[31] + a[33] * m[58];
+    out[32] = a[27] * m[5] + a[28] * m[14] + a[30] * m[32] + a[33] * m[59];
+    out[33] = a[27] * m[6] + a[28] * m[15] + a[30] * m[33] + a[33] * m[60];
+    out[34] = a[27] * m[7] + a[28] * m[16] + a[30] * m[34] + a[33] * m[61];
+    out[35] = a[27] * m[8] + a[28] * m[17] + a[30] * m[35] + a[33] * m[62];
+    out[36] = a[41] * m[45];
+    out[37] = a[41] * m[46];
+    out[38] = a[41] * m[47];
+    out[39] = a[41] * m[48];
+    out[40] = a[41] * m[49];
+    out[41] = a[41] * m[50];
+    out[42] = a[41] * m[51];
+    out[43] = a[41] * m[52];
+    out[44] = a[41] * m[53];
+    out[45] = 0.0;
+    out[46] = 0.0;
+    out[47] = 0.0;
+    out[48] = 0.0;
+    out[49] = 0.0;
+    out[50] = 0.0;
+    out[51] = 0.0;
+    out[52] = 0.0;
+    out[53] = 0.0;
+    out[54] = 0.0;
+    out[55] = 0.0;
+    out[56] = 0.0;
+    out[57] = 0.0;
+    out[58] = 0.0;
+    out[59] = 0.0;
+    out[60] = 0.0;
+    out[61] = 0.0;
+    out[62] = 0.0;
+    out[63] = 0.0;
+    out[64] = 0.0;
+    out[65] = 0.0;
+    out[66] = 0.0;
+    out[67] = 0.0;
+    out[68] = 0.0;
+    out[69] = 0.0;
+    out[70] = 0.0;
+    out[71] = 0.0;
+    out[72] = 0.0;
+    out[73] = 0.0;
+    out[74] = 0.0;
+    out[75] = 0.0;
+    out[76] = 0.0;
+    out[77] = 0.0;
+    out[78] = 0.0;
+    out[79] = 0.0;
+    out[80] = 0.0;
 }
 
 /* The measurements h(z) and their Jacobian, columns scaled. */
@@ -416,9 +503,9 @@ static void hydraulic_cylinder_est_meas(const hydraulic_cylinder_params_t *p, co
     synth__h[2] = x4;
     synth__h[3] = F_d;
     synth__H[0] = 0.5;
-    synth__H[8] = 5000000.0;
-    synth__H[15] = 5000000.0;
-    synth__H[22] = 20000.0;
+    synth__H[11] = 5000000.0;
+    synth__H[21] = 5000000.0;
+    synth__H[31] = 20000.0;
 }
 
 /* c = a b for NZ x NZ row-major matrices. */
@@ -511,11 +598,14 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
         }
     }
     P[0] += (p->q_x1 * 2.0) * (p->q_x1 * 2.0) * p->T_s;
-    P[7] += (p->q_x2 * 10.0) * (p->q_x2 * 10.0) * p->T_s;
-    P[14] += (p->q_x3 * 2e-07) * (p->q_x3 * 2e-07) * p->T_s;
-    P[21] += (p->q_x4 * 2e-07) * (p->q_x4 * 2e-07) * p->T_s;
-    P[28] += (p->q_F_d_0 * 5e-05) * (p->q_F_d_0 * 5e-05) * p->T_s;
-    P[35] += (p->q_F_d_1 * 2e-06) * (p->q_F_d_1 * 2e-06) * p->T_s;
+    P[10] += (p->q_x2 * 10.0) * (p->q_x2 * 10.0) * p->T_s;
+    P[20] += (p->q_x3 * 2e-07) * (p->q_x3 * 2e-07) * p->T_s;
+    P[30] += (p->q_x4 * 2e-07) * (p->q_x4 * 2e-07) * p->T_s;
+    P[40] += (p->q_F_d_0 * 5e-05) * (p->q_F_d_0 * 5e-05) * p->T_s;
+    P[50] += (p->q_F_d_1 * 2e-06) * (p->q_F_d_1 * 2e-06) * p->T_s;
+    P[60] += (p->q_E_oil * 5e-09) * (p->q_E_oil * 5e-09) * p->T_s;
+    P[70] += (p->q_m_ta * 0.1) * (p->q_m_ta * 0.1) * p->T_s;
+    P[80] += (p->q_F_c * 0.016) * (p->q_F_c * 0.016) * p->T_s;
 }
 
 /* Measurement update, one measurement at a time (R diagonal): the Jacobian is taken once at
@@ -572,6 +662,45 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
     for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
         z[j] += hydraulic_cylinder_scale[j] * dz[j];
     }
+    /* the estimate of E_oil projected onto its declared range, in the metric of P: the states
+     * it is correlated with move with it (NaN is left to the health test) */
+    {
+        const hydraulic_cylinder_real_t bound = isless(z[6], 800000000.0) ? 800000000.0 : isgreater(z[6], 1600000000.0) ? 1600000000.0 : z[6];
+        const hydraulic_cylinder_real_t pii = P[60];
+        if (bound != z[6] && isgreater(pii, 0.0)) {
+            const hydraulic_cylinder_real_t g = (bound - z[6]) * 5e-09 / pii;
+            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 6] * g;
+            }
+        }
+        z[6] = bound;
+    }
+    /* the estimate of m_ta projected onto its declared range, in the metric of P: the states
+     * it is correlated with move with it (NaN is left to the health test) */
+    {
+        const hydraulic_cylinder_real_t bound = isless(z[7], 80.0) ? 80.0 : isgreater(z[7], 120.0) ? 120.0 : z[7];
+        const hydraulic_cylinder_real_t pii = P[70];
+        if (bound != z[7] && isgreater(pii, 0.0)) {
+            const hydraulic_cylinder_real_t g = (bound - z[7]) * 0.1 / pii;
+            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 7] * g;
+            }
+        }
+        z[7] = bound;
+    }
+    /* the estimate of F_c projected onto its declared range, in the metric of P: the states
+     * it is correlated with move with it (NaN is left to the health test) */
+    {
+        const hydraulic_cylinder_real_t bound = isless(z[8], 200.0) ? 200.0 : isgreater(z[8], 450.0) ? 450.0 : z[8];
+        const hydraulic_cylinder_real_t pii = P[80];
+        if (bound != z[8] && isgreater(pii, 0.0)) {
+            const hydraulic_cylinder_real_t g = (bound - z[8]) * 0.016 / pii;
+            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 8] * g;
+            }
+        }
+        z[8] = bound;
+    }
     return status;
 }
 
@@ -598,6 +727,28 @@ static void hydraulic_cylinder_copy(const hydraulic_cylinder_real_t from[], hydr
     }
 }
 
+/* The derived[] terms that depend on an estimated parameter, for _step's copy of the params. */
+static void hydraulic_cylinder_derived_estimated(hydraulic_cylinder_params_t *p)
+{
+    const hydraulic_cylinder_real_t m_ta = p->m_ta;
+    const hydraulic_cylinder_real_t A_A = p->A_A;
+    const hydraulic_cylinder_real_t phi = p->phi;
+    const hydraulic_cylinder_real_t E_oil = p->E_oil;
+    const hydraulic_cylinder_real_t B_v = p->B_v;
+    const hydraulic_cylinder_real_t K_v = p->K_v;
+    const hydraulic_cylinder_real_t t__0 = synth__div(1.0, m_ta);
+    const hydraulic_cylinder_real_t t__1 = E_oil*t__0;
+    const hydraulic_cylinder_real_t t__2 = A_A*B_v*K_v*t__1;
+    p->derived[4] = t__2;
+    p->derived[5] = synth__div(t__2, phi);
+    p->derived[6] = t__0;
+    p->derived[8] = -t__0;
+    p->derived[9] = synth__div(1.0, m_ta*m_ta);
+    const hydraulic_cylinder_real_t t__3 = t__1*(A_A*A_A);
+    p->derived[10] = t__3;
+    p->derived[11] = synth__div(t__3, phi*phi);
+}
+
 int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[])
 {
     int status = 0;
@@ -614,10 +765,10 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
     for (i = 0; i < 1; ++i) {
         s->u[i] = 0.0;
     }
-    for (i = 0; i < 6; ++i) {
+    for (i = 0; i < 9; ++i) {
         s->z[i] = 0.0;
     }
-    for (i = 0; i < 36; ++i) {
+    for (i = 0; i < 81; ++i) {
         s->P[i] = 0.0;
     }
     for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
@@ -630,21 +781,27 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         ? (p->r_s * 2.0) * (p->r_s * 2.0)
         : (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
     s->z[1] = 0.0;
-    s->P[7] = (p->sigma0_x2 * 10.0) * (p->sigma0_x2 * 10.0);
+    s->P[10] = (p->sigma0_x2 * 10.0) * (p->sigma0_x2 * 10.0);
     s->z[2] = (meas[1] - meas[1] == 0.0) ? meas[1] : 0.0;
-    s->P[14] = (meas[1] - meas[1] == 0.0)
+    s->P[20] = (meas[1] - meas[1] == 0.0)
         ? (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07)
         : (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
     s->z[3] = (meas[2] - meas[2] == 0.0) ? meas[2] : 0.0;
-    s->P[21] = (meas[2] - meas[2] == 0.0)
+    s->P[30] = (meas[2] - meas[2] == 0.0)
         ? (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07)
         : (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
     s->z[4] = (meas[3] - meas[3] == 0.0) ? meas[3] : 0.0;
-    s->P[28] = (meas[3] - meas[3] == 0.0)
+    s->P[40] = (meas[3] - meas[3] == 0.0)
         ? (p->r_F * 5e-05) * (p->r_F * 5e-05)
         : (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
     s->z[5] = 0.0;
-    s->P[35] = (p->sigma0_F_d_1 * 2e-06) * (p->sigma0_F_d_1 * 2e-06);
+    s->P[50] = (p->sigma0_F_d_1 * 2e-06) * (p->sigma0_F_d_1 * 2e-06);
+    s->z[6] = p->E_oil;
+    s->P[60] = (p->sigma0_E_oil * 5e-09) * (p->sigma0_E_oil * 5e-09);
+    s->z[7] = p->m_ta;
+    s->P[70] = (p->sigma0_m_ta * 0.1) * (p->sigma0_m_ta * 0.1);
+    s->z[8] = p->F_c;
+    s->P[80] = (p->sigma0_F_c * 0.016) * (p->sigma0_F_c * 0.016);
     s->x[0] = s->z[0];
     s->x[1] = s->z[1];
     s->x[2] = s->z[2];
@@ -659,6 +816,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                            const hydraulic_cylinder_real_t ref[], hydraulic_cylinder_real_t u[])
 {
     int status = 0;
+    hydraulic_cylinder_params_t law_p;
     hydraulic_cylinder_real_t z_keep[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t P_keep[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
@@ -681,11 +839,18 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             s->ref[i] = ref[i];
         }
     }
-    status |= hydraulic_cylinder_control(p, s->x, s->ref, s->dist, u);
+    /* the law (and the prediction) on the estimates: a copy of the params with the estimated
+     * parameters and the posterior std of the states whose jumps are taken in expectation */
+    law_p = *p;
+    law_p.E_oil = s->z[6];
+    law_p.m_ta = s->z[7];
+    law_p.F_c = s->z[8];
+    hydraulic_cylinder_derived_estimated(&law_p);
+    status |= hydraulic_cylinder_control(&law_p, s->x, s->ref, s->dist, u);
     s->u[0] = u[0];
     hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
     hydraulic_cylinder_copy(s->P, P_keep, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
-    hydraulic_cylinder_predict(p, s->z, s->P, s->u);
+    hydraulic_cylinder_predict(&law_p, s->z, s->P, s->u);
     if (!hydraulic_cylinder_healthy(s->z, s->P)) {
         hydraulic_cylinder_copy(z_keep, s->z, HYDRAULIC_CYLINDER_NZ);
         hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);

@@ -39,7 +39,7 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_NU 1
 #define HYDRAULIC_CYLINDER_NREF 4
 #define HYDRAULIC_CYLINDER_NDIST 2
-#define HYDRAULIC_CYLINDER_NPARAMS 35
+#define HYDRAULIC_CYLINDER_NPARAMS 41
 #define HYDRAULIC_CYLINDER_NDERIVED 12
 
 #define HYDRAULIC_CYLINDER_STATUS_SATURATED 1
@@ -81,7 +81,7 @@ typedef struct {
     hydraulic_cylinder_real_t m_ta;  /* total accelerated mass, [kg] */
     hydraulic_cylinder_real_t A_A;  /* piston area (bore 63 mm), [m^2] */
     hydraulic_cylinder_real_t phi;  /* area ratio A_A/A_B (rod 40 mm), [-] */
-    hydraulic_cylinder_real_t E_oil;  /* bulk modulus of the oil, [Pa] */
+    hydraulic_cylinder_real_t E_oil;  /* bulk modulus of the oil (air, temperature), [Pa] */
     hydraulic_cylinder_real_t V_pipeA;  /* pipe and port volume on side A, [m^3] */
     hydraulic_cylinder_real_t V_pipeB;  /* pipe and port volume on side B, [m^3] */
     hydraulic_cylinder_real_t H;  /* cylinder stroke, [m] */
@@ -103,12 +103,18 @@ typedef struct {
     hydraulic_cylinder_real_t q_x4;  /* estimator process noise of x4 [unit/sqrt(s)] */
     hydraulic_cylinder_real_t q_F_d_0;  /* estimator process noise of F_d_0 [unit/sqrt(s)] */
     hydraulic_cylinder_real_t q_F_d_1;  /* estimator process noise of F_d_1 [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_E_oil;  /* estimator process noise of E_oil [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_m_ta;  /* estimator process noise of m_ta [unit/sqrt(s)] */
+    hydraulic_cylinder_real_t q_F_c;  /* estimator process noise of F_c [unit/sqrt(s)] */
     hydraulic_cylinder_real_t sigma0_x1;  /* estimator initial std of x1 */
     hydraulic_cylinder_real_t sigma0_x2;  /* estimator initial std of x2 */
     hydraulic_cylinder_real_t sigma0_x3;  /* estimator initial std of x3 */
     hydraulic_cylinder_real_t sigma0_x4;  /* estimator initial std of x4 */
     hydraulic_cylinder_real_t sigma0_F_d_0;  /* estimator initial std of F_d_0 */
     hydraulic_cylinder_real_t sigma0_F_d_1;  /* estimator initial std of F_d_1 */
+    hydraulic_cylinder_real_t sigma0_E_oil;  /* estimator initial std of E_oil */
+    hydraulic_cylinder_real_t sigma0_m_ta;  /* estimator initial std of m_ta */
+    hydraulic_cylinder_real_t sigma0_F_c;  /* estimator initial std of F_c */
     hydraulic_cylinder_real_t r_s;  /* measurement noise std of s */
     hydraulic_cylinder_real_t r_p_A;  /* measurement noise std of p_A */
     hydraulic_cylinder_real_t r_p_B;  /* measurement noise std of p_B */
@@ -139,7 +145,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
  */
 #define HYDRAULIC_CYLINDER_NM 4
 #define HYDRAULIC_CYLINDER_NREF_STEP 4
-#define HYDRAULIC_CYLINDER_NZ 6
+#define HYDRAULIC_CYLINDER_NZ 9
 #define HYDRAULIC_CYLINDER_NY 1
 #define HYDRAULIC_CYLINDER_NFILTER 0
 
@@ -155,14 +161,17 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
 #define HYDRAULIC_CYLINDER_Z_x4 3
 #define HYDRAULIC_CYLINDER_Z_F_d_0 4
 #define HYDRAULIC_CYLINDER_Z_F_d_1 5
+#define HYDRAULIC_CYLINDER_Z_E_oil 6
+#define HYDRAULIC_CYLINDER_Z_m_ta 7
+#define HYDRAULIC_CYLINDER_Z_F_c 8
 
 typedef struct {
     hydraulic_cylinder_real_t x[4];  /* the states passed to hydraulic_cylinder_control (estimated or measured) */
     hydraulic_cylinder_real_t dist[2];  /* the disturbances and derivatives passed to hydraulic_cylinder_control */
     hydraulic_cylinder_real_t ref[4];  /* the reference and derivatives passed to hydraulic_cylinder_control */
     hydraulic_cylinder_real_t u[1];  /* the law's input as the estimator's model assumes it (before overlap compensation, inside the limits) */
-    hydraulic_cylinder_real_t z[6];  /* EKF: the augmented state predicted for the next sample */
-    hydraulic_cylinder_real_t P[36];  /* EKF: its covariance in scaled coordinates (row-major) */
+    hydraulic_cylinder_real_t z[9];  /* EKF: the augmented state predicted for the next sample */
+    hydraulic_cylinder_real_t P[81];  /* EKF: its covariance in scaled coordinates (row-major) */
 } hydraulic_cylinder_state_t;
 
 int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[]);

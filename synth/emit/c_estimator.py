@@ -12,7 +12,7 @@ Example:
     >>> from synth.symbolic.estimator import design_estimator
     >>> law = derive_law(analyze(load_model("examples/hydraulic_cylinder.yaml")))
     >>> [(name, size) for name, size, _ in state_layout(design_estimator(law))][:5]
-    [('x', 4), ('dist', 2), ('ref', 4), ('u', 1), ('z', 6)]
+    [('x', 4), ('dist', 2), ('ref', 4), ('u', 1), ('z', 9)]
 """
 from __future__ import annotations
 

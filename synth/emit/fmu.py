@@ -160,7 +160,8 @@ def firmware_identifier(law: ControlLaw) -> str:
 def firmware_fmu_variables(law: ControlLaw) -> list[dict]:
     """The firmware FMU's variables: parameters (with the estimator's tuning), the measurements
     `meas.<name>` and the step's reference inputs as inputs; u, the estimates the law was fed
-    (`est.<state>`, `est.<disturbance>[.d<k>]`) and the status as outputs."""
+    (`est.<state>`, `est.<disturbance>[.d<k>]`, `est.<parameter>` of the parameters estimated
+    online) and the status as outputs."""
     from synth.symbolic.estimator import estimator_of
     m = law.model
     design = estimator_of(law)
@@ -187,6 +188,10 @@ def firmware_fmu_variables(law: ControlLaw) -> list[dict]:
                 "array": array, "description": f"{description} as the law got it"}
     out += [estimate(v, v["name"][2:], "est_x", v["name"][2:]) for v in of("x")]
     out += [estimate(v, v["name"][5:], "est_dist", v["description"]) for v in of("dist")]
+    units = {p.name: p.unit for p in m.parameters}
+    out += [{"name": f"est.{name}", "causality": "output", "array": "est_z", "index": i, "unit": units[name] or None,
+             "description": f"the estimate of the parameter {name} the law got"}
+            for name, i, _, _ in design.parameters_estimated]
     return _numbered(out, "the step's status bitmask (see the C header)")
 
 
@@ -203,7 +208,8 @@ def emit_firmware_fmu(law: ControlLaw) -> dict[str, str]:
     design = estimator_of(law)
     lvalue = {"p": lambda v: f"s->p.{v['field']}", "meas": lambda v: f"s->meas[{v['index']}]",
               "ref": lambda v: f"s->ref[{v['index']}]", "u": lambda v: f"s->u[{v['index']}]",
-              "est_x": lambda v: f"s->next.x[{v['index']}]", "est_dist": lambda v: f"s->next.dist[{v['index']}]"}
+              "est_x": lambda v: f"s->next.x[{v['index']}]", "est_dist": lambda v: f"s->next.dist[{v['index']}]",
+              "est_z": lambda v: f"s->next.z[{v['index']}]"}
     nref = len(design.reference_filters) or len(law.references)
     return _emit_wrapped(law, firmware_identifier(law), firmware_fmu_variables(law), lvalue, "fmu_firmware.c.j2",
                          f"synth firmware of {m.name}: estimator, law and compensation", design.sample_time,

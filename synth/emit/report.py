@@ -187,7 +187,8 @@ def _robust_rows(robust: dict | None) -> list[str]:
         return []
     rows = []
     for c in robust["cases"]:
-        worst = max(c["radius"], key=c["radius"].get)
-        stable = all(c["radius"][n] <= c["limit"][n] for n in c["radius"])
-        rows.append(f"| {c['label']} | {c['radius'][worst]:.3f} | {worst} | {'stable' if stable else 'UNSTABLE'} |")
+        radius = {n: (float("inf") if v is None else v) for n, v in c["radius"].items()}
+        worst = max(radius, key=radius.get)
+        stable = all(radius[n] <= c["limit"][n] for n in radius)
+        rows.append(f"| {c['label']} | {radius[worst]:.3f} | {worst} | {'stable' if stable else 'UNSTABLE'} |")
     return rows

@@ -31,8 +31,8 @@ def analysis_data(a: Analysis, robustness: dict | None = None) -> dict[str, Any]
     if _LAST[0] is not a:
         _LAST[:] = [a, json.dumps(_analysis_data(a))]
     data = json.loads(_LAST[1])
+    data["robustness"] = robustness
     if robustness is not None:
-        data["robustness"] = robustness
         data["warnings"] = data["warnings"] + list(robustness["warnings"])
     return data
 
@@ -162,7 +162,7 @@ def analysis_text(a: Analysis, robustness: dict | None = None) -> str:
         width = max(len(c["label"]) for c in robustness["cases"])
         rows.append(f"{'plant':<{width}}  " + " ".join(f"{n[:12]:>12}" for n in names) + "  verdict")
         for c in robustness["cases"]:
-            cells = " ".join(f"{c['radius'][n]:>11.3f}" + (" " if c["radius"][n] <= c["limit"][n] else "!")
-                             for n in names)
+            cells = " ".join(("        inf!" if c["radius"][n] is None else f"{c['radius'][n]:>11.3f}" +
+                              (" " if c["radius"][n] <= c["limit"][n] else "!")) for n in names)
             rows.append(f"{c['label']:<{width}}  {cells}  {'stable' if c['stable'] else 'UNSTABLE'}")
     return render("analysis.txt.j2", data=data, model=a.model, robustness_rows=rows)

@@ -27,8 +27,8 @@ Example:
     >>> from synth import analyze, derive_law, load_model
     >>> law = derive_law(analyze(load_model("tests/models/uncertain_double_integrator.yaml")))
     >>> r = robustness(law)
-    >>> round(r.cases[0].worst, 4), r.margins[0].stable[1] > 1.9
-    (0.9048, True)
+    >>> round(r.cases[0].worst, 4), round(r.margins[0].stable[1], 2)     # closed form: rho 0.8361, k < 4
+    (0.8361, 3.99)
 """
 from __future__ import annotations
 
@@ -630,8 +630,14 @@ def _crossing(runs: LoopRuns, p, inside: float, outside: float, worst, tol: floa
 
 
 
+def _finite(v):
+    """A number for JSON: None where it is not finite (a loop that overflowed)."""
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
 def robustness_data(r: Robustness) -> dict:
-    """The analysis as JSON-ready data (`synth analyze --json`'s `robustness`)."""
+    """The analysis as JSON-ready data (`synth analyze --json`'s `robustness`); a rho that overflowed
+    is null."""
     return {
         "sample_time": r.sample_time,
         "substeps": r.substeps,
@@ -642,8 +648,9 @@ def robustness_data(r: Robustness) -> dict:
                 "samples near a jump of the model in a state not counted; at rest the spectral radius of the "
                 "one-sample Jacobian. Stable where rho <= limit (1 + 1e-6 at rest, else a deviation growing at "
                 "most tenfold over the scenario)",
-        "cases": [{"label": c.label, "parameters": dict(c.parameters), "radius": dict(c.radius),
-                   "limit": dict(c.limit), "worst": c.worst, "stable": c.stable} for c in r.cases],
+        "cases": [{"label": c.label, "parameters": dict(c.parameters),
+                   "radius": {n: _finite(v) for n, v in c.radius.items()}, "limit": dict(c.limit),
+                   "worst": _finite(c.worst), "stable": c.stable} for c in r.cases],
         "margins": [{"parameter": mg.parameter, "value": mg.value, "declared": list(mg.declared),
                      "stable": list(mg.stable), "searched": list(mg.reach), "covered": mg.covered,
                      "text": mg.text()} for mg in r.margins],

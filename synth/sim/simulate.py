@@ -329,7 +329,7 @@ class ScenarioRunner:
             result.dist = est[:steps, nx:nx + len(law.disturbances)]     # what the law was fed: the estimates
             result.metrics["estimation"] = sensors.errors(result.estimates)
             result.metrics["warnings"] = [
-                f"scenario {scenario.name}: without {', '.join(se.measurement for se in scenario.sensors if not se.present)}"
+                f"scenario {scenario.name}: without the sensor(s) {', '.join(se.measurement for se in scenario.sensors if not se.present)},"
                 f" {name} is not observable and not estimated (the law uses its declared value)"
                 for name in self.dropped]
             if sensors.design.parameters_estimated:

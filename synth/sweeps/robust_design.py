@@ -52,6 +52,8 @@ RHO_SEARCH = 0.99
 MAX_EVALUATIONS = 30
 #: search rounds (a round adds the plants the check still finds unstable)
 ROUNDS = 3
+#: feasible start candidates whose simulated cost is compared
+START_RUNS = 6
 
 
 @dataclass(frozen=True)
@@ -256,17 +258,24 @@ class _Search:
         smallest simulated worst case, encoded; None where no candidate is feasible."""
         values = [pole_parameters(given[name]) for name, _ in self.outputs]
         self.sizes = [len(encode_poles(v, r)) for v, (_, r) in zip(values, self.outputs)]
-        feasible = []
+        feasible, tried = [], set()
         for real in GRID_REAL:
             for pair in GRID_PAIR:
                 z = np.concatenate([encode_poles(_scaled(v, r, real, pair), r) for v, (_, r) in zip(values, self.outputs)])
+                if tuple(z) in tried:       # no real pole (an even order): the real factor changes nothing
+                    continue
+                tried.add(tuple(z))
                 fields = self._fields_of(z)
                 if fields is not None and self.rho(fields) < RHO_SEARCH:
                     feasible.append(z)
         if not feasible:
             return None
-        costs = [self.objective(z) for z in feasible]
-        return feasible[int(np.argmin(costs))]
+        # the fastest feasible candidates (largest pole magnitudes: the tracking they promise) are
+        # the ones simulated
+        fastest = sorted(feasible, key=lambda z: -sum(np.log(np.abs(poles_of(v, r))).sum()
+                                                      for v, (_, r) in zip(self.split(z), self.outputs)))[:START_RUNS]
+        costs = [self.objective(z) for z in fastest]
+        return fastest[int(np.argmin(costs))]
 
     def minimize(self, z0):
         from scipy.optimize import minimize
@@ -279,7 +288,7 @@ class _Search:
 #: factors the start of the search applies to the given real poles and, separately, to the pairs: a
 #: slower real pole with faster pairs is where a sampled hydraulic loop finds its margin
 GRID_REAL = (0.25, 0.35, 0.5, 0.7, 1.0)
-GRID_PAIR = (0.7, 1.0, 1.4, 2.0, 2.8)
+GRID_PAIR = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
 
 
 def _scaled(values: list[float], r: int, real: float, pair: float) -> list[float]:
@@ -356,11 +365,14 @@ def _cache_dir():
 
 
 def _case_data(c: LoopCase) -> dict:
-    return {"label": c.label, "parameters": dict(c.parameters), "radius": dict(c.radius), "limit": dict(c.limit)}
+    """A case for JSON: a rho that overflowed is null."""
+    radius = {n: (v if math.isfinite(v) else None) for n, v in c.radius.items()}
+    return {"label": c.label, "parameters": dict(c.parameters), "radius": radius, "limit": dict(c.limit)}
 
 
 def _case_of(data: dict) -> LoopCase:
-    return LoopCase(data["label"], data["parameters"], data["radius"], data["limit"])
+    radius = {n: (math.inf if v is None else v) for n, v in data["radius"].items()}
+    return LoopCase(data["label"], data["parameters"], radius, data["limit"])
 
 
 def design_data(d: RobustDesign) -> dict:

@@ -89,6 +89,10 @@ def _scalar_metrics(metrics: dict, outputs) -> dict:
                 "state_violations": len(metrics["state_violations"]),
                 "diverged": bool(metrics["diverged"]), "steps": metrics["steps"],
                 "wall_time_s": metrics["wall_time_s"]})
+    for name, rep in (metrics.get("parameter_estimation") or {}).items():
+        # a parameter estimated online: its final relative error, and the worst after 3 s
+        row[f"{name}_est_error_final"] = rep["relative_error_final"]
+        row[f"{name}_est_error_after_3s"] = rep["max_relative_error_after_3s"]
     return row
 
 
@@ -245,6 +249,12 @@ def summarize(table, model, scenario: str, varies: list[Vary], wall: float, grid
         out[f"worst_{o.name}"] = worst[["run"] + [v.name for v in varies] +
                                        [f"max_abs_error_{o.name}"]].to_dict("records")
         out[f"worst_share_{o.name}"] = _what_the_worst_share(table, f"max_abs_error_{o.name}", varies)
+    for column in [c for c in table.columns if str(c).endswith("_est_error_after_3s")]:
+        values = table[column].dropna()
+        if len(values):
+            out[f"{column[:-len('_est_error_after_3s')]}_estimate"] = {
+                "within_5_percent_after_3s": float((values <= 0.05).mean()),
+                "p99_error_after_3s": float(values.quantile(0.99)), "max_error_after_3s": float(values.max())}
     return out
 
 

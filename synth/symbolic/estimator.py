@@ -32,7 +32,7 @@ Example:
     >>> law = derive_law(analyze(load_model("examples/hydraulic_cylinder.yaml")))
     >>> design = design_estimator(law)
     >>> design.kind, design.z_names
-    ('ekf', ('x1', 'x2', 'x3', 'x4', 'F_d_0', 'F_d_1'))
+    ('ekf', ('x1', 'x2', 'x3', 'x4', 'F_d_0', 'F_d_1', 'E_oil', 'm_ta', 'F_c'))
 """
 from __future__ import annotations
 
@@ -573,8 +573,10 @@ def _check_observable(design: EstimatorDesign, where) -> str | None:
     base = [i for i in range(n) if i not in params]
     warning = _rank_test(design, linearized, base, used, where, None)
     for i in params:
-        extra = _rank_test(design, linearized, base + [i], used, where, design.z_names[i])
-        warning = warning or extra
+        # a parameter beside the states is refused where it is not observable at all; how well a
+        # scenario excites it (a weak direction at frozen points is the rule for a constant) is
+        # reported per scenario by the simulation
+        _rank_test(design, linearized, base + [i], used, where, design.z_names[i])
     return warning
 
 
