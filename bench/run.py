@@ -374,8 +374,9 @@ def bench_estimation(tmp: Path) -> None:
     import dataclasses
     print("\n== Firmware on what is measured (<name>_step: EKF, law, overlap compensation) in the loop")
     print("goals: bell_measured max|e| <= 1.5 mm, rms <= 0.2 mm, no saturation; bell_no_force_sensor "
-          "max|e| <= 3 mm")
+          "max|e| <= 3 mm (each controller with the poles synth's build ships for it)")
     from synth.sim.simulate import ScenarioRunner
+    from synth.sweeps.robust_design import shipped_law
     plant = synth.load_model(CYLINDER)
     text = CYLINDER.read_text()
     assert EXACT_FRICTION in text
@@ -383,8 +384,9 @@ def bench_estimation(tmp: Path) -> None:
     print(f"{'controller model':<34}{'scenario':<22}{'max|e| mm':>10}{'6 seeds':>14}{'rms mm':>8}{'sat %':>7}"
           f"  estimation rms (x2 mm/s, F_d N, dF_d/dt N/s)")
     for label, model in (("paper's friction (the example)", plant), ("friction smoothed, eps 5 mm/s", smooth)):
+        law = shipped_law(model)[0]
         for scenario in ("bell", "bell_measured", "damped_measured", "bell_no_force_sensor"):
-            m = ScenarioRunner(model, scenario, plant=plant).run().metrics
+            m = ScenarioRunner(model, scenario, law, plant=plant).run().metrics
             est = m.get("estimation") or {}
             detail = (f"  {est['x2']['rms'] * 1e3:.2f}, {est['F_d_0']['rms']:.0f}, {est['F_d_1']['rms']:.0f}"
                       if est else "  (full state, exact dF_d/dt)")
@@ -395,7 +397,7 @@ def bench_estimation(tmp: Path) -> None:
                     sc = dataclasses.replace({s.name: s for s in model.scenarios}[scenario], seed=seed)
                     other = dataclasses.replace(model, scenarios=tuple(sc if s.name == scenario else s
                                                                        for s in model.scenarios))
-                    errors.append(ScenarioRunner(other, scenario, plant=plant).run().metrics["max_abs_error"]["y"])
+                    errors.append(ScenarioRunner(other, scenario, law, plant=plant).run().metrics["max_abs_error"]["y"])
                 spread = f"{min(errors) * 1e3:.2f}-{max(errors) * 1e3:.2f}"
             print(f"{label:<34}{scenario:<22}{m['max_abs_error']['y'] * 1e3:>10.3f}{spread:>14}"
                   f"{m['rms_error']['y'] * 1e3:>8.3f}{m['saturated_fraction'] * 100:>7.1f}{detail}")

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from synth.symbolic.analysis import Analysis, analyze
 from synth.build import build_files, write_files
-from synth.emit.casadi_function import control_function, estimator_function, plant_function
+from synth.emit.casadi_function import control_function, estimator_function, plant_function, step_function
 from synth.model.expressions import symbol
 from synth.symbolic.law import ControlLaw, derive_law
 from synth.model.loader import load_model, load_model_text
@@ -25,9 +25,12 @@ from synth.sim.simulate import SimulationResult, run_scenario, run_scenarios, wr
 from synth.emit.summary import analysis_data, analysis_text
 from synth.sweeps.runs import Vary, sweep
 from synth.sweeps.tune import tune
+from synth.sim.sampled_loop import robustness
+from synth.sweeps.robust_design import robust_design, shipped_law
 
 __all__ = ["Analysis", "ControlLaw", "Controller", "EstimatorDesign", "EstimatorSpec", "LawEvaluator",
            "Measurement", "Model", "Parameter", "Sensor", "SimulationResult", "Variable", "analysis_data",
            "analysis_text", "analyze", "build_files", "control_function", "derive_law", "design_estimator",
            "estimator_function", "load_model", "load_model_text", "plant_function", "run_scenario",
-           "run_scenarios", "sweep", "symbol", "tune", "Vary", "write_files", "write_result"]
+           "run_scenarios", "sweep", "symbol", "tune", "Vary", "write_files", "write_result", "step_function",
+           "robustness", "robust_design", "shipped_law"]

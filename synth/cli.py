@@ -198,8 +198,6 @@ def _analyze(args) -> int:
         print(json.dumps(analysis_data(analysis, robust), indent=2))
     else:
         print(analysis_text(analysis, robust), end="")
-    for warning in robust["warnings"] if robust else ():
-        print(f"{model.source}: warning: {warning}", file=sys.stderr)
     return 0
 
 

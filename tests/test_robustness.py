@@ -126,12 +126,13 @@ def test_analyze_reports_the_sampled_loop_cases_margins_and_warnings(capsys, tmp
     assert [c["label"] for c in r["cases"]] == ["nominal", "k = min", "k = max"]
     assert r["cases"][2]["stable"] is False and r["stable_on_declared"] is False
     assert r["margins"][0]["parameter"] == "k" and r["margins"][0]["covered"] is False
-    assert "warning: the sampled loop" in err
+    assert any(w.startswith("the sampled loop") for w in data["warnings"]) and not err
     assert data["controller"]["discrete_eigenvalue_magnitudes"]     # the ideal-model figure stays
     assert main(["analyze", str(path)]) == 0
     text_out = capsys.readouterr().out
     assert "on the ideal model (a chain of integrators)" in text_out
     assert "The sampled loop as it runs" in text_out and "UNSTABLE" in text_out and "NOT covered" in text_out
+    assert "warning: the sampled loop (T = 0.1 s) is unstable on declared plants" in text_out
 
 
 def test_build_ships_the_robust_poles_and_says_so(capsys, tmp_path, monkeypatch):
