@@ -514,6 +514,63 @@ def bench_sweep(tmp: Path) -> None:
           f"about {10000 / rates[2]:.0f} s with 2 workers")
 
 
+def _fault_chunk(case: str, real: str, directory: str, first: int, count: int):
+    """Sequences first .. first+count-1 of one build (a worker process builds its own harness)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_fault_injection import _harness
+    h = _harness(case, real, Path(directory))
+    start = time.perf_counter()
+    table = h.run(count, seed=FAULT_SEED, first=first).table
+    return table, time.perf_counter() - start, h.tol_est, h.tol_track, h.period
+
+
+FAULT_SEED = 2026
+
+
+def bench_faults(tmp: Path) -> None:
+    """Issue 17's goals: random fault sequences per build, the contract after every call, recovery."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+    sys.path.insert(0, str(ROOT / "tests"))
+    from fault_injection import EVENTS, FaultResults
+    count = int(os.environ.get("SYNTH_FAULT_SEQUENCES", "100000"))
+    workers = max(1, min(os.cpu_count() or 1, 8))
+    print(f"\n== Firmware that survives its sensors: {count} random fault sequences per build "
+          f"(SYNTH_FAULT_SEQUENCES), seed {FAULT_SEED}, {workers} processes")
+    print("goals: 0 contract violations, 0 lock-ups (the estimate back within the model's tracking accuracy "
+          "within 1 s after every burst); every sensor out for up to 2 s while moving: back within 1 s")
+    for case, real in (("cylinder", "double"), ("cylinder", "float"), ("cart", "double"), ("cart", "float")):
+        chunks = [(k * count // workers, (k + 1) * count // workers) for k in range(workers)]
+        with ProcessPoolExecutor(workers) as pool:
+            parts = list(pool.map(_fault_chunk, [case] * workers, [real] * workers,
+                                  [str(tmp / f"faults_{case}_{real}_{k}") for k in range(workers)],
+                                  [a for a, _ in chunks], [b - a for a, b in chunks]))
+        table = np.vstack([p[0] for p in parts])
+        cpu = sum(p[1] for p in parts)
+        _, _, tol_est, tol_track, period = parts[0]
+        summary = FaultResults(table, period).per_event()
+        total = {k: sum(v[k] for v in summary.values()) for k in ("violations", "lockups", "mismatches",
+                                                                   "tracking_slow")}
+        print(f"{case} ({'EKF' if case == 'cylinder' else 'filters'}), {real}: {len(table)} sequences, "
+              f"{cpu / len(table) * 1e3:.1f} ms CPU each; tolerance: estimate {tol_est * 1e3:.2f} mm, tracking "
+              f"{tol_track * 1e3:.2f} mm; violations {total['violations']}, lock-ups {total['lockups']}, twin "
+              f"mismatches {total['mismatches']}, tracking slower than 1 s {total['tracking_slow']}")
+        print(f"  {'event':<12}{'sequences':>10}{'viol.':>7}{'lock-ups':>9}{'estimate p99/max s':>20}"
+              f"{'tracking >1 s':>14}{'tracking p99/max s':>20}")
+        for event in EVENTS:
+            row = summary.get(event)
+            if row is None:
+                continue
+            print(f"  {event:<12}{row['sequences']:>10}{row['violations']:>7}{row['lockups']:>9}"
+                  f"{row['estimate_p99_s']:>11.2f}/{row['estimate_max_s']:<8.2f}{row['tracking_slow']:>14}"
+                  f"{row['tracking_p99_s']:>11.2f}/{row['tracking_max_s']:<8.2f}")
+        out = table[table[:, 0] == EVENTS.index("all_out")]
+        long = out[out[:, 1] * period >= 1.0]
+        if len(long):
+            print(f"  every sensor out for 1-2 s ({len(long)} sequences): estimate back within "
+                  f"{(long[:, 4] * period).max():.2f} s at most, tracking within {(long[:, 8] * period).max():.2f} s")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -525,6 +582,7 @@ def main() -> None:
         bench_estimation(tmp)
         bench_robustness(tmp)
         bench_sweep(tmp)
+        bench_faults(tmp)
 
 
 if __name__ == "__main__":

@@ -71,15 +71,16 @@ def test_manifest_contract():
                             {"name": "p_B", "expr": "x4", "unit": "Pa"}, {"name": "F", "expr": "F_d", "unit": "N"}]
     assert step["ref"] == m["ref"] and step["estimator"] == "ekf"
     assert step["estimated"] == ["x1", "x2", "x3", "x4", "F_d_0", "F_d_1", "E_oil", "m_ta", "F_c"]
-    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "z", "P"]
-    assert step["status"] == {"MEAS_NONFINITE": 64, "ESTIMATOR": 128}
+    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "z", "P", "missing", "rejected", "steady",
+                                                    "run_innovation", "quiet"]
+    assert step["status"] == {"MEAS_NONFINITE": 64, "ESTIMATOR": 128, "REJECTED": 256, "RESET": 512}
     assert m["status"]["SATURATED"] == 1 and m["status"]["INPUT_NONFINITE"] == 2
     assert m["analysis"] == json.loads(json.dumps(synth.analysis_data(synth.analyze(synth.load_model(CYLINDER)))))
     header = files["hydraulic_cylinder.h"]
     struct = header.split("typedef struct {")[1].split("}")[0]
     fields = [line.split()[1].rstrip(";") for line in struct.strip().splitlines()
               if not line.strip().startswith("/*")]
-    assert fields == names + [f"derived[{len(m['derived'])}]"]
+    assert fields == names + [f"derived[{len(m['derived'])}]", "valid"]
     state = header.split("typedef struct {")[2].split("}")[0]
     members = [line.split()[1].rstrip(";") for line in state.strip().splitlines()]
     assert members == [f"{s['member']}[{s['size']}]" for s in step["state"]]

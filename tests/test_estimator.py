@@ -420,14 +420,20 @@ def test_random_plants_ekf_c_equals_casadi(specs):
             fn = estimator_function(law)
             p = c.params[:fn.size1_in(4)]
             rng = np.random.default_rng(k)
-            c.init(np.array([0.1, 0.2]))
+            meas = np.array([0.1, 0.2])
+            c.init(meas)
             scale = np.array(design.z_scale)
             for step in range(20):
                 z0, p0 = c.member("z").copy(), c.member("P").copy()
-                meas = rng.uniform(-1, 1, 2)
+                # readings that wander (a random walk): readings drawn afresh each step are mostly
+                # rejected or reset by the C's fault handling, which the CasADi function does not have
+                meas = meas + rng.normal(0.0, 0.05, 2)
                 status, _ = c.step(meas, np.array([0.3, 0.0, 0.0]))
-                if status & 0xC0 or not np.isfinite(c.state).all():
-                    break      # a random plant may leave its domain; the C then keeps its last estimate
+                if status & 0x2C0 or not np.isfinite(c.state).all():
+                    # a random plant may leave its domain (the C then keeps its last estimate), and a
+                    # reset is the C's fault handling, not part of the CasADi estimator; a reading
+                    # beyond its gate is rejected by both
+                    break
                 _, _, z_next, p_next = (np.asarray(v).ravel() for v in fn(z0, p0, meas, c.member("u"), p))
                 if not (np.isfinite(z_next).all() and np.isfinite(p_next).all()):
                     break
@@ -450,7 +456,8 @@ def test_manifest_and_report_of_a_model_with_filters():
     assert step["estimator"] == "filters" and step["estimated"] == ["v"]
     assert step["ref"] == [{"signal": "y", "order": 0, "raw": True}]
     assert step["overlap"] == {"u": {"overlap": 0.5, "band": 0.1}}
-    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "filt", "rfilt"]
+    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "filt", "rfilt", "missing", "rejected",
+                                                    "setpoint"]
     report = files["report.md"]
     assert "## Firmware on what is measured" in report and "filters one raw setpoint per output" in report
     assert "measured_cart_estimator.casadi" in files

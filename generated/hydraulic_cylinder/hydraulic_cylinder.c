@@ -23,9 +23,9 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     0.01,  /* c_s */
     8000000.0,  /* p0 */
     100000.0,  /* pt */
-    1422255.294,  /* c0_y */
-    33088.16,  /* c1_y */
-    268.9,  /* c2_y */
+    1417859.0,  /* c0_y */
+    31773.0,  /* c1_y */
+    267.5,  /* c2_y */
     0.004,  /* T_s */
     0.0001,  /* q_x1 */
     0.01,  /* q_x2 */
@@ -49,6 +49,15 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     5000.0,  /* r_p_A */
     5000.0,  /* r_p_B */
     20.0,  /* r_F */
+    50.0,  /* gate_s */
+    50.0,  /* gate_p_A */
+    50.0,  /* gate_p_B */
+    50.0,  /* gate_F */
+    0.1,  /* t_reset_s */
+    0.1,  /* t_reset_p_A */
+    0.1,  /* t_reset_p_B */
+    0.1,  /* t_reset_F */
+    0.25,  /* t_hold_parameters */
     {
         0.0018605706100035813,  /* A_A/phi */
         -100.0,  /* -1/c_s */
@@ -62,7 +71,8 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
         0.0001,  /* m_ta**(-2) */
         116.60323008000002,  /* A_A**2*E_oil/m_ta */
         41.54067593770919  /* A_A**2*E_oil/(m_ta*phi**2) */
-    }
+    },
+    1.0  /* valid */
 };
 
 static hydraulic_cylinder_real_t synth__sign(hydraulic_cylinder_real_t v)
@@ -189,6 +199,34 @@ int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
     if (!(p->r_F - p->r_F == 0.0) || !isgreater(p->r_F, 0.0)) {
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
+    if (!(p->gate_s - p->gate_s == 0.0) || !isgreater(p->gate_s, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->gate_p_A - p->gate_p_A == 0.0) || !isgreater(p->gate_p_A, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->gate_p_B - p->gate_p_B == 0.0) || !isgreater(p->gate_p_B, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->gate_F - p->gate_F == 0.0) || !isgreater(p->gate_F, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->t_reset_s - p->t_reset_s == 0.0) || !isgreater(p->t_reset_s, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->t_reset_p_A - p->t_reset_p_A == 0.0) || !isgreater(p->t_reset_p_A, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->t_reset_p_B - p->t_reset_p_B == 0.0) || !isgreater(p->t_reset_p_B, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->t_reset_F - p->t_reset_F == 0.0) || !isgreater(p->t_reset_F, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(p->t_hold_parameters - p->t_hold_parameters == 0.0) || isless(p->t_hold_parameters, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    p->valid = (synth__status & HYDRAULIC_CYLINDER_STATUS_DOMAIN) ? 0.0 : 1.0;
     return synth__status;
 }
 
@@ -291,6 +329,15 @@ static int hydraulic_cylinder_finite(const hydraulic_cylinder_real_t v[], int n)
 
 /* Scale of each estimated quantity: the covariance lives in z / scale. */
 static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.1, 5000000.0, 5000000.0, 20000.0, 500000.0, 200000000.0, 10.0, 62.5 };
+
+/* Phi's structural nonzeros (row-major flat indices), their columns and each row's first (CSR);
+ * the structural nonzeros of each measurement's row of H (CSR). */
+#define HYDRAULIC_CYLINDER_NPHI 42
+static const int hydraulic_cylinder_phi_nz[HYDRAULIC_CYLINDER_NPHI] = { 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 40, 41, 50, 60, 70, 80 };
+static const int hydraulic_cylinder_phi_col[HYDRAULIC_CYLINDER_NPHI] = { 0, 1, 2, 3, 4, 5, 6, 7, 8, 0, 1, 2, 3, 4, 5, 6, 7, 8, 0, 1, 2, 3, 4, 5, 6, 7, 8, 0, 1, 2, 3, 4, 5, 6, 7, 8, 4, 5, 5, 6, 7, 8 };
+static const int hydraulic_cylinder_phi_row[HYDRAULIC_CYLINDER_NZ + 1] = { 0, 9, 18, 27, 36, 38, 39, 40, 41, 42 };
+static const int hydraulic_cylinder_h_col[4] = { 0, 2, 3, 4 };
+static const int hydraulic_cylinder_h_row[HYDRAULIC_CYLINDER_NM + 1] = { 0, 1, 2, 3, 4 };
 
 /* The augmented model: dz = f(z, u) and its Jacobian in scaled coordinates (row-major). Only the
  * structural nonzeros of A are written: _tangent reads nothing else. */
@@ -399,90 +446,129 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
     synth__A[41] = 25.0;
 }
 
-/* out = a m for the Jacobian a (its structural nonzeros only) and an NZ x NZ matrix m. */
-static void hydraulic_cylinder_tangent(const hydraulic_cylinder_real_t a[], const hydraulic_cylinder_real_t m[], hydraulic_cylinder_real_t out[])
+/* One RK4 stage of the tangent at Phi's structural nonzeros (the others are never read): with
+ * t = (a m)[i][j] over the structural nonzeros of the Jacobian a and of the stage's tangent m,
+ * acc += weight t and next = phi + offset t (the next stage's tangent). */
+static void hydraulic_cylinder_tangent(const hydraulic_cylinder_real_t a[], const hydraulic_cylinder_real_t m[], const hydraulic_cylinder_real_t phi[], hydraulic_cylinder_real_t acc[],
+                                       hydraulic_cylinder_real_t next[], const hydraulic_cylinder_real_t weight, const hydraulic_cylinder_real_t offset)
 {
-    out[0] = a[1] * m[9];
-    out[1] = a[1] * m[10];
-    out[2] = a[1] * m[11];
-    out[3] = a[1] * m[12];
-    out[4] = a[1] * m[13];
-    out[5] = a[1] * m[14];
-    out[6] = a[1] * m[15];
-    out[7] = a[1] * m[16];
-    out[8] = a[1] * m[17];
-    out[9] = a[10] * m[9] + a[11] * m[18] + a[12] * m[27] + a[13] * m[36] + a[16] * m[63] + a[17] * m[72];
-    out[10] = a[10] * m[10] + a[11] * m[19] + a[12] * m[28] + a[13] * m[37] + a[16] * m[64] + a[17] * m[73];
-    out[11] = a[10] * m[11] + a[11] * m[20] + a[12] * m[29] + a[13] * m[38] + a[16] * m[65] + a[17] * m[74];
-    out[12] = a[10] * m[12] + a[11] * m[21] + a[12] * m[30] + a[13] * m[39] + a[16] * m[66] + a[17] * m[75];
-    out[13] = a[10] * m[13] + a[11] * m[22] + a[12] * m[31] + a[13] * m[40] + a[16] * m[67] + a[17] * m[76];
-    out[14] = a[10] * m[14] + a[11] * m[23] + a[12] * m[32] + a[13] * m[41] + a[16] * m[68] + a[17] * m[77];
-    out[15] = a[10] * m[15] + a[11] * m[24] + a[12] * m[33] + a[13] * m[42] + a[16] * m[69] + a[17] * m[78];
-    out[16] = a[10] * m[16] + a[11] * m[25] + a[12] * m[34] + a[13] * m[43] + a[16] * m[70] + a[17] * m[79];
-    out[17] = a[10] * m[17] + a[11] * m[26] + a[12] * m[35] + a[13] * m[44] + a[16] * m[71] + a[17] * m[80];
-    out[18] = a[18] * m[0] + a[19] * m[9] + a[20] * m[18] + a[24] * m[54];
-    out[19] = a[18] * m[1] + a[19] * m[10] + a[20] * m[19] + a[24] * m[55];
-    out[20] = a[18] * m[2] + a[19] * m[11] + a[20] * m[20] + a[24] * m[56];
-    out[21] = a[18] * m[3] + a[19] * m[12] + a[20] * m[21] + a[24] * m[57];
-    out[22] = a[18] * m[4] + a[19] * m[13] + a[20] * m[22] + a[24] * m[58];
-    out[23] = a[18] * m[5] + a[19] * m[14] + a[20] * m[23] + a[24] * m[59];
-    out[24] = a[18] * m[6] + a[19] * m[15] + a[20] * m[24] + a[24] * m[60];
-    out[25] = a[18] * m[7] + a[19] * m[16] + a[20] * m[25] + a[24] * m[61];
-    out[26] = a[18] * m[8] + a[19] * m[17] + a[20] * m[26] + a[24] * m[62];
-    out[27] = a[27] * m[0] + a[28] * m[9] + a[30] * m[27] + a[33] * m[54];
-    out[28] = a[27] * m[1] + a[28] * m[10] + a[30] * m[28] + a[33] * m[55];
-    out[29] = a[27] * m[2] + a[28] * m[11] + a[30] * m[29] + a[33] * m[56];
-    out[30] = a[27] * m[3] + a[28] * m[12] + a[30] * m[30] + a[33] * m[57];
-    out[31] = a[27] * m[4] + a[28] * m[13] + a[30] * m[31] + a[33] * m[58];
-    out[32] = a[27] * m[5] + a[28] * m[14] + a[30] * m[32] + a[33] * m[59];
-    out[33] = a[27] * m[6] + a[28] * m[15] + a[30] * m[33] + a[33] * m[60];
-    out[34] = a[27] * m[7] + a[28] * m[16] + a[30] * m[34] + a[33] * m[61];
-    out[35] = a[27] * m[8] + a[28] * m[17] + a[30] * m[35] + a[33] * m[62];
-    out[36] = a[41] * m[45];
-    out[37] = a[41] * m[46];
-    out[38] = a[41] * m[47];
-    out[39] = a[41] * m[48];
-    out[40] = a[41] * m[49];
-    out[41] = a[41] * m[50];
-    out[42] = a[41] * m[51];
-    out[43] = a[41] * m[52];
-    out[44] = a[41] * m[53];
-    out[45] = 0.0;
-    out[46] = 0.0;
-    out[47] = 0.0;
-    out[48] = 0.0;
-    out[49] = 0.0;
-    out[50] = 0.0;
-    out[51] = 0.0;
-    out[52] = 0.0;
-    out[53] = 0.0;
-    out[54] = 0.0;
-    out[55] = 0.0;
-    out[56] = 0.0;
-    out[57] = 0.0;
-    out[58] = 0.0;
-    out[59] = 0.0;
-    out[60] = 0.0;
-    out[61] = 0.0;
-    out[62] = 0.0;
-    out[63] = 0.0;
-    out[64] = 0.0;
-    out[65] = 0.0;
-    out[66] = 0.0;
-    out[67] = 0.0;
-    out[68] = 0.0;
-    out[69] = 0.0;
-    out[70] = 0.0;
-    out[71] = 0.0;
-    out[72] = 0.0;
-    out[73] = 0.0;
-    out[74] = 0.0;
-    out[75] = 0.0;
-    out[76] = 0.0;
-    out[77] = 0.0;
-    out[78] = 0.0;
-    out[79] = 0.0;
-    out[80] = 0.0;
+    hydraulic_cylinder_real_t t;
+    t = a[1] * m[9];
+    acc[0] += weight * t;
+    next[0] = phi[0] + offset * t;
+    t = a[1] * m[10];
+    acc[1] += weight * t;
+    next[1] = phi[1] + offset * t;
+    t = a[1] * m[11];
+    acc[2] += weight * t;
+    next[2] = phi[2] + offset * t;
+    t = a[1] * m[12];
+    acc[3] += weight * t;
+    next[3] = phi[3] + offset * t;
+    t = a[1] * m[13];
+    acc[4] += weight * t;
+    next[4] = phi[4] + offset * t;
+    t = a[1] * m[14];
+    acc[5] += weight * t;
+    next[5] = phi[5] + offset * t;
+    t = a[1] * m[15];
+    acc[6] += weight * t;
+    next[6] = phi[6] + offset * t;
+    t = a[1] * m[16];
+    acc[7] += weight * t;
+    next[7] = phi[7] + offset * t;
+    t = a[1] * m[17];
+    acc[8] += weight * t;
+    next[8] = phi[8] + offset * t;
+    t = a[10] * m[9] + a[11] * m[18] + a[12] * m[27];
+    acc[9] += weight * t;
+    next[9] = phi[9] + offset * t;
+    t = a[10] * m[10] + a[11] * m[19] + a[12] * m[28];
+    acc[10] += weight * t;
+    next[10] = phi[10] + offset * t;
+    t = a[10] * m[11] + a[11] * m[20] + a[12] * m[29];
+    acc[11] += weight * t;
+    next[11] = phi[11] + offset * t;
+    t = a[10] * m[12] + a[11] * m[21] + a[12] * m[30];
+    acc[12] += weight * t;
+    next[12] = phi[12] + offset * t;
+    t = a[10] * m[13] + a[11] * m[22] + a[12] * m[31] + a[13] * m[40];
+    acc[13] += weight * t;
+    next[13] = phi[13] + offset * t;
+    t = a[10] * m[14] + a[11] * m[23] + a[12] * m[32] + a[13] * m[41];
+    acc[14] += weight * t;
+    next[14] = phi[14] + offset * t;
+    t = a[10] * m[15] + a[11] * m[24] + a[12] * m[33];
+    acc[15] += weight * t;
+    next[15] = phi[15] + offset * t;
+    t = a[10] * m[16] + a[11] * m[25] + a[12] * m[34] + a[16] * m[70];
+    acc[16] += weight * t;
+    next[16] = phi[16] + offset * t;
+    t = a[10] * m[17] + a[11] * m[26] + a[12] * m[35] + a[17] * m[80];
+    acc[17] += weight * t;
+    next[17] = phi[17] + offset * t;
+    t = a[18] * m[0] + a[19] * m[9] + a[20] * m[18];
+    acc[18] += weight * t;
+    next[18] = phi[18] + offset * t;
+    t = a[18] * m[1] + a[19] * m[10] + a[20] * m[19];
+    acc[19] += weight * t;
+    next[19] = phi[19] + offset * t;
+    t = a[18] * m[2] + a[19] * m[11] + a[20] * m[20];
+    acc[20] += weight * t;
+    next[20] = phi[20] + offset * t;
+    t = a[18] * m[3] + a[19] * m[12] + a[20] * m[21];
+    acc[21] += weight * t;
+    next[21] = phi[21] + offset * t;
+    t = a[18] * m[4] + a[19] * m[13] + a[20] * m[22];
+    acc[22] += weight * t;
+    next[22] = phi[22] + offset * t;
+    t = a[18] * m[5] + a[19] * m[14] + a[20] * m[23];
+    acc[23] += weight * t;
+    next[23] = phi[23] + offset * t;
+    t = a[18] * m[6] + a[19] * m[15] + a[20] * m[24] + a[24] * m[60];
+    acc[24] += weight * t;
+    next[24] = phi[24] + offset * t;
+    t = a[18] * m[7] + a[19] * m[16] + a[20] * m[25];
+    acc[25] += weight * t;
+    next[25] = phi[25] + offset * t;
+    t = a[18] * m[8] + a[19] * m[17] + a[20] * m[26];
+    acc[26] += weight * t;
+    next[26] = phi[26] + offset * t;
+    t = a[27] * m[0] + a[28] * m[9] + a[30] * m[27];
+    acc[27] += weight * t;
+    next[27] = phi[27] + offset * t;
+    t = a[27] * m[1] + a[28] * m[10] + a[30] * m[28];
+    acc[28] += weight * t;
+    next[28] = phi[28] + offset * t;
+    t = a[27] * m[2] + a[28] * m[11] + a[30] * m[29];
+    acc[29] += weight * t;
+    next[29] = phi[29] + offset * t;
+    t = a[27] * m[3] + a[28] * m[12] + a[30] * m[30];
+    acc[30] += weight * t;
+    next[30] = phi[30] + offset * t;
+    t = a[27] * m[4] + a[28] * m[13] + a[30] * m[31];
+    acc[31] += weight * t;
+    next[31] = phi[31] + offset * t;
+    t = a[27] * m[5] + a[28] * m[14] + a[30] * m[32];
+    acc[32] += weight * t;
+    next[32] = phi[32] + offset * t;
+    t = a[27] * m[6] + a[28] * m[15] + a[30] * m[33] + a[33] * m[60];
+    acc[33] += weight * t;
+    next[33] = phi[33] + offset * t;
+    t = a[27] * m[7] + a[28] * m[16] + a[30] * m[34];
+    acc[34] += weight * t;
+    next[34] = phi[34] + offset * t;
+    t = a[27] * m[8] + a[28] * m[17] + a[30] * m[35];
+    acc[35] += weight * t;
+    next[35] = phi[35] + offset * t;
+    next[40] = phi[40];
+    t = a[41] * m[50];
+    acc[41] += weight * t;
+    next[41] = phi[41] + offset * t;
+    next[50] = phi[50];
+    next[60] = phi[60];
+    next[70] = phi[70];
+    next[80] = phi[80];
 }
 
 /* The measurements h(z) and their Jacobian, columns scaled. */
@@ -508,95 +594,31 @@ static void hydraulic_cylinder_est_meas(const hydraulic_cylinder_params_t *p, co
     synth__H[31] = 20000.0;
 }
 
-/* c = a b for NZ x NZ row-major matrices. */
-static void hydraulic_cylinder_mul(const hydraulic_cylinder_real_t a[], const hydraulic_cylinder_real_t b[], hydraulic_cylinder_real_t c[])
+/* out = phi m for an NZ x NZ matrix m, row by row over phi's structural nonzeros. */
+static inline void hydraulic_cylinder_phi_times(const hydraulic_cylinder_real_t phi[], const hydraulic_cylinder_real_t m[], hydraulic_cylinder_real_t out[])
 {
     int i;
     int j;
-    int k;
+    int q;
     for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            hydraulic_cylinder_real_t acc = 0.0;
-            for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
-                acc += a[i * HYDRAULIC_CYLINDER_NZ + k] * b[k * HYDRAULIC_CYLINDER_NZ + j];
+            out[i * HYDRAULIC_CYLINDER_NZ + j] = 0.0;
+        }
+        for (q = hydraulic_cylinder_phi_row[i]; q < hydraulic_cylinder_phi_row[i + 1]; ++q) {
+            const hydraulic_cylinder_real_t f = phi[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_phi_col[q]];
+            const hydraulic_cylinder_real_t *row = m + hydraulic_cylinder_phi_col[q] * HYDRAULIC_CYLINDER_NZ;
+            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                out[i * HYDRAULIC_CYLINDER_NZ + j] += f * row[j];
             }
-            c[i * HYDRAULIC_CYLINDER_NZ + j] = acc;
         }
     }
 }
 
-/* Prediction over one sample with u held: RK4 substeps of the model and of its tangent
- * (Phi, the Jacobian of the discrete map: each stage's Jacobian acts on its stage's tangent),
- * then P <- Phi P Phi^T + Q T. */
-static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t u[])
+/* P += Q T: the process noise of one sample (scaled coordinates). */
+static void hydraulic_cylinder_process_noise(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t P[])
 {
-    hydraulic_cylinder_real_t phi[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_real_t pt[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_real_t tangent[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_real_t acc[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_real_t A[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_real_t kz[HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_real_t zacc[HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_real_t zt[HYDRAULIC_CYLINDER_NZ];
-    const hydraulic_cylinder_real_t h = p->T_s * 0.25;
-    int i;
-    int j;
-    int s;
-    int stage;
-    for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
-        phi[i] = (i % (HYDRAULIC_CYLINDER_NZ + 1) == 0) ? 1.0 : 0.0;
-    }
-    for (s = 0; s < 4; ++s) {
-        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-            zt[i] = z[i];
-            zacc[i] = 0.0;
-        }
-        for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
-            pt[i] = phi[i];
-            acc[i] = 0.0;
-        }
-        for (stage = 0; stage < 4; ++stage) {
-            const hydraulic_cylinder_real_t weight = (stage == 0 || stage == 3) ? 1.0 : 2.0;
-            const hydraulic_cylinder_real_t offset = (stage < 2) ? 0.5 * h : h;
-            hydraulic_cylinder_est_model(p, zt, u, kz, A);
-            hydraulic_cylinder_tangent(A, pt, tangent);
-            for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-                zacc[i] += weight * kz[i];
-            }
-            for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
-                acc[i] += weight * tangent[i];
-            }
-            if (stage < 3) {
-                for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-                    zt[i] = z[i] + offset * kz[i];
-                }
-                for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
-                    pt[i] = phi[i] + offset * tangent[i];
-                }
-            }
-        }
-        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-            z[i] += h / 6.0 * zacc[i];
-        }
-        for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
-            phi[i] += h / 6.0 * acc[i];
-        }
-    }
-    hydraulic_cylinder_mul(phi, P, pt);
-    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            hydraulic_cylinder_real_t sum_ = 0.0;
-            for (s = 0; s < HYDRAULIC_CYLINDER_NZ; ++s) {
-                sum_ += pt[i * HYDRAULIC_CYLINDER_NZ + s] * phi[j * HYDRAULIC_CYLINDER_NZ + s];
-            }
-            A[i * HYDRAULIC_CYLINDER_NZ + j] = sum_;
-        }
-    }
-    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            P[i * HYDRAULIC_CYLINDER_NZ + j] = 0.5 * (A[i * HYDRAULIC_CYLINDER_NZ + j] + A[j * HYDRAULIC_CYLINDER_NZ + i]);
-        }
-    }
+    (void)p;
+    (void)P;
     P[0] += (p->q_x1 * 2.0) * (p->q_x1 * 2.0) * p->T_s;
     P[10] += (p->q_x2 * 10.0) * (p->q_x2 * 10.0) * p->T_s;
     P[20] += (p->q_x3 * 2e-07) * (p->q_x3 * 2e-07) * p->T_s;
@@ -608,115 +630,333 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
     P[80] += (p->q_F_c * 0.016) * (p->q_F_c * 0.016) * p->T_s;
 }
 
+/* Prediction over one sample with u held: RK4 substeps of the model and of its tangent
+ * (Phi, the Jacobian of the discrete map: each stage's Jacobian acts on its stage's tangent),
+ * then P <- Phi P Phi^T + Q T. */
+static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t u[])
+{
+    hydraulic_cylinder_real_t phi[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t stage_a[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t stage_b[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t acc[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t A[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t kz[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t zacc[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t zt[HYDRAULIC_CYLINDER_NZ];
+    const hydraulic_cylinder_real_t h = p->T_s * 0.25;
+    int i;
+    int j;
+    int q;
+    int s;
+    int stage;
+    /* Phi starts as the identity; only its structural nonzeros ever change (and are ever read) */
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
+        phi[i] = 0.0;
+    }
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        phi[i * (HYDRAULIC_CYLINDER_NZ + 1)] = 1.0;
+    }
+    for (s = 0; s < 4; ++s) {
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            zt[i] = z[i];
+            zacc[i] = 0.0;
+        }
+        for (q = 0; q < HYDRAULIC_CYLINDER_NPHI; ++q) {
+            acc[hydraulic_cylinder_phi_nz[q]] = 0.0;
+        }
+        for (stage = 0; stage < 4; ++stage) {
+            const hydraulic_cylinder_real_t weight = (stage == 0 || stage == 3) ? 1.0 : 2.0;
+            const hydraulic_cylinder_real_t offset = (stage < 2) ? 0.5 * h : h;
+            /* stage 0 acts on Phi itself; then the stages' tangents alternate between two buffers */
+            const hydraulic_cylinder_real_t *m = stage == 0 ? phi : (stage % 2 == 1 ? stage_a : stage_b);
+            hydraulic_cylinder_real_t *next = stage % 2 == 0 ? stage_a : stage_b;
+            hydraulic_cylinder_est_model(p, zt, u, kz, A);
+            hydraulic_cylinder_tangent(A, m, phi, acc, next, weight, offset);
+            for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+                zacc[i] += weight * kz[i];
+            }
+            if (stage < 3) {
+                for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+                    zt[i] = z[i] + offset * kz[i];
+                }
+            }
+        }
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            z[i] += h / 6.0 * zacc[i];
+        }
+        for (q = 0; q < HYDRAULIC_CYLINDER_NPHI; ++q) {
+            phi[hydraulic_cylinder_phi_nz[q]] += h / 6.0 * acc[hydraulic_cylinder_phi_nz[q]];
+        }
+    }
+    /* A = Phi P, row by row over Phi's nonzeros; then, P being symmetric, Phi P Phi^T = Phi A^T:
+     * A transposed into stage_a, the same product again, and the result symmetrized */
+    hydraulic_cylinder_phi_times(phi, P, A);
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            stage_a[j * HYDRAULIC_CYLINDER_NZ + i] = A[i * HYDRAULIC_CYLINDER_NZ + j];
+        }
+    }
+    hydraulic_cylinder_phi_times(phi, stage_a, stage_b);
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        for (j = i; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            const hydraulic_cylinder_real_t v = 0.5 * (stage_b[i * HYDRAULIC_CYLINDER_NZ + j] + stage_b[j * HYDRAULIC_CYLINDER_NZ + i]);
+            P[i * HYDRAULIC_CYLINDER_NZ + j] = v;
+            P[j * HYDRAULIC_CYLINDER_NZ + i] = v;
+        }
+    }
+    hydraulic_cylinder_process_noise(p, P);
+}
+
 /* Measurement update, one measurement at a time (R diagonal): the Jacobian is taken once at
- * the prediction, each later measurement sees the correction so far. A non-finite measurement
- * is skipped (MEAS_NONFINITE), as is one whose innovation variance is not positive (ESTIMATOR). */
-static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t meas[])
+ * the prediction, each later measurement sees the correction so far. A measurement not in use
+ * (missing, implausible, just reset) is skipped; one whose innovation exceeds its gate (gate x the
+ * innovation's std) is rejected and counted, never fused (REJECTED); one whose innovation variance
+ * is not positive is skipped (ESTIMATOR). Without `learn` the estimated parameters are held: their
+ * gains are zero (the Joseph form is exact for any gain). The covariance update is the Joseph form
+ * P <- (I - g h') P (I - g h')' + r^2 g g' (g = P h / S), evaluated in O(NZ^2) through the rank-one
+ * structure: a sum of positive semidefinite terms, where P - g h' P alone loses definiteness in
+ * rounding. */
+static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t meas[],
+                                     const int use[], hydraulic_cylinder_state_t *s, const int learn)
 {
     hydraulic_cylinder_real_t hv[HYDRAULIC_CYLINDER_NM];
     hydraulic_cylinder_real_t H[HYDRAULIC_CYLINDER_NM * HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t dz[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t ph[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t g[HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t v[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t r[HYDRAULIC_CYLINDER_NM];
+    hydraulic_cylinder_real_t gate[HYDRAULIC_CYLINDER_NM];
     int status = 0;
     int i;
     int j;
     int k;
+    int q;
     r[0] = p->r_s;
+    gate[0] = p->gate_s;
     r[1] = p->r_p_A;
+    gate[1] = p->gate_p_A;
     r[2] = p->r_p_B;
+    gate[2] = p->gate_p_B;
     r[3] = p->r_F;
+    gate[3] = p->gate_F;
     hydraulic_cylinder_est_meas(p, z, hv, H);
     for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
         dz[j] = 0.0;
     }
     for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
         hydraulic_cylinder_real_t nu;
-        hydraulic_cylinder_real_t S = r[i] * r[i];
-        if (!(meas[i] - meas[i] == 0.0)) {
-            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        const hydraulic_cylinder_real_t r2 = r[i] * r[i];
+        hydraulic_cylinder_real_t S = r2;
+        if (!use[i]) {
             continue;
         }
         nu = meas[i] - hv[i];
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
             hydraulic_cylinder_real_t a = 0.0;
-            nu -= H[i * HYDRAULIC_CYLINDER_NZ + j] * dz[j];
-            for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
-                a += P[j * HYDRAULIC_CYLINDER_NZ + k] * H[i * HYDRAULIC_CYLINDER_NZ + k];
+            for (q = hydraulic_cylinder_h_row[i]; q < hydraulic_cylinder_h_row[i + 1]; ++q) {
+                a += P[j * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_h_col[q]] * H[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_h_col[q]];
             }
             ph[j] = a;
-            S += H[i * HYDRAULIC_CYLINDER_NZ + j] * a;
+        }
+        for (q = hydraulic_cylinder_h_row[i]; q < hydraulic_cylinder_h_row[i + 1]; ++q) {
+            nu -= H[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_h_col[q]] * dz[hydraulic_cylinder_h_col[q]];
+            S += H[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_h_col[q]] * ph[hydraulic_cylinder_h_col[q]];
         }
         if (!(S - S == 0.0) || !isgreater(S, 0.0) || !(nu - nu == 0.0)) {
             status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
             continue;
         }
+        if (isgreater(nu * nu, gate[i] * gate[i] * S)) {
+            /* a run of rejections is steady while its innovation stays within 5 stds of the
+             * run's first: the estimate and the sensor disagree by an offset (the estimate has
+             * drifted, or the sensor has an offset nothing else can refute), not by a moving or
+             * wild error (a stuck sensor on a moving axis, a noise burst) */
+            const hydraulic_cylinder_real_t change = nu - s->run_innovation[i];
+            if (s->steady[i] == 0.0 || !(change * change <= 25.0 * S)) {
+                s->run_innovation[i] = nu;
+                s->steady[i] = 0.0;
+            }
+            s->steady[i] += 1.0;
+            s->rejected[i] += 1.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+            continue;
+        }
+        s->rejected[i] = 0.0;
+        s->steady[i] = 0.0;
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            const hydraulic_cylinder_real_t g = ph[j] / S;
-            dz[j] += g * nu;
+            g[j] = ph[j] / S;
+        }
+        if (!learn) {
+            g[6] = 0.0;
+            g[7] = 0.0;
+            g[8] = 0.0;
+        }
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            dz[j] += g[j] * nu;
+        }
+        /* (I - g h') P (I - g h')' + r^2 g g' in one pass: with P1 = P - g ph', P1 h = ph - g (S - r^2) */
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            v[j] = ph[j] - g[j] * (S - r2);
+        }
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
             for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
-                P[j * HYDRAULIC_CYLINDER_NZ + k] -= g * ph[k];
+                P[j * HYDRAULIC_CYLINDER_NZ + k] += (r2 * g[j] - v[j]) * g[k] - g[j] * ph[k];
             }
         }
     }
     for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
         z[j] += hydraulic_cylinder_scale[j] * dz[j];
     }
-    /* the estimate of E_oil projected onto its declared range, in the metric of P: the states
-     * it is correlated with move with it (NaN is left to the health test) */
-    {
-        const hydraulic_cylinder_real_t bound = isless(z[6], 800000000.0) ? 800000000.0 : isgreater(z[6], 1600000000.0) ? 1600000000.0 : z[6];
-        const hydraulic_cylinder_real_t pii = P[60];
-        if (bound != z[6] && isgreater(pii, 0.0)) {
-            const hydraulic_cylinder_real_t g = (bound - z[6]) * 5e-09 / pii;
-            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-                z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 6] * g;
-            }
-        }
-        z[6] = bound;
-    }
-    /* the estimate of m_ta projected onto its declared range, in the metric of P: the states
-     * it is correlated with move with it (NaN is left to the health test) */
-    {
-        const hydraulic_cylinder_real_t bound = isless(z[7], 80.0) ? 80.0 : isgreater(z[7], 120.0) ? 120.0 : z[7];
-        const hydraulic_cylinder_real_t pii = P[70];
-        if (bound != z[7] && isgreater(pii, 0.0)) {
-            const hydraulic_cylinder_real_t g = (bound - z[7]) * 0.1 / pii;
-            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-                z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 7] * g;
-            }
-        }
-        z[7] = bound;
-    }
-    /* the estimate of F_c projected onto its declared range, in the metric of P: the states
-     * it is correlated with move with it (NaN is left to the health test) */
-    {
-        const hydraulic_cylinder_real_t bound = isless(z[8], 200.0) ? 200.0 : isgreater(z[8], 450.0) ? 450.0 : z[8];
-        const hydraulic_cylinder_real_t pii = P[80];
-        if (bound != z[8] && isgreater(pii, 0.0)) {
-            const hydraulic_cylinder_real_t g = (bound - z[8]) * 0.016 / pii;
-            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-                z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 8] * g;
-            }
-        }
-        z[8] = bound;
-    }
     return status;
 }
 
-/* 1 when z and P are finite and P's diagonal is positive. */
-static int hydraulic_cylinder_healthy(const hydraulic_cylinder_real_t z[], const hydraulic_cylinder_real_t P[])
+/* The estimated parameters projected onto their declared ranges, in the metric of P: the
+ * quantities correlated with one move with it. NaN is left to the caller's finite test. */
+static void hydraulic_cylinder_project(hydraulic_cylinder_real_t z[], const hydraulic_cylinder_real_t P[])
 {
-    int i;
-    if (!hydraulic_cylinder_finite(z, HYDRAULIC_CYLINDER_NZ) || !hydraulic_cylinder_finite(P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ)) {
-        return 0;
-    }
-    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-        if (!isgreater(P[i * (HYDRAULIC_CYLINDER_NZ + 1)], 0.0)) {
-            return 0;
+    int j;
+    (void)P;
+    (void)j;
+    (void)z;
+    {   /* E_oil */
+        hydraulic_cylinder_real_t bound = z[6];
+        if (isless(z[6], 800000000.0)) {
+            bound = 800000000.0;
+        }
+        if (isgreater(z[6], 1600000000.0)) {
+            bound = 1600000000.0;
+        }
+        if (bound != z[6]) {
+            const hydraulic_cylinder_real_t pii = P[60];
+            if (isgreater(pii, 0.0)) {
+                const hydraulic_cylinder_real_t gain = (bound - z[6]) * 5e-09 / pii;
+                for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                    z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 6] * gain;
+                }
+            }
+            z[6] = bound;
         }
     }
-    return 1;
+    {   /* m_ta */
+        hydraulic_cylinder_real_t bound = z[7];
+        if (isless(z[7], 80.0)) {
+            bound = 80.0;
+        }
+        if (isgreater(z[7], 120.0)) {
+            bound = 120.0;
+        }
+        if (bound != z[7]) {
+            const hydraulic_cylinder_real_t pii = P[70];
+            if (isgreater(pii, 0.0)) {
+                const hydraulic_cylinder_real_t gain = (bound - z[7]) * 0.1 / pii;
+                for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                    z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 7] * gain;
+                }
+            }
+            z[7] = bound;
+        }
+    }
+    {   /* F_c */
+        hydraulic_cylinder_real_t bound = z[8];
+        if (isless(z[8], 200.0)) {
+            bound = 200.0;
+        }
+        if (isgreater(z[8], 450.0)) {
+            bound = 450.0;
+        }
+        if (bound != z[8]) {
+            const hydraulic_cylinder_real_t pii = P[80];
+            if (isgreater(pii, 0.0)) {
+                const hydraulic_cylinder_real_t gain = (bound - z[8]) * 0.016 / pii;
+                for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                    z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 8] * gain;
+                }
+            }
+            z[8] = bound;
+        }
+    }
+}
+
+/* 1 when the model can be evaluated at z: each of its divisors has the sign it has at the design
+ * point (V_A, V_B, m_ta); a volume through zero (an
+ * encoder read far off) is not predicted through. */
+static int hydraulic_cylinder_model_valid(const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t synth__z[])
+{
+    hydraulic_cylinder_real_t synth__v[3];
+    (void)p;
+    const hydraulic_cylinder_real_t x1 = synth__z[0];
+    const hydraulic_cylinder_real_t m_ta = synth__z[7];
+    const hydraulic_cylinder_real_t V_A = p->A_A*x1 + p->V_pipeA;
+    const hydraulic_cylinder_real_t V_B = synth__div(p->A_A*(p->H - x1), p->phi) + p->V_pipeB;
+    synth__v[0] = V_A;
+    synth__v[1] = V_B;
+    synth__v[2] = m_ta;
+    return isgreater(synth__v[0], 0.0) && isgreater(synth__v[1], 0.0) && isgreater(synth__v[2], 0.0);
+}
+
+/* P kept a covariance: symmetric, its variances inside [VAR_MIN, VAR_MAX] (scaled coordinates),
+ * positive definite (a Cholesky factorization must succeed: the whole matrix is tested, not only its
+ * diagonal). Where it is not, its correlations are dropped (the variances stay). Returns 1 when it
+ * had to repair, 0 when P was a covariance. */
+static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
+{
+    hydraulic_cylinder_real_t L[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    int repaired = 0;
+    int i;
+    int j;
+    int k;
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        hydraulic_cylinder_real_t d = P[i * (HYDRAULIC_CYLINDER_NZ + 1)];
+        if (!(d - d == 0.0)) {
+            d = 1000000.0;
+            repaired = 1;
+        } else if (isless(d, 1e-15)) {
+            d = 1e-15;
+        } else if (isgreater(d, 1000000.0)) {
+            d = 1000000.0;
+        }
+        P[i * (HYDRAULIC_CYLINDER_NZ + 1)] = d;
+        for (j = i + 1; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            hydraulic_cylinder_real_t a = 0.5 * (P[i * HYDRAULIC_CYLINDER_NZ + j] + P[j * HYDRAULIC_CYLINDER_NZ + i]);
+            if (!(a - a == 0.0)) {
+                a = 0.0;
+                repaired = 1;
+            }
+            P[i * HYDRAULIC_CYLINDER_NZ + j] = a;
+            P[j * HYDRAULIC_CYLINDER_NZ + i] = a;
+        }
+    }
+    for (j = 0; j < HYDRAULIC_CYLINDER_NZ && !repaired; ++j) {
+        hydraulic_cylinder_real_t d = P[j * (HYDRAULIC_CYLINDER_NZ + 1)];
+        for (k = 0; k < j; ++k) {
+            d -= L[j * HYDRAULIC_CYLINDER_NZ + k] * L[j * HYDRAULIC_CYLINDER_NZ + k];
+        }
+        if (!isgreater(d, 0.0)) {
+            repaired = 1;
+            break;
+        }
+        d = sqrt(d);
+        L[j * (HYDRAULIC_CYLINDER_NZ + 1)] = d;
+        d = 1.0 / d;    /* d > 0 was tested: finite and positive, and so is its root */
+        for (i = j + 1; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            hydraulic_cylinder_real_t a = P[i * HYDRAULIC_CYLINDER_NZ + j];
+            for (k = 0; k < j; ++k) {
+                a -= L[i * HYDRAULIC_CYLINDER_NZ + k] * L[j * HYDRAULIC_CYLINDER_NZ + k];
+            }
+            L[i * HYDRAULIC_CYLINDER_NZ + j] = a * d;
+        }
+    }
+    if (repaired) {
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+                if (i != j) {
+                    P[i * HYDRAULIC_CYLINDER_NZ + j] = 0.0;
+                }
+            }
+        }
+    }
+    return repaired;
 }
 
 static void hydraulic_cylinder_copy(const hydraulic_cylinder_real_t from[], hydraulic_cylinder_real_t to[], int n)
@@ -749,10 +989,68 @@ static void hydraulic_cylinder_derived_estimated(hydraulic_cylinder_params_t *p)
     p->derived[11] = synth__div(t__3, phi*phi);
 }
 
+/* The EKF from the readings in use (ok[]): a quantity measured as it is starts at its reading with
+ * the sensor's variance, every other one at its initial value with its initial std; no correlations. */
+static void hydraulic_cylinder_start(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_state_t *s, const hydraulic_cylinder_real_t meas[], const int ok[])
+{
+    int i;
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ; ++i) {
+        s->P[i] = 0.0;
+    }
+    s->z[0] = ok[0] ? meas[0] : 0.25;
+    s->P[0] = ok[0]
+        ? (p->r_s * 2.0) * (p->r_s * 2.0)
+        : (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
+    s->z[1] = 0.0;
+    s->P[10] = (p->sigma0_x2 * 10.0) * (p->sigma0_x2 * 10.0);
+    s->z[2] = ok[1] ? meas[1] : 0.0;
+    s->P[20] = ok[1]
+        ? (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07)
+        : (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
+    s->z[3] = ok[2] ? meas[2] : 0.0;
+    s->P[30] = ok[2]
+        ? (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07)
+        : (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
+    s->z[4] = ok[3] ? meas[3] : 0.0;
+    s->P[40] = ok[3]
+        ? (p->r_F * 5e-05) * (p->r_F * 5e-05)
+        : (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
+    s->z[5] = 0.0;
+    s->P[50] = (p->sigma0_F_d_1 * 2e-06) * (p->sigma0_F_d_1 * 2e-06);
+    s->z[6] = p->E_oil;
+    s->P[60] = (p->sigma0_E_oil * 5e-09) * (p->sigma0_E_oil * 5e-09);
+    s->z[7] = p->m_ta;
+    s->P[70] = (p->sigma0_m_ta * 0.1) * (p->sigma0_m_ta * 0.1);
+    s->z[8] = p->F_c;
+    s->P[80] = (p->sigma0_F_c * 0.016) * (p->sigma0_F_c * 0.016);
+    (void)hydraulic_cylinder_health(s->P);
+}
+
+/* Whether every estimated state with a declared range is within a span of it: an estimate beyond
+ * has left the model's domain (a prediction over an absurd sample time, a fused absurd reading). */
+static int hydraulic_cylinder_in_domain(const hydraulic_cylinder_real_t z[])
+{
+    if (!isgreaterequal(z[0], -0.5)) {
+        return 0;
+    }
+    if (!islessequal(z[0], 1.0)) {
+        return 0;
+    }
+    if (!isgreaterequal(z[2], -50000000.0)) {
+        return 0;
+    }
+    if (!isgreaterequal(z[3], -50000000.0)) {
+        return 0;
+    }
+    (void)z;
+    return 1;
+}
+
 int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[])
 {
     int status = 0;
     int i;
+    int ok[HYDRAULIC_CYLINDER_NM];
     for (i = 0; i < 4; ++i) {
         s->x[i] = 0.0;
     }
@@ -771,37 +1069,80 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
     for (i = 0; i < 81; ++i) {
         s->P[i] = 0.0;
     }
-    for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
-        if (!(meas[i] - meas[i] == 0.0)) {
+    for (i = 0; i < 4; ++i) {
+        s->missing[i] = 0.0;
+    }
+    for (i = 0; i < 4; ++i) {
+        s->rejected[i] = 0.0;
+    }
+    for (i = 0; i < 4; ++i) {
+        s->steady[i] = 0.0;
+    }
+    for (i = 0; i < 4; ++i) {
+        s->run_innovation[i] = 0.0;
+    }
+    for (i = 0; i < 1; ++i) {
+        s->quiet[i] = 0.0;
+    }
+    /* a reading is used when finite and plausible; a sensor that gives none is treated as if it had
+     * never been seen: its first plausible reading in _step resets what it observes */
+    {
+        const hydraulic_cylinder_real_t v = meas[0];
+        ok[0] = v - v == 0.0;
+        if (!ok[0]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_s * p->r_s) && islessequal(v, 0.5 + p->gate_s * p->r_s))) {
+            ok[0] = 0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        }
+        if (!ok[0]) {
+            s->missing[0] = 1000000.0;
         }
     }
-    s->z[0] = (meas[0] - meas[0] == 0.0) ? meas[0] : 0.25;
-    s->P[0] = (meas[0] - meas[0] == 0.0)
-        ? (p->r_s * 2.0) * (p->r_s * 2.0)
-        : (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
-    s->z[1] = 0.0;
-    s->P[10] = (p->sigma0_x2 * 10.0) * (p->sigma0_x2 * 10.0);
-    s->z[2] = (meas[1] - meas[1] == 0.0) ? meas[1] : 0.0;
-    s->P[20] = (meas[1] - meas[1] == 0.0)
-        ? (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07)
-        : (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
-    s->z[3] = (meas[2] - meas[2] == 0.0) ? meas[2] : 0.0;
-    s->P[30] = (meas[2] - meas[2] == 0.0)
-        ? (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07)
-        : (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
-    s->z[4] = (meas[3] - meas[3] == 0.0) ? meas[3] : 0.0;
-    s->P[40] = (meas[3] - meas[3] == 0.0)
-        ? (p->r_F * 5e-05) * (p->r_F * 5e-05)
-        : (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
-    s->z[5] = 0.0;
-    s->P[50] = (p->sigma0_F_d_1 * 2e-06) * (p->sigma0_F_d_1 * 2e-06);
-    s->z[6] = p->E_oil;
-    s->P[60] = (p->sigma0_E_oil * 5e-09) * (p->sigma0_E_oil * 5e-09);
-    s->z[7] = p->m_ta;
-    s->P[70] = (p->sigma0_m_ta * 0.1) * (p->sigma0_m_ta * 0.1);
-    s->z[8] = p->F_c;
-    s->P[80] = (p->sigma0_F_c * 0.016) * (p->sigma0_F_c * 0.016);
+    {
+        const hydraulic_cylinder_real_t v = meas[1];
+        ok[1] = v - v == 0.0;
+        if (!ok[1]) {
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A))) {
+            ok[1] = 0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        }
+        if (!ok[1]) {
+            s->missing[1] = 1000000.0;
+        }
+    }
+    {
+        const hydraulic_cylinder_real_t v = meas[2];
+        ok[2] = v - v == 0.0;
+        if (!ok[2]) {
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B))) {
+            ok[2] = 0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        }
+        if (!ok[2]) {
+            s->missing[2] = 1000000.0;
+        }
+    }
+    {
+        const hydraulic_cylinder_real_t v = meas[3];
+        ok[3] = v - v == 0.0;
+        if (!ok[3]) {
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        }
+        if (!ok[3]) {
+            s->missing[3] = 1000000.0;
+        }
+    }
+    /* the parameters learn from the start unless a reading was unusable */
+    s->quiet[0] = 1000000.0;
+    for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+        if (!ok[i]) {
+            s->quiet[0] = 0.0;
+        }
+    }
+    hydraulic_cylinder_start(p, s, meas, ok);
     s->x[0] = s->z[0];
     s->x[1] = s->z[1];
     s->x[2] = s->z[2];
@@ -816,15 +1157,214 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                            const hydraulic_cylinder_real_t ref[], hydraulic_cylinder_real_t u[])
 {
     int status = 0;
+    int use[HYDRAULIC_CYLINDER_NM];     /* fused by the estimator this sample */
+    int good[HYDRAULIC_CYLINDER_NM];    /* finite and plausible */
+    int due = 0;                /* sensors due for a reset this sample */
     hydraulic_cylinder_params_t law_p;
     hydraulic_cylinder_real_t z_keep[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t P_keep[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    if (!(p->valid == 1.0)) {
+        /* _params_update found the step's tuning unsafe: the fallback, the state left as it was */
+        u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
+        return HYDRAULIC_CYLINDER_STATUS_FALLBACK | HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    /* each reading: missing (counted), implausible (rejected, counted), or in use. A sensor back
+     * after a dropout longer than its reset time resets what it observes; so does one whose
+     * readings have been rejected that long with a steady innovation (the estimate has drifted
+     * from it); one that is stuck or erratic while the estimate moves is never followed */
+    {
+        const hydraulic_cylinder_real_t v = meas[0];
+        use[0] = 0;
+        good[0] = 0;
+        if (!(v - v == 0.0)) {
+            s->missing[0] += 1.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_s * p->r_s) && islessequal(v, 0.5 + p->gate_s * p->r_s))) {
+            /* no reading to use, like a dropout */
+            s->missing[0] += 1.0;
+            s->rejected[0] += 1.0;
+            s->steady[0] = 0.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        } else {
+            const hydraulic_cylinder_real_t gone = s->missing[0] > s->steady[0] ? s->missing[0] : s->steady[0];
+            use[0] = 1;
+            good[0] = 1;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_s)) {
+                int j;
+                due += 1;
+                int k;
+                /* what s observes starts again from its initial uncertainty (correlations
+                 * dropped), the quantity it measures as it is from this reading */
+                for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
+                    s->P[0 * HYDRAULIC_CYLINDER_NZ + k] = 0.0;
+                    s->P[k * HYDRAULIC_CYLINDER_NZ + 0] = 0.0;
+                }
+                s->P[0] = (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
+                s->z[0] = v;
+                s->P[0] = (p->r_s * 2.0) * (p->r_s * 2.0);
+                use[0] = 0;
+                (void)j;
+                (void)k;
+                s->rejected[0] = 0.0;
+                s->steady[0] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            }
+            s->missing[0] = 0.0;
+        }
+    }
+    {
+        const hydraulic_cylinder_real_t v = meas[1];
+        use[1] = 0;
+        good[1] = 0;
+        if (!(v - v == 0.0)) {
+            s->missing[1] += 1.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A))) {
+            /* no reading to use, like a dropout */
+            s->missing[1] += 1.0;
+            s->rejected[1] += 1.0;
+            s->steady[1] = 0.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        } else {
+            const hydraulic_cylinder_real_t gone = s->missing[1] > s->steady[1] ? s->missing[1] : s->steady[1];
+            use[1] = 1;
+            good[1] = 1;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_p_A)) {
+                int j;
+                due += 1;
+                int k;
+                /* what p_A observes starts again from its initial uncertainty (correlations
+                 * dropped), the quantity it measures as it is from this reading */
+                for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
+                    s->P[2 * HYDRAULIC_CYLINDER_NZ + k] = 0.0;
+                    s->P[k * HYDRAULIC_CYLINDER_NZ + 2] = 0.0;
+                }
+                s->P[20] = (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
+                s->z[2] = v;
+                s->P[20] = (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07);
+                use[1] = 0;
+                (void)j;
+                (void)k;
+                s->rejected[1] = 0.0;
+                s->steady[1] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            }
+            s->missing[1] = 0.0;
+        }
+    }
+    {
+        const hydraulic_cylinder_real_t v = meas[2];
+        use[2] = 0;
+        good[2] = 0;
+        if (!(v - v == 0.0)) {
+            s->missing[2] += 1.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B))) {
+            /* no reading to use, like a dropout */
+            s->missing[2] += 1.0;
+            s->rejected[2] += 1.0;
+            s->steady[2] = 0.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        } else {
+            const hydraulic_cylinder_real_t gone = s->missing[2] > s->steady[2] ? s->missing[2] : s->steady[2];
+            use[2] = 1;
+            good[2] = 1;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_p_B)) {
+                int j;
+                due += 1;
+                int k;
+                /* what p_B observes starts again from its initial uncertainty (correlations
+                 * dropped), the quantity it measures as it is from this reading */
+                for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
+                    s->P[3 * HYDRAULIC_CYLINDER_NZ + k] = 0.0;
+                    s->P[k * HYDRAULIC_CYLINDER_NZ + 3] = 0.0;
+                }
+                s->P[30] = (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
+                s->z[3] = v;
+                s->P[30] = (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07);
+                use[2] = 0;
+                (void)j;
+                (void)k;
+                s->rejected[2] = 0.0;
+                s->steady[2] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            }
+            s->missing[2] = 0.0;
+        }
+    }
+    {
+        const hydraulic_cylinder_real_t v = meas[3];
+        use[3] = 0;
+        good[3] = 0;
+        if (!(v - v == 0.0)) {
+            s->missing[3] += 1.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else {
+            const hydraulic_cylinder_real_t gone = s->missing[3] > s->steady[3] ? s->missing[3] : s->steady[3];
+            use[3] = 1;
+            good[3] = 1;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_F)) {
+                int j;
+                due += 1;
+                int k;
+                /* what F observes starts again from its initial uncertainty (correlations
+                 * dropped), the quantity it measures as it is from this reading */
+                for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
+                    s->P[4 * HYDRAULIC_CYLINDER_NZ + k] = 0.0;
+                    s->P[k * HYDRAULIC_CYLINDER_NZ + 4] = 0.0;
+                }
+                s->P[40] = (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
+                s->z[4] = v;
+                s->P[40] = (p->r_F * 5e-05) * (p->r_F * 5e-05);
+                use[3] = 0;
+                (void)j;
+                (void)k;
+                s->rejected[3] = 0.0;
+                s->steady[3] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            }
+            s->missing[3] = 0.0;
+        }
+    }
+    {
+        /* every usable sensor due for a reset (none confirms the estimate), or the estimate outside
+         * the model's domain: the estimate is lost, and starts over from the readings as in _init */
+        int usable = 0;
+        int i;
+        for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+            usable += good[i];
+        }
+        if ((usable > 0 && due == usable) || !hydraulic_cylinder_in_domain(s->z)) {
+            hydraulic_cylinder_start(p, s, meas, good);
+            for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+                use[i] = 0;
+                s->rejected[i] = 0.0;
+                s->steady[i] = 0.0;
+            }
+            status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+        }
+    }
     hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
     hydraulic_cylinder_copy(s->P, P_keep, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
-    status |= hydraulic_cylinder_update(p, s->z, s->P, meas);
-    if (!hydraulic_cylinder_healthy(s->z, s->P)) {
+    {
+        /* the parameters learn only after a quiet spell: every reading fused, none reset */
+        const int learn = isgreaterequal(s->quiet[0] * p->T_s, p->t_hold_parameters);
+        int i;
+        status |= hydraulic_cylinder_update(p, s->z, s->P, meas, use, s, learn);
+        s->quiet[0] = isless(s->quiet[0], 1000000.0) ? s->quiet[0] + 1.0 : s->quiet[0];
+        for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+            if (!use[i] || s->rejected[i] != 0.0) {
+                s->quiet[0] = 0.0;
+            }
+        }
+    }
+    hydraulic_cylinder_project(s->z, s->P);
+    if (!hydraulic_cylinder_finite(s->z, HYDRAULIC_CYLINDER_NZ)) {
         hydraulic_cylinder_copy(z_keep, s->z, HYDRAULIC_CYLINDER_NZ);
         hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
+        status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+    }
+    if (hydraulic_cylinder_health(s->P)) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     s->x[0] = s->z[0];
@@ -834,9 +1374,27 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     s->dist[0] = s->z[4];
     s->dist[1] = s->z[5];
     {
+        /* a NaN or Inf setpoint (MEAS_NONFINITE) or one outside the output's declared range (REJECTED)
+         * is skipped: the last one is held */
         int i;
+        int usable = 1;
         for (i = 0; i < HYDRAULIC_CYLINDER_NREF; ++i) {
-            s->ref[i] = ref[i];
+            if (!(ref[i] - ref[i] == 0.0)) {
+                usable = 0;
+                status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+            }
+        }
+        {
+            const hydraulic_cylinder_real_t v = ref[0];
+            if (usable && !(isgreaterequal(v, 0.0) && islessequal(v, 0.5))) {
+                usable = 0;
+                status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+            }
+        }
+        if (usable) {
+            for (i = 0; i < HYDRAULIC_CYLINDER_NREF; ++i) {
+                s->ref[i] = ref[i];
+            }
         }
     }
     /* the law (and the prediction) on the estimates: a copy of the params with the estimated
@@ -850,10 +1408,19 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     s->u[0] = u[0];
     hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
     hydraulic_cylinder_copy(s->P, P_keep, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
-    hydraulic_cylinder_predict(&law_p, s->z, s->P, s->u);
-    if (!hydraulic_cylinder_healthy(s->z, s->P)) {
+    if (hydraulic_cylinder_model_valid(&law_p, s->z)) {
+        hydraulic_cylinder_predict(&law_p, s->z, s->P, s->u);
+    }
+    if (!hydraulic_cylinder_model_valid(&law_p, z_keep) || !hydraulic_cylinder_finite(s->z, HYDRAULIC_CYLINDER_NZ)
+        || !hydraulic_cylinder_finite(s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ)) {
+        /* the model could not be followed over the sample: hold the estimate, let it grow uncertain */
         hydraulic_cylinder_copy(z_keep, s->z, HYDRAULIC_CYLINDER_NZ);
         hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
+        hydraulic_cylinder_process_noise(&law_p, s->P);
+        status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+    }
+    hydraulic_cylinder_project(s->z, s->P);
+    if (hydraulic_cylinder_health(s->P)) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     return status;

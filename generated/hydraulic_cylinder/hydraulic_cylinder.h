@@ -39,7 +39,7 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_NU 1
 #define HYDRAULIC_CYLINDER_NREF 4
 #define HYDRAULIC_CYLINDER_NDIST 2
-#define HYDRAULIC_CYLINDER_NPARAMS 41
+#define HYDRAULIC_CYLINDER_NPARAMS 50
 #define HYDRAULIC_CYLINDER_NDERIVED 12
 
 #define HYDRAULIC_CYLINDER_STATUS_SATURATED 1
@@ -48,8 +48,10 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_STATUS_SINGULAR 8
 #define HYDRAULIC_CYLINDER_STATUS_NO_BRANCH 16
 #define HYDRAULIC_CYLINDER_STATUS_DOMAIN 32
-#define HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE 64  /* hydraulic_cylinder_step: a measurement or raw setpoint was NaN or Inf: it was skipped, the last estimate kept */
-#define HYDRAULIC_CYLINDER_STATUS_ESTIMATOR 128  /* hydraulic_cylinder_step: an estimator step was not finite (or an innovation variance not positive): it was skipped, the last estimate kept */
+#define HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE 64  /* hydraulic_cylinder_step: a measurement or raw setpoint was NaN or Inf: it was skipped, the last value kept */
+#define HYDRAULIC_CYLINDER_STATUS_ESTIMATOR 128  /* hydraulic_cylinder_step: an estimator step was not finite (or an innovation variance not positive, or the covariance not positive definite): it was skipped or repaired */
+#define HYDRAULIC_CYLINDER_STATUS_REJECTED 256  /* hydraulic_cylinder_step: a reading was outside its innovation gate or its physical range: it was not fused */
+#define HYDRAULIC_CYLINDER_STATUS_RESET 512  /* hydraulic_cylinder_step: the quantities a sensor observes were re-initialized from it (back after a dropout, or rejected with a steady innovation, for longer than its reset time) */
 
 /* x[]: states, model order */
 #define HYDRAULIC_CYLINDER_X_x1 0
@@ -119,8 +121,19 @@ typedef struct {
     hydraulic_cylinder_real_t r_p_A;  /* measurement noise std of p_A */
     hydraulic_cylinder_real_t r_p_B;  /* measurement noise std of p_B */
     hydraulic_cylinder_real_t r_F;  /* measurement noise std of F */
+    hydraulic_cylinder_real_t gate_s;  /* innovation gate of s [stds]: a reading beyond it is rejected */
+    hydraulic_cylinder_real_t gate_p_A;  /* innovation gate of p_A [stds]: a reading beyond it is rejected */
+    hydraulic_cylinder_real_t gate_p_B;  /* innovation gate of p_B [stds]: a reading beyond it is rejected */
+    hydraulic_cylinder_real_t gate_F;  /* innovation gate of F [stds]: a reading beyond it is rejected */
+    hydraulic_cylinder_real_t t_reset_s;  /* reset time of s [s]: a dropout or rejections this long reset what it observes */
+    hydraulic_cylinder_real_t t_reset_p_A;  /* reset time of p_A [s]: a dropout or rejections this long reset what it observes */
+    hydraulic_cylinder_real_t t_reset_p_B;  /* reset time of p_B [s]: a dropout or rejections this long reset what it observes */
+    hydraulic_cylinder_real_t t_reset_F;  /* reset time of F [s]: a dropout or rejections this long reset what it observes */
+    hydraulic_cylinder_real_t t_hold_parameters;  /* after a reading was missing, rejected or reset, the estimated parameters are held this long [s] */
     /* maintained by hydraulic_cylinder_params_update(); do not write */
     hydraulic_cylinder_real_t derived[12];
+    /* 1 when hydraulic_cylinder_params_update() found the step's tuning safe, else _step gives the fallback */
+    hydraulic_cylinder_real_t valid;
 } hydraulic_cylinder_params_t;
 
 extern const hydraulic_cylinder_params_t hydraulic_cylinder_params_default;
@@ -172,6 +185,11 @@ typedef struct {
     hydraulic_cylinder_real_t u[1];  /* the law's input as the estimator's model assumes it (before overlap compensation, inside the limits) */
     hydraulic_cylinder_real_t z[9];  /* EKF: the augmented state predicted for the next sample */
     hydraulic_cylinder_real_t P[81];  /* EKF: its covariance in scaled coordinates (row-major) */
+    hydraulic_cylinder_real_t missing[4];  /* per measurement: samples in a row without a usable reading (not finite, or outside its physical range) */
+    hydraulic_cylinder_real_t rejected[4];  /* per measurement: readings in a row rejected (gate or range) */
+    hydraulic_cylinder_real_t steady[4];  /* EKF, per measurement: the latest run of those gate rejections whose innovation stayed within STEADY_STDS stds of the run's first (a steady offset: this long, and the sensor resets what it observes) */
+    hydraulic_cylinder_real_t run_innovation[4];  /* EKF, per measurement: that run's first innovation */
+    hydraulic_cylinder_real_t quiet[1];  /* EKF: samples since a reading was last missing, rejected or reset (the estimated parameters learn after their hold) */
 } hydraulic_cylinder_state_t;
 
 int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[]);

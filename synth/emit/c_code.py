@@ -103,6 +103,7 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
     design = estimator_of(law)
     context["step"] = None
     context["filter"] = []
+    context["overlap_checks"] = []
     if design is not None:
         from synth.emit.c_estimator import step_context
         step = step_context(design, real, context["real_t"])
@@ -119,6 +120,12 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
             values += [real_literal(v, real) for v in list(phi.ravel()) + list(gamma)]
         context["filter"] = values
         context["estimator_checks"] = _tuning_checks(design)
+        context["overlap_checks"] = [
+            {"overlap": c_name(f), "band": c_name(bf), "positive_band": True,
+             "span": real_literal(min(abs(b) for b in bounds), real)}
+            for j, f, _, bf, _ in design.overlaps
+            for bounds in [[b for b in (law.model.inputs[j].min, law.model.inputs[j].max) if b is not None]]
+            if bounds]
         # _step's copy of the params for the law: the estimated parameters, and the derived[]
         # terms that depend on them recomputed (not the whole _params_update)
         estimated = {sympy.Symbol(n, real=True) for n, *_ in design.parameters_estimated}
@@ -220,6 +227,9 @@ def _tuning_checks(design) -> list[dict]:
     out = [{"field": "T_s", "strict": True}]
     out += [{"field": c_name(f), "strict": False} for f, _ in design.process_noise]
     out += [{"field": c_name(f), "strict": True} for f, _ in design.initial_std + design.meas_noise]
+    out += [{"field": c_name(f), "strict": True} for f, _ in design.gates + design.resets]
+    if design.parameter_hold:
+        out.append({"field": c_name(design.parameter_hold[0]), "strict": False})
     # a prefilter's coefficients may take any finite value (a wrong one shows in its matrices)
     for _, f, _, bf, _ in design.overlaps:
         out += [{"field": c_name(f), "strict": False}, {"field": c_name(bf), "strict": False}]
@@ -295,7 +305,8 @@ def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.nda
     n_derived = len(derived_terms(law))
     design = estimator_of(law)
     n_filter = design.n_filter_values if design is not None else 0
-    buf = np.zeros(len(iface.params) + n_derived + n_filter, dtype=dtype)
+    n_valid = 1 if design is not None else 0      # the step's `valid`, written by params_update
+    buf = np.zeros(len(iface.params) + n_derived + n_filter + n_valid, dtype=dtype)
     buf[:len(iface.params)] = values
     update = getattr(dll, f"{law.model.name}_params_update")
     update.argtypes = [ctypes.c_void_p]

@@ -22,14 +22,28 @@ import sympy
 
 from synth.emit.cprinter import CPrinter, c_name, real_literal, used_guards
 from synth.emit.cstatements import Scope
+from synth.model.model import inline_definitions
 from synth.symbolic.estimator import EstimatorDesign
 
 #: status bits of `<name>_step` beyond those of `<name>_control`
 STEP_STATUS = (
-    ("MEAS_NONFINITE", 64, "a measurement or raw setpoint was NaN or Inf: it was skipped, the last estimate kept"),
-    ("ESTIMATOR", 128, "an estimator step was not finite (or an innovation variance not positive): "
-                       "it was skipped, the last estimate kept"),
+    ("MEAS_NONFINITE", 64, "a measurement or raw setpoint was NaN or Inf: it was skipped, the last value kept"),
+    ("ESTIMATOR", 128, "an estimator step was not finite (or an innovation variance not positive, or the "
+                       "covariance not positive definite): it was skipped or repaired"),
+    ("REJECTED", 256, "a reading was outside its innovation gate or its physical range: it was not fused"),
+    ("RESET", 512, "the quantities a sensor observes were re-initialized from it (back after a dropout, or "
+                   "rejected with a steady innovation, for longer than its reset time)"),
 )
+#: variances of the scaled covariance are kept inside [min, max] (float: the floor above its resolution)
+VARIANCE_BOUNDS = {"double": (1e-15, 1e6), "float": (1e-13, 1e6)}
+#: the missing count _init gives a sensor it could not use: its first plausible reading resets
+NEVER_SEEN = 1e6
+#: a run of rejected readings is steady (the estimate has drifted from the sensor by an offset) while
+#: its innovation stays within this many stds of the run's first: the noise and an estimate's drift
+#: stay inside, a stuck sensor on a moving axis or a noise burst leaves it
+STEADY_STDS = 5.0
+#: filters: a reading is plausible up to this fraction of the state's declared span outside it
+FILTER_RANGE_MARGIN = 0.05
 
 
 def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
@@ -44,7 +58,19 @@ def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
             ("z", nz, "EKF: the augmented state predicted for the next sample"),
             ("P", nz * nz, "EKF: its covariance in scaled coordinates (row-major)"),
             ("filt", sum(f.order for f in design.filters), "derivative filters' cascades"),
-            ("rfilt", sum(f.order for f in design.reference_filters), "reference filters' cascades")]
+            ("rfilt", sum(f.order for f in design.reference_filters), "reference filters' cascades"),
+            ("missing", len(design.measurements), "per measurement: samples in a row without a usable reading (not "
+                                                  "finite, or outside its physical range)"),
+            ("rejected", len(design.measurements), "per measurement: readings in a row rejected (gate or range)"),
+            ("steady", len(design.measurements) if nz else 0,
+             "EKF, per measurement: the latest run of those gate rejections whose innovation stayed within "
+             "STEADY_STDS stds of the run's first (a steady offset: this long, and the sensor resets what it "
+             "observes)"),
+            ("run_innovation", len(design.measurements) if nz else 0, "EKF, per measurement: that run's first innovation"),
+            ("setpoint", len(design.reference_filters), "per filtered output: the last usable raw setpoint (held "
+                                                          "through NaN, Inf or one outside the output's range)"),
+            ("quiet", 1 if design.parameter_hold else 0, "EKF: samples since a reading was last missing, rejected "
+                                                         "or reset (the estimated parameters learn after their hold)")]
     return [r for r in rows if r[1] > 0]
 
 
@@ -120,14 +146,32 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                     for j, a in enumerate(row) if a != 0]
         ctx["model_body"] = _function_body(m, real, real_t, loads, outputs, design.definitions, True,
                                            law.jump_fields)
-        # the tangent's product A M over A's structural nonzeros only (the cylinder's A: 12 of 36)
+        # Phi's structural nonzeros: what each quantity's row reaches through A's (the identity where
+        # a row of A is zero: an estimated parameter, the top of a disturbance chain); the tangent,
+        # the RK4 combinations and Phi P Phi' run over those only
+        pattern = phi_pattern(design.jac)
+        ctx["phi_nz"] = [i * nz + j for i, row in enumerate(pattern) for j in row]
+        ctx["phi_col"] = [j for row in pattern for j in row]
+        ctx["phi_row"] = [sum(len(r) for r in pattern[:i]) for i in range(nz + 1)]
+        # one RK4 stage of the tangent at Phi's nonzeros: t = (A M)[i][j] over A's structural
+        # nonzeros and M's, accumulated and advanced to the next stage's M
         tangent = []
         for i, row in enumerate(design.jac):
             cols = [k for k, a in enumerate(row) if a != 0]
-            for j in range(nz):
-                terms = " + ".join(f"a[{i * nz + k}] * m[{k * nz + j}]" for k in cols) or ctx["zero"]
-                tangent.append(f"    out[{i * nz + j}] = {terms};")
+            for j in pattern[i]:
+                terms = " + ".join(f"a[{i * nz + k}] * m[{k * nz + j}]" for k in cols if j in pattern[k])
+                e = i * nz + j
+                if not terms:     # a row of A that is zero: its tangent is 0
+                    tangent.append(f"    next[{e}] = phi[{e}];")
+                    continue
+                tangent.append(f"    t = {terms};\n    acc[{e}] += weight * t;\n"
+                               f"    next[{e}] = phi[{e}] + offset * t;")
         ctx["tangent_body"] = "\n".join(tangent)
+        ctx["tangent_uses_t"] = any(" t = " in line for line in tangent)
+        # each measurement's row of H: its structural nonzeros (CSR)
+        hrows = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
+        ctx["h_col"] = [j for row in hrows for j in row] or [0]
+        ctx["h_row"] = [sum(len(r) for r in hrows[:i]) for i in range(len(hrows) + 1)]
         zl = [(s, f"synth__z[{i}]") for i, s in enumerate(design.z)]
         houts = [(f"synth__h[{i}]", h) for i, h in enumerate(design.h)]
         houts += [(f"synth__H[{i * nz + j}]", a) for i, row in enumerate(design.hjac)
@@ -144,6 +188,28 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         ctx["projections"] = [{"index": i, "name": name, "min": lit(lo), "max": lit(hi), "diag": i * (nz + 1),
                                "inv_scale": lit(1.0 / design.z_scale[i])}
                               for name, i, lo, hi in design.parameters_estimated]
+        # the model's divisors keep the sign they have at the design point, else no prediction
+        dl = [(sym, f"synth__z[{i}]") for i, sym in enumerate(design.z)]
+        douts = [(f"synth__v[{k}]", base) for k, (base, _) in enumerate(design.divisors)]
+        ctx["divisor_body"] = _function_body(m, real, real_t, dl, douts, design.definitions,
+                                             jump_fields=law.jump_fields) if douts else ""
+        ctx["divisor_signs"] = [{"index": k, "positive": sign > 0, "text": sympy.sstr(base)}
+                                for k, (base, sign) in enumerate(design.divisors)]
+        bodies.append(ctx["divisor_body"])
+        low, high = VARIANCE_BOUNDS[real]
+        ctx["var_min"], ctx["var_max"] = lit(low), lit(high)
+        # what each sensor observes (the structural nonzeros of its row of H), for its reset
+        ctx["observes"] = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
+        ctx["gates"] = [c_name(f) for f, _ in design.gates]
+        # the model's domain for the estimate: each state's declared range widened by its span (by
+        # ten times its scale where one bound is open)
+        ctx["z_domain"] = []
+        for i, st in enumerate(m.states):
+            if st.min is None and st.max is None:
+                continue
+            width = st.max - st.min if st.min is not None and st.max is not None else 10 * design.z_scale[i]
+            ctx["z_domain"].append({"index": i, "lo": lit(st.min - width) if st.min is not None else None,
+                                    "hi": lit(st.max + width) if st.max is not None else None})
         ctx["law_params"] = [{"field": c_name(name), "src": f"s->z[{i}]"}
                              for name, i, _, _ in design.parameters_estimated]
         if law.jump_fields:
@@ -208,6 +274,17 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         rpos += rf.order
     ctx["ref_filters"] = refs
     ctx["nref_step"] = len(refs) if refs else len(law.references)
+    # a setpoint outside the declared range of the output's state is not usable (held, REJECTED)
+    ranges = _output_ranges(m)
+    if refs:
+        for r in refs:
+            r["usable"] = _range_condition(ranges.get(r["output"]), real)
+        ctx["ref_usable"] = []
+    else:
+        outputs = [o.name for o in m.outputs]
+        ctx["ref_usable"] = [{"col": c, "cond": _range_condition(ranges.get(outputs.index(sig.signal)), real)}
+                             for c, sig in enumerate(law.references) if sig.order == 0]
+        ctx["ref_usable"] = [r for r in ctx["ref_usable"] if r["cond"]]
     if refs:
         ctx["outputs_body"] = _outputs_body(m, real, real_t)
         bodies.append(ctx["outputs_body"])
@@ -215,10 +292,79 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                        for j, f, _, bf, _ in design.overlaps]
     ctx.setdefault("projections", [])
     ctx.setdefault("law_params", [])
+    ctx["never_seen"] = lit(NEVER_SEEN)
+    ctx["steady_stds"] = f"{STEADY_STDS:g}"
+    ctx["steady_s2"] = lit(STEADY_STDS ** 2)
+    ctx["hold"] = c_name(design.parameter_hold[0]) if design.parameter_hold else None
+    ctx["resets"] = [c_name(f) for f, _ in design.resets]
+    ctx["meas_checks"] = _measurement_checks(design, real)
     ctx["derived_update"] = ""      # c_code fills it: the derived[] terms of the estimated parameters
     ctx["law_p"] = "&law_p" if ctx["law_params"] else "p"
     ctx["step_guards"] = used_guards("\n".join(bodies))
     return ctx
+
+
+def _measurement_checks(design: EstimatorDesign, real: str) -> list[dict]:
+    """Per measurement: the C condition under which reading `v` is plausible (inside the physical
+    range of the state it measures as it is, widened by its gate x noise for the EKF, by
+    FILTER_RANGE_MARGIN of the span or 10 noise stds for the filters), the z index it gives directly
+    (EKF) and the sensor's reset plan."""
+    out = []
+    for i, (mm, rng) in enumerate(zip(design.measurements, design.plausible)):
+        if design.kind == "ekf":
+            margin = f"p->{c_name(design.gates[i][0])} * p->{c_name(design.meas_noise[i][0])}"
+        else:
+            span = rng[1] - rng[0] if rng is not None and None not in rng else 0.0
+            width = max(FILTER_RANGE_MARGIN * span, 10 * (mm.noise or 0.0))
+            margin = real_literal(width, real) if width > 0 else ""
+        plausible = _range_condition(rng, real, margin=margin)
+        direct = None
+        if design.kind == "ekf":
+            direct = next((j for j, src in enumerate(design.z_from_meas) if src == i), None)
+        out.append({"index": i, "name": mm.name, "plausible": plausible, "direct": direct})
+    return out
+
+
+def phi_pattern(jac) -> list[list[int]]:
+    """Per row of Phi = d z(T) / d z(0): the columns that can be nonzero, the reflexive transitive
+    closure of the Jacobian's structural nonzeros (row i depends on k where A[i][k] != 0)."""
+    n = len(jac)
+    direct = [{k for k, a in enumerate(row) if a != 0} for row in jac]
+    out = []
+    for i in range(n):
+        seen, todo = {i}, [i]
+        while todo:
+            for k in direct[todo.pop()] - seen:
+                seen.add(k)
+                todo.append(k)
+        out.append(sorted(seen))
+    return out
+
+
+def _output_ranges(m) -> dict[int, tuple[float | None, float | None]]:
+    """Output index -> the declared range of the state it is (outputs that are one state with a range)."""
+    inline = inline_definitions(m.definitions)
+    states = {s.sym: s for s in m.states}
+    out = {}
+    for k, o in enumerate(m.outputs):
+        e = sympy.sympify(o.expr).xreplace(inline)
+        st = states.get(e)
+        if st is not None and (st.min is not None or st.max is not None):
+            out[k] = (st.min, st.max)
+    return out
+
+
+def _range_condition(rng, real: str, var: str = "v", margin: str = "") -> str | None:
+    """C condition: `var` inside [min - margin, max + margin] (either bound may be None)."""
+    if rng is None:
+        return None
+    lo, hi = rng
+    terms = []
+    if lo is not None:
+        terms.append(f"isgreaterequal({var}, {real_literal(lo, real)}{' - ' + margin if margin else ''})")
+    if hi is not None:
+        terms.append(f"islessequal({var}, {real_literal(hi, real)}{' + ' + margin if margin else ''})")
+    return " && ".join(terms) or None
 
 
 def _outputs_body(m, real: str, real_t: str) -> str:

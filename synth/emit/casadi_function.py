@@ -192,22 +192,24 @@ class EkfGraph:
         return ca.vertcat(*out)
 
     def update(self, Z, PF, MEAS, PP):
-        """(z_post, P_post): one measurement at a time, the Jacobian taken at the prediction; the
-        estimated parameters projected onto their ranges, as the C."""
+        """(z_post, P_post): one measurement at a time, the Jacobian taken at the prediction, a reading
+        beyond its gate not fused; the estimated parameters projected onto their ranges, as the C
+        (whose Joseph form equals this update in exact arithmetic; its fault handling, the counters,
+        resets and the covariance repair, is not part of this function)."""
         design, nz, arg = self.design, self.nz, self._arg(PP)
         hv, H = self.meas(Z, PP)
         P = ca.reshape(PF, nz, nz).T          # row-major in, as the C stores it
         dz = ca.MX.zeros(nz, 1)
-        for i, (rf, _) in enumerate(design.meas_noise):
+        for i, ((rf, _), (gf, _)) in enumerate(zip(design.meas_noise, design.gates)):
             row = H[i, :]
             nu = MEAS[i] - hv[i] - ca.mtimes(row, dz)
             ph = ca.mtimes(P, row.T)
             var = ca.mtimes(row, ph) + arg[rf] ** 2
-            ok = var > 0
+            ok = ca.logic_and(var > 0, nu * nu <= arg[gf] ** 2 * var)    # inside its gate
             g = ph / var
             dz = ca.if_else(ok, dz + g * nu, dz)
             P = ca.if_else(ok, P - ca.mtimes(g, ph.T), P)
-        return self._project(Z + self.scale * dz, P), _flat(P, nz)
+        return self._project(Z + self.scale * dz, P), _flat(_covariance(P, nz), nz)
 
     def _project(self, z_post, P):
         """The estimated parameters projected onto their declared ranges in the metric of P (the
@@ -271,7 +273,19 @@ class EkfGraph:
         noise = ca.vertcat(*[(arg[qf] / design.z_scale[i]) ** 2 * arg["T_s"]
                              for i, (qf, _) in enumerate(design.process_noise)])
         p_next = 0.5 * (p_next + p_next.T) + ca.diag(noise)
-        return zk, _flat(p_next, nz)
+        return zk, _flat(_covariance(p_next, nz), nz)
+
+
+def _covariance(P, n: int):
+    """P as the C keeps it (its health check): symmetric, each variance inside the double bounds of
+    the scaled coordinates (the C's repair of a matrix that is not positive definite is not here)."""
+    from synth.emit.c_estimator import VARIANCE_BOUNDS
+    lo, hi = VARIANCE_BOUNDS["double"]
+    P = 0.5 * (P + P.T)
+    for i in range(n):
+        d = P[i, i]
+        P[i, i] = ca.if_else(d < lo, lo, ca.if_else(d > hi, hi, d))
+    return P
 
 
 def _flat(M, n: int, cols: int | None = None):

@@ -58,6 +58,18 @@ WEAK_OBSERVABILITY = 1e-5
 DEFAULT_STATE_NOISE = 1e-2      # per sqrt(s)
 DEFAULT_CHAIN_NOISE = 10.0      # the top derivative of a disturbance chain, per sqrt(s)
 DEFAULT_MEAS_NOISE = 1e-3
+#: the default innovation gate [stds]: a reading whose innovation exceeds it is rejected, not fused.
+#: Wide: an EKF whose model is off (the cylinder without its force sensor on a plant with another
+#: mass) sees innovations of up to 47 stds that are no fault; a gross fault (an encoder 0.17 m off,
+#: a huge value, a raw bit pattern, a spike of a tenth of the range) is 10^3 to 10^300 stds out
+DEFAULT_GATE = 50.0
+#: the default reset time [s]: a sensor back after a dropout this long, or rejected this long, resets
+#: the quantities it observes
+DEFAULT_RESET_TIME = 0.1
+#: the default hold of the estimated parameters [s]: after a reading was missing, rejected or reset,
+#: the parameters are not corrected for this long (the states it disturbed converge first; a
+#: parameter fitted to a stuck sensor or a reset's transient takes seconds of excitation to recover)
+DEFAULT_PARAMETER_HOLD = 0.25
 #: an estimated parameter's default process noise, relative to its initial std, per sqrt(s)
 DEFAULT_PARAMETER_NOISE = 1e-2
 #: an estimated parameter's default initial std, relative to the width of its declared range
@@ -130,6 +142,19 @@ class EstimatorDesign:
     #: EKF: the parameters estimated online, (name, z index, min, max): projected onto [min, max]
     #: after every update and fed to the law by `<name>_step`
     parameters_estimated: tuple[tuple[str, int, float, float], ...] = ()
+    #: EKF: the divisors of the model's equations (free of inputs) with the sign they have at the
+    #: design point: where one has lost it (a chamber volume through zero: an encoder read far off),
+    #: the model cannot be evaluated there and `<name>_step` does not predict through it
+    divisors: tuple[tuple[sympy.Expr, int], ...] = ()
+    #: per measurement: (the innovation gate field, its default in stds) (EKF only), and (the reset
+    #: time field, its default [s]) after which a dropout or a run of rejections resets what it observes
+    gates: tuple[tuple[str, float], ...] = ()
+    resets: tuple[tuple[str, float], ...] = ()
+    #: per measurement: the physical range of the state it measures as it is ((min, max), either
+    #: None), or None: a reading outside (by more than its gate) is not plausible and never fused
+    plausible: tuple[tuple[float | None, float | None] | None, ...] = ()
+    #: EKF with estimated parameters: (the hold field, its default [s]); None without
+    parameter_hold: tuple[str, float] | None = None
     warnings: tuple[str, ...] = ()
 
     @property
@@ -163,6 +188,14 @@ class EstimatorDesign:
             name = self.model.inputs[j].name
             out += [(field, value, f"valve overlap of {name} (compensated)"),
                     (band_field, band, f"linear band of the overlap compensation of {name}")]
+        out += [(f, v, f"innovation gate of {mm.name} [stds]: a reading beyond it is rejected")
+                for (f, v), mm in zip(self.gates, self.measurements)]
+        out += [(f, v, f"reset time of {mm.name} [s]: a dropout or rejections this long reset what it observes")
+                for (f, v), mm in zip(self.resets, self.measurements)]
+        if self.parameter_hold:
+            f, v = self.parameter_hold
+            out.append((f, v, "after a reading was missing, rejected or reset, the estimated parameters are held "
+                              "this long [s]"))
         return tuple(out)
 
     @property
@@ -202,8 +235,12 @@ def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | No
         covered = all(s in direct for s in m.state_syms) and all(
             symbol(d) in direct for d in needed_dist)
         kind = "filters" if covered else "ekf"
+    names = [mm.name for mm in measurements]
+    ranges = {v.sym: (v.min, v.max) for v in m.states + m.disturbances if v.min is not None or v.max is not None}
     common = dict(law=law, measurements=tuple(measurements), meas_exprs=exprs, sample_time=sample_time,
-                  reference_filters=_reference_filters(law), overlaps=_overlaps(m))
+                  reference_filters=_reference_filters(law), overlaps=_overlaps(m),
+                  resets=tuple((f"t_reset_{n}", DEFAULT_RESET_TIME) for n in names),
+                  plausible=tuple(ranges.get(e) if e in ranges else None for e in exprs))
     if kind == "filters":
         design = _filters_design(law, spec, direct, needed_dist, common)
     else:
@@ -492,9 +529,49 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         x_source=tuple(("z", i) for i in range(len(m.states))),
         dist_source=tuple(("z", dist_index[(s.signal, s.order)]) for s in law.disturbances),
         parameters_estimated=tuple((p.name, z.index(p.sym), p.min, p.max) for p in estimated),
+        divisors=_divisors(f, z, initial, definitions, m, set(m.input_syms)),
+        gates=tuple((f"gate_{mm.name}", DEFAULT_GATE) for mm in common["measurements"]),
+        parameter_hold=("t_hold_parameters", DEFAULT_PARAMETER_HOLD) if estimated else None,
         **common)
-    warning = _check_observable(design, where)
+    linearized = _linearized(design)
+    warning = _check_observable(design, where, linearized)
     return replace(design, warnings=(warning,)) if warning else design
+
+
+def _divisors(f, z, initial, definitions, m: Model, inputs) -> tuple[tuple[sympy.Expr, int], ...]:
+    """The bases of negative powers in the model's equations and the definitions they use (input-free
+    ones), with their sign at the design point (z at its initial values, the parameters at theirs);
+    bases that vanish or are not finite there are left out."""
+    defs = dict(definitions)
+    needed, todo = set(), [e for e in f]
+    while todo:
+        e = todo.pop()
+        for sym in e.free_symbols & defs.keys() - needed:
+            needed.add(sym)
+            todo.append(defs[sym])
+    exprs = list(f) + [defs[s] for s in needed]
+    values = {sym: sympy.Float(v) for sym, v in zip(z, initial)}
+    values.update({p.sym: sympy.Float(p.value) for p in m.parameters if p.sym not in values})
+    inline = inline_definitions([(s, e) for s, e in definitions])
+    out, seen = [], set()
+    for e in exprs:
+        for node in sympy.preorder_traversal(e):
+            if not (isinstance(node, sympy.Pow) and node.exp.is_number and node.exp < 0):
+                continue
+            base = node.base
+            if base in seen or base.is_number:
+                continue
+            seen.add(base)
+            full = base.xreplace(inline)
+            if full.free_symbols & inputs or not full.free_symbols & set(z):
+                continue
+            try:
+                v = complex(sympy.sympify(full.xreplace(values)).evalf())
+            except (TypeError, ValueError, ZeroDivisionError):
+                continue
+            if v.imag == 0 and math.isfinite(v.real) and v.real != 0:
+                out.append((base, 1 if v.real > 0 else -1))
+    return tuple(sorted(out, key=lambda t: sympy.sstr(t[0])))
 
 
 def _estimated_parameters(m: Model, spec, dynamics, meas_exprs) -> list:
@@ -521,9 +598,8 @@ def _estimated_parameters(m: Model, spec, dynamics, meas_exprs) -> list:
     return out
 
 
-def _check_observable(design: EstimatorDesign, where) -> str | None:
-    """Refuse when the linearized system (A, H) is unobservable at every sampled point, naming the
-    quantities; a warning (returned) when it is observable only weakly at every point."""
+def _linearized(design: EstimatorDesign) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(A T, H) in scaled coordinates at sampled points of the domain (where both are finite)."""
     m = design.model
     z = design.z
     n = len(z)
@@ -565,6 +641,13 @@ def _check_observable(design: EstimatorDesign, where) -> str | None:
             c = np.array(h_fn(*vals), dtype=float).reshape(len(design.h), n)
         if np.isfinite(a).all() and np.isfinite(c).all():
             linearized.append((a, c))
+    return linearized
+
+
+def _check_observable(design: EstimatorDesign, where, linearized) -> str | None:
+    """Refuse when the linearized system (A, H) is unobservable at every sampled point, naming the
+    quantities; a warning (returned) when it is observable only weakly at every point."""
+    n = len(design.z)
     used = ", ".join(mm.name for mm in design.measurements)
     # the states and disturbance chains first; then each estimated parameter beside them: a
     # constant parameter is identifiable only against the others through excitation along a

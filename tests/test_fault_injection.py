@@ -1,0 +1,139 @@
+"""Fault injection on `<name>_step` (tests/fault_injection.py): seeded sequences of every event class
+on the cylinder (EKF, estimated parameters) and on the cart (derivative filters, reference prefilter,
+overlap), in double and float32, a plant integrated beside the step.  After every call: u finite
+and inside its limits, only declared status bits, a finite state, the fallback while the tuning is
+unsafe; twins bit-identical.  After every event: the estimate back within the model's tracking
+accuracy within 1 s (no lock-up), and the tracking too except where the actuator bounds it (below).
+`make bench` runs 100,000 sequences per build; here a few hundred, and a sanitized build."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import synth
+from synth.emit.c_code import Interface
+from fault_injection import EVENTS, FaultHarness, FaultResults
+from helpers import CYLINDER, MODELS, ROOT
+from synth.sweeps.robust_design import shipped_law
+
+#: the cart moving back and forth between end stops (the zoo's scenario is a 2 s step, too short
+#: for a sequence that settles, faults, and is watched for 1.5 s)
+CART_MOVING = """  moving:
+    duration: 8.0
+    sample_time: 0.002
+    reference: {y: "0.3*sin(2*t)"}
+    disturbance: {d: "0.5*sin(3*t)"}
+    initial_state: {x: 0.0, v: 0.6}
+    plant:
+      limits:
+        x: {min: -1.0, max: 1.0, stop: v}
+    sensors:
+      pos: {resolution: 1.0e-5}
+"""
+
+#: where the tracking's return is bounded by the actuator, not by the step: a stuck or offset
+#: sensor (the law moves the axis by the error while it lasts; the cart's filters cannot see a
+#: stuck sensor at all), every sensor out (the axis coasts on the model or on the fallback), and on
+#: the cart a dropout (its filters give the fallback while a sensor is gone)
+ACTUATOR_BOUND = {"cylinder": {"stuck", "offset", "all_out"}, "cart": {"stuck", "offset", "all_out", "dropout"}}
+PER_EVENT = 24
+
+
+def cart_model(directory: Path):
+    path = directory / "measured_cart.yaml"
+    path.write_text((MODELS / "measured_cart.yaml").read_text() + CART_MOVING)
+    return synth.load_model(path)
+
+
+def _harness(case: str, real: str, directory: Path, **kw) -> FaultHarness:
+    if case == "cylinder":
+        model = synth.load_model(CYLINDER)
+        return FaultHarness(model, "bell_measured", real, directory, law=shipped_law(model)[0], **kw)
+    model = cart_model(directory)
+    return FaultHarness(model, "moving", real, directory, **kw)
+
+
+_BUILT: dict = {}
+
+
+def _built(case: str, real: str, tmp_path_factory) -> FaultHarness:
+    """One harness per build for the module (compiling and calibrating one takes seconds)."""
+    if (case, real) not in _BUILT:
+        _BUILT[case, real] = _harness(case, real, tmp_path_factory.mktemp(f"faults_{case}_{real}"))
+    return _BUILT[case, real]
+
+
+@pytest.fixture(params=[(c, r) for c in ("cylinder", "cart") for r in ("double", "float")],
+                ids=lambda p: f"{p[0]}-{p[1]}")
+def harness(request, tmp_path_factory):
+    case, real = request.param
+    return case, _built(case, real, tmp_path_factory)
+
+
+def test_every_event_class_keeps_the_contract_and_recovers(harness):
+    case, h = harness
+    table = np.vstack([h.run(PER_EVENT, seed=11, event=e).table for e in EVENTS])
+    summary = FaultResults(table, h.period).per_event()
+    assert set(summary) == set(EVENTS)
+    for event, row in summary.items():
+        assert row["sequences"] == PER_EVENT
+        assert row["violations"] == 0, (event, row)
+        assert row["mismatches"] == 0, (event, row)
+        assert row["lockups"] == 0, (event, row)            # the estimate back within 1 s
+        if event not in ACTUATOR_BOUND[case]:
+            assert row["tracking_slow"] == 0, (event, row)
+    # the clean class never leaves the tolerance
+    assert summary["none"]["estimate_max_s"] == 0.0 and summary["none"]["tracking_max_s"] == 0.0
+
+
+def test_the_harness_sees_a_step_without_gates(tmp_path_factory):
+    """The criterion can fail: with the innovation gates opened (1e300 stds, as the firmware was
+    before them) huge finite readings are fused and kick the axis; with them, nothing shows."""
+    h = _built("cylinder", "double", tmp_path_factory)
+    defaults = h.defaults.copy()
+    fields = [f[0] for f in Interface.of(h.runner.law).params]
+    for name in fields:
+        if name.startswith("gate_"):
+            h.defaults[fields.index(name)] = 1e300
+    broken = h.run(40, seed=3, event="huge").per_event()["huge"]
+    h.defaults[:] = defaults
+    healthy = h.run(40, seed=3, event="huge").per_event()["huge"]
+    assert healthy["tracking_slow"] == 0 and healthy["lockups"] == 0
+    assert broken["tracking_slow"] > 0
+
+
+def test_long_dropouts_of_every_sensor_while_moving_recover_within_a_second(harness):
+    """Every sensor out for 1 to 2 s while the axis moves: the estimate back within 1 s."""
+    case, h = harness
+    table = h.run(60, seed=23, event="all_out").table
+    long = table[table[:, 1] * h.period >= 1.0]
+    assert len(long) >= 10
+    assert (long[:, 3] == 1).all() and long[:, 2].sum() == 0
+    assert (long[:, 4] * h.period).max() <= 1.0
+
+
+SANITIZED = r"""
+import sys
+sys.path.insert(0, {tests!r})
+from pathlib import Path
+from test_fault_injection import _harness
+h = _harness({case!r}, {real!r}, Path({directory!r}), flags=("-O1", "-g", "-fno-omit-frame-pointer",
+             "-fsanitize=undefined,float-divide-by-zero,float-cast-overflow", "-fno-sanitize-recover=all"))
+t = h.run({count}, seed=31).table
+print(int(t[:, 2].sum()), int((t[:, 3] == 0).sum()))
+"""
+
+
+@pytest.mark.parametrize("case,real,count", [("cylinder", "double", 56), ("cart", "float", 280)])
+def test_sanitized_firmware_runs_every_event_class_clean(case, real, count, tmp_path):
+    """UBSan with the float division and float-cast checks, aborting on the first report: the step,
+    the plant and the harness in one process per build (a report fails the run)."""
+    code = SANITIZED.format(tests=str(ROOT / "tests"), case=case, real=real, directory=str(tmp_path), count=count)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    violations, lockups = (int(v) for v in proc.stdout.split())
+    assert violations == 0 and lockups == 0
