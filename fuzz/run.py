@@ -41,10 +41,11 @@ def _batch(seed: int, timeout: int) -> list[tuple[bytes, list[tuple[str, str, st
     work = fuzzing.fresh_workdir()
     try:
         for _ in range(BATCH):
-            _, data = rng.choice(corpus)
+            name, data = rng.choice(corpus)
             case = fuzzing.mutate(rng, data)
             try:
-                outcomes = fuzzing.check_case(case, work, timeout, float32=rng.random() < 0.3)
+                outcomes = fuzzing.check_case(case, work, fuzzing.hang_seconds(name, timeout),
+                                              float32=rng.random() < 0.3)
             except MemoryError:
                 outcomes = [fuzzing.Outcome("any", "memory", "over 2 GiB")]
             results.append((case, [(o.command, o.kind, o.detail) for o in outcomes]))

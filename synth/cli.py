@@ -60,6 +60,13 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("-o", "--output", help="output directory (default: generated/<name>/sim)")
     sim.add_argument("--plant", help="another model file to run the controller on (same inputs and "
                                      "disturbances, the controller's states by name, possibly more)")
+    where = sim.add_mutually_exclusive_group()
+    where.add_argument("--float32", action="store_true",
+                       help="run the float32 build of the firmware on this machine (software in the loop)")
+    where.add_argument("--pil", action="store_true",
+                       help="processor in the loop: the float32 firmware built for a Cortex-M4F and run under "
+                            "qemu-system-arm -M mps2-an386, one sample at a time against the host's plant "
+                            "(default output: generated/<name>/pil)")
     sw = sub.add_parser("sweep", help="Monte Carlo or grid runs of a scenario on Dask")
     sw.add_argument("model", help="model file (YAML)")
     sw.add_argument("--scenario", required=True, help="scenario name from the model file")
@@ -109,6 +116,27 @@ def _tune(args) -> int:
     return 0
 
 
+class Progress:
+    """`progress(done, total)`: on a terminal a bar redrawn in place, elsewhere (a log, a pipe)
+    only the final line, so that a log reads "12/12 batches" once."""
+
+    WIDTH = 30
+
+    def __init__(self, stream, what: str):
+        self.stream, self.what = stream, what
+        self.live = hasattr(stream, "isatty") and stream.isatty()
+
+    def __call__(self, done: int, total: int) -> None:
+        text = f"{done}/{total} {self.what}"
+        if self.live:
+            filled = self.WIDTH * done // max(total, 1)
+            bar = "#" * filled + "-" * (self.WIDTH - filled)
+            end = "\n" if done >= total else ""
+            print(f"\r[{bar}] {text}\033[K", end=end, file=self.stream, flush=True)
+        elif done >= total:
+            print(text, file=self.stream, flush=True)
+
+
 def _sweep(args) -> int:
     from synth.model.loader import load_model
     from synth.sweeps.runs import parse_vary, sweep
@@ -119,11 +147,8 @@ def _sweep(args) -> int:
         raise BuildError("--workers must be at least 1", **where)
     out = Path(args.output) if args.output else Path("generated") / model.name / "sweep" / args.scenario
 
-    def progress(done, total):
-        print(f"\r{done}/{total} batches", end="", file=sys.stderr, flush=True)
     table, summary = sweep(args.model, args.scenario, varies, args.samples, args.seed, args.grid,
-                           args.workers, args.scheduler, out, progress)
-    print("", file=sys.stderr)
+                           args.workers, args.scheduler, out, Progress(sys.stderr, "batches"))
     for o in model.outputs:
         q = summary[f"max_abs_error_{o.name}"]
         print(f"{summary['runs']} runs in {summary['wall_time_s']:.1f} s; max|e_{o.name}| "
@@ -206,14 +231,21 @@ def _simulate(args) -> int:
     from synth.sim.simulate import check_results, run_scenarios
     from synth.sweeps.robust_design import shipped_law
     model = load_model(args.model)
-    out = Path(args.output) if args.output else Path("generated") / model.name / "sim"
+    firmware = "pil" if args.pil else "float" if args.float32 else "double"
+    out = Path(args.output) if args.output else Path("generated") / model.name / ("pil" if args.pil else "sim")
+    if args.pil:
+        from synth.sim.pil import missing_tools
+        lacking = missing_tools()
+        if lacking:
+            raise BuildError(f"--pil needs {', '.join(lacking)} on PATH (Debian: gcc-arm-none-eabi, "
+                             "libnewlib-arm-none-eabi, qemu-system-arm)", file=args.model, line=1, key="pil")
     try:
         plant = load_model(args.plant) if args.plant else None
         if args.scenario != "all" and args.scenario not in {s.name for s in model.scenarios}:
             known = ", ".join(s.name for s in model.scenarios) or "none"
             raise BuildError(f"no scenario '{args.scenario}' (the model has: {known})", **model.where("scenarios"))
         law, _ = shipped_law(model) if model.scenarios else (None, None)
-        results = run_scenarios(model, args.scenario, out, plant, law)
+        results = run_scenarios(model, args.scenario, out, plant, law, firmware)
     except OSError as exc:
         raise BuildError(f"cannot write the simulation results to '{out}': {exc.strerror or exc}",
                          file=args.model, line=1, key="output") from None
@@ -240,6 +272,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 1
+    for stream in (sys.stdout, sys.stderr):
+        # A file name with bytes that are not UTF-8 reaches Python as lone surrogates
+        # (surrogateescape); a message naming it must still print.
+        if hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
     try:
         code = {"build": _build, "analyze": _analyze, "simulate": _simulate, "sweep": _sweep,
                 "tune": _tune}[args.command](args)

@@ -18,14 +18,18 @@ table; tests/test_fuzz.py runs a short seeded set in `make test`.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
+import math
 import os
 import random
 import re
+import shutil
 import signal
 import subprocess
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,11 +59,13 @@ EXPRESSIONS = ["0", "-0.0", "1e308", "1e-320", "1e309", "nan", "inf", "1e39", "1
                "U + 10**400*x1", "exp(1000)*U", "U/(x1 - x1)", "(x1 > 0) + 1", "U if x1 else 0",
                "not x1", "x1 == U", "x1.real", "open('f')", "__import__('os')", "lambda: 1", "[U]",
                "1" * 320, "1" * 4400, "(" * 300 + "x1" + ")" * 300, "U + " + "-" * 2000 + "x1",
-               "x1" + "**x1" * 400, "not " * 400 + "x1", "U*" * 500 + "1"]
+               "x1" + "**x1" * 400, "not " * 400 + "x1", "U*" * 500 + "1",
+               "sin(" * 10 + "x1" + ")" * 10, "sin(" * 12 + "2*x2 + x1" + ")" * 12]
 YAML_BITS = ["!!python/object/apply:os.system ['true']", "!!bool maybe", "!!int abc", "!!int ''",
              "&a [1, 2]", "*a", "<<: {a: 1}", "? [1, 2]\n: 3", "2001-02-30", "{", "[", "'", '"', "- -",
              "\t", "\x00", "\x1b[31m", "\u00e9", "\ufeff", "%YAML 1.1", "---", "...", "@", "`", "|", ">",
-             "{{{{{{{{{{{{{{{{{{{{" * 80, "[" * 1600 + "]" * 1600]
+             "{{{{{{{{{{{{{{{{{{{{" * 80, "[" * 1600 + "]" * 1600,
+             '"\\ud835\\udc31"', '"x\\udfff"', '"\\U0001d431"']
 NUMBERS = ["0", "-1", "1e-300", "1e300", "1e309", "-1e309", "nan", ".nan", ".inf", "-.inf", "1" * 320, "1" * 4400,
            "0x10", "1_000", "true", "null", "~", "[]", "{}", "''", "-1.0e+200", "1.0e+39", "3.4028236e38"]
 
@@ -216,6 +222,30 @@ def check_case(data: bytes, workdir: Path, seconds: int = 20, compile_c: bool = 
                     continue
         outcomes.append(Outcome(command, "ok"))
     return outcomes
+
+
+#: a mutated case hangs when a command takes longer than this many times its unmutated seed (and
+#: at least the caller's seconds): the reference plant's analyze simulates and linearizes its
+#: declared plants for about 30 s, a pendulum's takes a second
+HANG_FACTOR = 3
+
+
+@functools.lru_cache(maxsize=None)
+def seed_seconds(name: str) -> float:
+    """Wall time of check_case on the unmutated seed `name` (both commands), measured once."""
+    data = dict(seeds())[name]
+    workdir = fresh_workdir()
+    try:
+        start = time.perf_counter()
+        check_case(data, workdir, seconds=600)
+        return time.perf_counter() - start
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+def hang_seconds(name: str, seconds: int) -> int:
+    """The time limit for a case mutated from seed `name`: HANG_FACTOR times the seed's own."""
+    return max(seconds, math.ceil(HANG_FACTOR * seed_seconds(name)))
 
 
 def fresh_workdir() -> Path:

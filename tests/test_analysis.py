@@ -225,6 +225,66 @@ def test_cylinder_zero_dynamics_is_the_pressure_level():
     assert d["stable"] == "unknown" and "not isolated" in d["note"]
 
 
+def test_zero_dynamics_text_names_the_law_and_the_stability_per_operating_point():
+    from synth.emit.summary import analysis_text
+    a = synth.analyze(synth.load_model(CYLINDER))
+    text = analysis_text(a)
+    assert "where U is the law at zero error" in text
+    assert "stable (the worst case over the operating points above): unknown" in text
+    d = analysis_data(a)["zero_dynamics"]
+    assert d["inputs_in_equations"] == ["U"]
+    assert set(d["stable_by_operating_point"]) == {e["scenario"] for e in d["equilibria"]}
+
+
+def test_zero_dynamics_coordinates_come_from_the_manifold_without_an_equilibrium():
+    """x1 and x3 are the output's derivatives: the coordinates are x2, x4 (not the last two
+    states); x4' = c never vanishes, and the reason says so without a meaningless residual."""
+    a = synth.analyze(synth.load_model(MODELS / "zd_no_equilibrium.yaml"))
+    z = a.zero_dynamics
+    assert z.coordinates == ("x2", "x4") and z.equations == (("x2", "x4"), ("x4", "c"))
+    assert not z.equilibria and len(z.unresolved) == 1
+    where, why = z.unresolved[0]
+    assert where == "s" and "x4' = 1 there" in why and "does not depend on the states" in why
+    assert "residual" not in why and "e+" not in why
+    assert analysis_data(a)["zero_dynamics"]["stable_by_operating_point"] == {"s": "unknown"}
+
+
+def test_a_start_on_the_singular_set_says_whether_the_state_can_leave():
+    path = MODELS / "series_dc_start.yaml"
+    declared = synth.analyze(synth.load_model(path)).warnings
+    assert len(declared) == 1 and "the declared on_singular input (V = 20) until the state leaves" in declared[0]
+    text = path.read_text().replace(", on_singular: 20.0", "")
+    bare = synth.analyze(synth.load_model_text(text, "motor.yaml")).warnings
+    assert len(bare) == 1 and "(V = 0) the initial state is an equilibrium" in bare[0]
+    assert "declare inputs.V.on_singular" in bare[0]
+
+
+@pytest.mark.parametrize("output, dynamics, fragment", [
+    ("sin(" * 10 + "q1" + ")" * 10, None, "has grown to more than 20000 expression nodes"),
+    ("sin(" * 10 + "a*q1 + q2" + ")" * 10, {"q1": "(-p - u)/a", "q2": "u"}, "has grown to"),
+], ids=["nested chain", "cancelling input"])
+def test_growing_derivatives_stop_with_a_located_message(output, dynamics, fragment, tmp_path):
+    """Found by fuzzing: a nested output whose derivatives swell ran for minutes; now a budget
+    (a hang detector here, not a speed goal: the subprocess is given two minutes)."""
+    import subprocess
+    import sys
+    n = 7
+    dyn = dynamics or {f"q{i}": (f"q{i + 1}" if i < n else "u") for i in range(1, n + 1)}
+    states = {f"q{i}": "{min: -1.0, max: 1.0}" for i in range(1, n + 1)}
+    lines = ["name: swell", "states:"] + [f"  {k}: {v}" for k, v in states.items()] + \
+        ["inputs:", "  u: {min: -1.0, max: 1.0}", "outputs:", f"  y: {output}", "parameters: {a: 2.0, p: 0.5}",
+         "dynamics:"] + [f"  {k}: {dyn.get(k, '-' + k)}" for k in states] + \
+        ["controller:", "  poles: {y: [-1, -2]}"]
+    path = tmp_path / "swell.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    cli = "import sys; from synth.cli import main; sys.exit(main())"
+    done = subprocess.run([sys.executable, "-c", cli, "analyze", "--no-robustness", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1, done.stderr
+    line = lines.index(f"  y: {output}") + 1
+    assert done.stderr.startswith(f"{path}:{line}: outputs.y: ") and fragment in done.stderr, done.stderr
+
+
 def test_zero_dynamics_of_a_minimum_phase_model():
     d = data_of(MODELS / "decouplable.yaml")["zero_dynamics"]
     assert d["coordinates"] == ["x3"] and d["stable"] is True

@@ -252,3 +252,38 @@ def test_params_update_and_defaults_agree(path, tmp_path):
     u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist, values)
     np.testing.assert_array_equal(st_c, st_ref)
     np.testing.assert_allclose(u_c, u_ref, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_on_singular_is_the_input_while_singular_in_c_reference_and_casadi(real, tmp_path):
+    """The series motor at i = 0: A = 0, SINGULAR | FALLBACK, and u = the declared start-up
+    voltage (20 V) from the C, the reference and CasADi alike; NaN still gives the fallback 0."""
+    law = law_of(str(MODELS / "series_dc_start.yaml"))
+    c = CController(law, real, tmp_path)
+    x = np.array([[0.0, 0.0], [0.0, 150.0], [1e-300, 10.0], [np.nan, 0.0], [2.0, 50.0]])
+    ref = np.tile([80.0, 0.0, 0.0], (len(x), 1))
+    dist = np.zeros((len(x), 0))
+    u_c, st_c = c(x, ref, dist)
+    u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+    singular = BITS["SINGULAR"] | BITS["FALLBACK"]
+    assert list(st_c[:3]) == [singular] * 3 and list(st_ref[:3]) == [singular] * 3
+    assert list(u_c[:3, 0]) == [20.0] * 3 and list(u_ref[:3, 0]) == [20.0] * 3
+    assert st_c[3] == BITS["INPUT_NONFINITE"] | BITS["FALLBACK"] and u_c[3, 0] == 0.0 and u_ref[3, 0] == 0.0
+    assert st_c[4] & BITS["FALLBACK"] == 0
+    u_ca = casadi_eval(synth.control_function(law), x[[0, 1, 2, 4]], ref[:4], dist[:4], c.param_values)
+    np.testing.assert_allclose(u_ca[:, 0], u_ref[[0, 1, 2, 4], 0], rtol=1e-6 if real == "float" else 1e-12)
+    header = (tmp_path / "series_dc_start.h").read_text()
+    assert "#define SERIES_DC_START_ON_SINGULAR_V (20.0" in header
+
+
+def test_series_motor_starts_with_its_on_singular_input():
+    """Without on_singular the motor stays at rest for ever (100 % fallback, exit 1); with it the
+    law takes over after the first sample and tracks."""
+    from synth.sim.simulate import run_scenario
+    model = synth.load_model(MODELS / "series_dc_start.yaml")
+    m = run_scenario(model, "start").metrics
+    assert m["fallback_fraction"] < 0.01
+    assert m["max_abs_error"]["y"] < 1.0                # rad/s, of a 100 rad/s step
+    text = (MODELS / "series_dc_start.yaml").read_text().replace(", on_singular: 20.0", "")
+    stuck = run_scenario(synth.load_model_text(text, "motor.yaml"), "start").metrics
+    assert stuck["fallback_fraction"] == 1.0 and stuck["max_abs_error"]["y"] > 99.0

@@ -38,6 +38,9 @@ CASES = {
     "poles_not_conjugate": ("controller.poles.y", 15, "needs its conjugate"),
     "poles_unstable": ("controller.poles.y", 15, "pole 0.5 is not stable"),
     "controller_unknown_key": ("controller.gain", 16, "unknown key 'gain'"),
+    "surrogate_escape": ("dynamics.x1", 8, "write \\U0001d431 or the character itself"),
+    "potential_velocity": ("mechanics.potential", 12, "may not depend on the velocities"),
+    "mass_matrix_asymmetric": ("mechanics.mass_matrix", 12, "the mass matrix is not symmetric: entry (1, 2)"),
 }
 
 
@@ -65,6 +68,31 @@ def test_bad_model_is_reported_located(case, command, capsys, tmp_path, monkeypa
     assert fragment in err
     assert "__" not in err, "a message names a generated symbol the user never wrote"
     assert not (tmp_path / "out").exists()
+
+
+def test_a_file_name_that_is_not_utf8_still_prints(capsys, tmp_path):
+    """Linux hands Python such a name as lone surrogates; the message must print, not exit 2."""
+    import os
+    name = os.fsdecode(b"\xffmodel.yaml")
+    path = tmp_path / name
+    path.write_text("name: [\n")
+    code, _, err = run(capsys, "analyze", str(path))
+    assert code == 1 and "YAML syntax error" in err and "internal error" not in err
+
+
+@pytest.mark.parametrize("spec, fragment", [
+    ("{min: -1, max: 1, on_singular: 2.0}", "on_singular (2) lies outside the input's limits"),
+    ("{min: -1, max: 1, on_singular: fast}", "is not a number"),
+    ("{min: -1, max: 1, on_singular: .nan}", "not a finite number"),
+])
+def test_bad_on_singular_is_located(spec, fragment, tmp_path, capsys):
+    text = Path("tests/models/series_dc_start.yaml").read_text().replace(
+        "V: {description: terminal voltage, unit: V, min: 0.0, max: 250.0, on_singular: 20.0}", f"V: {spec}")
+    path = tmp_path / "m.yaml"
+    path.write_text(text)
+    code, _, err = run(capsys, "analyze", str(path))
+    line = text.splitlines().index(f"  V: {spec}") + 1
+    assert code == 1 and err.startswith(f"{path}:{line}: inputs.V.on_singular: ") and fragment in err, err
 
 
 def test_nothing_in_an_expression_runs(capsys, tmp_path, monkeypatch):

@@ -154,7 +154,14 @@ def check_error_ode(law, tmp_path, name, outputs=None, points=300):
             vals = [float(f(*values[k])) for f in fns]
             terms = [refs[r][k], -vals[r]] + [gains[out.name, j] * (refs[j][k] - vals[j]) for j in range(r)]
             residual = sum(terms)
-            assert abs(residual) <= 1e-8 * sum(abs(t) for t in terms) + 1e-12, (name, out.name, k, residual)
+            if abs(residual) > 1e-8 * sum(abs(t) for t in terms) + 1e-12:
+                # the naive derivatives themselves can lose digits to cancellation (the TORA near
+                # cos(theta) = 0): the residual is then taken with them evaluated in 40 digits
+                point = {sym: sympy.Float(float(v), 40) for sym, v in zip(syms, values[k])}
+                exact = [sympy.N(e.xreplace(point), 40) for e in ys]
+                terms = [refs[r][k], -exact[r]] + [gains[out.name, j] * (refs[j][k] - exact[j]) for j in range(r)]
+                residual = float(sum(terms))
+            assert abs(residual) <= 1e-8 * sum(abs(float(t)) for t in terms) + 1e-12, (name, out.name, k, residual)
 
 
 def test_third_derivative_has_dFd_dt_where_eq12_prints_Fd():

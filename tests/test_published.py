@@ -122,3 +122,51 @@ def test_bad_mechanics_sections_are_located(old, new, message):
     with pytest.raises(ModelError) as info:
         synth.load_model_text(text.replace(old, new), "cart.yaml")
     assert message in str(info.value) and str(info.value).startswith("cart.yaml:")
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("kinetic: (M + m)*v**2/2", "kinetic: -(M + m)*v**2/2", "is not positive definite at"),
+], ids=["negative mass"])
+def test_a_mass_matrix_that_is_not_positive_definite_is_refused(old, new, message):
+    text = (PUBLISHED / "cartpole.yaml").read_text()
+    assert old in text
+    with pytest.raises(ModelError) as info:
+        synth.load_model_text(text.replace(old, new), "cart.yaml")
+    line = text.splitlines().index(next(l for l in text.splitlines() if "kinetic:" in l)) + 1
+    assert message in str(info.value) and str(info.value).startswith(f"cart.yaml:{line}: mechanics.kinetic:")
+
+
+def test_manipulator_mass_matrices_are_checked_symmetric_and_positive_definite():
+    text = (PUBLISHED / "two_link_arm.yaml").read_text()
+    model = synth.load_model_text(text, "arm.yaml")       # the published arm passes
+    assert model.states
+    from synth.model.mechanics import check_mass_matrix
+    q = S("q")
+    with pytest.raises(ModelError, match="not positive definite"):
+        check_mass_matrix(sympy.Matrix([[1, 0], [0, sympy.cos(q)]]), [{q: 2.0}], {}, {})
+    with pytest.raises(ModelError, match="not symmetric"):
+        check_mass_matrix(sympy.Matrix([[1, q], [2 * q, 3]]), (), {}, {})     # exactly, without samples
+    check_mass_matrix(sympy.Matrix([[2 + sympy.cos(q), 1], [1, 1]]), [{q: 0.3}, {q: 3.0}], {}, {})
+
+
+def test_the_singular_set_is_factored_and_what_cannot_vanish_is_dropped():
+    """TORA: det A's numerator carries the square of a positive mass term beside cos(theta); with
+    unit masses det A is a 1,500-character ratio in th, w and x whose zeros are cos(th) = 0."""
+    br = synth.analyze(synth.load_model(PUBLISHED / "tora.yaml")).blocks[0].branches[0]
+    assert br.singular_where == "cos(theta) = 0"
+    assert br.singular_variables == ("theta",) and br.singular_inside_ranges
+    br = synth.analyze(synth.load_model("tests/models/tora_unit_masses.yaml")).blocks[0].branches[0]
+    assert br.singular_where == "cos(th) = 0"
+    assert br.singular_variables == ("th",) and not br.singular_inside_ranges   # |th| <= 1 < pi/2
+    br = synth.analyze(synth.load_model("examples/hydraulic_cylinder.yaml")).blocks[0].branches[0]
+    assert br.singular_variables == ("x1", "x3", "x4")
+
+
+def test_interval_bounds_decide_which_factors_can_vanish():
+    from synth.symbolic.singular_set import never_zero
+    th, a, k = S("th"), S("a"), S("k")
+    assert never_zero(1 - a * sympy.cos(th), {a: 0.2}, {})                  # |a| < 1: never
+    assert not never_zero(1 - a * sympy.cos(th), {a: 2.0}, {})              # |a| > 1: it can
+    assert never_zero(k * (1 + sympy.sin(th) ** 2) ** 2, {k: 3.0}, {})
+    assert not never_zero(sympy.cos(th), {}, {})
+    assert never_zero(sympy.cos(th), {}, {th: (-1.0, 1.0)})

@@ -46,8 +46,37 @@ def test_grid_sweep_writes_a_heatmap(tmp_path):
 def test_cli_sweep(tmp_path, capsys):
     code = main(["sweep", str(CYLINDER), "--scenario", "damped_physical", "--vary", "E_oil=1.0e9:1.4e9",
                  "--samples", "10", "--workers", "1", "-o", str(tmp_path / "s")])
-    out = capsys.readouterr().out
-    assert code == 0 and "10 runs" in out and (tmp_path / "s" / "runs.csv").exists()
+    captured = capsys.readouterr()
+    assert code == 0 and "10 runs" in captured.out and (tmp_path / "s" / "runs.csv").exists()
+    # not a terminal: the progress is one final line, not "1/4 batches2/4 batches..."
+    assert [line for line in captured.err.splitlines() if "batches" in line] == ["1/1 batches"]
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert summary["units"]["E_oil"] == "Pa" and summary["units"]["max_abs_error_y"] == "m"
+
+
+def test_progress_redraws_in_place_on_a_terminal():
+    import io
+    from synth.cli import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+    term, log = Terminal(), io.StringIO()
+    for done in (1, 2, 3):
+        Progress(term, "batches")(done, 3)
+        Progress(log, "batches")(done, 3)
+    assert log.getvalue() == "3/3 batches\n"
+    text = term.getvalue()
+    assert text.count("\r") == 3 and text.endswith("3/3 batches\033[K\n") and text.count("\n") == 1
+    assert "[" + "#" * 10 + "-" * 20 + "] 1/3 batches" in text
+
+
+def test_sweep_axes_carry_units():
+    from synth.sim.plotting import axis_label
+    assert axis_label("E_oil", [0.8e9, 1.6e9], "Pa") == (1e-9, "E_oil [GPa]")
+    assert axis_label("max abs error y", [0.0004, 0.003], "m") == (1e3, "max abs error y [mm]")
+    assert axis_label("m_ta", [80.0, 120.0], "kg") == (1.0, "m_ta [kg]")
+    assert axis_label("c0_y", [1.2e6, 1.8e6], "") == (1e-6, "c0_y [1e6]")
 
 
 @pytest.mark.parametrize("argv, fragment", [

@@ -13,7 +13,7 @@
  * of HYDRAULIC_CYLINDER_STATUS_* values:
  *   SATURATED          1  an input was clipped to its declared limits
  *   INPUT_NONFINITE    2  x, ref or dist held NaN or Inf; the fallback was returned
- *   FALLBACK           4  the law had no valid value and the fallback (0 clipped to the limits) was used
+ *   FALLBACK           4  the law had no valid value and the fallback (0 clipped to the limits; with SINGULAR, an input's declared on_singular value) was used
  *   SINGULAR           8  the law's denominator / decoupling matrix was too close to singular
  *   NO_BRANCH         16  no input-sign branch agreed with its own condition
  *   DOMAIN            32  the law evaluated to NaN or Inf (sqrt/log domain, division by zero)

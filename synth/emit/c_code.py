@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from collections import ChainMap
-from dataclasses import dataclass
 
 import numpy as np
 import sympy
@@ -27,65 +26,12 @@ from synth.emit.templating import render
 from synth.errors import BuildError
 from synth.symbolic.branches import Atom
 from synth.symbolic.domain import sample
+from synth.symbolic.contract import (SINGULAR_LIMIT, SINGULAR_TOL, STATUS, Interface,  # noqa: F401 (the contract)
+                                     fallback_value)
 from synth.symbolic.estimator import cascade_coefficients, estimator_of, prefilter_matrices
 from synth.symbolic.jumps import erfc_
 from synth.symbolic.law import BlockLaw, ControlLaw, per_law
 from synth.symbolic.numeric import Points
-
-#: (name, bit, meaning): the contract of the return value, also in the manifest.
-STATUS = (
-    ("SATURATED", 1, "an input was clipped to its declared limits"),
-    ("INPUT_NONFINITE", 2, "x, ref or dist held NaN or Inf; the fallback was returned"),
-    ("FALLBACK", 4, "the law had no valid value and the fallback (0 clipped to the limits) was used"),
-    ("SINGULAR", 8, "the law's denominator / decoupling matrix was too close to singular"),
-    ("NO_BRANCH", 16, "no input-sign branch agreed with its own condition"),
-    ("DOMAIN", 32, "the law evaluated to NaN or Inf (sqrt/log domain, division by zero)"),
-)
-#: pivot threshold of the linear solve, relative to the row's size
-SINGULAR_TOL = {"double": 1e-12, "float": 1e-6}
-#: a branch's solution with |u| at or above this (or NaN) counts as singular
-SINGULAR_LIMIT = {"double": 1e12, "float": 1e6}
-
-
-@dataclass(frozen=True)
-class Interface:
-    """Array layouts and params struct of the generated function (shared with the manifest)."""
-    states: tuple[str, ...]
-    inputs: tuple[tuple[str, float | None, float | None], ...]
-    ref: tuple[tuple[str, int], ...]
-    dist: tuple[tuple[str, int], ...]
-    #: (field, value, role, output, order)
-    params: tuple[tuple[str, float, str, str | None, int | None], ...]
-
-    @staticmethod
-    def of(law: ControlLaw) -> "Interface":
-        m = law.model
-        params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
-        params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
-        params += tuple((str(f.sym), 0.0, "uncertainty", f.state, None) for f in law.jump_fields)
-        design = estimator_of(law)
-        if design is not None:
-            params += tuple((f, v, "estimator", None, None) for f, v, _ in design.parameters())
-        return Interface(tuple(s.name for s in m.states),
-                         tuple((u.name, u.min, u.max) for u in m.inputs),
-                         tuple((s.signal, s.order) for s in law.references),
-                         tuple((s.signal, s.order) for s in law.disturbances), params)
-
-
-def fallback_value(lo: float | None, hi: float | None) -> float:
-    """The safe value of an input: 0, clipped into its limits.
-
-    Example:
-        >>> fallback_value(-1.0, 1.0), fallback_value(0.2, 1.0), fallback_value(None, None)
-        (0.0, 0.2, 0.0)
-    """
-    value = 0.0
-    if lo is not None:
-        value = max(value, lo)
-    if hi is not None:
-        value = min(value, hi)
-    return value
-
 
 def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
     """Header and source of the controller; `real` is "double" or "float".
@@ -192,7 +138,9 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     update, derived_values = _params_update(law, lift.derived, real, real_t)
     lit = lambda v: real_literal(v, real)  # noqa: E731
     inputs = [dict(zip(("min", "max", "fallback"), limit_literals(lo, hi, fallback_value(lo, hi), real)),
-                   name=n, c=c_name(n), index=j)
+                   name=n, c=c_name(n), index=j,
+                   on_singular=None if iface.on_singular[j] is None else
+                   limit_literals(lo, hi, iface.on_singular[j], real)[2])
               for j, (n, lo, hi) in enumerate(iface.inputs)]
     source = "\n".join(body.lines)
     # The probe reads the locals where there are some, so every input is loaded once.
@@ -472,9 +420,16 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     if predict is not None:
         body.line("    }")
         body.line("}")
-    fallback = " ".join(f"u[{j}] = {name.upper()}_FALLBACK_{m.inputs[j].name};" for j in block.inputs)
     body.line(f"if (!{solved}) {{")
-    body.line(f"    {fallback}")
+    fallback = " ".join(f"u[{j}] = {name.upper()}_FALLBACK_{m.inputs[j].name};" for j in block.inputs)
+    if any(m.inputs[j].on_singular is not None for j in block.inputs):
+        # the declared start-up input while the decoupling matrix is singular (not on NaN: DOMAIN)
+        start = " ".join(f"u[{j}] = {name.upper()}_" + ("ON_SINGULAR_" if m.inputs[j].on_singular is not None
+                                                      else "FALLBACK_") + f"{m.inputs[j].name};"
+                         for j in block.inputs)
+        body.line(f"    if ({singular} && !{domain}) {{ {start} }} else {{ {fallback} }}")
+    else:
+        body.line(f"    {fallback}")
     body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ({domain} ? {name.upper()}_STATUS_DOMAIN "
               f": {singular} ? {name.upper()}_STATUS_SINGULAR : {name.upper()}_STATUS_NO_BRANCH);")
     body.line("}")

@@ -54,7 +54,8 @@ def control_function(law: ControlLaw) -> ca.Function:
     shared = Translator(env)
     shared.bind(law.definitions)
     u = [ca.SX(fallback_value(lo, hi)) for _, lo, hi in iface.inputs]
-    u = choose_inputs(law.blocks, shared, lambda br: br.rhs, m.input_syms, u, SINGULAR_LIMIT["double"])
+    u = choose_inputs(law.blocks, shared, lambda br: br.rhs, m.input_syms, u, SINGULAR_LIMIT["double"],
+                      list(iface.on_singular))
     for j, (_, lo, hi) in enumerate(iface.inputs):
         if lo is not None:
             u[j] = ca.fmax(u[j], lo)

@@ -262,7 +262,7 @@ def plant_fmu_variables(model) -> list[dict]:
 def emit_plant_fmu(model) -> dict[str, str]:
     """The text members of `<name>_plant.fmu`: the model with synth simulate's fixed-step RK4."""
     from synth.emit.cstatements import Scope
-    from synth.emit.cprinter import CPrinter, real_literal
+    from synth.emit.cprinter import CPrinter, real_literal, used_guards
     from synth.emit.plant_code import emit_plant
     ident = plant_identifier(model)
     variables = plant_fmu_variables(model)
@@ -308,7 +308,8 @@ def emit_plant_fmu(model) -> dict[str, str]:
                    ny=len(model.outputs), max_order=PLANT_INPUT_ORDER, substeps=PLANT_SUBSTEPS,
                    p_default=", ".join(lit(p.value) for p in model.parameters) or "0.0",
                    x0_default=", ".join(lit(v["start"]) for v in variables if v["array"] == "x0"),
-                   outputs_body="\n".join(scope.lines), reals=reals, settable=settable)
+                   outputs_body="\n".join(scope.lines), reals=reals, settable=settable,
+                   guards=used_guards("\n".join(scope.lines)), real_t="double", zero="0.0", one="1.0", suffix="")
     return {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": render("fmu_plant.c.j2", **context),
             "sources/plant.c": plant_c}
 

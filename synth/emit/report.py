@@ -69,8 +69,9 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
         "real": real,
         "function": f"{law.model.name}_control",
         "x": list(iface.states),
-        "u": [{"name": n, "min": lo, "max": hi, "fallback": fallback_value(lo, hi)}
-              for n, lo, hi in iface.inputs],
+        "u": [{"name": n, "min": lo, "max": hi, "fallback": fallback_value(lo, hi),
+               **({"on_singular": iface.on_singular[j]} if iface.on_singular[j] is not None else {})}
+              for j, (n, lo, hi) in enumerate(iface.inputs)],
         "ref": [{"signal": s, "order": k} for s, k in iface.ref],
         "dist": [{"signal": s, "order": k} for s, k in iface.dist],
         "params": params,

@@ -59,6 +59,8 @@ def _analysis_data(a: Analysis) -> dict[str, Any]:
                 "determinant": _text(br.determinant),
                 "nonsingular": True,
                 "singular_where": br.singular_where,
+                "singular_variables": list(br.singular_variables),
+                "singular_inside_ranges": br.singular_inside_ranges,
             } for br in block.branches],
         })
     branches = [br.condition for block in a.blocks for br in block.branches if br.condition != "always"]
@@ -81,7 +83,10 @@ def _analysis_data(a: Analysis) -> dict[str, Any]:
         "decoupling_matrix": {
             "nonsingular": True,
             "note": "generically nonsingular on every branch (checked symbolically and at random points); "
-                    "singular_where gives the factors of det A that can vanish",
+                    "singular_where gives the factors of det A that can vanish for some real values "
+                    "(factors interval arithmetic shows never vanish are dropped), singular_variables "
+                    "what they depend on, singular_inside_ranges false when they cannot vanish inside "
+                    "the declared ranges",
             "blocks": blocks,
         },
         "zero_dynamics": zero_dynamics_data(a),
@@ -136,8 +141,11 @@ def zero_dynamics_data(a: Analysis) -> dict[str, Any] | None:
         "constraints": list(z.constraints),
         "inputs": "the law at zero error: u solves A(x) u = y_rt^(r) - b(x) on the branch that agrees "
                   "with its own sign",
+        "inputs_in_equations": list(z.inputs_in_equations),
         "equilibria": equilibria,
-        "unresolved": list(z.unresolved),
+        "unresolved": [f"{where}: {why}" for where, why in z.unresolved],
+        "stable_by_operating_point": {**{e.scenario or "sampled point": _stable(e.stable) for e in z.equilibria},
+                                      **{where: "unknown" for where, _ in z.unresolved}},
         "stable": _stable(z.stable),
         "note": note,
     }

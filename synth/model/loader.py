@@ -18,7 +18,9 @@ Example:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -28,10 +30,11 @@ import yaml
 
 from synth.errors import ModelError, SynthError
 from synth.model.expressions import parse_expression, symbol
-from synth.model.mechanics import lagrange_accelerations, solve_mass_matrix
-from synth.model.model import (Actuator, Controller, EstimatorSpec, Limit, Measurement, Model, Named, Parameter,
-                               Plant, Scenario, Sensor, Variable, check_identifier, check_model,
-                               inline_definitions, order_definitions, parameter_value)
+from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
+from synth.model.model import (Actuator, Controller, EstimatorSpec, Limit, Measurement, Model, Named,
+                               Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
+                               controller_from_mapping, inline_definitions, order_definitions, parameter_value,
+                               pole_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
             "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios",
@@ -41,7 +44,7 @@ MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces",
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
                  "disturbance_derivatives", "sensors", "seed"}
-INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band"}
+INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular"}
 MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
 ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps"}
 SENSOR_KEYS = {"resolution", "noise", "delay", "bias", "present"}
@@ -63,6 +66,23 @@ def _one_line(text: str) -> str:
 
 def _join(base: str, part) -> str:
     return f"{base}.{part}" if base else str(part)
+
+
+#: UTF-16 surrogates: YAML's "\\uXXXX" escape can write them, but they are not characters
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def _surrogate_message(value: str, at: int) -> str:
+    """Say which escape wrote a surrogate and what to write instead (a pair names one character)."""
+    high, low = value[at], value[at + 1] if at + 1 < len(value) else ""
+    text = f"the escape \\u{ord(high):04x} is a UTF-16 surrogate, not a character"
+    if "\ud800" <= high <= "\udbff" and "\udc00" <= low <= "\udfff":
+        code = 0x10000 + ((ord(high) - 0xD800) << 10) + (ord(low) - 0xDC00)
+        text += (f" (\\u{ord(high):04x}\\u{ord(low):04x} is the pair of U+{code:X};"
+                 f" write \\U{code:08x} or the character itself)")
+    else:
+        text += "; write the character with \\U and 8 hex digits, or the character itself"
+    return text
 
 
 def _scan(text: str, file: str) -> None:
@@ -106,8 +126,14 @@ def _scan(text: str, file: str) -> None:
                 stack.pop()
                 value_done()
             elif isinstance(event, (yaml.ScalarEvent, yaml.AliasEvent)):
+                value = getattr(event, "value", "")
+                surrogate = _SURROGATE.search(value)
+                if surrogate:
+                    if top is not None and top["kind"] == "map" and top["expect_key"]:
+                        top["key"] = "?"
+                    raise ModelError(_surrogate_message(value, surrogate.start()), file=file,
+                                     line=event.start_mark.line + 1, key=here())
                 if top is not None and top["kind"] == "map" and top["expect_key"]:
-                    value = getattr(event, "value", "")
                     top["key"] = _one_line(value)[:60] or "?"
                 value_done()
     except yaml.MarkedYAMLError as exc:
@@ -284,6 +310,9 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
                        _bound(spec.get("nominal"), doc, f"{key}.nominal"))
         if section == "inputs" and ("overlap" in spec or "overlap_band" in spec):
             var = _overlap(var, spec, doc, key)
+        if section == "inputs" and spec.get("on_singular") is not None:
+            var = dataclasses.replace(var, on_singular=parameter_value(spec["on_singular"],
+                                                                       doc.err(f"{key}.on_singular")))
         out.append(var)
     return tuple(out)
 
@@ -373,7 +402,7 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     for sname in state_names:
         if sname not in raw_dynamics and sname not in mech_names:
             raise ModelError(f"state '{sname}' has no dynamics entry", **doc.err(f"states.{sname}"))
-    given = _mechanical_dynamics(mech, mech_states, with_outputs, definitions, doc) if mech else {}
+    given = _mechanical_dynamics(mech, mech_states, with_outputs, definitions, parameters, doc) if mech else {}
     given.update({s: _parse(raw_dynamics[s], with_outputs, doc, f"dynamics.{s}")
                   for s in state_names if s not in mech_names})
     dynamics = tuple(given[s] for s in state_names)
@@ -396,7 +425,7 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
             if isinstance(spec, list):
                 if not spec:
                     raise ModelError("expected a corner [rad/s] or a list of poles", **doc.err(rkey))
-                poles = tuple(_complex(v, doc.err(rkey)) for v in spec)
+                poles = tuple(pole_value(v, doc.err(rkey)) for v in spec)
                 if any(not z.real < 0 for z in poles):
                     raise ModelError("the poles of a reference filter need negative real parts", **doc.err(rkey))
                 if sorted((z.real, z.imag) for z in poles) != sorted((z.real, -z.imag) for z in poles):
@@ -515,7 +544,7 @@ def _mechanical_states(raw: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:
 
 
 def _mechanical_dynamics(raw: dict[str, Any], states: tuple[Variable, ...], names, definitions,
-                         doc: _Doc) -> dict[str, sympy.Expr]:
+                         parameters: tuple[Parameter, ...], doc: _Doc) -> dict[str, sympy.Expr]:
     """q' = v and v' = M(q)^-1 (...) from a Lagrangian or the manipulator form."""
     n = len(states) // 2
     q, v = [s.sym for s in states[:n]], [s.sym for s in states[n:]]
@@ -533,10 +562,13 @@ def _mechanical_dynamics(raw: dict[str, Any], states: tuple[Variable, ...], name
               for s in states[:n]]
     if ("kinetic" in raw) == ("mass_matrix" in raw):
         raise ModelError("give exactly one of 'kinetic' (a Lagrangian) or 'mass_matrix'", **doc.err("mechanics"))
+    samples = sample_coordinates(states[:n])
+    constants = {symbol(p.name): p.value for p in parameters}
     if "kinetic" in raw:
-        where = doc.err("mechanics.kinetic")
         acc = lagrange_accelerations(expr(raw["kinetic"], "mechanics.kinetic"),
-                                     expr(raw.get("potential", 0), "mechanics.potential"), q, v, forces, where)
+                                     expr(raw.get("potential", 0), "mechanics.potential"), q, v, forces,
+                                     doc.err("mechanics.kinetic"), doc.err("mechanics.potential"),
+                                     samples, constants)
     else:
         if "potential" in raw:
             raise ModelError("'potential' belongs to a Lagrangian; with 'mass_matrix', 'forces' is the "
@@ -549,62 +581,11 @@ def _mechanical_dynamics(raw: dict[str, Any], states: tuple[Variable, ...], name
         mass = sympy.Matrix([[expr(e, f"{key}.{i}.{j}") for j, e in enumerate(r)] for i, r in enumerate(rows)])
         if any(e.free_symbols & set(v) for e in mass):
             raise ModelError("the mass matrix may depend on the coordinates only", **doc.err(key))
+        check_mass_matrix(mass, samples, constants, doc.err(key))
         acc = solve_mass_matrix(mass, forces, doc.err(key))
     out = {s.name: vel for s, vel in zip(states[:n], v)}
     out.update({s.name: a for s, a in zip(states[n:], acc)})
     return out
-
-
-def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], file: str) -> Controller:
-    """The `controller:` section as a `Controller` (poles are checked later, per output).
-
-    Example:
-        >>> controller_from_mapping({"poles": {"y": [-1, "-2+1j", "-2-1j"]}}, {}, "m.yaml").poles
-        {'y': ((-1+0j), (-2+1j), (-2-1j))}
-    """
-    def err(key: str) -> dict[str, Any]:
-        return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
-    for k in raw:
-        if k not in ("poles", "coefficients", "sample_time"):
-            raise ModelError(f"unknown key '{k}' (allowed: coefficients, poles, sample_time)",
-                             **err(f"controller.{k}"))
-    if ("poles" in raw) == ("coefficients" in raw):
-        raise ModelError("give exactly one of 'poles' or 'coefficients'", **err("controller"))
-    section = "poles" if "poles" in raw else "coefficients"
-    per_output = raw[section]
-    if not isinstance(per_output, Mapping) or not per_output:
-        raise ModelError("expected a mapping output -> list", **err(f"controller.{section}"))
-    parsed: dict[str, tuple] = {}
-    for out, values in per_output.items():
-        key = f"controller.{section}.{out}"
-        if not isinstance(values, (list, tuple)) or not values:
-            raise ModelError("expected a non-empty list", **err(key))
-        parsed[str(out)] = tuple(_complex(v, err(key)) if section == "poles"
-                                 else parameter_value(v, err(key)) for v in values)
-    sample_time = None
-    if raw.get("sample_time") is not None:
-        sample_time = parameter_value(raw["sample_time"], err("controller.sample_time"))
-        if sample_time <= 0:
-            raise ModelError("sample_time must be positive", **err("controller.sample_time"))
-    return Controller(poles=parsed if section == "poles" else None,
-                      coefficients=parsed if section == "coefficients" else None,
-                      sample_time=sample_time)
-
-
-def _complex(value: Any, err: dict[str, Any]) -> complex:
-    if isinstance(value, bool):
-        raise ModelError(f"pole {value!r} is not a number", **err)
-    try:
-        # complex() parses a literal like "-50+50j"; it evaluates nothing.
-        z = complex(value.replace(" ", "")) if isinstance(value, str) else complex(value)
-    except OverflowError:   # an integer of 309 digits
-        raise ModelError(f"pole {str(value)[:40]} is beyond double precision", **err) from None
-    except (TypeError, ValueError):
-        raise ModelError(f"pole {str(value)[:40]!r} is not a number (write complex poles as \"-50+50j\")",
-                         **err) from None
-    if not (math.isfinite(z.real) and math.isfinite(z.imag)):
-        raise ModelError(f"pole {value!r} is not finite", **err)
-    return z
 
 
 def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, ...]:

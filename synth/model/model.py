@@ -47,6 +47,9 @@ class Variable:
     #: around 0 inside which the compensation is linear (so it does not chatter)
     overlap: float = 0.0
     overlap_band: float = 0.0
+    #: inputs only: the value the law gives while the decoupling matrix is singular (a start-up
+    #: input that leaves the singular set); None: the fallback (0 clipped to the limits)
+    on_singular: float | None = None
 
     @property
     def sym(self) -> sympy.Symbol:
@@ -267,7 +270,6 @@ class Model:
         params = (tuple(parameters) if not isinstance(parameters, Mapping) else
                   tuple(Parameter(k, float(v)) for k, v in parameters.items()))
         if isinstance(controller, Mapping):
-            from synth.model.loader import controller_from_mapping
             controller = controller_from_mapping(controller, {}, "<python>")
         model = cls(name=name,
                     states=tuple(info.get(k, Variable(k)) for k in states),
@@ -416,6 +418,15 @@ def check_model(model: Model) -> None:
             if v not in model.inputs:
                 raise ModelError("only an input has an overlap", **model.where(key))
             _check_overlap(v, model.where(f"{key}.overlap"), model.where(f"{key}.overlap_band"))
+        if v.on_singular is not None:
+            where = model.where(f"{key}.on_singular")
+            if v not in model.inputs:
+                raise ModelError("only an input has an on_singular value", **where)
+            if not (isinstance(v.on_singular, float) and math.isfinite(v.on_singular)):
+                raise ModelError(f"on_singular {v.on_singular!r} is not a finite number", **where)
+            if not ((v.min is None or v.min <= v.on_singular) and (v.max is None or v.on_singular <= v.max)):
+                raise ModelError(f"on_singular ({v.on_singular:g}) lies outside the input's limits [min, max]",
+                                 **where)
         if v.nominal is not None and not ((v.min is None or v.min <= v.nominal)
                                           and (v.max is None or v.nominal <= v.max)):
             raise ModelError(f"nominal ({v.nominal:g}) lies outside [min, max]", **model.where(f"{key}.nominal"))
@@ -510,3 +521,56 @@ def parameter_value(raw: Any, err: dict[str, Any]) -> float:
 __all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Scenario", "Measurement", "inline_definitions",
            "EstimatorSpec", "Sensor",
            "check_model", "check_identifier", "parameter_value"]
+
+
+def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], file: str) -> Controller:
+    """The `controller:` section as a `Controller` (poles are checked later, per output).
+
+    Example:
+        >>> controller_from_mapping({"poles": {"y": [-1, "-2+1j", "-2-1j"]}}, {}, "m.yaml").poles
+        {'y': ((-1+0j), (-2+1j), (-2-1j))}
+    """
+    def err(key: str) -> dict[str, Any]:
+        return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
+    for k in raw:
+        if k not in ("poles", "coefficients", "sample_time"):
+            raise ModelError(f"unknown key '{k}' (allowed: coefficients, poles, sample_time)",
+                             **err(f"controller.{k}"))
+    if ("poles" in raw) == ("coefficients" in raw):
+        raise ModelError("give exactly one of 'poles' or 'coefficients'", **err("controller"))
+    section = "poles" if "poles" in raw else "coefficients"
+    per_output = raw[section]
+    if not isinstance(per_output, Mapping) or not per_output:
+        raise ModelError("expected a mapping output -> list", **err(f"controller.{section}"))
+    parsed: dict[str, tuple] = {}
+    for out, values in per_output.items():
+        key = f"controller.{section}.{out}"
+        if not isinstance(values, (list, tuple)) or not values:
+            raise ModelError("expected a non-empty list", **err(key))
+        parsed[str(out)] = tuple(pole_value(v, err(key)) if section == "poles"
+                                 else parameter_value(v, err(key)) for v in values)
+    sample_time = None
+    if raw.get("sample_time") is not None:
+        sample_time = parameter_value(raw["sample_time"], err("controller.sample_time"))
+        if sample_time <= 0:
+            raise ModelError("sample_time must be positive", **err("controller.sample_time"))
+    return Controller(poles=parsed if section == "poles" else None,
+                      coefficients=parsed if section == "coefficients" else None,
+                      sample_time=sample_time)
+
+
+def pole_value(value: Any, err: dict[str, Any]) -> complex:
+    """A pole from YAML: a number or a literal such as "-50+50j", finite (nothing is evaluated)."""
+    if isinstance(value, bool):
+        raise ModelError(f"pole {value!r} is not a number", **err)
+    try:
+        # complex() parses a literal like "-50+50j"; it evaluates nothing.
+        z = complex(value.replace(" ", "")) if isinstance(value, str) else complex(value)
+    except OverflowError:   # an integer of 309 digits
+        raise ModelError(f"pole {str(value)[:40]} is beyond double precision", **err) from None
+    except (TypeError, ValueError):
+        raise ModelError(f"pole {str(value)[:40]!r} is not a number (write complex poles as \"-50+50j\")",
+                         **err) from None
+    if not (math.isfinite(z.real) and math.isfinite(z.imag)):
+        raise ModelError(f"pole {value!r} is not finite", **err)
+    return z

@@ -21,6 +21,39 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+#: units a SI prefix may go in front of (compound units such as m/s keep their scale)
+PREFIXABLE = {"m", "Pa", "N", "s", "A", "V", "W", "Hz", "rad", "J", "bar"}
+_PREFIXES = {-9: "n", -6: "u", -3: "m", 0: "", 3: "k", 6: "M", 9: "G"}
+
+
+def axis_scale(values, unit: str) -> tuple[float, str]:
+    """(factor, unit text) to plot `values` in: a SI prefix that puts the largest magnitude in
+    [1, 1000) when the unit takes one (E_oil in Pa -> GPa, an error in m -> mm), else the unit
+    as it is; no unit: a power of ten in the label (1e-3) when the values are small or large.
+
+    Example:
+        >>> axis_scale([0.8e9, 1.6e9], "Pa"), axis_scale([0.002], "m"), axis_scale([3.0], "m/s")
+        ((1e-09, 'GPa'), (1000.0, 'mm'), (1.0, 'm/s'))
+    """
+    import math
+    top = max((abs(float(v)) for v in values if math.isfinite(float(v))), default=0.0)
+    exponent = 3 * math.floor(math.log10(top) / 3) if top > 0 else 0
+    if unit in PREFIXABLE:
+        exponent = min(max(exponent, -9), 9)
+        return 10.0 ** -exponent, _PREFIXES[exponent] + unit
+    if unit:
+        return 1.0, unit
+    if exponent == 0:
+        return 1.0, ""
+    return 10.0 ** -exponent, f"1e{exponent}"
+
+
+def axis_label(name: str, values, unit: str) -> tuple[float, str]:
+    """(factor, "name [unit]") for an axis of `values`; see axis_scale."""
+    factor, text = axis_scale(values, unit)
+    return factor, f"{name} [{text}]" if text else name
+
+
 def _label(v) -> str:
     text = v.description or v.name
     return f"{text} [{v.unit}]" if v.unit else text

@@ -83,7 +83,14 @@ class SimulationResult:
         measured = ""
         if m.get("sensors"):
             measured = f"; on sensors {', '.join(m['sensors']['measurements'])} ({m['sensors']['estimator']})"
-        return (f"{self.scenario.name}: {m['steps']} samples in {m['wall_time_s']:.3f} s; {errs}; "
+        fw = m.get("firmware", {})
+        where = ""
+        if fw.get("kind") == "pil":
+            counts = ", ".join(f"_{e} {c['mean']:.0f}" for e, c in fw["instructions"].items() if e in ("control", "step"))
+            where = f" [PIL: float32 on {fw['runs_on'].split(' (')[0]}; instructions per call {counts}]"
+        elif fw.get("real") == "float":
+            where = " [SIL: float32 host build]"
+        return (f"{self.scenario.name}{where}: {m['steps']} samples in {m['wall_time_s']:.3f} s; {errs}; "
                 f"saturated {100 * m['saturated_fraction']:.1f}% of samples{fell}; state violations: {viol}{held}"
                 f"{measured}")
 
@@ -182,12 +189,15 @@ def _output_function(model: Model):
 
 
 def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
-                 substeps: int = SUBSTEPS, plant: Model | None = None) -> SimulationResult:
+                 substeps: int = SUBSTEPS, plant: Model | None = None, firmware: str = "double") -> SimulationResult:
     """Run one scenario of `model` and compute its metrics (nothing is written).
 
     `plant` is another model to run the controller on (same inputs and
     disturbances, at least the controller's states by name; more states such as
     a valve spool's are fine); by default the plant is `model` itself.
+    `firmware` is what runs the controller: "double" (the host build, in the
+    loop's own library), "float" (the host's float32 build) or "pil" (the float32
+    build on an emulated Cortex-M4F, synth.sim.pil).
 
     Example:
         >>> from synth import load_model
@@ -195,7 +205,21 @@ def run_scenario(model: Model, name: str, law: ControlLaw | None = None,
         >>> r.metrics["max_abs_error"]["y"] < 1.5e-3, r.metrics["state_violations"]
         (True, [])
     """
-    return ScenarioRunner(model, name, law, substeps, plant).run()
+    runner = ScenarioRunner(model, name, law, substeps, plant)
+    if firmware == "double":
+        return runner.run()
+    if firmware == "float":
+        from synth.sim.firmware import HostFirmware
+        target = HostFirmware(runner.law, "float")
+    elif firmware == "pil":
+        from synth.sim.pil import TargetFirmware
+        target = TargetFirmware(runner.law, model.where(f"scenarios.{name}"))
+    else:
+        raise ValueError(f"firmware must be 'double', 'float' or 'pil', not {firmware!r}")
+    try:
+        return runner.run(firmware=target)
+    finally:
+        target.close()
 
 
 class ScenarioRunner:
@@ -247,7 +271,9 @@ class ScenarioRunner:
                                  for st in plant.states])
         self.outputs = _output_function(model)
 
-    def run(self, controller: dict | None = None, plant: dict | None = None) -> SimulationResult:
+    def run(self, controller: dict | None = None, plant: dict | None = None, firmware=None) -> SimulationResult:
+        """One run; `firmware` (see synth.sim.firmware) replaces the loop's double host build of the
+        controller: a float32 host build, or the target under QEMU (processor in the loop)."""
         model, scenario, law, n, substeps = self.model, self.scenario, self.law, self.n, self.substeps
         compiled = self.compiled
         values = list(self.field_values)
@@ -289,12 +315,22 @@ class ScenarioRunner:
             step_ref = np.ascontiguousarray(sensors.step_reference(ref, self.times))
             sr0, sr_s = step_ref.ctypes.data, step_ref.strides[0]
             step, init = compiled.step, compiled.init
+        if firmware is not None:
+            firmware.start(values)
+            nref, ndist = ref_c.shape[1], len(law.disturbances)
         start = time.perf_counter()
         for k in range(n):
             x_k, u_k = x0 + k * xs_s, u0 + k * us_s
             if not same:
                 xc[k] = xs[k, gather]
-            if sensors is None:
+            if firmware is not None and sensors is None:
+                status[k], us[k] = firmware.control(xc[k], ref_c[k, :nref], dist_c[k, :ndist])
+            elif firmware is not None:
+                meas[:] = sensors.measure(k, xs[k], self.dgrid[k, 0])
+                if k == 0:
+                    firmware.init(meas)
+                status[k], us[k], est[k] = firmware.step(meas, step_ref[k])
+            elif sensors is None:
                 status[k] = control(p_ptr, c0 + k * c_s, r0 + k * r_s, d0 + k * d_s, u_k)
             else:
                 meas[:] = sensors.measure(k, xs[k], self.dgrid[k, 0])
@@ -319,6 +355,8 @@ class ScenarioRunner:
         result = SimulationResult(scenario, law, self.times[:steps], xs[:steps], us[:steps], ref[:steps],
                                   dist[:steps], y, y_ref, status[:steps], lo[:steps], hi[:steps])
         result.metrics = _metrics(result, wall, steps < n, substeps)
+        result.metrics["firmware"] = firmware.report() if firmware is not None else \
+            {"kind": "sil", "real": "double", "runs_on": "this machine (the system compiler)"}
         result.plant_x = plant_x[:steps]
         result.u_applied = applied[:steps]
         result.estimates = None
@@ -664,9 +702,10 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
 
 
 def run_scenarios(model: Model, which: str, directory: str | Path, plant: Model | None = None,
-                  law: ControlLaw | None = None) -> list[SimulationResult]:
+                  law: ControlLaw | None = None, firmware: str = "double") -> list[SimulationResult]:
     """Run one scenario (or 'all') and write its files; returns the results.  `law` is the controller
-    (default: the model's own law; `synth simulate` passes the one a build ships).
+    (default: the model's own law; `synth simulate` passes the one a build ships); `firmware` as
+    for run_scenario.
 
     Example:
         >>> import tempfile
@@ -681,7 +720,7 @@ def run_scenarios(model: Model, which: str, directory: str | Path, plant: Model 
     law = law or derive_law(analyze(model))
     results = []
     for name in names:
-        result = run_scenario(model, name, law, plant=plant)
+        result = run_scenario(model, name, law, plant=plant, firmware=firmware)
         write_result(result, directory)
         results.append(result)
     return results

@@ -238,6 +238,7 @@ class _Journal:
 def summarize(table, model, scenario: str, varies: list[Vary], wall: float, grid: bool = False) -> dict:
     out: dict = {"scenario": scenario, "runs": int(len(table)), "wall_time_s": round(wall, 3), "grid": grid,
                  "varied": {v.name: [v.lo, v.hi] for v in varies},
+                 "units": {k: u for k, u in units_of(model).items() if u},
                  "diverged_fraction": float(table["diverged"].mean()),
                  "saturated_runs_fraction": float((table["saturated_fraction"] > 0).mean()),
                  "violating_runs_fraction": float((table["state_violations"] > 0).mean())}
@@ -272,18 +273,36 @@ def _what_the_worst_share(table, column: str, varies: list[Vary]) -> dict:
     return out
 
 
+def units_of(model) -> dict[str, str]:
+    """The unit of every column a sweep plots: parameters, gains (none), the outputs' errors (the
+    unit of the state an output is, where it is one)."""
+    units = {p.name: p.unit for p in model.parameters}
+    states = {s.name: s.unit for s in model.states}
+    for o in model.outputs:
+        units[f"max_abs_error_{o.name}"] = states.get(str(o.expr), "")
+    return units
+
+
+def _error_name(col: str) -> str:
+    return "max abs error " + col[len("max_abs_error_"):]
+
+
 def write_sweep(table, summary: dict, directory: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from synth.sim.plotting import axis_label
     directory.mkdir(parents=True, exist_ok=True)
     table.to_csv(directory / "runs.csv", index=False)
     (directory / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    units = summary.get("units", {})
     cols = [c for c in table.columns if c.startswith("max_abs_error_")]
+    axis = {c: axis_label(_error_name(c) if c in cols else c, table[c], units.get(c, ""))
+            for c in cols + list(summary["varied"])}
     fig, axes = plt.subplots(1, len(cols), figsize=(5 * len(cols), 3.5), squeeze=False)
     for ax, col in zip(axes[0], cols):
-        ax.hist(table[col] * 1e3, bins=40)
-        ax.set_xlabel(f"{col} [1e-3]")
+        ax.hist(table[col] * axis[col][0], bins=40)
+        ax.set_xlabel(axis[col][1])
         ax.set_ylabel("runs")
     fig.tight_layout()
     fig.savefig(directory / "max_abs_error.png", dpi=100)
@@ -292,9 +311,9 @@ def write_sweep(table, summary: dict, directory: Path) -> None:
     fig, axes = plt.subplots(len(cols), len(varied), figsize=(4 * len(varied), 3 * len(cols)), squeeze=False)
     for i, col in enumerate(cols):
         for j, name in enumerate(varied):
-            axes[i][j].plot(table[name], table[col] * 1e3, ".", markersize=3)
-            axes[i][j].set_xlabel(name)
-            axes[i][j].set_ylabel(f"{col} [1e-3]")
+            axes[i][j].plot(table[name] * axis[name][0], table[col] * axis[col][0], ".", markersize=3)
+            axes[i][j].set_xlabel(axis[name][1])
+            axes[i][j].set_ylabel(axis[col][1])
     fig.tight_layout()
     fig.savefig(directory / "against_varied.png", dpi=100)
     plt.close(fig)
@@ -302,10 +321,11 @@ def write_sweep(table, summary: dict, directory: Path) -> None:
         a, b = varied
         pivot = table.pivot_table(index=b, columns=a, values=cols[0])
         fig, ax = plt.subplots(figsize=(6, 4.5))
-        mesh = ax.pcolormesh(pivot.columns, pivot.index, pivot.values * 1e3, shading="nearest")
-        fig.colorbar(mesh, ax=ax, label=f"{cols[0]} [1e-3]")
-        ax.set_xlabel(a)
-        ax.set_ylabel(b)
+        mesh = ax.pcolormesh(pivot.columns * axis[a][0], pivot.index * axis[b][0], pivot.values * axis[cols[0]][0],
+                             shading="nearest")
+        fig.colorbar(mesh, ax=ax, label=axis[cols[0]][1])
+        ax.set_xlabel(axis[a][1])
+        ax.set_ylabel(axis[b][1])
         fig.tight_layout()
         fig.savefig(directory / "heatmap.png", dpi=100)
         plt.close(fig)

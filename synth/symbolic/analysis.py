@@ -29,18 +29,18 @@ from synth.symbolic import gains as gains_mod
 from synth.symbolic.branches import (MAX_BRANCHES, Sides, TooManyBranches, enumerate_branches,
                                      explicit_switches, find_atoms, resolve)
 from synth.model.expressions import symbol
-from synth.symbolic.calculus import Calculus
+from synth.symbolic.calculus import MAX_DERIVATIVE_NODES, Calculus, tree_size
 from synth.symbolic.casadi_bridge import Translator
+from synth.symbolic.contract import fallback_value
 from synth.errors import AnalysisError, SynthError
 from synth.model.model import Model
 from synth.symbolic.domain import sample
 from synth.symbolic.numeric import Points
+from synth.symbolic.singular_set import singular_factors
 from synth.symbolic.zero_dynamics import ZeroDynamics, zero_dynamics
 from synth.symbolic.zero_test import ZeroTest
 
 Defs = tuple[tuple[sympy.Symbol, sympy.Expr], ...]
-#: singular-set factors larger than this (count_ops) are not trig-simplified
-FACTOR_LIMIT = 150
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,12 @@ class Branch:
     matrix: sympy.ImmutableMatrix
     drift: tuple[sympy.Expr, ...]
     determinant: sympy.Expr
+    #: "f1 = 0 or f2 = 0": the factors of det A that can vanish (None: none can)
     singular_where: str | None
+    #: the variables (states, disturbances) the singular set depends on
+    singular_variables: tuple[str, ...] = ()
+    #: False when interval bounds show the set lies outside the declared ranges
+    singular_inside_ranges: bool = True
 
     @property
     def condition(self) -> str:
@@ -280,6 +285,12 @@ class _Analyzer:
                 raise AnalysisError(f"relative degree undefined: no input reaches output '{out.name}' "
                                     f"within {n} derivatives", **m.where(f"outputs.{out.name}"))
             derivatives.append(phi)
+            if tree_size(phi, MAX_DERIVATIVE_NODES) > MAX_DERIVATIVE_NODES:
+                raise AnalysisError(
+                    f"{out.name}^({k}) has grown to more than {MAX_DERIVATIVE_NODES} expression nodes and no "
+                    f"input has reached it yet: the analysis stops rather than differentiate it again; write "
+                    "the output or the dynamics in simpler terms (a definition for a repeated subexpression "
+                    "keeps the derivatives small)", **m.where(f"outputs.{out.name}"))
             phi = self.calc.time_derivative(phi)
         r = len(derivatives)
         if r == 0:
@@ -539,34 +550,40 @@ class _Analyzer:
         if self.zero(det.xreplace(kept_map), f"det A{on}", self.model.where("outputs")):
             raise AnalysisError(f"the decoupling matrix is singular identically{on} "
                                 f"(det A = {self.user_text(det)})", **self.model.where("outputs"))
-        return Branch(sides, tuple(kept), matrix, drift, det, self.singular_where(det))
+        return Branch(sides, tuple(kept), matrix, drift, det, *self.singular_where(det, kept_map))
 
-    def singular_where(self, det: sympy.Expr) -> str | None:
-        """The factors of det A's numerator that can vanish, simplified, in the user's names."""
+    def singular_where(self, det: sympy.Expr, branch_definitions: dict | None = None
+                       ) -> tuple[str | None, tuple[str, ...], bool]:
+        """The factors of det A's numerator that can vanish, simplified, in the user's names; the
+        variables they depend on; whether they can vanish inside the declared ranges.
+        `branch_definitions` are the branch's input-dependent definitions, kept by name in det."""
+        kept = dict(branch_definitions or {})
         derived = {sym for sym in self.calc.definitions if "__" in str(sym)}
         while det.free_symbols & derived:
             det = det.xreplace({sym: self.calc.definitions[sym] for sym in det.free_symbols & derived})
-        params = {p.sym for p in self.model.parameters}
-        numerator = sympy.fraction(sympy.together(det))[0]
-        # common factors only: a full factorization (factor_list) expands powers and can take
-        # minutes on an innocent-looking model, and this is for the report
-        candidates = list(sympy.Mul.make_args(sympy.factor_terms(numerator)))
-        factors = []
-        for f in candidates:
-            if f.is_Pow and f.exp.is_positive:
-                f = f.base
-            if f.has(sympy.sin, sympy.cos, sympy.tan) and sympy.count_ops(f) <= FACTOR_LIMIT // 3:
-                try:
-                    f = sympy.trigsimp(f)
-                except (TypeError, ValueError, sympy.PolynomialError):   # SymPy's own failures: keep f
-                    pass
-            # constants (parameters, definitions of parameters only), exp(...): never zero
-            if self.calc.dependencies(f) <= params or f.is_nonzero:
-                continue
-            factors.append(f)
+        m = self.model
+        values = {p.sym: p.value for p in m.parameters}
+        ranges = {v.sym: (v.min, v.max) for v in m.states + m.disturbances}
+        factors = singular_factors(det, values, ranges, lambda e: self.written_out(e.xreplace(kept)))
         if not factors:
-            return None
-        return " or ".join(f"{sympy.sstr(f)} = 0" for f in factors)
+            return None, (), False
+        variables = set().union(*(self.written_out(f.xreplace(kept)).free_symbols for f, _ in factors))
+        variables -= set(values)
+        order = [v.sym for v in m.states + m.disturbances + m.inputs]
+        names = tuple(str(v) for v in sorted(variables, key=lambda v: (order.index(v) if v in order else
+                                                                         len(order), str(v))))
+        return (" or ".join(f"{sympy.sstr(f)} = 0" for f, _ in factors), names,
+                any(inside for _, inside in factors))
+
+    def written_out(self, expr: sympy.Expr) -> sympy.Expr:
+        """`expr` with every definition written out (iteratively: chains may be long)."""
+        defs = self.calc.definitions
+        for _ in range(len(defs) + 1):
+            used = expr.free_symbols & defs.keys()
+            if not used:
+                break
+            expr = expr.xreplace({sym: defs[sym] for sym in used})
+        return expr
 
     def check_operating_points(self, blocks) -> None:
         """Warn when a scenario starts on (or next to) the singular set of the decoupling matrix."""
@@ -591,10 +608,7 @@ class _Analyzer:
                 where = block.branches[0].singular_where or "det A = 0"
                 names = ", ".join(m.outputs[i].name for i in block.outputs)
                 if all(near):
-                    self.warnings.append(
-                        f"scenario '{sc.name}': the initial state lies on (or next to) the singular set of "
-                        f"the decoupling matrix of {names} ({where}); the law has no value there and falls "
-                        "back until the state leaves it")
+                    self.warnings.append(self.singular_start(sc, block, base, names, where))
                     continue
                 crossing = self.reference_crossing(block, sc)
                 if crossing is not None:
@@ -602,6 +616,28 @@ class _Analyzer:
                         f"scenario '{sc.name}': the reference of {names} passes through (or next to) the "
                         f"singular set of the decoupling matrix ({where}) at t = {crossing:.4g} s; the law has "
                         "no value there")
+
+    def singular_start(self, sc, block, base: dict, names: str, where: str) -> str:
+        """The warning for a scenario that starts on the singular set: with the input the law
+        gives there (each input's on_singular, else the fallback), does the state leave?"""
+        m = self.model
+        held = {u.sym: np.array([u.on_singular if u.on_singular is not None else fallback_value(u.min, u.max)])
+                for u in m.inputs}
+        point = Points(self.all_definitions, {**base, **held})
+        rates = np.array([float(point.value(f)[0]) for f in m.dynamics])
+        scale = [max(abs(v.min or 0.0), abs(v.max or 0.0), abs(sc.initial_state[v.name]), 1e-300)
+                 for v in m.states]
+        given = ", ".join(f"{u.name} = {float(held[u.sym][0]):g}" for u in m.inputs)
+        head = (f"scenario '{sc.name}': the initial state lies on (or next to) the singular set of the decoupling "
+                f"matrix of {names} ({where}); the law has no value there")
+        declared = [m.inputs[j].name for j in block.inputs if m.inputs[j].on_singular is not None]
+        if np.all(np.isfinite(rates)) and np.all(np.abs(rates) <= 1e-9 * np.array(scale)):
+            keys = " or ".join(f"inputs.{m.inputs[j].name}.on_singular" for j in block.inputs)
+            hint = "" if declared else f" (declare {keys}: a start-up input that leaves the set)"
+            return (f"{head}, and with the input it gives there ({given}) the initial state is an equilibrium: "
+                    f"the state never leaves the singular set and the law never takes over{hint}")
+        what = "the declared on_singular input" if declared else "the fallback input"
+        return f"{head}; it gives {what} ({given}) until the state leaves the set"
 
     def reference_crossing(self, block, sc) -> float | None:
         """First time at which det A, where it depends only on tracked outputs' states, nears 0 on the reference."""

@@ -44,6 +44,22 @@ def ae_diff(expr: sympy.Basic, var: sympy.Symbol) -> sympy.Expr:
     return result
 
 
+#: an output derivative larger than this (expression-tree nodes) is not differentiated again:
+#: the zoo's and the published plants' derivatives stay below 600 nodes, while one
+#: nested ten functions deep grows eightfold with every derivative
+MAX_DERIVATIVE_NODES = 20_000
+
+
+def tree_size(expr: sympy.Basic, limit: int) -> int:
+    """The number of nodes of expr's tree, counted up to limit + 1 (then it stops)."""
+    count = 0
+    for _ in sympy.preorder_traversal(expr):
+        count += 1
+        if count > limit:
+            break
+    return count
+
+
 def derivative_symbol(name: str, order: int) -> sympy.Symbol:
     """The symbol of the `order`-th time derivative of an external signal.
 

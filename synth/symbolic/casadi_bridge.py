@@ -102,18 +102,48 @@ def fold(op, items):
 
 
 
-def choose_inputs(blocks, shared: Translator, rhs_of, input_syms, fallback: list, limit: float) -> list:
+def _singular_or_fallback(block, shared: Translator, rhs_of, fallback: list, limit: float, start: list) -> list:
+    """The C's value when no branch is taken: a declared start-up input where some branch's
+    solution reached the limit with A and w not NaN (SINGULAR without DOMAIN), else the fallback.
+    NaN is told from Inf by |v| <= inf, which CasADi does not fold away."""
+    k = len(block.inputs)
+    singular, nan = ca.SX(0), ca.SX(0)
+    for br in block.branches:
+        local = Translator(shared.env)
+        local.memo = dict(shared.memo)
+        local.bind(br.definitions)
+        w = [local(e) for e in rhs_of(br)]
+        a = [local(br.matrix[r, c]) for r in range(k) for c in range(k)]
+        not_nan = fold(ca.logic_and, [ca.fabs(v) <= ca.inf for v in w + a])
+        if k == 1:
+            bounded = ca.fabs(w[0]) < limit * ca.fabs(a[0])
+        else:
+            sol = ca.solve(ca.reshape(ca.vertcat(*a), k, k).T, ca.vertcat(*w))
+            bounded = fold(ca.logic_and, [ca.fabs(sol[r]) < limit for r in range(k)])
+        nan = ca.logic_or(nan, ca.logic_not(not_nan))
+        singular = ca.logic_or(singular, ca.logic_and(not_nan, ca.logic_not(bounded)))
+    use = ca.logic_and(singular, ca.logic_not(nan))
+    return [ca.if_else(use, ca.SX(s), f) if s is not None else f for s, f in zip(start, fallback)]
+
+
+def choose_inputs(blocks, shared: Translator, rhs_of, input_syms, fallback: list, limit: float,
+                  on_singular: list | None = None) -> list:
     """u per block from the first branch whose solution agrees with its own condition, as the C does.
 
     `blocks` are law or analysis blocks (`inputs`, `branches` with `sides`,
     `definitions`, `matrix`); `rhs_of(branch)` gives the right-hand side w of
     A u = w; a branch's solution counts only when every |u_j| < `limit`;
-    `fallback` holds the values where no branch is taken.  Returns the list of u.
+    `fallback` holds the values where no branch is taken; `on_singular` (per input,
+    None for the fallback) the values where no branch is taken because a solution
+    reached the limit while A and w were not NaN, as the C's SINGULAR. Returns the list of u.
     """
     u = list(fallback)
     for block in blocks:
         k = len(block.inputs)
         chosen = [u[j] for j in block.inputs]
+        if on_singular is not None and any(on_singular[j] is not None for j in block.inputs):
+            chosen = _singular_or_fallback(block, shared, rhs_of, chosen, limit,
+                                           [on_singular[j] for j in block.inputs])
         for br in reversed(block.branches):
             local = Translator(shared.env)
             local.memo = dict(shared.memo)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from synth.emit.c_code import SINGULAR_LIMIT, STATUS, Interface, fallback_value
+from synth.symbolic.contract import SINGULAR_LIMIT, STATUS, Interface, fallback_value
 from synth.symbolic.law import ControlLaw
 
 BITS = {name: bit for name, bit, _ in STATUS}
@@ -130,5 +130,9 @@ class LawEvaluator:
             u[np.ix_(take, list(block.inputs))] = cand[take]
             solved |= take
         failed = ~solved
+        start = failed & ~domain & singular
+        for j in block.inputs:
+            if self.iface.on_singular[j] is not None:
+                u[start, j] = self.iface.on_singular[j]
         status[failed] |= BITS["FALLBACK"] | np.where(
             domain[failed], BITS["DOMAIN"], np.where(singular[failed], BITS["SINGULAR"], BITS["NO_BRANCH"]))

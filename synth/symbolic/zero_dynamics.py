@@ -56,8 +56,10 @@ class ZeroDynamics:
     #: the tracking manifold: y_i^(k) = y_rt,i^(k), k < r_i
     constraints: tuple[str, ...]
     equilibria: tuple[Equilibrium, ...]
-    #: operating points where no equilibrium was found, with the reason
-    unresolved: tuple[str, ...] = ()
+    #: (operating point, why no equilibrium was found there)
+    unresolved: tuple[tuple[str, str], ...] = ()
+    #: inputs that appear in the equations: there they stand for the law at zero error
+    inputs_in_equations: tuple[str, ...] = ()
 
     @property
     def stable(self) -> bool | None:
@@ -111,26 +113,25 @@ def zero_dynamics(model, outputs, blocks, definitions, signal_symbol, base, text
     xi = ca.vertcat(*[shared(phi) for o in outputs for phi in o.derivatives])
     fns = ca.Function("zd", [x, d], [f_cl, xi, ca.jacobian(f_cl, x), ca.jacobian(xi, x), ca.vertcat(*u_star)])
     points = _operating_points(model, outputs, base)
-    eta = None
+    eta = _manifold_coordinates(fns, points, base, model, dim)
     equilibria, unresolved = [], []
     for name, x0, d0, ref in points:
+        label = name or "sampled point"
         if ref is None:   # no scenario: hold the outputs where the sampled point has them
             xi0 = np.asarray(fns(x0, d0)[1]).ravel()
             ref = [float(xi0[k]) for k in np.cumsum([0] + [o.relative_degree for o in outputs[:-1]])]
         found = _equilibrium(fns, x0, d0, ref, outputs, model)
         if isinstance(found, str):
-            unresolved.append(f"{name or 'sampled point'}: {found}")
+            unresolved.append((label, found))
             continue
         jac, dxi, u = (np.asarray(v) for v in found[1:])
         if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(dxi))):
-            unresolved.append(f"{name or 'sampled point'}: the linearization is not finite at the equilibrium")
+            unresolved.append((label, "the linearization is not finite at the equilibrium"))
             continue
-        if eta is None:
-            eta = _coordinates(dxi, dim)
-        t = np.vstack([dxi, np.eye(n)[list(eta)]])
-        if abs(np.linalg.cond(t)) > 1e14:
-            unresolved.append(f"{name or 'sampled point'}: the outputs' derivatives do not complete "
-                              "to coordinates there")
+        at = eta if eta is not None else _coordinates(dxi, dim)
+        t = np.vstack([dxi, np.eye(n)[list(at)]])
+        if len(at) < dim or abs(np.linalg.cond(t)) > 1e14:
+            unresolved.append((label, "the outputs' derivatives do not complete to coordinates there"))
             continue
         mixed = t @ jac @ np.linalg.inv(t)
         q = mixed[r_total:, r_total:]
@@ -140,9 +141,37 @@ def zero_dynamics(model, outputs, blocks, definitions, signal_symbol, base, text
                                       tuple(float(v) for v in u.ravel()),
                                       tuple(complex(e) for e in sorted(eig, key=lambda z: (z.real, z.imag))),
                                       _classify(eig, tol)))
-    coords = tuple(model.states[j].name for j in (eta if eta is not None else range(n - dim, n)))
-    equations = tuple((c, text(model.dynamics[[s.name for s in model.states].index(c)])) for c in coords)
-    return ZeroDynamics(dim, coords, equations, constraints, tuple(equilibria), tuple(unresolved))
+    if eta is None:
+        eta = tuple(range(n - dim, n))
+    coords = tuple(model.states[j].name for j in eta)
+    rhs = [model.dynamics[[s.name for s in model.states].index(c)] for c in coords]
+    equations = tuple((c, text(e)) for c, e in zip(coords, rhs))
+    late = {}
+    for dd in model.definitions:   # in dependency order: the symbols each definition reaches
+        late[dd.sym] = set().union(*(late.get(s, {s}) for s in dd.expr.free_symbols))
+    reached = set().union(*(late.get(s, {s}) for e in rhs for s in e.free_symbols)) if rhs else set()
+    inputs = tuple(u.name for u in model.inputs if u.sym in reached)
+    return ZeroDynamics(dim, coords, equations, constraints, tuple(equilibria), tuple(unresolved), inputs)
+
+
+def _manifold_coordinates(fns, points, base, model, dim) -> tuple[int, ...] | None:
+    """The states that complete d xi / dx to a basis at the first operating point (then sampled
+    point) where the outputs' derivatives have a finite Jacobian of full rank: the coordinates
+    come from the tracking manifold, whether or not an equilibrium is found on it."""
+    candidates = [(x0, d0) for _, x0, d0, _ in points]
+    count = len(next(iter(base.values()))) if base else 0
+    for k in range(count):
+        x0 = np.array([base[s][k] for s in model.state_syms], dtype=float)
+        d0 = np.array([base[dv.sym][k] if dv.sym in base else 0.0 for dv in model.disturbances] or [0.0])
+        candidates.append((x0, d0))
+    for x0, d0 in candidates:
+        with np.errstate(all="ignore"):
+            dxi = np.asarray(fns(x0, d0)[3])
+        if np.all(np.isfinite(dxi)) and np.linalg.matrix_rank(dxi, tol=1e-9) == dxi.shape[0]:
+            eta = _coordinates(dxi, dim)
+            if len(eta) == dim:
+                return eta
+    return None
 
 
 def _operating_points(model, outputs, base):
@@ -199,7 +228,16 @@ def _equilibrium(fns, x0, d0, ref, outputs, model):
     res0, jac0 = parts(z0)
     if not (np.all(np.isfinite(res0)) and np.all(np.isfinite(jac0))):
         return "the law at zero error is not finite there (singular decoupling matrix or outside the domain)"
-    weights = 1.0 / np.maximum(np.linalg.norm(jac0, axis=1), 1e-300)
+    slopes = np.linalg.norm(jac0, axis=1)
+    names = [f"{o.name}" + "'" * k for o in outputs for k in range(o.relative_degree)] + \
+        [f"{s.name}'" for s in model.states]
+    for k in range(len(res0)):
+        # an equation that does not move with the free states and does not hold: no search helps
+        if slopes[k] == 0 and abs(res0[k]) > RESIDUAL_TOL * max(1.0, abs(target[k]) if k < len(target) else 1.0):
+            value = res0[k] + (target[k] if k < len(target) else 0.0)
+            return (f"no equilibrium of the zero dynamics: {names[k]} = {value:.6g} there and it does not "
+                    "depend on the states the tracking leaves free")
+    weights = 1.0 / np.maximum(slopes, 1e-12 * max(float(slopes.max()), 1e-300))
     if free.any():
         try:
             with np.errstate(all="ignore"):
@@ -214,7 +252,7 @@ def _equilibrium(fns, x0, d0, ref, outputs, model):
         z, fun = z0, res0 * weights
     residual = float(np.max(np.abs(fun))) if fun.size else 0.0
     if not np.isfinite(residual) or residual > RESIDUAL_TOL:
-        return f"no equilibrium of the zero dynamics found near it (scaled residual {residual:.2g})"
+        return "no equilibrium of the zero dynamics found near it (the search did not converge)"
     xs = full(z)
     return (xs,) + tuple(fns(xs, d0))[2:]
 

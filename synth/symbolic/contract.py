@@ -1,0 +1,85 @@
+"""The contract of the generated functions, shared by every implementation of the law.
+
+The C, the CasADi functions, the NumPy reference evaluator, the manifest and the
+simulation agree on these: the status bits `<name>_control` returns, the limits at
+which a solution counts as singular, the fallback input, and the array layouts and
+params struct (`Interface`). They live here, below the law's evaluators and the
+emitters, so that each of them reads the contract rather than another's code.
+
+Example:
+    >>> [name for name, _, _ in STATUS][:3], fallback_value(0.2, 1.0)
+    (['SATURATED', 'INPUT_NONFINITE', 'FALLBACK'], 0.2)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:   # the law is built above the contract; the contract only reads it
+    from synth.symbolic.law import ControlLaw
+
+
+#: (name, bit, meaning): the contract of the return value, also in the manifest.
+STATUS = (
+    ("SATURATED", 1, "an input was clipped to its declared limits"),
+    ("INPUT_NONFINITE", 2, "x, ref or dist held NaN or Inf; the fallback was returned"),
+    ("FALLBACK", 4, "the law had no valid value and the fallback (0 clipped to the limits; with SINGULAR, "
+                    "an input's declared on_singular value) was used"),
+    ("SINGULAR", 8, "the law's denominator / decoupling matrix was too close to singular"),
+    ("NO_BRANCH", 16, "no input-sign branch agreed with its own condition"),
+    ("DOMAIN", 32, "the law evaluated to NaN or Inf (sqrt/log domain, division by zero)"),
+)
+#: pivot threshold of the linear solve, relative to the row's size
+SINGULAR_TOL = {"double": 1e-12, "float": 1e-6}
+#: a branch's solution with |u| at or above this (or NaN) counts as singular
+SINGULAR_LIMIT = {"double": 1e12, "float": 1e6}
+
+
+@dataclass(frozen=True)
+class Interface:
+    """Array layouts and params struct of the generated function (shared with the manifest)."""
+    states: tuple[str, ...]
+    inputs: tuple[tuple[str, float | None, float | None], ...]
+    ref: tuple[tuple[str, int], ...]
+    dist: tuple[tuple[str, int], ...]
+    #: (field, value, role, output, order)
+    params: tuple[tuple[str, float, str, str | None, int | None], ...]
+    #: per input, the value while the decoupling matrix is singular (None: the fallback)
+    on_singular: tuple[float | None, ...] = ()
+
+    def singular_value(self, j: int) -> float:
+        """Input j's value while SINGULAR: its declared on_singular, else the fallback."""
+        value = self.on_singular[j] if j < len(self.on_singular) else None
+        _, lo, hi = self.inputs[j]
+        return fallback_value(lo, hi) if value is None else value
+
+    @staticmethod
+    def of(law: ControlLaw) -> "Interface":
+        m = law.model
+        params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
+        params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
+        params += tuple((str(f.sym), 0.0, "uncertainty", f.state, None) for f in law.jump_fields)
+        from synth.symbolic.estimator import estimator_of
+        design = estimator_of(law)
+        if design is not None:
+            params += tuple((f, v, "estimator", None, None) for f, v, _ in design.parameters())
+        return Interface(tuple(s.name for s in m.states),
+                         tuple((u.name, u.min, u.max) for u in m.inputs),
+                         tuple((s.signal, s.order) for s in law.references),
+                         tuple((s.signal, s.order) for s in law.disturbances), params,
+                         tuple(u.on_singular for u in m.inputs))
+
+
+def fallback_value(lo: float | None, hi: float | None) -> float:
+    """The safe value of an input: 0, clipped into its limits.
+
+    Example:
+        >>> fallback_value(-1.0, 1.0), fallback_value(0.2, 1.0), fallback_value(None, None)
+        (0.0, 0.2, 0.0)
+    """
+    value = 0.0
+    if lo is not None:
+        value = max(value, lo)
+    if hi is not None:
+        value = min(value, hi)
+    return value
