@@ -12,15 +12,17 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test,fmu]'
 	touch $(STAMP)
 
-# Cross compiler for the Cortex-M4F checks and valgrind for the benchmarks,
-# from Debian's packages; skipped (with a note) where apt-get is not usable.
+# Cross compiler and newlib for the Cortex-M4F checks, QEMU for processor-in-the-loop runs and
+# valgrind for the benchmarks, from Debian's packages; skipped (with a note) where apt-get is not usable.
+TOOLS = arm-none-eabi-gcc qemu-system-arm valgrind
 tools:
-	@if ! command -v arm-none-eabi-gcc >/dev/null 2>&1 || ! command -v valgrind >/dev/null 2>&1; then \
+	@missing=""; for t in $(TOOLS); do command -v $$t >/dev/null 2>&1 || missing="$$missing $$t"; done; \
+	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
 	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-	      gcc-arm-none-eabi libnewlib-arm-none-eabi valgrind >/dev/null) \
-	      || echo "note: could not install gcc-arm-none-eabi/valgrind; those checks will be skipped"; \
-	  else echo "note: gcc-arm-none-eabi/valgrind missing and apt-get not usable; those checks will be skipped"; fi; \
+	      gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind >/dev/null) \
+	      || echo "note: could not install$$missing; those checks will be skipped"; \
+	  else echo "note:$$missing missing and apt-get not usable; those checks will be skipped"; fi; \
 	fi
 
 demo: $(STAMP)

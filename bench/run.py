@@ -276,6 +276,46 @@ def bench_size(tmp: Path) -> None:
                   "an upper bound of one call's own code), plus one expf call")
 
 
+def bench_pil(tmp: Path) -> None:
+    """Issue 18's goals: bell_measured under PIL against the host float32 build (SIL), wall time,
+    and the target's own figures beside the host's and the static ones above."""
+    from synth.sim import pil
+    from synth.sim.simulate import run_scenario
+    from synth.sweeps.robust_design import shipped_law
+    print("\n== Processor in the loop: float32 firmware on qemu-system-arm -M mps2-an386 (Cortex-M4F)")
+    lacking = pil.missing_tools()
+    if lacking:
+        print(f"{', '.join(lacking)} not installed: skipped")
+        return
+    print("goals: u within 1e-5 of the host float32 run at every sample (or the difference explained), "
+          "tracking within 2 % of SIL; 2,500 samples in at most 20 s")
+    for path, scenario in (("examples/hydraulic_cylinder.yaml", "bell_measured"),
+                           ("tests/models/measured_cart.yaml", "step")):
+        model = synth.load_model(path)
+        law, _ = shipped_law(model)
+        sil = run_scenario(model, scenario, law, firmware="float")
+        started = time.perf_counter()
+        target = run_scenario(model, scenario, law, firmware="pil")
+        wall = time.perf_counter() - started
+        du = np.abs(sil.u - target.u).max(axis=1)
+        first = int(np.argmax(du > 0)) if (du > 0).any() else None
+        e_sil, e_pil = sil.metrics["max_abs_error"], target.metrics["max_abs_error"]
+        rms_sil, rms_pil = sil.metrics["rms_error"], target.metrics["rms_error"]
+        name = model.outputs[0].name
+        print(f"{model.name} {scenario}: {len(target.t)} samples, {wall:.2f} s wall (build and QEMU start included); "
+              f"max|u_PIL - u_SIL| {du.max():.3g}, above 1e-5 in {int((du > 1e-5).sum())} samples, first "
+              f"difference at sample {first}; max|e_{name}| PIL {e_pil[name]:.4g} / SIL {e_sil[name]:.4g} "
+              f"({100 * abs(e_pil[name] / e_sil[name] - 1):.2f} %), rms {100 * abs(rms_pil[name] / rms_sil[name] - 1):.2f} %"
+              f"; status equal in {100 * np.mean(sil.status == target.status):.2f} % of samples")
+        fw = target.metrics["firmware"]
+        counts = ", ".join(f"_{e} {c['mean']:.0f} (min {c['min']}, max {c['max']})"
+                           for e, c in fw["instructions"].items())
+        print(f"     target instructions per call: {counts}")
+        sz = fw["firmware_object_bytes"]
+        print(f"     firmware object: text {sz['text']} B, data {sz['data']} B, bss {sz['bss']} B; stack painted "
+              f"{fw['stack_bytes_painted']} B; -fstack-usage {fw['stack_bytes_gcc_static']} B")
+
+
 #: Cortex-M4 with FPv4-SP, cycles per instruction (ARM DDI 0439B, tables 3-1 and 7-1): most
 #: are 1; loads/stores 2; divide and square root 14; multiply-accumulate 3; a taken branch
 #: about 3 (counted for every branch); push/pop 1 + registers.
@@ -582,6 +622,7 @@ def main() -> None:
         bench_estimation(tmp)
         bench_robustness(tmp)
         bench_sweep(tmp)
+        bench_pil(tmp)
         bench_faults(tmp)
 
 

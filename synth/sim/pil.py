@@ -6,7 +6,9 @@ runtime (`synth.emit.pil_runtime`) with `arm-none-eabi-gcc` for the Cortex-M4F
 board and runs the image under `qemu-system-arm`. The host sends each sample's
 inputs over semihosting and reads u, the status and (on sensors) the step's state
 back: `ScenarioRunner.run(firmware=...)` drives it exactly as it drives the host
-build (`synth.sim.firmware.HostFirmware`).
+build (`synth.sim.firmware.HostFirmware`). On sensors, every step is followed by a
+`_control` call on the x, ref and dist the step gave the law (its result unused), so
+both entry points are measured along the run.
 
 Measured on the target image: text/data/bss of the firmware object, the stack each
 entry point needed (painted below the caller's SP before every call, read back
@@ -108,7 +110,17 @@ class TargetFirmware:
         self.size = {"text": int(sizes[0]), "data": int(sizes[1]), "bss": int(sizes[2])}
         usage = _stack_usage(d / f"{name}.su")
         self.stack_usage = {e: usage[f"{name}_{e}"] for e in ENTRIES if f"{name}_{e}" in usage}
-        self.has_step = estimator_of(law) is not None
+        design = estimator_of(law)
+        self.has_step = design is not None
+        #: where _step keeps the law's x, dist and ref in its state: _control is measured there too
+        self._law_inputs = None
+        if design is not None:
+            from synth.emit.c_estimator import state_layout
+            offsets, at = {}, 0
+            for member, size, _ in state_layout(design):
+                offsets[member] = (at, size)
+                at += size
+            self._law_inputs = [offsets[m] for m in ("x", "ref", "dist")]
         self.instructions: dict[str, list[float]] = {e: [] for e in ENTRIES}
         self._proc = subprocess.Popen(
             [EMULATOR, "-M", BOARD, "-nographic", "-monitor", "none", "-serial", "none",
@@ -178,6 +190,11 @@ class TargetFirmware:
         u = self._read_floats(self.nu)
         state = self._read_floats(self.state_size)
         self._count("step")
+        # the law alone, on the x, ref and dist this step gave it (for its instruction count)
+        self._send("control", *[state[a:a + n] for a, n in self._law_inputs])
+        self._read_ints(1)
+        self._read_floats(self.nu)
+        self._count("control")
         return status, u, state
 
     def stack(self) -> dict[str, int]:

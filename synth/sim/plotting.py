@@ -88,7 +88,10 @@ def plot_result(result, path: str | Path) -> None:
     ax["outputs"].set_ylabel("outputs")
     ax["outputs"].legend(loc="upper right", fontsize=8)
     mode = f" (derivatives of d: {result.metrics['disturbance_derivatives']})" if has_dist else ""
-    ax["outputs"].set_title(f"{m.name}: scenario '{result.scenario.name}'{mode}")
+    fw = result.metrics.get("firmware", {})
+    where = (" [PIL: float32 on an emulated Cortex-M4F]" if fw.get("kind") == "pil" else
+             " [float32 host build]" if fw.get("real") == "float" else "")
+    ax["outputs"].set_title(f"{m.name}: scenario '{result.scenario.name}'{mode}{where}")
     for i, o in enumerate(m.outputs):
         ax["errors"].plot(t, (result.y_ref[:, i] - result.y[:, i]) * 1e3, label=f"e_{o.name}")
     ax["errors"].set_ylabel("tracking error [1e-3]")
