@@ -565,6 +565,7 @@ def _fault_chunk(case: str, real: str, directory: str, first: int, count: int):
 
 
 FAULT_SEED = 2026
+FAULT_BUILDS = (("cylinder", "double"), ("cylinder", "float"), ("cart", "double"), ("cart", "float"))
 
 
 def bench_faults(tmp: Path) -> None:
@@ -579,7 +580,7 @@ def bench_faults(tmp: Path) -> None:
           f"(SYNTH_FAULT_SEQUENCES), seed {FAULT_SEED}, {workers} processes")
     print("goals: 0 contract violations, 0 lock-ups (the estimate back within the model's tracking accuracy "
           "within 1 s after every burst); every sensor out for up to 2 s while moving: back within 1 s")
-    for case, real in (("cylinder", "double"), ("cylinder", "float"), ("cart", "double"), ("cart", "float")):
+    for case, real in FAULT_BUILDS:
         chunks = [(k * count // workers, (k + 1) * count // workers) for k in range(workers)]
         with ProcessPoolExecutor(workers) as pool:
             parts = list(pool.map(_fault_chunk, [case] * workers, [real] * workers,

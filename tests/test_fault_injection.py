@@ -44,6 +44,7 @@ PER_EVENT = 24
 
 
 def cart_model(directory: Path):
+    directory.mkdir(parents=True, exist_ok=True)
     path = directory / "measured_cart.yaml"
     path.write_text((MODELS / "measured_cart.yaml").read_text() + CART_MOVING)
     return synth.load_model(path)

@@ -311,8 +311,12 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
         if section == "inputs" and ("overlap" in spec or "overlap_band" in spec):
             var = _overlap(var, spec, doc, key)
         if section == "inputs" and spec.get("on_singular") is not None:
-            var = dataclasses.replace(var, on_singular=parameter_value(spec["on_singular"],
-                                                                       doc.err(f"{key}.on_singular")))
+            try:
+                start = parameter_value(spec["on_singular"], doc.err(f"{key}.on_singular"))
+            except ModelError as exc:   # the message of a parameter, said of this key
+                exc.message = exc.message.replace("parameter value", "on_singular", 1)
+                raise
+            var = dataclasses.replace(var, on_singular=start)
         out.append(var)
     return tuple(out)
 

@@ -47,12 +47,6 @@ class Interface:
     #: per input, the value while the decoupling matrix is singular (None: the fallback)
     on_singular: tuple[float | None, ...] = ()
 
-    def singular_value(self, j: int) -> float:
-        """Input j's value while SINGULAR: its declared on_singular, else the fallback."""
-        value = self.on_singular[j] if j < len(self.on_singular) else None
-        _, lo, hi = self.inputs[j]
-        return fallback_value(lo, hi) if value is None else value
-
     @staticmethod
     def of(law: ControlLaw) -> "Interface":
         m = law.model
