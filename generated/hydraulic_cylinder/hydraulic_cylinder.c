@@ -240,7 +240,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     const hydraulic_cylinder_real_t x2 = x[1];
     hydraulic_cylinder_real_t F_f;
     hydraulic_cylinder_real_t dF_f__dx2;
-    if (isgreaterequal(x2, 0.0)) {
+    if (isgreaterequal(x2, 0.0) != 0) {
         const hydraulic_cylinder_real_t t__0 = exp(p->derived[1]*x2);
         F_f = p->F_c + p->F_s*t__0 + p->f_vi*x2;
         dF_f__dx2 = p->f_vi + p->derived[3]*t__0;
@@ -290,9 +290,9 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                 const hydraulic_cylinder_real_t t__3 = p->pt - x4;
                 const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
-                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
+                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0)) != 0) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-                    if (isgreaterequal(U, 0.0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U)) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                    if ((isgreaterequal(U, 0.0) != 0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
                 } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
             } else {  /* branch U < 0 */
                 const hydraulic_cylinder_real_t t__4 = p->pt - x3;
@@ -300,9 +300,9 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                 const hydraulic_cylinder_real_t t__5 = p->p0 - x4;
                 const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__5)), t__5);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
-                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0))) {
+                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0)) != 0) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-                    if (isless(U, 0.0)) { u[0] = U; if (isless(u[0], HYDRAULIC_CYLINDER_MIN_U)) { u[0] = HYDRAULIC_CYLINDER_MIN_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                    if ((isless(U, 0.0) != 0)) { u[0] = U; if (isless(u[0], HYDRAULIC_CYLINDER_MIN_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MIN_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
                 } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
             }
         }
@@ -360,7 +360,7 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
     hydraulic_cylinder_real_t F_f;
     hydraulic_cylinder_real_t synth__D_F_f_1;
     hydraulic_cylinder_real_t synth__D_F_f_8;
-    if (isgreaterequal(x2, 0.0)) {
+    if (isgreaterequal(x2, 0.0) != 0) {
         const hydraulic_cylinder_real_t t__0 = synth__div(1.0, p->c_s);
         const hydraulic_cylinder_real_t t__1 = p->F_s*exp(-t__0*x2);
         F_f = F_c + p->f_vi*x2 + t__1;
@@ -377,7 +377,7 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
     hydraulic_cylinder_real_t a2;
     hydraulic_cylinder_real_t synth__D_a1_2;
     hydraulic_cylinder_real_t synth__D_a2_3;
-    if (isgreaterequal(U, 0.0)) {
+    if (isgreaterequal(U, 0.0) != 0) {
         const hydraulic_cylinder_real_t t__4 = p->p0 - x3;
         const hydraulic_cylinder_real_t t__5 = sqrt(fabs(t__4));
         const hydraulic_cylinder_real_t t__6 = synth__sign(t__4);
@@ -767,7 +767,7 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
             status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
             continue;
         }
-        if (isgreater(nu * nu, gate[i] * gate[i] * S)) {
+        if (isgreater(nu * nu, gate[i] * gate[i] * S) != 0) {
             /* a run of rejections is steady while its innovation stays within 5 stds of the
              * run's first: the estimate and the sensor disagree by an offset (the estimate has
              * drifted, or the sensor has an offset nothing else can refute), not by a moving or
@@ -821,15 +821,15 @@ static void hydraulic_cylinder_project(hydraulic_cylinder_real_t z[], const hydr
     (void)z;
     {   /* E_oil */
         hydraulic_cylinder_real_t bound = z[6];
-        if (isless(z[6], 800000000.0)) {
+        if (isless(z[6], 800000000.0) != 0) {
             bound = 800000000.0;
         }
-        if (isgreater(z[6], 1600000000.0)) {
+        if (isgreater(z[6], 1600000000.0) != 0) {
             bound = 1600000000.0;
         }
         if (bound != z[6]) {
             const hydraulic_cylinder_real_t pii = P[60];
-            if (isgreater(pii, 0.0)) {
+            if (isgreater(pii, 0.0) != 0) {
                 const hydraulic_cylinder_real_t gain = (bound - z[6]) * 5e-09 / pii;
                 for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
                     z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 6] * gain;
@@ -840,15 +840,15 @@ static void hydraulic_cylinder_project(hydraulic_cylinder_real_t z[], const hydr
     }
     {   /* m_ta */
         hydraulic_cylinder_real_t bound = z[7];
-        if (isless(z[7], 80.0)) {
+        if (isless(z[7], 80.0) != 0) {
             bound = 80.0;
         }
-        if (isgreater(z[7], 120.0)) {
+        if (isgreater(z[7], 120.0) != 0) {
             bound = 120.0;
         }
         if (bound != z[7]) {
             const hydraulic_cylinder_real_t pii = P[70];
-            if (isgreater(pii, 0.0)) {
+            if (isgreater(pii, 0.0) != 0) {
                 const hydraulic_cylinder_real_t gain = (bound - z[7]) * 0.1 / pii;
                 for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
                     z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 7] * gain;
@@ -859,15 +859,15 @@ static void hydraulic_cylinder_project(hydraulic_cylinder_real_t z[], const hydr
     }
     {   /* F_c */
         hydraulic_cylinder_real_t bound = z[8];
-        if (isless(z[8], 200.0)) {
+        if (isless(z[8], 200.0) != 0) {
             bound = 200.0;
         }
-        if (isgreater(z[8], 450.0)) {
+        if (isgreater(z[8], 450.0) != 0) {
             bound = 450.0;
         }
         if (bound != z[8]) {
             const hydraulic_cylinder_real_t pii = P[80];
-            if (isgreater(pii, 0.0)) {
+            if (isgreater(pii, 0.0) != 0) {
                 const hydraulic_cylinder_real_t gain = (bound - z[8]) * 0.016 / pii;
                 for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
                     z[j] += hydraulic_cylinder_scale[j] * P[j * HYDRAULIC_CYLINDER_NZ + 8] * gain;
@@ -911,10 +911,12 @@ static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
         if (!(d - d == 0.0)) {
             d = 1000000.0;
             repaired = 1;
-        } else if (isless(d, 1e-15)) {
+        } else if (isless(d, 1e-15) != 0) {
             d = 1e-15;
-        } else if (isgreater(d, 1000000.0)) {
+        } else if (isgreater(d, 1000000.0) != 0) {
             d = 1000000.0;
+        } else {
+            /* inside its bounds: kept */
         }
         P[i * (HYDRAULIC_CYLINDER_NZ + 1)] = d;
         for (j = i + 1; j < HYDRAULIC_CYLINDER_NZ; ++j) {
@@ -947,7 +949,7 @@ static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
             L[i * HYDRAULIC_CYLINDER_NZ + j] = a * d;
         }
     }
-    if (repaired) {
+    if (repaired != 0) {
         for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
             for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
                 if (i != j) {
@@ -1094,6 +1096,8 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         } else if (!(isgreaterequal(v, 0.0 - p->gate_s * p->r_s) && islessequal(v, 0.5 + p->gate_s * p->r_s))) {
             ok[0] = 0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        } else {
+            /* finite and plausible: used */
         }
         if (!ok[0]) {
             s->missing[0] = 1000000.0;
@@ -1107,6 +1111,8 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A))) {
             ok[1] = 0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        } else {
+            /* finite and plausible: used */
         }
         if (!ok[1]) {
             s->missing[1] = 1000000.0;
@@ -1120,6 +1126,8 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B))) {
             ok[2] = 0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        } else {
+            /* finite and plausible: used */
         }
         if (!ok[2]) {
             s->missing[2] = 1000000.0;
@@ -1189,15 +1197,15 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             const hydraulic_cylinder_real_t gone = s->missing[0] > s->steady[0] ? s->missing[0] : s->steady[0];
             use[0] = 1;
             good[0] = 1;
-            if (isgreaterequal(gone * p->T_s, p->t_reset_s)) {
+            if (isgreaterequal(gone * p->T_s, p->t_reset_s) != 0) {
                 int j;
                 due += 1;
                 int k;
                 /* what s observes starts again from its initial uncertainty (correlations
                  * dropped), the quantity it measures as it is from this reading */
                 for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
-                    s->P[0 * HYDRAULIC_CYLINDER_NZ + k] = 0.0;
-                    s->P[k * HYDRAULIC_CYLINDER_NZ + 0] = 0.0;
+                    s->P[k] = 0.0;
+                    s->P[k * HYDRAULIC_CYLINDER_NZ] = 0.0;
                 }
                 s->P[0] = (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
                 s->z[0] = v;
@@ -1229,7 +1237,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             const hydraulic_cylinder_real_t gone = s->missing[1] > s->steady[1] ? s->missing[1] : s->steady[1];
             use[1] = 1;
             good[1] = 1;
-            if (isgreaterequal(gone * p->T_s, p->t_reset_p_A)) {
+            if (isgreaterequal(gone * p->T_s, p->t_reset_p_A) != 0) {
                 int j;
                 due += 1;
                 int k;
@@ -1269,7 +1277,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             const hydraulic_cylinder_real_t gone = s->missing[2] > s->steady[2] ? s->missing[2] : s->steady[2];
             use[2] = 1;
             good[2] = 1;
-            if (isgreaterequal(gone * p->T_s, p->t_reset_p_B)) {
+            if (isgreaterequal(gone * p->T_s, p->t_reset_p_B) != 0) {
                 int j;
                 due += 1;
                 int k;
@@ -1303,7 +1311,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             const hydraulic_cylinder_real_t gone = s->missing[3] > s->steady[3] ? s->missing[3] : s->steady[3];
             use[3] = 1;
             good[3] = 1;
-            if (isgreaterequal(gone * p->T_s, p->t_reset_F)) {
+            if (isgreaterequal(gone * p->T_s, p->t_reset_F) != 0) {
                 int j;
                 due += 1;
                 int k;
@@ -1364,7 +1372,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
-    if (hydraulic_cylinder_health(s->P)) {
+    if (hydraulic_cylinder_health(s->P) != 0) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     s->x[0] = s->z[0];
@@ -1386,12 +1394,12 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         }
         {
             const hydraulic_cylinder_real_t v = ref[0];
-            if (usable && !(isgreaterequal(v, 0.0) && islessequal(v, 0.5))) {
+            if ((usable != 0) && !(isgreaterequal(v, 0.0) && islessequal(v, 0.5))) {
                 usable = 0;
                 status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
             }
         }
-        if (usable) {
+        if (usable != 0) {
             for (i = 0; i < HYDRAULIC_CYLINDER_NREF; ++i) {
                 s->ref[i] = ref[i];
             }
@@ -1408,7 +1416,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     s->u[0] = u[0];
     hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
     hydraulic_cylinder_copy(s->P, P_keep, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
-    if (hydraulic_cylinder_model_valid(&law_p, s->z)) {
+    if (hydraulic_cylinder_model_valid(&law_p, s->z) != 0) {
         hydraulic_cylinder_predict(&law_p, s->z, s->P, s->u);
     }
     if (!hydraulic_cylinder_model_valid(&law_p, z_keep) || !hydraulic_cylinder_finite(s->z, HYDRAULIC_CYLINDER_NZ)
@@ -1420,7 +1428,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     hydraulic_cylinder_project(s->z, s->P);
-    if (hydraulic_cylinder_health(s->P)) {
+    if (hydraulic_cylinder_health(s->P) != 0) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     return status;

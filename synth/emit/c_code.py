@@ -388,7 +388,7 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             scope.assign([(a_name, matrix[0])], available=temps)
             # |w| < LIMIT |a| tests the divisor before dividing (false for a = 0 and for NaN,
             # quietly) and bounds |u| by LIMIT without computing an overflowing quotient.
-            scope.line(f"if (isless({fabs}({rhs_names[0]}), {name.upper()}_SINGULAR_LIMIT * {fabs}({a_name}))) {{")
+            scope.line(f"if (isless({fabs}({rhs_names[0]}), {name.upper()}_SINGULAR_LIMIT * {fabs}({a_name})) != 0) {{")
             scope.line(f"    const {real_t} {cand[0]} = {rhs_names[0]} / {a_name};")
             nan = f"{rhs_names[0]} != {rhs_names[0]} || {a_name} != {a_name}"
             rare = f"if ({nan}) {{ {domain} = 1; }} else {{ {singular} = 1; }}"
@@ -401,7 +401,7 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
                                     for r, w in enumerate(rhs_names)], [False] * (len(entries) + k),
                          available=temps)
-            bounded = " && ".join(f"isless({fabs}({v_name}[{r}]), {name.upper()}_SINGULAR_LIMIT)"
+            bounded = " && ".join(f"(isless({fabs}({v_name}[{r}]), {name.upper()}_SINGULAR_LIMIT) != 0)"
                                   for r in range(k))
             nan = " || ".join([f"{v_name}[{r}] != {v_name}[{r}]" for r in range(k)] +
                               [f"{m_name}[{r}] != {m_name}[{r}]" for r in range(k * k)])
@@ -412,7 +412,8 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             rare = f"{singular} = 1;"
             for r, c in enumerate(cand):
                 scope.line(f"    const {real_t} {c} = {v_name}[{r}];")
-        scope.line(f"    if ({cond}) {{ {stores} {solved} = 1; }}")
+        # a branch without sign conditions takes its solution as it is (no `if (1)`: MISRA 14.4)
+        scope.line(f"    {{ {stores} {solved} = 1; }}" if cond == "1" else f"    if ({cond}) {{ {stores} {solved} = 1; }}")
         scope.line(f"}} else {{ {rare} }}")
         body.extend(scope)
         if predict is None:
@@ -456,9 +457,9 @@ def _clips(m, block: BlockLaw, br, name: str) -> str:
             tests.append(("isless", "MIN"))
         for test, bound in tests:
             limit = f"{name.upper()}_{bound}_{u.name}"
-            out.append(f" if ({test}(u[{j}], {limit})) {{ u[{j}] = {limit}; status |= {name.upper()}_STATUS_SATURATED; }}")
+            out.append(f" if ({test}(u[{j}], {limit}) != 0) {{ u[{j}] = {limit}; status |= {name.upper()}_STATUS_SATURATED; }}")
     return "".join(out)
 
 
 def _c_side(scope: Scope, g: sympy.Expr, side: bool) -> str:
-    return f"{'isgreaterequal' if side else 'isless'}({scope.c(g)}, {scope.printer.lit(0)})"
+    return f"({'isgreaterequal' if side else 'isless'}({scope.c(g)}, {scope.printer.lit(0)}) != 0)"

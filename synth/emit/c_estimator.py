@@ -236,7 +236,8 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         if src[0] == "filter":
             fl = design.filters[src[1]]
             offset = sum(f.order for f in design.filters[:src[1]])
-            return _cascade_derivative(f"p->{fl.corner}", f"(s->filt + {offset})", fl.order, src[2], lit)
+            at = "s->filt" if offset == 0 else f"(&s->filt[{offset}])"   # no `+ 0` (MISRA 2.2, 18.4)
+            return _cascade_derivative(f"p->{fl.corner}", at, fl.order, src[2], lit)
         return lit(0.0)
     ctx["x_src"] = [{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.x_source]
     ctx["dist_src"] = [{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.dist_source]

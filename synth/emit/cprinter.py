@@ -342,8 +342,8 @@ class CPrinter(C99CodePrinter):
         """Ordered comparisons as C99's quiet macros (isless, ...): a NaN operand gives false
         without raising FE_INVALID, where `<` would trap on a target with exceptions enabled."""
         lhs, rhs = self._print(expr.lhs), self._print(expr.rhs)
-        if expr.rel_op in QUIET:
-            return f"{QUIET[expr.rel_op]}({lhs}, {rhs})"
+        if expr.rel_op in QUIET:   # != 0: essentially Boolean where it controls an if (MISRA 14.4)
+            return f"({QUIET[expr.rel_op]}({lhs}, {rhs}) != 0)"
         return f"({lhs} {expr.rel_op} {rhs})"
 
     def _print_And(self, expr):

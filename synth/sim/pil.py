@@ -55,8 +55,14 @@ ENTRIES = ("params_update", "control", "init", "step")
 
 
 def missing_tools() -> list[str]:
-    """The PIL tools this machine lacks (the ARM compiler, its size tool, QEMU)."""
-    return [t for t in (COMPILER, "arm-none-eabi-size", EMULATOR) if shutil.which(t) is None]
+    """The PIL tools this machine lacks (the ARM compiler, its size tool, newlib, QEMU)."""
+    lacking = [t for t in (COMPILER, "arm-none-eabi-size", EMULATOR) if shutil.which(t) is None]
+    if COMPILER not in lacking:
+        found = subprocess.run([COMPILER, *CPU_FLAGS, "-print-file-name=libm.a"], capture_output=True,
+                               text=True).stdout.strip()
+        if found == "libm.a":      # gcc names the file back when it has none
+            lacking.append("newlib (libm.a for the Cortex-M4F)")
+    return lacking
 
 
 def _stack_usage(path: Path) -> dict[str, int]:

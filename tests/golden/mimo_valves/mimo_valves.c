@@ -162,10 +162,10 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
                 synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isgreaterequal(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1)) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2)) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
+                if ((isgreaterequal(v1, 0.0) != 0) && (isgreaterequal(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1) != 0) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2) != 0) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 >= 0 & v2 < 0 */
@@ -181,10 +181,10 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
                 synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isgreaterequal(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1)) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2)) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
+                if ((isgreaterequal(v1, 0.0) != 0) && (isless(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1) != 0) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2) != 0) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 >= 0 */
@@ -200,10 +200,10 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
                 synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isless(v1, 0.0) && isgreaterequal(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1)) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2)) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
+                if ((isless(v1, 0.0) != 0) && (isgreaterequal(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1) != 0) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2) != 0) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 < 0 */
@@ -219,10 +219,10 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
                 synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) && isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT)) {
+            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
                 const mimo_valves_real_t v1 = synth__v0[0];
                 const mimo_valves_real_t v2 = synth__v0[1];
-                if (isless(v1, 0.0) && isless(v2, 0.0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1)) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2)) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
+                if ((isless(v1, 0.0) != 0) && (isless(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1) != 0) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2) != 0) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
             } else { synth__singular0 = 1; }
         }
         if (!synth__solved0) {
