@@ -23,6 +23,7 @@ Example:
 """
 from __future__ import annotations
 
+import select
 import shutil
 import struct
 import subprocess
@@ -128,17 +129,22 @@ class TargetFirmware:
                 at += size
             self._law_inputs = [offsets[m] for m in ("x", "ref", "dist")]
         self.instructions: dict[str, list[float]] = {e: [] for e in ENTRIES}
+        # unbuffered pipes: select() then sees every byte the target wrote
         self._proc = subprocess.Popen(
             [EMULATOR, "-M", BOARD, "-nographic", "-monitor", "none", "-serial", "none",
              "-semihosting-config", "enable=on,target=native", "-icount", f"shift={ICOUNT_SHIFT},align=off,sleep=off",
              "-kernel", str(image)],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=d)
-        hello = self._read_ints(11)
-        if hello[0] != MAGIC:
-            raise RuntimeError(f"the PIL image answered {hello[0]:#x}, not its greeting")
-        self.nx, nu, self.nref, self.ndist, self.nfields, self.nm, self.nref_step, self.state_size = hello[1:9]
-        if nu != self.nu or self.nfields != len(Interface.of(law).params):
-            raise RuntimeError("the PIL image's array sizes differ from the law's")
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=d, bufsize=0)
+        try:
+            hello = self._read_ints(11)
+            if hello[0] != MAGIC:
+                raise RuntimeError(f"the PIL image answered {hello[0]:#x}, not its greeting")
+            self.nx, nu, self.nref, self.ndist, self.nfields, self.nm, self.nref_step, self.state_size = hello[1:9]
+            if nu != self.nu or self.nfields != len(Interface.of(law).params):
+                raise RuntimeError("the PIL image's array sizes differ from the law's")
+        except BaseException:
+            self.close()
+            raise
         empty = hello[10]
         self._overhead = empty
         self._ticks_per_instruction = (hello[9] - empty) / CALIBRATION_INSTRUCTIONS
@@ -147,10 +153,15 @@ class TargetFirmware:
     def _read(self, size: int) -> bytes:
         data = b""
         while len(data) < size:
+            ready, _, _ = select.select([self._proc.stdout], [], [], REPLY_TIMEOUT_S)
+            if not ready:
+                self._proc.kill()
+                raise RuntimeError(f"the PIL target did not answer within {REPLY_TIMEOUT_S:g} s")
             chunk = self._proc.stdout.read(size - len(data))
             if not chunk:
-                err = self._proc.stderr.read().decode(errors="replace") if self._proc.poll() is not None else ""
-                raise RuntimeError(f"the PIL target stopped (exit {self._proc.poll()}): {err.strip()}")
+                self._proc.wait()
+                err = self._proc.stderr.read().decode(errors="replace")
+                raise RuntimeError(f"the PIL target stopped (exit {self._proc.returncode}): {err.strip()}")
             data += chunk
         return data
 
@@ -162,8 +173,9 @@ class TargetFirmware:
 
     def _send(self, command: str, *arrays) -> None:
         payload = b"".join(np.asarray(a, dtype=np.float64).astype("<f4").tobytes() for a in arrays)
-        self._proc.stdin.write(struct.pack("<i", COMMANDS[command]) + payload)
-        self._proc.stdin.flush()
+        message = memoryview(struct.pack("<i", COMMANDS[command]) + payload)
+        while message:                       # a raw pipe may take part of a write
+            message = message[self._proc.stdin.write(message):]
 
     def _count(self, entry: str) -> None:
         ticks = struct.unpack("<I", self._read(4))[0]
@@ -221,6 +233,9 @@ class TargetFirmware:
                 "stack_bytes_gcc_static": self.stack_usage, "instructions": counts}
 
     def close(self) -> None:
+        """Stop QEMU (asking the image to exit first) and remove the build directory; idempotent."""
+        if self._dir is None:
+            return
         if self._proc.poll() is None:
             try:
                 self._send("exit")
@@ -231,3 +246,4 @@ class TargetFirmware:
         for stream in (self._proc.stdin, self._proc.stdout, self._proc.stderr):
             stream.close()
         self._dir.cleanup()
+        self._dir = None
