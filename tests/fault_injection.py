@@ -28,15 +28,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import sympy
 
-from synth.emit.c_code import Interface, emit_c, params_struct
-from synth.emit.c_estimator import STEP_STATUS, _function_body, state_layout
+from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
+from synth.emit.c_estimator import STEP_STATUS, state_layout
 from synth.emit.cprinter import c_name
 from synth.emit.plant_code import emit_plant
-from synth.emit.c_code import STATUS
 from synth.sim.sampled_loop import declared_plants
-from synth.sim.simulate import SUBSTEPS, ScenarioRunner
+from synth.sim.simulate import ScenarioRunner
 
 EVENTS = ("nan", "inf", "huge", "bits", "denormal", "stuck", "offset", "spike", "dropout", "all_out",
           "noise_burst", "setpoint", "tuning", "none")

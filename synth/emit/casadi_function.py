@@ -239,7 +239,7 @@ class EkfGraph:
     def update_frozen(self, Z, K, MEAS, PP):
         """z_post of the update with the gain K frozen (from `frozen_gain`); the linearization holds the
         estimated parameters inside their ranges, where the projection does nothing."""
-        design, nz = self.design, self.nz
+        nz = self.nz
         hv, _ = self.meas(Z, PP)
         return Z + ca.mtimes(ca.reshape(K, self.nm, nz).T, MEAS - hv)
 

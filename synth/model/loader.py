@@ -19,7 +19,6 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from pathlib import Path
 from typing import Any, Mapping
@@ -31,7 +30,7 @@ import yaml
 from synth.errors import ModelError, SynthError
 from synth.model.expressions import parse_expression, symbol
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
-from synth.model.model import (Actuator, Controller, EstimatorSpec, Limit, Measurement, Model, Named,
+from synth.model.model import (Actuator, EstimatorSpec, Limit, Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, order_definitions, parameter_value,
                                pole_value)

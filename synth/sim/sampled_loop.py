@@ -220,7 +220,7 @@ class _Loop:
 
     def trajectory(self, result, plant_values: Mapping[str, float], controller_values) -> list[np.ndarray]:
         """The mapped inputs along a nominal run: states, the law's inputs, disturbance, parameters."""
-        m, law, runner = self.law.model, self.law, self.runner
+        m, runner = self.law.model, self.runner
         n = len(result.t)
         d = runner.dgrid[:n, 0, :]
         pp = np.tile(np.array([plant_values[p.name] for p in m.parameters] or [0.0])[:, None], (1, n))
