@@ -244,10 +244,9 @@ def derived_terms(law: ControlLaw) -> list[tuple[sympy.Symbol, sympy.Expr]]:
     return list(_lifted(law)[0].derived)
 
 
-def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.ndarray:
-    """A `<name>_params_t` for the compiled C of `law` (ctypes callers): `values` (default: the
-    model's) in the fields, then `derived[]` filled by the library's own `<name>_params_update`."""
-    import ctypes
+def params_buffer(law: ControlLaw, values=None, dtype=np.float64) -> np.ndarray:
+    """A `<name>_params_t` as an array: `values` (default: the model's) in the fields, `derived[]`,
+    the filter coefficients and `valid` still zero (`<name>_params_update` fills them)."""
     iface = Interface.of(law)
     values = [v for _, v, *_ in iface.params] if values is None else list(values)
     n_derived = len(derived_terms(law))
@@ -256,10 +255,23 @@ def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.nda
     n_valid = 1 if design is not None else 0      # the step's `valid`, written by params_update
     buf = np.zeros(len(iface.params) + n_derived + n_filter + n_valid, dtype=dtype)
     buf[:len(iface.params)] = values
+    return buf
+
+
+def params_update_function(dll, law: ControlLaw):
+    """The library's `<name>_params_update` (ctypes: a pointer to the params array in, status out)."""
+    import ctypes
     update = getattr(dll, f"{law.model.name}_params_update")
     update.argtypes = [ctypes.c_void_p]
     update.restype = ctypes.c_int
-    update(buf.ctypes.data)
+    return update
+
+
+def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.ndarray:
+    """A `<name>_params_t` for the compiled C of `law` (ctypes callers): `values` (default: the
+    model's) in the fields, then `derived[]` filled by the library's own `<name>_params_update`."""
+    buf = params_buffer(law, values, dtype)
+    params_update_function(dll, law)(buf.ctypes.data)
     return buf
 
 

@@ -28,13 +28,27 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.emit.c_code import emit_c, params_struct
+from synth.emit.c_code import emit_c, params_buffer, params_update_function
 from synth.errors import ScenarioError
 from synth.symbolic.contract import Interface
 from synth.symbolic.estimator import estimator_of
 from synth.symbolic.law import ControlLaw
 
 REAL_TYPES = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
+
+
+def shared_library(directory: Path, sources: list[Path], name: str, what: str) -> ctypes.CDLL:
+    """`sources` compiled by the system compiler into `directory`/lib`name`.so and loaded; `what`
+    names the build in the error a failed compile raises (that is a bug: the C is generated)."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
+    lib = directory / f"lib{name}.so"
+    proc = subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", *map(str, sources), "-o", str(lib), "-lm"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"compiling {what} failed:\n{proc.stderr}")
+    return ctypes.CDLL(str(lib))
 
 
 class HostFirmware:
@@ -44,9 +58,6 @@ class HostFirmware:
     kind = "sil"
 
     def __init__(self, law: ControlLaw, real: str = "float"):
-        cc = shutil.which("cc") or shutil.which("gcc")
-        if cc is None:
-            raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
         self.law, self.real = law, real
         self.ctype, self.dtype = REAL_TYPES[real]
         self._dir = tempfile.TemporaryDirectory(prefix="synth-sil-")
@@ -54,12 +65,7 @@ class HostFirmware:
         name = law.model.name
         for rel, text in emit_c(law, real).items():
             (d / rel).write_text(text)
-        lib = d / f"lib{name}.so"
-        proc = subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", str(d / f"{name}.c"), "-o", str(lib),
-                               "-lm"], capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the firmware failed:\n{proc.stderr}")
-        self.dll = ctypes.CDLL(str(lib))
+        self.dll = shared_library(d, [d / f"{name}.c"], name, "the firmware")
         vp = ctypes.c_void_p
         self._control = getattr(self.dll, f"{name}_control")
         self._control.argtypes, self._control.restype = [vp] * 5, ctypes.c_int
@@ -82,9 +88,8 @@ class HostFirmware:
 
     def start(self, values) -> int:
         """Fill the params fields and run `<name>_params_update`; returns its status."""
-        self.params = params_struct(self.dll, self.law, values, self.dtype)
-        update = getattr(self.dll, f"{self.law.model.name}_params_update")
-        return int(update(self.params.ctypes.data))
+        self.params = params_buffer(self.law, values, self.dtype)
+        return int(params_update_function(self.dll, self.law)(self.params.ctypes.data))
 
     def control(self, x, ref, dist) -> tuple[int, np.ndarray]:
         u = np.zeros(self.nu, dtype=self.dtype)

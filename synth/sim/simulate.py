@@ -19,8 +19,6 @@ from __future__ import annotations
 import ctypes
 import json
 import math
-import shutil
-import subprocess
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -36,6 +34,7 @@ from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
 from synth.model.model import Model, Scenario, inline_definitions
+from synth.sim.firmware import shared_library
 from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
 BITS = {name: bit for name, bit, _ in STATUS}
@@ -99,19 +98,11 @@ class _Compiled:
     """Controller and plant compiled into one shared library in a private temporary directory."""
 
     def __init__(self, name: str, sources: tuple[tuple[str, str], ...], plant_name: str | None = None):
-        cc = shutil.which("cc") or shutil.which("gcc")
-        if cc is None:
-            raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
         self._dir = tempfile.TemporaryDirectory(prefix="synth-sim-")
         d = Path(self._dir.name)
         for rel, text in sources:
             (d / rel).write_text(text)
-        lib = d / "libsim.so"
-        proc = subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", str(d / f"{name}.c"),
-                               str(d / "plant.c"), "-o", str(lib), "-lm"], capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the simulation failed:\n{proc.stderr}")
-        self.dll = ctypes.CDLL(str(lib))
+        self.dll = shared_library(d, [d / f"{name}.c", d / "plant.c"], "sim", "the simulation")
         vp = ctypes.c_void_p
         self.control = getattr(self.dll, f"{name}_control")
         self.control.argtypes = [vp] * 5
@@ -323,21 +314,22 @@ class ScenarioRunner:
             x_k, u_k = x0 + k * xs_s, u0 + k * us_s
             if not same:
                 xc[k] = xs[k, gather]
-            if firmware is not None and sensors is None:
-                status[k], us[k] = firmware.control(xc[k], ref_c[k, :nref], dist_c[k, :ndist])
-            elif firmware is not None:
-                meas[:] = sensors.measure(k, xs[k], self.dgrid[k, 0])
-                if k == 0:
-                    firmware.init(meas)
-                status[k], us[k], est[k] = firmware.step(meas, step_ref[k])
-            elif sensors is None:
-                status[k] = control(p_ptr, c0 + k * c_s, r0 + k * r_s, d0 + k * d_s, u_k)
+            if sensors is None:
+                if firmware is None:
+                    status[k] = control(p_ptr, c0 + k * c_s, r0 + k * r_s, d0 + k * d_s, u_k)
+                else:
+                    status[k], us[k] = firmware.control(xc[k], ref_c[k, :nref], dist_c[k, :ndist])
             else:
                 meas[:] = sensors.measure(k, xs[k], self.dgrid[k, 0])
-                if k == 0:
-                    init(s_ptr, p_ptr, m_ptr)
-                status[k] = step(p_ptr, s_ptr, m_ptr, sr0 + k * sr_s, u_k)
-                est[k] = state
+                if firmware is None:
+                    if k == 0:
+                        init(s_ptr, p_ptr, m_ptr)
+                    status[k] = step(p_ptr, s_ptr, m_ptr, sr0 + k * sr_s, u_k)
+                    est[k] = state
+                else:
+                    if k == 0:
+                        firmware.init(meas)
+                    status[k], us[k], est[k] = firmware.step(meas, step_ref[k])
             if actuate:
                 applied[k] = actuate(us, k)
             if advance(pp_ptr, x_k, x_k + xs_s, a0 + k * a_s, g0 + k * g_s, substeps, h, lo0 + k * lo_s,

@@ -564,26 +564,16 @@ class _Analyzer:
         m = self.model
         values = {p.sym: p.value for p in m.parameters}
         ranges = {v.sym: (v.min, v.max) for v in m.states + m.disturbances}
-        factors = singular_factors(det, values, ranges, lambda e: self.written_out(e.xreplace(kept)))
+        factors = singular_factors(det, values, ranges, lambda e: self.inline_all(e.xreplace(kept)))
         if not factors:
             return None, (), False
-        variables = set().union(*(self.written_out(f.xreplace(kept)).free_symbols for f, _ in factors))
+        variables = set().union(*(self.inline_all(f.xreplace(kept)).free_symbols for f, _ in factors))
         variables -= set(values)
         order = [v.sym for v in m.states + m.disturbances + m.inputs]
         names = tuple(str(v) for v in sorted(variables, key=lambda v: (order.index(v) if v in order else
                                                                          len(order), str(v))))
         return (" or ".join(f"{sympy.sstr(f)} = 0" for f, _ in factors), names,
                 any(inside for _, inside in factors))
-
-    def written_out(self, expr: sympy.Expr) -> sympy.Expr:
-        """`expr` with every definition written out (iteratively: chains may be long)."""
-        defs = self.calc.definitions
-        for _ in range(len(defs) + 1):
-            used = expr.free_symbols & defs.keys()
-            if not used:
-                break
-            expr = expr.xreplace({sym: defs[sym] for sym in used})
-        return expr
 
     def check_operating_points(self, blocks) -> None:
         """Warn when a scenario starts on (or next to) the singular set of the decoupling matrix."""

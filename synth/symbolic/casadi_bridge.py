@@ -102,30 +102,6 @@ def fold(op, items):
 
 
 
-def _singular_or_fallback(block, shared: Translator, rhs_of, fallback: list, limit: float, start: list) -> list:
-    """The C's value when no branch is taken: a declared start-up input where some branch's
-    solution reached the limit with A and w not NaN (SINGULAR without DOMAIN), else the fallback.
-    NaN is told from Inf by |v| <= inf, which CasADi does not fold away."""
-    k = len(block.inputs)
-    singular, nan = ca.SX(0), ca.SX(0)
-    for br in block.branches:
-        local = Translator(shared.env)
-        local.memo = dict(shared.memo)
-        local.bind(br.definitions)
-        w = [local(e) for e in rhs_of(br)]
-        a = [local(br.matrix[r, c]) for r in range(k) for c in range(k)]
-        not_nan = fold(ca.logic_and, [ca.fabs(v) <= ca.inf for v in w + a])
-        if k == 1:
-            bounded = ca.fabs(w[0]) < limit * ca.fabs(a[0])
-        else:
-            sol = ca.solve(ca.reshape(ca.vertcat(*a), k, k).T, ca.vertcat(*w))
-            bounded = fold(ca.logic_and, [ca.fabs(sol[r]) < limit for r in range(k)])
-        nan = ca.logic_or(nan, ca.logic_not(not_nan))
-        singular = ca.logic_or(singular, ca.logic_and(not_nan, ca.logic_not(bounded)))
-    use = ca.logic_and(singular, ca.logic_not(nan))
-    return [ca.if_else(use, ca.SX(s), f) if s is not None else f for s, f in zip(start, fallback)]
-
-
 def choose_inputs(blocks, shared: Translator, rhs_of, input_syms, fallback: list, limit: float,
                   on_singular: list | None = None) -> list:
     """u per block from the first branch whose solution agrees with its own condition, as the C does.
@@ -140,10 +116,9 @@ def choose_inputs(blocks, shared: Translator, rhs_of, input_syms, fallback: list
     u = list(fallback)
     for block in blocks:
         k = len(block.inputs)
-        chosen = [u[j] for j in block.inputs]
-        if on_singular is not None and any(on_singular[j] is not None for j in block.inputs):
-            chosen = _singular_or_fallback(block, shared, rhs_of, chosen, limit,
-                                           [on_singular[j] for j in block.inputs])
+        start = [None if on_singular is None else on_singular[j] for j in block.inputs]
+        taken = []                           # (ok, solution) per branch, the last branch first
+        singular, nan = ca.SX(0), ca.SX(0)   # as the C's flags: some solution reached the limit / NaN
         for br in reversed(block.branches):
             local = Translator(shared.env)
             local.memo = dict(shared.memo)
@@ -159,12 +134,24 @@ def choose_inputs(blocks, shared: Translator, rhs_of, input_syms, fallback: list
                 sol = ca.solve(matrix, rhs)
                 cand = [sol[r] for r in range(k)]
             ok = fold(ca.logic_and, [ca.fabs(c) < limit for c in cand])
+            if any(v is not None for v in start):
+                # NaN is told from Inf by |v| <= inf, which CasADi does not fold away
+                entries = [rhs[r] for r in range(k)] + [matrix[r, c] for r in range(k) for c in range(k)]
+                not_nan = fold(ca.logic_and, [ca.fabs(v) <= ca.inf for v in entries])
+                bounded = ca.fabs(rhs[0]) < limit * ca.fabs(matrix[0, 0]) if k == 1 else ok
+                nan = ca.logic_or(nan, ca.logic_not(not_nan))
+                singular = ca.logic_or(singular, ca.logic_and(not_nan, ca.logic_not(bounded)))
             side_env = dict(local.env)
             side_env.update({input_syms[j]: c for j, c in zip(block.inputs, cand)})
             sides = Translator(side_env)
             for atom, side in zip(br.sides.atoms, br.sides.values):
                 g = sides(atom.g)
                 ok = ca.logic_and(ok, g >= 0 if side else g < 0)
+            taken.append((ok, cand))
+        # no branch taken: the declared start-up input while SINGULAR (not DOMAIN), else the fallback
+        use = ca.logic_and(singular, ca.logic_not(nan))
+        chosen = [u[j] if v is None else ca.if_else(use, ca.SX(v), u[j]) for j, v in zip(block.inputs, start)]
+        for ok, cand in taken:
             chosen = [ca.if_else(ok, c, prev) for c, prev in zip(cand, chosen)]
         for j, value in zip(block.inputs, chosen):
             u[j] = value

@@ -87,14 +87,14 @@ class ZeroTest:
         full = exact(self.inline(expr))
         if symbolically_zero(full):
             return True
-        small = sympy.count_ops(full) <= SIMPLIFY_LIMIT
+        size = sympy.count_ops(full)
+        small = size <= SIMPLIFY_LIMIT
         shown = sympy.sstr(sympy.trigsimp(full) if small and full.has(sympy.sin, sympy.cos) else full)
         shown = shown if len(shown) <= 200 else shown[:197] + "..."
         if verdict is None:
             raise AnalysisError(f"cannot decide whether {what} is zero: it is NaN or infinite at every "
                                 f"sampled point ({shown}); declare min/max or nominal values where the "
                                 "model is defined", **where)
-        size = sympy.count_ops(full)
         if size > CANCEL_LIMIT:
             raise AnalysisError(f"cannot decide whether {what} is identically zero: it vanishes at every "
                                 f"sampled point, but it has grown to {size} operations, more than the "
