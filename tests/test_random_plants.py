@@ -181,3 +181,56 @@ def check_error_ode(law, x, ref, dist, u, ok, text):
     residual = np.abs(terms.sum(axis=0))
     bad = finite & ~(residual <= 1e-9 * scale + 1e-12)
     assert not bad.any(), (text, terms[:, bad][:, 0], scale[bad][0])
+
+
+def singular_plant_text(k: int, f: str, g: str, start: float) -> str:
+    """A random plant whose decoupling coefficient x3 (2 + sin(G)) vanishes on x3 = 0, with a
+    declared start-up input there."""
+    return f"""
+name: sing{k}
+states: {{x1: {{min: -2, max: 2}}, x2: {{min: -2, max: 2}}, x3: {{min: -2, max: 2}}}}
+inputs: {{u: {{min: -5, max: 5, on_singular: {start!r}}}}}
+outputs: {{y: x1}}
+definitions:
+  F: "{f}"
+  G: "{g}"
+dynamics:
+  x1: x2
+  x2: F + x3*(2 + sin(G))*u
+  x3: -x3
+controller: {{poles: {{y: [-2, -3]}}}}
+"""
+
+
+@fuzz_settings(5)
+@given(st.lists(st.tuples(expressions(STATES, max_leaves=8), expressions(STATES, max_leaves=8),
+                          st.floats(-5.0, 5.0, allow_nan=False)), min_size=4, max_size=4))
+def test_random_plants_give_their_on_singular_input_alike_in_c_reference_and_casadi(specs):
+    """On the singular set (x3 = 0) the C, the NumPy reference and CasADi all give the declared
+    on_singular input (SINGULAR | FALLBACK), and elsewhere the same law; NaN stays DOMAIN."""
+    laws, started = [], 0
+    for k, (f, g, start) in enumerate(specs):
+        text = singular_plant_text(k, f, g, start)
+        try:
+            laws.append((text, synth.derive_law(synth.analyze(synth.load_model_text(text, f"sing{k}.yaml")))))
+        except SynthError as exc:
+            assert str(exc).startswith(f"sing{k}.yaml") and any(a in str(exc) for a in ALLOWED_REFUSALS), str(exc)
+    with tempfile.TemporaryDirectory() as tmp:
+        dll = compiled(laws, Path(tmp)) if laws else None
+        for text, law in laws:
+            x, ref, dist = random_inputs(law, 40, seed=5)
+            x[::2, 2] = 0.0                                  # half the points on the singular set
+            u_c, st_c = c_eval(dll, law, x, ref, dist)
+            u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+            np.testing.assert_array_equal(st_c, st_ref, err_msg=text)
+            np.testing.assert_allclose(u_c, u_ref, rtol=1e-8, atol=1e-12, err_msg=text)
+            u_ca = casadi_eval(synth.control_function(law), x, ref, dist, [v for _, v, *_ in Interface.of(law).params])
+            np.testing.assert_allclose(u_c, u_ca, rtol=1e-8, atol=1e-12, err_msg=text)
+            singular, domain = (st_c & 8) != 0, (st_c & 32) != 0
+            # on x3 = 0 the law has no value: SINGULAR there, or DOMAIN where the plant itself is NaN
+            assert (singular | domain)[::2].all(), text
+            start = law.model.inputs[0].on_singular
+            np.testing.assert_array_equal(u_c[singular & ~domain, 0], start, err_msg=text)
+            np.testing.assert_array_equal(u_c[domain, 0], 0.0, err_msg=text)
+            started += int(np.sum(singular & ~domain))
+    assert started or not laws, "no point took the on_singular input"
