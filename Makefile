@@ -13,16 +13,16 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Cross compiler and newlib for the Cortex-M4F checks, QEMU for processor-in-the-loop runs,
-# cppcheck for the MISRA check and valgrind for the benchmarks, from Debian's packages;
-# skipped (with a note) where apt-get is not usable.
-TOOLS = arm-none-eabi-gcc qemu-system-arm valgrind cppcheck
+# cppcheck for the MISRA check, Frama-C (Eva) for the proofs and valgrind for the benchmarks,
+# from Debian's packages; skipped (with a note) where apt-get is not usable.
+TOOLS = arm-none-eabi-gcc qemu-system-arm valgrind cppcheck frama-c
 tools:
 	@missing=""; for t in $(TOOLS); do command -v $$t >/dev/null 2>&1 || missing="$$missing $$t"; done; \
 	if [ "$$(arm-none-eabi-gcc -print-file-name=libc.a 2>/dev/null)" = libc.a ]; then missing="$$missing newlib"; fi; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
 	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-	      gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind cppcheck >/dev/null) \
+	      gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind cppcheck frama-c-base >/dev/null) \
 	      || echo "note: could not install$$missing; those checks will be skipped"; \
 	  else echo "note:$$missing missing and apt-get not usable; those checks will be skipped"; fi; \
 	fi

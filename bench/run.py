@@ -1,5 +1,5 @@
 """`make bench`: analysis/law/build times, C instructions per call, Cortex-M4F code size, simulation speed,
-the measured-signal firmware in the loop, sweeps.
+the measured-signal firmware in the loop, sweeps, processor in the loop, the Eva proof of every law, faults.
 
 Prints figures; asserts nothing.  Instruction counts come from valgrind's
 callgrind with collection toggled on inside the measured function only
@@ -612,6 +612,38 @@ def bench_faults(tmp: Path) -> None:
                   f"{(long[:, 4] * period).max():.2f} s at most, tracking within {(long[:, 8] * period).max():.2f} s")
 
 
+def bench_proof(tmp: Path) -> None:
+    """Frama-C's Eva on every model with a law, double and float32: alarms, contracts, seconds."""
+    print("\n== Proof of the generated C (Frama-C Eva; synth MODEL.yaml --prove)")
+    from synth.build import build_files
+    from synth.proof import STEP_ENTRY, frama_c, prove, proven
+    if frama_c() is None:
+        print("frama-c not installed: skipped")
+        return
+    sys.path.insert(0, str(ROOT / "tests"))
+    from helpers import LAW_MODELS
+    print(f"{'model':<34}{'real':<8}{'law: alarms':>12}{'contracts':>11}{'step alarms':>13}{'seconds':>9}")
+    totals = {"double": 0.0, "float": 0.0}
+    failing = []
+    for path in LAW_MODELS:
+        law = synth.derive_law(synth.analyze(synth.load_model(path)))
+        for real in ("double", "float"):
+            start = time.perf_counter()
+            proof = prove(build_files(law, real), law, real)
+            seconds = time.perf_counter() - start
+            totals[real] += seconds
+            runs = [e for e in proof["entries"] if e["entry"] != STEP_ENTRY]
+            step = [e for e in proof["entries"] if e["entry"] == STEP_ENTRY]
+            contracts = [s for e in runs for f in e["ensures"].values() for s in f.values()]
+            if not all(proven(e) for e in runs):
+                failing.append(f"{Path(path).name} {real}")
+            print(f"{Path(path).stem:<34}{real:<8}{sum(len(e['alarms']) for e in runs):>12}"
+                  f"{contracts.count('valid'):>5} of {len(contracts):<3}"
+                  f"{len(step[0]['alarms']) if step else '-':>13}{seconds:>9.1f}")
+    print(f"total seconds: double {totals['double']:.1f}, float32 {totals['float']:.1f}; "
+          f"not proven: {', '.join(failing) or 'none'}")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -624,6 +656,7 @@ def main() -> None:
         bench_robustness(tmp)
         bench_sweep(tmp)
         bench_pil(tmp)
+        bench_proof(tmp)
         bench_faults(tmp)
 
 

@@ -28,15 +28,17 @@ import sympy
 from synth.emit.c_code import emit_c
 from synth.emit.cprinter import LiteralRangeError
 from synth.emit.casadi_function import emit_casadi
+from synth.emit.proof_harness import FOLDER as PROOF_FOLDER, emit_proof_harness
 from synth.emit.report import emit_manifest, emit_report
 from synth.errors import BuildError
 from synth.symbolic.law import ControlLaw
 
 
 def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
-                fmu_plant: bool = False, robust: dict | None = None) -> dict[str, str]:
+                fmu_plant: bool = False, robust: dict | None = None, proof: dict | None = None) -> dict[str, str]:
     """All generated files for `law`; `real` is "double" or "float" (the C type); `robust` is what
-    the robust design did to the poles (`sweeps.robust_design.design_data`), for manifest and report.
+    the robust design did to the poles (`sweeps.robust_design.design_data`), for manifest and report;
+    `proof` is what Frama-C's Eva proved of this C (`synth.proof.prove`), with the harness it ran.
 
     Example:
         >>> from synth import analyze, derive_law, load_model
@@ -52,13 +54,27 @@ def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
         raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
                          **law.model.where("document")) from None
     files: dict[str, str] = {}
-    for part in (c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant, robust),
-                 emit_report(law, real, robust)):
+    parts = [c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant, robust, proof),
+             emit_report(law, real, robust, proof)]
+    if proof is not None:
+        parts.append(emit_proof_harness(law, real))
+    for part in parts:
         overlap = files.keys() & part.keys()
         if overlap:
             raise RuntimeError(f"two emitters produced {sorted(overlap)}")
         files.update(part)
     return dict(sorted(files.items()))
+
+
+def add_proof(files: dict[str, str], law: ControlLaw, proof: dict, real: str = "double", fmu: bool = False,
+              fmu_plant: bool = False, robust: dict | None = None) -> dict[str, str]:
+    """`files` of build_files with `proof` in manifest and report, and the harness it ran (as
+    build_files(..., proof=proof) gives them, without emitting the C again)."""
+    out = dict(files)
+    for part in (emit_manifest(law, real, fmu, fmu_plant, robust, proof), emit_report(law, real, robust, proof),
+                 emit_proof_harness(law, real)):
+        out.update(part)
+    return dict(sorted(out.items()))
 
 
 FLT_MAX = float(np.finfo(np.float32).max)
@@ -167,7 +183,7 @@ CARRIED_OVER = "sim"
 
 def _ours(files: Mapping[str, str], directory: Path) -> set[str]:
     """Names in `directory` a build may replace: what it writes now, what the last build wrote, sim/."""
-    names = {Path(rel).parts[0] for rel in files} | {CARRIED_OVER, "manifest.json", "report.md"}
+    names = {Path(rel).parts[0] for rel in files} | {CARRIED_OVER, "manifest.json", "report.md", PROOF_FOLDER}
     try:
         previous = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
         stem = str(previous["name"])

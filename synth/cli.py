@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
                             "measurements <name>_firmware.fmu around <name>_step")
     build.add_argument("--fmu-plant", action="store_true",
                        help="also write <name>_plant.fmu: the model as an FMI 2.0 co-simulation unit")
+    build.add_argument("--prove", action="store_true",
+                       help="prove the C free of run-time errors and its contracts with Frama-C's Eva "
+                            "(writes proof/, adds `proof` to manifest and report)")
     build.add_argument("--no-compile-check", action="store_true",
                        help="do not compile the generated C with the system compiler (CC, else cc) "
                             "before writing it (for machines without a C compiler)")
@@ -170,9 +173,21 @@ def _build(args) -> int:
                         robust=design_data(design) if design else None)
     out = Path(args.output) if args.output else Path("generated") / model.name
     binary = True
+    unproven = None
     try:
         if not args.no_compile_check:
             check_c_compiles(files, real)
+        if args.prove:
+            from synth.build import add_proof
+            from synth.proof import prove
+            try:
+                proof = prove(files, law, real)
+            except BuildError as exc:   # no Frama-C: the build as without --prove, then the error
+                unproven = exc
+            else:
+                files = add_proof(files, law, proof, real, fmu=args.fmu, fmu_plant=args.fmu_plant,
+                                  robust=design_data(design) if design else None)
+                unproven = _proof_notes(model.source, proof)
         if args.fmu or args.fmu_plant:
             from synth.build import package_fmu
             from synth.emit import fmu
@@ -192,6 +207,8 @@ def _build(args) -> int:
     if not binary:
         raise BuildError("no C compiler (CC, else cc): the FMU holds the sources only, no linux64 binary",
                          file=args.model, line=1, key="output")
+    if unproven is not None:
+        raise unproven.located(file=args.model, line=1, key="prove")
     _warn(law.analysis)
     if design is not None:
         print(f"{model.source}: note: robust design: {design.text()}", file=sys.stderr)
@@ -200,6 +217,25 @@ def _build(args) -> int:
     for warning in estimator.warnings if estimator else ():
         print(f"{model.source}: warning: measurements: {warning}", file=sys.stderr)
     return 0
+
+
+def _proof_notes(source: str, proof: dict) -> BuildError | None:
+    """One note per Eva run on stderr; the error to raise when a run of the law did not prove."""
+    from synth.proof import STEP_ENTRY, proven
+    failed = []
+    for e in proof["entries"]:
+        statuses = [s for f in e["ensures"].values() for s in f.values()]
+        print(f"{source}: note: proof: {e['entry']}: {len(e['alarms'])} alarms, "
+              f"{statuses.count('valid')} of {len(statuses)} ensures valid ({proof['tool']})", file=sys.stderr)
+        if e["entry"] != STEP_ENTRY and not proven(e):
+            failed.append(e["entry"])
+    if "synth_eva_control_any" in failed:
+        return BuildError("the contract of the C is not proven on any double input: see the alarms in "
+                          "report.md (a bug in synth's C: please report it)")
+    if failed:
+        return BuildError("the law is not proven free of NaN and Inf on the model's ranges: see the alarms in "
+                          "report.md; declare the states' min/max where the plant really is")
+    return None
 
 
 def _warn(analysis) -> None:

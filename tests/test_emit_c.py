@@ -6,6 +6,7 @@ import subprocess
 from types import SimpleNamespace
 
 import numpy as np
+import sympy
 import pytest
 
 import synth
@@ -204,9 +205,26 @@ def test_bad_numbers_give_safe_output_and_status(real, tmp_path):
             assert st[0] == BITS["INPUT_NONFINITE"] | BITS["FALLBACK"]
 
 
-def test_mimo_uses_linear_solve_and_tracks(tmp_path):
+def test_two_coupled_inputs_use_cramers_rule_and_three_the_solve(tmp_path):
+    """A 2x2 block is solved in closed form with its divisor tested (visibly to Eva); a 3x3 block by
+    the elimination; both agree with the reference at random points."""
     code = synth.build_files(law_of(str(MODELS / "mimo.yaml")))["mimo.c"]
-    assert "mimo_solve(2, synth__M0, synth__v0)" in code
+    assert "synth__det0" in code and "mimo_solve(" not in code
+    x = [synth.symbol(f"x{i}") for i in range(3)]
+    u = [synth.symbol(f"u{i}") for i in range(3)]
+    dynamics = {f"x{i}": -x[i] + sum((2.0 + (i == j) * 3.0 + 0.5 * sympy.cos(x[(i + j) % 3])) * u[j]
+                                     for j in range(3)) for i in range(3)}
+    model = synth.Model.build("coupled3", states=dynamics, inputs=[f"u{i}" for i in range(3)],
+                              outputs={f"y{i}": x[i] for i in range(3)},
+                              controller={"poles": {f"y{i}": [-2.0 - i] for i in range(3)}})
+    law = synth.derive_law(synth.analyze(model))
+    assert "coupled3_solve(3, synth__M0, synth__v0)" in synth.build_files(law)["coupled3.c"]
+    rng = np.random.default_rng(3)
+    xs, refs = rng.uniform(-2, 2, (64, 3)), rng.uniform(-2, 2, (64, 6))
+    u_c, st = CController(law, "double", tmp_path)(xs, refs, np.zeros((64, 0)))
+    u_ref, st_ref = synth.LawEvaluator(law)(xs, refs, np.zeros((64, 0)))
+    np.testing.assert_array_equal(st, st_ref)
+    np.testing.assert_allclose(u_c, u_ref, rtol=1e-9, atol=1e-12)
 
 
 def test_infeasible_sign_gives_no_branch_and_the_fallback(tmp_path):

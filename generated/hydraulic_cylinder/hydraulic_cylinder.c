@@ -272,8 +272,8 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
 
         /* block 0: outputs y; inputs U */
         int synth__solved0 = 0;
-        int synth__singular0 = 0;
-        int synth__domain0 = 0;
+        int synth__failed0 = 0;
+        u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
         const hydraulic_cylinder_real_t synth__h0_0 = p->A_A*(p->derived[7]*x4 + x3) - F_d - F_f;
         const hydraulic_cylinder_real_t synth__h0_1 = synth__div(1.0, V_A);
         const hydraulic_cylinder_real_t synth__h0_2 = synth__div(1.0, V_B);
@@ -281,34 +281,67 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         const hydraulic_cylinder_real_t synth__h0_4 = synth__h0_2*p->derived[5];
         const hydraulic_cylinder_real_t synth__w0_0 = F_d__1*p->derived[6] + p->c0_y*(-x1 + y__ref0) + p->c1_y*(-x2 + y__ref1) + p->c2_y*(synth__h0_0*p->derived[8] + y__ref2) + dF_f__dx2*synth__h0_0*p->derived[9] + synth__h0_1*p->derived[10]*x2 + synth__h0_2*p->derived[11]*x2 + y__ref3;
         /* a is positive on both branches: the sign of w picks the branch to try first */
-        const int synth__first0 = isless(synth__w0_0, 0.0);
-        int synth__pass0;
-        for (synth__pass0 = 0; synth__pass0 < 2 && !synth__solved0; ++synth__pass0) {
-            if (synth__pass0 == synth__first0) {  /* branch U >= 0 */
-                const hydraulic_cylinder_real_t t__2 = p->p0 - x3;
-                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__2)), t__2);
-                const hydraulic_cylinder_real_t t__3 = p->pt - x4;
-                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
-                const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
-                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0)) != 0) {
-                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
-                    if ((isgreaterequal(U, 0.0) != 0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
-                } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
-            } else {  /* branch U < 0 */
+        if (isless(synth__w0_0, 0.0) != 0) {
+            {  /* branch U < 0 */
                 const hydraulic_cylinder_real_t t__4 = p->pt - x3;
                 const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__4)), t__4);
                 const hydraulic_cylinder_real_t t__5 = p->p0 - x4;
                 const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__5)), t__5);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
-                if (isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * fabs(synth__a0)) != 0) {
+                if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
                     if ((isless(U, 0.0) != 0)) { u[0] = U; if (isless(u[0], HYDRAULIC_CYLINDER_MIN_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MIN_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
-                } else { if (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) { synth__domain0 = 1; } else { synth__singular0 = 1; } }
+                } else if (isless(synth__a0, -HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), -HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if ((isless(U, 0.0) != 0)) { u[0] = U; if (isless(u[0], HYDRAULIC_CYLINDER_MIN_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MIN_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                } else { synth__failed0 |= (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : HYDRAULIC_CYLINDER_STATUS_SINGULAR; }
+            }
+            if (!synth__solved0) {  /* branch U >= 0 */
+                const hydraulic_cylinder_real_t t__2 = p->p0 - x3;
+                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__2)), t__2);
+                const hydraulic_cylinder_real_t t__3 = p->pt - x4;
+                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
+                const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
+                if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if ((isgreaterequal(U, 0.0) != 0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                } else if (isless(synth__a0, -HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), -HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if ((isgreaterequal(U, 0.0) != 0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                } else { synth__failed0 |= (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : HYDRAULIC_CYLINDER_STATUS_SINGULAR; }
+            }
+        } else {
+            {  /* branch U >= 0 */
+                const hydraulic_cylinder_real_t t__2 = p->p0 - x3;
+                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__2)), t__2);
+                const hydraulic_cylinder_real_t t__3 = p->pt - x4;
+                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
+                const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
+                if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if ((isgreaterequal(U, 0.0) != 0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                } else if (isless(synth__a0, -HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), -HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if ((isgreaterequal(U, 0.0) != 0)) { u[0] = U; if (isgreater(u[0], HYDRAULIC_CYLINDER_MAX_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MAX_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                } else { synth__failed0 |= (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : HYDRAULIC_CYLINDER_STATUS_SINGULAR; }
+            }
+            if (!synth__solved0) {  /* branch U < 0 */
+                const hydraulic_cylinder_real_t t__4 = p->pt - x3;
+                const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__4)), t__4);
+                const hydraulic_cylinder_real_t t__5 = p->p0 - x4;
+                const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__5)), t__5);
+                const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
+                if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if ((isless(U, 0.0) != 0)) { u[0] = U; if (isless(u[0], HYDRAULIC_CYLINDER_MIN_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MIN_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                } else if (isless(synth__a0, -HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), -HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
+                    const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
+                    if ((isless(U, 0.0) != 0)) { u[0] = U; if (isless(u[0], HYDRAULIC_CYLINDER_MIN_U) != 0) { u[0] = HYDRAULIC_CYLINDER_MIN_U; status |= HYDRAULIC_CYLINDER_STATUS_SATURATED; } synth__solved0 = 1; }
+                } else { synth__failed0 |= (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : HYDRAULIC_CYLINDER_STATUS_SINGULAR; }
             }
         }
         if (!synth__solved0) {
-            u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
-            status |= HYDRAULIC_CYLINDER_STATUS_FALLBACK | (synth__domain0 ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : synth__singular0 ? HYDRAULIC_CYLINDER_STATUS_SINGULAR : HYDRAULIC_CYLINDER_STATUS_NO_BRANCH);
+            status |= HYDRAULIC_CYLINDER_STATUS_FALLBACK | (((synth__failed0 & HYDRAULIC_CYLINDER_STATUS_DOMAIN) != 0) ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : (synth__failed0 != 0) ? HYDRAULIC_CYLINDER_STATUS_SINGULAR : HYDRAULIC_CYLINDER_STATUS_NO_BRANCH);
         }
     }
     /* u is inside its limits here: each branch clips the solution it takes, and the
@@ -815,7 +848,7 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
  * quantities correlated with one move with it. NaN is left to the caller's finite test. */
 static void hydraulic_cylinder_project(hydraulic_cylinder_real_t z[], const hydraulic_cylinder_real_t P[])
 {
-    int j;
+    int j = 0;
     (void)P;
     (void)j;
     (void)z;
@@ -1198,9 +1231,8 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             use[0] = 1;
             good[0] = 1;
             if (isgreaterequal(gone * p->T_s, p->t_reset_s) != 0) {
-                int j;
+                int k = 0;
                 due += 1;
-                int k;
                 /* what s observes starts again from its initial uncertainty (correlations
                  * dropped), the quantity it measures as it is from this reading */
                 for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
@@ -1211,7 +1243,6 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->z[0] = v;
                 s->P[0] = (p->r_s * 2.0) * (p->r_s * 2.0);
                 use[0] = 0;
-                (void)j;
                 (void)k;
                 s->rejected[0] = 0.0;
                 s->steady[0] = 0.0;
@@ -1238,9 +1269,8 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             use[1] = 1;
             good[1] = 1;
             if (isgreaterequal(gone * p->T_s, p->t_reset_p_A) != 0) {
-                int j;
+                int k = 0;
                 due += 1;
-                int k;
                 /* what p_A observes starts again from its initial uncertainty (correlations
                  * dropped), the quantity it measures as it is from this reading */
                 for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
@@ -1251,7 +1281,6 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->z[2] = v;
                 s->P[20] = (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07);
                 use[1] = 0;
-                (void)j;
                 (void)k;
                 s->rejected[1] = 0.0;
                 s->steady[1] = 0.0;
@@ -1278,9 +1307,8 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             use[2] = 1;
             good[2] = 1;
             if (isgreaterequal(gone * p->T_s, p->t_reset_p_B) != 0) {
-                int j;
+                int k = 0;
                 due += 1;
-                int k;
                 /* what p_B observes starts again from its initial uncertainty (correlations
                  * dropped), the quantity it measures as it is from this reading */
                 for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
@@ -1291,7 +1319,6 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->z[3] = v;
                 s->P[30] = (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07);
                 use[2] = 0;
-                (void)j;
                 (void)k;
                 s->rejected[2] = 0.0;
                 s->steady[2] = 0.0;
@@ -1312,9 +1339,8 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             use[3] = 1;
             good[3] = 1;
             if (isgreaterequal(gone * p->T_s, p->t_reset_F) != 0) {
-                int j;
+                int k = 0;
                 due += 1;
-                int k;
                 /* what F observes starts again from its initial uncertainty (correlations
                  * dropped), the quantity it measures as it is from this reading */
                 for (k = 0; k < HYDRAULIC_CYLINDER_NZ; ++k) {
@@ -1325,7 +1351,6 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->z[4] = v;
                 s->P[40] = (p->r_F * 5e-05) * (p->r_F * 5e-05);
                 use[3] = 0;
-                (void)j;
                 (void)k;
                 s->rejected[3] = 0.0;
                 s->steady[3] = 0.0;

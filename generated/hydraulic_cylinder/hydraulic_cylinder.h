@@ -74,9 +74,12 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_MAX_U (1.0)
 #define HYDRAULIC_CYLINDER_FALLBACK_U (0.0)
 
-/* A branch's solution counts as singular when |u| reaches LIMIT (or is NaN), and the
- * linear solve of a coupled block when a pivot is below TOL times its row's size. */
+/* A branch's solution counts as singular when |u| reaches LIMIT (or is NaN); a single input's
+ * when its gain |a| is at or below FLOOR; a block of two coupled inputs when |det| is at or below
+ * FLOOR or TOL times |a00 a11| + |a01 a10|; a larger block's linear solve when a pivot is below
+ * TOL times its row's size. */
 #define HYDRAULIC_CYLINDER_SINGULAR_LIMIT (1000000000000.0)
+#define HYDRAULIC_CYLINDER_SINGULAR_FLOOR (1e-150)
 #define HYDRAULIC_CYLINDER_SINGULAR_TOL (1e-12)
 
 typedef struct {
@@ -138,8 +141,26 @@ typedef struct {
 
 extern const hydraulic_cylinder_params_t hydraulic_cylinder_params_default;
 
+/* The contracts below are ACSL (comments to a C compiler), proven by Frama-C's Eva with
+ * `synth MODEL.yaml --prove` on the default parameters and the model's ranges, and for
+ * _control and _params_update also on any double input (see the report). A limit is written
+ * as the exact value of its double (ACSL reads 0.1 as the real number, not the double). */
+/*@ requires valid_params: \valid(p);
+  @ assigns *p;
+  @ ensures status_bits: (\result & ~HYDRAULIC_CYLINDER_STATUS_DOMAIN) == 0;
+  @*/
 int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p);
 
+/*@ requires valid_params: \valid_read(p);
+  @ requires valid_x: \valid_read(x + (0 .. HYDRAULIC_CYLINDER_NX - 1));
+  @ requires valid_ref: \valid_read(ref + (0 .. HYDRAULIC_CYLINDER_NREF - 1));
+  @ requires valid_dist: \valid_read(dist + (0 .. HYDRAULIC_CYLINDER_NDIST - 1));
+  @ requires valid_u: \valid(u + (0 .. HYDRAULIC_CYLINDER_NU - 1));
+  @ requires u_apart: \separated(u + (0 .. HYDRAULIC_CYLINDER_NU - 1), p, x + (0 .. HYDRAULIC_CYLINDER_NX - 1), ref + (0 .. HYDRAULIC_CYLINDER_NREF - 1), dist + (0 .. HYDRAULIC_CYLINDER_NDIST - 1));
+  @ assigns u[0 .. HYDRAULIC_CYLINDER_NU - 1];
+  @ ensures u_U: \is_finite(u[0]) && -1.0 <= u[0] && u[0] <= 1.0;
+  @ ensures status_bits: (\result & ~63) == 0;
+  @*/
 int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                                const hydraulic_cylinder_real_t x[],
                                const hydraulic_cylinder_real_t ref[],
@@ -192,8 +213,29 @@ typedef struct {
     hydraulic_cylinder_real_t quiet[1];  /* EKF: samples since a reading was last missing, rejected or reset (the estimated parameters learn after their hold) */
 } hydraulic_cylinder_state_t;
 
+/*@ requires valid_state: \valid(s);
+  @ requires valid_params: \valid_read(p);
+  @ requires valid_meas: \valid_read(meas + (0 .. HYDRAULIC_CYLINDER_NM - 1));
+  @ requires apart: \separated(s, p, meas + (0 .. HYDRAULIC_CYLINDER_NM - 1));
+  @ assigns *s;
+  @ ensures status_bits: (\result & ~1023) == 0;
+  @ ensures z_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->z[i]);
+  @ ensures P_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->P[i]);
+  @*/
 int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[]);
 
+/*@ requires valid_params: \valid_read(p);
+  @ requires valid_state: \valid(s);
+  @ requires valid_meas: \valid_read(meas + (0 .. HYDRAULIC_CYLINDER_NM - 1));
+  @ requires valid_ref: \valid_read(ref + (0 .. HYDRAULIC_CYLINDER_NREF_STEP - 1));
+  @ requires valid_u: \valid(u + (0 .. HYDRAULIC_CYLINDER_NU - 1));
+  @ requires apart: \separated(s, p, meas + (0 .. HYDRAULIC_CYLINDER_NM - 1), ref + (0 .. HYDRAULIC_CYLINDER_NREF_STEP - 1), u + (0 .. HYDRAULIC_CYLINDER_NU - 1));
+  @ assigns *s, u[0 .. HYDRAULIC_CYLINDER_NU - 1];
+  @ ensures u_U: \is_finite(u[0]) && -1.0 <= u[0] && u[0] <= 1.0;
+  @ ensures status_bits: (\result & ~1023) == 0;
+  @ ensures z_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->z[i]);
+  @ ensures P_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->P[i]);
+  @*/
 int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_state_t *s, const hydraulic_cylinder_real_t meas[],
                            const hydraulic_cylinder_real_t ref[], hydraulic_cylinder_real_t u[]);
 

@@ -26,7 +26,7 @@ from synth.emit.templating import render
 from synth.errors import BuildError
 from synth.symbolic.branches import Atom
 from synth.symbolic.domain import sample
-from synth.symbolic.contract import (SINGULAR_LIMIT, SINGULAR_TOL, STATUS, Interface,  # noqa: F401 (the contract)
+from synth.symbolic.contract import (SINGULAR_FLOOR, SINGULAR_LIMIT, SINGULAR_TOL, STATUS, Interface,  # noqa: F401
                                      fallback_value)
 from synth.symbolic.estimator import cascade_coefficients, estimator_of, prefilter_matrices
 from synth.symbolic.jumps import erfc_
@@ -54,6 +54,7 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
         from synth.emit.c_estimator import step_context
         step = step_context(design, real, context["real_t"])
         context["step"] = step
+        context["step_bits"] = context["control_bits"] + sum(bit for _, bit, _ in step["step_status"])
         context.update({k: step[k] for k in ("half", "two", "six", "eighty", "eps")})
         context["guards"] = tuple(sorted(set(context["guards"]) | set(step["step_guards"])))
         defaults = dict((f, v) for f, v, _ in design.parameters())
@@ -139,6 +140,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     lit = lambda v: real_literal(v, real)  # noqa: E731
     inputs = [dict(zip(("min", "max", "fallback"), limit_literals(lo, hi, fallback_value(lo, hi), real)),
                    name=n, c=c_name(n), index=j,
+                   exact=dict(zip(("min", "max"), (None if v is None else exact_decimal(v, real)
+                                                   for v in limit_literals(lo, hi, 0.0, real)[:2]))),
                    on_singular=None if iface.on_singular[j] is None else
                    limit_literals(lo, hi, iface.on_singular[j], real)[2])
               for j, (n, lo, hi) in enumerate(iface.inputs)]
@@ -150,7 +153,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     return {
         "name": m.name, "NAME": m.name.upper(), "real": real, "real_t": real_t,
         "description": m.description, "iface": iface, "inputs": inputs,
-        "status": STATUS, "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]),
+        "status": STATUS, "control_bits": sum(bit for _, bit, _ in STATUS), "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]),
+        "floor": lit(SINGULAR_FLOOR[real]),
         "zero": lit(0.0), "one": lit(1.0),
         "params": [{"name": c_name(p[0]), "value": lit(p[1]), "comment": comment}
                    for p, comment in zip(iface.params, _param_comments(law))],
@@ -168,6 +172,17 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                     "inputs": [m.inputs[j].name for j in b.inputs],
                     "conditions": [br.condition for br in b.branches]} for b in law.blocks],
     }
+
+
+def exact_decimal(literal: str, real: str) -> str:
+    """The exact decimal value of a C literal of `real` (as ACSL, which reads 0.1 as the real
+    number, must be given a limit to compare it with the stored value)."""
+    import decimal
+    value = float(literal.rstrip("f"))
+    if real == "float":
+        value = float(np.float32(value))
+    text = format(decimal.Decimal(value), "f")
+    return text if "." in text else text + ".0"
 
 
 def _tuning_checks(design) -> list[dict]:
@@ -351,11 +366,14 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.line("")
     body.line(f"/* block {b}: outputs {outs}; inputs {ins} */")
     # Generated locals carry "synth__": model names cannot contain "__", so they never clash.
-    solved, singular, domain = f"synth__solved{b}", f"synth__singular{b}", f"synth__domain{b}"
+    solved, failed = f"synth__solved{b}", f"synth__failed{b}"
     a_name, m_name, v_name = f"synth__a{b}", f"synth__M{b}", f"synth__v{b}"
     body.line(f"int {solved} = 0;")
-    body.line(f"int {singular} = 0;")
-    body.line(f"int {domain} = 0;")
+    # why a branch's solution was refused: STATUS_DOMAIN (NaN terms) or STATUS_SINGULAR, or'd
+    body.line(f"int {failed} = 0;")
+    # the fallback first: a branch that solves overwrites it, so u is written on every path
+    # (visibly to a static analyser, which cannot tie `solved` to the stores)
+    body.line(" ".join(f"u[{j}] = {name.upper()}_FALLBACK_{m.inputs[j].name};" for j in block.inputs))
     rhs_names = [f"synth__w{b}_{r}" for r in range(k)]
     # Branch-local definitions (a1, a2) get a distinct symbol per branch so that
     # common subexpressions across branches never mix them up; they print alike.
@@ -370,23 +388,10 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.declare(shared)
     for name_w, expr in zip(rhs_names, before):
         body.line(f"const {body.real} {name_w} = {body.c(expr)};")
-    pass_name, first = f"synth__pass{b}", f"synth__first{b}"
-    if predict is not None:
-        # The sign of a is the same on both branches, so the sign of w says which branch's
-        # condition the solution will meet: that branch is tried first, the other only if needed.
-        body.line(f"/* a is {predict} on both branches: the sign of w picks the branch to try first */")
-        test = "isless" if predict == "positive" else "isgreater"
-        body.line(f"const int {first} = {test}({rhs_names[0]}, {body.printer.lit(0)});")
-        body.line(f"int {pass_name};")
-        body.line(f"for ({pass_name} = 0; {pass_name} < 2 && !{solved}; ++{pass_name}) {{")
+    codes = []
     for n, br in enumerate(block.branches):
-        if predict is None:
-            body.line(("{" if n == 0 else f"if (!{solved}) {{") + f"  /* branch {br.condition} */")
-            scope = body.sub()
-        else:
-            body.line((f"    if ({pass_name} == {first}) {{" if n == 0 else "    } else {")
-                      + f"  /* branch {br.condition} */")
-            scope = body.sub().sub()
+        # a predicted block lays its branches out one level deeper (inside the test of w's sign)
+        scope = body.sub() if predict is None else body.sub().sub()
         scope.define(list(br.definitions))
         reduced, temps = per_branch[n]
         matrix, rhs = reduced[:k * k], reduced[k * k:]
@@ -396,55 +401,110 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
         cond = " && ".join(f"{_c_side(scope, a.g, v)}" for a, v in zip(br.sides.atoms, br.sides.values)) or "1"
         stores = " ".join(f"u[{j}] = {c};" for j, c in zip(block.inputs, cand)) + _clips(m, block, br, name)
         real_t = body.real
+        NAME = name.upper()
+        # u stored only when finite: a side no limit clips is tested against LIMIT (visibly to an
+        # analyser; |w| < LIMIT |a| bounds it too, but only relationally)
+        open_sides = [t for j, c in zip(block.inputs, cand) for t in
+                      ([f"isgreater({c}, -{NAME}_SINGULAR_LIMIT) != 0"] if m.inputs[j].min is None else []) +
+                      ([f"isless({c}, {NAME}_SINGULAR_LIMIT) != 0"] if m.inputs[j].max is None else [])]
+        take = f"{{ {stores} {solved} = 1; }}" if cond == "1" else f"if ({cond}) {{ {stores} {solved} = 1; }}"
+        if k == 1 and open_sides:
+            take = f"if ({' && '.join(open_sides)}) {{ {take} }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}"
         if k == 1:
             scope.assign([(a_name, matrix[0])], available=temps)
-            # |w| < LIMIT |a| tests the divisor before dividing (false for a = 0 and for NaN,
-            # quietly) and bounds |u| by LIMIT without computing an overflowing quotient.
-            scope.line(f"if (isless({fabs}({rhs_names[0]}), {name.upper()}_SINGULAR_LIMIT * {fabs}({a_name})) != 0) {{")
-            scope.line(f"    const {real_t} {cand[0]} = {rhs_names[0]} / {a_name};")
-            nan = f"{rhs_names[0]} != {rhs_names[0]} || {a_name} != {a_name}"
-            rare = f"if ({nan}) {{ {domain} = 1; }} else {{ {singular} = 1; }}"
+            # |a| > FLOOR and |w| < LIMIT |a| test the divisor before dividing (false for a = 0
+            # and for NaN, quietly) and bound |u| by LIMIT without an overflowing quotient. Each
+            # sign of a has its own test, so that an analyser that keeps one interval per value
+            # sees the divisor away from 0 ([FLOOR, +inf) or (-inf, -FLOOR]) where it divides;
+            # the likelier sign is tested first.
+            signs = ("-", "") if predict == "negative" else ("", "-")
+            w = rhs_names[0]
+            for n_sign, sign in enumerate(signs):
+                test = "isless" if sign else "isgreater"
+                keyword = "if" if n_sign == 0 else "} else if"
+                scope.line(f"{keyword} ({test}({a_name}, {sign}{NAME}_SINGULAR_FLOOR) != 0 && "
+                           f"isless({fabs}({w}), {sign}{NAME}_SINGULAR_LIMIT * {a_name}) != 0) {{")
+                scope.line(f"    const {real_t} {cand[0]} = {w} / {a_name};")
+                scope.line(f"    {take}")
+            nan = f"{w} != {w} || {a_name} != {a_name}"
+            scope.line(f"}} else {{ {failed} |= ({nan}) ? {NAME}_STATUS_DOMAIN : {NAME}_STATUS_SINGULAR; }}")
+            codes.append(scope.lines)
+            continue
+        entries = [(f"{m_name}[{r * k + c}]", matrix[r * k + c]) for r in range(k) for c in range(k)]
+        for w in rhs_names:
+            scope.printer.names[sympy.Symbol(w, real=True)] = w
+        scope.line(f"{real_t} {m_name}[{k * k}];")
+        scope.line(f"{real_t} {v_name}[{k}];")
+        scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
+                                for r, w in enumerate(rhs_names)], [False] * (len(entries) + k),
+                     available=temps)
+        nan = " || ".join([f"{v_name}[{r}] != {v_name}[{r}]" for r in range(k)] +
+                          [f"{m_name}[{r}] != {m_name}[{r}]" for r in range(k * k)])
+        # NaN entries are found before anything compares them (quietly, with !=).
+        scope.line(f"if ({nan}) {{")
+        scope.line(f"    {failed} |= {NAME}_STATUS_DOMAIN;")
+        if k == 2:
+            # Cramer's rule, the divisor tested as for one input: |det| above FLOOR and above TOL
+            # times the size of its two products (a cancellation to TOL of them is singular), the
+            # quotients taken by |det| (sign moved to the numerator: the same value) and bounded
+            # by LIMIT, so that each is visibly finite to an analyser.
+            M, v = m_name, v_name
+            det, size, mag = f"synth__det{b}", f"synth__size{b}", f"synth__mag{b}"
+            scope.line("} else {")
+            scope.line(f"    const {real_t} {det} = {M}[0] * {M}[3] - {M}[1] * {M}[2];")
+            scope.line(f"    const {real_t} {size} = {fabs}({M}[0] * {M}[3]) + {fabs}({M}[1] * {M}[2]);")
+            scope.line(f"    const {real_t} {mag} = {fabs}({det});")
+            scope.line(f"    if (isgreater({mag}, {NAME}_SINGULAR_FLOOR) != 0 && "
+                       f"isgreater({mag}, {NAME}_SINGULAR_TOL * {size}) != 0) {{")
+            numerators = [f"{M}[3] * {v}[0] - {M}[1] * {v}[1]", f"{M}[0] * {v}[1] - {M}[2] * {v}[0]"]
+            for r, (c, num) in enumerate(zip(cand, numerators)):
+                scope.line(f"        const {real_t} synth__n{b}_{r} = {num};")
+                scope.line(f"        const {real_t} {c} = (isless({det}, {body.printer.lit(0)}) != 0 ? "
+                           f"-synth__n{b}_{r} : synth__n{b}_{r}) / {mag};")
+            bounded = " && ".join(f"isless({c}, {NAME}_SINGULAR_LIMIT) != 0 && "
+                                  f"isgreater({c}, -{NAME}_SINGULAR_LIMIT) != 0" for c in cand)
+            scope.line(f"        if ({bounded}) {{ {take} }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
+            scope.line(f"    }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
+            scope.line("}")
         else:
-            entries = [(f"{m_name}[{r * k + c}]", matrix[r * k + c]) for r in range(k) for c in range(k)]
-            for w in rhs_names:
-                scope.printer.names[sympy.Symbol(w, real=True)] = w
-            scope.line(f"{real_t} {m_name}[{k * k}];")
-            scope.line(f"{real_t} {v_name}[{k}];")
-            scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
-                                    for r, w in enumerate(rhs_names)], [False] * (len(entries) + k),
-                         available=temps)
-            bounded = " && ".join(f"(isless({fabs}({v_name}[{r}]), {name.upper()}_SINGULAR_LIMIT) != 0)"
+            bounded = " && ".join(f"(isless({fabs}({v_name}[{r}]), {NAME}_SINGULAR_LIMIT) != 0)"
                                   for r in range(k))
-            nan = " || ".join([f"{v_name}[{r}] != {v_name}[{r}]" for r in range(k)] +
-                              [f"{m_name}[{r}] != {m_name}[{r}]" for r in range(k * k)])
-            # NaN entries are found before the elimination compares them (quietly, with !=).
-            scope.line(f"if ({nan}) {{")
-            scope.line(f"    {domain} = 1;")
             scope.line(f"}} else if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
-            rare = f"{singular} = 1;"
             for r, c in enumerate(cand):
                 scope.line(f"    const {real_t} {c} = {v_name}[{r}];")
-        # a branch without sign conditions takes its solution as it is (no `if (1)`: MISRA 14.4)
-        scope.line(f"    {{ {stores} {solved} = 1; }}" if cond == "1" else f"    if ({cond}) {{ {stores} {solved} = 1; }}")
-        scope.line(f"}} else {{ {rare} }}")
-        body.extend(scope)
-        if predict is None:
+            # a branch without sign conditions takes its solution as it is (no `if (1)`: MISRA 14.4)
+            scope.line(f"    {take}")
+            scope.line(f"}} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
+        codes.append(scope.lines)
+    heads = [f"  /* branch {br.condition} */" for br in block.branches]
+    if predict is None:
+        for n, code in enumerate(codes):
+            body.line(("{" if n == 0 else f"if (!{solved}) {{") + heads[n])
+            body.lines.extend(code)
             body.line("}")
-    if predict is not None:
-        body.line("    }")
-        body.line("}")
+    else:
+        # The sign of a is the same on both branches, so the sign of w says which branch's
+        # condition the solution will meet: that branch is tried first, the other only if needed.
+        # Both orders are written out (no loop): fewer instructions, and no join of the passes'
+        # states for an analyser.
+        body.line(f"/* a is {predict} on both branches: the sign of w picks the branch to try first */")
+        test = "isless" if predict == "positive" else "isgreater"
+        body.line(f"if ({test}({rhs_names[0]}, {body.printer.lit(0)}) != 0) {{")
+        for order in ((1, 0), (0, 1)):
+            for n, which in enumerate(order):
+                body.line(("    {" if n == 0 else f"    if (!{solved}) {{") + heads[which])
+                body.lines.extend(codes[which])
+                body.line("    }")
+            body.line("} else {" if order == (1, 0) else "}")
     body.line(f"if (!{solved}) {{")
-    fallback = " ".join(f"u[{j}] = {name.upper()}_FALLBACK_{m.inputs[j].name};" for j in block.inputs)
     if any(m.inputs[j].on_singular is not None for j in block.inputs):
         # the declared start-up input while the decoupling matrix is singular (not on NaN: DOMAIN)
-        start = " ".join(f"u[{j}] = {name.upper()}_" + ("ON_SINGULAR_" if m.inputs[j].on_singular is not None
-                                                      else "FALLBACK_") + f"{m.inputs[j].name};"
-                         for j in block.inputs)
-        body.line(f"    if ({singular} && !{domain}) {{ {start} }} else {{ {fallback} }}")
-    else:
-        body.line(f"    {fallback}")
-    body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ({domain} ? {name.upper()}_STATUS_DOMAIN "
-              f": {singular} ? {name.upper()}_STATUS_SINGULAR : {name.upper()}_STATUS_NO_BRANCH);")
+        start = " ".join(f"u[{j}] = {name.upper()}_ON_SINGULAR_{m.inputs[j].name};"
+                         for j in block.inputs if m.inputs[j].on_singular is not None)
+        body.line(f"    if ({failed} == {name.upper()}_STATUS_SINGULAR) {{ {start} }}")
+    body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ((({failed} & {name.upper()}_STATUS_DOMAIN) != 0) ? "
+              f"{name.upper()}_STATUS_DOMAIN : ({failed} != 0) ? {name.upper()}_STATUS_SINGULAR "
+              f": {name.upper()}_STATUS_NO_BRANCH);")
     body.line("}")
 
 
@@ -469,7 +529,13 @@ def _clips(m, block: BlockLaw, br, name: str) -> str:
             tests.append(("isless", "MIN"))
         for test, bound in tests:
             limit = f"{name.upper()}_{bound}_{u.name}"
-            out.append(f" if ({test}(u[{j}], {limit}) != 0) {{ u[{j}] = {limit}; status |= {name.upper()}_STATUS_SATURATED; }}")
+            if j not in sign:
+                # no sign condition has excluded NaN (true only relationally, by the divisor's test):
+                # "not inside" is "outside" for a number and catches NaN too, visibly to an analyser
+                test = {"isgreater": "islessequal", "isless": "isgreaterequal"}[test]
+                out.append(f" if ({test}(u[{j}], {limit}) == 0) {{ u[{j}] = {limit}; status |= {name.upper()}_STATUS_SATURATED; }}")
+            else:
+                out.append(f" if ({test}(u[{j}], {limit}) != 0) {{ u[{j}] = {limit}; status |= {name.upper()}_STATUS_SATURATED; }}")
     return "".join(out)
 
 

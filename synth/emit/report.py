@@ -115,7 +115,7 @@ def _step_data(law: ControlLaw) -> dict:
 
 
 def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
-                  fmu_plant: bool = False, robust: dict | None = None) -> dict[str, str]:
+                  fmu_plant: bool = False, robust: dict | None = None, proof: dict | None = None) -> dict[str, str]:
     """`{"manifest.json": ...}`.
 
     Example:
@@ -128,6 +128,8 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
     data = manifest_data(law, real)
     if robust is not None:
         data["robust_design"] = robust
+    if proof is not None:
+        data["proof"] = proof
     if fmu or fmu_plant:
         from synth.emit import fmu as fmu_module
     if fmu:
@@ -142,7 +144,8 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
     return {"manifest.json": json.dumps(data, indent=2) + "\n"}
 
 
-def emit_report(law: ControlLaw, real: str = "double", robust: dict | None = None) -> dict[str, str]:
+def emit_report(law: ControlLaw, real: str = "double", robust: dict | None = None,
+                proof: dict | None = None) -> dict[str, str]:
     """`{"report.md": ...}`: analysis and law in LaTeX, parameters, gains, usage.
 
     Example:
@@ -179,7 +182,34 @@ def emit_report(law: ControlLaw, real: str = "double", robust: dict | None = Non
         gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
-        robust=robust, robust_rows=_robust_rows(robust))}
+        robust=robust, robust_rows=_robust_rows(robust), proof=proof, proof_rows=_proof_rows(proof),
+        proof_alarms=_proof_alarms(proof))}
+
+
+def _proof_rows(proof: dict | None) -> list[str]:
+    """Each Eva run as a Markdown table row: what it assumed, its alarms, its contracts."""
+    rows = []
+    for e in (proof or {}).get("entries", []):
+        statuses = [(f"{f}.{label}", s) for f, d in e["ensures"].items() for label, s in d.items()]
+        valid = sum(s == "valid" for _, s in statuses)
+        others = ", ".join(f"`{n}` {s}" for n, s in statuses if s != "valid")
+        kinds = ", ".join(f"{n} {k}" for k, n in e["alarms_by_kind"].items()) or "0"
+        rows.append(f"| `{e['entry']}` | {e['checks']} | {kinds} | {valid} of {len(statuses)} valid"
+                    f"{'; ' + others if others else ''} |")
+    return rows
+
+
+def _proof_alarms(proof: dict | None) -> list[dict]:
+    """The alarms of the runs, grouped by function and guard, with their lines."""
+    groups: dict = {}
+    for e in (proof or {}).get("entries", []):
+        for a in e["alarms"]:
+            key = (e["entry"], a["function"], a["guard"])
+            groups.setdefault(key, []).append(a)
+    return [{"entry": entry, "function": function, "guard": (guard or "none named").replace("|", "\\|"),
+             "count": len(alarms), "kinds": sorted({a["kind"] for a in alarms}),
+             "lines": sorted({a["line"] for a in alarms})}
+            for (entry, function, guard), alarms in groups.items()]
 
 
 def _robust_rows(robust: dict | None) -> list[str]:

@@ -19,6 +19,7 @@ from typing import Mapping
 import casadi as ca
 import sympy
 
+from synth.symbolic.contract import SINGULAR_FLOOR
 from synth.symbolic.jumps import erfc_
 
 _FUNCS = {sympy.exp: ca.exp, sympy.log: ca.log, sympy.sin: ca.sin, sympy.cos: ca.cos,
@@ -134,11 +135,14 @@ def choose_inputs(blocks, shared: Translator, rhs_of, input_syms, fallback: list
                 sol = ca.solve(matrix, rhs)
                 cand = [sol[r] for r in range(k)]
             ok = fold(ca.logic_and, [ca.fabs(c) < limit for c in cand])
+            if k == 1:   # as the C: a gain at or below FLOOR is singular, whatever w
+                ok = ca.logic_and(ok, ca.fabs(matrix[0, 0]) > SINGULAR_FLOOR["double"])
             if any(v is not None for v in start):
                 # NaN is told from Inf by |v| <= inf, which CasADi does not fold away
                 entries = [rhs[r] for r in range(k)] + [matrix[r, c] for r in range(k) for c in range(k)]
                 not_nan = fold(ca.logic_and, [ca.fabs(v) <= ca.inf for v in entries])
-                bounded = ca.fabs(rhs[0]) < limit * ca.fabs(matrix[0, 0]) if k == 1 else ok
+                bounded = ca.logic_and(ca.fabs(rhs[0]) < limit * ca.fabs(matrix[0, 0]),
+                                       ca.fabs(matrix[0, 0]) > SINGULAR_FLOOR["double"]) if k == 1 else ok
                 nan = ca.logic_or(nan, ca.logic_not(not_nan))
                 singular = ca.logic_or(singular, ca.logic_and(not_nan, ca.logic_not(bounded)))
             side_env = dict(local.env)

@@ -33,6 +33,10 @@ STATUS = (
 SINGULAR_TOL = {"double": 1e-12, "float": 1e-6}
 #: a branch's solution with |u| at or above this (or NaN) counts as singular
 SINGULAR_LIMIT = {"double": 1e12, "float": 1e6}
+#: a single input's gain |a| at or below this counts as singular, whatever w: a quotient w / a
+#: the C computes is then bounded by |w| / FLOOR, visibly to a static analyser (no overflow for
+#: |w| < 1e158 in double, 3e18 in float)
+SINGULAR_FLOOR = {"double": 1e-150, "float": 1e-20}
 
 
 @dataclass(frozen=True)

@@ -53,24 +53,51 @@ def _anchors(model, v) -> list[float]:
     return [a for a in values if (v.min is None or a >= v.min) and (v.max is None or a <= v.max)]
 
 
+def _anchored(v, anchors: Sequence[float]) -> tuple[float, float]:
+    """Rule 2's interval: the anchors' hull widened by the spread, clipped to a declared bound."""
+    a, b = min(anchors), max(anchors)
+    spread = max(0.5 * max(abs(a), abs(b)), b - a) or 1.0
+    a, b = a - spread, b + spread
+    return (a if v.min is None else max(a, v.min)), (b if v.max is None else min(b, v.max))
+
+
 def _draw(v, anchors: Sequence[float], rng: np.random.Generator, n: int) -> np.ndarray:
     lo, hi = v.min, v.max
     if lo is not None and hi is not None:
         return rng.uniform(lo, hi, n)
     if anchors:
-        a, b = min(anchors), max(anchors)
-        spread = max(0.5 * max(abs(a), abs(b)), b - a) or 1.0
-        a, b = a - spread, b + spread
-        if lo is not None:
-            a = max(a, lo)
-        if hi is not None:
-            b = min(b, hi)
-        return rng.uniform(a, b, n)
+        return rng.uniform(*_anchored(v, anchors), n)
     if lo is not None or hi is not None:
         bound = lo if lo is not None else hi
         step = max(abs(bound), 1.0) * 10.0 ** rng.uniform(-3, 3, n)
         return bound + step if lo is not None else bound - step
     return rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-2, 3, n)
+
+
+#: the magnitude of the references and of `extra` symbols, and a disturbance derivative's multiple
+#: of the disturbance's scale, at most (the draws of `sample`)
+EXTRA_MAGNITUDE = 100.0
+SIGNAL_MULTIPLE = 10.0
+
+
+def box(model, v) -> tuple[float, float]:
+    """The interval the sampling domain draws state, input or disturbance `v` from (rules 1-4;
+    the log-uniform rules give their hull): what a static analysis of the C takes as its range."""
+    anchors = _anchors(model, v)
+    if v.min is not None and v.max is not None:
+        return v.min, v.max
+    if anchors:
+        return _anchored(v, anchors)
+    if v.min is not None:
+        return v.min, v.min + 1e3 * max(abs(v.min), 1.0)
+    if v.max is not None:
+        return v.max - 1e3 * max(abs(v.max), 1.0), v.max
+    return -1e3, 1e3
+
+
+def signal_magnitude(model, v) -> float:
+    """The largest |d^(k)| the sampling domain gives a derivative of disturbance `v`."""
+    return SIGNAL_MULTIPLE * _scale(v, _anchors(model, v))
 
 
 def _scale(v, anchors: Sequence[float]) -> float:
@@ -131,9 +158,9 @@ def sample(model, extra: Sequence[sympy.Symbol] = (), definitions=None, checks=(
         drawers[v.sym] = lambda n, v=v, anchors=anchors: _draw(v, anchors, rng, n)
         for sym in (signals or {}).get(v.name, ()):
             drawers[sym] = lambda n, scale=_scale(v, anchors): rng.choice([-1.0, 1.0], n) * scale * \
-                10.0 ** rng.uniform(-2, 1, n)
+                10.0 ** rng.uniform(-2, np.log10(SIGNAL_MULTIPLE), n)
     for s in extra:
-        drawers.setdefault(s, lambda n: rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-2, 2, n))
+        drawers.setdefault(s, lambda n: rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-2, np.log10(EXTRA_MAGNITUDE), n))
     variables = [vs & drawers.keys() for vs in _variables_of(must_be_finite, defs)]
     for _ in range(_ROUNDS // 2):
         batch: dict[sympy.Symbol, np.ndarray] = {p.sym: np.full(_CANDIDATES, p.value) for p in model.parameters}

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from synth.symbolic.contract import SINGULAR_LIMIT, STATUS, Interface, fallback_value
+from synth.symbolic.contract import SINGULAR_FLOOR, SINGULAR_LIMIT, STATUS, Interface, fallback_value
 from synth.symbolic.law import ControlLaw
 
 BITS = {name: bit for name, bit, _ in STATUS}
@@ -115,6 +115,8 @@ class LawEvaluator:
                 cand = np.full((n, k), np.nan)
                 cand[solvable] = np.linalg.solve(a[solvable], w[solvable][..., None])[..., 0]
             ok = (np.abs(cand) < limit).all(axis=1)
+            if k == 1:   # as the C: a gain at or below FLOOR is singular, whatever w
+                ok &= np.abs(a[:, 0, 0]) > SINGULAR_FLOOR["double"]
             # DOMAIN when the branch's own terms are NaN (sqrt/log domain, 0*Inf), else SINGULAR
             nan = np.isnan(w).any(axis=1) | np.isnan(a).any(axis=(1, 2))
             domain |= ~ok & ~solved & nan

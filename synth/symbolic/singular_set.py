@@ -44,7 +44,7 @@ def expanded_terms(expr: sympy.Expr) -> float:
     return 1
 
 
-def _interval(expr: sympy.Expr, ranges: Mapping[sympy.Symbol, tuple[float | None, float | None]]):
+def interval_of(expr: sympy.Expr, ranges: Mapping[sympy.Symbol, tuple[float | None, float | None]]):
     """The range of expr over the box, or None where interval arithmetic gives up."""
     box = {}
     for sym in expr.free_symbols:
@@ -69,7 +69,7 @@ def never_zero(expr: sympy.Expr, values: Mapping, ranges: Mapping) -> bool:
         return True
     if not fixed.free_symbols:
         return bool(fixed.is_number and fixed != 0 and fixed.is_finite)
-    bounds = _interval(fixed, ranges)
+    bounds = interval_of(fixed, ranges)
     if bounds is None:
         return False
     lo, hi = bounds

@@ -30,67 +30,6 @@ static mimo_valves_real_t synth__div(mimo_valves_real_t n, mimo_valves_real_t d)
     return (d != 0.0) ? n / d : (mimo_valves_real_t)NAN;
 }
 
-/* Solve M v = rhs in place (n x n, row-major) by Gaussian elimination with scaled
- * partial pivoting; returns 1 when a pivot is below TOL times its row's size. */
-static int mimo_valves_solve(int n, mimo_valves_real_t M[], mimo_valves_real_t v[])
-{
-    mimo_valves_real_t scale[2];
-    int i;
-    int j;
-    int k;
-    for (i = 0; i < n; ++i) {
-        scale[i] = 0.0;
-        for (j = 0; j < n; ++j) {
-            const mimo_valves_real_t a = fabs(M[i * n + j]);
-            if (a > scale[i]) {
-                scale[i] = a;
-            }
-        }
-        if (!(scale[i] > 0.0)) {
-            return 1;
-        }
-    }
-    for (k = 0; k < n; ++k) {
-        int best = k;
-        for (i = k + 1; i < n; ++i) {
-            if (fabs(M[i * n + k]) / scale[i] > fabs(M[best * n + k]) / scale[best]) {
-                best = i;
-            }
-        }
-        if (!(fabs(M[best * n + k]) > MIMO_VALVES_SINGULAR_TOL * scale[best])) {
-            return 1;
-        }
-        if (best != k) {
-            const mimo_valves_real_t s = scale[k];
-            const mimo_valves_real_t t = v[k];
-            scale[k] = scale[best];
-            scale[best] = s;
-            v[k] = v[best];
-            v[best] = t;
-            for (j = 0; j < n; ++j) {
-                const mimo_valves_real_t m = M[k * n + j];
-                M[k * n + j] = M[best * n + j];
-                M[best * n + j] = m;
-            }
-        }
-        for (i = k + 1; i < n; ++i) {
-            const mimo_valves_real_t f = M[i * n + k] / M[k * n + k];
-            for (j = k; j < n; ++j) {
-                M[i * n + j] -= f * M[k * n + j];
-            }
-            v[i] -= f * v[k];
-        }
-    }
-    for (i = n - 1; i >= 0; --i) {
-        mimo_valves_real_t s = v[i];
-        for (j = i + 1; j < n; ++j) {
-            s -= M[i * n + j] * v[j];
-        }
-        v[i] = s / M[i * n + i];
-    }
-    return 0;
-}
-
 int mimo_valves_params_update(mimo_valves_params_t *p)
 {
     int synth__status = 0;
@@ -144,8 +83,8 @@ int mimo_valves_control(const mimo_valves_params_t *p,
 
         /* block 0: outputs y1, y2; inputs v1, v2 */
         int synth__solved0 = 0;
-        int synth__singular0 = 0;
-        int synth__domain0 = 0;
+        int synth__failed0 = 0;
+        u[0] = MIMO_VALVES_FALLBACK_v1; u[1] = MIMO_VALVES_FALLBACK_v2;
         const mimo_valves_real_t synth__w0_0 = p->c0_y1*(-p1 + y1__ref0) + p1*p->derived[0] + y1__ref1;
         const mimo_valves_real_t synth__w0_1 = p->c0_y2*(-p2 + y2__ref0) + p->exp2__*p2 + y2__ref1;
         {  /* branch v1 >= 0 & v2 >= 0 */
@@ -161,12 +100,19 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
-                synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
-                const mimo_valves_real_t v1 = synth__v0[0];
-                const mimo_valves_real_t v2 = synth__v0[1];
-                if ((isgreaterequal(v1, 0.0) != 0) && (isgreaterequal(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1) != 0) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2) != 0) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+                synth__failed0 |= MIMO_VALVES_STATUS_DOMAIN;
+            } else {
+                const mimo_valves_real_t synth__det0 = synth__M0[0] * synth__M0[3] - synth__M0[1] * synth__M0[2];
+                const mimo_valves_real_t synth__size0 = fabs(synth__M0[0] * synth__M0[3]) + fabs(synth__M0[1] * synth__M0[2]);
+                const mimo_valves_real_t synth__mag0 = fabs(synth__det0);
+                if (isgreater(synth__mag0, MIMO_VALVES_SINGULAR_FLOOR) != 0 && isgreater(synth__mag0, MIMO_VALVES_SINGULAR_TOL * synth__size0) != 0) {
+                    const mimo_valves_real_t synth__n0_0 = synth__M0[3] * synth__v0[0] - synth__M0[1] * synth__v0[1];
+                    const mimo_valves_real_t v1 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_0 : synth__n0_0) / synth__mag0;
+                    const mimo_valves_real_t synth__n0_1 = synth__M0[0] * synth__v0[1] - synth__M0[2] * synth__v0[0];
+                    const mimo_valves_real_t v2 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_1 : synth__n0_1) / synth__mag0;
+                    if (isless(v1, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v1, -MIMO_VALVES_SINGULAR_LIMIT) != 0 && isless(v2, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v2, -MIMO_VALVES_SINGULAR_LIMIT) != 0) { if ((isgreaterequal(v1, 0.0) != 0) && (isgreaterequal(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1) != 0) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2) != 0) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; } } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+                } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+            }
         }
         if (!synth__solved0) {  /* branch v1 >= 0 & v2 < 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1 - p->sum__));
@@ -180,12 +126,19 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
-                synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
-                const mimo_valves_real_t v1 = synth__v0[0];
-                const mimo_valves_real_t v2 = synth__v0[1];
-                if ((isgreaterequal(v1, 0.0) != 0) && (isless(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1) != 0) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2) != 0) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+                synth__failed0 |= MIMO_VALVES_STATUS_DOMAIN;
+            } else {
+                const mimo_valves_real_t synth__det0 = synth__M0[0] * synth__M0[3] - synth__M0[1] * synth__M0[2];
+                const mimo_valves_real_t synth__size0 = fabs(synth__M0[0] * synth__M0[3]) + fabs(synth__M0[1] * synth__M0[2]);
+                const mimo_valves_real_t synth__mag0 = fabs(synth__det0);
+                if (isgreater(synth__mag0, MIMO_VALVES_SINGULAR_FLOOR) != 0 && isgreater(synth__mag0, MIMO_VALVES_SINGULAR_TOL * synth__size0) != 0) {
+                    const mimo_valves_real_t synth__n0_0 = synth__M0[3] * synth__v0[0] - synth__M0[1] * synth__v0[1];
+                    const mimo_valves_real_t v1 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_0 : synth__n0_0) / synth__mag0;
+                    const mimo_valves_real_t synth__n0_1 = synth__M0[0] * synth__v0[1] - synth__M0[2] * synth__v0[0];
+                    const mimo_valves_real_t v2 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_1 : synth__n0_1) / synth__mag0;
+                    if (isless(v1, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v1, -MIMO_VALVES_SINGULAR_LIMIT) != 0 && isless(v2, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v2, -MIMO_VALVES_SINGULAR_LIMIT) != 0) { if ((isgreaterequal(v1, 0.0) != 0) && (isless(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isgreater(u[0], MIMO_VALVES_MAX_v1) != 0) { u[0] = MIMO_VALVES_MAX_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2) != 0) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; } } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+                } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+            }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 >= 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1));
@@ -199,12 +152,19 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
-                synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
-                const mimo_valves_real_t v1 = synth__v0[0];
-                const mimo_valves_real_t v2 = synth__v0[1];
-                if ((isless(v1, 0.0) != 0) && (isgreaterequal(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1) != 0) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2) != 0) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+                synth__failed0 |= MIMO_VALVES_STATUS_DOMAIN;
+            } else {
+                const mimo_valves_real_t synth__det0 = synth__M0[0] * synth__M0[3] - synth__M0[1] * synth__M0[2];
+                const mimo_valves_real_t synth__size0 = fabs(synth__M0[0] * synth__M0[3]) + fabs(synth__M0[1] * synth__M0[2]);
+                const mimo_valves_real_t synth__mag0 = fabs(synth__det0);
+                if (isgreater(synth__mag0, MIMO_VALVES_SINGULAR_FLOOR) != 0 && isgreater(synth__mag0, MIMO_VALVES_SINGULAR_TOL * synth__size0) != 0) {
+                    const mimo_valves_real_t synth__n0_0 = synth__M0[3] * synth__v0[0] - synth__M0[1] * synth__v0[1];
+                    const mimo_valves_real_t v1 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_0 : synth__n0_0) / synth__mag0;
+                    const mimo_valves_real_t synth__n0_1 = synth__M0[0] * synth__v0[1] - synth__M0[2] * synth__v0[0];
+                    const mimo_valves_real_t v2 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_1 : synth__n0_1) / synth__mag0;
+                    if (isless(v1, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v1, -MIMO_VALVES_SINGULAR_LIMIT) != 0 && isless(v2, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v2, -MIMO_VALVES_SINGULAR_LIMIT) != 0) { if ((isless(v1, 0.0) != 0) && (isgreaterequal(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1) != 0) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isgreater(u[1], MIMO_VALVES_MAX_v2) != 0) { u[1] = MIMO_VALVES_MAX_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; } } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+                } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+            }
         }
         if (!synth__solved0) {  /* branch v1 < 0 & v2 < 0 */
             const mimo_valves_real_t g1 = sqrt(fabs(p1));
@@ -218,16 +178,22 @@ int mimo_valves_control(const mimo_valves_params_t *p,
             synth__v0[0] = synth__w0_0;
             synth__v0[1] = synth__w0_1;
             if (synth__v0[0] != synth__v0[0] || synth__v0[1] != synth__v0[1] || synth__M0[0] != synth__M0[0] || synth__M0[1] != synth__M0[1] || synth__M0[2] != synth__M0[2] || synth__M0[3] != synth__M0[3]) {
-                synth__domain0 = 1;
-            } else if (mimo_valves_solve(2, synth__M0, synth__v0) == 0 && (isless(fabs(synth__v0[0]), MIMO_VALVES_SINGULAR_LIMIT) != 0) && (isless(fabs(synth__v0[1]), MIMO_VALVES_SINGULAR_LIMIT) != 0)) {
-                const mimo_valves_real_t v1 = synth__v0[0];
-                const mimo_valves_real_t v2 = synth__v0[1];
-                if ((isless(v1, 0.0) != 0) && (isless(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1) != 0) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2) != 0) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; }
-            } else { synth__singular0 = 1; }
+                synth__failed0 |= MIMO_VALVES_STATUS_DOMAIN;
+            } else {
+                const mimo_valves_real_t synth__det0 = synth__M0[0] * synth__M0[3] - synth__M0[1] * synth__M0[2];
+                const mimo_valves_real_t synth__size0 = fabs(synth__M0[0] * synth__M0[3]) + fabs(synth__M0[1] * synth__M0[2]);
+                const mimo_valves_real_t synth__mag0 = fabs(synth__det0);
+                if (isgreater(synth__mag0, MIMO_VALVES_SINGULAR_FLOOR) != 0 && isgreater(synth__mag0, MIMO_VALVES_SINGULAR_TOL * synth__size0) != 0) {
+                    const mimo_valves_real_t synth__n0_0 = synth__M0[3] * synth__v0[0] - synth__M0[1] * synth__v0[1];
+                    const mimo_valves_real_t v1 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_0 : synth__n0_0) / synth__mag0;
+                    const mimo_valves_real_t synth__n0_1 = synth__M0[0] * synth__v0[1] - synth__M0[2] * synth__v0[0];
+                    const mimo_valves_real_t v2 = (isless(synth__det0, 0.0) != 0 ? -synth__n0_1 : synth__n0_1) / synth__mag0;
+                    if (isless(v1, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v1, -MIMO_VALVES_SINGULAR_LIMIT) != 0 && isless(v2, MIMO_VALVES_SINGULAR_LIMIT) != 0 && isgreater(v2, -MIMO_VALVES_SINGULAR_LIMIT) != 0) { if ((isless(v1, 0.0) != 0) && (isless(v2, 0.0) != 0)) { u[0] = v1; u[1] = v2; if (isless(u[0], MIMO_VALVES_MIN_v1) != 0) { u[0] = MIMO_VALVES_MIN_v1; status |= MIMO_VALVES_STATUS_SATURATED; } if (isless(u[1], MIMO_VALVES_MIN_v2) != 0) { u[1] = MIMO_VALVES_MIN_v2; status |= MIMO_VALVES_STATUS_SATURATED; } synth__solved0 = 1; } } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+                } else { synth__failed0 |= MIMO_VALVES_STATUS_SINGULAR; }
+            }
         }
         if (!synth__solved0) {
-            u[0] = MIMO_VALVES_FALLBACK_v1; u[1] = MIMO_VALVES_FALLBACK_v2;
-            status |= MIMO_VALVES_STATUS_FALLBACK | (synth__domain0 ? MIMO_VALVES_STATUS_DOMAIN : synth__singular0 ? MIMO_VALVES_STATUS_SINGULAR : MIMO_VALVES_STATUS_NO_BRANCH);
+            status |= MIMO_VALVES_STATUS_FALLBACK | (((synth__failed0 & MIMO_VALVES_STATUS_DOMAIN) != 0) ? MIMO_VALVES_STATUS_DOMAIN : (synth__failed0 != 0) ? MIMO_VALVES_STATUS_SINGULAR : MIMO_VALVES_STATUS_NO_BRANCH);
         }
     }
     /* u is inside its limits here: each branch clips the solution it takes, and the

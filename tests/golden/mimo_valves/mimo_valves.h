@@ -70,9 +70,12 @@ typedef double mimo_valves_real_t;
 #define MIMO_VALVES_MAX_v2 (1.0)
 #define MIMO_VALVES_FALLBACK_v2 (0.0)
 
-/* A branch's solution counts as singular when |u| reaches LIMIT (or is NaN), and the
- * linear solve of a coupled block when a pivot is below TOL times its row's size. */
+/* A branch's solution counts as singular when |u| reaches LIMIT (or is NaN); a single input's
+ * when its gain |a| is at or below FLOOR; a block of two coupled inputs when |det| is at or below
+ * FLOOR or TOL times |a00 a11| + |a01 a10|; a larger block's linear solve when a pivot is below
+ * TOL times its row's size. */
 #define MIMO_VALVES_SINGULAR_LIMIT (1000000000000.0)
+#define MIMO_VALVES_SINGULAR_FLOOR (1e-150)
 #define MIMO_VALVES_SINGULAR_TOL (1e-12)
 
 typedef struct {
@@ -89,8 +92,26 @@ typedef struct {
 
 extern const mimo_valves_params_t mimo_valves_params_default;
 
+/* The contracts below are ACSL (comments to a C compiler), proven by Frama-C's Eva with
+ * `synth MODEL.yaml --prove` on the default parameters and the model's ranges, and for
+ * _control and _params_update also on any double input (see the report). A limit is written
+ * as the exact value of its double (ACSL reads 0.1 as the real number, not the double). */
+/*@ requires valid_params: \valid(p);
+  @ assigns *p;
+  @ ensures status_bits: (\result & ~MIMO_VALVES_STATUS_DOMAIN) == 0;
+  @*/
 int mimo_valves_params_update(mimo_valves_params_t *p);
 
+/*@ requires valid_params: \valid_read(p);
+  @ requires valid_x: \valid_read(x + (0 .. MIMO_VALVES_NX - 1));
+  @ requires valid_ref: \valid_read(ref + (0 .. MIMO_VALVES_NREF - 1));
+  @ requires valid_u: \valid(u + (0 .. MIMO_VALVES_NU - 1));
+  @ requires u_apart: \separated(u + (0 .. MIMO_VALVES_NU - 1), p, x + (0 .. MIMO_VALVES_NX - 1), ref + (0 .. MIMO_VALVES_NREF - 1));
+  @ assigns u[0 .. MIMO_VALVES_NU - 1];
+  @ ensures u_v1: \is_finite(u[0]) && -1.0 <= u[0] && u[0] <= 1.0;
+  @ ensures u_v2: \is_finite(u[1]) && -1.0 <= u[1] && u[1] <= 1.0;
+  @ ensures status_bits: (\result & ~63) == 0;
+  @*/
 int mimo_valves_control(const mimo_valves_params_t *p,
                         const mimo_valves_real_t x[],
                         const mimo_valves_real_t ref[],

@@ -1,0 +1,139 @@
+"""Eva harness emitter: ControlLaw -> {"proof/<name>_eva.c", "proof/eva_prelude.h"} (pure).
+
+The harness puts every input of the generated functions in a box and calls them once, so that
+Frama-C's Eva analyses them on all the box's values at once (`synth.proof` runs it).  The box
+is the model's: each state and disturbance in its declared range or, where none is declared,
+in the interval the analysis' sampling domain draws it from (`symbolic.domain.box`); an
+output's reference of order 0 in the range of the state it is (else the domain's magnitude of
+a free variable), its derivatives and the disturbances' within the domain's magnitudes; a
+measurement in the interval of its expression over the states' and disturbances' boxes.  The
+parameters take their default values (in `synth_eva_control_any`, any double).  The prelude
+gives the <math.h> functions Frama-C's libc leaves unspecified a sound specification.
+
+Example:
+    >>> from synth import analyze, derive_law, load_model
+    >>> files = emit_proof_harness(derive_law(analyze(load_model("tests/models/pendulum.yaml"))))
+    >>> sorted(files)
+    ['proof/eva_prelude.h', 'proof/pendulum_eva.c']
+"""
+from __future__ import annotations
+
+import math
+
+import sympy
+
+from synth.emit.cprinter import real_literal
+from synth.emit.templating import render
+from synth.symbolic.domain import EXTRA_MAGNITUDE, box, signal_magnitude
+from synth.symbolic.estimator import estimator_of
+from synth.symbolic.law import ControlLaw
+from synth.symbolic.singular_set import interval_of
+
+#: the folder of the harness inside a build directory
+FOLDER = "proof"
+#: the harness's entry points: (name, run with non-finite values allowed)
+ENTRIES = (("synth_eva_control", False), ("synth_eva_control_any", True))
+STEP_ENTRY = "synth_eva_step"
+
+
+def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
+    """The harness and prelude for the C of `law` in `real` ("double" or "float")."""
+    m = law.model
+    lit = lambda v: real_literal(v, real)  # noqa: E731
+    boxes = variable_boxes(law)
+    ranges = [_range("x", k, s.name, boxes[s.sym], boxes.why[s.sym], lit) for k, s in enumerate(m.states)]
+    ranges += [_range("ref", k, f"{sig.signal}^({sig.order})" if sig.order else sig.signal,
+                      reference_box(law, sig.signal, sig.order), reference_why(law, sig.signal, sig.order), lit)
+               for k, sig in enumerate(law.references)]
+    dists = {d.name: d for d in m.disturbances}
+    ranges += [_range("dist", k, f"{sig.signal}^({sig.order})" if sig.order else sig.signal,
+                      _disturbance_box(m, boxes, sig.signal, sig.order),
+                      boxes.why[dists[sig.signal].sym] if sig.order == 0
+                      else "the sampling domain's magnitude of a derivative", lit)
+               for k, sig in enumerate(law.disturbances)]
+    context = {"name": m.name, "real_t": f"{m.name}_real_t", "ranges": ranges,
+               "interval": "float" if real == "float" else "double", "zero": lit(0.0),
+               "nx": len(m.states), "nu": len(m.inputs), "nref": max(len(law.references), 1),
+               "ndist": max(len(law.disturbances), 1), "has_ref": bool(law.references),
+               "has_dist": bool(law.disturbances), "step": _step(law, boxes, lit)}
+    types = [{"real": "float" if real == "float" else "double", "suffix": "f" if real == "float" else "",
+              "interval": "float" if real == "float" else "double", "zero": lit(0.0), "one": lit(1.0),
+              "two": lit(2.0), "max": "FLT_MAX" if real == "float" else "DBL_MAX"}]
+    return {f"{FOLDER}/eva_prelude.h": render("eva_prelude.h.j2", types=types),
+            f"{FOLDER}/{m.name}_eva.c": render("eva_harness.c.j2", **context)}
+
+
+class _Boxes(dict):
+    """symbol -> (lo, hi), with `why` saying where each came from."""
+
+    def __init__(self):
+        super().__init__()
+        self.why: dict = {}
+
+
+def variable_boxes(law: ControlLaw) -> _Boxes:
+    """Each state's and disturbance's interval, and why it is that one."""
+    m = law.model
+    out = _Boxes()
+    for v in m.states + m.disturbances:
+        out[v.sym] = box(m, v)
+        out.why[v.sym] = "declared" if v.min is not None and v.max is not None else "the sampling domain"
+    return out
+
+
+def reference_box(law: ControlLaw, output: str, order: int) -> tuple[float, float]:
+    """An output's reference (order 0): the range of the state the output is, else the sampling
+    domain's magnitude of a free variable; its derivatives: that magnitude."""
+    m = law.model
+    expr = next(o.expr for o in m.outputs if o.name == output)
+    if order == 0 and expr in set(m.state_syms):
+        return box(m, m.states[list(m.state_syms).index(expr)])
+    return -EXTRA_MAGNITUDE, EXTRA_MAGNITUDE
+
+
+def reference_why(law: ControlLaw, output: str, order: int) -> str:
+    m = law.model
+    expr = next(o.expr for o in m.outputs if o.name == output)
+    if order == 0 and expr in set(m.state_syms):
+        return f"the range of {expr}"
+    return "the sampling domain's magnitude of a free variable"
+
+
+def _disturbance_box(m, boxes: _Boxes, name: str, order: int) -> tuple[float, float]:
+    d = next(d for d in m.disturbances if d.name == name)
+    if order == 0:
+        return boxes[d.sym]
+    a = signal_magnitude(m, d)
+    return -a, a
+
+
+def _range(where: str, index: int, name: str, bounds, why: str, lit) -> dict:
+    lo, hi = (float(b) for b in bounds)
+    return {"where": where, "index": index, "name": name, "lo": lit(lo), "hi": lit(hi), "why": why}
+
+
+def _step(law: ControlLaw, boxes: _Boxes, lit) -> dict | None:
+    design = estimator_of(law)
+    if design is None:
+        return None
+    m = law.model
+    ranges = []
+    for i, mm in enumerate(design.measurements):
+        bounds = interval_of(mm.expr, dict(boxes))
+        finite = bounds is not None and all(math.isfinite(float(b)) for b in bounds)
+        if not finite:
+            raise ValueError(f"no finite interval of measurement {mm.name} = {mm.expr} over the states' boxes")
+        ranges.append(_range("meas", i, mm.name, bounds, f"{sympy.sstr(mm.expr)} over the boxes", lit))
+    if design.reference_filters:
+        for k, rf in enumerate(design.reference_filters):
+            ranges.append(_range("ref", k, f"{rf.output} (setpoint)", reference_box(law, rf.output, 0),
+                                 reference_why(law, rf.output, 0), lit))
+        nref = len(design.reference_filters)
+    else:
+        for k, sig in enumerate(law.references):
+            ranges.append(_range("ref", k, f"{sig.signal}^({sig.order})" if sig.order else sig.signal,
+                                 reference_box(law, sig.signal, sig.order),
+                                 reference_why(law, sig.signal, sig.order), lit))
+        nref = len(law.references)
+    return {"ranges": ranges, "nm": len(design.measurements), "nref": max(nref, 1),
+            "nref_declared": nref > 0, "raw": bool(design.reference_filters)}

@@ -1,0 +1,155 @@
+"""Frama-C's Eva on the generated C (`synth MODEL.yaml --prove`, synth/proof.py).
+
+Every model with a law, in double and float32: `_control` and `_params_update` without an alarm
+and with every contract valid, on the model's ranges with Eva's default float checks and on any
+double input with NaN and Inf allowed in between. The cylinder's `_step`: each alarm named with
+the guard that catches it. A broken clip must be caught, Frama-C missing must be said in one
+located line with the build otherwise as without --prove."""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import subprocess
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from synth.build import build_files
+from synth.emit.proof_harness import emit_proof_harness
+from synth.proof import STEP_ENTRY, STEP_GUARDS, frama_c, prove, proven
+from synth.symbolic.domain import box
+
+from helpers import CYLINDER, LAW_MODELS, MODELS, law_of
+
+ROOT = Path(__file__).resolve().parent.parent
+needs_frama_c = pytest.mark.skipif(frama_c() is None, reason="frama-c not installed (Debian: frama-c-base; "
+                                                              "`make tools` installs it)")
+
+
+#: float32 on the shapes that differ from double in the C: a predicted valve block, a 2x2 block with
+#: valves, a coupled arm, the subdivided nonlinear terms, the published law with an inexact limit
+FLOAT_MODELS = [str(CYLINDER)] + [str(MODELS / f) for f in ("mimo_valves.yaml", "nonsmooth.yaml",
+                                                             "published/two_link_arm.yaml", "published/tora.yaml")]
+
+
+@needs_frama_c
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_every_law_proves_without_alarm_on_its_ranges_and_on_any_double(real):
+    """Double: every model with a law; float32: FLOAT_MODELS (`make bench` proves them all)."""
+    def one(path):
+        law = law_of(path)
+        return path, prove(build_files(law, real), law, real, step=False)
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(one, LAW_MODELS if real == "double" else FLOAT_MODELS))
+    failures = []
+    for path, proof in results:
+        entries = {e["entry"]: e for e in proof["entries"]}
+        assert set(entries) == {"synth_eva_control", "synth_eva_control_any"}
+        for entry in entries.values():
+            name = law_of(path).model.name
+            assert set(entry["ensures"]) == {f"{name}_control", f"{name}_params_update"}, path
+            assert f"{name}_control" in entry["requires"], path
+            if not proven(entry):
+                failures.append((Path(path).name, entry["entry"], entry["alarms"][:3], entry["ensures"]))
+    assert not failures
+
+
+@needs_frama_c
+def test_cylinder_step_alarms_are_counted_and_each_has_its_guard():
+    law = law_of(str(CYLINDER))
+    proof = prove(build_files(law), law)
+    step = next(e for e in proof["entries"] if e["entry"] == STEP_ENTRY)
+    name = law.model.name
+    assert step["alarms"], "the step's prediction over the whole box cannot be alarm-free in Eva 25"
+    unexplained = [a for a in step["alarms"] if not a["guard"]]
+    assert not unexplained
+    functions = {a["function"].removeprefix(f"{name}_").removeprefix("synth__") for a in step["alarms"]}
+    assert functions <= set(STEP_GUARDS)
+    # valid under the hypotheses of those alarms: what the step promises of u, z and P
+    assert step["ensures"][f"{name}_step"] == {"P_finite": "valid", "status_bits": "valid", "u_U": "valid",
+                                               "z_finite": "valid"}
+    assert all(s == "valid" for f in step["requires"].values() for s in f.values())
+
+
+@needs_frama_c
+def test_a_broken_clip_is_caught():
+    """The proof can fail: u written as twice its clipped value breaks the ensures."""
+    law = law_of(str(MODELS / "first_order.yaml"))
+    files = build_files(law)
+    code = files["first_order.c"]
+    assert "u[0] = FIRST_ORDER_MAX_u;" in code
+    files["first_order.c"] = code.replace("u[0] = FIRST_ORDER_MAX_u;", "u[0] = 2.0 * FIRST_ORDER_MAX_u;")
+    proof = prove(files, law, step=False)
+    for entry in proof["entries"]:
+        assert not proven(entry)
+        assert entry["ensures"]["first_order_control"]["u_u"] != "valid"
+
+
+def test_harness_puts_each_input_in_its_declared_range_or_sampling_domain():
+    law = law_of(str(CYLINDER))
+    harness = emit_proof_harness(law)["proof/hydraulic_cylinder_eva.c"]
+    m = law.model
+    for k, s in enumerate(m.states):
+        lo, hi = box(m, s)
+        assert f"x[{k}] = Frama_C_double_interval({lo!r}, {hi!r});" in harness
+        if s.min is not None and s.max is not None:
+            assert (lo, hi) == (s.min, s.max)
+    assert "Frama_C_make_unknown((char *)x, sizeof x);" in harness
+    assert "hydraulic_cylinder_step(&p, &s, meas, ref, u);" in harness
+    float_harness = emit_proof_harness(law, "float")["proof/hydraulic_cylinder_eva.c"]
+    assert "Frama_C_float_interval(0.0f, 0.5f)" in float_harness
+
+
+def run_cli(*args) -> subprocess.CompletedProcess:
+    """synth's main() in this process (the laws and imports are warm), as a completed process."""
+    from synth.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(args))
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
+
+
+@needs_frama_c
+def test_prove_writes_the_proof_into_manifest_report_and_proof_folder(tmp_path):
+    model = str(MODELS / "pendulum.yaml")
+    outs = []
+    for n in range(2):
+        out = tmp_path / f"out{n}"
+        proc = run_cli(model, "--prove", "-o", str(out))
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stderr.count("note: proof: ") == 2
+        outs.append({p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()})
+    assert outs[0] == outs[1], "the proof output is deterministic"
+    out = tmp_path / "out0"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["proof"]["tool"].startswith("Frama-C ")
+    assert [e["entry"] for e in manifest["proof"]["entries"]] == ["synth_eva_control", "synth_eva_control_any"]
+    assert all(proven(e) for e in manifest["proof"]["entries"])
+    assert (out / "proof" / "pendulum_eva.c").exists() and (out / "proof" / "eva_prelude.h").exists()
+    report = (out / "report.md").read_text()
+    assert "## Proof (Frama-C Eva)" in report and "synth_eva_control_any" in report
+    # the commands the report gives run as they stand, from proof/
+    command = manifest["proof"]["entries"][0]["command"]
+    proc = subprocess.run(["sh", "-c", command], cwd=out / "proof", capture_output=True, text=True,
+                          env={**os.environ, "PWD": str(out / "proof")})
+    assert proc.returncode == 0 and (out / "proof" / "synth_eva_control.csv").exists(), proc.stderr[-400:]
+    # a build without --prove into the same folder removes the stale proof
+    assert run_cli(model, "-o", str(out)).returncode == 0
+    assert not (out / "proof").exists() and "proof" not in json.loads((out / "manifest.json").read_text())
+
+
+def test_prove_without_frama_c_says_so_in_one_located_line_and_builds(tmp_path, monkeypatch):
+    model = str(MODELS / "pendulum.yaml")
+    out = tmp_path / "out"
+    monkeypatch.setenv("FRAMA_C", "no-such-frama-c")
+    proc = run_cli(model, "--prove", "-o", str(out))
+    assert proc.returncode == 1
+    errors = [ln for ln in proc.stderr.splitlines() if ": prove: " in ln]
+    assert len(errors) == 1 and errors[0].startswith(f"{model}:1: prove: ") and "frama-c" in errors[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert (out / "pendulum.c").exists() and not (out / "proof").exists()
+    assert "proof" not in json.loads((out / "manifest.json").read_text())
