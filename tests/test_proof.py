@@ -16,13 +16,16 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from synth.build import build_files
 from synth.emit.proof_harness import emit_proof_harness
 from synth.proof import STEP_ENTRY, STEP_GUARDS, frama_c, prove, proven
 from synth.symbolic.domain import box
 
-from helpers import CYLINDER, LAW_MODELS, MODELS, law_of
+from helpers import CYLINDER, LAW_MODELS, MODELS, fuzz_settings, law_of
+from test_random_plants import laws_of, plant
 
 ROOT = Path(__file__).resolve().parent.parent
 needs_frama_c = pytest.mark.skipif(frama_c() is None, reason="frama-c not installed (Debian: frama-c-base; "
@@ -153,3 +156,20 @@ def test_prove_without_frama_c_says_so_in_one_located_line_and_builds(tmp_path, 
     assert "Traceback" not in proc.stderr
     assert (out / "pendulum.c").exists() and not (out / "proof").exists()
     assert "proof" not in json.loads((out / "manifest.json").read_text())
+
+
+@needs_frama_c
+@fuzz_settings(2)
+@given(st.lists(plant, min_size=3, max_size=3))
+def test_random_plants_keep_their_contract_on_any_double(specs):
+    """Random plants (the expression trees of test_random_plants, every whitelisted function):
+    whatever the law computes, Eva proves u finite and within its limits and the status bits the
+    declared ones, on any double input; on the ranges, where the random law may well divide by
+    zero inside the box, the contracts still hold (under that run's alarms)."""
+    laws = laws_of(specs)
+    assert laws, "no random plant was accepted"
+    for text, law in laws:
+        proof = prove(build_files(law), law, step=False)
+        runs = {e["entry"]: e for e in proof["entries"]}
+        assert proven(runs["synth_eva_control_any"]), (text, runs["synth_eva_control_any"]["alarms"][:3])
+        assert all(s == "valid" for f in runs["synth_eva_control"]["ensures"].values() for s in f.values()), text

@@ -108,11 +108,12 @@ def compiled(laws, tmp: Path):
 def c_eval(dll, law, x, ref, dist):
     fn = getattr(dll, f"{law.model.name}_control")
     p = params_struct(dll, law)
-    u = np.zeros((len(x), 1))
+    nu = len(law.model.inputs)
+    u = np.zeros((len(x), nu))
     status = np.zeros(len(x), dtype=int)
     for k in range(len(x)):
         rows = [np.ascontiguousarray(a[k]) for a in (x, ref, dist)]
-        out = np.zeros(1)
+        out = np.zeros(nu)
         status[k] = fn(*(a.ctypes.data_as(ctypes.c_void_p) for a in [p] + rows + [out]))
         u[k] = out
     return u, status
@@ -155,7 +156,8 @@ def well_conditioned(model, x, dist) -> np.ndarray:
     keep = np.ones(len(x), dtype=bool)
     values = np.hstack([x, dist[:, :len(model.disturbances)]])
     for arg in args:
-        fn = sympy.lambdify(syms, arg, modules=[{"sign": np.sign, "Abs": np.abs}, "numpy"])
+        # numbers as floats: NumPy cannot take the log of an integer of 80 digits
+        fn = sympy.lambdify(syms, arg.evalf(), modules=[{"sign": np.sign, "Abs": np.abs}, "numpy"])
         with np.errstate(all="ignore"):
             a = np.broadcast_to(np.asarray(fn(*values.T), dtype=float), (len(x),))
         keep &= ~(np.abs(a) > 1e6)
@@ -234,3 +236,65 @@ def test_random_plants_give_their_on_singular_input_alike_in_c_reference_and_cas
             np.testing.assert_array_equal(u_c[domain, 0], 0.0, err_msg=text)
             started += int(np.sum(singular & ~domain))
     assert started or not laws, "no point took the on_singular input"
+
+
+def coupled_plant_text(k: int, n: int, fs, gs, hs, limited) -> str:
+    """n outputs x_i and n inputs, all coupled: x_i' = F_i + (3 + sin G_i) u_i + sum_j 0.5 tanh(H_ij) u_j
+    (i != j), with x3' = -x3 + 0.1 x1 for n = 2: the decoupling matrix is diagonally dominant, so
+    regular, but nothing is diagonal; a
+    limited input has min/max (both sides clipped), the others none (both sides tested at LIMIT)."""
+    names = [f"x{i + 1}" for i in range(n)]
+    states = ", ".join(f"{v}: {{min: -2, max: 2}}" for v in STATES)
+    inputs = ", ".join(f"u{j + 1}: {{min: -4, max: 4}}" if lim else f"u{j + 1}: {{}}" for j, lim in enumerate(limited))
+    dyn = []
+    for i in range(n):
+        terms = [f"({fs[i]})", f"(3 + sin({gs[i]}))*u{i + 1}"]
+        terms += [f"0.5*tanh({hs[(i * n + j) % len(hs)]})*u{j + 1}" for j in range(n) if j != i]
+        dyn.append(f'  {names[i]}: "{" + ".join(terms)}"')
+    if n == 2:
+        dyn.append("  x3: -x3 + 0.1*x1")   # the trees' third variable: a stable internal state
+    return f"""
+name: coupled{k}
+states: {{{states}}}
+inputs: {{{inputs}}}
+outputs: {{{", ".join(f"y{i + 1}: {v}" for i, v in enumerate(names))}}}
+dynamics:
+{chr(10).join(dyn)}
+controller: {{poles: {{{", ".join(f"y{i + 1}: [-{2 + i}]" for i in range(n))}}}}}
+"""
+
+
+@fuzz_settings(5)
+@given(st.lists(st.tuples(st.sampled_from((2, 3)), st.lists(expressions(STATES, max_leaves=6), min_size=9, max_size=9),
+                          st.lists(st.booleans(), min_size=3, max_size=3)), min_size=4, max_size=4))
+def test_random_coupled_plants_c_reference_and_casadi_agree(specs):
+    """Blocks of 2 coupled inputs (Cramer's rule, its divisor tested) and of 3 (the elimination):
+    at random points the C, the NumPy reference and CasADi give the same u and status."""
+    laws = []
+    for k, (n, exprs, limited) in enumerate(specs):
+        text = coupled_plant_text(k, n, exprs[:3], exprs[3:6], exprs[6:], limited[:n])
+        try:
+            law = synth.derive_law(synth.analyze(synth.load_model_text(text, f"coupled{k}.yaml")))
+        except SynthError as exc:
+            assert str(exc).startswith(f"coupled{k}.yaml") and any(a in str(exc) for a in ALLOWED_REFUSALS), str(exc)
+            continue
+        assert [len(b.inputs) for b in law.blocks] == [n], text
+        laws.append((text, law))
+    with tempfile.TemporaryDirectory() as tmp:
+        dll = compiled(laws, Path(tmp)) if laws else None
+        for text, law in laws:
+            x, ref, dist = random_inputs(law, 40, seed=7)
+            keep = well_conditioned(law.model, x, dist)
+            x, ref, dist = x[keep], ref[keep], dist[keep]
+            if not len(x):
+                continue
+            u_c, st_c = c_eval(dll, law, x, ref, dist)
+            u_ref, st_ref = synth.LawEvaluator(law)(x, ref, dist)
+            np.testing.assert_array_equal(st_c, st_ref, err_msg=text)
+            ok = (st_c & ~1) == 0          # applied as derived, perhaps clipped
+            np.testing.assert_allclose(u_c[ok], u_ref[ok], rtol=1e-8, atol=1e-12, err_msg=text)
+            u_ca = casadi_eval(synth.control_function(law), x, ref, dist, [v for _, v, *_ in Interface.of(law).params])
+            np.testing.assert_allclose(u_c[ok], u_ca[ok], rtol=1e-8, atol=1e-12, err_msg=text)
+            for j, inp in enumerate(law.model.inputs):
+                if inp.min is not None:
+                    assert (u_c[:, j] >= inp.min).all() and (u_c[:, j] <= inp.max).all(), text

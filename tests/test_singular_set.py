@@ -1,6 +1,6 @@
 """The singular set's interval proofs, checked against point evaluation on random expression trees.
 
-`singular_set._interval` bounds an expression over a box by interval arithmetic (SymPy's
+`singular_set.interval_of` bounds an expression over a box by interval arithmetic (SymPy's
 AccumBounds) and `never_zero` drops a factor of det A when that bound excludes 0. A wrong bound
 would hide a real singularity from the report, so on random trees (not the zoo's shapes) every
 value at random points of the box must lie inside the bound, and a factor called never zero must
@@ -14,7 +14,8 @@ from hypothesis import given
 
 from synth.errors import ExpressionError
 from synth.model.expressions import parse_expression, symbol
-from synth.symbolic.singular_set import _interval, never_zero, singular_factors
+from synth.symbolic import singular_set
+from synth.symbolic.singular_set import interval_of, never_zero, singular_factors
 
 from helpers import fuzz_settings
 from trees import expressions
@@ -51,7 +52,7 @@ def test_interval_bounds_enclose_every_value_and_never_zero_keeps_its_sign(text)
         return
     if not isinstance(expr, sympy.Expr):
         return
-    bounds = _interval(expr, BOX)
+    bounds = interval_of(expr, BOX)
     values = _values(expr)
     if bounds is not None and values.size:
         lo, hi = (float(b) if b.is_finite else float(b.evalf()) for b in bounds)
@@ -66,3 +67,12 @@ def test_a_factor_that_vanishes_in_the_box_is_kept_inside():
     assert singular_factors(det, {}, BOX) == ((X - 1, True),)
     outside = singular_factors(det, {}, {X: (2.0, 3.0), Y: (0.5, 4.0)})
     assert outside == ((X - 1, False),)
+
+
+def test_trig_multiples_are_not_written_out_by_multiple_angle_formulas():
+    """sin(128 x^7) in a determinant took SymPy's futrig minutes (found by the random coupled
+    plants): such an argument keeps its factor as it is; a small multiple is still simplified."""
+    x = sympy.Symbol("x", real=True)
+    big = 3 + sympy.sin(128 * x ** 7) * sympy.sin(sympy.sin(10))
+    assert singular_set._trigsimp(big) == big
+    assert singular_set._trigsimp(sympy.sin(2 * x) ** 2 + sympy.cos(2 * x) ** 2) == 1

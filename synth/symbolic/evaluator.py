@@ -35,7 +35,11 @@ _MODULES = [{"sign": _sign, "Abs": np.abs, "erfc_": _erfc}, "numpy"]
 
 def _compile(expr: sympy.Basic):
     args = sorted(expr.free_symbols, key=str)
-    fn = sympy.lambdify(args, expr, modules=_MODULES)
+    # an exact number beyond 2^53 as the double the C and CasADi use: lambdify would print the
+    # integer, and NumPy has no log or sin of an 80-digit Python int
+    big = {q: sympy.Float(q, 17) for q in expr.atoms(sympy.Rational)
+           if max(abs(q.p), abs(q.q)) > 2 ** 53}
+    fn = sympy.lambdify(args, expr.xreplace(big) if big else expr, modules=_MODULES)
     return fn, args
 
 

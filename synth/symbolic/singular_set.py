@@ -76,7 +76,17 @@ def never_zero(expr: sympy.Expr, values: Mapping, ranges: Mapping) -> bool:
     return bool((lo.is_extended_real and lo > 0) or (hi.is_extended_real and hi < 0))
 
 
+#: a trig argument with a numeric factor beyond this is not trig-simplified: SymPy's futrig writes
+#: sin(128 x) out by multiple-angle formulas (minutes for one small determinant)
+TRIG_MULTIPLE_LIMIT = 4
+
+
 def _trigsimp(expr: sympy.Expr) -> sympy.Expr:
+    for f in expr.atoms(sympy.sin, sympy.cos, sympy.tan):
+        for term in sympy.Add.make_args(f.args[0]):
+            coeff = term.as_coeff_Mul()[0]
+            if coeff.is_Number and abs(coeff) > TRIG_MULTIPLE_LIMIT:
+                return expr
     try:
         return sympy.trigsimp(expr)
     except (TypeError, ValueError, sympy.PolynomialError):   # SymPy's own failures: keep expr
