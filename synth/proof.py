@@ -48,28 +48,23 @@ TIMEOUT = 120
 PROVEN = {"Valid", "Considered valid", "Dead", "Valid but dead", "Unknown but dead", "Invalid but dead"}
 #: what catches at run time what Eva cannot exclude in _step, by the function the alarm is in
 #: (the generated name without the model's prefix)
+_HOLD = ("the finite test of z and P after the prediction in _step: a prediction that is not finite "
+         "is undone (z and P held, P grown by the process noise) with STATUS_ESTIMATOR")
 STEP_GUARDS = {
-    "est_model": "the prediction's finite test: a model value that is not finite leaves z and P "
-                 "as they were (STATUS_ESTIMATOR)",
-    "tangent": "the prediction's finite test on Phi: not finite, and the prediction is skipped "
-               "(STATUS_ESTIMATOR)",
-    "phi_times": "the finite test of P after the prediction: not finite, and P keeps its last "
-                 "value (STATUS_ESTIMATOR)",
-    "predict": "the prediction's finite test on z and P (STATUS_ESTIMATOR)",
-    "health": "the covariance health test: a P that is not finite or not positive definite has "
-              "its correlations dropped (STATUS_ESTIMATOR)",
-    "update": "the measurement update's tests: a gate, a positive innovation variance, and the "
+    "est_model": _HOLD,
+    "tangent": _HOLD,
+    "phi_times": _HOLD,
+    "predict": _HOLD,
+    "health": "the covariance health test: a Cholesky pivot that is not positive (NaN or -Inf "
+              "included) drops P's correlations, its variances bounded (STATUS_ESTIMATOR)",
+    "update": "the measurement update's tests: the gate, a positive innovation variance, and the "
               "finite test of z and P after the update (else the reading is not fused)",
     "finite": "it is that test (v - v is NaN for NaN and Inf): the value it meets may be anything",
     "control": "the law's own guards on the estimates: a non-finite w or a fails |w| < LIMIT |a| "
                "and the fallback is returned (STATUS_DOMAIN | STATUS_FALLBACK)",
     "div": "synth__div returns NaN for a zero divisor on purpose: the caller's finite test takes "
-           "it (STATUS_DOMAIN or STATUS_ESTIMATOR)",
+           "it (STATUS_DOMAIN, or the prediction's finite test: STATUS_ESTIMATOR)",
     "solve": "the solve's pivot test (STATUS_SINGULAR)",
-    "step": "_step's finite tests on its readings, estimates and outputs (STATUS_MEAS_NONFINITE, "
-            "STATUS_ESTIMATOR)",
-    "outputs": "the prefilter's finite test of the outputs (the setpoint is held)",
-    "start": "_init's finite test of the estimate (a reading that is not finite is not used)",
 }
 
 
