@@ -173,3 +173,12 @@ def test_random_plants_keep_their_contract_on_any_double(specs):
         runs = {e["entry"]: e for e in proof["entries"]}
         assert proven(runs["synth_eva_control_any"]), (text, runs["synth_eva_control_any"]["alarms"][:3])
         assert all(s == "valid" for f in runs["synth_eva_control"]["ensures"].values() for s in f.values()), text
+
+
+def test_a_reading_unbounded_over_the_boxes_is_any_large_number(monkeypatch):
+    import sympy
+    from synth.emit import proof_harness
+    law = law_of(str(MODELS / "measured_cart.yaml"))
+    monkeypatch.setattr(proof_harness, "interval_of", lambda expr, boxes: (-sympy.oo, sympy.Integer(3)))
+    harness = emit_proof_harness(law)["proof/measured_cart_eva.c"]
+    assert "meas[0] = Frama_C_double_interval(-1e+300, 3.0);" in harness and ", unbounded" in harness

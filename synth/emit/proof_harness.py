@@ -55,7 +55,7 @@ def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
                "interval": "float" if real == "float" else "double", "zero": lit(0.0),
                "nx": len(m.states), "nu": len(m.inputs), "nref": max(len(law.references), 1),
                "ndist": max(len(law.disturbances), 1), "has_ref": bool(law.references),
-               "has_dist": bool(law.disturbances), "step": _step(law, boxes, lit)}
+               "has_dist": bool(law.disturbances), "step": _step(law, boxes, lit, real)}
     types = [{"real": "float" if real == "float" else "double", "suffix": "f" if real == "float" else "",
               "interval": "float" if real == "float" else "double", "zero": lit(0.0), "one": lit(1.0),
               "two": lit(2.0), "max": "FLT_MAX" if real == "float" else "DBL_MAX"}]
@@ -112,18 +112,21 @@ def _range(where: str, index: int, name: str, bounds, why: str, lit) -> dict:
     return {"where": where, "index": index, "name": name, "lo": lit(lo), "hi": lit(hi), "why": why}
 
 
-def _step(law: ControlLaw, boxes: _Boxes, lit) -> dict | None:
+#: a reading whose expression is unbounded over the boxes (1/x1 with 0 in x1's range) is any
+#: number up to this size (Frama_C_*_interval takes finite bounds)
+UNBOUNDED = {"double": 1e300, "float": 1e38}
+
+
+def _step(law: ControlLaw, boxes: _Boxes, lit, real: str) -> dict | None:
     design = estimator_of(law)
     if design is None:
         return None
-    m = law.model
     ranges = []
     for i, mm in enumerate(design.measurements):
-        bounds = interval_of(mm.expr, dict(boxes))
-        finite = bounds is not None and all(math.isfinite(float(b)) for b in bounds)
-        if not finite:
-            raise ValueError(f"no finite interval of measurement {mm.name} = {mm.expr} over the states' boxes")
-        ranges.append(_range("meas", i, mm.name, bounds, f"{sympy.sstr(mm.expr)} over the boxes", lit))
+        bounds = interval_of(mm.expr, dict(boxes)) or (-sympy.oo, sympy.oo)
+        lo, hi = (float(b) if b.is_finite else math.copysign(UNBOUNDED[real], float(b)) for b in bounds)
+        why = f"{sympy.sstr(mm.expr)} over the boxes" + ("" if all(b.is_finite for b in bounds) else ", unbounded")
+        ranges.append(_range("meas", i, mm.name, (lo, hi), why, lit))
     if design.reference_filters:
         for k, rf in enumerate(design.reference_filters):
             ranges.append(_range("ref", k, f"{rf.output} (setpoint)", reference_box(law, rf.output, 0),
