@@ -149,6 +149,7 @@ def test_closed_pipe_is_not_an_internal_error(monkeypatch, capsys):
     os.close(read)
     with os.fdopen(write, "w") as closed:
         monkeypatch.setattr("sys.stdout", closed)
-        code = main(["analyze", "examples/hydraulic_cylinder.yaml", "--json"])
+        # the reader's early exit is what is tested, not the robustness figures (test_build has them)
+        code = main(["analyze", "examples/hydraulic_cylinder.yaml", "--json", "--no-robustness"])
     assert code == 141
     assert "internal error" not in capsys.readouterr().err
