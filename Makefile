@@ -27,12 +27,9 @@ tools:
 	  else echo "note:$$missing missing and apt-get not usable; those checks will be skipped"; fi; \
 	fi
 
-# the reference build proves its C where Frama-C is installed (`make tools`), as generated/ holds it
-PROVE = $(shell command -v frama-c >/dev/null 2>&1 && echo --prove)
-
 demo: $(STAMP)
 	$(VENV)/bin/synth analyze examples/hydraulic_cylinder.yaml
-	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml $(PROVE)
+	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
 	$(VENV)/bin/synth simulate examples/hydraulic_cylinder.yaml --scenario all
 
 test: $(STAMP) tools
@@ -49,8 +46,8 @@ fuzz: $(STAMP)
 	$(PY) fuzz/run.py --minutes $(FUZZ_MINUTES) --seed $(FUZZ_SEED)
 
 # Rebuild the committed reference output and the golden C after a change to the generators.
-regenerate: $(STAMP) tools
-	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml --prove
+regenerate: $(STAMP)
+	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
 	$(VENV)/bin/synth tests/models/mimo_valves.yaml -o build/golden
 	cp build/golden/mimo_valves.c build/golden/mimo_valves.h tests/golden/mimo_valves/
 

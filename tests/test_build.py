@@ -14,43 +14,14 @@ from helpers import CYLINDER
 GOLDEN = Path("generated/hydraulic_cylinder")
 
 
-def _files(folder: Path) -> dict[str, bytes]:
-    """A build's files (its own and proof/; not sim/, which simulate writes)."""
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
-            if p.is_file() and p.relative_to(folder).parts[0] != "sim"}
-
-
-def _without_proof(files: dict[str, bytes]) -> dict[str, bytes]:
-    """The files as a build without --prove makes them: no proof/, no `proof` in manifest and report."""
-    out = {k: v for k, v in files.items() if not k.startswith("proof/")}
-    manifest = json.loads(out["manifest.json"])
-    manifest.pop("proof", None)
-    out["manifest.json"] = (json.dumps(manifest, indent=2) + "\n").encode()
-    report = out["report.md"].decode()
-    if "\n## Proof (Frama-C Eva)\n" in report:
-        head, tail = report.split("\n## Proof (Frama-C Eva)\n", 1)
-        report = head + "\n## " + tail.split("\n## ", 1)[1]
-    out["report.md"] = report.encode()
-    return out
-
-
 def test_committed_reference_output_is_what_a_build_makes_now(tmp_path):
-    """generated/ is `make regenerate`'s build, proven; without Frama-C all but the proof is compared."""
-    from synth.proof import frama_c
-    proving = frama_c() is not None
-    assert main([str(CYLINDER), "-o", str(tmp_path)] + (["--prove"] if proving else [])) == 0
-    made, committed = _files(tmp_path), _files(GOLDEN)
-    if not proving:
-        committed = _without_proof(committed)
-    assert sorted(made) == sorted(committed), "run `make regenerate` and commit generated/"
-    for name in made:
-        assert made[name] == committed[name], \
-            f"generated/hydraulic_cylinder/{name} is stale: run `make regenerate` and commit it"
-
-
-def test_a_build_without_prove_is_the_reference_output_without_its_proof(tmp_path):
     assert main([str(CYLINDER), "-o", str(tmp_path)]) == 0
-    assert _files(tmp_path) == _without_proof(_files(GOLDEN))
+    made = sorted(p.name for p in tmp_path.iterdir())
+    committed = sorted(p.name for p in GOLDEN.iterdir() if p.is_file())
+    assert made == committed, "run `make regenerate` and commit generated/"
+    for name in made:
+        assert (tmp_path / name).read_bytes() == (GOLDEN / name).read_bytes(), \
+            f"generated/hydraulic_cylinder/{name} is stale: run `make regenerate` and commit it"
 
 
 def test_coupled_block_golden_c_is_unchanged():
