@@ -43,7 +43,7 @@ def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
     boxes = variable_boxes(law)
     ranges = [_range("x", k, s.name, boxes[s.sym], boxes.why[s.sym], lit) for k, s in enumerate(m.states)]
     ranges += [_range("ref", k, f"{sig.signal}^({sig.order})" if sig.order else sig.signal,
-                      reference_box(law, sig.signal, sig.order), reference_why(law, sig.signal, sig.order), lit)
+                      *reference_box(law, sig.signal, sig.order), lit)
                for k, sig in enumerate(law.references)]
     dists = {d.name: d for d in m.disturbances}
     ranges += [_range("dist", k, f"{sig.signal}^({sig.order})" if sig.order else sig.signal,
@@ -81,22 +81,14 @@ def variable_boxes(law: ControlLaw) -> _Boxes:
     return out
 
 
-def reference_box(law: ControlLaw, output: str, order: int) -> tuple[float, float]:
+def reference_box(law: ControlLaw, output: str, order: int) -> tuple[tuple[float, float], str]:
     """An output's reference (order 0): the range of the state the output is, else the sampling
-    domain's magnitude of a free variable; its derivatives: that magnitude."""
+    domain's magnitude of a free variable; its derivatives: that magnitude. With why."""
     m = law.model
     expr = next(o.expr for o in m.outputs if o.name == output)
     if order == 0 and expr in set(m.state_syms):
-        return box(m, m.states[list(m.state_syms).index(expr)])
-    return -EXTRA_MAGNITUDE, EXTRA_MAGNITUDE
-
-
-def reference_why(law: ControlLaw, output: str, order: int) -> str:
-    m = law.model
-    expr = next(o.expr for o in m.outputs if o.name == output)
-    if order == 0 and expr in set(m.state_syms):
-        return f"the range of {expr}"
-    return "the sampling domain's magnitude of a free variable"
+        return box(m, m.states[list(m.state_syms).index(expr)]), f"the range of {expr}"
+    return (-EXTRA_MAGNITUDE, EXTRA_MAGNITUDE), "the sampling domain's magnitude of a free variable"
 
 
 def _disturbance_box(m, boxes: _Boxes, name: str, order: int) -> tuple[float, float]:
@@ -129,14 +121,12 @@ def _step(law: ControlLaw, boxes: _Boxes, lit, real: str) -> dict | None:
         ranges.append(_range("meas", i, mm.name, (lo, hi), why, lit))
     if design.reference_filters:
         for k, rf in enumerate(design.reference_filters):
-            ranges.append(_range("ref", k, f"{rf.output} (setpoint)", reference_box(law, rf.output, 0),
-                                 reference_why(law, rf.output, 0), lit))
+            ranges.append(_range("ref", k, f"{rf.output} (setpoint)", *reference_box(law, rf.output, 0), lit))
         nref = len(design.reference_filters)
     else:
         for k, sig in enumerate(law.references):
             ranges.append(_range("ref", k, f"{sig.signal}^({sig.order})" if sig.order else sig.signal,
-                                 reference_box(law, sig.signal, sig.order),
-                                 reference_why(law, sig.signal, sig.order), lit))
+                                 *reference_box(law, sig.signal, sig.order), lit))
         nref = len(law.references)
     return {"ranges": ranges, "nm": len(design.measurements), "nref": max(nref, 1),
             "nref_declared": nref > 0, "raw": bool(design.reference_filters)}
