@@ -35,9 +35,9 @@ from synth.symbolic.law import ControlLaw
 
 
 def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
-                fmu_plant: bool = False, robust: dict | None = None, proof: dict | None = None) -> dict[str, str]:
-    """All generated files for `law`; `real` is "double" or "float" (the C type); `robust` is what
-    the robust design did to the poles (`sweeps.robust_design.design_data`), for manifest and report;
+                fmu_plant: bool = False, design: dict | None = None, proof: dict | None = None) -> dict[str, str]:
+    """All generated files for `law`; `real` is "double" or "float" (the C type); `design` says where
+    the shipped poles come from (`design.shipped.Shipped.data`: the recorded design), for manifest and report;
     `proof` is what Frama-C's Eva proved of this C (`synth.proof.prove`), with the harness it ran.
 
     Example:
@@ -54,8 +54,8 @@ def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
         raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
                          **law.model.where("document")) from None
     files: dict[str, str] = {}
-    parts = [c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant, robust, proof),
-             emit_report(law, real, robust, proof)]
+    parts = [c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant, design, proof),
+             emit_report(law, real, design, proof)]
     if proof is not None:
         parts.append(emit_proof_harness(law, real))
     for part in parts:
@@ -67,11 +67,11 @@ def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
 
 
 def add_proof(files: dict[str, str], law: ControlLaw, proof: dict, real: str = "double", fmu: bool = False,
-              fmu_plant: bool = False, robust: dict | None = None) -> dict[str, str]:
+              fmu_plant: bool = False, design: dict | None = None) -> dict[str, str]:
     """`files` of build_files with `proof` in manifest and report, and the harness it ran (as
     build_files(..., proof=proof) gives them, without emitting the C again)."""
     out = dict(files)
-    for part in (emit_manifest(law, real, fmu, fmu_plant, robust, proof), emit_report(law, real, robust, proof),
+    for part in (emit_manifest(law, real, fmu, fmu_plant, design, proof), emit_report(law, real, design, proof),
                  emit_proof_harness(law, real)):
         out.update(part)
     return dict(sorted(out.items()))

@@ -20,7 +20,7 @@ from pathlib import Path
 from synth import __version__
 from synth.errors import BuildError, SynthError
 
-COMMANDS = ("build", "analyze", "simulate", "sweep", "tune")
+COMMANDS = ("build", "design", "analyze", "simulate", "sweep", "tune")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--no-compile-check", action="store_true",
                        help="do not compile the generated C with the system compiler (CC, else cc) "
                             "before writing it (for machines without a C compiler)")
+    design = sub.add_parser("design", help="choose poles stable on every declared plant and record them in "
+                                           "MODEL.design.yaml beside the model (the build ships them)")
+    design.add_argument("model", help="model file (YAML)")
     analyze = sub.add_parser("analyze", help="print relative degrees, branches, decoupling matrix")
     analyze.add_argument("model", help="model file (YAML)")
     analyze.add_argument("--json", action="store_true", help="print exactly one JSON object")
@@ -119,27 +122,6 @@ def _tune(args) -> int:
     return 0
 
 
-class Progress:
-    """`progress(done, total)`: on a terminal a bar redrawn in place, elsewhere (a log, a pipe)
-    only the final line, so that a log reads "12/12 batches" once."""
-
-    WIDTH = 30
-
-    def __init__(self, stream, what: str):
-        self.stream, self.what = stream, what
-        self.live = hasattr(stream, "isatty") and stream.isatty()
-
-    def __call__(self, done: int, total: int) -> None:
-        text = f"{done}/{total} {self.what}"
-        if self.live:
-            filled = self.WIDTH * done // max(total, 1)
-            bar = "#" * filled + "-" * (self.WIDTH - filled)
-            end = "\n" if done >= total else ""
-            print(f"\r[{bar}] {text}\033[K", end=end, file=self.stream, flush=True)
-        elif done >= total:
-            print(text, file=self.stream, flush=True)
-
-
 def _sweep(args) -> int:
     from synth.model.loader import load_model
     from synth.sweeps.runs import parse_vary, sweep
@@ -150,8 +132,10 @@ def _sweep(args) -> int:
         raise BuildError("--workers must be at least 1", **where)
     out = Path(args.output) if args.output else Path("generated") / model.name / "sweep" / args.scenario
 
-    table, summary = sweep(args.model, args.scenario, varies, args.samples, args.seed, args.grid,
-                           args.workers, args.scheduler, out, Progress(sys.stderr, "batches"))
+    from synth.progress import Progress
+    with Progress(f"sweep {args.scenario}", unit="batches") as progress:
+        table, summary = sweep(args.model, args.scenario, varies, args.samples, args.seed, args.grid,
+                               args.workers, args.scheduler, out, progress)
     for o in model.outputs:
         q = summary[f"max_abs_error_{o.name}"]
         print(f"{summary['runs']} runs in {summary['wall_time_s']:.1f} s; max|e_{o.name}| "
@@ -161,22 +145,21 @@ def _sweep(args) -> int:
 
 
 def _build(args) -> int:
-    from synth.symbolic.analysis import analyze
     from synth.build import build_files, check_c_compiles, write_files
-    from synth.symbolic.law import derive_law
+    from synth.design.shipped import shipped_law
     from synth.model.loader import load_model
-    from synth.sweeps.robust_design import design_data, shipped_law
     model = load_model(args.model)
-    law, design = shipped_law(model, derive_law(analyze(model)))
+    shipped = shipped_law(model)
+    law = shipped.law
     real = "float" if args.float32 else "double"
-    files = build_files(law, real, fmu=args.fmu, fmu_plant=args.fmu_plant,
-                        robust=design_data(design) if design else None)
+    files = build_files(law, real, fmu=args.fmu, fmu_plant=args.fmu_plant, design=shipped.data())
     out = Path(args.output) if args.output else Path("generated") / model.name
     binary = True
     unproven = None
     try:
         if not args.no_compile_check:
             check_c_compiles(files, real)
+        _verify(shipped, skip_without_compiler=args.no_compile_check)
         if args.prove:
             from synth.build import add_proof
             from synth.proof import prove
@@ -186,7 +169,7 @@ def _build(args) -> int:
                 unproven = exc
             else:
                 files = add_proof(files, law, proof, real, fmu=args.fmu, fmu_plant=args.fmu_plant,
-                                  robust=design_data(design) if design else None)
+                                  design=shipped.data())
                 unproven = _proof_notes(model.source, proof)
         if args.fmu or args.fmu_plant:
             from synth.build import package_fmu
@@ -210,12 +193,68 @@ def _build(args) -> int:
     if unproven is not None:
         raise unproven.located(file=args.model, line=1, key="prove")
     _warn(law.analysis)
-    if design is not None:
-        print(f"{model.source}: note: robust design: {design.text()}", file=sys.stderr)
     from synth.symbolic.estimator import estimator_of
     estimator = estimator_of(law)
     for warning in estimator.warnings if estimator else ():
         print(f"{model.source}: warning: measurements: {warning}", file=sys.stderr)
+    return 0
+
+
+def _verify(shipped, skip_without_compiler: bool = False):
+    """The build's check of the poles it ships: the sampled loop as it runs on every declared plant
+    (`sim.sampled_loop`), the table on standard error; poles unstable on one are refused (exit 1)
+    with the command that finds stable ones."""
+    import shutil
+    from synth.progress import Progress
+    from synth.sim.sampled_loop import robustness, robustness_data
+    from synth.emit.summary import robustness_rows
+    model = shipped.law.model
+    if skip_without_compiler and not (shutil.which("cc") or shutil.which("gcc")):
+        print(f"{model.source}: note: the sampled loop was not verified (no C compiler to run it)", file=sys.stderr)
+        return None
+    with Progress("verifying the shipped poles", unit="runs") as progress:
+        found = robustness(shipped.law, margins=False, progress=progress)
+    if found is None:
+        return None
+    data = robustness_data(found)
+    print(f"{model.source}: note: the sampled loop of the shipped {shipped.text()}, T = {found.sample_time:g} s, "
+          "rho per declared plant and scenario:", file=sys.stderr)
+    for row in robustness_rows(data):
+        print(f"  {row}", file=sys.stderr)
+    if data["verdict"] == "unstable":
+        worst = max((c for c in found.cases if c.verdict == "unstable"), key=lambda c: c.worst)
+        where = max(worst.radius, key=worst.radius.get)
+        count = sum(c.verdict == "unstable" for c in found.cases)
+        plants = "the nominal plant" if worst.label == "nominal" else f"{count} of {len(found.cases)} declared plants"
+        if shipped.record is not None:
+            raise BuildError(f"the recorded poles make the sampled loop unstable on {plants} here (worst "
+                             f"{worst.label}, rho {worst.worst:.3f} in scenario {where}): run `synth design "
+                             f"{model.source}` again", **shipped.record.where("poles"))
+        raise BuildError(f"the sampled loop of the model's poles is unstable on {plants} (worst {worst.label}, "
+                         f"rho {worst.worst:.3f} in scenario {where}): run `synth design {model.source}` to choose "
+                         f"and record poles stable on every declared plant (it writes {shipped.path}), or give "
+                         "slower poles or a shorter sample time", **model.where("controller.poles"))
+    for warning in found.warnings:
+        print(f"{model.source}: warning: {warning}", file=sys.stderr)
+    return found
+
+
+def _design(args) -> int:
+    from synth import __version__ as version
+    from synth.design.record import design_path, write_record
+    from synth.design.search import design_record, robust_design
+    from synth.model.loader import load_model
+    from synth.progress import Progress
+    from synth.symbolic.analysis import analyze
+    from synth.symbolic.law import derive_law
+    model = load_model(args.model)
+    path = design_path(model.source)
+    with Progress("design: sampled loop", unit="runs") as progress:
+        design = robust_design(derive_law(analyze(model)), progress)
+    record = design_record(model, design, version)
+    write_record(record, path)
+    print(path)
+    print(f"{model.source}: note: design: {design.text()}", file=sys.stderr)
     return 0
 
 
@@ -244,28 +283,31 @@ def _warn(analysis) -> None:
 
 
 def _analyze(args) -> int:
-    from synth.symbolic.analysis import analyze
+    from synth.design.shipped import shipped_law
     from synth.model.loader import load_model
     from synth.emit.summary import analysis_data, analysis_text
     model = load_model(args.model)
-    analysis = analyze(model)
+    shipped = shipped_law(model, stale="given")
+    analysis = shipped.law.analysis
     robust = None
     if analysis.gains is not None and analysis.gains.sample_time and model.scenarios and not args.no_robustness:
+        from synth.progress import Progress
         from synth.sim.sampled_loop import robustness, robustness_data
-        from synth.symbolic.law import derive_law
-        found = robustness(derive_law(analysis))
+        with Progress("sampled loop", unit="runs") as progress:
+            found = robustness(shipped.law, progress=progress)
         robust = robustness_data(found) if found else None
+    design = {"poles": shipped.text(), "source": shipped.source, "stale": shipped.stale}
     if args.json:
-        print(json.dumps(analysis_data(analysis, robust), indent=2))
+        print(json.dumps(analysis_data(analysis, robust, design), indent=2))
     else:
-        print(analysis_text(analysis, robust), end="")
+        print(analysis_text(analysis, robust, design), end="")
     return 0
 
 
 def _simulate(args) -> int:
     from synth.model.loader import load_model
     from synth.sim.simulate import check_results, run_scenarios
-    from synth.sweeps.robust_design import shipped_law
+    from synth.design.shipped import shipped_law
     model = load_model(args.model)
     firmware = "pil" if args.pil else "float" if args.float32 else "double"
     out = Path(args.output) if args.output else Path("generated") / model.name / ("pil" if args.pil else "sim")
@@ -280,7 +322,7 @@ def _simulate(args) -> int:
         if args.scenario != "all" and args.scenario not in {s.name for s in model.scenarios}:
             known = ", ".join(s.name for s in model.scenarios) or "none"
             raise BuildError(f"no scenario '{args.scenario}' (the model has: {known})", **model.where("scenarios"))
-        law, _ = shipped_law(model) if model.scenarios else (None, None)
+        law = shipped_law(model).law if model.scenarios else None
         results = run_scenarios(model, args.scenario, out, plant, law, firmware)
     except OSError as exc:
         raise BuildError(f"cannot write the simulation results to '{out}': {exc.strerror or exc}",
@@ -314,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="backslashreplace")
     try:
-        code = {"build": _build, "analyze": _analyze, "simulate": _simulate, "sweep": _sweep,
+        code = {"build": _build, "design": _design, "analyze": _analyze, "simulate": _simulate, "sweep": _sweep,
                 "tune": _tune}[args.command](args)
         sys.stdout.flush()   # a closed pipe shows here, not at interpreter exit
         return code

@@ -44,6 +44,20 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
     """
     if real not in SINGULAR_LIMIT:
         raise ValueError(f"real must be 'double' or 'float', not {real!r}")
+    emitted = _emitted(law)
+    if real not in emitted:
+        emitted[real] = _emit_c(law, real)
+    return dict(emitted[real])
+
+
+@per_law(8)
+def _emitted(law: ControlLaw) -> dict[str, dict[str, str]]:
+    """The C already emitted for this law, per real type (a build, its checks and each scenario's
+    simulation ask for the same text)."""
+    return {}
+
+
+def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
     name = law.model.name
     context = _prepare(law, real)
     design = estimator_of(law)

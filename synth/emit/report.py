@@ -115,7 +115,7 @@ def _step_data(law: ControlLaw) -> dict:
 
 
 def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
-                  fmu_plant: bool = False, robust: dict | None = None, proof: dict | None = None) -> dict[str, str]:
+                  fmu_plant: bool = False, design: dict | None = None, proof: dict | None = None) -> dict[str, str]:
     """`{"manifest.json": ...}`.
 
     Example:
@@ -126,8 +126,8 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
         [{'signal': 'y', 'order': 0}, {'signal': 'y', 'order': 1}, {'signal': 'y', 'order': 2}]
     """
     data = manifest_data(law, real)
-    if robust is not None:
-        data["robust_design"] = robust
+    if design is not None:
+        data["design"] = design
     if proof is not None:
         data["proof"] = proof
     if fmu or fmu_plant:
@@ -144,7 +144,7 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
     return {"manifest.json": json.dumps(data, indent=2) + "\n"}
 
 
-def emit_report(law: ControlLaw, real: str = "double", robust: dict | None = None,
+def emit_report(law: ControlLaw, real: str = "double", design: dict | None = None,
                 proof: dict | None = None) -> dict[str, str]:
     """`{"report.md": ...}`: analysis and law in LaTeX, parameters, gains, usage.
 
@@ -182,7 +182,8 @@ def emit_report(law: ControlLaw, real: str = "double", robust: dict | None = Non
         gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
-        robust=robust, robust_rows=_robust_rows(robust), proof=proof, proof_rows=_proof_rows(proof),
+        design=design, design_rows=_design_rows(design), design_given=_poles_line(design, "given_poles"),
+        design_shipped=_poles_line(design, "poles"), proof=proof, proof_rows=_proof_rows(proof),
         proof_alarms=_proof_alarms(proof))}
 
 
@@ -212,14 +213,22 @@ def _proof_alarms(proof: dict | None) -> list[dict]:
             for (entry, function, guard), alarms in groups.items()]
 
 
-def _robust_rows(robust: dict | None) -> list[str]:
-    """The robust design's check of the shipped poles as Markdown table rows (worst rho per plant)."""
-    if not robust:
+def _design_rows(design: dict | None) -> list[str]:
+    """What a recorded design verified, as Markdown table rows (worst rho per plant)."""
+    if not design or design.get("source") != "recorded":
         return []
     rows = []
-    for c in robust["cases"]:
-        radius = {n: (float("inf") if v is None else v) for n, v in c["radius"].items()}
+    for c in design["verified"]:
+        radius = {n: (float("inf") if v is None else v) for n, v in c["rho"].items()}
         worst = max(radius, key=radius.get)
-        stable = all(radius[n] <= c["limit"][n] for n in radius)
-        rows.append(f"| {c['label']} | {radius[worst]:.3f} | {worst} | {'stable' if stable else 'UNSTABLE'} |")
+        rows.append(f"| {c['plant']} | {radius[worst]:.4f} | {worst} | {c['verdict']} |")
     return rows
+
+
+def _poles_line(design: dict | None, key: str) -> str:
+    """`y: [-89.5, -89+89j, -89-89j]` from the design data's poles (pairs of real and imaginary parts)."""
+    from synth.design.poles import pole_text
+    if not design or not design.get(key):
+        return ""
+    return "; ".join(f"{name}: [{', '.join(pole_text(complex(re, im)).strip(chr(34)) for re, im in values)}]"
+                     for name, values in design[key].items())

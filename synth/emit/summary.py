@@ -25,13 +25,20 @@ def _text(expr: sympy.Basic) -> str:
 _LAST: list = [None, None]   # the last analysis rendered (by identity): a build renders it three times
 
 
-def analysis_data(a: Analysis, robustness: dict | None = None) -> dict[str, Any]:
+def analysis_data(a: Analysis, robustness: dict | None = None, design: dict | None = None) -> dict[str, Any]:
     """The analysis as JSON-ready data (a fresh copy of a cached rendering); `robustness` is the
-    sampled-loop analysis (`sim.sampled_loop.robustness_data`) where it was run."""
+    sampled-loop analysis (`sim.sampled_loop.robustness_data`) where it was run, `design` which
+    poles it verified (those a build ships: `poles`, `source`, and `stale` where a design file was
+    made for another version of the model and set aside)."""
     if _LAST[0] is not a:
         _LAST[:] = [a, json.dumps(_analysis_data(a))]
     data = json.loads(_LAST[1])
     data["robustness"] = robustness
+    if design is not None:
+        data["design"] = design
+        if design.get("stale"):
+            data["warnings"] = data["warnings"] + [f"the design file is set aside: {design['stale']} (the analysis "
+                                                   "shows the model's own poles; a build refuses until then)"]
     if robustness is not None:
         data["warnings"] = data["warnings"] + list(robustness["warnings"])
     return data
@@ -104,8 +111,7 @@ def _analysis_data(a: Analysis) -> dict[str, Any]:
             "sample_time": g.sample_time,
             "discrete_eigenvalue_magnitudes": None if g.sampled_magnitudes is None else {
                 o.name: [round(x, 6) for x in mags] for o, mags in zip(a.outputs, g.sampled_magnitudes)},
-            "sampled_loop_stable": None if g.sampled_magnitudes is None else
-            all(max(mags) < 1.0 for mags in g.sampled_magnitudes),
+            "sampled_loop_stable": None if g.sampled_stable is None else all(g.sampled_stable),
         }
     return data
 
@@ -155,7 +161,21 @@ def _pole(p: complex) -> str | float:
     return p.real if p.imag == 0 else f"{p.real:g}{p.imag:+g}j"
 
 
-def analysis_text(a: Analysis, robustness: dict | None = None) -> str:
+def robustness_rows(robustness: dict) -> list[str]:
+    """The sampled loop's table, one line per declared plant: rho per scenario ("!" unstable, "?"
+    marginal) and the verdict."""
+    names = robustness["scenarios"]
+    width = max(len(c["label"]) for c in robustness["cases"])
+    mark = {"stable": " ", "marginal": "?", "unstable": "!"}
+    rows = [f"{'plant':<{width}}  " + " ".join(f"{n[:12]:>12}" for n in names) + "  verdict"]
+    for c in robustness["cases"]:
+        cells = " ".join(("        inf!" if c["radius"][n] is None else
+                          f"{c['radius'][n]:>11.3f}" + mark[c["verdicts"][n]]) for n in names)
+        rows.append(f"{c['label']:<{width}}  {cells}  {c['verdict'].upper() if c['verdict'] != 'stable' else 'stable'}")
+    return rows
+
+
+def analysis_text(a: Analysis, robustness: dict | None = None, design: dict | None = None) -> str:
     """A readable summary for the terminal.
 
     Example:
@@ -163,14 +183,6 @@ def analysis_text(a: Analysis, robustness: dict | None = None) -> str:
         >>> analysis_text(analyze(load_model("tests/models/pendulum.yaml"))).splitlines()[0]
         'Model pendulum: 2 states, 1 input(s), 1 output(s), 1 disturbance(s)'
     """
-    data = analysis_data(a, robustness)
-    rows = []
-    if robustness is not None:
-        names = robustness["scenarios"]
-        width = max(len(c["label"]) for c in robustness["cases"])
-        rows.append(f"{'plant':<{width}}  " + " ".join(f"{n[:12]:>12}" for n in names) + "  verdict")
-        for c in robustness["cases"]:
-            cells = " ".join(("        inf!" if c["radius"][n] is None else f"{c['radius'][n]:>11.3f}" +
-                              (" " if c["radius"][n] <= c["limit"][n] else "!")) for n in names)
-            rows.append(f"{c['label']:<{width}}  {cells}  {'stable' if c['stable'] else 'UNSTABLE'}")
+    data = analysis_data(a, robustness, design)
+    rows = robustness_rows(robustness) if robustness is not None else []
     return render("analysis.txt.j2", data=data, model=a.model, robustness_rows=rows)

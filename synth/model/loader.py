@@ -242,8 +242,24 @@ def load_model(path: str | Path) -> Model:
 
 def load_model_text(text: str, file: str = "<string>") -> Model:
     """Parse model YAML text; `file` names it in error messages."""
+    data, doc = _document(text, file, "the model file")
+    try:
+        model = _build(data, doc)
+    except SynthError as exc:
+        raise exc.located(file=file)
+    return dataclasses.replace(model, digest=document_digest(data))
+
+
+def parse_document(text: str, file: str, what: str = "the file") -> tuple[dict[str, Any], dict[str, int]]:
+    """A YAML mapping of plain data with the same checks a model file gets (size, characters,
+    nesting, no tags, anchors or duplicate keys), and the line of every dotted key path."""
+    data, doc = _document(text, file, what)
+    return data, doc.lines
+
+
+def _document(text: str, file: str, what: str) -> tuple[dict[str, Any], "_Doc"]:
     if len(text) > MAX_FILE_BYTES:
-        raise ModelError(f"the model file is larger than {MAX_FILE_BYTES // 1000} kB", file=file, line=1,
+        raise ModelError(f"{what} is larger than {MAX_FILE_BYTES // 1000} kB", file=file, line=1,
                          key="file")
     _scan(text, file)
     try:
@@ -257,11 +273,22 @@ def load_model_text(text: str, file: str = "<string>") -> Model:
     doc = _Doc(file)
     data = doc.convert(node, "") if node is not None else None
     if not isinstance(data, dict):
-        raise ModelError("the model file must be a mapping of sections", file=file, line=1, key=DOCUMENT)
-    try:
-        return _build(data, doc)
-    except SynthError as exc:
-        raise exc.located(file=file)
+        raise ModelError(f"{what} must be a mapping of sections", file=file, line=1, key=DOCUMENT)
+    return data, doc
+
+
+def document_digest(data: Mapping[str, Any]) -> str:
+    """The digest of a parsed model document: SHA-256 of its canonical JSON (sorted keys, numbers as
+    Python writes them).  Comments, layout and quoting do not change it; any value does.
+
+    Example:
+        >>> document_digest({"b": 1.0, "a": [1, "x"]}) == document_digest({"a": [1, "x"], "b": 1.0})
+        True
+    """
+    import hashlib
+    import json
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True, default=str)
+    return "sha256:" + hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
 def _mapping(value: Any, doc: _Doc, key: str, required: bool = False) -> dict[str, Any]:

@@ -217,6 +217,9 @@ class Model:
     source: str = "<python>"
     #: dotted key -> line in the source file, for error messages
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
+    #: the digest of the document the model was read from (`loader.document_digest`; empty for a
+    #: model built in Python): a recorded design applies to the model whose digest it names
+    digest: str = field(default="", compare=False, repr=False)
 
     def where(self, key: str) -> dict[str, Any]:
         """Location keywords for an error about `key` (file, line, key)."""

@@ -40,15 +40,32 @@ REAL_TYPES = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float,
 def shared_library(directory: Path, sources: list[Path], name: str, what: str) -> ctypes.CDLL:
     """`sources` compiled by the system compiler into `directory`/lib`name`.so and loaded; `what`
     names the build in the error a failed compile raises (that is a bug: the C is generated)."""
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
-    lib = directory / f"lib{name}.so"
-    proc = subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", *map(str, sources), "-o", str(lib), "-lm"],
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"compiling {what} failed:\n{proc.stderr}")
-    return ctypes.CDLL(str(lib))
+    return PendingLibrary(directory, sources, name, what).load()
+
+
+class PendingLibrary:
+    """A shared library the system compiler builds in the background: the compiler starts at once
+    (`-std=c99 -O2` by default) and runs while Python goes on; `load()` waits for it and loads it.
+    Several pending builds run at the same time, one compiler process each."""
+
+    def __init__(self, directory: Path, sources: list[Path], name: str, what: str,
+                 flags: tuple[str, ...] = ("-std=c99", "-O2")):
+        cc = shutil.which("cc") or shutil.which("gcc")
+        if cc is None:
+            raise ScenarioError("simulation needs a C compiler (cc or gcc) on PATH")
+        self.what = what
+        self.path = directory / f"lib{name}.so"
+        self._proc = subprocess.Popen([cc, *flags, "-shared", "-fPIC", *map(str, sources), "-o", str(self.path),
+                                       "-lm"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self._dll: ctypes.CDLL | None = None
+
+    def load(self) -> ctypes.CDLL:
+        if self._dll is None:
+            _, err = self._proc.communicate()
+            if self._proc.returncode != 0:
+                raise RuntimeError(f"compiling {self.what} failed:\n{err}")
+            self._dll = ctypes.CDLL(str(self.path))
+        return self._dll
 
 
 class HostFirmware:

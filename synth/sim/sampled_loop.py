@@ -32,13 +32,13 @@ Example:
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import itertools
 import math
-import os
-import shutil
-import subprocess
 import tempfile
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
@@ -48,8 +48,10 @@ import numpy as np
 import sympy
 
 from synth.emit.c_code import Interface
+from synth.emit.templating import render
+from synth.sim.firmware import PendingLibrary
 from synth.symbolic.casadi_bridge import Translator
-from synth.symbolic.law import ControlLaw
+from synth.symbolic.law import ControlLaw, per_law
 
 #: at rest (every sample's Jacobian the same) a loop with a spectral radius above 1 + STABILITY_TOL is
 #: unstable; within the tolerance it is marginal (the cylinder's pressure level at rest: a continuum of
@@ -60,6 +62,10 @@ STABILITY_TOL = 1e-6
 #: parameter's deviation decays like 1/k (information accumulates), not exponentially, so its rho
 #: sits at 1 within that band
 MARGINAL_GROWTH = 10.0
+#: a rho this close to its limit (relative) is reported as marginal, neither stable nor unstable: far
+#: above what rounding moves it by (another CPU, libm or BLAS changes a moving run's rho by about 1e-12
+#: and a spectral radius at rest by about 1e-15), so noise never turns stable into unstable
+MARGINAL_BAND = {"moving": 1e-5, "rest": 1e-9}
 #: a margin's end is found to this fraction of the parameter's value (or declared half-width)
 MARGIN_RESOLUTION = 0.02
 #: a margin is searched out to this many declared half-widths beyond the value
@@ -68,20 +74,21 @@ MARGIN_REACH = 8.0
 #: count in rho (the cylinder: velocities below a quarter of the top speed, around each reversal):
 #: there the friction's jump governs how deviations evolve, which no linearization represents
 JUMP_BAND = 0.25
-#: Jacobians multiplied together between two steps of the growth rate's power iteration
-BLOCK = 8
 #: corners of the declared box, at most (beyond, a seeded sample of them)
 MAX_CORNERS = 64
+#: threads that evaluate (scenario, plant) pairs at once (each a C call that releases the GIL)
+THREADS = 2
 
 
 @dataclass(frozen=True)
 class LoopCase:
-    """One plant: the parameter values that differ from the scenario's own, rho per scenario, and
-    the rho up to which each scenario counts as stable (`limit`)."""
+    """One plant: the parameter values that differ from the scenario's own, rho per scenario, the rho
+    up to which each scenario counts as stable (`limit`) and the band around it that is marginal."""
     label: str
     parameters: Mapping[str, float]
     radius: Mapping[str, float]
     limit: Mapping[str, float] = field(default_factory=dict)
+    band: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def worst(self) -> float:
@@ -90,6 +97,18 @@ class LoopCase:
     @property
     def stable(self) -> bool:
         return all(rho <= self.limit.get(name, 1.0 + STABILITY_TOL) for name, rho in self.radius.items())
+
+    def verdict_of(self, name: str) -> str:
+        """"stable", "marginal" (within the band of the limit) or "unstable" for one scenario."""
+        rho, limit = self.radius[name], self.limit.get(name, 1.0 + STABILITY_TOL)
+        band = self.band.get(name, MARGINAL_BAND["rest"]) * limit
+        return "stable" if rho < limit - band else "unstable" if not rho <= limit + band else "marginal"
+
+    @property
+    def verdict(self) -> str:
+        """The worst verdict over the scenarios."""
+        verdicts = {self.verdict_of(name) for name in self.radius}
+        return next(v for v in ("unstable", "marginal", "stable") if v in verdicts or v == "stable")
 
 
 @dataclass(frozen=True)
@@ -141,10 +160,12 @@ def uncertain_parameters(model):
     """The parameters with a declared range."""
     return [p for p in model.parameters if p.uncertain]
 
-
 class _Loop:
-    """The Jacobian of one sample of the closed loop of a scenario, as a (compiled) CasADi function
-    mapped over the samples of a trajectory."""
+    """One sample of the closed loop of a scenario (the plant RK4 over the sample with the command
+    held, the law, the estimator) as CasADi MX, and its Jacobian-vector product J v compiled to C
+    together with the drivers of `templates/loop_growth.c.j2`: the growth of a deviation along a
+    whole trajectory is one C call, which releases the GIL, so plants run in parallel threads.
+    The compiler starts when the loop is built and runs until the first evaluation."""
 
     def __init__(self, law: ControlLaw, runner, substeps: int):
         from synth.emit.casadi_function import StepGraph, control_function, plant_function
@@ -162,16 +183,16 @@ class _Loop:
         k2 = plant(xs + h / 2 * k1, us, d_in, ps)
         k3 = plant(xs + h / 2 * k2, us, d_in, ps)
         k4 = plant(xs + h * k3, us, d_in, ps)
-        x_next = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        substep = ca.Function("substep", [xs, us, ds, ps], [x_next, ca.jacobian(x_next, ca.vertcat(xs, us))])
+        substep = ca.Function("substep", [xs, us, ds, ps], [xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
         X, D, PPL, PC = (ca.MX.sym(n, k) for n, k in (("x", nx), ("d", nd), ("pp", np_plant), ("pc", np_ctrl)))
         REF = ca.MX.sym("ref", len(law.references))
         self.sensors = runner.sensors is not None
+        gain = None
         if not self.sensors:
             DIST = ca.MX.sym("dist", max(len(law.disturbances), 1))
-            u = control_function(law)(X, REF, DIST[:len(law.disturbances)] if law.disturbances else
-                                      ca.MX(0, 1), PC)
-            state, extra, cmd, est_next = X, [REF, DIST], u, None
+            cmd = control_function(law)(X, REF, DIST[:len(law.disturbances)] if law.disturbances else
+                                        ca.MX(0, 1), PC)
+            state, extra, est_next = X, [REF, DIST], None
         else:
             graph = StepGraph(law)
             n_est = graph.state_size
@@ -185,64 +206,68 @@ class _Loop:
                 out = graph(EST, None, meas, REF, PC, frozen=(K, PPOST))
                 extra = [REF, K, PPOST]
                 Z, PF, PAR = ca.MX.sym("z", n_est), ca.MX.sym("P", n_est * n_est), ca.MX.sym("p", np_ctrl)
-                self.gain = ca.Function("synth_gain", [Z, PF, PAR], list(graph.ekf.frozen_gain(Z, PF, PAR)))
+                gain = ca.Function("synth_gain", [Z, PF, PAR], list(graph.ekf.frozen_gain(Z, PF, PAR)))
+                self.gain_sizes = (n_est, n_est * nm)
             else:
                 out = graph(EST, None, meas, REF, PC)
-                extra = [REF, ca.MX.sym("K", 0), ca.MX.sym("Ppost", 0)]
-                self.gain = None
+                extra = [REF]
             state, cmd, est_next = ca.vertcat(X, EST), out["u"], out["est_next"]
-        # the plant over one sample with the command held: tangent of the substeps by the chain rule
-        xk, tangent = X, ca.MX.eye(nx)
-        du = ca.MX.zeros(nx, nu)
+        # the plant over one sample with the command held
+        xk = X
         for _ in range(substeps):
-            xn, jk = substep(xk, cmd, D, PPL)
-            tangent, du = ca.mtimes(jk[:, :nx], tangent), ca.mtimes(jk[:, :nx], du) + jk[:, nx:]
-            xk = xn
-        # d x_next / d state: the plant's own tangent plus the command's dependence on the state
-        jac = ca.horzcat(tangent, ca.MX.zeros(nx, state.shape[0] - nx)) + ca.mtimes(du, ca.jacobian(cmd, state))
-        if est_next is not None:
-            jac = ca.vertcat(jac, ca.jacobian(est_next, state))
-        self.inputs = [state] + extra + [D, PPL, PC]
-        from synth.model.model import inline_definitions
-        from synth.symbolic.jumps import jump_surfaces
-        inline = inline_definitions(m.definitions)
-        syms = [s.sym for s in m.states] + [p.sym for p in m.parameters]
-        self.surfaces = [sympy.lambdify(syms, g.xreplace(inline), modules="numpy") for g in jump_surfaces(m)]
-        self.away = None
+            xk = substep(xk, cmd, D, PPL)
+        nxt = xk if est_next is None else ca.vertcat(xk, est_next)
+        self.size = state.shape[0]
+        V = ca.MX.sym("v", self.size)
+        #: the inputs that change from sample to sample, stacked in one vector per sample
+        self.sample_parts = [(e.name(), e.shape[0]) for e in extra] + [("d", nd)]
+        SAMPLE = ca.MX.sym("sample", sum(k for _, k in self.sample_parts))
+        parts = ca.vertsplit(SAMPLE, list(np.cumsum([0] + [k for _, k in self.sample_parts])))
+        jvp = ca.Function("synth_loop_jvp", [state, V] + extra + [D, PPL, PC], [ca.jtimes(nxt, state, V)])
+        loop = ca.Function("synth_loop", [state, V, SAMPLE, PPL, PC], [jvp(state, V, *parts, PPL, PC)])
+        generator = ca.CodeGenerator("synth_loop.c", {"with_header": False})
+        generator.add(loop)
+        if gain is not None:
+            generator.add(gain)
+        self.source = generator.dump() + render("loop_growth.c.j2", name="synth_loop",
+                                                gain="synth_gain" if gain is not None else None)
+        self.has_gain = gain is not None
+        self.library = _library(self.source)
+        self.surfaces = _surfaces(law)
         #: (row of the loop state, index among the plant's parameters) of each estimated parameter
         self.estimated = []
         if self.sensors and graph.ekf is not None:
             names = [p.name for p in m.parameters]
             self.estimated = [(nx + i, names.index(name)) for name, i, _, _ in graph.design.parameters_estimated]
-        self.size = state.shape[0]
-        self.function = _compiled(ca.Function("synth_loop", self.inputs, [jac]))
-        self._maps: dict[int, ca.Function] = {}
 
-    def trajectory(self, result, plant_values: Mapping[str, float], controller_values) -> list[np.ndarray]:
-        """The mapped inputs along a nominal run: states, the law's inputs, disturbance, parameters."""
+    def trajectory(self, result, plant_values: Mapping[str, float], controller_values) -> "_Trajectory":
+        """What the loop is linearized along: a nominal run's states (and the estimator's state going
+        into each sample), the inputs that vary per sample, and the controller's params."""
         m, runner = self.law.model, self.runner
         n = len(result.t)
         d = runner.dgrid[:n, 0, :]
-        pp = np.tile(np.array([plant_values[p.name] for p in m.parameters] or [0.0])[:, None], (1, n))
-        pc = np.tile(np.asarray(controller_values, dtype=float)[:, None], (1, n))
-        self.away = self._away(result.x, plant_values)
+        pc = np.ascontiguousarray(controller_values, dtype=float)
+        away = self._away(result.x, plant_values)
         if not self.sensors:
             dist = result.dist if result.dist.size else np.zeros((n, 1))
-            return [result.x.T, result.ref.T, dist.T, d.T, pp, pc]
+            return _Trajectory(result.x, [result.ref, dist, d], pc, away, self)
         sensors = runner.sensors
         states = result.step_state
         est_name = "z" if sensors.design.kind == "ekf" else "filt"
         est = sensors.member(states, est_name)
         # the estimator state going into sample k is what sample k - 1 left (the first: after _init)
         est_in = np.vstack([est[:1], est[:-1]])
-        if self.gain is not None:
-            cov = sensors.member(states, "P")
-            cov_in = np.vstack([cov[:1], cov[:-1]])
-            gain, p_post = (v.full() for v in self.gain.map(n)(est_in.T, cov_in.T, pc))
-        else:
-            gain, p_post = np.zeros((0, n)), np.zeros((0, n))
         ref = sensors.member(states, "ref")
-        return [np.vstack([result.x.T, est_in.T]), ref.T, gain, p_post, d.T, pp, pc]
+        if not self.has_gain:
+            return _Trajectory(np.hstack([result.x, est_in]), [ref, d], pc, away, self)
+        cov = sensors.member(states, "P")
+        cov_in = np.ascontiguousarray(np.vstack([cov[:1], cov[:-1]]))
+        nz, nk = self.gain_sizes
+        gain, p_post = np.zeros((n, nk)), np.zeros((n, nz * nz))
+        z_in = np.ascontiguousarray(est_in)
+        fn = self.library.function("synth_gain_batch")
+        fn(n, nz, nk, len(pc), _p(z_in), _p(cov_in), _p(pc), _p(gain), _p(p_post))
+        return _Trajectory(np.hstack([result.x, est_in]), [ref, gain, p_post, d], pc, away, self)
 
     def _away(self, x: np.ndarray, plant_values: Mapping[str, float]) -> np.ndarray | None:
         """The samples away from the model's jumps in a state (None: every sample counts): where each
@@ -259,98 +284,99 @@ class _Loop:
                 away &= g > JUMP_BAND * top
         return away if away.any() else None
 
-    def radii(self, args: list[np.ndarray], plants: list[np.ndarray]) -> list[float]:
-        """rho along the trajectory for each plant parameter vector in `plants` (one mapped call)."""
-        return list(_growth(self.jacobians(args, plants), self.away))
 
-    def jacobians(self, args: list[np.ndarray], plants: list[np.ndarray]) -> np.ndarray:
-        """The loop's Jacobians [plant, sample, row, col] along the trajectory, in coordinates scaled by
-        each state's size along it.  An estimated parameter is taken at the plant's value in the
-        estimator too, and held there: the loop is linearized as it runs once the EKF has found it
-        (the adaptation itself is slow, its deviation decays like 1/k, and the start-up is the
-        simulations' part)."""
-        n, k = args[0].shape[1], self.size
-        batch = [np.tile(a, (1, len(plants))) for a in args]
-        batch[-2] = np.hstack([np.tile(pp[:, None], (1, n)) for pp in plants])
-        for row, index in self.estimated:
-            batch[0][row] = np.repeat([pp[index] for pp in plants], n)
-        jac = self._mapped(n * len(plants))(*batch).full()
-        jac = jac.reshape(k, len(plants), n, k).transpose(1, 2, 0, 3)      # [plant, sample, row, col]
-        if self.estimated:
-            keep = [i for i in range(k) if i not in {row for row, _ in self.estimated}]
-            jac = jac[:, :, keep][:, :, :, keep]
-        else:
-            keep = list(range(k))
-        # deviations are measured relative to each state's size along the trajectory
-        size = np.max(np.abs(args[0][keep]), axis=1)
-        size = np.where(size > 0, size, 1.0)
-        return jac * size[None, None, None, :] / size[None, None, :, None]
+class _Trajectory:
+    """A loop's linearization point along a run: per sample the loop state and the varying inputs
+    (C-contiguous rows), the controller's params, the samples that count, the scale of each state
+    (deviations are measured relative to each state's size along the run) and whether it rests."""
 
-    def limit(self, args: list[np.ndarray]) -> float:
+    def __init__(self, states: np.ndarray, varying: list[np.ndarray], pc: np.ndarray, away, loop: _Loop):
+        self.loop = loop
+        self.states = np.ascontiguousarray(states, dtype=float)
+        self.n = self.states.shape[0]
+        self.samples = np.ascontiguousarray(np.hstack([np.asarray(v, dtype=float).reshape(self.n, -1)
+                                                       for v in varying]))
+        self.pc = pc
+        self.away = away
+        self.counted = np.ascontiguousarray(np.ones(self.n, dtype=np.uint8) if away is None
+                                            else away.astype(np.uint8))
+        held = {row for row, _ in loop.estimated}
+        self.keep = [i for i in range(loop.size) if i not in held]
+        size = np.max(np.abs(self.states[:, self.keep]), axis=0) if self.n else np.ones(len(self.keep))
+        scale = np.ones(loop.size)
+        scale[self.keep] = np.where(size > 0, size, 1.0)
+        self.scale = np.ascontiguousarray(scale)
+        self.held = np.ascontiguousarray([row for row, _ in loop.estimated], dtype=np.int64)
+        self.at_rest = self.n > 0 and all(np.allclose(a, a[:1], rtol=1e-12, atol=0.0)
+                                          for a in (self.states, self.samples))
+        start = np.random.default_rng(0).standard_normal(len(self.keep))
+        self.start = np.zeros(loop.size)
+        self.start[self.keep] = start / np.linalg.norm(start)
+
+    def limit(self) -> float:
         """The rho up to which the loop counts as stable on this trajectory (see MARGINAL_GROWTH)."""
-        n = args[0].shape[1] if self.away is None else int(np.sum(self.away))
-        at_rest = all(np.allclose(a, a[:, :1], rtol=1e-12, atol=0.0) for a in args)
-        return 1.0 + STABILITY_TOL if at_rest else MARGINAL_GROWTH ** (1.0 / n)
+        n = self.n if self.away is None else int(np.sum(self.away))
+        return 1.0 + STABILITY_TOL if self.at_rest else MARGINAL_GROWTH ** (1.0 / n)
 
-    def _mapped(self, count: int) -> ca.Function:
-        fn = self._maps.get(count)
-        if fn is None:
-            fn = self._maps[count] = self.function.map(count, "thread", 2)
-        return fn
+    def band(self) -> float:
+        return MARGINAL_BAND["rest" if self.at_rest else "moving"]
+
+    def _held_values(self, pp: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray([pp[index] for _, index in self.loop.estimated], dtype=float)
+
+    def rho(self, pp: np.ndarray, pc: np.ndarray | None = None) -> float:
+        """The growth rate of a deviation per sample for the plant with parameters `pp` (and the
+        controller's params `pc`): the spectral radius at rest, else the mean log growth per
+        counted sample of a deviation carried from a fixed direction (the largest Lyapunov
+        exponent along the run)."""
+        pp = np.ascontiguousarray(pp, dtype=float)
+        pc = self.pc if pc is None else np.ascontiguousarray(pc, dtype=float)
+        if self.at_rest:
+            jac = self.jacobian(0, pp, pc)[np.ix_(self.keep, self.keep)]
+            if not np.all(np.isfinite(jac)):
+                return math.inf
+            return float(np.max(np.abs(np.linalg.eigvals(jac))))
+        v = self.start.copy()
+        total = ctypes.c_double(0.0)
+        held_values = self._held_values(pp)
+        status = self.loop.library.function("synth_loop_growth")(
+            self.n, self.loop.size, self.samples.shape[1], _p(self.states), _p(self.samples), _p(pp), _p(pc),
+            _p(self.scale), _p(self.counted), len(self.held), _p(self.held), _p(held_values), _p(v),
+            ctypes.byref(total))
+        if status == 2:
+            raise RuntimeError("the sampled loop's C failed to evaluate")
+        if status == 1:
+            return math.inf
+        return math.exp(total.value / int(np.sum(self.counted)))
+
+    def jacobian(self, k: int, pp: np.ndarray, pc: np.ndarray | None = None) -> np.ndarray:
+        """The loop's Jacobian over sample k (actual units; estimated parameters held at the plant's)."""
+        pp = np.ascontiguousarray(pp, dtype=float)
+        pc = self.pc if pc is None else np.ascontiguousarray(pc, dtype=float)
+        size = self.loop.size
+        jac = np.zeros((size, size))
+        held_values = self._held_values(pp)
+        status = self.loop.library.function("synth_loop_jacobian")(
+            size, _p(self.states[k]), _p(self.samples[k]), _p(pp), _p(pc), len(self.held), _p(self.held),
+            _p(held_values), _p(jac))
+        if status:
+            raise RuntimeError("the sampled loop's C failed to evaluate")
+        return jac
 
 
-def _growth(jac: np.ndarray, away: np.ndarray | None = None) -> np.ndarray:
-    """rho of sequences of Jacobians [plant, sample, row, col]: the spectral radius where a sequence
-    is all the same matrix (at rest), else the mean log growth of a deviation per sample (power
-    iteration from a fixed direction), counted over the samples `away` from the model's jumps (the
-    deviation is carried through the others).  Runs of samples on the same side of that mask are
-    multiplied in blocks of BLOCK first (batched), so the iteration steps once per block."""
-    plants, n, k = jac.shape[0], jac.shape[1], jac.shape[2]
-    out = np.empty(plants)
-    mask = np.ones(n, dtype=bool) if away is None else away
-    with np.errstate(all="ignore"):
-        finite = np.all(np.isfinite(jac), axis=(1, 2, 3))
-        blocks, counted = [], []
-        edges = np.flatnonzero(np.diff(mask.astype(np.int8))) + 1
-        for a, b in zip(np.r_[0, edges], np.r_[edges, n]):
-            for c in range(a, b, BLOCK):
-                blocks.append(_product(jac[:, c:min(c + BLOCK, b)]))
-                counted.append(bool(mask[a]))
-        v = np.tile(np.random.default_rng(0).standard_normal(k), (plants, 1))
-        v /= np.linalg.norm(v, axis=1, keepdims=True)
-        total = np.zeros(plants)
-        for block, count in zip(blocks, counted):
-            v = np.einsum("pij,pj->pi", block, v)
-            norm = np.linalg.norm(v, axis=1)
-            if count:
-                total += np.log(np.maximum(norm, 1e-300))
-            v /= np.where(norm > 0, norm, 1.0)[:, None]
-    samples = int(np.sum(mask))
-    for p in range(plants):
-        if not finite[p]:
-            out[p] = math.inf
-        elif np.allclose(jac[p], jac[p, :1], rtol=1e-12, atol=0.0):
-            # at rest: every sample's Jacobian is the same, and rho is its spectral radius
-            out[p] = float(np.max(np.abs(np.linalg.eigvals(jac[p, 0]))))
-        else:
-            out[p] = math.exp(total[p] / samples)
-    return out
+@per_law(8)
+def _surfaces(law: ControlLaw) -> list:
+    """The model's jump surfaces g(x, p) as NumPy functions of the states and parameters."""
+    from synth.model.model import inline_definitions
+    from synth.symbolic.jumps import jump_surfaces
+    m = law.model
+    inline = inline_definitions(m.definitions)
+    syms = [s.sym for s in m.states] + [p.sym for p in m.parameters]
+    return [sympy.lambdify(syms, g.xreplace(inline), modules="numpy") for g in jump_surfaces(m)]
 
 
-def _product(jac: np.ndarray) -> np.ndarray:
-    """J_m ... J_1 of [plant, m, row, col] (later samples on the left), by a batched tree of products."""
-    while jac.shape[1] > 1:
-        if jac.shape[1] % 2:
-            tail = jac[:, -1:]
-            jac = jac[:, :-1]
-        else:
-            tail = None
-        jac = np.matmul(jac[:, 1::2], jac[:, 0::2])
-        if tail is not None:
-            jac = np.concatenate([jac, tail], axis=1) if jac.shape[1] else tail
-            if jac.shape[1] > 1:      # the lone last sample multiplies the product of the others
-                jac = np.concatenate([jac[:, :-2], np.matmul(jac[:, -1:], jac[:, -2:-1])], axis=1)
-    return jac[:, 0]
+def _p(array: np.ndarray) -> int:
+    return array.ctypes.data
 
 
 def _measurement(design, m, X, D, PPL):
@@ -363,46 +389,60 @@ def _measurement(design, m, X, D, PPL):
     return ca.vertcat(*[tr(e) for e in design.meas_exprs])
 
 
-_LIBRARIES: dict[str, tuple] = {}
+class _Library:
+    """A loop's C, compiled in the background (`-O1`: the loops are evaluated ~10^5 times, the
+    compile is what a build waits for) and loaded on first use; its functions typed for ctypes."""
+
+    SIGNATURES = {
+        "synth_loop_growth": [ctypes.c_long] * 3 + [ctypes.c_void_p] * 6 + [ctypes.c_long] + [ctypes.c_void_p] * 4,
+        "synth_loop_jacobian": [ctypes.c_long] + [ctypes.c_void_p] * 4 + [ctypes.c_long] + [ctypes.c_void_p] * 3,
+        "synth_gain_batch": [ctypes.c_long] * 4 + [ctypes.c_void_p] * 5,
+    }
+
+    def __init__(self, source: str):
+        self._dir = tempfile.TemporaryDirectory(prefix="synth-loop-")
+        path = Path(self._dir.name) / "synth_loop.c"
+        path.write_text(source, encoding="utf-8")
+        self._pending = PendingLibrary(Path(self._dir.name), [path], "synth_loop", "the sampled loop",
+                                       flags=("-O1",))
+        self._functions: dict[str, ctypes._CFuncPtr] = {}
+        self._lock = threading.Lock()
+
+    def function(self, name: str):
+        with self._lock:
+            fn = self._functions.get(name)
+            if fn is None:
+                fn = getattr(self._pending.load(), name)
+                fn.argtypes, fn.restype = self.SIGNATURES[name], ctypes.c_int
+                self._functions[name] = fn
+            return fn
 
 
-def _compiled(function: ca.Function) -> ca.Function:
-    """The function compiled to a shared library by the system compiler (cached per process by its
-    C text); the function itself where there is no compiler or the build fails."""
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        return function
-    with tempfile.TemporaryDirectory(prefix="synth-loop-") as folder:
-        cwd = Path.cwd()
-        try:
-            os.chdir(folder)
-            function.generate("synth_loop.c")
-        finally:
-            os.chdir(cwd)
-        text = (Path(folder) / "synth_loop.c").read_text()
-        key = hashlib.sha256(text.encode()).hexdigest()
-        if key not in _LIBRARIES:
-            lib = Path(folder) / "libsynth_loop.so"
-            proc = subprocess.run([cc, "-O1", "-shared", "-fPIC", str(Path(folder) / "synth_loop.c"), "-o",
-                                   str(lib), "-lm"], capture_output=True, text=True)
-            if proc.returncode != 0:
-                return function
-            _LIBRARIES[key] = ca.external(function.name(), str(lib))   # loaded: the file may go
-        return _LIBRARIES[key]
+_LIBRARIES: dict[str, _Library] = {}
+
+
+def _library(source: str) -> _Library:
+    """The compiled loop of this C text: one compile per content and process."""
+    key = hashlib.sha256(source.encode()).hexdigest()
+    if key not in _LIBRARIES:
+        _LIBRARIES[key] = _Library(source)
+    return _LIBRARIES[key]
 
 
 class LoopRuns:
-    """The scenarios of a law with their nominal closed-loop runs and loop Jacobians: rho of any
+    """The scenarios of a law with their nominal closed-loop runs and linearized loops: rho of any
     plant (parameter changes) and any gains, along the trajectories of the runs (frozen: a change
-    of gains moves the trajectory little; `retrace` runs them again)."""
+    of gains moves the trajectory little; `retrace` runs them again).  Every scenario's runner and
+    loop is built before any is run, so their C compiles at the same time."""
 
     def __init__(self, law: ControlLaw, controller: Mapping[str, float] | None = None,
-                 substeps: int | None = None):
+                 substeps: int | None = None, progress=None):
         from synth.sim.simulate import SUBSTEPS, ScenarioRunner
         m = law.model
         self.law = law
         self.period = m.controller.sample_time
         self.substeps = substeps or SUBSTEPS
+        self.progress = progress
         self.runs = []
         seen = []
         for sc in m.scenarios:
@@ -437,7 +477,11 @@ class LoopRuns:
 
     def limits(self) -> dict[str, float]:
         """Per scenario, the rho up to which its loop counts as stable."""
-        return {name: loop.limit(args) for name, _, loop, args in self.runs}
+        return {name: traj.limit() for name, _, _, traj in self.runs}
+
+    def bands(self) -> dict[str, float]:
+        """Per scenario, the relative band around its limit where a rho is marginal."""
+        return {name: traj.band() for name, _, _, traj in self.runs}
 
     def stable(self, radius: Mapping[str, float]) -> bool:
         limits = self.limits()
@@ -445,72 +489,54 @@ class LoopRuns:
 
     def radii(self, plants: list[Mapping[str, float]], controller: Mapping[str, float] | None = None,
               names=None) -> dict[str, list[float]]:
-        """rho per scenario (all, or `names`) for each plant, all plants of a scenario in one call."""
-        out = {}
-        for name, runner, loop, args in self.runs:
-            if names is not None and name not in names:
-                continue
-            if controller:
-                args = list(args)
-                args[-1] = np.tile(self._values(runner, controller)[:, None], (1, args[0].shape[1]))
-            vectors = [np.array([dict(runner.plant_values, **c)[p.name] for p in runner.model.parameters] or [0.0])
-                       for c in plants]
-            out[name] = [float(v) for v in loop.radii(args, vectors)]
+        """rho per scenario (all, or `names`) for each plant (parameter changes)."""
+        pairs = [(name, changes) for name, *_ in self.runs if names is None or name in names for changes in plants]
+        found = self.pair_radii(pairs, controller)
+        out: dict[str, list[float]] = {}
+        for (name, _), rho in zip(pairs, found):
+            out.setdefault(name, []).append(rho)
         return out
 
-
-    def gain_model(self, pairs: list[tuple[str, Mapping[str, float]]], fields: list[str]) -> "GainModel":
-        """rho of (scenario, plant changes) pairs as a function of the `fields` (gains), along the
-        frozen trajectories: the loop's Jacobian is affine in the gains there (they enter the law's
-        w linearly), so it is taken at the present gains and once per gain moved by a small step."""
-        base = dict(self.controller)
-        terms = []
-        by_name = {name: (runner, loop, args) for name, runner, loop, args in self.runs}
-        limits = self.limits()
+    def pair_radii(self, pairs: list[tuple[str, Mapping[str, float]]],
+                   controller: Mapping[str, float] | None = None) -> list[float]:
+        """rho of each (scenario, plant changes) pair with these controller fields; the pairs run in
+        THREADS threads (the result does not depend on their number or order)."""
+        by_name = {name: (runner, traj) for name, runner, _, traj in self.runs}
+        tasks = []
         for name, changes in pairs:
-            runner, loop, args = by_name[name]
-            plant = [np.array([dict(runner.plant_values, **changes)[p.name] for p in runner.model.parameters] or [0.0])]
-            values = self._values(runner)
-            at = {f: values[runner.fields.index(f)] for f in fields}
-            j0 = loop.jacobians(args, plant)[0]
-            slopes = []
-            for f in fields:
-                step = 1e-3 * max(abs(at[f]), 1e-6)
-                moved = list(args)
-                moved[-1] = np.tile(self._values(runner, dict(base, **{f: at[f] + step}))[:, None],
-                                    (1, args[0].shape[1]))
-                slopes.append((loop.jacobians(moved, plant)[0] - j0) / step)
-            terms.append((j0, slopes, at, loop.away, limits[name]))
-        return GainModel(fields, terms)
+            runner, traj = by_name[name]
+            pc = self._values(runner, controller) if controller else None
+            pp = np.array([dict(runner.plant_values, **changes)[p.name] for p in runner.model.parameters] or [0.0])
+            tasks.append((traj, pp, pc))
+        if self.progress is not None and tasks:
+            self.progress.expect(len(tasks))
 
-
-class GainModel:
-    """rho (relative to each scenario's stability limit) of a set of (scenario, plant) pairs for any
-    gains: J(c) = J(c0) + sum_j (c_j - c0_j) dJ/dc_j along the frozen trajectories."""
-
-    def __init__(self, fields: list[str], terms):
-        self.fields, self.terms = fields, terms
-
-    def worst(self, gains: Mapping[str, float]) -> float:
-        out = 0.0
-        for j0, slopes, at, away, limit in self.terms:
-            jac = j0 + sum((gains[f] - at[f]) * d for f, d in zip(self.fields, slopes))
-            out = max(out, float(_growth(jac[None], away)[0]) / limit)
-        return out
+        def evaluate(task):
+            traj, pp, pc = task
+            rho = float(traj.rho(pp, pc))
+            if self.progress is not None:
+                self.progress.advance()
+            return rho
+        if len(tasks) <= 1:
+            return [evaluate(t) for t in tasks]
+        with ThreadPoolExecutor(max_workers=THREADS) as pool:
+            return list(pool.map(evaluate, tasks))
 
 
 def robustness(law: ControlLaw, controller: Mapping[str, float] | None = None, margins: bool = True,
-               substeps: int | None = None) -> Robustness | None:
+               substeps: int | None = None, progress=None) -> Robustness | None:
     """The sampled-loop analysis of `law` (None without a sample time or scenarios).  `controller`
-    overrides params fields (gains) of the controller, as `ScenarioRunner.run` takes them."""
+    overrides params fields (gains) of the controller, as `ScenarioRunner.run` takes them;
+    `progress` (`synth.progress.Progress`) is told of every (scenario, plant) evaluated."""
     m = law.model
     if not (m.controller and m.controller.sample_time) or not m.scenarios:
         return None
-    runs = LoopRuns(law, controller, substeps)
+    runs = LoopRuns(law, controller, substeps, progress)
     cases = declared_cases(runs)
     found = [_margin(runs, p, cases) for p in uncertain_parameters(m)] if margins and cases[0].stable else []
     warnings = []
-    unstable = [c for c in cases if not c.stable]
+    unstable = [c for c in cases if c.verdict == "unstable"]
+    marginal = [c for c in cases if c.verdict == "marginal"]
     if unstable:
         worst = max(unstable, key=lambda c: c.worst)
         where = max(worst.radius, key=worst.radius.get)
@@ -518,6 +544,12 @@ def robustness(law: ControlLaw, controller: Mapping[str, float] | None = None, m
             f"declared plants ({len(unstable)} of {len(cases)})"
         warnings.append(f"the sampled loop (T = {runs.period:g} s) is unstable on {what}: worst {worst.label}, "
                         f"rho {worst.worst:.3f} in scenario {where} (deviations grow by that factor per sample)")
+    if marginal:
+        worst = max(marginal, key=lambda c: c.worst)
+        where = max(worst.radius, key=worst.radius.get)
+        warnings.append(f"the sampled loop (T = {runs.period:g} s) is marginal on {len(marginal)} of {len(cases)} "
+                        f"declared plants (rho within {100 * MARGINAL_BAND['moving']:g} % of its limit: "
+                        f"{worst.label}, rho {worst.worst:.6f} in scenario {where})")
     notes = tuple(f"scenario {name}: its plant's acting limits and actuators are not part of the linearization"
                   for name, runner, *_ in runs.runs if runner.scenario.plant.limits or runner.scenario.plant.actuators)
     return Robustness(runs.period, runs.names, tuple(cases), tuple(found), tuple(warnings), runs.substeps,
@@ -548,8 +580,8 @@ def declared_cases(runs: LoopRuns, controller: Mapping[str, float] | None = None
     """rho of every declared plant on every scenario."""
     plants = declared_plants(runs.law.model)
     radii = runs.radii([c for _, c in plants], controller)
-    limits = runs.limits()
-    return [LoopCase(label, changes, {name: radii[name][i] for name in radii}, limits)
+    limits, bands = runs.limits(), runs.bands()
+    return [LoopCase(label, changes, {name: radii[name][i] for name in radii}, limits, bands)
             for i, (label, changes) in enumerate(plants)]
 
 
@@ -650,11 +682,14 @@ def robustness_data(r: Robustness) -> dict:
                 "most tenfold over the scenario)",
         "cases": [{"label": c.label, "parameters": dict(c.parameters),
                    "radius": {n: _finite(v) for n, v in c.radius.items()}, "limit": dict(c.limit),
-                   "worst": _finite(c.worst), "stable": c.stable} for c in r.cases],
+                   "worst": _finite(c.worst), "stable": c.stable, "verdict": c.verdict,
+                   "verdicts": {n: c.verdict_of(n) for n in c.radius}} for c in r.cases],
         "margins": [{"parameter": mg.parameter, "value": mg.value, "declared": list(mg.declared),
                      "stable": list(mg.stable), "searched": list(mg.reach), "covered": mg.covered,
                      "text": mg.text()} for mg in r.margins],
         "stable_on_declared": all(c.stable for c in r.cases),
+        "verdict": next((v for v in ("unstable", "marginal") if any(c.verdict == v for c in r.cases)), "stable"),
+        "marginal_band": dict(MARGINAL_BAND),
         "warnings": list(r.warnings),
         "notes": list(r.notes),
     }

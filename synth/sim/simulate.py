@@ -34,7 +34,7 @@ from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
 from synth.model.model import Model, Scenario, inline_definitions
-from synth.sim.firmware import shared_library
+from synth.sim.firmware import PendingLibrary
 from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
 BITS = {name: bit for name, bit, _ in STATUS}
@@ -95,19 +95,32 @@ class SimulationResult:
 
 
 class _Compiled:
-    """Controller and plant compiled into one shared library in a private temporary directory."""
+    """Controller and plant compiled into one shared library in a private temporary directory; the
+    compiler runs in the background from construction until the library is first used."""
 
     def __init__(self, name: str, sources: tuple[tuple[str, str], ...], plant_name: str | None = None):
         self._dir = tempfile.TemporaryDirectory(prefix="synth-sim-")
         d = Path(self._dir.name)
         for rel, text in sources:
             (d / rel).write_text(text)
-        self.dll = shared_library(d, [d / f"{name}.c", d / "plant.c"], "sim", "the simulation")
+        self._names = (name, plant_name or name)
+        self._pending = PendingLibrary(d, [d / f"{name}.c", d / "plant.c"], "sim", "the simulation")
+
+    def __getattr__(self, attr: str):
+        # the library's functions (dll, control, advance, init, step) once the compiler is done
+        if attr.startswith("_") or "_pending" not in self.__dict__:
+            raise AttributeError(attr)
+        self._load()
+        return self.__dict__[attr]
+
+    def _load(self) -> None:
+        name, plant_name = self._names
+        self.dll = self._pending.load()
         vp = ctypes.c_void_p
         self.control = getattr(self.dll, f"{name}_control")
         self.control.argtypes = [vp] * 5
         self.control.restype = ctypes.c_int
-        self.advance = getattr(self.dll, f"{plant_name or name}_plant_advance")
+        self.advance = getattr(self.dll, f"{plant_name}_plant_advance")
         self.advance.argtypes = [vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
         self.advance.restype = ctypes.c_int
         self.init = getattr(self.dll, f"{name}_init", None)

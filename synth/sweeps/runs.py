@@ -5,7 +5,7 @@ the model's value, so the sweep measures robustness to that mismatch) or a
 gain field `c<j>_<output>` (it varies the controller).  Runs are planned up
 front from the seed (uniform samples in each range, or a grid), grouped into
 batches of BATCH runs per Dask task, and executed by workers that each load
-the model, take the law a build ships (with its robust poles, `shipped_law`) and
+the model, take the law a build ships (with its recorded poles, `design.shipped_law`) and
 compile the loop once (ScenarioRunner, cached per process).  So results do not depend on the number of workers, and a
 task's overhead is paid once per batch.  A run that diverges is recorded as
 diverged and the sweep goes on.
@@ -68,16 +68,19 @@ def plan(varies: list[Vary], samples: int, seed: int, grid: bool = False) -> lis
 _RUNNERS: dict = {}
 
 
-def _runner(model_text: str, source: str, scenario: str):
-    """The ScenarioRunner of this model and scenario in this process (built on first use)."""
-    key = (model_text, scenario)
+def _runner(model_text: str, source: str, scenario: str, design_text: str | None = None):
+    """The ScenarioRunner of this model and scenario in this process (built on first use), with the
+    law a build ships (the design file's text comes with the model's: a worker may not see the files)."""
+    key = (model_text, design_text, scenario)
     if key not in _RUNNERS:
+        from synth.design.record import design_path, read_record_text
+        from synth.design.shipped import shipped_law
         from synth.model.loader import load_model_text
         from synth.sim.simulate import ScenarioRunner
-        from synth.sweeps.robust_design import shipped_law
         _RUNNERS.clear()
         model = load_model_text(model_text, source)
-        _RUNNERS[key] = ScenarioRunner(model, scenario, shipped_law(model)[0])
+        record = None if design_text is None else read_record_text(design_text, str(design_path(source)))
+        _RUNNERS[key] = ScenarioRunner(model, scenario, shipped_law(model, record=record).law)
     return _RUNNERS[key]
 
 
@@ -96,9 +99,10 @@ def _scalar_metrics(metrics: dict, outputs) -> dict:
     return row
 
 
-def run_batch(model_text: str, source: str, scenario: str, runs: list[tuple[int, dict]]) -> list[dict]:
+def run_batch(model_text: str, source: str, scenario: str, runs: list[tuple[int, dict]],
+              design_text: str | None = None) -> list[dict]:
     """Run a batch of planned runs in this worker; one row each."""
-    runner = _runner(model_text, source, scenario)
+    runner = _runner(model_text, source, scenario, design_text)
     gains = set(runner.fields) - {p.name for p in runner.model.parameters}
     outputs = [o.name for o in runner.model.outputs]
     rows = []
@@ -142,8 +146,9 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
         known = ", ".join(s.name for s in model.scenarios) or "none"
         raise ScenarioError(f"no scenario '{scenario}' (the model has: {known})", **where)
     check_varies(model, varies, where)
-    from synth.sweeps.robust_design import shipped_law
-    shipped_law(model)      # the controller a build ships, designed once here (the workers read it back)
+    from synth.design.shipped import shipped_law
+    shipped = shipped_law(model)      # the controller a build ships (a stale design file is refused here)
+    design_text = shipped.path.read_text(encoding="utf-8") if shipped.record is not None else None
     runs = list(enumerate(plan(varies, samples, seed, grid)))
     text = model_path.read_text(encoding="utf-8")
     started = time.perf_counter()
@@ -163,16 +168,18 @@ def sweep(model_path: str | Path, scenario: str, varies: list[Vary], samples: in
                                    dashboard_address=None)
             client = Client(cluster)
         batches = [runs[k:k + BATCH] for k in range(0, len(runs), BATCH)]
-        futures = [client.submit(run_batch, text, str(model_path), scenario, batch, pure=False, retries=2)
+        futures = [client.submit(run_batch, text, str(model_path), scenario, batch, design_text, pure=False, retries=2)
                    for batch in batches]
         rows = list(done_rows)
-        for done, future in enumerate(as_completed(futures), 1):
+        if progress:
+            progress.expect(len(futures))
+        for future in as_completed(futures):
             batch_rows = future.result()
             rows += batch_rows
             if journal:
                 journal.append(batch_rows)     # an interrupted sweep resumes from here
             if progress:
-                progress(done, len(futures))
+                progress.advance()
         client.close()
     finally:
         if cluster is not None:

@@ -17,67 +17,14 @@ with scale_y the nominal design's max|e_y|, and a candidate whose sampled error
 loop (at the controller's sample time) is not stable costs 1e6.  Nelder-Mead
 (scipy.optimize) from the model's own poles.
 
-Example:
-    >>> [round(abs(p), 3) for p in poles_of((300.0, 70.711, 0.7854), 3)]
-    [300.0, 70.711, 70.711]
+The pole family and its coordinates live in `synth.design.poles`.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from synth.design.poles import decode_poles, encode_poles, pole_parameters, poles_of
 from synth.errors import ScenarioError
-
-
-def poles_of(params, r: int) -> list[complex]:
-    """Poles from (a..., b, t, b, t, ...): real poles -a for an odd r, then pairs -b e^(+-jt)."""
-    out: list[complex] = []
-    k = 0
-    if r % 2:
-        out.append(complex(-params[k]))
-        k += 1
-    while len(out) < r:
-        b, t = params[k], params[k + 1]
-        out += [complex(-b * math.cos(t), b * math.sin(t)), complex(-b * math.cos(t), -b * math.sin(t))]
-        k += 2
-    return out
-
-
-def pole_parameters(poles) -> list[float]:
-    """(a..., b, t, ...) of given poles: the real one first, then one of each pair."""
-    poles = sorted((complex(p) for p in poles), key=lambda p: (abs(p.imag) > 1e-9, -p.imag))
-    out: list[float] = []
-    reals = [p for p in poles if abs(p.imag) <= 1e-9]
-    pairs = [p for p in poles if p.imag > 1e-9]
-    if len(reals) % 2:
-        out.append(-reals.pop(0).real)
-    for a, b in zip(reals[::2], reals[1::2]):   # two real poles as a pair with a small angle
-        out += [math.sqrt(a.real * b.real), 1e-3]
-    for p in pairs:
-        out += [abs(p), math.atan2(p.imag, -p.real)]
-    return out
-
-
-def encode_poles(values: list[float], r: int) -> list[float]:
-    z, k = [], 0
-    if r % 2:
-        z.append(math.log(values[0]))
-        k = 1
-    for b, t in zip(values[k::2], values[k + 1::2]):
-        t = min(max(t, 1e-3), math.pi / 2 - 1e-3)
-        z += [math.log(b), math.log(t / (math.pi / 2 - t))]
-    return z
-
-
-def decode_poles(z, r: int) -> list[float]:
-    values, k = [], 0
-    if r % 2:
-        values.append(math.exp(z[0]))
-        k = 1
-    for lb, lt in zip(z[k::2], z[k + 1::2]):
-        values += [math.exp(lb), (math.pi / 2) / (1 + math.exp(-lt))]
-    return values
 
 
 def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_runs: int = 300):
@@ -85,7 +32,7 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
     from scipy.optimize import minimize
     from synth.sim.simulate import ScenarioRunner
     from synth.symbolic.analysis import analyze
-    from synth.symbolic.gains import coefficients_from_poles, sampled_eigenvalue_magnitudes
+    from synth.symbolic.gains import coefficients_from_poles, sampled_loop_stable
     from synth.symbolic.law import derive_law, gain_symbol
     if model.controller is None or model.controller.poles is None:
         raise ScenarioError("tune needs a controller with poles", **model.where("controller"))
@@ -100,7 +47,7 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
         fields = {}
         for (name, r), values in zip(outputs, values_per_output):
             coeffs = coefficients_from_poles(poles_of(values, r))
-            if sample_time and max(sampled_eigenvalue_magnitudes(coeffs, sample_time)) >= 1.0:
+            if sample_time and not sampled_loop_stable(coeffs, sample_time):
                 return None
             fields.update({str(gain_symbol(name, j)): c for j, c in enumerate(coeffs)})
         return fields

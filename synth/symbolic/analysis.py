@@ -102,6 +102,8 @@ class Gains:
     sample_time: float | None
     #: |eigenvalues| per output of the sampled error loop (when sample_time is set)
     sampled_magnitudes: tuple[tuple[float, ...], ...] | None
+    #: per output: is the sampled error loop stable (every eigenvalue inside the unit circle, decided exactly)
+    sampled_stable: tuple[bool, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -684,17 +686,18 @@ class _Analyzer:
                     coefficients.append(tuple(float(c) for c in values))
             except SynthError as exc:
                 raise exc.located(**self.model.where(key))
-        sampled = None
+        sampled = stable = None
         if ctl.sample_time is not None:
             try:
                 sampled = tuple(tuple(gains_mod.sampled_eigenvalue_magnitudes(c, ctl.sample_time))
                                 for c in coefficients)
             except SynthError as exc:
                 raise exc.located(**self.model.where("controller.sample_time"))
-            for row, mags in zip(rows, sampled):
-                if max(mags) >= 1.0:
+            stable = tuple(gains_mod.sampled_loop_stable(c, ctl.sample_time) for c in coefficients)
+            for row, mags, ok in zip(rows, sampled, stable):
+                if not ok:
                     self.warnings.append(
                         f"output '{row.name}': the sampled error loop at T = {ctl.sample_time:g} s is not "
                         f"stable (|eigenvalues| {', '.join(f'{x:.3g}' for x in mags)}); "
                         "choose slower poles or a shorter sample time")
-        return Gains(tuple(coefficients), tuple(poles) if poles else None, ctl.sample_time, sampled)
+        return Gains(tuple(coefficients), tuple(poles) if poles else None, ctl.sample_time, sampled, stable)

@@ -1,4 +1,4 @@
-"""Gains of the tracking-error ODEs: poles to coefficients, and the sampled-loop check.
+"""Gains of the tracking-error ODEs: poles to coefficients, and the sampled-loop check, exactly.
 
 Per output the error obeys e^(r) + c_{r-1} e^(r-1) + ... + c_0 e = 0.  Poles
 are turned into the c_j (complex ones in conjugate pairs, all in the open left
@@ -7,41 +7,76 @@ r integrators driven through a zero-order hold by the sampled feedback
 -sum c_j e^(j): the eigenvalues of that discrete loop must lie inside the unit
 circle.
 
+Everything here is exact, so the numbers a build writes do not depend on the
+machine: a pole is the decimal it was written as (the shortest decimal that
+gives its double), the coefficients are the product of the pole factors in
+rational arithmetic, rounded once to the nearest double; stability (Hurwitz,
+inside the unit circle) is decided by Routh's test on rational numbers, and the
+sampled eigenvalues' magnitudes come from the exact characteristic polynomial
+(its square-free factors' roots by mpmath, in 30 digits).
+
 Example:
     >>> coefficients_from_poles([-300, -50+50j, -50-50j])
     (1500000.0, 35000.0, 400.0)
+    >>> coefficients_from_poles([-107, "-80.1+80j", "-80.1-80j"])[0]    # 107 * 12816.01, not 1371313.0699999998
+    1371313.07
     >>> [round(m, 2) for m in sampled_eigenvalue_magnitudes((1.5e6, 35000.0, 400.0), 0.004)]
     [0.82, 0.82, 0.5]
 """
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import Sequence
-
-import numpy as np
 
 from synth.errors import LawError
 
+#: larger coefficients leave no headroom for the products of the law in double precision
+MAX_COEFFICIENT = 1e150
 
-def coefficients_from_poles(poles: Sequence[complex]) -> tuple[float, ...]:
-    """(c_0, ..., c_{r-1}) of prod (s - p); poles must be stable and closed under conjugation."""
-    poles = [complex(p) for p in poles]
+
+def decimal(value: float) -> Fraction:
+    """The exact value of the shortest decimal that gives the double `value` (what was written)."""
+    return Fraction(repr(float(value)))
+
+
+def coefficients_from_poles(poles: Sequence[complex | str]) -> tuple[float, ...]:
+    """(c_0, ..., c_{r-1}) of prod (s - p), exact and rounded once; poles must be stable and closed
+    under conjugation."""
+    poles = [complex(p.replace(" ", "")) if isinstance(p, str) else complex(p) for p in poles]
     for p in poles:
         if p.real >= 0:
             raise LawError(f"pole {_fmt(p)} is not stable (its real part must be negative)")
+    factors = []
     remaining = list(poles)
     while remaining:
         p = remaining.pop(0)
+        re = decimal(p.real)
         if abs(p.imag) > 1e-12 * max(1.0, abs(p)):
             match = [q for q in remaining if abs(q - p.conjugate()) <= 1e-9 * max(1.0, abs(p))]
             if not match:
                 raise LawError(f"complex pole {_fmt(p)} needs its conjugate {_fmt(p.conjugate())}")
             remaining.remove(match[0])
-    with np.errstate(all="ignore"):
-        monic = np.real(np.poly(poles))
-    coefficients = tuple(float(c) for c in monic[::-1][:-1])
-    _check_finite(coefficients)
-    return coefficients
+            im = decimal(abs(p.imag))
+            factors.append([re * re + im * im, -2 * re, Fraction(1)])     # s^2 - 2 Re p s + |p|^2
+        else:
+            factors.append([-re, Fraction(1)])                            # s - p
+    poly = [Fraction(1)]
+    for f in factors:
+        poly = _multiply(poly, f)
+    if any(abs(c) > MAX_COEFFICIENT for c in poly):
+        raise LawError(f"the error-ODE coefficients overflow (beyond {MAX_COEFFICIENT:g}): the poles are too "
+                       "fast for double precision")
+    return tuple(float(c) for c in poly[:-1])
+
+
+def _multiply(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
+    """Product of two polynomials, coefficients lowest order first."""
+    out = [Fraction(0)] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] += x * y
+    return out
 
 
 def _check_finite(coefficients: Sequence[float]) -> None:
@@ -50,31 +85,111 @@ def _check_finite(coefficients: Sequence[float]) -> None:
                        "fast for double precision")
 
 
-#: larger coefficients leave no headroom for the products of the law in double precision
-MAX_COEFFICIENT = 1e150
-
-
 def check_coefficients(coefficients: Sequence[float]) -> None:
-    """Coefficients given directly must make the error ODE Hurwitz-stable."""
+    """Coefficients given directly must make the error ODE Hurwitz-stable (decided exactly)."""
     _check_finite(coefficients)
-    roots = np.roots([1.0] + list(coefficients)[::-1])
-    unstable = [r for r in roots if r.real >= 0]
-    if unstable:
+    monic = [Fraction(c) for c in coefficients] + [Fraction(1)]
+    if not hurwitz(monic):
+        import numpy as np
+        roots = np.roots([1.0] + list(coefficients)[::-1])
+        worst = complex(max(roots, key=lambda r: r.real))
         raise LawError("coefficients give an unstable error ODE (root "
-                       f"{_fmt(complex(unstable[0]))}); all roots need negative real parts")
+                       f"{_fmt(worst)}); all roots need negative real parts")
+
+
+def hurwitz(poly: Sequence[Fraction]) -> bool:
+    """Do all roots of the polynomial (coefficients lowest order first, exact) have negative real
+    parts?  Routh's test; a zero in the first column (a root on the axis, or a pair mirrored about
+    it) counts as not stable."""
+    coeffs = list(reversed([Fraction(c) for c in poly]))          # highest order first
+    while coeffs and coeffs[0] == 0:
+        coeffs.pop(0)
+    if len(coeffs) <= 1:
+        return bool(coeffs)
+    if coeffs[0] < 0:
+        coeffs = [-c for c in coeffs]
+    rows = [coeffs[0::2], coeffs[1::2]]
+    for _ in range(len(coeffs) - 2):
+        upper, lower = rows[-2], rows[-1]
+        if not lower or lower[0] <= 0:
+            return False
+        width = max(len(upper) - 1, 0)
+        nxt = [(lower[0] * (upper[i + 1] if i + 1 < len(upper) else 0)
+                - upper[0] * (lower[i + 1] if i + 1 < len(lower) else 0)) / lower[0] for i in range(width)]
+        rows.append(nxt)
+    return all(r and r[0] > 0 for r in rows)
+
+
+def sampled_loop_polynomial(coefficients: Sequence[float], period: float) -> list[Fraction]:
+    """The characteristic polynomial (lowest order first, monic, exact) of the r-integrator chain
+    under sampled feedback -c e with zero-order hold: Ad - Bd c with Ad = e^(A T), Bd its input."""
+    r = len(coefficients)
+    t = Fraction(period)
+    c = [Fraction(v) for v in coefficients]
+    fact = [Fraction(math.factorial(k)) for k in range(r + 1)]
+    loop = [[(t ** (j - i) / fact[j - i] if j >= i else Fraction(0)) - t ** (r - i) / fact[r - i] * c[j]
+             for j in range(r)] for i in range(r)]
+    return _charpoly(loop)
+
+
+def _charpoly(a: list[list[Fraction]]) -> list[Fraction]:
+    """det(z I - A) by Faddeev-LeVerrier in rational arithmetic (lowest order first)."""
+    n = len(a)
+    coeffs = [Fraction(0)] * (n + 1)
+    coeffs[n] = Fraction(1)
+    m = [[Fraction(0)] * n for _ in range(n)]
+    for k in range(1, n + 1):
+        # M_k = A M_{k-1} + c_{n-k+1} I
+        am = [[sum(a[i][l] * m[l][j] for l in range(n)) for j in range(n)] for i in range(n)]
+        m = [[am[i][j] + (coeffs[n - k + 1] if i == j else 0) for j in range(n)] for i in range(n)]
+        amk = [[sum(a[i][l] * m[l][j] for l in range(n)) for j in range(n)] for i in range(n)]
+        coeffs[n - k] = -sum(amk[i][i] for i in range(n)) / k
+    return coeffs
+
+
+def schur_stable(poly: Sequence[Fraction]) -> bool:
+    """Do all roots of the polynomial (lowest order first, exact) lie strictly inside the unit
+    circle?  The bilinear map z = (1 + s) / (1 - s) takes the disc to the left half plane:
+    Routh's test on (1 - s)^n p((1 + s) / (1 - s))."""
+    n = len(poly) - 1
+    total = [Fraction(0)] * (n + 1)
+    for k, ck in enumerate(poly):
+        term = [Fraction(ck)]
+        for _ in range(k):
+            term = _multiply(term, [Fraction(1), Fraction(1)])       # (1 + s)^k
+        for _ in range(n - k):
+            term = _multiply(term, [Fraction(1), Fraction(-1)])      # (1 - s)^(n - k)
+        total = [a + b for a, b in zip(total, term + [Fraction(0)] * (n + 1 - len(term)))]
+    return hurwitz(total)
+
+
+def polynomial_root_magnitudes(poly: Sequence[Fraction]) -> list[float]:
+    """|roots| of an exact polynomial (lowest order first), largest first: the square-free factors
+    found exactly, their roots by mpmath in 30 digits, each magnitude rounded once to a double."""
+    import sympy
+    z = sympy.Symbol("z")
+    p = sympy.Poly([sympy.Rational(c.numerator, c.denominator) for c in reversed(poly)], z, domain=sympy.QQ)
+    out = []
+    for factor, multiplicity in p.sqf_list()[1]:
+        roots = factor.nroots(n=30, maxsteps=500) if factor.degree() > 0 else []
+        out += [float(abs(sympy.N(root, 30))) for root in roots] * multiplicity
+    return sorted(out, reverse=True)
 
 
 def sampled_eigenvalue_magnitudes(coefficients: Sequence[float], period: float) -> list[float]:
-    """|eigenvalues| of the r-integrator chain under sampled feedback with zero-order hold."""
-    r = len(coefficients)
-    with np.errstate(all="ignore"):
-        a = np.diag(np.ones(r - 1), 1) * period
-        ad = sum(np.linalg.matrix_power(a, k) / math.factorial(k) for k in range(r + 1))
-        bd = np.array([[np.float64(period) ** (r - i) / math.factorial(r - i)] for i in range(r)])
-        loop = ad - bd @ np.array([list(coefficients)])
-    if not np.all(np.isfinite(loop)):
+    """|eigenvalues| of the r-integrator chain under sampled feedback with zero-order hold (exact
+    polynomial, roots in 30 digits)."""
+    if not all(math.isfinite(c) for c in coefficients) or not math.isfinite(period):
         raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (it overflows)")
-    return sorted((float(abs(z)) for z in np.linalg.eigvals(loop)), reverse=True)
+    magnitudes = polynomial_root_magnitudes(sampled_loop_polynomial(coefficients, period))
+    if not all(math.isfinite(v) for v in magnitudes):
+        raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (it overflows)")
+    return magnitudes
+
+
+def sampled_loop_stable(coefficients: Sequence[float], period: float) -> bool:
+    """Is the sampled error loop stable (every eigenvalue strictly inside the unit circle)? Exact."""
+    return schur_stable(sampled_loop_polynomial(coefficients, period))
 
 
 def _fmt(z: complex) -> str:

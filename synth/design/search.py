@@ -1,27 +1,26 @@
-"""Robust gains by default: the poles a build ships keep the sampled loop stable on every declared plant.
+"""`synth design`: poles that keep the sampled loop stable on every declared plant, found once and recorded.
 
-Where the model declares uncertain parameters (min/max), gives poles, a sample time and
-scenarios, `robust_design` checks the model's poles with the sampled-loop analysis
-(`sim/sampled_loop`) on every declared plant (the nominal, each bound, the corners of the box)
-and every scenario.  Stable on all of them: the poles are kept.  Otherwise poles are chosen for
-the worst case over the declared set:
+Where the model's poles are already stable on every declared plant (the nominal, each
+uncertain parameter at its bounds, the corners of the box: `sim.sampled_loop`) and every
+scenario, they are kept.  Otherwise poles are chosen for the worst case over the declared set:
 
 1. the cases with the largest rho (up to CRITICAL pairs of plant and scenario) are the critical
-   set; along the frozen nominal trajectories their loop Jacobians are affine in the gains, so rho
-   of any candidate costs no new linearization; the given real poles and pairs are scaled by a
-   grid of factors (GRID), and the candidate stable on the critical set (rho below RHO_SEARCH)
-   with the smallest simulated worst case (below) is the start;
+   set; rho of a candidate on it is evaluated along the frozen nominal trajectories (a new
+   linearization costs a C call per pair, no simulation); the given real poles and pairs are
+   scaled by a grid of factors (GRID), and the candidate stable on the critical set (rho below
+   RHO_SEARCH) with the smallest simulated worst case (below) is the start;
 2. from there, Nelder-Mead over the pole family of `synth tune` (a real pole -a per odd order,
-   pairs -b e^(+-jt)) minimizes the simulated worst case of `synth tune` (max|e| relative to the
-   given design's nominal run of that scenario, plus 10 x the saturated and 100 x the fallback
-   fraction, 1000 if diverged) over the critical scenarios on the nominal and the critical plants,
-   subject to rho < RHO_SEARCH on the critical set;
+   pairs -b e^(+-jt)) minimizes the simulated worst case (max|e| relative to the given design's
+   nominal run of that scenario, plus 10 x the saturated and 100 x the fallback fraction, 1000 if
+   diverged) over the critical scenarios on the nominal and the critical plants, subject to
+   rho < RHO_SEARCH on the critical set;
 3. the poles are rounded to three significant digits and checked on every declared plant and
-   scenario, with the scenarios run again at the new gains, rho and simulation; a plant that is
-   still unstable joins the critical set, each scenario's new worst plant the simulated set, and
-   the search continues (at most ROUNDS times), else the build refuses.
+   scenario, with the scenarios run again at the new gains; a plant that is still unstable joins
+   the critical set, each scenario's new worst plant the simulated set, and the search continues
+   (at most ROUNDS times), else `synth design` refuses.
 
-The report says what changed and why.
+The search is numerical and its last bits follow the machine it runs on; that is why its result
+is recorded (`design.record`) and never recomputed by a build.
 
 Example:
     >>> from synth import analyze, derive_law, load_model
@@ -32,16 +31,16 @@ Example:
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
+from synth.design.poles import decode_poles, encode_poles, gain_fields, pole_parameters, poles_of, round_poles
+from synth.design.record import DesignRecord, RecordedCase
 from synth.errors import BuildError
-from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, uncertain_parameters
-from synth.sweeps.tune import decode_poles, encode_poles, pole_parameters, poles_of
-from synth.symbolic.gains import coefficients_from_poles, sampled_eigenvalue_magnitudes
+from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, declared_plants, uncertain_parameters
+from synth.symbolic.gains import coefficients_from_poles, sampled_loop_stable
 from synth.symbolic.law import ControlLaw, gain_symbol
 
 #: (plant, scenario) pairs the search watches
@@ -54,11 +53,15 @@ MAX_EVALUATIONS = 30
 ROUNDS = 3
 #: feasible start candidates whose simulated cost is compared
 START_RUNS = 6
+#: factors the start of the search applies to the given real poles and, separately, to the pairs: a
+#: slower real pole with faster pairs is where a sampled hydraulic loop finds its margin
+GRID_REAL = (0.25, 0.35, 0.5, 0.7, 1.0)
+GRID_PAIR = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
 
 
 @dataclass(frozen=True)
 class RobustDesign:
-    """What the build did to the poles and why, with the worst declared case before and after."""
+    """What the design did to the poles and why, with the worst declared case before and after."""
     changed: bool
     given: Mapping[str, tuple[complex, ...]]
     poles: Mapping[str, tuple[complex, ...]]
@@ -85,42 +88,18 @@ def _poles_text(poles) -> str:
                            for p in poles) + "]"
 
 
-def with_poles(law: ControlLaw, poles: Mapping[str, tuple[complex, ...]]) -> ControlLaw:
-    """The law with these poles: its gain values, the analysis' gains and the model's controller."""
-    a = law.analysis
-    names = [o.name for o in a.outputs]
-    coefficients = tuple(coefficients_from_poles(poles[n]) for n in names)
-    period = a.gains.sample_time
-    sampled = None if period is None else tuple(tuple(sampled_eigenvalue_magnitudes(c, period))
-                                                for c in coefficients)
-    gains = replace(a.gains, coefficients=coefficients, poles=tuple(tuple(poles[n]) for n in names),
-                    sampled_magnitudes=sampled)
-    model = replace(a.model, controller=replace(a.model.controller, poles={n: tuple(poles[n]) for n in names}))
-    analysis = replace(a, model=model, gains=gains)
-    values = {(n, j): c for n, cs in zip(names, coefficients) for j, c in enumerate(cs)}
-    return replace(law, analysis=analysis, gains=tuple(replace(g, value=values[(g.output, g.order)]) for g in law.gains))
-
-
-def _fields(poles: Mapping[str, tuple[complex, ...]]) -> dict[str, float]:
-    return {str(gain_symbol(n, j)): c for n, p in poles.items() for j, c in enumerate(coefficients_from_poles(p))}
-
-
-def _round(poles: list[complex]) -> list[complex]:
-    def sig(v: float) -> float:
-        return 0.0 if v == 0 else float(f"{v:.3g}")
-    return [complex(sig(p.real), sig(p.imag)) for p in poles]
-
-
-def robust_design(law: ControlLaw) -> RobustDesign | None:
-    """The poles to ship (None where nothing is declared uncertain or the law has no poles, sample
-    time or scenarios); raises BuildError where no poles keep every declared plant stable."""
+def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
+    """The poles to record for `law` (its model must give poles, a sample time and scenarios);
+    raises BuildError where no poles keep every declared plant stable.  `progress` hears of every
+    sampled-loop evaluation."""
     m = law.model
     ctl = m.controller
-    if not uncertain_parameters(m) or ctl is None or ctl.poles is None or not ctl.sample_time or not m.scenarios:
-        return None
+    if ctl is None or ctl.poles is None or not ctl.sample_time or not m.scenarios:
+        raise BuildError("synth design needs poles and a sample time (controller.poles, controller.sample_time) "
+                         "and scenarios to verify them on", **m.where("controller"))
     outputs = [(o.name, o.relative_degree) for o in law.analysis.outputs]
     given = {name: tuple(complex(p) for p in ctl.poles[name]) for name, _ in outputs}
-    runs = LoopRuns(law)
+    runs = LoopRuns(law, progress=progress)
     nominal_results = {r.scenario.name: r for r in runs.retrace()}
     cases = declared_cases(runs)
     before = max(cases, key=lambda c: c.worst)
@@ -129,7 +108,7 @@ def robust_design(law: ControlLaw) -> RobustDesign | None:
         return RobustDesign(False, given, given, f"the sampled loop is stable on all {len(cases)} declared plants: "
                             f"worst rho {before.worst:.3f} ({before.label})", before, before, tuple(cases))
     search = _Search(runs, outputs, cases, nominal_results)
-    cost_before = search.sweep(_fields(given))
+    cost_before = search.sweep(gain_fields(given))
     start = search.start(given)
     if start is None:
         pairs = ", ".join(f"{name} on {_label(changes)}" for name, changes in search.critical)
@@ -142,8 +121,8 @@ def robust_design(law: ControlLaw) -> RobustDesign | None:
     z = start
     for _ in range(ROUNDS):
         z = search.minimize(z)
-        poles = {name: tuple(_round(poles_of(v, r))) for (name, r), v in zip(outputs, search.split(z))}
-        fields = _fields(poles)
+        poles = {name: round_poles(poles_of(v, r)) for (name, r), v in zip(outputs, search.split(z))}
+        fields = gain_fields(poles)
         runs.retrace(fields)
         checked = declared_cases(runs)
         after = max(checked, key=lambda c: c.worst)
@@ -163,9 +142,24 @@ def robust_design(law: ControlLaw) -> RobustDesign | None:
                      "shorten the sample time or estimate the parameters online", **m.where("controller.poles"))
 
 
+def design_record(model, design: RobustDesign, version: str) -> DesignRecord:
+    """What `synth design` writes for `design` of `model` (rho to 4 decimals, for reading)."""
+    from pathlib import Path
+    scenarios = tuple(design.cases[0].radius)
+    cases = tuple(RecordedCase(c.label, dict(c.parameters),
+                               {n: (round(v, 4) if np.isfinite(v) else None) for n, v in c.radius.items()}, c.verdict)
+                  for c in design.cases)
+    search = {}
+    if design.changed:
+        search = {"evaluations": design.evaluations, "simulated_cost_before": round(design.cost_before, 4),
+                  "simulated_cost_after": round(design.cost_after, 4)}
+    return DesignRecord(Path(model.source).name, model.digest, version, dict(design.given), dict(design.poles),
+                        design.changed, design.reason, model.controller.sample_time, scenarios, cases, search)
+
+
 class _Search:
-    """The objective of the search: critical (scenario, plant) pairs, rho from a gain model along the
-    frozen trajectories, the simulated worst case from runs of the critical scenarios."""
+    """The objective of the search: critical (scenario, plant) pairs, rho along the frozen
+    trajectories, the simulated worst case from runs of the critical scenarios."""
 
     def __init__(self, runs: LoopRuns, outputs, cases, nominal_results):
         self.runs, self.outputs = runs, outputs
@@ -178,8 +172,7 @@ class _Search:
         self.watch(cases)
 
     def watch(self, cases) -> None:
-        """Add the worst (scenario, plant) pairs of `cases` (each plant at most twice) to the critical
-        set, and model rho of the set as a function of the gains."""
+        """Add the worst (scenario, plant) pairs of `cases` (each plant at most twice) to the critical set."""
         pairs = sorted(((rho / c.limit[name], name, c.parameters) for c in cases for name, rho in c.radius.items()),
                        key=lambda t: -t[0])
         added = 0
@@ -190,12 +183,11 @@ class _Search:
                 continue
             self.critical.append((name, dict(changes)))
             added += 1
-        self.model = self.runs.gain_model(self.critical, self.fields)
+        self.limits = self.runs.limits()
 
     def sweep(self, fields) -> float:
         """The objective of these gains with every scenario on every declared plant; the worst plant of
         each scenario joins the set the search simulates."""
-        from synth.sim.sampled_loop import declared_plants
         worst = []
         for name, runner, *_ in self.runs.runs:
             costs = [(self._run_cost(runner, fields, changes), label, changes)
@@ -222,7 +214,8 @@ class _Search:
 
     def rho(self, fields) -> float:
         """The largest rho over the critical set, relative to each scenario's stability limit."""
-        return self.model.worst(fields)
+        found = self.runs.pair_radii(self.critical, fields)
+        return max(rho / self.limits[name] for (name, _), rho in zip(self.critical, found))
 
     def cost(self, fields) -> float:
         """The mean over the scenarios of each one's simulated worst case over its part of the simulated
@@ -237,7 +230,7 @@ class _Search:
         fields = {}
         for (name, r), values in zip(self.outputs, self.split(z)):
             coefficients = coefficients_from_poles(poles_of(values, r))
-            if max(sampled_eigenvalue_magnitudes(coefficients, self.runs.period)) >= 1.0:
+            if not sampled_loop_stable(coefficients, self.runs.period):
                 return None
             fields.update({str(gain_symbol(name, j)): c for j, c in enumerate(coefficients)})
         return fields
@@ -285,12 +278,6 @@ class _Search:
         return result.x if result.fun <= best else z0
 
 
-#: factors the start of the search applies to the given real poles and, separately, to the pairs: a
-#: slower real pole with faster pairs is where a sampled hydraulic loop finds its margin
-GRID_REAL = (0.25, 0.35, 0.5, 0.7, 1.0)
-GRID_PAIR = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
-
-
 def _scaled(values: list[float], r: int, real: float, pair: float) -> list[float]:
     """The pole parameters with the real pole's magnitude and the pairs' magnitudes scaled (angles kept)."""
     out, k = [], 0
@@ -300,124 +287,3 @@ def _scaled(values: list[float], r: int, real: float, pair: float) -> list[float
     for b, t in zip(values[k::2], values[k + 1::2]):
         out += [b * pair, t]
     return out
-
-
-
-
-def shipped_law(model, law: ControlLaw | None = None) -> tuple[ControlLaw, RobustDesign | None]:
-    """The law a build ships for `model`: with the robust design's poles where it changed them
-    (`robust_design`), else the model's own.  The design is remembered per model and synth version
-    (in this process, and on disk under SYNTH_CACHE, else $XDG_CACHE_HOME/synth or ~/.cache/synth),
-    so `synth simulate` and `synth sweep` run what `synth MODEL.yaml` wrote without designing again."""
-    from synth.symbolic.analysis import analyze
-    from synth.symbolic.law import derive_law
-    law = law or derive_law(analyze(model))
-    key = _cache_key(model)
-    if key in _MEMORY:
-        design = _MEMORY[key]
-    else:
-        found, design = _load(key)
-        if not found:
-            design = robust_design(law)
-            _store(key, design)
-        _MEMORY[key] = design
-    if design is not None and design.changed:
-        law = with_poles(law, design.poles)
-    return law, design
-
-
-_MEMORY: dict = {}
-_DIGEST: list = []
-#: stands for "nothing declared uncertain" in the cache
-_NONE = "none"
-
-
-def _source_digest() -> str:
-    """A hash of synth's own code and templates: a cached design is valid for this code only."""
-    if not _DIGEST:
-        import hashlib
-        from pathlib import Path
-        root = Path(__file__).resolve().parents[1]
-        h = hashlib.sha256()
-        for path in sorted(list(root.rglob("*.py")) + list((root.parent / "templates").glob("*"))):
-            if path.is_file():
-                h.update(str(path.relative_to(root.parent)).encode())
-                h.update(path.read_bytes())
-        _DIGEST.append(h.hexdigest())
-    return _DIGEST[0]
-
-
-def _cache_key(model) -> str:
-    import hashlib
-    from dataclasses import replace as _replace
-    text = repr(_replace(model, source="", lines={}))
-    return hashlib.sha256((_source_digest() + text).encode()).hexdigest()
-
-
-def _cache_dir():
-    import os
-    from pathlib import Path
-    base = os.environ.get("SYNTH_CACHE")
-    if base:
-        return Path(base)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "synth"
-
-
-def _case_data(c: LoopCase) -> dict:
-    """A case for JSON: a rho that overflowed is null."""
-    radius = {n: (v if math.isfinite(v) else None) for n, v in c.radius.items()}
-    return {"label": c.label, "parameters": dict(c.parameters), "radius": radius, "limit": dict(c.limit)}
-
-
-def _case_of(data: dict) -> LoopCase:
-    radius = {n: (math.inf if v is None else v) for n, v in data["radius"].items()}
-    return LoopCase(data["label"], data["parameters"], radius, data["limit"])
-
-
-def design_data(d: RobustDesign) -> dict:
-    """The design as JSON-ready data (the manifest's `robust_design`)."""
-    def poles(ps):
-        return {name: [[p.real, p.imag] for p in values] for name, values in ps.items()}
-    return {"changed": d.changed, "given_poles": poles(d.given), "poles": poles(d.poles), "reason": d.reason,
-            "worst_before": _case_data(d.before), "worst_after": _case_data(d.after),
-            "cases": [_case_data(c) for c in d.cases], "simulated_cost_before": d.cost_before,
-            "simulated_cost_after": d.cost_after, "evaluations": d.evaluations}
-
-
-def _design_of(data: dict) -> RobustDesign:
-    def poles(ps):
-        return {name: tuple(complex(re, im) for re, im in values) for name, values in ps.items()}
-    return RobustDesign(data["changed"], poles(data["given_poles"]), poles(data["poles"]), data["reason"],
-                        _case_of(data["worst_before"]), _case_of(data["worst_after"]),
-                        tuple(_case_of(c) for c in data["cases"]), data["simulated_cost_before"],
-                        data["simulated_cost_after"], data["evaluations"])
-
-
-def _load(key: str) -> tuple[bool, RobustDesign | None]:
-    """(found, the design) from the disk cache."""
-    import json
-    path = _cache_dir() / "robust" / f"{key}.json"
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-        return True, (None if data == _NONE else _design_of(data))
-    except (OSError, ValueError, KeyError, TypeError):
-        return False, None
-
-
-def _store(key: str, design) -> None:
-    import json
-    import os
-    import tempfile
-    folder = _cache_dir() / "robust"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(_NONE if design is None else design_data(design), fh)
-        os.replace(tmp, folder / f"{key}.json")
-    except OSError:
-        pass      # no cache: the next run designs again
-
-
-__all__ = ["RobustDesign", "design_data", "robust_design", "shipped_law", "with_poles"]

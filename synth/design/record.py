@@ -1,0 +1,243 @@
+"""The design file: the poles `synth design` chose, what it verified, and the model it was made for.
+
+`synth design MODEL.yaml` writes `MODEL.design.yaml` beside the model (meant to be committed
+with it); a build reads it and ships its poles while the digest it names is the model's
+(`loader.document_digest`: comments and layout aside, the model file as it was designed).
+Nothing in the file is recomputed by the build, so a build is a function of the files in the
+repository: the C carries the recorded poles' exact gains, the report and manifest the recorded
+table.  The file is YAML written by `record_text` (pure) and read back by `read_record`, with
+every error located in it.
+
+Example:
+    >>> r = DesignRecord("m.yaml", "sha256:00", "0.1.0", {"y": (-2+0j, -3+0j)}, {"y": (-2+0j, -3+0j)},
+    ...                  False, "kept", 0.1, ("rest",), (RecordedCase("nominal", {}, {"rest": 0.8361}, "stable"),))
+    >>> read_record_text(record_text(r), "m.design.yaml") == r
+    True
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from synth.design.poles import pole_text
+from synth.errors import SynthError
+
+#: the suffix of a design file, beside its model: examples/hydraulic_cylinder.design.yaml
+SUFFIX = ".design.yaml"
+KEYS = ("design_of", "model_digest", "synth", "given_poles", "poles", "changed", "reason", "sample_time",
+        "scenarios", "plants", "search")
+VERDICTS = ("stable", "marginal", "unstable")
+
+
+class DesignError(SynthError):
+    """A design file that is malformed, or made for another model."""
+
+
+@dataclass(frozen=True)
+class RecordedCase:
+    """One declared plant as `synth design` verified it: rho per scenario (4 decimals) and the verdict."""
+    label: str
+    parameters: Mapping[str, float]
+    rho: Mapping[str, float | None]
+    verdict: str
+
+
+@dataclass(frozen=True)
+class DesignRecord:
+    """The content of a design file (`path` and `lines` say where it was read from)."""
+    model_file: str
+    model_digest: str
+    synth_version: str
+    given: Mapping[str, tuple[complex, ...]]
+    poles: Mapping[str, tuple[complex, ...]]
+    changed: bool
+    reason: str
+    sample_time: float
+    scenarios: tuple[str, ...]
+    cases: tuple[RecordedCase, ...]
+    search: Mapping[str, float] = field(default_factory=dict)
+    path: str = field(default="", compare=False)
+    lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
+
+    def where(self, key: str) -> dict[str, Any]:
+        line = self.lines.get(key)
+        head = key
+        while line is None and "." in head:
+            head = head.rsplit(".", 1)[0]
+            line = self.lines.get(head)
+        return {"file": self.path or None, "line": line, "key": key}
+
+
+def design_path(model_source: str) -> Path | None:
+    """Where the design file of a model file lives (None for a model that has no file)."""
+    if not model_source or model_source.startswith("<"):
+        return None
+    path = Path(model_source)
+    stem = path.name[:-len(path.suffix)] if path.suffix in (".yaml", ".yml") else path.name
+    return path.with_name(stem + SUFFIX)
+
+
+def _number(v: float) -> str:
+    if v is None or not math.isfinite(v):
+        return "null"
+    text = repr(float(v))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def _string(text: str) -> str:
+    """A YAML double-quoted scalar (JSON's escapes are YAML's)."""
+    import json
+    return json.dumps(text, ensure_ascii=False)
+
+
+def _poles(poles: Mapping[str, tuple[complex, ...]], indent: str) -> list[str]:
+    return [f"{indent}{name}: [{', '.join(pole_text(p) for p in values)}]" for name, values in poles.items()]
+
+
+def _flow(mapping: Mapping[str, Any]) -> str:
+    return "{" + ", ".join(f"{k}: {_number(v) if not isinstance(v, str) else _string(v)}"
+                           for k, v in mapping.items()) + "}"
+
+
+def record_text(r: DesignRecord) -> str:
+    """The design file's text (deterministic: the same record, the same bytes)."""
+    lines = [
+        f"# The design of {r.model_file}: the poles `synth {r.model_file}` ships, chosen by",
+        f"# `synth design {r.model_file}` (synth {r.synth_version}).  Commit this file beside the model.",
+        "# A build ships these poles while model_digest is the model's (comments and layout do not",
+        "# count); after a change to the model, run `synth design` again.  Every build verifies the",
+        "# poles on every declared plant itself; `plants` is what the design verified.",
+        f"design_of: {_string(r.model_file)}",
+        f"model_digest: {_string(r.model_digest)}",
+        f"synth: {_string(r.synth_version)}",
+        "given_poles:", *_poles(r.given, "  "),
+        "poles:", *_poles(r.poles, "  "),
+        f"changed: {'true' if r.changed else 'false'}",
+        f"reason: {_string(r.reason)}",
+        f"sample_time: {_number(r.sample_time)}",
+        f"scenarios: [{', '.join(_string(s) for s in r.scenarios)}]",
+        "plants:",
+    ]
+    for c in r.cases:
+        lines += [f"  - plant: {_string(c.label)}",
+                  f"    parameters: {_flow(c.parameters)}",
+                  f"    rho: {_flow(c.rho)}",
+                  f"    verdict: {c.verdict}"]
+    if r.search:
+        lines.append(f"search: {_flow(r.search)}")
+    return "\n".join(lines) + "\n"
+
+
+def read_record(path: str | Path) -> DesignRecord:
+    """The design file at `path` (DesignError, located, where it cannot be read or is malformed)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise DesignError(f"cannot read the design file: {reason}", file=str(path), line=1, key="file") from None
+    return read_record_text(text, str(path))
+
+
+def read_record_text(text: str, file: str) -> DesignRecord:
+    """A design file's text as a DesignRecord; every error names the line of the key."""
+    from synth.model.loader import parse_document
+    from synth.model.model import pole_value
+    try:
+        data, lines = parse_document(text, file, "the design file")
+    except SynthError as exc:
+        raise DesignError(exc.message, file=exc.file, line=exc.line, key=exc.key) from None
+
+    def err(key: str) -> dict[str, Any]:
+        line = lines.get(key)
+        head = key
+        while line is None and "." in head:
+            head = head.rsplit(".", 1)[0]
+            line = lines.get(head)
+        return {"file": file, "line": line or 1, "key": key}
+
+    for k in data:
+        if k not in KEYS:
+            raise DesignError(f"unknown key '{k}' (allowed: {', '.join(KEYS)})", **err(k))
+    for k in KEYS[:-1]:
+        if k not in data:
+            raise DesignError(f"the design file has no '{k}' (write it again with `synth design`)", **err(k))
+
+    def text_of(key: str) -> str:
+        if not isinstance(data[key], str):
+            raise DesignError("expected a string", **err(key))
+        return data[key]
+
+    def number(value, key: str, allow_none: bool = False) -> float | None:
+        if value is None and allow_none:
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise DesignError(f"{value!r} is not a finite number", **err(key))
+        return float(value)
+
+    def poles(key: str) -> dict[str, tuple[complex, ...]]:
+        raw = data[key]
+        if not isinstance(raw, dict) or not raw:
+            raise DesignError("expected a mapping output -> list of poles", **err(key))
+        out = {}
+        for name, values in raw.items():
+            if not isinstance(values, list) or not values:
+                raise DesignError("expected a non-empty list of poles", **err(f"{key}.{name}"))
+            out[name] = tuple(pole_value(v, err(f"{key}.{name}.{i}")) for i, v in enumerate(values))
+        return out
+
+    def flow(value, key: str, allow_none: bool = False) -> dict[str, float | None]:
+        if not isinstance(value, dict):
+            raise DesignError("expected a mapping", **err(key))
+        return {str(k): number(v, f"{key}.{k}", allow_none) for k, v in value.items()}
+
+    if not isinstance(data["changed"], bool):
+        raise DesignError("expected true or false", **err("changed"))
+    scenarios = data["scenarios"]
+    if not isinstance(scenarios, list) or not all(isinstance(s, str) for s in scenarios):
+        raise DesignError("expected a list of scenario names", **err("scenarios"))
+    if not isinstance(data["plants"], list):
+        raise DesignError("expected a list of plants", **err("plants"))
+    cases = []
+    for i, c in enumerate(data["plants"]):
+        key = f"plants.{i}"
+        if not isinstance(c, dict) or set(c) != {"plant", "parameters", "rho", "verdict"}:
+            raise DesignError("expected plant, parameters, rho and verdict", **err(key))
+        if c["verdict"] not in VERDICTS:
+            raise DesignError(f"verdict must be one of {', '.join(VERDICTS)}", **err(f"{key}.verdict"))
+        if not isinstance(c["plant"], str):
+            raise DesignError("expected a string", **err(f"{key}.plant"))
+        cases.append(RecordedCase(c["plant"], flow(c["parameters"], f"{key}.parameters"),
+                                  flow(c["rho"], f"{key}.rho", allow_none=True), c["verdict"]))
+    search = flow(data.get("search") or {}, "search")
+    sample_time = number(data["sample_time"], "sample_time")
+    if sample_time <= 0:
+        raise DesignError("sample_time must be positive", **err("sample_time"))
+    return DesignRecord(text_of("design_of"), text_of("model_digest"), text_of("synth"), poles("given_poles"),
+                        poles("poles"), data["changed"], text_of("reason"), sample_time, tuple(scenarios),
+                        tuple(cases), search, path=file, lines=lines)
+
+
+def write_record(record: DesignRecord, path: str | Path) -> Path:
+    """Write the design file all or nothing (a temporary file beside it, then a rename)."""
+    import os
+    import tempfile
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+                fh.write(record_text(record))
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    except OSError as exc:
+        raise DesignError(f"cannot write the design file: {exc.strerror or exc}", file=str(path), line=1,
+                          key="output") from None
+    return path

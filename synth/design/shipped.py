@@ -1,0 +1,133 @@
+"""The law a build ships: the poles recorded by `synth design` where the model has a current design
+file, else the model's own.  Nothing is searched or simulated here: what is shipped is a function
+of the model file and its design file only.
+
+Example:
+    >>> from synth import load_model
+    >>> shipped = shipped_law(load_model("tests/models/uncertain_double_integrator.yaml"))
+    >>> shipped.source, shipped.law.analysis.gains.coefficients
+    ('given', ((6.0, 5.0),))
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+from synth.design.poles import pole_text
+from synth.design.record import DesignError, DesignRecord, design_path, read_record
+from synth.errors import SynthError
+from synth.symbolic.gains import coefficients_from_poles
+from synth.symbolic.law import ControlLaw
+
+
+@dataclass(frozen=True)
+class Shipped:
+    """The law a build ships and where its poles come from: `record` (a current design file) or the
+    model itself; `path` is the design file (whether it exists or not; None without a model file);
+    `stale` is the message of a design file made for another version of the model, where one was
+    set aside (`shipped_law(..., stale="given")`)."""
+    law: ControlLaw
+    record: DesignRecord | None
+    path: Path | None
+    given: Mapping[str, tuple[complex, ...]] | None
+    stale: str | None = None
+
+    @property
+    def source(self) -> str:
+        """"recorded" (poles from the design file), "given" (the model's poles) or "coefficients"."""
+        if self.record is not None:
+            return "recorded"
+        return "given" if self.given is not None else "coefficients"
+
+    def poles_text(self) -> str:
+        """The shipped poles, output by output."""
+        poles = self.law.analysis.gains.poles if self.law.analysis.gains else None
+        if poles is None:
+            return "the model's coefficients"
+        names = [o.name for o in self.law.analysis.outputs]
+        return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in zip(names, poles))
+
+    def text(self) -> str:
+        """Which poles are shipped and why, in one line."""
+        if self.record is not None:
+            kept = "" if self.record.changed else ", the model's own"
+            return f"poles {self.poles_text()}{kept} (recorded by `synth design` in {self.path})"
+        return f"poles {self.poles_text()} (the model's own; no design recorded)" if self.given else \
+            "the model's coefficients"
+
+    def data(self) -> dict[str, Any]:
+        """The manifest's `design`: where the poles come from and, for a recorded design, what it
+        verified (the design file's own table: the same bytes on every machine)."""
+        def poles(ps):
+            return None if ps is None else {n: [[p.real, p.imag] for p in v] for n, v in ps.items()}
+        out: dict[str, Any] = {"source": self.source, "file": self.path.name if self.path else None,
+                               "given_poles": poles(self.given)}
+        gains = self.law.analysis.gains
+        if gains is not None and gains.poles is not None:
+            out["poles"] = poles({o.name: p for o, p in zip(self.law.analysis.outputs, gains.poles)})
+        r = self.record
+        if r is not None:
+            out.update({"model_digest": r.model_digest, "synth": r.synth_version, "changed": r.changed,
+                        "reason": r.reason, "sample_time": r.sample_time, "scenarios": list(r.scenarios),
+                        "verified": [{"plant": c.label, "parameters": dict(c.parameters), "rho": dict(c.rho),
+                                      "verdict": c.verdict} for c in r.cases],
+                        "search": dict(r.search)})
+        out["verification"] = ("every build verifies the shipped poles on every declared plant before it writes "
+                               "(the sampled loop as it runs) and refuses poles unstable on one")
+        return out
+
+
+#: `shipped_law(record=...)` not given: the design file beside the model is read
+_READ = object()
+
+
+def shipped_law(model, stale: str = "error", record=_READ) -> Shipped:
+    """The law of `model` with the poles a build ships.  A design file beside the model that was made
+    for another version of it raises DesignError (`stale="error"`, what a build does) or is set aside
+    with a message in `Shipped.stale` (`stale="given"`, what `synth analyze` does).  `record` is the
+    design already read (a sweep's workers get it with the model's text), None for none."""
+    from synth.symbolic.analysis import analyze
+    from synth.symbolic.law import derive_law
+    path = design_path(model.source)
+    ctl = model.controller
+    given = dict(ctl.poles) if ctl is not None and ctl.poles is not None else None
+    message = None
+    if record is _READ:
+        record = read_record(path) if path is not None and path.is_file() else None
+    if record is not None:
+        try:
+            check_record(record, model)
+        except DesignError as exc:
+            if stale == "error" or not getattr(exc, "stale", False):
+                raise
+            record, message = None, str(exc)
+    if record is not None:
+        model = replace(model, controller=replace(ctl, poles={n: tuple(record.poles[n]) for n in given}))
+    return Shipped(derive_law(analyze(model)), record, path, given, message)
+
+
+def check_record(record: DesignRecord, model) -> None:
+    """A design file applies to `model`: made for its digest, poles for its outputs, as many per
+    output as the model gives, stable and in conjugate pairs (DesignError, located in the file)."""
+    ctl = model.controller
+    if ctl is None or ctl.poles is None:
+        raise DesignError("the model gives no poles (controller.poles), so a design of its poles does not apply: "
+                          f"give poles or delete {record.path}", **record.where("poles"))
+    if record.model_digest != model.digest:
+        exc = DesignError(f"this design was made for another version of {record.model_file} (the model changed "
+                          f"since `synth design`): run `synth design {model.source}` again, or delete "
+                          f"{record.path} to ship the model's own poles", **record.where("model_digest"))
+        exc.stale = True
+        raise exc
+    if set(record.poles) != set(ctl.poles):
+        raise DesignError(f"poles for {', '.join(sorted(record.poles))}, but the model's outputs with poles are "
+                          f"{', '.join(sorted(ctl.poles))}", **record.where("poles"))
+    for name, values in record.poles.items():
+        if len(values) != len(ctl.poles[name]):
+            raise DesignError(f"{len(values)} poles for '{name}', the model gives {len(ctl.poles[name])}",
+                              **record.where(f"poles.{name}"))
+        try:
+            coefficients_from_poles(values)
+        except SynthError as exc:
+            raise DesignError(exc.message, **record.where(f"poles.{name}")) from None
