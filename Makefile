@@ -27,7 +27,11 @@ tools:
 	  else echo "note:$$missing missing and apt-get not usable; those checks will be skipped"; fi; \
 	fi
 
+# The design step runs here into build/ (the build ships the design committed beside the model,
+# examples/hydraulic_cylinder.design.yaml: `synth design examples/hydraulic_cylinder.yaml` rewrites it).
 demo: $(STAMP)
+	@mkdir -p build/demo
+	$(VENV)/bin/synth design examples/hydraulic_cylinder.yaml -o build/demo/hydraulic_cylinder.design.yaml
 	$(VENV)/bin/synth analyze examples/hydraulic_cylinder.yaml
 	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
 	$(VENV)/bin/synth simulate examples/hydraulic_cylinder.yaml --scenario all
@@ -45,7 +49,8 @@ FUZZ_SEED ?= 1
 fuzz: $(STAMP)
 	$(PY) fuzz/run.py --minutes $(FUZZ_MINUTES) --seed $(FUZZ_SEED)
 
-# Rebuild the committed reference output and the golden C after a change to the generators.
+# Rebuild the committed reference output and the golden C after a change to the generators (it
+# ships the recorded design; run `synth design examples/hydraulic_cylinder.yaml` first to redesign).
 regenerate: $(STAMP)
 	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
 	$(VENV)/bin/synth tests/models/mimo_valves.yaml -o build/golden

@@ -281,7 +281,7 @@ def bench_pil(tmp: Path) -> None:
     and the target's own figures beside the host's and the static ones above."""
     from synth.sim import pil
     from synth.sim.simulate import run_scenario
-    from synth.sweeps.robust_design import shipped_law
+    from synth.design.shipped import shipped_law
     print("\n== Processor in the loop: float32 firmware on qemu-system-arm -M mps2-an386 (Cortex-M4F)")
     lacking = pil.missing_tools()
     if lacking:
@@ -292,7 +292,7 @@ def bench_pil(tmp: Path) -> None:
     for path, scenario in (("examples/hydraulic_cylinder.yaml", "bell_measured"),
                            ("tests/models/measured_cart.yaml", "step")):
         model = synth.load_model(path)
-        law, _ = shipped_law(model)
+        law = shipped_law(model).law
         sil = run_scenario(model, scenario, law, firmware="float")
         started = time.perf_counter()
         target = run_scenario(model, scenario, law, firmware="pil")
@@ -415,16 +415,20 @@ def bench_estimation(tmp: Path) -> None:
     print("\n== Firmware on what is measured (<name>_step: EKF, law, overlap compensation) in the loop")
     print("goals: bell_measured max|e| <= 1.5 mm, rms <= 0.2 mm, no saturation; bell_no_force_sensor "
           "max|e| <= 3 mm (each controller with the poles synth's build ships for it)")
+    from synth.design.poles import with_poles
+    from synth.design.search import robust_design
+    from synth.design.shipped import shipped_law
     from synth.sim.simulate import ScenarioRunner
-    from synth.sweeps.robust_design import shipped_law
     plant = synth.load_model(CYLINDER)
     text = CYLINDER.read_text()
     assert EXACT_FRICTION in text
     smooth = synth.load_model_text(text.replace(EXACT_FRICTION, f'"{SMOOTH_FRICTION}"'), "smooth.yaml")
     print(f"{'controller model':<34}{'scenario':<22}{'max|e| mm':>10}{'6 seeds':>14}{'rms mm':>8}{'sat %':>7}"
           f"  estimation rms (x2 mm/s, F_d N, dF_d/dt N/s)")
-    for label, model in (("paper's friction (the example)", plant), ("friction smoothed, eps 5 mm/s", smooth)):
-        law = shipped_law(model)[0]
+    smooth_law = synth.derive_law(synth.analyze(smooth))   # no design file beside it: designed here
+    smooth_law = with_poles(smooth_law, robust_design(smooth_law).poles)
+    for label, model, law in (("paper's friction (the example)", plant, shipped_law(plant).law),
+                              ("friction smoothed, eps 5 mm/s", smooth, smooth_law)):
         for scenario in ("bell", "bell_measured", "damped_measured", "bell_no_force_sensor"):
             m = ScenarioRunner(model, scenario, law, plant=plant).run().metrics
             est = m.get("estimation") or {}
@@ -469,10 +473,11 @@ def cylinder_variant(estimate: bool = True, testbed: bool = False):
 
 def bench_robustness(tmp: Path) -> None:
     """Issue 16: the sampled loop as it runs, the robust design, parameters estimated online."""
-    import os
     from synth.sim.sampled_loop import robustness
+    from synth.design.poles import with_poles
+    from synth.design.search import robust_design
+    from synth.design.shipped import shipped_law
     from synth.sim.simulate import ScenarioRunner
-    from synth.sweeps import robust_design as rd
     from synth.sweeps.runs import Vary, sweep
     print("\n== Robust on the real plant: the sampled loop as it runs, robust poles, parameters estimated online")
     print("goals: bell_measured max|e| <= 1.0 mm nominal, <= 2.0 mm on every corner of E_oil 0.8-1.6 GPa x "
@@ -491,23 +496,27 @@ def bench_robustness(tmp: Path) -> None:
     for mg in r.margins:
         print(f"  margin {mg.parameter}: stable for {mg.text()} (declared {mg.declared[0]:.4g} .. {mg.declared[1]:.4g}"
               f"{'' if mg.covered else ', NOT covered'})")
-    os.environ["SYNTH_CACHE"] = str(tmp / "cache")          # a fresh design, timed
-    rd._MEMORY.clear()
     t0 = time.perf_counter()
-    law, design = rd.shipped_law(model, given)
-    print(f"robust design in {time.perf_counter() - t0:.1f} s ({design.evaluations} objective evaluations): "
+    design = robust_design(given)
+    print(f"synth design's search in {time.perf_counter() - t0:.1f} s ({design.evaluations} objective evaluations): "
           f"{design.text()}")
+    shipped = shipped_law(model)
+    law = shipped.law
+    print(f"the build ships the {shipped.text()}"
+          + ("" if shipped.record is None or dict(shipped.record.poles) == dict(design.poles) else
+             f"; the search here found {design.poles} (the recorded design comes from the machine that ran it)"))
     before_model = cylinder_variant(estimate=False)
     cases = (("example's poles, no estimation (before)", before_model, synth.derive_law(synth.analyze(before_model)),
               cylinder_variant(estimate=False, testbed=True), None),
-             ("as synth builds it from the example", model, law, cylinder_variant(testbed=True), design.poles))
+             ("as synth builds it from the example", model, law, cylinder_variant(testbed=True),
+              {o.name: p for o, p in zip(law.analysis.outputs, law.analysis.gains.poles)}))
     print(f"{'controller':<42}{'nominal':>9}{'corners max':>12}{'testbed':>9}{'sat % max':>10}  the 8 corners (mm)")
     for label, m_, law_, bed, poles in cases:
         runner = ScenarioRunner(m_, "bell_measured", law_)
         nominal = runner.run().metrics
         corner = [runner.run(plant={"E_oil": e, "m_ta": mt, "F_c": f}).metrics for e, mt, f in CORNERS]
         bed_law = synth.derive_law(synth.analyze(bed))
-        tb = ScenarioRunner(bed, "bell_testbed", rd.with_poles(bed_law, poles) if poles else bed_law).run().metrics
+        tb = ScenarioRunner(bed, "bell_testbed", with_poles(bed_law, poles) if poles else bed_law).run().metrics
         sat = max([nominal["saturated_fraction"], tb["saturated_fraction"]] + [c["saturated_fraction"] for c in corner])
         print(f"{label:<42}{nominal['max_abs_error']['y'] * 1e3:>9.3f}"
               f"{max(c['max_abs_error']['y'] for c in corner) * 1e3:>12.3f}{tb['max_abs_error']['y'] * 1e3:>9.3f}"
@@ -528,7 +537,6 @@ def bench_robustness(tmp: Path) -> None:
           f"{table['saturated_fraction'].max() * 100:.2f} % of the samples); E_oil within 5 % after 3 s in "
           f"{e_oil.get('within_5_percent_after_3s', float('nan')) * 100:.1f} % of the runs (worst "
           f"{e_oil.get('max_error_after_3s', float('nan')) * 100:.2f} %)")
-    del os.environ["SYNTH_CACHE"]
 
 
 def bench_sweep(tmp: Path) -> None:

@@ -54,6 +54,8 @@ def _parser() -> argparse.ArgumentParser:
     design = sub.add_parser("design", help="choose poles stable on every declared plant and record them in "
                                            "MODEL.design.yaml beside the model (the build ships them)")
     design.add_argument("model", help="model file (YAML)")
+    design.add_argument("-o", "--output", help="where to write the design (default: MODEL.design.yaml beside "
+                                                "the model, where the build reads it)")
     analyze = sub.add_parser("analyze", help="print relative degrees, branches, decoupling matrix")
     analyze.add_argument("model", help="model file (YAML)")
     analyze.add_argument("--json", action="store_true", help="print exactly one JSON object")
@@ -156,10 +158,11 @@ def _build(args) -> int:
     out = Path(args.output) if args.output else Path("generated") / model.name
     binary = True
     unproven = None
+    notes: list[str] = []      # printed once the build succeeded: an error is its one located line
     try:
         if not args.no_compile_check:
             check_c_compiles(files, real)
-        _verify(shipped, skip_without_compiler=args.no_compile_check)
+        _verify(shipped, notes, skip_without_compiler=args.no_compile_check)
         if args.prove:
             from synth.build import add_proof
             from synth.proof import prove
@@ -187,6 +190,8 @@ def _build(args) -> int:
         raise exc.located(file=args.model, line=1, key="output")
     for path in written:
         print(path)
+    for line in notes:
+        print(line, file=sys.stderr)
     if not binary:
         raise BuildError("no C compiler (CC, else cc): the FMU holds the sources only, no linux64 binary",
                          file=args.model, line=1, key="output")
@@ -200,9 +205,9 @@ def _build(args) -> int:
     return 0
 
 
-def _verify(shipped, skip_without_compiler: bool = False):
+def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
     """The build's check of the poles it ships: the sampled loop as it runs on every declared plant
-    (`sim.sampled_loop`), the table on standard error; poles unstable on one are refused (exit 1)
+    (`sim.sampled_loop`), its table added to `notes`; poles unstable on one are refused (exit 1)
     with the command that finds stable ones."""
     import shutil
     from synth.progress import Progress
@@ -210,17 +215,16 @@ def _verify(shipped, skip_without_compiler: bool = False):
     from synth.emit.summary import robustness_rows
     model = shipped.law.model
     if skip_without_compiler and not (shutil.which("cc") or shutil.which("gcc")):
-        print(f"{model.source}: note: the sampled loop was not verified (no C compiler to run it)", file=sys.stderr)
+        notes.append(f"{model.source}: note: the sampled loop was not verified (no C compiler to run it)")
         return None
-    with Progress("verifying the shipped poles", unit="runs") as progress:
+    with Progress("verifying the shipped poles", unit="runs", final=notes) as progress:
         found = robustness(shipped.law, margins=False, progress=progress)
     if found is None:
         return None
     data = robustness_data(found)
-    print(f"{model.source}: note: the sampled loop of the shipped {shipped.text()}, T = {found.sample_time:g} s, "
-          "rho per declared plant and scenario:", file=sys.stderr)
-    for row in robustness_rows(data):
-        print(f"  {row}", file=sys.stderr)
+    notes.append(f"{model.source}: note: the sampled loop of the shipped {shipped.text()}, T = "
+                 f"{found.sample_time:g} s, rho per declared plant and scenario:")
+    notes += [f"  {row}" for row in robustness_rows(data)]
     if data["verdict"] == "unstable":
         worst = max((c for c in found.cases if c.verdict == "unstable"), key=lambda c: c.worst)
         where = max(worst.radius, key=worst.radius.get)
@@ -234,8 +238,7 @@ def _verify(shipped, skip_without_compiler: bool = False):
                          f"rho {worst.worst:.3f} in scenario {where}): run `synth design {model.source}` to choose "
                          f"and record poles stable on every declared plant (it writes {shipped.path}), or give "
                          "slower poles or a shorter sample time", **model.where("controller.poles"))
-    for warning in found.warnings:
-        print(f"{model.source}: warning: {warning}", file=sys.stderr)
+    notes += [f"{model.source}: warning: {warning}" for warning in found.warnings]
     return found
 
 
@@ -248,7 +251,7 @@ def _design(args) -> int:
     from synth.symbolic.analysis import analyze
     from synth.symbolic.law import derive_law
     model = load_model(args.model)
-    path = design_path(model.source)
+    path = Path(args.output) if args.output else design_path(model.source)
     with Progress("design: sampled loop", unit="runs") as progress:
         design = robust_design(derive_law(analyze(model)), progress)
     record = design_record(model, design, version)
@@ -283,20 +286,24 @@ def _warn(analysis) -> None:
 
 
 def _analyze(args) -> int:
-    from synth.design.shipped import shipped_law
+    from synth.design.shipped import shipped_model, shipped_text
     from synth.model.loader import load_model
     from synth.emit.summary import analysis_data, analysis_text
+    from synth.symbolic.analysis import analyze
     model = load_model(args.model)
-    shipped = shipped_law(model, stale="given")
-    analysis = shipped.law.analysis
-    robust = None
-    if analysis.gains is not None and analysis.gains.sample_time and model.scenarios and not args.no_robustness:
-        from synth.progress import Progress
-        from synth.sim.sampled_loop import robustness, robustness_data
-        with Progress("sampled loop", unit="runs") as progress:
-            found = robustness(shipped.law, progress=progress)
-        robust = robustness_data(found) if found else None
-    design = {"poles": shipped.text(), "source": shipped.source, "stale": shipped.stale}
+    shipped_as, record, path, given, stale = shipped_model(model, stale="given")
+    analysis = analyze(shipped_as)
+    robust = design = None
+    if analysis.gains is not None:
+        design = {"poles": shipped_text(analysis, record, path, given),
+                  "source": "recorded" if record else "given" if given else "coefficients", "stale": stale}
+        if analysis.gains.sample_time and model.scenarios and not args.no_robustness:
+            from synth.progress import Progress
+            from synth.sim.sampled_loop import robustness, robustness_data
+            from synth.symbolic.law import derive_law
+            with Progress("sampled loop", unit="runs") as progress:
+                found = robustness(derive_law(analysis), progress=progress)
+            robust = robustness_data(found) if found else None
     if args.json:
         print(json.dumps(analysis_data(analysis, robust, design), indent=2))
     else:

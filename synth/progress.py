@@ -26,22 +26,26 @@ import time
 class Progress:
     """A bar on a terminal (tqdm), one final line elsewhere; thread-safe."""
 
-    def __init__(self, what: str, stream=None, unit: str = "steps"):
+    def __init__(self, what: str, stream=None, unit: str = "steps", final: list | None = None):
         self.what, self.unit = what, unit
+        #: where the final line goes instead of the stream (a command that prints its notes only
+        #: once it succeeded collects them)
+        self.final = final
         self.stream = sys.stderr if stream is None else stream
         self.total = self.done = 0
         self.start = time.perf_counter()
         self._lock = threading.Lock()
         self._bar = None
-        if hasattr(self.stream, "isatty") and self.stream.isatty():
-            from tqdm import tqdm
-            self._bar = tqdm(total=0, desc=what, unit=f" {unit}", file=self.stream, leave=False,
-                             dynamic_ncols=True, mininterval=0.2)
+        self.live = hasattr(self.stream, "isatty") and self.stream.isatty()
 
     def expect(self, n: int) -> None:
         with self._lock:
             self.total += n
-            if self._bar is not None:
+            if self.live and self._bar is None:
+                from tqdm import tqdm
+                self._bar = tqdm(total=self.total, initial=self.done, desc=self.what, unit=f" {self.unit}",
+                                 file=self.stream, leave=False, dynamic_ncols=True, mininterval=0.2)
+            elif self._bar is not None:
                 self._bar.total = self.total
                 self._bar.refresh()
 
@@ -57,7 +61,11 @@ class Progress:
             self._bar = None
         if self.done:
             elapsed = time.perf_counter() - self.start
-            print(f"{self.what}: {self.done} {self.unit} in {elapsed:.1f} s", file=self.stream, flush=True)
+            line = f"{self.what}: {self.done} {self.unit} in {elapsed:.1f} s"
+            if self.final is not None:
+                self.final.append(line)
+            else:
+                print(line, file=self.stream, flush=True)
             self.done = 0
 
     def __enter__(self) -> "Progress":

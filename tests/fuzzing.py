@@ -40,11 +40,13 @@ LOCATED = re.compile(r"^(?P<file>[^\n]+?):(?P<line>\d+): (?P<key>[^\n]+?): (?P<m
 
 
 def seeds() -> list[tuple[str, bytes]]:
-    files = [ROOT / "examples" / "hydraulic_cylinder.yaml"]
-    files += sorted((ROOT / "tests" / "models").glob("*.yaml"))
+    """The model files; the example as it builds (its recorded poles in place of its own: a case is
+    written elsewhere, without the design file, whose digest a mutated copy would not match)."""
+    from helpers import shipped_cylinder_text
+    files = sorted((ROOT / "tests" / "models").glob("*.yaml"))
     files += sorted((ROOT / "tests" / "models" / "published").glob("*.yaml"))
     files += sorted((ROOT / "tests" / "models" / "bad").glob("*.yaml"))
-    return [(f.stem, f.read_bytes()) for f in files]
+    return [("hydraulic_cylinder", shipped_cylinder_text().encode())] + [(f.stem, f.read_bytes()) for f in files]
 
 
 NAMES = ["U", "u", "x1", "x2", "x3", "F_d", "y", "p0", "a1", "t", "pi", "E", "I", "int", "main", "exp", "FP_NAN",

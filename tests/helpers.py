@@ -143,3 +143,19 @@ def random_inputs(law, n: int, seed: int = 0):
     dist = np.stack([rng.normal(0, scale, n) for _ in law.disturbances], axis=1) \
         if law.disturbances else np.zeros((n, 0))
     return x, ref, dist
+
+
+GIVEN_POLES = 'poles: {y: [-300, "-50+50j", "-50-50j"]}'
+
+
+@functools.lru_cache(maxsize=None)
+def shipped_cylinder_text() -> str:
+    """The example's text with the poles its recorded design ships in place of its own: a copy of
+    the example, changed and written elsewhere, builds as the example does (its poles stable on
+    every declared plant) without the design file, whose digest the copy would not match."""
+    from synth.design.poles import pole_text
+    from synth.design.record import design_path, read_record
+    text = CYLINDER.read_text()
+    record = read_record(design_path(str(CYLINDER)))
+    assert text.count(GIVEN_POLES) == 1
+    return text.replace(GIVEN_POLES, f"poles: {{y: [{', '.join(pole_text(p) for p in record.poles['y'])}]}}")

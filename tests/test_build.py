@@ -120,7 +120,14 @@ def test_help_and_version(capsys):
 
 
 def test_text_summary(capsys):
+    """analyze shows the poles a build ships (the recorded design's), says where they come from, and
+    checks those: the ideal sampled loop of the recorded poles, the sampled loop as it runs."""
+    from synth.design.record import design_path, read_record
+    from synth.symbolic.gains import coefficients_from_poles, sampled_eigenvalue_magnitudes
     assert main(["analyze", str(CYLINDER)]) == 0
     out = capsys.readouterr().out
     assert "relative degree r             = 3" in out and "rho~ = 1" in out
-    assert "0.818, 0.818, 0.502" in out
+    poles = read_record(design_path(str(CYLINDER))).poles["y"]
+    mags = sampled_eigenvalue_magnitudes(coefficients_from_poles(poles), 0.004)
+    assert ", ".join(f"{round(m, 3)}" for m in mags) in out
+    assert "with the poles y: [-89.5, -89+89j, -89-89j] (recorded by `synth design` in" in out

@@ -129,9 +129,9 @@ def test_bad_tuning_is_reported_by_params_update_and_never_poisons_the_state(tmp
 def test_disturbance_observer_without_the_force_sensor():
     """bell_no_force_sensor: the EKF estimates F_d and dF_d/dt from position and pressures (with the
     poles a build ships; m_ta and F_c, confounded with F_d without the force sensor, are not estimated)."""
-    from synth.sweeps.robust_design import shipped_law
+    from synth.design.shipped import shipped_law
     model = synth.load_model(CYLINDER)
-    result = run_scenario(model, "bell_no_force_sensor", shipped_law(model)[0])
+    result = run_scenario(model, "bell_no_force_sensor", shipped_law(model).law)
     assert result.metrics["warnings"] and all("is not observable and not estimated" in w
                                               for w in result.metrics["warnings"])
     est = result.metrics["estimation"]
@@ -504,7 +504,7 @@ def test_observability_is_not_fooled_by_a_huge_input_range(tmp_path, capsys):
     (an internal error, then a false 'not observable'); points with the inputs near rest decide it."""
     from synth.cli import main
     path = tmp_path / "m.yaml"
-    path.write_text(_with(CYLINDER.read_text(), "min: -1.0, max: 1.0}", "min: -1.0e+200, max: 1.0}"))
+    path.write_text(_with(shipped_cylinder_text(), "min: -1.0, max: 1.0}", "min: -1.0e+200, max: 1.0}"))
     assert main([str(path), "-o", str(tmp_path / "out")]) == 0, capsys.readouterr().err
 
 

@@ -18,7 +18,7 @@ import synth
 from synth.emit.c_code import Interface
 from fault_injection import EVENTS, FaultHarness, FaultResults
 from helpers import CYLINDER, MODELS, ROOT
-from synth.sweeps.robust_design import shipped_law
+from synth.design.shipped import shipped_law
 
 #: the cart moving back and forth between end stops (the zoo's scenario is a 2 s step, too short
 #: for a sequence that settles, faults, and is watched for 1.5 s)
@@ -53,7 +53,7 @@ def cart_model(directory: Path):
 def _harness(case: str, real: str, directory: Path, **kw) -> FaultHarness:
     if case == "cylinder":
         model = synth.load_model(CYLINDER)
-        return FaultHarness(model, "bell_measured", real, directory, law=shipped_law(model)[0], **kw)
+        return FaultHarness(model, "bell_measured", real, directory, law=shipped_law(model).law, **kw)
     model = cart_model(directory)
     return FaultHarness(model, "moving", real, directory, **kw)
 

@@ -12,7 +12,7 @@ import synth
 from synth.cli import main
 from synth.sim import pil
 from synth.sim.simulate import run_scenario
-from synth.sweeps.robust_design import shipped_law
+from synth.design.shipped import shipped_law
 
 from helpers import CYLINDER, MODELS
 
@@ -23,7 +23,7 @@ needs_tools = pytest.mark.skipif(bool(LACKING), reason=f"processor in the loop n
 
 def _both(path, scenario):
     model = synth.load_model(path)
-    law, _ = shipped_law(model)
+    law = shipped_law(model).law
     return (run_scenario(model, scenario, law, firmware="float"),
             run_scenario(model, scenario, law, firmware="pil"))
 

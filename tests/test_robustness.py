@@ -4,8 +4,9 @@ The double integrator with an uncertain input gain k under a zero-order hold (it
 says why) has a known sampled loop: with T = 0.1 s and c0 = 6, c1 = 5 the characteristic polynomial
 is z^2 + (g (c0 T^2/2 + c1 T) - 2) z + 1 - g (c1 T - c0 T^2/2), g = k / k_model, stable for
 0 < g < 4.  The analysis must find that, the simulated loop must grow or decay at the rate it
-reports, and its Jacobian must be the derivative of the simulated loop (finite differences of the
-compiled controller and plant) on random plants that do not come from the zoo.
+reports, its Jacobian must be the derivative of the simulated loop (finite differences of the
+compiled controller and plant) on random plants that do not come from the zoo, and the growth the
+compiled driver accumulates must be the one NumPy computes from those Jacobians.
 """
 from __future__ import annotations
 
@@ -23,10 +24,11 @@ from synth.emit.c_code import params_struct
 from synth.model.model import Parameter
 from synth.sim.sampled_loop import LoopRuns, MARGIN_RESOLUTION, declared_cases, robustness
 from synth.sim.simulate import ScenarioRunner
-from synth.sweeps.robust_design import robust_design, with_poles
+from synth.design.poles import with_poles
+from synth.design.search import robust_design
 from synth.symbolic.gains import coefficients_from_poles
 
-from helpers import MODELS
+from helpers import CYLINDER, MODELS
 
 DI = MODELS / "uncertain_double_integrator.yaml"
 T = 0.1
@@ -109,9 +111,10 @@ def test_robust_design_replaces_poles_unstable_on_a_declared_plant():
     assert robust_design(law).poles == design.poles
 
 
-def test_no_robust_design_without_declared_uncertainty():
+def test_without_declared_uncertainty_the_design_verifies_the_nominal_plant():
     model = replace(synth.load_model(DI), parameters=(Parameter("k", 1.0),))
-    assert robust_design(law_of(model)) is None
+    design = robust_design(law_of(model))
+    assert not design.changed and [c.label for c in design.cases] == ["nominal"]
 
 
 def test_analyze_reports_the_sampled_loop_cases_margins_and_warnings(capsys, tmp_path):
@@ -125,8 +128,12 @@ def test_analyze_reports_the_sampled_loop_cases_margins_and_warnings(capsys, tmp
     r = data["robustness"]
     assert [c["label"] for c in r["cases"]] == ["nominal", "k = min", "k = max"]
     assert r["cases"][2]["stable"] is False and r["stable_on_declared"] is False
+    assert r["cases"][2]["verdict"] == "unstable" and r["verdict"] == "unstable"
     assert r["margins"][0]["parameter"] == "k" and r["margins"][0]["covered"] is False
-    assert any(w.startswith("the sampled loop") for w in data["warnings"]) and not err
+    assert any(w.startswith("the sampled loop") for w in data["warnings"])
+    assert data["design"]["source"] == "given" and "the model's own" in data["design"]["poles"]
+    # standard error holds the progress only: one line, since it is not a terminal
+    assert err.count("\n") == 1 and err.startswith("sampled loop: ")
     assert data["controller"]["discrete_eigenvalue_magnitudes"]     # the ideal-model figure stays
     assert main(["analyze", str(path)]) == 0
     text_out = capsys.readouterr().out
@@ -135,27 +142,56 @@ def test_analyze_reports_the_sampled_loop_cases_margins_and_warnings(capsys, tmp
     assert "warning: the sampled loop (T = 0.1 s) is unstable on declared plants" in text_out
 
 
-def test_build_ships_the_robust_poles_and_says_so(capsys, tmp_path, monkeypatch):
+def test_the_build_refuses_unstable_poles_and_ships_the_recorded_design(capsys, tmp_path):
+    """Unstable on a declared plant and nothing recorded: exit 1 naming `synth design`, nothing written;
+    `synth design` records stable poles beside the model; the build ships exactly those (the C's
+    gains, manifest, report), the same bytes again; a changed model makes the record stale."""
     from synth.cli import main
-    monkeypatch.setenv("SYNTH_CACHE", str(tmp_path / "cache"))
+    from synth.design.record import read_record
     text = DI.read_text().replace("min: 0.5, max: 1.5", "min: 0.5, max: 6.0")
     path = tmp_path / "di.yaml"
     path.write_text(text)
-    assert main([str(path), "-o", str(tmp_path / "out")]) == 0
+    out = tmp_path / "out"
+    assert main([str(path), "-o", str(out)]) == 1
     err = capsys.readouterr().err
-    assert "note: robust design: y: [-2, -3] ->" in err
-    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
-    design = manifest["robust_design"]
-    assert design["changed"] and all(all(v <= c["limit"][n] for n, v in c["radius"].items())
-                                     for c in design["cases"])
+    assert f"{path}:" in err and "controller.poles: the sampled loop of the model's poles is unstable on 1 of 3" in err
+    assert f"synth design {path}" in err and not out.exists()
+    assert main(["design", str(path)]) == 0
+    record_path = tmp_path / "di.design.yaml"
+    assert capsys.readouterr().out.strip() == str(record_path)
+    record = read_record(record_path)
+    assert record.changed and all(c.verdict == "stable" for c in record.cases)
+    c0, c1 = coefficients_from_poles(record.poles["y"])
+    for k in (0.5, 1.0, 6.0):
+        assert closed_form_radius(k, c0, c1) < 1.0, (k, record.poles)
+    assert main([str(path), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "note: the sampled loop of the shipped poles y: [" in err and "recorded by `synth design`" in err
+    manifest = json.loads((out / "manifest.json").read_text())
+    design = manifest["design"]
+    assert design["source"] == "recorded" and design["file"] == "di.design.yaml"
+    assert design["model_digest"] == record.model_digest and design["verified"][2]["verdict"] == "stable"
     gains = {p["name"]: p["value"] for p in manifest["params"] if p["role"] == "gain"}
-    poles = [complex(re, im) for re, im in design["poles"]["y"]]
-    assert [gains["c0_y"], gains["c1_y"]] == pytest.approx(coefficients_from_poles(poles))
-    assert "## Robust design" in (tmp_path / "out" / "report.md").read_text()
-    # a second build reads the design back (the cache) and writes the same files
-    first = (tmp_path / "out" / "uncertain_double_integrator.c").read_text()
+    assert [gains["c0_y"], gains["c1_y"]] == [c0, c1]       # exact: the same doubles
+    header = (out / "uncertain_double_integrator.c").read_text()
+    assert f"{c0!r}" in header and f"{c1!r}" in header
+    report = (out / "report.md").read_text()
+    assert "## Design" in report and "recorded in `di.design.yaml`" in report
+    first = {f.name: f.read_bytes() for f in out.iterdir()}
     assert main([str(path), "-o", str(tmp_path / "again")]) == 0
-    assert (tmp_path / "again" / "uncertain_double_integrator.c").read_text() == first
+    assert {f.name: f.read_bytes() for f in (tmp_path / "again").iterdir()} == first
+    # the model changes: the record no longer applies, located in the design file
+    path.write_text(text.replace("duration: 10.0", "duration: 9.0"))
+    capsys.readouterr()
+    assert main([str(path), "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{record_path}:") and "model_digest: this design was made for another version" in err
+    assert err.count("\n") == 1
+    # analyze sets the stale record aside and says so
+    assert main(["analyze", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["design"]["source"] == "given" and data["design"]["stale"]
+    assert any("the design file is set aside" in w for w in data["warnings"])
 
 
 # --- the linearization against finite differences of the simulated loop, on random plants ---------
@@ -195,12 +231,9 @@ def test_loop_jacobian_is_the_derivative_of_the_simulated_loop(a, b, w, k, facto
     model = synth.load_model_text(_random_plant(a, b, w, k), "rplant.yaml")
     law = law_of(model)
     runs = LoopRuns(law)
-    name, runner, loop, args = runs.runs[0]
+    name, runner, loop, traj = runs.runs[0]
     plant = {"a": a * factor, "k": k / factor}
     vec = np.array([dict(runner.plant_values, **plant)[p.name] for p in model.parameters])
-    jac = loop._mapped(args[0].shape[1])(*[args[0], args[1], args[2], args[3],
-                                            np.tile(vec[:, None], (1, args[0].shape[1])), args[5]]).full()
-    jac = jac.reshape(3, -1, 3).transpose(1, 0, 2)
     compiled = runner.compiled
     params = params_struct(compiled.dll, law, runner.field_values)
     pp = np.ascontiguousarray(vec)
@@ -218,25 +251,58 @@ def test_loop_jacobian_is_the_derivative_of_the_simulated_loop(a, b, w, k, facto
                          runner.substeps, h, lo.ctypes.data, hi.ctypes.data)
         return out
     for sample in (3, 9, 15):
-        x0 = args[0][:, sample]
+        jac = traj.jacobian(sample, vec)
+        x0 = traj.states[sample]
         fd = np.zeros((3, 3))
         for j in range(3):
             eps = 1e-6 * max(1.0, abs(x0[j]))
             e = np.zeros(3)
             e[j] = eps
             fd[:, j] = (step(x0 + e, sample) - step(x0 - e, sample)) / (2 * eps)
-        np.testing.assert_allclose(jac[sample], fd, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(jac, fd, rtol=1e-5, atol=1e-6)
 
 
-def test_growth_rate_of_a_rotating_sequence_is_its_exponent():
-    """rho of J_k = s R(theta k) (a rotation scaled by s, never the same matrix twice) is s."""
-    from synth.sim.sampled_loop import _growth
-    n, s = 400, 0.97
-    jac = np.array([[[s * math.cos(0.3 * i), -s * math.sin(0.3 * i)], [s * math.sin(0.3 * i), s * math.cos(0.3 * i)]]
-                    for i in range(n)])
-    assert _growth(jac[None])[0] == pytest.approx(s, rel=1e-9)
-    away = np.ones(n, dtype=bool)
-    away[100:150] = False
-    jac2 = jac.copy()
-    jac2[100:150] *= 5.0          # growth inside the masked samples does not count
-    assert _growth(jac2[None], away)[0] == pytest.approx(s, rel=1e-9)
+def _numpy_growth(jacobians, scale, counted, keep, start) -> float:
+    """The growth rate of a deviation along a sequence of Jacobians, in NumPy (the reference of the
+    compiled driver): scaled coordinates, the held rows and columns dropped, normalized every sample,
+    logs summed where counted."""
+    v = start[keep].copy()
+    d = scale[keep]
+    total = 0.0
+    for jac, count in zip(jacobians, counted):
+        j = jac[np.ix_(keep, keep)] * d[None, :] / d[:, None]
+        v = j @ v
+        norm = np.linalg.norm(v)
+        if count:
+            total += math.log(max(norm, 1e-300))
+        v /= norm
+    return math.exp(total / int(np.sum(counted)))
+
+
+@settings(max_examples=4, deadline=None)
+@given(a=st.floats(0.5, 3.0), b=st.floats(0.0, 2.0), w=st.floats(-2.0, 2.0), k=st.floats(0.5, 2.0),
+       factor=st.floats(0.6, 1.8))
+def test_compiled_growth_is_the_numpy_product_of_its_jacobians(a, b, w, k, factor):
+    """rho of the compiled driver (one C call along the run) = the growth NumPy computes from the
+    loop's Jacobians at every sample, on random plants whose parameters differ from the model's."""
+    model = synth.load_model_text(_random_plant(a, b, w, k), "rplant.yaml")
+    runs = LoopRuns(law_of(model))
+    _, runner, _, traj = runs.runs[0]
+    vec = np.array([dict(runner.plant_values, a=a * factor, k=k / factor)[p.name] for p in model.parameters])
+    jacobians = [traj.jacobian(i, vec) for i in range(traj.n)]
+    expected = _numpy_growth(jacobians, traj.scale, traj.counted, traj.keep, traj.start)
+    assert traj.rho(vec) == pytest.approx(expected, rel=1e-10)
+
+
+def test_growth_skips_the_samples_at_a_jump_and_holds_estimated_parameters():
+    """On the cylinder's measured scenario (E_oil, m_ta and F_c estimated, so held; the friction's
+    jump at x2 = 0 masks the samples around each reversal) the compiled growth is NumPy's."""
+    law = law_of(synth.load_model(CYLINDER))
+    runs = LoopRuns(law)
+    by_name = {name: (runner, traj) for name, runner, _, traj in runs.runs}
+    runner, traj = by_name["bell_measured"]
+    assert len(traj.held) == 3 and 0 < int(np.sum(traj.counted)) < traj.n
+    vec = np.array([dict(runner.plant_values, E_oil=1.5e9, m_ta=90.0)[p.name] for p in law.model.parameters])
+    jacobians = [traj.jacobian(i, vec) for i in range(traj.n)]
+    expected = _numpy_growth(jacobians, traj.scale, traj.counted, traj.keep, traj.start)
+    assert traj.rho(vec) == pytest.approx(expected, rel=1e-9)

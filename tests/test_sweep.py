@@ -49,26 +49,38 @@ def test_cli_sweep(tmp_path, capsys):
     captured = capsys.readouterr()
     assert code == 0 and "10 runs" in captured.out and (tmp_path / "s" / "runs.csv").exists()
     # not a terminal: the progress is one final line, not "1/4 batches2/4 batches..."
-    assert [line for line in captured.err.splitlines() if "batches" in line] == ["1/1 batches"]
+    lines = [line for line in captured.err.splitlines() if "batches" in line]
+    assert len(lines) == 1 and lines[0].startswith("sweep damped_physical: 1 batches in "), lines
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
     assert summary["units"]["E_oil"] == "Pa" and summary["units"]["max_abs_error_y"] == "m"
 
 
-def test_progress_redraws_in_place_on_a_terminal():
+def test_progress_is_a_bar_on_a_terminal_and_one_line_in_a_log():
+    """tqdm's bar (count, rate, time left) redrawn in place on a terminal, cleared at the end, then
+    the one final line; a log gets that line only; the calls may come from any thread."""
     import io
-    from synth.cli import Progress
+    import threading
+    from synth.progress import Progress
 
     class Terminal(io.StringIO):
         def isatty(self):
             return True
     term, log = Terminal(), io.StringIO()
-    for done in (1, 2, 3):
-        Progress(term, "batches")(done, 3)
-        Progress(log, "batches")(done, 3)
-    assert log.getvalue() == "3/3 batches\n"
+    for stream in (term, log):
+        with Progress("sampled loop", stream, unit="runs") as progress:
+            progress.expect(40)
+            for _ in range(2):      # the bar redraws at most every 0.2 s
+                workers = [threading.Thread(target=lambda: [progress.advance() for _ in range(5)]) for _ in range(4)]
+                for w in workers:
+                    w.start()
+                for w in workers:
+                    w.join()
+                time.sleep(0.25)
+    assert log.getvalue().startswith("sampled loop: 40 runs in ") and log.getvalue().count("\n") == 1
     text = term.getvalue()
-    assert text.count("\r") == 3 and text.endswith("3/3 batches\033[K\n") and text.count("\n") == 1
-    assert "[" + "#" * 10 + "-" * 20 + "] 1/3 batches" in text
+    import re
+    assert re.search(r"\rsampled loop: +[1-9]\d%\|[^|]*\| [1-9]\d/40 \[[^]]*runs/s\]", text), text
+    assert text.rstrip("\n").splitlines()[-1].split("\r")[-1].startswith("sampled loop: 40 runs in ")
 
 
 def test_sweep_axes_carry_units():

@@ -42,19 +42,11 @@ class Shipped:
 
     def poles_text(self) -> str:
         """The shipped poles, output by output."""
-        poles = self.law.analysis.gains.poles if self.law.analysis.gains else None
-        if poles is None:
-            return "the model's coefficients"
-        names = [o.name for o in self.law.analysis.outputs]
-        return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in zip(names, poles))
+        return poles_text(self.law.analysis)
 
     def text(self) -> str:
         """Which poles are shipped and why, in one line."""
-        if self.record is not None:
-            kept = "" if self.record.changed else ", the model's own"
-            return f"poles {self.poles_text()}{kept} (recorded by `synth design` in {self.path})"
-        return f"poles {self.poles_text()} (the model's own; no design recorded)" if self.given else \
-            "the model's coefficients"
+        return shipped_text(self.law.analysis, self.record, self.path, self.given)
 
     def data(self) -> dict[str, Any]:
         """The manifest's `design`: where the poles come from and, for a recorded design, what it
@@ -78,6 +70,24 @@ class Shipped:
         return out
 
 
+def poles_text(analysis) -> str:
+    """The poles of an analysis, output by output (`y: [-89.5, -89+89j, -89-89j]`)."""
+    poles = analysis.gains.poles if analysis.gains else None
+    if poles is None:
+        return "the model's coefficients"
+    names = [o.name for o in analysis.outputs]
+    return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in zip(names, poles))
+
+
+def shipped_text(analysis, record, path, given) -> str:
+    """Which poles a build ships and why, in one line."""
+    if record is not None:
+        kept = "" if record.changed else ", the model's own"
+        return f"poles {poles_text(analysis)}{kept} (recorded by `synth design` in {path})"
+    return f"poles {poles_text(analysis)} (the model's own; no design recorded)" if given else \
+        "the model's coefficients"
+
+
 #: `shipped_law(record=...)` not given: the design file beside the model is read
 _READ = object()
 
@@ -89,6 +99,13 @@ def shipped_law(model, stale: str = "error", record=_READ) -> Shipped:
     design already read (a sweep's workers get it with the model's text), None for none."""
     from synth.symbolic.analysis import analyze
     from synth.symbolic.law import derive_law
+    shipped, record, path, given, message = shipped_model(model, stale, record)
+    return Shipped(derive_law(analyze(shipped)), record, path, given, message)
+
+
+def shipped_model(model, stale: str = "error", record=_READ):
+    """(the model with the poles a build ships, the design record or None, the design file's path,
+    the model's own poles, the message of a stale record set aside): `shipped_law` before the law."""
     path = design_path(model.source)
     ctl = model.controller
     given = dict(ctl.poles) if ctl is not None and ctl.poles is not None else None
@@ -104,7 +121,7 @@ def shipped_law(model, stale: str = "error", record=_READ) -> Shipped:
             record, message = None, str(exc)
     if record is not None:
         model = replace(model, controller=replace(ctl, poles={n: tuple(record.poles[n]) for n in given}))
-    return Shipped(derive_law(analyze(model)), record, path, given, message)
+    return model, record, path, given, message
 
 
 def check_record(record: DesignRecord, model) -> None:

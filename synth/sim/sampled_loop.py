@@ -183,7 +183,12 @@ class _Loop:
         k2 = plant(xs + h / 2 * k1, us, d_in, ps)
         k3 = plant(xs + h / 2 * k2, us, d_in, ps)
         k4 = plant(xs + h * k3, us, d_in, ps)
-        substep = ca.Function("substep", [xs, us, ds, ps], [xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        x_next = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        dxs, dus = ca.SX.sym("dx", nx), ca.SX.sym("du", nu)
+        # one RK4 substep and its directional derivative in one SX graph (the nominal stages are
+        # computed once and shared; a separate forward function would compute them again)
+        substep = ca.Function("substep", [xs, dxs, us, dus, ds, ps],
+                              [x_next, ca.jtimes(x_next, ca.vertcat(xs, us), ca.vertcat(dxs, dus))])
         X, D, PPL, PC = (ca.MX.sym(n, k) for n, k in (("x", nx), ("d", nd), ("pp", np_plant), ("pc", np_ctrl)))
         REF = ca.MX.sym("ref", len(law.references))
         self.sensors = runner.sensors is not None
@@ -212,18 +217,20 @@ class _Loop:
                 out = graph(EST, None, meas, REF, PC)
                 extra = [REF]
             state, cmd, est_next = ca.vertcat(X, EST), out["u"], out["est_next"]
-        # the plant over one sample with the command held
-        xk = X
-        for _ in range(substeps):
-            xk = substep(xk, cmd, D, PPL)
-        nxt = xk if est_next is None else ca.vertcat(xk, est_next)
         self.size = state.shape[0]
         V = ca.MX.sym("v", self.size)
+        # J v: the command's and the estimator's directional derivatives (forward mode through the law
+        # and the estimator), then the plant over one sample with the command held, substep by substep
+        dcmd = ca.jtimes(cmd, state, V)
+        xk, dxk = X, V[:nx]
+        for _ in range(substeps):
+            xk, dxk = substep(xk, dxk, cmd, dcmd, D, PPL)
+        jv = dxk if est_next is None else ca.vertcat(dxk, ca.jtimes(est_next, state, V))
         #: the inputs that change from sample to sample, stacked in one vector per sample
         self.sample_parts = [(e.name(), e.shape[0]) for e in extra] + [("d", nd)]
         SAMPLE = ca.MX.sym("sample", sum(k for _, k in self.sample_parts))
         parts = ca.vertsplit(SAMPLE, list(np.cumsum([0] + [k for _, k in self.sample_parts])))
-        jvp = ca.Function("synth_loop_jvp", [state, V] + extra + [D, PPL, PC], [ca.jtimes(nxt, state, V)])
+        jvp = ca.Function("synth_loop_jvp", [state, V] + extra + [D, PPL, PC], [jv])
         loop = ca.Function("synth_loop", [state, V, SAMPLE, PPL, PC], [jvp(state, V, *parts, PPL, PC)])
         generator = ca.CodeGenerator("synth_loop.c", {"with_header": False})
         generator.add(loop)
@@ -533,7 +540,12 @@ def robustness(law: ControlLaw, controller: Mapping[str, float] | None = None, m
         return None
     runs = LoopRuns(law, controller, substeps, progress)
     cases = declared_cases(runs)
-    found = [_margin(runs, p, cases) for p in uncertain_parameters(m)] if margins and cases[0].stable else []
+    found = []
+    if margins and cases[0].stable and uncertain_parameters(m):
+        # one search per parameter, each in its own thread (they share nothing but the loops, whose
+        # C calls release the GIL): a search that refines one scenario leaves a core to another
+        with ThreadPoolExecutor(max_workers=len(uncertain_parameters(m))) as pool:
+            found = list(pool.map(lambda p: _margin(runs, p, cases), uncertain_parameters(m)))
     warnings = []
     unstable = [c for c in cases if c.verdict == "unstable"]
     marginal = [c for c in cases if c.verdict == "marginal"]

@@ -12,8 +12,8 @@ machine: a pole is the decimal it was written as (the shortest decimal that
 gives its double), the coefficients are the product of the pole factors in
 rational arithmetic, rounded once to the nearest double; stability (Hurwitz,
 inside the unit circle) is decided by Routh's test on rational numbers, and the
-sampled eigenvalues' magnitudes come from the exact characteristic polynomial
-(its square-free factors' roots by mpmath, in 30 digits).
+sampled eigenvalues' magnitudes come from the exact loop matrix (mpmath's QR
+iteration in 40 digits, computed on integers: the same on every machine).
 
 Example:
     >>> coefficients_from_poles([-300, -50+50j, -50-50j])
@@ -120,16 +120,30 @@ def hurwitz(poly: Sequence[Fraction]) -> bool:
     return all(r and r[0] > 0 for r in rows)
 
 
-def sampled_loop_polynomial(coefficients: Sequence[float], period: float) -> list[Fraction]:
-    """The characteristic polynomial (lowest order first, monic, exact) of the r-integrator chain
-    under sampled feedback -c e with zero-order hold: Ad - Bd c with Ad = e^(A T), Bd its input."""
+def sampled_loop_matrix(coefficients: Sequence[float], period: float) -> list[list[Fraction]]:
+    """The r-integrator chain under sampled feedback -c e with zero-order hold, exactly:
+    Ad - Bd c with Ad = e^(A T), Bd its input (rows of rationals).  LawError where an entry is
+    beyond double precision (the sample time is too long to check)."""
     r = len(coefficients)
+    if not all(math.isfinite(c) for c in coefficients) or not math.isfinite(period):
+        raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (it overflows)")
     t = Fraction(period)
     c = [Fraction(v) for v in coefficients]
     fact = [Fraction(math.factorial(k)) for k in range(r + 1)]
     loop = [[(t ** (j - i) / fact[j - i] if j >= i else Fraction(0)) - t ** (r - i) / fact[r - i] * c[j]
              for j in range(r)] for i in range(r)]
-    return _charpoly(loop)
+    if any(abs(v) > MAX_ENTRY for row in loop for v in row):
+        raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (it overflows)")
+    return loop
+
+
+#: entries of the sampled loop beyond this are beyond what the loop's doubles can hold
+MAX_ENTRY = 1e300
+
+
+def sampled_loop_polynomial(coefficients: Sequence[float], period: float) -> list[Fraction]:
+    """The characteristic polynomial (lowest order first, monic, exact) of `sampled_loop_matrix`."""
+    return _charpoly(sampled_loop_matrix(coefficients, period))
 
 
 def _charpoly(a: list[list[Fraction]]) -> list[Fraction]:
@@ -163,25 +177,20 @@ def schur_stable(poly: Sequence[Fraction]) -> bool:
     return hurwitz(total)
 
 
-def polynomial_root_magnitudes(poly: Sequence[Fraction]) -> list[float]:
-    """|roots| of an exact polynomial (lowest order first), largest first: the square-free factors
-    found exactly, their roots by mpmath in 30 digits, each magnitude rounded once to a double."""
-    import sympy
-    z = sympy.Symbol("z")
-    p = sympy.Poly([sympy.Rational(c.numerator, c.denominator) for c in reversed(poly)], z, domain=sympy.QQ)
-    out = []
-    for factor, multiplicity in p.sqf_list()[1]:
-        roots = factor.nroots(n=30, maxsteps=500) if factor.degree() > 0 else []
-        out += [float(abs(sympy.N(root, 30))) for root in roots] * multiplicity
-    return sorted(out, reverse=True)
-
-
 def sampled_eigenvalue_magnitudes(coefficients: Sequence[float], period: float) -> list[float]:
-    """|eigenvalues| of the r-integrator chain under sampled feedback with zero-order hold (exact
-    polynomial, roots in 30 digits)."""
-    if not all(math.isfinite(c) for c in coefficients) or not math.isfinite(period):
-        raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (it overflows)")
-    magnitudes = polynomial_root_magnitudes(sampled_loop_polynomial(coefficients, period))
+    """|eigenvalues| of the r-integrator chain under sampled feedback with zero-order hold, largest
+    first: the exact matrix's eigenvalues by mpmath's QR iteration in 40 digits, each magnitude
+    rounded once to a double."""
+    import mpmath
+    loop = sampled_loop_matrix(coefficients, period)
+    with mpmath.workdps(40):
+        m = mpmath.matrix([[mpmath.mpf(v.numerator) / v.denominator for v in row] for row in loop])
+        try:
+            values = [m[0, 0]] if m.rows == 1 else mpmath.eig(m, left=False, right=False)
+        except (ZeroDivisionError, ValueError, mpmath.libmp.NoConvergence):
+            raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (its eigenvalues "
+                           "do not converge)") from None
+        magnitudes = sorted((float(abs(v)) for v in values), reverse=True)
     if not all(math.isfinite(v) for v in magnitudes):
         raise LawError(f"sample_time {period:g} s is too long to check the sampled loop (it overflows)")
     return magnitudes

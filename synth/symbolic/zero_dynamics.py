@@ -11,7 +11,10 @@ the operating point), the constraints that fix the others, and, per operating
 point (each scenario's initial state, reference and disturbance at t = 0), the
 equilibrium nearest to it and the eigenvalues of the zero dynamics' linearization
 there: in the coordinates (xi, eta) the closed-loop Jacobian is block
-triangular and its eta-block is the zero dynamics' Jacobian.
+triangular and its eta-block is the zero dynamics' Jacobian.  The equilibria and
+eigenvalues are computed in 30-digit arithmetic (`symbolic.precise`) from the
+operating point, so the numbers the manifest and the report carry are the same
+on every machine.
 
 Example:
     >>> from synth import analyze, load_model
@@ -24,11 +27,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import mpmath
 import numpy as np
 import sympy
 
 from synth.model.expressions import symbol
 from synth.symbolic.casadi_bridge import Translator, choose_inputs
+from synth.symbolic.precise import DIGITS, PreciseFunction
 
 #: scaled residual below which an equilibrium counts as found
 RESIDUAL_TOL = 1e-9
@@ -114,33 +119,51 @@ def zero_dynamics(model, outputs, blocks, definitions, signal_symbol, base, text
     fns = ca.Function("zd", [x, d], [f_cl, xi, ca.jacobian(f_cl, x), ca.jacobian(xi, x), ca.vertcat(*u_star)])
     points = _operating_points(model, outputs, base)
     eta = _manifold_coordinates(fns, points, base, model, dim)
+    precise = PreciseFunction(fns)
     equilibria, unresolved = [], []
+    searched: dict = {}
     for name, x0, d0, ref in points:
         label = name or "sampled point"
         if ref is None:   # no scenario: hold the outputs where the sampled point has them
-            xi0 = np.asarray(fns(x0, d0)[1]).ravel()
+            xi0 = precise([x0, d0])[1]
             ref = [float(xi0[k]) for k in np.cumsum([0] + [o.relative_degree for o in outputs[:-1]])]
-        found = _equilibrium(fns, x0, d0, ref, outputs, model)
+        key = (tuple(float(v) for v in x0), tuple(float(v) for v in d0), tuple(ref))
+        if key not in searched:        # scenarios that start alike share one search
+            searched[key] = _equilibrium(precise, x0, d0, ref, outputs, model)
+        found = searched[key]
         if isinstance(found, str):
             unresolved.append((label, found))
             continue
-        jac, dxi, u = (np.asarray(v) for v in found[1:])
-        if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(dxi))):
+        xs, jac, dxi, u = found
+        if not all(mpmath.isfinite(v) for v in list(jac) + list(dxi)):
             unresolved.append((label, "the linearization is not finite at the equilibrium"))
             continue
-        at = eta if eta is not None else _coordinates(dxi, dim)
-        t = np.vstack([dxi, np.eye(n)[list(at)]])
-        if len(at) < dim or abs(np.linalg.cond(t)) > 1e14:
-            unresolved.append((label, "the outputs' derivatives do not complete to coordinates there"))
-            continue
-        mixed = t @ jac @ np.linalg.inv(t)
-        q = mixed[r_total:, r_total:]
-        eig = np.linalg.eigvals(q)
-        tol = 1e-9 * max(1.0, float(np.linalg.norm(mixed)))
-        equilibria.append(Equilibrium(name, tuple(ref), tuple(float(v) for v in found[0]),
-                                      tuple(float(v) for v in u.ravel()),
-                                      tuple(complex(e) for e in sorted(eig, key=lambda z: (z.real, z.imag))),
-                                      _classify(eig, tol)))
+        at = eta if eta is not None else _coordinates(np.array(dxi.tolist(), dtype=float), dim)
+        with mpmath.workdps(DIGITS):
+            t = mpmath.matrix(dxi.rows + len(at), n)
+            for i in range(dxi.rows):
+                for j in range(n):
+                    t[i, j] = dxi[i, j]
+            for i, j in enumerate(at):
+                t[dxi.rows + i, j] = 1
+            try:
+                inverse = mpmath.inverse(t) if len(at) == dim else None
+            except ZeroDivisionError:
+                inverse = None
+            if inverse is None or mpmath.mnorm(t, 1) * mpmath.mnorm(inverse, 1) > 1e14:
+                unresolved.append((label, "the outputs' derivatives do not complete to coordinates there"))
+                continue
+            mixed = t * jac * inverse
+            q = mixed[r_total:, r_total:]
+            eig = _eigenvalues(q) if dim else []
+            size = float(max(mpmath.mnorm(mixed, "f"), 1))
+        tol = 1e-9 * size
+        # below the precision of a double against the loop's own size: zero (the same on every machine)
+        eig = [complex(_snap(e.real, size), _snap(e.imag, size)) for e in eig]
+        equilibria.append(Equilibrium(name, tuple(ref), tuple(float(v) for v in xs),
+                                      tuple(_snap(float(v), _input_scale(model, j)) for j, v in enumerate(u)),
+                                      tuple(sorted(eig, key=lambda z: (z.real, z.imag))),
+                                      _classify(np.array(eig, dtype=complex), tol)))
     if eta is None:
         eta = tuple(range(n - dim, n))
     coords = tuple(model.states[j].name for j in eta)
@@ -192,69 +215,156 @@ def _operating_points(model, outputs, base):
     return points
 
 
-def _equilibrium(fns, x0, d0, ref, outputs, model):
-    """The equilibrium on the tracking manifold nearest x0 (Levenberg-Marquardt, scaled), or why none.
+def _eigenvalues(q) -> list[complex]:
+    """The eigenvalues of an mpmath matrix, rounded to complex doubles (mpmath's eig returns its
+    vectors too for a 1 x 1 matrix, whatever it is asked)."""
+    if q.rows == 1:
+        return [complex(q[0, 0])]
+    return [complex(e) for e in mpmath.eig(q, left=False, right=False)]
+
+
+def _snap(value: float, scale: float) -> float:
+    """0 where |value| is below 1e-20 of the quantity's scale (what 30 digits leave of an exact zero)."""
+    return 0.0 if abs(value) <= 1e-20 * scale else value
+
+
+def _input_scale(model, j: int) -> float:
+    u = model.inputs[j]
+    return max([abs(v) for v in (u.min, u.max) if v is not None] + [1.0])
+
+
+def _equilibrium(precise, x0, d0, ref, outputs, model):
+    """The equilibrium on the tracking manifold nearest x0 (Levenberg-Marquardt in the scaled free
+    states, in 30-digit arithmetic from the operating point itself: the same on every machine),
+    with the closed-loop Jacobians there, or why there is none.
 
     Output derivatives that are plain states (x1 = y_rt, x2 = y_rt' for the
     cylinder) are fixed exactly rather than solved for: iterates that hover
     around x2 = 0 would otherwise jump between the arms of a friction law.
     """
-    from scipy.optimize import least_squares
     target = []
     for o, yr in zip(outputs, ref):
         target += [yr] + [0.0] * (o.relative_degree - 1)
-    target = np.array(target)
-    x_fixed = np.array(x0, dtype=float)
-    free = np.ones(len(x0), dtype=bool)
+    x_fixed = [float(v) for v in x0]
+    free = [True] * len(x0)
     phis = [phi for o in outputs for phi in o.derivatives]
     for k, phi in enumerate(phis):
         if phi in model.state_syms:
             j = model.state_syms.index(phi)
             x_fixed[j], free[j] = target[k], False
-    scale = np.maximum(np.abs(x0), 1e-3 * max(1.0, float(np.max(np.abs(x0)))))
-    scale = np.where(scale > 0, scale, 1.0)
+    top = max(1.0, max(abs(v) for v in x0))
+    scale = [max(abs(v), 1e-3 * top) or 1.0 for v in x0]
+    index = [j for j in range(len(x0)) if free[j]]
+    n_xi = len(target)
+    with mpmath.workdps(DIGITS):
+        tgt = [mpmath.mpf(v) for v in target]
 
-    def full(z):
-        x = x_fixed.copy()
-        x[free] = z * scale[free]
-        return x
+        def full(z):
+            x = [mpmath.mpf(v) for v in x_fixed]
+            for k, j in enumerate(index):
+                x[j] = z[k] * scale[j]
+            return x
 
-    def parts(z):
-        f, xi, jf, jxi, _ = fns(full(z), d0)
-        res = np.concatenate([np.asarray(xi).ravel() - target, np.asarray(f).ravel()])
-        return res, (np.vstack([np.asarray(jxi), np.asarray(jf)]) * scale)[:, free]
+        def evaluate(z):
+            x = full(z)
+            f, xi, jf, jxi, u = precise([x, d0])
+            res = [a - b for a, b in zip(xi, tgt)] + list(f)
+            n = len(x)
+            jac = mpmath.matrix(len(res), len(index))
+            for k, j in enumerate(index):
+                for i in range(n_xi):
+                    jac[i, k] = jxi[j * n_xi + i] * scale[j]
+                for i in range(len(f)):
+                    jac[n_xi + i, k] = jf[j * len(f) + i] * scale[j]
+            return x, res, jac, (f, xi, jf, jxi, u)
 
-    z0 = x_fixed[free] / scale[free]
-    res0, jac0 = parts(z0)
-    if not (np.all(np.isfinite(res0)) and np.all(np.isfinite(jac0))):
-        return "the law at zero error is not finite there (singular decoupling matrix or outside the domain)"
-    slopes = np.linalg.norm(jac0, axis=1)
-    names = [f"{o.name}" + "'" * k for o in outputs for k in range(o.relative_degree)] + \
-        [f"{s.name}'" for s in model.states]
-    for k in range(len(res0)):
-        # an equation that does not move with the free states and does not hold: no search helps
-        if slopes[k] == 0 and abs(res0[k]) > RESIDUAL_TOL * max(1.0, abs(target[k]) if k < len(target) else 1.0):
-            value = res0[k] + (target[k] if k < len(target) else 0.0)
-            return (f"no equilibrium of the zero dynamics: {names[k]} = {value:.6g} there and it does not "
-                    "depend on the states the tracking leaves free")
-    weights = 1.0 / np.maximum(slopes, 1e-12 * max(float(slopes.max()), 1e-300))
-    if free.any():
-        try:
-            with np.errstate(all="ignore"):
-                sol = least_squares(lambda z: parts(z)[0] * weights, z0,
-                                    jac=lambda z: parts(z)[1] * weights[:, None], method="lm",
-                                    xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200 * len(x0))
-        except (ValueError, np.linalg.LinAlgError):
-            # least_squares refuses residuals that overflow once weighted.
+        z0 = [mpmath.mpf(x_fixed[j]) / scale[j] for j in index]
+        _, res0, jac0, _ = evaluate(z0)
+        if not all(mpmath.isfinite(v) for v in list(res0) + list(jac0)):
+            return "the law at zero error is not finite there (singular decoupling matrix or outside the domain)"
+        slopes = [mpmath.sqrt(mpmath.fsum(jac0[i, k] ** 2 for k in range(jac0.cols))) for i in range(jac0.rows)]
+        names = [f"{o.name}" + "'" * k for o in outputs for k in range(o.relative_degree)] + \
+            [f"{s.name}'" for s in model.states]
+        for k in range(len(res0)):
+            # an equation that does not move with the free states and does not hold: no search helps
+            if slopes[k] == 0 and abs(res0[k]) > RESIDUAL_TOL * max(1.0, abs(target[k]) if k < n_xi else 1.0):
+                value = res0[k] + (tgt[k] if k < n_xi else 0)
+                return (f"no equilibrium of the zero dynamics: {names[k]} = {float(value):.6g} there and it does "
+                        "not depend on the states the tracking leaves free")
+        biggest = max(slopes) if slopes else mpmath.mpf(0)
+        weights = [1 / max(s, mpmath.mpf(1e-12) * max(biggest, mpmath.mpf(1e-300))) for s in slopes]
+        z, fun = _levenberg_marquardt(evaluate, z0, weights) if index else (z0, [r * w for r, w in zip(res0, weights)])
+        if fun is None:
             return "no equilibrium of the zero dynamics found near it (the residual is not finite)"
-        z, fun = sol.x, sol.fun
-    else:
-        z, fun = z0, res0 * weights
-    residual = float(np.max(np.abs(fun))) if fun.size else 0.0
-    if not np.isfinite(residual) or residual > RESIDUAL_TOL:
-        return "no equilibrium of the zero dynamics found near it (the search did not converge)"
-    xs = full(z)
-    return (xs,) + tuple(fns(xs, d0))[2:]
+        residual = max((abs(v) for v in fun), default=mpmath.mpf(0))
+        if not mpmath.isfinite(residual) or residual > RESIDUAL_TOL:
+            return "no equilibrium of the zero dynamics found near it (the search did not converge)"
+        x, _, _, (f, xi, jf, jxi, u) = evaluate(z)
+        n = len(x)
+        jac = mpmath.matrix(len(f), n)
+        dxi = mpmath.matrix(n_xi, n)
+        for j in range(n):
+            for i in range(len(f)):
+                jac[i, j] = jf[j * len(f) + i]
+            for i in range(n_xi):
+                dxi[i, j] = jxi[j * n_xi + i]
+        return x, jac, dxi, u
+
+
+#: iterations of the equilibrium search, at most
+MAX_ITERATIONS = 100
+
+
+def _levenberg_marquardt(evaluate, z0, weights):
+    """(z, weighted residual) minimizing the weighted residual from z0; (z, None) where it is not
+    finite.  Steps solve (J'J + lambda diag(J'J)) dz = -J'r; lambda shrinks after a step that
+    lowers the residual and grows after one that does not."""
+    z = list(z0)
+    lam = mpmath.mpf("1e-3")
+
+    def weighted(res, jac):
+        r = mpmath.matrix([v * w for v, w in zip(res, weights)])
+        j = mpmath.matrix(jac.rows, jac.cols)
+        for i in range(jac.rows):
+            for k in range(jac.cols):
+                j[i, k] = jac[i, k] * weights[i]
+        return r, j
+
+    _, res, jac, _ = evaluate(z)
+    r, j = weighted(res, jac)
+    if not all(mpmath.isfinite(v) for v in list(r) + list(j)):
+        return z, None
+    cost = mpmath.fsum(v * v for v in r)
+    for _ in range(MAX_ITERATIONS):
+        if cost <= mpmath.mpf("1e-50"):
+            break
+        jtj = j.T * j
+        g = j.T * r
+        improved = False
+        while lam < 1e30:
+            a = jtj.copy()
+            for k in range(a.rows):
+                a[k, k] += lam * (jtj[k, k] if jtj[k, k] > 0 else 1)
+            try:
+                dz = mpmath.lu_solve(a, -g)
+            except ZeroDivisionError:
+                lam *= 10
+                continue
+            trial = [zk + dk for zk, dk in zip(z, dz)]
+            _, res_t, jac_t, _ = evaluate(trial)
+            r_t, j_t = weighted(res_t, jac_t)
+            finite = all(mpmath.isfinite(v) for v in list(r_t) + list(j_t))
+            cost_t = mpmath.fsum(v * v for v in r_t) if finite else mpmath.inf
+            if cost_t < cost:
+                step = max(abs(d) for d in dz)
+                z, r, j, cost = trial, r_t, j_t, cost_t
+                lam = max(lam / 10, mpmath.mpf("1e-20"))
+                improved = step > mpmath.mpf("1e-25") * max(max(abs(v) for v in z), 1)
+                break
+            lam *= 10
+        if not improved:
+            break
+    return z, list(r)
 
 
 def _coordinates(dxi: np.ndarray, dim: int) -> tuple[int, ...]:
