@@ -6,10 +6,11 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test bench fuzz tools clean regenerate
 
-$(STAMP): pyproject.toml
+# constraints.txt pins every library to the version the committed output was made with.
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,fmu]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test,fmu]'
 	touch $(STAMP)
 
 # Cross compiler and newlib for the Cortex-M4F checks, QEMU for processor-in-the-loop runs,

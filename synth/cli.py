@@ -190,13 +190,13 @@ def _build(args) -> int:
         raise exc.located(file=args.model, line=1, key="output")
     for path in written:
         print(path)
-    for line in notes:
-        print(line, file=sys.stderr)
     if not binary:
         raise BuildError("no C compiler (CC, else cc): the FMU holds the sources only, no linux64 binary",
                          file=args.model, line=1, key="output")
     if unproven is not None:
         raise unproven.located(file=args.model, line=1, key="prove")
+    for line in notes:
+        print(line, file=sys.stderr)
     _warn(law.analysis)
     from synth.symbolic.estimator import estimator_of
     estimator = estimator_of(law)

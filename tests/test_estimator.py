@@ -23,7 +23,7 @@ from synth.sim.simulate import ScenarioRunner, run_scenario
 from synth.symbolic.estimator import cascade_coefficients, design_estimator
 
 from estimator_helpers import CStep
-from helpers import CYLINDER, MODELS, fuzz_settings, law_of
+from helpers import CYLINDER, MODELS, fuzz_settings, law_of, shipped_cylinder_text
 from test_random_plants import ALLOWED_REFUSALS, STATES, plant_text
 from trees import expressions
 

@@ -185,7 +185,10 @@ def read_record_text(text: str, file: str) -> DesignRecord:
         for name, values in raw.items():
             if not isinstance(values, list) or not values:
                 raise DesignError("expected a non-empty list of poles", **err(f"{key}.{name}"))
-            out[name] = tuple(pole_value(v, err(f"{key}.{name}.{i}")) for i, v in enumerate(values))
+            try:
+                out[name] = tuple(pole_value(v, err(f"{key}.{name}.{i}")) for i, v in enumerate(values))
+            except SynthError as exc:
+                raise DesignError(exc.message, file=exc.file, line=exc.line, key=exc.key) from None
         return out
 
     def flow(value, key: str, allow_none: bool = False) -> dict[str, float | None]:
