@@ -105,6 +105,57 @@ def bench_build(tmp: Path) -> None:
         print(f"{label:<20}{states:>7}{t:>9.2f}{ratio}{int(rss) / 1024:>7.0f} MB")
 
 
+def without_ranges(text: str) -> str:
+    """The example without its declared parameter ranges (and so without estimating them online)."""
+    import re
+    for name in ("m_ta", "E_oil", "F_c"):
+        text = re.sub(rf"(\n  {name}:\s*\{{value: [0-9.e]+), min: [0-9.e]+, max: [0-9.e]+", r"\1", text)
+    return text.replace("  parameters: [E_oil, m_ta, F_c]", "")
+
+
+def bench_reproducible_build(tmp: Path) -> None:
+    """Issue 25: builds and analyses that are a function of the files, and fast on declared plants."""
+    import os
+    print("\n== Reproducible and fast builds: the design recorded, the shipped poles verified by every build")
+    print("goals: cold build and cold `synth analyze` of the reference at most 2x the same model without "
+          "its declared ranges (both print the table); the same bytes under other numeric kernels")
+    synth_exe = Path(sys.executable).parent / "synth"
+    bare = tmp / "ranges_removed" / "hydraulic_cylinder.yaml"
+    bare.parent.mkdir(parents=True, exist_ok=True)
+    bare.write_text(without_ranges(CYLINDER.read_text()))
+    rows = {}
+    for label, path in (("the example (15 declared plants)", CYLINDER), ("ranges removed (the nominal)", bare)):
+        build, _ = timed(lambda: subprocess.run([str(synth_exe), str(path), "-o", str(tmp / "rb")], check=True,
+                                                capture_output=True))
+        analyze, _ = timed(lambda: subprocess.run([str(synth_exe), "analyze", str(path)], check=True,
+                                                  capture_output=True))
+        rows[label] = (build, analyze)
+    (b1, a1), (b0, a0) = rows.values()
+    print(f"{'model':<36}{'build s':>9}{'analyze s':>11}")
+    for label, (b, a) in rows.items():
+        print(f"{label:<36}{b:>9.2f}{a:>11.2f}")
+    print(f"ratio: build {b1 / b0:.2f}x, analyze {a1 / a0:.2f}x (each the best of 3 cold processes)")
+    t0 = time.perf_counter()
+    subprocess.run([str(synth_exe), "design", str(CYLINDER), "-o", str(tmp / "d.design.yaml")], check=True,
+                   capture_output=True)
+    same = (tmp / "d.design.yaml").read_text() == (CYLINDER.parent / "hydraulic_cylinder.design.yaml").read_text()
+    print(f"synth design {time.perf_counter() - t0:.1f} s; its record here is "
+          f"{'byte-identical to the committed one' if same else 'not the committed one (another machine recorded it)'}")
+    golden = ROOT / "generated" / "hydraulic_cylinder"
+    configs = [("as is", {}), ("NumPy AVX2 kernels, 1 BLAS thread", {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL "
+                                                                          "AVX512_SPR", "OPENBLAS_NUM_THREADS": "1"}),
+               ("NumPy SSE baseline, Sandy Bridge BLAS", {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL "
+                                                          "AVX512_SPR", "OPENBLAS_CORETYPE": "Sandybridge"})]
+    for label, env in configs:
+        out = tmp / "repro"
+        proc = subprocess.run([str(synth_exe), str(CYLINDER), "-o", str(out)], capture_output=True, text=True,
+                              env={**os.environ, **env})
+        differ = [p.name for p in sorted(golden.iterdir()) if p.is_file() and
+                  (not (out / p.name).exists() or (out / p.name).read_bytes() != p.read_bytes())]
+        print(f"  {label:<40} exit {proc.returncode}: "
+              f"{'the committed generated/ byte for byte' if not differ else 'DIFFERS: ' + ', '.join(differ)}")
+
+
 def operating_points(seed: int = 3):
     """States in range, near force balance, both velocity and command signs."""
     rng = np.random.default_rng(seed)
@@ -657,6 +708,7 @@ def main() -> None:
         tmp = Path(tmpdir)
         bench_analysis(tmp)
         bench_build(tmp)
+        bench_reproducible_build(tmp)
         bench_instructions(tmp)
         bench_size(tmp)
         bench_simulation(tmp)

@@ -4,15 +4,17 @@ One sample of the loop maps the plant's state x_k (and, on sensors, the estimato
 the EKF's prediction z_k or the derivative filters) to the next one: the estimator's update, the
 law on what it gives and the valve compensation compute u_k, the plant is integrated over the
 sample with u_k held (classic RK4 with the substeps of `synth simulate`, the disturbance held at
-its sample value), and the EKF predicts.  Its Jacobian J_k (CasADi's AD; compiled with the system
-compiler where there is one) along the nominal closed-loop trajectory of a scenario gives the
-growth of small deviations,
+its sample value), and the EKF predicts.  Its Jacobian J_k along the nominal closed-loop
+trajectory of a scenario gives the growth of small deviations,
 
     rho = exp( lim 1/N log |J_N ... J_1 v| )      (the largest Lyapunov exponent, per sample),
 
-computed by QR iteration.  Where the trajectory rests at an equilibrium every J_k is the same and
-rho is its spectral radius; along a tracking run it is the mean rate at which a deviation grows
-or dies out per sample, reversals and force peaks included.  rho < 1: the loop pulls deviations
+computed by power iteration: the deviation v is carried sample by sample as the product J_k v
+(forward-mode AD of CasADi, compiled with the system compiler with a driver that runs the whole
+trajectory in one call), normalized after each, the logs summed.  Where the trajectory rests at
+an equilibrium every J_k is the same and rho is its spectral radius (J from n such products);
+along a tracking run it is the mean rate at which a deviation grows or dies out per sample,
+reversals and force peaks included.  rho < 1: the loop pulls deviations
 back; rho > 1: they grow (the loop is unstable on that plant).  The EKF's covariance is taken
 from the nominal run (its gain is frozen along it); the reference prefilter acts outside the loop.
 
@@ -21,7 +23,9 @@ nominal trajectory once per scenario and evaluates J along it for the nominal pl
 uncertain parameter at its bounds, every corner of the declared box, and then searches, per
 uncertain parameter with the others nominal, the interval over which the loop stays stable (its
 margin), by bisection from the value to where rho reaches 1.  A scenario's acting plant limits
-and actuator dynamics are not part of the linearization.
+and actuator dynamics are not part of the linearization.  rho within MARGINAL_BAND of its limit
+is reported as marginal: the band is far wider than what another machine's rounding moves rho
+by, so no machine reports stable where another reports unstable.
 
 Example:
     >>> from synth import analyze, derive_law, load_model
@@ -36,6 +40,7 @@ import ctypes
 import hashlib
 import itertools
 import math
+import os
 import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -76,8 +81,9 @@ MARGIN_REACH = 8.0
 JUMP_BAND = 0.25
 #: corners of the declared box, at most (beyond, a seeded sample of them)
 MAX_CORNERS = 64
-#: threads that evaluate (scenario, plant) pairs at once (each a C call that releases the GIL)
-THREADS = 2
+#: threads that evaluate (scenario, plant) pairs at once (each a C call that releases the GIL; the
+#: result does not depend on their number)
+THREADS = max(2, min(8, os.cpu_count() or 2))
 
 
 @dataclass(frozen=True)
@@ -620,9 +626,21 @@ def _margin(runs: LoopRuns, p, cases) -> Margin:
     reach_hi = p.value + MARGIN_REACH * half
     tol = MARGIN_RESOLUTION * max(abs(p.value), half)
 
+    limits = runs.limits()
+
     def worst(value):
+        """rho per scenario at `value`: the scenarios nearest their limit at the nearest known value
+        first, THREADS at a time, until one is unstable (then the rest cannot make it stable)."""
         if value not in known:
-            known[value] = _radius(runs, {p.name: value})
+            near = known[min(known, key=lambda v: abs(v - value))]
+            order = sorted(runs.names, key=lambda n: -near.get(n, 0.0) / limits[n])
+            found: dict[str, float] = {}
+            for k in range(0, len(order), THREADS):
+                chunk = order[k:k + THREADS]
+                found.update(zip(chunk, runs.pair_radii([(n, {p.name: value}) for n in chunk])))
+                if not runs.stable(found):
+                    break
+            known[value] = found
         return known[value]
 
     ends = []
