@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 import synth
 from synth.emit.c_code import params_struct
 from synth.model.model import Parameter
-from synth.sim.sampled_loop import LoopRuns, MARGIN_RESOLUTION, declared_cases, robustness
+from synth.sim.sampled_loop import LoopRuns, MARGIN_RESOLUTION, robustness
 from synth.sim.simulate import ScenarioRunner
 from synth.design.poles import with_poles
 from synth.design.search import robust_design

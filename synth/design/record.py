@@ -23,6 +23,7 @@ from typing import Any, Mapping
 
 from synth.design.poles import pole_text
 from synth.errors import SynthError
+from synth.model.model import key_line
 
 #: the suffix of a design file, beside its model: examples/hydraulic_cylinder.design.yaml
 SUFFIX = ".design.yaml"
@@ -62,12 +63,7 @@ class DesignRecord:
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
 
     def where(self, key: str) -> dict[str, Any]:
-        line = self.lines.get(key)
-        head = key
-        while line is None and "." in head:
-            head = head.rsplit(".", 1)[0]
-            line = self.lines.get(head)
-        return {"file": self.path or None, "line": line, "key": key}
+        return {"file": self.path or None, "line": key_line(self.lines, key), "key": key}
 
 
 def design_path(model_source: str) -> Path | None:
@@ -151,12 +147,7 @@ def read_record_text(text: str, file: str) -> DesignRecord:
         raise DesignError(exc.message, file=exc.file, line=exc.line, key=exc.key) from None
 
     def err(key: str) -> dict[str, Any]:
-        line = lines.get(key)
-        head = key
-        while line is None and "." in head:
-            head = head.rsplit(".", 1)[0]
-            line = lines.get(head)
-        return {"file": file, "line": line or 1, "key": key}
+        return {"file": file, "line": key_line(lines, key) or 1, "key": key}
 
     for k in data:
         if k not in KEYS:

@@ -39,7 +39,7 @@ import numpy as np
 from synth.design.poles import decode_poles, encode_poles, gain_fields, pole_parameters, poles_of, round_poles
 from synth.design.record import DesignRecord, RecordedCase
 from synth.errors import BuildError
-from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, declared_plants, uncertain_parameters
+from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, declared_plants
 from synth.symbolic.gains import coefficients_from_poles, sampled_loop_stable
 from synth.symbolic.law import ControlLaw, gain_symbol
 

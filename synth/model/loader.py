@@ -32,8 +32,8 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
 from synth.model.model import (Actuator, EstimatorSpec, Limit, Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
-                               controller_from_mapping, inline_definitions, order_definitions, parameter_value,
-                               pole_value)
+                               controller_from_mapping, inline_definitions, key_line, order_definitions,
+                               parameter_value, pole_value)
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
             "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios",
@@ -208,12 +208,7 @@ class _Doc:
         return self._scalar(node, path)
 
     def err(self, key: str) -> dict[str, Any]:
-        line = self.lines.get(key)
-        head = key
-        while line is None and "." in head:
-            head = head.rsplit(".", 1)[0]
-            line = self.lines.get(head)
-        return {"file": self.file, "line": line or 1, "key": key}
+        return {"file": self.file, "line": key_line(self.lines, key) or 1, "key": key}
 
 
 def load_model(path: str | Path) -> Model:

@@ -196,6 +196,16 @@ class Scenario:
     seed: int = 0
 
 
+def key_line(lines: Mapping[str, int], key: str) -> int | None:
+    """The line of dotted `key` in a document's line table, else of its nearest enclosing key."""
+    line = lines.get(key)
+    head = key
+    while line is None and "." in head:
+        head = head.rsplit(".", 1)[0]
+        line = lines.get(head)
+    return line
+
+
 @dataclass(frozen=True)
 class Model:
     """A plant model; `dynamics[i]` is the time derivative of `states[i]`."""
@@ -223,12 +233,7 @@ class Model:
 
     def where(self, key: str) -> dict[str, Any]:
         """Location keywords for an error about `key` (file, line, key)."""
-        line = self.lines.get(key)
-        head = key
-        while line is None and "." in head:
-            head = head.rsplit(".", 1)[0]
-            line = self.lines.get(head)
-        return {"file": self.source, "line": line, "key": key}
+        return {"file": self.source, "line": key_line(self.lines, key), "key": key}
 
     @property
     def state_syms(self) -> tuple[sympy.Symbol, ...]:

@@ -256,7 +256,7 @@ class _Loop:
     def trajectory(self, result, plant_values: Mapping[str, float], controller_values) -> "_Trajectory":
         """What the loop is linearized along: a nominal run's states (and the estimator's state going
         into each sample), the inputs that vary per sample, and the controller's params."""
-        m, runner = self.law.model, self.runner
+        runner = self.runner
         n = len(result.t)
         d = runner.dgrid[:n, 0, :]
         pc = np.ascontiguousarray(controller_values, dtype=float)

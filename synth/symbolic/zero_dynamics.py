@@ -269,7 +269,6 @@ def _equilibrium(precise, x0, d0, ref, outputs, model):
             x = full(z)
             f, xi, jf, jxi, u = precise([x, d0])
             res = [a - b for a, b in zip(xi, tgt)] + list(f)
-            n = len(x)
             jac = mpmath.matrix(len(res), len(index))
             for k, j in enumerate(index):
                 for i in range(n_xi):
