@@ -613,17 +613,25 @@ def bench_sweep(tmp: Path) -> None:
           f"about {10000 / rates[2]:.0f} s with 2 workers")
 
 
+_HARNESSES: dict = {}
+
+
 def _fault_chunk(case: str, real: str, directory: str, first: int, count: int):
-    """Sequences first .. first+count-1 of one build (a worker process builds its own harness)."""
+    """Sequences first .. first+count-1 of one build (a worker process builds its own harness, once)."""
+    import os
     sys.path.insert(0, str(ROOT / "tests"))
     from test_fault_injection import _harness
-    h = _harness(case, real, Path(directory))
+    if (case, real) not in _HARNESSES:
+        _HARNESSES[(case, real)] = _harness(case, real, Path(f"{directory}_{os.getpid()}"))
+    h = _HARNESSES[(case, real)]
     start = time.perf_counter()
     table = h.run(count, seed=FAULT_SEED, first=first).table
     return table, time.perf_counter() - start, h.tol_est, h.tol_track, h.period
 
 
 FAULT_SEED = 2026
+#: sequences per task of the fault benchmark (the unit of its progress)
+FAULT_CHUNK = 2000
 FAULT_BUILDS = (("cylinder", "double"), ("cylinder", "float"), ("cart", "double"), ("cart", "float"))
 
 
@@ -639,12 +647,21 @@ def bench_faults(tmp: Path) -> None:
           f"(SYNTH_FAULT_SEQUENCES), seed {FAULT_SEED}, {workers} processes")
     print("goals: 0 contract violations, 0 lock-ups (the estimate back within the model's tracking accuracy "
           "within 1 s after every burst); every sensor out for up to 2 s while moving: back within 1 s")
+    from concurrent.futures import as_completed
+    from synth.progress import Progress
     for case, real in FAULT_BUILDS:
-        chunks = [(k * count // workers, (k + 1) * count // workers) for k in range(workers)]
-        with ProcessPoolExecutor(workers) as pool:
-            parts = list(pool.map(_fault_chunk, [case] * workers, [real] * workers,
-                                  [str(tmp / f"faults_{case}_{real}_{k}") for k in range(workers)],
-                                  [a for a, _ in chunks], [b - a for a, b in chunks]))
+        pieces = max(workers, count // FAULT_CHUNK)
+        chunks = [(k * count // pieces, (k + 1) * count // pieces) for k in range(pieces)]
+        with ProcessPoolExecutor(workers) as pool, \
+                Progress(f"fault sequences, {case} {real}", unit="sequences") as progress:
+            progress.expect(count)
+            futures = {pool.submit(_fault_chunk, case, real, str(tmp / f"faults_{case}_{real}"), a, b - a): k
+                       for k, (a, b) in enumerate(chunks)}
+            parts = [None] * len(chunks)
+            for future in as_completed(futures):
+                parts[futures[future]] = future.result()
+                a, b = chunks[futures[future]]
+                progress.advance(b - a)
         table = np.vstack([p[0] for p in parts])
         cpu = sum(p[1] for p in parts)
         _, _, tol_est, tol_track, period = parts[0]

@@ -166,8 +166,10 @@ def _build(args) -> int:
         if args.prove:
             from synth.build import add_proof
             from synth.proof import prove
+            from synth.progress import Progress
             try:
-                proof = prove(files, law, real)
+                with Progress("proof (Frama-C Eva)", unit="entry points", final=notes) as progress:
+                    proof = prove(files, law, real, progress=progress)
             except BuildError as exc:   # no Frama-C: the build as without --prove, then the error
                 unproven = exc
             else:

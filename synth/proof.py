@@ -78,9 +78,11 @@ def frama_c_version(exe: str) -> str:
     return proc.stdout.strip() or proc.stderr.strip()
 
 
-def prove(files: Mapping[str, str], law: ControlLaw, real: str = "double", step: bool = True) -> dict:
+def prove(files: Mapping[str, str], law: ControlLaw, real: str = "double", step: bool = True,
+          progress=None) -> dict:
     """Run Eva on the build's C (`files`, from build.build_files); the `proof` record of the manifest.
-    `step`: analyse the firmware step too, where the model has one.
+    `step`: analyse the firmware step too, where the model has one; `progress`
+    (`synth.progress.Progress`) hears of every entry point proven.
 
     Raises BuildError when Frama-C is not installed; RuntimeError (a bug in synth) when it rejects
     the generated C or its harness."""
@@ -98,8 +100,16 @@ def prove(files: Mapping[str, str], law: ControlLaw, real: str = "double", step:
             path = Path(tmp) / rel
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text, encoding="utf-8")
+        if progress is not None:
+            progress.expect(len(entries))
+
+        def run(entry):
+            result = _run(exe, Path(tmp) / FOLDER, name, *entry)
+            if progress is not None:
+                progress.advance()
+            return result
         with ThreadPoolExecutor(max_workers=max(1, min(len(entries), os.cpu_count() or 1))) as pool:
-            runs = list(pool.map(lambda e: _run(exe, Path(tmp) / FOLDER, name, *e), entries))
+            runs = list(pool.map(run, entries))
     return {"tool": f"Frama-C {frama_c_version(exe)} (Eva)", "harness": f"{FOLDER}/{name}_eva.c",
             "entries": runs}
 

@@ -68,6 +68,37 @@ def test_the_reference_build_is_the_same_bytes_under_other_numeric_kernels(tmp_p
             assert (out / name).read_bytes() == (GOLDEN / name).read_bytes(), f"{label}: {name} differs"
 
 
+DIGESTS = r"""
+import hashlib, json, sys
+sys.path.insert(0, sys.argv[2])
+if sys.argv[1] != "clean":
+    import numeric_noise
+    numeric_noise.install(int(sys.argv[1]))
+import synth
+from helpers import LAW_MODELS
+from synth.design.shipped import shipped_law
+out = {}
+for path in LAW_MODELS:
+    law = shipped_law(synth.load_model(path)).law
+    for real in ("double", "float"):
+        for rel, text in synth.build_files(law, real).items():
+            out[f"{path}:{real}:{rel}"] = hashlib.sha256(text.encode()).hexdigest()
+print(json.dumps(out))
+"""
+
+
+def test_every_model_builds_the_same_bytes_when_the_kernels_move_by_a_few_ulps():
+    """The zoo and the published plants, double and float32: every file the same with the noise."""
+    import json
+    runs = [subprocess.Popen([sys.executable, "-c", DIGESTS, seed, str(ROOT / "tests")], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for seed in ("clean", "11")]
+    (clean, err0), (noisy, err1) = (p.communicate(timeout=600) for p in runs)
+    assert runs[0].returncode == 0 and runs[1].returncode == 0, (err0[-2000:], err1[-2000:])
+    clean, noisy = json.loads(clean), json.loads(noisy)
+    assert len(clean) > 300 and clean.keys() == noisy.keys()
+    assert [k for k in clean if clean[k] != noisy[k]] == []
+
+
 def test_gains_are_the_exact_product_of_the_decimal_poles():
     """107 (80.1^2 + 80^2) = 1371313.07: the double nearest it, printed as written; the products of
     the floats would give 1371313.0699999998."""

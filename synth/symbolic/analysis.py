@@ -18,6 +18,7 @@ Example:
 """
 from __future__ import annotations
 
+import math
 from collections import ChainMap
 from dataclasses import dataclass
 
@@ -36,6 +37,7 @@ from synth.errors import AnalysisError, SynthError
 from synth.model.model import Model
 from synth.symbolic.domain import sample
 from synth.symbolic.numeric import Points
+from synth.symbolic.precise import PreciseFunction
 from synth.symbolic.singular_set import singular_factors
 from synth.symbolic.zero_dynamics import ZeroDynamics, zero_dynamics
 from synth.symbolic.zero_test import ZeroTest
@@ -431,22 +433,26 @@ class _Analyzer:
         x, everything, tr, jac = self._drift()[2]
         # definitions derived since the translator was made (partials of later outputs)
         tr.bind([(sym, e) for sym, e in self.calc.definitions.items() if sym not in tr.env])
-        grad_fn = ca.Function("grad_psi", [everything], [ca.gradient(tr(psi), x)])
+        # evaluated the same on every machine (symbolic.precise; the products in a fixed order): an
+        # exact cancellation is 0 everywhere, and a decision never follows a machine's last bits
+        grad_fn = PreciseFunction(ca.Function("grad_psi", [everything], [ca.gradient(tr(psi), x)]))
+        jac_fn = PreciseFunction(jac)
+        n = len(m.states)
         names = [d.name for d in m.disturbances]
         out = {name: False for name in structural}
-        with np.errstate(all="ignore"):
-            for pt in self._sampled_points(everything.shape[0]):
-                grad = np.asarray(grad_fn(pt))
-                jx, jd = (np.asarray(v) for v in jac(pt))
-                row = grad.ravel()[layers[0]]
-                for j, layer in enumerate(layers):
-                    for name, at in structural.items():
-                        if at == j:
-                            value = row @ jd[np.ix_(layer, [names.index(name)])]
-                            if np.all(np.isfinite(value)) and np.any(np.abs(value) > 0):
-                                out[name] = True
-                    if j + 1 < len(layers):
-                        row = row @ jx[np.ix_(layer, layers[j + 1])]
+        for pt in self._sampled_points(everything.shape[0]):
+            grad = grad_fn([pt])[0]
+            jx, jd = jac_fn([pt])                 # column-major n x n and n x len(names)
+            row = [grad[i] for i in layers[0]]
+            for j, layer in enumerate(layers):
+                for name, at in structural.items():
+                    if at == j:
+                        col = names.index(name)
+                        value = sum(r * jd[col * n + i] for r, i in zip(row, layer))
+                        if math.isfinite(value) and value != 0:
+                            out[name] = True
+                if j + 1 < len(layers):
+                    row = [sum(r * jx[c * n + i] for r, i in zip(row, layer)) for c in layers[j + 1]]
         return out
 
     def _disturbances_by_lie_derivatives(self, top: sympy.Expr, r: int, n: int, first_seen: dict[str, int]) -> None:
@@ -462,8 +468,9 @@ class _Analyzer:
             for d in m.disturbances:
                 if d.name in first_seen or not ca.depends_on(psi, signals[d.name]):
                     continue
-                grad = ca.Function("g", [everything], [ca.gradient(psi, signals[d.name])])
-                if any(np.any(np.abs(np.asarray(grad(pt))) > 0) for pt in points):
+                # the same on every machine (symbolic.precise): see _confirm_layers
+                grad = PreciseFunction(ca.Function("g", [everything], [ca.gradient(psi, signals[d.name])]))
+                if any(any(v != 0 and not math.isnan(v) for v in grad([pt])[0]) for pt in points):
                     first_seen[d.name] = k
             if len(first_seen) == len(m.disturbances) or k == n:
                 return

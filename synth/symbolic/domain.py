@@ -69,15 +69,27 @@ def _draw(v, anchors: Sequence[float], rng: np.random.Generator, n: int) -> np.n
         return rng.uniform(*_anchored(v, anchors), n)
     if lo is not None or hi is not None:
         bound = lo if lo is not None else hi
-        step = max(abs(bound), 1.0) * 10.0 ** rng.uniform(-3, 3, n)
+        step = max(abs(bound), 1.0) * _pow10(rng.uniform(-3, 3, n))
         return bound + step if lo is not None else bound - step
-    return rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-2, 3, n)
+    return rng.choice([-1.0, 1.0], n) * _pow10(rng.uniform(-2, 3, n))
+
+
+def _pow10(exponents: np.ndarray) -> np.ndarray:
+    """10 ** e, each computed by mpmath and rounded once: NumPy's power takes another path (and other
+    last bits) on another CPU, and a sampled point may reach the files (a zero-dynamics operating
+    point of a model without scenarios)."""
+    import mpmath
+    with mpmath.workdps(30):
+        return np.array([float(mpmath.power(10, mpmath.mpf(float(e)))) for e in exponents])
 
 
 #: the magnitude of the references and of `extra` symbols, and a disturbance derivative's multiple
 #: of the disturbance's scale, at most (the draws of `sample`)
 EXTRA_MAGNITUDE = 100.0
 SIGNAL_MULTIPLE = 10.0
+#: their decimal logarithms, exact
+LOG_EXTRA_MAGNITUDE = 2.0
+LOG_SIGNAL_MULTIPLE = 1.0
 
 
 def box(model, v) -> tuple[float, float]:
@@ -158,9 +170,9 @@ def sample(model, extra: Sequence[sympy.Symbol] = (), definitions=None, checks=(
         drawers[v.sym] = lambda n, v=v, anchors=anchors: _draw(v, anchors, rng, n)
         for sym in (signals or {}).get(v.name, ()):
             drawers[sym] = lambda n, scale=_scale(v, anchors): rng.choice([-1.0, 1.0], n) * scale * \
-                10.0 ** rng.uniform(-2, np.log10(SIGNAL_MULTIPLE), n)
+                _pow10(rng.uniform(-2, LOG_SIGNAL_MULTIPLE, n))
     for s in extra:
-        drawers.setdefault(s, lambda n: rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-2, np.log10(EXTRA_MAGNITUDE), n))
+        drawers.setdefault(s, lambda n: rng.choice([-1.0, 1.0], n) * _pow10(rng.uniform(-2, LOG_EXTRA_MAGNITUDE, n)))
     variables = [vs & drawers.keys() for vs in _variables_of(must_be_finite, defs)]
     for _ in range(_ROUNDS // 2):
         batch: dict[sympy.Symbol, np.ndarray] = {p.sym: np.full(_CANDIDATES, p.value) for p in model.parameters}

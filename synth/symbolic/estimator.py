@@ -38,6 +38,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from fractions import Fraction
+
+import mpmath
 
 import numpy as np
 import sympy
@@ -286,6 +289,16 @@ def _reference_filters(law: ControlLaw) -> tuple[ReferenceFilter, ...]:
     return tuple(out)
 
 
+#: digits of the prefilter's and the filters' coefficients before they are rounded to doubles
+DIGITS = 30
+
+
+def _decimal(v: float):
+    """The decimal a number was written as, exactly (as an mpmath number at the working precision)."""
+    f = Fraction(repr(float(v)))
+    return mpmath.mpf(f.numerator) / f.denominator
+
+
 def prefilter_polynomial(poles) -> tuple[float, list[float]]:
     """The time scale w (geometric mean of |p|) and the normalized coefficients a~_0 .. a~_{n-1} of
     prod (s~ - p / w), s~ = s / w, for poles with negative real parts (complex ones in pairs).
@@ -294,23 +307,30 @@ def prefilter_polynomial(poles) -> tuple[float, list[float]]:
         >>> prefilter_polynomial([-2.0, -2.0])
         (2.0, [1.0, 2.0])
     """
-    w = float(np.exp(np.mean(np.log(np.abs(np.asarray(poles, dtype=complex))))))
-    poly = np.poly(np.asarray(poles, dtype=complex) / w)
-    return w, [float(c) for c in poly.real[::-1][:-1]]
+    with mpmath.workdps(DIGITS):
+        exact = [mpmath.mpc(_decimal(complex(p).real), _decimal(complex(p).imag)) for p in poles]
+        w = mpmath.fprod(abs(p) for p in exact) ** (mpmath.mpf(1) / len(exact))
+        poly = [mpmath.mpc(1)]                     # prod (s - p / w), highest order first
+        for p in exact:
+            poly = [a - (p / w) * b for a, b in zip(poly + [0], [0] + poly)]
+        return float(w), [float(c.real) for c in reversed(poly[1:])]
 
 
 def prefilter_matrices(w: float, coefficients, period: float) -> tuple[np.ndarray, np.ndarray]:
     """Phi and Gamma of a reference prefilter (ReferenceFilter's scaled companion form) sampled with
-    `period`, the setpoint held over the sample: the exact discretization, by SciPy's expm."""
-    from scipy.linalg import expm
+    `period`, the setpoint held over the sample: the exact discretization, by mpmath's expm in
+    30 digits (a BLAS or libm would change its last bits from machine to machine)."""
     n = len(coefficients)
-    a = np.diag(np.ones(n - 1), 1)
-    a[-1, :] = -np.asarray(coefficients)
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n] = w * a
-    aug[n - 1, n] = w * coefficients[0]
-    e = expm(aug * period)
-    return e[:n, :n], e[:n, n]
+    with mpmath.workdps(DIGITS):
+        aug = mpmath.matrix(n + 1, n + 1)
+        for i in range(n - 1):
+            aug[i, i + 1] = mpmath.mpf(w)
+        for j in range(n):
+            aug[n - 1, j] = -mpmath.mpf(w) * mpmath.mpf(coefficients[j])
+        aug[n - 1, n] = mpmath.mpf(w) * mpmath.mpf(coefficients[0])
+        e = mpmath.expm(aug * mpmath.mpf(period))
+        phi = np.array([[float(e[i, j]) for j in range(n)] for i in range(n)])
+        return phi, np.array([float(e[i, n]) for i in range(n)])
 
 
 def _overlaps(m: Model):
@@ -723,12 +743,14 @@ def cascade_coefficients(w: float, period: float, order: int) -> tuple[list[floa
         >>> [round(v, 6) for v in phi], [round(v, 6) for v in gamma]
         ([0.367879, 0.367879], [0.632121, 0.264241])
     """
-    a = w * period
-    phi = [math.exp(-a) * a ** m / math.factorial(m) for m in range(order)]
-    gamma = [1.0 - math.exp(-a) * sum(a ** k / math.factorial(k) for k in range(m + 1)) if a >= 1 else
-             math.exp(-a) * sum(a ** k / math.factorial(k) for k in range(m + 1, m + 40))
-             for m in range(order)]
-    return phi, gamma
+    with mpmath.workdps(DIGITS):       # in mpmath: the same digits on every machine
+        a = mpmath.mpf(w) * mpmath.mpf(period)
+        e = mpmath.exp(-a)
+        phi = [e * a ** m / math.factorial(m) for m in range(order)]
+        # the tail of the series where 1 - (its head) would cancel
+        gamma = [1 - e * mpmath.fsum(a ** k / math.factorial(k) for k in range(m + 1)) if a >= 1 else
+                 e * mpmath.fsum(a ** k / math.factorial(k) for k in range(m + 1, m + 60)) for m in range(order)]
+        return [float(v) for v in phi], [float(v) for v in gamma]
 
 
 @per_law()

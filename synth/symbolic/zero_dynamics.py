@@ -11,10 +11,11 @@ the operating point), the constraints that fix the others, and, per operating
 point (each scenario's initial state, reference and disturbance at t = 0), the
 equilibrium nearest to it and the eigenvalues of the zero dynamics' linearization
 there: in the coordinates (xi, eta) the closed-loop Jacobian is block
-triangular and its eta-block is the zero dynamics' Jacobian.  The equilibria and
-eigenvalues are computed in 30-digit arithmetic (`symbolic.precise`) from the
-operating point, so the numbers the manifest and the report carry are the same
-on every machine.
+triangular and its eta-block is the zero dynamics' Jacobian.  The equilibria are
+searched from the operating point in arithmetic that is the same on every
+machine (`symbolic.precise`, and linear algebra in Python floats in a fixed
+order), the eigenvalues computed by mpmath, so the numbers the manifest and the
+report carry do not depend on the CPU, libm or BLAS.
 
 Example:
     >>> from synth import analyze, load_model
@@ -24,6 +25,7 @@ Example:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -135,17 +137,17 @@ def zero_dynamics(model, outputs, blocks, definitions, signal_symbol, base, text
             unresolved.append((label, found))
             continue
         xs, jac, dxi, u = found
-        if not all(mpmath.isfinite(v) for v in list(jac) + list(dxi)):
+        if not all(math.isfinite(v) for row in jac + dxi for v in row):
             unresolved.append((label, "the linearization is not finite at the equilibrium"))
             continue
-        at = eta if eta is not None else _coordinates(np.array(dxi.tolist(), dtype=float), dim)
-        with mpmath.workdps(DIGITS):
-            t = mpmath.matrix(dxi.rows + len(at), n)
-            for i in range(dxi.rows):
-                for j in range(n):
-                    t[i, j] = dxi[i, j]
-            for i, j in enumerate(at):
-                t[dxi.rows + i, j] = 1
+        at = eta if eta is not None else _coordinates(np.array(dxi, dtype=float), dim)
+        with mpmath.workdps(DIGITS):      # the coordinate change and the eigenvalues, the same everywhere
+            t = mpmath.matrix(len(dxi) + len(at), n)
+            for i, row in enumerate(dxi):
+                for k, v in enumerate(row):
+                    t[i, k] = v
+            for i, k in enumerate(at):
+                t[len(dxi) + i, k] = 1
             try:
                 inverse = mpmath.inverse(t) if len(at) == dim else None
             except ZeroDivisionError:
@@ -153,7 +155,7 @@ def zero_dynamics(model, outputs, blocks, definitions, signal_symbol, base, text
             if inverse is None or mpmath.mnorm(t, 1) * mpmath.mnorm(inverse, 1) > 1e14:
                 unresolved.append((label, "the outputs' derivatives do not complete to coordinates there"))
                 continue
-            mixed = t * jac * inverse
+            mixed = t * mpmath.matrix(jac) * inverse
             q = mixed[r_total:, r_total:]
             eig = _eigenvalues(q) if dim else []
             size = float(max(mpmath.mnorm(mixed, "f"), 1))
@@ -224,8 +226,9 @@ def _eigenvalues(q) -> list[complex]:
 
 
 def _snap(value: float, scale: float) -> float:
-    """0 where |value| is below 1e-20 of the quantity's scale (what 30 digits leave of an exact zero)."""
-    return 0.0 if abs(value) <= 1e-20 * scale else value
+    """0 where |value| is below 1e-12 of the quantity's scale: what the double arithmetic of the
+    search leaves of an exact zero (the cylinder's valve command at rest, about 1e-17)."""
+    return 0.0 if abs(value) <= 1e-12 * scale else value
 
 
 def _input_scale(model, j: int) -> float:
@@ -235,8 +238,9 @@ def _input_scale(model, j: int) -> float:
 
 def _equilibrium(precise, x0, d0, ref, outputs, model):
     """The equilibrium on the tracking manifold nearest x0 (Levenberg-Marquardt in the scaled free
-    states, in 30-digit arithmetic from the operating point itself: the same on every machine),
-    with the closed-loop Jacobians there, or why there is none.
+    states, from the operating point itself, in arithmetic that is the same on every machine:
+    `symbolic.precise` evaluates the functions, the linear algebra is plain Python floats in a
+    fixed order), with the closed-loop Jacobians there (lists, row-major), or why there is none.
 
     Output derivatives that are plain states (x1 = y_rt, x2 = y_rt' for the
     cylinder) are fixed exactly rather than solved for: iterates that hover
@@ -244,7 +248,7 @@ def _equilibrium(precise, x0, d0, ref, outputs, model):
     """
     target = []
     for o, yr in zip(outputs, ref):
-        target += [yr] + [0.0] * (o.relative_degree - 1)
+        target += [float(yr)] + [0.0] * (o.relative_degree - 1)
     x_fixed = [float(v) for v in x0]
     free = [True] * len(x0)
     phis = [phi for o in outputs for phi in o.derivatives]
@@ -252,118 +256,126 @@ def _equilibrium(precise, x0, d0, ref, outputs, model):
         if phi in model.state_syms:
             j = model.state_syms.index(phi)
             x_fixed[j], free[j] = target[k], False
-    top = max(1.0, max(abs(v) for v in x0))
-    scale = [max(abs(v), 1e-3 * top) or 1.0 for v in x0]
+    top = max(1.0, max(abs(v) for v in x_fixed))
+    scale = [max(abs(v), 1e-3 * top) or 1.0 for v in x_fixed]
     index = [j for j in range(len(x0)) if free[j]]
-    n_xi = len(target)
-    with mpmath.workdps(DIGITS):
-        tgt = [mpmath.mpf(v) for v in target]
+    n, n_xi = len(x0), len(target)
+    d0 = [float(v) for v in d0]
 
-        def full(z):
-            x = [mpmath.mpf(v) for v in x_fixed]
-            for k, j in enumerate(index):
-                x[j] = z[k] * scale[j]
-            return x
+    def full(z):
+        x = list(x_fixed)
+        for k, j in enumerate(index):
+            x[j] = z[k] * scale[j]
+        return x
 
-        def evaluate(z):
-            x = full(z)
-            f, xi, jf, jxi, u = precise([x, d0])
-            res = [a - b for a, b in zip(xi, tgt)] + list(f)
-            jac = mpmath.matrix(len(res), len(index))
-            for k, j in enumerate(index):
-                for i in range(n_xi):
-                    jac[i, k] = jxi[j * n_xi + i] * scale[j]
-                for i in range(len(f)):
-                    jac[n_xi + i, k] = jf[j * len(f) + i] * scale[j]
-            return x, res, jac, (f, xi, jf, jxi, u)
+    def evaluate(z):
+        f, xi, jf, jxi, u = precise([full(z), d0])
+        res = [a - b for a, b in zip(xi, target)] + list(f)
+        jac = [[jxi[j * n_xi + i] * scale[j] for j in index] for i in range(n_xi)] + \
+              [[jf[j * len(f) + i] * scale[j] for j in index] for i in range(len(f))]
+        return res, jac, (f, jf, jxi, u)
 
-        z0 = [mpmath.mpf(x_fixed[j]) / scale[j] for j in index]
-        _, res0, jac0, _ = evaluate(z0)
-        if not all(mpmath.isfinite(v) for v in list(res0) + list(jac0)):
-            return "the law at zero error is not finite there (singular decoupling matrix or outside the domain)"
-        slopes = [mpmath.sqrt(mpmath.fsum(jac0[i, k] ** 2 for k in range(jac0.cols))) for i in range(jac0.rows)]
-        names = [f"{o.name}" + "'" * k for o in outputs for k in range(o.relative_degree)] + \
-            [f"{s.name}'" for s in model.states]
-        for k in range(len(res0)):
-            # an equation that does not move with the free states and does not hold: no search helps
-            if slopes[k] == 0 and abs(res0[k]) > RESIDUAL_TOL * max(1.0, abs(target[k]) if k < n_xi else 1.0):
-                value = res0[k] + (tgt[k] if k < n_xi else 0)
-                return (f"no equilibrium of the zero dynamics: {names[k]} = {float(value):.6g} there and it does "
-                        "not depend on the states the tracking leaves free")
-        biggest = max(slopes) if slopes else mpmath.mpf(0)
-        weights = [1 / max(s, mpmath.mpf(1e-12) * max(biggest, mpmath.mpf(1e-300))) for s in slopes]
-        z, fun = _levenberg_marquardt(evaluate, z0, weights) if index else (z0, [r * w for r, w in zip(res0, weights)])
-        if fun is None:
-            return "no equilibrium of the zero dynamics found near it (the residual is not finite)"
-        residual = max((abs(v) for v in fun), default=mpmath.mpf(0))
-        if not mpmath.isfinite(residual) or residual > RESIDUAL_TOL:
-            return "no equilibrium of the zero dynamics found near it (the search did not converge)"
-        x, _, _, (f, xi, jf, jxi, u) = evaluate(z)
-        n = len(x)
-        jac = mpmath.matrix(len(f), n)
-        dxi = mpmath.matrix(n_xi, n)
-        for j in range(n):
-            for i in range(len(f)):
-                jac[i, j] = jf[j * len(f) + i]
-            for i in range(n_xi):
-                dxi[i, j] = jxi[j * n_xi + i]
-        return x, jac, dxi, u
+    z0 = [x_fixed[j] / scale[j] for j in index]
+    res0, jac0, _ = evaluate(z0)
+    if not all(math.isfinite(v) for row in [res0] + jac0 for v in row):
+        return "the law at zero error is not finite there (singular decoupling matrix or outside the domain)"
+    slopes = [math.sqrt(sum(v * v for v in row)) for row in jac0]
+    names = [f"{o.name}" + "'" * k for o in outputs for k in range(o.relative_degree)] + \
+        [f"{s.name}'" for s in model.states]
+    for k in range(len(res0)):
+        # an equation that does not move with the free states and does not hold: no search helps
+        if slopes[k] == 0 and abs(res0[k]) > RESIDUAL_TOL * max(1.0, abs(target[k]) if k < n_xi else 1.0):
+            value = res0[k] + (target[k] if k < n_xi else 0.0)
+            return (f"no equilibrium of the zero dynamics: {names[k]} = {value:.6g} there and it does not "
+                    "depend on the states the tracking leaves free")
+    biggest = max(slopes, default=0.0)
+    weights = [1.0 / max(s, 1e-12 * max(biggest, 1e-300)) for s in slopes]
+    if index:
+        z, fun = _levenberg_marquardt(evaluate, z0, weights)
+    else:
+        z, fun = z0, [r * w for r, w in zip(res0, weights)]
+    if fun is None:
+        return "no equilibrium of the zero dynamics found near it (the residual is not finite)"
+    residual = max((abs(v) for v in fun), default=0.0)
+    if not math.isfinite(residual) or residual > RESIDUAL_TOL:
+        return "no equilibrium of the zero dynamics found near it (the search did not converge)"
+    _, _, (f, jf, jxi, u) = evaluate(z)
+    jac = [[jf[j * len(f) + i] for j in range(n)] for i in range(len(f))]
+    dxi = [[jxi[j * n_xi + i] for j in range(n)] for i in range(n_xi)]
+    return full(z), jac, dxi, u
 
 
-#: iterations of the equilibrium search, at most
+#: iterations of the equilibrium search, at most (each tries at most STEP_TRIALS dampings)
 MAX_ITERATIONS = 100
+STEP_TRIALS = 12
 
 
 def _levenberg_marquardt(evaluate, z0, weights):
-    """(z, weighted residual) minimizing the weighted residual from z0; (z, None) where it is not
-    finite.  Steps solve (J'J + lambda diag(J'J)) dz = -J'r; lambda shrinks after a step that
-    lowers the residual and grows after one that does not."""
-    z = list(z0)
-    lam = mpmath.mpf("1e-3")
-
+    """(z, weighted residual) minimizing the weighted residual from z0 in Python floats (the same
+    operations in the same order on every machine); (z, None) where it is not finite.  Steps solve
+    (J'J + lambda diag(J'J)) dz = -J'r; lambda shrinks after a step that lowers the residual and
+    grows after one that does not."""
     def weighted(res, jac):
-        r = mpmath.matrix([v * w for v, w in zip(res, weights)])
-        j = mpmath.matrix(jac.rows, jac.cols)
-        for i in range(jac.rows):
-            for k in range(jac.cols):
-                j[i, k] = jac[i, k] * weights[i]
-        return r, j
+        return [v * w for v, w in zip(res, weights)], [[v * w for v in row] for row, w in zip(jac, weights)]
 
-    _, res, jac, _ = evaluate(z)
+    def finite(r, j):
+        return all(math.isfinite(v) for v in r) and all(math.isfinite(v) for row in j for v in row)
+
+    z = list(z0)
+    res, jac, _ = evaluate(z)
     r, j = weighted(res, jac)
-    if not all(mpmath.isfinite(v) for v in list(r) + list(j)):
+    if not finite(r, j):
         return z, None
-    cost = mpmath.fsum(v * v for v in r)
+    cost = sum(v * v for v in r)
+    lam = 1e-3
+    m = len(z)
     for _ in range(MAX_ITERATIONS):
-        if cost <= mpmath.mpf("1e-50"):
+        if cost == 0.0:
             break
-        jtj = j.T * j
-        g = j.T * r
+        jtj = [[sum(j[i][a] * j[i][b] for i in range(len(j))) for b in range(m)] for a in range(m)]
+        g = [sum(j[i][a] * r[i] for i in range(len(j))) for a in range(m)]
         improved = False
-        while lam < 1e30:
-            a = jtj.copy()
-            for k in range(a.rows):
-                a[k, k] += lam * (jtj[k, k] if jtj[k, k] > 0 else 1)
-            try:
-                dz = mpmath.lu_solve(a, -g)
-            except ZeroDivisionError:
+        for _ in range(STEP_TRIALS):
+            a = [[jtj[p][q] + (lam * (jtj[p][p] if jtj[p][p] > 0 else 1.0) if p == q else 0.0) for q in range(m)]
+                 for p in range(m)]
+            dz = _solve(a, [-v for v in g])
+            if dz is None:
                 lam *= 10
                 continue
             trial = [zk + dk for zk, dk in zip(z, dz)]
-            _, res_t, jac_t, _ = evaluate(trial)
+            res_t, jac_t, _ = evaluate(trial)
             r_t, j_t = weighted(res_t, jac_t)
-            finite = all(mpmath.isfinite(v) for v in list(r_t) + list(j_t))
-            cost_t = mpmath.fsum(v * v for v in r_t) if finite else mpmath.inf
+            cost_t = sum(v * v for v in r_t) if finite(r_t, j_t) else math.inf
             if cost_t < cost:
                 step = max(abs(d) for d in dz)
                 z, r, j, cost = trial, r_t, j_t, cost_t
-                lam = max(lam / 10, mpmath.mpf("1e-20"))
-                improved = step > mpmath.mpf("1e-25") * max(max(abs(v) for v in z), 1)
+                lam = max(lam / 10, 1e-15)
+                improved = step > 1e-15 * max(max(abs(v) for v in z), 1.0)
                 break
             lam *= 10
         if not improved:
             break
-    return z, list(r)
+    return z, r
+
+
+def _solve(a: list[list[float]], b: list[float]) -> list[float] | None:
+    """a x = b by Gaussian elimination with partial pivoting (the first largest pivot), in a fixed
+    order; None where a is singular."""
+    n = len(b)
+    m = [list(row) + [v] for row, v in zip(a, b)]
+    for c in range(n):
+        p = max(range(c, n), key=lambda i: abs(m[i][c]))
+        if m[p][c] == 0.0 or not math.isfinite(m[p][c]):
+            return None
+        m[c], m[p] = m[p], m[c]
+        for i in range(c + 1, n):
+            f = m[i][c] / m[c][c]
+            if f:
+                m[i] = [x - f * y for x, y in zip(m[i], m[c])]
+    x = [0.0] * n
+    for i in reversed(range(n)):
+        x[i] = (m[i][n] - sum(m[i][k] * x[k] for k in range(i + 1, n))) / m[i][i]
+    return x
 
 
 def _coordinates(dxi: np.ndarray, dim: int) -> tuple[int, ...]:
