@@ -228,7 +228,9 @@ class Model:
     #: dotted key -> line in the source file, for error messages
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
     #: the digest of the document the model was read from (`loader.document_digest`; empty for a
-    #: model built in Python): a recorded design applies to the model whose digest it names
+    #: model built in Python): a recorded design applies to the model whose digest it names.
+    #: `dataclasses.replace` keeps it: a model changed in Python after loading that should not
+    #: ship its file's recorded design gets `digest=""`
     digest: str = field(default="", compare=False, repr=False)
 
     def where(self, key: str) -> dict[str, Any]:

@@ -544,6 +544,29 @@ def robustness(law: ControlLaw, controller: Mapping[str, float] | None = None, m
     m = law.model
     if not (m.controller and m.controller.sample_time) or not m.scenarios:
         return None
+    key = _content_key(law, controller, margins, substeps)
+    if key not in _ANALYSED:
+        _ANALYSED[key] = _robustness(law, controller, margins, substeps, progress)
+    return _ANALYSED[key]
+
+
+#: analyses done in this process, by the content of what they analysed (a test suite or an API user
+#: that builds the same model again does not linearize it again)
+_ANALYSED: dict[str, "Robustness"] = {}
+
+
+def _content_key(law: ControlLaw, controller, margins: bool, substeps) -> str:
+    """What a sampled-loop analysis depends on: the law's C (gains, parameters, estimator and its
+    tuning), the model (plant, scenarios), the overrides."""
+    from synth.emit.c_code import emit_c
+    text = "".join(emit_c(law, "double").values())
+    model = replace(law.model, source="", lines={})
+    return hashlib.sha256(f"{text}\n{model!r}\n{sorted((controller or {}).items())}\n{margins}\n{substeps}"
+                          .encode()).hexdigest()
+
+
+def _robustness(law: ControlLaw, controller, margins: bool, substeps, progress) -> Robustness:
+    m = law.model
     runs = LoopRuns(law, controller, substeps, progress)
     cases = declared_cases(runs)
     found = []
