@@ -19,6 +19,7 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from pathlib import Path
 from typing import Any, Mapping
@@ -29,7 +30,9 @@ import yaml
 
 from synth.errors import ModelError, SynthError
 from synth.model.expressions import parse_expression, symbol
+from synth.model.dimensions import check_units
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
+from synth.model.units import UnitError, is_quantity, parse_unit, quantity_value, split_quantity
 from synth.model.model import (Actuator, EstimatorSpec, Limit, Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, key_line, order_definitions,
@@ -37,7 +40,7 @@ from synth.model.model import (Actuator, EstimatorSpec, Limit, Measurement, Mode
 
 TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
             "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios",
-            "measurements", "estimator", "reference_filter"}
+            "measurements", "estimator", "reference_filter", "time_unit"}
 REQUIRED = ("name", "inputs", "outputs")
 MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces", "mass_matrix"}
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
@@ -154,6 +157,10 @@ class _Doc:
     def __init__(self, file: str):
         self.file = file
         self.lines: dict[str, int] = {}
+        #: values written with a unit and converted: (key, as written, value, unit)
+        self.conversions: list[tuple[str, str, float, str]] = []
+        #: a Lagrangian's energies, (key, expression), for the dimensional check
+        self.energies: list[tuple[str, sympy.Expr]] = []
         self._constructor = yaml.constructor.SafeConstructor()
         self._seen: set[int] = set()
 
@@ -325,10 +332,14 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
         if not isinstance(spec, dict):
             raise ModelError("expected a description string or a mapping", **doc.err(key))
         _unknown(spec, INPUT_KEYS if section == "inputs" else VARIABLE_KEYS, doc, key, allow_check)
-        var = Variable(name, str(spec.get("description") or ""), str(spec.get("unit") or ""),
-                       _bound(spec.get("min"), doc, f"{key}.min"),
-                       _bound(spec.get("max"), doc, f"{key}.max"),
-                       _bound(spec.get("nominal"), doc, f"{key}.nominal"))
+        unit = spec.get("unit")
+        if unit is not None and not isinstance(unit, str):
+            raise ModelError(f"a unit is written as text (quote it), not {unit!r}", **doc.err(f"{key}.unit"))
+        unit = str(unit or "")
+        # a limit or nominal value may be written with its unit ("500 mm"), converted into the quantity's
+        var = Variable(name, str(spec.get("description") or ""), unit,
+                       *(_quantity(spec.get(b), unit, doc, f"{key}.{b}", lambda raw, b=b: _bound(raw, doc, f"{key}.{b}"))
+                         for b in ("min", "max", "nominal")))
         if section == "inputs" and ("overlap" in spec or "overlap_band" in spec):
             var = _overlap(var, spec, doc, key)
         if section == "inputs" and spec.get("on_singular") is not None:
@@ -355,16 +366,41 @@ def _parameters(raw: dict[str, Any], doc: _Doc) -> tuple[Parameter, ...]:
     for name, spec in raw.items():
         key = f"parameters.{name}"
         check_identifier(name, doc.err(key))
-        if isinstance(spec, dict):
-            _unknown(spec, {"value", "unit", "description", "min", "max"}, doc, key)
-            if "value" not in spec:
-                raise ModelError("missing key 'value'", **doc.err(key))
-            bounds = [_bound(spec.get(b), doc, f"{key}.{b}") for b in ("min", "max")]
-            out.append(Parameter(name, parameter_value(spec["value"], doc.err(f"{key}.value")),
-                                 str(spec.get("unit") or ""), str(spec.get("description") or ""), *bounds))
-        else:
-            out.append(Parameter(name, parameter_value(spec, doc.err(key))))
+        value_key = f"{key}.value"
+        if not isinstance(spec, dict):       # `name: number` (or `name: "80 bar"`)
+            spec, value_key = {"value": spec}, key
+        _unknown(spec, {"value", "unit", "description", "min", "max"}, doc, key)
+        if "value" not in spec:
+            raise ModelError("missing key 'value'", **doc.err(key))
+        unit = spec.get("unit")
+        if unit is not None and not isinstance(unit, str):
+            raise ModelError(f"a unit is written as text (quote it), not {unit!r}", **doc.err(f"{key}.unit"))
+        unit = str(unit or "")
+        if not unit and is_quantity(spec["value"]):      # "80 bar" alone: the parameter is in bar
+            unit = split_quantity(spec["value"])[1]
+        value = _quantity(spec["value"], unit, doc, value_key, lambda raw: parameter_value(raw, doc.err(value_key)))
+        bounds = [_quantity(spec.get(b), unit, doc, f"{key}.{b}", lambda raw, b=b: _bound(raw, doc, f"{key}.{b}"))
+                  for b in ("min", "max")]
+        out.append(Parameter(name, value, unit, str(spec.get("description") or ""), *bounds))
     return tuple(out)
+
+
+def _quantity(raw: Any, unit: str, doc: _Doc, key: str, plain) -> float:
+    """A number, or a quantity with its unit (`"80 bar"`) converted exactly into `unit` (the
+    conversion recorded for the report)."""
+    if not is_quantity(raw):
+        return plain(raw)
+    if not unit:
+        raise ModelError(f"{raw!r} has a unit, but the quantity declares none: give its unit", **doc.err(key))
+    try:
+        exact = quantity_value(raw, parse_unit(unit))
+    except UnitError as exc:
+        raise ModelError(str(exc), **doc.err(key)) from None
+    value = float(exact)
+    if not math.isfinite(value):
+        raise ModelError(f"{raw!r} is beyond double precision in {unit}", **doc.err(key))
+    doc.conversions.append((key, str(raw).strip(), value, unit))
+    return value
 
 
 def _parse(text: Any, names: Mapping[str, sympy.Basic], doc: _Doc, key: str):
@@ -471,10 +507,14 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
                   controller=controller, measurements=measurements, estimator=estimator,
                   reference_filter=ref_filter, source=doc.file, lines=dict(doc.lines))
     check_model(model)
+    time_unit = data.get("time_unit", "s")
+    if not isinstance(time_unit, str):
+        raise ModelError(f"a unit is written as text (quote it), not {time_unit!r}", **doc.err("time_unit"))
+    units = check_units(model, doc.energies, (), time_unit)
     scenarios = _scenarios(_mapping(data.get("scenarios"), doc, "scenarios"), model, doc)
     if scenarios:
         model = Model(**{**model.__dict__, "scenarios": scenarios})
-    return model
+    return dataclasses.replace(model, units=dataclasses.replace(units, conversions=tuple(doc.conversions)))
 
 
 def _measurements(raw: dict[str, Any], names: Mapping[str, sympy.Basic], doc: _Doc) -> tuple[Measurement, ...]:
@@ -590,6 +630,8 @@ def _mechanical_dynamics(raw: dict[str, Any], states: tuple[Variable, ...], name
     samples = sample_coordinates(states[:n])
     constants = {symbol(p.name): p.value for p in parameters}
     if "kinetic" in raw:
+        doc.energies += [("mechanics.kinetic", expr(raw["kinetic"], "mechanics.kinetic")),
+                         ("mechanics.potential", expr(raw.get("potential", 0), "mechanics.potential"))]
         acc = lagrange_accelerations(expr(raw["kinetic"], "mechanics.kinetic"),
                                      expr(raw.get("potential", 0), "mechanics.potential"), q, v, forces,
                                      doc.err("mechanics.kinetic"), doc.err("mechanics.potential"),

@@ -232,6 +232,8 @@ class Model:
     #: `dataclasses.replace` keeps it: a model changed in Python after loading that should not
     #: ship its file's recorded design gets `digest=""`
     digest: str = field(default="", compare=False, repr=False)
+    #: the units of its quantities, checked and inferred (`dimensions.UnitReport`; None: not checked)
+    units: Any = field(default=None, compare=False, repr=False)
 
     def where(self, key: str) -> dict[str, Any]:
         """Location keywords for an error about `key` (file, line, key)."""

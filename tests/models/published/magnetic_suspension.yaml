@@ -22,7 +22,7 @@ parameters:
   a: {value: 0.05, unit: m}
   L0: {value: 0.01, unit: H}
   L1: {value: 0.02, unit: H}
-  R: {value: 1.0, unit: Ohm}
+  R: {value: 1.0, unit: ohm}
 definitions:
   L: L1 + L0/(1 + x1/a)
 dynamics:
