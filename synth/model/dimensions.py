@@ -9,7 +9,7 @@ error, not a silent conversion):
   symbolic exponent are dimensionless (rad is);
 - each state's equation has the unit of the state per time unit (`time_unit:`, s by default);
 - a measurement's expression has the measurement's unit; a Lagrangian's kinetic and potential
-  energy are in J.
+  energy are in J (kg m^2 per time unit squared, where time is not in s).
 
 A number is dimensionless where it multiplies, and takes the unit of what it is added to or
 compared with (`x2 >= 0`, `1 - x/L` for a dimensionless x/L).  A quantity without a declared unit
@@ -356,11 +356,15 @@ def check_units(model, energies=(), conversions=(), time_unit: str = "s") -> Uni
         if f"measurements.{mm.name}" in declared and not t.literal:
             c.equal(t, _Term(declared[f"measurements.{mm.name}"]),
                     f"the expression of {mm.name} is in {{a}}, its unit is {{b}}")
-    for key, expr in energies:
+    # an energy is in J where time is in s, in kg m^2 per time unit squared otherwise; a model whose
+    # time is a pure number is nondimensional and has no joule
+    energy = parse_unit(JOULE) * (parse_unit("s") / time) ** 2
+    for key, expr in energies if not time.dimensionless else ():
         c.key = key
         t = c.term(expr)
         if not t.literal:
-            c.equal(t, _Term(parse_unit(JOULE)), f"an energy must be in J: {_short(expr)} is in {{a}}")
+            c.equal(t, _Term(energy), f"an energy must be in {energy if time.same(parse_unit('s')) else energy.si()}: "
+                                      f"{_short(expr)} is in {{a}}")
     units = dict(declared)
     inferred = {}
     undetermined = []

@@ -1,13 +1,15 @@
 # Disturbance decouplable: d enters after the input (r = 2, r_d = 3).
 name: decouplable
+# a nondimensional test model: every quantity and its time are pure numbers
+time_unit: "1"
 states:
-  x1: position
-  x2: velocity
-  x3: filtered disturbance
+  x1: {description: position, unit: "-"}
+  x2: {description: velocity, unit: "-"}
+  x3: {description: filtered disturbance, unit: "-"}
 inputs:
-  u: {min: -10.0, max: 10.0}
+  u: {min: -10.0, max: 10.0, unit: "-"}
 disturbances:
-  d: {}
+  d: {unit: "-"}
 outputs:
   y: x1
 dynamics:

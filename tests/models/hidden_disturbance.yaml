@@ -2,9 +2,11 @@
 # but its two paths cancel: y'' = d - d = 0, and y never depends on d (r_d undefined).
 # The structural search must notice the cancellation and not report r_d = 2.
 name: hidden_disturbance
-states: {x1: {}, x2: {}, x3: {}}
-inputs: {u: {}}
-disturbances: {d: {}}
+# a nondimensional test model: every quantity and its time are pure numbers
+time_unit: "1"
+states: {x1: {unit: "-"}, x2: {unit: "-"}, x3: {unit: "-"}}
+inputs: {u: {unit: "-"}}
+disturbances: {d: {unit: "-"}}
 outputs: {y: x1}
 dynamics:
   x1: x2 - x3 + u

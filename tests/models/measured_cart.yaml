@@ -6,14 +6,14 @@ states:
   x: {description: position, unit: m, min: -1, max: 1}
   v: {description: velocity, unit: m/s, min: -2, max: 2}
 inputs:
-  u: {description: drive command, min: -10, max: 10, overlap: 0.5, overlap_band: 0.1}
+  u: {description: drive command, unit: N, min: -10, max: 10, overlap: 0.5, overlap_band: 0.1}
 disturbances:
   d: {description: load force, unit: N}
 outputs:
   y: x
 parameters:
-  m: 2.0
-  c: 0.5
+  m: {value: 2.0, unit: kg}
+  c: {value: 0.5, unit: N s/m}
 dynamics:
   x: v
   v: (u - c*v + d)/m

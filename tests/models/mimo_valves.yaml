@@ -2,21 +2,23 @@
 # linear system on each. No disturbance (an empty dist array), and names that
 # collide with C and with synth's own locals (sum, a0, gamma, exp2, int).
 name: mimo_valves
+# a nondimensional test model: every quantity and its time are pure numbers
+time_unit: "1"
 states:
-  p1: {description: pressure 1, min: 0.0, max: 10.0}
-  p2: {description: pressure 2, min: 0.0, max: 10.0}
+  p1: {description: pressure 1, min: 0.0, max: 10.0, unit: "-"}
+  p2: {description: pressure 2, min: 0.0, max: 10.0, unit: "-"}
 inputs:
-  v1: {min: -1.0, max: 1.0}
-  v2: {min: -1.0, max: 1.0}
+  v1: {min: -1.0, max: 1.0, unit: "-"}
+  v2: {min: -1.0, max: 1.0, unit: "-"}
 outputs:
   y1: p1
   y2: p2
 parameters:
-  a0: 1.5
-  gamma: 0.4
-  sum: 10.0
-  int: 1.0
-  exp2: 0.5
+  a0: {value: 1.5, unit: "-"}
+  gamma: {value: 0.4, unit: "-"}
+  sum: {value: 10.0, unit: "-"}
+  int: {value: 1.0, unit: "-"}
+  exp2: {value: 0.5, unit: "-"}
 definitions:
   g1: Piecewise((sqrt(Abs(sum - p1)), v1 >= 0), (sqrt(Abs(p1)), True))
   g2: Piecewise((sqrt(Abs(sum - p2)), v2 >= 0), (sqrt(Abs(p2)), True))

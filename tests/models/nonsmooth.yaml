@@ -1,16 +1,18 @@
 # Min/Max, log, atan2, tanh, an asymmetric input gain through Abs(u) (a sign branch), E and I as parameters.
 name: nonsmooth
+# a nondimensional test model: every quantity and its time are pure numbers
+time_unit: "1"
 states:
-  x: {min: -5, max: 5}
-  v: {}
+  x: {min: -5, max: 5, unit: "-"}
+  v: {unit: "-"}
 inputs:
-  u: {min: -2, max: 2}
+  u: {min: -2, max: 2, unit: "-"}
 outputs:
   y: x
 parameters:
-  k: 1.5
-  E: 2.0
-  I: 0.3
+  k: {value: 1.5, unit: "-"}
+  E: {value: 2.0, unit: "-"}
+  I: {value: 0.3, unit: "-"}
 definitions:
   lim: Max(Min(v, 3), -3)
   drag: log(1 + v**2) + atan2(v, 1 + x**2)

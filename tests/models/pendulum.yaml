@@ -10,11 +10,11 @@ disturbances:
 outputs:
   y: th
 parameters:
-  m: 1.0
-  l: 0.5
-  g: 9.81
-  b: 0.1
-  E: 2.0          # a SymPy constant name, here a plain parameter
+  m: {value: 1.0, unit: kg}
+  l: {value: 0.5, unit: m}
+  g: {value: 9.81, unit: m/s^2}
+  b: {value: 0.1, unit: N m s}
+  E: {value: 2.0, unit: "-"}          # a SymPy constant name, here a plain parameter (a gear ratio)
 dynamics:
   th: om
   om: (-m*g*l*sin(th) - b*om + E/2*tau + l*F*cos(th))/(m*l**2)

@@ -14,11 +14,11 @@ inputs:
 outputs:
   y: omega
 parameters:
-  L: 0.0917
-  R: 7.2
-  L_af: 0.1236
-  J: 0.0007046
-  f: 0.0004
+  L: {value: 0.0917, unit: H, description: armature and field inductance}
+  R: {value: 7.2, unit: ohm, description: armature and field resistance}
+  L_af: {value: 0.1236, unit: H, description: mutual inductance}
+  J: {value: 0.0007046, unit: kg m^2, description: inertia}
+  f: {value: 0.0004, unit: N m s, description: viscous friction}
 dynamics:
   i: (-R*i - L_af*i*omega + V)/L
   omega: (L_af*i**2 - f*omega)/J

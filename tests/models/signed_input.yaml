@@ -1,11 +1,13 @@
 # Relative degree 1 with an input gain that differs by the sign of q (sign(q)*q); a disturbance times a state.
 name: signed_input
+# a nondimensional test model: every quantity and its time are pure numbers
+time_unit: "1"
 states:
-  h: {}
+  h: {unit: "-"}
 inputs:
-  q: {}
+  q: {unit: "-"}
 disturbances:
-  w: {}
+  w: {unit: "-"}
 outputs:
   y: h
 dynamics:

@@ -2,8 +2,10 @@
 # `g` is 2*x1 for U >= 0 and x1 below, so w differs per branch although its
 # text does not; the C must compute g on each branch.
 name: switched_definition
-states: {x1: {}}
-inputs: {U: {min: -1, max: 1}}
+# a nondimensional test model: every quantity and its time are pure numbers
+time_unit: "1"
+states: {x1: {unit: "-"}}
+inputs: {U: {min: -1, max: 1, unit: "-"}}
 outputs: {y: x1}
 definitions:
   g: Piecewise((2*x1, U >= 0), (x1, True))

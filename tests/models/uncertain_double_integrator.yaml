@@ -4,14 +4,14 @@
 # for 0 < g < 2 / (c1 T) = 4: the plant may have k in (0, 4) for the controller's k = 1.
 name: uncertain_double_integrator
 states:
-  x: {description: position}
-  v: {description: velocity}
+  x: {description: position, unit: m}
+  v: {description: velocity, unit: m/s}
 inputs:
-  u: {description: force}
+  u: {description: force per unit mass, unit: m/s^2}
 outputs:
   y: x
 parameters:
-  k: {value: 1.0, min: 0.5, max: 1.5, description: input gain}
+  k: {value: 1.0, min: 0.5, max: 1.5, unit: "-", description: input gain}
 dynamics:
   x: v
   v: k*u

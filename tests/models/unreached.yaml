@@ -1,13 +1,15 @@
 # The disturbance never reaches the output: r_d is null.
 name: unreached
+# a nondimensional test model: every quantity and its time are pure numbers
+time_unit: "1"
 states:
-  x1: position
-  x2: velocity
-  z: unobserved mode
+  x1: {description: position, unit: "-"}
+  x2: {description: velocity, unit: "-"}
+  z: {description: unobserved mode, unit: "-"}
 inputs:
-  u: {}
+  u: {unit: "-"}
 disturbances:
-  d: {check_note: ignored by synth}
+  d: {check_note: ignored by synth, unit: "-"}
 outputs:
   y: x1
 dynamics:

@@ -11,7 +11,7 @@ states:
   x2: {description: piston velocity, unit: m/s}
   x3: {description: pressure in chamber A (p_A), unit: Pa, min: 0.0}
   x4: {description: pressure in chamber B (p_B), unit: Pa, min: 0.0}
-  s: {description: valve spool position (normalized), nominal: 0.0}
+  s: {description: valve spool position (normalized), unit: "-", nominal: 0.0}
 
 inputs:
   U: {description: normalized valve voltage (u/u_max; +-10 V reserve), min: -1.0, max: 1.0}

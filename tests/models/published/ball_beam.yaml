@@ -18,7 +18,7 @@ inputs:
 outputs:
   y: r
 parameters:
-  B: {value: 0.7143, description: "M/(J_b/R^2 + M)"}
+  B: {value: 0.7143, unit: "-", description: "M/(J_b/R^2 + M)"}
   g: {value: 9.81, unit: m/s^2}
 dynamics:
   r: rd

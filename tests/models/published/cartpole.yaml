@@ -21,8 +21,8 @@ mechanics:
     s: {description: cart position, unit: m, min: -2.0, max: 2.0}
     theta: {description: pole angle from hanging down, unit: rad, min: -3.0, max: 3.0}
   velocities:
-    s: {name: v, min: -2.0, max: 2.0}
-    theta: {name: omega, min: -5.0, max: 5.0}
+    s: {name: v, unit: m/s, min: -2.0, max: 2.0}
+    theta: {name: omega, unit: rad/s, min: -5.0, max: 5.0}
   kinetic: (M + m)*v**2/2 + m*l*v*omega*cos(theta) + m*l**2*omega**2/2
   potential: -m*g*l*cos(theta)
   forces: {s: F}

@@ -8,6 +8,7 @@
 # relative degree is 2 (Tc acts on T, T on CA through the Arrhenius factor).
 # published_relative_degree: [2]
 name: cstr
+time_unit: min     # the rates of the source are per minute
 states:
   CA: {description: concentration of A, unit: mol/L, min: 0.01, max: 1.0}
   T: {description: reactor temperature, unit: K, min: 250.0, max: 500.0}
@@ -17,16 +18,16 @@ disturbances:
   Tf_d: {description: deviation of the feed temperature, unit: K}
 outputs: {y: CA}
 parameters:
-  q: 100.0
-  V: 100.0
-  CAf: 1.0
-  Tf: 350.0
-  k0: 7.2e10
-  EoverR: 8750.0
-  dH: -5.0e4
-  rho: 1000.0
-  Cp: 0.239
-  UA: 5.0e4
+  q: {value: 100.0, unit: L/min, description: feed flow}
+  V: {value: 100.0, unit: L, description: reactor volume}
+  CAf: {value: 1.0, unit: mol/L, description: feed concentration}
+  Tf: {value: 350.0, unit: K, description: feed temperature}
+  k0: {value: 7.2e10, unit: 1/min, description: pre-exponential factor}
+  EoverR: {value: 8750.0, unit: K, description: activation temperature E/R}
+  dH: {value: -5.0e4, unit: J/mol, description: heat of reaction}
+  rho: {value: 1000.0, unit: g/L, description: density}
+  Cp: {value: 0.239, unit: J/(g K), description: heat capacity}
+  UA: {value: 5.0e4, unit: J/(min K), description: heat transfer coefficient times area}
 definitions:
   rate: k0*exp(-EoverR/T)*CA
 dynamics:

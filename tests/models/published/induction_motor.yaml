@@ -25,13 +25,13 @@ outputs:
   y_speed: omega
   y_flux: psia**2 + psib**2
 parameters:
-  Rs: 0.18
-  Rr: 0.15
-  Ls: 0.0699
-  Lr: 0.0699
-  M: 0.068
-  J: 0.0586
-  np: 1.0
+  Rs: {value: 0.18, unit: ohm, description: stator resistance}
+  Rr: {value: 0.15, unit: ohm, description: rotor resistance}
+  Ls: {value: 0.0699, unit: H, description: stator inductance}
+  Lr: {value: 0.0699, unit: H, description: rotor inductance}
+  M: {value: 0.068, unit: H, description: mutual inductance}
+  J: {value: 0.0586, unit: kg m^2, description: inertia}
+  np: {value: 1.0, unit: "-", description: pole pairs}
 definitions:
   sigma: Ls*(1 - M**2/(Ls*Lr))
   alpha: Rr/Lr

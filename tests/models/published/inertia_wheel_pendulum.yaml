@@ -28,8 +28,8 @@ mechanics:
     q1: {description: pendulum angle (0 upright), unit: rad, min: -1.2, max: 1.2}
     q2: {description: wheel angle relative to the pendulum, unit: rad, min: -10.0, max: 10.0}
   velocities:
-    q1: {name: w1, min: -5.0, max: 5.0}
-    q2: {name: w2, min: -50.0, max: 50.0}
+    q1: {name: w1, unit: rad/s, min: -5.0, max: 5.0}
+    q2: {name: w2, unit: rad/s, min: -50.0, max: 50.0}
   kinetic: (m1*s1**2 + m2*l1**2)*w1**2/2 + J1*w1**2/2 + J2*(w1 + w2)**2/2
   potential: (m1*s1 + m2*l1)*g*(cos(q1) - 1)
   forces: {q2: tau}

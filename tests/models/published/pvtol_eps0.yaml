@@ -7,16 +7,19 @@
 # identically, there is no vector relative degree (a dynamic extension is needed).
 # published_relative_degree: none
 name: pvtol_eps0
+# the normalized PVTOL of the source: lengths in units of g T^2 and time in units of T, so every
+# quantity is a pure number (g = 1)
+time_unit: "1"
 states:
-  x: {description: horizontal position, min: -5.0, max: 5.0}
-  z: {description: vertical position, min: -5.0, max: 5.0}
+  x: {description: horizontal position, unit: "-", min: -5.0, max: 5.0}
+  z: {description: vertical position, unit: "-", min: -5.0, max: 5.0}
   theta: {description: roll angle, unit: rad, min: -1.0, max: 1.0}
-  xd: {min: -2.0, max: 2.0}
-  zd: {min: -2.0, max: 2.0}
-  thetad: {min: -2.0, max: 2.0}
+  xd: {unit: "-", min: -2.0, max: 2.0}
+  zd: {unit: "-", min: -2.0, max: 2.0}
+  thetad: {unit: rad, min: -2.0, max: 2.0}
 inputs:
-  u1: {description: thrust (normalized), min: 0.0, max: 3.0}
-  u2: {description: rolling moment (normalized), min: -3.0, max: 3.0}
+  u1: {description: thrust (normalized), unit: "-", min: 0.0, max: 3.0}
+  u2: {description: rolling moment (normalized), unit: rad, min: -3.0, max: 3.0}
 outputs:
   y1: x
   y2: z

@@ -31,13 +31,13 @@ outputs:
   y_theta: theta
   y_psi: psi
 parameters:
-  m: 0.65
-  l: 0.23
-  Ix: 7.5e-3
-  Iy: 7.5e-3
-  Iz: 1.3e-2
-  Jr: 6.0e-5
-  g: 9.81
+  m: {value: 0.65, unit: kg}
+  l: {value: 0.23, unit: m, description: arm length}
+  Ix: {value: 7.5e-3, unit: kg m^2}
+  Iy: {value: 7.5e-3, unit: kg m^2}
+  Iz: {value: 1.3e-2, unit: kg m^2}
+  Jr: {value: 6.0e-5, unit: kg m^2, description: rotor inertia}
+  g: {value: 9.81, unit: m/s^2}
 dynamics:
   z: zd
   phi: phid

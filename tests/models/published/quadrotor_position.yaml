@@ -14,29 +14,29 @@ states:
   phi: {unit: rad, min: -0.8, max: 0.8}
   theta: {unit: rad, min: -0.8, max: 0.8}
   psi: {unit: rad, min: -3.0, max: 3.0}
-  xd: {min: -2.0, max: 2.0}
-  yd: {min: -2.0, max: 2.0}
-  zd: {min: -2.0, max: 2.0}
-  phid: {min: -3.0, max: 3.0}
-  thetad: {min: -3.0, max: 3.0}
-  psid: {min: -3.0, max: 3.0}
+  xd: {unit: m/s, min: -2.0, max: 2.0}
+  yd: {unit: m/s, min: -2.0, max: 2.0}
+  zd: {unit: m/s, min: -2.0, max: 2.0}
+  phid: {unit: rad/s, min: -3.0, max: 3.0}
+  thetad: {unit: rad/s, min: -3.0, max: 3.0}
+  psid: {unit: rad/s, min: -3.0, max: 3.0}
 inputs:
-  U1: {min: 0.0, max: 15.0}
-  U2: {min: -3.0, max: 3.0}
-  U3: {min: -3.0, max: 3.0}
-  U4: {min: -0.5, max: 0.5}
+  U1: {description: total thrust, unit: N, min: 0.0, max: 15.0}
+  U2: {description: roll thrust difference, unit: N, min: -3.0, max: 3.0}
+  U3: {description: pitch thrust difference, unit: N, min: -3.0, max: 3.0}
+  U4: {description: yaw moment, unit: N m, min: -0.5, max: 0.5}
 outputs:
   y_x: x
   y_y: y
   y_z: z
   y_psi: psi
 parameters:
-  m: 0.65
-  l: 0.23
-  Ix: 7.5e-3
-  Iy: 7.5e-3
-  Iz: 1.3e-2
-  g: 9.81
+  m: {value: 0.65, unit: kg}
+  l: {value: 0.23, unit: m, description: arm length}
+  Ix: {value: 7.5e-3, unit: kg m^2}
+  Iy: {value: 7.5e-3, unit: kg m^2}
+  Iz: {value: 1.3e-2, unit: kg m^2}
+  g: {value: 9.81, unit: m/s^2}
 dynamics:
   x: xd
   y: yd

@@ -20,20 +20,20 @@ outputs:
   y1: kc*h1
   y2: kc*h2
 parameters:
-  A1: 28.0
-  A2: 32.0
-  A3: 28.0
-  A4: 32.0
-  a1: 0.071
-  a2: 0.057
-  a3: 0.071
-  a4: 0.057
-  kc: 0.5
-  g: 981.0
-  k1: 3.33
-  k2: 3.35
-  gamma1: 0.70
-  gamma2: 0.60
+  A1: {value: 28.0, unit: cm^2}
+  A2: {value: 32.0, unit: cm^2}
+  A3: {value: 28.0, unit: cm^2}
+  A4: {value: 32.0, unit: cm^2}
+  a1: {value: 0.071, unit: cm^2}
+  a2: {value: 0.057, unit: cm^2}
+  a3: {value: 0.071, unit: cm^2}
+  a4: {value: 0.057, unit: cm^2}
+  kc: {value: 0.5, unit: V/cm}
+  g: {value: 981.0, unit: cm/s^2}
+  k1: {value: 3.33, unit: cm^3/(V s), description: pump 1 gain}
+  k2: {value: 3.35, unit: cm^3/(V s), description: pump 2 gain}
+  gamma1: {value: 0.70, unit: "-", description: valve 1 split}
+  gamma2: {value: 0.60, unit: "-", description: valve 2 split}
 dynamics:
   h1: -a1/A1*sqrt(2*g*h1) + a3/A1*sqrt(2*g*h3) + gamma1*k1/A1*v1
   h2: -a2/A2*sqrt(2*g*h2) + a4/A2*sqrt(2*g*h4) + gamma2*k2/A2*v2

@@ -13,14 +13,14 @@ outputs:
   y1: q1
   y2: q2
 parameters:
-  m1: 1.0
-  m2: 1.0
-  l1: 1.0
-  lc1: 0.5
-  lc2: 0.5
-  I1: 0.08333333333333333
-  I2: 0.08333333333333333
-  g: 9.81
+  m1: {value: 1.0, unit: kg}
+  m2: {value: 1.0, unit: kg}
+  l1: {value: 1.0, unit: m}
+  lc1: {value: 0.5, unit: m}
+  lc2: {value: 0.5, unit: m}
+  I1: {value: 0.08333333333333333, unit: kg m^2}
+  I2: {value: 0.08333333333333333, unit: kg m^2}
+  g: {value: 9.81, unit: m/s^2}
 definitions:
   d11: m1*lc1**2 + m2*(l1**2 + lc2**2 + 2*l1*lc2*cos(q2)) + I1 + I2
   d12: m2*(lc2**2 + l1*lc2*cos(q2)) + I2
@@ -33,8 +33,8 @@ mechanics:
     q1: {description: shoulder angle, unit: rad, min: -3.0, max: 3.0}
     q2: {description: elbow angle, unit: rad, min: -3.0, max: 3.0}
   velocities:
-    q1: {name: w1, min: -5.0, max: 5.0}
-    q2: {name: w2, min: -5.0, max: 5.0}
+    q1: {name: w1, unit: rad/s, min: -5.0, max: 5.0}
+    q2: {name: w2, unit: rad/s, min: -5.0, max: 5.0}
   mass_matrix: [[d11, d12], [d12, d22]]
   forces:
     q1: tau1 - 2*h*w1*w2 - h*w2**2 - phi1
