@@ -32,6 +32,7 @@ from synth.symbolic.estimator import cascade_coefficients, estimator_of, prefilt
 from synth.symbolic.jumps import erfc_
 from synth.symbolic.law import BlockLaw, ControlLaw, per_law
 from synth.symbolic.numeric import Points
+from synth.model.quantities import QuantityUnits
 
 def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
     """Header and source of the controller; `real` is "double" or "float".
@@ -99,6 +100,7 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
 def _prepare(law: ControlLaw, real: str) -> dict:
     m = law.model
     iface = Interface.of(law)
+    units = QuantityUnits(m)
     real_t = f"{m.name}_real_t"
     names: dict[sympy.Symbol, str] = {}
     loads: list[tuple[sympy.Symbol, str]] = []
@@ -167,6 +169,10 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     return {
         "name": m.name, "NAME": m.name.upper(), "real": real, "real_t": real_t,
         "description": m.description, "iface": iface, "inputs": inputs,
+        "x_notes": [_note(s.description, units.of(s.name)) for s in m.states],
+        "u_notes": [_note(u.description, units.of(u.name)) for u in m.inputs],
+        "ref_notes": [_note("", units.derivative(signal, order)) for signal, order in iface.ref],
+        "dist_notes": [_note("", units.derivative(signal, order)) for signal, order in iface.dist],
         "status": STATUS, "control_bits": sum(bit for _, bit, _ in STATUS), "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]),
         "floor": lit(SINGULAR_FLOOR[real]),
         "zero": lit(0.0), "one": lit(1.0),
@@ -213,10 +219,19 @@ def _tuning_checks(design) -> list[dict]:
     return out
 
 
+def _note(description: str, unit: str) -> str:
+    """A C comment of a quantity: its description and unit (empty where neither is known)."""
+    text = ", ".join(x for x in (description, f"[{unit}]" if unit else "") if x).replace("*/", "* /")
+    return f"  /* {text} */" if text else ""
+
+
 def _param_comments(law: ControlLaw) -> list[str]:
-    comments = [", ".join(x for x in (p.description, f"[{p.unit}]" if p.unit else "") if x)
+    q = QuantityUnits(law.model)
+    degree = {o.name: o.relative_degree for o in law.analysis.outputs}
+    comments = [", ".join(x for x in (p.description, f"[{q.of(p.name)}]" if q.of(p.name) else "") if x)
                 for p in law.model.parameters]
-    comments += [f"gain c{g.order} of output {g.output}" for g in law.gains]
+    comments += [f"gain c{g.order} of output {g.output}{q.bracket(q.gain(g.order, degree[g.output]))}"
+                 for g in law.gains]
     comments += [f"std of the estimate of {f.state}: its jumps taken in expectation (0: plain; set by "
                  f"<name>_step)".replace("<name>", law.model.name) for f in law.jump_fields]
     design = estimator_of(law)

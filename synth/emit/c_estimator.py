@@ -24,6 +24,7 @@ from synth.emit.cprinter import CPrinter, c_name, real_literal, used_guards
 from synth.emit.cstatements import Scope
 from synth.model.model import inline_definitions
 from synth.symbolic.estimator import EstimatorDesign
+from synth.model.quantities import QuantityUnits
 
 #: status bits of `<name>_step` beyond those of `<name>_control`
 STEP_STATUS = (
@@ -127,6 +128,7 @@ def _cascade_derivative(w: str, base: str, order: int, k: int, lit) -> str:
 def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     """Template variables of `c_step.c.j2` (and the header's step part)."""
     m, law = design.model, design.law
+    units = QuantityUnits(m)
     lit = lambda v: real_literal(v, real)  # noqa: E731
     ctx: dict = {"kind": design.kind, "zero": lit(0.0), "half": lit(0.5), "two": lit(2.0), "six": lit(6.0),
                  "eighty": lit(80.0), "eps": lit(1e-17 if real == "double" else 1e-8), "nz": len(design.z),
@@ -134,7 +136,11 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                  "layout": [(member, size, meaning.replace("<name>", m.name))
                             for member, size, meaning in state_layout(design)],
                  "z_names": list(design.z_names), "step_status": STEP_STATUS, "ny": len(m.outputs),
-                 "meas": [{"name": mm.name, "c": mm.name, "expr": sympy.sstr(mm.expr), "unit": mm.unit,
+                 "z_notes": [f"  /* [{units.z_unit(design, n)}] */" if units.z_unit(design, n) else ""
+                             for n in design.z_names],
+                 "meas": [{"name": mm.name, "c": mm.name, "expr": sympy.sstr(mm.expr),
+                           "unit": units.measurement(mm.name) or mm.unit,
+                           "description": mm.description.replace("*/", "* /"),
                            "index": i} for i, mm in enumerate(design.measurements)]}
     bodies = []
     if design.kind == "ekf":

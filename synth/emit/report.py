@@ -15,6 +15,7 @@ import re
 
 import sympy
 
+from synth.emit.interface_units import interface_units
 from synth.emit.cprinter import c_name
 from synth.emit.c_code import STATUS, Interface, derived_terms, fallback_value
 from synth.symbolic.law import ControlLaw
@@ -53,12 +54,29 @@ def _solution(block, br, model) -> list[tuple[str, str]]:
     return [(n, _latex(s)) for n, s in zip(names, br.solution)]
 
 
+def units_data(model, units) -> dict:
+    """The manifest's `units`: the time unit, each state's unit, what the dimensional check inferred
+    and could not fix, and the values written with a unit and converted."""
+    report = model.units
+    checked = bool(report is not None and report.checked)
+    return {
+        "checked": checked,
+        "time": units.time,
+        "x": dict(zip([s.name for s in model.states], units.x)),
+        "inferred": {n: str(u) for n, u in report.inferred.items()} if checked else {},
+        "undetermined": list(report.undetermined) if checked else [],
+        "conversions": [{"key": key, "written": text, "value": value, "unit": unit}
+                        for key, text, value, unit in (report.conversions if report is not None else ())],
+    }
+
+
 def manifest_data(law: ControlLaw, real: str) -> dict:
     """The manifest as data (see the C interface contract)."""
     iface = Interface.of(law)
+    units = interface_units(law)
     params = []
     for name, value, role, output, order in iface.params:
-        item = {"name": name, "value": value, "role": role}
+        item = {"name": name, "value": value, "role": role, "unit": units.fields[name]}
         if c_name(name) != name:
             item["field"] = c_name(name)
         if role == "gain":
@@ -69,11 +87,12 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
         "real": real,
         "function": f"{law.model.name}_control",
         "x": list(iface.states),
-        "u": [{"name": n, "min": lo, "max": hi, "fallback": fallback_value(lo, hi),
+        "u": [{"name": n, "min": lo, "max": hi, "fallback": fallback_value(lo, hi), "unit": units.u[j],
                **({"on_singular": iface.on_singular[j]} if iface.on_singular[j] is not None else {})}
               for j, (n, lo, hi) in enumerate(iface.inputs)],
-        "ref": [{"signal": s, "order": k} for s, k in iface.ref],
-        "dist": [{"signal": s, "order": k} for s, k in iface.dist],
+        "ref": [{"signal": s, "order": k, "unit": unit} for (s, k), unit in zip(iface.ref, units.ref)],
+        "dist": [{"signal": s, "order": k, "unit": unit} for (s, k), unit in zip(iface.dist, units.dist)],
+        "units": units_data(law.model, units),
         "params": params,
         "params_update": f"{law.model.name}_params_update",
         "derived": [sympy.sstr(e) for _, e in derived_terms(law)],
@@ -102,7 +121,8 @@ def _step_data(law: ControlLaw) -> dict:
         "casadi": f"{name}_estimator.casadi",
         "function": f"{name}_step", "init": f"{name}_init", "state_type": f"{name}_state_t",
         "estimator": design.kind,
-        "meas": [{"name": mm.name, "expr": sympy.sstr(mm.expr), "unit": mm.unit} for mm in design.measurements],
+        "meas": [{"name": mm.name, "expr": sympy.sstr(mm.expr), "unit": unit}
+                 for mm, unit in zip(design.measurements, interface_units(law).meas)],
         "ref": ref,
         "estimated": list(design.z_names) if design.kind == "ekf" else list(design.estimated),
         "state": [{"member": member, "size": size, "meaning": meaning}
@@ -182,6 +202,7 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
         gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
+        units_of=_units_of(m), field_units={p["name"]: p["unit"] for p in manifest["params"]},
         design=design, design_rows=_design_rows(design), design_given=_poles_line(design, "given_poles"),
         design_shipped=_poles_line(design, "poles"), proof=proof, proof_rows=_proof_rows(proof),
         proof_alarms=_proof_alarms(proof))}
@@ -211,6 +232,14 @@ def _proof_alarms(proof: dict | None) -> list[dict]:
              "count": len(alarms), "kinds": sorted({a["kind"] for a in alarms}),
              "lines": sorted({a["line"] for a in alarms})}
             for (entry, function, guard), alarms in groups.items()]
+
+
+def _units_of(m) -> dict[str, str]:
+    """Each state's, input's, disturbance's and parameter's unit as the report shows it (declared or
+    inferred; "" where neither)."""
+    from synth.model.quantities import QuantityUnits
+    q = QuantityUnits(m)
+    return {v.name: q.of(v.name) or v.unit for v in m.states + m.inputs + m.disturbances + m.parameters}
 
 
 def _design_rows(design: dict | None) -> list[str]:

@@ -100,6 +100,7 @@ def _analysis_data(a: Analysis) -> dict[str, Any]:
         "output_derivatives": {o.name: [_text(e) for e in o.derivatives] for o in a.outputs},
         "definitions": {str(s): _text(e) for s, e in a.definitions},
         "controller": None,
+        "units": units_summary(m),
         "warnings": list(a.warnings),
     }
     if a.gains is not None:
@@ -114,6 +115,28 @@ def _analysis_data(a: Analysis) -> dict[str, Any]:
             "sampled_loop_stable": None if g.sampled_stable is None else all(g.sampled_stable),
         }
     return data
+
+
+def units_summary(m) -> dict[str, Any]:
+    """The model's units as data: each quantity's (declared or inferred), what the check inferred
+    and could not fix, the time unit and the values converted from a quantity ("80 bar")."""
+    r = m.units
+    if r is None or not r.checked:
+        return {"checked": False, "quantities": {}, "inferred": {}, "undetermined": [],
+                "conversions": _conversions(r), "time": str(r.time_unit) if r is not None else "s"}
+    names = [v.name for v in m.states + m.inputs + m.disturbances] + [p.name for p in m.parameters] + \
+        [d.name for d in m.definitions] + [o.name for o in m.outputs]
+    quantities = {n: str(r.units[n]) for n in names if n in r.units}
+    quantities.update({f"measurements.{mm.name}": str(r.units[f"measurements.{mm.name}"])
+                       for mm in m.measurements if f"measurements.{mm.name}" in r.units})
+    return {"checked": True, "time": str(r.time_unit), "quantities": quantities,
+            "inferred": {n: str(u) for n, u in r.inferred.items()}, "undetermined": list(r.undetermined),
+            "conversions": _conversions(r)}
+
+
+def _conversions(r) -> list[dict]:
+    return [{"key": key, "written": text, "value": value, "unit": unit}
+            for key, text, value, unit in (r.conversions if r is not None else ())]
 
 
 def _stable(flag: bool | None) -> bool | str:

@@ -175,16 +175,22 @@ class EstimatorDesign:
         return tuple(names)
 
     def parameters(self) -> tuple[tuple[str, float, str], ...]:
-        """(field, default value, comment) of the tuning fields in the params struct."""
-        out = [("T_s", self.sample_time, "sample time of <name>_step [s]")]
-        out += [(f, v, f"estimator process noise of {n} [unit/sqrt(s)]")
+        """(field, default value, comment with the unit) of the tuning fields in the params struct."""
+        from synth.model.quantities import QuantityUnits
+        q = QuantityUnits(self.model)
+        t = str(q.time)
+        rate = f"rad/{t}" if q.checked else "rad/s"
+        out = [("T_s", self.sample_time, f"sample time of <name>_step [{t}]")]
+        out += [(f, v, f"estimator process noise of {n}{q.bracket(q.per_sqrt_time(*q.z(self, n)))}")
                 for (f, v), n in zip(self.process_noise, self.z_names)]
-        out += [(f, v, f"estimator initial std of {n}") for (f, v), n in zip(self.initial_std, self.z_names)]
-        out += [(f, v, f"measurement noise std of {mm.name}") for (f, v), mm in zip(self.meas_noise, self.measurements)]
-        out += [(fl.corner, fl.corner_value, f"derivative filter corner of {self.measurements[fl.meas].name} [rad/s]")
+        out += [(f, v, f"estimator initial std of {n}{q.bracket(q.z_unit(self, n))}")
+                for (f, v), n in zip(self.initial_std, self.z_names)]
+        out += [(f, v, f"measurement noise std of {mm.name}{q.bracket(q.measurement(mm.name))}")
+                for (f, v), mm in zip(self.meas_noise, self.measurements)]
+        out += [(fl.corner, fl.corner_value, f"derivative filter corner of {self.measurements[fl.meas].name} [{rate}]")
                 for fl in self.filters]
         for rf in self.reference_filters:
-            out.append((rf.corner, rf.corner_value, f"reference filter time scale of {rf.output} [rad/s]"))
+            out.append((rf.corner, rf.corner_value, f"reference filter time scale of {rf.output} [{rate}]"))
             out += [(f, v, f"reference filter coefficient a~{k} of {rf.output}")
                     for k, (f, v) in enumerate(rf.coefficients)]
         for j, field, value, band_field, band in self.overlaps:
@@ -193,12 +199,12 @@ class EstimatorDesign:
                     (band_field, band, f"linear band of the overlap compensation of {name}")]
         out += [(f, v, f"innovation gate of {mm.name} [stds]: a reading beyond it is rejected")
                 for (f, v), mm in zip(self.gates, self.measurements)]
-        out += [(f, v, f"reset time of {mm.name} [s]: a dropout or rejections this long reset what it observes")
+        out += [(f, v, f"reset time of {mm.name} [{t}]: a dropout or rejections this long reset what it observes")
                 for (f, v), mm in zip(self.resets, self.measurements)]
         if self.parameter_hold:
             f, v = self.parameter_hold
             out.append((f, v, "after a reading was missing, rejected or reset, the estimated parameters are held "
-                              "this long [s]"))
+                              f"this long [{t}]"))
         return tuple(out)
 
     @property
