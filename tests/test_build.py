@@ -56,15 +56,21 @@ def test_manifest_contract():
     m = json.loads(files["manifest.json"])
     assert m["name"] == "hydraulic_cylinder" and m["real"] == "double"
     assert m["x"] == ["x1", "x2", "x3", "x4"]
-    assert m["u"] == [{"name": "U", "min": -1.0, "max": 1.0, "fallback": 0.0}]
-    assert m["ref"] == [{"signal": "y", "order": k} for k in range(4)]
-    assert m["dist"] == [{"signal": "F_d", "order": 0}, {"signal": "F_d", "order": 1}]
+    # every slot with its unit (U's inferred: dimensionless)
+    assert m["u"] == [{"name": "U", "min": -1.0, "max": 1.0, "fallback": 0.0, "unit": "1"}]
+    assert m["ref"] == [{"signal": "y", "order": k, "unit": u} for k, u in enumerate(["m", "m/s", "m/s^2", "m/s^3"])]
+    assert m["dist"] == [{"signal": "F_d", "order": 0, "unit": "N"}, {"signal": "F_d", "order": 1, "unit": "N/s"}]
+    assert m["units"] == {"checked": True, "time": "s", "x": {"x1": "m", "x2": "m/s", "x3": "Pa", "x4": "Pa"},
+                          "inferred": {"U": "1"}, "undetermined": [], "conversions": []}
     names = [p["name"] for p in m["params"]]
     gains = [p for p in m["params"] if p["role"] == "gain"]
     assert names[:3] == ["m_ta", "A_A", "phi"] and [g["name"] for g in gains] == ["c0_y", "c1_y", "c2_y"]
-    assert gains[-1] == {"name": "c2_y", "value": 400.0, "role": "gain", "output": "y", "order": 2}
+    assert gains[-1] == {"name": "c2_y", "value": 400.0, "role": "gain", "unit": "1/s", "output": "y", "order": 2}
     tuning = [p["name"] for p in m["params"] if p["role"] == "estimator"]
     assert tuning[0] == "T_s" and "q_F_d_1" in tuning and "r_F" in tuning
+    unit = {p["name"]: p["unit"] for p in m["params"]}
+    assert (unit["T_s"], unit["q_F_d_1"], unit["sigma0_F_d_1"], unit["r_F"], unit["m_ta"]) == \
+        ("s", "N/s^(3/2)", "N/s", "N", "kg")
     step = m["step"]
     assert step["function"] == "hydraulic_cylinder_step" and step["init"] == "hydraulic_cylinder_init"
     assert step["meas"] == [{"name": "s", "expr": "x1", "unit": "m"}, {"name": "p_A", "expr": "x3", "unit": "Pa"},

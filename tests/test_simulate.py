@@ -86,7 +86,8 @@ def test_cli_writes_csv_png_json(tmp_path, capsys):
     assert main(["simulate", str(CYLINDER), "--scenario", "bell", "-o", str(tmp_path)]) == 0
     assert "bell: 2500 samples" in capsys.readouterr().out
     header = (tmp_path / "bell.csv").read_text().splitlines()
-    assert header[0] == "t,x1,x2,x3,x4,y_ref,U,F_d,F_d__1,e_y,status"
+    # every column with its unit (U's inferred by the dimensional check)
+    assert header[0] == "t [s],x1 [m],x2 [m/s],x3 [Pa],x4 [Pa],y_ref [m],U [1],F_d [N],F_d__1 [N/s],e_y [m],status"
     assert len(header) == 2501
     metrics = json.loads((tmp_path / "bell.json").read_text())
     for key in ("max_abs_error", "rms_error", "saturated_fraction", "saturation_intervals",
@@ -130,7 +131,8 @@ def test_coupled_block_without_disturbance_simulates(tmp_path):
     assert abs(result.y_ref[-1, 0] - result.y[-1, 0]) < 1e-3 and m["max_abs_error"]["y2"] < 0.02
     assert m["status_counts"]["FALLBACK"] == 0 and 0 < m["saturated_fraction"] < 0.2
     paths = simulate.write_result(result, tmp_path)
-    assert (tmp_path / "steps.csv").read_text().splitlines()[0] == "t,p1,p2,y1_ref,y2_ref,v1,v2,e_y1,e_y2,status"
+    assert (tmp_path / "steps.csv").read_text().splitlines()[0] == \
+        "t [1],p1 [-],p2 [-],y1_ref [-],y2_ref [-],v1 [-],v2 [-],e_y1 [-],e_y2 [-],status"
     assert [p.name for p in paths] == ["steps.csv", "steps.json", "steps.png"]
 
 

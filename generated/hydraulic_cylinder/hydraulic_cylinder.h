@@ -54,20 +54,20 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_STATUS_RESET 512  /* hydraulic_cylinder_step: the quantities a sensor observes were re-initialized from it (back after a dropout, or rejected with a steady innovation, for longer than its reset time) */
 
 /* x[]: states, model order */
-#define HYDRAULIC_CYLINDER_X_x1 0
-#define HYDRAULIC_CYLINDER_X_x2 1
-#define HYDRAULIC_CYLINDER_X_x3 2
-#define HYDRAULIC_CYLINDER_X_x4 3
+#define HYDRAULIC_CYLINDER_X_x1 0  /* piston position, [m] */
+#define HYDRAULIC_CYLINDER_X_x2 1  /* piston velocity, [m/s] */
+#define HYDRAULIC_CYLINDER_X_x3 2  /* pressure in chamber A (p_A), [Pa] */
+#define HYDRAULIC_CYLINDER_X_x4 3  /* pressure in chamber B (p_B), [Pa] */
 /* u[]: inputs, model order */
-#define HYDRAULIC_CYLINDER_U_U 0
+#define HYDRAULIC_CYLINDER_U_U 0  /* normalized valve voltage (u/u_max; +-10 V reserve), [1] */
 /* ref[]: each output's reference y_rt and its derivatives, order 0 first */
-#define HYDRAULIC_CYLINDER_REF_y_0 0
-#define HYDRAULIC_CYLINDER_REF_y_1 1
-#define HYDRAULIC_CYLINDER_REF_y_2 2
-#define HYDRAULIC_CYLINDER_REF_y_3 3
+#define HYDRAULIC_CYLINDER_REF_y_0 0  /* [m] */
+#define HYDRAULIC_CYLINDER_REF_y_1 1  /* [m/s] */
+#define HYDRAULIC_CYLINDER_REF_y_2 2  /* [m/s^2] */
+#define HYDRAULIC_CYLINDER_REF_y_3 3  /* [m/s^3] */
 /* dist[]: each disturbance and its derivatives, order 0 first */
-#define HYDRAULIC_CYLINDER_DIST_F_d_0 0
-#define HYDRAULIC_CYLINDER_DIST_F_d_1 1
+#define HYDRAULIC_CYLINDER_DIST_F_d_0 0  /* [N] */
+#define HYDRAULIC_CYLINDER_DIST_F_d_1 1  /* [N/s] */
 
 /* Input limits (saturation) and the fallback value used when the law has none. */
 #define HYDRAULIC_CYLINDER_MIN_U (-1.0)
@@ -98,32 +98,32 @@ typedef struct {
     hydraulic_cylinder_real_t c_s;  /* Stribeck velocity, [m/s] */
     hydraulic_cylinder_real_t p0;  /* supply pressure, [Pa] */
     hydraulic_cylinder_real_t pt;  /* tank pressure, [Pa] */
-    hydraulic_cylinder_real_t c0_y;  /* gain c0 of output y */
-    hydraulic_cylinder_real_t c1_y;  /* gain c1 of output y */
-    hydraulic_cylinder_real_t c2_y;  /* gain c2 of output y */
+    hydraulic_cylinder_real_t c0_y;  /* gain c0 of output y [1/s^3] */
+    hydraulic_cylinder_real_t c1_y;  /* gain c1 of output y [1/s^2] */
+    hydraulic_cylinder_real_t c2_y;  /* gain c2 of output y [1/s] */
     hydraulic_cylinder_real_t T_s;  /* sample time of hydraulic_cylinder_step [s] */
-    hydraulic_cylinder_real_t q_x1;  /* estimator process noise of x1 [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_x2;  /* estimator process noise of x2 [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_x3;  /* estimator process noise of x3 [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_x4;  /* estimator process noise of x4 [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_F_d_0;  /* estimator process noise of F_d_0 [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_F_d_1;  /* estimator process noise of F_d_1 [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_E_oil;  /* estimator process noise of E_oil [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_m_ta;  /* estimator process noise of m_ta [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t q_F_c;  /* estimator process noise of F_c [unit/sqrt(s)] */
-    hydraulic_cylinder_real_t sigma0_x1;  /* estimator initial std of x1 */
-    hydraulic_cylinder_real_t sigma0_x2;  /* estimator initial std of x2 */
-    hydraulic_cylinder_real_t sigma0_x3;  /* estimator initial std of x3 */
-    hydraulic_cylinder_real_t sigma0_x4;  /* estimator initial std of x4 */
-    hydraulic_cylinder_real_t sigma0_F_d_0;  /* estimator initial std of F_d_0 */
-    hydraulic_cylinder_real_t sigma0_F_d_1;  /* estimator initial std of F_d_1 */
-    hydraulic_cylinder_real_t sigma0_E_oil;  /* estimator initial std of E_oil */
-    hydraulic_cylinder_real_t sigma0_m_ta;  /* estimator initial std of m_ta */
-    hydraulic_cylinder_real_t sigma0_F_c;  /* estimator initial std of F_c */
-    hydraulic_cylinder_real_t r_s;  /* measurement noise std of s */
-    hydraulic_cylinder_real_t r_p_A;  /* measurement noise std of p_A */
-    hydraulic_cylinder_real_t r_p_B;  /* measurement noise std of p_B */
-    hydraulic_cylinder_real_t r_F;  /* measurement noise std of F */
+    hydraulic_cylinder_real_t q_x1;  /* estimator process noise of x1 [m/s^(1/2)] */
+    hydraulic_cylinder_real_t q_x2;  /* estimator process noise of x2 [m/s^(3/2)] */
+    hydraulic_cylinder_real_t q_x3;  /* estimator process noise of x3 [Pa/s^(1/2)] */
+    hydraulic_cylinder_real_t q_x4;  /* estimator process noise of x4 [Pa/s^(1/2)] */
+    hydraulic_cylinder_real_t q_F_d_0;  /* estimator process noise of F_d_0 [N/s^(1/2)] */
+    hydraulic_cylinder_real_t q_F_d_1;  /* estimator process noise of F_d_1 [N/s^(3/2)] */
+    hydraulic_cylinder_real_t q_E_oil;  /* estimator process noise of E_oil [Pa/s^(1/2)] */
+    hydraulic_cylinder_real_t q_m_ta;  /* estimator process noise of m_ta [kg/s^(1/2)] */
+    hydraulic_cylinder_real_t q_F_c;  /* estimator process noise of F_c [N/s^(1/2)] */
+    hydraulic_cylinder_real_t sigma0_x1;  /* estimator initial std of x1 [m] */
+    hydraulic_cylinder_real_t sigma0_x2;  /* estimator initial std of x2 [m/s] */
+    hydraulic_cylinder_real_t sigma0_x3;  /* estimator initial std of x3 [Pa] */
+    hydraulic_cylinder_real_t sigma0_x4;  /* estimator initial std of x4 [Pa] */
+    hydraulic_cylinder_real_t sigma0_F_d_0;  /* estimator initial std of F_d_0 [N] */
+    hydraulic_cylinder_real_t sigma0_F_d_1;  /* estimator initial std of F_d_1 [N/s] */
+    hydraulic_cylinder_real_t sigma0_E_oil;  /* estimator initial std of E_oil [Pa] */
+    hydraulic_cylinder_real_t sigma0_m_ta;  /* estimator initial std of m_ta [kg] */
+    hydraulic_cylinder_real_t sigma0_F_c;  /* estimator initial std of F_c [N] */
+    hydraulic_cylinder_real_t r_s;  /* measurement noise std of s [m] */
+    hydraulic_cylinder_real_t r_p_A;  /* measurement noise std of p_A [Pa] */
+    hydraulic_cylinder_real_t r_p_B;  /* measurement noise std of p_B [Pa] */
+    hydraulic_cylinder_real_t r_F;  /* measurement noise std of F [N] */
     hydraulic_cylinder_real_t gate_s;  /* innovation gate of s [stds]: a reading beyond it is rejected */
     hydraulic_cylinder_real_t gate_p_A;  /* innovation gate of p_A [stds]: a reading beyond it is rejected */
     hydraulic_cylinder_real_t gate_p_B;  /* innovation gate of p_B [stds]: a reading beyond it is rejected */
@@ -184,20 +184,20 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
 #define HYDRAULIC_CYLINDER_NFILTER 0
 
 /* meas[]: the measurements, model order */
-#define HYDRAULIC_CYLINDER_MEAS_s 0  /* x1 [m] */
-#define HYDRAULIC_CYLINDER_MEAS_p_A 1  /* x3 [Pa] */
-#define HYDRAULIC_CYLINDER_MEAS_p_B 2  /* x4 [Pa] */
-#define HYDRAULIC_CYLINDER_MEAS_F 3  /* F_d [N] */
+#define HYDRAULIC_CYLINDER_MEAS_s 0  /* x1 [m], incremental encoder */
+#define HYDRAULIC_CYLINDER_MEAS_p_A 1  /* x3 [Pa], pressure transducer A */
+#define HYDRAULIC_CYLINDER_MEAS_p_B 2  /* x4 [Pa], pressure transducer B */
+#define HYDRAULIC_CYLINDER_MEAS_F 3  /* F_d [N], force sensor */
 /* z[] of the state: the EKF's augmented state, the states then each disturbance's chain (d, d', ...) */
-#define HYDRAULIC_CYLINDER_Z_x1 0
-#define HYDRAULIC_CYLINDER_Z_x2 1
-#define HYDRAULIC_CYLINDER_Z_x3 2
-#define HYDRAULIC_CYLINDER_Z_x4 3
-#define HYDRAULIC_CYLINDER_Z_F_d_0 4
-#define HYDRAULIC_CYLINDER_Z_F_d_1 5
-#define HYDRAULIC_CYLINDER_Z_E_oil 6
-#define HYDRAULIC_CYLINDER_Z_m_ta 7
-#define HYDRAULIC_CYLINDER_Z_F_c 8
+#define HYDRAULIC_CYLINDER_Z_x1 0  /* [m] */
+#define HYDRAULIC_CYLINDER_Z_x2 1  /* [m/s] */
+#define HYDRAULIC_CYLINDER_Z_x3 2  /* [Pa] */
+#define HYDRAULIC_CYLINDER_Z_x4 3  /* [Pa] */
+#define HYDRAULIC_CYLINDER_Z_F_d_0 4  /* [N] */
+#define HYDRAULIC_CYLINDER_Z_F_d_1 5  /* [N/s] */
+#define HYDRAULIC_CYLINDER_Z_E_oil 6  /* [Pa] */
+#define HYDRAULIC_CYLINDER_Z_m_ta 7  /* [kg] */
+#define HYDRAULIC_CYLINDER_Z_F_c 8  /* [N] */
 
 typedef struct {
     hydraulic_cylinder_real_t x[4];  /* the states passed to hydraulic_cylinder_control (estimated or measured) */

@@ -30,6 +30,8 @@ from __future__ import annotations
 import hashlib
 from xml.sax.saxutils import escape
 
+from synth.emit.interface_units import interface_units
+from synth.model.quantities import QuantityUnits
 from synth import __version__
 from synth.emit.c_code import Interface, emit_c
 from synth.emit.cprinter import c_name
@@ -46,31 +48,30 @@ def fmu_variables(law: ControlLaw) -> list[dict]:
     """Every FMU variable: name, value reference, causality, type and the C slot it maps to."""
     m = law.model
     iface = Interface.of(law)
-    units = {v.name: v.unit for v in m.states + m.inputs + m.disturbances}
-    units.update({p.name: p.unit for p in m.parameters})
+    units = interface_units(law)
     descriptions = {v.name: v.description for v in m.states + m.inputs + m.disturbances + m.parameters}
     out: list[dict] = []
     physical = {p.name for p in m.parameters}
     for k, (field, value, role, output, order) in enumerate(iface.params):
         out.append({"name": field, "causality": "parameter", "variability": "tunable", "type": "Real",
                     "array": "p", "index": k, "field": c_name(field), "start": value,
-                    "unit": units.get(field), "physical": field in physical,
+                    "unit": units.fields[field] or None, "physical": field in physical,
                     "description": descriptions.get(field) or (f"gain c{order} of output {output}"
                                                                if role == "gain" else None)})
     for k, name in enumerate(iface.states):
-        out.append({"name": f"x.{name}", "causality": "input", "array": "x", "index": k, "unit": units.get(name),
-                    "description": descriptions.get(name)})
+        out.append({"name": f"x.{name}", "causality": "input", "array": "x", "index": k,
+                    "unit": units.x[k] or None, "description": descriptions.get(name)})
     for k, (signal, order) in enumerate(iface.ref):
         out.append({"name": f"ref.{signal}" + (f".d{order}" if order else ""), "causality": "input",
-                    "array": "ref", "index": k, "unit": None,
+                    "array": "ref", "index": k, "unit": units.ref[k] or None,
                     "description": f"reference of {signal}" + (f", derivative {order}" if order else "")})
     for k, (signal, order) in enumerate(iface.dist):
         out.append({"name": f"dist.{signal}" + (f".d{order}" if order else ""), "causality": "input",
-                    "array": "dist", "index": k, "unit": None if order else units.get(signal),
+                    "array": "dist", "index": k, "unit": units.dist[k] or None,
                     "description": f"disturbance {signal}" + (f", derivative {order}" if order else "")})
     for k, (name, _, _) in enumerate(iface.inputs):
         out.append({"name": f"u.{name}", "causality": "output", "array": "u", "index": k,
-                    "unit": units.get(name), "description": descriptions.get(name)})
+                    "unit": units.u[k] or None, "description": descriptions.get(name)})
     return _numbered(out, "the law's status bitmask (see the C header)")
 
 
@@ -135,7 +136,7 @@ def _emit_wrapped(law: ControlLaw, ident: str, variables: list[dict], lvalue: di
     outputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "output"]
     sources = sorted([f"{m.name}.c", "fmu_wrapper.c"])
     described = _described(variables)
-    units = sorted({d["unit"] for d in described if d["unit"]})
+    units = unit_definitions(variables)
 
     # the GUID covers everything but itself: model description with a placeholder, and the sources
     def description(guid: str) -> str:
@@ -172,11 +173,13 @@ def firmware_fmu_variables(law: ControlLaw) -> list[dict]:
         return [v for v in law_vars if v["array"] == array]
     # the estimator's tuning feeds params_update (the filters' sampled coefficients) like a physical one
     out = [dict(v, physical=v.get("physical") or v["name"] in tuning) for v in of("p")]
+    meas_units = interface_units(law).meas
     out += [{"name": f"meas.{mm.name}", "causality": "input", "array": "meas", "index": k,
-             "unit": mm.unit or None, "description": mm.description or f"measurement {mm.name}"}
+             "unit": meas_units[k] or None, "description": mm.description or f"measurement {mm.name}"}
             for k, mm in enumerate(design.measurements)]
     if design.reference_filters:
-        out += [{"name": f"ref.{rf.output}", "causality": "input", "array": "ref", "index": k, "unit": None,
+        out += [{"name": f"ref.{rf.output}", "causality": "input", "array": "ref", "index": k,
+                 "unit": QuantityUnits(m).of(rf.output) or None,
                  "description": f"raw setpoint of {rf.output} (filtered by the FMU)"}
                 for k, rf in enumerate(design.reference_filters)]
     else:
@@ -188,8 +191,8 @@ def firmware_fmu_variables(law: ControlLaw) -> list[dict]:
                 "array": array, "description": f"{description} as the law got it"}
     out += [estimate(v, v["name"][2:], "est_x", v["name"][2:]) for v in of("x")]
     out += [estimate(v, v["name"][5:], "est_dist", v["description"]) for v in of("dist")]
-    units = {p.name: p.unit for p in m.parameters}
-    out += [{"name": f"est.{name}", "causality": "output", "array": "est_z", "index": i, "unit": units[name] or None,
+    q = QuantityUnits(m)
+    out += [{"name": f"est.{name}", "causality": "output", "array": "est_z", "index": i, "unit": q.of(name) or None,
              "description": f"the estimate of the parameter {name} the law got"}
             for name, i, _, _ in design.parameters_estimated]
     return _numbered(out, "the step's status bitmask (see the C header)")
@@ -229,26 +232,27 @@ def plant_identifier(model) -> str:
 def plant_fmu_variables(model) -> list[dict]:
     """The plant FMU's variables: parameters, initial states, inputs u and d, outputs x and y."""
     first = model.scenarios[0].initial_state if model.scenarios else {}
+    q = QuantityUnits(model)
     out: list[dict] = []
     for k, p in enumerate(model.parameters):
         out.append({"name": p.name, "causality": "parameter", "variability": "tunable", "array": "p", "index": k,
-                    "start": p.value, "unit": p.unit, "description": p.description})
+                    "start": p.value, "unit": q.of(p.name) or None, "description": p.description})
     for k, s in enumerate(model.states):
         out.append({"name": f"x0.{s.name}", "causality": "parameter", "variability": "fixed", "array": "x0",
-                    "index": k, "start": first.get(s.name, 0.0), "unit": s.unit,
+                    "index": k, "start": first.get(s.name, 0.0), "unit": q.of(s.name) or None,
                     "description": f"initial value of {s.name}"})
     for k, u in enumerate(model.inputs):
         out.append({"name": f"u.{u.name}", "causality": "input", "array": "u", "index": k, "start": 0.0,
-                    "unit": u.unit, "description": u.description})
+                    "unit": q.of(u.name) or None, "description": u.description})
     for k, d in enumerate(model.disturbances):
         out.append({"name": f"d.{d.name}", "causality": "input", "array": "d", "index": k, "start": 0.0,
-                    "unit": d.unit, "description": d.description})
+                    "unit": q.of(d.name) or None, "description": d.description})
     for k, s in enumerate(model.states):
-        out.append({"name": f"x.{s.name}", "causality": "output", "array": "x", "index": k, "unit": s.unit,
-                    "description": s.description})
+        out.append({"name": f"x.{s.name}", "causality": "output", "array": "x", "index": k,
+                    "unit": q.of(s.name) or None, "description": s.description})
     for k, o in enumerate(model.outputs):
-        out.append({"name": f"y.{o.name}", "causality": "output", "array": "y", "index": k, "unit": None,
-                    "description": f"output {o.name}"})
+        out.append({"name": f"y.{o.name}", "causality": "output", "array": "y", "index": k,
+                    "unit": q.of(o.name) or None, "description": f"output {o.name}"})
     for vr, v in enumerate(out):
         v["vr"] = vr
         v["type"] = "Real"
@@ -292,7 +296,7 @@ def emit_plant_fmu(model) -> dict[str, str]:
     outputs = [k + 1 for k, v in enumerate(variables) if v["causality"] == "output"]
     sources = sorted(["plant.c", "fmu_wrapper.c"])
     described = _described(variables)
-    units = sorted({d["unit"] for d in described if d["unit"]})
+    units = unit_definitions(variables)
     steps = [s.sample_time for s in model.scenarios]
     plant_c = emit_plant(model)   # the model as written: no scenario's limits
 
@@ -312,6 +316,28 @@ def emit_plant_fmu(model) -> dict[str, str]:
                    guards=used_guards("\n".join(scope.lines)), real_t="double", zero="0.0", one="1.0", suffix="")
     return {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": render("fmu_plant.c.j2", **context),
             "sources/plant.c": plant_c}
+
+
+def unit_definitions(variables: list[dict]) -> list[dict]:
+    """FMI 2.0's UnitDefinitions of the units the variables use: each unit's SI base exponents
+    (integers only: a unit with a fractional power, sqrt(Pa), is declared by name alone) and
+    its factor to them."""
+    from synth.model.units import BASE, UnitError, parse_unit
+    fmi = {"m": "m", "kg": "kg", "s": "s", "A": "A", "K": "K", "mol": "mol", "cd": "cd"}
+    out = []
+    for name in sorted({v["unit"] for v in variables if v.get("unit")}):
+        try:
+            u = parse_unit(name)
+        except UnitError:
+            u = None
+        base = None
+        if u is not None and all(e.denominator == 1 for e in u.dims):
+            attrs = [f'{fmi[b]}="{int(e)}"' for b, e in zip(BASE, u.dims) if e]
+            if u.scale != 1:
+                attrs.append(f'factor="{_number(float(u.scale))}"')
+            base = " ".join(attrs)
+        out.append({"name": escape(name, {'"': "&quot;"}), "base": base})
+    return out
 
 
 def _described(variables: list[dict]) -> list[dict]:

@@ -16,6 +16,7 @@ import re
 import sympy
 
 from synth.emit.interface_units import interface_units
+from synth.model.quantities import QuantityUnits
 from synth.emit.cprinter import c_name
 from synth.emit.c_code import STATUS, Interface, derived_terms, fallback_value
 from synth.symbolic.law import ControlLaw
@@ -113,16 +114,19 @@ def _step_data(law: ControlLaw) -> dict:
     if design is None:
         return {}
     name = law.model.name
+    units = interface_units(law)
     if design.reference_filters:
-        ref = [{"signal": rf.output, "order": 0, "raw": True} for rf in design.reference_filters]
+        q = QuantityUnits(law.model)
+        ref = [{"signal": rf.output, "order": 0, "raw": True, "unit": q.of(rf.output)}
+               for rf in design.reference_filters]
     else:
-        ref = [{"signal": s.signal, "order": s.order} for s in law.references]
+        ref = [{"signal": s.signal, "order": s.order, "unit": unit} for s, unit in zip(law.references, units.ref)]
     return {"step": {
         "casadi": f"{name}_estimator.casadi",
         "function": f"{name}_step", "init": f"{name}_init", "state_type": f"{name}_state_t",
         "estimator": design.kind,
         "meas": [{"name": mm.name, "expr": sympy.sstr(mm.expr), "unit": unit}
-                 for mm, unit in zip(design.measurements, interface_units(law).meas)],
+                 for mm, unit in zip(design.measurements, units.meas)],
         "ref": ref,
         "estimated": list(design.z_names) if design.kind == "ekf" else list(design.estimated),
         "state": [{"member": member, "size": size, "meaning": meaning}

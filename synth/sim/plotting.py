@@ -54,11 +54,6 @@ def axis_label(name: str, values, unit: str) -> tuple[float, str]:
     return factor, f"{name} [{text}]" if text else name
 
 
-def _label(v) -> str:
-    text = v.description or v.name
-    return f"{text} [{v.unit}]" if v.unit else text
-
-
 def plot_result(result, path: str | Path) -> None:
     """Write the figure of `result` to `path` (PNG).
 
@@ -70,7 +65,12 @@ def plot_result(result, path: str | Path) -> None:
         >>> path.read_bytes()[:4]
         b'\x89PNG'
     """
+    from synth.model.quantities import QuantityUnits
     m = result.law.model
+    q = QuantityUnits(m)
+
+    def named(name: str, unit: str) -> str:
+        return f"{name} [{unit}]" if unit else name
     output_states = {str(o.expr) for o in m.outputs}
     others = [j for j, s in enumerate(m.states) if s.name not in output_states and
               (s.min is not None or s.max is not None)] or \
@@ -83,7 +83,7 @@ def plot_result(result, path: str | Path) -> None:
     fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.3 * len(panels)), sharex=True)
     ax = dict(zip(panels, axes))
     for i, o in enumerate(m.outputs):
-        ax["outputs"].plot(t, result.y[:, i], label=f"{o.name}")
+        ax["outputs"].plot(t, result.y[:, i], label=named(o.name, q.of(o.name)))
         ax["outputs"].plot(t, result.y_ref[:, i], "--", label=f"{o.name} reference")
     ax["outputs"].set_ylabel("outputs")
     ax["outputs"].legend(loc="upper right", fontsize=8)
@@ -92,18 +92,24 @@ def plot_result(result, path: str | Path) -> None:
     where = (" [PIL: float32 on an emulated Cortex-M4F]" if fw.get("kind") == "pil" else
              " [float32 host build]" if fw.get("real") == "float" else "")
     ax["outputs"].set_title(f"{m.name}: scenario '{result.scenario.name}'{mode}{where}")
+    common = {q.of(o.name) for o in m.outputs}
+    unit = common.pop() if len(common) == 1 else ""
+    errors = result.y_ref - result.y
+    factor, label = axis_label("tracking error", errors.ravel() if errors.size else [0.0], unit)
+    if not unit:
+        factor, label = 1e3, "tracking error [1e-3]"
     for i, o in enumerate(m.outputs):
-        ax["errors"].plot(t, (result.y_ref[:, i] - result.y[:, i]) * 1e3, label=f"e_{o.name}")
-    ax["errors"].set_ylabel("tracking error [1e-3]")
+        ax["errors"].plot(t, errors[:, i] * factor, label=f"e_{o.name}")
+    ax["errors"].set_ylabel(label)
     ax["errors"].legend(loc="upper right", fontsize=8)
     if has_dist:
         for k, sig in enumerate(result.law.disturbances):
             if sig.order == 0:
-                ax["disturbances"].plot(t, result.dist[:, k], label=sig.signal)
+                ax["disturbances"].plot(t, result.dist[:, k], label=named(sig.signal, q.of(sig.signal)))
         ax["disturbances"].set_ylabel("disturbances")
         ax["disturbances"].legend(loc="upper right", fontsize=8)
     for j, u in enumerate(m.inputs):
-        ax["inputs"].plot(t, result.u[:, j], label=u.name)
+        ax["inputs"].plot(t, result.u[:, j], label=named(u.name, q.of(u.name)))
         for bound in (u.min, u.max):
             if bound is not None:
                 ax["inputs"].axhline(bound, color="k", lw=0.8, ls=":")
@@ -120,7 +126,7 @@ def plot_result(result, path: str | Path) -> None:
     if others:
         for j in others:
             s = m.states[j]
-            line, = ax["states"].plot(t, result.x[:, j], label=_label(s))
+            line, = ax["states"].plot(t, result.x[:, j], label=named(s.description or s.name, q.of(s.name)))
             for bound in (s.min, s.max):
                 if bound is not None:
                     ax["states"].axhline(bound, color=line.get_color(), lw=0.8, ls=":")
@@ -132,9 +138,10 @@ def plot_result(result, path: str | Path) -> None:
         a = ax[f"estimate:{name}"]
         a.plot(t, true, color="k", lw=1.0, label=f"{name} (true)")
         a.plot(t, estimate, color="tab:green", lw=0.8, label=f"{name} (estimated)")
-        a.set_ylabel(name)
+        base, k = q.z(None, name)
+        a.set_ylabel(named(name, q.derivative(base, k)))
         a.legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
+    axes[-1].set_xlabel(f"t [{q.time}]")
     fig.tight_layout()
     fig.savefig(path, dpi=90, metadata={"Software": None})
     plt.close(fig)

@@ -685,13 +685,20 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     name = result.scenario.name
     m = result.law.model
-    columns = (["t"] + [s.name for s in m.states] + [f"{o.name}_ref" for o in m.outputs]
-               + [u.name for u in m.inputs] + [str(s.sym) for s in result.law.disturbances]
-               + [f"e_{o.name}" for o in m.outputs] + ["status"])
+    from synth.model.quantities import QuantityUnits
+    q = QuantityUnits(m)
+
+    def col(name: str, unit: str) -> str:     # a column and its unit: "x2 [m/s]"
+        return f"{name} [{unit}]" if unit else name
+    columns = ([col("t", str(q.time) if q.checked else "")] + [col(s.name, q.of(s.name)) for s in m.states]
+               + [col(f"{o.name}_ref", q.of(o.name)) for o in m.outputs]
+               + [col(u.name, q.of(u.name)) for u in m.inputs]
+               + [col(str(s.sym), q.derivative(s.signal, s.order)) for s in result.law.disturbances]
+               + [col(f"e_{o.name}", q.of(o.name)) for o in m.outputs] + ["status"])
     parts = [result.t[:, None], result.x, result.y_ref, result.u, result.dist, result.y_ref - result.y]
     estimates = getattr(result, "estimates", None) or {}
     if estimates:   # a scenario on sensors: each estimate beside the true values above
-        columns[-1:-1] = [f"{name}_est" for name in estimates]
+        columns[-1:-1] = [col(f"{name}_est", q.derivative(*q.z(None, name))) for name in estimates]
         parts += [np.stack([e for e, _ in estimates.values()], axis=1)]
     table = np.hstack(parts + [result.status[:, None]])
     csv = directory / f"{name}.csv"

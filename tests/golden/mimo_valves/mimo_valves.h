@@ -50,16 +50,16 @@ typedef double mimo_valves_real_t;
 #define MIMO_VALVES_STATUS_DOMAIN 32
 
 /* x[]: states, model order */
-#define MIMO_VALVES_X_p1 0
-#define MIMO_VALVES_X_p2 1
+#define MIMO_VALVES_X_p1 0  /* pressure 1, [-] */
+#define MIMO_VALVES_X_p2 1  /* pressure 2, [-] */
 /* u[]: inputs, model order */
-#define MIMO_VALVES_U_v1 0
-#define MIMO_VALVES_U_v2 1
+#define MIMO_VALVES_U_v1 0  /* [-] */
+#define MIMO_VALVES_U_v2 1  /* [-] */
 /* ref[]: each output's reference y_rt and its derivatives, order 0 first */
-#define MIMO_VALVES_REF_y1_0 0
-#define MIMO_VALVES_REF_y1_1 1
-#define MIMO_VALVES_REF_y2_0 2
-#define MIMO_VALVES_REF_y2_1 3
+#define MIMO_VALVES_REF_y1_0 0  /* [-] */
+#define MIMO_VALVES_REF_y1_1 1  /* [1] */
+#define MIMO_VALVES_REF_y2_0 2  /* [-] */
+#define MIMO_VALVES_REF_y2_1 3  /* [1] */
 /* dist[]: each disturbance and its derivatives, order 0 first */
 
 /* Input limits (saturation) and the fallback value used when the law has none. */
@@ -79,13 +79,13 @@ typedef double mimo_valves_real_t;
 #define MIMO_VALVES_SINGULAR_TOL (1e-12)
 
 typedef struct {
-    mimo_valves_real_t a0;
-    mimo_valves_real_t gamma__;
-    mimo_valves_real_t sum__;
-    mimo_valves_real_t int__;
-    mimo_valves_real_t exp2__;
-    mimo_valves_real_t c0_y1;  /* gain c0 of output y1 */
-    mimo_valves_real_t c0_y2;  /* gain c0 of output y2 */
+    mimo_valves_real_t a0;  /* [-] */
+    mimo_valves_real_t gamma__;  /* [-] */
+    mimo_valves_real_t sum__;  /* [-] */
+    mimo_valves_real_t int__;  /* [-] */
+    mimo_valves_real_t exp2__;  /* [-] */
+    mimo_valves_real_t c0_y1;  /* gain c0 of output y1 [1] */
+    mimo_valves_real_t c0_y2;  /* gain c0 of output y2 [1] */
     /* maintained by mimo_valves_params_update(); do not write */
     mimo_valves_real_t derived[4];
 } mimo_valves_params_t;
