@@ -11,8 +11,8 @@ error, not a silent conversion):
 - a measurement's expression has the measurement's unit; a Lagrangian's kinetic and potential
   energy are in J (kg m^2 per time unit squared, where time is not in s).
 
-A number is dimensionless where it multiplies, and takes the unit of what it is added to or
-compared with (`x2 >= 0`, `1 - x/L` for a dimensionless x/L).  A quantity without a declared unit
+A number -- any constant, `2`, `pi`, `exp(1)` -- is dimensionless where it multiplies, and takes
+the unit of what it is added to or compared with (`x2 >= 0`, `1 - x/L` for a dimensionless x/L).  A quantity without a declared unit
 is an unknown: its unit is inferred where the equations fix it (the cylinder's valve command U is
 dimensionless) and reported where they do not.  The constraints are linear in the exponents (and in
 the logarithms of the scales), so they are solved exactly by Gaussian elimination over fractions,
@@ -183,8 +183,8 @@ class _Checker:
             if name in self.declared:
                 return _Term(self.declared[name])
             return _Term(DIMENSIONLESS, ((name, Fraction(1)),))
-        if e.is_Number or e in (sympy.pi, sympy.E) or e.is_NumberSymbol:
-            return _NUMBER
+        if e.is_Number or e.is_NumberSymbol or (isinstance(e, sympy.Expr) and not e.free_symbols):
+            return _NUMBER      # a constant, however written (2, pi, exp(1), sqrt(2))
         if e.is_Add:
             return self.same([a for a in e.args], e, "the terms of a sum")
         if e.is_Mul:
@@ -340,6 +340,16 @@ def check_units(model, energies=(), conversions=(), time_unit: str = "s") -> Uni
     for d in model.definitions:
         c.key = f"definitions.{d.name}"
         c.term(d.sym)
+    # a Lagrangian's energies first: the equations of its velocities come from them
+    # an energy is in J where time is in s, in kg m^2 per time unit squared otherwise; a model whose
+    # time is a pure number is nondimensional and has no joule
+    energy = parse_unit(JOULE) * (parse_unit("s") / time) ** 2
+    for key, expr in energies if not time.dimensionless else ():
+        c.key = key
+        t = c.term(expr)
+        if not t.literal:
+            c.equal(t, _Term(energy), f"an energy must be in {energy if time.same(parse_unit('s')) else energy.si()}: "
+                                      f"{_short(expr)} is in {{a}}")
     for s, f in zip(model.states, model.dynamics):
         c.key = f"dynamics.{s.name}"
         rate = c.term(f)
@@ -356,15 +366,6 @@ def check_units(model, energies=(), conversions=(), time_unit: str = "s") -> Uni
         if f"measurements.{mm.name}" in declared and not t.literal:
             c.equal(t, _Term(declared[f"measurements.{mm.name}"]),
                     f"the expression of {mm.name} is in {{a}}, its unit is {{b}}")
-    # an energy is in J where time is in s, in kg m^2 per time unit squared otherwise; a model whose
-    # time is a pure number is nondimensional and has no joule
-    energy = parse_unit(JOULE) * (parse_unit("s") / time) ** 2
-    for key, expr in energies if not time.dimensionless else ():
-        c.key = key
-        t = c.term(expr)
-        if not t.literal:
-            c.equal(t, _Term(energy), f"an energy must be in {energy if time.same(parse_unit('s')) else energy.si()}: "
-                                      f"{_short(expr)} is in {{a}}")
     units = dict(declared)
     inferred = {}
     undetermined = []

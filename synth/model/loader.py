@@ -535,8 +535,12 @@ def _measurements(raw: dict[str, Any], names: Mapping[str, sympy.Basic], doc: _D
         if not isinstance(expr, sympy.Expr):
             raise ModelError("expected an expression of states and disturbances, not a condition", **doc.err(key_expr))
         noise = None
-        if meta.get("noise") is not None:
-            noise = parameter_value(meta["noise"], doc.err(f"{key}.noise"))
+        unit = meta.get("unit")
+        if unit is not None and not isinstance(unit, str):
+            raise ModelError(f"a unit is written as text (quote it), not {unit!r}", **doc.err(f"{key}.unit"))
+        if meta.get("noise") is not None:      # a number in the measurement's unit, or "5 kPa"
+            noise = _quantity(meta["noise"], str(unit or ""), doc, f"{key}.noise",
+                              lambda raw: parameter_value(raw, doc.err(f"{key}.noise")))
             if not noise > 0:
                 raise ModelError("noise is a standard deviation: positive", **doc.err(f"{key}.noise"))
         out.append(Measurement(mname, expr, str(meta.get("unit") or ""), str(meta.get("description") or ""), noise))
@@ -712,7 +716,11 @@ def _sensors(raw: Any, model: Model, doc: _Doc, key: str) -> tuple[Sensor, ...]:
         present = spec.get("present", True)
         if not isinstance(present, bool):
             raise ModelError("present is true or false", **doc.err(f"{skey}.present"))
-        values = {k: parameter_value(v, doc.err(f"{skey}.{k}")) for k, v in spec.items() if k != "present"}
+        # resolution, noise and bias in the measurement's unit, or written with a unit ("1 um")
+        unit = next(m.unit for m in model.measurements if m.name == mname)
+        values = {k: (parameter_value(v, doc.err(f"{skey}.{k}")) if k == "delay" else
+                      _quantity(v, unit, doc, f"{skey}.{k}", lambda raw, k=k: parameter_value(raw, doc.err(f"{skey}.{k}"))))
+                  for k, v in spec.items() if k != "present"}
         for k in ("resolution", "noise"):
             if k in values and not values[k] >= 0:
                 raise ModelError(f"{k} must not be negative", **doc.err(f"{skey}.{k}"))

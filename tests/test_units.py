@@ -1,0 +1,294 @@
+"""Units: every `unit:` parsed, every equation checked, missing units inferred, quantities converted.
+
+The seven mistakes of issue 26 (each a copy of the example with one error people make) are
+refused with one located line that names the units; the example itself is accepted with its
+valve command inferred dimensionless; `"80 bar"` reaches the C as 8e6 Pa.  A property test draws
+random expressions over quantities with random units and checks the checker against an
+independent evaluation with pint's own unit arithmetic (exact fractions): a model is accepted
+exactly when every definition is consistent, and refused at the first one that is not.
+"""
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import synth
+from synth.cli import main
+from synth.errors import ModelError, SynthError
+from synth.model.dimensions import UnitMismatch
+from synth.model.units import parse_unit, quantity_value, registry
+
+from helpers import CYLINDER, fuzz_settings
+
+TEXT = CYLINDER.read_text()
+#: (what was changed, the new text, the key of the error, fragments of its message)
+MISTAKES = [
+    ("x1: {description: piston position, unit: m,", "x1: {description: piston position, unit: mm,",
+     "definitions.V_A", ["m^3", "1/1000 m^3", "factor 1000"]),
+    ("x2: ((x3 - x4/phi)*A_A - F_f - F_d)/m_ta", "x2: ((x3 - x4/phi)*A_A - F_f - F_d)",
+     "dynamics.x2", ["in N", "m/s^2"]),
+    ("c_s:     {value: 0.01,      unit: m/s,", "c_s:     {value: 0.01,      unit: m,",
+     "definitions.F_f", ["argument of exp must be dimensionless", "1/s"]),
+    ("p0:      {value: 80.0e5,    unit: Pa,", "p0:      {value: 80.0,    unit: bar,",
+     "definitions.a1", ["p0 is in bar", "in Pa", "factor 100000"]),
+    ("unit: kg, description: total accelerated mass", "unit: kilogramz, description: total accelerated mass",
+     "parameters.m_ta.unit", ["unknown unit 'kilogramz'"]),
+    ("(f_vi*x2 - F_c - F_s*exp(x2/c_s), x2 < 0))", "((f_vi*x2 - F_c - F_s*exp(x2/c_s))/m_ta, x2 < 0))",
+     "definitions.F_f", ["pieces of a Piecewise", "in N", "m/s^2"]),
+    ("x3: E_oil/V_A*(-A_A*x2 + B_v*K_v*a1*U)", "x3: E_oil*(-A_A*x2 + B_v*K_v*a1*U)",
+     "dynamics.x3", ["the equation of x3", "x3 per s"]),
+]
+
+
+def _line_of(text: str, fragment: str) -> int:
+    return next(i for i, line in enumerate(text.splitlines(), 1) if fragment in line)
+
+
+@pytest.mark.parametrize("old,new,key,fragments", MISTAKES, ids=[m[2] + ":" + m[1][:16] for m in MISTAKES])
+def test_each_mistake_is_one_located_line_that_names_the_units(old, new, key, fragments, tmp_path, capsys):
+    assert TEXT.count(old) == 1
+    text = TEXT.replace(old, new)
+    path = tmp_path / "cyl.yaml"
+    path.write_text(text)
+    for argv in (["analyze", str(path)], [str(path), "-o", str(tmp_path / "out")]):
+        assert main(argv) == 1
+        out, err = capsys.readouterr()
+        assert out == "" and err.count("\n") == 1, err
+        where = {"definitions.V_A": "V_A:", "definitions.F_f": "F_f:", "definitions.a1": "a1:",
+                 "dynamics.x2": "  x2: ((x3", "dynamics.x3": "  x3: E_oil", "parameters.m_ta.unit": "m_ta:"}[key]
+        assert err.startswith(f"{path}:{_line_of(text, where)}: {key}: "), err
+        for fragment in fragments:
+            assert fragment in err, (fragment, err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_example_is_consistent_and_its_valve_command_inferred():
+    model = synth.load_model(CYLINDER)
+    r = model.units
+    assert r.checked and r.undetermined == () and {n: str(u) for n, u in r.inferred.items()} == {"U": "1"}
+    assert str(r.units["V_A"]) == "m^3" and str(r.units["F_f"]) == "N" and str(r.units["y"]) == "m"
+    assert parse_unit(str(r.units["a1"])).same(parse_unit("Pa") ** Fraction(1, 2))
+
+
+def test_a_quantity_reaches_the_c_in_the_declared_unit(tmp_path, capsys):
+    """p0: "80 bar" with unit Pa: 8000000.0 in the params' defaults, listed as a conversion."""
+    text = TEXT.replace("p0:      {value: 80.0e5,    unit: Pa,", 'p0:      {value: "80 bar",    unit: Pa,')
+    model = synth.load_model_text(text, "cyl.yaml")
+    assert [p.value for p in model.parameters if p.name == "p0"] == [8000000.0]
+    law = synth.derive_law(synth.analyze(model))
+    files = synth.build_files(law)
+    source = files["hydraulic_cylinder.c"]
+    default = source.split("hydraulic_cylinder_params_default = {")[1].split("};")[0]
+    assert "8000000.0,  /* p0 */" in default
+    manifest = json.loads(files["manifest.json"])
+    assert manifest["units"]["conversions"] == [{"key": "parameters.p0.value", "written": "80 bar",
+                                                 "value": 8000000.0, "unit": "Pa"}]
+    assert "| `parameters.p0.value` | 80 bar | 8000000.0 | Pa |" in files["report.md"]
+
+
+def test_engineering_units_convert_exactly():
+    assert quantity_value("2 l/min", parse_unit("m^3/s")) == Fraction(1, 30000)
+    assert quantity_value("63 mm", parse_unit("m")) == Fraction(63, 1000)
+    assert quantity_value("1.6 GPa", parse_unit("Pa")) == 1600000000
+    assert quantity_value("2 cm^3", parse_unit("m^3")) == Fraction(2, 10 ** 6)
+    with pytest.raises(ValueError, match="not in the dimension"):
+        quantity_value("80 m", parse_unit("Pa"))
+
+
+@pytest.mark.parametrize("old,new,key,fragment", [
+    ("unit: kg, description: total", "unit: degC, description: total", "parameters.m_ta.unit", "offset unit"),
+    ("unit: kg, description: total", "unit: 7, description: total", "parameters.m_ta.unit", "written as text"),
+    ("unit: kg, description: total", "unit: \"kg/(m\", description: total", "parameters.m_ta.unit", "cannot read"),
+    ("unit: kg, description: total", "unit: Kg, description: total", "parameters.m_ta.unit", "unknown unit"),
+    ("value: 80.0e5,    unit: Pa,", "value: \"80 m\",    unit: Pa,", "parameters.p0.value", "not in the dimension"),
+    ("p_A: {expr: x3, unit: Pa,", "p_A: {expr: x3, unit: N,", "measurements.p_A", "its unit is N"),
+    ("x1: {description: piston position, unit: m, min: 0.0,", "x1: {description: piston position, unit: m, min: \"3 s\",",
+     "states.x1.min", "not in the dimension"),
+    ("name: hydraulic_cylinder", "name: hydraulic_cylinder\ntime_unit: kg", "dynamics.x1", "per kg"),
+])
+def test_bad_units_are_located(old, new, key, fragment, tmp_path, capsys):
+    assert old in TEXT, old
+    path = tmp_path / "cyl.yaml"
+    path.write_text(TEXT.replace(old, new, 1))
+    assert main(["analyze", str(path), "--no-robustness"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f": {key}: " in err and fragment in err, err
+
+
+def test_a_model_without_units_is_not_checked_and_one_with_a_unit_not_fixed_says_so(capsys, tmp_path):
+    bare = "name: lag\nstates: {x: {}}\ninputs: {u: {}}\noutputs: {y: x}\nparameters: {a: 2.0}\ndynamics: {x: -x + a*u}\n"
+    assert not synth.load_model_text(bare, "lag.yaml").units.checked
+    partial = bare.replace("states: {x: {}}", "states: {x: {unit: m}}").replace("-x + a*u", "-a*x + u/a")
+    r = synth.load_model_text(partial, "lag.yaml").units
+    assert str(r.units["a"]) == "1/s" and str(r.units["u"]) == "m/s^2"
+    free = "name: f\nstates: {x: {unit: m}}\ninputs: {u: {}}\noutputs: {y: x}\nparameters: {a: 2.0, b: 1.0}\n" \
+           "dynamics: {x: a*b*u}\n"
+    path = tmp_path / "f.yaml"
+    path.write_text(free)
+    assert main(["analyze", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["units"]["checked"] and set(data["units"]["undetermined"]) == {"a", "b", "u"}
+
+
+def test_a_lagrangian_s_energies_are_in_joules():
+    text = """
+name: cart
+mechanics:
+  coordinates: {s: {unit: m}}
+  velocities: {s: {name: v, unit: m/s}}
+  kinetic: m*v**2/2
+  potential: k*s**2/2
+  forces: {s: F}
+inputs: {F: {unit: N}}
+outputs: {y: s}
+parameters: {m: {value: 1.0, unit: kg}, k: {value: 2.0, unit: N/m}}
+"""
+    assert synth.load_model_text(text, "cart.yaml").units.checked
+    with pytest.raises(ModelError, match="an energy must be in J") as info:
+        synth.load_model_text(text.replace("unit: N/m", "unit: N"), "cart.yaml")
+    assert "mechanics.potential" in str(info.value)
+
+
+def test_the_fmus_carry_units(tmp_path, capsys):
+    pytest.importorskip("fmpy")
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+    assert main([str(CYLINDER), "-o", str(tmp_path / "out"), "--fmu", "--fmu-plant"]) == 0
+    for fmu in sorted((tmp_path / "out").glob("*.fmu")):
+        assert validate_fmu(str(fmu)) == [], fmu
+        md = read_model_description(str(fmu))
+        units = {u.name: u for u in md.unitDefinitions}
+        reals = [v for v in md.modelVariables if v.type == "Real"]
+        assert all(v.unit for v in reals), [v.name for v in reals if not v.unit]
+        assert all(v.unit in units for v in reals)
+        if "m/s" in units:
+            base = units["m/s"].baseUnit
+            assert (base.m, base.s, base.kg) == (1, -1, 0)
+
+
+# --- the checker against pint's own arithmetic, on random expressions --------------------------------
+
+#: units in a few dimensions, several scales each: sums of two quantities often share a dimension,
+#: and then a scale apart (mm + m) is the question
+UNITS = ["m", "mm", "km", "Pa", "bar", "N/m^2", "kg", "g", "1", "percent", "s", "m/s"]
+SYMBOLS = ["a", "b", "c", "d"]
+
+
+def _trees():
+    leaf = st.one_of(st.sampled_from(SYMBOLS), st.sampled_from(["2", "0.5", "3"]))
+
+    def grow(inner):
+        return st.one_of(
+            st.tuples(st.sampled_from(["+", "-"]), inner, inner).map(lambda t: f"({t[1]} {t[0]} {t[2]})"),
+            st.tuples(st.sampled_from(["+", "-", "*", "/"]), inner, inner).map(lambda t: f"({t[1]} {t[0]} {t[2]})"),
+            st.tuples(inner, st.sampled_from(["2", "-1", "3"])).map(lambda t: f"({t[0]})**{t[1]}"),
+            st.tuples(st.sampled_from(["exp", "sin", "Abs", "sign"]), inner).map(lambda t: f"{t[0]}({t[1]})"),
+            st.tuples(inner, inner, inner).map(lambda t: f"Piecewise(({t[0]}, {t[1]} >= 0), ({t[2]}, True))"))
+    tree = st.recursive(leaf, grow, max_leaves=6)
+    # a sum at the top: where two quantities meet, their dimensions and scales must agree
+    return st.tuples(tree, tree).map(lambda t: f"{t[0]} + {t[1]}")
+
+
+class _Mismatch(Exception):
+    pass
+
+
+def _oracle(expr, units):
+    """The expression's unit by pint (exact fractions, in SI root units), _Mismatch where two that
+    must agree do not; None for a bare number (it adopts the unit of what it is added to)."""
+    import sympy
+    ureg = registry()
+
+    def q(u):
+        return ureg.Quantity(Fraction(1), u).to_root_units()
+
+    def same(a, b):
+        return a is None or b is None or (a.magnitude == b.magnitude and a.units == b.units)
+
+    def dimensionless(a):
+        if a is not None and not (a.dimensionless and a.to_root_units().magnitude == 1):
+            raise _Mismatch
+    one = q("dimensionless")
+
+    def walk(e):
+        if e.is_Symbol:
+            return q(units[str(e)])
+        if not e.free_symbols:           # a constant: 2, pi, exp(1)
+            return None
+        if e.is_Add:
+            vals = [walk(a) for a in e.args]
+            known = [v for v in vals if v is not None]
+            for v in known[1:]:
+                if not same(known[0], v):
+                    raise _Mismatch
+            return known[0] if known else None
+        if e.is_Mul:
+            out = one
+            for a in e.args:
+                v = walk(a)
+                out = out * (one if v is None else v)
+            return out
+        if e.is_Pow:
+            v = walk(e.base)
+            return None if v is None else (v ** Fraction(int(e.exp.p), int(e.exp.q))).to_root_units()
+        if isinstance(e, (sympy.exp, sympy.sin)):
+            dimensionless(walk(e.args[0]))
+            return one
+        if isinstance(e, sympy.Abs):
+            return walk(e.args[0])
+        if isinstance(e, sympy.sign):
+            walk(e.args[0])
+            return one
+        if isinstance(e, sympy.Piecewise):
+            for _, c in e.args:
+                if c not in (sympy.true, True):
+                    if not same(walk(c.lhs), walk(c.rhs)):
+                        raise _Mismatch
+            vals = [walk(v) for v, _ in e.args]
+            known = [v for v in vals if v is not None]
+            for v in known[1:]:
+                if not same(known[0], v):
+                    raise _Mismatch
+            return known[0] if known else None
+        raise AssertionError(e)
+    return walk(expr)
+
+
+@fuzz_settings(100)
+@given(units=st.lists(st.sampled_from(UNITS), min_size=4, max_size=4), trees=st.lists(_trees(), min_size=1, max_size=3))
+def test_random_units_are_accepted_exactly_when_pint_finds_them_consistent(units, trees):
+    unit_of = dict(zip(SYMBOLS, units))
+    lines = ["name: r", "states: {x: {unit: m}}", "inputs: {u: {unit: m/s}}", "outputs: {y: x}", "parameters:"]
+    lines += [f"  {s}: {{value: 1.5, unit: \"{unit_of[s]}\"}}" for s in SYMBOLS]
+    lines.append("definitions:")
+    first_line = len(lines) + 1
+    lines += [f"  e{k}: \"{t}\"" for k, t in enumerate(trees)]
+    lines += ["dynamics: {x: u}"]
+    text = "\n".join(lines) + "\n"
+    try:
+        model = synth.load_model_text(text, "r.yaml")
+    except UnitMismatch as exc:
+        refused = exc
+    except SynthError:
+        assume(False)       # the expression itself was refused (not finite, ...): not a question of units
+    else:
+        refused = None
+    from synth.model.expressions import parse_expression, symbol
+    names = {s: symbol(s) for s in SYMBOLS + ["x", "u"]}
+    expected = None
+    for k, t in enumerate(trees):
+        try:
+            _oracle(parse_expression(t, names), {**unit_of, "x": "m", "u": "m/s"})
+        except _Mismatch:
+            expected = k
+            break
+    if expected is None:
+        assert refused is None, (text, str(refused))
+        assert model.units.checked
+    else:
+        assert refused is not None, text
+        assert refused.key == f"definitions.e{expected}" and refused.line == first_line + expected, (text, str(refused))
