@@ -63,6 +63,10 @@ EXPRESSIONS = ["0", "-0.0", "1e308", "1e-320", "1e309", "nan", "inf", "1e39", "1
                "1" * 320, "1" * 4400, "(" * 300 + "x1" + ")" * 300, "U + " + "-" * 2000 + "x1",
                "x1" + "**x1" * 400, "not " * 400 + "x1", "U*" * 500 + "1",
                "sin(" * 10 + "x1" + ")" * 10, "sin(" * 12 + "2*x2 + x1" + ")" * 12]
+#: units people write, right and wrong: scales, offsets, unknown and malformed ones
+UNITS = ["m", "mm", "bar", "Pa", "kPa", "N s/m", "l/min", "cm^3", "kg", "kilogramz", "degC", "K", "-", "1", "rad",
+         "m^3/(s sqrt(Pa))", "m/s^2", "Ohm", "ohm", "1/s", "s^-1", "m**", "(m", "sqrt(", "%", "percent", "N*m",
+         "kg m^2", "m^1000", "1e9 m", "", "m/(s*s)", "\u00b5m", "inch", "psi", "degree", "rpm"]
 YAML_BITS = ["!!python/object/apply:os.system ['true']", "!!bool maybe", "!!int abc", "!!int ''",
              "&a [1, 2]", "*a", "<<: {a: 1}", "? [1, 2]\n: 3", "2001-02-30", "{", "[", "'", '"', "- -",
              "\t", "\x00", "\x1b[31m", "\u00e9", "\ufeff", "%YAML 1.1", "---", "...", "@", "`", "|", ">",
@@ -74,7 +78,7 @@ NUMBERS = ["0", "-1", "1e-300", "1e300", "1e309", "-1e309", "nan", ".nan", ".inf
 
 def _mutate_text(rng: random.Random, text: str) -> str:
     lines = text.split("\n")
-    choice = rng.randrange(12)
+    choice = rng.randrange(14)
     if choice == 0 and lines:                        # delete a line
         del lines[rng.randrange(len(lines))]
     elif choice == 1 and lines:                      # duplicate a line
@@ -115,6 +119,16 @@ def _mutate_text(rng: random.Random, text: str) -> str:
         if cands:
             j = rng.choice(cands)
             lines[j] = lines[j].split(":", 1)[0] + f": \"Piecewise({pieces}, (x1, True)) + U\""
+    elif choice == 12:                               # another unit (a valid one, or not)
+        units = [(k, m) for k, ln in enumerate(lines) for m in re.finditer(r"unit: *(\"[^\"]*\"|[^,}]+)", ln)]
+        if units:
+            k, m = rng.choice(units)
+            lines[k] = lines[k][:m.start()] + f"unit: \"{rng.choice(UNITS)}\"" + lines[k][m.end():]
+    elif choice == 13:                               # a value written with a unit
+        nums = [(k, m) for k, ln in enumerate(lines) for m in re.finditer(r"(value|min|max|noise|resolution): *(-?[\d.]+(e[+-]?\d+)?)", ln)]
+        if nums:
+            k, m = rng.choice(nums)
+            lines[k] = lines[k][:m.start(2)] + f"\"{m.group(2)} {rng.choice(UNITS)}\"" + lines[k][m.end(2):]
     elif choice == 10:                               # a long chain of definitions
         n = rng.choice([50, 500, 3000])
         defs = ["definitions:"] + [f"  d{i}: d{i + 1} + 1" for i in range(n)] + [f"  d{n}: 1"]
