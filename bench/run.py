@@ -156,6 +156,58 @@ def bench_reproducible_build(tmp: Path) -> None:
               f"{'the committed generated/ byte for byte' if not differ else 'DIFFERS: ' + ', '.join(differ)}")
 
 
+def without_units(text: str) -> str:
+    """The example with every `unit:` removed: nothing for the dimensional check to do, pint never loaded."""
+    import re
+    return re.sub(r",?\s*unit: *(\"[^\"]*\"|[^,}]+)", "", text)
+
+
+UNITS_PROBE = r"""
+import sys, time, json
+import synth
+t0 = time.perf_counter()
+model = synth.load_model(sys.argv[1])
+t1 = time.perf_counter()
+print(json.dumps([t1 - t0, "pint" in sys.modules, len(model.units.units), len(model.units.inferred)]))
+"""
+
+
+def bench_units(tmp: Path) -> None:
+    """Issue 26: what checking the units costs the reference plant's analysis."""
+    print("\n== Units: the dimensional check's share of `synth analyze` (goal: analysis up by at most 10 %)")
+    synth_exe = Path(sys.executable).parent / "synth"
+    bare = tmp / "units_removed" / "hydraulic_cylinder.yaml"
+    bare.parent.mkdir(parents=True, exist_ok=True)
+    bare.write_text(without_units(CYLINDER.read_text()))
+    # the same recorded poles for both (the record names the digest of the model it was made for)
+    import yaml
+    from synth.model.loader import document_digest
+    record = (CYLINDER.parent / "hydraulic_cylinder.design.yaml").read_text()
+    digest = document_digest(yaml.safe_load(bare.read_text()))
+    bare.with_name("hydraulic_cylinder.design.yaml").write_text(
+        re.sub(r'model_digest: "[^"]*"', f'model_digest: "{digest}"', record))
+    times = {"the example (units checked)": float("inf"), "every unit removed": float("inf")}
+    for _ in range(7):                   # alternately, so that a slow minute of the machine hits both
+        for label, path in zip(times, (CYLINDER, bare)):
+            t, _ = timed(lambda: subprocess.run([str(synth_exe), "analyze", str(path)], check=True,
+                                                capture_output=True), repeat=1)
+            times[label] = min(times[label], t)
+    loads = {label: [] for label in times}
+    for _ in range(7):
+        for label, path in zip(times, (CYLINDER, bare)):
+            loads[label].append(json.loads(subprocess.run([sys.executable, "-c", UNITS_PROBE, str(path)], check=True,
+                                                          capture_output=True, text=True).stdout))
+    for label, t in times.items():
+        probe = min(loads[label])
+        print(f"  {label:<30} synth analyze {t:6.2f} s, of which load_model {probe[0]:.3f} s "
+              f"({'pint loaded, ' if probe[1] else 'pint not loaded, '}{probe[2]} quantities with a unit, "
+              f"{probe[3]} inferred; best of 7 cold processes each, taken in turn)")
+    (checked, bare_t), (load_c, load_b) = times.values(), (min(v)[0] for v in loads.values())
+    print(f"  units cost, whole process: {checked - bare_t:+.2f} s = {100 * (checked / bare_t - 1):+.1f} %; "
+          f"in load_model (pint, its registry, the check): {load_c - load_b:+.3f} s = "
+          f"{100 * (load_c - load_b) / bare_t:+.1f} % of the analysis")
+
+
 def operating_points(seed: int = 3):
     """States in range, near force balance, both velocity and command signs."""
     rng = np.random.default_rng(seed)
@@ -726,6 +778,7 @@ def main() -> None:
         bench_analysis(tmp)
         bench_build(tmp)
         bench_reproducible_build(tmp)
+        bench_units(tmp)
         bench_instructions(tmp)
         bench_size(tmp)
         bench_simulation(tmp)

@@ -9,18 +9,20 @@ exactly when every definition is consistent, and refused at the first one that i
 """
 from __future__ import annotations
 
+import functools
 import json
 from fractions import Fraction
 
 import pytest
-from hypothesis import assume, given, settings
+import sympy
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import synth
 from synth.cli import main
 from synth.errors import ModelError, SynthError
 from synth.model.dimensions import UnitMismatch
-from synth.model.units import parse_unit, quantity_value, registry
+from synth.model.units import BASE, parse_unit, quantity_value
 
 from helpers import CYLINDER, fuzz_settings
 
@@ -197,11 +199,36 @@ class _Mismatch(Exception):
     pass
 
 
+@functools.lru_cache(maxsize=1)
+def _pint():
+    """pint's registry built the usual way (synth's starts with an empty cache of root units)."""
+    import pint
+    return pint.UnitRegistry(non_int_type=Fraction, cache_folder=None)
+
+
+#: units engineers write, in every SI base dimension, with prefixes, powers, roots and products
+ENGINEERING_UNITS = ["m", "mm", "km", "inch", "ft", "bar", "kPa", "MPa", "psi", "Pa", "N", "kN", "N*m", "J", "W",
+                     "kW", "l/min", "cm^3", "m^3/s", "N s/m", "kg m^2", "rpm", "rad/s", "degree", "Hz", "g", "t",
+                     "ohm", "V", "mA", "H", "F", "Wb", "T", "K", "mol", "cd", "min", "h", "ms", "us",
+                     "m^3/(s sqrt(Pa))", "1/s", "s^-2", "percent", "ppm", "mm/s^2", "l", "gallon", "lbf"]
+
+
+@pytest.mark.parametrize("text", ENGINEERING_UNITS)
+def test_a_unit_is_what_pint_s_usual_registry_says(text):
+    ureg = _pint()
+    base = ureg.Quantity(Fraction(1), text.replace("^", "**").replace("sqrt(Pa)", "Pa**0.5")).to_base_units()
+    names = {"meter": "m", "kilogram": "kg", "second": "s", "ampere": "A", "kelvin": "K", "mole": "mol",
+             "candela": "cd"}
+    dims = {names[n]: Fraction(e) for n, e in base.unit_items() if n in names}
+    unit = parse_unit(text)
+    assert unit.dims == tuple(dims.get(b, Fraction(0)) for b in BASE), text
+    assert unit.scale == sympy.Rational(base.magnitude.numerator, base.magnitude.denominator), text
+
+
 def _oracle(expr, units):
     """The expression's unit by pint (exact fractions, in SI root units), _Mismatch where two that
     must agree do not; None for a bare number (it adopts the unit of what it is added to)."""
-    import sympy
-    ureg = registry()
+    ureg = _pint()
 
     def q(u):
         return ureg.Quantity(Fraction(1), u).to_root_units()
@@ -292,3 +319,12 @@ def test_random_units_are_accepted_exactly_when_pint_finds_them_consistent(units
     else:
         assert refused is not None, text
         assert refused.key == f"definitions.e{expected}" and refused.line == first_line + expected, (text, str(refused))
+
+
+def test_a_sweep_names_the_unit_of_an_output_that_is_not_a_state():
+    from synth.sweeps.runs import units_of
+    model = synth.load_model_text("name: r\nstates: {x: {unit: m}, v: {unit: m/s}}\ninputs: {u: {unit: m/s^2}}\n"
+                                  "parameters: {k: {value: 2, unit: s}}\noutputs: {y: x + k*v}\n"
+                                  "dynamics: {x: v, v: u}\n", "r.yaml")
+    units = units_of(model)
+    assert units["max_abs_error_y"] == "m" and units["k"] == "s"

@@ -43,7 +43,7 @@ import sympy
 from sympy.core.relational import Relational
 
 from synth.errors import ModelError
-from synth.model.units import BASE, DIMENSIONLESS, Unit, UnitError, parse_unit
+from synth.model.units import BASE, DIMENSIONLESS, SECOND, Unit, UnitError, parse_unit
 
 #: functions whose argument must be dimensionless (and whose value is)
 _DIMENSIONLESS_FUNCTIONS = (sympy.exp, sympy.log, sympy.sin, sympy.cos, sympy.tan, sympy.atan, sympy.sinh,
@@ -64,7 +64,7 @@ class UnitReport:
     undetermined: tuple[str, ...] = ()
     #: (key, the value as written, the value in the declared unit, the unit)
     conversions: tuple[tuple[str, str, float, str], ...] = ()
-    time_unit: Unit = field(default_factory=lambda: parse_unit("s"))
+    time_unit: Unit = SECOND
     #: False where the model declares no unit at all (nothing was checked)
     checked: bool = True
 
@@ -333,7 +333,8 @@ def check_units(model, energies=(), conversions=(), time_unit: str = "s") -> Uni
     (key, expression) of a Lagrangian's kinetic and potential energy; `conversions` the values the
     loader converted from quantities."""
     declared, written = declared_units(model)
-    time = _parse(time_unit, model, "time_unit") if time_unit else parse_unit("s")
+    # s needs no registry: a model without units never loads pint
+    time = SECOND if time_unit in ("", "s") else _parse(time_unit, model, "time_unit")
     if not written:
         return UnitReport({}, checked=False, time_unit=time, conversions=tuple(conversions))
     c = _Checker(model, declared, time)
@@ -343,12 +344,12 @@ def check_units(model, energies=(), conversions=(), time_unit: str = "s") -> Uni
     # a Lagrangian's energies first: the equations of its velocities come from them
     # an energy is in J where time is in s, in kg m^2 per time unit squared otherwise; a model whose
     # time is a pure number is nondimensional and has no joule
-    energy = parse_unit(JOULE) * (parse_unit("s") / time) ** 2
     for key, expr in energies if not time.dimensionless else ():
+        energy = parse_unit(JOULE) * (SECOND / time) ** 2
         c.key = key
         t = c.term(expr)
         if not t.literal:
-            c.equal(t, _Term(energy), f"an energy must be in {energy if time.same(parse_unit('s')) else energy.si()}: "
+            c.equal(t, _Term(energy), f"an energy must be in {energy if time.same(SECOND) else energy.si()}: "
                                       f"{_short(expr)} is in {{a}}")
     for s, f in zip(model.states, model.dynamics):
         c.key = f"dynamics.{s.name}"

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from synth.model.units import Unit, parse_unit
+from synth.model.units import SECOND, Unit
 
 
 class QuantityUnits:
@@ -30,7 +30,7 @@ class QuantityUnits:
         self.model = model
         report = model.units
         self.units: dict[str, Unit] = dict(report.units) if report is not None and report.checked else {}
-        self.time = report.time_unit if report is not None else parse_unit("s")
+        self.time = report.time_unit if report is not None else SECOND
         self.checked = bool(self.units)
         self.outputs = {o.name for o in model.outputs}
 

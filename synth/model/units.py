@@ -112,9 +112,21 @@ def _scale_text(scale: sympy.Expr) -> str:
 
 @functools.lru_cache(maxsize=1)
 def registry():
-    """pint's registry with exact fractions (built once per process)."""
+    """pint's registry with exact fractions (built once per process, nothing cached on disk).
+
+    pint fills its cache of every unit's root units when it builds a registry (about 0.12 s of its
+    0.25 s here, a twentieth of the reference plant's analysis); the cache starts empty instead and
+    fills as units are met (pint looks there first and computes what is missing), so a model pays
+    for the dozen units it writes.  The answers are pint's own: tests/test_units.py compares them
+    with a registry built the usual way."""
     import pint
-    return pint.UnitRegistry(non_int_type=Fraction, cache_folder=None)
+    from pint.facets.plain.registry import RegistryCache
+
+    class LazyRegistry(pint.UnitRegistry):
+        def _build_cache(self, loaded_files=None) -> None:
+            self._cache = RegistryCache()
+            self._caches[()] = self._cache
+    return LazyRegistry(non_int_type=Fraction, cache_folder=None)
 
 
 def _pint_text(text: str) -> str:
@@ -169,7 +181,7 @@ def _base_units(text: str) -> tuple[sympy.Expr, tuple[Fraction, ...]]:
         except Exception:   # noqa: BLE001 - no hint then
             pass
         raise UnitError(f"unknown unit '{unknown}' in {text!r}{hint}") from None
-    except Exception as exc:   # noqa: BLE001 - pint's parser of a user's text fails in many ways (even assert)
+    except Exception:   # noqa: BLE001 - pint's parser of a user's text fails in many ways (even assert)
         raise UnitError(f"cannot read the unit {text!r}") from None
     dims = [Fraction(0)] * len(BASE)
     for name, exponent in base.unit_items():

@@ -281,12 +281,14 @@ def _what_the_worst_share(table, column: str, varies: list[Vary]) -> dict:
 
 
 def units_of(model) -> dict[str, str]:
-    """The unit of every column a sweep plots: parameters, gains (none), the outputs' errors (the
-    unit of the state an output is, where it is one)."""
-    units = {p.name: p.unit for p in model.parameters}
-    states = {s.name: s.unit for s in model.states}
+    """The unit of every column a sweep plots or summarizes: the parameters and the outputs' errors
+    in the unit the model declares or its dimensional check inferred; an estimate's error after 3 s
+    is relative (1)."""
+    from synth.model.quantities import QuantityUnits
+    q = QuantityUnits(model)
+    units = {p.name: q.of(p.name) or p.unit for p in model.parameters}
     for o in model.outputs:
-        units[f"max_abs_error_{o.name}"] = states.get(str(o.expr), "")
+        units[f"max_abs_error_{o.name}"] = q.of(o.name)
     return units
 
 
