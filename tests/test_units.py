@@ -328,3 +328,15 @@ def test_a_sweep_names_the_unit_of_an_output_that_is_not_a_state():
                                   "dynamics: {x: v, v: u}\n", "r.yaml")
     units = units_of(model)
     assert units["max_abs_error_y"] == "m" and units["k"] == "s"
+
+
+def test_an_angle_in_degrees_inside_sin_is_refused_and_a_nominal_in_rpm_converted():
+    text = ("name: r\nstates: {th: {unit: degree}, w: {unit: degree/s, nominal: \"10 rpm\"}}\n"
+            "inputs: {u: {unit: degree/s^2}}\nparameters: {k: {value: 1, unit: degree/s^2}}\n"
+            "outputs: {y: th}\ndynamics: {th: w, w: u - k*sin(th)}\n")
+    with pytest.raises(UnitMismatch) as exc:
+        synth.load_model_text(text, "r.yaml")
+    assert exc.value.line == 6 and "argument of sin" in str(exc.value) and "factor 0.0174533" in str(exc.value)
+    model = synth.load_model_text(text.replace("degree", "rad"), "r.yaml")
+    w = next(s for s in model.states if s.name == "w")
+    assert w.nominal == pytest.approx(2 * 3.141592653589793 * 10 / 60, rel=1e-15)

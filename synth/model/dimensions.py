@@ -298,7 +298,8 @@ def _short(e) -> str:
 
 
 def _number(r) -> str:
-    if r.is_Rational:
+    """A factor as a reader takes it in: 1000, 1/60 (0.0166667), and 0.0174533 for pi/180 (a long fraction)."""
+    if r.is_Rational and len(str(r)) <= 24:
         return str(r) if r.q == 1 else f"{r} ({float(r):.6g})"
     return f"{float(r):.6g}"
 
