@@ -454,13 +454,14 @@ def test_manifest_and_report_of_a_model_with_filters():
     files = synth.build_files(law_of(str(CART)))
     step = json.loads(files["manifest.json"])["step"]
     assert step["estimator"] == "filters" and step["estimated"] == ["v"]
-    assert step["ref"] == [{"signal": "y", "order": 0, "raw": True}]
+    assert step["ref"] == [{"signal": "y", "order": 0, "raw": True, "unit": "m"}]
     assert step["overlap"] == {"u": {"overlap": 0.5, "band": 0.1}}
     assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "filt", "rfilt", "missing", "rejected",
                                                     "setpoint"]
     report = files["report.md"]
     assert "## Firmware on what is measured" in report and "filters one raw setpoint per output" in report
     assert "measured_cart_estimator.casadi" in files
+    assert "the derivative filters' sample as a `casadi.Function`, inputs `filt`" in report
 
 
 def test_a_scenario_without_the_sensors_it_needs_is_located(tmp_path, capsys):

@@ -114,7 +114,7 @@ controller:
     ("potential: -m*g*l*cos(theta)", "potential: -m*g*l*cos(theta)*v", "may not depend on the velocities"),
     ("  forces: {s: F}", "  forces: {s: F}\n  mass_matrix: [[1, 0], [0, 1]]", "exactly one of"),
     ("  forces: {s: F}", "  forces: {x: F}", "unknown key 'x'"),
-    ("    theta: {name: omega, min: -5.0, max: 5.0}", "    theta: {name: v}", "declared twice"),
+    ("    theta: {name: omega, unit: rad/s, min: -5.0, max: 5.0}", "    theta: {name: v}", "declared twice"),
 ], ids=["not quadratic", "velocity in V", "both forms", "unknown force", "velocity clash"])
 def test_bad_mechanics_sections_are_located(old, new, message):
     text = (PUBLISHED / "cartpole.yaml").read_text()

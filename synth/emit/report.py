@@ -129,6 +129,7 @@ def _step_data(law: ControlLaw) -> dict:
                  for mm, unit in zip(design.measurements, units.meas)],
         "ref": ref,
         "estimated": list(design.z_names) if design.kind == "ekf" else list(design.estimated),
+        "estimated_units": list(units.z),
         "state": [{"member": member, "size": size, "meaning": meaning}
                   for member, size, meaning in state_layout(design)],
         "status": {n: bit for n, bit, _ in STEP_STATUS},
@@ -147,7 +148,7 @@ def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,
         >>> from synth import analyze, derive_law, load_model
         >>> law = derive_law(analyze(load_model("tests/models/pendulum.yaml")))
         >>> json.loads(emit_manifest(law)["manifest.json"])["ref"]
-        [{'signal': 'y', 'order': 0}, {'signal': 'y', 'order': 1}, {'signal': 'y', 'order': 2}]
+        [{'signal': 'y', 'order': 0, 'unit': 'rad'}, {'signal': 'y', 'order': 1, 'unit': 'rad/s'}, {'signal': 'y', 'order': 2, 'unit': 'rad/s^2'}]
     """
     data = manifest_data(law, real)
     if design is not None:
