@@ -5,12 +5,16 @@ refused with one located line that names the units; the example itself is accept
 valve command inferred dimensionless; `"80 bar"` reaches the C as 8e6 Pa.  A property test draws
 random expressions over quantities with random units and checks the checker against an
 independent evaluation with pint's own unit arithmetic (exact fractions): a model is accepted
-exactly when every definition is consistent, and refused at the first one that is not.
+exactly when every definition is consistent, and refused at the first one that is not; and
+random units on the example itself (a scale apart, or another dimension) are refused at the first
+definition or equation pint finds inconsistent, at its line, and accepted otherwise.
 """
 from __future__ import annotations
 
 import functools
 import json
+import math
+import re
 from fractions import Fraction
 
 import pytest
@@ -225,19 +229,31 @@ def test_a_unit_is_what_pint_s_usual_registry_says(text):
     assert unit.scale == sympy.Rational(base.magnitude.numerator, base.magnitude.denominator), text
 
 
+def _same_quantity(a, b) -> bool:
+    """The same SI base units and scale: exactly where pint kept fractions, to 1e-12 where a root of a
+    scale made it a float (sqrt(bar)); mm and m are 1000 apart either way."""
+    if dict(a.unit_items()) != dict(b.unit_items()):
+        return False
+    if isinstance(a.magnitude, Fraction) and isinstance(b.magnitude, Fraction):
+        return a.magnitude == b.magnitude
+    return math.isclose(float(a.magnitude), float(b.magnitude), rel_tol=1e-12)
+
+
 def _oracle(expr, units):
     """The expression's unit by pint (exact fractions, in SI root units), _Mismatch where two that
     must agree do not; None for a bare number (it adopts the unit of what it is added to)."""
     ureg = _pint()
 
     def q(u):
-        return ureg.Quantity(Fraction(1), u).to_root_units()
+        if not isinstance(u, str):        # already a quantity (or None: a bare number)
+            return u
+        return ureg.Quantity(Fraction(1), u).to_base_units()
 
     def same(a, b):
-        return a is None or b is None or (a.magnitude == b.magnitude and a.units == b.units)
+        return a is None or b is None or _same_quantity(a, b)
 
     def dimensionless(a):
-        if a is not None and not (a.dimensionless and a.to_root_units().magnitude == 1):
+        if a is not None and not (_same_quantity(a.to_base_units(), q("dimensionless"))):
             raise _Mismatch
     one = q("dimensionless")
 
@@ -261,7 +277,7 @@ def _oracle(expr, units):
             return out
         if e.is_Pow:
             v = walk(e.base)
-            return None if v is None else (v ** Fraction(int(e.exp.p), int(e.exp.q))).to_root_units()
+            return None if v is None else (v ** Fraction(int(e.exp.p), int(e.exp.q))).to_base_units()
         if isinstance(e, (sympy.exp, sympy.sin)):
             dimensionless(walk(e.args[0]))
             return one
@@ -340,3 +356,85 @@ def test_an_angle_in_degrees_inside_sin_is_refused_and_a_nominal_in_rpm_converte
     model = synth.load_model_text(text.replace("degree", "rad"), "r.yaml")
     w = next(s for s in model.states if s.name == "w")
     assert w.nominal == pytest.approx(2 * 3.141592653589793 * 10 / 60, rel=1e-15)
+
+
+# --- random unit assignments to a consistent model: accepted exactly when consistent ---------------
+
+#: what a unit of the example may be replaced by: the same, a scale apart, or another dimension
+REPLACEMENTS = ["m", "mm", "m/s", "mm/s", "Pa", "bar", "kPa", "kg", "g", "N", "kN", "m^2", "cm^2", "m^3", "l",
+                "N s/m", "m^3/(s sqrt(Pa))", "m^3/(s sqrt(bar))", "1", "-", "s", "1/s", "m/s^2"]
+#: the same dimension in another scale: where the checker must see a factor, not only a dimension
+SCALED = {"m": ["mm", "km", "m"], "m/s": ["mm/s", "m/min"], "Pa": ["bar", "kPa", "MPa"], "kg": ["g", "t"],
+          "N": ["kN", "mN"], "m^2": ["cm^2", "mm^2"], "m^3": ["l", "cm^3"], "N s/m": ["kN s/m", "N s/mm"],
+          "m^3/(s sqrt(Pa))": ["m^3/(s sqrt(bar))", "l/(min sqrt(bar))"], "-": ["percent", "1"], "1": ["percent"]}
+#: the example with its valve command declared dimensionless (nothing left to infer)
+DECLARED = TEXT.replace("  U: {description: normalized valve voltage", "  U: {unit: \"1\", description: normalized valve voltage")
+
+
+def _section_line(text: str, section: str, name: str) -> int:
+    lines = text.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith(f"{section}:"))
+    return next(i for i in range(start + 1, len(lines)) if lines[i].lstrip().startswith(f"{name}:")) + 1
+
+
+@fuzz_settings(40)
+@given(st.data())
+def test_random_units_on_the_example_are_refused_at_the_first_equation_pint_finds_inconsistent(data):
+    assert DECLARED != TEXT
+    base = synth.load_model_text(DECLARED, "h.yaml")
+    quantities = [(v.name, v.unit) for v in base.states + base.inputs + base.disturbances + base.parameters]
+    picks = data.draw(st.lists(st.sampled_from(range(len(quantities))), min_size=1, max_size=3, unique=True))
+    units = dict(quantities)
+    text = DECLARED
+    for k in picks:
+        name, old = quantities[k]
+        new = data.draw(st.one_of(st.sampled_from(SCALED.get(old, [old])), st.sampled_from(REPLACEMENTS)))
+        units[name] = new
+        line = _line_of(text, f"  {name}: ")       # the declaration (the first line naming it)
+        lines = text.splitlines()
+        lines[line - 1] = re.sub(r"unit: *(\"[^\"]*\"|[^,}]+)", f"unit: \"{new}\"", lines[line - 1], count=1)
+        text = "\n".join(lines) + "\n"
+    # the oracle: pint's arithmetic on each equation, in the order the checker reads them
+    expected = None
+    known = {n: _pint_unit(u) for n, u in units.items()}
+    for d in base.definitions:
+        try:
+            value = _oracle(d.expr, known)
+        except _Mismatch:
+            expected = ("definitions", d.name)
+            break
+        known[d.name] = value
+    if expected is None:
+        for s, f in zip(base.states, base.dynamics):
+            try:
+                rate = _oracle(f, known)
+            except _Mismatch:
+                expected = ("dynamics", s.name)
+                break
+            state = (_pint().Quantity(Fraction(1), known[s.name]) / _pint().Quantity(Fraction(1), "s")).to_base_units()
+            if rate is not None and not _same_quantity(rate, state):
+                expected = ("dynamics", s.name)
+                break
+    if expected is None:
+        for mm in base.measurements:
+            value = _oracle(mm.expr, known)
+            declared = _pint().Quantity(Fraction(1), _pint_unit(mm.unit)).to_base_units()
+            if not _same_quantity(value, declared):
+                expected = ("measurements", mm.name)
+                break
+    try:
+        synth.load_model_text(text, "h.yaml")
+    except UnitMismatch as exc:
+        assert expected is not None, (picks, units, str(exc))
+        assert exc.key == f"{expected[0]}.{expected[1]}", (units, str(exc))
+        assert exc.line == _section_line(text, *expected), (units, str(exc))
+    else:
+        assert expected is None, (units, expected)
+
+
+def _pint_unit(text: str) -> str:
+    text = text.strip()
+    if text in ("-", "1", ""):
+        return "dimensionless"
+    return re.sub(r"sqrt\((\w+)\)", r"(\1)**0.5", text).replace("^", "**")
+
