@@ -367,8 +367,15 @@ REPLACEMENTS = ["m", "mm", "m/s", "mm/s", "Pa", "bar", "kPa", "kg", "g", "N", "k
 SCALED = {"m": ["mm", "km", "m"], "m/s": ["mm/s", "m/min"], "Pa": ["bar", "kPa", "MPa"], "kg": ["g", "t"],
           "N": ["kN", "mN"], "m^2": ["cm^2", "mm^2"], "m^3": ["l", "cm^3"], "N s/m": ["kN s/m", "N s/mm"],
           "m^3/(s sqrt(Pa))": ["m^3/(s sqrt(bar))", "l/(min sqrt(bar))"], "-": ["percent", "1"], "1": ["percent"]}
-#: the example with its valve command declared dimensionless (nothing left to infer)
-DECLARED = TEXT.replace("  U: {description: normalized valve voltage", "  U: {unit: \"1\", description: normalized valve voltage")
+#: the example with its valve command declared dimensionless (nothing left to infer), without its
+#: scenarios (their signals carry no units, and checking them is most of a load)
+DECLARED = TEXT.replace("  U: {description: normalized valve voltage",
+                        "  U: {unit: \"1\", description: normalized valve voltage").split("\nscenarios:")[0] + "\n"
+
+
+@functools.lru_cache(maxsize=1)
+def _declared_model():
+    return synth.load_model_text(DECLARED, "h.yaml")
 
 
 def _section_line(text: str, section: str, name: str) -> int:
@@ -377,11 +384,11 @@ def _section_line(text: str, section: str, name: str) -> int:
     return next(i for i in range(start + 1, len(lines)) if lines[i].lstrip().startswith(f"{name}:")) + 1
 
 
-@fuzz_settings(40)
+@fuzz_settings(80)
 @given(st.data())
 def test_random_units_on_the_example_are_refused_at_the_first_equation_pint_finds_inconsistent(data):
-    assert DECLARED != TEXT
-    base = synth.load_model_text(DECLARED, "h.yaml")
+    assert "unit: \"1\", description: normalized valve voltage" in DECLARED
+    base = _declared_model()
     quantities = [(v.name, v.unit) for v in base.states + base.inputs + base.disturbances + base.parameters]
     picks = data.draw(st.lists(st.sampled_from(range(len(quantities))), min_size=1, max_size=3, unique=True))
     units = dict(quantities)
