@@ -124,6 +124,21 @@ def test_bad_mechanics_sections_are_located(old, new, message):
     assert message in str(info.value) and str(info.value).startswith("cart.yaml:")
 
 
+def test_a_condition_as_a_definition_of_a_mechanics_model_is_located_without_a_warning():
+    """The fuzzer's case: a definition that is a condition, written into another before the model's
+    check (a mechanics section inlines its definitions) made SymPy warn on stderr."""
+    import warnings
+    text = (PUBLISHED / "cartpole.yaml").read_text()
+    text = text.replace("potential: -m*g*l*cos(theta)", "potential: -m*g*l*cos(theta)*c0")
+    text += "definitions:\n  c1: 2 > 3\n  c0: c1 + 1\n"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ModelError) as info:
+            synth.load_model_text(text, "cart.yaml")
+    assert "got a condition" in str(info.value) and info.value.key == "definitions.c1"
+    assert info.value.line == len(text.splitlines()) - 1
+
+
 @pytest.mark.parametrize("old, new, message", [
     ("kinetic: (M + m)*v**2/2", "kinetic: -(M + m)*v**2/2", "is not positive definite at"),
 ], ids=["negative mass"])

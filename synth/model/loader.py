@@ -447,6 +447,9 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     definitions = order_definitions(
         [Named(d, _parse(t, names, doc, f"definitions.{d}")) for d, t in raw_defs.items()],
         lambda d: doc.err(f"definitions.{d}"))
+    for d in definitions:   # before anything writes one into another (a mechanics section inlines them)
+        if not isinstance(d.expr, sympy.Expr):
+            raise ModelError("expected a numeric expression, got a condition", **doc.err(f"definitions.{d.name}"))
     outputs = []
     for oname, text in raw_outputs.items():
         check_identifier(oname, doc.err(f"outputs.{oname}"))
