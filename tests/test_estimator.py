@@ -226,6 +226,21 @@ def test_filters_reference_filter_and_overlap_in_c(tmp_path):
     assert abs(c.member("x")[1] - 0.2 * math.cos(2 * t[-1])) < 0.2 * 2 * (2 / w + period)
 
 
+def test_filters_without_reference_filter_build_and_take_the_references_as_given(tmp_path):
+    """The fuzzer (seed 27) found the filters' step without a reference prefilter writing an unused
+    finite test (-Werror: the build refused its own C, exit 2). The references reach the law as given."""
+    text = CART.read_text().replace("reference_filter: {y: 20}\n", "")
+    assert "reference_filter" not in text
+    law = synth.derive_law(synth.analyze(synth.load_model_text(text, "cart.yaml")))
+    files = synth.build_files(law)
+    assert "measured_cart_finite" not in files["measured_cart.c"]
+    c = CStep(law, tmp_path)
+    c.init(np.array([0.0, 0.0]))
+    ref = np.array([0.2, 0.0, 0.0])
+    c.step(np.array([0.0, 0.0]), ref)
+    assert c.member("ref") == pytest.approx(ref)
+
+
 @pytest.mark.parametrize("poles", [["-20", "-30+10j", "-30-10j"], ["-5", "-400", "-3000"], ["-50", "-50", "-50"]])
 def test_reference_prefilter_with_its_own_poles_equals_scipy(poles, tmp_path):
     """Declared poles (complex pairs, widely spread): y_f and its derivatives equal SciPy's exact ZOH
