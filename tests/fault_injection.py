@@ -339,6 +339,10 @@ class FaultHarness:
                 wild.append(f"p.{c_name(field)} = ({name}_real_t){value};")
         for _, f, _, bf, _ in design.overlaps:
             wild += [f"p.{c_name(f)} = ({name}_real_t)NAN;", f"p.{c_name(bf)} = ({name}_real_t)-1.0;"]
+        # the nominal of an estimated parameter (where its estimate starts): infinite, out of its range
+        for pname, _, lo, hi in design.parameters_estimated:
+            wild += [f"p.{c_name(pname)} = ({name}_real_t)INFINITY;",
+                     f"p.{c_name(pname)} = ({name}_real_t){hi + (hi - lo)!r};"]
         for rf in design.reference_filters:
             wild += [f"p.{c_name(rf.coefficients[0][0])} = ({name}_real_t)-10.0;",
                      f"p.{c_name(rf.corner)} = ({name}_real_t)1e30;"]

@@ -226,6 +226,43 @@ def test_filters_reference_filter_and_overlap_in_c(tmp_path):
     assert abs(c.member("x")[1] - 0.2 * math.cos(2 * t[-1])) < 0.2 * 2 * (2 / w + period)
 
 
+def test_params_update_refuses_any_field_not_finite_and_an_estimated_nominal_outside_its_range(tmp_path):
+    """Every parameter, gain and tuning field NaN or Inf, and the nominal of an estimated parameter
+    outside its declared range (where its estimate starts): DOMAIN, valid 0, and _step gives the
+    fallback with the state untouched (fault fuzzing of the issue: m_ta = inf was accepted, then z
+    went non-finite)."""
+    from synth.emit.c_code import STATUS, Interface, params_buffer, params_update_function
+    domain = dict((n, bit) for n, bit, _ in STATUS)["DOMAIN"]
+    law = law_of(str(CYLINDER))
+    c = CStep(law, tmp_path)
+    update = params_update_function(c.dll, law)
+    defaults = {f: v for f, v, *_ in Interface.of(law).params}
+
+    def values(changes):
+        return [changes.get(f, v) for f, v in defaults.items()]
+
+    def run(changes):
+        buf = params_buffer(law, values(changes), np.float64)
+        return update(buf.ctypes.data), buf[-1]      # the status, and `valid` (the struct's last)
+
+    assert run({}) == (0, 1.0)
+    for field in defaults:
+        for bad in (math.inf, -math.inf, math.nan):
+            status, flag = run({field: bad})
+            assert status & domain and flag == 0.0, (field, bad)
+    for name, _, lo, hi in c.design.parameters_estimated:
+        for bad in (lo - abs(lo) * 0.01 - 1e-9, hi + abs(hi) * 0.01 + 1e-9):
+            status, flag = run({name: bad})
+            assert status & domain and flag == 0.0, (name, bad)
+        assert run({name: lo}) == (0, 1.0) and run({name: hi}) == (0, 1.0)
+    c.set_params(values({"m_ta": math.inf}))
+    nm = len(c.design.measurements)
+    c.init(np.zeros(nm))
+    before = c.state.copy()
+    status, u = c.step(np.zeros(nm), np.zeros(4))
+    assert status & domain and u[0] == 0.0 and np.array_equal(c.state, before)
+
+
 def test_filters_without_reference_filter_build_and_take_the_references_as_given(tmp_path):
     """The fuzzer (seed 27) found the filters' step without a reference prefilter writing an unused
     finite test (-Werror: the build refused its own C, exit 2). The references reach the law as given."""

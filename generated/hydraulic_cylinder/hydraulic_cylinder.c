@@ -90,6 +90,62 @@ static hydraulic_cylinder_real_t synth__div(hydraulic_cylinder_real_t n, hydraul
 int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
 {
     int synth__status = 0;
+    /* every parameter and gain finite: v - v is 0 unless v is NaN or Inf */
+    {
+        const hydraulic_cylinder_real_t synth__fields = (p->m_ta - p->m_ta)
+            + (p->A_A - p->A_A)
+            + (p->phi - p->phi)
+            + (p->E_oil - p->E_oil)
+            + (p->V_pipeA - p->V_pipeA)
+            + (p->V_pipeB - p->V_pipeB)
+            + (p->H - p->H)
+            + (p->B_v - p->B_v)
+            + (p->K_v - p->K_v)
+            + (p->f_vi - p->f_vi)
+            + (p->F_c - p->F_c)
+            + (p->F_s - p->F_s)
+            + (p->c_s - p->c_s)
+            + (p->p0 - p->p0)
+            + (p->pt - p->pt)
+            + (p->c0_y - p->c0_y)
+            + (p->c1_y - p->c1_y)
+            + (p->c2_y - p->c2_y)
+            + (p->T_s - p->T_s)
+            + (p->q_x1 - p->q_x1)
+            + (p->q_x2 - p->q_x2)
+            + (p->q_x3 - p->q_x3)
+            + (p->q_x4 - p->q_x4)
+            + (p->q_F_d_0 - p->q_F_d_0)
+            + (p->q_F_d_1 - p->q_F_d_1)
+            + (p->q_E_oil - p->q_E_oil)
+            + (p->q_m_ta - p->q_m_ta)
+            + (p->q_F_c - p->q_F_c)
+            + (p->sigma0_x1 - p->sigma0_x1)
+            + (p->sigma0_x2 - p->sigma0_x2)
+            + (p->sigma0_x3 - p->sigma0_x3)
+            + (p->sigma0_x4 - p->sigma0_x4)
+            + (p->sigma0_F_d_0 - p->sigma0_F_d_0)
+            + (p->sigma0_F_d_1 - p->sigma0_F_d_1)
+            + (p->sigma0_E_oil - p->sigma0_E_oil)
+            + (p->sigma0_m_ta - p->sigma0_m_ta)
+            + (p->sigma0_F_c - p->sigma0_F_c)
+            + (p->r_s - p->r_s)
+            + (p->r_p_A - p->r_p_A)
+            + (p->r_p_B - p->r_p_B)
+            + (p->r_F - p->r_F)
+            + (p->gate_s - p->gate_s)
+            + (p->gate_p_A - p->gate_p_A)
+            + (p->gate_p_B - p->gate_p_B)
+            + (p->gate_F - p->gate_F)
+            + (p->t_reset_s - p->t_reset_s)
+            + (p->t_reset_p_A - p->t_reset_p_A)
+            + (p->t_reset_p_B - p->t_reset_p_B)
+            + (p->t_reset_F - p->t_reset_F)
+            + (p->t_hold_parameters - p->t_hold_parameters);
+        if (!(synth__fields == 0.0)) {
+            synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+        }
+    }
     const hydraulic_cylinder_real_t m_ta = p->m_ta;
     const hydraulic_cylinder_real_t A_A = p->A_A;
     const hydraulic_cylinder_real_t phi = p->phi;
@@ -224,6 +280,18 @@ int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
     if (!(p->t_hold_parameters - p->t_hold_parameters == 0.0) || isless(p->t_hold_parameters, 0.0)) {
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(isgreaterequal(p->E_oil, 800000000.0) && islessequal(p->E_oil, 1600000000.0))) {
+        /* the estimate of E_oil starts at this value and is kept inside its declared range */
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(isgreaterequal(p->m_ta, 80.0) && islessequal(p->m_ta, 120.0))) {
+        /* the estimate of m_ta starts at this value and is kept inside its declared range */
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
+    if (!(isgreaterequal(p->F_c, 200.0) && islessequal(p->F_c, 450.0))) {
+        /* the estimate of F_c starts at this value and is kept inside its declared range */
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
     p->valid = (synth__status & HYDRAULIC_CYLINDER_STATUS_DOMAIN) ? 0.0 : 1.0;

@@ -176,7 +176,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
         "status": STATUS, "control_bits": sum(bit for _, bit, _ in STATUS), "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]),
         "floor": lit(SINGULAR_FLOOR[real]),
         "zero": lit(0.0), "one": lit(1.0),
-        "params": [{"name": c_name(p[0]), "value": lit(p[1]), "comment": comment}
+        "params": [{"name": c_name(p[0]), "value": lit(p[1]), "comment": comment,
+                    "probe": f"(p->{c_name(p[0])} - p->{c_name(p[0])})"}
                    for p, comment in zip(iface.params, _param_comments(law))],
         "input_sum": " + ".join(arguments),
         "input_probe": "(" + " + ".join(f"({a} - {a})" for a in arguments) + ")",

@@ -191,7 +191,7 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         ctx["initial"] = [lit(v) for v in design.z_initial]
         for name, i, _, _ in design.parameters_estimated:   # an estimate starts at the params' value
             ctx["initial"][i] = f"p->{c_name(name)}"
-        ctx["projections"] = [{"index": i, "name": name, "min": lit(lo), "max": lit(hi), "diag": i * (nz + 1),
+        ctx["projections"] = [{"index": i, "name": name, "field": c_name(name), "min": lit(lo), "max": lit(hi), "diag": i * (nz + 1),
                                "inv_scale": lit(1.0 / design.z_scale[i])}
                               for name, i, lo, hi in design.parameters_estimated]
         # the model's divisors keep the sign they have at the design point, else no prediction

@@ -33,6 +33,19 @@ static mimo_valves_real_t synth__div(mimo_valves_real_t n, mimo_valves_real_t d)
 int mimo_valves_params_update(mimo_valves_params_t *p)
 {
     int synth__status = 0;
+    /* every parameter and gain finite: v - v is 0 unless v is NaN or Inf */
+    {
+        const mimo_valves_real_t synth__fields = (p->a0 - p->a0)
+            + (p->gamma__ - p->gamma__)
+            + (p->sum__ - p->sum__)
+            + (p->int__ - p->int__)
+            + (p->exp2__ - p->exp2__)
+            + (p->c0_y1 - p->c0_y1)
+            + (p->c0_y2 - p->c0_y2);
+        if (!(synth__fields == 0.0)) {
+            synth__status = MIMO_VALVES_STATUS_DOMAIN;
+        }
+    }
     const mimo_valves_real_t a0 = p->a0;
     const mimo_valves_real_t gamma__ = p->gamma__;
     const mimo_valves_real_t int__ = p->int__;
