@@ -175,7 +175,7 @@ def _build(args) -> int:
             else:
                 files = add_proof(files, law, proof, real, fmu=args.fmu, fmu_plant=args.fmu_plant,
                                   design=shipped.data())
-                unproven = _proof_notes(model.source, proof)
+                unproven = _proof_notes(model.source, proof, model)
         if args.fmu or args.fmu_plant:
             from synth.build import package_fmu
             from synth.emit import fmu
@@ -263,22 +263,33 @@ def _design(args) -> int:
     return 0
 
 
-def _proof_notes(source: str, proof: dict) -> BuildError | None:
-    """One note per Eva run on stderr; the error to raise when a run of the law did not prove."""
+def _proof_notes(source: str, proof: dict, model=None) -> BuildError | None:
+    """One note per Eva run on stderr; the error to raise when a run that must prove did not: the
+    law's two, and the step's invariant runs on any double (the step on the declared box lists its
+    alarms with their run-time guards instead)."""
     from synth.proof import STEP_ENTRY, proven
-    failed = []
+    failed = {}
     for e in proof["entries"]:
         statuses = [s for f in e["ensures"].values() for s in f.values()]
         print(f"{source}: note: proof: {e['entry']}: {len(e['alarms'])} alarms, "
               f"{statuses.count('valid')} of {len(statuses)} ensures valid ({proof['tool']})", file=sys.stderr)
         if e["entry"] != STEP_ENTRY and not proven(e):
-            failed.append(e["entry"])
-    if "synth_eva_control_any" in failed:
-        return BuildError("the contract of the C is not proven on any double input: see the alarms in "
-                          "report.md (a bug in synth's C: please report it)")
+            failed[e["entry"]] = e
+    broken = [entry for entry in failed if entry.endswith("_any")]
+    if broken:
+        return BuildError(f"the contract of the C is not proven on any double input ({', '.join(broken)}): see the "
+                          "alarms in report.md (a bug in synth's C: please report it)")
     if failed:
-        return BuildError("the law is not proven free of NaN and Inf on the model's ranges: see the alarms in "
-                          "report.md; declare the states' min/max where the plant really is")
+        entry = next(iter(failed.values()))
+        where = sorted({f"{a['function']} ({a['kind']}, line {a['line']})" for a in entry["alarms"]})
+        unbounded = [] if model is None else [v.name for v in model.states + model.disturbances
+                                              if v.min is None or v.max is None]
+        ask = (f"; these have no declared min/max: {', '.join(unbounded)}" if unbounded
+               else "; every state and disturbance has its declared range, so this is the analyser's limit "
+                    "(please report it)")
+        return BuildError(f"the law is not proven free of NaN and Inf on the model's ranges: Eva could not bound "
+                          f"{len(entry['alarms'])} operations, in {'; '.join(where[:3])}"
+                          f"{' ...' if len(where) > 3 else ''}{ask}")
     return None
 
 

@@ -8,6 +8,9 @@ with Eva's default float checks (a NaN or infinite result is an alarm), `synth_e
 on any double with `-warn-special-float none` (NaN and Inf allowed in between, the contract
 must hold anyway), `synth_eva_step` with the default checks; the step's alarms are each named
 with the run-time guard that catches what the analysis could not exclude (`STEP_GUARDS`).
+`synth_eva_init_any` and `synth_eva_step_any` prove the step's inductive invariant on any double:
+`_init` establishes `<name>_invariant`, and one `_step` from any state satisfying it keeps it and
+its contract (u finite in its limits, z and P finite), so every step does.
 
 A property Eva calls valid holds on every value of the box, under the hypotheses of the alarms
 of the same run (none, for the law's two runs when they prove).
@@ -30,7 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Mapping
 
-from synth.emit.proof_harness import ENTRIES, FOLDER, STEP_ENTRY, emit_proof_harness
+from synth.emit.proof_harness import ENTRIES, FOLDER, STEP_ANY_ENTRIES, STEP_ENTRY, emit_proof_harness
 from synth.errors import BuildError
 from synth.symbolic.estimator import estimator_of
 from synth.symbolic.law import ControlLaw
@@ -68,6 +71,17 @@ STEP_GUARDS = {
 }
 
 
+#: what each run assumes, as the report says it
+CHECKS = {
+    "any": "any double, NaN and Inf allowed in between (-warn-special-float none)",
+    "ranges": "the model's ranges, default float checks (a NaN or Inf is an alarm)",
+    "synth_eva_init_any": "_init on any double parameters and readings (-warn-special-float none): it "
+                          "must establish the state's invariant",
+    "synth_eva_step_any": "_step from any state satisfying the invariant, any double parameters, readings and "
+                          "references (-warn-special-float none): it must keep the invariant and the contract",
+}
+
+
 def frama_c() -> str | None:
     """The frama-c executable on PATH (FRAMA_C overrides), or None."""
     return shutil.which(os.environ.get("FRAMA_C", "frama-c"))
@@ -94,7 +108,7 @@ def prove(files: Mapping[str, str], law: ControlLaw, real: str = "double", step:
     harness = emit_proof_harness(law, real)
     entries = [(entry, any_double) for entry, any_double in ENTRIES]
     if step and estimator_of(law) is not None:
-        entries.append((STEP_ENTRY, False))
+        entries += [(STEP_ENTRY, False), *STEP_ANY_ENTRIES]
     with tempfile.TemporaryDirectory(prefix="synth-prove-") as tmp:
         for rel, text in {**{k: v for k, v in files.items() if k.endswith((".c", ".h"))}, **harness}.items():
             path = Path(tmp) / rel
@@ -147,8 +161,7 @@ def _eva(exe: str, folder: Path, name: str, entry: str, any_double: bool, subdiv
                            f"{(last or ['exit status %d' % proc.returncode])[0].strip()}")
     with report.open(encoding="utf-8", newline="") as fh:
         rows = list(csv.DictReader(fh, delimiter="\t"))
-    return {"entry": entry, "checks": "any double, NaN and Inf allowed in between (-warn-special-float none)"
-            if any_double else "the model's ranges, default float checks (a NaN or Inf is an alarm)",
+    return {"entry": entry, "checks": CHECKS.get(entry, CHECKS["any"] if any_double else CHECKS["ranges"]),
             "command": " ".join(_quote(a) for a in command), **summarize(rows, name)}
 
 

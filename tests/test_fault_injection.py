@@ -93,7 +93,9 @@ def test_every_event_class_keeps_the_contract_and_recovers(harness):
 
 def test_the_harness_sees_a_step_without_gates(tmp_path_factory):
     """The criterion can fail: with the innovation gates opened (1e300 stds, as the firmware was
-    before them) huge finite readings are fused and kick the axis; with them, nothing shows."""
+    before them) huge finite readings are fused: the estimate leaves the model's domain, and is held
+    (the invariant's guard) or restarted, and is not back within a second, or the axis is kicked;
+    with the gates, nothing shows."""
     h = _built("cylinder", "double", tmp_path_factory)
     defaults = h.defaults.copy()
     fields = [f[0] for f in Interface.of(h.runner.law).params]
@@ -104,7 +106,7 @@ def test_the_harness_sees_a_step_without_gates(tmp_path_factory):
     h.defaults[:] = defaults
     healthy = h.run(40, seed=3, event="huge").per_event()["huge"]
     assert healthy["tracking_slow"] == 0 and healthy["lockups"] == 0
-    assert broken["tracking_slow"] > 0
+    assert broken["tracking_slow"] + broken["lockups"] > 0
 
 
 def test_long_dropouts_of_every_sensor_while_moving_recover_within_a_second(harness):

@@ -23,6 +23,7 @@ from synth.build import build_files
 from synth.emit.proof_harness import emit_proof_harness
 from synth.proof import STEP_ENTRY, STEP_GUARDS, frama_c, prove, proven
 from synth.symbolic.domain import box
+from synth.symbolic.estimator import estimator_of
 
 from helpers import CYLINDER, LAW_MODELS, MODELS, fuzz_settings, law_of
 from test_random_plants import laws_of, plant
@@ -74,8 +75,41 @@ def test_cylinder_step_alarms_are_counted_and_each_has_its_guard():
     assert functions <= set(STEP_GUARDS)
     # valid under the hypotheses of those alarms: what the step promises of u, z and P
     assert step["ensures"][f"{name}_step"] == {"P_finite": "valid", "status_bits": "valid", "u_U": "valid",
-                                               "z_finite": "valid"}
+                                               "z_finite": "valid", "invariant": "valid"}
     assert all(s == "valid" for f in step["requires"].values() for s in f.values())
+
+
+@needs_frama_c
+@pytest.mark.parametrize("real", ["double", "float"])
+@pytest.mark.parametrize("model", [str(CYLINDER), str(MODELS / "measured_cart.yaml")])
+def test_the_step_keeps_its_invariant_for_ever_on_any_double(model, real):
+    """_init establishes <name>_invariant on any double parameters and readings, and one _step from
+    any state satisfying it (any double parameters, readings and references) keeps it and its
+    contract: 0 alarms, every ensures and the requires of each call valid. By induction: every step."""
+    law = law_of(model)
+    name = law.model.name
+    proof = prove(build_files(law, real), law, real)
+    runs = {e["entry"]: e for e in proof["entries"]}
+    init, step = runs["synth_eva_init_any"], runs["synth_eva_step_any"]
+    for run in (init, step):
+        assert proven(run), (run["entry"], run["alarms"][:3], run["ensures"])
+    assert step["requires"][f"{name}_step"]["invariant"] == "valid"      # the harness's state satisfies it
+    assert step["ensures"][f"{name}_step"]["invariant"] == "valid"
+    assert init["ensures"][f"{name}_init"]["invariant"] == "valid"
+    if estimator_of(law).kind == "ekf":
+        assert {"z_finite", "P_finite"} <= set(step["ensures"][f"{name}_step"])
+
+
+@needs_frama_c
+def test_a_step_that_does_not_restore_its_state_is_caught():
+    """The invariant's proof can fail: _keep that reports but does not restore leaves it unproven."""
+    law = law_of(str(CYLINDER))
+    files = build_files(law)
+    code = files["hydraulic_cylinder.c"]
+    assert code.count("*s = *start;") >= 2
+    files["hydraulic_cylinder.c"] = code.replace("*s = *start;", "(void)start;")
+    step = next(e for e in prove(files, law)["entries"] if e["entry"] == "synth_eva_step_any")
+    assert step["ensures"]["hydraulic_cylinder_step"]["invariant"] != "valid"
 
 
 @needs_frama_c

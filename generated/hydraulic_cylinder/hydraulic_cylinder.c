@@ -3,6 +3,7 @@
  * Law blocks and input-sign branches:
  *   outputs y; inputs U: U >= 0 | U < 0
  */
+#include <float.h>
 #include <math.h>
 
 #include "hydraulic_cylinder.h"
@@ -426,6 +427,14 @@ static int hydraulic_cylinder_finite(const hydraulic_cylinder_real_t v[], int n)
         probe += v[i] - v[i];
     }
     return probe == 0.0;
+}
+
+/* c + 1, at most NEVER_SEEN (1000000.0): a count that reaches it stays there, so every count
+ * of the state is bounded for ever (a sensor gone that long is as one never seen) */
+static hydraulic_cylinder_real_t hydraulic_cylinder_count(const hydraulic_cylinder_real_t c)
+{
+    const hydraulic_cylinder_real_t n = c + 1.0;
+    return islessequal(n, 1000000.0) ? n : 1000000.0;
 }
 
 /* Scale of each estimated quantity: the covariance lives in z / scale. */
@@ -878,8 +887,8 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
                 s->run_innovation[i] = nu;
                 s->steady[i] = 0.0;
             }
-            s->steady[i] += 1.0;
-            s->rejected[i] += 1.0;
+            s->steady[i] = hydraulic_cylinder_count(s->steady[i]);
+            s->rejected[i] = hydraulic_cylinder_count(s->rejected[i]);
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
             continue;
         }
@@ -1009,20 +1018,23 @@ static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
     int k;
     for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
         hydraulic_cylinder_real_t d = P[i * (HYDRAULIC_CYLINDER_NZ + 1)];
-        if (!(d - d == 0.0)) {
-            d = 1000000.0;
-            repaired = 1;
+        if (d == d && isgreaterequal(d, 1e-15) && islessequal(d, 1000000.0)) {
+            /* inside its bounds: kept */
         } else if (isless(d, 1e-15) != 0) {
             d = 1e-15;
         } else if (isgreater(d, 1000000.0) != 0) {
             d = 1000000.0;
         } else {
-            /* inside its bounds: kept */
+            d = 1000000.0;    /* NaN */
+            repaired = 1;
         }
         P[i * (HYDRAULIC_CYLINDER_NZ + 1)] = d;
         for (j = i + 1; j < HYDRAULIC_CYLINDER_NZ; ++j) {
             hydraulic_cylinder_real_t a = 0.5 * (P[i * HYDRAULIC_CYLINDER_NZ + j] + P[j * HYDRAULIC_CYLINDER_NZ + i]);
-            if (!(a - a == 0.0)) {
+            /* a covariance is within sqrt(VAR_MAX VAR_MAX) = VAR_MAX; beyond (or NaN) P is no covariance */
+            if (a == a && isgreaterequal(a, -1000000.0) && islessequal(a, 1000000.0)) {
+                /* kept */
+            } else {
                 a = 0.0;
                 repaired = 1;
             }
@@ -1149,6 +1161,62 @@ static int hydraulic_cylinder_in_domain(const hydraulic_cylinder_real_t z[])
     return 1;
 }
 
+/* The bounds of each z[i] in the invariant: an estimated parameter's declared range, a state's domain,
+ * else any finite value. */
+static const hydraulic_cylinder_real_t hydraulic_cylinder_z_lo[HYDRAULIC_CYLINDER_NZ] = { -0.5, -DBL_MAX, -50000000.0, -50000000.0, -DBL_MAX, -DBL_MAX, 800000000.0, 80.0, 200.0 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_z_hi[HYDRAULIC_CYLINDER_NZ] = { 1.0, DBL_MAX, DBL_MAX, DBL_MAX, DBL_MAX, DBL_MAX, 1600000000.0, 120.0, 450.0 };
+
+/* Each z[i] moved inside its bounds: to the nearer one, and a NaN to 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 800000000.0, 80.0, 200.0 (0 where
+ * inside, else the nearer bound). Never needed where _params_update accepted the parameters (an
+ * estimate starts at a plausible reading or at its nominal value), so that _init keeps the
+ * invariant on any input. */
+static void hydraulic_cylinder_bound(hydraulic_cylinder_real_t z[])
+{
+    static const hydraulic_cylinder_real_t rest[HYDRAULIC_CYLINDER_NZ] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 800000000.0, 80.0, 200.0 };
+    int i;
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        if (z[i] == z[i] && isgreaterequal(z[i], hydraulic_cylinder_z_lo[i]) && islessequal(z[i], hydraulic_cylinder_z_hi[i])) {
+            /* inside */
+        } else if (isgreater(z[i], hydraulic_cylinder_z_hi[i]) != 0) {
+            z[i] = hydraulic_cylinder_z_hi[i];
+        } else if (isless(z[i], hydraulic_cylinder_z_lo[i]) != 0) {
+            z[i] = hydraulic_cylinder_z_lo[i];
+        } else {
+            z[i] = rest[i];
+        }
+    }
+}
+
+/* The invariant of the state (hydraulic_cylinder_invariant in the header), kept at the end of every sample:
+ * each z[i] finite and inside its bounds, each variance of P inside [VAR_MIN, VAR_MAX] and each
+ * covariance within VAR_MAX (the counts are bounded by _count).
+ * Each value is tested in a form a static analyser follows (its interval is reduced by the test).
+ * Where one fails, the state is as the sample found it (`start`, which satisfied it): the result is
+ * STATUS_ESTIMATOR. */
+static int hydraulic_cylinder_keep(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_state_t *start)
+{
+    int i;
+    int j;
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        if (!(s->z[i] == s->z[i] && isgreaterequal(s->z[i], hydraulic_cylinder_z_lo[i]) && islessequal(s->z[i], hydraulic_cylinder_z_hi[i]))) {
+            *s = *start;
+            return HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+        }
+    }
+    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+            const hydraulic_cylinder_real_t lo = i == j ? 1e-15 : -1000000.0;
+            const hydraulic_cylinder_real_t v = s->P[i * HYDRAULIC_CYLINDER_NZ + j];
+            if (!(v == v && isgreaterequal(v, lo) && islessequal(v, 1000000.0))) {
+                *s = *start;
+                return HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+            }
+        }
+    }
+    (void)i;
+    return 0;
+}
+
 int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[])
 {
     int status = 0;
@@ -1252,6 +1320,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         }
     }
     hydraulic_cylinder_start(p, s, meas, ok);
+    hydraulic_cylinder_bound(s->z);
     s->x[0] = s->z[0];
     s->x[1] = s->z[1];
     s->x[2] = s->z[2];
@@ -1272,11 +1341,13 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     hydraulic_cylinder_params_t law_p;
     hydraulic_cylinder_real_t z_keep[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t P_keep[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_state_t start;     /* the state as this sample found it (the invariant holds) */
     if (!(p->valid == 1.0)) {
         /* _params_update found the step's tuning unsafe: the fallback, the state left as it was */
         u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
         return HYDRAULIC_CYLINDER_STATUS_FALLBACK | HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
+    start = *s;
     /* each reading: missing (counted), implausible (rejected, counted), or in use. A sensor back
      * after a dropout longer than its reset time resets what it observes; so does one whose
      * readings have been rejected that long with a steady innovation (the estimate has drifted
@@ -1286,12 +1357,12 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         use[0] = 0;
         good[0] = 0;
         if (!(v - v == 0.0)) {
-            s->missing[0] += 1.0;
+            s->missing[0] = hydraulic_cylinder_count(s->missing[0]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_s * p->r_s) && islessequal(v, 0.5 + p->gate_s * p->r_s))) {
             /* no reading to use, like a dropout */
-            s->missing[0] += 1.0;
-            s->rejected[0] += 1.0;
+            s->missing[0] = hydraulic_cylinder_count(s->missing[0]);
+            s->rejected[0] = hydraulic_cylinder_count(s->rejected[0]);
             s->steady[0] = 0.0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
@@ -1324,12 +1395,12 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         use[1] = 0;
         good[1] = 0;
         if (!(v - v == 0.0)) {
-            s->missing[1] += 1.0;
+            s->missing[1] = hydraulic_cylinder_count(s->missing[1]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A))) {
             /* no reading to use, like a dropout */
-            s->missing[1] += 1.0;
-            s->rejected[1] += 1.0;
+            s->missing[1] = hydraulic_cylinder_count(s->missing[1]);
+            s->rejected[1] = hydraulic_cylinder_count(s->rejected[1]);
             s->steady[1] = 0.0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
@@ -1362,12 +1433,12 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         use[2] = 0;
         good[2] = 0;
         if (!(v - v == 0.0)) {
-            s->missing[2] += 1.0;
+            s->missing[2] = hydraulic_cylinder_count(s->missing[2]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B))) {
             /* no reading to use, like a dropout */
-            s->missing[2] += 1.0;
-            s->rejected[2] += 1.0;
+            s->missing[2] = hydraulic_cylinder_count(s->missing[2]);
+            s->rejected[2] = hydraulic_cylinder_count(s->rejected[2]);
             s->steady[2] = 0.0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
@@ -1400,7 +1471,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         use[3] = 0;
         good[3] = 0;
         if (!(v - v == 0.0)) {
-            s->missing[3] += 1.0;
+            s->missing[3] = hydraulic_cylinder_count(s->missing[3]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else {
             const hydraulic_cylinder_real_t gone = s->missing[3] > s->steady[3] ? s->missing[3] : s->steady[3];
@@ -1428,14 +1499,14 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         }
     }
     {
-        /* every usable sensor due for a reset (none confirms the estimate), or the estimate outside
-         * the model's domain: the estimate is lost, and starts over from the readings as in _init */
+        /* every usable sensor due for a reset (none confirms the estimate): the estimate is lost, and
+         * starts over from the readings as in _init */
         int usable = 0;
         int i;
         for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
             usable += good[i];
         }
-        if ((usable > 0 && due == usable) || !hydraulic_cylinder_in_domain(s->z)) {
+        if (usable > 0 && due == usable) {
             hydraulic_cylinder_start(p, s, meas, good);
             for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
                 use[i] = 0;
@@ -1452,7 +1523,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         const int learn = isgreaterequal(s->quiet[0] * p->T_s, p->t_hold_parameters);
         int i;
         status |= hydraulic_cylinder_update(p, s->z, s->P, meas, use, s, learn);
-        s->quiet[0] = isless(s->quiet[0], 1000000.0) ? s->quiet[0] + 1.0 : s->quiet[0];
+        s->quiet[0] = hydraulic_cylinder_count(s->quiet[0]);
         for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
             if (!use[i] || s->rejected[i] != 0.0) {
                 s->quiet[0] = 0.0;
@@ -1524,5 +1595,17 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     if (hydraulic_cylinder_health(s->P) != 0) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
+    if (!hydraulic_cylinder_in_domain(s->z)) {
+        /* the prediction left the model's domain: the estimate is lost, and starts over from the
+         * readings as in _init */
+        int i;
+        hydraulic_cylinder_start(p, s, meas, good);
+        for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+            s->rejected[i] = 0.0;
+            s->steady[i] = 0.0;
+        }
+        status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+    }
+    status |= hydraulic_cylinder_keep(s, &start);
     return status;
 }

@@ -213,6 +213,28 @@ typedef struct {
     hydraulic_cylinder_real_t quiet[1];  /* EKF: samples since a reading was last missing, rejected or reset (the estimated parameters learn after their hold) */
 } hydraulic_cylinder_state_t;
 
+/* What every state hydraulic_cylinder_init and hydraulic_cylinder_step leave satisfies, on any parameters, readings
+ * and references: hydraulic_cylinder_step requires it and ensures it again, so it holds for ever (the
+ * counts saturate at NEVER_SEEN; where a sample cannot keep the rest, the state is as the sample
+ * found it and the status has STATUS_ESTIMATOR). */
+/*@ predicate hydraulic_cylinder_invariant(hydraulic_cylinder_state_t *s) =
+  @   (\is_finite(s->z[0]) && -0.5 <= s->z[0] && s->z[0] <= 1.0)
+  @   && (\is_finite(s->z[1]))
+  @   && (\is_finite(s->z[2]) && -50000000.0 <= s->z[2])
+  @   && (\is_finite(s->z[3]) && -50000000.0 <= s->z[3])
+  @   && (\is_finite(s->z[4]))
+  @   && (\is_finite(s->z[5]))
+  @   && (\is_finite(s->z[6]) && 800000000.0 <= s->z[6] && s->z[6] <= 1600000000.0)
+  @   && (\is_finite(s->z[7]) && 80.0 <= s->z[7] && s->z[7] <= 120.0)
+  @   && (\is_finite(s->z[8]) && 200.0 <= s->z[8] && s->z[8] <= 450.0)
+  @   && (\forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->P[i]) && -1000000.0 <= s->P[i] <= 1000000.0)
+  @   && (\forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> 0.00000000000000100000000000000007770539987666107923830718560119501514549256171449087560176849365234375 <= s->P[i * (HYDRAULIC_CYLINDER_NZ + 1)])
+  @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->missing[i] <= 1000000.0)
+  @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->rejected[i] <= 1000000.0)
+  @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->steady[i] <= 1000000.0)
+  @   && (\forall integer i; 0 <= i < 1 ==> 0.0 <= s->quiet[i] <= 1000000.0);
+  @*/
+
 /*@ requires valid_state: \valid(s);
   @ requires valid_params: \valid_read(p);
   @ requires valid_meas: \valid_read(meas + (0 .. HYDRAULIC_CYLINDER_NM - 1));
@@ -221,6 +243,7 @@ typedef struct {
   @ ensures status_bits: (\result & ~1023) == 0;
   @ ensures z_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->z[i]);
   @ ensures P_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->P[i]);
+  @ ensures invariant: hydraulic_cylinder_invariant(s);
   @*/
 int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_params_t *p, const hydraulic_cylinder_real_t meas[]);
 
@@ -230,11 +253,13 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
   @ requires valid_ref: \valid_read(ref + (0 .. HYDRAULIC_CYLINDER_NREF_STEP - 1));
   @ requires valid_u: \valid(u + (0 .. HYDRAULIC_CYLINDER_NU - 1));
   @ requires apart: \separated(s, p, meas + (0 .. HYDRAULIC_CYLINDER_NM - 1), ref + (0 .. HYDRAULIC_CYLINDER_NREF_STEP - 1), u + (0 .. HYDRAULIC_CYLINDER_NU - 1));
+  @ requires invariant: hydraulic_cylinder_invariant(s);
   @ assigns *s, u[0 .. HYDRAULIC_CYLINDER_NU - 1];
   @ ensures u_U: \is_finite(u[0]) && -1.0 <= u[0] && u[0] <= 1.0;
   @ ensures status_bits: (\result & ~1023) == 0;
   @ ensures z_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->z[i]);
   @ ensures P_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->P[i]);
+  @ ensures invariant: hydraulic_cylinder_invariant(s);
   @*/
 int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_state_t *s, const hydraulic_cylinder_real_t meas[],
                            const hydraulic_cylinder_real_t ref[], hydraulic_cylinder_real_t u[]);

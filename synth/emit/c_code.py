@@ -93,6 +93,7 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
         estimated = {sympy.Symbol(n, real=True) for n, *_ in design.parameters_estimated}
         picked = [(k, e) for k, (_, e) in enumerate(_lifted(law)[0].derived) if e.free_symbols & estimated]
         step["derived_update"] = _derived_assignments(law, picked, real, context["real_t"]) if picked else ""
+        step["invariant"] = _invariant_clauses(step, real, name.upper())
     return {f"{name}.h": render("c_header.h.j2", **context),
             f"{name}.c": render("c_source.c.j2", **context)}
 
@@ -193,6 +194,32 @@ def _prepare(law: ControlLaw, real: str) -> dict:
                     "inputs": [m.inputs[j].name for j in b.inputs],
                     "conditions": [br.condition for br in b.branches]} for b in law.blocks],
     }
+
+
+def _invariant_clauses(step: dict, real: str, NAME: str) -> list[str]:
+    """The ACSL clauses of `<name>_invariant(s)`: what every state _init and _step leave satisfies
+    (the bounds _keep tests, the counts _count bounds), limits as their literals' exact values."""
+    out = []
+    n = f"{NAME}_NZ"
+    if step["kind"] == "ekf":
+        for i, (lo, hi) in enumerate(zip(step["z_lo"], step["z_hi"])):
+            clause = f"\\is_finite(s->z[{i}])"
+            if not lo.lstrip("-").startswith(("DBL_MAX", "FLT_MAX")):
+                clause += f" && {exact_decimal(lo, real)} <= s->z[{i}]"
+            if not hi.startswith(("DBL_MAX", "FLT_MAX")):
+                clause += f" && s->z[{i}] <= {exact_decimal(hi, real)}"
+            out.append(clause)
+        vmin, vmax = exact_decimal(step["var_min"], real), exact_decimal(step["var_max"], real)
+        out.append(f"\\forall integer i; 0 <= i < {n} * {n} ==> \\is_finite(s->P[i]) && "
+                   f"-{vmax} <= s->P[i] <= {vmax}")
+        out.append(f"\\forall integer i; 0 <= i < {n} ==> {vmin} <= s->P[i * ({n} + 1)]")
+    for member, size in step["finite_members"]:
+        out.append(f"\\forall integer i; 0 <= i < {size} ==> \\is_finite(s->{member}[i])")
+    never = exact_decimal(step["never_seen"], real)
+    for member, size, _ in step["layout"]:
+        if member in ("missing", "rejected", "steady", "quiet"):
+            out.append(f"\\forall integer i; 0 <= i < {size} ==> 0.0 <= s->{member}[i] <= {never}")
+    return out
 
 
 def exact_decimal(literal: str, real: str) -> str:

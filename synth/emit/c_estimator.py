@@ -208,14 +208,25 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         ctx["observes"] = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
         ctx["gates"] = [c_name(f) for f, _ in design.gates]
         # the model's domain for the estimate: each state's declared range widened by its span (by
-        # ten times its scale where one bound is open)
+        # ten times its scale where one bound is open); the invariant's bounds of each z[i]: that
+        # domain, an estimated parameter's declared range (the projection keeps it there), else any
+        # finite value; and the value a NaN is given (0 where inside, else the nearer bound)
+        big = "FLT_MAX" if real == "float" else "DBL_MAX"
+        bounds: list[list] = [[None, None] for _ in design.z]
         ctx["z_domain"] = []
         for i, st in enumerate(m.states):
             if st.min is None and st.max is None:
                 continue
             width = st.max - st.min if st.min is not None and st.max is not None else 10 * design.z_scale[i]
-            ctx["z_domain"].append({"index": i, "lo": lit(st.min - width) if st.min is not None else None,
-                                    "hi": lit(st.max + width) if st.max is not None else None})
+            bounds[i] = [None if st.min is None else st.min - width, None if st.max is None else st.max + width]
+            ctx["z_domain"].append({"index": i, "lo": None if st.min is None else lit(bounds[i][0]),
+                                    "hi": None if st.max is None else lit(bounds[i][1])})
+        for _, i, lo, hi in design.parameters_estimated:
+            bounds[i] = [lo, hi]
+        ctx["z_lo"] = ["-" + big if lo is None else lit(lo) for lo, _ in bounds]
+        ctx["z_hi"] = [big if hi is None else lit(hi) for _, hi in bounds]
+        ctx["z_rest"] = [lit(min(max(0.0, -math.inf if lo is None else lo), math.inf if hi is None else hi))
+                         for lo, hi in bounds]
         ctx["law_params"] = [{"field": c_name(name), "src": f"s->z[{i}]"}
                              for name, i, _, _ in design.parameters_estimated]
         if law.jump_fields:
@@ -297,6 +308,10 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         bodies.append(ctx["outputs_body"])
     ctx["overlaps"] = [{"index": j, "field": c_name(f), "band": c_name(bf), "name": m.inputs[j].name}
                        for j, f, _, bf, _ in design.overlaps]
+    # the members the invariant holds finite (beyond z and P, which it bounds)
+    ctx["finite_members"] = [(member, size) for member, size, _ in state_layout(design)
+                             if member in ("filt", "rfilt", "setpoint")]
+    ctx["real_max"] = "FLT_MAX" if real == "float" else "DBL_MAX"
     ctx.setdefault("projections", [])
     ctx.setdefault("law_params", [])
     ctx["never_seen"] = lit(NEVER_SEEN)

@@ -34,6 +34,8 @@ FOLDER = "proof"
 #: the harness's entry points: (name, run with non-finite values allowed)
 ENTRIES = (("synth_eva_control", False), ("synth_eva_control_any", True))
 STEP_ENTRY = "synth_eva_step"
+#: the step's entry points on any double: (name, run with non-finite values allowed)
+STEP_ANY_ENTRIES = (("synth_eva_init_any", True), ("synth_eva_step_any", True))
 
 
 def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
@@ -51,7 +53,7 @@ def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
                       boxes.why[dists[sig.signal].sym] if sig.order == 0
                       else "the sampling domain's magnitude of a derivative", lit)
                for k, sig in enumerate(law.disturbances)]
-    context = {"name": m.name, "real_t": f"{m.name}_real_t", "ranges": ranges,
+    context = {"name": m.name, "NAME": m.name.upper(), "real_t": f"{m.name}_real_t", "ranges": ranges,
                "interval": "float" if real == "float" else "double", "zero": lit(0.0),
                "nx": len(m.states), "nu": len(m.inputs), "nref": max(len(law.references), 1),
                "ndist": max(len(law.disturbances), 1), "has_ref": bool(law.references),
@@ -129,4 +131,19 @@ def _step(law: ControlLaw, boxes: _Boxes, lit, real: str) -> dict | None:
                                  *reference_box(law, sig.signal, sig.order), lit))
         nref = len(law.references)
     return {"ranges": ranges, "nm": len(design.measurements), "nref": max(nref, 1),
-            "nref_declared": nref > 0, "raw": bool(design.reference_filters)}
+            "nref_declared": nref > 0, "raw": bool(design.reference_filters),
+            "invariant": _invariant_state(design, real)}
+
+
+def _invariant_state(design, real: str) -> dict:
+    """What synth_eva_step_any puts in the state: each member the invariant bounds anywhere in its
+    bounds (P symmetric), the others any double."""
+    from synth.emit.c_estimator import NEVER_SEEN, step_context, state_layout
+    ctx = step_context(design, real, "")
+    lit = lambda v: real_literal(v, real)  # noqa: E731
+    big = ctx["real_max"]
+    members = [(m, size, "-" + big, big) for m, size in ctx["finite_members"]]
+    members += [(m, size, lit(0.0), lit(NEVER_SEEN)) for m, size, _ in state_layout(design)
+                if m in ("missing", "rejected", "steady", "quiet")]
+    return {"ekf": design.kind == "ekf", "z": list(zip(ctx.get("z_lo", []), ctx.get("z_hi", []))),
+            "var_min": ctx.get("var_min"), "var_max": ctx.get("var_max"), "members": members}
