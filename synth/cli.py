@@ -284,11 +284,11 @@ def _proof_notes(source: str, proof: dict, model=None) -> BuildError | None:
         where = sorted({f"{a['function']} ({a['kind']}, line {a['line']})" for a in entry["alarms"]})
         unbounded = [] if model is None else [v.name for v in model.states + model.disturbances
                                               if v.min is None or v.max is None]
-        ask = (f"; these have no declared min/max: {', '.join(unbounded)}" if unbounded
-               else "; every state and disturbance has its declared range, so this is the analyser's limit "
-                    "(please report it)")
+        ask = (f"; these have no declared min/max (the sampling domain's box was used): {', '.join(unbounded)}"
+               if unbounded else "; every state and disturbance has its declared range: the law may overflow or "
+                                 "divide by zero inside that box, or the analyser cannot follow it there")
         return BuildError(f"the law is not proven free of NaN and Inf on the model's ranges: Eva could not bound "
-                          f"{len(entry['alarms'])} operations, in {'; '.join(where[:3])}"
+                          f"{len(entry['alarms'])} operation{'s' if len(entry['alarms']) != 1 else ''}, in {'; '.join(where[:3])}"
                           f"{' ...' if len(where) > 3 else ''}{ask}")
     return None
 

@@ -112,6 +112,51 @@ def test_a_step_that_does_not_restore_its_state_is_caught():
     assert step["ensures"]["hydraulic_cylinder_step"]["invariant"] != "valid"
 
 
+#: smooth terms for the coupled plants (no division, no overflow on [-2, 2]): the proof on the
+#: declared ranges then has nothing to excuse, so any alarm is the elimination's
+SMOOTH = ("x1", "x2*x3", "sin(x1)", "cos(x2 - x3)", "x1*x2", "tanh(x3)", "0.5*x2**2", "x3 - x1", "exp(0.3*x1)")
+
+
+@needs_frama_c
+@fuzz_settings(3)
+@given(st.lists(st.tuples(st.sampled_from((3, 4)), st.lists(st.sampled_from(SMOOTH), min_size=9, max_size=9),
+                          st.lists(st.booleans(), min_size=4, max_size=4)), min_size=2, max_size=2),
+       st.sampled_from(["double", "float"]))
+def test_coupled_blocks_of_three_and_four_inputs_prove_on_their_declared_ranges(specs, real):
+    """The elimination of 3 and 4 coupled inputs (random couplings, limited or not): 0 alarms on the
+    declared ranges with the default float checks, and the contract on any double."""
+    from test_random_plants import coupled_plant_text
+    import synth
+    for k, (n, exprs, limited) in enumerate(specs):
+        text = coupled_plant_text(k, n, exprs[:4], exprs[3:7], exprs[6:], limited[:n])
+        law = synth.derive_law(synth.analyze(synth.load_model_text(text, f"coupled{k}.yaml")))
+        assert [len(b.inputs) for b in law.blocks] == [n], text
+        proof = prove(build_files(law, real), law, real, step=False)
+        for entry in proof["entries"]:
+            assert proven(entry), (text, real, entry["entry"], entry["alarms"][:3])
+
+
+@needs_frama_c
+def test_the_published_vessel_proves_and_a_failed_proof_names_what_eva_could_not_bound(tmp_path):
+    """CyberShip II (3 coupled inputs, every state and input declared): --prove exits 0. A law that
+    overflows in its box (exp(x1), x1 up to 1000) exits 1 naming the function and the operation,
+    and whether the states had ranges (the sampling domain's box otherwise)."""
+    proc = run_cli(str(MODELS / "published" / "cybership2.yaml"), "--prove", "-o", str(tmp_path / "vessel"))
+    assert proc.returncode == 0, proc.stderr[-800:]
+    assert proc.stderr.count("synth_eva_control: 0 alarms") == 1
+    text = ("name: overflowing\nstates:\n  x1: {min: -1000.0, max: 1000.0}\ninputs:\n  u: {}\noutputs:\n"
+            "  y: x1\ndynamics:\n  x1: exp(x1) + u\ncontroller:\n  poles: {y: [-2]}\n")
+    for declared, says in ((True, "every state and disturbance has its declared range"),
+                           (False, "these have no declared min/max (the sampling domain's box was used): x1")):
+        model = tmp_path / f"overflowing_{declared}.yaml"
+        model.write_text(text if declared else text.replace("{min: -1000.0, max: 1000.0}", "{}"))
+        proc = run_cli(str(model), "--prove", "-o", str(tmp_path / f"out_{declared}"))
+        errors = [ln for ln in proc.stderr.splitlines() if ": prove: " in ln]
+        assert proc.returncode == 1 and len(errors) == 1, proc.stderr[-800:]
+        assert "Eva could not bound 1 operation, in overflowing_control (precondition of exp" in errors[0]
+        assert says in errors[0] and "Traceback" not in proc.stderr
+
+
 @needs_frama_c
 def test_a_broken_clip_is_caught():
     """The proof can fail: u written as twice its clipped value breaks the ensures."""

@@ -243,7 +243,7 @@ def coupled_plant_text(k: int, n: int, fs, gs, hs, limited) -> str:
     regular, but nothing is diagonal; a
     limited input has min/max (both sides clipped), the others none (both sides tested at LIMIT)."""
     names = [f"x{i + 1}" for i in range(n)]
-    states = ", ".join(f"{v}: {{min: -2, max: 2}}" for v in STATES)
+    states = ", ".join(f"{v}: {{min: -2, max: 2}}" for v in sorted(set(STATES) | set(names)))
     inputs = ", ".join(f"u{j + 1}: {{min: -4, max: 4}}" if lim else f"u{j + 1}: {{}}" for j, lim in enumerate(limited))
     dyn = []
     for i in range(n):
@@ -264,14 +264,15 @@ controller: {{poles: {{{", ".join(f"y{i + 1}: [-{2 + i}]" for i in range(n))}}}}
 
 
 @fuzz_settings(5)
-@given(st.lists(st.tuples(st.sampled_from((2, 3)), st.lists(expressions(STATES, max_leaves=6), min_size=9, max_size=9),
-                          st.lists(st.booleans(), min_size=3, max_size=3)), min_size=4, max_size=4))
+@given(st.lists(st.tuples(st.sampled_from((2, 3, 4)), st.lists(expressions(STATES, max_leaves=6), min_size=9,
+                                                                  max_size=9),
+                          st.lists(st.booleans(), min_size=4, max_size=4)), min_size=4, max_size=4))
 def test_random_coupled_plants_c_reference_and_casadi_agree(specs):
-    """Blocks of 2 coupled inputs (Cramer's rule, its divisor tested) and of 3 (the elimination):
-    at random points the C, the NumPy reference and CasADi give the same u and status."""
+    """Blocks of 2 coupled inputs (Cramer's rule, its divisor tested) and of 3 and 4 (the
+    elimination): at random points the C, the NumPy reference and CasADi give the same u and status."""
     laws = []
     for k, (n, exprs, limited) in enumerate(specs):
-        text = coupled_plant_text(k, n, exprs[:3], exprs[3:6], exprs[6:], limited[:n])
+        text = coupled_plant_text(k, n, exprs[:4], exprs[3:7], exprs[6:], limited[:n])
         try:
             law = synth.derive_law(synth.analyze(synth.load_model_text(text, f"coupled{k}.yaml")))
         except SynthError as exc:

@@ -76,8 +76,8 @@ typedef double hydraulic_cylinder_real_t;
 
 /* A branch's solution counts as singular when |u| reaches LIMIT (or is NaN); a single input's
  * when its gain |a| is at or below FLOOR; a block of two coupled inputs when |det| is at or below
- * FLOOR or TOL times |a00 a11| + |a01 a10|; a larger block's linear solve when a pivot is below
- * TOL times its row's size. */
+ * FLOOR or TOL times |a00 a11| + |a01 a10|; a larger block's linear solve when a row's size is at
+ * or below FLOOR, a pivot at or below TOL times its row's size, or the solution reaches LIMIT. */
 #define HYDRAULIC_CYLINDER_SINGULAR_LIMIT (1000000000000.0)
 #define HYDRAULIC_CYLINDER_SINGULAR_FLOOR (1e-150)
 #define HYDRAULIC_CYLINDER_SINGULAR_TOL (1e-12)

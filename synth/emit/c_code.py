@@ -524,7 +524,11 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
             scope.line(f"    }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
             scope.line("}")
         else:
-            bounded = " && ".join(f"(isless({fabs}({v_name}[{r}]), {NAME}_SINGULAR_LIMIT) != 0)"
+            # the solve's result tested where it is used, each bound on its own and v == v first (an
+            # analyser does not tie the solve's return value to v, reduces v through no fabs, and
+            # excludes NaN only by an equality in Eva 25)
+            bounded = " && ".join(f"{v_name}[{r}] == {v_name}[{r}] && (isless({v_name}[{r}], {NAME}_SINGULAR_LIMIT) "
+                                  f"!= 0) && (isgreater({v_name}[{r}], -{NAME}_SINGULAR_LIMIT) != 0)"
                                   for r in range(k))
             scope.line(f"}} else if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
             for r, c in enumerate(cand):
