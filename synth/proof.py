@@ -33,7 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Mapping
 
-from synth.emit.proof_harness import ENTRIES, FOLDER, STEP_ANY_ENTRIES, STEP_ENTRY, emit_proof_harness
+from synth.emit.proof_harness import ENTRIES, FOLDER, STEP_ANY_ENTRIES, STEP_ENTRY, emit_proof_harness, harness_box
 from synth.errors import BuildError
 from synth.symbolic.estimator import estimator_of
 from synth.symbolic.law import ControlLaw
@@ -124,8 +124,12 @@ def prove(files: Mapping[str, str], law: ControlLaw, real: str = "double", step:
             return result
         with ThreadPoolExecutor(max_workers=max(1, min(len(entries), os.cpu_count() or 1))) as pool:
             runs = list(pool.map(run, entries))
+    # the intervals of the ranges runs the model does not declare, and where each comes from
+    elsewhere = [{"input": f"{r['where']}[{r['index']}] {r['name']}", "lo": r["lo"], "hi": r["hi"], "from": r["why"]}
+                 for r in harness_box(law, real) if r["why"] != "declared"
+                 and (step or not r["where"].startswith("step "))]
     return {"tool": f"Frama-C {frama_c_version(exe)} (Eva)", "harness": f"{FOLDER}/{name}_eva.c",
-            "entries": runs}
+            "box_not_declared": elsewhere, "entries": runs}
 
 
 def eva_command(name: str, entry: str, any_double: bool, subdivide: bool = False) -> list[str]:

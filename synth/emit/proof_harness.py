@@ -38,11 +38,17 @@ STEP_ENTRY = "synth_eva_step"
 STEP_ANY_ENTRIES = (("synth_eva_init_any", True), ("synth_eva_step_any", True))
 
 
-def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
-    """The harness and prelude for the C of `law` in `real` ("double" or "float")."""
+def harness_box(law: ControlLaw, real: str = "double") -> list[dict]:
+    """Every interval the harness draws an input from (_control's, then _step's readings and
+    references): where, index, name, lo, hi (C literals) and why ("declared" where the model
+    declares it, else where it comes from)."""
+    ranges = _control_ranges(law, variable_boxes(law), lambda v: real_literal(v, real))
+    step = _step(law, variable_boxes(law), lambda v: real_literal(v, real), real)
+    return ranges + ([dict(r, where="step " + r["where"]) for r in step["ranges"]] if step else [])
+
+
+def _control_ranges(law: ControlLaw, boxes, lit) -> list[dict]:
     m = law.model
-    lit = lambda v: real_literal(v, real)  # noqa: E731
-    boxes = variable_boxes(law)
     ranges = [_range("x", k, s.name, boxes[s.sym], boxes.why[s.sym], lit) for k, s in enumerate(m.states)]
     ranges += [_range("ref", k, f"{sig.signal}^({sig.order})" if sig.order else sig.signal,
                       *reference_box(law, sig.signal, sig.order), lit)
@@ -53,6 +59,15 @@ def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
                       boxes.why[dists[sig.signal].sym] if sig.order == 0
                       else "the sampling domain's magnitude of a derivative", lit)
                for k, sig in enumerate(law.disturbances)]
+    return ranges
+
+
+def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
+    """The harness and prelude for the C of `law` in `real` ("double" or "float")."""
+    m = law.model
+    lit = lambda v: real_literal(v, real)  # noqa: E731
+    boxes = variable_boxes(law)
+    ranges = _control_ranges(law, boxes, lit)
     context = {"name": m.name, "NAME": m.name.upper(), "real_t": f"{m.name}_real_t", "ranges": ranges,
                "interval": "float" if real == "float" else "double", "zero": lit(0.0),
                "nx": len(m.states), "nu": len(m.inputs), "nref": max(len(law.references), 1),
