@@ -186,6 +186,21 @@ def test_harness_puts_each_input_in_its_declared_range_or_sampling_domain():
     assert "Frama_C_float_interval(0.0f, 0.5f)" in float_harness
 
 
+def test_the_box_names_every_interval_the_model_does_not_declare():
+    """The cylinder declares x1 and the parameters' ranges, not the velocity nor F_d: the harness
+    takes those from the sampling domain and says so (the report lists them, `box_not_declared`)."""
+    from synth.emit.proof_harness import harness_box
+    box = {f"{r['where']} {r['name']}": r for r in harness_box(law_of(str(CYLINDER)))}
+    assert box["x x1"]["why"] == "declared"
+    assert box["x x2"]["why"] == box["dist F_d"]["why"] == "the sampling domain"
+    assert box["x x3"]["why"] == "the sampling domain"          # only its min is declared
+    assert box["step meas s"]["why"] == "x1 over the boxes"
+    vessel = harness_box(law_of(str(MODELS / "published" / "cybership2.yaml")))
+    assert all(r["why"] == "declared" for r in vessel if r["where"] == "x")
+    assert {r["why"] for r in vessel if r["why"] != "declared"} <= {
+        "the range of xn", "the range of ye", "the range of psi", "the sampling domain's magnitude of a free variable"}
+
+
 def run_cli(*args) -> subprocess.CompletedProcess:
     """synth's main() in this process (the laws and imports are warm), as a completed process."""
     from synth.cli import main
@@ -213,6 +228,11 @@ def test_prove_writes_the_proof_into_manifest_report_and_proof_folder(tmp_path):
     assert all(proven(e) for e in manifest["proof"]["entries"])
     assert (out / "proof" / "pendulum_eva.c").exists() and (out / "proof" / "eva_prelude.h").exists()
     report = (out / "report.md").read_text()
+    elsewhere = manifest["proof"]["box_not_declared"]
+    from synth.emit.proof_harness import harness_box
+    assert [r["from"] for r in elsewhere] == [r["why"] for r in harness_box(law_of(model)) if r["why"] != "declared"]
+    for r in elsewhere:
+        assert f"| `{r['input']}` | [{r['lo']}, {r['hi']}] | {r['from']} |" in report
     assert "## Proof (Frama-C Eva)" in report and "synth_eva_control_any" in report
     # the commands the report gives run as they stand, from proof/
     command = manifest["proof"]["entries"][0]["command"]
