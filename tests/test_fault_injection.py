@@ -91,6 +91,16 @@ def test_every_event_class_keeps_the_contract_and_recovers(harness):
     assert summary["none"]["estimate_max_s"] == 0.0 and summary["none"]["tracking_max_s"] == 0.0
 
 
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_the_clean_runs_that_set_the_tolerances_track_within_5_mm(real, tmp_path_factory):
+    """The tolerances come from clean runs on the nominal and every declared plant: they must be the
+    machine's accuracy, not a failure's. (A step that held its state whenever an estimated parameter
+    left its range by a correlated projection froze the EKF on a declared corner: the tracking
+    tolerance became 300 mm, and every recovery criterion passed against it.)"""
+    h = _built("cylinder", real, tmp_path_factory)
+    assert h.tol_est <= 5e-3 and h.tol_track <= 5e-3, (h.tol_est, h.tol_track)
+
+
 def test_the_harness_sees_a_step_without_gates(tmp_path_factory):
     """The criterion can fail: with the innovation gates opened (1e300 stds, as the firmware was
     before them) huge finite readings are fused: the estimate leaves the model's domain, and is held

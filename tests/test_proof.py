@@ -101,13 +101,14 @@ def test_the_step_keeps_its_invariant_for_ever_on_any_double(model, real):
 
 
 @needs_frama_c
-def test_a_step_that_does_not_restore_its_state_is_caught():
-    """The invariant's proof can fail: _keep that reports but does not restore leaves it unproven."""
+def test_a_step_that_does_not_repair_its_state_is_caught():
+    """The invariant's proof can fail: _keep that reports but does not restart leaves it unproven."""
     law = law_of(str(CYLINDER))
     files = build_files(law)
     code = files["hydraulic_cylinder.c"]
-    assert code.count("*s = *start;") >= 2
-    files["hydraulic_cylinder.c"] = code.replace("*s = *start;", "(void)start;")
+    repair = "return hydraulic_cylinder_restart(p, s, meas, good) | HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;"
+    assert code.count(repair) == 2
+    files["hydraulic_cylinder.c"] = code.replace(repair, "return HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;")
     step = next(e for e in prove(files, law)["entries"] if e["entry"] == "synth_eva_step_any")
     assert step["ensures"]["hydraulic_cylinder_step"]["invariant"] != "valid"
 

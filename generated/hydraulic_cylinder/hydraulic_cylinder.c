@@ -922,7 +922,8 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
 }
 
 /* The estimated parameters projected onto their declared ranges, in the metric of P: the
- * quantities correlated with one move with it. NaN is left to the caller's finite test. */
+ * quantities correlated with one move with it; then each clamped to its range (the moves of the
+ * later ones may take an earlier one out again). NaN is left to the caller's finite test. */
 static void hydraulic_cylinder_project(hydraulic_cylinder_real_t z[], const hydraulic_cylinder_real_t P[])
 {
     int j = 0;
@@ -985,6 +986,30 @@ static void hydraulic_cylinder_project(hydraulic_cylinder_real_t z[], const hydr
             }
             z[8] = bound;
         }
+    }
+    /* a later projection's correlated move may have taken E_oil out again: clamped (no move) */
+    if (isless(z[6], 800000000.0) != 0) {
+        z[6] = 800000000.0;
+    } else if (isgreater(z[6], 1600000000.0) != 0) {
+        z[6] = 1600000000.0;
+    } else {
+        /* inside */
+    }
+    /* a later projection's correlated move may have taken m_ta out again: clamped (no move) */
+    if (isless(z[7], 80.0) != 0) {
+        z[7] = 80.0;
+    } else if (isgreater(z[7], 120.0) != 0) {
+        z[7] = 120.0;
+    } else {
+        /* inside */
+    }
+    /* a later projection's correlated move may have taken F_c out again: clamped (no move) */
+    if (isless(z[8], 200.0) != 0) {
+        z[8] = 200.0;
+    } else if (isgreater(z[8], 450.0) != 0) {
+        z[8] = 450.0;
+    } else {
+        /* inside */
     }
 }
 
@@ -1187,20 +1212,35 @@ static void hydraulic_cylinder_bound(hydraulic_cylinder_real_t z[])
     }
 }
 
+
+/* The estimate lost: it starts over from the readings in use as in _init (each z[i] inside its
+ * bounds, P's correlations dropped), the gate counts cleared. */
+static int hydraulic_cylinder_restart(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_state_t *s, const hydraulic_cylinder_real_t meas[], const int good[])
+{
+    int i;
+    hydraulic_cylinder_start(p, s, meas, good);
+    hydraulic_cylinder_bound(s->z);
+    (void)hydraulic_cylinder_health(s->P);
+    for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
+        s->rejected[i] = 0.0;
+        s->steady[i] = 0.0;
+    }
+    return HYDRAULIC_CYLINDER_STATUS_RESET;
+}
+
 /* The invariant of the state (hydraulic_cylinder_invariant in the header), kept at the end of every sample:
  * each z[i] finite and inside its bounds, each variance of P inside [VAR_MIN, VAR_MAX] and each
  * covariance within VAR_MAX (the counts are bounded by _count).
  * Each value is tested in a form a static analyser follows (its interval is reduced by the test).
- * Where one fails, the state is as the sample found it (`start`, which satisfied it): the result is
- * STATUS_ESTIMATOR. */
-static int hydraulic_cylinder_keep(hydraulic_cylinder_state_t *s, const hydraulic_cylinder_state_t *start)
+ * Where z or P fails (never seen: the restart before it, the projection and the health test keep
+ * them), the estimate starts over as in _init; a filter value that is not finite is 0. */
+static int hydraulic_cylinder_keep(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_state_t *s, const hydraulic_cylinder_real_t meas[], const int good[])
 {
     int i;
     int j;
     for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
         if (!(s->z[i] == s->z[i] && isgreaterequal(s->z[i], hydraulic_cylinder_z_lo[i]) && islessequal(s->z[i], hydraulic_cylinder_z_hi[i]))) {
-            *s = *start;
-            return HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+            return hydraulic_cylinder_restart(p, s, meas, good) | HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
         }
     }
     for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
@@ -1208,12 +1248,10 @@ static int hydraulic_cylinder_keep(hydraulic_cylinder_state_t *s, const hydrauli
             const hydraulic_cylinder_real_t lo = i == j ? 1e-15 : -1000000.0;
             const hydraulic_cylinder_real_t v = s->P[i * HYDRAULIC_CYLINDER_NZ + j];
             if (!(v == v && isgreaterequal(v, lo) && islessequal(v, 1000000.0))) {
-                *s = *start;
-                return HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
+                return hydraulic_cylinder_restart(p, s, meas, good) | HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
             }
         }
     }
-    (void)i;
     return 0;
 }
 
@@ -1341,13 +1379,11 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     hydraulic_cylinder_params_t law_p;
     hydraulic_cylinder_real_t z_keep[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t P_keep[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
-    hydraulic_cylinder_state_t start;     /* the state as this sample found it (the invariant holds) */
     if (!(p->valid == 1.0)) {
         /* _params_update found the step's tuning unsafe: the fallback, the state left as it was */
         u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
         return HYDRAULIC_CYLINDER_STATUS_FALLBACK | HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
-    start = *s;
     /* each reading: missing (counted), implausible (rejected, counted), or in use. A sensor back
      * after a dropout longer than its reset time resets what it observes; so does one whose
      * readings have been rejected that long with a steady innovation (the estimate has drifted
@@ -1596,16 +1632,9 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     if (!hydraulic_cylinder_in_domain(s->z)) {
-        /* the prediction left the model's domain: the estimate is lost, and starts over from the
-         * readings as in _init */
-        int i;
-        hydraulic_cylinder_start(p, s, meas, good);
-        for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
-            s->rejected[i] = 0.0;
-            s->steady[i] = 0.0;
-        }
-        status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+        /* the prediction left the model's domain: the estimate is lost, and starts over */
+        status |= hydraulic_cylinder_restart(p, s, meas, good);
     }
-    status |= hydraulic_cylinder_keep(s, &start);
+    status |= hydraulic_cylinder_keep(p, s, meas, good);
     return status;
 }
