@@ -93,10 +93,11 @@ def frama_c_version(exe: str) -> str:
 
 
 def prove(files: Mapping[str, str], law: ControlLaw, real: str = "double", step: bool = True,
-          progress=None) -> dict:
+          progress=None, only: tuple[str, ...] | None = None) -> dict:
     """Run Eva on the build's C (`files`, from build.build_files); the `proof` record of the manifest.
-    `step`: analyse the firmware step too, where the model has one; `progress`
-    (`synth.progress.Progress`) hears of every entry point proven.
+    `step`: analyse the firmware step too, where the model has one; `only`: just these entry points
+    (a test's choice; a build runs them all); `progress` (`synth.progress.Progress`) hears of every
+    entry point proven.
 
     Raises BuildError when Frama-C is not installed; RuntimeError (a bug in synth) when it rejects
     the generated C or its harness."""
@@ -109,6 +110,8 @@ def prove(files: Mapping[str, str], law: ControlLaw, real: str = "double", step:
     entries = [(entry, any_double) for entry, any_double in ENTRIES]
     if step and estimator_of(law) is not None:
         entries += [(STEP_ENTRY, False), *STEP_ANY_ENTRIES]
+    if only is not None:
+        entries = [e for e in entries if e[0] in only]
     with tempfile.TemporaryDirectory(prefix="synth-prove-") as tmp:
         for rel, text in {**{k: v for k, v in files.items() if k.endswith((".c", ".h"))}, **harness}.items():
             path = Path(tmp) / rel

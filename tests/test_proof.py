@@ -88,8 +88,9 @@ def test_the_step_keeps_its_invariant_for_ever_on_any_double(model, real):
     contract: 0 alarms, every ensures and the requires of each call valid. By induction: every step."""
     law = law_of(model)
     name = law.model.name
-    proof = prove(build_files(law, real), law, real)
+    proof = prove(build_files(law, real), law, real, only=("synth_eva_init_any", "synth_eva_step_any"))
     runs = {e["entry"]: e for e in proof["entries"]}
+    assert set(runs) == {"synth_eva_init_any", "synth_eva_step_any"}
     init, step = runs["synth_eva_init_any"], runs["synth_eva_step_any"]
     for run in (init, step):
         assert proven(run), (run["entry"], run["alarms"][:3], run["ensures"])
@@ -109,7 +110,7 @@ def test_a_step_that_does_not_repair_its_state_is_caught():
     repair = "return hydraulic_cylinder_restart(p, s, meas, good) | HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;"
     assert code.count(repair) == 2
     files["hydraulic_cylinder.c"] = code.replace(repair, "return HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;")
-    step = next(e for e in prove(files, law)["entries"] if e["entry"] == "synth_eva_step_any")
+    step, = prove(files, law, only=("synth_eva_step_any",))["entries"]
     assert step["ensures"]["hydraulic_cylinder_step"]["invariant"] != "valid"
 
 
