@@ -41,6 +41,8 @@ CASES = {
     "surrogate_escape": ("dynamics.x1", 8, "write \\U0001d431 or the character itself"),
     "potential_velocity": ("mechanics.potential", 12, "may not depend on the velocities"),
     "mass_matrix_asymmetric": ("mechanics.mass_matrix", 12, "the mass matrix is not symmetric: entry (1, 2)"),
+    "coordinate_range_inverted": ("mechanics.coordinates.q1.min", 10, "min (1) must be below max (-1)"),
+    "nested_functions": ("outputs.y2", 13, "cannot decide whether the coefficient of u1 in y2^(1) is identically zero"),
 }
 
 

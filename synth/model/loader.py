@@ -340,6 +340,9 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
         var = Variable(name, str(spec.get("description") or ""), unit,
                        *(_quantity(spec.get(b), unit, doc, f"{key}.{b}", lambda raw, b=b: _bound(raw, doc, f"{key}.{b}"))
                          for b in ("min", "max", "nominal")))
+        if var.min is not None and var.max is not None and not var.min < var.max:
+            # here, not only in check_model: a mechanics section samples its coordinates' ranges first
+            raise ModelError(f"min ({var.min:g}) must be below max ({var.max:g})", **doc.err(f"{key}.min"))
         if section == "inputs" and ("overlap" in spec or "overlap_band" in spec):
             var = _overlap(var, spec, doc, key)
         if section == "inputs" and spec.get("on_singular") is not None:

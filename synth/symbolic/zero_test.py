@@ -38,6 +38,17 @@ from synth.symbolic.numeric import Points, vanishes
 SIMPLIFY_LIMIT = 120
 #: ... and beyond this none: the answer is then "cannot decide", in bounded time
 CANCEL_LIMIT = 3000
+#: functions nested deeper than this (sin(sin(sin(...)))) get no simplify either: its trigonometric
+#: and factoring passes grow without bound on them, at any size (114 operations took minutes)
+NESTING_LIMIT = 4
+
+
+def nesting(expr: sympy.Basic) -> int:
+    """How deeply function applications nest in `expr` (x: 0, sin(x): 1, sin(cos(x)): 2)."""
+    if not expr.args:
+        return 0
+    inner = max(nesting(a) for a in expr.args)
+    return inner + 1 if isinstance(expr, sympy.Function) else inner
 
 
 def exact(expr: sympy.Basic) -> sympy.Basic:
@@ -59,7 +70,7 @@ def symbolically_zero(expr: sympy.Basic) -> bool:
             return False
         if sympy.cancel(sympy.together(expr)) == 0:
             return True
-        return size <= SIMPLIFY_LIMIT and sympy.simplify(expr) == 0
+        return size <= SIMPLIFY_LIMIT and nesting(expr) <= NESTING_LIMIT and sympy.simplify(expr) == 0
     except (sympy.PolynomialError, TypeError, ValueError, RecursionError):
         return False
 
@@ -88,7 +99,7 @@ class ZeroTest:
         if symbolically_zero(full):
             return True
         size = sympy.count_ops(full)
-        small = size <= SIMPLIFY_LIMIT
+        small = size <= SIMPLIFY_LIMIT and nesting(full) <= NESTING_LIMIT
         shown = sympy.sstr(sympy.trigsimp(full) if small and full.has(sympy.sin, sympy.cos) else full)
         shown = shown if len(shown) <= 200 else shown[:197] + "..."
         if verdict is None:
