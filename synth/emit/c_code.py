@@ -93,7 +93,7 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
         estimated = {sympy.Symbol(n, real=True) for n, *_ in design.parameters_estimated}
         picked = [(k, e) for k, (_, e) in enumerate(_lifted(law)[0].derived) if e.free_symbols & estimated]
         step["derived_update"] = _derived_assignments(law, picked, real, context["real_t"]) if picked else ""
-        step["invariant"] = _invariant_clauses(step, real, name.upper())
+        step["invariant"] = _invariant_clauses(step, design, real, name.upper())
     return {f"{name}.h": render("c_header.h.j2", **context),
             f"{name}.c": render("c_source.c.j2", **context)}
 
@@ -196,18 +196,20 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     }
 
 
-def _invariant_clauses(step: dict, real: str, NAME: str) -> list[str]:
+def _invariant_clauses(step: dict, design, real: str, NAME: str) -> list[str]:
     """The ACSL clauses of `<name>_invariant(s)`: what every state _init and _step leave satisfies
     (the bounds _keep tests, the counts _count bounds), limits as their literals' exact values."""
+    from synth.emit.c_estimator import COUNT_MEMBERS, z_bounds
+    exact = lambda v: exact_decimal(real_literal(v, real), real)  # noqa: E731
     out = []
     n = f"{NAME}_NZ"
     if step["kind"] == "ekf":
-        for i, (lo, hi) in enumerate(zip(step["z_lo"], step["z_hi"])):
+        for i, (lo, hi) in enumerate(z_bounds(design)):
             clause = f"\\is_finite(s->z[{i}])"
-            if not lo.lstrip("-").startswith(("DBL_MAX", "FLT_MAX")):
-                clause += f" && {exact_decimal(lo, real)} <= s->z[{i}]"
-            if not hi.startswith(("DBL_MAX", "FLT_MAX")):
-                clause += f" && s->z[{i}] <= {exact_decimal(hi, real)}"
+            if lo is not None:
+                clause += f" && {exact(lo)} <= s->z[{i}]"
+            if hi is not None:
+                clause += f" && s->z[{i}] <= {exact(hi)}"
             out.append(clause)
         vmin, vmax = exact_decimal(step["var_min"], real), exact_decimal(step["var_max"], real)
         out.append(f"\\forall integer i; 0 <= i < {n} * {n} ==> \\is_finite(s->P[i]) && "
@@ -217,7 +219,7 @@ def _invariant_clauses(step: dict, real: str, NAME: str) -> list[str]:
         out.append(f"\\forall integer i; 0 <= i < {size} ==> \\is_finite(s->{member}[i])")
     never = exact_decimal(step["never_seen"], real)
     for member, size, _ in step["layout"]:
-        if member in ("missing", "rejected", "steady", "quiet"):
+        if member in COUNT_MEMBERS:
             out.append(f"\\forall integer i; 0 <= i < {size} ==> 0.0 <= s->{member}[i] <= {never}")
     return out
 

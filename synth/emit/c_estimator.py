@@ -47,6 +47,35 @@ STEADY_STDS = 5.0
 FILTER_RANGE_MARGIN = 0.05
 
 
+#: the state's members the invariant holds finite (beyond z and P, which it bounds), and its counts
+#: (in [0, NEVER_SEEN])
+FINITE_MEMBERS = ("filt", "rfilt", "setpoint")
+COUNT_MEMBERS = ("missing", "rejected", "steady", "quiet")
+
+
+def real_max(real: str) -> str:
+    """The C macro of the largest finite value of `real`."""
+    return "FLT_MAX" if real == "float" else "DBL_MAX"
+
+
+def z_bounds(design: EstimatorDesign) -> list[tuple[float | None, float | None]]:
+    """Each z[i]'s bounds in the step's invariant (None: any finite value): a state's declared range
+    widened by its span (by ten times its scale where one bound is open) - the model's domain, where
+    an estimate beyond is lost -, an estimated parameter's declared range (the projection keeps it
+    there); the disturbances' chains unbounded. Empty for the filters (no z)."""
+    bounds: list[tuple[float | None, float | None]] = [(None, None) for _ in design.z]
+    if not bounds:
+        return bounds
+    for i, st in enumerate(design.model.states):
+        if st.min is None and st.max is None:
+            continue
+        width = st.max - st.min if st.min is not None and st.max is not None else 10 * design.z_scale[i]
+        bounds[i] = (None if st.min is None else st.min - width, None if st.max is None else st.max + width)
+    for _, i, lo, hi in design.parameters_estimated:
+        bounds[i] = (lo, hi)
+    return bounds
+
+
 def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
     """(member, size, meaning) of `<name>_state_t`, in order; all members are real_t arrays."""
     law, m = design.law, design.model
@@ -207,22 +236,14 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         # what each sensor observes (the structural nonzeros of its row of H), for its reset
         ctx["observes"] = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
         ctx["gates"] = [c_name(f) for f, _ in design.gates]
-        # the model's domain for the estimate: each state's declared range widened by its span (by
-        # ten times its scale where one bound is open); the invariant's bounds of each z[i]: that
-        # domain, an estimated parameter's declared range (the projection keeps it there), else any
-        # finite value; and the value a NaN is given (0 where inside, else the nearer bound)
-        big = "FLT_MAX" if real == "float" else "DBL_MAX"
-        bounds: list[list] = [[None, None] for _ in design.z]
-        ctx["z_domain"] = []
-        for i, st in enumerate(m.states):
-            if st.min is None and st.max is None:
-                continue
-            width = st.max - st.min if st.min is not None and st.max is not None else 10 * design.z_scale[i]
-            bounds[i] = [None if st.min is None else st.min - width, None if st.max is None else st.max + width]
-            ctx["z_domain"].append({"index": i, "lo": None if st.min is None else lit(bounds[i][0]),
-                                    "hi": None if st.max is None else lit(bounds[i][1])})
-        for _, i, lo, hi in design.parameters_estimated:
-            bounds[i] = [lo, hi]
+        # the model's domain for the estimate (_in_domain's tests); the invariant's bounds of each
+        # z[i] (any finite value where None) and the value a NaN is given (0 where inside, else the
+        # nearer bound)
+        bounds = z_bounds(design)
+        big = real_max(real)
+        ctx["z_domain"] = [{"index": i, "lo": None if st.min is None else lit(bounds[i][0]),
+                            "hi": None if st.max is None else lit(bounds[i][1])}
+                           for i, st in enumerate(m.states) if st.min is not None or st.max is not None]
         ctx["z_lo"] = ["-" + big if lo is None else lit(lo) for lo, _ in bounds]
         ctx["z_hi"] = [big if hi is None else lit(hi) for _, hi in bounds]
         ctx["z_rest"] = [lit(min(max(0.0, -math.inf if lo is None else lo), math.inf if hi is None else hi))
@@ -310,8 +331,8 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                        for j, f, _, bf, _ in design.overlaps]
     # the members the invariant holds finite (beyond z and P, which it bounds)
     ctx["finite_members"] = [(member, size) for member, size, _ in state_layout(design)
-                             if member in ("filt", "rfilt", "setpoint")]
-    ctx["real_max"] = "FLT_MAX" if real == "float" else "DBL_MAX"
+                             if member in FINITE_MEMBERS]
+    ctx["real_max"] = real_max(real)
     ctx.setdefault("projections", [])
     ctx.setdefault("law_params", [])
     ctx["never_seen"] = lit(NEVER_SEEN)

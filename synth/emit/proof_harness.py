@@ -22,6 +22,7 @@ import math
 
 import sympy
 
+from synth.emit.c_estimator import COUNT_MEMBERS, FINITE_MEMBERS
 from synth.emit.cprinter import real_literal
 from synth.emit.templating import render
 from synth.symbolic.domain import EXTRA_MAGNITUDE, box, signal_magnitude
@@ -153,12 +154,13 @@ def _step(law: ControlLaw, boxes: _Boxes, lit, real: str) -> dict | None:
 def _invariant_state(design, real: str) -> dict:
     """What synth_eva_step_any puts in the state: each member the invariant bounds anywhere in its
     bounds (P symmetric), the others any double."""
-    from synth.emit.c_estimator import NEVER_SEEN, step_context, state_layout
-    ctx = step_context(design, real, "")
+    from synth.emit.c_estimator import NEVER_SEEN, VARIANCE_BOUNDS, real_max, state_layout, z_bounds
     lit = lambda v: real_literal(v, real)  # noqa: E731
-    big = ctx["real_max"]
-    members = [(m, size, "-" + big, big) for m, size in ctx["finite_members"]]
-    members += [(m, size, lit(0.0), lit(NEVER_SEEN)) for m, size, _ in state_layout(design)
-                if m in ("missing", "rejected", "steady", "quiet")]
-    return {"ekf": design.kind == "ekf", "z": list(zip(ctx.get("z_lo", []), ctx.get("z_hi", []))),
-            "var_min": ctx.get("var_min"), "var_max": ctx.get("var_max"), "members": members}
+    big = real_max(real)
+    layout = state_layout(design)
+    members = [(m, size, "-" + big, big) for m, size, _ in layout if m in FINITE_MEMBERS]
+    members += [(m, size, lit(0.0), lit(NEVER_SEEN)) for m, size, _ in layout if m in COUNT_MEMBERS]
+    z = [("-" + big if lo is None else lit(lo), big if hi is None else lit(hi)) for lo, hi in z_bounds(design)]
+    low, high = VARIANCE_BOUNDS[real]
+    return {"ekf": design.kind == "ekf", "z": z if design.kind == "ekf" else [], "var_min": lit(low),
+            "var_max": lit(high), "members": members}
