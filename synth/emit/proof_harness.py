@@ -43,8 +43,9 @@ def harness_box(law: ControlLaw, real: str = "double") -> list[dict]:
     """Every interval the harness draws an input from (_control's, then _step's readings and
     references): where, index, name, lo, hi (C literals) and why ("declared" where the model
     declares it, else where it comes from)."""
-    ranges = _control_ranges(law, variable_boxes(law), lambda v: real_literal(v, real))
-    step = _step(law, variable_boxes(law), lambda v: real_literal(v, real), real)
+    boxes, lit = variable_boxes(law), (lambda v: real_literal(v, real))
+    ranges = _control_ranges(law, boxes, lit)
+    step = _step(law, boxes, lit, real)
     return ranges + ([dict(r, where="step " + r["where"]) for r in step["ranges"]] if step else [])
 
 
