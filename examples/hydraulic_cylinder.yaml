@@ -10,15 +10,15 @@ description: >-
 
 states:
   x1: {description: piston position, unit: m, min: 0.0, max: 0.5}
-  x2: {description: piston velocity, unit: m/s}
-  x3: {description: pressure in chamber A (p_A), unit: Pa, min: 0.0}
-  x4: {description: pressure in chamber B (p_B), unit: Pa, min: 0.0}
+  x2: {description: piston velocity, unit: m/s, min: -1.0, max: 1.0}
+  x3: {description: pressure in chamber A (p_A), unit: Pa, min: 0.0, max: 25.0e6}
+  x4: {description: pressure in chamber B (p_B), unit: Pa, min: 0.0, max: 25.0e6}
 
 inputs:
   U: {description: normalized valve voltage (u/u_max; +-10 V reserve), min: -1.0, max: 1.0}
 
 disturbances:
-  F_d: {description: disturbance force on the load carriage, unit: N}
+  F_d: {description: disturbance force on the load carriage, unit: N, min: -30.0e3, max: 30.0e3}
 
 outputs:
   y: x1

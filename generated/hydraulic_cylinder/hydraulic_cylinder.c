@@ -24,9 +24,9 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     0.01,  /* c_s */
     8000000.0,  /* p0 */
     100000.0,  /* pt */
-    1417859.0,  /* c0_y */
-    31773.0,  /* c1_y */
-    267.5,  /* c2_y */
+    1384622.4,  /* c0_y */
+    30238.88,  /* c1_y */
+    267.4,  /* c2_y */
     0.004,  /* T_s */
     0.0001,  /* q_x1 */
     0.01,  /* q_x2 */
@@ -1143,11 +1143,11 @@ static void hydraulic_cylinder_start(const hydraulic_cylinder_params_t *p, hydra
         : (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
     s->z[1] = 0.0;
     s->P[10] = (p->sigma0_x2 * 10.0) * (p->sigma0_x2 * 10.0);
-    s->z[2] = ok[1] ? meas[1] : 0.0;
+    s->z[2] = ok[1] ? meas[1] : 12500000.0;
     s->P[20] = ok[1]
         ? (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07)
         : (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
-    s->z[3] = ok[2] ? meas[2] : 0.0;
+    s->z[3] = ok[2] ? meas[2] : 12500000.0;
     s->P[30] = ok[2]
         ? (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07)
         : (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
@@ -1176,10 +1176,22 @@ static int hydraulic_cylinder_in_domain(const hydraulic_cylinder_real_t z[])
     if (!islessequal(z[0], 1.0)) {
         return 0;
     }
-    if (!isgreaterequal(z[2], -50000000.0)) {
+    if (!isgreaterequal(z[1], -3.0)) {
         return 0;
     }
-    if (!isgreaterequal(z[3], -50000000.0)) {
+    if (!islessequal(z[1], 3.0)) {
+        return 0;
+    }
+    if (!isgreaterequal(z[2], -25000000.0)) {
+        return 0;
+    }
+    if (!islessequal(z[2], 50000000.0)) {
+        return 0;
+    }
+    if (!isgreaterequal(z[3], -25000000.0)) {
+        return 0;
+    }
+    if (!islessequal(z[3], 50000000.0)) {
         return 0;
     }
     (void)z;
@@ -1188,8 +1200,8 @@ static int hydraulic_cylinder_in_domain(const hydraulic_cylinder_real_t z[])
 
 /* The bounds of each z[i] in the invariant: an estimated parameter's declared range, a state's domain,
  * else any finite value. */
-static const hydraulic_cylinder_real_t hydraulic_cylinder_z_lo[HYDRAULIC_CYLINDER_NZ] = { -0.5, -DBL_MAX, -50000000.0, -50000000.0, -DBL_MAX, -DBL_MAX, 800000000.0, 80.0, 200.0 };
-static const hydraulic_cylinder_real_t hydraulic_cylinder_z_hi[HYDRAULIC_CYLINDER_NZ] = { 1.0, DBL_MAX, DBL_MAX, DBL_MAX, DBL_MAX, DBL_MAX, 1600000000.0, 120.0, 450.0 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_z_lo[HYDRAULIC_CYLINDER_NZ] = { -0.5, -3.0, -25000000.0, -25000000.0, -DBL_MAX, -DBL_MAX, 800000000.0, 80.0, 200.0 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_z_hi[HYDRAULIC_CYLINDER_NZ] = { 1.0, 3.0, 50000000.0, 50000000.0, DBL_MAX, DBL_MAX, 1600000000.0, 120.0, 450.0 };
 
 /* Each z[i] moved inside its bounds: to the nearer one, and a NaN to 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 800000000.0, 80.0, 200.0 (0 where
  * inside, else the nearer bound). Never needed where _params_update accepted the parameters (an
@@ -1315,7 +1327,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         ok[1] = v - v == 0.0;
         if (!ok[1]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
-        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A))) {
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A) && islessequal(v, 25000000.0 + p->gate_p_A * p->r_p_A))) {
             ok[1] = 0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
@@ -1330,7 +1342,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         ok[2] = v - v == 0.0;
         if (!ok[2]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
-        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B))) {
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B) && islessequal(v, 25000000.0 + p->gate_p_B * p->r_p_B))) {
             ok[2] = 0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
@@ -1345,6 +1357,11 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         ok[3] = v - v == 0.0;
         if (!ok[3]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, -30000.0 - p->gate_F * p->r_F) && islessequal(v, 30000.0 + p->gate_F * p->r_F))) {
+            ok[3] = 0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
+        } else {
+            /* finite and plausible: used */
         }
         if (!ok[3]) {
             s->missing[3] = 1000000.0;
@@ -1433,7 +1450,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         if (!(v - v == 0.0)) {
             s->missing[1] = hydraulic_cylinder_count(s->missing[1]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
-        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A))) {
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A) && islessequal(v, 25000000.0 + p->gate_p_A * p->r_p_A))) {
             /* no reading to use, like a dropout */
             s->missing[1] = hydraulic_cylinder_count(s->missing[1]);
             s->rejected[1] = hydraulic_cylinder_count(s->rejected[1]);
@@ -1471,7 +1488,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         if (!(v - v == 0.0)) {
             s->missing[2] = hydraulic_cylinder_count(s->missing[2]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
-        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B))) {
+        } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B) && islessequal(v, 25000000.0 + p->gate_p_B * p->r_p_B))) {
             /* no reading to use, like a dropout */
             s->missing[2] = hydraulic_cylinder_count(s->missing[2]);
             s->rejected[2] = hydraulic_cylinder_count(s->rejected[2]);
@@ -1509,6 +1526,12 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         if (!(v - v == 0.0)) {
             s->missing[3] = hydraulic_cylinder_count(s->missing[3]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
+        } else if (!(isgreaterequal(v, -30000.0 - p->gate_F * p->r_F) && islessequal(v, 30000.0 + p->gate_F * p->r_F))) {
+            /* no reading to use, like a dropout */
+            s->missing[3] = hydraulic_cylinder_count(s->missing[3]);
+            s->rejected[3] = hydraulic_cylinder_count(s->rejected[3]);
+            s->steady[3] = 0.0;
+            status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
             const hydraulic_cylinder_real_t gone = s->missing[3] > s->steady[3] ? s->missing[3] : s->steady[3];
             use[3] = 1;

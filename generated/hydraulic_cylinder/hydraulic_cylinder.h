@@ -219,9 +219,9 @@ typedef struct {
  * found it and the status has STATUS_ESTIMATOR). */
 /*@ predicate hydraulic_cylinder_invariant(hydraulic_cylinder_state_t *s) =
   @   (\is_finite(s->z[0]) && -0.5 <= s->z[0] && s->z[0] <= 1.0)
-  @   && (\is_finite(s->z[1]))
-  @   && (\is_finite(s->z[2]) && -50000000.0 <= s->z[2])
-  @   && (\is_finite(s->z[3]) && -50000000.0 <= s->z[3])
+  @   && (\is_finite(s->z[1]) && -3.0 <= s->z[1] && s->z[1] <= 3.0)
+  @   && (\is_finite(s->z[2]) && -25000000.0 <= s->z[2] && s->z[2] <= 50000000.0)
+  @   && (\is_finite(s->z[3]) && -25000000.0 <= s->z[3] && s->z[3] <= 50000000.0)
   @   && (\is_finite(s->z[4]))
   @   && (\is_finite(s->z[5]))
   @   && (\is_finite(s->z[6]) && 800000000.0 <= s->z[6] && s->z[6] <= 1600000000.0)

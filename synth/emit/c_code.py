@@ -150,7 +150,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
             early.line(f"const {real_t} {name_} = {src};")
     early.define(early_defs)
     body.define([d for d in defs if d not in early_defs])
-    base = sample(m, count=32) if any(len(b.inputs) == 1 and len(b.branches) == 2 for b in blocks) else None
+    base = sample(m, count=32, typical=True) if any(len(b.inputs) == 1 and len(b.branches) == 2 for b in blocks) else None
     for b, block in enumerate(blocks):
         _block(body, law, b, block, real, m.name, _sign_of_gain(law, b, base))
     update, derived_values = _params_update(law, lift.derived, real, real_t)
@@ -351,7 +351,9 @@ def params_struct(dll, law: ControlLaw, values=None, dtype=np.float64) -> np.nda
 
 def _sign_of_gain(law: ControlLaw, b: int, base) -> str | None:
     """'positive'/'negative' when block b has one input u, two branches u >= 0 / u < 0, and its
-    gain a has that sign on both branches at 3/4 of the points of the analysis' sampling domain.
+    gain a has that sign on both branches at 3/4 of the points where the plant usually is (the
+    sampling domain around the nominal values and the scenarios' initial states, `sample(typical=True)`:
+    a declared range says what the machine may see, not where it works).
 
     Only the order in which the branches are tried depends on it (every branch still checks
     its own condition), so a sign that is wrong at some points costs time, never correctness.

@@ -61,9 +61,9 @@ def _anchored(v, anchors: Sequence[float]) -> tuple[float, float]:
     return (a if v.min is None else max(a, v.min)), (b if v.max is None else min(b, v.max))
 
 
-def _draw(v, anchors: Sequence[float], rng: np.random.Generator, n: int) -> np.ndarray:
+def _draw(v, anchors: Sequence[float], rng: np.random.Generator, n: int, typical: bool = False) -> np.ndarray:
     lo, hi = v.min, v.max
-    if lo is not None and hi is not None:
+    if lo is not None and hi is not None and not (typical and anchors):
         return rng.uniform(lo, hi, n)
     if anchors:
         return rng.uniform(*_anchored(v, anchors), n)
@@ -147,8 +147,12 @@ def _variables_of(exprs, defs) -> list[set]:
 
 
 def sample(model, extra: Sequence[sympy.Symbol] = (), definitions=None, checks=(), count: int = COUNT,
-           seed: int = 1, signals=None) -> dict[sympy.Symbol, np.ndarray]:
+           seed: int = 1, signals=None, typical: bool = False) -> dict[sympy.Symbol, np.ndarray]:
     """`count` points (arrays per symbol) in the plant's domain where the model evaluates finitely.
+
+    `typical`: where the plant usually is rather than anywhere it may be: a variable with anchors
+    (a nominal value, the scenarios' initial states) is drawn by rule 2 even where it declares
+    both bounds (the declared range is what the machine may see, often far wider).
 
     `signals` maps a disturbance name to its derivative symbols (sampled at the
     disturbance's magnitude); `extra` symbols get a random sign and a magnitude
@@ -167,7 +171,7 @@ def sample(model, extra: Sequence[sympy.Symbol] = (), definitions=None, checks=(
     drawers = {}
     for v in model.states + model.inputs + model.disturbances:
         anchors = _anchors(model, v)
-        drawers[v.sym] = lambda n, v=v, anchors=anchors: _draw(v, anchors, rng, n)
+        drawers[v.sym] = lambda n, v=v, anchors=anchors: _draw(v, anchors, rng, n, typical)
         for sym in (signals or {}).get(v.name, ()):
             drawers[sym] = lambda n, scale=_scale(v, anchors): rng.choice([-1.0, 1.0], n) * scale * \
                 _pow10(rng.uniform(-2, LOG_SIGNAL_MULTIPLE, n))
