@@ -508,7 +508,7 @@ def python_rk4_loop_time(model, scenario_name: str, substeps: int = 40) -> float
 
 
 #: the friction of the controller model, smoothed (the plant keeps the paper's discontinuous one)
-SMOOTH_FRICTION = 'f_vi*x2 + (F_c + F_s*exp(-Abs(x2)/c_s))*tanh(x2/0.005)'
+SMOOTH_FRICTION = 'f_vi*x2 + (F_c + F_s*exp(-Abs(x2)/c_s))*tanh(2*x2/c_s)'   # eps = c_s/2 = 5 mm/s
 EXACT_FRICTION = '''"Piecewise((f_vi*x2 + F_c + F_s*exp(-x2/c_s), x2 >= 0),
                   (f_vi*x2 - F_c - F_s*exp(x2/c_s), x2 < 0))"'''
 

@@ -15,7 +15,8 @@ states:
   x4: {description: pressure in chamber B (p_B), unit: Pa, min: 0.0, max: 25.0e6}
 
 inputs:
-  U: {description: normalized valve voltage (u/u_max; +-10 V reserve), min: -1.0, max: 1.0}
+  U: {description: normalized valve voltage (u/u_max; +-10 V reserve), min: -1.0, max: 1.0,
+      lag: {max: 0.005}}   # the spool: 0-5 ms, a first-order lag the equations do not write
 
 disturbances:
   F_d: {description: disturbance force on the load carriage, unit: N, min: -30.0e3, max: 30.0e3}

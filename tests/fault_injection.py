@@ -51,8 +51,9 @@ HARNESS = r"""
 #include <string.h>
 #include "{name}.h"
 
-int {plant}_plant_advance(const double *p, const double *x_in, double *x, const double *u,
-                          const double *dgrid, int n, double h, double *lo, double *hi);
+int {plant}_plant_advance(const double *p, const double *x_in, double *x, const double *command,
+                          const double *lag, double *a, const double *dgrid, int n, double h, double *lo,
+                          double *hi);
 
 typedef {name}_real_t real_t;
 {guards}
@@ -236,8 +237,10 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
             }}
             {{
                 double ud[{NU}];
+                double lag[2 * {NU}] = {{0.0}};   /* the nominal plant: no actuator lag (its declared value) */
+                double lag_out[{NU}] = {{0.0}};
                 for (j = 0; j < {NU}; ++j) ud[j] = (double)u[j];
-                if ({plant}_plant_advance(pp, x, xn, ud, dg, substeps, h, lo, hi)) {{
+                if ({plant}_plant_advance(pp, x, xn, ud, lag, lag_out, dg, substeps, h, lo, hi)) {{
                     violations++;
                     break;
                 }}

@@ -354,9 +354,9 @@ BAD = [
      "not a finite number"),
     ("      s:   {resolution: 1.0e-6}", "      speed: {noise: 1}", "scenarios.bell_measured.sensors.speed",
      "unknown key 'speed'"),
-    ("min: -1.0, max: 1.0}", "min: -1.0, max: 1.0, overlap: 1.5}", "inputs.U.overlap",
+    ("reserve), min: -1.0, max: 1.0}", "reserve), min: -1.0, max: 1.0, overlap: 1.5}", "inputs.U.overlap",
      "outside the input's range"),
-    ("min: -1.0, max: 1.0}", "min: -1.0, max: 1.0, overlap: -0.1}", "inputs.U.overlap",
+    ("reserve), min: -1.0, max: 1.0}", "reserve), min: -1.0, max: 1.0, overlap: -0.1}", "inputs.U.overlap",
      "outside the input's range"),
 ]
 

@@ -154,7 +154,7 @@ def test_a_design_file_reads_back_as_written_and_its_errors_are_located():
     assert record_text(record) == text          # the file is what synth design writes for it
     for old, new, key in [
         ("changed: true", "changed: maybe", "changed"),
-        ('  y: [-89.5, "-89+89j", "-89-89j"]\n', '  y: [-89.5, "-89+8x9j", "-89-89j"]\n', "poles.y.1"),
+        ('  y: [-105, "-81.2+81.2j", "-81.2-81.2j"]\n', '  y: [-105, "-81.2+8x1.2j", "-81.2-81.2j"]\n', "poles.y.1"),
         ("sample_time: 0.004", "sample_time: -1", "sample_time"),
         ("    verdict: stable\n", "    verdict: fine\n", "plants.0.verdict"),
         ("design_of:", "extra: 1\ndesign_of:", "extra"),

@@ -306,3 +306,88 @@ def test_growth_skips_the_samples_at_a_jump_and_holds_estimated_parameters():
     jacobians = [traj.jacobian(i, vec) for i in range(traj.n)]
     expected = _numpy_growth(jacobians, traj.scale, traj.counted, traj.keep, traj.start)
     assert traj.rho(vec) == pytest.approx(expected, rel=1e-9)
+
+
+# -- a declared actuator lag (`inputs: u: {lag: ...}`) ----------------------------------------------
+
+def _lagged_double_integrator(lag: str = "{max: 0.1}", reference: str = "0") -> str:
+    text = DI.read_text().replace("  u: {description: force per unit mass, unit: m/s^2}",
+                                  f"  u: {{description: force per unit mass, unit: m/s^2, lag: {lag}}}")
+    assert "lag:" in text
+    return text.replace('reference: {y: "0"}', f'reference: {{y: "{reference}"}}')
+
+
+def _lag_loop_matrices(k: float, tau: float, c0: float = 6.0, c1: float = 5.0, period: float = 0.1):
+    """The exact discretization (scipy's expm, nothing of synth) of the double integrator behind a
+    continuous first-order lag: state (x, v, a), the command c = -c0 x - c1 v held over the sample."""
+    from scipy.linalg import expm
+    a = np.zeros((4, 4))
+    a[0, 1], a[1, 2] = 1.0, k
+    if tau > 0:
+        a[2, 2], a[2, 3] = -1.0 / tau, 1.0 / tau
+    e = expm(a * period)
+    ad, bd = e[:3, :3], e[:3, 3]
+    if tau == 0:     # no lag: the plant takes the command itself
+        ad, bd = expm(a[:2, :2] * period), np.array([period ** 2 / 2 * k, period * k])
+        return ad + np.outer(bd, [-c0, -c1])
+    return ad + np.outer(bd, [-c0, -c1, 0.0])
+
+
+def test_a_declared_lag_joins_the_sampled_loop_as_its_exact_discretization_says():
+    """rho of every declared plant (k and the lag at their bounds, the corners) is the spectral
+    radius of scipy's exact discretization; the lag's margin starts at 0, never below."""
+    model = synth.load_model_text(_lagged_double_integrator(), "lagged.yaml")
+    assert model.inputs[0].lag == synth.model.model.Lag(0.0, 0.0, 0.1)
+    r = robustness(synth.derive_law(synth.analyze(model)))
+    labels = [c.label for c in r.cases]
+    assert "u.lag = max" in labels and "corner k = max, u.lag = max" in labels and len(labels) == 9
+    for case in r.cases:
+        k, tau = case.parameters.get("k", 1.0), case.parameters.get("u.lag", 0.0)
+        expected = max(abs(np.linalg.eigvals(_lag_loop_matrices(k, tau))))
+        assert case.radius["rest"] == pytest.approx(expected, rel=2e-4), case.label
+    lag_margin = next(mg for mg in r.margins if mg.parameter == "u.lag")
+    assert lag_margin.text().startswith("0 .. ") and lag_margin.covered
+
+
+def test_a_declared_lag_is_what_the_simulated_plant_receives():
+    """A step of the reference through the loop with a 50 ms lag: the simulated states are the
+    exact discretization's (the law of the double integrator written out: u = 6 (r - x) - 5 v)."""
+    from scipy.linalg import expm
+    model = synth.load_model_text(_lagged_double_integrator("{max: 0.1, value: 0.05}", "1"), "lagged.yaml")
+    law = synth.derive_law(synth.analyze(model))
+    result = ScenarioRunner(model, "rest", law).run()
+    tau, period = 0.05, 0.1
+    a = np.zeros((4, 4))
+    a[0, 1], a[1, 2], a[2, 2], a[2, 3] = 1.0, 1.0, -1.0 / tau, 1.0 / tau
+    e = expm(a * period)
+    z = np.zeros(3)
+    for k in range(len(result.t)):
+        assert result.x[k] == pytest.approx(z[:2], abs=2e-5), k
+        assert result.u_lag[k, 0] == pytest.approx(z[2], abs=2e-5), k
+        u = 6.0 * (1.0 - z[0]) - 5.0 * z[1]
+        assert result.u[k, 0] == pytest.approx(u, abs=1e-9 + 1e-4 * abs(u)), k
+        z = e[:3, :3] @ z + e[:3, 3] * u
+    # and no lag at all is the plant without one, byte for byte
+    plain = synth.load_model_text(DI.read_text().replace('reference: {y: "0"}', 'reference: {y: "1"}'), "plain.yaml")
+    unlagged = ScenarioRunner(plain, "rest").run()
+    lagged = ScenarioRunner(model, "rest", law).run(plant={"u.lag": 0.0})
+    assert np.array_equal(unlagged.x, lagged.x) and np.array_equal(unlagged.u, lagged.u)
+    assert not np.array_equal(unlagged.x, result.x)
+
+
+@pytest.mark.parametrize("lag,message", [
+    ("{max: -0.1}", "must not be negative"),
+    ("{min: 0.02, max: 0.01}", "must lie in [min, max]"),
+    ("{min: 0.01}", "needs its max"),
+    ("{max: 0.1, value: 0.2}", "must lie in [min, max]"),
+    ("{max: 0.1, typ: 0.05}", "unknown key 'typ'"),
+    ("{max: '5 kg'}", "kg"),
+    ("fast", "not a number"),
+])
+def test_a_bad_lag_is_a_located_error(lag, message, tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(_lagged_double_integrator(lag))
+    assert main(["analyze", str(path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and ":10: inputs.u.lag" in err and message in err, err

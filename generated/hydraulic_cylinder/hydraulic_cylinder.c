@@ -24,9 +24,9 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     0.01,  /* c_s */
     8000000.0,  /* p0 */
     100000.0,  /* pt */
-    1384622.4,  /* c0_y */
-    30238.88,  /* c1_y */
-    267.4,  /* c2_y */
+    1382629.9,  /* c0_y */
+    32718.3,  /* c1_y */
+    266.8,  /* c2_y */
     0.004,  /* T_s */
     0.0001,  /* q_x1 */
     0.01,  /* q_x2 */

@@ -308,6 +308,7 @@ def emit_plant_fmu(model) -> dict[str, str]:
                       outputs=outputs, dependencies="")
     guid = _guid(description(""), [plant_c])
     context = dict(name=model.name, id=ident, guid=guid, nx=len(model.states), nu=len(model.inputs),
+                   lag_taus=", ".join(_number(u.lag.value if u.lag is not None else 0.0) for u in model.inputs),
                    nd=max(len(model.disturbances), 1), np=max(len(model.parameters), 1),
                    ny=len(model.outputs), max_order=PLANT_INPUT_ORDER, substeps=PLANT_SUBSTEPS,
                    p_default=", ".join(lit(p.value) for p in model.parameters) or "0.0",

@@ -21,7 +21,8 @@ from synth.emit.templating import render
 
 
 def emit_plant(model: Model, limits=()) -> str:
-    """C source with `<name>_plant_advance(p, x_in, x, u, dgrid, n, h, lo, hi)`; p in model order.
+    """C source with `<name>_plant_advance(p, x_in, x, command, lag, a, dgrid, n, h, lo, hi)`; p in model
+    order, the inputs' lags as `templates/plant.c.j2` says.
 
     `limits` (model.Limit) act after every RK4 step: the state is held at its bound and, for an
     end stop, the stopped velocity is set to 0 where it points further out.
@@ -57,6 +58,7 @@ def emit_plant(model: Model, limits=()) -> str:
     acting = [{"i": index[lim.state], "min": None if lim.min is None else repr(float(lim.min)),
                "max": None if lim.max is None else repr(float(lim.max)),
                "stop": None if lim.stop is None else index[lim.stop]} for lim in limits]
-    return render("plant.c.j2", name=model.name, body=source, nx=len(model.states), limits=acting,
+    return render("plant.c.j2", name=model.name, body=source, nx=len(model.states), nu=len(model.inputs),
+                  limits=acting,
                   nd_stride=max(len(model.disturbances), 1), guards=used_guards(source),
                   real_t="double", zero="0.0", one="1.0", suffix="")

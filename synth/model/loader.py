@@ -33,7 +33,7 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.dimensions import check_units
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
 from synth.model.units import UnitError, is_quantity, parse_unit, quantity_value, split_quantity
-from synth.model.model import (Actuator, EstimatorSpec, Limit, Measurement, Model, Named,
+from synth.model.model import (Actuator, EstimatorSpec, Lag, Limit, Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, key_line, order_definitions,
                                parameter_value, pole_value)
@@ -46,7 +46,8 @@ MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces",
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
                  "disturbance_derivatives", "sensors", "seed"}
-INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular"}
+INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag"}
+LAG_KEYS = {"value", "min", "max"}
 MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
 ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps"}
 SENSOR_KEYS = {"resolution", "noise", "delay", "bias", "present"}
@@ -352,8 +353,32 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
                 exc.message = exc.message.replace("parameter value", "on_singular", 1)
                 raise
             var = dataclasses.replace(var, on_singular=start)
+        if section == "inputs" and "lag" in spec:
+            var = dataclasses.replace(var, lag=_lag(spec["lag"], doc, f"{key}.lag"))
         out.append(var)
     return tuple(out)
+
+
+def _lag(raw: Any, doc: _Doc, key: str) -> Lag:
+    """An input's actuator lag: a time constant in s (a number or "5 ms"), or its range
+    {min, max, value} (min defaults to 0, value to min)."""
+    def seconds(v, k):
+        value = _quantity(v, "s", doc, k, lambda r: parameter_value(r, doc.err(k)))
+        if not value >= 0:
+            raise ModelError(f"a lag must not be negative (got {value:g} s)", **doc.err(k))
+        return value
+    if not isinstance(raw, dict):
+        value = seconds(raw, key)
+        return Lag(value, value, value)
+    _unknown(raw, LAG_KEYS, doc, key)
+    if "max" not in raw and "value" not in raw:
+        raise ModelError("a lag's range needs its max (in s), e.g. {max: 0.005}", **doc.err(key))
+    lo = seconds(raw.get("min", 0.0), f"{key}.min")
+    value = seconds(raw["value"], f"{key}.value") if "value" in raw else lo
+    hi = seconds(raw["max"], f"{key}.max") if "max" in raw else value
+    if not lo <= value <= hi:
+        raise ModelError(f"the lag's value {value:g} s must lie in [min, max] = [{lo:g}, {hi:g}] s", **doc.err(key))
+    return Lag(value, lo, hi)
 
 
 def _overlap(var: Variable, spec: dict, doc: _Doc, key: str) -> Variable:

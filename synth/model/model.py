@@ -50,10 +50,45 @@ class Variable:
     #: inputs only: the value the law gives while the decoupling matrix is singular (a start-up
     #: input that leaves the singular set); None: the fallback (0 clipped to the limits)
     on_singular: float | None = None
+    #: inputs only: the actuator's first-order lag the model does not write (a valve spool), as a
+    #: range the design must hold on (`Lag`); None: the input acts at once
+    lag: "Lag | None" = None
 
     @property
     def sym(self) -> sympy.Symbol:
         return symbol(self.name)
+
+
+@dataclass(frozen=True)
+class Lag:
+    """An input's declared actuator lag [s]: the plant receives the command through a sampled
+    first-order lag (`Actuator`) of time constant `value` (the plant `synth simulate` runs), and
+    anywhere in [min, max] on the plants the sampled loop, the margins and `synth design` judge
+    (like a parameter's range)."""
+    value: float
+    min: float
+    max: float
+
+    @property
+    def uncertain(self) -> bool:
+        return self.min < self.max
+
+
+@dataclass(frozen=True)
+class Uncertain:
+    """A quantity of the plant with a declared range: a parameter, or an input's lag (named
+    `<input>.lag`, as plant changes and design records name it); `floor`: the least value it can
+    physically have (0 for a lag; a margin's search stops there)."""
+    name: str
+    value: float
+    min: float
+    max: float
+    floor: float | None = None
+
+
+def lag_name(input_name: str) -> str:
+    """The name an input's lag goes by among a plant's changes (`{"U.lag": 0.005}`)."""
+    return f"{input_name}.lag"
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,7 @@ import numpy as np
 import sympy
 
 from synth.emit.c_code import Interface
+from synth.model.model import Uncertain, lag_name
 from synth.emit.templating import render
 from synth.sim.firmware import PendingLibrary
 from synth.symbolic.casadi_bridge import Translator
@@ -126,6 +127,8 @@ class Margin:
     declared: tuple[float, float]
     stable: tuple[float | None, float | None]
     reach: tuple[float, float]
+    #: the least value the quantity can have (a lag's 0), where the search stopped at it
+    floor: float | None = None
 
     @property
     def covered(self) -> bool:
@@ -135,7 +138,8 @@ class Margin:
 
     def text(self) -> str:
         lo, hi = self.stable
-        left = f"below {self.reach[0]:.4g}" if lo is None else f"{lo:.4g}"
+        left = (f"{self.floor:g}" if self.floor is not None else f"below {self.reach[0]:.4g}") if lo is None \
+            else f"{lo:.4g}"
         right = f"beyond {self.reach[1]:.4g}" if hi is None else f"{hi:.4g}"
         return f"{left} .. {right}"
 
@@ -162,9 +166,11 @@ class Robustness:
         return max(self.cases, key=lambda c: c.worst)
 
 
-def uncertain_parameters(model):
-    """The parameters with a declared range."""
-    return [p for p in model.parameters if p.uncertain]
+def uncertain_parameters(model) -> list[Uncertain]:
+    """The quantities of the plant with a declared range: the parameters, then the inputs' lags."""
+    out = [Uncertain(p.name, p.value, p.min, p.max) for p in model.parameters if p.uncertain]
+    return out + [Uncertain(lag_name(u.name), u.lag.value, u.lag.min, u.lag.max, floor=0.0)
+                  for u in model.inputs if u.lag is not None and u.lag.uncertain]
 
 class _Loop:
     """One sample of the closed loop of a scenario (the plant RK4 over the sample with the command
@@ -180,8 +186,15 @@ class _Loop:
         iface = Interface.of(law)
         nx, nu, nd = len(m.states), len(m.inputs), max(len(m.disturbances), 1)
         np_plant, np_ctrl = len(m.parameters), len(iface.params)
+        #: the inputs with a declared actuator lag: the plant receives each through a first-order
+        #: lag acting inside the sample (as `synth simulate`'s plant: `simulate.lag_gains`), whose
+        #: output is a state of the loop and whose per-substep gains (beta, gamma) follow the
+        #: plant's parameters in its vector (`plant_vector`)
+        self.lagged = [j for j, u in enumerate(m.inputs) if u.lag is not None]
+        nlag = len(self.lagged)
         plant = plant_function(m)
         period = runner.scenario.sample_time
+        self.period, self.substeps = period, substeps
         h = period / substeps
         xs, us, ds, ps = (ca.SX.sym(n, k) for n, k in (("x", nx), ("u", nu), ("d", nd), ("p", np_plant)))
         d_in = ds[:len(m.disturbances)] if m.disturbances else ca.SX(0, 1)
@@ -195,7 +208,8 @@ class _Loop:
         # computed once and shared; a separate forward function would compute them again)
         substep = ca.Function("substep", [xs, dxs, us, dus, ds, ps],
                               [x_next, ca.jtimes(x_next, ca.vertcat(xs, us), ca.vertcat(dxs, dus))])
-        X, D, PPL, PC = (ca.MX.sym(n, k) for n, k in (("x", nx), ("d", nd), ("pp", np_plant), ("pc", np_ctrl)))
+        X, D, PPL, PC = (ca.MX.sym(n, k) for n, k in (("x", nx), ("d", nd), ("pp", np_plant + 2 * nlag), ("pc", np_ctrl)))
+        PPM = PPL[:np_plant] if np_plant else ca.MX(0, 1)
         REF = ca.MX.sym("ref", len(law.references))
         self.sensors = runner.sensors is not None
         gain = None
@@ -208,7 +222,7 @@ class _Loop:
             graph = StepGraph(law)
             n_est = graph.state_size
             EST = ca.MX.sym("est", n_est)
-            meas = _measurement(graph.design, m, X, D, PPL)
+            meas = _measurement(graph.design, m, X, D, PPM)
             if graph.ekf is not None:
                 # the EKF's gain and posterior covariance frozen along the run (a linearization holds
                 # P, and with it K, at the run's values)
@@ -223,15 +237,36 @@ class _Loop:
                 out = graph(EST, None, meas, REF, PC)
                 extra = [REF]
             state, cmd, est_next = ca.vertcat(X, EST), out["u"], out["est_next"]
+        if nlag:
+            LAG = ca.MX.sym("u_lag", nlag)
+            state = ca.vertcat(state, LAG)
         self.size = state.shape[0]
         V = ca.MX.sym("v", self.size)
         # J v: the command's and the estimator's directional derivatives (forward mode through the law
         # and the estimator), then the plant over one sample with the command held, substep by substep
         dcmd = ca.jtimes(cmd, state, V)
         xk, dxk = X, V[:nx]
+        if nlag:
+            # per substep, each lag's output a moves to c + (a - c) beta and the plant takes its mean
+            # c + (a - c) gamma (the command c held); both linear, so is their derivative
+            beta = [PPL[np_plant + 2 * i] for i in range(nlag)]
+            gamma = [PPL[np_plant + 2 * i + 1] for i in range(nlag)]
+            a = [LAG[i] for i in range(nlag)]
+            da = [V[self.size - nlag + i] for i in range(nlag)]
         for _ in range(substeps):
-            xk, dxk = substep(xk, dxk, cmd, dcmd, D, PPL)
+            u_in, du_in = cmd, dcmd
+            if nlag:
+                rows, drows = [cmd[j] for j in range(nu)], [dcmd[j] for j in range(nu)]
+                for i, j in enumerate(self.lagged):
+                    rows[j] = cmd[j] + (a[i] - cmd[j]) * gamma[i]
+                    drows[j] = dcmd[j] + (da[i] - dcmd[j]) * gamma[i]
+                    a[i] = cmd[j] + (a[i] - cmd[j]) * beta[i]
+                    da[i] = dcmd[j] + (da[i] - dcmd[j]) * beta[i]
+                u_in, du_in = ca.vertcat(*rows), ca.vertcat(*drows)
+            xk, dxk = substep(xk, dxk, u_in, du_in, D, PPM)
         jv = dxk if est_next is None else ca.vertcat(dxk, ca.jtimes(est_next, state, V))
+        if nlag:
+            jv = ca.vertcat(jv, *da)
         #: the inputs that change from sample to sample, stacked in one vector per sample
         self.sample_parts = [(e.name(), e.shape[0]) for e in extra] + [("d", nd)]
         SAMPLE = ca.MX.sym("sample", sum(k for _, k in self.sample_parts))
@@ -261,9 +296,10 @@ class _Loop:
         d = runner.dgrid[:n, 0, :]
         pc = np.ascontiguousarray(controller_values, dtype=float)
         away = self._away(result.x, plant_values)
+        lag_in = result.u_lag[:, self.lagged]    # each lag's output going into sample k
         if not self.sensors:
             dist = result.dist if result.dist.size else np.zeros((n, 1))
-            return _Trajectory(result.x, [result.ref, dist, d], pc, away, self)
+            return _Trajectory(np.hstack([result.x, lag_in]), [result.ref, dist, d], pc, away, self)
         sensors = runner.sensors
         states = result.step_state
         est_name = "z" if sensors.design.kind == "ekf" else "filt"
@@ -272,7 +308,7 @@ class _Loop:
         est_in = np.vstack([est[:1], est[:-1]])
         ref = sensors.member(states, "ref")
         if not self.has_gain:
-            return _Trajectory(np.hstack([result.x, est_in]), [ref, d], pc, away, self)
+            return _Trajectory(np.hstack([result.x, est_in, lag_in]), [ref, d], pc, away, self)
         cov = sensors.member(states, "P")
         cov_in = np.ascontiguousarray(np.vstack([cov[:1], cov[:-1]]))
         nz, nk = self.gain_sizes
@@ -280,7 +316,18 @@ class _Loop:
         z_in = np.ascontiguousarray(est_in)
         fn = self.library.function("synth_gain_batch")
         fn(n, nz, nk, len(pc), _p(z_in), _p(cov_in), _p(pc), _p(gain), _p(p_post))
-        return _Trajectory(np.hstack([result.x, est_in]), [ref, gain, p_post, d], pc, away, self)
+        return _Trajectory(np.hstack([result.x, est_in, lag_in]), [ref, gain, p_post, d], pc, away, self)
+
+    def plant_vector(self, plant_values: Mapping[str, float], changes: Mapping[str, float]) -> np.ndarray:
+        """The plant's vector of the loop's C: its parameters (`plant_values` with `changes`), then
+        the per-sample gain of each declared lag (its value, or `<input>.lag` of `changes`)."""
+        from synth.sim.simulate import lag_gains
+        m = self.law.model
+        values = dict(plant_values, **changes)
+        taus = {lag_name(u.name): values.get(lag_name(u.name), u.lag.value) for u in m.inputs if u.lag is not None}
+        gains = lag_gains(m, taus, self.period / self.substeps)
+        lags = [g for j in self.lagged for g in gains[2 * j:2 * j + 2]]
+        return np.array([values[p.name] for p in m.parameters] + lags or [0.0])
 
     def _away(self, x: np.ndarray, plant_values: Mapping[str, float]) -> np.ndarray | None:
         """The samples away from the model's jumps in a state (None: every sample counts): where each
@@ -519,8 +566,7 @@ class LoopRuns:
         for name, changes in pairs:
             runner, traj = by_name[name]
             pc = self._values(runner, controller) if controller else None
-            pp = np.array([dict(runner.plant_values, **changes)[p.name] for p in runner.model.parameters] or [0.0])
-            tasks.append((traj, pp, pc))
+            tasks.append((traj, traj.loop.plant_vector(runner.plant_values, changes), pc))
         if self.progress is not None and tasks:
             self.progress.expect(len(tasks))
 
@@ -644,7 +690,9 @@ def _margin(runs: LoopRuns, p, cases) -> Margin:
     known[p.value] = cases[0].radius
     half = (p.max - p.min) / 2
     reach_lo = p.value - MARGIN_REACH * half
-    if p.value > 0 and reach_lo <= 0:
+    if p.floor is not None:
+        reach_lo = max(reach_lo, p.floor)  # a lag is never negative
+    elif p.value > 0 and reach_lo <= 0:
         reach_lo = p.value * 1e-3          # a positive parameter stays positive
     reach_hi = p.value + MARGIN_REACH * half
     tol = MARGIN_RESOLUTION * max(abs(p.value), half)
@@ -683,7 +731,8 @@ def _margin(runs: LoopRuns, p, cases) -> Margin:
                 break
             outside = a                  # another scenario is unstable there first: search below it
         ends.append(a)
-    return Margin(p.name, p.value, (p.min, p.max), (ends[0], ends[1]), (reach_lo, reach_hi))
+    return Margin(p.name, p.value, (p.min, p.max), (ends[0], ends[1]), (reach_lo, reach_hi),
+                  p.floor if p.floor is not None and reach_lo == p.floor else None)
 
 
 def _crossing(runs: LoopRuns, p, inside: float, outside: float, worst, tol: float) -> float:

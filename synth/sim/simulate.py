@@ -24,6 +24,7 @@ import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 import sympy
@@ -33,7 +34,7 @@ from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
 from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
-from synth.model.model import Model, Scenario, inline_definitions
+from synth.model.model import Model, Scenario, inline_definitions, lag_name
 from synth.sim.firmware import PendingLibrary
 from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
@@ -121,7 +122,7 @@ class _Compiled:
         self.control.argtypes = [vp] * 5
         self.control.restype = ctypes.c_int
         self.advance = getattr(self.dll, f"{plant_name}_plant_advance")
-        self.advance.argtypes = [vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
+        self.advance.argtypes = [vp, vp, vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
         self.advance.restype = ctypes.c_int
         self.init = getattr(self.dll, f"{name}_init", None)
         self.step = getattr(self.dll, f"{name}_step", None)
@@ -230,8 +231,12 @@ class ScenarioRunner:
     """One scenario prepared once (law, compiled loop, signals, disturbance grid), run many times.
 
     `run(controller=..., plant=...)` varies params-struct fields of the controller (gains,
-    or its model parameters) and parameters of the plant by name; everything else is reused,
-    so a run costs the loop and its metrics only (sweeps call it thousands of times).
+    or its model parameters) and parameters of the plant by name, and an input's actuator lag
+    as `<input>.lag` (s); everything else is reused, so a run costs the loop and its metrics
+    only (sweeps call it thousands of times).
+
+    The plant's inputs act through their declared lags (`inputs: U: {lag: ...}` of the plant
+    model: its value), unless the scenario's `plant: actuators` say otherwise for an input.
     """
 
     def __init__(self, model: Model, name: str, law: ControlLaw | None = None, substeps: int = SUBSTEPS,
@@ -268,6 +273,8 @@ class ScenarioRunner:
             self.field_values[self.fields.index("T_s")] = scenario.sample_time
         # the plant may differ from the controller's model (scenario `plant: parameters`, another model)
         self.plant_values = {p.name: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters}
+        #: the plant's declared actuator lags, by `<input>.lag` (what a run's plant changes may vary)
+        self.lags = {lag_name(u.name): u.lag.value for u in plant.inputs if u.lag is not None}
         plant_states = [st.name for st in plant.states]
         #: where each of the controller's states is among the plant's
         self.gather = np.array([plant_states.index(st.name) for st in model.states])
@@ -284,7 +291,11 @@ class ScenarioRunner:
         for name, value in (controller or {}).items():
             values[self.fields.index(name)] = value
         params = params_struct(compiled.dll, law, values)
-        plant_values = dict(self.plant_values, **(plant or {}))
+        changes = dict(plant or {})
+        lags = {name: changes.pop(name) for name in list(changes) if name in self.lags}
+        if changes.keys() - self.plant_values.keys():
+            raise KeyError(f"the plant has no {', '.join(sorted(changes.keys() - self.plant_values.keys()))}")
+        plant_values = dict(self.plant_values, **changes)
         plant_params = np.array([plant_values[p.name] for p in self.plant.parameters] or [0.0])
         nx, nu = len(self.plant.states), len(model.inputs)
         same = self.plant is model
@@ -302,7 +313,12 @@ class ScenarioRunner:
         control, advance = compiled.control, compiled.advance
         p_ptr, pp_ptr = _ptr(params), _ptr(plant_params)
         actuate = _Actuators(scenario, model) if scenario.plant.actuators else None
+        # the declared lags act inside each sample: their outputs (closed at first) and per-substep gains
+        lagged = np.zeros(nu)
+        gains = np.ascontiguousarray(lag_gains(model, dict(self.lags, **lags), h))
+        u_lag = np.zeros((n, nu))
         applied = np.zeros((n, nu)) if actuate else us   # what the plant receives
+        g_ptr, l_ptr = _ptr(gains), _ptr(lagged)
         rows = [(arr.ctypes.data, arr.strides[0])
                 for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi, xc, applied)]
         (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s), (c0, c_s), \
@@ -345,7 +361,8 @@ class ScenarioRunner:
                     status[k], us[k], est[k] = firmware.step(meas, step_ref[k])
             if actuate:
                 applied[k] = actuate(us, k)
-            if advance(pp_ptr, x_k, x_k + xs_s, a0 + k * a_s, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
+            u_lag[k] = lagged
+            if advance(pp_ptr, x_k, x_k + xs_s, a0 + k * a_s, g_ptr, l_ptr, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
                        hi0 + k * hi_s):
                 steps = k + 1
                 break
@@ -364,6 +381,7 @@ class ScenarioRunner:
             {"kind": "sil", "real": "double", "runs_on": "this machine (the system compiler)"}
         result.plant_x = plant_x[:steps]
         result.u_applied = applied[:steps]
+        result.u_lag = u_lag[:steps]     # each declared lag's output at the start of each sample
         result.estimates = None
         if sensors is not None:
             result.step_state = est[:steps]
@@ -551,7 +569,8 @@ class _Sensors:
 class _Actuators:
     """The inputs as the plant receives them (scenario `plant: actuators`), one sample at a time:
     the command of `delay` samples ago, through a sampled first-order lag, a rate limit, and a
-    valve overlap (no flow while |u| <= overlap, u - sign(u) overlap beyond)."""
+    valve overlap (no flow while |u| <= overlap, u - sign(u) overlap beyond).  An input's declared
+    lag (`inputs: U: {lag: ...}`) is not here: it acts inside the sample (`lag_gains`)."""
 
     def __init__(self, scenario: Scenario, model: Model):
         period = scenario.sample_time
@@ -574,6 +593,25 @@ class _Actuators:
             v, overlap = self.state[j], (a.overlap if a else 0.0)
             out[j] = math.copysign(max(abs(v) - overlap, 0.0), v)
         return out
+
+
+def lag_gains(model: Model, lags: Mapping[str, float], h: float) -> list[float]:
+    """Per input of `model`, (beta, gamma) of its first-order lag over one substep h with the command
+    c held: the lag's output a moves to c + (a - c) beta, and the plant receives its mean over the
+    substep, c + (a - c) gamma (beta = e^(-h/tau), gamma = tau/h (1 - beta); both 0 without a lag:
+    the command itself).  `lags`: tau by `<input>.lag`.  Through mpmath, every machine's last bit."""
+    import mpmath
+    out = []
+    with mpmath.workdps(40):
+        for u in model.inputs:
+            tau = lags.get(lag_name(u.name), 0.0)
+            if tau > 0:
+                ratio = mpmath.mpf(h) / mpmath.mpf(tau)
+                beta = mpmath.exp(-ratio)
+                out += [float(beta), float((1 - beta) / ratio)]
+            else:
+                out += [0.0, 0.0]
+    return out
 
 
 def _check_plant(model: Model, plant: Model, scenario: Scenario) -> None:

@@ -119,8 +119,12 @@ def check_varies(model, varies: list[Vary], where: dict) -> None:
     from synth.symbolic.analysis import analyze
     from synth.symbolic.law import derive_law
     from synth.emit.c_code import Interface
-    fields = {f[0] for f in Interface.of(derive_law(analyze(model))).params}
+    from synth.model.model import lag_name
+    lags = {lag_name(u.name) for u in model.inputs if u.lag is not None}
+    fields = {f[0] for f in Interface.of(derive_law(analyze(model))).params} | lags
     for v in varies:
+        if v.name in lags and v.lo < 0:
+            raise ScenarioError(f"--vary {v.name}: a lag is never negative", **where)
         if v.name not in fields:
             raise ScenarioError(f"--vary {v.name}: not a parameter or gain of the model "
                                 f"(known: {', '.join(sorted(fields))})", **where)
@@ -287,6 +291,7 @@ def units_of(model) -> dict[str, str]:
     from synth.model.quantities import QuantityUnits
     q = QuantityUnits(model)
     units = {p.name: q.of(p.name) or p.unit for p in model.parameters}
+    units.update({f"{u.name}.lag": "s" for u in model.inputs if u.lag is not None})
     for o in model.outputs:
         units[f"max_abs_error_{o.name}"] = q.of(o.name)
     return units
