@@ -34,7 +34,7 @@ from synth.emit.c_estimator import STEP_STATUS, state_layout
 from synth.emit.cprinter import c_name
 from synth.emit.plant_code import emit_plant
 from synth.sim.sampled_loop import declared_plants
-from synth.sim.simulate import ScenarioRunner
+from synth.sim.simulate import ScenarioRunner, lag_gains
 
 EVENTS = ("nan", "inf", "huge", "bits", "denormal", "stuck", "offset", "spike", "dropout", "all_out",
           "noise_burst", "setpoint", "tuning", "none")
@@ -132,6 +132,10 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
         double max_est = 0.0, max_track = 0.0;
         int twin = (q % 16) == 0;
         double x[{NX}], xn[{NX}], lo[{NX}], hi[{NX}], m_true[{NM}], held[{NM}];
+        /* the inputs' declared lags: their gains follow the plant's parameters in pp, their outputs
+         * start closed (the settling samples before the first fault absorb it) */
+        const double *lag = pp + {NPP};
+        double lag_out[{NU}] = {{0.0}};
         double offset = 0.0, sign = (next_u64(&rng) & 1) ? 1.0 : -1.0;
         {name}_params_t p = *defaults;
         {name}_state_t s, s2;
@@ -237,8 +241,6 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
             }}
             {{
                 double ud[{NU}];
-                double lag[2 * {NU}] = {{0.0}};   /* the nominal plant: no actuator lag (its declared value) */
-                double lag_out[{NU}] = {{0.0}};
                 for (j = 0; j < {NU}; ++j) ud[j] = (double)u[j];
                 if ({plant}_plant_advance(pp, x, xn, ud, lag, lag_out, dg, substeps, h, lo, hi)) {{
                     violations++;
@@ -362,7 +364,7 @@ class FaultHarness:
         text = HARNESS.format(
             guards=guards,
             name=name, NAME=NAME, plant=plant.name, meas_body=meas_body, out_body=out_body,
-            limit_checks="\n".join(checks), NX=len(plant.states), NM=len(design.measurements),
+            limit_checks="\n".join(checks), NX=len(plant.states), NPP=max(len(plant.parameters), 1), NM=len(design.measurements),
             NREF=runner.sensors.step_reference(runner.ref, runner.times).shape[1], NU=len(m.inputs),
             NY=len(m.outputs), NS=n_state, TRACE=4 + len(plant.states) + len(design.measurements) + n_state, ND=max(len(plant.disturbances), 1), n_events=len(EVENTS), NRES=NRES,
             ref_cols=", ".join(str(next(k for k, sg in enumerate(law.references) if sg.signal == o.name and sg.order == 0)) for o in m.outputs),
@@ -378,7 +380,11 @@ class FaultHarness:
         self.dll = ctypes.CDLL(str(lib))
         dtype = np.float64 if real == "double" else np.float32
         self.defaults = params_struct(self.dll, law, runner.field_values, dtype)
-        self.pp = np.array([runner.plant_values[p.name] for p in plant.parameters] or [0.0])
+        self.plant_vector = lambda changes: np.concatenate([
+            np.array([dict(runner.plant_values, **changes).get(p.name) for p in plant.parameters] or [0.0]),
+            lag_gains(m, dict(runner.lags, **{k: v for k, v in changes.items() if k in runner.lags}),
+                      runner.scenario.sample_time / runner.substeps)])
+        self.pp = self.plant_vector({})
         # the nominal run's plant states: each sequence starts at one of them
         self.xs = np.ascontiguousarray(nominal.plant_x)
         self.step_ref = np.ascontiguousarray(runner.sensors.step_reference(runner.ref, runner.times), dtype=float)
@@ -407,11 +413,8 @@ class FaultHarness:
         clean = self.run(CALIBRATION, seed=CALIBRATION_SEED, event="none").table
         self.tol_est = track = float(2 * max(clean[:, 11].max(), 1e-12))
         nominal_pp = self.pp.copy()
-        names = [p.name for p in plant.parameters]
         for _, changes in declared_plants(m)[1:]:
-            self.pp = nominal_pp.copy()
-            for pname, value in changes.items():
-                self.pp[names.index(pname)] = value
+            self.pp = self.plant_vector(changes)
             track = max(track, float(self.run(CALIBRATION, seed=CALIBRATION_SEED, event="none").table[:, 11].max()))
         self.pp = nominal_pp
         self.tol_track = track

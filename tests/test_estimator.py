@@ -354,9 +354,9 @@ BAD = [
      "not a finite number"),
     ("      s:   {resolution: 1.0e-6}", "      speed: {noise: 1}", "scenarios.bell_measured.sensors.speed",
      "unknown key 'speed'"),
-    ("reserve), min: -1.0, max: 1.0}", "reserve), min: -1.0, max: 1.0, overlap: 1.5}", "inputs.U.overlap",
+    ("reserve), min: -1.0, max: 1.0,", "reserve), min: -1.0, max: 1.0, overlap: 1.5,", "inputs.U.overlap",
      "outside the input's range"),
-    ("reserve), min: -1.0, max: 1.0}", "reserve), min: -1.0, max: 1.0, overlap: -0.1}", "inputs.U.overlap",
+    ("reserve), min: -1.0, max: 1.0,", "reserve), min: -1.0, max: 1.0, overlap: -0.1,", "inputs.U.overlap",
      "outside the input's range"),
 ]
 
@@ -557,7 +557,7 @@ def test_observability_is_not_fooled_by_a_huge_input_range(tmp_path, capsys):
     (an internal error, then a false 'not observable'); points with the inputs near rest decide it."""
     from synth.cli import main
     path = tmp_path / "m.yaml"
-    path.write_text(_with(shipped_cylinder_text(), "min: -1.0, max: 1.0}", "min: -1.0e+200, max: 1.0}"))
+    path.write_text(_with(shipped_cylinder_text(), "reserve), min: -1.0, max: 1.0,", "reserve), min: -1.0e+200, max: 1.0,"))
     assert main([str(path), "-o", str(tmp_path / "out")]) == 0, capsys.readouterr().err
 
 

@@ -39,6 +39,11 @@ FLOAT_MODELS = [str(CYLINDER)] + [str(MODELS / f) for f in ("mimo_valves.yaml", 
                                                              "published/two_link_arm.yaml", "published/tora.yaml")]
 
 
+def law_of_text(text: str):
+    import synth
+    return synth.derive_law(synth.analyze(synth.load_model_text(text, "cylinder.yaml")))
+
+
 @needs_frama_c
 @pytest.mark.parametrize("real", ["double", "float"])
 def test_every_law_proves_without_alarm_on_its_ranges_and_on_any_double(real):
@@ -189,14 +194,18 @@ def test_harness_puts_each_input_in_its_declared_range_or_sampling_domain():
 
 
 def test_the_box_names_every_interval_the_model_does_not_declare():
-    """The cylinder declares x1 and the parameters' ranges, not the velocity nor F_d: the harness
-    takes those from the sampling domain and says so (the report lists them, `box_not_declared`)."""
+    """The cylinder declares the ranges of its states, F_d and parameters: the harness takes what
+    the model does not declare (dF_d/dt, the references' derivatives) from the sampling domain and
+    says so (the report lists them, `box_not_declared`); a model without them gets the sampling
+    domain's intervals, named as such."""
     from synth.emit.proof_harness import harness_box
     box = {f"{r['where']} {r['name']}": r for r in harness_box(law_of(str(CYLINDER)))}
-    assert box["x x1"]["why"] == "declared"
-    assert box["x x2"]["why"] == box["dist F_d"]["why"] == "the sampling domain"
-    assert box["x x3"]["why"] == "the sampling domain"          # only its min is declared
+    assert box["x x1"]["why"] == box["x x2"]["why"] == box["x x3"]["why"] == box["dist F_d"]["why"] == "declared"
+    assert box["dist F_d^(1)"]["why"] == "the sampling domain's magnitude of a derivative"
     assert box["step meas s"]["why"] == "x1 over the boxes"
+    bare = CYLINDER.read_text().replace(", min: -1.0, max: 1.0}", "}").replace(", unit: N, min: -30.0e3, max: 30.0e3}", ", unit: N}")
+    box = {f"{r['where']} {r['name']}": r for r in harness_box(law_of_text(bare))}
+    assert box["x x2"]["why"] == box["dist F_d"]["why"] == "the sampling domain"
     vessel = harness_box(law_of(str(MODELS / "published" / "cybership2.yaml")))
     assert all(r["why"] == "declared" for r in vessel if r["where"] == "x")
     assert {r["why"] for r in vessel if r["why"] != "declared"} <= {

@@ -247,8 +247,9 @@ def test_loop_jacobian_is_the_derivative_of_the_simulated_loop(a, b, w, k, facto
         compiled.control(params.ctypes.data, x.ctypes.data, ref.ctypes.data, dist.ctypes.data, u.ctypes.data)
         out, lo, hi = np.zeros(3), np.zeros(3), np.zeros(3)
         grid = np.ascontiguousarray(runner.dgrid[k_sample])
-        compiled.advance(pp.ctypes.data, x.ctypes.data, out.ctypes.data, u.ctypes.data, grid.ctypes.data,
-                         runner.substeps, h, lo.ctypes.data, hi.ctypes.data)
+        lag, lag_out = np.zeros(2 * len(u)), np.zeros(len(u))     # no declared lag
+        compiled.advance(pp.ctypes.data, x.ctypes.data, out.ctypes.data, u.ctypes.data, lag.ctypes.data,
+                         lag_out.ctypes.data, grid.ctypes.data, runner.substeps, h, lo.ctypes.data, hi.ctypes.data)
         return out
     for sample in (3, 9, 15):
         jac = traj.jacobian(sample, vec)
