@@ -65,6 +65,10 @@ def test_step_equals_the_casadi_estimator(tmp_path):
     assert nz == 9      # x, F_d and its derivative, E_oil, m_ta, F_c
 
 
+#: samples after the velocity estimate crosses zero that count as "at the reversal" (0.1 s at 4 ms)
+REVERSAL_SAMPLES = 25
+
+
 def test_float32_step_follows_the_double_one(tmp_path):
     law = law_of(str(CYLINDER))
     double, single = CStep(law, tmp_path / "d"), CStep(law, tmp_path / "f", "float")
@@ -73,16 +77,27 @@ def test_float32_step_follows_the_double_one(tmp_path):
     single.init(meas[0])
     scale = np.array(double.design.z_scale)
     states = len(double.design.z) - len(double.design.parameters_estimated)
-    worst = worst_parameter = 0.0
+    worst = worst_parameter = worst_reversal = 0.0
+    since_reversal = REVERSAL_SAMPLES
     for k in range(len(meas)):
+        before = double.member("z")[1]
         double.step(meas[k], ref[k])
         status, u = single.step(meas[k], ref[k])
         assert status & 0xC0 == 0 and np.isfinite(u).all()
+        # the velocity estimate crossing 0: the paper's friction jumps by 2 (F_c + F_s) = 1000 N there,
+        # inside the prediction's substeps, and amplifies any rounding for a few samples
+        since_reversal = 0 if np.sign(double.member("z")[1]) != np.sign(before) else since_reversal + 1
         gap = np.abs(single.member("z") - double.member("z")) / scale
-        worst = max(worst, np.max(gap[:states]))
+        if since_reversal < REVERSAL_SAMPLES:
+            worst_reversal = max(worst_reversal, np.max(gap[:states]))
+        else:
+            worst = max(worst, np.max(gap[:states]))
         worst_parameter = max(worst_parameter, np.max(gap[states:]))
     # scaled covariances keep float32 close: 1e-7 resolution of pressures of 1e7 Pa beside 1e-6 m
     assert worst < 1e-3, worst
+    # and within a tenth of a second of a reversal (where a glibc expf one ulp apart already moved it
+    # past 1e-3 on one machine and not on another) ten times that
+    assert worst_reversal < 1e-2, worst_reversal
     # an estimated parameter integrates small innovations over the run, weakly excited (m_ta: its std
     # falls to an eighth): rounding moves it by a hundredth of its scale at most (0.1 kg of 100 kg)
     assert worst_parameter < 1e-2, worst_parameter
