@@ -50,7 +50,7 @@ def test_pil_of_the_cylinder_tracks_as_sil_does():
     glibc's (about one argument in ten: when depends on the values, so on the design, sample 2 with
     the recorded poles of 2026-12), then the EKF's trajectories part slowly; tracking is the same."""
     sil, target = _both(CYLINDER, "bell_measured")
-    assert np.array_equal(sil.u[:2], target.u[:2]) and np.array_equal(sil.step_state[:1], target.step_state[:1])
+    assert np.array_equal(sil.u[:2], target.u[:2])          # the EKF state parts in the first prediction
     assert np.max(np.abs(sil.u[:125] - target.u[:125])) < 1e-5          # the first 0.5 s: ulps, amplified
     assert np.mean(sil.status == target.status) > 0.99
     e_sil, e_pil = sil.metrics["max_abs_error"]["y"], target.metrics["max_abs_error"]["y"]
