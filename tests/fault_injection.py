@@ -380,6 +380,8 @@ class FaultHarness:
         self.dll = ctypes.CDLL(str(lib))
         dtype = np.float64 if real == "double" else np.float32
         self.defaults = params_struct(self.dll, law, runner.field_values, dtype)
+        if any(u.delay is not None for u in m.inputs):
+            raise NotImplementedError("the fault harness's plant has no command delay (inputs: delay)")
         self.plant_vector = lambda changes: np.concatenate([
             np.array([dict(runner.plant_values, **changes).get(p.name) for p in plant.parameters] or [0.0]),
             lag_gains(m, dict(runner.lags, **{k: v for k, v in changes.items() if k in runner.lags}),

@@ -392,3 +392,82 @@ def test_a_bad_lag_is_a_located_error(lag, message, tmp_path, capsys):
     assert main(["analyze", str(path)]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and ":10: inputs.u.lag" in err and message in err, err
+
+
+# -- a declared command delay (`inputs: u: {delay: ...}`, whole samples) -----------------------------
+
+def _delayed_double_integrator(delay: str = "{max: 2}", reference: str = "0") -> str:
+    text = DI.read_text().replace("  u: {description: force per unit mass, unit: m/s^2}",
+                                  f"  u: {{description: force per unit mass, unit: m/s^2, delay: {delay}}}")
+    assert "delay:" in text
+    return text.replace('reference: {y: "0"}', f'reference: {{y: "{reference}"}}')
+
+
+def _delay_radius(k: float, delay: int, dmax: int = 2, c0: float = 6.0, c1: float = 5.0, period: float = 0.1) -> float:
+    """The spectral radius of the sampled double integrator whose input is the command of `delay`
+    samples ago (state: x, v and the last dmax commands), written out with NumPy."""
+    n = 2 + dmax
+    a = np.array([[1.0, period], [0.0, 1.0]])
+    b = np.array([period ** 2 / 2 * k, period * k])
+    command = np.zeros(n)
+    command[:2] = [-c0, -c1]
+    applied = command if delay == 0 else np.eye(n)[1 + delay]
+    jac = np.zeros((n, n))
+    jac[:2, :2] = a
+    jac[:2] += np.outer(b, applied)
+    jac[2] = command
+    for i in range(3, n):
+        jac[i, i - 1] = 1.0
+    return float(max(abs(np.linalg.eigvals(jac))))
+
+
+def test_a_declared_delay_joins_the_sampled_loop_at_every_whole_value():
+    model = synth.load_model_text(_delayed_double_integrator(), "delayed.yaml")
+    assert model.inputs[0].delay == synth.model.model.Delay(0, 0, 2)
+    r = robustness(synth.derive_law(synth.analyze(model)))
+    labels = [c.label for c in r.cases]
+    assert {"u.delay = max", "u.delay = 1", "corner k = max, u.delay = max"} <= set(labels)
+    for case in r.cases:
+        k, delay = case.parameters.get("k", 1.0), int(case.parameters.get("u.delay", 0))
+        assert case.radius["rest"] == pytest.approx(_delay_radius(k, delay), rel=1e-6), case.label
+    worst = max(r.cases, key=lambda c: c.worst)
+    assert worst.label == "corner k = max, u.delay = max" and not worst.stable and r.warnings
+    assert [mg.parameter for mg in r.margins] == ["k"]      # a delay's cases are its margin
+
+
+def test_a_declared_delay_is_the_command_of_that_many_samples_ago():
+    model = synth.load_model_text(_delayed_double_integrator("{max: 2, value: 1}", "1"), "delayed.yaml")
+    runner = ScenarioRunner(model, "rest")
+    one = runner.run()
+    assert one.u_applied[0, 0] == 0.0 and np.array_equal(one.u_applied[1:, 0], one.u[:-1, 0])
+    two = runner.run(plant={"u.delay": 2})
+    assert np.array_equal(two.u_applied[2:, 0], two.u[:-2, 0]) and not np.array_equal(one.x, two.x)
+    none = runner.run(plant={"u.delay": 0})
+    plain = synth.load_model_text(DI.read_text().replace('reference: {y: "0"}', 'reference: {y: "1"}'), "plain.yaml")
+    assert np.array_equal(none.x, ScenarioRunner(plain, "rest").run().x)
+
+
+@pytest.mark.parametrize("delay,message", [
+    ("{max: 1.5}", "whole number of samples"),
+    ("-1", "whole number of samples"),
+    ("{min: 2, max: 1}", "must lie in [min, max]"),
+    ("{min: 1}", "needs its max"),
+    ("{max: 2, every: 1}", "unknown key 'every'"),
+])
+def test_a_bad_delay_is_a_located_error(delay, message, tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(_delayed_double_integrator(delay))
+    assert main(["analyze", str(path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and ":10: inputs.u.delay" in err and message in err, err
+
+
+def test_the_plant_fmu_refuses_a_delay_it_cannot_know(tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(_delayed_double_integrator("{max: 1, value: 1}"))     # stable on both delays
+    assert main([str(path), "-o", str(tmp_path / "out"), "--fmu-plant"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "inputs.u.delay" in err and "plant FMU" in err, err
+    assert not (tmp_path / "out").exists()

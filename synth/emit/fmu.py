@@ -268,6 +268,12 @@ def emit_plant_fmu(model) -> dict[str, str]:
     from synth.emit.cstatements import Scope
     from synth.emit.cprinter import CPrinter, real_literal, used_guards
     from synth.emit.plant_code import emit_plant
+    from synth.errors import BuildError
+    for u in model.inputs:
+        if u.delay is not None and u.delay.value > 0:
+            raise BuildError(f"the plant FMU cannot delay {u.name} by {u.delay.value} samples (an FMU does not know the "
+                             "importer's sample time): declare the delay's value 0 (its range still counts for the "
+                             "design), or build without --fmu-plant", **model.where(f"inputs.{u.name}.delay"))
     ident = plant_identifier(model)
     variables = plant_fmu_variables(model)
     lvalue = {"p": "s->p[{}]", "x0": "s->x0[{}]", "u": "s->u[{}]", "d": "s->d[{}][0]", "x": "s->x[{}]",

@@ -33,7 +33,7 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.dimensions import check_units
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
 from synth.model.units import UnitError, is_quantity, parse_unit, quantity_value, split_quantity
-from synth.model.model import (Actuator, EstimatorSpec, Lag, Limit, Measurement, Model, Named,
+from synth.model.model import (Actuator, Delay, EstimatorSpec, Lag, Limit, Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, key_line, order_definitions,
                                parameter_value, pole_value)
@@ -46,7 +46,7 @@ MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces",
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
                  "disturbance_derivatives", "sensors", "seed"}
-INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag"}
+INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag", "delay"}
 LAG_KEYS = {"value", "min", "max"}
 MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
 ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps"}
@@ -355,8 +355,32 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
             var = dataclasses.replace(var, on_singular=start)
         if section == "inputs" and "lag" in spec:
             var = dataclasses.replace(var, lag=_lag(spec["lag"], doc, f"{key}.lag"))
+        if section == "inputs" and "delay" in spec:
+            var = dataclasses.replace(var, delay=_delay(spec["delay"], doc, f"{key}.delay"))
         out.append(var)
     return tuple(out)
+
+
+def _delay(raw: Any, doc: _Doc, key: str) -> Delay:
+    """An input's transport delay in whole samples: a number, or its range {min, max, value} (min
+    defaults to 0, value to min)."""
+    def samples(v, k):
+        value = parameter_value(v, doc.err(k))
+        if value != int(value) or not 0 <= value <= 1000:
+            raise ModelError("a delay is a whole number of samples, 0 to 1000", **doc.err(k))
+        return int(value)
+    if not isinstance(raw, dict):
+        value = samples(raw, key)
+        return Delay(value, value, value)
+    _unknown(raw, LAG_KEYS, doc, key)
+    if "max" not in raw and "value" not in raw:
+        raise ModelError("a delay's range needs its max (in samples), e.g. {max: 1}", **doc.err(key))
+    lo = samples(raw.get("min", 0), f"{key}.min")
+    value = samples(raw["value"], f"{key}.value") if "value" in raw else lo
+    hi = samples(raw["max"], f"{key}.max") if "max" in raw else value
+    if not lo <= value <= hi:
+        raise ModelError(f"the delay's value {value} must lie in [min, max] = [{lo}, {hi}] samples", **doc.err(key))
+    return Delay(value, lo, hi)
 
 
 def _lag(raw: Any, doc: _Doc, key: str) -> Lag:

@@ -53,6 +53,8 @@ class Variable:
     #: inputs only: the actuator's first-order lag the model does not write (a valve spool), as a
     #: range the design must hold on (`Lag`); None: the input acts at once
     lag: "Lag | None" = None
+    #: inputs only: the command's transport delay in whole samples (`Delay`); None: none
+    delay: "Delay | None" = None
 
     @property
     def sym(self) -> sympy.Symbol:
@@ -75,6 +77,20 @@ class Lag:
 
 
 @dataclass(frozen=True)
+class Delay:
+    """An input's declared transport delay in whole samples of the loop: the plant receives the
+    command of `value` samples ago (0 before the first), and any delay in [min, max] on the plants
+    the sampled loop and `synth design` judge."""
+    value: int
+    min: int
+    max: int
+
+    @property
+    def uncertain(self) -> bool:
+        return self.min < self.max
+
+
+@dataclass(frozen=True)
 class Uncertain:
     """A quantity of the plant with a declared range: a parameter, or an input's lag (named
     `<input>.lag`, as plant changes and design records name it); `floor`: the least value it can
@@ -84,11 +100,18 @@ class Uncertain:
     min: float
     max: float
     floor: float | None = None
+    #: whole numbers only (a delay in samples): no margin is searched between them
+    discrete: bool = False
 
 
 def lag_name(input_name: str) -> str:
     """The name an input's lag goes by among a plant's changes (`{"U.lag": 0.005}`)."""
     return f"{input_name}.lag"
+
+
+def delay_name(input_name: str) -> str:
+    """The name an input's delay goes by among a plant's changes (`{"U.delay": 1}`)."""
+    return f"{input_name}.delay"
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ import numpy as np
 import sympy
 
 from synth.emit.c_code import Interface
-from synth.model.model import Uncertain, lag_name
+from synth.model.model import Uncertain, delay_name, lag_name
 from synth.emit.templating import render
 from synth.sim.firmware import PendingLibrary
 from synth.symbolic.casadi_bridge import Translator
@@ -169,8 +169,10 @@ class Robustness:
 def uncertain_parameters(model) -> list[Uncertain]:
     """The quantities of the plant with a declared range: the parameters, then the inputs' lags."""
     out = [Uncertain(p.name, p.value, p.min, p.max) for p in model.parameters if p.uncertain]
-    return out + [Uncertain(lag_name(u.name), u.lag.value, u.lag.min, u.lag.max, floor=0.0)
-                  for u in model.inputs if u.lag is not None and u.lag.uncertain]
+    out += [Uncertain(lag_name(u.name), u.lag.value, u.lag.min, u.lag.max, floor=0.0)
+            for u in model.inputs if u.lag is not None and u.lag.uncertain]
+    return out + [Uncertain(delay_name(u.name), u.delay.value, u.delay.min, u.delay.max, floor=0.0, discrete=True)
+                  for u in model.inputs if u.delay is not None and u.delay.uncertain]
 
 class _Loop:
     """One sample of the closed loop of a scenario (the plant RK4 over the sample with the command
@@ -192,6 +194,11 @@ class _Loop:
         #: plant's parameters in its vector (`plant_vector`)
         self.lagged = [j for j, u in enumerate(m.inputs) if u.lag is not None]
         nlag = len(self.lagged)
+        #: the inputs with a declared delay of up to D samples: the loop keeps their last D commands
+        #: (states after the lags'), and the plant's vector, after the lags' gains, holds D + 1
+        #: weights per input that pick the delayed one (one of them 1)
+        self.delayed = [(j, u.delay.max) for j, u in enumerate(m.inputs) if u.delay is not None and u.delay.max > 0]
+        nbuf = sum(d for _, d in self.delayed)
         plant = plant_function(m)
         period = runner.scenario.sample_time
         self.period, self.substeps = period, substeps
@@ -208,7 +215,7 @@ class _Loop:
         # computed once and shared; a separate forward function would compute them again)
         substep = ca.Function("substep", [xs, dxs, us, dus, ds, ps],
                               [x_next, ca.jtimes(x_next, ca.vertcat(xs, us), ca.vertcat(dxs, dus))])
-        X, D, PPL, PC = (ca.MX.sym(n, k) for n, k in (("x", nx), ("d", nd), ("pp", np_plant + 2 * nlag), ("pc", np_ctrl)))
+        X, D, PPL, PC = (ca.MX.sym(n, k) for n, k in (("x", nx), ("d", nd), ("pp", np_plant + 2 * nlag + nbuf + len(self.delayed)), ("pc", np_ctrl)))
         PPM = PPL[:np_plant] if np_plant else ca.MX(0, 1)
         REF = ca.MX.sym("ref", len(law.references))
         self.sensors = runner.sensors is not None
@@ -237,14 +244,33 @@ class _Loop:
                 out = graph(EST, None, meas, REF, PC)
                 extra = [REF]
             state, cmd, est_next = ca.vertcat(X, EST), out["u"], out["est_next"]
+        lag_at = state.shape[0]
         if nlag:
             LAG = ca.MX.sym("u_lag", nlag)
             state = ca.vertcat(state, LAG)
+        buf_at = state.shape[0]
+        if nbuf:
+            BUF = ca.MX.sym("u_past", nbuf)
+            state = ca.vertcat(state, BUF)
         self.size = state.shape[0]
         V = ca.MX.sym("v", self.size)
         # J v: the command's and the estimator's directional derivatives (forward mode through the law
         # and the estimator), then the plant over one sample with the command held, substep by substep
         dcmd = ca.jtimes(cmd, state, V)
+        buf_next = []
+        if nbuf:
+            # the command the plant gets: the weights' pick among this sample's and the D before
+            rows, drows = [cmd[j] for j in range(nu)], [dcmd[j] for j in range(nu)]
+            k_buf, k_w = 0, np_plant + 2 * nlag
+            for j, dmax in self.delayed:
+                past = [BUF[k_buf + i] for i in range(dmax)]
+                dpast = [V[buf_at + k_buf + i] for i in range(dmax)]
+                weights = [PPL[k_w + i] for i in range(dmax + 1)]
+                rows[j] = weights[0] * cmd[j] + sum(w * b for w, b in zip(weights[1:], past))
+                drows[j] = weights[0] * dcmd[j] + sum(w * b for w, b in zip(weights[1:], dpast))
+                buf_next += [dcmd[j]] + dpast[:-1]
+                k_buf, k_w = k_buf + dmax, k_w + dmax + 1
+            cmd, dcmd = ca.vertcat(*rows), ca.vertcat(*drows)
         xk, dxk = X, V[:nx]
         if nlag:
             # per substep, each lag's output a moves to c + (a - c) beta and the plant takes its mean
@@ -252,7 +278,7 @@ class _Loop:
             beta = [PPL[np_plant + 2 * i] for i in range(nlag)]
             gamma = [PPL[np_plant + 2 * i + 1] for i in range(nlag)]
             a = [LAG[i] for i in range(nlag)]
-            da = [V[self.size - nlag + i] for i in range(nlag)]
+            da = [V[lag_at + i] for i in range(nlag)]
         for _ in range(substeps):
             u_in, du_in = cmd, dcmd
             if nlag:
@@ -267,6 +293,8 @@ class _Loop:
         jv = dxk if est_next is None else ca.vertcat(dxk, ca.jtimes(est_next, state, V))
         if nlag:
             jv = ca.vertcat(jv, *da)
+        if nbuf:
+            jv = ca.vertcat(jv, *buf_next)
         #: the inputs that change from sample to sample, stacked in one vector per sample
         self.sample_parts = [(e.name(), e.shape[0]) for e in extra] + [("d", nd)]
         SAMPLE = ca.MX.sym("sample", sum(k for _, k in self.sample_parts))
@@ -297,6 +325,10 @@ class _Loop:
         pc = np.ascontiguousarray(controller_values, dtype=float)
         away = self._away(result.x, plant_values)
         lag_in = result.u_lag[:, self.lagged]    # each lag's output going into sample k
+        # each delayed input's last D commands going into sample k (0 before the first)
+        past = [np.vstack([np.zeros((i, 1)), result.u[:n - i, j:j + 1]]) for j, dmax in self.delayed
+                for i in range(1, dmax + 1)]
+        lag_in = np.hstack([lag_in] + past) if past else lag_in
         if not self.sensors:
             dist = result.dist if result.dist.size else np.zeros((n, 1))
             return _Trajectory(np.hstack([result.x, lag_in]), [result.ref, dist, d], pc, away, self)
@@ -327,7 +359,11 @@ class _Loop:
         taus = {lag_name(u.name): values.get(lag_name(u.name), u.lag.value) for u in m.inputs if u.lag is not None}
         gains = lag_gains(m, taus, self.period / self.substeps)
         lags = [g for j in self.lagged for g in gains[2 * j:2 * j + 2]]
-        return np.array([values[p.name] for p in m.parameters] + lags or [0.0])
+        picks = []
+        for j, dmax in self.delayed:
+            delay = int(round(values.get(delay_name(m.inputs[j].name), m.inputs[j].delay.value)))
+            picks += [1.0 if i == delay else 0.0 for i in range(dmax + 1)]
+        return np.array([values[p.name] for p in m.parameters] + lags + picks or [0.0])
 
     def _away(self, x: np.ndarray, plant_values: Mapping[str, float]) -> np.ndarray | None:
         """The samples away from the model's jumps in a state (None: every sample counts): where each
@@ -616,11 +652,12 @@ def _robustness(law: ControlLaw, controller, margins: bool, substeps, progress) 
     runs = LoopRuns(law, controller, substeps, progress)
     cases = declared_cases(runs)
     found = []
-    if margins and cases[0].stable and uncertain_parameters(m):
+    searched = [p for p in uncertain_parameters(m) if not p.discrete]   # a delay's cases are its margin
+    if margins and cases[0].stable and searched:
         # one search per parameter, each in its own thread (they share nothing but the loops, whose
         # C calls release the GIL): a search that refines one scenario leaves a core to another
-        with ThreadPoolExecutor(max_workers=len(uncertain_parameters(m))) as pool:
-            found = list(pool.map(lambda p: _margin(runs, p, cases), uncertain_parameters(m)))
+        with ThreadPoolExecutor(max_workers=len(searched)) as pool:
+            found = list(pool.map(lambda p: _margin(runs, p, cases), searched))
     warnings = []
     unstable = [c for c in cases if c.verdict == "unstable"]
     marginal = [c for c in cases if c.verdict == "marginal"]
@@ -645,12 +682,14 @@ def _robustness(law: ControlLaw, controller, margins: bool, substeps, progress) 
 
 def declared_plants(model) -> list[tuple[str, dict]]:
     """(label, parameter changes) of the plants the declared ranges allow: the nominal, each
-    uncertain parameter at its bounds, and the corners of the box (a seeded sample of at most
-    MAX_CORNERS of them)."""
+    uncertain parameter at its bounds (a delay at every whole value of its range), and the corners
+    of the box (a seeded sample of at most MAX_CORNERS of them)."""
     uncertain = uncertain_parameters(model)
     plants = [("nominal", {})]
     for p in uncertain:
         plants += [(f"{p.name} = {bound}", {p.name: getattr(p, bound)}) for bound in ("min", "max")]
+        if p.discrete:     # a delay's every value between (rho need not be monotone in it)
+            plants += [(f"{p.name} = {v}", {p.name: v}) for v in range(int(p.min) + 1, int(p.max))]
     if len(uncertain) > 1:
         corners = list(itertools.product(*[(p.min, p.max) for p in uncertain]))
         if len(corners) > MAX_CORNERS:

@@ -34,7 +34,7 @@ from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
 from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
-from synth.model.model import Model, Scenario, inline_definitions, lag_name
+from synth.model.model import Model, Scenario, delay_name, inline_definitions, lag_name
 from synth.sim.firmware import PendingLibrary
 from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
@@ -232,11 +232,12 @@ class ScenarioRunner:
 
     `run(controller=..., plant=...)` varies params-struct fields of the controller (gains,
     or its model parameters) and parameters of the plant by name, and an input's actuator lag
-    as `<input>.lag` (s); everything else is reused, so a run costs the loop and its metrics
+    as `<input>.lag` (s) and its delay as `<input>.delay` (samples); everything else is reused, so
+    a run costs the loop and its metrics
     only (sweeps call it thousands of times).
 
-    The plant's inputs act through their declared lags (`inputs: U: {lag: ...}` of the plant
-    model: its value), unless the scenario's `plant: actuators` say otherwise for an input.
+    The plant's inputs act through their declared delays and lags (`inputs: U: {delay: ..., lag:
+    ...}` of the plant model: their values), before a scenario's `plant: actuators`.
     """
 
     def __init__(self, model: Model, name: str, law: ControlLaw | None = None, substeps: int = SUBSTEPS,
@@ -275,6 +276,8 @@ class ScenarioRunner:
         self.plant_values = {p.name: scenario.plant.parameters.get(p.name, p.value) for p in plant.parameters}
         #: the plant's declared actuator lags, by `<input>.lag` (what a run's plant changes may vary)
         self.lags = {lag_name(u.name): u.lag.value for u in plant.inputs if u.lag is not None}
+        #: and their declared delays (whole samples), by `<input>.delay`
+        self.delays = {delay_name(u.name): u.delay.value for u in plant.inputs if u.delay is not None}
         plant_states = [st.name for st in plant.states]
         #: where each of the controller's states is among the plant's
         self.gather = np.array([plant_states.index(st.name) for st in model.states])
@@ -293,6 +296,7 @@ class ScenarioRunner:
         params = params_struct(compiled.dll, law, values)
         changes = dict(plant or {})
         lags = {name: changes.pop(name) for name in list(changes) if name in self.lags}
+        delays = dict(self.delays, **{name: changes.pop(name) for name in list(changes) if name in self.delays})
         if changes.keys() - self.plant_values.keys():
             raise KeyError(f"the plant has no {', '.join(sorted(changes.keys() - self.plant_values.keys()))}")
         plant_values = dict(self.plant_values, **changes)
@@ -317,7 +321,10 @@ class ScenarioRunner:
         lagged = np.zeros(nu)
         gains = np.ascontiguousarray(lag_gains(model, dict(self.lags, **lags), h))
         u_lag = np.zeros((n, nu))
-        applied = np.zeros((n, nu)) if actuate else us   # what the plant receives
+        # the declared delays: the plant's command is the one of that many samples ago (0 before)
+        delay = [int(round(delays.get(delay_name(u.name), 0))) for u in model.inputs]
+        delayed = np.zeros((n, nu)) if any(delay) else us
+        applied = np.zeros((n, nu)) if actuate or any(delay) else us   # what the plant receives
         g_ptr, l_ptr = _ptr(gains), _ptr(lagged)
         rows = [(arr.ctypes.data, arr.strides[0])
                 for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi, xc, applied)]
@@ -359,8 +366,12 @@ class ScenarioRunner:
                     if k == 0:
                         firmware.init(meas)
                     status[k], us[k], est[k] = firmware.step(meas, step_ref[k])
+            if any(delay):
+                delayed[k] = [us[k - d, j] if k >= d else 0.0 for j, d in enumerate(delay)]
+                if not actuate:
+                    applied[k] = delayed[k]
             if actuate:
-                applied[k] = actuate(us, k)
+                applied[k] = actuate(delayed, k)
             u_lag[k] = lagged
             if advance(pp_ptr, x_k, x_k + xs_s, a0 + k * a_s, g_ptr, l_ptr, g0 + k * g_s, substeps, h, lo0 + k * lo_s,
                        hi0 + k * hi_s):

@@ -125,6 +125,9 @@ def check_varies(model, varies: list[Vary], where: dict) -> None:
     for v in varies:
         if v.name in lags and v.lo < 0:
             raise ScenarioError(f"--vary {v.name}: a lag is never negative", **where)
+        if v.name.endswith(".delay") and v.name[:-6] in {u.name for u in model.inputs}:
+            raise ScenarioError(f"--vary {v.name}: a delay is whole samples, which a sweep's uniform draws are not "
+                                "(the declared plants and synth design check every declared delay)", **where)
         if v.name not in fields:
             raise ScenarioError(f"--vary {v.name}: not a parameter or gain of the model "
                                 f"(known: {', '.join(sorted(fields))})", **where)
