@@ -171,3 +171,59 @@ def test_third_derivative_has_dFd_dt_where_eq12_prints_Fd():
     m, dff = S("m_ta"), S("dF_f__dx2")
     assert sympy.simplify(sympy.diff(b, S("F_d__1")) + 1 / m) == 0
     assert sympy.simplify(sympy.diff(b, S("F_d")) - dff / m**2) == 0   # no stray -1/m_ta
+
+
+# -- controller: jump_side --------------------------------------------------------------------------
+
+def _cylinder_with_jump_side(line: str = "  jump_side: {x2: 0.005}\n") -> str:
+    text = CYLINDER.read_text()
+    assert "  jump_side: {x2: 0.005}\n" in text
+    return text.replace("  jump_side: {x2: 0.005}\n", line)
+
+
+def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tmp_path):
+    """Inside the band the law's friction follows y_ref' -- the compiled C, CasADi and NumPy alike --
+    outside it x2's sign, as the law without the declaration does everywhere."""
+    from synth.emit.casadi_function import control_function
+    from synth.symbolic.evaluator import LawEvaluator
+    with_side = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
+    plain = synth.derive_law(synth.analyze(synth.load_model_text(_cylinder_with_jump_side(""), "plain.yaml")))
+    assert str(with_side.definitions[0][0]) == "x2__side"
+    assert "x2__side" not in {str(s) for s, _ in plain.definitions}
+    slow = np.array([0.25, -0.002, 40e5, 30e5])       # x2 = -2 mm/s: inside the band
+    fast = np.array([0.25, -0.02, 40e5, 30e5])        # -20 mm/s: outside it
+    up, down = np.array([0.25, 0.03, 0.0, 0.0]), np.array([0.25, -0.03, 0.0, 0.0])
+    dist = np.array([1000.0, 0.0])
+    points = [(slow, up), (slow, down), (fast, up), (fast, down)]
+    results = {}
+    for name, law in (("side", with_side), ("plain", plain)):
+        c = CController(law, "double", tmp_path / name)
+        fn, ev = control_function(law), LawEvaluator(law)
+        values = [v for _, v, *_ in synth.emit.c_code.Interface.of(law).params]
+        rows = []
+        for x, ref in points:
+            u_c = c(x, ref, dist)[0][0, 0]
+            assert float(fn(x, ref, dist, values)) == pytest.approx(u_c, rel=1e-12, abs=1e-15)
+            assert ev(x, ref, dist)[0][0, 0] == pytest.approx(u_c, rel=1e-12, abs=1e-15)
+            rows.append(u_c)
+        results[name] = rows
+    side, plain_u = results["side"], results["plain"]
+    # inside the band: the reference moving up takes the other side of the friction's jump than
+    # x2's sign does (a larger command), moving down the same side; outside: the plain law
+    assert side[0] > plain_u[0] + 1e-3 and side[1] == pytest.approx(plain_u[1], rel=1e-12)
+    assert side[2] == pytest.approx(plain_u[2], rel=1e-12) and side[3] == pytest.approx(plain_u[3], rel=1e-12)
+
+
+@pytest.mark.parametrize("line,message", [
+    ("  jump_side: {x9: 0.005}\n", "not a state"),
+    ("  jump_side: {x3: 0.005}\n", "no derivative of an output"),
+    ("  jump_side: {x2: -1}\n", "must be positive"),
+    ("  jump_side: [x2]\n", "expected a mapping"),
+])
+def test_a_bad_jump_side_is_a_located_error(line, message, tmp_path, capsys):
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(_cylinder_with_jump_side(line))
+    assert main(["analyze", str(path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "controller.jump_side" in err and message in err, err

@@ -206,6 +206,9 @@ class Controller:
     poles: Mapping[str, tuple[complex, ...]] | None = None
     coefficients: Mapping[str, tuple[float, ...]] | None = None
     sample_time: float | None = None
+    #: (state, band): within |state| < band the law takes the side of its jumps in that state
+    #: (a friction's at zero velocity) from the reference's derivative the state is (`law.py`)
+    jump_side: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -603,8 +606,8 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
     def err(key: str) -> dict[str, Any]:
         return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
     for k in raw:
-        if k not in ("poles", "coefficients", "sample_time"):
-            raise ModelError(f"unknown key '{k}' (allowed: coefficients, poles, sample_time)",
+        if k not in ("poles", "coefficients", "sample_time", "jump_side"):
+            raise ModelError(f"unknown key '{k}' (allowed: coefficients, jump_side, poles, sample_time)",
                              **err(f"controller.{k}"))
     if ("poles" in raw) == ("coefficients" in raw):
         raise ModelError("give exactly one of 'poles' or 'coefficients'", **err("controller"))
@@ -624,9 +627,19 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
         sample_time = parameter_value(raw["sample_time"], err("controller.sample_time"))
         if sample_time <= 0:
             raise ModelError("sample_time must be positive", **err("controller.sample_time"))
+    jump_side = []
+    if raw.get("jump_side") is not None:
+        if not isinstance(raw["jump_side"], Mapping) or not raw["jump_side"]:
+            raise ModelError("expected a mapping state -> band (the |state| below which the reference picks "
+                             "the side)", **err("controller.jump_side"))
+        for state, band in raw["jump_side"].items():
+            value = parameter_value(band, err(f"controller.jump_side.{state}"))
+            if not value > 0:
+                raise ModelError("the band must be positive", **err(f"controller.jump_side.{state}"))
+            jump_side.append((str(state), value))
     return Controller(poles=parsed if section == "poles" else None,
                       coefficients=parsed if section == "coefficients" else None,
-                      sample_time=sample_time)
+                      sample_time=sample_time, jump_side=tuple(jump_side))
 
 
 def pole_value(value: Any, err: dict[str, Any]) -> complex:

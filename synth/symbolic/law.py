@@ -195,8 +195,56 @@ def derive_law(analysis: Analysis) -> ControlLaw:
             branches.append(BranchLaw(br.sides, br.definitions, br.matrix, rhs, solution))
         shared = _rhs_shared(branches)
         blocks.append(BlockLaw(block.outputs, block.inputs, tuple(branches), shared))
+    if model.controller.jump_side:
+        law_definitions, blocks = _jump_sides(model, outputs, list(analysis.definitions if law_definitions is None
+                                                                   else law_definitions), blocks, taken)
     return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks),
                       law_definitions, jump_fields, expected)
+
+
+def _jump_sides(model, outputs, definitions, blocks, taken):
+    """`controller: jump_side: {x2: band}`: every condition of the law on x2 alone reads instead
+    x2__side = x2 where |x2| >= band, else the reference's derivative that x2 is (x2 = y' for the
+    cylinder: y_ref'), so that near a reversal the law's friction is the one to overcome in the
+    direction the reference moves, not the side of an estimate's noise (or of a piston that
+    sticks at x2 = 0).  Returns the law's definitions (x2__side first) and blocks rewritten."""
+    from dataclasses import replace as _replace
+    sides = []
+    for state, band in model.controller.jump_side:
+        where = model.where(f"controller.jump_side.{state}")
+        names = {st.name: st.sym for st in model.states}
+        if state not in names:
+            raise LawError(f"'{state}' is not a state of the model", **where)
+        x = names[state]
+        found = [(out.name, k) for out in outputs for k in range(1, out.relative_degree)
+                 if sympy.simplify(out.derivatives[k] - x) == 0]
+        if not found:
+            raise LawError(f"{state} is no derivative of an output below its relative degree, so no reference "
+                           "says which way it should go", **where)
+        side = symbol(f"{state}__side")
+        if str(side) in taken:
+            raise LawError(f"the name '{side}' is taken by a declared name; rename it", **where)
+        ref = reference_symbol(*found[0])
+        sides.append((x, side, sympy.Piecewise((x, sympy.Abs(x) >= band), (ref, True))))
+
+    def rewrite(expr):
+        if not isinstance(expr, sympy.Basic):
+            return expr
+        swaps = {}
+        for rel in expr.atoms(sympy.core.relational.Relational):
+            for x, side, _ in sides:
+                if rel.free_symbols == {x}:
+                    swaps[rel] = rel.xreplace({x: side})
+        return expr.xreplace(swaps) if swaps else expr
+
+    defs = [(side, expr) for _, side, expr in sides] + [(sym, rewrite(e)) for sym, e in definitions]
+    out = []
+    for block in blocks:
+        branches = tuple(_replace(br, definitions=tuple((sym, rewrite(e)) for sym, e in br.definitions),
+                                  matrix=br.matrix.applyfunc(rewrite), rhs=tuple(rewrite(e) for e in br.rhs),
+                                  solution=tuple(rewrite(e) for e in br.solution)) for br in block.branches)
+        out.append(_replace(block, branches=branches))
+    return tuple(defs), out
 
 
 def _estimates_states(model) -> bool:
