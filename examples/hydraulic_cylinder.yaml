@@ -60,9 +60,6 @@ dynamics:
 controller:
   poles: {y: [-300, "-50+50j", "-50-50j"]}
   sample_time: 0.004
-  # near a reversal (|x2| < 5 mm/s) the law's friction is the one to overcome in the direction the
-  # reference moves (y_ref'), not the side of x2's sign: the piston sticks there (README "Sticking")
-  jump_side: {x2: 0.005}
 
 # What the testbed measures (position by an incremental encoder, both chamber pressures, the
 # load force); <name>_step reconstructs the velocity and dF_d/dt (and F_d where it is not measured).

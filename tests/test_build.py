@@ -136,4 +136,4 @@ def test_text_summary(capsys):
     poles = read_record(design_path(str(CYLINDER))).poles["y"]
     mags = sampled_eigenvalue_magnitudes(coefficients_from_poles(poles), 0.004)
     assert ", ".join(f"{round(m, 3)}" for m in mags) in out
-    assert "with the poles y: [-69, -96.3+96.3j, -96.3-96.3j] (recorded by `synth design` in" in out
+    assert "with the poles y: [-75.8, -95.5+95.5j, -95.5-95.5j] (recorded by `synth design` in" in out

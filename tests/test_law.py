@@ -177,8 +177,9 @@ def test_third_derivative_has_dFd_dt_where_eq12_prints_Fd():
 
 def _cylinder_with_jump_side(line: str = "  jump_side: {x2: 0.005}\n") -> str:
     text = CYLINDER.read_text()
-    assert "  jump_side: {x2: 0.005}\n" in text
-    return text.replace("  jump_side: {x2: 0.005}\n", line)
+    anchor = "  sample_time: 0.004\n\n# What the testbed measures"
+    assert anchor in text
+    return text.replace(anchor, "  sample_time: 0.004\n" + line + "\n# What the testbed measures")
 
 
 def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tmp_path):
@@ -186,8 +187,8 @@ def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tm
     outside it x2's sign, as the law without the declaration does everywhere."""
     from synth.emit.casadi_function import control_function
     from synth.symbolic.evaluator import LawEvaluator
-    with_side = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
-    plain = synth.derive_law(synth.analyze(synth.load_model_text(_cylinder_with_jump_side(""), "plain.yaml")))
+    with_side = synth.derive_law(synth.analyze(synth.load_model_text(_cylinder_with_jump_side(), "side.yaml")))
+    plain = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
     assert str(with_side.definitions[0][0]) == "x2__side"
     assert "x2__side" not in {str(s) for s, _ in plain.definitions}
     slow = np.array([0.25, -0.002, 40e5, 30e5])       # x2 = -2 mm/s: inside the band

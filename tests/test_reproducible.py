@@ -154,7 +154,7 @@ def test_a_design_file_reads_back_as_written_and_its_errors_are_located():
     assert record_text(record) == text          # the file is what synth design writes for it
     for old, new, key in [
         ("changed: true", "changed: maybe", "changed"),
-        ('  y: [-69, "-96.3+96.3j", "-96.3-96.3j"]\n', '  y: [-69, "-96.3+9x6.3j", "-96.3-96.3j"]\n', "poles.y.1"),
+        ('  y: [-75.8, "-95.5+95.5j", "-95.5-95.5j"]\n', '  y: [-75.8, "-95.5+9x5.5j", "-95.5-95.5j"]\n', "poles.y.1"),
         ("sample_time: 0.004", "sample_time: -1", "sample_time"),
         ("    verdict: stable\n", "    verdict: fine\n", "plants.0.verdict"),
         ("design_of:", "extra: 1\ndesign_of:", "extra"),
@@ -177,7 +177,7 @@ def test_the_cli_refuses_a_malformed_design_file_with_one_located_line(tmp_path,
     model.write_text(CYLINDER.read_text())
     design = tmp_path / "cyl.design.yaml"
     design.write_text((ROOT / "examples" / "hydraulic_cylinder.design.yaml").read_text().replace(
-        '"-96.3+96.3j"', '"-96.3+96.3j", -5'))
+        '"-95.5+95.5j"', '"-95.5+95.5j", -5'))
     for argv in ([str(model), "-o", str(tmp_path / "out")], ["simulate", str(model), "--scenario", "bell"],
                  ["analyze", str(model)]):
         assert main(argv) == 1

@@ -24,9 +24,9 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     0.01,  /* c_s */
     8000000.0,  /* p0 */
     100000.0,  /* pt */
-    1279769.22,  /* c0_y */
-    31836.78,  /* c1_y */
-    261.6,  /* c2_y */
+    1382629.9,  /* c0_y */
+    32718.3,  /* c1_y */
+    266.8,  /* c2_y */
     0.004,  /* T_s */
     0.0001,  /* q_x1 */
     0.01,  /* q_x2 */
@@ -307,16 +307,9 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
 {
     int status = 0;
     const hydraulic_cylinder_real_t x2 = x[1];
-    const hydraulic_cylinder_real_t y__ref1 = ref[1];
-    hydraulic_cylinder_real_t x2__side;
-    if (isgreaterequal(fabs(x2), 0.005) != 0) {
-        x2__side = x2;
-    } else {
-        x2__side = y__ref1;
-    }
     hydraulic_cylinder_real_t F_f;
     hydraulic_cylinder_real_t dF_f__dx2;
-    if (isgreaterequal(x2__side, 0.0) != 0) {
+    if (isgreaterequal(x2, 0.0) != 0) {
         const hydraulic_cylinder_real_t t__0 = exp(p->derived[1]*x2);
         F_f = p->F_c + p->F_s*t__0 + p->f_vi*x2;
         dF_f__dx2 = p->f_vi + p->derived[3]*t__0;
@@ -329,6 +322,7 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
     const hydraulic_cylinder_real_t x3 = x[2];
     const hydraulic_cylinder_real_t x4 = x[3];
     const hydraulic_cylinder_real_t y__ref0 = ref[0];
+    const hydraulic_cylinder_real_t y__ref1 = ref[1];
     const hydraulic_cylinder_real_t y__ref2 = ref[2];
     const hydraulic_cylinder_real_t y__ref3 = ref[3];
     const hydraulic_cylinder_real_t F_d = dist[0];

@@ -10,11 +10,9 @@ scenario, they are kept.  Otherwise poles are chosen for the worst case over the
    scaled by a grid of factors (GRID), and the candidate stable on the critical set (rho below
    RHO_SEARCH) with the smallest simulated worst case (below) is the start;
 2. from there, Nelder-Mead over the pole family of `synth tune` (a real pole -a per odd order,
-   pairs -b e^(+-jt)) minimizes the simulated worst case (max|e| relative to the span of the
-   scenario's reference -- a millimetre is a millimetre in every scenario that moves the same; the
-   given design's nominal error where the reference stands still -- plus 10 x the saturated and
-   100 x the fallback fraction, 1000 if diverged) over the critical scenarios on the nominal and the
-   critical plants, subject to
+   pairs -b e^(+-jt)) minimizes the simulated worst case (max|e| relative to the given design's
+   nominal run of that scenario, plus 10 x the saturated and 100 x the fallback fraction, 1000 if
+   diverged) over the critical scenarios on the nominal and the critical plants, subject to
    rho < RHO_SEARCH on the critical set;
 3. the poles are rounded to three significant digits and checked on every declared plant and
    scenario, with the scenarios run again at the new gains; a plant that is still unstable joins
@@ -134,7 +132,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
                       f"plants, worst {before.label} with rho {before.worst:.3f} in scenario "
                       f"{max(before.radius, key=before.radius.get)}; with these, the worst is rho {after.worst:.3f} "
                       f"({after.label}), and the simulated worst case over the declared plants (max|e| relative to the "
-                      f"span of each scenario's reference, penalties added; the mean over the scenarios) went from "
+                      f"given design's nominal run, penalties added; the mean over the scenarios) went from "
                       f"{cost_before:.3g} to {cost_after:.3g}")
             return RobustDesign(True, given, poles, reason, before, after, tuple(checked), cost_before, cost_after,
                                 search.evaluations)
@@ -165,7 +163,7 @@ class _Search:
 
     def __init__(self, runs: LoopRuns, outputs, cases, nominal_results):
         self.runs, self.outputs = runs, outputs
-        self.scale = {name: _scale(r) for name, r in nominal_results.items()}
+        self.scale = {name: max(r.metrics["max_abs_error"].values()) or 1.0 for name, r in nominal_results.items()}
         self.critical: list[tuple[str, dict]] = []
         self.evaluations = 0
         self.fields = [str(gain_symbol(name, j)) for name, r in outputs for j in range(r)]
@@ -278,15 +276,6 @@ class _Search:
         result = minimize(self.objective, z0, method="Nelder-Mead",
                           options={"maxfev": MAX_EVALUATIONS, "xatol": 1e-2, "fatol": 1e-3})
         return result.x if result.fun <= best else z0
-
-
-def _scale(result) -> float:
-    """What a scenario's max|e| is measured against: the largest span of its outputs' references
-    over the run; where they stand still, the given design's nominal max|e| (1 if that is 0)."""
-    law = result.law
-    spans = [float(np.ptp(result.ref[:, k])) for k, sg in enumerate(law.references) if sg.order == 0]
-    span = max(spans, default=0.0)
-    return span if span > 0 else (max(result.metrics["max_abs_error"].values()) or 1.0)
 
 
 def _scaled(values: list[float], r: int, real: float, pair: float) -> list[float]:
