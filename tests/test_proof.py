@@ -292,3 +292,14 @@ def test_a_reading_unbounded_over_the_boxes_is_any_large_number(monkeypatch):
     monkeypatch.setattr(proof_harness, "interval_of", lambda expr, boxes: (-sympy.oo, sympy.Integer(3)))
     harness = emit_proof_harness(law)["proof/measured_cart_eva.c"]
     assert "meas[0] = Frama_C_double_interval(-1e+300, 3.0);" in harness and ", unbounded" in harness
+
+
+@needs_frama_c
+def test_jump_side_keeps_control_proven_in_float32():
+    """`controller: jump_side`: each friction piece takes x2 clamped to its own side, so the branch the
+    reference picks never extrapolates exp(-x2/c_s) past the jump (an overflow Eva found in float32)."""
+    from test_law import _cylinder_with_jump_side
+    law = law_of_text(_cylinder_with_jump_side())
+    proof = prove(build_files(law, "float"), law, "float", step=False)
+    for entry in proof["entries"]:
+        assert proven(entry), (entry["entry"], entry["alarms"][:3])

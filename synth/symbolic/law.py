@@ -207,7 +207,8 @@ def _jump_sides(model, outputs, definitions, blocks, taken):
     x2__side = x2 where |x2| >= band, else the reference's derivative that x2 is (x2 = y' for the
     cylinder: y_ref'), so that near a reversal the law's friction is the one to overcome in the
     direction the reference moves, not the side of an estimate's noise (or of a piston that
-    sticks at x2 = 0).  Returns the law's definitions (x2__side first) and blocks rewritten."""
+    sticks at x2 = 0); each piece of such a condition takes x2 clamped to its side (`clamped`).
+    Returns the law's definitions (x2__side first) and blocks rewritten."""
     from dataclasses import replace as _replace
     sides = []
     for state, band in model.controller.jump_side:
@@ -227,15 +228,42 @@ def _jump_sides(model, outputs, definitions, blocks, taken):
         ref = reference_symbol(*found[0])
         sides.append((x, side, sympy.Piecewise((x, sympy.Abs(x) >= band), (ref, True))))
 
+    rel_types = sympy.core.relational.Relational
+
+    def clamped(piece, cond):
+        """A piece whose condition is `x2__side >= a` (or >, <, <=) takes x2 on its own side's
+        closure: inside the band the reference may pick the side x2 is not on, and the piece then
+        means its value at the jump (the breakaway friction), not an extrapolation (exp(-x2/c_s)
+        past 0), which also keeps every argument inside what an analyser sees of the branch.
+        Outside the band x2 is on that side already: the same value."""
+        for x, side, _ in sides:
+            if isinstance(cond, rel_types) and cond.lhs == side and cond.rhs.is_number:
+                a = cond.rhs
+                upper = isinstance(cond, (sympy.GreaterThan, sympy.StrictGreaterThan))
+                near = sympy.Piecewise((x, x >= a), (a, True)) if upper else sympy.Piecewise((x, x <= a), (a, True))
+                return piece.xreplace({x: near})
+        return piece
+
     def rewrite(expr):
         if not isinstance(expr, sympy.Basic):
             return expr
         swaps = {}
-        for rel in expr.atoms(sympy.core.relational.Relational):
+        for rel in expr.atoms(rel_types):
             for x, side, _ in sides:
                 if rel.free_symbols == {x}:
                     swaps[rel] = rel.xreplace({x: side})
-        return expr.xreplace(swaps) if swaps else expr
+        if not swaps:
+            return expr
+        expr = expr.xreplace(swaps)
+
+        def pieces(e):
+            args = list(e.args)
+            if len(args) == 2 and args[1][1] == sympy.true and isinstance(args[0][1], rel_types):
+                # (p1, side >= a), (p2, True): p2's side is the complement
+                return sympy.Piecewise((clamped(args[0][0], args[0][1]), args[0][1]),
+                                       (clamped(args[1][0], args[0][1].negated), sympy.true))
+            return sympy.Piecewise(*[(clamped(p, c), c) for p, c in args])
+        return expr.replace(lambda e: isinstance(e, sympy.Piecewise), pieces)
 
     defs = [(side, expr) for _, side, expr in sides] + [(sym, rewrite(e)) for sym, e in definitions]
     out = []
