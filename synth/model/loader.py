@@ -47,7 +47,7 @@ VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
                  "disturbance_derivatives", "sensors", "seed"}
 INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag", "delay"}
-LAG_KEYS = {"value", "min", "max"}
+RANGE_KEYS = {"value", "min", "max"}
 MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
 ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps"}
 SENSOR_KEYS = {"resolution", "noise", "delay", "bias", "present"}
@@ -362,47 +362,41 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
 
 
 def _delay(raw: Any, doc: _Doc, key: str) -> Delay:
-    """An input's transport delay in whole samples: a number, or its range {min, max, value} (min
-    defaults to 0, value to min)."""
+    """An input's transport delay in whole samples: a number, or its range {min, max, value}."""
     def samples(v, k):
         value = parameter_value(v, doc.err(k))
         if value != int(value) or not 0 <= value <= 1000:
             raise ModelError("a delay is a whole number of samples, 0 to 1000", **doc.err(k))
         return int(value)
-    if not isinstance(raw, dict):
-        value = samples(raw, key)
-        return Delay(value, value, value)
-    _unknown(raw, LAG_KEYS, doc, key)
-    if "max" not in raw and "value" not in raw:
-        raise ModelError("a delay's range needs its max (in samples), e.g. {max: 1}", **doc.err(key))
-    lo = samples(raw.get("min", 0), f"{key}.min")
-    value = samples(raw["value"], f"{key}.value") if "value" in raw else lo
-    hi = samples(raw["max"], f"{key}.max") if "max" in raw else value
-    if not lo <= value <= hi:
-        raise ModelError(f"the delay's value {value} must lie in [min, max] = [{lo}, {hi}] samples", **doc.err(key))
-    return Delay(value, lo, hi)
+    return Delay(*_declared_range(raw, doc, key, samples, "delay", "samples", "{max: 1}"))
 
 
 def _lag(raw: Any, doc: _Doc, key: str) -> Lag:
-    """An input's actuator lag: a time constant in s (a number or "5 ms"), or its range
-    {min, max, value} (min defaults to 0, value to min)."""
+    """An input's actuator lag: a time constant in s (a number or "5 ms"), or its range {min, max, value}."""
     def seconds(v, k):
         value = _quantity(v, "s", doc, k, lambda r: parameter_value(r, doc.err(k)))
         if not value >= 0:
             raise ModelError(f"a lag must not be negative (got {value:g} s)", **doc.err(k))
         return value
+    return Lag(*_declared_range(raw, doc, key, seconds, "lag", "s", "{max: 0.005}"))
+
+
+def _declared_range(raw: Any, doc: _Doc, key: str, read, what: str, unit: str, example: str) -> tuple:
+    """(value, min, max) of an actuator's declared quantity: one number (known: all three), or
+    {min, max, value} with min 0 and value min unless given; `read(raw, key)` reads and checks one."""
     if not isinstance(raw, dict):
-        value = seconds(raw, key)
-        return Lag(value, value, value)
-    _unknown(raw, LAG_KEYS, doc, key)
+        value = read(raw, key)
+        return value, value, value
+    _unknown(raw, RANGE_KEYS, doc, key)
     if "max" not in raw and "value" not in raw:
-        raise ModelError("a lag's range needs its max (in s), e.g. {max: 0.005}", **doc.err(key))
-    lo = seconds(raw.get("min", 0.0), f"{key}.min")
-    value = seconds(raw["value"], f"{key}.value") if "value" in raw else lo
-    hi = seconds(raw["max"], f"{key}.max") if "max" in raw else value
+        raise ModelError(f"a {what}'s range needs its max (in {unit}), e.g. {example}", **doc.err(key))
+    lo = read(raw.get("min", 0), f"{key}.min")
+    value = read(raw["value"], f"{key}.value") if "value" in raw else lo
+    hi = read(raw["max"], f"{key}.max") if "max" in raw else value
     if not lo <= value <= hi:
-        raise ModelError(f"the lag's value {value:g} s must lie in [min, max] = [{lo:g}, {hi:g}] s", **doc.err(key))
-    return Lag(value, lo, hi)
+        raise ModelError(f"the {what}'s value {value:g} must lie in [min, max] = [{lo:g}, {hi:g}] {unit}",
+                         **doc.err(key))
+    return value, lo, hi
 
 
 def _overlap(var: Variable, spec: dict, doc: _Doc, key: str) -> Variable:
