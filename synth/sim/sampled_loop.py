@@ -22,8 +22,10 @@ The plant differs from the controller's model only in its parameters: `robustnes
 nominal trajectory once per scenario and evaluates J along it for the nominal plant, each
 uncertain parameter at its bounds, every corner of the declared box, and then searches, per
 uncertain parameter with the others nominal, the interval over which the loop stays stable (its
-margin), by bisection from the value to where rho reaches 1.  A scenario's acting plant limits
-and actuator dynamics are not part of the linearization.  rho within MARGINAL_BAND of its limit
+margin), by bisection from the value to where rho reaches 1.  An input's declared lag and delay
+(`inputs: U: {lag:, delay:}`) are part of the plant and of its box: the lag's output and the
+delayed commands are states of the loop.  A scenario's acting plant limits and its `plant:
+actuators` are not part of the linearization.  rho within MARGINAL_BAND of its limit
 is reported as marginal: the band is far wider than what another machine's rounding moves rho
 by, so no machine reports stable where another reports unstable.
 
@@ -167,7 +169,8 @@ class Robustness:
 
 
 def uncertain_parameters(model) -> list[Uncertain]:
-    """The quantities of the plant with a declared range: the parameters, then the inputs' lags."""
+    """The quantities of the plant with a declared range: the parameters, then the inputs' lags and
+    delays (`<input>.lag`, `<input>.delay`)."""
     out = [Uncertain(p.name, p.value, p.min, p.max) for p in model.parameters if p.uncertain]
     out += [Uncertain(lag_name(u.name), u.lag.value, u.lag.min, u.lag.max, floor=0.0)
             for u in model.inputs if u.lag is not None and u.lag.uncertain]
@@ -324,14 +327,14 @@ class _Loop:
         d = runner.dgrid[:n, 0, :]
         pc = np.ascontiguousarray(controller_values, dtype=float)
         away = self._away(result.x, plant_values)
-        lag_in = result.u_lag[:, self.lagged]    # each lag's output going into sample k
-        # each delayed input's last D commands going into sample k (0 before the first)
+        # the actuators' loop states going into sample k: each lag's output, each delayed input's last
+        # D commands (0 before the first)
         past = [np.vstack([np.zeros((i, 1)), result.u[:n - i, j:j + 1]]) for j, dmax in self.delayed
                 for i in range(1, dmax + 1)]
-        lag_in = np.hstack([lag_in] + past) if past else lag_in
+        actuator_in = np.hstack([result.u_lag[:, self.lagged]] + past)
         if not self.sensors:
             dist = result.dist if result.dist.size else np.zeros((n, 1))
-            return _Trajectory(np.hstack([result.x, lag_in]), [result.ref, dist, d], pc, away, self)
+            return _Trajectory(np.hstack([result.x, actuator_in]), [result.ref, dist, d], pc, away, self)
         sensors = runner.sensors
         states = result.step_state
         est_name = "z" if sensors.design.kind == "ekf" else "filt"
@@ -340,7 +343,7 @@ class _Loop:
         est_in = np.vstack([est[:1], est[:-1]])
         ref = sensors.member(states, "ref")
         if not self.has_gain:
-            return _Trajectory(np.hstack([result.x, est_in, lag_in]), [ref, d], pc, away, self)
+            return _Trajectory(np.hstack([result.x, est_in, actuator_in]), [ref, d], pc, away, self)
         cov = sensors.member(states, "P")
         cov_in = np.ascontiguousarray(np.vstack([cov[:1], cov[:-1]]))
         nz, nk = self.gain_sizes
@@ -348,11 +351,12 @@ class _Loop:
         z_in = np.ascontiguousarray(est_in)
         fn = self.library.function("synth_gain_batch")
         fn(n, nz, nk, len(pc), _p(z_in), _p(cov_in), _p(pc), _p(gain), _p(p_post))
-        return _Trajectory(np.hstack([result.x, est_in, lag_in]), [ref, gain, p_post, d], pc, away, self)
+        return _Trajectory(np.hstack([result.x, est_in, actuator_in]), [ref, gain, p_post, d], pc, away, self)
 
     def plant_vector(self, plant_values: Mapping[str, float], changes: Mapping[str, float]) -> np.ndarray:
         """The plant's vector of the loop's C: its parameters (`plant_values` with `changes`), then
-        the per-sample gain of each declared lag (its value, or `<input>.lag` of `changes`)."""
+        the per-substep gains of each declared lag (its value, or `<input>.lag` of `changes`), then
+        each declared delay's one-hot pick (its value, or `<input>.delay`)."""
         from synth.sim.simulate import lag_gains
         m = self.law.model
         values = dict(plant_values, **changes)

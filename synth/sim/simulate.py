@@ -233,8 +233,7 @@ class ScenarioRunner:
     `run(controller=..., plant=...)` varies params-struct fields of the controller (gains,
     or its model parameters) and parameters of the plant by name, and an input's actuator lag
     as `<input>.lag` (s) and its delay as `<input>.delay` (samples); everything else is reused, so
-    a run costs the loop and its metrics
-    only (sweeps call it thousands of times).
+    a run costs the loop and its metrics only (sweeps call it thousands of times).
 
     The plant's inputs act through their declared delays and lags (`inputs: U: {delay: ..., lag:
     ...}` of the plant model: their values), before a scenario's `plant: actuators`.
