@@ -1,12 +1,15 @@
 """The law: eq. 19 symbolically, and u solving the tracking-error ODE (computed independently)."""
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import sympy
 
 import synth
@@ -228,3 +231,29 @@ def test_a_bad_jump_side_is_a_located_error(line, message, tmp_path, capsys):
     assert main(["analyze", str(path)]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "controller.jump_side" in err and message in err, err
+
+
+@functools.lru_cache(maxsize=None)
+def _jump_side_implementations():
+    import tempfile
+    from synth.emit.casadi_function import control_function
+    from synth.symbolic.evaluator import LawEvaluator
+    law = synth.derive_law(synth.analyze(synth.load_model_text(_cylinder_with_jump_side(), "side.yaml")))
+    values = [v for _, v, *_ in synth.emit.c_code.Interface.of(law).params]
+    return CController(law, "double", Path(tempfile.mkdtemp())), control_function(law), LawEvaluator(law), values
+
+
+@given(x2=st.floats(-0.02, 0.02), y1=st.floats(-0.1, 0.1), x3=st.floats(5e5, 7.5e6), x4=st.floats(5e5, 7.5e6),
+       f=st.floats(-2e4, 2e4))
+@settings(max_examples=60, deadline=None, derandomize=True)
+def test_jump_side_law_is_one_law_in_c_casadi_and_numpy(x2, y1, x3, x4, f):
+    """Random points around the band (both sides of it, the reference either way): the compiled C,
+    CasADi's graph and NumPy's evaluation of the rewritten law agree."""
+    c, fn, ev, values = _jump_side_implementations()
+    x, ref, dist = np.array([0.25, x2, x3, x4]), np.array([0.25, y1, 0.0, 0.0]), np.array([f, 0.0])
+    u_c, status = c(x, ref, dist)
+    from synth.symbolic.evaluator import BITS
+    if status[0] & BITS["FALLBACK"]:     # no valid value: the fallback is the contract's, tested there
+        return
+    assert float(fn(x, ref, dist, values)) == pytest.approx(u_c[0, 0], rel=1e-10, abs=1e-13)
+    assert ev(x, ref, dist)[0][0, 0] == pytest.approx(u_c[0, 0], rel=1e-10, abs=1e-13)

@@ -10,6 +10,7 @@ compiled driver accumulates must be the one NumPy computes from those Jacobians.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import replace
@@ -311,11 +312,18 @@ def test_growth_skips_the_samples_at_a_jump_and_holds_estimated_parameters():
 
 # -- a declared actuator lag (`inputs: u: {lag: ...}`) ----------------------------------------------
 
-def _lagged_double_integrator(lag: str = "{max: 0.1}", reference: str = "0") -> str:
-    text = DI.read_text().replace("  u: {description: force per unit mass, unit: m/s^2}",
-                                  f"  u: {{description: force per unit mass, unit: m/s^2, lag: {lag}}}")
-    assert "lag:" in text
+def _double_integrator(actuator: str = "", reference: str = "0") -> str:
+    """The uncertain double integrator's text with `actuator` (", lag: {max: 0.1}") added to its input
+    and its scenario's reference set to `reference`."""
+    line = "  u: {description: force per unit mass, unit: m/s^2}"
+    text = DI.read_text()
+    assert line in text and 'reference: {y: "0"}' in text
+    text = text.replace(line, line[:-1] + actuator + "}")
     return text.replace('reference: {y: "0"}', f'reference: {{y: "{reference}"}}')
+
+
+def _lagged_double_integrator(lag: str = "{max: 0.1}", reference: str = "0") -> str:
+    return _double_integrator(f", lag: {lag}", reference)
 
 
 def _lag_loop_matrices(k: float, tau: float, c0: float = 6.0, c1: float = 5.0, period: float = 0.1):
@@ -338,7 +346,7 @@ def test_a_declared_lag_joins_the_sampled_loop_as_its_exact_discretization_says(
     """rho of every declared plant (k and the lag at their bounds, the corners) is the spectral
     radius of scipy's exact discretization; the lag's margin starts at 0, never below."""
     model = synth.load_model_text(_lagged_double_integrator(), "lagged.yaml")
-    assert model.inputs[0].lag == synth.model.model.Lag(0.0, 0.0, 0.1)
+    assert model.inputs[0].lag == synth.model.model.DeclaredRange(0.0, 0.0, 0.1)
     r = robustness(synth.derive_law(synth.analyze(model)))
     labels = [c.label for c in r.cases]
     assert "u.lag = max" in labels and "corner k = max, u.lag = max" in labels and len(labels) == 9
@@ -348,6 +356,24 @@ def test_a_declared_lag_joins_the_sampled_loop_as_its_exact_discretization_says(
         assert case.radius["rest"] == pytest.approx(expected, rel=2e-4), case.label
     lag_margin = next(mg for mg in r.margins if mg.parameter == "u.lag")
     assert lag_margin.text().startswith("0 .. ") and lag_margin.covered
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(k=st.floats(0.3, 3.0), tau=st.one_of(st.just(0.0), st.floats(1e-4, 0.5)))
+def test_the_loop_behind_any_lag_is_scipys_exact_discretization(k, tau):
+    """Random plants (gain k, lag tau, beyond the declared ranges) through the loop's plant changes:
+    rho is the spectral radius of expm's discretization, written independently of synth (expm
+    cannot take a lag far below the substep; there synth's is the plant without a lag)."""
+    runs = _lag_runs()
+    rho, tiny, none = runs.pair_radii([("rest", {"k": k, "u.lag": tau}), ("rest", {"k": k, "u.lag": 1e-100}),
+                                       ("rest", {"k": k, "u.lag": 0.0})])
+    assert rho == pytest.approx(max(abs(np.linalg.eigvals(_lag_loop_matrices(k, tau)))), rel=2e-4)
+    assert tiny == pytest.approx(none, rel=1e-12)
+
+
+@functools.lru_cache(maxsize=None)
+def _lag_runs():
+    return LoopRuns(synth.derive_law(synth.analyze(synth.load_model_text(_lagged_double_integrator(), "lagged.yaml"))))
 
 
 def test_a_declared_lag_is_what_the_simulated_plant_receives():
@@ -369,7 +395,7 @@ def test_a_declared_lag_is_what_the_simulated_plant_receives():
         assert result.u[k, 0] == pytest.approx(u, abs=1e-9 + 1e-4 * abs(u)), k
         z = e[:3, :3] @ z + e[:3, 3] * u
     # and no lag at all is the plant without one, byte for byte
-    plain = synth.load_model_text(DI.read_text().replace('reference: {y: "0"}', 'reference: {y: "1"}'), "plain.yaml")
+    plain = synth.load_model_text(_double_integrator(reference="1"), "plain.yaml")
     unlagged = ScenarioRunner(plain, "rest").run()
     lagged = ScenarioRunner(model, "rest", law).run(plant={"u.lag": 0.0})
     assert np.array_equal(unlagged.x, lagged.x) and np.array_equal(unlagged.u, lagged.u)
@@ -397,10 +423,7 @@ def test_a_bad_lag_is_a_located_error(lag, message, tmp_path, capsys):
 # -- a declared command delay (`inputs: u: {delay: ...}`, whole samples) -----------------------------
 
 def _delayed_double_integrator(delay: str = "{max: 2}", reference: str = "0") -> str:
-    text = DI.read_text().replace("  u: {description: force per unit mass, unit: m/s^2}",
-                                  f"  u: {{description: force per unit mass, unit: m/s^2, delay: {delay}}}")
-    assert "delay:" in text
-    return text.replace('reference: {y: "0"}', f'reference: {{y: "{reference}"}}')
+    return _double_integrator(f", delay: {delay}", reference)
 
 
 def _delay_radius(k: float, delay: int, dmax: int = 2, c0: float = 6.0, c1: float = 5.0, period: float = 0.1) -> float:
@@ -423,7 +446,7 @@ def _delay_radius(k: float, delay: int, dmax: int = 2, c0: float = 6.0, c1: floa
 
 def test_a_declared_delay_joins_the_sampled_loop_at_every_whole_value():
     model = synth.load_model_text(_delayed_double_integrator(), "delayed.yaml")
-    assert model.inputs[0].delay == synth.model.model.Delay(0, 0, 2)
+    assert model.inputs[0].delay == synth.model.model.DeclaredRange(0, 0, 2)
     r = robustness(synth.derive_law(synth.analyze(model)))
     labels = [c.label for c in r.cases]
     assert {"u.delay = max", "u.delay = 1", "corner k = max, u.delay = max"} <= set(labels)
@@ -435,6 +458,19 @@ def test_a_declared_delay_joins_the_sampled_loop_at_every_whole_value():
     assert [mg.parameter for mg in r.margins] == ["k"]      # a delay's cases are its margin
 
 
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(k=st.floats(0.2, 2.5), delay=st.integers(0, 2))
+def test_the_loop_behind_any_delay_is_the_delayed_matrix(k, delay):
+    runs = _delay_runs()
+    rho, = runs.pair_radii([("rest", {"k": k, "u.delay": delay})])
+    assert rho == pytest.approx(_delay_radius(k, delay), rel=1e-6)
+
+
+@functools.lru_cache(maxsize=None)
+def _delay_runs():
+    return LoopRuns(synth.derive_law(synth.analyze(synth.load_model_text(_delayed_double_integrator(), "delayed.yaml"))))
+
+
 def test_a_declared_delay_is_the_command_of_that_many_samples_ago():
     model = synth.load_model_text(_delayed_double_integrator("{max: 2, value: 1}", "1"), "delayed.yaml")
     runner = ScenarioRunner(model, "rest")
@@ -443,7 +479,7 @@ def test_a_declared_delay_is_the_command_of_that_many_samples_ago():
     two = runner.run(plant={"u.delay": 2})
     assert np.array_equal(two.u_applied[2:, 0], two.u[:-2, 0]) and not np.array_equal(one.x, two.x)
     none = runner.run(plant={"u.delay": 0})
-    plain = synth.load_model_text(DI.read_text().replace('reference: {y: "0"}', 'reference: {y: "1"}'), "plain.yaml")
+    plain = synth.load_model_text(_double_integrator(reference="1"), "plain.yaml")
     assert np.array_equal(none.x, ScenarioRunner(plain, "rest").run().x)
 
 

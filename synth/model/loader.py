@@ -33,7 +33,7 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.dimensions import check_units
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
 from synth.model.units import UnitError, is_quantity, parse_unit, quantity_value, split_quantity
-from synth.model.model import (Actuator, Delay, EstimatorSpec, Lag, Limit, Measurement, Model, Named,
+from synth.model.model import (Actuator, DeclaredRange, EstimatorSpec, Limit, Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, key_line, order_definitions,
                                parameter_value, pole_value)
@@ -361,24 +361,24 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
     return tuple(out)
 
 
-def _delay(raw: Any, doc: _Doc, key: str) -> Delay:
+def _delay(raw: Any, doc: _Doc, key: str) -> DeclaredRange:
     """An input's transport delay in whole samples: a number, or its range {min, max, value}."""
     def samples(v, k):
         value = parameter_value(v, doc.err(k))
         if value != int(value) or not 0 <= value <= 1000:
             raise ModelError("a delay is a whole number of samples, 0 to 1000", **doc.err(k))
         return int(value)
-    return Delay(*_declared_range(raw, doc, key, samples, "delay", "samples", "{max: 1}"))
+    return DeclaredRange(*_declared_range(raw, doc, key, samples, "delay", "samples", "{max: 1}"))
 
 
-def _lag(raw: Any, doc: _Doc, key: str) -> Lag:
+def _lag(raw: Any, doc: _Doc, key: str) -> DeclaredRange:
     """An input's actuator lag: a time constant in s (a number or "5 ms"), or its range {min, max, value}."""
     def seconds(v, k):
         value = _quantity(v, "s", doc, k, lambda r: parameter_value(r, doc.err(k)))
         if not value >= 0:
             raise ModelError(f"a lag must not be negative (got {value:g} s)", **doc.err(k))
         return value
-    return Lag(*_declared_range(raw, doc, key, seconds, "lag", "s", "{max: 0.005}"))
+    return DeclaredRange(*_declared_range(raw, doc, key, seconds, "lag", "s", "{max: 0.005}"))
 
 
 def _declared_range(raw: Any, doc: _Doc, key: str, read, what: str, unit: str, example: str) -> tuple:

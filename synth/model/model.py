@@ -50,11 +50,11 @@ class Variable:
     #: inputs only: the value the law gives while the decoupling matrix is singular (a start-up
     #: input that leaves the singular set); None: the fallback (0 clipped to the limits)
     on_singular: float | None = None
-    #: inputs only: the actuator's first-order lag the model does not write (a valve spool), as a
-    #: range the design must hold on (`Lag`); None: the input acts at once
-    lag: "Lag | None" = None
-    #: inputs only: the command's transport delay in whole samples (`Delay`); None: none
-    delay: "Delay | None" = None
+    #: inputs only: the actuator's first-order lag [s] the model does not write (a valve spool), as
+    #: a range the design must hold on; None: the input acts at once
+    lag: "DeclaredRange | None" = None
+    #: inputs only: the command's transport delay in whole samples, as a range; None: none
+    delay: "DeclaredRange | None" = None
 
     @property
     def sym(self) -> sympy.Symbol:
@@ -62,11 +62,11 @@ class Variable:
 
 
 @dataclass(frozen=True)
-class Lag:
-    """An input's declared actuator lag [s]: the plant receives the command through a sampled
-    first-order lag (`Actuator`) of time constant `value` (the plant `synth simulate` runs), and
-    anywhere in [min, max] on the plants the sampled loop, the margins and `synth design` judge
-    (like a parameter's range)."""
+class DeclaredRange:
+    """An input's declared actuator lag [s] or delay [whole samples]: the plant `synth simulate`
+    runs has `value` (a lag acts inside the sample, integrated per RK4 substep: `simulate.lag_gains`;
+    a delay gives the command of that many samples ago), and the plants the sampled loop, the
+    margins and `synth design` judge have anything in [min, max] (like a parameter's range)."""
     value: float
     min: float
     max: float
@@ -77,24 +77,10 @@ class Lag:
 
 
 @dataclass(frozen=True)
-class Delay:
-    """An input's declared transport delay in whole samples of the loop: the plant receives the
-    command of `value` samples ago (0 before the first), and any delay in [min, max] on the plants
-    the sampled loop and `synth design` judge."""
-    value: int
-    min: int
-    max: int
-
-    @property
-    def uncertain(self) -> bool:
-        return self.min < self.max
-
-
-@dataclass(frozen=True)
 class Uncertain:
-    """A quantity of the plant with a declared range: a parameter, or an input's lag (named
-    `<input>.lag`, as plant changes and design records name it); `floor`: the least value it can
-    physically have (0 for a lag; a margin's search stops there)."""
+    """A quantity of the plant with a declared range: a parameter, or an input's lag or delay
+    (named `<input>.lag`, `<input>.delay`, as plant changes and design records name them);
+    `floor`: the least value it can physically have (0 for both; a margin's search stops there)."""
     name: str
     value: float
     min: float

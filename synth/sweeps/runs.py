@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.errors import ScenarioError
+from synth.model.model import delay_name, lag_name
 
 #: runs per Dask task: the scheduler's per-task overhead (about 1 ms) is paid per batch
 BATCH = 25
@@ -119,13 +120,13 @@ def check_varies(model, varies: list[Vary], where: dict) -> None:
     from synth.symbolic.analysis import analyze
     from synth.symbolic.law import derive_law
     from synth.emit.c_code import Interface
-    from synth.model.model import lag_name
     lags = {lag_name(u.name) for u in model.inputs if u.lag is not None}
+    delays = {delay_name(u.name) for u in model.inputs}
     fields = {f[0] for f in Interface.of(derive_law(analyze(model))).params} | lags
     for v in varies:
         if v.name in lags and v.lo < 0:
             raise ScenarioError(f"--vary {v.name}: a lag is never negative", **where)
-        if v.name.endswith(".delay") and v.name[:-6] in {u.name for u in model.inputs}:
+        if v.name in delays:
             raise ScenarioError(f"--vary {v.name}: a delay is whole samples, which a sweep's uniform draws are not "
                                 "(the declared plants and synth design check every declared delay)", **where)
         if v.name not in fields:
@@ -294,7 +295,7 @@ def units_of(model) -> dict[str, str]:
     from synth.model.quantities import QuantityUnits
     q = QuantityUnits(model)
     units = {p.name: q.of(p.name) or p.unit for p in model.parameters}
-    units.update({f"{u.name}.lag": "s" for u in model.inputs if u.lag is not None})
+    units.update({lag_name(u.name): "s" for u in model.inputs if u.lag is not None})
     for o in model.outputs:
         units[f"max_abs_error_{o.name}"] = q.of(o.name)
     return units

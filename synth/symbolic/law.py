@@ -211,9 +211,9 @@ def _jump_sides(model, outputs, definitions, blocks, taken):
     Returns the law's definitions (x2__side first) and blocks rewritten."""
     from dataclasses import replace as _replace
     sides = []
+    names = {st.name: st.sym for st in model.states}
     for state, band in model.controller.jump_side:
         where = model.where(f"controller.jump_side.{state}")
-        names = {st.name: st.sym for st in model.states}
         if state not in names:
             raise LawError(f"'{state}' is not a state of the model", **where)
         x = names[state]
