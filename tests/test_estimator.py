@@ -65,6 +65,56 @@ def test_step_equals_the_casadi_estimator(tmp_path):
     assert nz == 9      # x, F_d and its derivative, E_oil, m_ta, F_c
 
 
+@pytest.mark.parametrize("root", ["p0", "pt"])
+def test_the_prediction_through_a_zero_pressure_drop_is_finite_and_equals_casadi(tmp_path, root):
+    """The valve's flow sqrt|dp| has an infinite derivative where the pressure drop vanishes: the EKF's
+    Jacobian takes the root floored and the entry bounded (h |A_ij| <= TANGENT_LIMIT), the C and the
+    CasADi estimator alike. Steps from a running estimate with both chamber pressures moved to within
+    delta of p0 (or of pt), so that the valve's flow is at a root whichever way U opens it (readings
+    equal to the estimate): C = CasADi off the root; at the root itself the C's prediction is
+    followed (no ESTIMATOR status, where 0/0 used to skip it); and the covariance stays what it is far from the
+    root (unbounded, the tangent grew the pressures' variances 1e9-fold at delta = 1e-9 Pa)."""
+    from synth.symbolic.estimator import TANGENT_LIMIT
+    law = law_of(str(CYLINDER))
+    c = CStep(law, tmp_path)
+    f = estimator_function(law)
+    design = c.design
+    nz = len(design.z)
+    assert design.jac_steep == ((2, 2), (3, 3))      # d a1/d x3 and d a2/d x4: the valve's roots
+    p = c.params[:f.size1_in(4)]
+    scale = np.array(design.z_scale)
+    at = {q.name: q.value for q in law.model.parameters}[root]
+    meas, ref = _replay("bell", 60)
+    c.init(meas[0])
+    for k in range(len(meas)):
+        c.step(meas[k], ref[k])
+    start_z, start_p, start = c.member("z").copy(), c.member("P").copy(), c.state.copy()
+    compared, variances = 0, {}
+    for delta in (0.0, 1e-9, 1.0, 100.0, 1e4):
+        c.state[:] = start
+        z = c.member("z")
+        z[:] = start_z
+        z[2] = z[3] = at - delta if root == "p0" else at + delta
+        z0, pp0 = z.copy(), start_p.copy()
+        reading = np.array([z[0], z[2], z[3], z[4]])
+        status, u = c.step(reading, ref[-1])
+        assert status & 0x80 == 0, (delta, status)          # the prediction was followed
+        assert np.isfinite(c.member("z")).all() and np.isfinite(c.member("P")).all(), delta
+        variances[delta] = c.member("P")[[2 * (nz + 1), 3 * (nz + 1)]].copy()
+        if delta == 0.0:
+            # at the root itself the derivatives differ: SymPy's is sign(w)^2 / (2 sqrt|w|) with the
+            # root floored, 0 there; CasADi's AD gives 0 * inf, which its bound turns into the bound
+            continue
+        _, _, z_next, p_next = (np.asarray(v).ravel() for v in f(z0, pp0, reading, c.member("u"), p))
+        compared += 1
+        assert np.max(np.abs(z_next - c.member("z")) / scale) < 1e-9, delta
+        assert np.max(np.abs(p_next - c.member("P")) / np.maximum(1.0, np.abs(p_next))) < 1e-9, delta
+    assert compared >= 4
+    for delta, v in variances.items():
+        assert np.all(v < 2.0 * variances[1e4]), (delta, v, variances[1e4])
+    assert TANGENT_LIMIT == 2.0
+
+
 #: samples after the velocity estimate crosses zero that count as "at the reversal" (0.1 s at 4 ms)
 REVERSAL_SAMPLES = 25
 

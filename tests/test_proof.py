@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from synth.build import build_files
 from synth.emit.proof_harness import emit_proof_harness
-from synth.proof import STEP_ENTRY, STEP_GUARDS, frama_c, prove, proven
+from synth.proof import STEP_ENTRY, frama_c, prove, proven
 from synth.symbolic.domain import box
 from synth.symbolic.estimator import estimator_of
 
@@ -68,20 +68,21 @@ def test_every_law_proves_without_alarm_on_its_ranges_and_on_any_double(real):
 
 
 @needs_frama_c
-def test_cylinder_step_alarms_are_counted_and_each_has_its_guard():
-    law = law_of(str(CYLINDER))
-    proof = prove(build_files(law), law)
-    step = next(e for e in proof["entries"] if e["entry"] == STEP_ENTRY)
+@pytest.mark.parametrize("real", ["double", "float"])
+@pytest.mark.parametrize("model", [str(CYLINDER), str(MODELS / "measured_cart.yaml")])
+def test_the_step_proves_without_alarm_in_the_declared_box(model, real):
+    """_init and one _step from readings and references in their ranges, Eva's default float checks:
+    no alarm (no operation of the step can give NaN or Inf there: the EKF's corrections, Jacobian and
+    covariance factor are bounded in a form the analyser follows), and every contract valid."""
+    law = law_of(model)
     name = law.model.name
-    assert step["alarms"], "the step's prediction over the whole box cannot be alarm-free in Eva 25"
-    unexplained = [a for a in step["alarms"] if not a["guard"]]
-    assert not unexplained
-    functions = {a["function"].removeprefix(f"{name}_").removeprefix("synth__") for a in step["alarms"]}
-    assert functions <= set(STEP_GUARDS)
-    # valid under the hypotheses of those alarms: what the step promises of u, z and P
-    assert step["ensures"][f"{name}_step"] == {"P_finite": "valid", "status_bits": "valid", "u_U": "valid",
-                                               "z_finite": "valid", "invariant": "valid"}
-    assert all(s == "valid" for f in step["requires"].values() for s in f.values())
+    proof = prove(build_files(law, real), law, real, only=(STEP_ENTRY,))
+    step = proof["entries"][0]
+    assert step["entry"] == STEP_ENTRY
+    assert step["alarms"] == [], step["alarms"][:5]
+    assert proven(step), step["ensures"]
+    promised = {"status_bits", "invariant"} | ({"z_finite", "P_finite"} if estimator_of(law).kind == "ekf" else set())
+    assert promised <= set(step["ensures"][f"{name}_step"])
 
 
 @needs_frama_c

@@ -496,8 +496,8 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
         const hydraulic_cylinder_real_t t__8 = sqrt(fabs(t__7));
         const hydraulic_cylinder_real_t t__9 = -synth__sign(t__7);
         a2 = t__8*t__9;
-        synth__D_a1_2 = -synth__div(0.5*(t__6*t__6), t__5);
-        synth__D_a2_3 = -synth__div(0.5*t__9*synth__sign(t__7), t__8);
+        synth__D_a1_2 = -0.5*(t__6*t__6)*((isgreater(t__5, 1e-15) != 0) ? synth__div(1.0, t__5) : 999999999999999.9);
+        synth__D_a2_3 = -0.5*t__9*((isgreater(t__8, 1e-15) != 0) ? synth__div(1.0, t__8) : 999999999999999.9)*synth__sign(t__7);
     } else {
         const hydraulic_cylinder_real_t t__10 = p->pt - x3;
         const hydraulic_cylinder_real_t t__11 = sqrt(fabs(t__10));
@@ -507,8 +507,8 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
         const hydraulic_cylinder_real_t t__14 = sqrt(fabs(t__13));
         const hydraulic_cylinder_real_t t__15 = synth__sign(t__13);
         a2 = t__14*t__15;
-        synth__D_a1_2 = -synth__div(0.5*t__12*synth__sign(t__10), t__11);
-        synth__D_a2_3 = -synth__div(0.5*(t__15*t__15), t__14);
+        synth__D_a1_2 = -0.5*t__12*((isgreater(t__11, 1e-15) != 0) ? synth__div(1.0, t__11) : 999999999999999.9)*synth__sign(t__10);
+        synth__D_a2_3 = -0.5*(t__15*t__15)*((isgreater(t__14, 1e-15) != 0) ? synth__div(1.0, t__14) : 999999999999999.9);
     }
     const hydraulic_cylinder_real_t synth__D_V_A_0 = p->A_A;
     const hydraulic_cylinder_real_t synth__D_V_B_0 = -synth__div(p->A_A, p->phi);
@@ -754,6 +754,9 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
     hydraulic_cylinder_real_t zacc[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t zt[HYDRAULIC_CYLINDER_NZ];
     const hydraulic_cylinder_real_t h = p->T_s * 0.25;
+    /* the bound of a Jacobian entry that holds the derivative of a root (infinite at its zero):
+     * h |A_ij| <= 2.0, a linearization no steeper than a substep can follow */
+    const hydraulic_cylinder_real_t limit = isgreater(h, 0.0) ? 2.0 / h : DBL_MAX;
     int i;
     int j;
     int q;
@@ -781,6 +784,8 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
             const hydraulic_cylinder_real_t *m = stage == 0 ? phi : (stage % 2 == 1 ? stage_a : stage_b);
             hydraulic_cylinder_real_t *next = stage % 2 == 0 ? stage_a : stage_b;
             hydraulic_cylinder_est_model(p, zt, u, kz, A);
+            A[20] = isgreater(A[20], limit) ? limit : (isless(A[20], -limit) ? -limit : A[20]);
+            A[30] = isgreater(A[30], limit) ? limit : (isless(A[30], -limit) ? -limit : A[30]);
             hydraulic_cylinder_tangent(A, m, phi, acc, next, weight, offset);
             for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
                 zacc[i] += weight * kz[i];
@@ -798,18 +803,15 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
             phi[hydraulic_cylinder_phi_nz[q]] += h / 6.0 * acc[hydraulic_cylinder_phi_nz[q]];
         }
     }
-    /* A = Phi P, row by row over Phi's nonzeros; then, P being symmetric, Phi P Phi^T = Phi A^T:
-     * A transposed into stage_a, the same product again, and the result symmetrized */
+    /* A = Phi P, row by row over Phi's nonzeros; then, P being symmetric, (Phi P Phi^T)[i][j] is
+     * row i of Phi times row j of A: the upper triangle only (over row i's nonzeros), mirrored */
     hydraulic_cylinder_phi_times(phi, P, A);
     for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
-        for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            stage_a[j * HYDRAULIC_CYLINDER_NZ + i] = A[i * HYDRAULIC_CYLINDER_NZ + j];
-        }
-    }
-    hydraulic_cylinder_phi_times(phi, stage_a, stage_b);
-    for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
         for (j = i; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            const hydraulic_cylinder_real_t v = 0.5 * (stage_b[i * HYDRAULIC_CYLINDER_NZ + j] + stage_b[j * HYDRAULIC_CYLINDER_NZ + i]);
+            hydraulic_cylinder_real_t v = 0.0;
+            for (q = hydraulic_cylinder_phi_row[i]; q < hydraulic_cylinder_phi_row[i + 1]; ++q) {
+                v += phi[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_phi_col[q]] * A[j * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_phi_col[q]];
+            }
             P[i * HYDRAULIC_CYLINDER_NZ + j] = v;
             P[j * HYDRAULIC_CYLINDER_NZ + i] = v;
         }
@@ -837,6 +839,7 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
     hydraulic_cylinder_real_t v[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t r[HYDRAULIC_CYLINDER_NM];
     hydraulic_cylinder_real_t gate[HYDRAULIC_CYLINDER_NM];
+    hydraulic_cylinder_real_t sd[HYDRAULIC_CYLINDER_NZ];
     int status = 0;
     int i;
     int j;
@@ -852,7 +855,9 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
     gate[3] = p->gate_F;
     hydraulic_cylinder_est_meas(p, z, hv, H);
     for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
+        const hydraulic_cylinder_real_t d = P[j * (HYDRAULIC_CYLINDER_NZ + 1)];
         dz[j] = 0.0;
+        sd[j] = isgreater(d, 0.0) ? sqrt(d) : 0.0;
     }
     for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
         hydraulic_cylinder_real_t nu;
@@ -873,7 +878,8 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
             nu -= H[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_h_col[q]] * dz[hydraulic_cylinder_h_col[q]];
             S += H[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_h_col[q]] * ph[hydraulic_cylinder_h_col[q]];
         }
-        if (!(S - S == 0.0) || !isgreater(S, 0.0) || !(nu - nu == 0.0)) {
+        if (!(isgreater(S, 0.0) && islessequal(S, DBL_MAX)
+              && isgreaterequal(nu, -DBL_MAX) && islessequal(nu, DBL_MAX))) {
             status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
             continue;
         }
@@ -902,8 +908,13 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
             g[7] = 0.0;
             g[8] = 0.0;
         }
+        /* each correction within gate sqrt(P_jj): |ph_j| <= sqrt(P_jj S) (Cauchy-Schwarz, P positive
+         * semidefinite) and |nu| <= gate sqrt(S) (the gate above), and a variance only shrinks in an
+         * update. The bound never binds in exact arithmetic; written out, a static analyser sees it */
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            dz[j] += g[j] * nu;
+            const hydraulic_cylinder_real_t c = g[j] * nu;
+            const hydraulic_cylinder_real_t b = gate[i] * sd[j];
+            dz[j] += isgreater(c, b) ? b : (isless(c, -b) ? -b : c);
         }
         /* (I - g h') P (I - g h')' + r^2 g g' in one pass: with P1 = P - g ph', P1 h = ph - g (S - r^2) */
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
@@ -1031,12 +1042,13 @@ static int hydraulic_cylinder_model_valid(const hydraulic_cylinder_params_t *p, 
 }
 
 /* P kept a covariance: symmetric, its variances inside [VAR_MIN, VAR_MAX] (scaled coordinates),
- * positive definite (a Cholesky factorization must succeed: the whole matrix is tested, not only its
- * diagonal). Where it is not, its correlations are dropped (the variances stay). Returns 1 when it
- * had to repair, 0 when P was a covariance. */
-static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
+ * with `factor` also positive definite (a Cholesky factorization must succeed: the whole matrix is
+ * tested, not only its diagonal). Where it is not, its correlations are dropped (the variances stay).
+ * Returns 1 when it had to repair, 0 when P was a covariance. */
+static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[], const int factor)
 {
     hydraulic_cylinder_real_t L[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t sd[HYDRAULIC_CYLINDER_NZ];
     int repaired = 0;
     int i;
     int j;
@@ -1054,6 +1066,7 @@ static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
             repaired = 1;
         }
         P[i * (HYDRAULIC_CYLINDER_NZ + 1)] = d;
+        sd[i] = sqrt(d);
         for (j = i + 1; j < HYDRAULIC_CYLINDER_NZ; ++j) {
             hydraulic_cylinder_real_t a = 0.5 * (P[i * HYDRAULIC_CYLINDER_NZ + j] + P[j * HYDRAULIC_CYLINDER_NZ + i]);
             /* a covariance is within sqrt(VAR_MAX VAR_MAX) = VAR_MAX; beyond (or NaN) P is no covariance */
@@ -1067,7 +1080,7 @@ static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
             P[j * HYDRAULIC_CYLINDER_NZ + i] = a;
         }
     }
-    for (j = 0; j < HYDRAULIC_CYLINDER_NZ && !repaired; ++j) {
+    for (j = 0; j < HYDRAULIC_CYLINDER_NZ && factor != 0 && !repaired; ++j) {
         hydraulic_cylinder_real_t d = P[j * (HYDRAULIC_CYLINDER_NZ + 1)];
         for (k = 0; k < j; ++k) {
             d -= L[j * HYDRAULIC_CYLINDER_NZ + k] * L[j * HYDRAULIC_CYLINDER_NZ + k];
@@ -1084,7 +1097,19 @@ static int hydraulic_cylinder_health(hydraulic_cylinder_real_t P[])
             for (k = 0; k < j; ++k) {
                 a -= L[i * HYDRAULIC_CYLINDER_NZ + k] * L[j * HYDRAULIC_CYLINDER_NZ + k];
             }
-            L[i * HYDRAULIC_CYLINDER_NZ + j] = a * d;
+            /* |L_ij| <= sqrt(P_ii) (row i of L L' sums to P_ii): beyond, P is not positive definite
+             * (row i's pivot would fail); written out, a static analyser sees every entry bounded */
+            a = a * d;
+            if (isgreater(a, sd[i]) != 0) {
+                a = sd[i];
+                repaired = 1;
+            } else if (isless(a, -sd[i]) != 0) {
+                a = -sd[i];
+                repaired = 1;
+            } else {
+                /* inside */
+            }
+            L[i * HYDRAULIC_CYLINDER_NZ + j] = a;
         }
     }
     if (repaired != 0) {
@@ -1163,7 +1188,7 @@ static void hydraulic_cylinder_start(const hydraulic_cylinder_params_t *p, hydra
     s->P[70] = (p->sigma0_m_ta * 0.1) * (p->sigma0_m_ta * 0.1);
     s->z[8] = p->F_c;
     s->P[80] = (p->sigma0_F_c * 0.016) * (p->sigma0_F_c * 0.016);
-    (void)hydraulic_cylinder_health(s->P);
+    (void)hydraulic_cylinder_health(s->P, 1);
 }
 
 /* Whether every estimated state with a declared range is within a span of it: an estimate beyond
@@ -1232,7 +1257,7 @@ static int hydraulic_cylinder_restart(const hydraulic_cylinder_params_t *p, hydr
     int i;
     hydraulic_cylinder_start(p, s, meas, good);
     hydraulic_cylinder_bound(s->z);
-    (void)hydraulic_cylinder_health(s->P);
+    (void)hydraulic_cylinder_health(s->P, 1);
     for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
         s->rejected[i] = 0.0;
         s->steady[i] = 0.0;
@@ -1309,7 +1334,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
      * never been seen: its first plausible reading in _step resets what it observes */
     {
         const hydraulic_cylinder_real_t v = meas[0];
-        ok[0] = v - v == 0.0;
+        ok[0] = isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX);
         if (!ok[0]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_s * p->r_s) && islessequal(v, 0.5 + p->gate_s * p->r_s))) {
@@ -1324,7 +1349,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
     }
     {
         const hydraulic_cylinder_real_t v = meas[1];
-        ok[1] = v - v == 0.0;
+        ok[1] = isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX);
         if (!ok[1]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A) && islessequal(v, 25000000.0 + p->gate_p_A * p->r_p_A))) {
@@ -1339,7 +1364,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
     }
     {
         const hydraulic_cylinder_real_t v = meas[2];
-        ok[2] = v - v == 0.0;
+        ok[2] = isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX);
         if (!ok[2]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B) && islessequal(v, 25000000.0 + p->gate_p_B * p->r_p_B))) {
@@ -1354,7 +1379,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
     }
     {
         const hydraulic_cylinder_real_t v = meas[3];
-        ok[3] = v - v == 0.0;
+        ok[3] = isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX);
         if (!ok[3]) {
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, -30000.0 - p->gate_F * p->r_F) && islessequal(v, 30000.0 + p->gate_F * p->r_F))) {
@@ -1409,7 +1434,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         const hydraulic_cylinder_real_t v = meas[0];
         use[0] = 0;
         good[0] = 0;
-        if (!(v - v == 0.0)) {
+        if (!(isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX))) {
             s->missing[0] = hydraulic_cylinder_count(s->missing[0]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_s * p->r_s) && islessequal(v, 0.5 + p->gate_s * p->r_s))) {
@@ -1447,7 +1472,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         const hydraulic_cylinder_real_t v = meas[1];
         use[1] = 0;
         good[1] = 0;
-        if (!(v - v == 0.0)) {
+        if (!(isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX))) {
             s->missing[1] = hydraulic_cylinder_count(s->missing[1]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_A * p->r_p_A) && islessequal(v, 25000000.0 + p->gate_p_A * p->r_p_A))) {
@@ -1485,7 +1510,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         const hydraulic_cylinder_real_t v = meas[2];
         use[2] = 0;
         good[2] = 0;
-        if (!(v - v == 0.0)) {
+        if (!(isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX))) {
             s->missing[2] = hydraulic_cylinder_count(s->missing[2]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, 0.0 - p->gate_p_B * p->r_p_B) && islessequal(v, 25000000.0 + p->gate_p_B * p->r_p_B))) {
@@ -1523,7 +1548,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         const hydraulic_cylinder_real_t v = meas[3];
         use[3] = 0;
         good[3] = 0;
-        if (!(v - v == 0.0)) {
+        if (!(isgreaterequal(v, -DBL_MAX) && islessequal(v, DBL_MAX))) {
             s->missing[3] = hydraulic_cylinder_count(s->missing[3]);
             status |= HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE;
         } else if (!(isgreaterequal(v, -30000.0 - p->gate_F * p->r_F) && islessequal(v, 30000.0 + p->gate_F * p->r_F))) {
@@ -1595,7 +1620,9 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
-    if (hydraulic_cylinder_health(s->P) != 0) {
+    /* the update keeps P positive definite (its Joseph form, in exact arithmetic); the factorization
+     * that tests it runs once, after the prediction, on the covariance the next sample starts from */
+    if (hydraulic_cylinder_health(s->P, 0) != 0) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     s->x[0] = s->z[0];
@@ -1651,7 +1678,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     hydraulic_cylinder_project(s->z, s->P);
-    if (hydraulic_cylinder_health(s->P) != 0) {
+    if (hydraulic_cylinder_health(s->P, 1) != 0) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
     if (!hydraulic_cylinder_in_domain(s->z)) {

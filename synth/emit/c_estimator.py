@@ -23,7 +23,7 @@ import sympy
 from synth.emit.cprinter import CPrinter, c_name, real_literal, used_guards
 from synth.emit.cstatements import Scope
 from synth.model.model import inline_definitions
-from synth.symbolic.estimator import EstimatorDesign
+from synth.symbolic.estimator import TANGENT_LIMIT, EstimatorDesign
 from synth.model.quantities import QuantityUnits
 
 #: status bits of `<name>_step` beyond those of `<name>_control`
@@ -181,6 +181,8 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                     for j, a in enumerate(row) if a != 0]
         ctx["model_body"] = _function_body(m, real, real_t, loads, outputs, design.definitions, True,
                                            law.jump_fields)
+        ctx["steep"] = [i * nz + j for i, j in design.jac_steep]
+        ctx["tangent_limit"] = lit(TANGENT_LIMIT)
         # Phi's structural nonzeros: what each quantity's row reaches through A's (the identity where
         # a row of A is zero: an estimated parameter, the top of a disturbance chain); the tangent,
         # the RK4 combinations and Phi P Phi' run over those only

@@ -149,7 +149,7 @@ class EkfGraph:
     row-major in scaled coordinates as the C stores it."""
 
     def __init__(self, law: ControlLaw):
-        from synth.symbolic.estimator import estimator_of
+        from synth.symbolic.estimator import TANGENT_LIMIT, estimator_of
         self.design = design = estimator_of(law)
         m = law.model
         iface = Interface.of(law)
@@ -167,6 +167,11 @@ class EkfGraph:
         self.scale = scale = ca.DM(list(design.z_scale))
         f = ca.vertcat(*[tr(e) for e in design.f])
         a_scaled = ca.jacobian(f, z) * ca.mtimes(1 / scale, scale.T)
+        if design.jac_steep:
+            # an entry holding the derivative of a root bounded as the C bounds it: h |A_ij| <= TANGENT_LIMIT
+            limit = TANGENT_LIMIT * design.substeps / field["T_s"]
+            for i, j in design.jac_steep:
+                a_scaled[i, j] = ca.fmin(ca.fmax(a_scaled[i, j], -limit), limit)
         self.model = ca.Function("model", [z, u, p], [f, a_scaled])
         self.flow = ca.Function("flow", [z, u, p], [f])      # without the Jacobian (z alone)
         h = ca.vertcat(*[tr(e) for e in design.h])

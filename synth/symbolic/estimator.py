@@ -129,6 +129,9 @@ class EstimatorDesign:
     f: tuple[sympy.Expr, ...] = ()              # dz/dt over the model's definitions
     definitions: tuple[tuple[sympy.Symbol, sympy.Expr], ...] = ()   # model definitions + their derivatives
     jac: tuple[tuple[sympy.Expr, ...], ...] = ()     # d f / d z, scaled: A_s[i][j] = A[i][j] s_j / s_i
+    #: the (i, j) of jac whose entry holds the derivative of a root: bounded to TANGENT_LIMIT / h
+    #: (h the RK4 substep) in the prediction, in the C and the CasADi estimator alike
+    jac_steep: tuple[tuple[int, int], ...] = ()
     h: tuple[sympy.Expr, ...] = ()
     hjac: tuple[tuple[sympy.Expr, ...], ...] = ()    # d h / d z, scaled: H[i][j] s_j
     process_noise: tuple[tuple[str, float], ...] = ()     # (field, std per sqrt(s)) per z
@@ -423,15 +426,36 @@ def _signal_scale(m: Model, name: str, order: int) -> float:
     return best if best > 0 else 1.0
 
 
+#: the root of a negative fractional power in a derivative is floored here (root**-k for
+#: w**(-k/n)): the derivative of a root is infinite at its zero, where the EKF's Jacobian takes this
+#: finite value instead of 0/0; the entries it reaches are then bounded by TANGENT_LIMIT
+ROOT_FLOOR = 1e-15
+#: h |A_ij| at most this where a Jacobian entry holds the derivative of a root (RK4's stability
+#: interval ends at 2.78; a linearization steeper than a substep can follow is not followed)
+TANGENT_LIMIT = 2.0
+
+
+def _floor_roots(expr):
+    """`expr` with every w**e (e negative and not an integer, w not constant) as 1 / max(w**-e, ROOT_FLOOR)."""
+    def floored(node):
+        root = sympy.Pow(node.base, -node.exp)
+        return sympy.Pow(sympy.Piecewise((root, root > ROOT_FLOOR), (sympy.Float(ROOT_FLOOR), True)), -1)
+    return expr.replace(lambda e: isinstance(e, sympy.Pow) and e.exp.is_number and e.exp < 0
+                        and not e.exp.is_integer and not e.base.is_number, floored)
+
+
 def _jacobian(exprs, z, definitions):
     """Jacobians of `exprs` w.r.t. `z` through `definitions` by the chain rule.
 
-    Returns (derivative definitions, rows): each definition w that depends on z_j
+    Returns (derivative definitions, rows, steep): each definition w that depends on z_j
     gets a symbol synth__D_<w>_<j> = dw/dz_j, defined after w's own dependencies.
-    DiracDelta (the derivative of sign) is zero almost everywhere and dropped.
+    DiracDelta (the derivative of sign) is zero almost everywhere and dropped. A derivative of a
+    root takes its root floored (_floor_roots); `steep` holds the (i, j) of the entries that reach
+    one, unbounded near the root's zero but for that floor.
     """
     deriv: dict[tuple[sympy.Symbol, int], sympy.Symbol] = {}
     defs_out = []
+    rooted: set[sympy.Symbol] = set()
 
     def total(expr, j):
         out = _clean(sympy.diff(expr, z[j]))
@@ -439,17 +463,22 @@ def _jacobian(exprs, z, definitions):
             key = (s, j)
             if key in deriv:
                 out += _clean(sympy.diff(expr, s)) * deriv[key]
-        return out
+        floored = _floor_roots(out)
+        return floored, floored != out or bool(out.free_symbols & rooted)
 
     for sym, expr in definitions:
         for j in range(len(z)):
-            d = total(expr, j)
+            d, steep = total(expr, j)
             if d != 0:
                 dsym = symbol(f"synth__D_{sym}_{j}")
                 deriv[(sym, j)] = dsym
                 defs_out.append((dsym, d))
-    rows = tuple(tuple(total(e, j) for j in range(len(z))) for e in exprs)
-    return tuple(defs_out), rows
+                if steep:
+                    rooted.add(dsym)
+    entries = [[total(e, j) for j in range(len(z))] for e in exprs]
+    rows = tuple(tuple(d for d, _ in row) for row in entries)
+    steep = tuple((i, j) for i, row in enumerate(entries) for j, (d, st) in enumerate(row) if st and d != 0)
+    return tuple(defs_out), rows, steep
 
 
 def _clean(expr):
@@ -516,8 +545,8 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         if not (e.free_symbols & set(z)):
             raise ModelError(f"measurement {mm.name} does not depend on any quantity the estimator models",
                              **m.where(f"measurements.{mm.name}"))
-    ddefs, jac = _jacobian(f, z, definitions)
-    hdefs, hjac = _jacobian(meas, z, [])
+    ddefs, jac, steep = _jacobian(f, z, definitions)
+    hdefs, hjac, _ = _jacobian(meas, z, [])
     jac_s = tuple(tuple(a * sympy.Float(scale[j] / scale[i]) if a != 0 else a for j, a in enumerate(row))
                   for i, row in enumerate(jac))
     hjac_s = tuple(tuple(a * sympy.Float(scale[j]) if a != 0 else a for j, a in enumerate(row)) for row in hjac)
@@ -549,7 +578,7 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     design = EstimatorDesign(
         kind="ekf", z=tuple(z), z_names=tuple(names), z_scale=tuple(float(s) for s in scale),
         z_initial=tuple(float(v) for v in initial), z_from_meas=z_from_meas, f=tuple(f),
-        definitions=definitions + ddefs + hdefs, jac=jac_s, h=tuple(meas), hjac=hjac_s,
+        definitions=definitions + ddefs + hdefs, jac=jac_s, jac_steep=steep, h=tuple(meas), hjac=hjac_s,
         process_noise=tuple(process), meas_noise=tuple(meas_noise), initial_std=tuple(init_std),
         substeps=spec.substeps if spec else 4,
         x_source=tuple(("z", i) for i in range(len(m.states))),
