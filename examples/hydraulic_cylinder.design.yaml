@@ -4,115 +4,115 @@
 # count); after a change to the model, run `synth design` again.  Every build verifies the
 # poles on every declared plant itself; `plants` is what the design verified.
 design_of: "hydraulic_cylinder.yaml"
-model_digest: "sha256:6d6873f4a773365e5db4cdcf78c93916fafae5f61927815d7c455e453ba9eb77"
+model_digest: "sha256:4dd71f292e6f7ba91efabc0cf0790dd90a0a77d493a8e06a244b3f75ed2e81b6"
 synth: "0.1.0"
 given_poles:
   y: [-300, "-50+50j", "-50-50j"]
 poles:
-  y: [-75.8, "-95.5+95.5j", "-95.5-95.5j"]
+  y: [-49.3, "-75.6+228j", "-75.6-228j"]
 changed: true
-reason: "the sampled loop of the given poles was unstable on 5 of 25 declared plants, worst E_oil = max with rho 1.198 in scenario bell; with these, the worst is rho 0.960 (corner m_ta = max, E_oil = min, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 9.48 to 2"
+reason: "the sampled loop of the given poles was unstable on 5 of 25 declared plants, worst E_oil = max with rho 1.182 in scenario bell; with these, the worst is rho 0.939 (corner m_ta = min, E_oil = max, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 9.63 to 0.863"
 sample_time: 0.004
 scenarios: ["bell", "damped", "damped_physical", "bell_estimated", "bell_measured", "damped_measured", "bell_no_force_sensor"]
 plants:
   - plant: "nominal"
     parameters: {}
-    rho: {bell: 0.8874, damped: 0.8878, damped_physical: 0.8895, bell_estimated: 0.8876, bell_measured: 0.8885, damped_measured: 0.8878, bell_no_force_sensor: 0.8869}
+    rho: {bell: 0.8499, damped: 0.8404, damped_physical: 0.8402, bell_estimated: 0.8499, bell_measured: 0.8479, damped_measured: 0.8401, bell_no_force_sensor: 0.8452}
     verdict: stable
   - plant: "m_ta = min"
     parameters: {m_ta: 80}
-    rho: {bell: 0.8749, damped: 0.8746, damped_physical: 0.8773, bell_estimated: 0.8755, bell_measured: 0.907, damped_measured: 0.9062, bell_no_force_sensor: 0.8905}
+    rho: {bell: 0.85, damped: 0.8401, damped_physical: 0.8398, bell_estimated: 0.85, bell_measured: 0.848, damped_measured: 0.8419, bell_no_force_sensor: 0.8451}
     verdict: stable
   - plant: "m_ta = max"
     parameters: {m_ta: 120}
-    rho: {bell: 0.8938, damped: 0.8943, damped_physical: 0.8972, bell_estimated: 0.8937, bell_measured: 0.8755, damped_measured: 0.8773, bell_no_force_sensor: 0.8849}
+    rho: {bell: 0.8499, damped: 0.8404, damped_physical: 0.8397, bell_estimated: 0.8499, bell_measured: 0.8471, damped_measured: 0.8385, bell_no_force_sensor: 0.8452}
     verdict: stable
   - plant: "E_oil = min"
     parameters: {E_oil: 800000000}
-    rho: {bell: 0.9055, damped: 0.9034, damped_physical: 0.9039, bell_estimated: 0.9038, bell_measured: 0.8957, damped_measured: 0.8902, bell_no_force_sensor: 0.8972}
+    rho: {bell: 0.8975, damped: 0.8876, damped_physical: 0.8877, bell_estimated: 0.8975, bell_measured: 0.8959, damped_measured: 0.8892, bell_no_force_sensor: 0.8959}
     verdict: stable
   - plant: "E_oil = max"
     parameters: {E_oil: 1600000000}
-    rho: {bell: 0.8872, damped: 0.8886, damped_physical: 0.8907, bell_estimated: 0.8856, bell_measured: 0.9082, damped_measured: 0.909, bell_no_force_sensor: 0.9109}
+    rho: {bell: 0.8026, damped: 0.797, damped_physical: 0.7973, bell_estimated: 0.8026, bell_measured: 0.8164, damped_measured: 0.8159, bell_no_force_sensor: 0.8131}
     verdict: stable
   - plant: "F_c = min"
     parameters: {F_c: 200}
-    rho: {bell: 0.8879, damped: 0.888, damped_physical: 0.8901, bell_estimated: 0.8881, bell_measured: 0.8897, damped_measured: 0.891, bell_no_force_sensor: 0.8877}
+    rho: {bell: 0.8502, damped: 0.8404, damped_physical: 0.8399, bell_estimated: 0.8502, bell_measured: 0.851, damped_measured: 0.8433, bell_no_force_sensor: 0.8455}
     verdict: stable
   - plant: "F_c = max"
     parameters: {F_c: 450}
-    rho: {bell: 0.8868, damped: 0.8874, damped_physical: 0.8895, bell_estimated: 0.8871, bell_measured: 0.8859, damped_measured: 0.8879, bell_no_force_sensor: 0.8863}
+    rho: {bell: 0.8495, damped: 0.84, damped_physical: 0.8399, bell_estimated: 0.8495, bell_measured: 0.8432, damped_measured: 0.8346, bell_no_force_sensor: 0.8446}
     verdict: stable
   - plant: "U.lag = min"
     parameters: {U.lag: 0}
-    rho: {bell: 0.8874, damped: 0.8878, damped_physical: 0.8895, bell_estimated: 0.8876, bell_measured: 0.8885, damped_measured: 0.8878, bell_no_force_sensor: 0.8869}
+    rho: {bell: 0.8499, damped: 0.8404, damped_physical: 0.8402, bell_estimated: 0.8499, bell_measured: 0.8479, damped_measured: 0.8401, bell_no_force_sensor: 0.8452}
     verdict: stable
   - plant: "U.lag = max"
     parameters: {U.lag: 0.005}
-    rho: {bell: 0.9542, damped: 0.9557, damped_physical: 0.955, bell_estimated: 0.9545, bell_measured: 0.9342, damped_measured: 0.9344, bell_no_force_sensor: 0.9194}
+    rho: {bell: 0.9071, damped: 0.9086, damped_physical: 0.9089, bell_estimated: 0.9071, bell_measured: 0.9126, damped_measured: 0.9043, bell_no_force_sensor: 0.8936}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = min, U.lag = min"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.9017, damped: 0.8988, damped_physical: 0.901, bell_estimated: 0.9018, bell_measured: 0.9018, damped_measured: 0.898, bell_no_force_sensor: 0.8974}
+    rho: {bell: 0.8977, damped: 0.8877, damped_physical: 0.8877, bell_estimated: 0.8977, bell_measured: 0.8989, damped_measured: 0.8907, bell_no_force_sensor: 0.8961}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = min, U.lag = max"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.9561, damped: 0.9557, damped_physical: 0.9558, bell_estimated: 0.9571, bell_measured: 0.9252, damped_measured: 0.9219, bell_no_force_sensor: 0.9023}
+    rho: {bell: 0.912, damped: 0.9122, damped_physical: 0.9135, bell_estimated: 0.9121, bell_measured: 0.9089, damped_measured: 0.9031, bell_no_force_sensor: 0.8881}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = max, U.lag = min"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.9015, damped: 0.8983, damped_physical: 0.9006, bell_estimated: 0.9015, bell_measured: 0.8923, damped_measured: 0.8893, bell_no_force_sensor: 0.897}
+    rho: {bell: 0.8972, damped: 0.8875, damped_physical: 0.8875, bell_estimated: 0.8972, bell_measured: 0.8914, damped_measured: 0.8829, bell_no_force_sensor: 0.8957}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = max, U.lag = max"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.9599, damped: 0.9566, damped_physical: 0.9573, bell_estimated: 0.9586, bell_measured: 0.9265, damped_measured: 0.9224, bell_no_force_sensor: 0.8987}
+    rho: {bell: 0.9068, damped: 0.9066, damped_physical: 0.9092, bell_estimated: 0.907, bell_measured: 0.9104, damped_measured: 0.904, bell_no_force_sensor: 0.8872}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = min, U.lag = min"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.9353, damped: 0.9246, damped_physical: 0.926, bell_estimated: 0.9349, bell_measured: 0.9195, damped_measured: 0.9203, bell_no_force_sensor: 0.9261}
+    rho: {bell: 0.796, damped: 0.7861, damped_physical: 0.7861, bell_estimated: 0.796, bell_measured: 0.8313, damped_measured: 0.8323, bell_no_force_sensor: 0.8066}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = min, U.lag = max"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.9576, damped: 0.9557, damped_physical: 0.9566, bell_estimated: 0.9571, bell_measured: 0.9486, damped_measured: 0.9488, bell_no_force_sensor: 0.9589}
+    rho: {bell: 0.8965, damped: 0.9009, damped_physical: 0.9021, bell_estimated: 0.8967, bell_measured: 0.928, damped_measured: 0.9209, bell_no_force_sensor: 0.9387}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = max, U.lag = min"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.9329, damped: 0.922, damped_physical: 0.9242, bell_estimated: 0.9325, bell_measured: 0.9118, damped_measured: 0.9149, bell_no_force_sensor: 0.9228}
+    rho: {bell: 0.792, damped: 0.7827, damped_physical: 0.7827, bell_estimated: 0.792, bell_measured: 0.8227, damped_measured: 0.8235, bell_no_force_sensor: 0.8092}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = max, U.lag = max"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.9551, damped: 0.9561, damped_physical: 0.9559, bell_estimated: 0.9551, bell_measured: 0.9455, damped_measured: 0.9474, bell_no_force_sensor: 0.9602}
+    rho: {bell: 0.8954, damped: 0.8973, damped_physical: 0.8998, bell_estimated: 0.8955, bell_measured: 0.9276, damped_measured: 0.9211, bell_no_force_sensor: 0.9392}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = min, U.lag = min"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.9093, damped: 0.9081, damped_physical: 0.9105, bell_estimated: 0.9093, bell_measured: 0.8994, damped_measured: 0.8943, bell_no_force_sensor: 0.8973}
+    rho: {bell: 0.8976, damped: 0.8875, damped_physical: 0.8876, bell_estimated: 0.8976, bell_measured: 0.899, damped_measured: 0.8905, bell_no_force_sensor: 0.896}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = min, U.lag = max"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.96, damped: 0.9587, damped_physical: 0.9575, bell_estimated: 0.9599, bell_measured: 0.915, damped_measured: 0.9104, bell_no_force_sensor: 0.9083}
+    rho: {bell: 0.9154, damped: 0.9155, damped_physical: 0.919, bell_estimated: 0.9154, bell_measured: 0.9106, damped_measured: 0.905, bell_no_force_sensor: 0.8947}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = max, U.lag = min"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.9096, damped: 0.908, damped_physical: 0.91, bell_estimated: 0.9094, bell_measured: 0.889, damped_measured: 0.8839, bell_no_force_sensor: 0.897}
+    rho: {bell: 0.8973, damped: 0.8873, damped_physical: 0.8874, bell_estimated: 0.8973, bell_measured: 0.8913, damped_measured: 0.8833, bell_no_force_sensor: 0.8951}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = max, U.lag = max"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.9596, damped: 0.9578, damped_physical: 0.9587, bell_estimated: 0.9602, bell_measured: 0.9149, damped_measured: 0.9104, bell_no_force_sensor: 0.9052}
+    rho: {bell: 0.9144, damped: 0.9166, damped_physical: 0.9182, bell_estimated: 0.9145, bell_measured: 0.9107, damped_measured: 0.9049, bell_no_force_sensor: 0.8934}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = min, U.lag = min"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.8922, damped: 0.8943, damped_physical: 0.8963, bell_estimated: 0.8925, bell_measured: 0.8984, damped_measured: 0.8983, bell_no_force_sensor: 0.9074}
+    rho: {bell: 0.8066, damped: 0.7998, damped_physical: 0.7999, bell_estimated: 0.8066, bell_measured: 0.808, damped_measured: 0.8044, bell_no_force_sensor: 0.8139}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = min, U.lag = max"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.959, damped: 0.9591, damped_physical: 0.9587, bell_estimated: 0.9588, bell_measured: 0.9339, damped_measured: 0.9352, bell_no_force_sensor: 0.9491}
+    rho: {bell: 0.9076, damped: 0.9097, damped_physical: 0.9117, bell_estimated: 0.9076, bell_measured: 0.9078, damped_measured: 0.9034, bell_no_force_sensor: 0.9193}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = max, U.lag = min"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.8916, damped: 0.894, damped_physical: 0.8955, bell_estimated: 0.8925, bell_measured: 0.8913, damped_measured: 0.8929, bell_no_force_sensor: 0.9076}
+    rho: {bell: 0.8056, damped: 0.7977, damped_physical: 0.7979, bell_estimated: 0.8056, bell_measured: 0.8009, damped_measured: 0.7981, bell_no_force_sensor: 0.8134}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = max, U.lag = max"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.9579, damped: 0.9585, damped_physical: 0.9579, bell_estimated: 0.9583, bell_measured: 0.9307, damped_measured: 0.9324, bell_no_force_sensor: 0.9509}
+    rho: {bell: 0.905, damped: 0.9069, damped_physical: 0.908, bell_estimated: 0.905, bell_measured: 0.9065, damped_measured: 0.901, bell_no_force_sensor: 0.9225}
     verdict: stable
-search: {evaluations: 37, simulated_cost_before: 9.482, simulated_cost_after: 2.002}
+search: {evaluations: 37, simulated_cost_before: 9.6254, simulated_cost_after: 0.8629}

@@ -60,6 +60,10 @@ dynamics:
 controller:
   poles: {y: [-300, "-50+50j", "-50-50j"]}
   sample_time: 0.004
+  # Near a reversal (|x2| < 5 mm/s) the law takes the friction's side from the reference's velocity
+  # instead of the measured or estimated one: at the reversal the law then overcomes the breakaway
+  # friction in the direction the piston is to move, instead of holding it stuck (README "Friction").
+  jump_side: {x2: 0.005}
 
 # What the testbed measures (position by an incremental encoder, both chamber pressures, the
 # load force); <name>_step reconstructs the velocity and dF_d/dt (and F_d where it is not measured).

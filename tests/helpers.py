@@ -45,6 +45,29 @@ def law_of(path: str):
     return synth.derive_law(synth.analyze(synth.load_model(path)))
 
 
+#: the example's `controller: jump_side` line (README "Sticking at a reversal")
+JUMP_SIDE_LINE = "  jump_side: {x2: 0.005}\n"
+
+
+def cylinder_text(jump_side_line: str = JUMP_SIDE_LINE) -> str:
+    """The example's text with its jump_side line replaced by `jump_side_line`; "" gives the paper's
+    model (the friction's side from x2 everywhere: eq. 19 as printed)."""
+    text = CYLINDER.read_text()
+    assert text.count(JUMP_SIDE_LINE) == 1
+    return text.replace(JUMP_SIDE_LINE, jump_side_line)
+
+
+@functools.lru_cache(maxsize=None)
+def paper_model():
+    """The example without jump_side (the paper's law, its own poles: no design file beside it)."""
+    return synth.load_model_text(cylinder_text(""), "paper_cylinder.yaml")
+
+
+@functools.lru_cache(maxsize=None)
+def paper_law():
+    return synth.derive_law(synth.analyze(paper_model()))
+
+
 def chain_module():
     spec = importlib.util.spec_from_file_location("chain", ROOT / "bench" / "chain.py")
     module = importlib.util.module_from_spec(spec)

@@ -128,6 +128,7 @@ def test_help_and_version(capsys):
 def test_text_summary(capsys):
     """analyze shows the poles a build ships (the recorded design's), says where they come from, and
     checks those: the ideal sampled loop of the recorded poles, the sampled loop as it runs."""
+    from synth.design.poles import pole_text
     from synth.design.record import design_path, read_record
     from synth.symbolic.gains import coefficients_from_poles, sampled_eigenvalue_magnitudes
     assert main(["analyze", str(CYLINDER)]) == 0
@@ -136,4 +137,5 @@ def test_text_summary(capsys):
     poles = read_record(design_path(str(CYLINDER))).poles["y"]
     mags = sampled_eigenvalue_magnitudes(coefficients_from_poles(poles), 0.004)
     assert ", ".join(f"{round(m, 3)}" for m in mags) in out
-    assert "with the poles y: [-75.8, -95.5+95.5j, -95.5-95.5j] (recorded by `synth design` in" in out
+    shown = ", ".join(pole_text(p).strip('"') for p in poles)       # e.g. -49.3, -75.6+228j, -75.6-228j
+    assert f"with the poles y: [{shown}] (recorded by `synth design` in" in out

@@ -14,7 +14,7 @@ from synth.emit.c_code import STATUS
 
 import paper
 
-from helpers import (CYLINDER, LAW_MODELS, MODELS, CController, compile_object, have, law_of,
+from helpers import (CYLINDER, LAW_MODELS, MODELS, CController, compile_object, have, law_of, paper_law,
                      random_inputs, write_sources)
 
 BITS = {name: bit for name, bit, _ in STATUS}
@@ -133,7 +133,7 @@ def clipped_eq19(x, ref, dist, p):
 
 
 def test_cylinder_c_matches_paper_eq19(tmp_path):
-    law = law_of(str(CYLINDER))
+    law = paper_law()
     c = CController(law, "double", tmp_path)
     names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
     params = dict(zip(names, c.param_values))

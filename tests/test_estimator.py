@@ -120,7 +120,8 @@ REVERSAL_SAMPLES = 25
 
 
 def test_float32_step_follows_the_double_one(tmp_path):
-    law = law_of(str(CYLINDER))
+    from synth.design.shipped import shipped_law
+    law = shipped_law(synth.load_model(CYLINDER)).law      # the firmware as the example ships it
     double, single = CStep(law, tmp_path / "d"), CStep(law, tmp_path / "f", "float")
     meas, ref = _replay("bell", 1000)
     double.init(meas[0])

@@ -16,7 +16,8 @@ import synth
 from synth.model.expressions import symbol as S
 
 import paper
-from helpers import CYLINDER, LAW_MODELS, MODELS, CController, chain_module, law_of, random_inputs
+from helpers import (CYLINDER, JUMP_SIDE_LINE, LAW_MODELS, MODELS, CController, chain_module, cylinder_text, law_of,
+                     paper_law, random_inputs)
 from test_emit_c import unlimited
 
 
@@ -40,7 +41,7 @@ def paper_eq19(friction: str, valve: str):
 @pytest.mark.parametrize("friction", ["x2 >= 0", "x2 < 0"])
 @pytest.mark.parametrize("valve", ["U >= 0", "U < 0"])
 def test_cylinder_law_equals_paper_eq19(friction, valve):
-    law = law_of(str(CYLINDER))
+    law = paper_law()
     expected, defs = paper_eq19(friction, valve)
     branch = {br.condition: br for br in law.blocks[0].branches}[valve]
     ours = branch.solution[0].xreplace(dict(branch.definitions)).xreplace(defs)
@@ -141,6 +142,12 @@ def check_error_ode(law, tmp_path, name, outputs=None, points=300):
     u, status = CController(law, "double", tmp_path)(x, ref, dist)
     ok = status == 0
     assert ok.mean() > 0.9
+    # inside a `controller: jump_side` band the law takes the jump's side from the reference, not
+    # from the state (its own tests); the error ODE of the model holds outside it
+    names = [s.name for s in model.states]
+    for state, band in (model.controller.jump_side if model.controller else ()):
+        ok &= ~(np.abs(x[:, names.index(state)]) < band)
+    assert ok.mean() > 0.8
     rho = law.analysis.max_difference_relative_degree
     gains = {(g.output, g.order): g.value for g in law.gains}
     for i, out in enumerate(model.outputs):
@@ -178,11 +185,8 @@ def test_third_derivative_has_dFd_dt_where_eq12_prints_Fd():
 
 # -- controller: jump_side --------------------------------------------------------------------------
 
-def _cylinder_with_jump_side(line: str = "  jump_side: {x2: 0.005}\n") -> str:
-    text = CYLINDER.read_text()
-    anchor = "  sample_time: 0.004\n\n# What the testbed measures"
-    assert anchor in text
-    return text.replace(anchor, "  sample_time: 0.004\n" + line + "\n# What the testbed measures")
+def _cylinder_with_jump_side(line: str = JUMP_SIDE_LINE) -> str:
+    return cylinder_text(line)
 
 
 def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tmp_path):
@@ -191,7 +195,7 @@ def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tm
     from synth.emit.casadi_function import control_function
     from synth.symbolic.evaluator import LawEvaluator
     with_side = synth.derive_law(synth.analyze(synth.load_model_text(_cylinder_with_jump_side(), "side.yaml")))
-    plain = synth.derive_law(synth.analyze(synth.load_model(CYLINDER)))
+    plain = paper_law()
     assert str(with_side.definitions[0][0]) == "x2__side"
     assert "x2__side" not in {str(s) for s, _ in plain.definitions}
     slow = np.array([0.25, -0.002, 40e5, 30e5])       # x2 = -2 mm/s: inside the band
@@ -231,6 +235,20 @@ def test_a_bad_jump_side_is_a_located_error(line, message, tmp_path, capsys):
     assert main(["analyze", str(path)]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "controller.jump_side" in err and message in err, err
+
+
+def test_jump_side_and_expected_jumps_together_are_a_located_error(tmp_path, capsys):
+    """Both decide the side of the friction's jump in x2: the model declares one of them."""
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    text = cylinder_text()
+    assert text.count("  type: ekf\n") == 1
+    path.write_text(text.replace("  type: ekf\n", "  type: ekf\n  jumps: expected\n"))
+    assert main(["analyze", str(path)]) == 1
+    err = capsys.readouterr().err.strip()
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if ln.startswith("  jump_side:"))
+    assert len(err.splitlines()) == 1 and err.startswith(f"{path}:{line}: controller.jump_side:"), err
+    assert "declare one of them" in err and "x2" in err, err
 
 
 @functools.lru_cache(maxsize=None)

@@ -7,14 +7,14 @@ import pytest
 import synth
 from synth.sim import simulate
 
-from helpers import CYLINDER
+from helpers import CYLINDER, paper_law, paper_model
 from test_front_end import run
 
 
 @pytest.fixture(scope="module")
 def cylinder():
-    model = synth.load_model(CYLINDER)
-    return model, synth.derive_law(synth.analyze(model))
+    """The paper's model and law (the example without jump_side: Fig. 4 is the paper's finding)."""
+    return paper_model(), paper_law()
 
 
 def with_plant(model, name, plant_text, tmp_path):

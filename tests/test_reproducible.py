@@ -152,9 +152,11 @@ def test_a_design_file_reads_back_as_written_and_its_errors_are_located():
     text = (ROOT / "examples" / "hydraulic_cylinder.design.yaml").read_text()
     record = read_record_text(text, "d.design.yaml")
     assert record_text(record) == text          # the file is what synth design writes for it
+    poles = text.split("\npoles:\n", 1)[1].splitlines()[0] + "\n"    # '  y: [-49.3, "-75.6+228j", ...]'
+    assert poles.count('+') == 1
     for old, new, key in [
         ("changed: true", "changed: maybe", "changed"),
-        ('  y: [-75.8, "-95.5+95.5j", "-95.5-95.5j"]\n', '  y: [-75.8, "-95.5+9x5.5j", "-95.5-95.5j"]\n', "poles.y.1"),
+        (poles, poles.replace("+", "+9x"), "poles.y.1"),
         ("sample_time: 0.004", "sample_time: -1", "sample_time"),
         ("    verdict: stable\n", "    verdict: fine\n", "plants.0.verdict"),
         ("design_of:", "extra: 1\ndesign_of:", "extra"),
@@ -176,8 +178,9 @@ def test_the_cli_refuses_a_malformed_design_file_with_one_located_line(tmp_path,
     model = tmp_path / "cyl.yaml"
     model.write_text(CYLINDER.read_text())
     design = tmp_path / "cyl.design.yaml"
-    design.write_text((ROOT / "examples" / "hydraulic_cylinder.design.yaml").read_text().replace(
-        '"-95.5+95.5j"', '"-95.5+95.5j", -5'))
+    text = (ROOT / "examples" / "hydraulic_cylinder.design.yaml").read_text()
+    poles = text.split("\npoles:\n", 1)[1].splitlines()[0]
+    design.write_text(text.replace("\npoles:\n" + poles, "\npoles:\n" + poles.replace("]", ", -5]")))
     for argv in ([str(model), "-o", str(tmp_path / "out")], ["simulate", str(model), "--scenario", "bell"],
                  ["analyze", str(model)]):
         assert main(argv) == 1

@@ -507,3 +507,25 @@ def test_the_plant_fmu_refuses_a_delay_it_cannot_know(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "inputs.u.delay" in err and "plant FMU" in err, err
     assert not (tmp_path / "out").exists()
+
+
+# -- the example as it ships: its accuracy on the plants it declares ---------------------------------
+
+@pytest.mark.parametrize("scenario, nominal_mm, declared_mm", [
+    ("bell", 0.8, None), ("damped_physical", 1.3, None), ("bell_measured", 1.0, 1.5)])
+def test_the_shipped_example_tracks_within_its_goals_on_every_declared_plant(scenario, nominal_mm, declared_mm):
+    """Issue 27's goals on the example's own scenarios with the law a build ships (jump_side and the
+    recorded poles): the ideal model's bell within 0.8 mm and damped_physical's peak within 1.3 mm;
+    bell_measured within 1.0 mm nominally and 1.5 mm on every declared plant (the corners of E_oil,
+    m_ta, F_c and the valve's lag)."""
+    from synth.design.shipped import shipped_law
+    from synth.sim.sampled_loop import declared_plants
+    model = synth.load_model(CYLINDER)
+    runner = ScenarioRunner(model, scenario, shipped_law(model).law)
+    metrics = runner.run().metrics
+    assert max(metrics["max_abs_error"].values()) <= nominal_mm * 1e-3, metrics["max_abs_error"]
+    assert not metrics["diverged"] and metrics["fallback_fraction"] == 0.0
+    if declared_mm is not None:
+        worst = max((max(runner.run(plant=changes).metrics["max_abs_error"].values()), label)
+                    for label, changes in declared_plants(model))
+        assert worst[0] <= declared_mm * 1e-3, worst

@@ -12,13 +12,13 @@ from synth.cli import main
 from synth.errors import ModelError, ScenarioError
 from synth.sim.signals import estimate_derivatives, filter_corner
 
-from helpers import CYLINDER
+from helpers import CYLINDER, paper_law, paper_model
 
 
 @pytest.fixture(scope="module")
 def cylinder():
-    model = synth.load_model(CYLINDER)
-    return model, synth.derive_law(synth.analyze(model))
+    """The paper's experiments with the paper's law and poles (the example without jump_side)."""
+    return paper_model(), paper_law()
 
 
 @pytest.fixture(scope="module")

@@ -7,12 +7,12 @@ import synth
 from synth.cli import main
 from synth.sweeps.tune import controller_section, poles_of, tune
 
-from helpers import CYLINDER
+from helpers import CYLINDER, paper_model
 from test_front_end import run
 
 
 def test_tuned_poles_are_no_worse_and_make_a_valid_controller_section(tmp_path):
-    model = synth.load_model(CYLINDER)
+    model = paper_model()       # the paper's law and poles: their start saturates nowhere, so costs 1
     poles, report = tune(model, ["damped_physical"], [{"m_ta": 110.0}], max_runs=60)
     assert report["cost"] <= report["nominal_cost"] == 1.0
     assert len(poles["y"]) == 3 and all(p.real < 0 for p in poles["y"])

@@ -16,7 +16,7 @@ from synth.emit.casadi_function import estimator_function, step_function
 from synth.sim.simulate import ScenarioRunner
 
 from estimator_helpers import CStep
-from helpers import CYLINDER, random_inputs
+from helpers import CYLINDER, paper_law, paper_model, random_inputs
 from test_emit_c import casadi_eval, unlimited
 
 CART = """
@@ -201,14 +201,15 @@ def test_the_law_on_the_estimates_recomputes_the_derived_terms_of_the_estimated_
 # --- jumps in an estimated state taken in expectation ---------------------------------------------
 
 def expected_cylinder():
-    model = synth.load_model(CYLINDER)
+    """The paper's cylinder (no jump_side, which `jumps: expected` excludes) with jumps in expectation."""
+    model = paper_model()
     return replace(model, estimator=replace(model.estimator, jumps="expected"))
 
 
 def test_expected_jumps_reduce_to_the_plain_law_at_sigma_zero_and_agree_in_c_casadi_numpy(tmp_path):
     from helpers import CController
     law = unlimited(synth.derive_law(synth.analyze(expected_cylinder())))
-    plain = unlimited(synth.derive_law(synth.analyze(synth.load_model(CYLINDER))))
+    plain = unlimited(paper_law())
     assert [str(f.sym) for f in law.jump_fields] == ["sigma_x2"] and not plain.jump_fields
     x, ref, dist = random_inputs(law, 400, seed=4)
     x[:, 1] = np.random.default_rng(5).normal(0, 0.01, len(x))     # velocities around the jump

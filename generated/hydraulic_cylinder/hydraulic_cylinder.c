@@ -24,9 +24,9 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     0.01,  /* c_s */
     8000000.0,  /* p0 */
     100000.0,  /* pt */
-    1382629.9,  /* c0_y */
-    32718.3,  /* c1_y */
-    266.8,  /* c2_y */
+    2844578.448,  /* c0_y */
+    65153.52,  /* c1_y */
+    200.5,  /* c2_y */
     0.004,  /* T_s */
     0.0001,  /* q_x1 */
     0.01,  /* q_x2 */
@@ -307,22 +307,30 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
 {
     int status = 0;
     const hydraulic_cylinder_real_t x2 = x[1];
+    const hydraulic_cylinder_real_t y__ref1 = ref[1];
+    hydraulic_cylinder_real_t x2__side;
+    if (isgreaterequal(fabs(x2), 0.005) != 0) {
+        x2__side = x2;
+    } else {
+        x2__side = y__ref1;
+    }
     hydraulic_cylinder_real_t F_f;
     hydraulic_cylinder_real_t dF_f__dx2;
-    if (isgreaterequal(x2, 0.0) != 0) {
-        const hydraulic_cylinder_real_t t__0 = exp(p->derived[1]*x2);
-        F_f = p->F_c + p->F_s*t__0 + p->f_vi*x2;
-        dF_f__dx2 = p->f_vi + p->derived[3]*t__0;
-    } else {
-        const hydraulic_cylinder_real_t t__1 = exp(p->derived[2]*x2);
-        F_f = -p->F_c - p->F_s*t__1 + p->f_vi*x2;
+    if (isgreaterequal(x2__side, 0.0) != 0) {
+        const hydraulic_cylinder_real_t t__0 = ((isgreaterequal(x2, 0.0) != 0) ? x2 : 0.0);
+        const hydraulic_cylinder_real_t t__1 = exp(p->derived[1]*t__0);
+        F_f = p->F_c + p->F_s*t__1 + p->f_vi*t__0;
         dF_f__dx2 = p->f_vi + p->derived[3]*t__1;
+    } else {
+        const hydraulic_cylinder_real_t t__2 = ((islessequal(x2, 0.0) != 0) ? x2 : 0.0);
+        const hydraulic_cylinder_real_t t__3 = exp(p->derived[2]*t__2);
+        F_f = -p->F_c - p->F_s*t__3 + p->f_vi*t__2;
+        dF_f__dx2 = p->f_vi + p->derived[3]*t__3;
     }
     const hydraulic_cylinder_real_t x1 = x[0];
     const hydraulic_cylinder_real_t x3 = x[2];
     const hydraulic_cylinder_real_t x4 = x[3];
     const hydraulic_cylinder_real_t y__ref0 = ref[0];
-    const hydraulic_cylinder_real_t y__ref1 = ref[1];
     const hydraulic_cylinder_real_t y__ref2 = ref[2];
     const hydraulic_cylinder_real_t y__ref3 = ref[3];
     const hydraulic_cylinder_real_t F_d = dist[0];
@@ -352,10 +360,10 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
         /* a is positive on both branches: the sign of w picks the branch to try first */
         if (isless(synth__w0_0, 0.0) != 0) {
             {  /* branch U < 0 */
-                const hydraulic_cylinder_real_t t__4 = p->pt - x3;
-                const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__4)), t__4);
-                const hydraulic_cylinder_real_t t__5 = p->p0 - x4;
-                const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__5)), t__5);
+                const hydraulic_cylinder_real_t t__6 = p->pt - x3;
+                const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__6)), t__6);
+                const hydraulic_cylinder_real_t t__7 = p->p0 - x4;
+                const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__7)), t__7);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
@@ -366,10 +374,10 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                 } else { synth__failed0 |= (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : HYDRAULIC_CYLINDER_STATUS_SINGULAR; }
             }
             if (!synth__solved0) {  /* branch U >= 0 */
-                const hydraulic_cylinder_real_t t__2 = p->p0 - x3;
-                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__2)), t__2);
-                const hydraulic_cylinder_real_t t__3 = p->pt - x4;
-                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
+                const hydraulic_cylinder_real_t t__4 = p->p0 - x3;
+                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__4)), t__4);
+                const hydraulic_cylinder_real_t t__5 = p->pt - x4;
+                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__5)), t__5);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
@@ -381,10 +389,10 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
             }
         } else {
             {  /* branch U >= 0 */
-                const hydraulic_cylinder_real_t t__2 = p->p0 - x3;
-                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__2)), t__2);
-                const hydraulic_cylinder_real_t t__3 = p->pt - x4;
-                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__3)), t__3);
+                const hydraulic_cylinder_real_t t__4 = p->p0 - x3;
+                const hydraulic_cylinder_real_t a1 = copysign(sqrt(fabs(t__4)), t__4);
+                const hydraulic_cylinder_real_t t__5 = p->pt - x4;
+                const hydraulic_cylinder_real_t a2 = -copysign(sqrt(fabs(t__5)), t__5);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;
@@ -395,10 +403,10 @@ int hydraulic_cylinder_control(const hydraulic_cylinder_params_t *p,
                 } else { synth__failed0 |= (synth__w0_0 != synth__w0_0 || synth__a0 != synth__a0) ? HYDRAULIC_CYLINDER_STATUS_DOMAIN : HYDRAULIC_CYLINDER_STATUS_SINGULAR; }
             }
             if (!synth__solved0) {  /* branch U < 0 */
-                const hydraulic_cylinder_real_t t__4 = p->pt - x3;
-                const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__4)), t__4);
-                const hydraulic_cylinder_real_t t__5 = p->p0 - x4;
-                const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__5)), t__5);
+                const hydraulic_cylinder_real_t t__6 = p->pt - x3;
+                const hydraulic_cylinder_real_t a1 = -copysign(sqrt(fabs(t__6)), t__6);
+                const hydraulic_cylinder_real_t t__7 = p->p0 - x4;
+                const hydraulic_cylinder_real_t a2 = copysign(sqrt(fabs(t__7)), t__7);
                 const hydraulic_cylinder_real_t synth__a0 = a1*synth__h0_3 + a2*synth__h0_4;
                 if (isgreater(synth__a0, HYDRAULIC_CYLINDER_SINGULAR_FLOOR) != 0 && isless(fabs(synth__w0_0), HYDRAULIC_CYLINDER_SINGULAR_LIMIT * synth__a0) != 0) {
                     const hydraulic_cylinder_real_t U = synth__w0_0 / synth__a0;

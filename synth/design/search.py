@@ -31,6 +31,7 @@ Example:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -57,6 +58,10 @@ START_RUNS = 6
 #: slower real pole with faster pairs is where a sampled hydraulic loop finds its margin
 GRID_REAL = (0.25, 0.35, 0.5, 0.7, 1.0)
 GRID_PAIR = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
+#: angles (degrees from the negative real axis) the start also gives the pairs besides their own: a
+#: sampled loop with a lagging actuator keeps its margin at fast, lightly damped pairs (the
+#: hydraulic example's 45 degrees are unstable at twice the speed, 65-70 degrees are not)
+GRID_ANGLE = (30.0, 55.0, 70.0)
 
 
 @dataclass(frozen=True)
@@ -252,15 +257,16 @@ class _Search:
         values = [pole_parameters(given[name]) for name, _ in self.outputs]
         self.sizes = [len(encode_poles(v, r)) for v, (_, r) in zip(values, self.outputs)]
         feasible, tried = [], set()
-        for real in GRID_REAL:
-            for pair in GRID_PAIR:
-                z = np.concatenate([encode_poles(_scaled(v, r, real, pair), r) for v, (_, r) in zip(values, self.outputs)])
-                if tuple(z) in tried:       # no real pole (an even order): the real factor changes nothing
-                    continue
-                tried.add(tuple(z))
-                fields = self._fields_of(z)
-                if fields is not None and self.rho(fields) < RHO_SEARCH:
-                    feasible.append(z)
+        for angle in (None,) + GRID_ANGLE:
+            for real in GRID_REAL:
+                for pair in GRID_PAIR:
+                    z = np.concatenate([encode_poles(_scaled(v, r, real, pair, angle), r)
+                                        for v, (_, r) in zip(values, self.outputs)])
+                    if tuple(z) not in tried:   # no real pole (an even order): the real factor changes nothing
+                        tried.add(tuple(z))
+                        fields = self._fields_of(z)
+                        if fields is not None and self.rho(fields) < RHO_SEARCH:
+                            feasible.append(z)
         if not feasible:
             return None
         # the fastest feasible candidates (largest pole magnitudes: the tracking they promise) are
@@ -278,12 +284,13 @@ class _Search:
         return result.x if result.fun <= best else z0
 
 
-def _scaled(values: list[float], r: int, real: float, pair: float) -> list[float]:
-    """The pole parameters with the real pole's magnitude and the pairs' magnitudes scaled (angles kept)."""
+def _scaled(values: list[float], r: int, real: float, pair: float, angle: float | None = None) -> list[float]:
+    """The pole parameters with the real pole's magnitude and the pairs' magnitudes scaled, the pairs at
+    `angle` degrees from the negative real axis (None: their own)."""
     out, k = [], 0
     if r % 2:
         out.append(values[0] * real)
         k = 1
     for b, t in zip(values[k::2], values[k + 1::2]):
-        out += [b * pair, t]
+        out += [b * pair, t if angle is None else math.radians(angle)]
     return out

@@ -29,8 +29,9 @@ Example:
     >>> from dataclasses import replace
     >>> from synth import analyze, load_model
     >>> from synth.symbolic.law import derive_law
-    >>> m = load_model("examples/hydraulic_cylinder.yaml")
-    >>> m = replace(m, estimator=replace(m.estimator, jumps="expected"))
+    >>> m = load_model("examples/hydraulic_cylinder.yaml")       # without its jump_side (one or the other)
+    >>> m = replace(m, controller=replace(m.controller, jump_side=()),
+    ...             estimator=replace(m.estimator, jumps="expected"))
     >>> law = derive_law(analyze(m))
     >>> [(f.state, str(f.sym)) for f in law.jump_fields]
     [('x2', 'sigma_x2')]

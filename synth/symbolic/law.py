@@ -178,6 +178,11 @@ def derive_law(analysis: Analysis) -> ControlLaw:
             if str(f.sym) in taken | {str(g.sym) for g in gains}:
                 raise LawError(f"the field name '{f.sym}' (the std of the estimate of {f.state}) is taken by a "
                                "declared name; rename it", **model.where(str(f.sym)))
+        both = sorted({f.state for f in jump_fields} & {state for state, _ in model.controller.jump_side})
+        if both:
+            raise LawError(f"controller.jump_side and estimator.jumps: expected both decide the side of the law's "
+                           f"jumps in {', '.join(both)} (the reference's side, or the expectation over the "
+                           "estimate): declare one of them", **model.where("controller.jump_side"))
         if jump_fields:
             outputs, law_blocks, law_definitions = law_terms(expected)
         else:
