@@ -9,7 +9,7 @@ from pathlib import Path
 import synth
 from synth.cli import main
 
-from helpers import CYLINDER
+from helpers import CYLINDER, ROOT
 
 GOLDEN = Path("generated/hydraulic_cylinder")
 
@@ -139,3 +139,7 @@ def test_text_summary(capsys):
     assert ", ".join(f"{round(m, 3)}" for m in mags) in out
     shown = ", ".join(pole_text(p).strip('"') for p in poles)       # e.g. -49.3, -75.6+228j, -75.6-228j
     assert f"with the poles y: [{shown}] (recorded by `synth design` in" in out
+    # the example's jump_side is said, in the summary and in the report with the definitions the law uses
+    assert "x2: within |x2| < 0.005, the reference's derivative that x2 is (x2__side)" in out
+    report = (ROOT / "generated" / "hydraulic_cylinder" / "report.md").read_text()
+    assert "### Near a reversal (`controller.jump_side`)" in report and "x^{side}_{2}" in report

@@ -201,9 +201,14 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
             } for br in block.branches]})
     data = analysis_data(a)
     manifest = manifest_data(law, real)
+    # `controller: jump_side`: the definitions the law evaluates where they differ from the analysis'
+    plain = dict(a.definitions)
+    side_definitions = [(latex_name(str(sym)), _latex(e)) for sym, e in law.definitions
+                        if m.controller is not None and m.controller.jump_side and plain.get(sym) != e]
     return {"report.md": render(
         "report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
+        jump_side=m.controller.jump_side if m.controller is not None else (), side_definitions=side_definitions,
         gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
