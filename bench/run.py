@@ -124,7 +124,9 @@ def bench_reproducible_build(tmp: Path) -> None:
     bare.parent.mkdir(parents=True, exist_ok=True)
     bare.write_text(without_ranges(CYLINDER.read_text()))
     rows = {}
-    for label, path in (("the example (15 declared plants)", CYLINDER), ("ranges removed (the nominal)", bare)):
+    from synth.sim.sampled_loop import declared_plants
+    plants = len(declared_plants(synth.load_model(CYLINDER)))
+    for label, path in ((f"the example ({plants} declared plants)", CYLINDER), ("ranges removed (the nominal)", bare)):
         build, _ = timed(lambda: subprocess.run([str(synth_exe), str(path), "-o", str(tmp / "rb")], check=True,
                                                 capture_output=True))
         analyze, _ = timed(lambda: subprocess.run([str(synth_exe), "analyze", str(path)], check=True,
@@ -568,7 +570,9 @@ def cylinder_variant(estimate: bool = True, testbed: bool = False):
     if not estimate:
         text = text.replace("  parameters: [E_oil, m_ta, F_c]", "")
     if testbed:
-        text = text.replace("min: -1.0, max: 1.0}", "min: -1.0, max: 1.0, overlap: 0.05, overlap_band: 0.005}", 1)
+        valve = "reserve), min: -1.0, max: 1.0,"      # the input U's line (x2 has the same range)
+        assert text.count(valve) == 1
+        text = text.replace(valve, valve + " overlap: 0.05, overlap_band: 0.005,")
         block = text[text.index("  bell_measured:"):text.index("  damped_measured:")]
         text = text.replace(block, block + block.replace("bell_measured:", "bell_testbed:") + TESTBED_PLANT)
     return synth.load_model_text(text, str(CYLINDER))
