@@ -115,6 +115,11 @@ def test_engineering_units_convert_exactly():
     ("x1: {description: piston position, unit: m, min: 0.0,", "x1: {description: piston position, unit: m, min: \"3 s\",",
      "states.x1.min", "not in the dimension"),
     ("name: hydraulic_cylinder", "name: hydraulic_cylinder\ntime_unit: kg", "dynamics.x1", "per kg"),
+    # powers pint would raise an exact scale to as written (the fuzzer's hang: 10^(2e200))
+    ("unit: kg, description: total", "unit: cm^-1.0e+200, description: total", "parameters.m_ta.unit",
+     "exponent beyond 60"),
+    ("unit: kg, description: total", "unit: \"(((cm^8)^8)^8)^8\", description: total", "parameters.m_ta.unit",
+     "exponent beyond 60"),
 ])
 def test_bad_units_are_located(old, new, key, fragment, tmp_path, capsys):
     assert old in TEXT, old
@@ -445,3 +450,15 @@ def _pint_unit(text: str) -> str:
         return "dimensionless"
     return re.sub(r"sqrt\((\w+)\)", r"(\1)**0.5", text).replace("^", "**")
 
+
+
+def test_the_powers_of_a_unit_are_bounded_before_pint_computes_them():
+    """Nested powers multiply (`(cm^3)^4` is cm^12, read; `((2^8)^8)^8 m` is 2^512 m, refused), a power
+    of one half stays one; a refused power never reaches pint (which would compute it: a hang)."""
+    from synth.model.units import UnitError, _largest_power, _pint_text
+    assert _largest_power(_pint_text("(cm^3)^4")) == 12 and parse_unit("(cm^3)^4").dims[0] == 12
+    assert _largest_power(_pint_text("kg^(1/2)/(m^(1/2)*s)")) == 1
+    assert parse_unit("m^60").dims[0] == 60
+    for text in ("m^61", "((2^8)^8)^8 m", "(m^1e30)^1e30", "cm^-1.0e+200"):
+        with pytest.raises(UnitError, match="exponent beyond 60"):
+            parse_unit(text)

@@ -161,11 +161,49 @@ def parse_unit(text: str) -> Unit:
     return Unit(scale, dims, text.strip())
 
 
+#: a power written in a unit (`^x`, `**x`, `**(x`): read before pint, which raises exact fractions to it
+_POWER = re.compile(r"\*\*\s*\(?\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)")
+
+
+def _largest_power(written: str) -> float:
+    """The largest power any name or number of a unit (in pint's spelling) is raised to, the powers of
+    the groups around it multiplied in: `(cm^3)^4` gives 12."""
+    factor = [1.0] * len(written)
+    largest = 1.0
+    for m in _POWER.finditer(written):
+        power = abs(float(m.group(1)))
+        largest = max(largest, power)
+        j = m.start() - 1
+        while j >= 0 and written[j] == " ":
+            j -= 1
+        if j >= 0 and written[j] == ")":       # a group: back to its opening parenthesis
+            k, depth = j, 0
+            while k >= 0:
+                depth += {")": 1, "(": -1}.get(written[k], 0)
+                if depth == 0:
+                    break
+                k -= 1
+            start = max(k, 0)
+        else:                                   # a name or a number
+            k = j
+            while k >= 0 and (written[k].isalnum() or written[k] in "._"):
+                k -= 1
+            start = k + 1
+        for i in range(start, j + 1):
+            factor[i] *= power
+    return max([largest] + factor)
+
+
 def _base_units(text: str) -> tuple[sympy.Expr, tuple[Fraction, ...]]:
     import pint
     ureg = registry()
+    written = _pint_text(text)
+    # pint raises an exact scale to the power as written (cm^-1e200 is 10^(2e200), and nested powers
+    # multiply): refuse a power beyond the bound before pint computes it
+    if not _largest_power(written) <= MAX_EXPONENT:
+        raise UnitError(f"the unit {text!r} has an exponent beyond {MAX_EXPONENT}")
     try:
-        q = ureg.Quantity(Fraction(1), _pint_text(text))
+        q = ureg.Quantity(Fraction(1), written)
         if not q._ok_for_muldiv():
             raise UnitError(f"'{text}' is an offset unit, which cannot be multiplied: use K")
         base = q.to_base_units()
