@@ -113,13 +113,27 @@ def test_unknown_scenario_and_model_without_scenarios(tmp_path, capsys, cylinder
     ('reference: {y: "0.05*sin(1.5*t) + 0.25"}', 'reference: {y: "0.05*sin(1.5*tt)"}', "unknown symbol 'tt'"),
     ("sample_time: 0.004\n    reference", "sample_time: 0.004\n    speed: 2\n    reference",
      "unknown key 'speed'"),
-], ids=["duration", "mode", "initial", "symbol", "key"])
+    # the fuzzer's case: a start far outside x3's declared range made the build blame the poles (rho inf)
+    ("initial_state: {x1: 0.25, x2: 0.075, x3: 25.3284e5, x4: 40.0e5}",
+     "initial_state: {x1: 0.25, x2: 0.075, x3: -1.0e+200, x4: 40.0e5}",
+     "initial_state.x3: -1e+200 is outside the range declared for x3 [0, 2.5e+07]"),
+], ids=["duration", "mode", "initial", "symbol", "key", "initial_outside_range"])
 def test_bad_scenarios_are_model_errors(patch):
     old, new, fragment = patch
     text = CYLINDER.read_text().replace(old, new, 1)
     with pytest.raises(ModelError) as info:
         synth.load_model_text(text, "m.yaml")
     assert fragment in str(info.value) and str(info.value).startswith("m.yaml:")
+
+
+def test_the_rms_of_huge_errors_is_finite_and_exact_where_it_always_was():
+    """An error of 1e200 (a plant that ran away) has its rms, not inf with a NumPy warning."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert simulate.rms(np.array([1e200, -1e200])) == 1e200
+        assert simulate.rms(np.array([3.0, 4.0])) == float(np.sqrt(np.mean(np.array([3.0, 4.0]) ** 2)))
+    assert simulate.rms(np.array([np.inf, 1.0])) == np.inf and simulate.rms(np.zeros(3)) == 0.0
 
 
 def test_coupled_block_without_disturbance_simulates(tmp_path):

@@ -739,6 +739,11 @@ def _scenarios(raw: dict[str, Any], model: Model, doc: _Doc) -> tuple[Scenario, 
                 raise ModelError(f"missing initial value for state '{s.name}'",
                                  **doc.err(f"{key}.initial_state"))
             initial[s.name] = parameter_value(init[s.name], doc.err(f"{key}.initial_state.{s.name}"))
+            if (s.min is not None and initial[s.name] < s.min) or (s.max is not None and initial[s.name] > s.max):
+                raise ModelError(f"{initial[s.name]:g} is outside the range declared for {s.name} "
+                                 f"[{'-inf' if s.min is None else f'{s.min:g}'}, "
+                                 f"{'inf' if s.max is None else f'{s.max:g}'}]: a scenario starts where the "
+                                 "machine may be", **doc.err(f"{key}.initial_state.{s.name}"))
         mode = spec.get("disturbance_derivatives", "exact")
         if mode not in ("exact", "estimated"):
             raise ModelError("must be 'exact' or 'estimated'", **doc.err(f"{key}.disturbance_derivatives"))

@@ -150,6 +150,20 @@ def compiled_loop(law: ControlLaw, limits=(), plant: Model | None = None) -> _Co
     return _compile(law.model.name, sources, plant.name)
 
 
+def rms(values: np.ndarray) -> float:
+    """The root mean square, scaled by the largest magnitude first so that no square overflows (an error
+    of 1e200 has the rms it has, not inf and a warning); inf or NaN where a value is."""
+    values = np.asarray(values, dtype=float)
+    if values.size == 0:
+        return 0.0
+    largest = float(np.max(np.abs(values)))
+    if not math.isfinite(largest) or largest == 0.0:
+        return largest
+    if largest < 1e150:         # no square overflows: the plain formula (the figures as they always were)
+        return float(np.sqrt(np.mean(values ** 2)))
+    return largest * float(np.sqrt(np.mean((values / largest) ** 2)))
+
+
 def _ptr(array: np.ndarray) -> int:
     return array.ctypes.data
 
@@ -565,7 +579,7 @@ class _Sensors:
 
     @staticmethod
     def errors(estimates: dict) -> dict:
-        return {name: {"max_abs": float(np.max(np.abs(e - t))), "rms": float(np.sqrt(np.mean((e - t) ** 2)))}
+        return {name: {"max_abs": float(np.max(np.abs(e - t))), "rms": rms(e - t)}
                 for name, (e, t) in estimates.items()}
 
     def describe(self) -> dict:
@@ -697,7 +711,7 @@ def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) ->
     return {
         "scenario": r.scenario.name,
         "max_abs_error": {o.name: float(np.max(np.abs(e[:, i]))) for i, o in enumerate(m.outputs)},
-        "rms_error": {o.name: float(np.sqrt(np.mean(e[:, i] ** 2))) for i, o in enumerate(m.outputs)},
+        "rms_error": {o.name: rms(e[:, i]) for i, o in enumerate(m.outputs)},
         "saturated_fraction": float(saturated.mean()),
         "saturation_intervals": [[round(float(r.t[a]), 9), round(float(r.t[b] + period), 9)]
                                  for a, b in _intervals(saturated)],
