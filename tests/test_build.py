@@ -143,3 +143,6 @@ def test_text_summary(capsys):
     assert "x2: within |x2| < 0.005, the reference's derivative that x2 is (x2__side)" in out
     report = (ROOT / "generated" / "hydraulic_cylinder" / "report.md").read_text()
     assert "### Near a reversal (`controller.jump_side`)" in report and "x^{side}_{2}" in report
+    # which gains each configuration of the firmware runs, and the scenarios each was verified on
+    assert "Both configurations of the firmware run these gains (`c0_y`, `c1_y`, `c2_y`" in report
+    assert "- `_step` on the measurements: bell_measured, damped_measured, bell_no_force_sensor" in report

@@ -205,8 +205,15 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
     plain = dict(a.definitions)
     side_definitions = [(latex_name(str(sym)), _latex(e)) for sym, e in law.definitions
                         if m.controller is not None and m.controller.jump_side and plain.get(sym) != e]
+    # which gains each configuration of the firmware runs, and on which scenarios the design verified them
+    configurations = []
+    if m.measurements:
+        for label, scenarios in (("`_control` on the full state", [sc.name for sc in m.scenarios if not sc.sensors]),
+                                 ("`_step` on the measurements", [sc.name for sc in m.scenarios if sc.sensors])):
+            configurations.append({"label": label, "scenarios": scenarios})
     return {"report.md": render(
         "report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
+        configurations=configurations, gain_fields=[str(g.sym) for g in law.gains],
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
         jump_side=m.controller.jump_side if m.controller is not None else (), side_definitions=side_definitions,
         gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
