@@ -45,6 +45,18 @@ def law_of(path: str):
     return synth.derive_law(synth.analyze(synth.load_model(path)))
 
 
+def analyze_error(text: str, tmp_path: Path, capsys) -> tuple[Path, str]:
+    """`synth analyze` on a model file of `text`: it must exit 1 with one line on standard error;
+    (the file's path, that line)."""
+    from synth.cli import main
+    path = tmp_path / "m.yaml"
+    path.write_text(text)
+    assert main(["analyze", str(path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return path, err
+
+
 #: the example's `controller: jump_side` line (README "Sticking at a reversal")
 JUMP_SIDE_LINE = "  jump_side: {x2: 0.005}\n"
 

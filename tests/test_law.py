@@ -16,8 +16,8 @@ import synth
 from synth.model.expressions import symbol as S
 
 import paper
-from helpers import (CYLINDER, JUMP_SIDE_LINE, LAW_MODELS, MODELS, CController, chain_module, cylinder_text, law_of,
-                     paper_law, random_inputs)
+from helpers import (CYLINDER, JUMP_SIDE_LINE, LAW_MODELS, MODELS, CController, analyze_error, chain_module,
+                     cylinder_text, law_of, paper_law, random_inputs)
 from test_emit_c import unlimited
 
 
@@ -229,25 +229,17 @@ def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tm
     ("  jump_side: [x2]\n", "expected a mapping"),
 ])
 def test_a_bad_jump_side_is_a_located_error(line, message, tmp_path, capsys):
-    from synth.cli import main
-    path = tmp_path / "m.yaml"
-    path.write_text(_cylinder_with_jump_side(line))
-    assert main(["analyze", str(path)]) == 1
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "controller.jump_side" in err and message in err, err
+    _, err = analyze_error(_cylinder_with_jump_side(line), tmp_path, capsys)
+    assert "controller.jump_side" in err and message in err, err
 
 
 def test_jump_side_and_expected_jumps_together_are_a_located_error(tmp_path, capsys):
     """Both decide the side of the friction's jump in x2: the model declares one of them."""
-    from synth.cli import main
-    path = tmp_path / "m.yaml"
     text = cylinder_text()
     assert text.count("  type: ekf\n") == 1
-    path.write_text(text.replace("  type: ekf\n", "  type: ekf\n  jumps: expected\n"))
-    assert main(["analyze", str(path)]) == 1
-    err = capsys.readouterr().err.strip()
+    path, err = analyze_error(text.replace("  type: ekf\n", "  type: ekf\n  jumps: expected\n"), tmp_path, capsys)
     line = next(i for i, ln in enumerate(text.splitlines(), 1) if ln.startswith("  jump_side:"))
-    assert len(err.splitlines()) == 1 and err.startswith(f"{path}:{line}: controller.jump_side:"), err
+    assert err.startswith(f"{path}:{line}: controller.jump_side:"), err
     assert "declare one of them" in err and "x2" in err, err
 
 

@@ -29,7 +29,7 @@ from synth.design.poles import with_poles
 from synth.design.search import robust_design
 from synth.symbolic.gains import coefficients_from_poles
 
-from helpers import CYLINDER, MODELS
+from helpers import CYLINDER, MODELS, analyze_error
 
 DI = MODELS / "uncertain_double_integrator.yaml"
 T = 0.1
@@ -412,12 +412,8 @@ def test_a_declared_lag_is_what_the_simulated_plant_receives():
     ("fast", "not a number"),
 ])
 def test_a_bad_lag_is_a_located_error(lag, message, tmp_path, capsys):
-    from synth.cli import main
-    path = tmp_path / "m.yaml"
-    path.write_text(_lagged_double_integrator(lag))
-    assert main(["analyze", str(path)]) == 1
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and ":10: inputs.u.lag" in err and message in err, err
+    _, err = analyze_error(_lagged_double_integrator(lag), tmp_path, capsys)
+    assert ":10: inputs.u.lag" in err and message in err, err
 
 
 # -- a declared command delay (`inputs: u: {delay: ...}`, whole samples) -----------------------------
@@ -491,12 +487,8 @@ def test_a_declared_delay_is_the_command_of_that_many_samples_ago():
     ("{max: 2, every: 1}", "unknown key 'every'"),
 ])
 def test_a_bad_delay_is_a_located_error(delay, message, tmp_path, capsys):
-    from synth.cli import main
-    path = tmp_path / "m.yaml"
-    path.write_text(_delayed_double_integrator(delay))
-    assert main(["analyze", str(path)]) == 1
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and ":10: inputs.u.delay" in err and message in err, err
+    _, err = analyze_error(_delayed_double_integrator(delay), tmp_path, capsys)
+    assert ":10: inputs.u.delay" in err and message in err, err
 
 
 def test_the_plant_fmu_refuses_a_delay_it_cannot_know(tmp_path, capsys):
