@@ -120,7 +120,10 @@ def _tune(args) -> int:
     print(f"# worst-case cost {report['cost']:.4g} (the model's poles: {report['nominal_cost']:.4g}) after "
           f"{report['evaluations']} evaluations; worst case: scenario {report['worst_case'][0]}, plant "
           f"{report['worst_case'][1] or 'nominal'}, max|e| {report['worst_case'][2]}")
-    print(controller_section(poles, model.controller.sample_time), end="")
+    ctl = model.controller
+    others = {k: v for k, v in (("poles", ctl.poles), ("step_poles", ctl.step_poles))
+              if v is not None and k != report["section"]}
+    print(controller_section(poles, ctl.sample_time, report["section"], others), end="")
     return 0
 
 

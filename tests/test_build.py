@@ -144,5 +144,7 @@ def test_text_summary(capsys):
     report = (ROOT / "generated" / "hydraulic_cylinder" / "report.md").read_text()
     assert "### Near a reversal (`controller.jump_side`)" in report and "x^{side}_{2}" in report
     # which gains each configuration of the firmware runs, and the scenarios each was verified on
-    assert "Both configurations of the firmware run these gains (`c0_y`, `c1_y`, `c2_y`" in report
-    assert "- `_step` on the measurements: bell_measured, damped_measured, bell_no_force_sensor" in report
+    assert "Both configurations of the firmware run the same gains" in report
+    assert f"- `_control` on the full state: y: [{shown}] (`c0_y`, `c1_y`, `c2_y`); scenarios: bell, damped" in report
+    assert (f"- `_step` on the measurements: y: [{shown}] (`c0_y`, `c1_y`, `c2_y`); scenarios: bell_measured, "
+            "damped_measured, bell_no_force_sensor") in report

@@ -78,10 +78,19 @@ def decode_poles(z, r: int) -> list[float]:
 
 def round_poles(poles, digits: int = 3) -> tuple[complex, ...]:
     """Each pole's real and imaginary part to `digits` significant digits (decimal, exactly as it
-    will be written), the pairs kept conjugate."""
+    will be written), the pairs kept conjugate; a pair whose imaginary part is below the last digit
+    of its magnitude is a double real pole (-4.01, -4.01, not -4.01+7.43e-05j).
+
+    Example:
+        >>> round_poles((-4.0123 + 7.43e-05j, -4.0123 - 7.43e-05j, -3.14159))
+        ((-4.01+0j), (-4.01+0j), (-3.14+0j))
+    """
     def sig(v: float) -> float:
         return 0.0 if v == 0 else float(f"{v:.{digits}g}")
-    return tuple(complex(sig(p.real), sig(p.imag)) for p in poles)
+
+    def imag(p: complex) -> float:
+        return 0.0 if abs(p.imag) < 0.5 * 10.0 ** (math.floor(math.log10(abs(p))) - digits + 1) else sig(p.imag)
+    return tuple(complex(sig(p.real), imag(p)) for p in poles)
 
 
 def pole_text(p: complex) -> str:
@@ -95,9 +104,9 @@ def pole_text(p: complex) -> str:
     return f'"{num(p.real)}{"+" if p.imag > 0 else "-"}{num(abs(p.imag))}j"'
 
 
-def gain_fields(poles: Mapping[str, tuple[complex, ...]]) -> dict[str, float]:
-    """The params fields (c<j>_<output>) of these poles."""
-    return {str(gain_symbol(n, j)): c for n, p in poles.items() for j, c in enumerate(coefficients_from_poles(p))}
+def gain_fields(poles: Mapping[str, tuple[complex, ...]], namer=gain_symbol) -> dict[str, float]:
+    """The params fields (c<j>_<output>, or as `namer` names them: `step_gain_symbol`) of these poles."""
+    return {str(namer(n, j)): c for n, p in poles.items() for j, c in enumerate(coefficients_from_poles(p))}
 
 
 def with_poles(law: ControlLaw, poles: Mapping[str, tuple[complex, ...]]) -> ControlLaw:

@@ -28,7 +28,9 @@ from synth.model.model import key_line
 #: the suffix of a design file, beside its model: examples/hydraulic_cylinder.design.yaml
 SUFFIX = ".design.yaml"
 KEYS = ("design_of", "model_digest", "synth", "given_poles", "poles", "changed", "reason", "sample_time",
-        "scenarios", "plants", "search")
+        "scenarios", "plants", "step_poles", "search")
+#: keys a design file may leave out
+OPTIONAL = ("step_poles", "search")
 VERDICTS = ("stable", "marginal", "unstable")
 
 
@@ -59,6 +61,8 @@ class DesignRecord:
     scenarios: tuple[str, ...]
     cases: tuple[RecordedCase, ...]
     search: Mapping[str, float] = field(default_factory=dict)
+    #: the poles of `<name>_step` where they differ from the full-state configuration's (None: `poles`)
+    step_poles: Mapping[str, tuple[complex, ...]] | None = None
     path: str = field(default="", compare=False)
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
 
@@ -121,6 +125,8 @@ def record_text(r: DesignRecord) -> str:
                   f"    parameters: {_flow(c.parameters)}",
                   f"    rho: {_flow(c.rho)}",
                   f"    verdict: {c.verdict}"]
+    if r.step_poles is not None:
+        lines += ["step_poles:", *_poles(r.step_poles, "  ")]
     if r.search:
         lines.append(f"search: {_flow(r.search)}")
     return "\n".join(lines) + "\n"
@@ -152,8 +158,8 @@ def read_record_text(text: str, file: str) -> DesignRecord:
     for k in data:
         if k not in KEYS:
             raise DesignError(f"unknown key '{k}' (allowed: {', '.join(KEYS)})", **err(k))
-    for k in KEYS[:-1]:
-        if k not in data:
+    for k in KEYS:
+        if k not in data and k not in OPTIONAL:
             raise DesignError(f"the design file has no '{k}' (write it again with `synth design`)", **err(k))
 
     def text_of(key: str) -> str:
@@ -211,7 +217,8 @@ def read_record_text(text: str, file: str) -> DesignRecord:
         raise DesignError("sample_time must be positive", **err("sample_time"))
     return DesignRecord(text_of("design_of"), text_of("model_digest"), text_of("synth"), poles("given_poles"),
                         poles("poles"), data["changed"], text_of("reason"), sample_time, tuple(scenarios),
-                        tuple(cases), search, path=file, lines=lines)
+                        tuple(cases), search, poles("step_poles") if "step_poles" in data else None,
+                        path=file, lines=lines)
 
 
 def write_record(record: DesignRecord, path: str | Path) -> Path:

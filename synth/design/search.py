@@ -32,7 +32,7 @@ Example:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 import numpy as np
@@ -42,7 +42,7 @@ from synth.design.record import DesignRecord, RecordedCase
 from synth.errors import BuildError
 from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, declared_plants
 from synth.symbolic.gains import coefficients_from_poles, sampled_loop_stable
-from synth.symbolic.law import ControlLaw, gain_symbol
+from synth.symbolic.law import ControlLaw, gain_symbol, step_gain_symbol
 
 #: (plant, scenario) pairs the search watches
 CRITICAL = 4
@@ -62,11 +62,16 @@ GRID_PAIR = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
 #: sampled loop with a lagging actuator keeps its margin at fast, lightly damped pairs (the
 #: hydraulic example's 45 degrees are unstable at twice the speed, 65-70 degrees are not)
 GRID_ANGLE = (30.0, 55.0, 70.0)
+#: the weight of a scenario's worst case above its bound (a free choice of poles gives no scenario away)
+BOUND_WEIGHT = 10.0
 
 
 @dataclass(frozen=True)
 class RobustDesign:
-    """What the design did to the poles and why, with the worst declared case before and after."""
+    """What the design did to the poles and why, with the worst declared case before and after.
+    For a model with scenarios on the full state and on measurements, `poles` are those of
+    `<name>_control` (verified on the full-state scenarios) and `step_poles` those of `<name>_step`
+    (on the measured ones); None where one set serves every scenario."""
     changed: bool
     given: Mapping[str, tuple[complex, ...]]
     poles: Mapping[str, tuple[complex, ...]]
@@ -74,14 +79,25 @@ class RobustDesign:
     before: LoopCase
     after: LoopCase
     cases: tuple[LoopCase, ...]
-    cost_before: float | None = None
-    cost_after: float | None = None
     evaluations: int = 0
+    step_given: Mapping[str, tuple[complex, ...]] | None = None
+    step_poles: Mapping[str, tuple[complex, ...]] | None = None
+    #: (simulated cost before, after) per set searched: "joint" (one set for every scenario; with
+    #: one configuration, the only one), "poles" and "step_poles" (a configuration on its own)
+    costs: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    #: the one set for every scenario that each configuration's gains were refined from (None where
+    #: the configurations were not designed apart)
+    joint: Mapping[str, tuple[complex, ...]] | None = None
 
     def text(self) -> str:
-        shown = "; ".join(f"{name}: {_poles_text(self.given[name])} -> {_poles_text(p)}"
-                          for name, p in self.poles.items())
-        return f"{shown} ({self.reason})" if self.changed else f"poles kept ({self.reason})"
+        def shown(given, poles):
+            return "; ".join(f"{name}: {_poles_text(given[name])} -> {_poles_text(p)}" for name, p in poles.items())
+        if not self.changed:
+            return f"poles kept ({self.reason})"
+        if self.step_poles is None:
+            return f"{shown(self.given, self.poles)} ({self.reason})"
+        return (f"full state (_control) {shown(self.given, self.poles)}; on the measurements (_step) "
+                f"{shown(self.step_given, self.step_poles)} ({self.reason})")
 
 
 def _label(changes) -> str:
@@ -93,9 +109,39 @@ def _poles_text(poles) -> str:
                            for p in poles) + "]"
 
 
+#: the configurations of the firmware a design chooses gains for: (controller section, what it is)
+CONFIGURATIONS = (("poles", "full state (_control)"), ("step_poles", "on the measurements (_step)"))
+
+
+def configurations(model) -> dict[str, tuple[str, ...]]:
+    """The scenarios each set of gains is verified on: {"poles": the full-state scenarios (those
+    `<name>_control` runs), "step_poles": those on sensors (`<name>_step`)}; where the model gives
+    no step_poles and its scenarios are of one kind, {"poles": all} (one set serves both)."""
+    full = tuple(sc.name for sc in model.scenarios if not sc.sensors)
+    measured = tuple(sc.name for sc in model.scenarios if sc.sensors)
+    if model.controller.step_poles is None and not (full and measured):
+        return {"poles": full + measured}
+    return {k: v for k, v in (("poles", full), ("step_poles", measured)) if v}
+
+
+def _part(case: LoopCase, names) -> LoopCase:
+    """The case on these scenarios only."""
+    return replace(case, radius={n: v for n, v in case.radius.items() if n in names})
+
+
+def _fields(poles, namers) -> dict[str, float]:
+    """The params fields of these poles under each of `namers` (the gains and/or _step's)."""
+    return {k: v for namer in namers for k, v in gain_fields(poles, namer).items()}
+
+
 def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
     """The poles to record for `law` (its model must give poles, a sample time and scenarios);
-    raises BuildError where no poles keep every declared plant stable.  `progress` hears of every
+    raises BuildError where no poles keep every declared plant stable.  Where the model has
+    scenarios on the full state and on measurements and gives no step_poles, one set is designed
+    for all of them, as for a model with one kind, and then each configuration of the firmware
+    refines it on its own scenarios (a free choice: kept only where the mean simulated worst
+    case improves and no scenario's worst case grows).  Where it gives step_poles, each set is
+    kept where stable on its own scenarios and searched where not.  `progress` hears of every
     sampled-loop evaluation."""
     m = law.model
     ctl = m.controller
@@ -103,18 +149,94 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
         raise BuildError("synth design needs poles and a sample time (controller.poles, controller.sample_time) "
                          "and scenarios to verify them on", **m.where("controller"))
     outputs = [(o.name, o.relative_degree) for o in law.analysis.outputs]
-    given = {name: tuple(complex(p) for p in ctl.poles[name]) for name, _ in outputs}
+    parts = configurations(m)
+    given = {"poles": {name: tuple(complex(p) for p in ctl.poles[name]) for name, _ in outputs}}
+    if ctl.step_poles is not None:
+        given["step_poles"] = {name: tuple(complex(p) for p in ctl.step_poles[name]) for name, _ in outputs}
+    apart = "step_poles" in parts and "poles" in parts
+    if apart and not law.step_gains:     # the law with fields for _step's own gains, to design them apart
+        from synth.symbolic.analysis import analyze
+        from synth.symbolic.law import derive_law
+        law = derive_law(analyze(replace(m, controller=replace(ctl, step_poles=ctl.poles))))
+    namers = {"poles": (gain_symbol,), "step_poles": (step_gain_symbol,) if law.step_gains else (gain_symbol,)}
     runs = LoopRuns(law, progress=progress)
     nominal_results = {r.scenario.name: r for r in runs.retrace()}
     cases = declared_cases(runs)
     before = max(cases, key=lambda c: c.worst)
-    unstable = [c for c in cases if not c.stable]
-    if not unstable:
-        return RobustDesign(False, given, given, f"the sampled loop is stable on all {len(cases)} declared plants: "
-                            f"worst rho {before.worst:.3f} ({before.label})", before, before, tuple(cases))
-    search = _Search(runs, outputs, cases, nominal_results)
-    cost_before = search.sweep(gain_fields(given))
+    chosen = dict(given)
+    reasons, costs, evaluations, joint = {}, {}, 0, None
+    if apart and ctl.step_poles is None:
+        # one set for every scenario, then each configuration's own refinement of it
+        both = namers["poles"] + namers["step_poles"]
+        joint, reasons["joint"], costs["joint"], n = _one(runs, outputs, cases, nominal_results, runs.names, both,
+                                                          given["poles"], False, m.where("controller.poles"))
+        evaluations += n
+        runs.retrace(_fields(joint, both))
+        refined = declared_cases(runs)
+        for section, names in parts.items():
+            chosen[section], reasons[section], costs[section], n = _one(
+                runs, outputs, refined, nominal_results, names, namers[section], joint, True,
+                m.where("controller.poles"))
+            evaluations += n
+    else:
+        for section, names in parts.items():
+            chosen[section], reasons[section], costs["joint" if len(parts) == 1 else section], n = _one(
+                runs, outputs, cases, nominal_results, names, namers[section], given[section], False,
+                m.where(f"controller.{section}"))
+            evaluations += n
+    costs = {k: v for k, v in costs.items() if v is not None}
+    changed = any(dict(chosen[k]) != dict(given.get(k, given["poles"])) for k in chosen)
+    reason = _reason(reasons)
+    if not changed:
+        return RobustDesign(False, given["poles"], given["poles"], reason, before, before, tuple(cases),
+                            step_given=given.get("step_poles"), step_poles=given.get("step_poles"), joint=joint)
+    fields = {}
+    for section in chosen:
+        fields.update(_fields(chosen[section], namers[section]))
+    runs.retrace(fields)
+    checked = declared_cases(runs)
+    after = max(checked, key=lambda c: c.worst)
+    step_poles = chosen.get("step_poles") if law.step_gains else None
+    return RobustDesign(True, given["poles"], chosen["poles"], reason, before, after, tuple(checked), evaluations,
+                        given.get("step_poles", given["poles"]) if step_poles else None, step_poles, costs, joint)
+
+
+def _reason(reasons: dict[str, str]) -> str:
+    """The reasons of the sets designed, in one text."""
+    if list(reasons) == ["poles"]:
+        return reasons["poles"]
+    parts = [f"for every scenario: {reasons['joint']}"] if "joint" in reasons else []
+    parts += [f"{what}: {reasons[section]}" for section, what in CONFIGURATIONS if section in reasons]
+    return "; ".join(parts)
+
+
+def _one(runs, outputs, cases, nominal_results, names, namers, given, free, where):
+    """(poles, reason, (cost before, cost after) or None, evaluations) of one set of gains on the
+    scenarios `names`: kept where stable on all declared plants (unless `free`), else searched."""
+    part = [_part(c, names) for c in cases]
+    unstable = [c for c in part if not c.stable]
+    if not unstable and not free:
+        worst = max(part, key=lambda c: c.worst)
+        return dict(given), (f"the sampled loop is stable on all {len(part)} declared plants: worst rho "
+                             f"{worst.worst:.3f} ({worst.label})"), None, 0
+    search = _Search(runs, outputs, part, nominal_results, names, namers)
+    poles, reason, costs = _search(search, runs, outputs, given, part, unstable, namers, names, where)
+    return poles, reason, costs, search.evaluations
+
+
+def _search(search, runs, outputs, given, cases, unstable, namers, names, where):
+    """(poles, reason, (cost before, cost after)) of one search: from unstable given poles, the
+    best stable ones found; from stable ones (a free choice), better ones that give no scenario
+    away, or the given."""
+    before = max(cases, key=lambda c: c.worst)
+    cost_before = search.sweep(_fields(given, namers))
+    if not unstable:      # a free choice gives no scenario away
+        search.bounds = dict(search.swept)
     start = search.start(given)
+    if not unstable:      # a refinement may start where it is
+        here = np.concatenate([encode_poles(pole_parameters(given[name]), r) for name, r in outputs])
+        if start is None or search.objective(here) <= search.objective(start):
+            start = here
     if start is None:
         pairs = ", ".join(f"{name} on {_label(changes)}" for name, changes in search.critical)
         raise BuildError(f"no poles near the given ones (their real poles scaled by {GRID_REAL[0]:g}..{GRID_REAL[-1]:g}, "
@@ -122,29 +244,40 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
                          f"({pairs}; worst {before.label}, rho {before.worst:.3f}): where no pole helps, the estimator's "
                          "loop is the unstable one (less process noise on a disturbance slows the observer); else "
                          "narrow the ranges, shorten the sample time or estimate the parameters online",
-                         **m.where("controller.poles"))
+                         **where)
     z = start
     for _ in range(ROUNDS):
         z = search.minimize(z)
         poles = {name: round_poles(poles_of(v, r)) for (name, r), v in zip(outputs, search.split(z))}
-        fields = gain_fields(poles)
+        fields = _fields(poles, namers)
         runs.retrace(fields)
-        checked = declared_cases(runs)
+        checked = [_part(c, names) for c in declared_cases(runs)]
         after = max(checked, key=lambda c: c.worst)
         cost_after = search.sweep(fields)       # every scenario on every declared plant
         if all(c.stable for c in checked):
-            reason = (f"the sampled loop of the given poles was unstable on {len(unstable)} of {len(cases)} declared "
-                      f"plants, worst {before.label} with rho {before.worst:.3f} in scenario "
-                      f"{max(before.radius, key=before.radius.get)}; with these, the worst is rho {after.worst:.3f} "
+            if not unstable and (not cost_after < cost_before
+                                 or any(search.swept[n] > search.bounds[n] for n in search.bounds)):
+                return dict(given), (f"the poles for every scenario, kept: the search found none with a smaller "
+                                     f"simulated worst case ({cost_before:.3g}) that is no worse in any scenario"), \
+                    (cost_before, cost_before)
+            if unstable:
+                head = (f"the sampled loop of the given poles was unstable on {len(unstable)} of {len(cases)} declared "
+                        f"plants, worst {before.label} with rho {before.worst:.3f} in scenario "
+                        f"{max(before.radius, key=before.radius.get)}")
+            else:
+                head = "refined from the poles for every scenario, no scenario's worst case larger"
+            reason = (f"{head}; with these, the worst is rho {after.worst:.3f} "
                       f"({after.label}), and the simulated worst case over the declared plants (max|e| relative to the "
                       f"given design's nominal run, penalties added; the mean over the scenarios) went from "
                       f"{cost_before:.3g} to {cost_after:.3g}")
-            return RobustDesign(True, given, poles, reason, before, after, tuple(checked), cost_before, cost_after,
-                                search.evaluations)
+            return poles, reason, (cost_before, cost_after)
         search.watch(checked)
+    if not unstable:
+        return dict(given), ("the poles for every scenario, kept: the search found none stable on every declared "
+                             "plant that does better"), (cost_before, cost_before)
     raise BuildError(f"no poles found that keep the sampled loop stable on every declared plant (still rho "
                      f"{after.worst:.3f} at {after.label} after {search.evaluations} evaluations): narrow the ranges, "
-                     "shorten the sample time or estimate the parameters online", **m.where("controller.poles"))
+                     "shorten the sample time or estimate the parameters online", **where)
 
 
 def design_record(model, design: RobustDesign, version: str) -> DesignRecord:
@@ -156,23 +289,31 @@ def design_record(model, design: RobustDesign, version: str) -> DesignRecord:
                   for c in design.cases)
     search = {}
     if design.changed:
-        search = {"evaluations": design.evaluations, "simulated_cost_before": round(design.cost_before, 4),
-                  "simulated_cost_after": round(design.cost_after, 4)}
+        search = {"evaluations": design.evaluations}
+        for key, prefix in (("joint", ""), ("poles", "full_state_"), ("step_poles", "step_")):
+            if key in design.costs:
+                search[f"{prefix}simulated_cost_before"] = round(design.costs[key][0], 4)
+                search[f"{prefix}simulated_cost_after"] = round(design.costs[key][1], 4)
     return DesignRecord(Path(model.source).name, model.digest, version, dict(design.given), dict(design.poles),
-                        design.changed, design.reason, model.controller.sample_time, scenarios, cases, search)
+                        design.changed, design.reason, model.controller.sample_time, scenarios, cases, search,
+                        step_poles=None if design.step_poles is None or dict(design.step_poles) == dict(design.poles)
+                        else dict(design.step_poles))
 
 
 class _Search:
     """The objective of the search: critical (scenario, plant) pairs, rho along the frozen
     trajectories, the simulated worst case from runs of the critical scenarios."""
 
-    def __init__(self, runs: LoopRuns, outputs, cases, nominal_results):
-        self.runs, self.outputs = runs, outputs
+    def __init__(self, runs: LoopRuns, outputs, cases, nominal_results, names, namers=(gain_symbol,)):
+        self.runs, self.outputs, self.names, self.namers = runs, outputs, tuple(names), tuple(namers)
         self.scale = {name: max(r.metrics["max_abs_error"].values()) or 1.0 for name, r in nominal_results.items()}
         self.critical: list[tuple[str, dict]] = []
         self.evaluations = 0
-        self.fields = [str(gain_symbol(name, j)) for name, r in outputs for j in range(r)]
         self.sizes = None
+        #: per scenario, the simulated worst case no candidate may exceed unpenalized (a free choice:
+        #: its value at the start), and the worst cases of the last sweep
+        self.bounds: dict[str, float] = {}
+        self.swept: dict[str, float] = {}
         self.simulated: list[tuple[str, dict]] = []
         self.watch(cases)
 
@@ -193,16 +334,19 @@ class _Search:
     def sweep(self, fields) -> float:
         """The objective of these gains with every scenario on every declared plant; the worst plant of
         each scenario joins the set the search simulates."""
-        worst = []
+        worst = {}
         for name, runner, *_ in self.runs.runs:
+            if name not in self.names:
+                continue
             costs = [(self._run_cost(runner, fields, changes), label, changes)
                      for label, changes in declared_plants(self.runs.law.model)]
             top = max(costs, key=lambda t: t[0])
-            worst.append(top[0])
+            worst[name] = top[0]
             for pair in ((name, {}), (name, top[2])):
                 if pair not in self.simulated:
                     self.simulated.append(pair)
-        return float(np.mean(worst))
+        self.swept = worst
+        return float(np.mean(list(worst.values())))
 
     def _run_cost(self, runner, fields, changes) -> float:
         metrics = runner.run(controller=fields, plant=changes).metrics
@@ -224,12 +368,14 @@ class _Search:
 
     def cost(self, fields) -> float:
         """The mean over the scenarios of each one's simulated worst case over its part of the simulated
-        set (the nominal plant and the declared plants that were its worst in a sweep)."""
+        set (the nominal plant and the declared plants that were its worst in a sweep), plus
+        BOUND_WEIGHT x the excess of each over its bound (`bounds`: a free choice)."""
         runners = {name: runner for name, runner, *_ in self.runs.runs}
         worst: dict[str, float] = {}
         for name, changes in self.simulated:
             worst[name] = max(worst.get(name, 0.0), self._run_cost(runners[name], fields, changes))
-        return float(np.mean(list(worst.values())))
+        excess = sum(max(0.0, w - self.bounds[name]) for name, w in worst.items() if name in self.bounds)
+        return float(np.mean(list(worst.values()))) + BOUND_WEIGHT * excess
 
     def _fields_of(self, z):
         fields = {}
@@ -237,7 +383,7 @@ class _Search:
             coefficients = coefficients_from_poles(poles_of(values, r))
             if not sampled_loop_stable(coefficients, self.runs.period):
                 return None
-            fields.update({str(gain_symbol(name, j)): c for j, c in enumerate(coefficients)})
+            fields.update({str(namer(name, j)): c for namer in self.namers for j, c in enumerate(coefficients)})
         return fields
 
     def objective(self, z) -> float:

@@ -58,6 +58,8 @@ class Shipped:
         gains = self.law.analysis.gains
         if gains is not None and gains.poles is not None:
             out["poles"] = poles({o.name: p for o, p in zip(self.law.analysis.outputs, gains.poles)})
+        if gains is not None and gains.step_poles is not None:
+            out["step_poles"] = poles({o.name: p for o, p in zip(self.law.analysis.outputs, gains.step_poles)})
         r = self.record
         if r is not None:
             out.update({"model_digest": r.model_digest, "synth": r.synth_version, "changed": r.changed,
@@ -76,7 +78,12 @@ def poles_text(analysis) -> str:
     if poles is None:
         return "the model's coefficients"
     names = [o.name for o in analysis.outputs]
-    return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in zip(names, poles))
+
+    def shown(sets):
+        return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in zip(names, sets))
+    if analysis.gains.step_poles is None:
+        return shown(poles)
+    return f"{shown(poles)} in _control (full state), {shown(analysis.gains.step_poles)} in _step (measurements)"
 
 
 def shipped_text(analysis, record, path, given) -> str:
@@ -120,7 +127,11 @@ def shipped_model(model, stale: str = "error", record=_READ):
                 raise
             record, message = None, str(exc)
     if record is not None:
-        model = replace(model, controller=replace(ctl, poles={n: tuple(record.poles[n]) for n in given}))
+        step = ctl.step_poles
+        if record.step_poles is not None:
+            step = {n: tuple(record.step_poles[n]) for n in given}
+        model = replace(model, controller=replace(ctl, poles={n: tuple(record.poles[n]) for n in given},
+                                                  step_poles=step))
     return model, record, path, given, message
 
 
@@ -140,11 +151,21 @@ def check_record(record: DesignRecord, model) -> None:
     if set(record.poles) != set(ctl.poles):
         raise DesignError(f"poles for {', '.join(sorted(record.poles))}, but the model's outputs with poles are "
                           f"{', '.join(sorted(ctl.poles))}", **record.where("poles"))
-    for name, values in record.poles.items():
-        if len(values) != len(ctl.poles[name]):
-            raise DesignError(f"{len(values)} poles for '{name}', the model gives {len(ctl.poles[name])}",
-                              **record.where(f"poles.{name}"))
-        try:
-            coefficients_from_poles(values)
-        except SynthError as exc:
-            raise DesignError(exc.message, **record.where(f"poles.{name}")) from None
+    sections = [("poles", record.poles)]
+    if record.step_poles is not None:
+        if not model.measurements:
+            raise DesignError("step_poles are the gains of <name>_step, but the model has no measurements",
+                              **record.where("step_poles"))
+        if set(record.step_poles) != set(ctl.poles):
+            raise DesignError(f"step_poles for {', '.join(sorted(record.step_poles))}, but the model's outputs with "
+                              f"poles are {', '.join(sorted(ctl.poles))}", **record.where("step_poles"))
+        sections.append(("step_poles", record.step_poles))
+    for key, poles in sections:
+        for name, values in poles.items():
+            if len(values) != len(ctl.poles[name]):
+                raise DesignError(f"{len(values)} poles for '{name}', the model gives {len(ctl.poles[name])}",
+                                  **record.where(f"{key}.{name}"))
+            try:
+                coefficients_from_poles(values)
+            except SynthError as exc:
+                raise DesignError(exc.message, **record.where(f"{key}.{name}")) from None

@@ -262,6 +262,9 @@ def _param_comments(law: ControlLaw) -> list[str]:
                 for p in law.model.parameters]
     comments += [f"gain c{g.order} of output {g.output}{q.bracket(q.gain(g.order, degree[g.output]))}"
                  for g in law.gains]
+    comments += [f"gain c{g.order} of output {g.output} in <name>_step (step_poles)"
+                 f"{q.bracket(q.gain(g.order, degree[g.output]))}".replace("<name>", law.model.name)
+                 for g in law.step_gains]
     comments += [f"std of the estimate of {f.state}: its jumps taken in expectation (0: plain; set by "
                  f"<name>_step)".replace("<name>", law.model.name) for f in law.jump_fields]
     design = estimator_of(law)

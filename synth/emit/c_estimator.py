@@ -337,6 +337,8 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     ctx["real_max"] = real_max(real)
     ctx.setdefault("projections", [])
     ctx.setdefault("law_params", [])
+    # the gains _step runs where the model gives step_poles
+    ctx["law_params"] += [{"field": c_name(g), "src": f"p->{c_name(sg)}"} for g, sg in law.step_overrides]
     ctx["never_seen"] = lit(NEVER_SEEN)
     ctx["steady_stds"] = f"{STEADY_STDS:g}"
     ctx["steady_s2"] = lit(STEADY_STDS ** 2)

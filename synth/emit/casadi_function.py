@@ -189,6 +189,7 @@ class EkfGraph:
         out = [PP[k] for k in range(len(self.fields))]
         for name, i, _, _ in design.parameters_estimated:
             out[self.fields.index(name)] = z_post[i]
+        out = step_gains(law, self.fields, out)
         if law.jump_fields:
             names = [s.name for s in law.model.states]
             for f in law.jump_fields:
@@ -282,6 +283,15 @@ class EkfGraph:
         return zk, _flat(_covariance(p_next, nz), nz)
 
 
+def step_gains(law: ControlLaw, fields: list[str], values: list) -> list:
+    """The params `<name>_step` gives the law: `values` with the gains of step_poles in place of the
+    full-state configuration's (unchanged where the model gives none)."""
+    out = list(values)
+    for gain, step in law.step_overrides:
+        out[fields.index(gain)] = values[fields.index(step)]
+    return out
+
+
 def _covariance(P, n: int):
     """P as the C keeps it (its health check): symmetric, each variance inside the double bounds of
     the scaled coordinates (the C's repair of a matrix that is not positive definite is not here)."""
@@ -363,7 +373,8 @@ class StepGraph:
             out.update(z_post=z_post, P_post=p_post)
         else:
             filt = self.filters(est, MEAS, PP)
-            law_p = PP
+            law_p = PP if not self.law.step_overrides else \
+                ca.vertcat(*step_gains(self.law, self.fields, [PP[k] for k in range(len(self.fields))]))
             x = ca.vertcat(*[self._source(s, filt, MEAS, PP) for s in design.x_source])
             dist = [self._source(s, filt, MEAS, PP) for s in design.dist_source]
             out["est_next"] = filt

@@ -57,7 +57,9 @@ def fmu_variables(law: ControlLaw) -> list[dict]:
                     "array": "p", "index": k, "field": c_name(field), "start": value,
                     "unit": units.fields[field] or None, "physical": field in physical,
                     "description": descriptions.get(field) or (f"gain c{order} of output {output}"
-                                                               if role == "gain" else None)})
+                                                               if role == "gain" else
+                                                               f"gain c{order} of output {output} in _step"
+                                                               if role == "step_gain" else None)})
     for k, name in enumerate(iface.states):
         out.append({"name": f"x.{name}", "causality": "input", "array": "x", "index": k,
                     "unit": units.x[k] or None, "description": descriptions.get(name)})

@@ -80,7 +80,7 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
         item = {"name": name, "value": value, "role": role, "unit": units.fields[name]}
         if c_name(name) != name:
             item["field"] = c_name(name)
-        if role == "gain":
+        if role in ("gain", "step_gain"):
             item.update({"output": output, "order": order})
         params.append(item)
     return {
@@ -208,15 +208,20 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
     # which gains each configuration of the firmware runs, and on which scenarios the design verified them
     configurations = []
     if m.measurements:
-        for label, scenarios in (("`_control` on the full state", [sc.name for sc in m.scenarios if not sc.sensors]),
-                                 ("`_step` on the measurements", [sc.name for sc in m.scenarios if sc.sensors])):
-            configurations.append({"label": label, "scenarios": scenarios})
+        step_gains = law.step_gains or law.gains
+        step_poles = a.gains.step_poles or a.gains.poles
+        for label, scenarios, poles, gains in (
+                ("`_control` on the full state", [sc.name for sc in m.scenarios if not sc.sensors], a.gains.poles,
+                 law.gains),
+                ("`_step` on the measurements", [sc.name for sc in m.scenarios if sc.sensors], step_poles, step_gains)):
+            configurations.append({"label": label, "scenarios": scenarios, "fields": [str(g.sym) for g in gains],
+                                   "poles": _poles_text(a, poles)})
     return {"report.md": render(
         "report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
-        configurations=configurations, gain_fields=[str(g.sym) for g in law.gains],
+        configurations=configurations, split_gains=bool(law.step_gains),
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
         jump_side=m.controller.jump_side if m.controller is not None else (), side_definitions=side_definitions,
-        gains=law.gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
+        gains=law.gains, step_gains=law.step_gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
         units_of=_units_of(m), field_units={p["name"]: p["unit"] for p in manifest["params"]},
@@ -269,6 +274,16 @@ def _design_rows(design: dict | None) -> list[str]:
         worst = max(radius, key=radius.get)
         rows.append(f"| {c['plant']} | {radius[worst]:.4f} | {worst} | {c['verdict']} |")
     return rows
+
+
+def _poles_text(analysis, poles) -> str:
+    """`y: [-49.3, -75.6+228j, -75.6-228j]` of one set of poles (output by output), or the
+    coefficients where the model gives none."""
+    from synth.design.poles import pole_text
+    if poles is None:
+        return "the model's coefficients"
+    return "; ".join(f"{o.name}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]"
+                     for o, ps in zip(analysis.outputs, poles))
 
 
 def _poles_line(design: dict | None, key: str) -> str:

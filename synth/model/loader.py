@@ -525,6 +525,9 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     estimator = _estimator(data.get("estimator"), doc) if "estimator" in data else None
     if estimator is not None and not measurements:
         raise ModelError("an estimator needs a 'measurements' section", **doc.err("estimator"))
+    if controller is not None and controller.step_poles is not None and not measurements:
+        raise ModelError("step_poles are the gains of <name>_step, which runs on measurements: the model "
+                         "has no 'measurements' section", **doc.err("controller.step_poles"))
     ref_filter = None
     if "reference_filter" in data:
         raw = _mapping(data["reference_filter"], doc, "reference_filter", True)

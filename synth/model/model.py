@@ -195,6 +195,9 @@ class Controller:
     #: (state, band): within |state| < band the law takes the side of its jumps in that state
     #: (a friction's at zero velocity) from the reference's derivative the state is (`law.py`)
     jump_side: tuple[tuple[str, float], ...] = ()
+    #: the poles `<name>_step` runs (the law on the estimator's state; None: `poles`, the gains of
+    #: `<name>_control` on the full state): a configuration that estimates may be faster
+    step_poles: Mapping[str, tuple[complex, ...]] | None = None
 
 
 @dataclass(frozen=True)
@@ -592,22 +595,30 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
     def err(key: str) -> dict[str, Any]:
         return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
     for k in raw:
-        if k not in ("poles", "coefficients", "sample_time", "jump_side"):
-            raise ModelError(f"unknown key '{k}' (allowed: coefficients, jump_side, poles, sample_time)",
+        if k not in ("poles", "coefficients", "sample_time", "jump_side", "step_poles"):
+            raise ModelError(f"unknown key '{k}' (allowed: coefficients, jump_side, poles, sample_time, step_poles)",
                              **err(f"controller.{k}"))
     if ("poles" in raw) == ("coefficients" in raw):
         raise ModelError("give exactly one of 'poles' or 'coefficients'", **err("controller"))
     section = "poles" if "poles" in raw else "coefficients"
-    per_output = raw[section]
-    if not isinstance(per_output, Mapping) or not per_output:
-        raise ModelError("expected a mapping output -> list", **err(f"controller.{section}"))
-    parsed: dict[str, tuple] = {}
-    for out, values in per_output.items():
-        key = f"controller.{section}.{out}"
-        if not isinstance(values, (list, tuple)) or not values:
-            raise ModelError("expected a non-empty list", **err(key))
-        parsed[str(out)] = tuple(pole_value(v, err(key)) if section == "poles"
-                                 else parameter_value(v, err(key)) for v in values)
+    if "step_poles" in raw and section != "poles":
+        raise ModelError("step_poles go with poles: give the full-state configuration's poles too",
+                         **err("controller.step_poles"))
+
+    def per_output(section: str) -> dict[str, tuple]:
+        given = raw[section]
+        if not isinstance(given, Mapping) or not given:
+            raise ModelError("expected a mapping output -> list", **err(f"controller.{section}"))
+        parsed: dict[str, tuple] = {}
+        for out, values in given.items():
+            key = f"controller.{section}.{out}"
+            if not isinstance(values, (list, tuple)) or not values:
+                raise ModelError("expected a non-empty list", **err(key))
+            parsed[str(out)] = tuple(pole_value(v, err(key)) if section != "coefficients"
+                                     else parameter_value(v, err(key)) for v in values)
+        return parsed
+    parsed = per_output(section)
+    step_poles = per_output("step_poles") if "step_poles" in raw else None
     sample_time = None
     if raw.get("sample_time") is not None:
         sample_time = parameter_value(raw["sample_time"], err("controller.sample_time"))
@@ -625,7 +636,7 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
             jump_side.append((str(state), value))
     return Controller(poles=parsed if section == "poles" else None,
                       coefficients=parsed if section == "coefficients" else None,
-                      sample_time=sample_time, jump_side=tuple(jump_side))
+                      sample_time=sample_time, jump_side=tuple(jump_side), step_poles=step_poles)
 
 
 def pole_value(value: Any, err: dict[str, Any]) -> complex:

@@ -33,7 +33,7 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
     from synth.sim.simulate import ScenarioRunner
     from synth.symbolic.analysis import analyze
     from synth.symbolic.gains import coefficients_from_poles, sampled_loop_stable
-    from synth.symbolic.law import derive_law, gain_symbol
+    from synth.symbolic.law import derive_law, gain_symbol, step_gain_symbol
     if model.controller is None or model.controller.poles is None:
         raise ScenarioError("tune needs a controller with poles", **model.where("controller"))
     law = derive_law(analyze(model))
@@ -41,6 +41,15 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
     plants = [{}] + list(variations or [])
     outputs = [(o.name, o.relative_degree) for o in law.analysis.outputs]
     start_poles = {name: model.controller.poles[name] for name, _ in outputs}
+    gain_symbol_of = gain_symbol
+    if law.step_gains:     # the model gives step_poles: the gains of the configuration the scenarios run
+        measured = {bool(r.scenario.sensors) for r in runners}
+        if len(measured) > 1:
+            raise ScenarioError("the model gives step_poles, so the full state and the measurements run their own "
+                                "gains: tune scenarios of one kind at a time", **model.where("controller.step_poles"))
+        if measured == {True}:
+            start_poles = {name: model.controller.step_poles[name] for name, _ in outputs}
+            gain_symbol_of = step_gain_symbol
     sample_time = model.controller.sample_time
 
     def gains(values_per_output) -> dict | None:
@@ -49,7 +58,7 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
             coeffs = coefficients_from_poles(poles_of(values, r))
             if sample_time and not sampled_loop_stable(coeffs, sample_time):
                 return None
-            fields.update({str(gain_symbol(name, j)): c for j, c in enumerate(coeffs)})
+            fields.update({str(gain_symbol_of(name, j)): c for j, c in enumerate(coeffs)})
         return fields
 
     def evaluate(fields, scale=None):
@@ -96,17 +105,25 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
     if final_cost > nominal_cost:    # never worse than the start
         tuned, final_cost, detail = {k: list(v) for k, v in start_poles.items()}, nominal_cost, nominal_detail
     return tuned, {"cost": final_cost, "nominal_cost": nominal_cost, "evaluations": int(result.nfev),
-                   "worst_case": detail, "nominal_worst_case": nominal_detail, "scale": scale}
+                   "worst_case": detail, "nominal_worst_case": nominal_detail, "scale": scale,
+                   "section": "step_poles" if gain_symbol_of is step_gain_symbol else "poles"}
 
 
-def controller_section(poles: dict, sample_time: float | None) -> str:
-    """The tuned `controller:` section as model-file YAML."""
+def controller_section(poles: dict, sample_time: float | None, section: str = "poles",
+                       others: dict | None = None) -> str:
+    """The tuned `controller:` section as model-file YAML (`section`: poles, or step_poles where the
+    tuned scenarios run `<name>_step` and the model gives step_poles); `others` are the model's other
+    sets of poles ({"step_poles": ...}), written as they are."""
     def text(p: complex) -> str:
         if abs(p.imag) < 1e-9:
             return f"{p.real:.6g}"
         return f'"{p.real:.6g}{p.imag:+.6g}j"'
-    lines = ["controller:", "  poles:"]
-    lines += [f"    {name}: [{', '.join(text(p) for p in values)}]" for name, values in poles.items()]
+    sets = dict(others or {}, **{section: poles})
+    lines = ["controller:"]
+    for key in ("poles", "step_poles"):
+        if key in sets:
+            lines.append(f"  {key}:")
+            lines += [f"    {name}: [{', '.join(text(complex(p)) for p in values)}]" for name, values in sets[key].items()]
     if sample_time:
         lines.append(f"  sample_time: {sample_time:g}")
     return "\n".join(lines) + "\n"

@@ -106,6 +106,9 @@ class Gains:
     sampled_magnitudes: tuple[tuple[float, ...], ...] | None
     #: per output: is the sampled error loop stable (every eigenvalue inside the unit circle, decided exactly)
     sampled_stable: tuple[bool, ...] | None = None
+    #: the coefficients and poles `<name>_step` runs (controller.step_poles); None: the same as above
+    step_coefficients: tuple[tuple[float, ...], ...] | None = None
+    step_poles: tuple[tuple[complex, ...], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -670,7 +673,18 @@ class _Analyzer:
         if ctl is None:
             return None
         section = "poles" if ctl.poles is not None else "coefficients"
-        given = ctl.poles if ctl.poles is not None else ctl.coefficients
+        coefficients, poles, sampled, stable = self._gains_of(rows, section)
+        step = (None,) * 4
+        if ctl.step_poles is not None:
+            step = self._gains_of(rows, "step_poles")
+        return Gains(coefficients, poles, ctl.sample_time, sampled, stable,
+                     step_coefficients=step[0], step_poles=step[1])
+
+    def _gains_of(self, rows, section: str):
+        """(coefficients, poles or None, |sampled eigenvalues|, sampled stable) of one section of the
+        controller (poles, coefficients or step_poles), checked output by output."""
+        ctl = self.model.controller
+        given = getattr(ctl, section)
         for name in given:
             if name not in [o.name for o in rows]:
                 raise AnalysisError(f"'{name}' is not an output", **self.model.where(f"controller.{section}.{name}"))
@@ -682,10 +696,10 @@ class _Analyzer:
             values = given[row.name]
             if len(values) != row.relative_degree:
                 raise AnalysisError(f"output '{row.name}' has relative degree {row.relative_degree}: "
-                                    f"give {row.relative_degree} {section}, not {len(values)}",
+                                    f"give {row.relative_degree} {section.replace('_', ' ')}, not {len(values)}",
                                     **self.model.where(key))
             try:
-                if ctl.poles is not None:
+                if section != "coefficients":
                     coefficients.append(gains_mod.coefficients_from_poles(values))
                     poles.append(tuple(complex(p) for p in values))
                 else:
@@ -701,10 +715,11 @@ class _Analyzer:
             except SynthError as exc:
                 raise exc.located(**self.model.where("controller.sample_time"))
             stable = tuple(gains_mod.sampled_loop_stable(c, ctl.sample_time) for c in coefficients)
+            which = "" if section != "step_poles" else " of <name>_step (step_poles)"
             for row, mags, ok in zip(rows, sampled, stable):
                 if not ok:
                     self.warnings.append(
-                        f"output '{row.name}': the sampled error loop at T = {ctl.sample_time:g} s is not "
+                        f"output '{row.name}': the sampled error loop{which} at T = {ctl.sample_time:g} s is not "
                         f"stable (|eigenvalues| {', '.join(f'{x:.3g}' for x in mags)}); "
                         "choose slower poles or a shorter sample time")
-        return Gains(tuple(coefficients), tuple(poles) if poles else None, ctl.sample_time, sampled, stable)
+        return tuple(coefficients), (tuple(poles) if poles else None), sampled, stable

@@ -56,6 +56,7 @@ class Interface:
         m = law.model
         params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
         params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
+        params += tuple((str(g.sym), g.value, "step_gain", g.output, g.order) for g in law.step_gains)
         params += tuple((str(f.sym), 0.0, "uncertainty", f.state, None) for f in law.jump_fields)
         from synth.symbolic.estimator import estimator_of
         design = estimator_of(law)

@@ -89,6 +89,14 @@ class ControlLaw:
     #: the model with its jumps in expectation (the fields as parameters of value 0), which the
     #: estimator's prediction uses too; None without jump fields
     expected_model: object = None
+    #: the gains `<name>_step` runs where the model gives step_poles (fields c<j>_<output>_step,
+    #: in the order of `gains`); empty: `_step` runs `gains`
+    step_gains: tuple[Gain, ...] = ()
+
+    @property
+    def step_overrides(self) -> tuple[tuple[str, str], ...]:
+        """(gain field, the field `<name>_step` gives the law in its place) per gain."""
+        return tuple((str(g.sym), str(s.sym)) for g, s in zip(self.gains, self.step_gains))
 
     @property
     def model(self):
@@ -138,6 +146,16 @@ def gain_symbol(output: str, order: int) -> sympy.Symbol:
     return symbol(f"c{order}_{output}")
 
 
+def step_gain_symbol(output: str, order: int) -> sympy.Symbol:
+    """Symbol of the gain c_order of `output` that `<name>_step` runs (controller.step_poles).
+
+    Example:
+        >>> step_gain_symbol("y", 2)
+        c2_y_step
+    """
+    return symbol(f"c{order}_{output}_step")
+
+
 def derive_law(analysis: Analysis) -> ControlLaw:
     """The tracking law with disturbance feedforward for every block and branch.
 
@@ -163,6 +181,14 @@ def derive_law(analysis: Analysis) -> ControlLaw:
             gains.append(Gain(out.name, j, c, sym))
         references += [Signal(out.name, j, reference_symbol(out.name, j))
                        for j in range(out.relative_degree + 1)]
+    step_gains = []
+    for out, coeffs in zip(analysis.outputs, analysis.gains.step_coefficients or ()):
+        for j, c in enumerate(coeffs):
+            sym = step_gain_symbol(out.name, j)
+            if str(sym) in taken:
+                raise LawError(f"the gain name '{sym}' (of step_poles) is taken by a declared name; rename it",
+                               **model.where(str(sym)))
+            step_gains.append(Gain(out.name, j, c, sym))
     rho = analysis.max_difference_relative_degree
     disturbances = [Signal(d.name, k, derivative_symbol(d.name, k))
                     for d in model.disturbances for k in range(rho + 1)]
@@ -204,7 +230,7 @@ def derive_law(analysis: Analysis) -> ControlLaw:
         law_definitions, blocks = _jump_sides(model, outputs, list(analysis.definitions if law_definitions is None
                                                                    else law_definitions), blocks, taken)
     return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks),
-                      law_definitions, jump_fields, expected)
+                      law_definitions, jump_fields, expected, tuple(step_gains))
 
 
 def _jump_sides(model, outputs, definitions, blocks, taken):
