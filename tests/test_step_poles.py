@@ -2,8 +2,8 @@
 `<name>_step` runs on the estimates, `poles` those of `<name>_control` on the full state.
 
 Checked against independent evaluations: the C `_step` of a model with step_poles S is, bit for
-bit, the C `_step` of the model whose poles are S; its `_control` is that of the model without
-step_poles; the CasADi step function equals the C.  The design gives each configuration its own
+bit, the C `_step` of the model whose poles are S (the cart, and random plants beyond the zoo);
+its `_control` is that of the model without step_poles; the CasADi step function equals the C.  The design gives each configuration its own
 gains only where that gives no scenario away (checked by simulating every declared plant).
 """
 from __future__ import annotations
@@ -12,6 +12,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import synth
 from synth.design.record import DesignError, read_record_text, record_text
@@ -20,10 +22,15 @@ from synth.design.shipped import check_record, shipped_law
 from synth.emit.casadi_function import step_function
 from synth.sim.sampled_loop import declared_plants
 from synth.sim.simulate import ScenarioRunner
+from synth.errors import SynthError
+from synth.symbolic.estimator import design_estimator
 
 from estimator_helpers import CStep
-from helpers import CController, analyze_error
+from helpers import CController, analyze_error, fuzz_settings
+from test_estimator import MEASURED
+from test_random_plants import ALLOWED_REFUSALS, STATES, plant_text
 from test_uncertainty import CART
+from trees import expressions
 
 POLES_LINE = "  poles: {y: [-8, -10]}\n"
 STEP_LINE = "  step_poles: {y: [-12, -15]}\n"
@@ -227,3 +234,45 @@ def test_tune_tunes_the_gains_its_scenarios_run(tmp_path, capsys):
     assert main(["tune", str(path), "--scenario", "sine", "--scenario", "free", "--runs", "6"]) == 1
     err = capsys.readouterr().err
     assert f"{path}:" in err and ": controller.step_poles: " in err and "one kind at a time" in err, err
+
+
+# --- random plants (beyond the zoo): _step with step_poles S is _step with poles S, bit for bit ---
+
+RANDOM_COMPARED: list = []
+
+
+@fuzz_settings(examples=3)
+@given(st.lists(st.tuples(st.sampled_from(("plain", "switched")), *[expressions(STATES, max_leaves=6)] * 4),
+                min_size=2, max_size=2))
+def test_random_plants_step_runs_its_step_poles(specs):
+    import tempfile
+    from pathlib import Path
+    for k, (family, f, g, h, kk) in enumerate(specs):
+        base = plant_text(k, family, f, g, h, kk)
+        texts = [base.replace("controller: {poles: {y: [-2, -3]}}", f"controller:\n  {line}" + MEASURED)
+                 for line in ("poles: {y: [-2, -3]}\n  step_poles: {y: [-4, -5]}", "poles: {y: [-4, -5]}")]
+        try:
+            laws = [synth.derive_law(synth.analyze(synth.load_model_text(t, f"plant{k}.yaml"))) for t in texts]
+            design_estimator(laws[0])
+        except SynthError as exc:
+            assert str(exc).startswith(f"plant{k}.yaml"), str(exc)
+            assert any(m in str(exc) for m in ALLOWED_REFUSALS + ("not observable",)), str(exc)
+            continue
+        assert [g.value for g in laws[0].step_gains] == [g.value for g in laws[1].gains] == [20.0, 9.0]
+        with tempfile.TemporaryDirectory() as tmp:
+            a, b = CStep(laws[0], Path(tmp) / "a"), CStep(laws[1], Path(tmp) / "b")
+            rng = np.random.default_rng(k)
+            meas = np.array([0.1, 0.2])
+            assert a.init(meas) == b.init(meas)
+            for _ in range(20):
+                meas = meas + rng.normal(0.0, 0.05, 2)
+                ref = np.array([0.3, 0.0, 0.0])
+                (sa, ua), (sb, ub) = a.step(meas, ref), b.step(meas, ref)
+                assert sa == sb and ua.tobytes() == ub.tobytes() and a.state.tobytes() == b.state.tobytes()
+                RANDOM_COMPARED.append(1)
+
+
+def test_random_plants_were_compared():
+    if not RANDOM_COMPARED:
+        test_random_plants_step_runs_its_step_poles()
+    assert len(RANDOM_COMPARED) >= 20, len(RANDOM_COMPARED)

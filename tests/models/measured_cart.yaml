@@ -1,6 +1,6 @@
 # A cart on what is measured: position and the disturbance force only; the velocity comes from a
 # derivative filter (estimator type 'filters'), the setpoint through a reference prefilter, and the
-# drive has an overlap that <name>_step compensates.
+# drive has an overlap that <name>_step compensates; <name>_step runs its own gains (step_poles).
 name: measured_cart
 states:
   x: {description: position, unit: m, min: -1, max: 1}
@@ -19,6 +19,7 @@ dynamics:
   v: (u - c*v + d)/m
 controller:
   poles: {y: [-8, -10]}
+  step_poles: {y: [-9, -12]}     # what <name>_step runs on the filtered measurements
   sample_time: 0.002
 measurements:
   pos: {expr: x, unit: m, noise: 1.0e-5}
