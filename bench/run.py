@@ -520,7 +520,6 @@ def bench_estimation(tmp: Path) -> None:
     print("\n== Firmware on what is measured (<name>_step: EKF, law, overlap compensation) in the loop")
     print("goals: bell_measured max|e| <= 1.5 mm, rms <= 0.2 mm, no saturation; bell_no_force_sensor "
           "max|e| <= 3 mm (each controller with the poles synth's build ships for it)")
-    from synth.design.poles import with_poles
     from synth.design.search import robust_design
     from synth.design.shipped import shipped_law
     from synth.sim.simulate import ScenarioRunner
@@ -531,7 +530,7 @@ def bench_estimation(tmp: Path) -> None:
     print(f"{'controller model':<34}{'scenario':<22}{'max|e| mm':>10}{'6 seeds':>14}{'rms mm':>8}{'sat %':>7}"
           f"  estimation rms (x2 mm/s, F_d N, dF_d/dt N/s)")
     smooth_law = synth.derive_law(synth.analyze(smooth))   # no design file beside it: designed here
-    smooth_law = with_poles(smooth_law, robust_design(smooth_law).poles)
+    smooth_law = robust_design(smooth_law).law(smooth_law)
     for label, model, law in (("paper's friction (the example)", plant, shipped_law(plant).law),
                               ("friction smoothed, eps 5 mm/s", smooth, smooth_law)):
         for scenario in ("bell", "bell_measured", "damped_measured", "bell_no_force_sensor"):

@@ -211,6 +211,9 @@ def test_a_design_per_configuration_gives_no_scenario_away():
     record = read_record_text(record_text(design_record(model, design, "0.0.0")), "cart.design.yaml")
     shipped = shipped_law(model, record=record).law
     joint = with_poles(law, design.joint)          # one set: _control and _step alike
+    designed = design.law(law)                      # the law of the design, without the record
+    assert [g.value for g in designed.gains + designed.step_gains] == \
+        [g.value for g in shipped.gains + shipped.step_gains]
     assert shipped.analysis.gains.poles[0] == tuple(design.poles["y"])
     assert (record.step_poles is None) == (design.step_poles is None or design.step_poles == design.poles)
     for scenarios in configurations(model).values():

@@ -89,6 +89,20 @@ class RobustDesign:
     #: the configurations were not designed apart)
     joint: Mapping[str, tuple[complex, ...]] | None = None
 
+    def law(self, law: ControlLaw) -> ControlLaw:
+        """`law` (of the model designed) with these poles, and `_step`'s own where the design chose them."""
+        from synth.design.poles import with_poles
+        if self.step_poles is None or dict(self.step_poles) == dict(self.poles):
+            return with_poles(law, self.poles) if not law.step_gains else self._derived(law, None)
+        return self._derived(law, self.step_poles)
+
+    def _derived(self, law: ControlLaw, step_poles) -> ControlLaw:
+        from synth.symbolic.analysis import analyze
+        from synth.symbolic.law import derive_law
+        m = law.model
+        ctl = replace(m.controller, poles=dict(self.poles), step_poles=None if step_poles is None else dict(step_poles))
+        return derive_law(analyze(replace(m, controller=ctl)))
+
     def text(self) -> str:
         def shown(given, poles):
             return "; ".join(f"{name}: {_poles_text(given[name])} -> {_poles_text(p)}" for name, p in poles.items())
