@@ -177,6 +177,17 @@ def test_a_design_file_with_bad_step_poles_is_refused(step_poles, fragment):
         check_record(bad, model_of(text))
 
 
+def test_analyze_json_gives_the_step_poles(tmp_path, capsys):
+    import json
+    from synth.cli import main
+    path = tmp_path / "cart.yaml"
+    path.write_text(cart_text())
+    assert main(["analyze", str(path), "--json"]) == 0
+    ctl = json.loads(capsys.readouterr().out)["controller"]
+    assert ctl["poles"] == {"y": [-8.0, -10.0]} and ctl["coefficients"] == {"y": [80.0, 18.0]}
+    assert ctl["step_poles"] == {"y": [-12.0, -15.0]} and ctl["step_coefficients"] == {"y": [180.0, 27.0]}
+
+
 def test_the_configurations_of_a_model():
     assert configurations(model_of(cart_text(""))) == {"poles": ("free",), "step_poles": ("sine", "rest")}
     assert configurations(model_of(cart_text("", full_state=False))) == {"poles": ("sine", "rest")}
