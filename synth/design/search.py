@@ -188,6 +188,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
         runs.retrace(_fields(joint, both))
         refined = declared_cases(runs)
         for section, names in parts.items():
+            runs.retrace(_fields(joint, both))     # each refinement starts from the one set's runs
             chosen[section], reasons[section], costs[section], n = _one(
                 runs, outputs, refined, nominal_results, names, namers[section], joint, True,
                 m.where("controller.poles"))
@@ -264,7 +265,7 @@ def _search(search, runs, outputs, given, cases, unstable, namers, names, where)
         z = search.minimize(z)
         poles = {name: round_poles(poles_of(v, r)) for (name, r), v in zip(outputs, search.split(z))}
         fields = _fields(poles, namers)
-        runs.retrace(fields)
+        runs.retrace(dict(runs.controller, **fields))      # the other configuration's gains held
         checked = [_part(c, names) for c in declared_cases(runs)]
         after = max(checked, key=lambda c: c.worst)
         cost_after = search.sweep(fields)       # every scenario on every declared plant
