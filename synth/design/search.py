@@ -19,6 +19,12 @@ scenario, they are kept.  Otherwise poles are chosen for the worst case over the
    the critical set, each scenario's new worst plant the simulated set, and the search continues
    (at most ROUNDS times), else `synth design` refuses.
 
+Where the model has scenarios on the full state (`<name>_control`) and on sensors (`<name>_step`)
+and gives no step_poles, the set found for every scenario is then refined for each configuration
+on its own scenarios (`configurations`): the same search from that set, each scenario's worst case
+there a bound the objective penalizes, the result kept only where the mean improves and no
+scenario's worst case grows; the record then carries `step_poles` where they differ.
+
 The search is numerical and its last bits follow the machine it runs on; that is why its result
 is recorded (`design.record`) and never recomputed by a build.
 
