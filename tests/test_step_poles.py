@@ -290,3 +290,9 @@ def test_random_plants_were_compared():
     if not RANDOM_COMPARED:
         test_random_plants_step_runs_its_step_poles()
     assert len(RANDOM_COMPARED) >= 20, len(RANDOM_COMPARED)
+
+
+def test_declared_step_poles_are_kept_where_stable_on_their_own_scenarios():
+    design = robust_design(law_of_text(cart_text(full_state=False)))
+    assert not design.changed and design.step_poles == {"y": (-12 + 0j, -15 + 0j)}, design.reason
+    assert "stable on all 3 declared plants" in design.reason
