@@ -218,10 +218,10 @@ typedef struct {
  * counts saturate at NEVER_SEEN; where a sample cannot keep the rest, the state is as the sample
  * found it and the status has STATUS_ESTIMATOR). */
 /*@ predicate hydraulic_cylinder_invariant(hydraulic_cylinder_state_t *s) =
-  @   (\is_finite(s->z[0]) && -0.5 <= s->z[0] && s->z[0] <= 1.0)
-  @   && (\is_finite(s->z[1]) && -3.0 <= s->z[1] && s->z[1] <= 3.0)
-  @   && (\is_finite(s->z[2]) && -25000000.0 <= s->z[2] && s->z[2] <= 50000000.0)
-  @   && (\is_finite(s->z[3]) && -25000000.0 <= s->z[3] && s->z[3] <= 50000000.0)
+  @   (\is_finite(s->z[0]) && -0.1000000000000000055511151231257827021181583404541015625 <= s->z[0] && s->z[0] <= 0.59999999999999997779553950749686919152736663818359375)
+  @   && (\is_finite(s->z[1]) && -1.399999999999999911182158029987476766109466552734375 <= s->z[1] && s->z[1] <= 1.399999999999999911182158029987476766109466552734375)
+  @   && (\is_finite(s->z[2]) && -5000000.0 <= s->z[2] && s->z[2] <= 30000000.0)
+  @   && (\is_finite(s->z[3]) && -5000000.0 <= s->z[3] && s->z[3] <= 30000000.0)
   @   && (\is_finite(s->z[4]))
   @   && (\is_finite(s->z[5]))
   @   && (\is_finite(s->z[6]) && 800000000.0 <= s->z[6] && s->z[6] <= 1600000000.0)

@@ -58,18 +58,28 @@ def real_max(real: str) -> str:
     return "FLT_MAX" if real == "float" else "DBL_MAX"
 
 
+#: how far beyond its declared range a state's estimate may go, in spans of the range, before the
+#: estimate counts as lost (the step starts over from the readings): wide enough for noise and for an
+#: ideal plant that leaves the range (the example's damped scenarios take p_A to -21.6 bar, 0.09 of
+#: its span), narrow enough to catch an estimate that has left physics (make bench's fault sequence
+#: 35165 of the float32 cylinder: pressure estimates of -143 and +346 bar, inside the whole span,
+#: kept the loop dithering for 1.7 s)
+DOMAIN_MARGIN = 0.2
+
+
 def z_bounds(design: EstimatorDesign) -> list[tuple[float | None, float | None]]:
     """Each z[i]'s bounds in the step's invariant (None: any finite value): a state's declared range
-    widened by its span (by ten times its scale where one bound is open) - the model's domain, where
-    an estimate beyond is lost -, an estimated parameter's declared range (the projection keeps it
-    there); the disturbances' chains unbounded. Empty for the filters (no z)."""
+    widened by DOMAIN_MARGIN of its span (by ten times its scale where one bound is open) - the
+    model's domain, where an estimate beyond is lost -, an estimated parameter's declared range (the
+    projection keeps it there); the disturbances' chains unbounded. Empty for the filters (no z)."""
     bounds: list[tuple[float | None, float | None]] = [(None, None) for _ in design.z]
     if not bounds:
         return bounds
     for i, st in enumerate(design.model.states):
         if st.min is None and st.max is None:
             continue
-        width = st.max - st.min if st.min is not None and st.max is not None else 10 * design.z_scale[i]
+        width = DOMAIN_MARGIN * (st.max - st.min) if st.min is not None and st.max is not None \
+            else 10 * design.z_scale[i]
         bounds[i] = (None if st.min is None else st.min - width, None if st.max is None else st.max + width)
     for _, i, lo, hi in design.parameters_estimated:
         bounds[i] = (lo, hi)
