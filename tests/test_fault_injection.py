@@ -150,3 +150,16 @@ def test_sanitized_firmware_runs_every_event_class_clean(case, real, count, tmp_
     assert proc.returncode == 0, proc.stderr[-3000:]
     violations, lockups = (int(v) for v in proc.stdout.split())
     assert violations == 0 and lockups == 0
+
+
+@pytest.mark.parametrize("real", ["float", "double"])
+def test_an_estimate_that_leaves_physics_starts_over(real, tmp_path_factory):
+    """make bench's sequence 35165 of seed 2026 (a p_A offset of -26.5 bar for 0.7 s): with the
+    domain the declared range widened by its whole span, the float32 step's pressure estimates went
+    to -143 and +346 bar after the reset, inside that domain, and the loop dithered for 1.7 s (a
+    lock-up); with a fifth of the span the step starts over and is back at once."""
+    h = _built("cylinder", real, tmp_path_factory)
+    row, _ = h.trace(2026, 35165)
+    assert row[0] == EVENTS.index("offset") and row[2] == 0
+    assert row[3] == 1 and row[4] * h.period <= 0.1, row          # the estimate back
+    assert row[7] == 1 and row[8] * h.period <= 0.5, row          # and the tracking
