@@ -157,9 +157,9 @@ def test_an_estimate_that_leaves_physics_starts_over(real, tmp_path_factory):
     """make bench's sequence 35165 of seed 2026 (a p_A offset of -26.5 bar for 0.7 s): with the
     domain the declared range widened by its whole span, the float32 step's pressure estimates went
     to -143 and +346 bar after the reset, inside that domain, and the loop dithered for 1.7 s (a
-    lock-up); with a fifth of the span the step starts over and is back at once."""
+    lock-up); with two fifths of the span the step starts over: the estimate back after 0.2 s."""
     h = _built("cylinder", real, tmp_path_factory)
     row, _ = h.trace(2026, 35165)
     assert row[0] == EVENTS.index("offset") and row[2] == 0
-    assert row[3] == 1 and row[4] * h.period <= 0.1, row          # the estimate back
-    assert row[7] == 1 and row[8] * h.period <= 0.5, row          # and the tracking
+    assert row[3] == 1 and row[4] * h.period <= 0.3, row          # the estimate back
+    assert row[7] == 1 and row[8] * h.period <= 0.7, row          # and the tracking

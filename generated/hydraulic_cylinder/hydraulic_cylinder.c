@@ -1203,28 +1203,28 @@ static void hydraulic_cylinder_start(const hydraulic_cylinder_params_t *p, hydra
  * has left the model's domain (a prediction over an absurd sample time, a fused absurd reading). */
 static int hydraulic_cylinder_in_domain(const hydraulic_cylinder_real_t z[])
 {
-    if (!isgreaterequal(z[0], -0.1)) {
+    if (!isgreaterequal(z[0], -0.2)) {
         return 0;
     }
-    if (!islessequal(z[0], 0.6)) {
+    if (!islessequal(z[0], 0.7)) {
         return 0;
     }
-    if (!isgreaterequal(z[1], -1.4)) {
+    if (!isgreaterequal(z[1], -1.8)) {
         return 0;
     }
-    if (!islessequal(z[1], 1.4)) {
+    if (!islessequal(z[1], 1.8)) {
         return 0;
     }
-    if (!isgreaterequal(z[2], -5000000.0)) {
+    if (!isgreaterequal(z[2], -10000000.0)) {
         return 0;
     }
-    if (!islessequal(z[2], 30000000.0)) {
+    if (!islessequal(z[2], 35000000.0)) {
         return 0;
     }
-    if (!isgreaterequal(z[3], -5000000.0)) {
+    if (!isgreaterequal(z[3], -10000000.0)) {
         return 0;
     }
-    if (!islessequal(z[3], 30000000.0)) {
+    if (!islessequal(z[3], 35000000.0)) {
         return 0;
     }
     (void)z;
@@ -1233,8 +1233,8 @@ static int hydraulic_cylinder_in_domain(const hydraulic_cylinder_real_t z[])
 
 /* The bounds of each z[i] in the invariant: an estimated parameter's declared range, a state's domain,
  * else any finite value. */
-static const hydraulic_cylinder_real_t hydraulic_cylinder_z_lo[HYDRAULIC_CYLINDER_NZ] = { -0.1, -1.4, -5000000.0, -5000000.0, -DBL_MAX, -DBL_MAX, 800000000.0, 80.0, 200.0 };
-static const hydraulic_cylinder_real_t hydraulic_cylinder_z_hi[HYDRAULIC_CYLINDER_NZ] = { 0.6, 1.4, 30000000.0, 30000000.0, DBL_MAX, DBL_MAX, 1600000000.0, 120.0, 450.0 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_z_lo[HYDRAULIC_CYLINDER_NZ] = { -0.2, -1.8, -10000000.0, -10000000.0, -DBL_MAX, -DBL_MAX, 800000000.0, 80.0, 200.0 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_z_hi[HYDRAULIC_CYLINDER_NZ] = { 0.7, 1.8, 35000000.0, 35000000.0, DBL_MAX, DBL_MAX, 1600000000.0, 120.0, 450.0 };
 
 /* Each z[i] moved inside its bounds: to the nearer one, and a NaN to 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 800000000.0, 80.0, 200.0 (0 where
  * inside, else the nearer bound). Never needed where _params_update accepted the parameters (an

@@ -59,12 +59,13 @@ def real_max(real: str) -> str:
 
 
 #: how far beyond its declared range a state's estimate may go, in spans of the range, before the
-#: estimate counts as lost (the step starts over from the readings): wide enough for noise and for an
-#: ideal plant that leaves the range (the example's damped scenarios take p_A to -21.6 bar, 0.09 of
-#: its span), narrow enough to catch an estimate that has left physics (make bench's fault sequence
-#: 35165 of the float32 cylinder: pressure estimates of -143 and +346 bar, inside the whole span,
-#: kept the loop dithering for 1.7 s)
-DOMAIN_MARGIN = 0.2
+#: estimate counts as lost (the step starts over from the readings): wide enough for the EKF's first
+#: samples and for an ideal plant that leaves the range (the example's pressure estimates reach -87
+#: bar at the first sample of bell_no_force_sensor behind a 5 ms lag, and -22 bar where the damped
+#: scenarios' ideal plant goes negative: 0.35 and 0.09 of the span), narrow enough to catch an
+#: estimate that has left physics (make bench's fault sequence 35165 of the float32 cylinder:
+#: -143 and +346 bar, inside the whole span, kept the loop dithering for 1.7 s)
+DOMAIN_MARGIN = 0.4
 
 
 def z_bounds(design: EstimatorDesign) -> list[tuple[float | None, float | None]]:
