@@ -11,7 +11,7 @@ given_poles:
 poles:
   y: [-49.3, "-75.6+228j", "-75.6-228j"]
 changed: true
-reason: "for every scenario: the sampled loop of the given poles was unstable on 5 of 25 declared plants, worst E_oil = max with rho 1.182 in scenario bell; with these, the worst is rho 0.939 (corner m_ta = min, E_oil = max, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 9.63 to 0.863; full state (_control): the poles for every scenario, kept: the search found none with a smaller simulated worst case (0.782) that is no worse in any scenario; on the measurements (_step): the poles for every scenario, kept: the search found none with a smaller simulated worst case (0.971) that is no worse in any scenario"
+reason: "for every scenario: the sampled loop of the given poles was unstable on 5 of 25 declared plants, worst E_oil = max with rho 1.182 in scenario bell; with these, the worst is rho 0.939 (corner m_ta = min, E_oil = max, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 8.84 to 0.863; full state (_control): the poles for every scenario, kept: the search found none with a smaller simulated worst case (0.782) that is no worse in any scenario; on the measurements (_step): the poles for every scenario, kept: the search found none with a smaller simulated worst case (0.971) that is no worse in any scenario"
 sample_time: 0.004
 scenarios: ["bell", "damped", "damped_physical", "bell_estimated", "bell_measured", "damped_measured", "bell_no_force_sensor"]
 plants:
@@ -115,4 +115,4 @@ plants:
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 450, U.lag: 0.005}
     rho: {bell: 0.905, damped: 0.9069, damped_physical: 0.908, bell_estimated: 0.905, bell_measured: 0.9065, damped_measured: 0.901, bell_no_force_sensor: 0.9225}
     verdict: stable
-search: {evaluations: 146, simulated_cost_before: 9.6254, simulated_cost_after: 0.8629, full_state_simulated_cost_before: 0.7821, full_state_simulated_cost_after: 0.7821, step_simulated_cost_before: 0.9707, step_simulated_cost_after: 0.9707}
+search: {evaluations: 146, simulated_cost_before: 8.8365, simulated_cost_after: 0.8629, full_state_simulated_cost_before: 0.7821, full_state_simulated_cost_after: 0.7821, step_simulated_cost_before: 0.9707, step_simulated_cost_after: 0.9707}
