@@ -104,6 +104,16 @@ def pole_text(p: complex) -> str:
     return f'"{num(p.real)}{"+" if p.imag > 0 else "-"}{num(abs(p.imag))}j"'
 
 
+def poles_line(poles: Mapping[str, tuple[complex, ...]]) -> str:
+    """One set of poles, output by output, as the summary and the report print it.
+
+    Example:
+        >>> poles_line({"y": (-49.3, -75.6 + 228j, -75.6 - 228j)})
+        'y: [-49.3, -75.6+228j, -75.6-228j]'
+    """
+    return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in poles.items())
+
+
 def gain_fields(poles: Mapping[str, tuple[complex, ...]], namer=gain_symbol) -> dict[str, float]:
     """The params fields (c<j>_<output>, or as `namer` names them: `step_gain_symbol`) of these poles."""
     return {str(namer(n, j)): c for n, p in poles.items() for j, c in enumerate(coefficients_from_poles(p))}

@@ -191,10 +191,10 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
         joint, reasons["joint"], costs["joint"], n = _one(runs, outputs, cases, nominal_results, runs.names, both,
                                                           given["poles"], False, m.where("controller.poles"))
         evaluations += n
-        runs.retrace(_fields(joint, both))
-        refined = declared_cases(runs)
+        refined = None
         for section, names in parts.items():
             runs.retrace(_fields(joint, both))     # each refinement starts from the one set's runs
+            refined = refined or declared_cases(runs)
             chosen[section], reasons[section], costs[section], n = _one(
                 runs, outputs, refined, nominal_results, names, namers[section], joint, True,
                 m.where("controller.poles"))

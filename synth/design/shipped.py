@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
 
-from synth.design.poles import pole_text
+from synth.design.poles import poles_line
 from synth.design.record import DesignError, DesignRecord, design_path, read_record
 from synth.errors import SynthError
 from synth.symbolic.gains import coefficients_from_poles
@@ -80,7 +80,7 @@ def poles_text(analysis) -> str:
     names = [o.name for o in analysis.outputs]
 
     def shown(sets):
-        return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in zip(names, sets))
+        return poles_line(dict(zip(names, sets)))
     if analysis.gains.step_poles is None:
         return shown(poles)
     return f"{shown(poles)} in _control (full state), {shown(analysis.gains.step_poles)} in _step (measurements)"
@@ -148,19 +148,16 @@ def check_record(record: DesignRecord, model) -> None:
                           f"{record.path} to ship the model's own poles", **record.where("model_digest"))
         exc.stale = True
         raise exc
-    if set(record.poles) != set(ctl.poles):
-        raise DesignError(f"poles for {', '.join(sorted(record.poles))}, but the model's outputs with poles are "
-                          f"{', '.join(sorted(ctl.poles))}", **record.where("poles"))
     sections = [("poles", record.poles)]
     if record.step_poles is not None:
         if not model.measurements:
             raise DesignError("step_poles are the gains of <name>_step, but the model has no measurements",
                               **record.where("step_poles"))
-        if set(record.step_poles) != set(ctl.poles):
-            raise DesignError(f"step_poles for {', '.join(sorted(record.step_poles))}, but the model's outputs with "
-                              f"poles are {', '.join(sorted(ctl.poles))}", **record.where("step_poles"))
         sections.append(("step_poles", record.step_poles))
     for key, poles in sections:
+        if set(poles) != set(ctl.poles):
+            raise DesignError(f"{key} for {', '.join(sorted(poles))}, but the model's outputs with poles are "
+                              f"{', '.join(sorted(ctl.poles))}", **record.where(key))
         for name, values in poles.items():
             if len(values) != len(ctl.poles[name]):
                 raise DesignError(f"{len(values)} poles for '{name}', the model gives {len(ctl.poles[name])}",

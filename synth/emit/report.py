@@ -279,17 +279,15 @@ def _design_rows(design: dict | None) -> list[str]:
 def _poles_text(analysis, poles) -> str:
     """`y: [-49.3, -75.6+228j, -75.6-228j]` of one set of poles (output by output), or the
     coefficients where the model gives none."""
-    from synth.design.poles import pole_text
+    from synth.design.poles import poles_line
     if poles is None:
         return "the model's coefficients"
-    return "; ".join(f"{o.name}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]"
-                     for o, ps in zip(analysis.outputs, poles))
+    return poles_line({o.name: ps for o, ps in zip(analysis.outputs, poles)})
 
 
 def _poles_line(design: dict | None, key: str) -> str:
     """`y: [-89.5, -89+89j, -89-89j]` from the design data's poles (pairs of real and imaginary parts)."""
-    from synth.design.poles import pole_text
+    from synth.design.poles import poles_line
     if not design or not design.get(key):
         return ""
-    return "; ".join(f"{name}: [{', '.join(pole_text(complex(re, im)).strip(chr(34)) for re, im in values)}]"
-                     for name, values in design[key].items())
+    return poles_line({name: [complex(re, im) for re, im in values] for name, values in design[key].items()})
