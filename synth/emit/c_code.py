@@ -265,6 +265,10 @@ def _param_comments(law: ControlLaw) -> list[str]:
     comments += [f"gain c{g.order} of output {g.output} in <name>_step (step_poles)"
                  f"{q.bracket(q.gain(g.order, degree[g.output]))}".replace("<name>", law.model.name)
                  for g in law.step_gains]
+    corners = law.schedule_corner
+    comments += [f"gain c{g.order} of output {g.output} in <name>_step at the schedule's corner "
+                 f"{corners[str(g.sym)]}{q.bracket(q.gain(g.order, degree[g.output]))}".replace("<name>", law.model.name)
+                 for corner in law.schedule_gains for g in corner]
     comments += [f"std of the estimate of {f.state}: its jumps taken in expectation (0: plain; set by "
                  f"<name>_step)".replace("<name>", law.model.name) for f in law.jump_fields]
     design = estimator_of(law)

@@ -348,8 +348,12 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     ctx["real_max"] = real_max(real)
     ctx.setdefault("projections", [])
     ctx.setdefault("law_params", [])
-    # the gains _step runs where the model gives step_poles
+    # the gains _step runs where the model gives step_poles, or its schedule's mixture
     ctx["law_params"] += [{"field": c_name(g), "src": f"p->{c_name(sg)}"} for g, sg in law.step_overrides]
+    ctx["schedule_t"] = []
+    if law.schedule_gains:
+        ctx["schedule_t"], mixed = schedule_terms(design, lit, "s->z[{}]", "sched_t[{}]")
+        ctx["law_params"] += [{"field": c_name(str(g.sym)), "src": src} for g, src in zip(law.gains, mixed)]
     ctx["never_seen"] = lit(NEVER_SEEN)
     ctx["steady_stds"] = f"{STEADY_STDS:g}"
     ctx["steady_s2"] = lit(STEADY_STDS ** 2)
@@ -360,6 +364,28 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     ctx["law_p"] = "&law_p" if ctx["law_params"] else "p"
     ctx["step_guards"] = used_guards("\n".join(bodies))
     return ctx
+
+
+def schedule_terms(design: EstimatorDesign, lit, z_of: str, t_of: str):
+    """The schedule in C: per scheduled parameter {"z": its estimate, "lo": its min, "span": max -
+    min}, and per gain of the law's `gains` the mixture of the corners' fields (`t_of` names the clamped
+    position t_i in [0, 1]; corner k weighs the product of t_i where bit i of k is set, else 1 - t_i,
+    multiplied left to right as `casadi_function.schedule_mixture` does)."""
+    law = design.law
+    sc = law.model.controller.schedule
+    index = {name: i for name, i, _, _ in design.parameters_estimated}
+    ranges = {p.name: (p.min, p.max) for p in law.model.parameters}
+    ts = [{"z": z_of.format(index[name]), "lo": lit(ranges[name][0]), "span": lit(ranges[name][1] - ranges[name][0])}
+          for name in sc.over]
+    one = lit(1.0)
+    mixed = []
+    for j in range(len(law.gains)):
+        terms = []
+        for k, corner in enumerate(law.schedule_gains):
+            factors = [t_of.format(i) if k >> i & 1 else f"({one} - {t_of.format(i)})" for i in range(len(sc.over))]
+            terms.append(" * ".join(factors + [f"p->{c_name(corner[j].sym)}"]))
+        mixed.append(" + ".join(terms))
+    return ts, mixed
 
 
 def _measurement_checks(design: EstimatorDesign, real: str) -> list[dict]:

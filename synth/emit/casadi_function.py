@@ -190,6 +190,8 @@ class EkfGraph:
         for name, i, _, _ in design.parameters_estimated:
             out[self.fields.index(name)] = z_post[i]
         out = step_gains(law, self.fields, out)
+        if law.schedule_gains:
+            out = schedule_gains(design, self.fields, out, z_post)
         if law.jump_fields:
             names = [s.name for s in law.model.states]
             for f in law.jump_fields:
@@ -289,6 +291,32 @@ def step_gains(law: ControlLaw, fields: list[str], values: list) -> list:
     out = list(values)
     for gain, step in law.step_overrides:
         out[fields.index(gain)] = values[fields.index(step)]
+    return out
+
+
+def schedule_gains(design, fields: list[str], values: list, z) -> list:
+    """`values` with the law's gains replaced by the schedule's mixture at the estimates in `z`, in
+    the C's order of operations (`c_estimator.schedule_terms`)."""
+    law = design.law
+    sc = law.model.controller.schedule
+    index = {name: i for name, i, _, _ in design.parameters_estimated}
+    ranges = {p.name: (p.min, p.max) for p in law.model.parameters}
+    ts = []
+    for name in sc.over:
+        lo, hi = ranges[name]
+        t = (z[index[name]] - lo) / (hi - lo)
+        ts.append(ca.if_else(t > 0, ca.if_else(t > 1, 1, t), 0))
+    out = list(values)
+    for j, g in enumerate(law.gains):
+        total = None
+        for k, corner in enumerate(law.schedule_gains):
+            term = None
+            for i in range(len(sc.over)):
+                factor = ts[i] if k >> i & 1 else 1 - ts[i]
+                term = factor if term is None else term * factor
+            term = term * values[fields.index(str(corner[j].sym))]
+            total = term if total is None else total + term
+        out[fields.index(str(g.sym))] = total
     return out
 
 

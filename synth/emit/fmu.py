@@ -52,6 +52,7 @@ def fmu_variables(law: ControlLaw) -> list[dict]:
     descriptions = {v.name: v.description for v in m.states + m.inputs + m.disturbances + m.parameters}
     out: list[dict] = []
     physical = {p.name for p in m.parameters}
+    corners = law.schedule_corner
     for k, (field, value, role, output, order) in enumerate(iface.params):
         out.append({"name": field, "causality": "parameter", "variability": "tunable", "type": "Real",
                     "array": "p", "index": k, "field": c_name(field), "start": value,
@@ -59,7 +60,10 @@ def fmu_variables(law: ControlLaw) -> list[dict]:
                     "description": descriptions.get(field) or (f"gain c{order} of output {output}"
                                                                if role == "gain" else
                                                                f"gain c{order} of output {output} in _step"
-                                                               if role == "step_gain" else None)})
+                                                               if role == "step_gain" else
+                                                               f"gain c{order} of output {output} in _step at the "
+                                                               f"schedule's corner {corners[field]}"
+                                                               if role == "scheduled_gain" else None)})
     for k, name in enumerate(iface.states):
         out.append({"name": f"x.{name}", "causality": "input", "array": "x", "index": k,
                     "unit": units.x[k] or None, "description": descriptions.get(name)})

@@ -40,7 +40,8 @@ def interface_units(law: ControlLaw) -> InterfaceUnits:
     iface = Interface.of(law)
     degree = {o.name: o.relative_degree for o in law.analysis.outputs}
     fields = {p.name: q.of(p.name) for p in m.parameters}
-    fields.update({str(g.sym): q.gain(g.order, degree[g.output]) for g in law.gains + law.step_gains})
+    fields.update({str(g.sym): q.gain(g.order, degree[g.output]) for g in law.gains + law.step_gains
+                   + tuple(g for corner in law.schedule_gains for g in corner)})
     fields.update({str(f.sym): q.of(f.state) for f in law.jump_fields})
     time = str(q.time) if q.checked else ""
     design = estimator_of(law)

@@ -80,8 +80,10 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
         item = {"name": name, "value": value, "role": role, "unit": units.fields[name]}
         if c_name(name) != name:
             item["field"] = c_name(name)
-        if role in ("gain", "step_gain"):
+        if role in ("gain", "step_gain", "scheduled_gain"):
             item.update({"output": output, "order": order})
+        if role == "scheduled_gain":
+            item["corner"] = law.schedule_corner[name]
         params.append(item)
     return {
         "name": law.model.name,

@@ -528,6 +528,8 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     if controller is not None and controller.step_poles is not None and not measurements:
         raise ModelError("step_poles are the gains of <name>_step, which runs on measurements: the model "
                          "has no 'measurements' section", **doc.err("controller.step_poles"))
+    if controller is not None and controller.schedule is not None:
+        _check_schedule(controller.schedule, estimator, parameters, doc)
     ref_filter = None
     if "reference_filter" in data:
         raw = _mapping(data["reference_filter"], doc, "reference_filter", True)
@@ -597,6 +599,21 @@ def _measurements(raw: dict[str, Any], names: Mapping[str, sympy.Basic], doc: _D
                 raise ModelError("noise is a standard deviation: positive", **doc.err(f"{key}.noise"))
         out.append(Measurement(mname, expr, str(meta.get("unit") or ""), str(meta.get("description") or ""), noise))
     return tuple(out)
+
+
+def _check_schedule(schedule, estimator, parameters, doc: _Doc) -> None:
+    """A schedule follows what `<name>_step` estimates: each of its parameters is estimated online (by
+    the EKF) and has the declared range whose corners its poles are given at."""
+    declared = {p.name: p for p in parameters}
+    for i, name in enumerate(schedule.over):
+        key = f"controller.schedule.over.{i}" if f"controller.schedule.over.{i}" in doc.lines else "controller.schedule.over"
+        if estimator is None or name not in estimator.parameters:
+            raise ModelError(f"'{name}' is not estimated: a schedule follows the estimates of <name>_step (list it in "
+                             "estimator.parameters)", **doc.err(key))
+        p = declared.get(name)
+        if p is None or p.min is None or p.max is None or not p.min < p.max:
+            raise ModelError(f"'{name}' needs a declared range (min < max): the schedule's poles are given at its "
+                             "corners", **doc.err(key))
 
 
 def _estimator(raw: Any, doc: _Doc) -> EstimatorSpec:

@@ -198,6 +198,28 @@ class Controller:
     #: the poles `<name>_step` runs (the law on the estimator's state; None: `poles`, the gains of
     #: `<name>_control` on the full state): a configuration that estimates may be faster
     step_poles: Mapping[str, tuple[complex, ...]] | None = None
+    #: the gains of `<name>_step` scheduled on parameters it estimates (None: fixed gains)
+    schedule: "Schedule | None" = None
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """`controller: schedule:`: the gains `<name>_step` runs, interpolated multilinearly between poles
+    given at the corners of the box of estimated parameters `over` (each at its declared min or
+    max), on the estimates of those parameters.  Corner k has over[i] at its max where bit i of k is
+    set (corner 0: every one at its min)."""
+    over: tuple[str, ...]
+    #: the poles per output at each corner, in corner order; None: every corner at the model's
+    #: poles (a flat schedule, for `synth design` to shape)
+    step_poles: tuple[Mapping[str, tuple[complex, ...]], ...] | None = None
+
+    @property
+    def corners(self) -> int:
+        return 2 ** len(self.over)
+
+    def corner_label(self, k: int) -> str:
+        """Corner k in words ("E_oil max, m_ta min")."""
+        return ", ".join(f"{name} {'max' if k >> i & 1 else 'min'}" for i, name in enumerate(self.over))
 
 
 @dataclass(frozen=True)
@@ -580,9 +602,13 @@ def parameter_value(raw: Any, err: dict[str, Any]) -> float:
     return value
 
 
-__all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Scenario", "Measurement", "inline_definitions",
+__all__ = ["Model", "Variable", "Parameter", "Named", "Controller", "Schedule", "Scenario", "Measurement", "inline_definitions",
            "EstimatorSpec", "Sensor",
            "check_model", "check_identifier", "parameter_value"]
+
+
+#: the parameters a schedule may follow (2^n corners of gains)
+MAX_SCHEDULED = 3
 
 
 def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], file: str) -> Controller:
@@ -595,23 +621,28 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
     def err(key: str) -> dict[str, Any]:
         return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
     for k in raw:
-        if k not in ("poles", "coefficients", "sample_time", "jump_side", "step_poles"):
-            raise ModelError(f"unknown key '{k}' (allowed: coefficients, jump_side, poles, sample_time, step_poles)",
-                             **err(f"controller.{k}"))
+        if k not in ("poles", "coefficients", "sample_time", "jump_side", "step_poles", "schedule"):
+            raise ModelError(f"unknown key '{k}' (allowed: coefficients, jump_side, poles, sample_time, schedule, "
+                             "step_poles)", **err(f"controller.{k}"))
     if ("poles" in raw) == ("coefficients" in raw):
         raise ModelError("give exactly one of 'poles' or 'coefficients'", **err("controller"))
     section = "poles" if "poles" in raw else "coefficients"
-    if "step_poles" in raw and section != "poles":
-        raise ModelError("step_poles go with poles: give the full-state configuration's poles too",
-                         **err("controller.step_poles"))
+    for other in ("step_poles", "schedule"):
+        if other in raw and section != "poles":
+            raise ModelError(f"{other} go with poles: give the full-state configuration's poles too",
+                             **err(f"controller.{other}"))
+    if "step_poles" in raw and "schedule" in raw:
+        raise ModelError("give step_poles or a schedule, not both: the schedule's step_poles are the gains of "
+                         "<name>_step at each corner", **err("controller.schedule"))
 
-    def per_output(section: str) -> dict[str, tuple]:
-        given = raw[section]
+    def per_output(section: str, given=None, where=None) -> dict[str, tuple]:
+        where = where or f"controller.{section}"
+        given = raw[section] if given is None else given
         if not isinstance(given, Mapping) or not given:
-            raise ModelError("expected a mapping output -> list", **err(f"controller.{section}"))
+            raise ModelError("expected a mapping output -> list", **err(where))
         parsed: dict[str, tuple] = {}
         for out, values in given.items():
-            key = f"controller.{section}.{out}"
+            key = f"{where}.{out}"
             if not isinstance(values, (list, tuple)) or not values:
                 raise ModelError("expected a non-empty list", **err(key))
             parsed[str(out)] = tuple(pole_value(v, err(key)) if section != "coefficients"
@@ -619,6 +650,7 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
         return parsed
     parsed = per_output(section)
     step_poles = per_output("step_poles") if "step_poles" in raw else None
+    schedule = _schedule(raw["schedule"], err, per_output) if "schedule" in raw else None
     sample_time = None
     if raw.get("sample_time") is not None:
         sample_time = parameter_value(raw["sample_time"], err("controller.sample_time"))
@@ -636,7 +668,50 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
             jump_side.append((str(state), value))
     return Controller(poles=parsed if section == "poles" else None,
                       coefficients=parsed if section == "coefficients" else None,
-                      sample_time=sample_time, jump_side=tuple(jump_side), step_poles=step_poles)
+                      sample_time=sample_time, jump_side=tuple(jump_side), step_poles=step_poles,
+                      schedule=schedule)
+
+
+def _schedule(raw: Any, err, per_output) -> Schedule:
+    """`controller.schedule` ({over: [names], step_poles: [{at: {name: min|max}, <output>: [poles]}]})
+    as a `Schedule` with its corners in order (whether `over` is estimated is the loader's check)."""
+    where = "controller.schedule"
+    if not isinstance(raw, Mapping):
+        raise ModelError("expected a mapping with 'over' (the estimated parameters the gains follow) and "
+                         "optionally 'step_poles' (the poles at each corner of their box)", **err(where))
+    for k in raw:
+        if k not in ("over", "step_poles"):
+            raise ModelError(f"unknown key '{k}' (allowed: over, step_poles)", **err(f"{where}.{k}"))
+    over = raw.get("over")
+    if isinstance(over, str):
+        over = [over]
+    if not isinstance(over, (list, tuple)) or not over or not all(isinstance(o, str) for o in over):
+        raise ModelError("expected the names of estimated parameters (a name or a list)", **err(f"{where}.over"))
+    if len(set(over)) != len(over):
+        raise ModelError("a parameter is named twice", **err(f"{where}.over"))
+    if len(over) > MAX_SCHEDULED:
+        raise ModelError(f"at most {MAX_SCHEDULED} parameters (each doubles the gains `_step` keeps)",
+                         **err(f"{where}.over"))
+    if raw.get("step_poles") is None:
+        return Schedule(tuple(over))
+    given = raw["step_poles"]
+    n = 2 ** len(over)
+    if not isinstance(given, (list, tuple)) or len(given) != n:
+        raise ModelError(f"expected a list of the {n} corners of the box of {', '.join(over)}, each "
+                         f"{{at: {{{over[0]}: min}}, <output>: [poles]}}", **err(f"{where}.step_poles"))
+    corners: list = [None] * n
+    for i, entry in enumerate(given):
+        key = f"{where}.step_poles.{i}"
+        if not isinstance(entry, Mapping) or not isinstance(entry.get("at"), Mapping):
+            raise ModelError("expected {at: {parameter: min|max, ...}, <output>: [poles]}", **err(key))
+        at = entry["at"]
+        if set(at) != set(over) or not all(at[o] in ("min", "max") for o in over):
+            raise ModelError(f"'at' gives each of {', '.join(over)} as min or max", **err(key))
+        k = sum(1 << j for j, o in enumerate(over) if at[o] == "max")
+        if corners[k] is not None:
+            raise ModelError("this corner is given twice", **err(key))
+        corners[k] = per_output("step_poles", {o: v for o, v in entry.items() if o != "at"}, key)
+    return Schedule(tuple(over), tuple(corners))
 
 
 def pole_value(value: Any, err: dict[str, Any]) -> complex:

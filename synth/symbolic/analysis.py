@@ -18,6 +18,7 @@ Example:
 """
 from __future__ import annotations
 
+import itertools
 import math
 from collections import ChainMap
 from dataclasses import dataclass
@@ -96,6 +97,9 @@ class Block:
     branches: tuple[Branch, ...]
 
 
+#: points per parameter of the grid on which the gains between a schedule's corners are checked
+SCHEDULE_GRID = 5
+
 @dataclass(frozen=True)
 class Gains:
     """Error-ODE coefficients per output, c_0 first, and the sampled-loop check."""
@@ -109,6 +113,10 @@ class Gains:
     #: the coefficients and poles `<name>_step` runs (controller.step_poles); None: the same as above
     step_coefficients: tuple[tuple[float, ...], ...] | None = None
     step_poles: tuple[tuple[complex, ...], ...] | None = None
+    #: per corner of controller.schedule (in its order), the coefficients and poles `<name>_step`
+    #: runs there; None: no schedule
+    schedule_coefficients: tuple[tuple[tuple[float, ...], ...], ...] | None = None
+    schedule_poles: tuple[tuple[tuple[complex, ...], ...], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -677,22 +685,58 @@ class _Analyzer:
         step = (None,) * 4
         if ctl.step_poles is not None:
             step = self._gains_of(rows, "step_poles")
+        schedule = None
+        if ctl.schedule is not None:
+            schedule = self._schedule_gains(rows, ctl)
         return Gains(coefficients, poles, ctl.sample_time, sampled, stable,
-                     step_coefficients=step[0], step_poles=step[1])
+                     step_coefficients=step[0], step_poles=step[1],
+                     schedule_coefficients=None if schedule is None else schedule[0],
+                     schedule_poles=None if schedule is None else schedule[1])
 
-    def _gains_of(self, rows, section: str):
+    def _schedule_gains(self, rows, ctl):
+        """(coefficients, poles) per corner of the schedule, each corner checked like step_poles, and
+        the gains between the corners (the multilinear mixture `<name>_step` runs) sampled on a grid:
+        a mixture of stable corners may itself be unstable, which is warned of like an unstable set."""
+        sc = ctl.schedule
+        corners = sc.step_poles or (ctl.poles,) * sc.corners
+        found = [self._gains_of(rows, "step_poles", given, f"controller.schedule.step_poles.{k}",
+                                f" of <name>_step at the schedule's corner {sc.corner_label(k)}")
+                 for k, given in enumerate(corners)]
+        coefficients = tuple(f[0] for f in found)
+        if ctl.sample_time is not None:
+            grid = np.linspace(0.0, 1.0, SCHEDULE_GRID)
+            for j, row in enumerate(rows):
+                for t in itertools.product(grid, repeat=len(sc.over)):
+                    mixed = gains_mod.schedule_mixture([c[j] for c in coefficients], t)
+                    if not gains_mod.sampled_loop_stable(mixed, ctl.sample_time):
+                        at = ", ".join(f"{name} {lo + (hi - lo) * x:.4g}" for name, x, (lo, hi) in
+                                       zip(sc.over, t, (self._range_of(n) for n in sc.over)))
+                        self.warnings.append(
+                            f"output '{row.name}': the sampled error loop of <name>_step between the schedule's "
+                            f"corners, at {at}, is not stable at T = {ctl.sample_time:g} s; give corner poles "
+                            "closer to each other")
+                        break
+        return coefficients, tuple(f[1] for f in found)
+
+    def _range_of(self, name: str) -> tuple[float, float]:
+        p = next(p for p in self.model.parameters if p.name == name)
+        return float(p.min), float(p.max)
+
+    def _gains_of(self, rows, section: str, given=None, where=None, which=None):
         """(coefficients, poles or None, |sampled eigenvalues|, sampled stable) of one section of the
-        controller (poles, coefficients or step_poles), checked output by output."""
+        controller (poles, coefficients or step_poles; `given` and `where`: one corner of a schedule),
+        checked output by output."""
         ctl = self.model.controller
-        given = getattr(ctl, section)
+        given = getattr(ctl, section) if given is None else given
+        where = where or f"controller.{section}"
         for name in given:
             if name not in [o.name for o in rows]:
-                raise AnalysisError(f"'{name}' is not an output", **self.model.where(f"controller.{section}.{name}"))
+                raise AnalysisError(f"'{name}' is not an output", **self.model.where(f"{where}.{name}"))
         coefficients, poles = [], []
         for row in rows:
-            key = f"controller.{section}.{row.name}"
+            key = f"{where}.{row.name}"
             if row.name not in given:
-                raise AnalysisError(f"no {section} for output '{row.name}'", **self.model.where(f"controller.{section}"))
+                raise AnalysisError(f"no {section} for output '{row.name}'", **self.model.where(where))
             values = given[row.name]
             if len(values) != row.relative_degree:
                 raise AnalysisError(f"output '{row.name}' has relative degree {row.relative_degree}: "
@@ -715,7 +759,7 @@ class _Analyzer:
             except SynthError as exc:
                 raise exc.located(**self.model.where("controller.sample_time"))
             stable = tuple(gains_mod.sampled_loop_stable(c, ctl.sample_time) for c in coefficients)
-            which = "" if section != "step_poles" else " of <name>_step (step_poles)"
+            which = which or ("" if section != "step_poles" else " of <name>_step (step_poles)")
             for row, mags, ok in zip(rows, sampled, stable):
                 if not ok:
                     self.warnings.append(

@@ -57,6 +57,8 @@ class Interface:
         params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
         params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
         params += tuple((str(g.sym), g.value, "step_gain", g.output, g.order) for g in law.step_gains)
+        params += tuple((str(g.sym), g.value, "scheduled_gain", g.output, g.order)
+                        for corner in law.schedule_gains for g in corner)
         params += tuple((str(f.sym), 0.0, "uncertainty", f.state, None) for f in law.jump_fields)
         from synth.symbolic.estimator import estimator_of
         design = estimator_of(law)

@@ -203,3 +203,28 @@ def sampled_loop_stable(coefficients: Sequence[float], period: float) -> bool:
 
 def _fmt(z: complex) -> str:
     return f"{z.real:g}" if z.imag == 0 else f"{z.real:g}{z.imag:+g}j"
+
+
+def schedule_weights(t: Sequence[float]) -> list[Fraction]:
+    """The weight of each corner of a schedule at the normalized point `t` (t_i in [0, 1]: 0 at
+    the min of parameter i, 1 at its max), exactly: corner k weighs prod_i (t_i where bit i of k is
+    set, else 1 - t_i), the weights of multilinear interpolation (they sum to 1).
+
+    Example:
+        >>> [str(w) for w in schedule_weights([0.25])]
+        ['3/4', '1/4']
+    """
+    out = []
+    for k in range(2 ** len(t)):
+        w = Fraction(1)
+        for i, x in enumerate(t):
+            w *= Fraction(x) if k >> i & 1 else 1 - Fraction(x)
+        out.append(w)
+    return out
+
+
+def schedule_mixture(corners: Sequence[Sequence[float]], t: Sequence[float]) -> tuple[Fraction, ...]:
+    """The coefficients `<name>_step` runs at `t` between the corners' coefficients, exactly."""
+    weights = schedule_weights(t)
+    return tuple(sum((w * Fraction(c[j]) for w, c in zip(weights, corners)), Fraction(0))
+                 for j in range(len(corners[0])))

@@ -92,6 +92,9 @@ class ControlLaw:
     #: the gains `<name>_step` runs where the model gives step_poles (fields c<j>_<output>_step,
     #: in the order of `gains`); empty: `_step` runs `gains`
     step_gains: tuple[Gain, ...] = ()
+    #: per corner of controller.schedule, the gains `<name>_step` mixes (fields c<j>_<output>_step<k>,
+    #: in the order of `gains`); empty: no schedule
+    schedule_gains: tuple[tuple[Gain, ...], ...] = ()
 
     @property
     def step_overrides(self) -> tuple[tuple[str, str], ...]:
@@ -101,6 +104,12 @@ class ControlLaw:
     @property
     def model(self):
         return self.analysis.model
+
+    @property
+    def schedule_corner(self) -> dict[str, str]:
+        """Field of each scheduled gain -> its corner in words ("E_oil max")."""
+        sc = self.model.controller.schedule
+        return {str(g.sym): sc.corner_label(k) for k, corner in enumerate(self.schedule_gains) for g in corner}
 
     @property
     def definitions(self):
@@ -156,6 +165,24 @@ def step_gain_symbol(output: str, order: int) -> sympy.Symbol:
     return symbol(f"c{order}_{output}_step")
 
 
+def schedule_gain_symbol(output: str, order: int, corner: int) -> sympy.Symbol:
+    """Symbol of the gain c_order of `output` that `<name>_step` runs at corner `corner` of its
+    schedule (controller.schedule).
+
+    Example:
+        >>> schedule_gain_symbol("y", 2, 1)
+        c2_y_step1
+    """
+    return symbol(f"c{order}_{output}_step{corner}")
+
+
+def schedule_namer(corner: int):
+    """`schedule_gain_symbol` of one corner, as a (output, order) namer (`design.poles.gain_fields`)."""
+    def namer(output: str, order: int) -> sympy.Symbol:
+        return schedule_gain_symbol(output, order, corner)
+    return namer
+
+
 def derive_law(analysis: Analysis) -> ControlLaw:
     """The tracking law with disturbance feedforward for every block and branch.
 
@@ -189,6 +216,17 @@ def derive_law(analysis: Analysis) -> ControlLaw:
                 raise LawError(f"the gain name '{sym}' (of step_poles) is taken by a declared name; rename it",
                                **model.where(str(sym)))
             step_gains.append(Gain(out.name, j, c, sym))
+    schedule_gains = []
+    for k, corner in enumerate(analysis.gains.schedule_coefficients or ()):
+        found = []
+        for out, coeffs in zip(analysis.outputs, corner):
+            for j, c in enumerate(coeffs):
+                sym = schedule_gain_symbol(out.name, j, k)
+                if str(sym) in taken:
+                    raise LawError(f"the gain name '{sym}' (of the schedule) is taken by a declared name; rename it",
+                                   **model.where(str(sym)))
+                found.append(Gain(out.name, j, c, sym))
+        schedule_gains.append(tuple(found))
     rho = analysis.max_difference_relative_degree
     disturbances = [Signal(d.name, k, derivative_symbol(d.name, k))
                     for d in model.disturbances for k in range(rho + 1)]
@@ -230,7 +268,7 @@ def derive_law(analysis: Analysis) -> ControlLaw:
         law_definitions, blocks = _jump_sides(model, outputs, list(analysis.definitions if law_definitions is None
                                                                    else law_definitions), blocks, taken)
     return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks),
-                      law_definitions, jump_fields, expected, tuple(step_gains))
+                      law_definitions, jump_fields, expected, tuple(step_gains), tuple(schedule_gains))
 
 
 def _jump_sides(model, outputs, definitions, blocks, taken):
