@@ -28,9 +28,9 @@ from synth.model.model import key_line
 #: the suffix of a design file, beside its model: examples/hydraulic_cylinder.design.yaml
 SUFFIX = ".design.yaml"
 KEYS = ("design_of", "model_digest", "synth", "given_poles", "poles", "changed", "reason", "sample_time",
-        "scenarios", "plants", "step_poles", "search")
+        "scenarios", "plants", "step_poles", "schedule", "search")
 #: keys a design file may leave out
-OPTIONAL = ("step_poles", "search")
+OPTIONAL = ("step_poles", "schedule", "search")
 VERDICTS = ("stable", "marginal", "unstable")
 
 
@@ -63,6 +63,9 @@ class DesignRecord:
     search: Mapping[str, float] = field(default_factory=dict)
     #: the poles of `<name>_step` where they differ from the full-state configuration's (None: `poles`)
     step_poles: Mapping[str, tuple[complex, ...]] | None = None
+    #: a model with controller.schedule: per corner, in its order, ({parameter: "min" | "max"}, the
+    #: poles of `<name>_step` there)
+    schedule: tuple[tuple[Mapping[str, str], Mapping[str, tuple[complex, ...]]], ...] | None = None
     path: str = field(default="", compare=False)
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
 
@@ -127,6 +130,10 @@ def record_text(r: DesignRecord) -> str:
                   f"    verdict: {c.verdict}"]
     if r.step_poles is not None:
         lines += ["step_poles:", *_poles(r.step_poles, "  ")]
+    if r.schedule is not None:
+        lines.append("schedule:")
+        for at, poles in r.schedule:
+            lines += [f"  - at: {{{', '.join(f'{k}: {v}' for k, v in at.items())}}}", *_poles(poles, "    ")]
     if r.search:
         lines.append(f"search: {_flow(r.search)}")
     return "\n".join(lines) + "\n"
@@ -174,8 +181,8 @@ def read_record_text(text: str, file: str) -> DesignRecord:
             raise DesignError(f"{value!r} is not a finite number", **err(key))
         return float(value)
 
-    def poles(key: str) -> dict[str, tuple[complex, ...]]:
-        raw = data[key]
+    def poles(key: str, raw=None) -> dict[str, tuple[complex, ...]]:
+        raw = data[key] if raw is None else raw
         if not isinstance(raw, dict) or not raw:
             raise DesignError("expected a mapping output -> list of poles", **err(key))
         out = {}
@@ -212,13 +219,27 @@ def read_record_text(text: str, file: str) -> DesignRecord:
         cases.append(RecordedCase(c["plant"], flow(c["parameters"], f"{key}.parameters"),
                                   flow(c["rho"], f"{key}.rho", allow_none=True), c["verdict"]))
     search = flow(data.get("search") or {}, "search")
+    schedule = None
+    if "schedule" in data:
+        if not isinstance(data["schedule"], list) or not data["schedule"]:
+            raise DesignError("expected a list of corners, each {at: {parameter: min|max}, <output>: [poles]}",
+                              **err("schedule"))
+        schedule = []
+        for i, c in enumerate(data["schedule"]):
+            key = f"schedule.{i}"
+            at = c.get("at") if isinstance(c, dict) else None
+            if not isinstance(at, dict) or not at or not all(v in ("min", "max") for v in at.values()):
+                raise DesignError("expected at: {parameter: min|max, ...} and the poles per output", **err(key))
+            schedule.append(({str(k): v for k, v in at.items()},
+                             poles(key, {k: v for k, v in c.items() if k != "at"})))
+        schedule = tuple(schedule)
     sample_time = number(data["sample_time"], "sample_time")
     if sample_time <= 0:
         raise DesignError("sample_time must be positive", **err("sample_time"))
     return DesignRecord(text_of("design_of"), text_of("model_digest"), text_of("synth"), poles("given_poles"),
                         poles("poles"), data["changed"], text_of("reason"), sample_time, tuple(scenarios),
                         tuple(cases), search, poles("step_poles") if "step_poles" in data else None,
-                        path=file, lines=lines)
+                        schedule, path=file, lines=lines)
 
 
 def write_record(record: DesignRecord, path: str | Path) -> Path:

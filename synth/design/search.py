@@ -48,7 +48,7 @@ from synth.design.record import DesignRecord, RecordedCase
 from synth.errors import BuildError
 from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, declared_plants
 from synth.symbolic.gains import coefficients_from_poles, sampled_loop_stable
-from synth.symbolic.law import ControlLaw, gain_symbol, step_gain_symbol
+from synth.symbolic.law import ControlLaw, gain_symbol, schedule_namer, step_gain_symbol
 
 #: (plant, scenario) pairs the search watches
 CRITICAL = 4
@@ -94,10 +94,18 @@ class RobustDesign:
     #: the one set for every scenario that each configuration's gains were refined from (None where
     #: the configurations were not designed apart)
     joint: Mapping[str, tuple[complex, ...]] | None = None
+    #: a model with controller.schedule: the poles at each corner (in its order) the design gives
+    #: `<name>_step`, and those it started from (the model's, or one set for every corner)
+    schedule: tuple[Mapping[str, tuple[complex, ...]], ...] | None = None
+    schedule_given: tuple[Mapping[str, tuple[complex, ...]], ...] | None = None
+    #: the corners in words ("E_oil min")
+    schedule_labels: tuple[str, ...] = ()
 
     def law(self, law: ControlLaw) -> ControlLaw:
         """`law` (of the model designed) with these poles, and `_step`'s own where the design chose them."""
         from synth.design.poles import with_poles
+        if self.schedule is not None:
+            return self._derived(law, None)
         if self.step_poles is None or dict(self.step_poles) == dict(self.poles):
             return with_poles(law, self.poles) if not law.step_gains else self._derived(law, None)
         return self._derived(law, self.step_poles)
@@ -107,6 +115,8 @@ class RobustDesign:
         from synth.symbolic.law import derive_law
         m = law.model
         ctl = replace(m.controller, poles=dict(self.poles), step_poles=None if step_poles is None else dict(step_poles))
+        if self.schedule is not None:
+            ctl = replace(ctl, schedule=replace(ctl.schedule, step_poles=tuple(dict(c) for c in self.schedule)))
         return derive_law(analyze(replace(m, controller=ctl)))
 
     def text(self) -> str:
@@ -114,10 +124,15 @@ class RobustDesign:
             return "; ".join(f"{name}: {_poles_text(given[name])} -> {_poles_text(p)}" for name, p in poles.items())
         if not self.changed:
             return f"poles kept ({self.reason})"
+        if self.schedule is not None:
+            corners = "; ".join(f"at {label} {shown(g, c)}" for label, g, c in
+                                zip(self.schedule_labels, self.schedule_given, self.schedule))
+            return f"full state (_control) {shown(self.given, self.poles)}; _step's schedule {corners} ({self.reason})"
         if self.step_poles is None:
             return f"{shown(self.given, self.poles)} ({self.reason})"
         return (f"full state (_control) {shown(self.given, self.poles)}; on the measurements (_step) "
                 f"{shown(self.step_given, self.step_poles)} ({self.reason})")
+
 
 
 def _label(changes) -> str:
@@ -174,11 +189,19 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
     if ctl.step_poles is not None:
         given["step_poles"] = {name: tuple(complex(p) for p in ctl.step_poles[name]) for name, _ in outputs}
     apart = "step_poles" in parts and "poles" in parts
-    if apart and not law.step_gains:     # the law with fields for _step's own gains, to design them apart
+    sched = ctl.schedule
+    if apart and not law.step_gains and sched is None:  # the law with fields for _step's own gains, to design them apart
         from synth.symbolic.analysis import analyze
         from synth.symbolic.law import derive_law
         law = derive_law(analyze(replace(m, controller=replace(ctl, step_poles=ctl.poles))))
     namers = {"poles": (gain_symbol,), "step_poles": (step_gain_symbol,) if law.step_gains else (gain_symbol,)}
+    corner_namers = ()
+    if sched is not None:     # until its corners are designed apart, the schedule is one set for every corner
+        corner_namers = tuple(schedule_namer(k) for k in range(sched.corners))
+        if apart:
+            namers["step_poles"] = corner_namers
+        else:
+            namers["poles"] += corner_namers
     runs = LoopRuns(law, progress=progress)
     nominal_results = {r.scenario.name: r for r in runs.retrace()}
     cases = declared_cases(runs)
@@ -205,21 +228,60 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
                 runs, outputs, cases, nominal_results, names, namers[section], given[section], False,
                 m.where(f"controller.{section}"))
             evaluations += n
+    schedule = schedule_given = None
+    if sched is not None and any(sc.sensors for sc in m.scenarios):
+        schedule_given, schedule, n = _schedule(runs, outputs, nominal_results, chosen, namers, corner_namers,
+                                                sched, m, reasons, costs)
+        evaluations += n
     costs = {k: v for k, v in costs.items() if v is not None}
     changed = any(dict(chosen[k]) != dict(given.get(k, given["poles"])) for k in chosen)
+    changed = changed or (schedule is not None and schedule != schedule_given) or \
+        (schedule is not None and sched.step_poles is None and any(dict(c) != dict(given["poles"]) for c in schedule))
     reason = _reason(reasons)
+    labels = tuple(sched.corner_label(k) for k in range(sched.corners)) if sched is not None else ()
+    if schedule is not None:
+        chosen.pop("step_poles", None)     # the schedule is what _step runs
     if not changed:
         return RobustDesign(False, given["poles"], given["poles"], reason, before, before, tuple(cases),
-                            step_given=given.get("step_poles"), step_poles=given.get("step_poles"), joint=joint)
+                            step_given=given.get("step_poles"), step_poles=given.get("step_poles"), joint=joint,
+                            schedule=schedule, schedule_given=schedule_given, schedule_labels=labels)
     fields = {}
     for section in chosen:
-        fields.update(_fields(chosen[section], namers[section]))
+        fields.update(_fields(chosen[section], (gain_symbol,) if schedule is not None else namers[section]))
+    for k, corner in enumerate(schedule or ()):
+        fields.update(_fields(corner, (corner_namers[k],)))
     runs.retrace(fields)
     checked = declared_cases(runs)
     after = max(checked, key=lambda c: c.worst)
     step_poles = chosen.get("step_poles") if law.step_gains else None
     return RobustDesign(True, given["poles"], chosen["poles"], reason, before, after, tuple(checked), evaluations,
-                        given.get("step_poles", given["poles"]) if step_poles else None, step_poles, costs, joint)
+                        given.get("step_poles", given["poles"]) if step_poles else None, step_poles, costs, joint,
+                        schedule, schedule_given, labels)
+
+
+def _schedule(runs, outputs, nominal_results, chosen, namers, corner_namers, sched, m, reasons, costs):
+    """(the corners' poles started from, the corners' poles chosen, evaluations) of a schedule: from
+    the model's corners (kept where stable on every declared plant) or, where it gives none, from
+    the set the measurements' configuration was given above for every corner, each corner refined in
+    turn on the measured scenarios with the others held (the same search; a free choice, so kept only
+    where the mean simulated worst case improves and no scenario's worst case grows)."""
+    names = tuple(sc.name for sc in m.scenarios if sc.sensors)
+    base = dict(chosen.get("step_poles", chosen["poles"]))
+    start = tuple(dict(c) for c in sched.step_poles) if sched.step_poles else (base,) * sched.corners
+    corners = list(start)
+    evaluations = 0
+    for k in range(sched.corners):
+        fields = _fields(chosen["poles"], (gain_symbol,))
+        for j, corner in enumerate(corners):
+            fields.update(_fields(corner, (corner_namers[j],)))
+        runs.retrace(fields)
+        corners[k], reason, cost, n = _one(runs, outputs, declared_cases(runs), nominal_results, names,
+                                           (corner_namers[k],), corners[k], sched.step_poles is None,
+                                           m.where("controller.schedule"))
+        reasons[f"schedule{k}"] = f"{sched.corner_label(k)}: {reason}"
+        costs[f"schedule{k}"] = cost
+        evaluations += n
+    return start, tuple(corners), evaluations
 
 
 def _reason(reasons: dict[str, str]) -> str:
@@ -228,6 +290,7 @@ def _reason(reasons: dict[str, str]) -> str:
         return reasons["poles"]
     parts = [f"for every scenario: {reasons['joint']}"] if "joint" in reasons else []
     parts += [f"{what}: {reasons[section]}" for section, what in CONFIGURATIONS if section in reasons]
+    parts += [f"_step at the schedule's corner {text}" for key, text in reasons.items() if key.startswith("schedule")]
     return "; ".join(parts)
 
 
@@ -311,14 +374,24 @@ def design_record(model, design: RobustDesign, version: str) -> DesignRecord:
     search = {}
     if design.changed:
         search = {"evaluations": design.evaluations}
-        for key, prefix in (("joint", ""), ("poles", "full_state_"), ("step_poles", "step_")):
+        keys = [("joint", ""), ("poles", "full_state_"), ("step_poles", "step_")]
+        keys += [(k, f"{k}_") for k in design.costs if k.startswith("schedule")]
+        for key, prefix in keys:
             if key in design.costs:
                 search[f"{prefix}simulated_cost_before"] = round(design.costs[key][0], 4)
                 search[f"{prefix}simulated_cost_after"] = round(design.costs[key][1], 4)
     return DesignRecord(Path(model.source).name, model.digest, version, dict(design.given), dict(design.poles),
                         design.changed, design.reason, model.controller.sample_time, scenarios, cases, search,
                         step_poles=None if design.step_poles is None or dict(design.step_poles) == dict(design.poles)
-                        else dict(design.step_poles))
+                        else dict(design.step_poles),
+                        schedule=None if design.schedule is None else
+                        tuple((dict(at), dict(c)) for at, c in zip(_corner_at(model), design.schedule)))
+
+
+def _corner_at(model) -> list[dict[str, str]]:
+    """Each corner of the model's schedule as {parameter: "min" or "max"}."""
+    sc = model.controller.schedule
+    return [{name: "max" if k >> i & 1 else "min" for i, name in enumerate(sc.over)} for k in range(sc.corners)]
 
 
 class _Search:
@@ -370,7 +443,7 @@ class _Search:
         return float(np.mean(list(worst.values())))
 
     def _run_cost(self, runner, fields, changes) -> float:
-        metrics = runner.run(controller=fields, plant=changes).metrics
+        metrics = runner.run(controller=dict(self.runs.controller, **fields), plant=changes).metrics
         value = (max(metrics["max_abs_error"].values()) / self.scale[runner.scenario.name]
                  + 10 * metrics["saturated_fraction"] + 100 * metrics["fallback_fraction"] + 1000 * metrics["diverged"])
         return value if np.isfinite(value) else 1e6

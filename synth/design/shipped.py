@@ -60,6 +60,12 @@ class Shipped:
             out["poles"] = poles({o.name: p for o, p in zip(self.law.analysis.outputs, gains.poles)})
         if gains is not None and gains.step_poles is not None:
             out["step_poles"] = poles({o.name: p for o, p in zip(self.law.analysis.outputs, gains.step_poles)})
+        if gains is not None and gains.schedule_poles is not None:
+            sc = self.law.model.controller.schedule
+            out["schedule"] = {"over": list(sc.over),
+                               "corners": [{"at": sc.corner_label(k),
+                                            "poles": poles({o.name: p for o, p in zip(self.law.analysis.outputs, c)})}
+                                           for k, c in enumerate(gains.schedule_poles)]}
         r = self.record
         if r is not None:
             out.update({"model_digest": r.model_digest, "synth": r.synth_version, "changed": r.changed,
@@ -81,6 +87,10 @@ def poles_text(analysis) -> str:
 
     def shown(sets):
         return poles_line(dict(zip(names, sets)))
+    if analysis.gains.schedule_poles is not None:
+        sc = analysis.model.controller.schedule
+        corners = ", ".join(f"{shown(c)} at {sc.corner_label(k)}" for k, c in enumerate(analysis.gains.schedule_poles))
+        return f"{shown(poles)} in _control (full state), in _step scheduled on {', '.join(sc.over)}: {corners}"
     if analysis.gains.step_poles is None:
         return shown(poles)
     return f"{shown(poles)} in _control (full state), {shown(analysis.gains.step_poles)} in _step (measurements)"
@@ -130,8 +140,11 @@ def shipped_model(model, stale: str = "error", record=_READ):
         step = ctl.step_poles
         if record.step_poles is not None:
             step = {n: tuple(record.step_poles[n]) for n in given}
+        schedule = ctl.schedule
+        if record.schedule is not None:
+            schedule = replace(schedule, step_poles=tuple({n: tuple(c[n]) for n in given} for _, c in record.schedule))
         model = replace(model, controller=replace(ctl, poles={n: tuple(record.poles[n]) for n in given},
-                                                  step_poles=step))
+                                                  step_poles=step, schedule=schedule))
     return model, record, path, given, message
 
 
@@ -154,6 +167,23 @@ def check_record(record: DesignRecord, model) -> None:
             raise DesignError("step_poles are the gains of <name>_step, but the model has no measurements",
                               **record.where("step_poles"))
         sections.append(("step_poles", record.step_poles))
+    if record.step_poles is not None and ctl.schedule is not None:
+        raise DesignError("step_poles, but the model schedules the gains of <name>_step (controller.schedule): "
+                          "run `synth design` again", **record.where("step_poles"))
+    if record.schedule is not None:
+        sc = ctl.schedule
+        if sc is None:
+            raise DesignError("a schedule, but the model gives none (controller.schedule): run `synth design` again",
+                              **record.where("schedule"))
+        if len(record.schedule) != sc.corners:
+            raise DesignError(f"{len(record.schedule)} corners, the model's schedule over {', '.join(sc.over)} has "
+                              f"{sc.corners}", **record.where("schedule"))
+        for k, (at, poles) in enumerate(record.schedule):
+            expected = {name: "max" if k >> i & 1 else "min" for i, name in enumerate(sc.over)}
+            if dict(at) != expected:
+                raise DesignError(f"corner {k} is at {sc.corner_label(k)}, not "
+                                  f"{', '.join(f'{n} {v}' for n, v in at.items())}", **record.where(f"schedule.{k}"))
+            sections.append((f"schedule.{k}", poles))
     for key, poles in sections:
         if set(poles) != set(ctl.poles):
             raise DesignError(f"{key} for {', '.join(sorted(poles))}, but the model's outputs with poles are "

@@ -218,9 +218,19 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
                 ("`_step` on the measurements", [sc.name for sc in m.scenarios if sc.sensors], step_poles, step_gains)):
             configurations.append({"label": label, "scenarios": scenarios, "fields": [str(g.sym) for g in gains],
                                    "poles": _poles_text(a, poles)})
+        if law.schedule_gains:      # _step mixes the corners' gains at the estimates
+            sc = m.controller.schedule
+            ranges = {p.name: (p.min, p.max) for p in m.parameters}
+            configurations[-1].update(
+                fields=[str(g.sym) for corner in law.schedule_gains for g in corner],
+                poles="scheduled on the estimate of " + ", ".join(f"{n} ({ranges[n][0]:g} .. {ranges[n][1]:g})"
+                                                                   for n in sc.over)
+                + ", the gains mixed multilinearly between " + "; ".join(
+                    f"{_poles_text(a, c)} at {sc.corner_label(k)}" for k, c in enumerate(a.gains.schedule_poles)))
     return {"report.md": render(
         "report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
-        configurations=configurations, split_gains=bool(law.step_gains),
+        configurations=configurations, split_gains=bool(law.step_gains or law.schedule_gains),
+        schedule_gains=[(g, law.schedule_corner[str(g.sym)]) for corner in law.schedule_gains for g in corner],
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
         jump_side=m.controller.jump_side if m.controller is not None else (), side_definitions=side_definitions,
         gains=law.gains, step_gains=law.step_gains, status=STATUS, manifest=manifest, step=manifest.get("step"),

@@ -114,6 +114,14 @@ def _analysis_data(a: Analysis) -> dict[str, Any]:
                 o.name: [round(x, 6) for x in mags] for o, mags in zip(a.outputs, g.sampled_magnitudes)},
             "sampled_loop_stable": None if g.sampled_stable is None else all(g.sampled_stable),
         }
+        if g.schedule_poles is not None:  # the gains <name>_step mixes (controller.schedule)
+            sc = a.model.controller.schedule
+            data["controller"]["schedule"] = {
+                "over": list(sc.over),
+                "corners": [{"at": {n: "max" if k >> i & 1 else "min" for i, n in enumerate(sc.over)},
+                             "coefficients": {o.name: list(c) for o, c in zip(a.outputs, coeffs)},
+                             "poles": {o.name: [_pole(p) for p in ps] for o, ps in zip(a.outputs, poles)}}
+                            for k, (coeffs, poles) in enumerate(zip(g.schedule_coefficients, g.schedule_poles))]}
         if g.step_poles is not None:      # the gains <name>_step runs (controller.step_poles)
             data["controller"]["step_coefficients"] = {o.name: list(c) for o, c in zip(a.outputs, g.step_coefficients)}
             data["controller"]["step_poles"] = {o.name: [_pole(p) for p in ps] for o, ps in zip(a.outputs, g.step_poles)}

@@ -42,6 +42,10 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
     outputs = [(o.name, o.relative_degree) for o in law.analysis.outputs]
     start_poles = {name: model.controller.poles[name] for name, _ in outputs}
     gain_symbol_of = gain_symbol
+    if law.schedule_gains and any(r.scenario.sensors for r in runners):
+        raise ScenarioError("the model schedules the gains of <name>_step (controller.schedule): tune tunes one set "
+                            "of poles, `synth design` the schedule's corners; tune the full-state scenarios, or run "
+                            "synth design", **model.where("controller.schedule"))
     if law.step_gains:     # the model gives step_poles: the gains of the configuration the scenarios run
         measured = {bool(r.scenario.sensors) for r in runners}
         if len(measured) > 1:

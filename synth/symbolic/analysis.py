@@ -707,6 +707,8 @@ class _Analyzer:
             grid = np.linspace(0.0, 1.0, SCHEDULE_GRID)
             for j, row in enumerate(rows):
                 for t in itertools.product(grid, repeat=len(sc.over)):
+                    if all(x in (0.0, 1.0) for x in t):
+                        continue        # a corner: checked above
                     mixed = gains_mod.schedule_mixture([c[j] for c in coefficients], t)
                     if not gains_mod.sampled_loop_stable(mixed, ctl.sample_time):
                         at = ", ".join(f"{name} {lo + (hi - lo) * x:.4g}" for name, x, (lo, hi) in
