@@ -165,7 +165,7 @@ def _build(args) -> int:
     try:
         if not args.no_compile_check:
             check_c_compiles(files, real)
-        _verify(shipped, notes, skip_without_compiler=args.no_compile_check)
+        verified = _verify(shipped, notes, skip_without_compiler=args.no_compile_check)
         if args.prove:
             from synth.build import add_proof
             from synth.proof import prove
@@ -202,7 +202,7 @@ def _build(args) -> int:
         raise unproven.located(file=args.model, line=1, key="prove")
     for line in notes:
         print(line, file=sys.stderr)
-    _warn(law.analysis)
+    _warn(law.analysis, verified is not None and all(c.verdict != "unstable" for c in verified.cases))
     from synth.symbolic.estimator import estimator_of
     estimator = estimator_of(law)
     for warning in estimator.warnings if estimator else ():
@@ -296,9 +296,16 @@ def _proof_notes(source: str, proof: dict, model=None) -> BuildError | None:
     return None
 
 
-def _warn(analysis) -> None:
+def _warn(analysis, loop_verified: bool = False) -> None:
+    from synth.emit.summary import CHAIN_VERIFIED
+    """The analysis' warnings on stderr; where the build verified the loop as it runs on every declared
+    plant, those of the error ODE's integrator chain are notes (that loop is what runs)."""
     for warning in analysis.warnings:
-        print(f"{analysis.model.source}: warning: {warning}", file=sys.stderr)
+        finding = next((f for f in analysis.chain_warnings if warning.startswith(f)), None)
+        if loop_verified and finding is not None:
+            print(f"{analysis.model.source}: note: {finding}; {CHAIN_VERIFIED} (rho above)", file=sys.stderr)
+        else:
+            print(f"{analysis.model.source}: warning: {warning}", file=sys.stderr)
 
 
 def _analyze(args) -> int:

@@ -54,7 +54,7 @@ NAMES = ["U", "u", "x1", "x2", "x3", "F_d", "y", "p0", "a1", "t", "pi", "E", "I"
          "hydraulic_cylinder_solve", "hydraulic_cylinder_real_t", "HYDRAULIC_CYLINDER_NX", "m_NX", "m_MAX_U",
          "synth__x", "c0_y", "y__ref0", "u__", "__import__", "True", "None", "lambda", "T_s", "q_x2", "r_s",
          "sigma0_x1", "wr_y", "overlap_U", "meas", "filter", "hydraulic_cylinder_step", "s", "F", "step_poles",
-         "c0_y_step", "poles"]
+         "c0_y_step", "poles", "schedule", "over", "c0_y_step0", "at", "min", "max"]
 EXPRESSIONS = ["0", "-0.0", "1e308", "1e-320", "1e309", "nan", "inf", "1e39", "10**400", "9**9**9",
                "((9**999)**999)**999", "x1**x1", "sqrt(-1)", "log(0)", "1/0", "0/0", "atan2(0, 0)", "U**2",
                "Abs(U + x1)", "sign(U)*U", "x2**x1", "Piecewise((U, log(x1) >= 0), (0, True))",

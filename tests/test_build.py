@@ -137,14 +137,28 @@ def test_text_summary(capsys):
     poles = read_record(design_path(str(CYLINDER))).poles["y"]
     mags = sampled_eigenvalue_magnitudes(coefficients_from_poles(poles), 0.004)
     assert ", ".join(f"{round(m, 3)}" for m in mags) in out
-    shown = ", ".join(pole_text(p).strip('"') for p in poles)       # e.g. -49.3, -75.6+228j, -75.6-228j
-    assert f"with the poles y: [{shown}] (recorded by `synth design` in" in out
+    record = read_record(design_path(str(CYLINDER)))
+
+    def shown_of(ps):
+        return ", ".join(pole_text(p).strip('"') for p in ps)       # e.g. -49.3, -75.6+228j, -75.6-228j
+    shown = shown_of(poles)
+    step = shown_of(record.step_poles["y"]) if record.step_poles else None
+    if step is None:
+        assert f"with the poles y: [{shown}] (recorded by `synth design` in" in out
+    else:      # the design gave each configuration its own set
+        assert (f"with the poles y: [{shown}] in _control (full state), y: [{step}] in _step (measurements) "
+                "(recorded by `synth design` in") in out
     # the example's jump_side is said, in the summary and in the report with the definitions the law uses
     assert "x2: within |x2| < 0.005, the reference's derivative that x2 is (x2__side)" in out
     report = (ROOT / "generated" / "hydraulic_cylinder" / "report.md").read_text()
     assert "### Near a reversal (`controller.jump_side`)" in report and "x^{side}_{2}" in report
     # which gains each configuration of the firmware runs, and the scenarios each was verified on
-    assert "Both configurations of the firmware run the same gains" in report
     assert f"- `_control` on the full state: y: [{shown}] (`c0_y`, `c1_y`, `c2_y`); scenarios: bell, damped" in report
-    assert (f"- `_step` on the measurements: y: [{shown}] (`c0_y`, `c1_y`, `c2_y`); scenarios: bell_measured, "
-            "damped_measured, bell_no_force_sensor") in report
+    if step is None:
+        assert "Both configurations of the firmware run the same gains" in report
+        assert (f"- `_step` on the measurements: y: [{shown}] (`c0_y`, `c1_y`, `c2_y`); scenarios: bell_measured, "
+                "damped_measured, bell_no_force_sensor") in report
+    else:
+        assert "Each configuration of the firmware runs its own gains" in report
+        assert (f"- `_step` on the measurements: y: [{step}] (`c0_y_step`, `c1_y_step`, `c2_y_step`); scenarios: "
+                "bell_measured, damped_measured, bell_no_force_sensor") in report

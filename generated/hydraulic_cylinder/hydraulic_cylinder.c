@@ -24,9 +24,12 @@ const hydraulic_cylinder_params_t hydraulic_cylinder_params_default = {
     0.01,  /* c_s */
     8000000.0,  /* p0 */
     100000.0,  /* pt */
-    2844578.448,  /* c0_y */
-    65153.52,  /* c1_y */
-    200.5,  /* c2_y */
+    3056722.2,  /* c0_y */
+    78503.4,  /* c1_y */
+    204.7,  /* c2_y */
+    2844578.448,  /* c0_y_step */
+    65153.52,  /* c1_y_step */
+    200.5,  /* c2_y_step */
     0.004,  /* T_s */
     0.0001,  /* q_x1 */
     0.01,  /* q_x2 */
@@ -111,6 +114,9 @@ int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
             + (p->c0_y - p->c0_y)
             + (p->c1_y - p->c1_y)
             + (p->c2_y - p->c2_y)
+            + (p->c0_y_step - p->c0_y_step)
+            + (p->c1_y_step - p->c1_y_step)
+            + (p->c2_y_step - p->c2_y_step)
             + (p->T_s - p->T_s)
             + (p->q_x1 - p->q_x1)
             + (p->q_x2 - p->q_x2)
@@ -1664,11 +1670,15 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
         }
     }
     /* the law (and the prediction) on the estimates: a copy of the params with the estimated
-     * parameters and the posterior std of the states whose jumps are taken in expectation */
+     * parameters, the posterior std of the states whose jumps are taken in expectation and the
+     * gains of this configuration (step_poles, or the schedule's mixture at the estimates) */
     law_p = *p;
     law_p.E_oil = s->z[6];
     law_p.m_ta = s->z[7];
     law_p.F_c = s->z[8];
+    law_p.c0_y = p->c0_y_step;
+    law_p.c1_y = p->c1_y_step;
+    law_p.c2_y = p->c2_y_step;
     hydraulic_cylinder_derived_estimated(&law_p);
     status |= hydraulic_cylinder_control(&law_p, s->x, s->ref, s->dist, u);
     s->u[0] = u[0];

@@ -39,7 +39,7 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_NU 1
 #define HYDRAULIC_CYLINDER_NREF 4
 #define HYDRAULIC_CYLINDER_NDIST 2
-#define HYDRAULIC_CYLINDER_NPARAMS 50
+#define HYDRAULIC_CYLINDER_NPARAMS 53
 #define HYDRAULIC_CYLINDER_NDERIVED 12
 
 #define HYDRAULIC_CYLINDER_STATUS_SATURATED 1
@@ -101,6 +101,9 @@ typedef struct {
     hydraulic_cylinder_real_t c0_y;  /* gain c0 of output y [1/s^3] */
     hydraulic_cylinder_real_t c1_y;  /* gain c1 of output y [1/s^2] */
     hydraulic_cylinder_real_t c2_y;  /* gain c2 of output y [1/s] */
+    hydraulic_cylinder_real_t c0_y_step;  /* gain c0 of output y in hydraulic_cylinder_step (step_poles) [1/s^3] */
+    hydraulic_cylinder_real_t c1_y_step;  /* gain c1 of output y in hydraulic_cylinder_step (step_poles) [1/s^2] */
+    hydraulic_cylinder_real_t c2_y_step;  /* gain c2 of output y in hydraulic_cylinder_step (step_poles) [1/s] */
     hydraulic_cylinder_real_t T_s;  /* sample time of hydraulic_cylinder_step [s] */
     hydraulic_cylinder_real_t q_x1;  /* estimator process noise of x1 [m/s^(1/2)] */
     hydraulic_cylinder_real_t q_x2;  /* estimator process noise of x2 [m/s^(3/2)] */

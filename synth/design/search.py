@@ -47,7 +47,7 @@ from synth.design.poles import decode_poles, encode_poles, gain_fields, pole_par
 from synth.design.record import DesignRecord, RecordedCase
 from synth.errors import BuildError
 from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, declared_plants
-from synth.symbolic.gains import coefficients_from_poles, sampled_loop_stable
+from synth.symbolic.gains import coefficients_from_poles
 from synth.symbolic.law import ControlLaw, gain_symbol, schedule_namer, step_gain_symbol
 
 #: (plant, scenario) pairs the search watches
@@ -472,19 +472,21 @@ class _Search:
         return float(np.mean(list(worst.values()))) + BOUND_WEIGHT * excess
 
     def _fields_of(self, z):
+        """The params fields of candidate z.  Not filtered by the error ODE's sampled integrator
+        chain (`gains.sampled_loop_stable`): that is exact only for a plant that is such a chain (where
+        rho, the loop as it runs, finds the same), and for the hydraulic example it refused poles whose
+        loop as it runs, checked here by rho on the critical plants and after the search on every
+        declared plant, is stable with a margin and tracks the worst declared plant better (-42.7,
+        -81 +- 255j for `_control`: bell 0.68 mm where the chain's limit gave 0.75)."""
         fields = {}
         for (name, r), values in zip(self.outputs, self.split(z)):
             coefficients = coefficients_from_poles(poles_of(values, r))
-            if not sampled_loop_stable(coefficients, self.runs.period):
-                return None
             fields.update({str(namer(name, j)): c for namer in self.namers for j, c in enumerate(coefficients)})
         return fields
 
     def objective(self, z) -> float:
         self.evaluations += 1
         fields = self._fields_of(z)
-        if fields is None:
-            return 1e6
         rho = self.rho(fields)
         if not rho < RHO_SEARCH:
             return 1e3 * (1.0 + min(rho, 10.0))
@@ -505,7 +507,7 @@ class _Search:
                     if tuple(z) not in tried:   # no real pole (an even order): the real factor changes nothing
                         tried.add(tuple(z))
                         fields = self._fields_of(z)
-                        if fields is not None and self.rho(fields) < RHO_SEARCH:
+                        if self.rho(fields) < RHO_SEARCH:
                             feasible.append(z)
         if not feasible:
             return None

@@ -201,7 +201,7 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
                 "rhs": [] if block.rhs_shared else [_latex(w) for w in br.rhs],
                 "solution": _solution(block, br, m),
             } for br in block.branches]})
-    data = analysis_data(a)
+    data = analysis_data(a, design=design)
     manifest = manifest_data(law, real)
     # `controller: jump_side`: the definitions the law evaluates where they differ from the analysis'
     plain = dict(a.definitions)

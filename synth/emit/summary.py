@@ -41,7 +41,19 @@ def analysis_data(a: Analysis, robustness: dict | None = None, design: dict | No
                                                    "shows the model's own poles; a build refuses until then)"]
     if robustness is not None:
         data["warnings"] = data["warnings"] + list(robustness["warnings"])
+    verified = [c["verdict"] for c in (robustness or {}).get("cases", [])] or \
+        [c["verdict"] for c in (design or {}).get("verified", [])]
+    data["notes"] = []
+    if verified and "unstable" not in verified:     # the loop as it runs was checked on every declared plant
+        for finding in a.chain_warnings:
+            data["warnings"] = [w for w in data["warnings"] if not w.startswith(finding)]
+            data["notes"].append(f"{finding}; {CHAIN_VERIFIED}")
     return data
+
+
+#: what a chain warning becomes where the loop as it runs is stable on every declared plant
+CHAIN_VERIFIED = ("the sampled loop as it runs (the plant, the law and the estimator) is stable on every declared "
+                  "plant, and that is what runs")
 
 
 def _analysis_data(a: Analysis) -> dict[str, Any]:

@@ -130,6 +130,10 @@ class Analysis:
     gains: Gains | None
     warnings: tuple[str, ...]
     zero_dynamics: ZeroDynamics | None = None
+    #: the findings of the error ODE's sampled integrator chain (exact for a plant that is such a chain),
+    #: each the start of one of `warnings` (before its advice); a build that verifies the loop as it runs
+    #: on every declared plant notes them instead
+    chain_warnings: tuple[str, ...] = ()
 
     @property
     def relative_degrees(self) -> tuple[int, ...]:
@@ -185,6 +189,7 @@ class _Analyzer:
         self.inputs = model.input_syms
         self.input_set = set(self.inputs)
         self.warnings: list[str] = []
+        self.chain_warnings: list[str] = []
         late: dict[sympy.Symbol, sympy.Expr] = {}
         early: dict[sympy.Symbol, sympy.Expr] = {}
         for d in model.definitions:
@@ -267,7 +272,7 @@ class _Analyzer:
                     f"(eigenvalue {worst.real:.4g}{worst.imag:+.4g}j): the plant is non-minimum phase there, "
                     "and perfect tracking drives the internal states away")
         return Analysis(m, tuple(rows), blocks, tuple(self.calc.definitions.items()), gains,
-                        tuple(self.warnings), zd)
+                        tuple(self.warnings), zd, tuple(self.chain_warnings))
 
     def check_affine(self) -> None:
         for state, rhs in zip(self.model.states, self.calc.dynamics.values()):
@@ -713,12 +718,17 @@ class _Analyzer:
                     if not gains_mod.sampled_loop_stable(mixed, ctl.sample_time):
                         at = ", ".join(f"{name} {lo + (hi - lo) * x:.4g}" for name, x, (lo, hi) in
                                        zip(sc.over, t, (self._range_of(n) for n in sc.over)))
-                        self.warnings.append(
+                        self._chain_warning(
                             f"output '{row.name}': the sampled error loop of <name>_step between the schedule's "
-                            f"corners, at {at}, is not stable at T = {ctl.sample_time:g} s; give corner poles "
-                            "closer to each other")
+                            f"corners, at {at}, is not stable at T = {ctl.sample_time:g} s (as an integrator "
+                            "chain under zero-order hold: exact where the plant is one)",
+                            "give corner poles closer to each other")
                         break
         return coefficients, tuple(f[1] for f in found)
+
+    def _chain_warning(self, finding: str, advice: str) -> None:
+        self.warnings.append(f"{finding}; {advice}")
+        self.chain_warnings.append(finding)
 
     def _range_of(self, name: str) -> tuple[float, float]:
         p = next(p for p in self.model.parameters if p.name == name)
@@ -764,8 +774,9 @@ class _Analyzer:
             which = which or ("" if section != "step_poles" else " of <name>_step (step_poles)")
             for row, mags, ok in zip(rows, sampled, stable):
                 if not ok:
-                    self.warnings.append(
+                    self._chain_warning(
                         f"output '{row.name}': the sampled error loop{which} at T = {ctl.sample_time:g} s is not "
-                        f"stable (|eigenvalues| {', '.join(f'{x:.3g}' for x in mags)}); "
+                        f"stable (|eigenvalues| {', '.join(f'{x:.3g}' for x in mags)}, as an integrator chain "
+                        "under zero-order hold: exact where the plant is one)",
                         "choose slower poles or a shorter sample time")
         return tuple(coefficients), (tuple(poles) if poles else None), sampled, stable
