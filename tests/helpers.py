@@ -21,7 +21,7 @@ STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wshadow", "-
 FLOAT_STRICT = ["-Wdouble-promotion", "-Wfloat-conversion"]
 ZOO = ["first_order", "pendulum", "mimo", "decouplable", "unreached", "valves2", "mimo_valves",
        "nonsmooth", "signed_input", "pow_minus_one", "hidden_zero", "hidden_zero_numbers", "late_definition",
-       "switched_definition", "hidden_disturbance", "measured_cart", "series_dc_start"]
+       "switched_definition", "hidden_disturbance", "measured_cart", "series_dc_start", "scheduled_cart"]
 PUBLISHED = MODELS / "published"
 
 

@@ -69,7 +69,7 @@ def test_every_law_proves_without_alarm_on_its_ranges_and_on_any_double(real):
 
 @needs_frama_c
 @pytest.mark.parametrize("real", ["double", "float"])
-@pytest.mark.parametrize("model", [str(CYLINDER), str(MODELS / "measured_cart.yaml")])
+@pytest.mark.parametrize("model", [str(CYLINDER), str(MODELS / "measured_cart.yaml"), str(MODELS / "scheduled_cart.yaml")])
 def test_the_step_proves_without_alarm_in_the_declared_box(model, real):
     """_init and one _step from readings and references in their ranges, Eva's default float checks:
     no alarm (no operation of the step can give NaN or Inf there: the EKF's corrections, Jacobian and
@@ -87,7 +87,7 @@ def test_the_step_proves_without_alarm_in_the_declared_box(model, real):
 
 @needs_frama_c
 @pytest.mark.parametrize("real", ["double", "float"])
-@pytest.mark.parametrize("model", [str(CYLINDER), str(MODELS / "measured_cart.yaml")])
+@pytest.mark.parametrize("model", [str(CYLINDER), str(MODELS / "measured_cart.yaml"), str(MODELS / "scheduled_cart.yaml")])
 def test_the_step_keeps_its_invariant_for_ever_on_any_double(model, real):
     """_init establishes <name>_invariant on any double parameters and readings, and one _step from
     any state satisfying it (any double parameters, readings and references) keeps it and its
