@@ -123,7 +123,7 @@ def _tune(args) -> int:
     ctl = model.controller
     others = {k: v for k, v in (("poles", ctl.poles), ("step_poles", ctl.step_poles))
               if v is not None and k != report["section"]}
-    print(controller_section(poles, ctl.sample_time, report["section"], others), end="")
+    print(controller_section(poles, ctl.sample_time, report["section"], others, ctl.schedule), end="")
     return 0
 
 

@@ -338,3 +338,15 @@ def test_the_record_carries_the_corners_and_a_build_ships_them(tmp_path):
     with pytest.raises(SynthError):
         check_record(read_record_text(text.replace(record.model_digest, unscheduled.digest), "c.design.yaml"),
                      unscheduled)
+
+
+def test_tune_keeps_the_schedule_in_the_section_it_prints_and_refuses_measured_scenarios():
+    from synth.errors import ScenarioError
+    from synth.model.loader import load_model_text
+    from synth.sweeps.tune import controller_section, tune
+    model = load_model_text(cart_text(), "cart.yaml")
+    with pytest.raises(ScenarioError, match="tune tunes one set"):
+        tune(model, ["sine"], max_runs=2)
+    text = controller_section({"y": (-8, -10)}, 0.01, "poles", None, model.controller.schedule)
+    again = load_model_text(CART.replace("controller:\n" + POLES_LINE + "  sample_time: 0.01\n", text), "c.yaml")
+    assert again.controller.schedule == model.controller.schedule

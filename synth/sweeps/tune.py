@@ -114,10 +114,10 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
 
 
 def controller_section(poles: dict, sample_time: float | None, section: str = "poles",
-                       others: dict | None = None) -> str:
+                       others: dict | None = None, schedule=None) -> str:
     """The tuned `controller:` section as model-file YAML (`section`: poles, or step_poles where the
     tuned scenarios run `<name>_step` and the model gives step_poles); `others` are the model's other
-    sets of poles ({"step_poles": ...}), written as they are."""
+    sets of poles ({"step_poles": ...}) and `schedule` its controller.schedule, written as they are."""
     def text(p: complex) -> str:
         if abs(p.imag) < 1e-9:
             return f"{p.real:.6g}"
@@ -130,4 +130,12 @@ def controller_section(poles: dict, sample_time: float | None, section: str = "p
             lines += [f"    {name}: [{', '.join(text(complex(p)) for p in values)}]" for name, values in sets[key].items()]
     if sample_time:
         lines.append(f"  sample_time: {sample_time:g}")
+    if schedule is not None:
+        lines += ["  schedule:", f"    over: [{', '.join(schedule.over)}]"]
+        if schedule.step_poles is not None:
+            lines.append("    step_poles:")
+            for k, corner in enumerate(schedule.step_poles):
+                at = ", ".join(f"{n}: {'max' if k >> i & 1 else 'min'}" for i, n in enumerate(schedule.over))
+                lines += [f"      - {{at: {{{at}}}, " + ", ".join(
+                    f"{name}: [{', '.join(text(complex(p)) for p in values)}]" for name, values in corner.items()) + "}"]
     return "\n".join(lines) + "\n"
