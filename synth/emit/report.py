@@ -238,7 +238,7 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
         units_of=_units_of(m), field_units={p["name"]: p["unit"] for p in manifest["params"]},
         design=design, design_rows=_design_rows(design), design_given=_poles_line(design, "given_poles"),
-        design_shipped=_poles_line(design, "poles"), proof=proof, proof_rows=_proof_rows(proof),
+        design_shipped=_shipped_line(design), proof=proof, proof_rows=_proof_rows(proof),
         proof_alarms=_proof_alarms(proof))}
 
 
@@ -295,6 +295,17 @@ def _poles_text(analysis, poles) -> str:
     if poles is None:
         return "the model's coefficients"
     return poles_line({o.name: ps for o, ps in zip(analysis.outputs, poles)})
+
+
+def _shipped_line(design: dict | None) -> str:
+    """The shipped poles: `_control`'s, and `_step`'s or its schedule's corners where they differ."""
+    text = _poles_line(design, "poles")
+    if text and design.get("step_poles"):
+        text = f"{text} in `_control`, {_poles_line(design, 'step_poles')} in `_step`"
+    if text and design.get("schedule"):
+        corners = "; ".join(f"{_poles_line({'p': c['poles']}, 'p')} at {c['at']}" for c in design["schedule"]["corners"])
+        text = f"{text} in `_control`, in `_step` scheduled on {', '.join(design['schedule']['over'])}: {corners}"
+    return text
 
 
 def _poles_line(design: dict | None, key: str) -> str:
