@@ -25,6 +25,14 @@ on its own scenarios (`configurations`): the same search from that set, each sce
 there a bound the objective penalizes, the result kept only where the mean improves and no
 scenario's worst case grows; the record then carries `step_poles` where they differ.
 
+Where the model schedules `_step`'s gains (controller.schedule), the measurements' configuration is
+one set for every corner until then; each corner is then refined in turn on the measured scenarios
+with the others held (the same free choice), or kept where the model gives its corners and they are
+stable; the record carries the corners (`schedule`).
+
+A candidate is judged by rho, the loop as it runs, not by the error ODE as an integrator chain under a
+zero-order hold (exact only for a plant that is such a chain, where rho finds the same).
+
 The search is numerical and its last bits follow the machine it runs on; that is why its result
 is recorded (`design.record`) and never recomputed by a build.
 
@@ -134,7 +142,6 @@ class RobustDesign:
                 f"{shown(self.step_given, self.step_poles)} ({self.reason})")
 
 
-
 def _label(changes) -> str:
     return ", ".join(f"{k} = {v:g}" for k, v in changes.items()) or "the nominal plant"
 
@@ -230,8 +237,8 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
             evaluations += n
     schedule = schedule_given = None
     if sched is not None and any(sc.sensors for sc in m.scenarios):
-        schedule_given, schedule, n = _schedule(runs, outputs, nominal_results, chosen, namers, corner_namers,
-                                                sched, m, reasons, costs)
+        schedule_given, schedule, n = _schedule(runs, outputs, nominal_results, chosen, corner_namers, sched, m,
+                                                reasons, costs)
         evaluations += n
     costs = {k: v for k, v in costs.items() if v is not None}
     changed = any(dict(chosen[k]) != dict(given.get(k, given["poles"])) for k in chosen)
@@ -259,7 +266,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
                         schedule, schedule_given, labels)
 
 
-def _schedule(runs, outputs, nominal_results, chosen, namers, corner_namers, sched, m, reasons, costs):
+def _schedule(runs, outputs, nominal_results, chosen, corner_namers, sched, m, reasons, costs):
     """(the corners' poles started from, the corners' poles chosen, evaluations) of a schedule: from
     the model's corners (kept where stable on every declared plant) or, where it gives none, from
     the set the measurements' configuration was given above for every corner, each corner refined in

@@ -370,7 +370,7 @@ def schedule_terms(design: EstimatorDesign, lit, z_of: str, t_of: str):
     """The schedule in C: per scheduled parameter {"z": its estimate, "lo": its min, "span": max -
     min}, and per gain of the law's `gains` the mixture of the corners' fields (`t_of` names the clamped
     position t_i in [0, 1]; corner k weighs the product of t_i where bit i of k is set, else 1 - t_i,
-    multiplied left to right as `casadi_function.schedule_mixture` does)."""
+    multiplied left to right as `casadi_function.schedule_gains` does)."""
     law = design.law
     sc = law.model.controller.schedule
     index = {name: i for name, i, _, _ in design.parameters_estimated}
