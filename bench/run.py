@@ -1,5 +1,5 @@
 """`make bench`: analysis/law/build times, C instructions per call, Cortex-M4F code size, simulation speed,
-the measured-signal firmware in the loop, sweeps, processor in the loop, the Eva proof of every law, faults.
+the measured-signal firmware in the loop, the step's sensitivity to its readings' last bits, sweeps, processor in the loop, the Eva proof of every law, faults.
 
 Prints figures; asserts nothing.  Instruction counts come from valgrind's
 callgrind with collection toggled on inside the measured function only
@@ -577,6 +577,52 @@ def cylinder_variant(estimate: bool = True, testbed: bool = False):
     return synth.load_model_text(text, str(CYLINDER))
 
 
+#: `_step` poles measured for their sensitivity beside the shipped ones (README "Design"): the
+#: 80-degree set the search finds with that angle in its start grid, and a schedule's soft corner
+FRAGILITY_POLES = (("80-degree set (not shipped)", (-57.7, complex(-46.5, 282), complex(-46.5, -282))),
+                   ("soft corner -68, -39+-265j", (-68.0, complex(-39, 265), complex(-39, -265))))
+
+
+def bench_fragility(tmp: Path) -> None:
+    """How far `_step`'s state moves when its readings are rounded to float32 (a relative 6e-8), and
+    how far the float32 build moves, over the replayed bell run of the firmware tests."""
+    print("\n== Sensitivity of _step to its readings' last bits (replayed bell readings, 1000 samples)")
+    print("max over the run of |state - state of the double step on the exact readings| / the state's scale")
+    sys.path.insert(0, str(ROOT / "tests"))
+    from estimator_helpers import CStep
+    from test_estimator import _replay
+    from synth.design.poles import gain_fields
+    from synth.design.shipped import shipped_law
+    from synth.symbolic.contract import Interface
+    from synth.symbolic.law import step_gain_symbol
+    law = shipped_law(synth.load_model(CYLINDER)).law
+    meas, ref = _replay("bell", 1000)
+    rounded = meas.astype(np.float32).astype(np.float64), ref.astype(np.float32).astype(np.float64)
+    iface = Interface.of(law)
+    names = [n for n, *_ in iface.params]
+    print(f"{'_step poles':<34}{'double, rounded readings':>26}{'float32 build':>15}")
+    for label, poles in (("as shipped", None),) + FRAGILITY_POLES:
+        values = {n: v for n, v, *_ in iface.params}
+        if poles is not None:
+            values.update(gain_fields({"y": poles}, step_gain_symbol))
+        steps = [CStep(law, tmp / f"fragility_{k}", real) for k, real in enumerate(("double", "double", "float"))]
+        for c in steps:
+            c.set_params([values[n] for n in names])
+        feeds = [(meas, ref), rounded, (meas, ref)]
+        for c, (m, _) in zip(steps, feeds):
+            c.init(m[0])
+        scale = np.array(steps[0].design.z_scale)
+        n = len(steps[0].design.z) - len(steps[0].design.parameters_estimated)
+        gaps = [0.0, 0.0]
+        for k in range(len(meas)):
+            for c, (m, r) in zip(steps, feeds):
+                c.step(m[k], r[k])
+            base = steps[0].member("z")
+            for j, c in enumerate(steps[1:]):
+                gaps[j] = max(gaps[j], float(np.max(np.abs(c.member("z") - base)[:n] / scale[:n])))
+        print(f"{label:<34}{gaps[0]:>26.2g}{gaps[1]:>15.2g}")
+
+
 def bench_robustness(tmp: Path) -> None:
     """Issue 16: the sampled loop as it runs, the robust design, parameters estimated online."""
     from synth.sim.sampled_loop import robustness
@@ -786,6 +832,7 @@ def main() -> None:
         bench_size(tmp)
         bench_simulation(tmp)
         bench_estimation(tmp)
+        bench_fragility(tmp)
         bench_robustness(tmp)
         bench_sweep(tmp)
         bench_pil(tmp)
