@@ -4,14 +4,16 @@ the estimates.
 
 Checked against independent evaluations: the C `_step` with a schedule is, bit for bit, the C
 `_step` with step_poles whose gain fields are set before each step to the mixture NumPy computes
-from the estimate the step ran on (the cart, one and two scheduled parameters); the CasADi step
-function equals the C; the exact analysis checks every corner and the gains between them; the
+from the estimate the step ran on (the cart, one and two scheduled parameters, and random plants
+beyond the zoo, hypothesis); the CasADi step function equals the C; the exact analysis checks every corner and the gains between them; the
 design record carries the corners and ships them; every bad schedule is a located error.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import synth
 from synth.design.record import DesignError, read_record_text, record_text
@@ -22,8 +24,10 @@ from synth.errors import SynthError
 from synth.symbolic.gains import sampled_loop_stable, schedule_mixture, schedule_weights
 
 from estimator_helpers import CStep
-from helpers import analyze_error
+from helpers import analyze_error, fuzz_settings
+from test_random_plants import ALLOWED_REFUSALS, STATES
 from test_uncertainty import CART
+from trees import expressions
 
 POLES_LINE = "  poles: {y: [-8, -10]}\n"
 #: corner poles: faster at the light cart (m min), slower at the heavy one
@@ -350,3 +354,84 @@ def test_tune_keeps_the_schedule_in_the_section_it_prints_and_refuses_measured_s
     text = controller_section({"y": (-8, -10)}, 0.01, "poles", None, model.controller.schedule)
     again = load_model_text(CART.replace("controller:\n" + POLES_LINE + "  sample_time: 0.01\n", text), "c.yaml")
     assert again.controller.schedule == model.controller.schedule
+
+
+# --- random plants (beyond the zoo): the schedule's mixture, bit for bit against NumPy ---
+
+RANDOM_COMPARED: list = []
+RANDOM_SCHEDULE = """controller:
+  poles: {y: [-2, -3]}
+  sample_time: 0.02
+  schedule:
+    over: [kp]
+    step_poles:
+      - {at: {kp: min}, y: [-4, -5]}
+      - {at: {kp: max}, y: [-3, -6]}
+measurements:
+  m1: x1
+  m2: x3 + 0.1*x2
+estimator: {type: ekf, parameters: [kp]}
+"""
+
+
+def _random_texts(k, family, f, g, h, kk):
+    from test_random_plants import plant_text
+    base = plant_text(k, family, f, g, h, kk)
+    base = base.replace("dynamics:\n", "parameters:\n  kp: {value: 1.0, min: 0.5, max: 2.0}\ndynamics:\n")
+    base = base.replace('  x3: "-x3 + ', '  x3: "-kp*x3 + ')     # kp is seen through m2, apart from d
+    sched = base.replace("controller: {poles: {y: [-2, -3]}}\n", RANDOM_SCHEDULE)
+    fixed = sched.replace(RANDOM_SCHEDULE[RANDOM_SCHEDULE.index("  schedule:"):RANDOM_SCHEDULE.index("measurements:")],
+                          "  step_poles: {y: [-4, -5]}\n")
+    return sched, fixed
+
+
+@fuzz_settings(examples=3)
+@given(st.lists(st.tuples(st.sampled_from(("plain", "switched")), *[expressions(STATES, max_leaves=6)] * 4),
+                min_size=2, max_size=2))
+def test_random_plants_step_mixes_the_corners_bit_for_bit(specs):
+    """A random plant with a parameter the EKF estimates and a schedule over it: its C `_step` equals,
+    bit for bit, the `_step` with step_poles whose gains are set before each step to the mixture NumPy
+    computes at the estimate that step ran on; refusals are located."""
+    import tempfile
+    from pathlib import Path
+    for k, spec in enumerate(specs):
+        texts = _random_texts(k, *spec)
+        try:
+            sched, fixed = (synth.derive_law(synth.analyze(synth.load_model_text(t, f"plant{k}.yaml"))) for t in texts)
+            from synth.symbolic.estimator import design_estimator
+            design_estimator(sched)
+        except SynthError as exc:
+            assert str(exc).startswith(f"plant{k}.yaml"), str(exc)
+            assert any(m in str(exc) for m in ALLOWED_REFUSALS + ("not observable",)), str(exc)
+            continue
+        corners = [[g.value for g in c] for c in sched.schedule_gains]
+        iface = synth.symbolic.contract.Interface.of(fixed)
+        names, defaults = [n for n, *_ in iface.params], [v for _, v, *_ in iface.params]
+        index = _z_index(sched, "kp")
+        with tempfile.TemporaryDirectory() as tmp:
+            a, b = CStep(sched, Path(tmp) / "a"), CStep(fixed, Path(tmp) / "b")
+            rng = np.random.default_rng(k)
+            meas = np.array([0.1, 0.2])
+            assert a.init(meas) == b.init(meas)
+            for _ in range(20):
+                meas = meas + rng.normal(0.0, 0.05, 2)
+                ref = np.array([0.3, 0.0, 0.0])
+                sa, ua = a.step(meas, ref)
+                t = (np.float64(a.member("z")[index]) - np.float64(0.5)) / np.float64(1.5)
+                t = np.float64(0.0) if not t > 0 else min(t, np.float64(1.0))
+                values = dict(zip(names, defaults))
+                for j, gain in enumerate(sched.gains):
+                    values[f"{gain.sym}_step"] = (np.float64(1.0) - t) * corners[0][j] + t * corners[1][j]
+                b.set_params([values[n] for n in names])
+                b.state[:] = a.before
+                sb, ub = b.step(meas, ref)
+                assert sa == sb and ua.tobytes() == ub.tobytes() and a.state.tobytes() == b.state.tobytes()
+                RANDOM_COMPARED.append(float(t))
+
+
+def test_random_plants_were_compared():
+    if not RANDOM_COMPARED:
+        test_random_plants_step_mixes_the_corners_bit_for_bit()
+    assert len(RANDOM_COMPARED) >= 20, len(RANDOM_COMPARED)
+    # the estimate moved off its design point: mixtures strictly between the corners were compared
+    assert len({round(t, 6) for t in RANDOM_COMPARED if 0 < t < 1}) > 5, sorted(set(RANDOM_COMPARED))[:10]
