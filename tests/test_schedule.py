@@ -5,8 +5,9 @@ the estimates.
 Checked against independent evaluations: the C `_step` with a schedule is, bit for bit, the C
 `_step` with step_poles whose gain fields are set before each step to the mixture NumPy computes
 from the estimate the step ran on (the cart, one and two scheduled parameters, and random plants
-beyond the zoo, hypothesis); the CasADi step function equals the C; the exact analysis checks every corner and the gains between them; the
-design record carries the corners and ships them; every bad schedule is a located error.
+beyond the zoo, hypothesis); the CasADi step function equals the C; the exact analysis checks
+every corner and the gains between them; the design record carries the corners and ships them;
+every bad schedule is a located error.
 """
 from __future__ import annotations
 
