@@ -297,13 +297,13 @@ def _proof_notes(source: str, proof: dict, model=None) -> BuildError | None:
 
 
 def _warn(analysis, loop_verified: bool = False) -> None:
-    from synth.emit.summary import CHAIN_VERIFIED
     """The analysis' warnings on stderr; where the build verified the loop as it runs on every declared
     plant, those of the error ODE's integrator chain are notes (that loop is what runs)."""
+    from synth.emit.summary import chain_note
     for warning in analysis.warnings:
-        finding = next((f for f in analysis.chain_warnings if warning.startswith(f)), None)
-        if loop_verified and finding is not None:
-            print(f"{analysis.model.source}: note: {finding}; {CHAIN_VERIFIED} (rho above)", file=sys.stderr)
+        note = chain_note(analysis, warning) if loop_verified else None
+        if note is not None:
+            print(f"{analysis.model.source}: note: {note} (rho above)", file=sys.stderr)
         else:
             print(f"{analysis.model.source}: warning: {warning}", file=sys.stderr)
 

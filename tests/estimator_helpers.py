@@ -63,3 +63,15 @@ class CStep:
         status = self._step(self.params.ctypes.data, self.state.ctypes.data, meas.ctypes.data, ref.ctypes.data,
                             u.ctypes.data)
         return status, u
+
+
+def random_walk_readings(seed: int, steps: int = 20):
+    """(first reading, [(reading, reference) per step]) of two sensors wandering by 0.05 a step around
+    (0.1, 0.2), the reference held at 0.3: what the random-plant twin tests feed both steps."""
+    rng = np.random.default_rng(seed)
+    first = meas = np.array([0.1, 0.2])
+    out = []
+    for _ in range(steps):
+        meas = meas + rng.normal(0.0, 0.05, 2)
+        out.append((meas, np.array([0.3, 0.0, 0.0])))
+    return first, out

@@ -162,3 +162,24 @@ def test_text_summary(capsys):
         assert "Each configuration of the firmware runs its own gains" in report
         assert (f"- `_step` on the measurements: y: [{step}] (`c0_y_step`, `c1_y_step`, `c2_y_step`); scenarios: "
                 "bell_measured, damped_measured, bell_no_force_sensor") in report
+
+
+def test_a_chain_warning_is_a_note_where_the_loop_as_it_runs_was_verified(tmp_path, capsys):
+    """_step poles whose error ODE is unstable as a sampled integrator chain (|eigenvalues| 1.14) but
+    whose loop as it runs is stable on every declared plant: the build verifies that loop and prints
+    the chain's finding as a note; `synth analyze` (which verifies it too) says the same; without the
+    verification (the analysis alone) it stays a warning."""
+    text = CYLINDER.read_text().replace(
+        '  poles: {y: [-300, "-50+50j", "-50-50j"]}',
+        '  poles: {y: [-42.7, "-81+255j", "-81-255j"]}\n  step_poles: {y: [-68, "-39+265j", "-39-265j"]}')
+    path = tmp_path / "soft.yaml"
+    path.write_text(text)
+    analysis = synth.analyze(synth.load_model(str(path)))
+    finding = [w for w in analysis.chain_warnings if "of <name>_step (step_poles)" in w]
+    assert len(finding) == 1 and any(w.startswith(finding[0]) for w in analysis.warnings)
+    assert main([str(path), "-o", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert f"{path}: note: {finding[0]}; the sampled loop as it runs" in err and "warning: output 'y'" not in err, err
+    assert main(["analyze", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"note: {finding[0]}; the sampled loop as it runs" in out and "warning: output 'y'" not in out

@@ -24,7 +24,7 @@ from synth.emit.casadi_function import step_function
 from synth.errors import SynthError
 from synth.symbolic.gains import sampled_loop_stable, schedule_mixture, schedule_weights
 
-from estimator_helpers import CStep
+from estimator_helpers import CStep, random_walk_readings
 from helpers import analyze_error, fuzz_settings
 from test_random_plants import ALLOWED_REFUSALS, STATES
 from test_uncertainty import CART
@@ -74,12 +74,28 @@ def test_the_weights_are_those_of_multilinear_interpolation():
     assert schedule_mixture([(180.0, 27.0), (54.0, 15.0)], [0.5]) == (117, 21)
 
 
-def _mixture(law, z_m: float) -> dict[str, float]:
-    """The gains the schedule gives at the estimate z_m, as the C computes them (in NumPy)."""
-    t = (np.float64(z_m) - np.float64(1.5)) / np.float64(1.5)
-    t = np.float64(0.0) if not t > 0 else min(t, np.float64(1.0))
-    lo, hi = law.schedule_gains
-    return {str(g.sym): (np.float64(1.0) - t) * a.value + t * b.value for g, a, b in zip(law.gains, lo, hi)}
+def _position(z, lo: float, hi: float):
+    """Where the estimate z is in [lo, hi], clamped to [0, 1], as the C computes it (in NumPy)."""
+    t = (np.float64(z) - np.float64(lo)) / np.float64(hi - lo)
+    return np.float64(0.0) if not t > 0 else min(t, np.float64(1.0))
+
+
+def _mixture(law, ts) -> dict[str, float]:
+    """The step_poles fields (c<j>_<output>_step) of the gains the schedule gives at positions `ts`,
+    as the C computes them (in NumPy, the same order of operations): corner k weighs the product of
+    t_i where bit i of k is set, else 1 - t_i."""
+    out = {}
+    for j, gain in enumerate(law.gains):
+        total = None
+        for k, corner in enumerate(law.schedule_gains):
+            w = None
+            for i, t in enumerate(ts):
+                f = t if k >> i & 1 else np.float64(1.0) - t
+                w = f if w is None else w * f
+            term = w * np.float64(corner[j].value)
+            total = term if total is None else total + term
+        out[f"{gain.sym}_step"] = total
+    return out
 
 
 class _Cart:
@@ -131,7 +147,7 @@ def test_step_mixes_the_corners_gains_at_the_estimate_bit_for_bit(tmp_path):
         z_m = a.member("z")[m_index]
         seen.add(round(float(z_m), 3))
         values = dict(zip(names, defaults))
-        values.update({f"{n}_step": v for n, v in _mixture(sched, z_m).items()})
+        values.update(_mixture(sched, [_position(z_m, 1.5, 3.0)]))
         b.set_params([values[n] for n in names])
         b.state[:] = a.before
         sb, ub = b.step(meas, ref)
@@ -183,28 +199,15 @@ def test_two_parameters_mix_four_corners_in_the_c_as_in_numpy(tmp_path):
     iface = synth.symbolic.contract.Interface.of(fixed)
     names, defaults = [n for n, *_ in iface.params], [v for _, v, *_ in iface.params]
     index = [_z_index(sched, "m"), _z_index(sched, "k")]
-    corners = [[g.value for g in c] for c in sched.schedule_gains]
     ts_seen = set()
     for k in range(300):
         meas, ref = cart.reading(), cart.reference()
         sa, ua = a.step(meas, ref)
         z = a.member("z")
-        ts = []
-        for i, (lo, hi) in enumerate(((1.5, 3.0), (0.2, 1.0))):
-            t = (np.float64(z[index[i]]) - np.float64(lo)) / np.float64(hi - lo)
-            ts.append(np.float64(0.0) if not t > 0 else min(t, np.float64(1.0)))
+        ts = [_position(z[i], lo, hi) for i, (lo, hi) in zip(index, ((1.5, 3.0), (0.2, 1.0)))]
         ts_seen.add(tuple(round(float(t), 2) for t in ts))
         values = dict(zip(names, defaults))
-        for j, gain in enumerate(sched.gains):
-            total = None
-            for c, corner in enumerate(corners):
-                w = None
-                for i, t in enumerate(ts):
-                    f = t if c >> i & 1 else np.float64(1.0) - t
-                    w = f if w is None else w * f
-                term = w * np.float64(corner[j])
-                total = term if total is None else total + term
-            values[f"{gain.sym}_step"] = total
+        values.update(_mixture(sched, ts))
         b.set_params([values[n] for n in names])
         b.state[:] = a.before
         sb, ub = b.step(meas, ref)
@@ -411,18 +414,13 @@ def test_random_plants_step_mixes_the_corners_bit_for_bit(specs):
         index = _z_index(sched, "kp")
         with tempfile.TemporaryDirectory() as tmp:
             a, b = CStep(sched, Path(tmp) / "a"), CStep(fixed, Path(tmp) / "b")
-            rng = np.random.default_rng(k)
-            meas = np.array([0.1, 0.2])
-            assert a.init(meas) == b.init(meas)
-            for _ in range(20):
-                meas = meas + rng.normal(0.0, 0.05, 2)
-                ref = np.array([0.3, 0.0, 0.0])
+            first, readings = random_walk_readings(k)
+            assert a.init(first) == b.init(first)
+            for meas, ref in readings:
                 sa, ua = a.step(meas, ref)
-                t = (np.float64(a.member("z")[index]) - np.float64(0.5)) / np.float64(1.5)
-                t = np.float64(0.0) if not t > 0 else min(t, np.float64(1.0))
+                t = _position(a.member("z")[index], 0.5, 2.0)
                 values = dict(zip(names, defaults))
-                for j, gain in enumerate(sched.gains):
-                    values[f"{gain.sym}_step"] = (np.float64(1.0) - t) * corners[0][j] + t * corners[1][j]
+                values.update(_mixture(sched, [t]))
                 b.set_params([values[n] for n in names])
                 b.state[:] = a.before
                 sb, ub = b.step(meas, ref)

@@ -25,7 +25,7 @@ from synth.sim.simulate import ScenarioRunner
 from synth.errors import SynthError
 from synth.symbolic.estimator import design_estimator
 
-from estimator_helpers import CStep
+from estimator_helpers import CStep, random_walk_readings
 from helpers import CController, analyze_error, fuzz_settings
 from test_estimator import MEASURED
 from test_random_plants import ALLOWED_REFUSALS, STATES, plant_text
@@ -275,12 +275,9 @@ def test_random_plants_step_runs_its_step_poles(specs):
         assert [g.value for g in laws[0].step_gains] == [g.value for g in laws[1].gains] == [20.0, 9.0]
         with tempfile.TemporaryDirectory() as tmp:
             a, b = CStep(laws[0], Path(tmp) / "a"), CStep(laws[1], Path(tmp) / "b")
-            rng = np.random.default_rng(k)
-            meas = np.array([0.1, 0.2])
-            assert a.init(meas) == b.init(meas)
-            for _ in range(20):
-                meas = meas + rng.normal(0.0, 0.05, 2)
-                ref = np.array([0.3, 0.0, 0.0])
+            first, readings = random_walk_readings(k)
+            assert a.init(first) == b.init(first)
+            for meas, ref in readings:
                 (sa, ua), (sb, ub) = a.step(meas, ref), b.step(meas, ref)
                 assert sa == sb and ua.tobytes() == ub.tobytes() and a.state.tobytes() == b.state.tobytes()
                 RANDOM_COMPARED.append(1)

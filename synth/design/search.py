@@ -398,7 +398,7 @@ def design_record(model, design: RobustDesign, version: str) -> DesignRecord:
 def _corner_at(model) -> list[dict[str, str]]:
     """Each corner of the model's schedule as {parameter: "min" or "max"}."""
     sc = model.controller.schedule
-    return [{name: "max" if k >> i & 1 else "min" for i, name in enumerate(sc.over)} for k in range(sc.corners)]
+    return [sc.corner_at(k) for k in range(sc.corners)]
 
 
 class _Search:
@@ -481,10 +481,11 @@ class _Search:
     def _fields_of(self, z):
         """The params fields of candidate z.  Not filtered by the error ODE's sampled integrator
         chain (`gains.sampled_loop_stable`): that is exact only for a plant that is such a chain (where
-        rho, the loop as it runs, finds the same), and for the hydraulic example it refused poles whose
-        loop as it runs, checked here by rho on the critical plants and after the search on every
-        declared plant, is stable with a margin and tracks the worst declared plant better (-42.7,
-        -81 +- 255j for `_control`: bell 0.68 mm where the chain's limit gave 0.75)."""
+        rho, the loop as it runs, finds the same).  For the hydraulic example it refused 70 of the 146
+        candidates the search evaluates, whose loop as it runs (rho on the critical plants, and after
+        the search on every declared plant) is what decides, and the search's path to -42.7,
+        -81 +- 255j for `_control` (bell's worst declared plant 0.68 mm where the filtered search
+        stopped at 0.75) runs through them."""
         fields = {}
         for (name, r), values in zip(self.outputs, self.split(z)):
             coefficients = coefficients_from_poles(poles_of(values, r))

@@ -179,8 +179,7 @@ def check_record(record: DesignRecord, model) -> None:
             raise DesignError(f"{len(record.schedule)} corners, the model's schedule over {', '.join(sc.over)} has "
                               f"{sc.corners}", **record.where("schedule"))
         for k, (at, poles) in enumerate(record.schedule):
-            expected = {name: "max" if k >> i & 1 else "min" for i, name in enumerate(sc.over)}
-            if dict(at) != expected:
+            if dict(at) != sc.corner_at(k):
                 raise DesignError(f"corner {k} is at {sc.corner_label(k)}, not "
                                   f"{', '.join(f'{n} {v}' for n, v in at.items())}", **record.where(f"schedule.{k}"))
             sections.append((f"schedule.{k}", poles))

@@ -373,10 +373,9 @@ def schedule_terms(design: EstimatorDesign, lit, z_of: str, t_of: str):
     multiplied left to right as `casadi_function.schedule_gains` does)."""
     law = design.law
     sc = law.model.controller.schedule
-    index = {name: i for name, i, _, _ in design.parameters_estimated}
-    ranges = {p.name: (p.min, p.max) for p in law.model.parameters}
-    ts = [{"z": z_of.format(index[name]), "lo": lit(ranges[name][0]), "span": lit(ranges[name][1] - ranges[name][0])}
-          for name in sc.over]
+    estimated = {name: (i, lo, hi) for name, i, lo, hi in design.parameters_estimated}
+    ts = [{"z": z_of.format(i), "lo": lit(lo), "span": lit(hi - lo)}
+          for i, lo, hi in (estimated[name] for name in sc.over)]
     one = lit(1.0)
     mixed = []
     for j in range(len(law.gains)):

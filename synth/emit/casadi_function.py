@@ -299,12 +299,10 @@ def schedule_gains(design, fields: list[str], values: list, z) -> list:
     the C's order of operations (`c_estimator.schedule_terms`)."""
     law = design.law
     sc = law.model.controller.schedule
-    index = {name: i for name, i, _, _ in design.parameters_estimated}
-    ranges = {p.name: (p.min, p.max) for p in law.model.parameters}
+    estimated = {name: (i, lo, hi) for name, i, lo, hi in design.parameters_estimated}
     ts = []
-    for name in sc.over:
-        lo, hi = ranges[name]
-        t = (z[index[name]] - lo) / (hi - lo)
+    for i, lo, hi in (estimated[name] for name in sc.over):
+        t = (z[i] - lo) / (hi - lo)
         ts.append(ca.if_else(t > 0, ca.if_else(t > 1, 1, t), 0))
     out = list(values)
     for j, g in enumerate(law.gains):

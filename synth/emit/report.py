@@ -303,14 +303,19 @@ def _shipped_line(design: dict | None) -> str:
     if text and design.get("step_poles"):
         text = f"{text} in `_control`, {_poles_line(design, 'step_poles')} in `_step`"
     if text and design.get("schedule"):
-        corners = "; ".join(f"{_poles_line({'p': c['poles']}, 'p')} at {c['at']}" for c in design["schedule"]["corners"])
+        corners = "; ".join(f"{_pairs_line(c['poles'])} at {c['at']}" for c in design["schedule"]["corners"])
         text = f"{text} in `_control`, in `_step` scheduled on {', '.join(design['schedule']['over'])}: {corners}"
     return text
 
 
 def _poles_line(design: dict | None, key: str) -> str:
     """`y: [-89.5, -89+89j, -89-89j]` from the design data's poles (pairs of real and imaginary parts)."""
-    from synth.design.poles import poles_line
     if not design or not design.get(key):
         return ""
-    return poles_line({name: [complex(re, im) for re, im in values] for name, values in design[key].items()})
+    return _pairs_line(design[key])
+
+
+def _pairs_line(poles: dict) -> str:
+    """`y: [...]` of poles given per output as pairs of real and imaginary parts (the design data)."""
+    from synth.design.poles import poles_line
+    return poles_line({name: [complex(re, im) for re, im in values] for name, values in poles.items()})

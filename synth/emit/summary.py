@@ -45,15 +45,21 @@ def analysis_data(a: Analysis, robustness: dict | None = None, design: dict | No
         [c["verdict"] for c in (design or {}).get("verified", [])]
     data["notes"] = []
     if verified and "unstable" not in verified:     # the loop as it runs was checked on every declared plant
-        for finding in a.chain_warnings:
-            data["warnings"] = [w for w in data["warnings"] if not w.startswith(finding)]
-            data["notes"].append(f"{finding}; {CHAIN_VERIFIED}")
+        data["notes"] = [n for n in (chain_note(a, w) for w in data["warnings"]) if n is not None]
+        data["warnings"] = [w for w in data["warnings"] if chain_note(a, w) is None]
     return data
 
 
 #: what a chain warning becomes where the loop as it runs is stable on every declared plant
 CHAIN_VERIFIED = ("the sampled loop as it runs (the plant, the law and the estimator) is stable on every declared "
                   "plant, and that is what runs")
+
+
+def chain_note(a: Analysis, warning: str) -> str | None:
+    """The note a warning of the error ODE's integrator chain (`Analysis.chain_warnings`) becomes where
+    the loop as it runs was verified stable on every declared plant; None for any other warning."""
+    finding = next((f for f in a.chain_warnings if warning.startswith(f)), None)
+    return None if finding is None else f"{finding}; {CHAIN_VERIFIED}"
 
 
 def _analysis_data(a: Analysis) -> dict[str, Any]:
@@ -130,7 +136,7 @@ def _analysis_data(a: Analysis) -> dict[str, Any]:
             sc = a.model.controller.schedule
             data["controller"]["schedule"] = {
                 "over": list(sc.over),
-                "corners": [{"at": {n: "max" if k >> i & 1 else "min" for i, n in enumerate(sc.over)},
+                "corners": [{"at": sc.corner_at(k),
                              "coefficients": {o.name: list(c) for o, c in zip(a.outputs, coeffs)},
                              "poles": {o.name: [_pole(p) for p in ps] for o, ps in zip(a.outputs, poles)}}
                             for k, (coeffs, poles) in enumerate(zip(g.schedule_coefficients, g.schedule_poles))]}

@@ -217,9 +217,13 @@ class Schedule:
     def corners(self) -> int:
         return 2 ** len(self.over)
 
+    def corner_at(self, k: int) -> dict[str, str]:
+        """Corner k as {parameter: "min" or "max"} (bit i of k set: over[i] at its max)."""
+        return {name: "max" if k >> i & 1 else "min" for i, name in enumerate(self.over)}
+
     def corner_label(self, k: int) -> str:
         """Corner k in words ("E_oil max, m_ta min")."""
-        return ", ".join(f"{name} {'max' if k >> i & 1 else 'min'}" for i, name in enumerate(self.over))
+        return ", ".join(f"{name} {side}" for name, side in self.corner_at(k).items())
 
 
 @dataclass(frozen=True)

@@ -135,7 +135,7 @@ def controller_section(poles: dict, sample_time: float | None, section: str = "p
         if schedule.step_poles is not None:
             lines.append("    step_poles:")
             for k, corner in enumerate(schedule.step_poles):
-                at = ", ".join(f"{n}: {'max' if k >> i & 1 else 'min'}" for i, n in enumerate(schedule.over))
+                at = ", ".join(f"{n}: {side}" for n, side in schedule.corner_at(k).items())
                 lines += [f"      - {{at: {{{at}}}, " + ", ".join(
                     f"{name}: [{', '.join(text(complex(p)) for p in values)}]" for name, values in corner.items()) + "}"]
     return "\n".join(lines) + "\n"
