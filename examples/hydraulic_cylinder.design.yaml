@@ -11,109 +11,109 @@ given_poles:
 poles:
   y: [-42.7, "-81+255j", "-81-255j"]
 changed: true
-reason: "for every scenario: the sampled loop of the given poles was unstable on 5 of 25 declared plants, worst E_oil = max with rho 1.182 in scenario bell; with these, the worst is rho 0.939 (corner m_ta = min, E_oil = max, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 8.84 to 0.863; full state (_control): refined from the poles for every scenario, no scenario's worst case larger; with these, the worst is rho 0.906 (corner m_ta = max, E_oil = min, F_c = min, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 0.782 to 0.699; on the measurements (_step): the poles for every scenario, kept: the search found none with a smaller simulated worst case (0.971) that is no worse in any scenario"
+reason: "for every scenario: the sampled loop of the given poles was unstable on 5 of 25 declared plants, worst E_oil = max with rho 1.184 in scenario bell; with these, the worst is rho 0.940 (corner m_ta = min, E_oil = max, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 8.84 to 0.863; full state (_control): refined from the poles for every scenario, no scenario's worst case larger; with these, the worst is rho 0.897 (corner m_ta = max, E_oil = min, F_c = min, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 0.782 to 0.699; on the measurements (_step): the poles for every scenario, kept: the search found none with a smaller simulated worst case (0.971) that is no worse in any scenario"
 sample_time: 0.004
 scenarios: ["bell", "damped", "damped_physical", "bell_estimated", "bell_measured", "damped_measured", "bell_no_force_sensor"]
 plants:
   - plant: "nominal"
     parameters: {}
-    rho: {bell: 0.8524, damped: 0.8482, damped_physical: 0.8488, bell_estimated: 0.8524, bell_measured: 0.8479, damped_measured: 0.8401, bell_no_force_sensor: 0.8452}
+    rho: {bell: 0.7891, damped: 0.789, damped_physical: 0.7888, bell_estimated: 0.7891, bell_measured: 0.7188, damped_measured: 0.7189, bell_no_force_sensor: 0.7189}
     verdict: stable
   - plant: "m_ta = min"
     parameters: {m_ta: 80}
-    rho: {bell: 0.8543, damped: 0.8504, damped_physical: 0.8508, bell_estimated: 0.8543, bell_measured: 0.848, damped_measured: 0.8419, bell_no_force_sensor: 0.8451}
+    rho: {bell: 0.7987, damped: 0.7986, damped_physical: 0.7985, bell_estimated: 0.7987, bell_measured: 0.7749, damped_measured: 0.7751, bell_no_force_sensor: 0.6898}
     verdict: stable
   - plant: "m_ta = max"
     parameters: {m_ta: 120}
-    rho: {bell: 0.8518, damped: 0.8454, damped_physical: 0.8462, bell_estimated: 0.8518, bell_measured: 0.8471, damped_measured: 0.8385, bell_no_force_sensor: 0.8452}
+    rho: {bell: 0.7766, damped: 0.7765, damped_physical: 0.7764, bell_estimated: 0.7766, bell_measured: 0.7043, damped_measured: 0.7042, bell_no_force_sensor: 0.7331}
     verdict: stable
   - plant: "E_oil = min"
     parameters: {E_oil: 800000000}
-    rho: {bell: 0.8975, damped: 0.8906, damped_physical: 0.8905, bell_estimated: 0.8975, bell_measured: 0.8959, damped_measured: 0.8892, bell_no_force_sensor: 0.8959}
+    rho: {bell: 0.7911, damped: 0.7911, damped_physical: 0.791, bell_estimated: 0.7911, bell_measured: 0.7641, damped_measured: 0.7649, bell_no_force_sensor: 0.7595}
     verdict: stable
   - plant: "E_oil = max"
     parameters: {E_oil: 1600000000}
-    rho: {bell: 0.8231, damped: 0.8215, damped_physical: 0.8215, bell_estimated: 0.8231, bell_measured: 0.8164, damped_measured: 0.8159, bell_no_force_sensor: 0.8131}
+    rho: {bell: 0.7782, damped: 0.7799, damped_physical: 0.7792, bell_estimated: 0.7782, bell_measured: 0.7882, damped_measured: 0.7884, bell_no_force_sensor: 0.789}
     verdict: stable
   - plant: "F_c = min"
     parameters: {F_c: 200}
-    rho: {bell: 0.8523, damped: 0.848, damped_physical: 0.8486, bell_estimated: 0.8523, bell_measured: 0.851, damped_measured: 0.8433, bell_no_force_sensor: 0.8455}
+    rho: {bell: 0.7886, damped: 0.7882, damped_physical: 0.7881, bell_estimated: 0.7886, bell_measured: 0.7213, damped_measured: 0.7213, bell_no_force_sensor: 0.718}
     verdict: stable
   - plant: "F_c = max"
     parameters: {F_c: 450}
-    rho: {bell: 0.8524, damped: 0.8488, damped_physical: 0.849, bell_estimated: 0.8524, bell_measured: 0.8432, damped_measured: 0.8346, bell_no_force_sensor: 0.8446}
+    rho: {bell: 0.7896, damped: 0.7897, damped_physical: 0.7895, bell_estimated: 0.7896, bell_measured: 0.7135, damped_measured: 0.7138, bell_no_force_sensor: 0.7202}
     verdict: stable
   - plant: "U.lag = min"
     parameters: {U.lag: 0}
-    rho: {bell: 0.8524, damped: 0.8482, damped_physical: 0.8488, bell_estimated: 0.8524, bell_measured: 0.8479, damped_measured: 0.8401, bell_no_force_sensor: 0.8452}
+    rho: {bell: 0.7891, damped: 0.789, damped_physical: 0.7888, bell_estimated: 0.7891, bell_measured: 0.7188, damped_measured: 0.7189, bell_no_force_sensor: 0.7189}
     verdict: stable
   - plant: "U.lag = max"
     parameters: {U.lag: 0.005}
-    rho: {bell: 0.8849, damped: 0.8872, damped_physical: 0.887, bell_estimated: 0.8849, bell_measured: 0.9126, damped_measured: 0.9043, bell_no_force_sensor: 0.8936}
+    rho: {bell: 0.8832, damped: 0.8876, damped_physical: 0.8868, bell_estimated: 0.8832, bell_measured: 0.917, damped_measured: 0.9073, bell_no_force_sensor: 0.8934}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = min, U.lag = min"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.8977, damped: 0.8908, damped_physical: 0.8908, bell_estimated: 0.8977, bell_measured: 0.8989, damped_measured: 0.8907, bell_no_force_sensor: 0.8961}
+    rho: {bell: 0.7981, damped: 0.7979, damped_physical: 0.7978, bell_estimated: 0.7981, bell_measured: 0.6956, damped_measured: 0.6936, bell_no_force_sensor: 0.7679}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = min, U.lag = max"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.9028, damped: 0.8993, damped_physical: 0.9017, bell_estimated: 0.9028, bell_measured: 0.9089, damped_measured: 0.9031, bell_no_force_sensor: 0.8881}
+    rho: {bell: 0.8834, damped: 0.884, damped_physical: 0.8851, bell_estimated: 0.8834, bell_measured: 0.9134, damped_measured: 0.9044, bell_no_force_sensor: 0.8864}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = max, U.lag = min"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.8972, damped: 0.8906, damped_physical: 0.8905, bell_estimated: 0.8972, bell_measured: 0.8914, damped_measured: 0.8829, bell_no_force_sensor: 0.8957}
+    rho: {bell: 0.7983, damped: 0.7984, damped_physical: 0.7983, bell_estimated: 0.7983, bell_measured: 0.723, damped_measured: 0.7256, bell_no_force_sensor: 0.7627}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = min, F_c = max, U.lag = max"
     parameters: {m_ta: 80, E_oil: 800000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.8954, damped: 0.8947, damped_physical: 0.8943, bell_estimated: 0.8954, bell_measured: 0.9104, damped_measured: 0.904, bell_no_force_sensor: 0.8872}
+    rho: {bell: 0.8792, damped: 0.8798, damped_physical: 0.8796, bell_estimated: 0.8795, bell_measured: 0.9143, damped_measured: 0.9061, bell_no_force_sensor: 0.8891}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = min, U.lag = min"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.8198, damped: 0.8181, damped_physical: 0.8175, bell_estimated: 0.8198, bell_measured: 0.8313, damped_measured: 0.8323, bell_no_force_sensor: 0.8066}
+    rho: {bell: 0.7924, damped: 0.7927, damped_physical: 0.7918, bell_estimated: 0.7924, bell_measured: 0.8247, damped_measured: 0.8253, bell_no_force_sensor: 0.7889}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = min, U.lag = max"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.8828, damped: 0.8847, damped_physical: 0.8856, bell_estimated: 0.8828, bell_measured: 0.928, damped_measured: 0.9209, bell_no_force_sensor: 0.9387}
+    rho: {bell: 0.8855, damped: 0.8842, damped_physical: 0.8848, bell_estimated: 0.8855, bell_measured: 0.9344, damped_measured: 0.9237, bell_no_force_sensor: 0.9397}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = max, U.lag = min"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.8164, damped: 0.8151, damped_physical: 0.8153, bell_estimated: 0.8164, bell_measured: 0.8227, damped_measured: 0.8235, bell_no_force_sensor: 0.8092}
+    rho: {bell: 0.7918, damped: 0.7925, damped_physical: 0.7933, bell_estimated: 0.7918, bell_measured: 0.8174, damped_measured: 0.8186, bell_no_force_sensor: 0.789}
     verdict: stable
   - plant: "corner m_ta = min, E_oil = max, F_c = max, U.lag = max"
     parameters: {m_ta: 80, E_oil: 1600000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.8826, damped: 0.8835, damped_physical: 0.8846, bell_estimated: 0.8826, bell_measured: 0.9276, damped_measured: 0.9211, bell_no_force_sensor: 0.9392}
+    rho: {bell: 0.8839, damped: 0.8839, damped_physical: 0.8847, bell_estimated: 0.8839, bell_measured: 0.934, damped_measured: 0.9232, bell_no_force_sensor: 0.9405}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = min, U.lag = min"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.8976, damped: 0.8904, damped_physical: 0.8904, bell_estimated: 0.8976, bell_measured: 0.899, damped_measured: 0.8905, bell_no_force_sensor: 0.896}
+    rho: {bell: 0.7824, damped: 0.7823, damped_physical: 0.7823, bell_estimated: 0.7824, bell_measured: 0.7795, damped_measured: 0.7779, bell_no_force_sensor: 0.8602}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = min, U.lag = max"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.9046, damped: 0.9053, damped_physical: 0.9064, bell_estimated: 0.9045, bell_measured: 0.9106, damped_measured: 0.905, bell_no_force_sensor: 0.8947}
+    rho: {bell: 0.8948, damped: 0.8958, damped_physical: 0.8966, bell_estimated: 0.8948, bell_measured: 0.9154, damped_measured: 0.9067, bell_no_force_sensor: 0.8395}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = max, U.lag = min"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.8973, damped: 0.8903, damped_physical: 0.8903, bell_estimated: 0.8973, bell_measured: 0.8913, damped_measured: 0.8833, bell_no_force_sensor: 0.8951}
+    rho: {bell: 0.7829, damped: 0.7831, damped_physical: 0.783, bell_estimated: 0.7829, bell_measured: 0.7843, damped_measured: 0.7837, bell_no_force_sensor: 0.8621}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = min, F_c = max, U.lag = max"
     parameters: {m_ta: 120, E_oil: 800000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.9047, damped: 0.9046, damped_physical: 0.9047, bell_estimated: 0.9047, bell_measured: 0.9107, damped_measured: 0.9049, bell_no_force_sensor: 0.8934}
+    rho: {bell: 0.8919, damped: 0.8953, damped_physical: 0.8939, bell_estimated: 0.8919, bell_measured: 0.9163, damped_measured: 0.9067, bell_no_force_sensor: 0.8402}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = min, U.lag = min"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 200, U.lag: 0}
-    rho: {bell: 0.8196, damped: 0.8159, damped_physical: 0.8162, bell_estimated: 0.8196, bell_measured: 0.808, damped_measured: 0.8044, bell_no_force_sensor: 0.8139}
+    rho: {bell: 0.7691, damped: 0.7694, damped_physical: 0.7691, bell_estimated: 0.7691, bell_measured: 0.7513, damped_measured: 0.7502, bell_no_force_sensor: 0.7897}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = min, U.lag = max"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 200, U.lag: 0.005}
-    rho: {bell: 0.8872, damped: 0.8887, damped_physical: 0.8884, bell_estimated: 0.8872, bell_measured: 0.9078, damped_measured: 0.9034, bell_no_force_sensor: 0.9193}
+    rho: {bell: 0.8886, damped: 0.8889, damped_physical: 0.8897, bell_estimated: 0.8886, bell_measured: 0.9108, damped_measured: 0.9044, bell_no_force_sensor: 0.9209}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = max, U.lag = min"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 450, U.lag: 0}
-    rho: {bell: 0.8207, damped: 0.818, damped_physical: 0.818, bell_estimated: 0.8207, bell_measured: 0.8009, damped_measured: 0.7981, bell_no_force_sensor: 0.8134}
+    rho: {bell: 0.7698, damped: 0.7709, damped_physical: 0.7705, bell_estimated: 0.7698, bell_measured: 0.7424, damped_measured: 0.7427, bell_no_force_sensor: 0.7902}
     verdict: stable
   - plant: "corner m_ta = max, E_oil = max, F_c = max, U.lag = max"
     parameters: {m_ta: 120, E_oil: 1600000000, F_c: 450, U.lag: 0.005}
-    rho: {bell: 0.8836, damped: 0.8867, damped_physical: 0.8858, bell_estimated: 0.8836, bell_measured: 0.9065, damped_measured: 0.901, bell_no_force_sensor: 0.9225}
+    rho: {bell: 0.8862, damped: 0.887, damped_physical: 0.8871, bell_estimated: 0.8862, bell_measured: 0.913, damped_measured: 0.9029, bell_no_force_sensor: 0.9211}
     verdict: stable
 step_poles:
   y: [-49.3, "-75.6+228j", "-75.6-228j"]

@@ -264,16 +264,28 @@ def test_loop_jacobian_is_the_derivative_of_the_simulated_loop(a, b, w, k, facto
         np.testing.assert_allclose(jac, fd, rtol=1e-5, atol=1e-6)
 
 
-def _numpy_growth(jacobians, scale, counted, keep, start) -> float:
+def _numpy_growth(jacobians, scale, counted, keep, start, along=None, part="loop") -> float:
     """The growth rate of a deviation along a sequence of Jacobians, in NumPy (the reference of the
     compiled driver): scaled coordinates, the held rows and columns dropped, normalized every sample,
-    logs summed where counted."""
-    v = start[keep].copy()
+    logs summed where counted.  `along`: a fixed direction of the internal dynamics (actual units),
+    removed from every product (part "loop") or the only one kept ("internal")."""
     d = scale[keep]
+    q = None
+    if along is not None:
+        q = along[keep] / d
+        q /= np.linalg.norm(q)
+
+    def project(x):
+        if q is None:
+            return x
+        kept = q * (q @ x)
+        return kept if part == "internal" else x - kept
+    v = project(start[keep].copy())
+    v /= np.linalg.norm(v)
     total = 0.0
     for jac, count in zip(jacobians, counted):
         j = jac[np.ix_(keep, keep)] * d[None, :] / d[:, None]
-        v = j @ v
+        v = project(j @ v)
         norm = np.linalg.norm(v)
         if count:
             total += math.log(max(norm, 1e-300))
@@ -286,14 +298,66 @@ def _numpy_growth(jacobians, scale, counted, keep, start) -> float:
        factor=st.floats(0.6, 1.8))
 def test_compiled_growth_is_the_numpy_product_of_its_jacobians(a, b, w, k, factor):
     """rho of the compiled driver (one C call along the run) = the growth NumPy computes from the
-    loop's Jacobians at every sample, on random plants whose parameters differ from the model's."""
+    loop's Jacobians at every sample, on random plants whose parameters differ from the model's:
+    the loop's on the quotient by the internal dynamics (x3: y = x1 and y' = x2 do not depend on
+    it, so its direction is e3 everywhere, written here, not found by synth) and the internal
+    dynamics' own."""
     model = synth.load_model_text(_random_plant(a, b, w, k), "rplant.yaml")
     runs = LoopRuns(law_of(model))
     _, runner, _, traj = runs.runs[0]
     vec = np.array([dict(runner.plant_values, a=a * factor, k=k / factor)[p.name] for p in model.parameters])
     jacobians = [traj.jacobian(i, vec) for i in range(traj.n)]
-    expected = _numpy_growth(jacobians, traj.scale, traj.counted, traj.keep, traj.start)
-    assert traj.rho(vec) == pytest.approx(expected, rel=1e-10)
+    e3 = np.array([0.0, 0.0, 1.0])     # the loop state is the plant's
+    for part in ("loop", "internal"):
+        expected = _numpy_growth(jacobians, traj.scale, traj.counted, traj.keep, traj.start, e3, part)
+        assert traj.rho(vec, part=part) == pytest.approx(expected, rel=1e-10)
+
+
+def _internal_plant(a: float, b: float, c0: float, c1: float, period: float) -> str:
+    """A double integrator y = x1 with an internal state x3' = -a x3 + b x1 that does not act back:
+    its internal dynamics are x3 alone (eigenvalue -a), and the loop the poles set is the sampled
+    double integrator under u = -c0 x1 - c1 x2."""
+    return f"""
+name: internal
+states: {{x1: {{min: -2, max: 2}}, x2: {{min: -2, max: 2}}, x3: {{min: -2, max: 2}}}}
+inputs: {{u: {{}}}}
+outputs: {{y: x1}}
+parameters: {{a: {a}, b: {b}}}
+dynamics:
+  x1: x2
+  x2: u
+  x3: -a*x3 + b*x1
+controller:
+  coefficients: {{y: [{c0}, {c1}]}}
+  sample_time: {period}
+scenarios:
+  rest:
+    duration: 1.0
+    sample_time: {period}
+    reference: {{y: "0"}}
+    initial_state: {{x1: 0.0, x2: 0.0, x3: 0.0}}
+"""
+
+
+@settings(max_examples=4, deadline=None)
+@given(a=st.floats(-1.0, 5.0), b=st.floats(-2.0, 2.0), c0=st.floats(1.0, 30.0), c1=st.floats(1.0, 10.0),
+       period=st.floats(0.01, 0.1))
+def test_the_loop_and_its_internal_dynamics_at_rest_are_the_exact_sampled_maps(a, b, c0, c1, period):
+    """At rest the loop's rho is the spectral radius of the exact zero-order-hold map of the double
+    integrator under its law (SciPy's matrix exponential, not synth's loop), and the internal
+    dynamics' rho is exp(-a T), whether they decay or grow: the two are judged apart."""
+    from scipy.linalg import expm
+    model = synth.load_model_text(_internal_plant(a, b, c0, c1, period), "internal.yaml")
+    runs = LoopRuns(law_of(model))
+    _, runner, _, traj = runs.runs[0]
+    assert traj.at_rest
+    pp = traj.loop.plant_vector(runner.plant_values, {})
+    aug = np.zeros((3, 3))
+    aug[0, 1], aug[1, 2] = 1.0, 1.0
+    zoh = expm(aug * period)
+    sampled = zoh[:2, :2] - zoh[:2, 2:] @ np.array([[c0, c1]])
+    assert traj.rho(pp) == pytest.approx(max(abs(np.linalg.eigvals(sampled))), rel=1e-8)
+    assert traj.rho(pp, part="internal") == pytest.approx(math.exp(-a * period), rel=1e-8)
 
 
 def test_growth_skips_the_samples_at_a_jump_and_holds_estimated_parameters():
@@ -306,8 +370,14 @@ def test_growth_skips_the_samples_at_a_jump_and_holds_estimated_parameters():
     assert len(traj.held) == 3 and 0 < int(np.sum(traj.counted)) < traj.n
     vec = np.array([dict(runner.plant_values, E_oil=1.5e9, m_ta=90.0)[p.name] for p in law.model.parameters])
     jacobians = [traj.jacobian(i, vec) for i in range(traj.n)]
-    expected = _numpy_growth(jacobians, traj.scale, traj.counted, traj.keep, traj.start)
-    assert traj.rho(vec) == pytest.approx(expected, rel=1e-9)
+    # the internal dynamics: the pressure level, dx3 = dx4 / phi leaves y'' unchanged; the EKF's
+    # estimates of x3, x4 (rows 6, 7) move with the pressures
+    phi = dict(runner.plant_values)["phi"]
+    along = np.zeros(len(traj.scale))
+    along[[2, 3]] = along[[6, 7]] = (1.0, phi)
+    for part in ("loop", "internal"):
+        expected = _numpy_growth(jacobians, traj.scale, traj.counted, traj.keep, traj.start, along, part)
+        assert traj.rho(vec, part=part) == pytest.approx(expected, rel=1e-9)
 
 
 # -- a declared actuator lag (`inputs: u: {lag: ...}`) ----------------------------------------------

@@ -211,7 +211,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
             namers["poles"] += corner_namers
     runs = LoopRuns(law, progress=progress)
     nominal_results = {r.scenario.name: r for r in runs.retrace()}
-    cases = declared_cases(runs)
+    cases = declared_cases(runs, internal=False)
     before = max(cases, key=lambda c: c.worst)
     chosen = dict(given)
     reasons, costs, evaluations, joint = {}, {}, 0, None
@@ -224,7 +224,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
         refined = None
         for section, names in parts.items():
             runs.retrace(_fields(joint, both))     # each refinement starts from the one set's runs
-            refined = refined or declared_cases(runs)
+            refined = refined or declared_cases(runs, internal=False)
             chosen[section], reasons[section], costs[section], n = _one(
                 runs, outputs, refined, nominal_results, names, namers[section], joint, True,
                 m.where("controller.poles"))
@@ -282,7 +282,7 @@ def _schedule(runs, outputs, nominal_results, chosen, corner_namers, sched, m, r
         for j, corner in enumerate(corners):
             fields.update(_fields(corner, (corner_namers[j],)))
         runs.retrace(fields)
-        corners[k], reason, cost, n = _one(runs, outputs, declared_cases(runs), nominal_results, names,
+        corners[k], reason, cost, n = _one(runs, outputs, declared_cases(runs, internal=False), nominal_results, names,
                                            (corner_namers[k],), corners[k], sched.step_poles is None,
                                            m.where("controller.schedule"))
         reasons[f"schedule{k}"] = f"{sched.corner_label(k)}: {reason}"
@@ -342,7 +342,7 @@ def _search(search, runs, outputs, given, cases, unstable, namers, names, where)
         poles = {name: round_poles(poles_of(v, r)) for (name, r), v in zip(outputs, search.split(z))}
         fields = _fields(poles, namers)
         runs.retrace(dict(runs.controller, **fields))      # the other configuration's gains held
-        checked = [_part(c, names) for c in declared_cases(runs)]
+        checked = [_part(c, names) for c in declared_cases(runs, internal=False)]
         after = max(checked, key=lambda c: c.worst)
         cost_after = search.sweep(fields)       # every scenario on every declared plant
         if all(c.stable for c in checked):

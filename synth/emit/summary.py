@@ -217,13 +217,20 @@ def robustness_rows(robustness: dict) -> list[str]:
     """The sampled loop's table, one line per declared plant: rho per scenario ("!" unstable, "?"
     marginal) and the verdict."""
     names = robustness["scenarios"]
-    width = max(len(c["label"]) for c in robustness["cases"])
+    width = max([len(c["label"]) for c in robustness["cases"]] + [30 if robustness.get("internal") else 0])
     mark = {"stable": " ", "marginal": "?", "unstable": "!"}
     rows = [f"{'plant':<{width}}  " + " ".join(f"{n[:12]:>12}" for n in names) + "  verdict"]
     for c in robustness["cases"]:
         cells = " ".join(("        inf!" if c["radius"][n] is None else
                           f"{c['radius'][n]:>11.3f}" + mark[c["verdicts"][n]]) for n in names)
         rows.append(f"{c['label']:<{width}}  {cells}  {c['verdict'].upper() if c['verdict'] != 'stable' else 'stable'}")
+    internal = robustness.get("internal")
+    if internal:
+        label = "internal dynamics, worst plant"
+        cells = " ".join(("        inf!" if internal["worst"][n] is None else
+                          f"{internal['worst'][n]:>11.4f}" + mark[internal["verdicts"][n]]) for n in names)
+        verdict = internal["verdict"]
+        rows.append(f"{label:<{width}}  {cells}  {verdict.upper() if verdict != 'stable' else 'stable'}")
     return rows
 
 

@@ -91,13 +91,31 @@ THREADS = max(2, min(8, os.cpu_count() or 2))
 
 @dataclass(frozen=True)
 class LoopCase:
-    """One plant: the parameter values that differ from the scenario's own, rho per scenario, the rho
-    up to which each scenario counts as stable (`limit`) and the band around it that is marginal."""
+    """One plant: the parameter values that differ from the scenario's own, rho per scenario (of the
+    loop the poles set: where the model has internal dynamics, on the quotient by their
+    directions), the rho up to which each scenario counts as stable (`limit`) and the band around it
+    that is marginal; `internal`: the growth rate of the internal dynamics per scenario (empty
+    where the model has none)."""
     label: str
     parameters: Mapping[str, float]
     radius: Mapping[str, float]
     limit: Mapping[str, float] = field(default_factory=dict)
     band: Mapping[str, float] = field(default_factory=dict)
+    internal: Mapping[str, float] = field(default_factory=dict)
+
+    def internal_verdict_of(self, name: str) -> str:
+        """"stable", "marginal" or "unstable" for the internal dynamics in one scenario, with the
+        same limit and band as the loop's ("stable" where the model has none)."""
+        if name not in self.internal:
+            return "stable"
+        rho, limit = self.internal[name], self.limit.get(name, 1.0 + STABILITY_TOL)
+        band = self.band.get(name, MARGINAL_BAND["rest"]) * limit
+        return "stable" if rho < limit - band else "unstable" if not rho <= limit + band else "marginal"
+
+    @property
+    def internal_growing(self) -> tuple[str, ...]:
+        """The scenarios whose internal dynamics grow on this plant."""
+        return tuple(n for n in self.internal if self.internal_verdict_of(n) == "unstable")
 
     @property
     def worst(self) -> float:
@@ -313,6 +331,11 @@ class _Loop:
         self.has_gain = gain is not None
         self.library = _library(self.source)
         self.surfaces = _surfaces(law)
+        #: the output's derivatives below the relative degree as functions of the plant's state:
+        #: their Jacobian's kernel is the internal dynamics' directions (None: there are none)
+        self.manifold = _manifold_jacobian(law)
+        #: the rows of the loop state that copy a plant state (the EKF's estimate of it)
+        self.copies = list(range(nx, 2 * nx)) if self.sensors and graph.ekf is not None else []
         #: (row of the loop state, index among the plant's parameters) of each estimated parameter
         self.estimated = []
         if self.sensors and graph.ekf is not None:
@@ -332,9 +355,10 @@ class _Loop:
         past = [np.vstack([np.zeros((i, 1)), result.u[:n - i, j:j + 1]]) for j, dmax in self.delayed
                 for i in range(1, dmax + 1)]
         actuator_in = np.hstack([result.u_lag[:, self.lagged]] + past)
+        internal = self.internal_directions(result.x, runner.dist[:n], plant_values)
         if not self.sensors:
             dist = result.dist if result.dist.size else np.zeros((n, 1))
-            return _Trajectory(np.hstack([result.x, actuator_in]), [result.ref, dist, d], pc, away, self)
+            return _Trajectory(np.hstack([result.x, actuator_in]), [result.ref, dist, d], pc, away, self, internal)
         sensors = runner.sensors
         states = result.step_state
         est_name = "z" if sensors.design.kind == "ekf" else "filt"
@@ -343,7 +367,7 @@ class _Loop:
         est_in = np.vstack([est[:1], est[:-1]])
         ref = sensors.member(states, "ref")
         if not self.has_gain:
-            return _Trajectory(np.hstack([result.x, est_in, actuator_in]), [ref, d], pc, away, self)
+            return _Trajectory(np.hstack([result.x, est_in, actuator_in]), [ref, d], pc, away, self, internal)
         cov = sensors.member(states, "P")
         cov_in = np.ascontiguousarray(np.vstack([cov[:1], cov[:-1]]))
         nz, nk = self.gain_sizes
@@ -351,7 +375,30 @@ class _Loop:
         z_in = np.ascontiguousarray(est_in)
         fn = self.library.function("synth_gain_batch")
         fn(n, nz, nk, len(pc), _p(z_in), _p(cov_in), _p(pc), _p(gain), _p(p_post))
-        return _Trajectory(np.hstack([result.x, est_in, actuator_in]), [ref, gain, p_post, d], pc, away, self)
+        return _Trajectory(np.hstack([result.x, est_in, actuator_in]), [ref, gain, p_post, d], pc, away, self,
+                           internal)
+
+    def internal_directions(self, x: np.ndarray, signals: np.ndarray, plant_values: Mapping[str, float]):
+        """Per sample, the directions of the internal dynamics in the loop state (n x size x m, actual
+        units; None where the model has none): the plant's deviations that leave every output and its
+        derivatives below the relative degree unchanged (the kernel of their Jacobian: the tangent of
+        the tracking manifold), with the EKF's estimate of each state moving with it."""
+        if self.manifold is None or not len(x):
+            return None
+        m = self.law.model
+        n, nx = x.shape
+        dim = nx - sum(self.law.analysis.relative_degrees)
+        params = np.array([plant_values[p.name] for p in m.parameters])
+        rows = np.asarray(self.manifold.map(n)(x.T, signals.T.reshape(-1, n), params))   # (sum r) x (n nx)
+        jac = np.moveaxis(rows.reshape(rows.shape[0], n, nx), 1, 0)                          # n x (sum r) x nx
+        jac = np.nan_to_num(jac, nan=0.0, posinf=0.0, neginf=0.0)
+        _, _, vt = np.linalg.svd(jac)
+        kernel = np.transpose(vt[:, nx - dim:, :], (0, 2, 1))      # n x nx x dim
+        out = np.zeros((n, self.size, dim))
+        out[:, :nx] = kernel
+        if self.copies:
+            out[:, self.copies] = kernel
+        return out
 
     def plant_vector(self, plant_values: Mapping[str, float], changes: Mapping[str, float]) -> np.ndarray:
         """The plant's vector of the loop's C: its parameters (`plant_values` with `changes`), then
@@ -390,7 +437,8 @@ class _Trajectory:
     (C-contiguous rows), the controller's params, the samples that count, the scale of each state
     (deviations are measured relative to each state's size along the run) and whether it rests."""
 
-    def __init__(self, states: np.ndarray, varying: list[np.ndarray], pc: np.ndarray, away, loop: _Loop):
+    def __init__(self, states: np.ndarray, varying: list[np.ndarray], pc: np.ndarray, away, loop: _Loop,
+                 internal: np.ndarray | None = None):
         self.loop = loop
         self.states = np.ascontiguousarray(states, dtype=float)
         self.n = self.states.shape[0]
@@ -412,6 +460,14 @@ class _Trajectory:
         start = np.random.default_rng(0).standard_normal(len(self.keep))
         self.start = np.zeros(loop.size)
         self.start[self.keep] = start / np.linalg.norm(start)
+        #: per sample an orthonormal basis (size x m, scaled coordinates) of the internal dynamics'
+        #: directions; None where the model has none
+        self.basis = None
+        if internal is not None and internal.shape[2]:
+            scaled = internal / self.scale[None, :, None]
+            scaled[:, self.held] = 0.0
+            q, _ = np.linalg.qr(scaled)
+            self.basis = np.ascontiguousarray(q)
 
     def limit(self) -> float:
         """The rho up to which the loop counts as stable on this trajectory (see MARGINAL_GROWTH)."""
@@ -424,30 +480,63 @@ class _Trajectory:
     def _held_values(self, pp: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray([pp[index] for _, index in self.loop.estimated], dtype=float)
 
-    def rho(self, pp: np.ndarray, pc: np.ndarray | None = None) -> float:
+    def rho(self, pp: np.ndarray, pc: np.ndarray | None = None, part: str = "loop") -> float:
         """The growth rate of a deviation per sample for the plant with parameters `pp` (and the
         controller's params `pc`): the spectral radius at rest, else the mean log growth per
         counted sample of a deviation carried from a fixed direction (the largest Lyapunov
-        exponent along the run)."""
+        exponent along the run).  Where the model has internal dynamics, `part` "loop" is the
+        growth on the quotient by their directions (the loop the poles set: the tracking error,
+        the estimator, the actuators) and "internal" that of the internal dynamics alone; without
+        them "internal" is 0."""
         pp = np.ascontiguousarray(pp, dtype=float)
         pc = self.pc if pc is None else np.ascontiguousarray(pc, dtype=float)
+        if part == "internal" and self.basis is None:
+            return 0.0
         if self.at_rest:
-            jac = self.jacobian(0, pp, pc)[np.ix_(self.keep, self.keep)]
-            if not np.all(np.isfinite(jac)):
-                return math.inf
-            return float(np.max(np.abs(np.linalg.eigvals(jac))))
-        v = self.start.copy()
+            return self._spectral_radius(pp, pc, part)
+        v = self._start(part)
         total = ctypes.c_double(0.0)
         held_values = self._held_values(pp)
+        nb, basis = (0, np.zeros(1)) if self.basis is None else (self.basis.shape[2], self.basis)
         status = self.loop.library.function("synth_loop_growth")(
             self.n, self.loop.size, self.samples.shape[1], _p(self.states), _p(self.samples), _p(pp), _p(pc),
-            _p(self.scale), _p(self.counted), len(self.held), _p(self.held), _p(held_values), _p(v),
-            ctypes.byref(total))
+            _p(self.scale), _p(self.counted), len(self.held), _p(self.held), _p(held_values), nb, _p(basis),
+            1 if part == "loop" else 2, _p(v), ctypes.byref(total))
         if status == 2:
             raise RuntimeError("the sampled loop's C failed to evaluate")
         if status == 1:
             return math.inf
         return math.exp(total.value / int(np.sum(self.counted)))
+
+    def _start(self, part: str) -> np.ndarray:
+        """The deviation a growth starts from: the fixed direction, without (loop) or only along
+        (internal) the first sample's internal directions."""
+        v = self.start.copy()
+        if self.basis is not None:
+            q = self.basis[0]
+            along = q @ (q.T @ v)
+            v = along if part == "internal" else v - along
+            if not np.linalg.norm(v) > 1e-12:
+                v = q[:, 0].copy()
+            v /= np.linalg.norm(v)
+        return np.ascontiguousarray(v)
+
+    def _spectral_radius(self, pp: np.ndarray, pc: np.ndarray, part: str) -> float:
+        """At rest: the spectral radius of the one-sample Jacobian, on the quotient by the internal
+        dynamics' directions (loop) or on them (internal)."""
+        jac = self.jacobian(0, pp, pc)
+        if not np.all(np.isfinite(jac)):
+            return math.inf
+        scaled = (jac * self.scale[None, :] / self.scale[:, None])[np.ix_(self.keep, self.keep)]
+        if self.basis is not None:
+            q = self.basis[0][self.keep]
+            u, _, _ = np.linalg.svd(q, full_matrices=True)
+            along, rest = u[:, :q.shape[1]], u[:, q.shape[1]:]
+            on = along if part == "internal" else rest
+            scaled = on.T @ scaled @ on
+        if not scaled.size:
+            return 0.0
+        return float(np.max(np.abs(np.linalg.eigvals(scaled))))
 
     def jacobian(self, k: int, pp: np.ndarray, pc: np.ndarray | None = None) -> np.ndarray:
         """The loop's Jacobian over sample k (actual units; estimated parameters held at the plant's)."""
@@ -462,6 +551,23 @@ class _Trajectory:
         if status:
             raise RuntimeError("the sampled loop's C failed to evaluate")
         return jac
+
+
+def _manifold_jacobian(law: ControlLaw):
+    """The Jacobian in the plant's state of the outputs and their derivatives below the relative
+    degree, `(x, signals, p) -> d(y, ..., y^(r-1))/dx` (signals: the law's disturbance vector; p: the
+    model's parameters), or None where the model has no internal dynamics."""
+    an = law.analysis
+    m = law.model
+    if an.internal_dynamics_dim <= 0:
+        return None
+    from synth.emit.casadi_function import _arguments
+    (x, sig, p), env = _arguments(("x", m.state_syms), ("sig", [s.sym for s in law.disturbances]),
+                                ("p", [q.sym for q in m.parameters]))
+    tr = Translator(env)
+    tr.bind(list(an.definitions))
+    phi = ca.vertcat(*[tr(e) for o in an.outputs for e in o.derivatives])
+    return ca.Function("synth_manifold", [x, sig, p], [ca.jacobian(phi, x)])
 
 
 @per_law(8)
@@ -494,7 +600,8 @@ class _Library:
     compile is what a build waits for) and loaded on first use; its functions typed for ctypes."""
 
     SIGNATURES = {
-        "synth_loop_growth": [ctypes.c_long] * 3 + [ctypes.c_void_p] * 6 + [ctypes.c_long] + [ctypes.c_void_p] * 4,
+        "synth_loop_growth": [ctypes.c_long] * 3 + [ctypes.c_void_p] * 6 + [ctypes.c_long] + [ctypes.c_void_p] * 2
+        + [ctypes.c_long, ctypes.c_void_p, ctypes.c_long] + [ctypes.c_void_p] * 2,
         "synth_loop_jacobian": [ctypes.c_long] + [ctypes.c_void_p] * 4 + [ctypes.c_long] + [ctypes.c_void_p] * 3,
         "synth_gain_batch": [ctypes.c_long] * 4 + [ctypes.c_void_p] * 5,
     }
@@ -558,6 +665,11 @@ class LoopRuns:
     def names(self) -> tuple[str, ...]:
         return tuple(r[0] for r in self.runs)
 
+    @property
+    def internal(self) -> bool:
+        """Does the model have internal dynamics (whose growth is judged apart from the loop's)?"""
+        return self.law.analysis.internal_dynamics_dim > 0
+
     def retrace(self, controller: Mapping[str, float] | None = None) -> list:
         """Run the scenarios again with these controller fields (gains); returns the results."""
         self.controller = dict(controller or {})
@@ -588,19 +700,21 @@ class LoopRuns:
         return all(rho <= limits[name] for name, rho in radius.items())
 
     def radii(self, plants: list[Mapping[str, float]], controller: Mapping[str, float] | None = None,
-              names=None) -> dict[str, list[float]]:
-        """rho per scenario (all, or `names`) for each plant (parameter changes)."""
+              names=None, part: str = "loop") -> dict[str, list[float]]:
+        """rho per scenario (all, or `names`) for each plant (parameter changes); `part` as in
+        `pair_radii`."""
         pairs = [(name, changes) for name, *_ in self.runs if names is None or name in names for changes in plants]
-        found = self.pair_radii(pairs, controller)
+        found = self.pair_radii(pairs, controller, part)
         out: dict[str, list[float]] = {}
         for (name, _), rho in zip(pairs, found):
             out.setdefault(name, []).append(rho)
         return out
 
     def pair_radii(self, pairs: list[tuple[str, Mapping[str, float]]],
-                   controller: Mapping[str, float] | None = None) -> list[float]:
-        """rho of each (scenario, plant changes) pair with these controller fields; the pairs run in
-        THREADS threads (the result does not depend on their number or order)."""
+                   controller: Mapping[str, float] | None = None, part: str = "loop") -> list[float]:
+        """rho of each (scenario, plant changes) pair with these controller fields (of the loop the
+        poles set, or with `part` "internal" of the internal dynamics: `_Trajectory.rho`); the pairs
+        run in THREADS threads (the result does not depend on their number or order)."""
         by_name = {name: (runner, traj) for name, runner, _, traj in self.runs}
         tasks = []
         for name, changes in pairs:
@@ -612,7 +726,7 @@ class LoopRuns:
 
         def evaluate(task):
             traj, pp, pc = task
-            rho = float(traj.rho(pp, pc))
+            rho = float(traj.rho(pp, pc, part))
             if self.progress is not None:
                 self.progress.advance()
             return rho
@@ -678,6 +792,16 @@ def _robustness(law: ControlLaw, controller, margins: bool, substeps, progress) 
         warnings.append(f"the sampled loop (T = {runs.period:g} s) is marginal on {len(marginal)} of {len(cases)} "
                         f"declared plants (rho within {100 * MARGINAL_BAND['moving']:g} % of its limit: "
                         f"{worst.label}, rho {worst.worst:.6f} in scenario {where})")
+    growing = [c for c in cases if c.internal_growing]
+    if growing:
+        worst = max(growing, key=lambda c: max(c.internal[n] for n in c.internal_growing))
+        where = max(worst.internal_growing, key=worst.internal.get)
+        zd = law.analysis.zero_dynamics
+        coordinates = f" ({', '.join(zd.coordinates)})" if zd is not None and zd.coordinates else ""
+        warnings.append(f"the internal dynamics{coordinates} grow along the runs on {len(growing)} of {len(cases)} "
+                        f"declared plants: worst {worst.label}, rho {worst.internal[where]:.4f} in scenario {where}; "
+                        "they are what exact tracking of the outputs leaves to the plant (the zero dynamics): no "
+                        "poles, sample time or observer tuning change them")
     notes = tuple(f"scenario {name}: its plant's acting limits and actuators are not part of the linearization"
                   for name, runner, *_ in runs.runs if runner.scenario.plant.limits or runner.scenario.plant.actuators)
     return Robustness(runs.period, runs.names, tuple(cases), tuple(found), tuple(warnings), runs.substeps,
@@ -706,12 +830,16 @@ def declared_plants(model) -> list[tuple[str, dict]]:
     return plants
 
 
-def declared_cases(runs: LoopRuns, controller: Mapping[str, float] | None = None) -> list[LoopCase]:
-    """rho of every declared plant on every scenario."""
+def declared_cases(runs: LoopRuns, controller: Mapping[str, float] | None = None,
+                   internal: bool = True) -> list[LoopCase]:
+    """rho of every declared plant on every scenario, and (unless `internal` is False: a search that
+    judges the loop alone) of its internal dynamics where the model has them."""
     plants = declared_plants(runs.law.model)
     radii = runs.radii([c for _, c in plants], controller)
+    internal = runs.radii([c for _, c in plants], controller, part="internal") if internal and runs.internal else {}
     limits, bands = runs.limits(), runs.bands()
-    return [LoopCase(label, changes, {name: radii[name][i] for name in radii}, limits, bands)
+    return [LoopCase(label, changes, {name: radii[name][i] for name in radii}, limits, bands,
+                     {name: internal[name][i] for name in internal})
             for i, (label, changes) in enumerate(plants)]
 
 
@@ -807,6 +935,18 @@ def _crossing(runs: LoopRuns, p, inside: float, outside: float, worst, tol: floa
 
 
 
+def _internal_data(r: Robustness) -> dict | None:
+    """The internal dynamics' growth over the declared plants (None where the model has none): per
+    scenario the worst plant's rho and its verdict, and the worst verdict."""
+    if not r.cases or not r.cases[0].internal:
+        return None
+    worst = {n: max(r.cases, key=lambda c: c.internal[n]) for n in r.cases[0].internal}
+    verdicts = {n: c.internal_verdict_of(n) for n, c in worst.items()}
+    return {"worst": {n: _finite(c.internal[n]) for n, c in worst.items()},
+            "worst_plant": {n: c.label for n, c in worst.items()}, "verdicts": verdicts,
+            "verdict": next((v for v in ("unstable", "marginal") if v in verdicts.values()), "stable")}
+
+
 def _finite(v):
     """A number for JSON: None where it is not finite (a loop that overflowed)."""
     return float(v) if v is not None and math.isfinite(v) else None
@@ -823,12 +963,18 @@ def robustness_data(r: Robustness) -> dict:
         "what": "rho: the growth of small deviations per sample of the closed loop as it runs (plant RK4 over "
                 "the sample with the input held, the law, the estimator), along each scenario's nominal run, "
                 "samples near a jump of the model in a state not counted; at rest the spectral radius of the "
-                "one-sample Jacobian. Stable where rho <= limit (1 + 1e-6 at rest, else a deviation growing at "
-                "most tenfold over the scenario)",
+                "one-sample Jacobian. Where the model has internal dynamics, rho is that of the loop the poles "
+                "set (deviations along the tangent of the tracking manifold removed after every sample) and "
+                "`internal` that of the internal dynamics alone (deviations along that tangent only). Stable "
+                "where rho <= limit (1 + 1e-6 at rest, else a deviation growing at most tenfold over the "
+                "scenario)",
         "cases": [{"label": c.label, "parameters": dict(c.parameters),
                    "radius": {n: _finite(v) for n, v in c.radius.items()}, "limit": dict(c.limit),
                    "worst": _finite(c.worst), "stable": c.stable, "verdict": c.verdict,
-                   "verdicts": {n: c.verdict_of(n) for n in c.radius}} for c in r.cases],
+                   "verdicts": {n: c.verdict_of(n) for n in c.radius},
+                   "internal": {n: _finite(v) for n, v in c.internal.items()},
+                   "internal_verdicts": {n: c.internal_verdict_of(n) for n in c.internal}} for c in r.cases],
+        "internal": _internal_data(r),
         "margins": [{"parameter": mg.parameter, "value": mg.value, "declared": list(mg.declared),
                      "stable": list(mg.stable), "searched": list(mg.reach), "covered": mg.covered,
                      "text": mg.text()} for mg in r.margins],
