@@ -218,12 +218,17 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
     from synth.progress import Progress
     from synth.sim.sampled_loop import robustness, robustness_data
     from synth.emit.summary import robustness_rows
+    from synth.design.internal import check_internal
     model = shipped.law.model
     if skip_without_compiler and not (shutil.which("cc") or shutil.which("gcc")):
         notes.append(f"{model.source}: note: the sampled loop was not verified (no C compiler to run it)")
+        notes += [f"{model.source}: warning: {line}"
+                  for line in check_internal(shipped.law, (), model.where("controller"))]
         return None
     with Progress("verifying the shipped poles", unit="runs", final=notes) as progress:
         found = robustness(shipped.law, margins=False, progress=progress)
+    notes += [f"{model.source}: warning: {line}"
+              for line in check_internal(shipped.law, found.cases if found else (), model.where("controller"))]
     if found is None:
         return None
     data = robustness_data(found)

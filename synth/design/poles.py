@@ -93,15 +93,32 @@ def round_poles(poles, digits: int = 3) -> tuple[complex, ...]:
     return tuple(complex(sig(p.real), imag(p)) for p in poles)
 
 
+def number_text(v: float) -> str:
+    """A finite number as every YAML reader reads it back as that number: the shortest repr of the
+    double, an integral value without ".0", and an exponent with a dot in the mantissa and a signed
+    exponent (YAML 1.1 reads 8e-05 as a string; 8.0e-05 is a float in 1.1 and 1.2 alike).
+
+    Example:
+        >>> [number_text(v) for v in (8e-05, 1e+20, 100.0, -0.5, 1.5e-300, -0.0)]
+        ['8.0e-05', '1.0e+20', '100', '-0.5', '1.5e-300', '-0.0']
+    """
+    text = repr(float(v))
+    if "e" in text:
+        mantissa, exponent = text.split("e")
+        if "." not in mantissa:
+            mantissa += ".0"
+        if exponent[0] not in "+-":
+            exponent = "+" + exponent
+        return f"{mantissa}e{exponent}"
+    return text[:-2] if text.endswith(".0") and text != "-0.0" else text
+
+
 def pole_text(p: complex) -> str:
     """A pole as the model file writes it: the shortest decimal of each part (YAML-quoted if complex)."""
     p = complex(p)
-    def num(v: float) -> str:
-        text = repr(float(v))
-        return text[:-2] if text.endswith(".0") else text
     if p.imag == 0:
-        return num(p.real)
-    return f'"{num(p.real)}{"+" if p.imag > 0 else "-"}{num(abs(p.imag))}j"'
+        return number_text(p.real)
+    return f'"{number_text(p.real)}{"+" if p.imag > 0 else "-"}{number_text(abs(p.imag))}j"'
 
 
 def poles_line(poles: Mapping[str, tuple[complex, ...]]) -> str:

@@ -21,16 +21,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from synth.design.poles import pole_text
+from synth.design.poles import number_text, pole_text
 from synth.errors import SynthError
 from synth.model.model import key_line
 
 #: the suffix of a design file, beside its model: examples/hydraulic_cylinder.design.yaml
 SUFFIX = ".design.yaml"
 KEYS = ("design_of", "model_digest", "synth", "given_poles", "poles", "changed", "reason", "sample_time",
-        "scenarios", "plants", "step_poles", "schedule", "search")
+        "scenarios", "plants", "step_poles", "schedule", "controller_model", "process_noise", "search")
 #: keys a design file may leave out
-OPTIONAL = ("step_poles", "schedule", "search")
+OPTIONAL = ("step_poles", "schedule", "controller_model", "process_noise", "search")
 VERDICTS = ("stable", "marginal", "unstable")
 
 
@@ -66,6 +66,10 @@ class DesignRecord:
     #: a model with controller.schedule: per corner, in its order, ({parameter: "min" | "max"}, the
     #: poles of `<name>_step` there)
     schedule: tuple[tuple[Mapping[str, str], Mapping[str, tuple[complex, ...]]], ...] | None = None
+    #: the values the design chose for the controller's model's free parameters (controller.model)
+    controller_model: Mapping[str, float] = field(default_factory=dict)
+    #: the estimator's process noise the design chose, by the state or disturbance it is declared under
+    process_noise: Mapping[str, float] = field(default_factory=dict)
     path: str = field(default="", compare=False)
     lines: Mapping[str, int] = field(default_factory=dict, compare=False, repr=False)
 
@@ -82,33 +86,70 @@ def design_path(model_source: str) -> Path | None:
     return path.with_name(stem + SUFFIX)
 
 
-def _number(v: float) -> str:
-    if v is None or not math.isfinite(v):
-        return "null"
-    text = repr(float(v))
-    return text[:-2] if text.endswith(".0") else text
+def _number(v: float | None) -> str:
+    return "null" if v is None or not math.isfinite(v) else number_text(v)
 
 
 def _string(text: str) -> str:
-    """A YAML double-quoted scalar (JSON's escapes are YAML's)."""
-    import json
-    return json.dumps(text, ensure_ascii=False)
+    r"""A YAML double-quoted scalar that reads back as `text`: printable characters as they are, the
+    rest escaped (YAML allows no control character or DEL unescaped and folds its line breaks NEL,
+    LS and PS); a lone surrogate, from a file name that is not UTF-8, becomes U+FFFD.
+
+    Example:
+        >>> import yaml
+        >>> text = 'a "b" \\ c\x7f\n\x85\u2028 \u00e9\U0001f600'
+        >>> yaml.safe_load(_string(text)) == text
+        True
+    """
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif 0xD800 <= code <= 0xDFFF:
+            out.append("\ufffd")
+        elif (0x20 <= code <= 0x7E or 0xA0 <= code <= 0xFFFD or code >= 0x10000) and code not in (0x2028, 0x2029,
+                                                                                                0xFEFF):
+            out.append(ch)
+        elif code <= 0xFF:
+            out.append(f"\\x{code:02x}")
+        else:
+            out.append(f"\\u{code:04x}")
+    return '"' + "".join(out) + '"'
+
+
+def _shown(text: str) -> str:
+    """Text for a comment line: as `_string` escapes it, without the quotes."""
+    return _string(text)[1:-1]
+
+
+#: the plain scalars YAML 1.1 reads as a boolean or null, not as the name they spell
+_NOT_NAMES = frozenset("y Y yes Yes YES n N no No NO true True TRUE false False FALSE on On ON off Off OFF "
+                       "null Null NULL".split())
+
+
+def _key(name: str) -> str:
+    """A mapping key that reads back as the name: plain where YAML takes it as a string, else quoted
+    (a scenario named `no` is the boolean false to YAML 1.1)."""
+    plain = name and name not in _NOT_NAMES and all(c.isalnum() or c == "_" for c in name) and not name[0].isdigit()
+    return name if plain else _string(name)
 
 
 def _poles(poles: Mapping[str, tuple[complex, ...]], indent: str) -> list[str]:
-    return [f"{indent}{name}: [{', '.join(pole_text(p) for p in values)}]" for name, values in poles.items()]
+    return [f"{indent}{_key(name)}: [{', '.join(pole_text(p) for p in values)}]" for name, values in poles.items()]
 
 
 def _flow(mapping: Mapping[str, Any]) -> str:
-    return "{" + ", ".join(f"{k}: {_number(v) if not isinstance(v, str) else _string(v)}"
+    return "{" + ", ".join(f"{_key(k)}: {_number(v) if not isinstance(v, str) else _string(v)}"
                            for k, v in mapping.items()) + "}"
 
 
 def record_text(r: DesignRecord) -> str:
     """The design file's text (deterministic: the same record, the same bytes)."""
     lines = [
-        f"# The design of {r.model_file}: the poles `synth {r.model_file}` ships, chosen by",
-        f"# `synth design {r.model_file}` (synth {r.synth_version}).  Commit this file beside the model.",
+        f"# The design of {_shown(r.model_file)}: the poles `synth {_shown(r.model_file)}` ships, chosen by",
+        f"# `synth design {_shown(r.model_file)}` (synth {_shown(r.synth_version)}).  Commit this file beside "
+        "the model.",
         "# A build ships these poles while model_digest is the model's (comments and layout do not",
         "# count); after a change to the model, run `synth design` again.  Every build verifies the",
         "# poles on every declared plant itself; `plants` is what the design verified.",
@@ -133,7 +174,11 @@ def record_text(r: DesignRecord) -> str:
     if r.schedule is not None:
         lines.append("schedule:")
         for at, poles in r.schedule:
-            lines += [f"  - at: {{{', '.join(f'{k}: {v}' for k, v in at.items())}}}", *_poles(poles, "    ")]
+            lines += [f"  - at: {{{', '.join(f'{_key(k)}: {v}' for k, v in at.items())}}}", *_poles(poles, "    ")]
+    if r.controller_model:
+        lines.append(f"controller_model: {_flow(r.controller_model)}")
+    if r.process_noise:
+        lines.append(f"process_noise: {_flow(r.process_noise)}")
     if r.search:
         lines.append(f"search: {_flow(r.search)}")
     return "\n".join(lines) + "\n"
@@ -219,6 +264,8 @@ def read_record_text(text: str, file: str) -> DesignRecord:
         cases.append(RecordedCase(c["plant"], flow(c["parameters"], f"{key}.parameters"),
                                   flow(c["rho"], f"{key}.rho", allow_none=True), c["verdict"]))
     search = flow(data.get("search") or {}, "search")
+    controller_model = flow(data.get("controller_model") or {}, "controller_model")
+    process_noise = flow(data.get("process_noise") or {}, "process_noise")
     schedule = None
     if "schedule" in data:
         if not isinstance(data["schedule"], list) or not data["schedule"]:
@@ -239,7 +286,7 @@ def read_record_text(text: str, file: str) -> DesignRecord:
     return DesignRecord(text_of("design_of"), text_of("model_digest"), text_of("synth"), poles("given_poles"),
                         poles("poles"), data["changed"], text_of("reason"), sample_time, tuple(scenarios),
                         tuple(cases), search, poles("step_poles") if "step_poles" in data else None,
-                        schedule, path=file, lines=lines)
+                        schedule, controller_model, process_noise, path=file, lines=lines)
 
 
 def write_record(record: DesignRecord, path: str | Path) -> Path:

@@ -51,31 +51,54 @@ from typing import Mapping
 
 import numpy as np
 
+from synth.design.families import Choice, bandwidth_bounds, choice_grid, family_grid, scaled_grid
+from synth.design.internal import check_internal
 from synth.design.poles import decode_poles, encode_poles, gain_fields, pole_parameters, poles_of, round_poles
 from synth.design.record import DesignRecord, RecordedCase
 from synth.errors import BuildError
-from synth.sim.sampled_loop import LoopCase, LoopRuns, declared_cases, declared_plants
+from synth.sim.sampled_loop import THREADS, LoopCase, LoopRuns, declared_cases, declared_plants, uncertain_parameters
 from synth.symbolic.gains import coefficients_from_poles
 from synth.symbolic.law import ControlLaw, gain_symbol, schedule_namer, step_gain_symbol
 
 #: (plant, scenario) pairs the search watches
 CRITICAL = 4
-#: rho the search keeps the critical set below (the trajectories are frozen during the search)
+#: rho the search keeps the critical set below (the trajectories are frozen during the search): 1 %
+#: per RHO_SEARCH_PERIOD of the model's time unit, and never more than 1 % per sample (a loop sampled
+#: at 1 kHz decays by 0.25 % per sample at the rate a 4 ms loop decays by 1 %); see `rho_search`
 RHO_SEARCH = 0.99
+RHO_SEARCH_PERIOD = 0.004
+#: the thinner margin (relative to each scenario's limit) a start from the pole families may keep where
+#: none keeps rho_search's
+RHO_STABLE_SEARCH = 0.9995
+
+
+def rho_search(sample_time: float) -> float:
+    """The rho per sample the search keeps the critical set below at this sample time.
+
+    Example:
+        >>> rho_search(0.004), rho_search(0.1), round(rho_search(0.001), 5)
+        (0.99, 0.99, 0.99749)
+    """
+    return RHO_SEARCH ** min(1.0, sample_time / RHO_SEARCH_PERIOD)
 #: objective evaluations of one search round
 MAX_EVALUATIONS = 30
+#: the first step of the search in a choice's coordinate (the logit of its position in its range)
+CHOICE_STEP = 1.0
 #: search rounds (a round adds the plants the check still finds unstable)
 ROUNDS = 3
 #: feasible start candidates whose simulated cost is compared
 START_RUNS = 6
-#: factors the start of the search applies to the given real poles and, separately, to the pairs: a
-#: slower real pole with faster pairs is where a sampled hydraulic loop finds its margin
-GRID_REAL = (0.25, 0.35, 0.5, 0.7, 1.0)
-GRID_PAIR = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
-#: angles (degrees from the negative real axis) the start also gives the pairs besides their own: a
-#: sampled loop with a lagging actuator keeps its margin at fast, lightly damped pairs (the
-#: hydraulic example's 45 degrees are unstable at twice the speed, 65-70 degrees are not)
-GRID_ANGLE = (30.0, 55.0, 70.0)
+#: candidates of the family grid (the least rho on the screening pairs first) whose choices are varied
+#: and that the estimator's tunings screen again
+RANKED = 6
+#: times a start from the family grid is verified on every declared plant (a failing plant joins the
+#: critical set and the grid is screened again)
+START_ROUNDS = 3
+#: factors on the process noise of the estimator's states that no sensor measures and of the tops of
+#: its disturbance chains, tried in this order where no poles keep the critical plants stable with
+#: the estimator as tuned (a model the controller cancels badly, a friction, needs its velocity
+#: trusted less; an observer that chases noise needs a slower disturbance)
+TUNING_FACTORS = ((10.0, 1.0), (100.0, 1.0), (1.0, 0.1), (10.0, 0.1), (100.0, 0.1), (1.0, 10.0), (10.0, 10.0))
 #: the weight of a scenario's worst case above its bound (a free choice of poles gives no scenario away)
 BOUND_WEIGHT = 10.0
 
@@ -108,24 +131,31 @@ class RobustDesign:
     schedule_given: tuple[Mapping[str, tuple[complex, ...]], ...] | None = None
     #: the corners in words ("E_oil min")
     schedule_labels: tuple[str, ...] = ()
+    #: the values the design chose for the controller's model's free parameters (controller.model)
+    choices: Mapping[str, float] = field(default_factory=dict)
+    #: the estimator's process noise the design chose, by the state or disturbance it is declared
+    #: under (estimator.process_noise), where it had to change it
+    process_noise: Mapping[str, float] = field(default_factory=dict)
 
     def law(self, law: ControlLaw) -> ControlLaw:
         """`law` (of the model designed) with these poles, and `_step`'s own where the design chose them."""
         from synth.design.poles import with_poles
-        if self.schedule is not None:
+        if self.schedule is not None or self.choices or self.process_noise:
             return self._derived(law, None)
         if self.step_poles is None or dict(self.step_poles) == dict(self.poles):
             return with_poles(law, self.poles) if not law.step_gains else self._derived(law, None)
         return self._derived(law, self.step_poles)
 
     def _derived(self, law: ControlLaw, step_poles) -> ControlLaw:
+        from synth.design.shipped import designed_model
         from synth.symbolic.analysis import analyze
         from synth.symbolic.law import derive_law
-        m = law.model
-        ctl = replace(m.controller, poles=dict(self.poles), step_poles=None if step_poles is None else dict(step_poles))
-        if self.schedule is not None:
-            ctl = replace(ctl, schedule=replace(ctl.schedule, step_poles=tuple(dict(c) for c in self.schedule)))
-        return derive_law(analyze(replace(m, controller=ctl)))
+        if step_poles is None and self.step_poles is not None and dict(self.step_poles) != dict(self.poles):
+            step_poles = self.step_poles
+        model = designed_model(law.model, self.poles, step_poles,
+                               None if self.schedule is None else tuple(dict(c) for c in self.schedule),
+                               self.choices, self.process_noise)
+        return derive_law(analyze(model))
 
     def text(self) -> str:
         def shown(given, poles):
@@ -209,39 +239,53 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
             namers["step_poles"] = corner_namers
         else:
             namers["poles"] += corner_namers
+    check_internal(law, (), m.where("controller"))      # unstable at an equilibrium: no design decides them
     runs = LoopRuns(law, progress=progress)
     nominal_results = {r.scenario.name: r for r in runs.retrace()}
-    cases = declared_cases(runs, internal=False)
+    cases = declared_cases(runs)
+    check_internal(law, cases, m.where("controller"))   # growing along the given poles' runs: the same
     before = max(cases, key=lambda c: c.worst)
     chosen = dict(given)
-    reasons, costs, evaluations, joint = {}, {}, 0, None
+    reasons, costs, evaluations, joint, extras = {}, {}, 0, None, {}
     if apart and ctl.step_poles is None:
         # one set for every scenario, then each configuration's own refinement of it
         both = namers["poles"] + namers["step_poles"]
-        joint, reasons["joint"], costs["joint"], n = _one(runs, outputs, cases, nominal_results, runs.names, both,
-                                                          given["poles"], False, m.where("controller.poles"))
+        joint, reasons["joint"], costs["joint"], n, extras = _one(
+            runs, outputs, cases, nominal_results, runs.names, both, given["poles"], False,
+            m.where("controller.poles"), free_model=True)
         evaluations += n
+        from_families = extras.pop(_FROM_FAMILIES, None) is not None
         refined = None
         for section, names in parts.items():
-            runs.retrace(_fields(joint, both))     # each refinement starts from the one set's runs
+            if from_families:
+                # found from the pole families: the margins are thin where no poles near the given ones
+                # hold, and a configuration's own refinement costs the design as much again
+                chosen[section], reasons[section], costs[section] = joint, (
+                    "the poles for every scenario, not refined apart (they were found from the pole families: "
+                    "`synth tune` refines one configuration)"), None
+                continue
+            runs.retrace(dict(extras, **_fields(joint, both)))     # each refinement starts from the one set's runs
             refined = refined or declared_cases(runs, internal=False)
-            chosen[section], reasons[section], costs[section], n = _one(
+            chosen[section], reasons[section], costs[section], n, _ = _one(
                 runs, outputs, refined, nominal_results, names, namers[section], joint, True,
                 m.where("controller.poles"))
             evaluations += n
     else:
         for section, names in parts.items():
-            chosen[section], reasons[section], costs["joint" if len(parts) == 1 else section], n = _one(
+            if extras:        # the first configuration's choices and tuning, held for the next
+                runs.retrace(dict(runs.controller, **extras))
+            chosen[section], reasons[section], costs["joint" if len(parts) == 1 else section], n, found = _one(
                 runs, outputs, cases, nominal_results, names, namers[section], given[section], False,
-                m.where(f"controller.{section}"))
+                m.where(f"controller.{section}"), free_model=not extras)
+            extras.update({k: v for k, v in found.items() if k != _FROM_FAMILIES})
             evaluations += n
     schedule = schedule_given = None
     if sched is not None and any(sc.sensors for sc in m.scenarios):
         schedule_given, schedule, n = _schedule(runs, outputs, nominal_results, chosen, corner_namers, sched, m,
-                                                reasons, costs)
+                                                reasons, costs, extras)
         evaluations += n
     costs = {k: v for k, v in costs.items() if v is not None}
-    changed = any(dict(chosen[k]) != dict(given.get(k, given["poles"])) for k in chosen)
+    changed = any(dict(chosen[k]) != dict(given.get(k, given["poles"])) for k in chosen) or bool(extras)
     changed = changed or (schedule is not None and schedule != schedule_given) or \
         (schedule is not None and sched.step_poles is None and any(dict(c) != dict(given["poles"]) for c in schedule))
     reason = _reason(reasons)
@@ -252,21 +296,44 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
         return RobustDesign(False, given["poles"], given["poles"], reason, before, before, tuple(cases),
                             step_given=given.get("step_poles"), step_poles=given.get("step_poles"), joint=joint,
                             schedule=schedule, schedule_given=schedule_given, schedule_labels=labels)
-    fields = {}
+    fields = dict(extras)
     for section in chosen:
         fields.update(_fields(chosen[section], (gain_symbol,) if schedule is not None else namers[section]))
     for k, corner in enumerate(schedule or ()):
         fields.update(_fields(corner, (corner_namers[k],)))
     runs.retrace(fields)
     checked = declared_cases(runs)
+    check_internal(law, checked, m.where("controller"))
     after = max(checked, key=lambda c: c.worst)
     step_poles = chosen.get("step_poles") if law.step_gains else None
+    choices, noise = _extras(law, extras)
     return RobustDesign(True, given["poles"], chosen["poles"], reason, before, after, tuple(checked), evaluations,
                         given.get("step_poles", given["poles"]) if step_poles else None, step_poles, costs, joint,
-                        schedule, schedule_given, labels)
+                        schedule, schedule_given, labels, choices, noise)
 
 
-def _schedule(runs, outputs, nominal_results, chosen, corner_namers, sched, m, reasons, costs):
+#: the key `_one` marks its extras with where its start came from the pole families
+_FROM_FAMILIES = "synth__from_families"
+
+
+def _extras(law, extras: Mapping[str, float]) -> tuple[dict[str, float], dict[str, float]]:
+    """The fields a search chose beside the gains as (the controller's model's parameters, the
+    estimator's process noise by the name it is declared under)."""
+    from synth.symbolic.estimator import estimator_of
+    names = {p.name for p in law.model.parameters}
+    choices = {k: v for k, v in extras.items() if k in names}
+    noise = {}
+    if len(choices) < len(extras):
+        design = estimator_of(law)
+        owners = {m.name for m in law.model.states}
+        for (f, _), z_name in zip(design.process_noise, design.z_names):
+            if f in extras:
+                owner = z_name if z_name in owners else z_name.rsplit("_", 1)[0]
+                noise[owner] = extras[f]
+    return choices, noise
+
+
+def _schedule(runs, outputs, nominal_results, chosen, corner_namers, sched, m, reasons, costs, extras):
     """(the corners' poles started from, the corners' poles chosen, evaluations) of a schedule: from
     the model's corners (kept where stable on every declared plant) or, where it gives none, from
     the set the measurements' configuration was given above for every corner, each corner refined in
@@ -278,11 +345,11 @@ def _schedule(runs, outputs, nominal_results, chosen, corner_namers, sched, m, r
     corners = list(start)
     evaluations = 0
     for k in range(sched.corners):
-        fields = _fields(chosen["poles"], (gain_symbol,))
+        fields = dict(extras, **_fields(chosen["poles"], (gain_symbol,)))
         for j, corner in enumerate(corners):
             fields.update(_fields(corner, (corner_namers[j],)))
         runs.retrace(fields)
-        corners[k], reason, cost, n = _one(runs, outputs, declared_cases(runs, internal=False), nominal_results, names,
+        corners[k], reason, cost, n, _ = _one(runs, outputs, declared_cases(runs, internal=False), nominal_results, names,
                                            (corner_namers[k],), corners[k], sched.step_poles is None,
                                            m.where("controller.schedule"))
         reasons[f"schedule{k}"] = f"{sched.corner_label(k)}: {reason}"
@@ -301,18 +368,22 @@ def _reason(reasons: dict[str, str]) -> str:
     return "; ".join(parts)
 
 
-def _one(runs, outputs, cases, nominal_results, names, namers, given, free, where):
-    """(poles, reason, (cost before, cost after) or None, evaluations) of one set of gains on the
-    scenarios `names`: kept where stable on all declared plants (unless `free`), else searched."""
+def _one(runs, outputs, cases, nominal_results, names, namers, given, free, where, free_model=False):
+    """(poles, reason, (cost before, cost after) or None, evaluations, extras) of one set of gains on
+    the scenarios `names`: kept where stable on all declared plants (unless `free`), else searched.
+    With `free_model`, the search also chooses the controller's model's free parameters and, where
+    no poles are enough, the estimator's process noise; `extras` are the params fields it chose for
+    them (empty where it chose none)."""
     part = [_part(c, names) for c in cases]
     unstable = [c for c in part if not c.stable]
     if not unstable and not free:
         worst = max(part, key=lambda c: c.worst)
         return dict(given), (f"the sampled loop is stable on all {len(part)} declared plants: worst rho "
-                             f"{worst.worst:.3f} ({worst.label})"), None, 0
-    search = _Search(runs, outputs, part, nominal_results, names, namers)
+                             f"{worst.worst:.3f} ({worst.label})"), None, 0, {}
+    search = _Search(runs, outputs, part, nominal_results, names, namers, free_model)
     poles, reason, costs = _search(search, runs, outputs, given, part, unstable, namers, names, where)
-    return poles, reason, costs, search.evaluations
+    return poles, reason, costs, search.evaluations, dict(search.extras, **({_FROM_FAMILIES: 1.0} if search.ranked
+                                                                             else {}))
 
 
 def _search(search, runs, outputs, given, cases, unstable, namers, names, where):
@@ -325,29 +396,30 @@ def _search(search, runs, outputs, given, cases, unstable, namers, names, where)
         search.bounds = dict(search.swept)
     start = search.start(given)
     if not unstable:      # a refinement may start where it is
-        here = np.concatenate([encode_poles(pole_parameters(given[name]), r) for name, r in outputs])
+        here = np.concatenate([encode_poles(pole_parameters(given[name]), r) for name, r in outputs]
+                              + [search.choice_start])
         if start is None or search.objective(here) <= search.objective(start):
             start = here
     if start is None:
-        pairs = ", ".join(f"{name} on {_label(changes)}" for name, changes in search.critical)
-        raise BuildError(f"no poles near the given ones (their real poles scaled by {GRID_REAL[0]:g}..{GRID_REAL[-1]:g}, "
-                         f"their pairs by {GRID_PAIR[0]:g}..{GRID_PAIR[-1]:g}) keep the sampled loop stable on the critical declared plants "
-                         f"({pairs}; worst {before.label}, rho {before.worst:.3f}): where no pole helps, the estimator's "
-                         "loop is the unstable one (less process noise on a disturbance slows the observer); else "
-                         "narrow the ranges, shorten the sample time or estimate the parameters online",
-                         **where)
+        start = search.family_start()
+    if start is None:
+        from synth.design.diagnosis import what_limits
+        raise BuildError(what_limits(search, before), **where)
     z = start
     for _ in range(ROUNDS):
         z = search.minimize(z)
         poles = {name: round_poles(poles_of(v, r)) for (name, r), v in zip(outputs, search.split(z))}
-        fields = _fields(poles, namers)
-        runs.retrace(dict(runs.controller, **fields))      # the other configuration's gains held
+        chosen = search.chosen(z)
+        fields = dict(_fields(poles, namers), **chosen)
+        runs.retrace(dict(search.held, **fields))      # the other configuration's gains held
         checked = [_part(c, names) for c in declared_cases(runs, internal=False)]
         after = max(checked, key=lambda c: c.worst)
         cost_after = search.sweep(fields)       # every scenario on every declared plant
         if all(c.stable for c in checked):
             if not unstable and (not cost_after < cost_before
                                  or any(search.swept[n] > search.bounds[n] for n in search.bounds)):
+                search.extras = {}
+                runs.retrace(search.held)
                 return dict(given), (f"the poles for every scenario, kept: the search found none with a smaller "
                                      f"simulated worst case ({cost_before:.3g}) that is no worse in any scenario"), \
                     (cost_before, cost_before)
@@ -357,13 +429,16 @@ def _search(search, runs, outputs, given, cases, unstable, namers, names, where)
                         f"{max(before.radius, key=before.radius.get)}")
             else:
                 head = "refined from the poles for every scenario, no scenario's worst case larger"
-            reason = (f"{head}; with these, the worst is rho {after.worst:.3f} "
+            search.extras = dict(search.tuning, **chosen)
+            reason = (f"{head}; with these{search.extras_text()}, the worst is rho {after.worst:.3f} "
                       f"({after.label}), and the simulated worst case over the declared plants (max|e| relative to the "
                       f"given design's nominal run, penalties added; the mean over the scenarios) went from "
                       f"{cost_before:.3g} to {cost_after:.3g}")
             return poles, reason, (cost_before, cost_after)
         search.watch(checked)
     if not unstable:
+        search.extras = {}
+        runs.retrace(search.held)
         return dict(given), ("the poles for every scenario, kept: the search found none stable on every declared "
                              "plant that does better"), (cost_before, cost_before)
     raise BuildError(f"no poles found that keep the sampled loop stable on every declared plant (still rho "
@@ -392,7 +467,8 @@ def design_record(model, design: RobustDesign, version: str) -> DesignRecord:
                         step_poles=None if design.step_poles is None or dict(design.step_poles) == dict(design.poles)
                         else dict(design.step_poles),
                         schedule=None if design.schedule is None else
-                        tuple((dict(at), dict(c)) for at, c in zip(_corner_at(model), design.schedule)))
+                        tuple((dict(at), dict(c)) for at, c in zip(_corner_at(model), design.schedule)),
+                        controller_model=dict(design.choices), process_noise=dict(design.process_noise))
 
 
 def _corner_at(model) -> list[dict[str, str]]:
@@ -400,17 +476,40 @@ def _corner_at(model) -> list[dict[str, str]]:
     sc = model.controller.schedule
     return [sc.corner_at(k) for k in range(sc.corners)]
 
-
 class _Search:
     """The objective of the search: critical (scenario, plant) pairs, rho along the frozen
-    trajectories, the simulated worst case from runs of the critical scenarios."""
+    trajectories, the simulated worst case from runs of the critical scenarios.  A candidate z is
+    each output's poles (`design.poles` coordinates), then each free choice of the controller's model
+    (`families.Choice`); the estimator's tuning, where the search had to change it, is held in
+    `tuning` (params fields) like the other configuration's gains."""
 
-    def __init__(self, runs: LoopRuns, outputs, cases, nominal_results, names, namers=(gain_symbol,)):
+    def __init__(self, runs: LoopRuns, outputs, cases, nominal_results, names, namers=(gain_symbol,),
+                 free_model: bool = False):
         self.runs, self.outputs, self.names, self.namers = runs, outputs, tuple(names), tuple(namers)
         self.scale = {name: max(r.metrics["max_abs_error"].values()) or 1.0 for name, r in nominal_results.items()}
         self.critical: list[tuple[str, dict]] = []
         self.evaluations = 0
-        self.sizes = None
+        self.rho_search = rho_search(runs.period)
+        self.sizes = [r for _, r in outputs]      # an output's poles have r coordinates
+        #: the fields every run of this search holds (the other configuration's gains; the estimator's
+        #: tuning once `family_start` chose one)
+        self.held = dict(runs.controller)
+        m = runs.law.model
+        spec = m.controller.model if free_model else None
+        self.choices = tuple(Choice(n, lo, hi) for n, lo, hi in spec.choices) if spec is not None else ()
+        values = {p.name: p.value for p in m.parameters}
+        self.choice_start = [c.encode(values[c.name]) for c in self.choices]
+        #: the estimator's process noise fields this search may scale (by group), and what it chose
+        self.noise = _noise_groups(runs.law) if free_model else {}
+        self.tuning: dict[str, float] = {}
+        #: the params fields the search chose beside the poles (choices and tuning; set at its end)
+        self.extras: dict[str, float] = {}
+        #: the candidates of the family grid by their least worst rho on the critical set, and the
+        #: estimator tunings tried (for what_limits)
+        self.ranked: list[tuple[float, np.ndarray]] = []
+        #: screening pairs that stopped the most candidates, most recent first
+        self.first_pairs: list[tuple[str, dict]] = []
+        self.tried: list[tuple[dict, float]] = []
         #: per scenario, the simulated worst case no candidate may exceed unpenalized (a free choice:
         #: its value at the start), and the worst cases of the last sweep
         self.bounds: dict[str, float] = {}
@@ -450,7 +549,7 @@ class _Search:
         return float(np.mean(list(worst.values())))
 
     def _run_cost(self, runner, fields, changes) -> float:
-        metrics = runner.run(controller=dict(self.runs.controller, **fields), plant=changes).metrics
+        metrics = runner.run(controller=dict(self.held, **fields), plant=changes).metrics
         value = (max(metrics["max_abs_error"].values()) / self.scale[runner.scenario.name]
                  + 10 * metrics["saturated_fraction"] + 100 * metrics["fallback_fraction"] + 1000 * metrics["diverged"])
         return value if np.isfinite(value) else 1e6
@@ -462,10 +561,35 @@ class _Search:
             k += size
         return out
 
+    def chosen(self, z) -> dict[str, float]:
+        """The choices of candidate z, rounded to three significant digits (as a record ships them)."""
+        k = sum(self.sizes)
+        return {c.name: c.rounded(c.decode(v)) for c, v in zip(self.choices, z[k:k + len(self.choices)])}
+
+    def extras_text(self) -> str:
+        """The choices and tuning the search made, for its reason (empty where it made none)."""
+        if not self.extras:
+            return ""
+        return " (" + ", ".join(f"{k} = {v:.3g}" for k, v in self.extras.items()) + ")"
+
     def rho(self, fields) -> float:
         """The largest rho over the critical set, relative to each scenario's stability limit."""
-        found = self.runs.pair_radii(self.critical, fields)
+        found = self.runs.pair_radii(self.critical, dict(self.held, **fields))
         return max(rho / self.limits[name] for (name, _), rho in zip(self.critical, found))
+
+    def _wide_rho(self, fields) -> float:
+        """For a search that started from the pole families (far from the given poles, whose critical
+        plants say little about its own): the largest rho relative to its limit over every screening
+        pair, THREADS pairs at a time, stopped once above rho_search."""
+        pairs = self.screening_pairs()
+        worst = 0.0
+        for k in range(0, len(pairs), THREADS):
+            part = pairs[k:k + THREADS]
+            found = self.runs.pair_radii(part, dict(self.held, **fields))
+            worst = max([worst] + [rho / self.limits[name] for (name, _), rho in zip(part, found)])
+            if not worst < self.rho_search:
+                break
+        return worst
 
     def cost(self, fields) -> float:
         """The mean over the scenarios of each one's simulated worst case over its part of the simulated
@@ -479,68 +603,216 @@ class _Search:
         return float(np.mean(list(worst.values()))) + BOUND_WEIGHT * excess
 
     def _fields_of(self, z):
-        """The params fields of candidate z.  Not filtered by the error ODE's sampled integrator
-        chain (`gains.sampled_loop_stable`): that is exact only for a plant that is such a chain (where
-        rho, the loop as it runs, finds the same).  For the hydraulic example it refused 70 of the 146
-        candidates the search evaluates, whose loop as it runs (rho on the critical plants, and after
-        the search on every declared plant) is what decides, and the search's path to -42.7,
-        -81 +- 255j for `_control` (bell's worst declared plant 0.68 mm where the filtered search
-        stopped at 0.75) runs through them."""
+        """The params fields of candidate z: its gains and its choices.  Not filtered by the error
+        ODE's sampled integrator chain (`gains.sampled_loop_stable`): that is exact only for a plant
+        that is such a chain (where rho, the loop as it runs, finds the same).  For the hydraulic
+        example it refused 70 of the 146 candidates the search evaluates, whose loop as it runs (rho on
+        the critical plants, and after the search on every declared plant) is what decides, and the
+        search's path to -42.7, -81 +- 255j for `_control` (bell's worst declared plant 0.68 mm where
+        the filtered search stopped at 0.75) runs through them."""
         fields = {}
         for (name, r), values in zip(self.outputs, self.split(z)):
             coefficients = coefficients_from_poles(poles_of(values, r))
             fields.update({str(namer(name, j)): c for namer in self.namers for j, c in enumerate(coefficients)})
+        k = sum(self.sizes)
+        fields.update({c.name: c.decode(v) for c, v in zip(self.choices, z[k:k + len(self.choices)])})
         return fields
 
     def objective(self, z) -> float:
         self.evaluations += 1
         fields = self._fields_of(z)
-        rho = self.rho(fields)
-        if not rho < RHO_SEARCH:
+        rho = self._wide_rho(fields) if self.ranked else self.rho(fields)
+        if not rho < self.rho_search:
             return 1e3 * (1.0 + min(rho, 10.0))
         return self.cost(fields)
 
     def start(self, given):
-        """The best start: the given poles with their real poles and their pairs slowed or sped up
-        (a grid of factors), the feasible candidate (rho below RHO_SEARCH on the critical set) with the
-        smallest simulated worst case, encoded; None where no candidate is feasible."""
-        values = [pole_parameters(given[name]) for name, _ in self.outputs]
-        self.sizes = [len(encode_poles(v, r)) for v, (_, r) in zip(values, self.outputs)]
-        feasible, tried = [], set()
-        for angle in (None,) + GRID_ANGLE:
-            for real in GRID_REAL:
-                for pair in GRID_PAIR:
-                    z = np.concatenate([encode_poles(_scaled(v, r, real, pair, angle), r)
-                                        for v, (_, r) in zip(values, self.outputs)])
-                    if tuple(z) not in tried:   # no real pole (an even order): the real factor changes nothing
-                        tried.add(tuple(z))
-                        fields = self._fields_of(z)
-                        if self.rho(fields) < RHO_SEARCH:
-                            feasible.append(z)
+        """The best start among the given poles with their real poles and their pairs slowed or sped up
+        (`families.scaled_grid`), the choices where they start: the feasible candidate (rho below
+        rho_search on the critical set) with the smallest simulated worst case; None where none is."""
+        # the fastest first, until START_RUNS are feasible: `_best` simulates the fastest START_RUNS
+        # feasible ones, so the rest need not be screened (the same start as screening them all)
+        grid = sorted(scaled_grid(given, self.outputs, self.choice_start), key=self._speed)
+        feasible = []
+        for k in range(0, len(grid), 2 * THREADS):
+            part = grid[k:k + 2 * THREADS]
+            found = self.runs.screen([dict(self.held, **self._fields_of(z)) for z in part], self.critical,
+                                     self.rho_search)
+            feasible += [z for (_, passed), z in zip(found, part) if passed == len(self.critical)]
+            if len(feasible) >= START_RUNS:
+                break
+        return self._best(feasible)
+
+    def _speed(self, z) -> float:
+        """Minus the sum of the log pole magnitudes of candidate z (the fastest first when sorted)."""
+        return -sum(np.log(np.abs(poles_of(v, r))).sum() for v, (_, r) in zip(self.split(z), self.outputs))
+
+    def _best(self, feasible):
+        """Of feasible candidates, the fastest START_RUNS (largest pole magnitudes: the tracking they
+        promise) are simulated; the best of them, or None."""
         if not feasible:
             return None
-        # the fastest feasible candidates (largest pole magnitudes: the tracking they promise) are
-        # the ones simulated
-        fastest = sorted(feasible, key=lambda z: -sum(np.log(np.abs(poles_of(v, r))).sum()
-                                                      for v, (_, r) in zip(self.split(z), self.outputs)))[:START_RUNS]
+        fastest = sorted(feasible, key=self._speed)[:START_RUNS]
         costs = [self.objective(z) for z in fastest]
         return fastest[int(np.argmin(costs))]
 
+    def family_start(self):
+        """Where no scaling of the given poles is feasible: pole families over the bandwidths the loop
+        can carry (`families.family_grid`).  Where the search has scenarios of both kinds, the
+        families are screened on the full-state pairs first (the poles the plant and the law carry,
+        whatever the estimator), and those that pass go on; then, for the estimator as tuned and, where
+        none is feasible with it, for each of TUNING_FACTORS in turn (its process noise scaled by group:
+        the states no sensor measures, the tops of the disturbance chains; the runs traced again
+        with it), `_verified_start` screens them on every screening pair, varies the choices of the
+        best and verifies one on every declared plant.  The first tuning that gives a verified
+        candidate is kept (`tuning`, held from then on).  The verified candidate, or None (the runs
+        and held fields as they were; `ranked` and `tried` say what came closest)."""
+        m = self.runs.law.model
+        lags = [u.lag.max for u in m.inputs if u.lag is not None]
+        bounds = bandwidth_bounds(m.controller.sample_time, max(lags, default=0.0),
+                                  min(sc.duration for sc in m.scenarios if sc.name in self.names))
+        grid = family_grid(self.outputs, bounds, self.choice_start)
+        measured = {sc.name for sc in m.scenarios if sc.sensors}
+        full = [p for p in self.screening_pairs() if p[0] not in measured]
+        if full and len(full) < len(self.screening_pairs()):
+            carried = [z for _, passed, z in self._screened(grid, full) if passed == len(full)]
+            grid = carried or grid
+        base = dict(self.held)
+        tunings = [{}]
+        if measured & set(self.names):
+            for states, disturbances in TUNING_FACTORS:
+                tuning = {f: v * states for f, v in self.noise.get("states", {}).items() if states != 1}
+                tuning.update({f: v * disturbances for f, v in self.noise.get("disturbances", {}).items()
+                               if disturbances != 1})
+                if tuning:
+                    tunings.append(((states, disturbances), tuning))
+        for entry in tunings:
+            if entry:
+                (states, disturbances), tuning = entry
+                self.held = dict(base, **tuning)
+                self.runs.retrace(dict(self.held, **self._fields_of(grid[0])))
+                self.limits = self.runs.limits()
+            best = self._verified_start(grid)
+            if best is not None:
+                self.tuning = entry[1] if entry else {}
+                return best
+            if entry:
+                self.tried.append(({"states": states, "disturbances": disturbances}, self.ranked[0][0]))
+        self.held = base
+        self.runs.retrace(base)
+        self.limits = self.runs.limits()
+        return None
+
+    def _verified_start(self, grid):
+        """The best candidate of `grid` feasible on the screening pairs and verified on every declared
+        plant (see `family_start`): `grid` is screened in its order until START_RUNS candidates pass
+        every pair; where none does, the choices of the best RANKED are varied (`choice_grid`).
+        Screened against RHO_STABLE_SEARCH: where none keeps the margin of rho_search, the search goes
+        on with the thinner one (`rho_search` lowered to it: a plant whose loop decays slowly at rest,
+        a friction holding a piston, has no faster mode to give)."""
+        margin = self.rho_search
+        for _ in range(START_ROUNDS):
+            self.rho_search = max(margin, RHO_STABLE_SEARCH)
+            ranked = self._screened(grid, enough=START_RUNS)
+            complete = len(self.screening_pairs())
+            if self.choices and not any(passed == complete for _, passed, _ in ranked):
+                top = [z for *_, z in ranked[:RANKED]]
+                ranked = self._ranked(ranked + self._screened(choice_grid(top, sum(self.sizes), self.choices,
+                                                                          self._choice_values()), enough=START_RUNS))
+            self.ranked = [(ratio, z) for ratio, _, z in ranked]
+            feasible = [(ratio, z) for ratio, passed, z in ranked if passed == complete]
+            comfortable = [z for ratio, z in feasible if ratio < margin]
+            self.rho_search = margin if comfortable or not feasible else RHO_STABLE_SEARCH
+            best = self._best(comfortable or [z for _, z in feasible])
+            if best is None or self._verified(best):
+                return best
+        self.rho_search = margin
+        return None
+
+    @staticmethod
+    def _ranked(found):
+        """Candidates that passed more screening pairs first, then the least worst rho."""
+        return sorted(found, key=lambda t: (-t[1], t[0]))
+
+    def _screened(self, grid, pairs=None, enough: int | None = None) -> list[tuple[float, int, np.ndarray]]:
+        """(worst rho relative to its limit, screening pairs passed, candidate) of each, best first
+        (`LoopRuns.screen`: a candidate stops at its first pair above rho_search) on `pairs` (default:
+        `screening_pairs`); with `enough`, in chunks in the grid's order until that many passed every
+        pair (the rest not evaluated).  The pair that stopped most of them is screened first from
+        then on."""
+        pairs = pairs if pairs is not None else self.screening_pairs()
+        found, evaluated = [], []
+        chunk = len(grid) if enough is None else 2 * THREADS
+        for k in range(0, len(grid), chunk):
+            part = grid[k:k + chunk]
+            found += self.runs.screen([dict(self.held, **self._fields_of(z)) for z in part], pairs, self.rho_search)
+            evaluated += part
+            if enough is not None and sum(passed == len(pairs) for _, passed in found) >= enough:
+                break
+        grid = evaluated
+        stops = [pairs[passed] for _, passed in found if passed < len(pairs)]
+        if stops:
+            first = max(pairs, key=lambda p: (stops.count(p), -pairs.index(p)))
+            self.first_pairs = [first] + [p for p in self.first_pairs if p != first]
+        return self._ranked([(ratio, passed, z) for (ratio, passed), z in zip(found, grid)])
+
+    def screening_pairs(self) -> list[tuple[str, dict]]:
+        """The pairs that stopped the most candidates of earlier screenings, the critical pairs, then
+        each of the search's scenarios on the plants at the box's extremes: every uncertain quantity
+        at its min, at its max, and each declared lag at its max alone (a start far from the given
+        poles meets other limits than they did: faster poles the lag, slower ones a friction)."""
+        uncertain = uncertain_parameters(self.runs.law.model)
+        extremes = [{p.name: p.min for p in uncertain}, {p.name: p.max for p in uncertain}]
+        extremes += [{p.name: p.max} for p in uncertain if p.floor is not None and not p.discrete]
+        pairs = []
+        for pair in list(self.first_pairs) + list(self.critical) + [(n, c) for n in self.names for c in extremes]:
+            if pair[1] is not None and pair not in pairs:
+                pairs.append(pair)
+        return pairs
+
+    def _verified(self, z) -> bool:
+        """Is candidate z stable on every declared plant of the search's scenarios, with the runs traced
+        again at it?  Where not, the worst failing pairs join the critical set."""
+        self.runs.retrace(dict(self.held, **self._fields_of(z)))
+        self.limits = self.runs.limits()
+        cases = [_part(c, self.names) for c in declared_cases(self.runs, internal=False)]
+        self.watch(cases)      # stable or not, its worst pairs are where the search must look
+        return all(c.stable for c in cases)
+
+    def _choice_values(self):
+        values = {p.name: p.value for p in self.runs.law.model.parameters}
+        return [values[c.name] for c in self.choices]
+
     def minimize(self, z0):
+        """Nelder-Mead from z0 (MAX_EVALUATIONS), kept where it improves: the initial simplex is SciPy's
+        own for the poles (5 % of each coordinate) and a step of CHOICE_STEP for each choice (SciPy's
+        would barely move a choice that starts at the middle of its range, logit 0)."""
         from scipy.optimize import minimize
         best = self.objective(z0)
+        simplex = [np.asarray(z0, dtype=float)]
+        for k in range(len(z0)):
+            y = np.array(z0, dtype=float)
+            if k >= sum(self.sizes):
+                y[k] += CHOICE_STEP
+            else:
+                y[k] = 1.05 * y[k] if y[k] != 0 else 0.00025
+            simplex.append(y)
         result = minimize(self.objective, z0, method="Nelder-Mead",
-                          options={"maxfev": MAX_EVALUATIONS, "xatol": 1e-2, "fatol": 1e-3})
+                          options={"maxfev": MAX_EVALUATIONS, "xatol": 1e-2, "fatol": 1e-3,
+                                   "initial_simplex": np.array(simplex)})
         return result.x if result.fun <= best else z0
 
 
-def _scaled(values: list[float], r: int, real: float, pair: float, angle: float | None = None) -> list[float]:
-    """The pole parameters with the real pole's magnitude and the pairs' magnitudes scaled, the pairs at
-    `angle` degrees from the negative real axis (None: their own)."""
-    out, k = [], 0
-    if r % 2:
-        out.append(values[0] * real)
-        k = 1
-    for b, t in zip(values[k::2], values[k + 1::2]):
-        out += [b * pair, t if angle is None else math.radians(angle)]
-    return out
+def _noise_groups(law) -> dict[str, dict[str, float]]:
+    """The EKF's process noise fields the design may scale, by group: "states" (those no sensor
+    measures directly: the model is all that carries them) and "disturbances" (the top of each
+    chain: the observer's bandwidth); empty without an EKF."""
+    from synth.symbolic.estimator import estimator_of
+    design = estimator_of(law) if law.model.measurements else None
+    if design is None or design.kind != "ekf":
+        return {}
+    nx = len(law.model.states)
+    estimated = {i for _, i, _, _ in design.parameters_estimated}
+    states = {f: v for i, (f, v) in enumerate(design.process_noise[:nx]) if design.z_from_meas[i] is None and v > 0}
+    chains = {f: v for i, (f, v) in enumerate(design.process_noise) if i >= nx and i not in estimated and v > 0}
+    return {k: v for k, v in (("states", states), ("disturbances", chains)) if v}

@@ -137,15 +137,34 @@ def shipped_model(model, stale: str = "error", record=_READ):
                 raise
             record, message = None, str(exc)
     if record is not None:
-        step = ctl.step_poles
-        if record.step_poles is not None:
-            step = {n: tuple(record.step_poles[n]) for n in given}
-        schedule = ctl.schedule
-        if record.schedule is not None:
-            schedule = replace(schedule, step_poles=tuple({n: tuple(c[n]) for n in given} for _, c in record.schedule))
-        model = replace(model, controller=replace(ctl, poles={n: tuple(record.poles[n]) for n in given},
-                                                  step_poles=step, schedule=schedule))
+        model = designed_model(model, {n: tuple(record.poles[n]) for n in given},
+                               None if record.step_poles is None else {n: tuple(record.step_poles[n]) for n in given},
+                               None if record.schedule is None else
+                               tuple({n: tuple(c[n]) for n in given} for _, c in record.schedule),
+                               record.controller_model, record.process_noise)
     return model, record, path, given, message
+
+
+def designed_model(model, poles, step_poles=None, schedule=None, choices=None, process_noise=None):
+    """The model with a design's values: its poles, `_step`'s own (None: the model's), the poles at
+    each corner of the model's schedule (None: the model's), the controller's model's free parameters
+    and the estimator's process noise it chose (by the state or disturbance they are declared
+    under).  The one place a design reaches a model: `shipped_model` applies a record with it, the
+    search a design it found."""
+    ctl = model.controller
+    ctl = replace(ctl, poles={n: tuple(p) for n, p in poles.items()},
+                  step_poles=ctl.step_poles if step_poles is None else {n: tuple(p) for n, p in step_poles.items()},
+                  schedule=ctl.schedule if schedule is None else replace(ctl.schedule, step_poles=tuple(schedule)))
+    changes = {}
+    if choices:
+        spec = ctl.model
+        ctl = replace(ctl, model=replace(spec, parameters=tuple((n, choices.get(n, v)) for n, v in spec.parameters)))
+        changes["parameters"] = tuple(replace(p, value=choices[p.name]) if p.name in choices else p
+                                      for p in model.parameters)
+    if process_noise:
+        est = model.estimator
+        changes["estimator"] = replace(est, process_noise=dict(est.process_noise, **process_noise))
+    return replace(model, controller=ctl, **changes)
 
 
 def check_record(record: DesignRecord, model) -> None:
@@ -183,6 +202,7 @@ def check_record(record: DesignRecord, model) -> None:
                 raise DesignError(f"corner {k} is at {sc.corner_label(k)}, not "
                                   f"{', '.join(f'{n} {v}' for n, v in at.items())}", **record.where(f"schedule.{k}"))
             sections.append((f"schedule.{k}", poles))
+    _check_choices(record, model)
     for key, poles in sections:
         if set(poles) != set(ctl.poles):
             raise DesignError(f"{key} for {', '.join(sorted(poles))}, but the model's outputs with poles are "
@@ -195,3 +215,26 @@ def check_record(record: DesignRecord, model) -> None:
                 coefficients_from_poles(values)
             except SynthError as exc:
                 raise DesignError(exc.message, **record.where(f"{key}.{name}")) from None
+
+
+def _check_choices(record: DesignRecord, model) -> None:
+    """The record's controller_model values are the model's free choices, inside their ranges; its
+    process_noise names the estimator's states and disturbances, each a positive number."""
+    spec = model.controller.model
+    ranges = {n: (lo, hi) for n, lo, hi in (spec.choices if spec is not None else ())}
+    for name, value in record.controller_model.items():
+        if name not in ranges:
+            raise DesignError(f"'{name}' is not a parameter the model lets synth design choose (controller.model "
+                              "with min and max): run `synth design` again", **record.where(f"controller_model.{name}"))
+        lo, hi = ranges[name]
+        if not lo <= value <= hi:
+            raise DesignError(f"{value:g} is outside the model's range [{lo:g}, {hi:g}]",
+                              **record.where(f"controller_model.{name}"))
+    if record.process_noise and (model.estimator is None or not model.measurements):
+        raise DesignError("process noise, but the model has no estimator", **record.where("process_noise"))
+    names = {v.name for v in model.states} | {d.name for d in model.disturbances}
+    for name, value in record.process_noise.items():
+        if name not in names:
+            raise DesignError(f"'{name}' is no state or disturbance of the model", **record.where(f"process_noise.{name}"))
+        if not value > 0:
+            raise DesignError("a process noise is positive", **record.where(f"process_noise.{name}"))

@@ -33,7 +33,8 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.dimensions import check_units
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
 from synth.model.units import UnitError, is_quantity, parse_unit, quantity_value, split_quantity
-from synth.model.model import (Actuator, DeclaredRange, EstimatorSpec, Limit, Measurement, Model, Named,
+from synth.model.model import (Actuator, ControllerModel, DeclaredRange, EstimatorSpec, Limit, Measurement, Model,
+                               Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, key_line, order_definitions,
                                parameter_value, pole_value)
@@ -568,6 +569,92 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     scenarios = _scenarios(_mapping(data.get("scenarios"), doc, "scenarios"), model, doc)
     if scenarios:
         model = Model(**{**model.__dict__, "scenarios": scenarios})
+    model = dataclasses.replace(model, units=dataclasses.replace(units, conversions=tuple(doc.conversions)))
+    raw_controller = data.get("controller") or {}
+    if isinstance(raw_controller, Mapping) and raw_controller.get("model") is not None:
+        model = _controller_model(raw_controller["model"], model, names, doc, time_unit)
+    return model
+
+
+CONTROLLER_MODEL_KEYS = {"parameters", "definitions"}
+
+
+def _controller_model(raw: Any, plant: Model, names: Mapping[str, sympy.Basic], doc: _Doc, time_unit: str) -> Model:
+    """The model the controller is made from where `controller.model` makes it differ from the plant:
+    the plant's parameters with the controller's values (and the controller's own parameters), its
+    definitions with the controller's expressions; the plant as written is its `plant`."""
+    where = "controller.model"
+    raw = _mapping(raw, doc, where, True)
+    _unknown(raw, CONTROLLER_MODEL_KEYS, doc, where)
+    if not raw:
+        raise ModelError("expected 'parameters' and/or 'definitions': where the controller's model differs "
+                         "from the plant's", **doc.err(where))
+    by_name = {p.name: p for p in plant.parameters}
+    parameters = list(plant.parameters)
+    values, choices = [], []
+    names = dict(names)
+    for name, spec in _mapping(raw.get("parameters"), doc, f"{where}.parameters").items():
+        key = f"{where}.parameters.{name}"
+        check_identifier(name, doc.err(key))
+        given = by_name.get(name)
+        if given is None and name in names:
+            raise ModelError(f"'{name}' is not a parameter of the plant (a parameter of the controller's model "
+                             "only needs a name of its own)", **doc.err(key))
+        value_key = f"{key}.value" if isinstance(spec, dict) else key
+        spec = dict(spec) if isinstance(spec, dict) else {"value": spec}
+        _unknown(spec, RANGE_KEYS | ({"unit", "description"} if given is None else set()), doc, key)
+        unit = given.unit if given is not None else str(spec.get("unit") or "")
+        if given is None and not unit and is_quantity(spec.get("value")):
+            unit = split_quantity(spec["value"])[1]
+        lo, hi = (_quantity(spec.get(b), unit, doc, f"{key}.{b}", lambda v, b=b: _bound(v, doc, f"{key}.{b}"))
+                  for b in ("min", "max"))
+        if (lo is None) != (hi is None):
+            raise ModelError("give both min and max (the range synth design chooses the controller's value in) "
+                             "or neither", **doc.err(key))
+        if lo is not None and not lo < hi:
+            raise ModelError(f"min ({lo:g}) must be below max ({hi:g})", **doc.err(key))
+        if "value" in spec:
+            value = _quantity(spec["value"], unit, doc, value_key, lambda v: parameter_value(v, doc.err(value_key)))
+        elif lo is None:
+            raise ModelError("missing key 'value' (or min and max for synth design to choose it in)", **doc.err(key))
+        else:           # until synth design has chosen: the middle of the range (geometric where positive)
+            value = math.sqrt(lo * hi) if lo > 0 else (lo + hi) / 2
+        if lo is not None:
+            if not lo <= value <= hi:
+                raise ModelError(f"the value {value:g} is outside [{lo:g}, {hi:g}]", **doc.err(key))
+            choices.append((name, lo, hi))
+        values.append((name, value))
+        if given is not None:
+            parameters[parameters.index(given)] = dataclasses.replace(given, value=value)
+        else:
+            parameters.append(Parameter(name, value, unit, str(spec.get("description") or "")))
+            names[name] = symbol(name)
+    plant_defs = {d.name: d for d in plant.definitions}
+    replaced = {}
+    for name, text in _mapping(raw.get("definitions"), doc, f"{where}.definitions").items():
+        key = f"{where}.definitions.{name}"
+        if name not in plant_defs:
+            raise ModelError(f"'{name}' is not a definition of the plant (the controller's model replaces "
+                             "definitions; it adds none)", **doc.err(key))
+        replaced[name] = Named(name, _parse(text, names, doc, key))
+    lines = dict(doc.lines)
+    for name in replaced:
+        lines[f"definitions.{name}"] = lines.get(f"{where}.definitions.{name}", lines.get(where))
+    definitions = order_definitions([replaced.get(d.name, d) for d in plant.definitions],
+                                    lambda d: doc.err(f"{where}.definitions.{d}" if d in replaced else
+                                                      f"definitions.{d}"))
+    spec = ControllerModel(tuple(values), tuple(replaced), tuple(choices))
+    controller = dataclasses.replace(plant.controller, model=spec)
+    plant = dataclasses.replace(plant, controller=controller)
+    model = dataclasses.replace(plant, parameters=tuple(parameters), definitions=definitions, lines=lines,
+                                plant=plant)
+    try:
+        check_model(model)
+        units = check_units(model, doc.energies, (), time_unit)
+    except ModelError as exc:
+        if exc.key in {f"definitions.{n}" for n in replaced}:
+            exc.key = f"{where}.{exc.key}"
+        raise
     return dataclasses.replace(model, units=dataclasses.replace(units, conversions=tuple(doc.conversions)))
 
 

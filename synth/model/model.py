@@ -200,6 +200,23 @@ class Controller:
     step_poles: Mapping[str, tuple[complex, ...]] | None = None
     #: the gains of `<name>_step` scheduled on parameters it estimates (None: fixed gains)
     schedule: "Schedule | None" = None
+    #: where the controller's model differs from the plant's (None: it is the plant's)
+    model: "ControllerModel | None" = None
+    #: "accepted": the user ships the law although its internal (zero) dynamics are unstable (a
+    #: non-minimum-phase plant tracked exactly); None: such a law is refused with the cause
+    internal_dynamics: str | None = None
+
+
+@dataclass(frozen=True)
+class ControllerModel:
+    """`controller: model:`: where the model the law and the estimator are made from differs from the
+    plant they run on.  `parameters`: the controller's values (a parameter of the plant, or one of
+    the controller's model only); `definitions`: the controller's own expressions for definitions of
+    the plant (a friction's sign smoothed); `choices`: parameters whose controller value `synth
+    design` chooses inside [min, max] (the value given, else the geometric mean, until it has)."""
+    parameters: tuple[tuple[str, float], ...] = ()
+    definitions: tuple[str, ...] = ()
+    choices: tuple[tuple[str, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -272,6 +289,12 @@ class Scenario:
     seed: int = 0
 
 
+def plant_of(model: "Model") -> "Model":
+    """The plant a controller made from `model` runs on: the model as written, without what
+    `controller.model` changes for the controller."""
+    return model.plant if model.plant is not None else model
+
+
 def key_line(lines: Mapping[str, int], key: str) -> int | None:
     """The line of dotted `key` in a document's line table, else of its nearest enclosing key."""
     line = lines.get(key)
@@ -310,6 +333,9 @@ class Model:
     digest: str = field(default="", compare=False, repr=False)
     #: the units of its quantities, checked and inferred (`dimensions.UnitReport`; None: not checked)
     units: Any = field(default=None, compare=False, repr=False)
+    #: the plant as the file writes it, where `controller.model` makes the controller's model (this
+    #: one) differ from it; None: the controller's model is the plant's (`plant_of`)
+    plant: "Model | None" = None
 
     def where(self, key: str) -> dict[str, Any]:
         """Location keywords for an error about `key` (file, line, key)."""
@@ -625,9 +651,13 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
     def err(key: str) -> dict[str, Any]:
         return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
     for k in raw:
-        if k not in ("poles", "coefficients", "sample_time", "jump_side", "step_poles", "schedule"):
-            raise ModelError(f"unknown key '{k}' (allowed: coefficients, jump_side, poles, sample_time, schedule, "
-                             "step_poles)", **err(f"controller.{k}"))
+        if k not in ("poles", "coefficients", "sample_time", "jump_side", "step_poles", "schedule", "model",
+                     "internal_dynamics"):
+            raise ModelError(f"unknown key '{k}' (allowed: coefficients, internal_dynamics, jump_side, model, poles, "
+                             "sample_time, schedule, step_poles)", **err(f"controller.{k}"))
+    if raw.get("internal_dynamics") not in (None, "accepted"):
+        raise ModelError("the only value is 'accepted' (ship the law although its internal dynamics are unstable)",
+                         **err("controller.internal_dynamics"))
     if ("poles" in raw) == ("coefficients" in raw):
         raise ModelError("give exactly one of 'poles' or 'coefficients'", **err("controller"))
     section = "poles" if "poles" in raw else "coefficients"
@@ -673,7 +703,7 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
     return Controller(poles=parsed if section == "poles" else None,
                       coefficients=parsed if section == "coefficients" else None,
                       sample_time=sample_time, jump_side=tuple(jump_side), step_poles=step_poles,
-                      schedule=schedule)
+                      schedule=schedule, internal_dynamics=raw.get("internal_dynamics"))
 
 
 def _schedule(raw: Any, err, per_output) -> Schedule:

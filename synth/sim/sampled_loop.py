@@ -55,10 +55,11 @@ import numpy as np
 import sympy
 
 from synth.emit.c_code import Interface
-from synth.model.model import Uncertain, delay_name, lag_name
+from synth.model.model import Uncertain, delay_name, lag_name, plant_of
 from synth.emit.templating import render
 from synth.sim.firmware import PendingLibrary
 from synth.symbolic.casadi_bridge import Translator
+from synth.symbolic.domain import _anchors, _scale
 from synth.symbolic.law import ControlLaw, per_law
 
 #: at rest (every sample's Jacobian the same) a loop with a spectral radius above 1 + STABILITY_TOL is
@@ -74,6 +75,14 @@ MARGINAL_GROWTH = 10.0
 #: above what rounding moves it by (another CPU, libm or BLAS changes a moving run's rho by about 1e-12
 #: and a spectral radius at rest by about 1e-15), so noise never turns stable into unstable
 MARGINAL_BAND = {"moving": 1e-5, "rest": 1e-9}
+#: deviations are measured relative to each quantity's largest magnitude along the run, but at least
+#: this fraction of its typical (declared) magnitude: a velocity that stays near 0 at rest (2e-5 m/s on
+#: a pneumatic cylinder holding its position) would otherwise outweigh the others by its inverse, and
+#: the finite-time growth would measure the transient amplification of those coordinates (81-fold over
+#: 4 s there, rho 1.0013 where every frozen eigenvalue is below 0.9996), not the loop's
+SCALE_FLOOR = 0.01
+#: a typical magnitude above this (a range declared to 1e200) is not taken as one: 1 instead
+TYPICAL_LIMIT = 1e15
 #: a margin's end is found to this fraction of the parameter's value (or declared half-width)
 MARGIN_RESOLUTION = 0.02
 #: a margin is searched out to this many declared half-widths beyond the value
@@ -187,8 +196,9 @@ class Robustness:
 
 
 def uncertain_parameters(model) -> list[Uncertain]:
-    """The quantities of the plant with a declared range: the parameters, then the inputs' lags and
-    delays (`<input>.lag`, `<input>.delay`)."""
+    """The quantities of the plant (`plant_of(model)`) with a declared range: the parameters, then the
+    inputs' lags and delays (`<input>.lag`, `<input>.delay`)."""
+    model = plant_of(model)
     out = [Uncertain(p.name, p.value, p.min, p.max) for p in model.parameters if p.uncertain]
     out += [Uncertain(lag_name(u.name), u.lag.value, u.lag.min, u.lag.max, floor=0.0)
             for u in model.inputs if u.lag is not None and u.lag.uncertain]
@@ -208,7 +218,7 @@ class _Loop:
         self.law, self.runner = law, runner
         iface = Interface.of(law)
         nx, nu, nd = len(m.states), len(m.inputs), max(len(m.disturbances), 1)
-        np_plant, np_ctrl = len(m.parameters), len(iface.params)
+        np_plant, np_ctrl = len(runner.plant.parameters), len(iface.params)
         #: the inputs with a declared actuator lag: the plant receives each through a first-order
         #: lag acting inside the sample (as `synth simulate`'s plant: `simulate.lag_gains`), whose
         #: output is a state of the loop and whose per-substep gains (beta, gamma) follow the
@@ -220,7 +230,7 @@ class _Loop:
         #: weights per input that pick the delayed one (one of them 1)
         self.delayed = [(j, u.delay.max) for j, u in enumerate(m.inputs) if u.delay is not None and u.delay.max > 0]
         nbuf = sum(d for _, d in self.delayed)
-        plant = plant_function(m)
+        plant = plant_function(runner.plant)
         period = runner.scenario.sample_time
         self.period, self.substeps = period, substeps
         h = period / substeps
@@ -250,7 +260,7 @@ class _Loop:
             graph = StepGraph(law)
             n_est = graph.state_size
             EST = ca.MX.sym("est", n_est)
-            meas = _measurement(graph.design, m, X, D, PPM)
+            meas = _measurement(graph.design, m, runner.plant, X, D, PPM)
             if graph.ekf is not None:
                 # the EKF's gain and posterior covariance frozen along the run (a linearization holds
                 # P, and with it K, at the run's values)
@@ -330,16 +340,26 @@ class _Loop:
                                                 gain="synth_gain" if gain is not None else None)
         self.has_gain = gain is not None
         self.library = _library(self.source)
-        self.surfaces = _surfaces(law)
+        self.surfaces, self.surface_parameters = _surfaces(law)
         #: the output's derivatives below the relative degree as functions of the plant's state:
         #: their Jacobian's kernel is the internal dynamics' directions (None: there are none)
         self.manifold = _manifold_jacobian(law)
+        #: each row's typical magnitude: a state's declared one, the EKF's scale of its own entries, an
+        #: actuator's input span (1 where nothing is declared)
+        self.typical = np.ones(self.size)
+        self.typical[:nx] = [_scale(v, _anchors(m, v)) for v in m.states]
+        if self.sensors and graph.ekf is not None:
+            self.typical[nx:nx + n_est] = graph.design.z_scale
+        for i, j in enumerate(self.lagged):
+            self.typical[lag_at + i] = _scale(m.inputs[j], ())
+        # a declared range of 1e200 is no magnitude: deviations of that size would overflow the loop
+        self.typical = np.where(np.isfinite(self.typical) & (self.typical <= TYPICAL_LIMIT), self.typical, 1.0)
         #: the rows of the loop state that copy a plant state (the EKF's estimate of it)
         self.copies = list(range(nx, 2 * nx)) if self.sensors and graph.ekf is not None else []
         #: (row of the loop state, index among the plant's parameters) of each estimated parameter
         self.estimated = []
         if self.sensors and graph.ekf is not None:
-            names = [p.name for p in m.parameters]
+            names = [p.name for p in runner.plant.parameters]
             self.estimated = [(nx + i, names.index(name)) for name, i, _, _ in graph.design.parameters_estimated]
 
     def trajectory(self, result, plant_values: Mapping[str, float], controller_values) -> "_Trajectory":
@@ -388,7 +408,8 @@ class _Loop:
         m = self.law.model
         n, nx = x.shape
         dim = nx - sum(self.law.analysis.relative_degrees)
-        params = np.array([plant_values[p.name] for p in m.parameters])
+        values = dict({p.name: p.value for p in m.parameters}, **plant_values)
+        params = np.array([values[p.name] for p in m.parameters])
         rows = np.asarray(self.manifold.map(n)(x.T, signals.T.reshape(-1, n), params))   # (sum r) x (n nx)
         jac = np.moveaxis(rows.reshape(rows.shape[0], n, nx), 1, 0)                          # n x (sum r) x nx
         jac = np.nan_to_num(jac, nan=0.0, posinf=0.0, neginf=0.0)
@@ -414,7 +435,7 @@ class _Loop:
         for j, dmax in self.delayed:
             delay = int(round(values.get(delay_name(m.inputs[j].name), m.inputs[j].delay.value)))
             picks += [1.0 if i == delay else 0.0 for i in range(dmax + 1)]
-        return np.array([values[p.name] for p in m.parameters] + lags + picks or [0.0])
+        return np.array([values[p.name] for p in self.runner.plant.parameters] + lags + picks or [0.0])
 
     def _away(self, x: np.ndarray, plant_values: Mapping[str, float]) -> np.ndarray | None:
         """The samples away from the model's jumps in a state (None: every sample counts): where each
@@ -422,7 +443,8 @@ class _Loop:
         if not self.surfaces:
             return None
         m = self.law.model
-        args = [x[:, j] for j in range(len(m.states))] + [plant_values[p.name] for p in m.parameters]
+        values = dict({p.name: p.value for p in m.parameters}, **plant_values)
+        args = [x[:, j] for j in range(len(m.states))] + [values[p.name] for p in self.surface_parameters]
         away = np.ones(len(x), dtype=bool)
         with np.errstate(all="ignore"):
             for fn in self.surfaces:
@@ -451,6 +473,7 @@ class _Trajectory:
         held = {row for row, _ in loop.estimated}
         self.keep = [i for i in range(loop.size) if i not in held]
         size = np.max(np.abs(self.states[:, self.keep]), axis=0) if self.n else np.ones(len(self.keep))
+        size = np.maximum(size, SCALE_FLOOR * loop.typical[self.keep])
         scale = np.ones(loop.size)
         scale[self.keep] = np.where(size > 0, size, 1.0)
         self.scale = np.ascontiguousarray(scale)
@@ -571,33 +594,43 @@ def _manifold_jacobian(law: ControlLaw):
 
 
 @per_law(8)
-def _surfaces(law: ControlLaw) -> list:
-    """The model's jump surfaces g(x, p) as NumPy functions of the states and parameters."""
+def _surfaces(law: ControlLaw) -> tuple[list, tuple]:
+    """The jump surfaces g(x, p) of the plant and of the controller's model (where it differs) as NumPy
+    functions of the states and the parameters, and those parameters (the controller's model's,
+    then the plant's own)."""
     from synth.model.model import inline_definitions
     from synth.symbolic.jumps import jump_surfaces
     m = law.model
-    inline = inline_definitions(m.definitions)
-    syms = [s.sym for s in m.states] + [p.sym for p in m.parameters]
-    return [sympy.lambdify(syms, g.xreplace(inline), modules="numpy") for g in jump_surfaces(m)]
+    models = [m] if m.plant is None else [m, m.plant]
+    parameters = tuple({p.name: p for model in models for p in model.parameters}.values())
+    syms = [s.sym for s in m.states] + [p.sym for p in parameters]
+    surfaces = []
+    for model in models:
+        inline = inline_definitions(model.definitions)
+        surfaces += [g.xreplace(inline) for g in jump_surfaces(model)]
+    unique = list(dict.fromkeys(surfaces))
+    return [sympy.lambdify(syms, g, modules="numpy") for g in unique], parameters
 
 
 def _p(array: np.ndarray) -> int:
     return array.ctypes.data
 
 
-def _measurement(design, m, X, D, PPL):
+def _measurement(design, m, plant, X, D, PPL):
     """The plant's measurements without noise: the design's expressions on the plant's state,
-    disturbances and parameters."""
+    disturbances and parameters (a parameter of the controller's model only at its value)."""
     env = {s.sym: X[i] for i, s in enumerate(m.states)}
     env.update({d.sym: D[i] for i, d in enumerate(m.disturbances)})
-    env.update({p.sym: PPL[i] for i, p in enumerate(m.parameters)})
+    env.update({p.sym: ca.MX(p.value) for p in m.parameters})
+    env.update({p.sym: PPL[i] for i, p in enumerate(plant.parameters)})
     tr = Translator(env)
     return ca.vertcat(*[tr(e) for e in design.meas_exprs])
 
 
 class _Library:
-    """A loop's C, compiled in the background (`-O1`: the loops are evaluated ~10^5 times, the
-    compile is what a build waits for) and loaded on first use; its functions typed for ctypes."""
+    """A loop's C, compiled in the background (`-O2`: a design evaluates each loop thousands of times,
+    -O2 runs a pneumatic cylinder's measured loop in 0.13 s where -O1 took 0.17 s, and costs a build
+    of the hydraulic example 0.3 s) and loaded on first use; its functions typed for ctypes."""
 
     SIGNATURES = {
         "synth_loop_growth": [ctypes.c_long] * 3 + [ctypes.c_void_p] * 6 + [ctypes.c_long] + [ctypes.c_void_p] * 2
@@ -611,7 +644,7 @@ class _Library:
         path = Path(self._dir.name) / "synth_loop.c"
         path.write_text(source, encoding="utf-8")
         self._pending = PendingLibrary(Path(self._dir.name), [path], "synth_loop", "the sampled loop",
-                                       flags=("-O1",))
+                                       flags=("-O2",))
         self._functions: dict[str, ctypes._CFuncPtr] = {}
         self._lock = threading.Lock()
 
@@ -734,6 +767,33 @@ class LoopRuns:
             return [evaluate(t) for t in tasks]
         with ThreadPoolExecutor(max_workers=THREADS) as pool:
             return list(pool.map(evaluate, tasks))
+
+
+    def screen(self, candidates: list[Mapping[str, float]], pairs: list[tuple[str, Mapping[str, float]]],
+               bound: float) -> list[tuple[float, int]]:
+        """For each candidate (controller fields), its worst rho relative to its scenario's limit over
+        `pairs`, evaluated in their order and stopped at the first above `bound` (then a lower bound
+        of its worst), and how many pairs it passed (all of them: feasible).  The candidates run in
+        THREADS threads, each pair after pair (the result does not depend on their number)."""
+        by_name = {name: (runner, traj) for name, runner, _, traj in self.runs}
+        limits = self.limits()
+        vectors = [(name, by_name[name][1], by_name[name][1].loop.plant_vector(by_name[name][0].plant_values, c))
+                   for name, c in pairs]
+
+        def evaluate(candidate):
+            worst, passed = 0.0, 0
+            for name, traj, pp in vectors:
+                worst = max(worst, float(traj.rho(pp, self._values(by_name[name][0], candidate))) / limits[name])
+                if not worst < bound:
+                    break
+                passed += 1
+            if self.progress is not None:
+                self.progress.advance()
+            return worst, passed
+        if self.progress is not None and candidates:
+            self.progress.expect(len(candidates))
+        with ThreadPoolExecutor(max_workers=THREADS) as pool:
+            return list(pool.map(evaluate, candidates))
 
 
 def robustness(law: ControlLaw, controller: Mapping[str, float] | None = None, margins: bool = True,

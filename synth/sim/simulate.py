@@ -34,7 +34,7 @@ from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
 from synth.emit.plant_code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
-from synth.model.model import Model, Scenario, delay_name, inline_definitions, lag_name
+from synth.model.model import Model, Scenario, delay_name, inline_definitions, lag_name, plant_of
 from synth.sim.firmware import PendingLibrary
 from synth.sim.signals import T_SYM, derivative_functions, estimate_derivatives
 
@@ -90,9 +90,16 @@ class SimulationResult:
             where = f" [PIL: float32 on {fw['runs_on'].split(' (')[0]}; instructions per call {counts}]"
         elif fw.get("real") == "float":
             where = " [SIL: float32 host build]"
+        drift = ""
+        if m.get("internal_dynamics"):
+            units = {st.name: st.unit for st in self.law.model.states}
+            drift = "; internal dynamics: " + ", ".join(
+                f"{d['state']} {d['start']:.4g} -> {d['end']:.4g}{' ' + units[d['state']] if units[d['state']] else ''}"
+                f" ({d['mean_rate']:+.3g}/{self.law.model.units.time_unit if self.law.model.units else 's'} mean)"
+                for d in m["internal_dynamics"])
         return (f"{self.scenario.name}{where}: {m['steps']} samples in {m['wall_time_s']:.3f} s; {errs}; "
                 f"saturated {100 * m['saturated_fraction']:.1f}% of samples{fell}; state violations: {viol}{held}"
-                f"{measured}")
+                f"{measured}{drift}")
 
 
 class _Compiled:
@@ -260,7 +267,7 @@ class ScenarioRunner:
             known = ", ".join(s.name for s in model.scenarios) or "none"
             raise ScenarioError(f"no scenario '{name}' (the model has: {known})", **model.where("scenarios"))
         self.model, self.scenario, self.substeps = model, scenario, substeps
-        self.plant = plant = plant or model
+        self.plant = plant = plant or plant_of(model)
         _check_plant(model, plant, scenario)
         law = law or derive_law(analyze(model))
         #: measured mode: the loop runs <name>_step on sensor signals (scenario `sensors:`)
@@ -315,7 +322,7 @@ class ScenarioRunner:
         plant_values = dict(self.plant_values, **changes)
         plant_params = np.array([plant_values[p.name] for p in self.plant.parameters] or [0.0])
         nx, nu = len(self.plant.states), len(model.inputs)
-        same = self.plant is model
+        same = [st.name for st in self.plant.states] == [st.name for st in model.states]
         # Every array is written in place by the C code: row k of xs is the plant's state at
         # t_k, the plant advances it into row k + 1; the controller sees its own states of it
         # (xc, gathered by name where the plant is another model).
@@ -729,7 +736,28 @@ def _metrics(r: SimulationResult, wall: float, diverged: bool, substeps: int) ->
         "disturbance_derivatives": r.scenario.disturbance_derivatives,
         "substeps": substeps,
         "wall_time_s": round(wall, 6),
+        "internal_dynamics": _internal_drift(r),
     }
+
+
+def _internal_drift(r: SimulationResult) -> list[dict]:
+    """How far and how fast the internal dynamics' states (the zero dynamics' coordinates) moved over
+    the run: start, end, least and largest value, the mean drift rate (end - start per time unit)
+    and the largest rate over a tenth of the run; empty where the model has none."""
+    zd = r.law.analysis.zero_dynamics
+    if zd is None or not zd.coordinates or len(r.t) < 2:
+        return []
+    names = [s.name for s in r.law.model.states]
+    span = float(r.t[-1] - r.t[0]) or 1.0
+    window = max(1, len(r.t) // 10)
+    out = []
+    for name in zd.coordinates:
+        v = r.x[:, names.index(name)]
+        rates = (v[window:] - v[:-window]) / float(r.t[window] - r.t[0]) if len(v) > window else np.zeros(1)
+        out.append({"state": name, "start": float(v[0]), "end": float(v[-1]), "min": float(np.min(v)),
+                    "max": float(np.max(v)), "mean_rate": float((v[-1] - v[0]) / span),
+                    "max_rate": float(np.max(np.abs(rates)))})
+    return out
 
 
 def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
