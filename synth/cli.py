@@ -176,9 +176,11 @@ def _build(args) -> int:
             except BuildError as exc:   # no Frama-C: the build as without --prove, then the error
                 unproven = exc
             else:
+                unproven = _proof_notes(model.source, proof, model, files)
+                if unproven is not None:     # a proof that fails writes nothing
+                    raise unproven.located(file=args.model, line=1, key="prove")
                 files = add_proof(files, law, proof, real, fmu=args.fmu, fmu_plant=args.fmu_plant,
                                   design=shipped.data())
-                unproven = _proof_notes(model.source, proof, model)
         if args.fmu or args.fmu_plant:
             from synth.build import package_fmu
             from synth.emit import fmu
@@ -271,33 +273,35 @@ def _design(args) -> int:
     return 0
 
 
-def _proof_notes(source: str, proof: dict, model=None) -> BuildError | None:
-    """One note per Eva run on stderr; the error to raise when a run that must prove did not: the
-    law's two, and the step's invariant runs on any double (the step on the declared box lists its
-    alarms with their run-time guards instead)."""
-    from synth.proof import STEP_ENTRY, proven
+def _proof_notes(source: str, proof: dict, model=None, files=None) -> BuildError | None:
+    """One note per Eva run on stderr; the error to raise when a run did not prove: every run counts
+    (0 alarms and every contract valid, or exit 1)."""
+    from synth.proof import proven
     failed = {}
     for e in proof["entries"]:
         statuses = [s for f in e["ensures"].values() for s in f.values()]
         print(f"{source}: note: proof: {e['entry']}: {len(e['alarms'])} alarms, "
               f"{statuses.count('valid')} of {len(statuses)} ensures valid ({proof['tool']})", file=sys.stderr)
-        if e["entry"] != STEP_ENTRY and not proven(e):
+        if not proven(e):
             failed[e["entry"]] = e
     broken = [entry for entry in failed if entry.endswith("_any")]
     if broken:
         return BuildError(f"the contract of the C is not proven on any double input ({', '.join(broken)}): see the "
                           "alarms in report.md (a bug in synth's C: please report it)")
     if failed:
+        from synth.proof import alarm_sites
         entry = next(iter(failed.values()))
         where = sorted({f"{a['function']} ({a['kind']}, line {a['line']})" for a in entry["alarms"]})
         unbounded = [] if model is None else [v.name for v in model.states + model.disturbances
                                               if v.min is None or v.max is None]
         ask = (f"; these have no declared min/max (the sampling domain's box was used): {', '.join(unbounded)}"
-               if unbounded else "; every state and disturbance has its declared range: the law may overflow or "
+               if unbounded else "; every state and disturbance has its declared range: the C may overflow or "
                                  "divide by zero inside that box, or the analyser cannot follow it there")
-        return BuildError(f"the law is not proven free of NaN and Inf on the model's ranges: Eva could not bound "
-                          f"{len(entry['alarms'])} operation{'s' if len(entry['alarms']) != 1 else ''}, in {'; '.join(where[:3])}"
-                          f"{' ...' if len(where) > 3 else ''}{ask}")
+        sites = alarm_sites(entry, files or {}, model) if model is not None else ""
+        what = "the law" if entry["entry"] != "synth_eva_step" else "the step (<name>_step, its estimator's model)"
+        return BuildError(f"{what} is not proven free of NaN and Inf on the model's ranges ({entry['entry']}): Eva "
+                          f"could not bound {len(entry['alarms'])} operation{'s' if len(entry['alarms']) != 1 else ''}, "
+                          f"in {'; '.join(where[:3])}{' ...' if len(where) > 3 else ''}{sites}{ask}; nothing was written")
     return None
 
 

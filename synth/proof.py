@@ -218,6 +218,27 @@ def _status(status: str) -> str:
     return {"Valid": "valid", "Unknown": "unknown", "Invalid": "invalid"}.get(status, status.lower())
 
 
+def alarm_sites(entry: dict, files: Mapping[str, str], model) -> str:
+    """Where a run's alarms are in the generated C and which of the model's names their statements
+    use, with their lines in the model file: "; at est_model line 631 (V_A: definitions.V_A, line
+    42) ..." (empty where the C is not among `files`)."""
+    source = next((text for path, text in files.items() if path.endswith(".c")), "")
+    lines = source.splitlines()
+    names = {}
+    for section, items in (("definitions", model.definitions), ("states", model.states),
+                           ("parameters", model.parameters)):
+        for item in items:
+            names[item.name] = f"{section}.{item.name}"
+    out = []
+    for line in sorted({a["line"] for a in entry["alarms"]})[:4]:
+        if not 0 < line <= len(lines):
+            continue
+        used = [n for n in dict.fromkeys(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", lines[line - 1])) if n in names]
+        cited = ", ".join(f"{n}: {names[n]}, line {model.where(names[n])['line']}" for n in used[:4])
+        out.append(f"line {line}{f' ({cited})' if cited else ''}")
+    return "; at C " + "; ".join(out) if out else ""
+
+
 def proven(entry: dict) -> bool:
     """No alarm, and every contract of the run valid."""
     statuses = [s for f in entry["ensures"].values() for s in f.values()]

@@ -37,7 +37,7 @@ MAX_MUL_POWER = 8
 #: C99 comparison macros that do not raise FE_INVALID on NaN
 QUIET = {"<": "isless", "<=": "islessequal", ">": "isgreater", ">=": "isgreaterequal"}
 #: guarded operations the printer may call (defined by templates/c_guards.j2 where used)
-GUARDS = ("synth__div", "synth__sqrt", "synth__log", "synth__pow", "synth__sign")
+GUARDS = ("synth__div", "synth__sqrt", "synth__sqrt_near", "synth__log", "synth__pow", "synth__sign")
 _MATH_FUNCTIONS = """acos asin atan atan2 cos sin tan acosh asinh atanh cosh sinh tanh exp exp2 expm1 frexp
 ilogb ldexp log log10 log1p log2 logb modf scalbn scalbln cbrt fabs hypot pow sqrt erf erfc lgamma tgamma
 ceil floor nearbyint rint lrint llrint round lround llround trunc fmod remainder remquo copysign nan
@@ -190,6 +190,9 @@ class CPrinter(C99CodePrinter):
 
     def lit(self, value: float) -> str:
         return real_literal(value, self.real)
+
+    def _print_SqrtNear(self, expr):
+        return f"synth__sqrt_near({self._print(expr.args[0])}, {self._print(expr.args[1])})"
 
     def _print_CopySign(self, expr):
         return f"copysign{self.suffix}({self._print(expr.args[0])}, {self._print(expr.args[1])})"

@@ -105,6 +105,7 @@ class Scope:
         self.assign(flat)
 
     def _group(self, group: "_Group") -> None:
+        group = self._tested_values(group)
         for sym in group.members:
             self.line(f"{self.real} {self.printer.names[sym]};")
         for k, cond in enumerate(group.conditions):
@@ -117,6 +118,28 @@ class Scope:
                 self.line(f"{'} else if' if k else 'if'} ({_strip(self.c(cond))}) {{")
             self.extend(arm)
         self.line("}")
+
+
+    def _tested_values(self, group: "_Group") -> "_Group":
+        """A value both tested by a condition and taken by an arm (a Min's `a` in (a, a <= b)) computed
+        once before the if, so the arm takes the very number the condition tested (an analyser such
+        as Eva then knows the arm's value is within the bound, which it cannot see through two
+        evaluations of the same expression)."""
+        sides = []
+        for cond in group.conditions:
+            if isinstance(cond, sympy.core.relational.Relational):
+                sides += [side for side in (cond.lhs, cond.rhs) if not side.is_Atom and not side.is_number]
+        tested = [side for side in dict.fromkeys(sides) if any(value == side for arm in group.arms for value in arm)]
+        if not tested:
+            return group
+        names = {}
+        for side in tested:
+            sym = sympy.Symbol(f"t__{next(self.counter)}", real=True)
+            self.printer.names[sym] = str(sym)
+            self.line(f"const {self.real} {sym} = {self.c(side)};")
+            names[side] = sym
+        return _Group(tuple(c.xreplace(names) for c in group.conditions), group.members,
+                      [[names.get(v, v) for v in arm] for arm in group.arms])
 
 
 def hoist(branches: Sequence[Sequence[sympy.Expr]], local: Sequence[set], prefix: str,

@@ -21,6 +21,7 @@ import sympy
 
 from synth.symbolic.contract import SINGULAR_FLOOR
 from synth.symbolic.jumps import erfc_
+from synth.symbolic.sign_facts import SqrtNear
 
 _FUNCS = {sympy.exp: ca.exp, sympy.log: ca.log, sympy.sin: ca.sin, sympy.cos: ca.cos,
           sympy.tan: ca.tan, sympy.atan: ca.atan, sympy.sinh: ca.sinh, sympy.cosh: ca.cosh,
@@ -75,6 +76,9 @@ class Translator:
             return out
         if isinstance(e, sympy.atan2):
             return ca.atan2(self(e.args[0]), self(e.args[1]))
+        if isinstance(e, SqrtNear):      # the C's synth__sqrt_near; derivative 0 where v <= 0
+            v, tol = self(e.args[0]), float(e.args[1])
+            return ca.if_else(v > 0, ca.sqrt(v), ca.if_else(v >= -tol, ca.SX(0), ca.SX(float("nan"))))
         if type(e) in _RELATIONS:
             return _RELATIONS[type(e)](self(e.lhs), self(e.rhs))
         if isinstance(e, sympy.And):

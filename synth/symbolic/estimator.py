@@ -51,6 +51,7 @@ from synth.model.expressions import symbol
 from synth.symbolic.calculus import derivative_symbol
 from synth.symbolic.domain import _anchors, _scale, sample
 from synth.symbolic.law import ControlLaw, per_law
+from synth.symbolic.sign_facts import SqrtNear, root_forms, sqrt_near
 
 #: relative singular-value threshold of the observability rank test
 OBSERVABILITY_TOL = 1e-9
@@ -436,12 +437,14 @@ TANGENT_LIMIT = 2.0
 
 
 def _floor_roots(expr):
-    """`expr` with every w**e (e negative and not an integer, w not constant) as 1 / max(w**-e, ROOT_FLOOR)."""
+    """`expr` with every w**e (e negative and not an integer, w not constant) as 1 / max(w**-e, ROOT_FLOOR),
+    and every negative power of a clamped root (`SqrtNear`: the derivative of a sign fact's root) the same."""
     def floored(node):
         root = sympy.Pow(node.base, -node.exp)
         return sympy.Pow(sympy.Piecewise((root, root > ROOT_FLOOR), (sympy.Float(ROOT_FLOOR), True)), -1)
     return expr.replace(lambda e: isinstance(e, sympy.Pow) and e.exp.is_number and e.exp < 0
-                        and not e.exp.is_integer and not e.base.is_number, floored)
+                        and (not e.exp.is_integer and not e.base.is_number or isinstance(e.base, SqrtNear)),
+                        floored)
 
 
 def _jacobian(exprs, z, definitions):
@@ -481,7 +484,25 @@ def _jacobian(exprs, z, definitions):
     return tuple(defs_out), rows, steep
 
 
+def _combine_powers(expr):
+    """b**e / b written b**(e - 1) where e is symbolic (SymPy differentiates b**e as e b**e / b: a
+    division by b, infinite at b = 0 where b**(e - 1) is not, for e > 1)."""
+    def merge(mul):
+        factors = list(mul.args)
+        for k, f in enumerate(factors):
+            if not (isinstance(f, sympy.Pow) and f.exp == -1 and not f.base.is_number):
+                continue
+            for i, g in enumerate(factors):
+                if i != k and isinstance(g, sympy.Pow) and g.base == f.base and not g.exp.is_number:
+                    factors[i] = sympy.Pow(g.base, g.exp - 1)
+                    factors[k] = sympy.S.One
+                    return sympy.Mul(*factors)
+        return mul
+    return expr.replace(lambda e: isinstance(e, sympy.Mul), merge)
+
+
 def _clean(expr):
+    expr = _combine_powers(expr)
     expr = expr.replace(lambda e: isinstance(e, sympy.DiracDelta), lambda e: sympy.S.Zero)
     expr = expr.replace(lambda e: isinstance(e, sympy.Heaviside),
                         lambda e: sympy.Piecewise((1, e.args[0] >= 0), (0, True)))
@@ -539,6 +560,8 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     # with jumps in a state, the prediction takes them in expectation as the law does (jumps.py)
     source = law.expected_model or m
     definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused})) for d in source.definitions)
+    # roots the declared ranges show non-negative in the form Eva follows, as the law's (sign_facts)
+    definitions, _ = root_forms(m, definitions)
     meas = [e.xreplace({s: 0 for s in unused}) for e in common["meas_exprs"]]
     # a measurement of nothing the estimator models (a disturbance the law does not use) is refused
     for mm, e in zip(common["measurements"], meas):
@@ -666,14 +689,33 @@ def _linearized(design: EstimatorDesign) -> list[tuple[np.ndarray, np.ndarray]]:
         values.setdefault(s, np.ones(len(next(iter(points.values())))))
     # the plain model (the jump fields at 0): the rank does not depend on how jumps are evaluated
     plain = {f.sym: sympy.S.Zero for f in design.law.jump_fields}
-    inline = {s: e.xreplace(plain) for s, e in inline_definitions(design.definitions).items()}
     fixed = [p for p in m.parameters if p.sym not in set(z)]
     args = list(z) + list(m.input_syms) + [p.sym for p in fixed]
     for p in m.parameters:
         if p.sym in set(z):
             values[p.sym] = np.full(len(next(iter(points.values()))), p.value)
-    a_fn = sympy.lambdify(args, [[a.xreplace(inline) for a in row] for row in design.jac], modules="numpy")
-    h_fn = sympy.lambdify(args, [[h.xreplace(inline) for h in row] for row in design.hjac], modules="numpy")
+    # the definitions evaluated one after the other (inlined, a model's roots and their derivatives
+    # swell past what lambdify prints in reasonable time)
+    defined = [(sym, sympy.lambdify(args + [d for d, _ in design.definitions[:k]], expr.xreplace(plain),
+                                    modules=[{"SqrtNear": sqrt_near}, "numpy"]))
+               for k, (sym, expr) in enumerate(design.definitions)]
+    tail = [d for d, _ in design.definitions]
+    jac_fn = sympy.lambdify(args + tail, [[a.xreplace(plain) for a in row] for row in design.jac],
+                            modules=[{"SqrtNear": sqrt_near}, "numpy"])
+    meas_fn = sympy.lambdify(args + tail, [[h.xreplace(plain) for h in row] for row in design.hjac],
+                             modules=[{"SqrtNear": sqrt_near}, "numpy"])
+
+    def with_definitions(fn, vals):
+        known = list(vals)
+        for _, d_fn in defined:
+            known.append(d_fn(*known))
+        return fn(*known)
+
+    def a_fn(*vals):
+        return with_definitions(jac_fn, vals)
+
+    def h_fn(*vals):
+        return with_definitions(meas_fn, vals)
     count = len(next(iter(points.values())))
     period = design.sample_time
     # each sampled state also with the inputs near rest (0 and a tenth of a unit or of the range, signs

@@ -17,6 +17,7 @@ import sympy
 
 from synth.symbolic.contract import SINGULAR_FLOOR, SINGULAR_LIMIT, STATUS, Interface, fallback_value
 from synth.symbolic.law import ControlLaw
+from synth.symbolic.sign_facts import sqrt_near
 
 BITS = {name: bit for name, bit, _ in STATUS}
 
@@ -30,7 +31,7 @@ def _erfc(v):
     return erfc(v)
 
 
-_MODULES = [{"sign": _sign, "Abs": np.abs, "erfc_": _erfc}, "numpy"]
+_MODULES = [{"sign": _sign, "Abs": np.abs, "erfc_": _erfc, "SqrtNear": sqrt_near}, "numpy"]
 
 
 def _compile(expr: sympy.Basic):

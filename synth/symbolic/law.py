@@ -28,6 +28,7 @@ from synth.symbolic.analysis import Analysis
 from synth.symbolic.branches import Sides
 from synth.symbolic.calculus import derivative_symbol
 from synth.errors import LawError
+from synth.symbolic.sign_facts import root_forms
 from synth.model.expressions import symbol
 
 
@@ -95,6 +96,9 @@ class ControlLaw:
     #: per corner of controller.schedule, the gains `<name>_step` mixes (fields c<j>_<output>_step<k>,
     #: in the order of `gains`); empty: no schedule
     schedule_gains: tuple[tuple[Gain, ...], ...] = ()
+    #: the roots of the law's definitions whose argument may be negative in its plain form, and what
+    #: `sign_facts.root_forms` showed of each (those shown are `SqrtNear` in `law_definitions`)
+    root_facts: tuple = ()
 
     @property
     def step_overrides(self) -> tuple[tuple[str, str], ...]:
@@ -267,8 +271,12 @@ def derive_law(analysis: Analysis) -> ControlLaw:
     if model.controller.jump_side:
         law_definitions, blocks = _jump_sides(model, outputs, list(analysis.definitions if law_definitions is None
                                                                    else law_definitions), blocks, taken)
+    given = analysis.definitions if law_definitions is None else law_definitions
+    rooted, facts = root_forms(model, given)
+    if rooted is not given:
+        law_definitions = rooted
     return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks),
-                      law_definitions, jump_fields, expected, tuple(step_gains), tuple(schedule_gains))
+                      law_definitions, jump_fields, expected, tuple(step_gains), tuple(schedule_gains), facts)
 
 
 def _jump_sides(model, outputs, definitions, blocks, taken):

@@ -27,6 +27,7 @@ import sympy
 from sympy.core.relational import Relational
 
 from synth.symbolic.jumps import erfc_
+from synth.symbolic.sign_facts import SqrtNear
 
 #: |argument| of exp/sinh/cosh beyond which double precision over- or underflows
 EXP_LIMIT = 700.0
@@ -139,6 +140,10 @@ class Points:
         return v, np.abs(v) * (1 + np.abs(np.log(np.abs(b))) * sx + np.abs(x) * sb / np.abs(b))
 
     def _function(self, e: sympy.Function) -> Value:
+        if isinstance(e, SqrtNear):
+            (a, sa), tol = self.evaluate(e.args[0]), float(e.args[1])
+            v = np.where(a >= -tol, np.sqrt(np.maximum(a, 0.0)), np.nan)
+            return v, np.sqrt(np.abs(sa))
         if isinstance(e, sympy.atan2):
             (a, sa), (b, sb) = self.evaluate(e.args[0]), self.evaluate(e.args[1])
             v = np.arctan2(a, b)
