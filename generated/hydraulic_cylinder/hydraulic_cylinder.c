@@ -469,10 +469,10 @@ static void hydraulic_cylinder_est_model(const hydraulic_cylinder_params_t *p, c
                                          const hydraulic_cylinder_real_t synth__u[], hydraulic_cylinder_real_t synth__dz[], hydraulic_cylinder_real_t synth__A[])
 {
     (void)p;
-    const hydraulic_cylinder_real_t x1 = synth__z[0];
-    const hydraulic_cylinder_real_t x2 = synth__z[1];
-    const hydraulic_cylinder_real_t x3 = synth__z[2];
-    const hydraulic_cylinder_real_t x4 = synth__z[3];
+    const hydraulic_cylinder_real_t x1 = (isless(synth__z[0], -0.06415982955857821) != 0) ? -0.06415982955857821 : ((isgreater(synth__z[0], 0.607493547292442) != 0) ? 0.607493547292442 : synth__z[0]);
+    const hydraulic_cylinder_real_t x2 = (isless(synth__z[1], -1.8) != 0) ? -1.8 : ((isgreater(synth__z[1], 1.8) != 0) ? 1.8 : synth__z[1]);
+    const hydraulic_cylinder_real_t x3 = (isless(synth__z[2], -10000000.0) != 0) ? -10000000.0 : ((isgreater(synth__z[2], 35000000.0) != 0) ? 35000000.0 : synth__z[2]);
+    const hydraulic_cylinder_real_t x4 = (isless(synth__z[3], -10000000.0) != 0) ? -10000000.0 : ((isgreater(synth__z[3], 35000000.0) != 0) ? 35000000.0 : synth__z[3]);
     const hydraulic_cylinder_real_t F_d = synth__z[4];
     const hydraulic_cylinder_real_t F_d__1 = synth__z[5];
     const hydraulic_cylinder_real_t E_oil = synth__z[6];
@@ -1415,10 +1415,10 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
     }
     hydraulic_cylinder_start(p, s, meas, ok);
     hydraulic_cylinder_bound(s->z);
-    s->x[0] = s->z[0];
-    s->x[1] = s->z[1];
-    s->x[2] = s->z[2];
-    s->x[3] = s->z[3];
+    s->x[0] = (isless(s->z[0], -0.06415982955857821) != 0) ? -0.06415982955857821 : ((isgreater(s->z[0], 0.607493547292442) != 0) ? 0.607493547292442 : s->z[0]);
+    s->x[1] = (isless(s->z[1], -1.8) != 0) ? -1.8 : ((isgreater(s->z[1], 1.8) != 0) ? 1.8 : s->z[1]);
+    s->x[2] = (isless(s->z[2], -10000000.0) != 0) ? -10000000.0 : ((isgreater(s->z[2], 35000000.0) != 0) ? 35000000.0 : s->z[2]);
+    s->x[3] = (isless(s->z[3], -10000000.0) != 0) ? -10000000.0 : ((isgreater(s->z[3], 35000000.0) != 0) ? 35000000.0 : s->z[3]);
     s->dist[0] = s->z[4];
     s->dist[1] = s->z[5];
     (void)p;
@@ -1639,10 +1639,10 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     if (hydraulic_cylinder_health(s->P, 0) != 0) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
-    s->x[0] = s->z[0];
-    s->x[1] = s->z[1];
-    s->x[2] = s->z[2];
-    s->x[3] = s->z[3];
+    s->x[0] = (isless(s->z[0], -0.06415982955857821) != 0) ? -0.06415982955857821 : ((isgreater(s->z[0], 0.607493547292442) != 0) ? 0.607493547292442 : s->z[0]);
+    s->x[1] = (isless(s->z[1], -1.8) != 0) ? -1.8 : ((isgreater(s->z[1], 1.8) != 0) ? 1.8 : s->z[1]);
+    s->x[2] = (isless(s->z[2], -10000000.0) != 0) ? -10000000.0 : ((isgreater(s->z[2], 35000000.0) != 0) ? 35000000.0 : s->z[2]);
+    s->x[3] = (isless(s->z[3], -10000000.0) != 0) ? -10000000.0 : ((isgreater(s->z[3], 35000000.0) != 0) ? 35000000.0 : s->z[3]);
     s->dist[0] = s->z[4];
     s->dist[1] = s->z[5];
     {

@@ -123,15 +123,18 @@ def _shown(text: str) -> str:
     return _string(text)[1:-1]
 
 
-#: the plain scalars YAML 1.1 reads as a boolean or null, not as the name they spell
-_NOT_NAMES = frozenset("y Y yes Yes YES n N no No NO true True TRUE false False FALSE on On ON off Off OFF "
+#: the plain scalars YAML 1.1's resolvers (PyYAML's among them) read as a boolean or null, not as the
+#: name they spell (the specification's y and n are read as names by PyYAML and by YAML 1.2, so an
+#: output named y stays plain)
+_NOT_NAMES = frozenset("yes Yes YES no No NO true True TRUE false False FALSE on On ON off Off OFF "
                        "null Null NULL".split())
 
 
 def _key(name: str) -> str:
     """A mapping key that reads back as the name: plain where YAML takes it as a string, else quoted
     (a scenario named `no` is the boolean false to YAML 1.1)."""
-    plain = name and name not in _NOT_NAMES and all(c.isalnum() or c == "_" for c in name) and not name[0].isdigit()
+    plain = name and name not in _NOT_NAMES and all(c.isascii() and (c.isalnum() or c in "_.") for c in name) \
+        and name[0].isalpha()
     return name if plain else _string(name)
 
 

@@ -23,7 +23,7 @@ import sympy
 from synth.emit.cprinter import CPrinter, c_name, real_literal, used_guards
 from synth.emit.cstatements import Scope
 from synth.model.model import inline_definitions
-from synth.symbolic.estimator import TANGENT_LIMIT, EstimatorDesign
+from synth.symbolic.estimator import TANGENT_LIMIT, EstimatorDesign, domain_bounds
 from synth.model.quantities import QuantityUnits
 
 #: status bits of `<name>_step` beyond those of `<name>_control`
@@ -58,16 +58,6 @@ def real_max(real: str) -> str:
     return "FLT_MAX" if real == "float" else "DBL_MAX"
 
 
-#: how far beyond its declared range a state's estimate may go, in spans of the range, before the
-#: estimate counts as lost (the step starts over from the readings): wide enough for the EKF's first
-#: samples and for an ideal plant that leaves the range (the example's pressure estimates reach -87
-#: bar at the first sample of bell_no_force_sensor behind a 5 ms lag, and -22 bar where the damped
-#: scenarios' ideal plant goes negative: 0.35 and 0.09 of the span), narrow enough to catch an
-#: estimate that has left physics (make bench's fault sequence 35165 of the float32 cylinder:
-#: -143 and +346 bar, inside the whole span, kept the loop dithering for 1.7 s)
-DOMAIN_MARGIN = 0.4
-
-
 def z_bounds(design: EstimatorDesign) -> list[tuple[float | None, float | None]]:
     """Each z[i]'s bounds in the step's invariant (None: any finite value): a state's declared range
     widened by DOMAIN_MARGIN of its span (by ten times its scale where one bound is open) - the
@@ -76,12 +66,7 @@ def z_bounds(design: EstimatorDesign) -> list[tuple[float | None, float | None]]
     bounds: list[tuple[float | None, float | None]] = [(None, None) for _ in design.z]
     if not bounds:
         return bounds
-    for i, st in enumerate(design.model.states):
-        if st.min is None and st.max is None:
-            continue
-        width = DOMAIN_MARGIN * (st.max - st.min) if st.min is not None and st.max is not None \
-            else 10 * design.z_scale[i]
-        bounds[i] = (None if st.min is None else st.min - width, None if st.max is None else st.max + width)
+    bounds[:len(design.model.states)] = domain_bounds(design.model, design.z_scale)
     for _, i, lo, hi in design.parameters_estimated:
         bounds[i] = (lo, hi)
     return bounds
@@ -143,6 +128,20 @@ def _function_body(m, real: str, real_t: str, loads, outputs, definitions, needs
     return "\n".join(scope.lines)
 
 
+def _clamped(src: str, box, lit) -> str:
+    """`src` held inside the model's box (EstimatorDesign.model_box; a NaN stays a NaN)."""
+    if box is None:
+        return src
+    lo, hi = box
+    text = src
+    if hi is not None:
+        text = f"(isgreater({src}, {lit(hi)}) != 0) ? {lit(hi)} : {src}"
+    if lo is not None:
+        text = f"(isless({src}, {lit(lo)}) != 0) ? {lit(lo)} : ({text})" if hi is not None else \
+            f"(isless({src}, {lit(lo)}) != 0) ? {lit(lo)} : {src}"
+    return text
+
+
 def _cascade_derivative(w: str, base: str, order: int, k: int, lit) -> str:
     """Text of the k-th derivative of a binomial cascade's last element: w^k sum_i (-1)^i C(k,i) xi[L-k+i]."""
     last = order - 1
@@ -185,7 +184,8 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     bodies = []
     if design.kind == "ekf":
         nz = len(design.z)
-        loads = [(s, f"synth__z[{i}]") for i, s in enumerate(design.z)]
+        loads = [(s, _clamped(f"synth__z[{i}]", box, lit)) for i, (s, box) in
+                 enumerate(zip(design.z, design.model_box or (None,) * nz))]
         loads += [(u.sym, f"synth__u[{j}]") for j, u in enumerate(m.inputs)]
         outputs = [(f"synth__dz[{i}]", f) for i, f in enumerate(design.f)]
         outputs += [(f"synth__A[{i * nz + j}]", a) for i, row in enumerate(design.jac)
@@ -279,9 +279,11 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         ctx["inv_substeps"] = lit(1.0 / design.substeps)
         ctx["r_of_z"] = [ctx["r"][i] if i is not None else None for i in design.z_from_meas]
     # where the law's arrays come from
+    box = design.model_box or ()
+
     def source(src) -> str:
-        if src[0] == "z":
-            return f"s->z[{src[1]}]"
+        if src[0] == "z":       # the law, like the estimator's model, sees an estimate inside the model's box
+            return _clamped(f"s->z[{src[1]}]", box[src[1]] if src[1] < len(box) else None, lit)
         if src[0] == "meas":
             return f"meas[{src[1]}]"
         if src[0] == "filter":

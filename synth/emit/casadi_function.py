@@ -167,6 +167,9 @@ class EkfGraph:
         self.scale = scale = ca.DM(list(design.z_scale))
         f = ca.vertcat(*[tr(e) for e in design.f])
         a_scaled = ca.jacobian(f, z) * ca.mtimes(1 / scale, scale.T)
+        # the model evaluated inside its box (as the C: the Jacobian at the clamped point, not through
+        # the clamp)
+        f, a_scaled = ca.substitute([f, a_scaled], [z], [in_box(z, design.model_box)])
         if design.jac_steep:
             # an entry holding the derivative of a root bounded as the C bounds it: h |A_ij| <= TANGENT_LIMIT
             limit = TANGENT_LIMIT * design.substeps / field["T_s"]
@@ -394,7 +397,7 @@ class StepGraph:
             else:
                 z_post, p_post = self.ekf.update_frozen(est, frozen[0], MEAS, PP), frozen[1]
             law_p = self.ekf.law_params(PP, z_post, p_post)
-            x = z_post[:nx]
+            x = in_box(z_post, design.model_box)[:nx]     # the law sees the estimate inside the box, as the C
             dist = [z_post[s[1]] if s[0] == "z" else ca.MX(0) for s in design.dist_source]
             out.update(z_post=z_post, P_post=p_post)
         else:
@@ -427,6 +430,20 @@ class StepGraph:
             k, last = src[2], fl.order - 1
             return w ** k * sum(math.comb(k, i) * (-1) ** i * filt[offset + last - k + i] for i in range(k + 1))
         return ca.MX(0)
+
+
+def in_box(z, boxes):
+    """z with each entry that has a box ((lo, hi), either None) held inside it, as the C's `_clamped`
+    (a NaN stays a NaN)."""
+    out = [z[i] for i in range(z.shape[0])]
+    for i, box in enumerate(boxes or ()):
+        if box is not None:
+            lo, hi = box
+            if hi is not None:
+                out[i] = ca.if_else(out[i] > hi, hi, out[i])
+            if lo is not None:
+                out[i] = ca.if_else(out[i] < lo, lo, out[i])
+    return ca.vertcat(*out)
 
 
 def _overlap(v, ov, band, limits):

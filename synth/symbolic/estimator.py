@@ -163,6 +163,11 @@ class EstimatorDesign:
     #: EKF with estimated parameters: (the hold field, its default [s]); None without
     parameter_hold: tuple[str, float] | None = None
     warnings: tuple[str, ...] = ()
+    #: EKF: per z entry, the box the model is evaluated in ((lo, hi), either None; None: as it is): a
+    #: state's domain (`domain_bounds`), above a fraction of its min where that is positive, and where
+    #: each divisor linear in it keeps its design sign (`model_box`); an RK4 stage beyond it sees the
+    #: model at its edge, in the C and the CasADi estimator alike
+    model_box: tuple[tuple[float | None, float | None] | None, ...] = ()
 
     @property
     def model(self) -> Model:
@@ -607,13 +612,77 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         x_source=tuple(("z", i) for i in range(len(m.states))),
         dist_source=tuple(("z", dist_index[(s.signal, s.order)]) for s in law.disturbances),
         parameters_estimated=tuple((p.name, z.index(p.sym), p.min, p.max) for p in estimated),
-        divisors=_divisors(f, z, initial, definitions, m, set(m.input_syms)),
+        divisors=(divisors := _divisors(f, z, initial, definitions, m, set(m.input_syms))),
+        model_box=model_box(m, z, scale, initial, divisors, definitions),
         gates=tuple((f"gate_{mm.name}", DEFAULT_GATE) for mm in common["measurements"]),
         parameter_hold=("t_hold_parameters", DEFAULT_PARAMETER_HOLD) if estimated else None,
         **common)
     linearized = _linearized(design)
     warning = _check_observable(design, where, linearized)
     return replace(design, warnings=(warning,)) if warning else design
+
+
+#: how far beyond its declared range a state's estimate may go, in spans of the range, before the
+#: estimate counts as lost (the step starts over from the readings): wide enough for the EKF's first
+#: samples and for an ideal plant that leaves the range (the example's pressure estimates reach -87
+#: bar at the first sample of bell_no_force_sensor behind a 5 ms lag, and -22 bar where the damped
+#: scenarios' ideal plant goes negative: 0.35 and 0.09 of the span), narrow enough to catch an
+#: estimate that has left physics (make bench's fault sequence 35165 of the float32 cylinder:
+#: -143 and +346 bar, inside the whole span, kept the loop dithering for 1.7 s)
+DOMAIN_MARGIN = 0.4
+#: a state declared strictly positive (an absolute pressure, a mass) is evaluated in the EKF's model at
+#: no less than this fraction of its declared min
+POSITIVE_FLOOR = 1e-3
+#: a divisor linear in one state keeps at least this fraction of its design-point magnitude there
+DIVISOR_FLOOR = 1e-6
+
+
+def domain_bounds(m: Model, scale) -> list[tuple[float | None, float | None]]:
+    """Each state's domain: its declared range widened by DOMAIN_MARGIN of its span (by ten times its
+    scale where one bound is open); (None, None) where it declares none."""
+    out = []
+    for st, s in zip(m.states, scale):
+        if st.min is None and st.max is None:
+            out.append((None, None))
+            continue
+        width = DOMAIN_MARGIN * (st.max - st.min) if st.min is not None and st.max is not None else 10 * s
+        out.append((None if st.min is None else st.min - width, None if st.max is None else st.max + width))
+    return out
+
+
+def model_box(m: Model, z, scale, initial, divisors, definitions) -> tuple:
+    """Per z entry the box the EKF's model is evaluated in (see EstimatorDesign.model_box): beyond it
+    an RK4 stage (or an estimate about to be refused) would meet a root or a power of a negative
+    number, a division by a chamber volume through zero, or overflow."""
+    box = [list(b) for b in domain_bounds(m, scale)]
+    for i, st in enumerate(m.states):
+        if st.min is not None and st.min > 0:
+            box[i][0] = max(box[i][0], POSITIVE_FLOOR * st.min)
+    values = {p.sym: sympy.Float(p.value) for p in m.parameters if p.sym not in set(z)}
+    inline = inline_definitions([(s, e) for s, e in definitions])
+    design_point = dict(zip(z, (sympy.Float(v) for v in initial)))
+    states = list(m.state_syms)
+    for base, sign in divisors:
+        full = sympy.sympify(base).xreplace(inline).xreplace(values)
+        used = full.free_symbols & set(z)
+        if len(used) != 1 or not used <= set(states):
+            continue
+        (s,) = used
+        a = sympy.diff(full, s)
+        if not a.is_number or a == 0:
+            continue
+        c = full - a * s
+        if not sympy.sympify(c).free_symbols == set():
+            continue
+        at = float(full.xreplace(design_point))
+        edge = (sign * DIVISOR_FLOOR * abs(at) - float(c)) / float(a)     # sign (a s + c) >= floor
+        i = states.index(s)
+        if float(a) * sign > 0:
+            box[i][0] = edge if box[i][0] is None else max(box[i][0], edge)
+        else:
+            box[i][1] = edge if box[i][1] is None else min(box[i][1], edge)
+    out = [tuple(b) if b[0] is not None or b[1] is not None else None for b in box]
+    return tuple(out) + (None,) * (len(z) - len(out))
 
 
 def _divisors(f, z, initial, definitions, m: Model, inputs) -> tuple[tuple[sympy.Expr, int], ...]:
