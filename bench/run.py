@@ -593,16 +593,16 @@ def bench_fragility(tmp: Path) -> None:
     from test_estimator import _replay
     from synth.design.poles import gain_fields
     from synth.design.shipped import shipped_law
-    from synth.symbolic.contract import Interface
+    from synth.symbolic.interface import Interface
     from synth.symbolic.law import step_gain_symbol
     law = shipped_law(synth.load_model(CYLINDER)).law
     meas, ref = _replay("bell", 1000)
     rounded = meas.astype(np.float32).astype(np.float64), ref.astype(np.float32).astype(np.float64)
     iface = Interface.of(law)
-    names = [n for n, *_ in iface.params]
+    names = [f.field for f in iface.params]
     print(f"{'_step poles':<34}{'double, rounded readings':>26}{'float32 build':>15}")
     for label, poles in (("as shipped", None),) + FRAGILITY_POLES:
-        values = {n: v for n, v, *_ in iface.params}
+        values = {f.field: f.value for f in iface.params}
         if poles is not None:
             values.update(gain_fields({"y": poles}, step_gain_symbol))
         steps = [CStep(law, tmp / f"fragility_{k}", real) for k, real in enumerate(("double", "double", "float"))]
@@ -821,6 +821,68 @@ def bench_proof(tmp: Path) -> None:
           f"not proven: {', '.join(failing) or 'none'}")
 
 
+FIELD = ROOT / "tests" / "models" / "field"
+
+
+def bench_field(tmp: Path) -> None:
+    """`synth design` on the plants of the field we keep (tests/models/field), each from its model file
+    as its user wrote it, and every scenario on the nominal plant with the recorded design."""
+    from synth.design.shipped import shipped_law
+    from synth.sim.simulate import run_scenario
+    print("\n== Plants of the field: `synth design` from the model file, then every scenario on the nominal plant")
+    print("goals: design <= 180 s each; pneumatic every scenario <= 2 mm, rotary <= 20 mrad, maglev exit 0")
+    for name in ("pneumatic_cylinder", "rotary_actuator", "maglev"):
+        model = FIELD / f"{name}.yaml"
+        out = tmp / f"{name}.design.yaml"
+        start = time.perf_counter()
+        run = subprocess.run([sys.executable, "-m", "synth", "design", str(model), "-o", str(out)],
+                             capture_output=True, text=True)
+        seconds = time.perf_counter() - start
+        same = out.is_file() and _record_body(out) == _record_body(FIELD / f"{name}.design.yaml")
+        print(f"{name:<20} design exit {run.returncode} in {seconds:.0f} s; record "
+              f"{'the committed one' if same else 'differs from the committed one'}")
+        if run.returncode != 0:
+            print("   " + run.stderr.strip().splitlines()[-1][:300])
+        m = synth.load_model(str(model))
+        law = shipped_law(m).law
+        errors = []
+        for scenario in m.scenarios:
+            metrics = run_scenario(m, scenario.name, law=law).metrics
+            errors.append(f"{scenario.name} {metrics['max_abs_error']['y'] * 1e3:.3g}")
+        print(f"{'':<20} nominal max|e| (x1000, the output's unit): " + ", ".join(errors))
+
+
+def _record_body(path: Path) -> str:
+    """A design record without its comment lines and timing (what a re-run must reproduce)."""
+    return "\n".join(ln for ln in path.read_text().splitlines()
+                     if not ln.startswith("#") and not ln.startswith("search:") and "seconds" not in ln)
+
+
+def bench_lag_estimation(tmp: Path) -> None:
+    """The cylinder's online parameter estimates behind a 5 ms spool, with and without the lag in the
+    EKF's model (estimator.lags)."""
+    import dataclasses
+    from synth.design.shipped import shipped_law
+    from synth.model.model import Actuator
+    from synth.sim.simulate import run_scenario
+    print("\n== Parameter estimates behind a 5 ms spool (bell_measured on a plant with U lag 5 ms)")
+    print("goal: E_oil and m_ta within 5 % at the end with the lag modelled (estimator.lags: {U: 5 ms})")
+    sys.path.insert(0, str(ROOT / "tests"))
+    from helpers import shipped_cylinder_text
+    text = shipped_cylinder_text()
+    for label, lags in (("EKF without the lag", ""), ("EKF with lags: {U: 5 ms}", "\n  lags: {U: 5 ms}")):
+        m = synth.load_model_text(text.replace("  parameters: [E_oil, m_ta, F_c]",
+                                               "  parameters: [E_oil, m_ta, F_c]" + lags, 1), "cylinder.yaml")
+        sc = {s.name: s for s in m.scenarios}["bell_measured"]
+        lagged = dataclasses.replace(sc, plant=dataclasses.replace(sc.plant, actuators=(Actuator("U", lag=0.005),)))
+        m = dataclasses.replace(m, scenarios=tuple(lagged if s.name == sc.name else s for s in m.scenarios))
+        metrics = run_scenario(m, "bell_measured", law=shipped_law(m, stale="given").law).metrics
+        est = metrics["parameter_estimation"]
+        print(f"{label:<28} max|e| {metrics['max_abs_error']['y'] * 1e3:.2f} mm; "
+              + ", ".join(f"{n} {100 * e['relative_error_final']:.1f} % (after 3 s at most "
+                          f"{100 * e['max_relative_error_after_3s']:.1f} %)" for n, e in est.items()))
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -832,6 +894,8 @@ def main() -> None:
         bench_size(tmp)
         bench_simulation(tmp)
         bench_estimation(tmp)
+        bench_lag_estimation(tmp)
+        bench_field(tmp)
         bench_fragility(tmp)
         bench_robustness(tmp)
         bench_sweep(tmp)

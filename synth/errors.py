@@ -47,6 +47,8 @@ class UnobservableParameter(ModelError):
     def __init__(self, message: str, parameter: str, **where):
         super().__init__(message, **where)
         self.parameter = parameter
+        #: every parameter found unobservable (the message names them all)
+        self.parameters: tuple[str, ...] = (parameter,)
 
 
 class ExpressionError(ModelError):

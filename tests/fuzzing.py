@@ -46,6 +46,7 @@ def seeds() -> list[tuple[str, bytes]]:
     files = sorted((ROOT / "tests" / "models").glob("*.yaml"))
     files += sorted((ROOT / "tests" / "models" / "published").glob("*.yaml"))
     files += sorted((ROOT / "tests" / "models" / "bad").glob("*.yaml"))
+    files += sorted(f for f in (ROOT / "tests" / "models" / "field").glob("*.yaml") if ".design." not in f.name)
     return [("hydraulic_cylinder", shipped_cylinder_text().encode())] + [(f.stem, f.read_bytes()) for f in files]
 
 

@@ -188,7 +188,7 @@ def shipped_cylinder_text() -> str:
     """The example's text with the poles its recorded design ships in place of its own: a copy of
     the example, changed and written elsewhere, builds as the example does (its poles stable on
     every declared plant) without the design file, whose digest the copy would not match."""
-    from synth.design.poles import pole_text
+    from synth.model.numbers import pole_text
     from synth.design.record import design_path, read_record
     text = CYLINDER.read_text()
     record = read_record(design_path(str(CYLINDER)))

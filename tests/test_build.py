@@ -128,7 +128,7 @@ def test_help_and_version(capsys):
 def test_text_summary(capsys):
     """analyze shows the poles a build ships (the recorded design's), says where they come from, and
     checks those: the ideal sampled loop of the recorded poles, the sampled loop as it runs."""
-    from synth.design.poles import pole_text
+    from synth.model.numbers import pole_text
     from synth.design.record import design_path, read_record
     from synth.symbolic.gains import coefficients_from_poles, sampled_eigenvalue_magnitudes
     assert main(["analyze", str(CYLINDER)]) == 0

@@ -19,7 +19,7 @@ from synth.design.shipped import check_record, shipped_law
 from synth.model.model import plant_of
 from synth.sim.sampled_loop import LoopRuns
 from synth.sim.simulate import ScenarioRunner
-from synth.symbolic.contract import Interface
+from synth.symbolic.interface import Interface
 
 from synth.errors import ModelError
 

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+import sympy
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -30,9 +31,16 @@ from trees import expressions
 CART = MODELS / "measured_cart.yaml"
 
 
-def _replay(scenario: str, steps: int):
-    """Measurements of a closed-loop run of the cylinder (plant state and disturbance, with noise)."""
-    result = run_scenario(synth.load_model(CYLINDER), scenario)
+def _replay(scenario: str, steps: int, lag: float = 0.0):
+    """Measurements of a closed-loop run of the cylinder (plant state and disturbance, with noise),
+    on a plant whose valve lags by `lag` [s]."""
+    model = synth.load_model(CYLINDER)
+    if lag:
+        from synth.model.model import Actuator
+        sc = {s.name: s for s in model.scenarios}[scenario]
+        sc = dataclasses.replace(sc, plant=dataclasses.replace(sc.plant, actuators=(Actuator("U", lag=lag),)))
+        model = dataclasses.replace(model, scenarios=tuple(sc if s.name == scenario else s for s in model.scenarios))
+    result = run_scenario(model, scenario)
     rng = np.random.default_rng(3)
     x, d = result.plant_x[:steps], result.dist[:steps, 0]
     meas = np.stack([x[:, 0], x[:, 2], x[:, 3], d], axis=1)
@@ -42,13 +50,42 @@ def _replay(scenario: str, steps: int):
 
 def test_step_equals_the_casadi_estimator(tmp_path):
     law = law_of(str(CYLINDER))
+    assert _step_against_casadi(law, tmp_path) == 9      # x, F_d and its derivative, E_oil, m_ta, F_c
+
+
+def lagged_cylinder_law(tau: str = "5 ms"):
+    """The example (its shipped poles) with its spool's lag modelled by the EKF (estimator.lags)."""
+    text = shipped_cylinder_text().replace("  parameters: [E_oil, m_ta, F_c]",
+                                           f"  parameters: [E_oil, m_ta, F_c]\n  lags: {{U: {tau}}}", 1)
+    return synth.derive_law(synth.analyze(synth.load_model_text(text, "hydraulic_cylinder.yaml")))
+
+
+def test_a_modelled_lag_is_a_state_of_the_ekf_and_the_c_equals_casadi(tmp_path):
+    """estimator.lags: the spool is z's last entry, following U with its time constant; the plant's
+    equations see it in place of U (in the dynamics and the definitions they use)."""
+    law = lagged_cylinder_law()
+    design = design_estimator(law)
+    u, spool = law.model.input_syms[0], synth.symbol("U_spool")
+    assert design.z_names[-1] == "U_spool" and design.lags == (("U", 9, 0.005),)
+    assert sympy.simplify(design.f[-1] - (u - spool) / sympy.Float(0.005)) == 0
+    nx = len(law.model.states)
+    assert all(u not in e.free_symbols for e in design.f[:nx])
+    assert all(u not in e.free_symbols for _, e in design.definitions)
+    assert any(spool in e.free_symbols for _, e in design.definitions)
+    assert dict(design.process_noise)["q_U_spool"] > 0 and design.z_initial[-1] == 0.0
+    assert _step_against_casadi(law, tmp_path, lag=0.005) == 10      # replayed from a plant with the lag
+
+
+def _step_against_casadi(law, tmp_path, lag: float = 0.0) -> int:
+    """<name>_step of the C against the CasADi estimator over 300 samples of a replayed bell run (on a
+    plant with a valve lag of `lag`); the number of z entries."""
     c = CStep(law, tmp_path)
     f = estimator_function(law)
     design = c.design
     nx, nz = len(law.model.states), len(design.z)
     p = c.params[:f.size1_in(4)]
     scale = np.array(design.z_scale)
-    meas, ref = _replay("bell", 300)
+    meas, ref = _replay("bell", 300, lag)
     assert c.init(meas[0]) == 0
     worst = 0.0
     for k in range(len(meas)):
@@ -62,7 +99,7 @@ def test_step_equals_the_casadi_estimator(tmp_path):
         dist = [i for kind, i in design.dist_source]
         assert np.allclose(c.member("dist"), z_post[dist], rtol=0, atol=1e-9 * scale[dist].max())
     assert worst < 1e-9, worst
-    assert nz == 9      # x, F_d and its derivative, E_oil, m_ta, F_c
+    return nz
 
 
 @pytest.mark.parametrize("root", ["p0", "pt"])
@@ -464,6 +501,12 @@ def test_an_unobservable_quantity_is_named(tmp_path, capsys):
     ("estimator: {process_noise: {w: 1.0}}\n", "estimator.process_noise.w", "not a quantity the estimator models"),
     ("estimator: {type: kalman}\n", "estimator.type", "must be 'auto', 'ekf' or 'filters'"),
     ("estimator: {substeps: 0}\n", "estimator.substeps", "whole number from 1 to 64"),
+    ("estimator: {lags: {u: -1}}\n", "estimator.lags.u", "positive time constant"),
+    ("estimator: {lags: {u: 0}}\n", "estimator.lags.u", "positive time constant"),
+    ("estimator: {lags: {w: 5 ms}}\n", "estimator.lags.w", "'w' is not an input"),
+    ("estimator: {lags: {u: 5 bar}}\n", "estimator.lags.u", "bar"),
+    ("estimator: {lags: [u]}\n", "estimator.lags", "mapping"),
+    ("estimator: {type: filters, lags: {u: 5 ms}}\n", "estimator.lags.u", "EKF only"),
     ("reference_filter: {y: -3}\n", "reference_filter.y", "positive frequency"),
     ("reference_filter: {y: [-3, -4]}\n", "reference_filter.y", "order r + 1 = 3: give 3 poles"),
     ("reference_filter: {y: [-3, 4, -5]}\n", "reference_filter.y", "negative real parts"),

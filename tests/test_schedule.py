@@ -57,7 +57,7 @@ def test_the_law_has_a_gain_field_per_corner():
     assert law.schedule_corner == {"c0_y_step0": "m min", "c1_y_step0": "m min",
                                    "c0_y_step1": "m max", "c1_y_step1": "m max"}
     assert not law.step_gains and not law.step_overrides
-    roles = [(name, role) for name, _, role, *_ in synth.symbolic.contract.Interface.of(law).params
+    roles = [(name, role) for name, _, role, *_ in synth.symbolic.interface.Interface.of(law).params
              if role == "scheduled_gain"]
     assert [n for n, _ in roles] == ["c0_y_step0", "c1_y_step0", "c0_y_step1", "c1_y_step1"]
 
@@ -132,7 +132,7 @@ def test_step_mixes_the_corners_gains_at_the_estimate_bit_for_bit(tmp_path):
     a, b = CStep(sched, tmp_path / "sched"), CStep(fixed, tmp_path / "fixed")
     cart = _Cart(3)
     assert a.init(cart.reading()) == b.init(cart.reading())
-    iface = synth.symbolic.contract.Interface.of(fixed)
+    iface = synth.symbolic.interface.Interface.of(fixed)
     names, defaults = [n for n, *_ in iface.params], [v for _, v, *_ in iface.params]
     m_index = _z_index(sched, "m")
     g = step_function(sched)
@@ -196,7 +196,7 @@ def test_two_parameters_mix_four_corners_in_the_c_as_in_numpy(tmp_path):
     cart = _Cart(5, 2.4, 0.7)
     a.init(cart.reading())
     b.init(cart.reading())
-    iface = synth.symbolic.contract.Interface.of(fixed)
+    iface = synth.symbolic.interface.Interface.of(fixed)
     names, defaults = [n for n, *_ in iface.params], [v for _, v, *_ in iface.params]
     index = [_z_index(sched, "m"), _z_index(sched, "k")]
     ts_seen = set()
@@ -409,7 +409,7 @@ def test_random_plants_step_mixes_the_corners_bit_for_bit(specs):
             assert any(m in str(exc) for m in ALLOWED_REFUSALS + ("not observable",)), str(exc)
             continue
         corners = [[g.value for g in c] for c in sched.schedule_gains]
-        iface = synth.symbolic.contract.Interface.of(fixed)
+        iface = synth.symbolic.interface.Interface.of(fixed)
         names, defaults = [n for n, *_ in iface.params], [v for _, v, *_ in iface.params]
         index = _z_index(sched, "kp")
         with tempfile.TemporaryDirectory() as tmp:

@@ -14,7 +14,8 @@ is right for it; the estimator's tunings tried are listed where the worst pair r
 """
 from __future__ import annotations
 
-from synth.design.poles import poles_line, poles_of, round_poles
+from synth.design.poles import poles_of, round_poles
+from synth.model.numbers import poles_line
 from synth.model.model import lag_name
 
 
@@ -39,7 +40,8 @@ def what_limits(search, before) -> str:
     tried = ""
     if search.tried:
         tried = ("; the estimator's process noise scaled (" + ", ".join(
-            f"x{t['states']:g} on the unmeasured states, x{t['disturbances']:g} on the disturbances: rho {r:.4f}"
+            f"x{t['states']:g} on the unmeasured states, x{t['measured']:g} on the measured ones, "
+            f"x{t['disturbances']:g} on the disturbances: rho {r:.4f}"
             for t, r in search.tried) + ") did not make it stable")
     return head + tried + ("; " + "; ".join(findings) if findings else
                            "; neither the lag nor any parameter's range alone decides it: shorten the sample time, "

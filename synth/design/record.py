@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from synth.design.poles import number_text, pole_text
+from synth.model.numbers import number_text, pole_text
 from synth.errors import SynthError
 from synth.model.model import key_line
 

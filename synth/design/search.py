@@ -45,6 +45,7 @@ Example:
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from typing import Mapping
@@ -69,7 +70,7 @@ RHO_SEARCH = 0.99
 RHO_SEARCH_PERIOD = 0.004
 #: the thinner margin (relative to each scenario's limit) a start from the pole families may keep where
 #: none keeps rho_search's
-RHO_STABLE_SEARCH = 0.9995
+RHO_STABLE_SEARCH = 0.99999
 
 
 def rho_search(sample_time: float) -> float:
@@ -94,11 +95,21 @@ RANKED = 6
 #: times a start from the family grid is verified on every declared plant (a failing plant joins the
 #: critical set and the grid is screened again)
 START_ROUNDS = 3
+#: a box of at most this many uncertain quantities is screened at every corner (beyond: its two
+#: diagonal corners and each lag at its max)
+SCREEN_CORNERS = 3
+#: evaluations of the joint search of poles and process noise where no tuning of the grid is enough
+JOINT_EVALUATIONS = 40
 #: factors on the process noise of the estimator's states that no sensor measures and of the tops of
 #: its disturbance chains, tried in this order where no poles keep the critical plants stable with
 #: the estimator as tuned (a model the controller cancels badly, a friction, needs its velocity
 #: trusted less; an observer that chases noise needs a slower disturbance)
-TUNING_FACTORS = ((10.0, 1.0), (100.0, 1.0), (1.0, 0.1), (10.0, 0.1), (100.0, 0.1), (1.0, 10.0), (10.0, 10.0))
+#: (unmeasured states, measured states, disturbances); the measured states' model, trusted less, lets
+#: the readings carry what an unmodelled valve lag does to the pressures (a rotary actuator behind
+#: a 3 ms spool)
+TUNING_FACTORS = ((10.0, 1.0, 1.0), (100.0, 1.0, 1.0), (1.0, 1.0, 0.1), (10.0, 1.0, 0.1), (100.0, 1.0, 0.1),
+                  (1.0, 1.0, 10.0), (10.0, 1.0, 10.0), (10.0, 10.0, 1.0), (10.0, 10.0, 10.0), (10.0, 100.0, 10.0),
+                  (100.0, 100.0, 1.0), (10.0, 100.0, 1.0), (1.0, 100.0, 1.0), (1.0, 10.0, 1.0))
 #: the weight of a scenario's worst case above its bound (a free choice of poles gives no scenario away)
 BOUND_WEIGHT = 10.0
 
@@ -406,8 +417,10 @@ def _search(search, runs, outputs, given, cases, unstable, namers, names, where)
         from synth.design.diagnosis import what_limits
         raise BuildError(what_limits(search, before), **where)
     z = start
-    for _ in range(ROUNDS):
-        z = search.minimize(z)
+    verified = search.ranked and unstable     # a start from the families was verified on every declared plant
+    for attempt in range(ROUNDS + (1 if verified else 0)):
+        # the last attempt of a verified start is that start itself, where no round found better that holds
+        z = search.minimize(z) if attempt < ROUNDS else start
         poles = {name: round_poles(poles_of(v, r)) for (name, r), v in zip(outputs, search.split(z))}
         chosen = search.chosen(z)
         fields = dict(_fields(poles, namers), **chosen)
@@ -680,15 +693,14 @@ class _Search:
         base = dict(self.held)
         tunings = [{}]
         if measured & set(self.names):
-            for states, disturbances in TUNING_FACTORS:
-                tuning = {f: v * states for f, v in self.noise.get("states", {}).items() if states != 1}
-                tuning.update({f: v * disturbances for f, v in self.noise.get("disturbances", {}).items()
-                               if disturbances != 1})
-                if tuning:
-                    tunings.append(((states, disturbances), tuning))
+            for factors in TUNING_FACTORS:
+                tuning = {f: v * k for group, k in zip(("states", "measured", "disturbances"), factors)
+                          for f, v in self.noise.get(group, {}).items() if k != 1}
+                if tuning and tuning not in [t for _, t in tunings[1:]]:
+                    tunings.append((factors, tuning))
         for entry in tunings:
             if entry:
-                (states, disturbances), tuning = entry
+                factors, tuning = entry
                 self.held = dict(base, **tuning)
                 self.runs.retrace(dict(self.held, **self._fields_of(grid[0])))
                 self.limits = self.runs.limits()
@@ -697,11 +709,57 @@ class _Search:
                 self.tuning = entry[1] if entry else {}
                 return best
             if entry:
-                self.tried.append(({"states": states, "disturbances": disturbances}, self.ranked[0][0]))
+                self.tried.append((dict(zip(("states", "measured", "disturbances"), factors)), self.ranked[0][0]))
+        if self.tried:
+            best = self._joint_tuning(base)
+            if best is not None:
+                return best
         self.held = base
         self.runs.retrace(base)
         self.limits = self.runs.limits()
         return None
+
+    def _joint_tuning(self, base):
+        """Where no tuning of TUNING_FACTORS gives a feasible start: the poles, the choices and the
+        estimator's process noise by group (log10 factors) moved together, from the tuning and the
+        family candidate that came closest, by Nelder-Mead on the largest rho over the screening
+        pairs (the runs traced again at each point: the noise shapes the gains frozen along them),
+        JOINT_EVALUATIONS at most; the point found is then verified as a start.  None where it is
+        not feasible."""
+        from scipy.optimize import minimize
+        groups = [g for g in ("states", "measured", "disturbances") if self.noise.get(g)]
+        start_factors, _ = min(self.tried, key=lambda t: t[1])
+        z0 = np.concatenate([self.ranked[0][1], [math.log10(start_factors[g]) for g in groups]])
+        n = len(z0) - len(groups)
+
+        def tuning_of(z):
+            return {f: v * 10.0 ** z[n + k] for k, g in enumerate(groups) for f, v in self.noise[g].items()}
+
+        def worst(z):
+            self.evaluations += 1
+            self.held = dict(base, **tuning_of(z))
+            fields = self._fields_of(z[:n])
+            self.runs.retrace(dict(self.held, **fields))
+            self.limits = self.runs.limits()
+            pairs = self.screening_pairs()
+            found = self.runs.pair_radii(pairs, dict(self.held, **fields))
+            return max(rho / self.limits[name] for (name, _), rho in zip(pairs, found))
+        simplex = [z0] + [z0 + np.eye(len(z0))[k] * (0.5 if k >= n else 0.05 * (abs(z0[k]) or 1.0))
+                          for k in range(len(z0))]
+        result = minimize(worst, z0, method="Nelder-Mead",
+                          options={"maxfev": JOINT_EVALUATIONS, "initial_simplex": np.array(simplex),
+                                   "xatol": 1e-3, "fatol": 1e-5})
+        if not result.fun < max(self.rho_search, RHO_STABLE_SEARCH):
+            self.tried.append(({g: 10.0 ** result.x[n + k] for k, g in enumerate(groups)}, float(result.fun)))
+            return None
+        tuning = tuning_of(result.x)
+        self.held = dict(base, **tuning)
+        if self.rho_search < RHO_STABLE_SEARCH and not result.fun < self.rho_search:
+            self.rho_search = RHO_STABLE_SEARCH
+        if not self._verified(result.x[:n]):
+            return None
+        self.tuning = tuning
+        return result.x[:n]
 
     def _verified_start(self, grid):
         """The best candidate of `grid` feasible on the screening pairs and verified on every declared
@@ -762,7 +820,11 @@ class _Search:
         at its min, at its max, and each declared lag at its max alone (a start far from the given
         poles meets other limits than they did: faster poles the lag, slower ones a friction)."""
         uncertain = uncertain_parameters(self.runs.law.model)
-        extremes = [{p.name: p.min for p in uncertain}, {p.name: p.max for p in uncertain}]
+        if len(uncertain) <= SCREEN_CORNERS:      # a small box: every corner
+            extremes = [dict(zip([p.name for p in uncertain], values))
+                        for values in itertools.product(*[(p.min, p.max) for p in uncertain])]
+        else:
+            extremes = [{p.name: p.min for p in uncertain}, {p.name: p.max for p in uncertain}]
         extremes += [{p.name: p.max} for p in uncertain if p.floor is not None and not p.discrete]
         pairs = []
         for pair in list(self.first_pairs) + list(self.critical) + [(n, c) for n in self.names for c in extremes]:
@@ -805,7 +867,8 @@ class _Search:
 
 def _noise_groups(law) -> dict[str, dict[str, float]]:
     """The EKF's process noise fields the design may scale, by group: "states" (those no sensor
-    measures directly: the model is all that carries them) and "disturbances" (the top of each
+    measures directly: the model is all that carries them), "measured" (the others) and
+    "disturbances" (the top of each
     chain: the observer's bandwidth); empty without an EKF."""
     from synth.symbolic.estimator import estimator_of
     design = estimator_of(law) if law.model.measurements else None
@@ -814,5 +877,9 @@ def _noise_groups(law) -> dict[str, dict[str, float]]:
     nx = len(law.model.states)
     estimated = {i for _, i, _, _ in design.parameters_estimated}
     states = {f: v for i, (f, v) in enumerate(design.process_noise[:nx]) if design.z_from_meas[i] is None and v > 0}
-    chains = {f: v for i, (f, v) in enumerate(design.process_noise) if i >= nx and i not in estimated and v > 0}
-    return {k: v for k, v in (("states", states), ("disturbances", chains)) if v}
+    lagged = {i for _, i, _ in design.lags}
+    chains = {f: v for i, (f, v) in enumerate(design.process_noise)
+              if i >= nx and i not in estimated and i not in lagged and v > 0}
+    measured = {f: v for i, (f, v) in enumerate(design.process_noise[:nx]) if design.z_from_meas[i] is not None
+                and v > 0}
+    return {k: v for k, v in (("states", states), ("measured", measured), ("disturbances", chains)) if v}

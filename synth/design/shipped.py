@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
 
-from synth.design.poles import poles_line
+from synth.model.numbers import poles_line
 from synth.design.record import DesignError, DesignRecord, design_path, read_record
 from synth.errors import SynthError
 from synth.symbolic.gains import coefficients_from_poles

@@ -26,10 +26,11 @@ from synth.emit.templating import render
 from synth.errors import BuildError
 from synth.symbolic.branches import Atom
 from synth.symbolic.domain import sample
-from synth.symbolic.contract import (SINGULAR_FLOOR, SINGULAR_LIMIT, SINGULAR_TOL, STATUS, Interface,  # noqa: F401
+from synth.symbolic.contract import (SINGULAR_FLOOR, SINGULAR_LIMIT, SINGULAR_TOL, STATUS,  # noqa: F401
                                      fallback_value)
+from synth.symbolic.interface import Interface  # noqa: F401 (the emitters read it here)
 from synth.symbolic.estimator import cascade_coefficients, estimator_of, prefilter_matrices
-from synth.symbolic.jumps import erfc_
+from synth.symbolic.special_functions import erfc_
 from synth.symbolic.law import BlockLaw, ControlLaw, per_law
 from synth.symbolic.numeric import Points
 from synth.model.quantities import QuantityUnits
@@ -112,7 +113,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
     for k, sig in enumerate(law.disturbances):
         loads.append((sig.sym, f"dist[{k}]"))
     for p in iface.params:
-        loads.append((sympy.Symbol(p[0], real=True), f"p->{c_name(p[0])}"))
+        loads.append((sympy.Symbol(p.field, real=True), f"p->{c_name(p.field)}"))
     lift, definitions, blocks = _lifted(law)
     for k, (sym, _) in enumerate(lift.derived):
         loads.append((sym, f"p->derived[{k}]"))
@@ -177,8 +178,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
         "status": STATUS, "control_bits": sum(bit for _, bit, _ in STATUS), "tol": lit(SINGULAR_TOL[real]), "limit": lit(SINGULAR_LIMIT[real]),
         "floor": lit(SINGULAR_FLOOR[real]),
         "zero": lit(0.0), "one": lit(1.0),
-        "params": [{"name": c_name(p[0]), "value": lit(p[1]), "comment": comment,
-                    "probe": f"(p->{c_name(p[0])} - p->{c_name(p[0])})"}
+        "params": [{"name": c_name(p.field), "value": lit(p.value), "comment": comment,
+                    "probe": f"(p->{c_name(p.field)} - p->{c_name(p.field)})"}
                    for p, comment in zip(iface.params, _param_comments(law))],
         "input_sum": " + ".join(arguments),
         "input_probe": "(" + " + ".join(f"({a} - {a})" for a in arguments) + ")",
@@ -329,7 +330,7 @@ def params_buffer(law: ControlLaw, values=None, dtype=np.float64) -> np.ndarray:
     """A `<name>_params_t` as an array: `values` (default: the model's) in the fields, `derived[]`,
     the filter coefficients and `valid` still zero (`<name>_params_update` fills them)."""
     iface = Interface.of(law)
-    values = [v for _, v, *_ in iface.params] if values is None else list(values)
+    values = [f.value for f in iface.params] if values is None else list(values)
     n_derived = len(derived_terms(law))
     design = estimator_of(law)
     n_filter = design.n_filter_values if design is not None else 0

@@ -50,7 +50,7 @@ def control_function(law: ControlLaw) -> ca.Function:
     iface = Interface.of(law)
     (x, ref, dist, p), env = _arguments(
         ("x", [s.sym for s in m.states]), ("ref", [s.sym for s in law.references]),
-        ("dist", [s.sym for s in law.disturbances]), ("p", [symbol(f[0]) for f in iface.params]))
+        ("dist", [s.sym for s in law.disturbances]), ("p", [symbol(f.field) for f in iface.params]))
     shared = Translator(env)
     shared.bind(law.definitions)
     u = [ca.SX(fallback_value(lo, hi)) for _, lo, hi in iface.inputs]
@@ -132,7 +132,7 @@ def estimator_function(law: ControlLaw) -> ca.Function | None:
     nm = len(design.measurements)
     if design.kind == "filters":
         p = ca.SX.sym("p", len(iface.params))
-        field = {f[0]: p[k] for k, f in enumerate(iface.params)}
+        field = {f.field: p[k] for k, f in enumerate(iface.params)}
         return _filters_function(design, field, ca.SX.sym("meas", nm), p)
     ekf = EkfGraph(law)
     Z, PF, MEAS, U, PP = (ca.MX.sym(n, k) for n, k in (("z", ekf.nz), ("P", ekf.nz ** 2), ("meas", nm),
@@ -156,7 +156,7 @@ class EkfGraph:
         self.nz = nz = len(design.z)
         self.nm = nm = len(design.measurements)
         p = ca.SX.sym("p", len(iface.params))
-        field = {f[0]: p[k] for k, f in enumerate(iface.params)}
+        field = {f.field: p[k] for k, f in enumerate(iface.params)}
         z, u = ca.SX.sym("z", nz), ca.SX.sym("u", len(m.inputs))
         env = {q.sym: field[q.name] for q in m.parameters}
         env.update({f.sym: field[str(f.sym)] for f in law.jump_fields})
@@ -180,7 +180,7 @@ class EkfGraph:
         h = ca.vertcat(*[tr(e) for e in design.h])
         h_jac = ca.jacobian(h, z) * ca.mtimes(ca.DM.ones(nm, 1), scale.T)
         self.meas = ca.Function("meas", [z, p], [h, h_jac])
-        self.fields = [f[0] for f in iface.params]
+        self.fields = [f.field for f in iface.params]
 
     def _arg(self, PP):
         return {name: PP[k] for k, name in enumerate(self.fields)}
@@ -232,6 +232,9 @@ class EkfGraph:
             g = ca.if_else(ca.logic_and(bound != z_post[i], pii > 0), (bound - z_post[i]) / self.design.z_scale[i] / pii, 0)
             z_post = z_post + self.scale * P[:, i] * g
             z_post[i] = bound
+        for _, i, lo, hi in self.design.parameters_estimated:
+            # a later projection's correlated move may have taken an earlier one out again: clamped
+            z_post[i] = ca.fmin(ca.fmax(z_post[i], lo), hi)
         return z_post
 
     def frozen_gain(self, Z, PF, PP):
@@ -372,7 +375,7 @@ class StepGraph:
         self.iface = Interface.of(law)
         self.control = control_function(law)
         self.ekf = EkfGraph(law) if design.kind == "ekf" else None
-        self.fields = [f[0] for f in self.iface.params]
+        self.fields = [f.field for f in self.iface.params]
         if design.kind == "filters":
             p = ca.SX.sym("p", len(self.fields))
             field = {f: p[k] for k, f in enumerate(self.fields)}

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Mapping
 
 from synth.model.quantities import QuantityUnits
-from synth.symbolic.contract import Interface
+from synth.symbolic.interface import Interface
 from synth.symbolic.law import ControlLaw
 
 
@@ -71,7 +71,7 @@ def interface_units(law: ControlLaw) -> InterfaceUnits:
         meas = tuple(q.measurement(mm.name) for mm in design.measurements)
         z = tuple(q.z_unit(design, n) for n in design.z_names) if design.kind == "ekf" else ()
     return InterfaceUnits(
-        {name: fields.get(name, "") for name, *_ in iface.params},
+        {f.field: fields.get(f.field, "") for f in iface.params},
         tuple(q.of(s) for s in iface.states), tuple(q.of(n) for n, *_ in iface.inputs),
         tuple(q.derivative(s, k) for s, k in iface.ref), tuple(q.derivative(s, k) for s, k in iface.dist),
         meas, z, time)

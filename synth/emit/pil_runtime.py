@@ -14,7 +14,7 @@ Example:
 from __future__ import annotations
 
 from synth.emit.templating import render
-from synth.symbolic.contract import Interface
+from synth.symbolic.interface import Interface
 from synth.symbolic.estimator import estimator_of
 from synth.symbolic.law import ControlLaw
 

@@ -16,6 +16,7 @@ import re
 import sympy
 
 from synth.emit.interface_units import interface_units
+from synth.model.numbers import poles_line
 from synth.model.quantities import QuantityUnits
 from synth.emit.cprinter import c_name
 from synth.emit.c_code import STATUS, Interface, derived_terms, fallback_value
@@ -271,7 +272,6 @@ def _proof_alarms(proof: dict | None) -> list[dict]:
 def _units_of(m) -> dict[str, str]:
     """Each state's, input's, disturbance's and parameter's unit as the report shows it (declared or
     inferred; "" where neither)."""
-    from synth.model.quantities import QuantityUnits
     q = QuantityUnits(m)
     return {v.name: q.of(v.name) or v.unit for v in m.states + m.inputs + m.disturbances + m.parameters}
 
@@ -291,7 +291,6 @@ def _design_rows(design: dict | None) -> list[str]:
 def _poles_text(analysis, poles) -> str:
     """`y: [-49.3, -75.6+228j, -75.6-228j]` of one set of poles (output by output), or the
     coefficients where the model gives none."""
-    from synth.design.poles import poles_line
     if poles is None:
         return "the model's coefficients"
     return poles_line({o.name: ps for o, ps in zip(analysis.outputs, poles)})
@@ -317,5 +316,4 @@ def _poles_line(design: dict | None, key: str) -> str:
 
 def _pairs_line(poles: dict) -> str:
     """`y: [...]` of poles given per output as pairs of real and imaginary parts (the design data)."""
-    from synth.design.poles import poles_line
     return poles_line({name: [complex(re, im) for re, im in values] for name, values in poles.items()})

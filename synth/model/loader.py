@@ -50,7 +50,7 @@ SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial
 INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag", "delay"}
 RANGE_KEYS = {"value", "min", "max"}
 MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
-ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps"}
+ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps", "lags"}
 SENSOR_KEYS = {"resolution", "noise", "delay", "bias", "present"}
 
 
@@ -737,8 +737,15 @@ def _estimator(raw: Any, doc: _Doc) -> EstimatorSpec:
     jumps = raw.get("jumps", "plain")
     if jumps not in ("expected", "plain"):
         raise ModelError("jumps must be 'expected' or 'plain'", **doc.err("estimator.jumps"))
+    lags = {}
+    for uname, value in _mapping(raw.get("lags"), doc, "estimator.lags").items():
+        key = f"estimator.lags.{uname}"
+        tau = _quantity(value, "s", doc, key, lambda r, k=key: parameter_value(r, doc.err(k)))
+        if not tau > 0:
+            raise ModelError("the lag the estimator models is a positive time constant (e.g. 5 ms)", **doc.err(key))
+        lags[str(uname)] = tau
     return EstimatorSpec(kind, tables["process_noise"], tables["initial_std"], int(substeps), corner,
-                         tuple(params), jumps)
+                         tuple(params), jumps, lags)
 
 
 def _mechanical_states(raw: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:

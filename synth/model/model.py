@@ -129,7 +129,10 @@ class EstimatorSpec:
     `parameters` names uncertain parameters (with a declared range) that the EKF estimates
     online as slowly varying states, projected onto their range; `jumps` says how `<name>_step`
     evaluates a definition of the law that jumps in an estimated state: "plain" (at the estimate
-    itself, the default) or "expected" (its expectation under the estimate's variance)."""
+    itself, the default) or "expected" (its expectation under the estimate's variance).  `lags`
+    maps an input to the time constant [s] of the first-order actuator lag (a valve's spool) the
+    EKF models as a state of its own: the plant's equations see the lagged input, the lag's state
+    follows the commanded one."""
     kind: str = "auto"
     process_noise: Mapping[str, float] = field(default_factory=dict)
     initial_std: Mapping[str, float] = field(default_factory=dict)
@@ -137,6 +140,7 @@ class EstimatorSpec:
     filter_corner: float | None = None
     parameters: tuple[str, ...] = ()
     jumps: str = "plain"
+    lags: Mapping[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

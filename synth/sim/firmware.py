@@ -12,7 +12,7 @@ Example:
     >>> from synth import analyze, derive_law, load_model
     >>> law = derive_law(analyze(load_model("tests/models/pendulum.yaml")))
     >>> fw = HostFirmware(law, "float")
-    >>> fw.start([v for _, v, *_ in Interface.of(law).params])
+    >>> fw.start([f.value for f in Interface.of(law).params])
     0
     >>> status, u = fw.control([0.1, 0.0], [0.0, 0.0, 0.0], [0.0])
     >>> status, u.dtype
@@ -30,7 +30,7 @@ import numpy as np
 
 from synth.emit.c_code import emit_c, params_buffer, params_update_function
 from synth.errors import ScenarioError
-from synth.symbolic.contract import Interface
+from synth.symbolic.interface import Interface
 from synth.symbolic.estimator import estimator_of
 from synth.symbolic.law import ControlLaw
 

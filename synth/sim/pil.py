@@ -35,7 +35,7 @@ import numpy as np
 from synth.emit.c_code import emit_c
 from synth.emit.pil_runtime import pil_runtime
 from synth.errors import ScenarioError
-from synth.symbolic.contract import Interface
+from synth.symbolic.interface import Interface
 from synth.symbolic.estimator import estimator_of
 from synth.symbolic.law import ControlLaw
 

@@ -10,11 +10,9 @@ The controller gets the raw sample as the order-0 value and the filter's
 internal derivatives as the higher orders.
 
 Example:
-    >>> from synth.model.expressions import symbol
-    >>> import sympy
-    >>> fns = derivative_functions(sympy.sin(2 * symbol("t")), 1)
-    >>> [round(float(f(0.0)), 6) for f in fns]
-    [0.0, 2.0]
+    >>> import numpy as np
+    >>> round(filter_corner(0.004), 1)
+    157.1
 """
 from __future__ import annotations
 
@@ -23,20 +21,7 @@ import math
 import numpy as np
 import sympy
 
-from synth.model.expressions import symbol
-
-T_SYM = symbol("t")
-
-
-def derivative_functions(expr: sympy.Expr, order: int):
-    """NumPy callables of t for expr and its derivatives up to `order`."""
-    out = []
-    current = expr
-    for _ in range(order + 1):
-        fn = sympy.lambdify(T_SYM, current, modules="numpy")
-        out.append(lambda t, fn=fn: np.broadcast_to(np.asarray(fn(t), dtype=float), np.shape(t)).copy())
-        current = sympy.diff(current, T_SYM)
-    return out
+from synth.model.time_signals import T_SYM, derivative_functions  # noqa: F401 (the simulation reads them here)
 
 
 def _expm(a: np.ndarray) -> np.ndarray:

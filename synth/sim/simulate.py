@@ -288,8 +288,8 @@ class ScenarioRunner:
         self.ref, self.dist = _signals(scenario, law, self.times)
         self.dgrid = np.ascontiguousarray(_plant_disturbances(scenario, plant, self.times, substeps))
         params = Interface.of(law).params
-        self.fields = [f[0] for f in params]
-        self.field_values = [f[1] for f in params]
+        self.fields = [f.field for f in params]
+        self.field_values = [f.value for f in params]
         if self.sensors is not None:   # the firmware's sample time is the loop's
             self.field_values[self.fields.index("T_s")] = scenario.sample_time
         # the plant may differ from the controller's model (scenario `plant: parameters`, another model)
@@ -362,6 +362,7 @@ class ScenarioRunner:
             step_ref = np.ascontiguousarray(sensors.step_reference(ref, self.times))
             sr0, sr_s = step_ref.ctypes.data, step_ref.strides[0]
             step, init = compiled.step, compiled.init
+            readings = np.full((n, len(sensors.design.measurements)), np.nan)
         if firmware is not None:
             firmware.start(values)
             nref, ndist = ref_c.shape[1], len(law.disturbances)
@@ -377,6 +378,7 @@ class ScenarioRunner:
                     status[k], us[k] = firmware.control(xc[k], ref_c[k, :nref], dist_c[k, :ndist])
             else:
                 meas[:] = sensors.measure(k, xs[k], self.dgrid[k, 0])
+                readings[k] = meas[:len(readings[k])]
                 if firmware is None:
                     if k == 0:
                         init(s_ptr, p_ptr, m_ptr)
@@ -414,7 +416,11 @@ class ScenarioRunner:
         result.u_applied = applied[:steps]
         result.u_lag = u_lag[:steps]     # each declared lag's output at the start of each sample
         result.estimates = None
+        result.readings = None
         if sensors is not None:
+            #: what the firmware read at each sample (noise, resolution, bias and delay as declared)
+            result.readings = readings[:steps]
+            result.reading_names = tuple(mm.name for mm in sensors.design.measurements)
             result.step_state = est[:steps]
             result.estimates = sensors.estimates(est[:steps], xs[:steps], self.times[:steps], plant_values)
             nx = len(model.states)
@@ -461,7 +467,7 @@ def _law_with_sensors(law: ControlLaw, scenario: Scenario) -> ControlLaw:
             # a parameter the remaining sensors cannot tell apart is not estimated in this scenario
             # (`ScenarioRunner.dropped` names it)
             sub = replace(sub, estimator=replace(sub.estimator, parameters=tuple(
-                p for p in sub.estimator.parameters if p != exc.parameter)))
+                p for p in sub.estimator.parameters if p not in exc.parameters)))
         except ModelError as exc:
             raise ScenarioError(f"without {', '.join(sorted(absent))}: {exc.message}",
                                 **model.where(f"scenarios.{scenario.name}.sensors")) from None
@@ -790,6 +796,11 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
     if estimates:   # a scenario on sensors: each estimate beside the true values above
         columns[-1:-1] = [col(f"{name}_est", q.derivative(*q.z(None, name))) for name in estimates]
         parts += [np.stack([e for e, _ in estimates.values()], axis=1)]
+    readings = getattr(result, "readings", None)
+    if readings is not None:   # the sensors' readings as the firmware got them: a record `synth identify` reads
+        units = {mm.name: mm.unit for mm in m.measurements}
+        columns[-1:-1] = [col(name, units.get(name, "")) for name in result.reading_names]
+        parts += [readings]
     table = np.hstack(parts + [result.status[:, None]])
     csv = directory / f"{name}.csv"
     with csv.open("w", encoding="utf-8", newline="\n") as fh:

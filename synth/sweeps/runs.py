@@ -122,7 +122,7 @@ def check_varies(model, varies: list[Vary], where: dict) -> None:
     from synth.emit.c_code import Interface
     lags = {lag_name(u.name) for u in model.inputs if u.lag is not None}
     delays = {delay_name(u.name) for u in model.inputs}
-    fields = {f[0] for f in Interface.of(derive_law(analyze(model))).params} | lags
+    fields = {f.field for f in Interface.of(derive_law(analyze(model))).params} | lags
     for v in varies:
         if v.name in lags and v.lo < 0:
             raise ScenarioError(f"--vary {v.name}: a lag is never negative", **where)

@@ -20,7 +20,7 @@ import casadi as ca
 import sympy
 
 from synth.symbolic.contract import SINGULAR_FLOOR
-from synth.symbolic.jumps import erfc_
+from synth.symbolic.special_functions import erfc_
 from synth.symbolic.sign_facts import SqrtNear
 
 _FUNCS = {sympy.exp: ca.exp, sympy.log: ca.log, sympy.sin: ca.sin, sympy.cos: ca.cos,

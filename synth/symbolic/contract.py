@@ -3,20 +3,14 @@
 The C, the CasADi functions, the NumPy reference evaluator, the manifest and the
 simulation agree on these: the status bits `<name>_control` returns, the limits at
 which a solution counts as singular, the fallback input, and the array layouts and
-params struct (`Interface`). They live here, below the law's evaluators and the
-emitters, so that each of them reads the contract rather than another's code.
+params struct (`symbolic.interface`, which reads the law). They live here, below the law's
+evaluators and the emitters, so that each of them reads the contract rather than another's code.
 
 Example:
     >>> [name for name, _, _ in STATUS][:3], fallback_value(0.2, 1.0)
     (['SATURATED', 'INPUT_NONFINITE', 'FALLBACK'], 0.2)
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:   # the law is built above the contract; the contract only reads it
-    from synth.symbolic.law import ControlLaw
 
 
 #: (name, bit, meaning): the contract of the return value, also in the manifest.
@@ -37,38 +31,6 @@ SINGULAR_LIMIT = {"double": 1e12, "float": 1e6}
 #: the C computes is then bounded by |w| / FLOOR, visibly to a static analyser (no overflow for
 #: |w| < 1e158 in double, 3e18 in float)
 SINGULAR_FLOOR = {"double": 1e-150, "float": 1e-20}
-
-
-@dataclass(frozen=True)
-class Interface:
-    """Array layouts and params struct of the generated function (shared with the manifest)."""
-    states: tuple[str, ...]
-    inputs: tuple[tuple[str, float | None, float | None], ...]
-    ref: tuple[tuple[str, int], ...]
-    dist: tuple[tuple[str, int], ...]
-    #: (field, value, role, output, order)
-    params: tuple[tuple[str, float, str, str | None, int | None], ...]
-    #: per input, the value while the decoupling matrix is singular (None: the fallback)
-    on_singular: tuple[float | None, ...] = ()
-
-    @staticmethod
-    def of(law: ControlLaw) -> "Interface":
-        m = law.model
-        params = tuple((p.name, p.value, "model", None, None) for p in m.parameters)
-        params += tuple((str(g.sym), g.value, "gain", g.output, g.order) for g in law.gains)
-        params += tuple((str(g.sym), g.value, "step_gain", g.output, g.order) for g in law.step_gains)
-        params += tuple((str(g.sym), g.value, "scheduled_gain", g.output, g.order)
-                        for corner in law.schedule_gains for g in corner)
-        params += tuple((str(f.sym), 0.0, "uncertainty", f.state, None) for f in law.jump_fields)
-        from synth.symbolic.estimator import estimator_of
-        design = estimator_of(law)
-        if design is not None:
-            params += tuple((f, v, "estimator", None, None) for f, v, _ in design.parameters())
-        return Interface(tuple(s.name for s in m.states),
-                         tuple((u.name, u.min, u.max) for u in m.inputs),
-                         tuple((s.signal, s.order) for s in law.references),
-                         tuple((s.signal, s.order) for s in law.disturbances), params,
-                         tuple(u.on_singular for u in m.inputs))
 
 
 def fallback_value(lo: float | None, hi: float | None) -> float:

@@ -49,6 +49,8 @@ from synth.errors import ModelError, UnobservableParameter
 from synth.model.model import Measurement, Model, inline_definitions
 from synth.model.expressions import symbol
 from synth.symbolic.calculus import derivative_symbol
+from synth.symbolic.contract import fallback_value
+from synth.model.time_signals import derivative_functions
 from synth.symbolic.domain import _anchors, _scale, sample
 from synth.symbolic.law import ControlLaw, per_law
 from synth.symbolic.sign_facts import SqrtNear, root_forms, sqrt_near
@@ -76,6 +78,8 @@ DEFAULT_RESET_TIME = 0.1
 DEFAULT_PARAMETER_HOLD = 0.25
 #: an estimated parameter's default process noise, relative to its initial std, per sqrt(s)
 DEFAULT_PARAMETER_NOISE = 1e-2
+#: the process noise of a modelled actuator lag's state, per sqrt(s), relative to the input's range
+DEFAULT_LAG_NOISE = 1e-2
 #: an estimated parameter's default initial std, relative to the width of its declared range
 DEFAULT_PARAMETER_STD = 0.25
 
@@ -163,6 +167,9 @@ class EstimatorDesign:
     #: EKF with estimated parameters: (the hold field, its default [s]); None without
     parameter_hold: tuple[str, float] | None = None
     warnings: tuple[str, ...] = ()
+    #: EKF: the actuator lags it models, (input, z index of the lagged input, time constant [s]): the
+    #: plant's equations see z[index], which follows the commanded input (estimator.lags)
+    lags: tuple[tuple[str, int, float], ...] = ()
     #: EKF: per z entry, the box the model is evaluated in ((lo, hi), either None; None: as it is): a
     #: state's domain (`domain_bounds`), above a fraction of its min where that is positive, and where
     #: each divisor linear in it keeps its design sign (`model_box`); an RK4 stage beyond it sees the
@@ -252,7 +259,10 @@ def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | No
     if kind == "auto":
         covered = all(s in direct for s in m.state_syms) and all(
             symbol(d) in direct for d in needed_dist)
-        kind = "filters" if covered else "ekf"
+        kind = "filters" if covered and not (spec and spec.lags) else "ekf"
+    if kind == "filters" and spec is not None and spec.lags:
+        raise ModelError("an actuator lag is modelled by the EKF only (type: ekf); derivative filters "
+                         "have no model to put it in", **m.where(f"estimator.lags.{next(iter(spec.lags))}"))
     names = [mm.name for mm in measurements]
     ranges = {v.sym: (v.min, v.max) for v in m.states + m.disturbances if v.min is not None or v.max is not None}
     common = dict(law=law, measurements=tuple(measurements), meas_exprs=exprs, sample_time=sample_time,
@@ -417,7 +427,6 @@ def _check_tuning_names(m: Model, spec, allowed, sections) -> None:
 def _signal_scale(m: Model, name: str, order: int) -> float:
     """The largest |d^(order)| of a disturbance over the scenarios (sampled), else 1 (used only
     where neither the estimator's initial_std nor the disturbance's declaration gives a magnitude)."""
-    from synth.sim.signals import derivative_functions
     best = 0.0
     for sc in m.scenarios:
         expr = sc.disturbance.get(name)
@@ -517,6 +526,30 @@ def _clean(expr):
     return expr
 
 
+def _lag_states(m: Model, spec) -> list:
+    """(input, the symbol of its lagged value, time constant) per input of `estimator.lags`."""
+    if spec is None or not spec.lags:
+        return []
+    inputs = {u.name: u for u in m.inputs}
+    out = []
+    for name, tau in spec.lags.items():
+        if name not in inputs:
+            raise ModelError(f"'{name}' is not an input (the estimator models the lag of an input: "
+                             f"{', '.join(inputs)})", **m.where(f"estimator.lags.{name}"))
+        taken = {v.name for v in m.states + m.inputs + m.disturbances + m.parameters + m.definitions}
+        if f"{name}_spool" in taken:
+            raise ModelError(f"the estimator names the lagged input '{name}_spool', which is already a name of "
+                             "the model; rename that", **m.where(f"estimator.lags.{name}"))
+        out.append((inputs[name], symbol(f"{name}_spool"), tau))
+    return out
+
+
+def _input_scale(u) -> float:
+    """An input's typical magnitude: the larger of its limits' magnitudes, else 1."""
+    limits = [abs(v) for v in (u.min, u.max) if v is not None and v != 0]
+    return max(limits) if limits else 1.0
+
+
 def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesign:
     m = law.model
     z = list(m.state_syms)
@@ -559,12 +592,24 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         scale.append(given.get(p.name) or DEFAULT_PARAMETER_STD * (p.max - p.min))
         initial.append(p.value)
         f.append(sympy.S.Zero)
+    lagged = _lag_states(m, spec)
+    for u, sym, tau in lagged:
+        z.append(sym)
+        names.append(str(sym))
+        owner.append((u.name, "lag"))
+        scale.append(given.get(u.name) or _input_scale(u))
+        initial.append(fallback_value(u.min, u.max))
+        f.append((u.sym - sym) / sympy.Float(tau))
+    # the plant's equations (and the definitions they use) see the lagged input, its state the command
+    spool = {u.sym: sym for u, sym, _ in lagged}
+    f = [e.xreplace(spool) for e in f[:len(m.states)]] + f[len(m.states):]
     unused = [d.sym for d in m.disturbances if d.name not in needed_dist]
     # a disturbance the law does not use is taken as 0 in the estimator's model
     f = [e.xreplace({s: 0 for s in unused}) for e in f]
     # with jumps in a state, the prediction takes them in expectation as the law does (jumps.py)
     source = law.expected_model or m
-    definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused})) for d in source.definitions)
+    definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused}).xreplace(spool))
+                        for d in source.definitions)
     # roots the declared ranges show non-negative in the form Eva follows, as the law's (sign_facts)
     definitions, _ = root_forms(m, definitions)
     meas = [e.xreplace({s: 0 for s in unused}) for e in common["meas_exprs"]]
@@ -578,7 +623,8 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     jac_s = tuple(tuple(a * sympy.Float(scale[j] / scale[i]) if a != 0 else a for j, a in enumerate(row))
                   for i, row in enumerate(jac))
     hjac_s = tuple(tuple(a * sympy.Float(scale[j]) if a != 0 else a for j, a in enumerate(row)) for row in hjac)
-    allowed = [s.name for s in m.states] + [d for d in needed_dist] + [p.name for p in estimated]
+    allowed = [s.name for s in m.states] + [d for d in needed_dist] + [p.name for p in estimated] + \
+        [u.name for u, _, _ in lagged]
     _check_tuning_names(m, spec, allowed, ("process_noise", "initial_std"))
     pn, ini = (spec.process_noise, spec.initial_std) if spec else ({}, {})
     process, init_std = [], []
@@ -588,12 +634,14 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         # integrators); the declared initial_std of a disturbance is that of its value (order 0)
         if order == "parameter":
             process.append((f"q_{n}", float(pn.get(base, DEFAULT_PARAMETER_NOISE * scale[i]))))
+        elif order == "lag":     # the spool follows the command it is given: a model one trusts
+            process.append((f"q_{n}", float(pn.get(base, DEFAULT_LAG_NOISE * scale[i]))))
         elif order is None or i in tops:
             default = scale[i] * (DEFAULT_STATE_NOISE if order is None else DEFAULT_CHAIN_NOISE)
             process.append((f"q_{n}", float(pn.get(base, default))))
         else:
             process.append((f"q_{n}", 0.0))
-        declared = ini.get(base) if order in (None, 0, "parameter") else None
+        declared = ini.get(base) if order in (None, 0, "parameter", "lag") else None
         init_std.append((f"sigma0_{n}", float(declared if declared is not None else scale[i])))
     z_from_meas = tuple(direct.get(s) for s in z)
     meas_noise = []
@@ -612,7 +660,8 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         x_source=tuple(("z", i) for i in range(len(m.states))),
         dist_source=tuple(("z", dist_index[(s.signal, s.order)]) for s in law.disturbances),
         parameters_estimated=tuple((p.name, z.index(p.sym), p.min, p.max) for p in estimated),
-        divisors=(divisors := _divisors(f, z, initial, definitions, m, set(m.input_syms))),
+        divisors=(divisors := _divisors(f, z, initial, definitions, m, set(m.input_syms) | set(spool.values()))),
+        lags=tuple((u.name, z.index(sym), tau) for u, sym, tau in lagged),
         model_box=model_box(m, z, scale, initial, divisors, definitions),
         gates=tuple((f"gate_{mm.name}", DEFAULT_GATE) for mm in common["measurements"]),
         parameter_hold=("t_hold_parameters", DEFAULT_PARAMETER_HOLD) if estimated else None,
@@ -821,11 +870,26 @@ def _check_observable(design: EstimatorDesign, where, linearized) -> str | None:
     params = [i for _, i, _, _ in design.parameters_estimated]
     base = [i for i in range(n) if i not in params]
     warning = _rank_test(design, linearized, base, used, where, None)
+    refused = []
     for i in params:
         # a parameter beside the states is refused where it is not observable at all; how well a
         # scenario excites it (a weak direction at frozen points is the rule for a constant) is
         # reported per scenario by the simulation
-        _rank_test(design, linearized, base + [i], used, where, design.z_names[i])
+        try:
+            _rank_test(design, linearized, base + [i], used, where, design.z_names[i])
+        except UnobservableParameter as exc:
+            refused.append(exc)
+    if refused:
+        m = design.model
+        names = [exc.parameter for exc in refused]
+        what = "; ".join(exc.message.split(": ", 1)[1] if ": " in exc.message else exc.message for exc in refused)
+        exc = UnobservableParameter(
+            f"{'the parameter ' + names[0] + ' cannot' if len(names) == 1 else 'the parameters ' + ', '.join(names) + ' cannot'}"
+            f" be estimated: {what} (the test is pointwise: a frozen linearization at each sampled point; a "
+            "parameter a trajectory excites may still be told apart along it, which the simulation reports)",
+            names[0], **m.where(f"estimator.parameters.{list(m.estimator.parameters).index(names[0])}"))
+        exc.parameters = tuple(names)
+        raise exc
     return warning
 
 
@@ -839,8 +903,11 @@ def _rank_test(design: EstimatorDesign, linearized, idx, used: str, where, param
         blocks, cur = [], c
         with np.errstate(all="ignore"):
             for _ in range(n):
-                norm = np.linalg.norm(cur)
-                cur = cur / norm if norm > 0 else cur     # normalized before it can overflow
+                # each row (a measurement's k-th derivative) to unit length: a 1 um encoder and a 0.05
+                # bar transducer weigh alike whatever the quantities' scales, and a state measured as
+                # it is keeps a unit row (normalized before it can overflow)
+                norms = np.linalg.norm(cur, axis=1, keepdims=True)
+                cur = np.where(norms > 0, cur / np.where(norms > 0, norms, 1.0), cur)
                 blocks.append(cur)
                 cur = cur @ a
         obs = np.vstack(blocks)
@@ -862,14 +929,20 @@ def _rank_test(design: EstimatorDesign, linearized, idx, used: str, where, param
             # how much of each quantity lies in the unobservable subspace
             worst_null = np.sqrt(np.sum(vt[rank:] ** 2, axis=0))
     names = [design.z_names[i] for i in idx]
+    measured = {k for k, i in enumerate(idx) if design.z_from_meas[i] is not None}
     if best[1] is not None:
-        weak = [names[i] for i in np.argsort(-best[1], kind="stable") if best[1][i] > 0.1]
+        weak = [names[i] for i in np.argsort(-best[1], kind="stable") if best[1][i] > 0.1 and i not in measured]
+        if not weak:
+            return None     # the weak direction is one a sensor measures as it is
         return (f"{', '.join(weak)} only weakly observable from the measurements ({used}): relative "
-                f"conditioning {best[0]:.1e} at the best sampled point; estimates in that direction "
+                f"conditioning {best[0]:.1e} at the best sampled point (each measurement's derivatives "
+                "weighed alike; a pointwise test of the linearization); estimates in that direction "
                 "converge slowly and follow noise and model errors")
     if worst_null is None:
         return None   # no point where the Jacobians are finite: nothing to conclude
-    hidden = [names[i] for i in np.argsort(-worst_null, kind="stable") if worst_null[i] > 1e-3]
+    hidden = [names[i] for i in np.argsort(-worst_null, kind="stable") if worst_null[i] > 1e-3 and i not in measured]
+    if not hidden:
+        return None
     if parameter is not None:
         m = design.model
         index = list(m.estimator.parameters).index(parameter)

@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from synth.symbolic.contract import SINGULAR_FLOOR, SINGULAR_LIMIT, STATUS, Interface, fallback_value
+from synth.symbolic.contract import SINGULAR_FLOOR, SINGULAR_LIMIT, STATUS, fallback_value
+from synth.symbolic.interface import Interface
 from synth.symbolic.law import ControlLaw
 from synth.symbolic.sign_facts import sqrt_near
 
@@ -68,12 +69,12 @@ class LawEvaluator:
         x, ref, dist = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (x, ref, dist))
         n = x.shape[0]
         if params is None:
-            params = [v for _, v, *_ in self.iface.params]
+            params = [f.value for f in self.iface.params]
         params = np.broadcast_to(np.asarray(params, dtype=float), (n, len(self.iface.params)))
         values = {s.sym: x[:, k] for k, s in enumerate(m.states)}
         values.update({s.sym: ref[:, k] for k, s in enumerate(self.law.references)})
         values.update({s.sym: dist[:, k] for k, s in enumerate(self.law.disturbances)})
-        values.update({sympy.Symbol(f[0], real=True): params[:, k] for k, f in enumerate(self.iface.params)})
+        values.update({sympy.Symbol(f.field, real=True): params[:, k] for k, f in enumerate(self.iface.params)})
         fallback = np.array([fallback_value(lo, hi) for _, lo, hi in self.iface.inputs])
         u = np.tile(fallback, (n, 1))
         status = np.zeros(n, dtype=int)

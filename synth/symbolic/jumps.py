@@ -46,6 +46,8 @@ import numpy as np
 import sympy
 
 from synth.model.expressions import symbol
+from synth.symbolic.domain import sample
+from synth.symbolic.special_functions import erfc_
 
 
 @dataclass(frozen=True)
@@ -53,16 +55,6 @@ class JumpField:
     """The params field holding the standard deviation of a state's estimate (0: plain evaluation)."""
     state: str
     sym: sympy.Symbol
-
-
-class erfc_(sympy.Function):
-    """The complementary error function as the C, CasADi and NumPy back ends print it (SymPy's own
-    erfc rewrites itself; this one keeps its form), with its derivative -2 exp(-t^2) / sqrt(pi)."""
-    nargs = 1
-
-    def fdiff(self, argindex=1):
-        t = self.args[0]
-        return -2 * sympy.exp(-t ** 2) / sympy.sqrt(sympy.pi)
 
 
 def jump_field_symbol(state: str) -> sympy.Symbol:
@@ -88,7 +80,6 @@ def expected_model(model, points=None):
     states = {s.sym: s.name for s in model.states}
     inputs = set(model.input_syms)
     if points is None:
-        from synth.symbolic.domain import sample
         points = sample(model, count=8)
     known = dict(points)
     known.update(model.parameter_values)
@@ -120,7 +111,6 @@ def jump_surfaces(model, points=None) -> tuple[sympy.Expr, ...]:
     states = {s.sym: s.name for s in model.states}
     inputs = set(model.input_syms)
     if points is None:
-        from synth.symbolic.domain import sample
         points = sample(model, count=8)
     known = dict(points)
     known.update(model.parameter_values)

@@ -26,7 +26,7 @@ import numpy as np
 import sympy
 from sympy.core.relational import Relational
 
-from synth.symbolic.jumps import erfc_
+from synth.symbolic.special_functions import erfc_
 from synth.symbolic.sign_facts import SqrtNear
 
 #: |argument| of exp/sinh/cosh beyond which double precision over- or underflows

@@ -9,72 +9,72 @@ synth: "0.1.0"
 given_poles:
   y: [-50, "-40+40j", "-40-40j"]
 poles:
-  y: [-179, "-34.1+102j", "-34.1-102j"]
+  y: [-251, "-36.2+103j", "-36.2-103j"]
 changed: true
-reason: "for every scenario: the sampled loop of the given poles was unstable on 10 of 15 declared plants, worst corner M = max, F_c = max, U.lag = max with rho 1.006 in scenario load_measured; with these (q_v = 10, v_s = 0.0355), the worst is rho 0.998 (corner M = max, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 6.47 to 0.882; full state (_control): the poles for every scenario, not refined apart (they were found from the pole families: `synth tune` refines one configuration); on the measurements (_step): the poles for every scenario, not refined apart (they were found from the pole families: `synth tune` refines one configuration)"
+reason: "for every scenario: the sampled loop of the given poles was unstable on 10 of 15 declared plants, worst corner M = max, F_c = max, U.lag = max with rho 1.006 in scenario load_measured; with these (q_v = 10, v_s = 0.0276), the worst is rho 0.998 (corner M = max, F_c = max, U.lag = max), and the simulated worst case over the declared plants (max|e| relative to the given design's nominal run, penalties added; the mean over the scenarios) went from 6.47 to 1.11; full state (_control): the poles for every scenario, not refined apart (they were found from the pole families: `synth tune` refines one configuration); on the measurements (_step): the poles for every scenario, not refined apart (they were found from the pole families: `synth tune` refines one configuration)"
 sample_time: 0.001
 scenarios: ["sine", "sine_measured", "load_measured", "move_measured"]
 plants:
   - plant: "nominal"
     parameters: {}
-    rho: {sine: 0.9698, sine_measured: 0.9965, load_measured: 0.9971, move_measured: 0.9976}
+    rho: {sine: 0.9652, sine_measured: 0.9972, load_measured: 0.9971, move_measured: 0.9976}
     verdict: stable
   - plant: "M = min"
     parameters: {M: 1}
-    rho: {sine: 0.948, sine_measured: 0.9965, load_measured: 0.9971, move_measured: 0.9976}
+    rho: {sine: 0.9304, sine_measured: 0.9972, load_measured: 0.9971, move_measured: 0.9976}
     verdict: stable
   - plant: "M = max"
     parameters: {M: 3}
-    rho: {sine: 0.9796, sine_measured: 0.9965, load_measured: 0.9971, move_measured: 0.9976}
+    rho: {sine: 0.9775, sine_measured: 0.9971, load_measured: 0.9971, move_measured: 0.9976}
     verdict: stable
   - plant: "F_c = min"
     parameters: {F_c: 5}
-    rho: {sine: 0.9724, sine_measured: 0.9966, load_measured: 0.9968, move_measured: 0.9971}
+    rho: {sine: 0.9687, sine_measured: 0.9972, load_measured: 0.9969, move_measured: 0.9971}
     verdict: stable
   - plant: "F_c = max"
     parameters: {F_c: 30}
-    rho: {sine: 0.9689, sine_measured: 0.9964, load_measured: 0.9972, move_measured: 0.9981}
+    rho: {sine: 0.9658, sine_measured: 0.997, load_measured: 0.9973, move_measured: 0.998}
     verdict: stable
   - plant: "U.lag = min"
     parameters: {U.lag: 0}
-    rho: {sine: 0.9698, sine_measured: 0.9965, load_measured: 0.9971, move_measured: 0.9976}
+    rho: {sine: 0.9652, sine_measured: 0.9972, load_measured: 0.9971, move_measured: 0.9976}
     verdict: stable
   - plant: "U.lag = max"
     parameters: {U.lag: 0.002}
-    rho: {sine: 0.968, sine_measured: 0.9959, load_measured: 0.9973, move_measured: 0.9978}
+    rho: {sine: 0.9634, sine_measured: 0.9977, load_measured: 0.9973, move_measured: 0.9978}
     verdict: stable
   - plant: "corner M = min, F_c = min, U.lag = min"
     parameters: {M: 1, F_c: 5, U.lag: 0}
-    rho: {sine: 0.9504, sine_measured: 0.9965, load_measured: 0.9969, move_measured: 0.997}
+    rho: {sine: 0.935, sine_measured: 0.9973, load_measured: 0.9969, move_measured: 0.9971}
     verdict: stable
   - plant: "corner M = min, F_c = min, U.lag = max"
     parameters: {M: 1, F_c: 5, U.lag: 0.002}
-    rho: {sine: 0.9719, sine_measured: 0.9973, load_measured: 0.9971, move_measured: 0.9979}
+    rho: {sine: 0.9459, sine_measured: 0.9979, load_measured: 0.9971, move_measured: 0.9975}
     verdict: stable
   - plant: "corner M = min, F_c = max, U.lag = min"
     parameters: {M: 1, F_c: 30, U.lag: 0}
-    rho: {sine: 0.9455, sine_measured: 0.9963, load_measured: 0.9972, move_measured: 0.998}
+    rho: {sine: 0.9314, sine_measured: 0.9969, load_measured: 0.9973, move_measured: 0.998}
     verdict: stable
   - plant: "corner M = min, F_c = max, U.lag = max"
     parameters: {M: 1, F_c: 30, U.lag: 0.002}
-    rho: {sine: 0.9624, sine_measured: 0.996, load_measured: 0.9973, move_measured: 0.9981}
+    rho: {sine: 0.9365, sine_measured: 0.9974, load_measured: 0.9974, move_measured: 0.9981}
     verdict: stable
   - plant: "corner M = max, F_c = min, U.lag = min"
     parameters: {M: 3, F_c: 5, U.lag: 0}
-    rho: {sine: 0.9816, sine_measured: 0.9966, load_measured: 0.9968, move_measured: 0.9971}
+    rho: {sine: 0.9802, sine_measured: 0.9972, load_measured: 0.9969, move_measured: 0.9971}
     verdict: stable
   - plant: "corner M = max, F_c = min, U.lag = max"
     parameters: {M: 3, F_c: 5, U.lag: 0.002}
-    rho: {sine: 0.9819, sine_measured: 0.996, load_measured: 0.9971, move_measured: 0.9977}
+    rho: {sine: 0.98, sine_measured: 0.9977, load_measured: 0.9972, move_measured: 0.998}
     verdict: stable
   - plant: "corner M = max, F_c = max, U.lag = min"
     parameters: {M: 3, F_c: 30, U.lag: 0}
-    rho: {sine: 0.979, sine_measured: 0.9964, load_measured: 0.9972, move_measured: 0.9981}
+    rho: {sine: 0.9773, sine_measured: 0.997, load_measured: 0.9973, move_measured: 0.998}
     verdict: stable
   - plant: "corner M = max, F_c = max, U.lag = max"
     parameters: {M: 3, F_c: 30, U.lag: 0.002}
-    rho: {sine: 0.9776, sine_measured: 0.9957, load_measured: 0.9973, move_measured: 0.9982}
+    rho: {sine: 0.9752, sine_measured: 0.9975, load_measured: 0.9974, move_measured: 0.9982}
     verdict: stable
-controller_model: {v_s: 0.0355}
+controller_model: {v_s: 0.0276}
 process_noise: {v: 10}
-search: {evaluations: 64, simulated_cost_before: 6.4733, simulated_cost_after: 0.8818}
+search: {evaluations: 32, simulated_cost_before: 6.4733, simulated_cost_after: 1.1076}
