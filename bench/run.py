@@ -883,6 +883,34 @@ def bench_lag_estimation(tmp: Path) -> None:
                           f"{100 * e['max_relative_error_after_3s']:.1f} %)" for n, e in est.items()))
 
 
+def bench_identify(tmp: Path) -> None:
+    """`synth identify` on the cylinder: bell_measured simulated on a plant with other parameters,
+    identified back from the example's values (the issue's round trip), and the time of a record of
+    25,000 samples with four parameters."""
+    import dataclasses
+    from synth.design.shipped import shipped_law
+    from synth.identification.fit import identify
+    from synth.sim.simulate import run_scenario, write_result
+    print("\n== Identification: the cylinder's bell_measured on another plant, identified back (multiple shooting)")
+    print("goals: each within 5 % (F_s 15 %), the truth inside the 95 % interval for >= 4 of 5, <= 60 s; "
+          "25,000 samples and four parameters <= 60 s")
+    m = synth.load_model(CYLINDER)
+    law = shipped_law(m).law
+    truth = {"E_oil": 1.37e9, "m_ta": 112.0, "F_c": 380.0, "F_s": 95.0, "f_vi": 2600.0}
+    for duration, names in ((10.0, list(truth)), (100.0, ["E_oil", "m_ta", "F_c", "f_vi"])):
+        sc = {s.name: s for s in m.scenarios}["bell_measured"]
+        sc = dataclasses.replace(sc, duration=duration, plant=dataclasses.replace(sc.plant, parameters=dict(truth)))
+        plant = dataclasses.replace(m, scenarios=tuple(sc if s.name == sc.name else s for s in m.scenarios))
+        csv = write_result(run_scenario(plant, "bell_measured", law=law), tmp / f"id{int(duration)}")[0]
+        result = identify(m, [csv], names)
+        inside = sum(e.interval[0] <= truth[e.name] <= e.interval[1] for e in result.estimates)
+        print(f"{len(result.records[0].t)} samples, {len(names)} parameters: {result.seconds:.1f} s, "
+              f"{result.method['iterations']} iterations; truth inside the interval for {inside} of {len(names)}")
+        for e in result.estimates:
+            print(f"   {e.name:<6} {e.value:.6g} (std {e.std:.3g}, from {e.initial:g}): "
+                  f"{100 * (e.value / truth[e.name] - 1):+.2f} % of the truth")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -896,6 +924,7 @@ def main() -> None:
         bench_estimation(tmp)
         bench_lag_estimation(tmp)
         bench_field(tmp)
+        bench_identify(tmp)
         bench_fragility(tmp)
         bench_robustness(tmp)
         bench_sweep(tmp)

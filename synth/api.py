@@ -28,10 +28,12 @@ from synth.sweeps.tune import tune
 from synth.sim.sampled_loop import robustness
 from synth.design.search import robust_design
 from synth.design.shipped import Shipped, shipped_law
+from synth.identification.fit import Identification, identification_data, identify
 
 __all__ = ["Analysis", "ControlLaw", "Controller", "EstimatorDesign", "EstimatorSpec", "LawEvaluator",
            "Measurement", "Model", "Parameter", "Sensor", "SimulationResult", "Variable", "analysis_data",
            "analysis_text", "analyze", "build_files", "control_function", "derive_law", "design_estimator",
            "estimator_function", "load_model", "load_model_text", "plant_function", "run_scenario",
            "run_scenarios", "sweep", "symbol", "tune", "Vary", "write_files", "write_result", "step_function",
-           "robustness", "robust_design", "shipped_law", "Shipped"]
+           "robustness", "robust_design", "shipped_law", "Shipped", "identify", "Identification",
+           "identification_data"]

@@ -20,7 +20,7 @@ from pathlib import Path
 from synth import __version__
 from synth.errors import BuildError, SynthError
 
-COMMANDS = ("build", "design", "analyze", "simulate", "sweep", "tune")
+COMMANDS = ("build", "design", "analyze", "simulate", "sweep", "tune", "identify")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,6 +56,18 @@ def _parser() -> argparse.ArgumentParser:
     design.add_argument("model", help="model file (YAML)")
     design.add_argument("-o", "--output", help="where to write the design (default: MODEL.design.yaml beside "
                                                 "the model, where the build reads it)")
+    ident = sub.add_parser("identify", help="estimate the model's parameters from records of the machine "
+                                            "(multiple shooting) and record them in MODEL.identification.yaml")
+    ident.add_argument("model", help="model file (YAML)")
+    ident.add_argument("--data", action="append", required=True, metavar="RUN.csv",
+                       help="a record (CSV with a header: t, the inputs, the sensors; a unit in brackets is "
+                            "converted); give it again for more records")
+    ident.add_argument("--estimate", required=True, metavar="NAME,...", help="the parameters to estimate")
+    ident.add_argument("--validate", action="append", default=[], metavar="RUN.csv",
+                       help="a held-out record to validate the estimates on")
+    ident.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    ident.add_argument("-o", "--output", help="where to write the record (default: MODEL.identification.yaml "
+                                              "beside the model)")
     analyze = sub.add_parser("analyze", help="print relative degrees, branches, decoupling matrix")
     analyze.add_argument("model", help="model file (YAML)")
     analyze.add_argument("--json", action="store_true", help="print exactly one JSON object")
@@ -254,6 +266,29 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
     return found
 
 
+def _identify(args) -> int:
+    from synth import __version__ as version
+    from synth.identification.fit import (identification_data, identification_path, identification_text, identify,
+                                    record_text)
+    from synth.model.loader import load_model
+    model = load_model(args.model)
+    estimate = [n.strip() for n in args.estimate.split(",") if n.strip()]
+    result = identify(model, args.data, estimate, args.validate)
+    path = Path(args.output) if args.output else identification_path(model.source)
+    text = record_text(result, version)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    if args.json:
+        print(json.dumps(identification_data(result), indent=2, allow_nan=False))
+    else:
+        print(identification_text(result))
+        print(path)
+    for w in result.warnings:
+        print(f"{model.source}: warning: identify: {w}", file=sys.stderr)
+    return 0
+
+
 def _design(args) -> int:
     from synth import __version__ as version
     from synth.design.record import design_path, write_record
@@ -336,10 +371,15 @@ def _analyze(args) -> int:
             with Progress("sampled loop", unit="runs") as progress:
                 found = robustness(derive_law(analysis), progress=progress)
             robust = robustness_data(found) if found else None
+    data = analysis_data(analysis, robust, design)
     if args.json:
-        print(json.dumps(analysis_data(analysis, robust, design), indent=2))
+        print(json.dumps(data, indent=2))
     else:
         print(analysis_text(analysis, robust, design), end="")
+    sys.stdout.flush()
+    # the report holds them too; on standard error each carries its file, as every warning does
+    for warning in data["warnings"]:
+        print(f"{model.source}: warning: {warning}", file=sys.stderr)
     return 0
 
 
@@ -396,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
             stream.reconfigure(errors="backslashreplace")
     try:
         code = {"build": _build, "design": _design, "analyze": _analyze, "simulate": _simulate, "sweep": _sweep,
-                "tune": _tune}[args.command](args)
+                "tune": _tune, "identify": _identify}[args.command](args)
         sys.stdout.flush()   # a closed pipe shows here, not at interpreter exit
         return code
     except SynthError as exc:

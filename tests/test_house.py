@@ -19,7 +19,7 @@ LAYERS = (
     ("synth.model",),
     ("synth.symbolic",),
     ("synth.emit",),
-    ("synth.sim", "synth.build", "synth.proof", "synth.identify"),
+    ("synth.sim", "synth.build", "synth.proof", "synth.identification"),
     ("synth.design",),
     ("synth.sweeps",),
     ("synth.cli", "synth.api", "synth.__main__"),

@@ -786,17 +786,19 @@ def write_result(result: SimulationResult, directory: str | Path) -> list[Path]:
 
     def col(name: str, unit: str) -> str:     # a column and its unit: "x2 [m/s]"
         return f"{name} [{unit}]" if unit else name
+    readings = getattr(result, "readings", None)
+    # on sensors the law is fed the estimator's disturbances, not the plant's: named `<d>_fed` there
+    fed = "_fed" if readings is not None else ""
     columns = ([col("t", str(q.time) if q.checked else "")] + [col(s.name, q.of(s.name)) for s in m.states]
                + [col(f"{o.name}_ref", q.of(o.name)) for o in m.outputs]
                + [col(u.name, q.of(u.name)) for u in m.inputs]
-               + [col(str(s.sym), q.derivative(s.signal, s.order)) for s in result.law.disturbances]
+               + [col(f"{s.sym}{fed}", q.derivative(s.signal, s.order)) for s in result.law.disturbances]
                + [col(f"e_{o.name}", q.of(o.name)) for o in m.outputs] + ["status"])
     parts = [result.t[:, None], result.x, result.y_ref, result.u, result.dist, result.y_ref - result.y]
     estimates = getattr(result, "estimates", None) or {}
     if estimates:   # a scenario on sensors: each estimate beside the true values above
         columns[-1:-1] = [col(f"{name}_est", q.derivative(*q.z(None, name))) for name in estimates]
         parts += [np.stack([e for e, _ in estimates.values()], axis=1)]
-    readings = getattr(result, "readings", None)
     if readings is not None:   # the sensors' readings as the firmware got them: a record `synth identify` reads
         units = {mm.name: mm.unit for mm in m.measurements}
         columns[-1:-1] = [col(name, units.get(name, "")) for name in result.reading_names]

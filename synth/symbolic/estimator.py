@@ -526,6 +526,42 @@ def _clean(expr):
     return expr
 
 
+def _ekf_tuning(spec, names, owner, scale, tops) -> tuple[list, list]:
+    """(process noise, initial std) fields per z entry: the declared value under the entry's owner
+    (a state's, a disturbance's, a parameter's, a lagged input's name), else a default from its scale.
+    Process noise drives the states, the parameters, the lags and the top of each disturbance chain
+    (its other entries are exact integrators); a disturbance's declared initial_std is that of its
+    value (order 0)."""
+    pn, ini = (spec.process_noise, spec.initial_std) if spec else ({}, {})
+    process, init_std = [], []
+    for i, (n, (base, order)) in enumerate(zip(names, owner)):
+        if order == "parameter":
+            process.append((f"q_{n}", float(pn.get(base, DEFAULT_PARAMETER_NOISE * scale[i]))))
+        elif order == "lag":     # the spool follows the command it is given: a model one trusts
+            process.append((f"q_{n}", float(pn.get(base, DEFAULT_LAG_NOISE * scale[i]))))
+        elif order is None or i in tops:
+            default = scale[i] * (DEFAULT_STATE_NOISE if order is None else DEFAULT_CHAIN_NOISE)
+            process.append((f"q_{n}", float(pn.get(base, default))))
+        else:
+            process.append((f"q_{n}", 0.0))
+        declared = ini.get(base) if order in (None, 0, "parameter", "lag") else None
+        init_std.append((f"sigma0_{n}", float(declared if declared is not None else scale[i])))
+    return process, init_std
+
+
+def _meas_noise(measurements, meas, z, scale) -> list:
+    """(field, std) per measurement: its declared noise, else DEFAULT_MEAS_NOISE of the scale of the
+    quantity it reads as it is (1 for a reading of an expression)."""
+    out = []
+    for mm, e in zip(measurements, meas):
+        if mm.noise is not None:
+            out.append((f"r_{mm.name}", mm.noise))
+            continue
+        j = z.index(e) if e in z else None
+        out.append((f"r_{mm.name}", DEFAULT_MEAS_NOISE * (scale[j] if j is not None else 1.0)))
+    return out
+
+
 def _lag_states(m: Model, spec) -> list:
     """(input, the symbol of its lagged value, time constant) per input of `estimator.lags`."""
     if spec is None or not spec.lags:
@@ -542,6 +578,13 @@ def _lag_states(m: Model, spec) -> list:
                              "the model; rename that", **m.where(f"estimator.lags.{name}"))
         out.append((inputs[name], symbol(f"{name}_spool"), tau))
     return out
+
+
+def _lagged_dynamics(m: Model, f: list, lagged: list, spool: dict) -> list:
+    """The EKF's dz/dt with its lags: the plant's equations see each lagged input (`spool`), and each
+    lag's state follows the command with its time constant."""
+    return ([e.xreplace(spool) for e in f[:len(m.states)]] + f[len(m.states):]
+            + [(u.sym - sym) / sympy.Float(tau) for u, sym, tau in lagged])
 
 
 def _input_scale(u) -> float:
@@ -593,16 +636,14 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         initial.append(p.value)
         f.append(sympy.S.Zero)
     lagged = _lag_states(m, spec)
-    for u, sym, tau in lagged:
+    for u, sym, tau in lagged:       # z entries of their own, after the parameters
         z.append(sym)
         names.append(str(sym))
         owner.append((u.name, "lag"))
         scale.append(given.get(u.name) or _input_scale(u))
         initial.append(fallback_value(u.min, u.max))
-        f.append((u.sym - sym) / sympy.Float(tau))
-    # the plant's equations (and the definitions they use) see the lagged input, its state the command
     spool = {u.sym: sym for u, sym, _ in lagged}
-    f = [e.xreplace(spool) for e in f[:len(m.states)]] + f[len(m.states):]
+    f = _lagged_dynamics(m, f, lagged, spool)
     unused = [d.sym for d in m.disturbances if d.name not in needed_dist]
     # a disturbance the law does not use is taken as 0 in the estimator's model
     f = [e.xreplace({s: 0 for s in unused}) for e in f]
@@ -626,31 +667,10 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     allowed = [s.name for s in m.states] + [d for d in needed_dist] + [p.name for p in estimated] + \
         [u.name for u, _, _ in lagged]
     _check_tuning_names(m, spec, allowed, ("process_noise", "initial_std"))
-    pn, ini = (spec.process_noise, spec.initial_std) if spec else ({}, {})
-    process, init_std = [], []
     tops = {dist_index[(d, k - 1)] for d, k in needed_dist.items() if k > 0}
-    for i, (n, (base, order)) in enumerate(zip(names, owner)):
-        # process noise drives the states and the top of each chain (its other entries are exact
-        # integrators); the declared initial_std of a disturbance is that of its value (order 0)
-        if order == "parameter":
-            process.append((f"q_{n}", float(pn.get(base, DEFAULT_PARAMETER_NOISE * scale[i]))))
-        elif order == "lag":     # the spool follows the command it is given: a model one trusts
-            process.append((f"q_{n}", float(pn.get(base, DEFAULT_LAG_NOISE * scale[i]))))
-        elif order is None or i in tops:
-            default = scale[i] * (DEFAULT_STATE_NOISE if order is None else DEFAULT_CHAIN_NOISE)
-            process.append((f"q_{n}", float(pn.get(base, default))))
-        else:
-            process.append((f"q_{n}", 0.0))
-        declared = ini.get(base) if order in (None, 0, "parameter", "lag") else None
-        init_std.append((f"sigma0_{n}", float(declared if declared is not None else scale[i])))
+    process, init_std = _ekf_tuning(spec, names, owner, scale, tops)
     z_from_meas = tuple(direct.get(s) for s in z)
-    meas_noise = []
-    for mm, e in zip(common["measurements"], meas):
-        if mm.noise is not None:
-            meas_noise.append((f"r_{mm.name}", mm.noise))
-            continue
-        j = z.index(e) if e in z else None
-        meas_noise.append((f"r_{mm.name}", DEFAULT_MEAS_NOISE * (scale[j] if j is not None else 1.0)))
+    meas_noise = _meas_noise(common["measurements"], meas, z, scale)
     design = EstimatorDesign(
         kind="ekf", z=tuple(z), z_names=tuple(names), z_scale=tuple(float(s) for s in scale),
         z_initial=tuple(float(v) for v in initial), z_from_meas=z_from_meas, f=tuple(f),

@@ -1,0 +1,347 @@
+"""`synth identify`: a model's parameters from the machine's records, with what the data showed.
+
+`identify(model, records, estimate)` fits the named parameters (and every unmeasured state at the
+nodes) by multiple shooting (`shooting`), from the model file's values and, where the fit from
+there leaves residuals well above the sensors' noise, from further starts inside the declared
+ranges; it returns the estimates with standard deviations (the inverse Gauss-Newton Hessian scaled
+by the residuals), 95 % intervals, the correlation matrix, the parameters the records cannot tell
+apart, the fit per record and sensor (rms against the declared noise, fit %, the residuals' lag-1
+autocorrelation) and, on held-out records, the validation fit.
+
+Each sensor's weight is its declared noise; after the first fit each weight is set to the rms of
+that sensor's residuals and the fit repeated (sensors of different scales weigh as they deserve).
+
+Example (the tank of tests/models/first_order.yaml, its outflow coefficient k 0.03 where the
+model says 0.02, the level read with 1 mm noise):
+    >>> import os, tempfile
+    >>> from synth.model.loader import load_model
+    >>> m = load_model("tests/models/first_order.yaml")
+    >>> t = np.arange(0.0, 40.0, 0.05)
+    >>> u = 0.5 + 0.4 * np.sin(0.3 * t)
+    >>> h = [0.5]
+    >>> for k in range(len(t) - 1):
+    ...     x = h[-1]
+    ...     for _ in range(20):
+    ...         x += 0.0025 * (0.1 * u[k] - 0.03 * np.sqrt(x)) / 0.5
+    ...     h.append(x)
+    >>> h = np.array(h) + np.random.default_rng(1).normal(0.0, 1e-3, len(t))
+    >>> path = os.path.join(tempfile.mkdtemp(), "tank.csv")
+    >>> np.savetxt(path, np.column_stack([t, u, h]), delimiter=",", header="t,u,h", comments="")
+    >>> k = identify(m, [path], ["k"]).estimates[0]
+    >>> round(k.value, 3), k.interval[0] < 0.03 < k.interval[1]
+    (0.03, True)
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from synth.errors import SynthError
+from synth.identification.data import DataError, Record, read_record
+from synth.identification.shooting import Fit, Problem, Solver, identifiability, parameter_covariance
+from synth.model.model import Model
+from synth.model.numbers import number_text
+
+#: the two-sided 95 % quantile of the normal distribution
+Z95 = 1.959963984540054
+#: a fit whose weighted rms residual exceeds this (1: the sensors' noise) tries further starts
+RESTART_RMS = 2.0
+#: significant digits of the values written (the record and the JSON), so that another CPU's last
+#: bits do not change a byte: well below any standard deviation the fit can show
+DIGITS = 6
+
+
+class IdentifyError(SynthError):
+    """A request `synth identify` cannot do as given (located at the model or the data file)."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    name: str
+    value: float
+    std: float
+    interval: tuple[float, float]
+    unit: str
+    initial: float
+    at_bound: bool
+
+
+@dataclass(frozen=True)
+class Identification:
+    model: Model
+    records: tuple[Record, ...]
+    estimates: tuple[Estimate, ...]
+    correlation: tuple[tuple[float, ...], ...]
+    method: dict
+    fit: dict
+    validation: dict
+    unidentifiable: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    seconds: float = 0.0
+    starts: tuple[dict, ...] = field(default_factory=tuple)
+
+
+def _check_estimate(model: Model, estimate: list[str]) -> None:
+    names = {p.name: p for p in model.parameters}
+    where = model.where("parameters")
+    if not estimate:
+        raise IdentifyError("name the parameters to estimate (--estimate NAME,...)", **where)
+    for k, n in enumerate(estimate):
+        if n not in names:
+            raise IdentifyError(f"'{n}' is not a parameter of the model (it has {', '.join(names)})",
+                                file=model.source, line=1, key="estimate")
+        if n in estimate[:k]:
+            raise IdentifyError(f"'{n}' is named twice", file=model.source, line=1, key="estimate")
+
+
+def _starts(model: Model, estimate: list[str]) -> list[np.ndarray]:
+    """The model file's values first, then the range's middle and quarter points (where declared)."""
+    params = {p.name: p for p in model.parameters}
+    first = np.array([params[n].value for n in estimate], dtype=float)
+    out = [first]
+    ranged = [(p.min, p.max) if p.min is not None and p.max is not None else None
+              for p in (params[n] for n in estimate)]
+    for f in (0.5, 0.25, 0.75):
+        cand = np.array([lo + f * (hi - lo) if r is not None else v
+                         for v, r in zip(first, ranged) for lo, hi in [r or (0.0, 0.0)]])
+        if not any(np.allclose(cand, o) for o in out):
+            out.append(cand)
+    return out
+
+
+def _round(v: float) -> float:
+    return float(f"{v:.{DIGITS}g}") if math.isfinite(v) and v != 0 else float(v)
+
+
+def identify(model: Model, data, estimate, validate=(), segment: int = 10, substeps: int = 10,
+             progress=None) -> Identification:
+    """Fit `estimate` (parameter names) to the records `data` (paths or Records); `validate` are
+    held-out records.  See the module docstring."""
+    started = time.perf_counter()
+    estimate = list(estimate)
+    _check_estimate(model, estimate)
+    records = [r if isinstance(r, Record) else read_record(model, r) for r in data]
+    held = [r if isinstance(r, Record) else read_record(model, r) for r in validate]
+    if not records:
+        raise IdentifyError("give at least one record (--data RUN.csv)", file=model.source, line=1, key="data")
+    for r in records[1:] + held:
+        if r.signals != records[0].signals:
+            raise DataError(f"the record reads {', '.join(r.names)}, the first one {', '.join(records[0].names)}: "
+                            "every record must hold the same sensors", file=r.path, line=1, key="header")
+    n_readings = sum(int(np.sum(np.isfinite(r.y))) for r in records)
+    if n_readings < 10 * max(1, len(estimate)):
+        last = records[-1]
+        raise DataError(f"{n_readings} readings for {len(estimate)} parameters: too few to estimate them "
+                        "(at least ten readings per parameter)", file=last.path, line=1, key="t")
+    params = {p.name: p for p in model.parameters}
+    bounds = [(params[n].min, params[n].max) for n in estimate]
+    problem = Problem(model, records, estimate, segment, substeps)
+    solver = Solver(problem)
+    tried, best = [], None
+    for start in _starts(model, estimate):
+        nodes = problem.initial_nodes(start)
+        fit = solver.solve(start, nodes, bounds)
+        tried.append({"start": [float(v) for v in start], "cost": fit.cost, "iterations": fit.iterations})
+        if best is None or fit.cost < best.cost:
+            best = fit
+        if progress is not None:
+            progress(len(tried))
+        if _weighted_rms(best) <= RESTART_RMS:
+            break
+    # each sensor weighed by its own residuals; the fit repeated from there where a weight moved by
+    # more than a factor of two, else only its Hessian taken again with the new weights
+    rms = _sensor_rms(best, problem)
+    problem.sigma = problem.sigma * np.where(rms > 0, rms, 1.0)
+    solver = Solver(problem)
+    if np.any((rms > 0) & ((rms > 2.0) | (rms < 0.5))):
+        best = solver.solve(best.theta, best.nodes, bounds)
+    else:
+        best = solver.refresh(best)
+    n_unknown = problem.ne + best.nodes.size
+    n_res = int(np.sum(np.isfinite(best.residuals)))
+    cov, s2, schur = parameter_covariance(problem, best, n_res - n_unknown + best.nodes.size)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    names = estimate
+    unidentifiable = identifiability(names, schur, best.theta, problem.theta_scale)
+    corr = cov / np.outer(np.where(std > 0, std, 1.0), np.where(std > 0, std, 1.0))
+    from synth.model.quantities import QuantityUnits
+    q = QuantityUnits(model)
+    estimates = tuple(Estimate(n, _round(v), _round(s), (_round(v - Z95 * s), _round(v + Z95 * s)),
+                               q.of(n) or params[n].unit, float(params[n].value), not free)
+                      for n, v, s, free in zip(names, best.theta, std, best.free))
+    warnings = []
+    for e in estimates:
+        if e.at_bound:
+            warnings.append(f"{e.name} ended at its declared bound ({e.value:g}): the data may want it "
+                            "outside the range; its interval is not meaningful there")
+    for r in records:
+        if r.unmeasured_disturbances:
+            warnings.append(f"{r.path}: no column for {', '.join(r.unmeasured_disturbances)}: taken as 0")
+    fit_table = _fit_table(problem, best)
+    validation = {}
+    for r in held:
+        validation[r.path] = _validate(model, r, estimate, best.theta, segment, substeps, problem.sigma)
+    method = {"name": "multiple shooting", "segment_samples": segment, "substeps": substeps,
+              "solver": "Levenberg-Marquardt on the sparse normal equations (CasADi derivatives)",
+              "iterations": best.iterations, "converged": best.converged, "stop": best.message,
+              "residual_variance_factor": _round(s2), "starts": len(tried)}
+    return Identification(model, tuple(records), estimates,
+                          tuple(tuple(_round(float(c)) for c in row) for row in corr), method, fit_table,
+                          validation, tuple(unidentifiable), tuple(warnings),
+                          time.perf_counter() - started, tuple(tried))
+
+
+def _weighted_rms(fit: Fit) -> float:
+    r = fit.residuals[np.isfinite(fit.residuals)]
+    return float(np.sqrt(np.mean(r ** 2))) if r.size else 0.0
+
+
+def _sensor_rms(fit: Fit, problem: Problem) -> np.ndarray:
+    out = []
+    for j in range(problem.ny):
+        r = fit.residuals[:, j, :]
+        r = r[np.isfinite(r)]
+        out.append(float(np.sqrt(np.mean(r ** 2))) if r.size else 0.0)
+    return np.array(out)
+
+
+def _fit_table(problem: Problem, fit: Fit) -> dict:
+    """Per record and sensor: rms residual (in the sensor's unit), its declared noise, the fit %
+    (100 (1 - |y - y_hat| / |y - mean y|)) and the residuals' lag-1 autocorrelation."""
+    out = {}
+    k0 = 0
+    for r, pc in zip(problem.records, problem.pieces):
+        n = len(pc.start)
+        res = fit.residuals[k0:k0 + n] * problem.sigma[None, :, None]
+        k0 += n
+        rows = {}
+        for j, name in enumerate(r.names):
+            e = np.concatenate([res[k, j, :pc.length[k]] for k in range(n)])
+            y = np.concatenate([r.y[a:a + ln, j] for a, ln in zip(pc.start, pc.length)])
+            good = np.isfinite(e) & np.isfinite(y)
+            e, y = e[good], y[good]
+            kind, i = r.signals[j]
+            declared = problem.model.measurements[i].noise if kind == "meas" else None
+            spread = float(np.linalg.norm(y - y.mean())) if y.size else 0.0
+            rows[name] = {"rms": _round(float(np.sqrt(np.mean(e ** 2)))) if e.size else None,
+                          "noise": declared,
+                          "fit_percent": _round(100.0 * (1.0 - float(np.linalg.norm(e)) / spread)) if spread else None,
+                          "autocorrelation_lag1": _round(float(np.corrcoef(e[:-1], e[1:])[0, 1]))
+                          if e.size > 2 and np.std(e) > 0 else None,
+                          "samples": int(e.size)}
+        out[r.path] = rows
+    return out
+
+
+def _validate(model, record, estimate, theta, segment, substeps, sigma) -> dict:
+    """The fit of a held-out record with the estimates fixed: the states at its nodes fitted, each
+    piece of `segment` samples predicted from its node (a `segment`-sample prediction: the record
+    may come from a plant with an integrator, where a free run from the first sample says little)."""
+    problem = Problem(model, [record], estimate, segment, substeps)
+    problem.sigma = sigma
+    solver = Solver(problem, fix_theta=True)
+    fit = solver.solve(theta, problem.initial_nodes(theta), [(None, None)] * len(estimate))
+    table = _fit_table(problem, fit)[record.path]
+    return {"kind": f"{segment}-sample prediction from states fitted at the nodes", "sensors": table}
+
+
+def _finite(value):
+    """JSON without NaN or Infinity: a value that is not finite is null."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, (np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+def identification_data(result: Identification) -> dict:
+    """The object `synth identify --json` prints (every number finite, or null)."""
+    return _finite(_identification_data(result))
+
+
+def _identification_data(result: Identification) -> dict:
+    names = [e.name for e in result.estimates]
+    return {
+        "model": result.model.source,
+        "parameters": {e.name: {"value": e.value, "std": e.std, "interval": list(e.interval), "unit": e.unit,
+                                "initial": e.initial, "at_bound": e.at_bound} for e in result.estimates},
+        "correlation": {"parameters": names, "matrix": [list(row) for row in result.correlation]},
+        "method": result.method,
+        "fit": result.fit,
+        "validation": result.validation,
+        "unidentifiable": list(result.unidentifiable),
+        "warnings": list(result.warnings),
+        "data": [{"file": r.path, "digest": r.digest, "samples": int(len(r.t)), "missing": r.missing,
+                  "segments": len(r.segments), "columns_used": list(r.names),
+                  "columns_set_aside": [c for c, _ in r.ignored]} for r in result.records],
+    }
+
+
+def identification_text(result: Identification) -> str:
+    """The table `synth identify` prints."""
+    lines = [f"identification of {result.model.name}: {result.method['name']}, "
+             f"{result.method['iterations']} iterations ({result.method['stop']}), "
+             f"{result.method['starts']} start(s), {result.seconds:.1f} s",
+             f"{'parameter':<12}{'estimate':>14}{'std':>12}{'95 % interval':>30}  unit   (from)"]
+    for e in result.estimates:
+        interval = f"[{e.interval[0]:.6g}, {e.interval[1]:.6g}]"
+        lines.append(f"{e.name:<12}{e.value:>14.6g}{e.std:>12.3g}{interval:>30}  {e.unit:<6} ({e.initial:g})")
+    if len(result.estimates) > 1:
+        lines.append("correlation: " + "; ".join(
+            f"{a.name}-{b.name} {result.correlation[i][j]:+.2f}" for i, a in enumerate(result.estimates)
+            for j, b in enumerate(result.estimates) if j > i))
+    for path, rows in result.fit.items():
+        lines.append(f"fit {path}: " + "; ".join(
+            f"{n} rms {v['rms']:.3g}" + (f" (noise {v['noise']:.3g})" if v["noise"] else "") +
+            (f", {v['fit_percent']:.1f} %" if v["fit_percent"] is not None else "") for n, v in rows.items()))
+    for path, val in result.validation.items():
+        lines.append(f"validation {path} ({val['kind']}): " + "; ".join(
+            f"{n} {v['fit_percent']:.1f} %" for n, v in val["sensors"].items() if v["fit_percent"] is not None))
+    lines += [f"not identifiable: {u}" for u in result.unidentifiable]
+    lines += [f"warning: {w}" for w in result.warnings]
+    return "\n".join(lines)
+
+
+
+
+def identification_path(model_source: str) -> Path:
+    """MODEL.identification.yaml beside the model file."""
+    path = Path(model_source)
+    return path.with_name(path.stem + ".identification.yaml")
+
+
+def record_text(result: Identification, version: str) -> str:
+    """The identification record (YAML that any 1.1 or 1.2 reader takes as it is): the model's and
+    every data file's digest, the method, the estimates with their std and 95 % interval."""
+    def q(text: str) -> str:
+        return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+    m = result.model
+    lines = [f"# The identification of {Path(m.source).name} by `synth identify` (synth {version}): the",
+             "# estimates are in the model's units; `interval` is the 95 % interval from the inverse",
+             "# Gauss-Newton Hessian scaled by the residuals (it assumes the model explains the data).",
+             f"identification_of: {q(Path(m.source).name)}",
+             f"model_digest: {q(m.digest)}",
+             f"synth: {q(version)}",
+             "data:"]
+    for r in result.records:
+        lines.append(f"  - {{file: {q(Path(r.path).name)}, digest: {q(r.digest)}, samples: {len(r.t)}}}")
+    lines.append(f"method: {{name: {q(result.method['name'])}, segment_samples: {result.method['segment_samples']}, "
+                 f"substeps: {result.method['substeps']}}}")
+    def num(v: float) -> str:
+        return number_text(v) if math.isfinite(v) else "null"
+    lines.append("parameters:")
+    for e in result.estimates:
+        lines.append(f"  {e.name}: {{value: {num(e.value)}, std: {num(e.std)}, "
+                     f"interval: [{num(e.interval[0])}, {num(e.interval[1])}], unit: {q(e.unit)}}}")
+    if result.unidentifiable:
+        lines.append("not_identifiable:")
+        lines += [f"  - {q(u)}" for u in result.unidentifiable]
+    return "\n".join(lines) + "\n"

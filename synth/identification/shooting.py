@@ -1,0 +1,467 @@
+"""Multiple shooting: the model's parameters and its states at nodes fitted to the readings.
+
+A record is cut into pieces of `segment` samples; each piece starts from a state of its own (a
+node) and is integrated over the measured inputs (held over each sample, RK4 with `substeps` per
+sample), its predicted readings compared with the measured ones (weighted by each sensor's noise),
+and the end of each piece tied to the next node by a heavily weighted defect.  The drift that
+makes a free simulation from the measured input fail on a plant with an integrator, with friction
+that switches with the velocity or under a closed loop does not accumulate over more than one
+piece, so the fit holds where output-error fits diverge; states no sensor reads come out of the
+fit at every node (the initial state included).
+
+Exact derivatives come from CasADi (one function per piece, mapped over the pieces on two
+threads); the least-squares problem is solved by Levenberg-Marquardt on the sparse normal
+equations (the nodes couple only their neighbours), with the parameters kept in their declared
+ranges.  The covariance of the estimates is the inverse Gauss-Newton Hessian scaled by the
+residuals; a parameter block whose Hessian is near singular is named, with the combination it
+does determine.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from synth.emit.casadi_function import plant_function
+from synth.identification.data import Record
+from synth.model.model import Model
+from synth.symbolic.casadi_bridge import Translator
+
+#: the defect's standard deviation, relative to each state's scale: loose first (the pieces may
+#: disagree while the parameters move), then tight (a continuity constraint in all but name)
+DEFECT_STDS = (1e-2, 1e-3, 1e-4)
+#: records of more samples times substeps than this have their pieces compiled (JIT)
+JIT_WORK = 20000
+#: Levenberg-Marquardt: iterations at most, the relative decrease of the cost that ends them
+MAX_ITERATIONS = 60
+COST_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Pieces:
+    """A record cut into pieces: per piece its first sample and length; `chain_end[i]` is True where
+    piece i ends a segment of the record (no defect ties it to the next)."""
+    start: np.ndarray
+    length: np.ndarray
+    chain_end: np.ndarray
+
+
+def cut(record: Record, segment: int) -> Pieces:
+    starts, lengths, ends = [], [], []
+    for a, b in record.segments:
+        k = a
+        while k < b - 1:
+            n = min(segment, b - 1 - k)
+            starts.append(k)
+            lengths.append(n)
+            k += n
+            ends.append(k >= b - 1)
+    return Pieces(np.array(starts, dtype=int), np.array(lengths, dtype=int), np.array(ends, dtype=bool))
+
+
+class Problem:
+    """The fit of `estimate` (parameter names) to `records`, by multiple shooting."""
+
+    def __init__(self, model: Model, records: list[Record], estimate: list[str], segment: int = 25,
+                 substeps: int = 4, threads: int = 2):
+        self.model = model
+        self.records = records
+        self.estimate = list(estimate)
+        self.segment = segment
+        names = [p.name for p in model.parameters]
+        self.index = [names.index(n) for n in estimate]
+        self.p_nominal = np.array([p.value for p in model.parameters], dtype=float)
+        self.nx, self.nu, self.nd = len(model.states), len(model.inputs), len(model.disturbances)
+        self.ne = len(estimate)
+        self.pieces = [cut(r, segment) for r in records]
+        self.signals = records[0].signals
+        for r in records[1:]:
+            if r.signals != self.signals:
+                raise ValueError("records with other sensors")      # data.check_records says which
+        self.ny = len(self.signals)
+        self._build(substeps, threads)
+        self.x_scale = self._state_scale()
+        self.theta_scale = np.array([self._parameter_scale(model.parameters[i]) for i in self.index])
+        self.sigma = np.array([self._noise(s) for s in self.signals])
+
+    # --- the CasADi functions
+    def _build(self, substeps: int, threads: int) -> None:
+        m = self.model
+        plant = plant_function(m)
+        x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("d", self.nd)
+        th, pf, dt = ca.SX.sym("th", self.ne), ca.SX.sym("pf", len(self.p_nominal)), ca.SX.sym("dt")
+        p = [pf[i] for i in range(len(self.p_nominal))]
+        for k, i in enumerate(self.index):
+            p[i] = th[k]
+        p = ca.vertcat(*p)
+        h = dt / substeps
+        xs = x
+        for _ in range(substeps):
+            k1 = plant(xs, u, d, p)
+            k2 = plant(xs + h / 2 * k1, u, d, p)
+            k3 = plant(xs + h / 2 * k2, u, d, p)
+            k4 = plant(xs + h * k3, u, d, p)
+            xs = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        step = ca.Function("step", [x, u, d, dt, th, pf], [xs])
+        env = dict(zip(m.state_syms, ca.vertsplit(x)))
+        env.update(zip(m.disturbance_syms, ca.vertsplit(d)))
+        env.update(zip([q.sym for q in m.parameters], ca.vertsplit(p)))
+        tr = Translator(env)       # a measurement's expression has its definitions inlined
+        readings = [tr(m.measurements[i].expr) if kind == "meas" else x[i] for kind, i in self.signals]
+        read = ca.Function("read", [x, d, th, pf], [ca.vertcat(*readings)])
+        L = self.segment
+        s = ca.MX.sym("s", self.nx)
+        U, D, DT = ca.MX.sym("U", self.nu, L), ca.MX.sym("D", self.nd, L), ca.MX.sym("DT", 1, L)
+        TH, PF = ca.MX.sym("TH", self.ne), ca.MX.sym("PF", len(self.p_nominal))
+        X = step.mapaccum("steps", L)(s, U, D, DT, ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
+        before = ca.horzcat(s, X[:, :L - 1])          # the state at each sample of the piece
+        Y = read.map(L)(before, D, ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
+        out = ca.vertcat(ca.vec(Y), X[:, L - 1])
+        jac = ca.jacobian(out, ca.vertcat(s, TH))
+        piece = ca.Function("piece", [s, U, D, DT, TH, PF], [out, jac])
+        work = sum(len(r.t) for r in self.records) * substeps
+        if work > JIT_WORK:      # compiled with the system C compiler where one is there (8 s at -O1 for
+            try:                 # the cylinder, then 8x faster); CasADi's virtual machine otherwise
+                piece = ca.Function("piece", [s, U, D, DT, TH, PF], [out, jac],
+                                    {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}})
+            except RuntimeError:
+                pass
+        self.piece = piece.map(max(1, sum(len(pc.start) for pc in self.pieces)), "thread", threads)
+        self.read = read
+        self.step = step
+
+    def _state_scale(self) -> np.ndarray:
+        out = []
+        for v in self.model.states:
+            span = [abs(b) for b in (v.min, v.max) if b is not None]
+            out.append(max(span) if span and max(span) > 0 else abs(v.nominal or 0.0) or 1.0)
+        return np.array(out, dtype=float)
+
+    @staticmethod
+    def _parameter_scale(p) -> float:
+        return abs(p.value) if p.value else (p.max - p.min if p.min is not None and p.max is not None else 1.0)
+
+    def _noise(self, signal) -> float:
+        kind, i = signal
+        if kind == "meas" and self.model.measurements[i].noise:
+            return float(self.model.measurements[i].noise)
+        column = np.concatenate([r.y[:, self.signals.index(signal)] for r in self.records])
+        column = column[np.isfinite(column)]
+        spread = float(np.std(column)) if column.size > 1 else 0.0
+        return 1e-3 * spread if spread > 0 else 1e-6
+
+    # --- evaluation
+    def layout(self):
+        """Per record, the first node's index among all nodes."""
+        first, n = [], 0
+        for pc in self.pieces:
+            first.append(n)
+            n += len(pc.start) + int(np.sum(pc.chain_end))     # a chain's end has a node of its own
+        return first, n
+
+    def arrays(self):
+        """The mapped piece function's inputs U, D, DT (padded with dt = 0) and the readings Y
+        (NaN where missing or padded), piece by piece over all records."""
+        L = self.segment
+        U, D, DT, Y = [], [], [], []
+        for r, pc in zip(self.records, self.pieces):
+            for a, n in zip(pc.start, pc.length):
+                u = np.zeros((self.nu, L))
+                d = np.zeros((self.nd, L))
+                dt = np.zeros((1, L))
+                y = np.full((self.ny, L), np.nan)
+                u[:, :n] = r.u[a:a + n].T
+                d[:, :n] = r.d[a:a + n].T
+                dt[0, :n] = np.diff(r.t[a:a + n + 1])
+                y[:, :n] = r.y[a:a + n].T
+                u[:, n:] = u[:, n - 1:n]
+                d[:, n:] = d[:, n - 1:n]
+                U.append(u), D.append(d), DT.append(dt), Y.append(y)
+        return np.hstack(U), np.hstack(D), np.hstack(DT), np.stack(Y)
+
+    def node_map(self):
+        """Per piece: (its node, the node its end must meet or -1, its last reading's sample + 1)."""
+        out = []
+        node = 0
+        for pc in self.pieces:
+            for k in range(len(pc.start)):
+                out.append((node, node + 1))
+                node += 1
+                if pc.chain_end[k]:
+                    node += 1         # the chain's final node: the state after its last sample
+        return out, node
+
+    def initial_nodes(self, theta: np.ndarray) -> np.ndarray:
+        """Node states from a sequential simulation over each record, the states the readings show
+        directly (a state's column, or a sensor that reads one state as it is) put back at each node."""
+        m = self.model
+        direct = {}
+        for j, (kind, i) in enumerate(self.signals):
+            if kind == "state":
+                direct[i] = j
+            elif m.measurements[i].expr in m.state_syms:
+                direct[m.state_syms.index(m.measurements[i].expr)] = j
+        guess = []
+        for v in m.states:
+            lo, hi = v.min, v.max
+            guess.append(v.nominal if v.nominal is not None else 0.5 * (lo + hi) if lo is not None and hi is not None
+                         else 0.0)
+        guess = np.array(guess, dtype=float)
+        nodes = []
+        for r, pc in zip(self.records, self.pieces):
+            x = guess.copy()
+            for k, (a, n) in enumerate(zip(pc.start, pc.length)):
+                for i, j in direct.items():
+                    if np.isfinite(r.y[a, j]):
+                        x[i] = r.y[a, j]
+                nodes.append(x.copy())
+                for q in range(a, a + n):
+                    nxt = np.array(self.step(x, r.u[q], r.d[q], r.t[q + 1] - r.t[q], theta, self.p_nominal)).ravel()
+                    x = nxt if np.all(np.isfinite(nxt)) else x
+                if pc.chain_end[k]:
+                    end = a + n
+                    for i, j in direct.items():
+                        if np.isfinite(r.y[end, j]):
+                            x[i] = r.y[end, j]
+                    nodes.append(x.copy())
+        return np.array(nodes)
+
+
+@dataclass
+class Fit:
+    """The solution of one start: parameters, nodes, the residuals, the normal equations' parts."""
+    theta: np.ndarray
+    nodes: np.ndarray
+    cost: float
+    iterations: int
+    residuals: np.ndarray            # weighted reading residuals, pieces x ny x L (NaN: none)
+    hessian: sp.csc_matrix | None = None
+    converged: bool = False
+    message: str = ""
+    free: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+
+class Solver:
+    """Levenberg-Marquardt over (the estimated parameters, every node) of one Problem."""
+
+    def __init__(self, problem: Problem, fix_theta: bool = False):
+        self.pr = problem
+        self.defect_std = DEFECT_STDS[-1]
+        self.U, self.D, self.DT, self.Y = problem.arrays()
+        self.links, self.n_nodes = problem.node_map()
+        self.fix_theta = fix_theta
+        self.mask = np.isfinite(self.Y)
+        self.Yz = np.where(self.mask, self.Y, 0.0)
+
+    def evaluate(self, theta, nodes, jacobian=True):
+        pr = self.pr
+        first = np.array([a for a, _ in self.links])
+        S = nodes[first].T
+        out, jac = pr.piece(S, self.U, self.D, self.DT, np.tile(theta[:, None], (1, len(first))) if pr.ne else
+                            np.zeros((0, len(first))), np.tile(pr.p_nominal[:, None], (1, len(first))))
+        out = np.array(out)
+        L, ny, nx = pr.segment, pr.ny, pr.nx
+        n_out = ny * L + nx
+        out = out.reshape(n_out, len(first), order="F")
+        Yhat = out[:ny * L].T.reshape(len(first), L, ny).transpose(0, 2, 1)
+        xend = out[ny * L:].T
+        sigma = pr.sigma[None, :, None]
+        r_meas = np.where(self.mask, (Yhat - self.Yz) / sigma, 0.0)
+        ends = np.array([b for _, b in self.links])
+        defect_scale = self.defect_std * pr.x_scale
+        r_def = (xend - nodes[ends]) / defect_scale
+        if not jacobian:
+            return r_meas, r_def, None
+        jac = np.array(jac).reshape(n_out, len(first), nx + pr.ne).transpose(1, 0, 2)
+        return r_meas, r_def, jac
+
+    def _system(self, theta, nodes):
+        """The residual vector and its sparse Jacobian in scaled variables z = (theta / theta_scale,
+        nodes / x_scale): rows piece by piece (readings, then the defect)."""
+        pr = self.pr
+        r_meas, r_def, jac = self.evaluate(theta, nodes)
+        L, ny, nx, ne = pr.segment, pr.ny, pr.nx, pr.ne
+        n_pieces = len(self.links)
+        rows, cols, vals = [], [], []
+        res = []
+        offset = 0
+        node_col = ne
+        sig = np.tile(pr.sigma, L)                       # readings ordered sample-major (vec of ny x L)
+        for k, (a, b) in enumerate(self.links):
+            mask = self.mask[k].T.ravel()                # L x ny -> sample-major like vec(Y)
+            r = r_meas[k].T.ravel()
+            J = jac[k]
+            Jm = J[:ny * L] / sig[:, None]
+            Jm = Jm * mask[:, None]
+            Jd = J[ny * L:] / (self.defect_std * pr.x_scale)[:, None]
+            block = np.vstack([Jm, Jd])
+            block_res = np.concatenate([r, r_def[k]])
+            n_rows = len(block_res)
+            # columns: the node (scaled), the parameters (scaled)
+            node_part = block[:, :nx] * pr.x_scale[None, :]
+            theta_part = block[:, nx:] * pr.theta_scale[None, :]
+            rr, cc = np.nonzero(node_part)
+            rows.append(offset + rr), cols.append(node_col + a * nx + cc), vals.append(node_part[rr, cc])
+            if ne and not self.fix_theta:
+                rr, cc = np.nonzero(theta_part)
+                rows.append(offset + rr), cols.append(cc), vals.append(theta_part[rr, cc])
+            # the defect's -I on the next node
+            rows.append(offset + ny * L + np.arange(nx)), cols.append(node_col + b * nx + np.arange(nx))
+            vals.append(-pr.x_scale / (self.defect_std * pr.x_scale))
+            res.append(block_res)
+            offset += n_rows
+        n_cols = ne + self.n_nodes * nx
+        J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(offset, n_cols))
+        return np.concatenate(res), J, r_meas
+
+    def refresh(self, fit: Fit) -> Fit:
+        """The fit's residuals and Hessian again at its solution (after the weights changed)."""
+        _, J, r_meas = self._system(fit.theta, fit.nodes)
+        mask_r = np.where(self.mask, r_meas, np.nan)
+        cost = 0.5 * float(np.nansum(mask_r ** 2))
+        return Fit(fit.theta, fit.nodes, cost, fit.iterations, mask_r, (J.T @ J).tocsc(), fit.converged,
+                   fit.message, fit.free)
+
+    def solve(self, theta0, nodes0, bounds) -> Fit:
+        """The fit from (theta0, nodes0), through the sequence of defect weights DEFECT_STDS."""
+        fit = None
+        iterations = 0
+        for std in DEFECT_STDS:
+            self.defect_std = std
+            fit = self._solve(theta0, nodes0, bounds)
+            theta0, nodes0 = fit.theta, fit.nodes
+            iterations += fit.iterations
+        fit.iterations = iterations
+        return fit
+
+    def _solve(self, theta0, nodes0, bounds) -> Fit:
+        pr = self.pr
+        nx, ne = pr.nx, pr.ne
+        theta, nodes = theta0.astype(float).copy(), nodes0.astype(float).copy()
+        lo = np.array([b[0] if b[0] is not None else -np.inf for b in bounds])
+        hi = np.array([b[1] if b[1] is not None else np.inf for b in bounds])
+        r, J, r_meas = self._system(theta, nodes)
+        cost = 0.5 * float(r @ r)
+        lam = 1e-3
+        it = 0
+        converged = False
+        message = "the iteration limit was reached"
+        n_cols = J.shape[1]
+        for it in range(1, MAX_ITERATIONS + 1):
+            H = (J.T @ J).tocsc()
+            g = J.T @ r
+            if self.fix_theta and ne:
+                H = H[ne:, ne:]
+                g = g[ne:]
+            diag = H.diagonal().copy()
+            diag[diag <= 0] = 1.0
+            improved = False
+            for _ in range(12):
+                A = H + sp.diags(lam * diag)
+                try:
+                    step = -spla.splu(A.tocsc()).solve(g)
+                except RuntimeError:
+                    lam *= 10.0
+                    continue
+                full = np.zeros(n_cols)
+                if self.fix_theta and ne:
+                    full[ne:] = step
+                else:
+                    full = step
+                new_theta = np.clip(theta + full[:ne] * pr.theta_scale, lo, hi) if ne else theta
+                new_nodes = nodes + (full[ne:].reshape(-1, nx) * pr.x_scale[None, :])
+                r_new, J_new, rm_new = self._system(new_theta, new_nodes)
+                new_cost = 0.5 * float(r_new @ r_new)
+                if np.isfinite(new_cost) and new_cost < cost:
+                    improved = True
+                    break
+                lam *= 10.0
+            if not improved:
+                converged = True
+                message = "no step lowers the cost further"
+                break
+            decrease = (cost - new_cost) / max(cost, 1e-300)
+            theta, nodes, r, J, r_meas, cost = new_theta, new_nodes, r_new, J_new, rm_new, new_cost
+            lam = max(lam / 10.0, 1e-12)
+            if decrease < COST_TOLERANCE:
+                converged = True
+                message = "the cost no longer decreases"
+                break
+        H = (J.T @ J).tocsc()
+        free = np.ones(ne, dtype=bool)
+        if ne:
+            span = np.maximum(np.abs(theta), 1e-300)
+            free = ~((np.isfinite(lo) & (theta - lo <= 1e-9 * span)) | (np.isfinite(hi) & (hi - theta <= 1e-9 * span)))
+        return Fit(theta, nodes, cost, it, np.where(self.mask, r_meas, np.nan), H, converged, message, free)
+
+
+def parameter_covariance(problem: Problem, fit: Fit, dof: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """(the covariance of the estimated parameters in their units, the residual variance factor s^2,
+    the scaled parameter block of the inverse Hessian): the Gauss-Newton Hessian's inverse, its
+    parameter block through the sparse factor of the nodes' block (the Schur complement)."""
+    ne = problem.ne
+    H = fit.hessian
+    r2 = np.nansum(fit.residuals ** 2)
+    s2 = float(r2 / max(dof, 1))
+    if ne == 0:
+        return np.zeros((0, 0)), s2, np.zeros((0, 0))
+    A = H[:ne, :ne].toarray()
+    B = H[:ne, ne:].toarray()
+    C = H[ne:, ne:].tocsc()
+    lu = spla.splu(C)
+    schur = A - B @ lu.solve(B.T)
+    schur = 0.5 * (schur + schur.T)
+    try:
+        inv = np.linalg.inv(schur)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(schur)
+    cov = s2 * inv * np.outer(problem.theta_scale, problem.theta_scale)
+    return cov, s2, schur
+
+
+def identifiability(names: list[str], schur: np.ndarray, theta: np.ndarray, scale: np.ndarray,
+                    limit: float = 1e10) -> list[str]:
+    """Messages naming the parameters these records cannot tell apart: the directions (in relative
+    terms) of the parameter block of the Hessian whose curvature is below 1/limit of the largest,
+    with the combination that is determined."""
+    if len(names) == 0:
+        return []
+    rel = np.abs(theta) / scale
+    rel[rel == 0] = 1.0
+    H = schur / np.outer(rel, rel)             # curvature per relative change of each parameter
+    w, v = np.linalg.eigh(0.5 * (H + H.T))
+    top = max(float(w[-1]), 1e-300)
+    out = []
+    for k in range(len(w)):
+        if w[k] > top / limit:
+            continue
+        involved = [names[i] for i in range(len(names)) if abs(v[i, k]) > 0.1]
+        if len(involved) == 1:
+            out.append(f"{involved[0]} is not determined by these records (its relative curvature is "
+                       f"{w[k] / top:.1e} of the best-determined direction): excite it or do not estimate it")
+            continue
+        # the determined combination: the direction orthogonal to the null one within the involved set
+        sub = [i for i in range(len(names)) if names[i] in involved]
+        null = v[sub, k]
+        determined = " + ".join(f"{-c if c < 0 else c:.2g} ln {names[i]}" if c > 0 else f"(-{-c:.2g}) ln {names[i]}"
+                                for i, c in zip(sub, _orthogonal(null)))
+        out.append(f"{', '.join(involved)} cannot be told apart by these records (condition "
+                   f"{top / max(w[k], 1e-300):.1e}): they determine {determined}, not each")
+    return out
+
+
+def _orthogonal(null: np.ndarray) -> np.ndarray:
+    """A unit vector orthogonal to `null` in its span's plane of largest weight (for two: the
+    rotation by 90 degrees; for more: the projection of the all-ones direction)."""
+    if len(null) == 2:
+        out = np.array([null[1], -null[0]])
+        return out if out[0] >= 0 else -out
+    ones = np.ones(len(null))
+    out = ones - null * (null @ ones) / (null @ null)
+    norm = np.linalg.norm(out)
+    return out / norm if norm > 0 else ones / math.sqrt(len(null))

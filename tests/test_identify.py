@@ -1,0 +1,203 @@
+"""`synth identify` (synth/identification/): records read against the model, multiple shooting, intervals.
+
+Round trips that would catch a wrong fit: a position axis (an integrator, viscous and Coulomb
+friction) run in closed loop by synth's own firmware on a plant with other parameters, its
+simulated sensor readings written by `synth simulate` and identified back from guesses 37-44 %
+off; a pair of parameters that only their product determines is named, not estimated; every bad
+data file is one located line and exit 1.  (The cylinder's round trip, 27 s, is in `make bench`.)
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+import synth
+from synth.cli import main
+from synth.identification.data import DataError, read_record
+from synth.identification.fit import identify
+
+AXIS = """
+name: axis
+states:
+  x: {description: position, unit: m, min: -1.0, max: 1.0}
+  v: {description: velocity, unit: m/s, min: -2.0, max: 2.0}
+inputs:
+  F: {description: drive force, unit: N, min: -300.0, max: 300.0}
+disturbances:
+  d: {description: load force, unit: N}
+outputs:
+  y: x
+parameters:
+  m:   {value: 5.0, min: 2.0, max: 12.0, unit: kg, description: moving mass}
+  b:   {value: 20.0, min: 5.0, max: 60.0, unit: N s/m, description: viscous friction}
+  F_c: {value: 10.0, min: 2.0, max: 30.0, unit: N, description: Coulomb friction}
+  v_s: {value: 0.005, unit: m/s, description: friction smoothing}
+dynamics:
+  x: v
+  v: (F - b*v - F_c*tanh(v/v_s) + d)/m
+controller:
+  poles: {y: [-20, -25]}
+  sample_time: 0.002
+measurements:
+  pos: {expr: x, unit: m, noise: 1.0e-6}
+estimator: {type: ekf}
+scenarios:
+  run:
+    duration: 4.0
+    sample_time: 0.002
+    reference: {y: "0.2*sin(2*t) + 0.05*sin(7.3*t)"}
+    disturbance: {d: "0"}
+    initial_state: {x: 0.0, v: 0.0}
+    sensors:
+      pos: {noise: 1.0e-6}
+    plant:
+      parameters: {m: 8.0, b: 35.0, F_c: 18.0}
+"""
+TRUTH = {"m": 8.0, "b": 35.0, "F_c": 18.0}
+
+
+@pytest.fixture(scope="module")
+def axis_record(tmp_path_factory):
+    """The axis in closed loop on the plant of TRUTH, as `synth simulate` writes it."""
+    tmp = tmp_path_factory.mktemp("axis")
+    model_path = tmp / "axis.yaml"
+    model_path.write_text(AXIS)
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["simulate", str(model_path), "--scenario", "run", "-o", str(tmp / "sim")]) == 0
+    return model_path, tmp / "sim" / "run.csv"
+
+
+def test_simulate_writes_the_readings_the_firmware_got(axis_record):
+    _, csv = axis_record
+    header = csv.read_text().splitlines()[0].split(",")
+    assert "pos [m]" in header and "d_fed [N]" in header and "x [m]" in header
+    model = synth.load_model(str(axis_record[0]))
+    record = read_record(model, csv)
+    assert record.names == ("pos",)                       # the sensor, not the true state
+    assert ("x", "the record holds the model's sensors; a state's column is used only without them") in record.ignored
+    assert record.unmeasured_disturbances == ("d",)
+
+
+def test_a_closed_loop_axis_with_friction_is_identified_back(axis_record, tmp_path):
+    model_path, csv = axis_record
+    out = tmp_path / "axis.identification.yaml"
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["identify", str(model_path), "--data", str(csv), "--estimate", "m,b,F_c", "--json",
+                     "-o", str(out)]) == 0
+    data = json.loads(stdout.getvalue())
+    assert set(data) >= {"parameters", "correlation", "method", "fit", "validation"}
+    for name, truth in TRUTH.items():
+        p = data["parameters"][name]
+        assert abs(p["value"] - truth) <= 0.03 * truth, (name, p)
+        assert p["std"] > 0 and p["interval"][0] < p["value"] < p["interval"][1]
+        assert p["unit"]
+    fit = data["fit"][str(csv)]["pos"]
+    assert fit["rms"] < 3e-6 and fit["fit_percent"] > 99.0
+    record = out.read_text()
+    assert "model_digest:" in record and "digest: \"sha256:" in record and "interval: [" in record
+
+
+def test_the_truth_is_inside_most_intervals_over_noise_seeds(tmp_path):
+    """The tank of first_order.yaml: k identified from records of ten noise seeds; the 95 % interval
+    must hold the truth in at least 8 of 10 (the coverage is measured here, not assumed)."""
+    model = synth.load_model("tests/models/first_order.yaml")
+    t = np.arange(0.0, 30.0, 0.05)
+    u = 0.5 + 0.4 * np.sin(0.3 * t)
+    h = [0.5]
+    for k in range(len(t) - 1):
+        x = h[-1]
+        for _ in range(20):
+            x += 0.0025 * (0.1 * u[k] - 0.03 * np.sqrt(x)) / 0.5
+        h.append(x)
+    inside = 0
+    for seed in range(10):
+        noisy = np.array(h) + np.random.default_rng(seed).normal(0.0, 2e-3, len(t))
+        path = tmp_path / f"tank{seed}.csv"
+        np.savetxt(path, np.column_stack([t * 1e3, u, noisy * 1e3]), delimiter=",", header="t [ms],u,h [mm]",
+                   comments="")
+        k = identify(model, [path], ["k"]).estimates[0]
+        inside += k.interval[0] <= 0.03 <= k.interval[1]
+    assert inside >= 8, inside
+
+
+def test_a_pair_that_only_its_product_determines_is_named(tmp_path):
+    text = open("tests/models/first_order.yaml").read().replace(
+        "  q: {value: 0.1, unit: m^3/s, description: pump flow at full command}",
+        "  q: {value: 0.1, unit: m^3/s, description: pump flow at full command}\n"
+        "  g: {value: 1.0, min: 0.5, max: 2.0, description: a gain only q*g is seen through}").replace(
+        "(q*u - k*sqrt", "(q*g*u - k*sqrt")
+    model = synth.load_model_text(text, str(tmp_path / "tank.yaml"))
+    t = np.arange(0.0, 20.0, 0.05)
+    u = 0.5 + 0.4 * np.sin(0.3 * t)
+    h = [0.5]
+    for k in range(len(t) - 1):
+        h.append(h[-1] + 0.05 * (0.1 * u[k] - 0.02 * np.sqrt(h[-1])) / 0.5)
+    path = tmp_path / "tank.csv"
+    np.savetxt(path, np.column_stack([t, u, h]), delimiter=",", header="t,u,h", comments="")
+    result = identify(model, [path], ["q", "g"])
+    assert len(result.unidentifiable) == 1
+    assert "q, g cannot be told apart" in result.unidentifiable[0] and "ln q" in result.unidentifiable[0]
+
+
+BAD = [
+    ("u,h\n0.1,0\n", "t", "needs a time column 't'"),
+    ("t,u,h\n0,0.1,0\n0,0.1,0\n", "t", "does not increase"),
+    ("t,u,h,w\n0,0.1,0,1\n", "w", "does not know"),
+    ("t,u,h [bar]\n0,0.1,0\n", "h", "not a unit of h"),
+    ("t,u,h\n0,1.5,0\n", "u", "outside the input's limits"),
+    ("t,u,h\n0,0.1,abc\n", "h", "is not a number"),
+    ("t,h\n0,0\n", "u", "no column for the input"),
+    ("t,u,t\n0,0.1,0\n", "t", "there twice"),
+    ("t,u,h\n0,0.1,0\n0.1,0.1,0\n", "t", "too few"),
+]
+
+
+@pytest.mark.parametrize("text,key,message", BAD, ids=[b[2][:20] for b in BAD])
+def test_bad_data_is_one_located_line(text, key, message, tmp_path):
+    path = tmp_path / "run.csv"
+    path.write_text(text)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["identify", "tests/models/first_order.yaml", "--data", str(path), "--estimate", "k",
+                     "-o", str(tmp_path / "r.yaml")])
+    line = err.getvalue().strip()
+    assert code == 1 and len(line.splitlines()) == 1, line
+    assert line.startswith(f"{path}:") and f": {key}: " in line and message in line, line
+    assert not (tmp_path / "r.yaml").exists()
+
+
+def test_an_unknown_parameter_is_refused(tmp_path):
+    path = tmp_path / "run.csv"
+    path.write_text("t,u,h\n" + "".join(f"{k * 0.1},0.1,0.5\n" for k in range(30)))
+    with pytest.raises(synth.errors.SynthError, match="'kk' is not a parameter"):
+        identify(synth.load_model("tests/models/first_order.yaml"), [path], ["kk"])
+
+
+def test_a_missing_reading_and_a_gap_are_handled(tmp_path):
+    model = synth.load_model("tests/models/first_order.yaml")
+    path = tmp_path / "run.csv"
+    rows = [f"{k * 0.1},0.1,{'' if k == 3 else 0.5}" for k in range(10)] + \
+           [f"{5 + k * 0.1},0.1,0.5" for k in range(10)]
+    path.write_text("t,u,h\n" + "\n".join(rows) + "\n")
+    record = read_record(model, path)
+    assert record.missing == 1 and record.segments == ((0, 10), (10, 20))
+    with pytest.raises(DataError):
+        read_record(model, tmp_path / "absent.csv")
+
+
+def test_the_record_reads_back_as_numbers_in_yaml(axis_record, tmp_path):
+    import yaml
+    model_path, csv = axis_record
+    result = identify(synth.load_model(str(model_path)), [csv], ["m", "b", "F_c"])
+    from synth.identification.fit import record_text
+    data = yaml.safe_load(record_text(result, "0"))
+    p = data["parameters"]["m"]
+    assert all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (p["value"], p["std"]))
+    assert p["value"] == result.estimates[0].value
+    assert p["interval"][0] < p["value"] < p["interval"][1]
+    assert data["data"][0]["digest"].startswith("sha256:")
