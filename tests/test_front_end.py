@@ -285,3 +285,15 @@ def test_no_floating_point_trap_where_divisors_vanish(tmp_path):
         assert -1.0 <= float(u) <= 1.0
     domain = 32   # STATUS_DOMAIN: V_A = 0 and m_ta = 0 are zero divisors, tested and reported
     assert int(rows[2][0]) & domain and int(rows[4][0]) & domain, rows
+
+
+def test_analyze_prints_each_warning_on_stderr_with_its_file(capsys):
+    """The report on stdout holds the warning; standard error carries it as `FILE: warning: ...`, as
+    every warning of synth does (the README's promise)."""
+    path = "tests/models/published/pvtol.yaml"
+    assert main(["analyze", path, "--no-robustness"]) == 0
+    out, err = capsys.readouterr()
+    assert "zero dynamics (theta, thetad) are unstable" in out
+    lines = err.strip().splitlines()
+    assert lines and all(line.startswith(f"{path}: warning: ") for line in lines), err
+    assert any("zero dynamics (theta, thetad) are unstable" in line for line in lines)

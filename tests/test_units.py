@@ -462,3 +462,26 @@ def test_the_powers_of_a_unit_are_bounded_before_pint_computes_them():
     for text in ("m^61", "((2^8)^8)^8 m", "(m^1e30)^1e30", "cm^-1.0e+200"):
         with pytest.raises(UnitError, match="exponent beyond 60"):
             parse_unit(text)
+
+
+@pytest.mark.parametrize("written,same_as", [
+    ("Ohm", "ohm"), ("kOhm", "kiloohm"), ("mOhm", "milliohm"), ("V/Ohm", "A"), ("Ohm*s", "ohm*s"),
+    ("p.u.", "1"), ("pu", "1"), ("p.u./s", "1/s"), ("%", "percent"),
+])
+def test_the_fields_spellings_read_as_what_they_mean(written, same_as):
+    """Modelica's and FMI's `Ohm` (with SI prefixes) and the per-unit of power systems: `pu` is not
+    pint's pico atomic mass unit."""
+    assert parse_unit(written).same(parse_unit(same_as)), (written, parse_unit(written).si())
+    assert str(parse_unit(written)) == written          # shown as the model writes it
+
+
+def test_a_model_in_ohm_and_per_unit_analyzes(tmp_path, capsys):
+    text = ("name: coil\nstates: {i: {unit: A}, w: {unit: p.u.}}\ninputs: {u: {unit: V, min: -10, max: 10}}\n"
+            "outputs: {y: i}\nparameters:\n  R: {value: \"2 kOhm\", unit: Ohm}\n  L: {value: 0.1, unit: H}\n"
+            "  k: {value: 1.0, unit: p.u./s}\n"
+            "dynamics: {i: (u - R*i)/L, w: -k*w}\ncontroller: {poles: {y: [-5]}}\n")
+    path = tmp_path / "coil.yaml"
+    path.write_text(text)
+    assert main(["analyze", str(path), "--no-robustness"]) == 0, capsys.readouterr().err
+    model = synth.load_model(str(path))
+    assert {p.name: p.value for p in model.parameters}["R"] == 2000.0

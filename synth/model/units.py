@@ -35,7 +35,7 @@ _PINT_BASE = {"meter": 0, "kilogram": 1, "second": 2, "ampere": 3, "kelvin": 4, 
 #: pint base units that are dimensionless for a model's equations
 _DIMENSIONLESS_BASE = {"radian", "steradian", "bit", "count", "turn", "degree"}
 #: spellings of a dimensionless unit
-DIMENSIONLESS_TEXT = {"", "-", "1", "dimensionless", "none"}
+DIMENSIONLESS_TEXT = {"", "-", "1", "dimensionless", "none", "p.u.", "pu"}
 #: a unit string longer than this is refused (a model file is not a place for essays)
 MAX_UNIT_LENGTH = 200
 #: and no dimension's exponent beyond this
@@ -129,9 +129,19 @@ def registry():
     return LazyRegistry(non_int_type=Fraction, cache_folder=None)
 
 
+#: spellings of the field that pint reads otherwise or not at all: Modelica's and FMI's `Ohm` (with
+#: an SI prefix), and per-unit quantities of power systems (`p.u.`, `pu`: dimensionless; pint would
+#: read `pu` as a pico atomic mass unit)
+_SPELLINGS = ((re.compile(r"(?<![A-Za-z_])([kMGmuµ]?)Ohm(?![A-Za-z_])"), r"\1ohm"),
+              (re.compile(r"(?<![\w.])(?:p\.u\.|pu)(?![\w.])"), "1"))
+
+
 def _pint_text(text: str) -> str:
-    """A unit as pint reads it: `sqrt(X)` as `(X)**(1/2)`, `^` as `**`."""
+    """A unit as pint reads it: `sqrt(X)` as `(X)**(1/2)`, `^` as `**`, the field's spellings
+    (`Ohm`, `p.u.`) as pint's."""
     out = text.strip()
+    for pattern, replacement in _SPELLINGS:
+        out = pattern.sub(replacement, out)
     while True:
         m = re.search(r"\bsqrt\(", out)
         if not m:
