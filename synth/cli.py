@@ -67,7 +67,12 @@ def _parser() -> argparse.ArgumentParser:
                        help="a held-out record to validate the estimates on")
     ident.add_argument("--json", action="store_true", help="print exactly one JSON object")
     ident.add_argument("-o", "--output", help="where to write the record (default: MODEL.identification.yaml "
-                                              "beside the model)")
+                                              "beside the model; its figure beside it, .png)")
+    ident.add_argument("--update", action="store_true",
+                       help="write the estimates into the model file (its comments and layout kept)")
+    ident.add_argument("--ranges", type=float, metavar="FACTOR",
+                       help="with --update: set each estimated parameter's min/max to its 99 %% interval "
+                            "widened by FACTOR (what `synth design` then designs against)")
     analyze = sub.add_parser("analyze", help="print relative degrees, branches, decoupling matrix")
     analyze.add_argument("model", help="model file (YAML)")
     analyze.add_argument("--json", action="store_true", help="print exactly one JSON object")
@@ -268,17 +273,29 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
 
 def _identify(args) -> int:
     from synth import __version__ as version
-    from synth.identification.fit import (identification_data, identification_path, identification_text, identify,
-                                    record_text)
+    import math
+    from synth.identification.fit import (IdentifyError, identification_data, identification_path,
+                                          identification_text, identify, record_text)
+    from synth.identification.plots import plot_identification
+    from synth.identification.update import update_model_file
     from synth.model.loader import load_model
     model = load_model(args.model)
     estimate = [n.strip() for n in args.estimate.split(",") if n.strip()]
+    if args.ranges is not None and not (args.ranges > 0 and math.isfinite(args.ranges)):
+        raise IdentifyError("--ranges takes a positive factor (2: twice the 99 % interval)",
+                            file=model.source, line=1, key="ranges")
     result = identify(model, args.data, estimate, args.validate)
+    if args.update or args.ranges is not None:
+        if result.unidentifiable:
+            raise IdentifyError("not written into the model: " + "; ".join(result.unidentifiable),
+                                file=model.source, line=1, key="parameters")
+        update_model_file(model.source, {e.name: (e.value, e.interval) for e in result.estimates}, args.ranges)
     path = Path(args.output) if args.output else identification_path(model.source)
     text = record_text(result, version)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
+    plot_identification(result, path.with_suffix(".png"))
     if args.json:
         print(json.dumps(identification_data(result), indent=2, allow_nan=False))
     else:

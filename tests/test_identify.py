@@ -98,6 +98,7 @@ def test_a_closed_loop_axis_with_friction_is_identified_back(axis_record, tmp_pa
         assert p["unit"]
     fit = data["fit"][str(csv)]["pos"]
     assert fit["rms"] < 3e-6 and fit["fit_percent"] > 99.0
+    assert out.with_suffix(".png").stat().st_size > 10000          # measured vs predicted, residuals, estimates
     record = out.read_text()
     assert "model_digest:" in record and "digest: \"sha256:" in record and "interval: [" in record
 
@@ -201,3 +202,43 @@ def test_the_record_reads_back_as_numbers_in_yaml(axis_record, tmp_path):
     assert p["value"] == result.estimates[0].value
     assert p["interval"][0] < p["value"] < p["interval"][1]
     assert data["data"][0]["digest"].startswith("sha256:")
+
+
+def test_update_writes_the_estimates_and_ranges_into_the_model_keeping_its_text(axis_record, tmp_path):
+    model_path, csv = axis_record
+    path = tmp_path / "axis.yaml"
+    path.write_text("# my axis, by hand\n" + model_path.read_text().replace(
+        "  b:   {value: 20.0, min: 5.0, max: 60.0, unit: N s/m, description: viscous friction}",
+        "  b:   {value: 20.0, min: 5.0, max: 60.0, unit: N s/m, description: viscous friction}   # guessed"))
+    before = synth.load_model(str(path))
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["identify", str(path), "--data", str(csv), "--estimate", "m,b,F_c", "--ranges", "2",
+                     "-o", str(tmp_path / "r.yaml")]) == 0
+    after = synth.load_model(str(path))
+    values = {p.name: p for p in after.parameters}
+    for name, truth in TRUTH.items():
+        p = values[name]
+        assert abs(p.value - truth) <= 0.03 * truth and p.min < p.value < p.max, (name, p)
+        assert p.max - p.min < 0.2 * truth
+    text = path.read_text()
+    assert text.startswith("# my axis, by hand\n") and "viscous friction}   # guessed" in text
+    untouched = [ln for ln in model_path.read_text().splitlines() if not ln.lstrip().startswith(("m:", "b:", "F_c:"))]
+    assert all(ln in text.splitlines() for ln in untouched)
+    assert after.digest != before.digest           # a design recorded for the old values is now stale
+
+
+def test_update_refuses_what_the_records_cannot_tell_apart(tmp_path):
+    text = open("tests/models/first_order.yaml").read().replace(
+        "  q: {value: 0.1, unit: m^3/s, description: pump flow at full command}",
+        "  q: {value: 0.1, unit: m^3/s, description: pump flow at full command}\n  g: {value: 1.0}").replace(
+        "(q*u - k*sqrt", "(q*g*u - k*sqrt")
+    model_path = tmp_path / "tank.yaml"
+    model_path.write_text(text)
+    t = np.arange(0.0, 10.0, 0.05)
+    path = tmp_path / "tank.csv"
+    np.savetxt(path, np.column_stack([t, 0.5 + 0.4 * np.sin(t), 0.5 + 0.01 * np.sin(t)]), delimiter=",",
+               header="t,u,h", comments="")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        assert main(["identify", str(model_path), "--data", str(path), "--estimate", "q,g", "--update"]) == 1
+    assert "not written into the model" in err.getvalue() and model_path.read_text() == text

@@ -83,6 +83,9 @@ class Identification:
     warnings: tuple[str, ...] = ()
     seconds: float = 0.0
     starts: tuple[dict, ...] = field(default_factory=tuple)
+    #: per record: {"path", "t", "names", "measured", "predicted"} (readings in the model's units;
+    #: the prediction of each piece from its node)
+    series: tuple[dict, ...] = field(default_factory=tuple, compare=False, repr=False)
 
 
 def _check_estimate(model: Model, estimate: list[str]) -> None:
@@ -192,7 +195,20 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
     return Identification(model, tuple(records), estimates,
                           tuple(tuple(_round(float(c)) for c in row) for row in corr), method, fit_table,
                           validation, tuple(unidentifiable), tuple(warnings),
-                          time.perf_counter() - started, tuple(tried))
+                          time.perf_counter() - started, tuple(tried), _series(problem, best))
+
+
+def _series(problem: Problem, fit: Fit) -> tuple[dict, ...]:
+    """Per record the measured and the predicted readings at its samples (see Identification)."""
+    out, k0 = [], 0
+    for r, pc in zip(problem.records, problem.pieces):
+        predicted = np.full_like(r.y, np.nan)
+        for k, (a, n) in enumerate(zip(pc.start, pc.length)):
+            res = fit.residuals[k0 + k, :, :n].T * problem.sigma[None, :]
+            predicted[a:a + n] = r.y[a:a + n] + res
+        k0 += len(pc.start)
+        out.append({"path": r.path, "t": r.t, "names": r.names, "measured": r.y, "predicted": predicted})
+    return tuple(out)
 
 
 def _weighted_rms(fit: Fit) -> float:
