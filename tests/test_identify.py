@@ -242,3 +242,11 @@ def test_update_refuses_what_the_records_cannot_tell_apart(tmp_path):
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         assert main(["identify", str(model_path), "--data", str(path), "--estimate", "q,g", "--update"]) == 1
     assert "not written into the model" in err.getvalue() and model_path.read_text() == text
+
+
+def test_a_time_in_ms_converts_on_a_model_without_units(tmp_path):
+    model = synth.load_model_text("name: bare\nstates: {x: {}}\ninputs: {u: {min: -1, max: 1}}\noutputs: {y: x}\n"
+                                  "parameters: {a: {value: 1.0}}\ndynamics: {x: -a*x + u}\n", str(tmp_path / "b.yaml"))
+    path = tmp_path / "run.csv"
+    path.write_text("t [ms],u,x\n0,0.5,0\n10,0.5,0.005\n20,0.5,0.01\n")
+    assert read_record(model, path).t.tolist() == [0.0, 0.01, 0.02]

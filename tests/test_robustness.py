@@ -133,8 +133,11 @@ def test_analyze_reports_the_sampled_loop_cases_margins_and_warnings(capsys, tmp
     assert r["margins"][0]["parameter"] == "k" and r["margins"][0]["covered"] is False
     assert any(w.startswith("the sampled loop") for w in data["warnings"])
     assert data["design"]["source"] == "given" and "the model's own" in data["design"]["poles"]
-    # standard error holds the progress only: one line, since it is not a terminal
-    assert err.count("\n") == 1 and err.startswith("sampled loop: ")
+    # standard error holds the progress (one line, since it is not a terminal), then each warning of
+    # the report with its file, as every warning of synth
+    lines = err.splitlines()
+    assert lines[0].startswith("sampled loop: ")
+    assert lines[1:] == [f"{path}: warning: {w}" for w in data["warnings"]]
     assert data["controller"]["discrete_eigenvalue_magnitudes"]     # the ideal-model figure stays
     assert main(["analyze", str(path)]) == 0
     text_out = capsys.readouterr().out

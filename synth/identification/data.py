@@ -35,7 +35,7 @@ import numpy as np
 
 from synth.errors import SynthError
 from synth.model.model import Model
-from synth.model.units import UnitError, parse_unit
+from synth.model.units import SECOND, UnitError, parse_unit
 from synth.symbolic.calculus import derivative_symbol
 
 #: a time step longer than this many median sample periods splits a record
@@ -93,7 +93,7 @@ def _unit_factor(model: Model, name: str, written: str | None, path: str, line: 
     report = model.units
     target = report.units.get(name) if report is not None and report.checked else None
     if name == "t":
-        target = report.time_unit if report is not None else None
+        target = report.time_unit if report is not None and report.time_unit is not None else SECOND
     if target is None:
         for meas in model.measurements:
             if meas.name == name and meas.unit:
