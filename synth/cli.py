@@ -284,7 +284,9 @@ def _identify(args) -> int:
     if args.ranges is not None and not (args.ranges > 0 and math.isfinite(args.ranges)):
         raise IdentifyError("--ranges takes a positive factor (2: twice the 99 % interval)",
                             file=model.source, line=1, key="ranges")
-    result = identify(model, args.data, estimate, args.validate)
+    from synth.progress import Progress
+    with Progress("identify: Levenberg-Marquardt", unit="iterations") as progress:
+        result = identify(model, args.data, estimate, args.validate, progress=progress)
     if args.update or args.ranges is not None:
         if result.unidentifiable:
             raise IdentifyError("not written into the model: " + "; ".join(result.unidentifiable),

@@ -45,6 +45,7 @@ from synth.identification.data import DataError, Record, read_record
 from synth.identification.shooting import Fit, Problem, Solver, identifiability, parameter_covariance
 from synth.model.model import Model
 from synth.model.numbers import number_text
+from synth.progress import QUIET
 
 #: the two-sided 95 % quantile of the normal distribution
 Z95 = 1.959963984540054
@@ -121,9 +122,10 @@ def _round(v: float) -> float:
 
 
 def identify(model: Model, data, estimate, validate=(), segment: int = 10, substeps: int = 10,
-             progress=None) -> Identification:
+             progress=QUIET) -> Identification:
     """Fit `estimate` (parameter names) to the records `data` (paths or Records); `validate` are
-    held-out records.  See the module docstring."""
+    held-out records; `progress` (synth.progress) is told of every iteration.  See the module
+    docstring."""
     started = time.perf_counter()
     estimate = list(estimate)
     _check_estimate(model, estimate)
@@ -143,7 +145,7 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
     params = {p.name: p for p in model.parameters}
     bounds = [(params[n].min, params[n].max) for n in estimate]
     problem = Problem(model, records, estimate, segment, substeps)
-    solver = Solver(problem)
+    solver = Solver(problem, progress=progress)
     tried, best = [], None
     for start in _starts(model, estimate):
         nodes = problem.initial_nodes(start)
@@ -151,15 +153,13 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         tried.append({"start": [float(v) for v in start], "cost": fit.cost, "iterations": fit.iterations})
         if best is None or fit.cost < best.cost:
             best = fit
-        if progress is not None:
-            progress(len(tried))
         if _weighted_rms(best) <= RESTART_RMS:
             break
     # each sensor weighed by its own residuals; the fit repeated from there where a weight moved by
     # more than a factor of two, else only its Hessian taken again with the new weights
     rms = _sensor_rms(best, problem)
     problem.sigma = problem.sigma * np.where(rms > 0, rms, 1.0)
-    solver = Solver(problem)
+    solver = Solver(problem, progress=progress)
     if np.any((rms > 0) & ((rms > 2.0) | (rms < 0.5))):
         best = solver.solve(best.theta, best.nodes, bounds)
     else:

@@ -29,6 +29,7 @@ import scipy.sparse.linalg as spla
 from synth.emit.casadi_function import plant_function
 from synth.identification.data import Record
 from synth.model.model import Model
+from synth.progress import QUIET
 from synth.symbolic.casadi_bridge import Translator
 
 #: the defect's standard deviation, relative to each state's scale: loose first (the pieces may
@@ -248,8 +249,10 @@ class Fit:
 class Solver:
     """Levenberg-Marquardt over (the estimated parameters, every node) of one Problem."""
 
-    def __init__(self, problem: Problem, fix_theta: bool = False):
+    def __init__(self, problem: Problem, fix_theta: bool = False, progress=QUIET):
         self.pr = problem
+        #: told of each Levenberg-Marquardt iteration (synth.progress)
+        self.progress = progress
         self.defect_std = DEFECT_STDS[-1]
         self.U, self.D, self.DT, self.Y = problem.arrays()
         self.links, self.n_nodes = problem.node_map()
@@ -353,6 +356,8 @@ class Solver:
         message = "the iteration limit was reached"
         n_cols = J.shape[1]
         for it in range(1, MAX_ITERATIONS + 1):
+            self.progress.expect(1)
+            self.progress.advance()
             H = (J.T @ J).tocsc()
             g = J.T @ r
             if self.fix_theta and ne:
