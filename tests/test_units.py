@@ -485,3 +485,41 @@ def test_a_model_in_ohm_and_per_unit_analyzes(tmp_path, capsys):
     assert main(["analyze", str(path), "--no-robustness"]) == 0, capsys.readouterr().err
     model = synth.load_model(str(path))
     assert {p.name: p.value for p in model.parameters}["R"] == 2000.0
+
+
+HEATER = """name: heater
+states:
+  T: {description: block temperature, unit: K, min: "0 degC", max: "200 degC"}
+inputs:
+  P: {description: heater power, unit: W, min: 0.0, max: 500.0}
+outputs:
+  y: T
+parameters:
+  C: {value: 2000.0, unit: J/K}
+  G: {value: 5.0, unit: W/K}
+  T_a: {value: "25 degC", unit: K, description: ambient}
+dynamics:
+  T: (P - G*(T - T_a))/C
+controller:
+  poles: {y: [-0.05]}
+"""
+
+
+def test_a_temperature_on_an_offset_scale_is_a_value_converted_to_kelvin(tmp_path):
+    model = synth.load_model_text(HEATER, str(tmp_path / "heater.yaml"))
+    assert {p.name: p.value for p in model.parameters}["T_a"] == 298.15
+    assert (model.states[0].min, model.states[0].max) == (273.15, 473.15)
+    assert float(quantity_value("-40 degF", parse_unit("K"))) == 233.15
+    assert quantity_value("90 degC", parse_unit("K")) == Fraction(36315, 100)      # exactly
+
+
+@pytest.mark.parametrize("old,new,key,message", [
+    ('unit: K, description: ambient', 'unit: degC, description: ambient', "parameters.T_a", "offset unit"),
+    ('value: "25 degC", unit: K', 'value: "25 degC", unit: m', "parameters.T_a", "is a temperature"),
+])
+def test_an_offset_unit_that_would_multiply_is_refused_with_its_line(old, new, key, message, tmp_path, capsys):
+    path = tmp_path / "heater.yaml"
+    path.write_text(HEATER.replace(old, new))
+    assert main(["analyze", str(path), "--no-robustness"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert f"heater.yaml:11: {key}" in err and message in err, err

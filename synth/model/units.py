@@ -271,9 +271,30 @@ def split_quantity(text: str) -> tuple[Fraction, str]:
     return Fraction(m.group(1)), m.group(2)
 
 
+#: temperatures on a scale with an offset, as a value (`"90 degC"`): (offset, factor) with
+#: T [K] = (t + offset) * factor, exactly; a unit that multiplies them stays refused
+OFFSET_UNITS = {"degC": (Fraction(27315, 100), Fraction(1)), "°C": (Fraction(27315, 100), Fraction(1)),
+                "degF": (Fraction(45967, 100), Fraction(5, 9)), "°F": (Fraction(45967, 100), Fraction(5, 9))}
+
+
 def quantity_value(text: str, unit: Unit) -> Fraction:
-    """The value of a quantity written with its unit (`"80 bar"`), exactly, in `unit`."""
+    """The value of a quantity written with its unit (`"80 bar"`), exactly, in `unit`; a temperature
+    on an offset scale (`"90 degC"`) is converted as a value (363.15 K).
+
+    Example:
+        >>> float(quantity_value("90 degC", parse_unit("K"))), float(quantity_value("32 degF", parse_unit("K")))
+        (363.15, 273.15)
+    """
     number, written = split_quantity(text)
+    if written.strip() in OFFSET_UNITS:
+        offset, factor = OFFSET_UNITS[written.strip()]
+        kelvin = parse_unit("K")
+        if not kelvin.same_dimension(unit):
+            raise UnitError(f"{text!r} is a temperature, not in the dimension of {unit} ({unit.si()})")
+        ratio = kelvin.scale / unit.scale
+        if not ratio.is_Rational:
+            raise UnitError(f"{text!r} does not convert exactly into {unit}")
+        return (number + offset) * factor * Fraction(int(ratio.p), int(ratio.q))
     given = parse_unit(written)
     if not given.same_dimension(unit):
         raise UnitError(f"{text!r} is in {given.si()}, not in the dimension of {unit} ({unit.si()})")
