@@ -523,3 +523,17 @@ def test_an_offset_unit_that_would_multiply_is_refused_with_its_line(old, new, k
     assert main(["analyze", str(path), "--no-robustness"]) == 1
     err = capsys.readouterr().err.strip()
     assert f"heater.yaml:11: {key}" in err and message in err, err
+
+
+def test_a_velocity_of_a_coordinate_in_rad_is_shown_in_rad_per_s(tmp_path):
+    """A mechanical model's velocity without a unit of its own: its coordinate's per time (rad/s in
+    the CSV header, the report, the manifest), where the inference alone would show 1/s."""
+    from synth.model.quantities import QuantityUnits
+    text = ("name: swing\nmechanics:\n  coordinates:\n    q: {unit: rad, min: -3.0, max: 3.0}\n"
+            "  kinetic: 0.5*J*q_dot**2\n  potential: -m*g*l*cos(q)\n  forces: {q: tau - b*q_dot}\n"
+            "inputs:\n  tau: {unit: N m, min: -5, max: 5}\noutputs: {y: q}\nparameters:\n"
+            "  J: {value: 0.1, unit: kg m^2}\n  m: {value: 1.0, unit: kg}\n  g: {value: 9.81, unit: m/s^2}\n"
+            "  l: {value: 0.3, unit: m}\n  b: {value: 0.05, unit: N m s}\ncontroller: {poles: {y: [-5, -6]}}\n")
+    model = synth.load_model_text(text, str(tmp_path / "swing.yaml"))
+    q = QuantityUnits(model)
+    assert (q.of("q"), q.of("q_dot")) == ("rad", "rad/s")

@@ -468,7 +468,8 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     for key in ("states", "dynamics"):
         if key not in data and not mech:
             raise ModelError(f"missing section '{key}' (or a 'mechanics' section)", file=doc.file, line=1, key=key)
-    mech_states = _mechanical_states(mech, doc) if mech else ()
+    time_text = data.get("time_unit", "s")
+    mech_states = _mechanical_states(mech, doc, time_text if isinstance(time_text, str) else "s") if mech else ()
     states = mech_states + _variables("states", _mapping(data.get("states"), doc, "states", not mech), doc, True)
     inputs = _variables("inputs", _mapping(data["inputs"], doc, "inputs", True), doc, False)
     disturbances = _variables("disturbances", _mapping(data.get("disturbances"), doc, "disturbances"),
@@ -748,8 +749,10 @@ def _estimator(raw: Any, doc: _Doc) -> EstimatorSpec:
                          tuple(params), jumps, lags)
 
 
-def _mechanical_states(raw: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:
-    """The coordinates, then their velocities (named by `velocities`, default `<q>_dot`)."""
+def _mechanical_states(raw: dict[str, Any], doc: _Doc, time_text: str = "s") -> tuple[Variable, ...]:
+    """The coordinates, then their velocities (named by `velocities`, default `<q>_dot`); a velocity
+    without a unit of its own gets its coordinate's per time where that is one simple unit (a
+    coordinate in rad: rad/s, shown so, where the inference alone would write 1/s)."""
     _unknown(raw, MECHANICS_KEYS, doc, "mechanics")
     coords = _variables("mechanics.coordinates",
                         _mapping(raw.get("coordinates"), doc, "mechanics.coordinates", True), doc, True)
@@ -768,6 +771,8 @@ def _mechanical_states(raw: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:
         else:
             raise ModelError("expected a name, or a mapping with 'name' and the keys of a state", **doc.err(key))
         check_identifier(vname, doc.err(key))
+        if "unit" not in meta and re.fullmatch(r"[A-Za-z\u00b5]+", c.unit or "") and re.fullmatch(r"[A-Za-z]+", time_text):
+            meta = dict(meta, unit=f"{c.unit}/{time_text}")
         doc.lines.setdefault(f"states.{vname}", doc.lines.get(key, doc.lines.get("mechanics")))
         out.append(_variables("mechanics.velocities", {vname: meta}, doc, True)[0])
     for v in coords + tuple(out):
