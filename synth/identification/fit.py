@@ -51,6 +51,8 @@ from synth.progress import QUIET
 Z95 = 1.959963984540054
 #: a fit whose weighted rms residual exceeds this (1: the sensors' noise) tries further starts
 RESTART_RMS = 2.0
+#: a sensor's residuals with a lag-1 autocorrelation above this are reported (model error)
+CORRELATED_RESIDUALS = 0.2
 #: significant digits of the values written (the record and the JSON), so that another CPU's last
 #: bits do not change a byte: well below any standard deviation the fit can show
 DIGITS = 6
@@ -185,6 +187,13 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         if r.unmeasured_disturbances:
             warnings.append(f"{r.path}: no column for {', '.join(r.unmeasured_disturbances)}: taken as 0")
     fit_table = _fit_table(problem, best)
+    for path, rows in fit_table.items():
+        for name, row in rows.items():
+            rho = row["autocorrelation_lag1"]
+            if rho is not None and rho > CORRELATED_RESIDUALS:
+                warnings.append(f"{path}: the residuals of {name} are correlated (lag-1 {rho:.2f}): the model does "
+                                "not explain all of this record, and the intervals, which assume it does, may be "
+                                "too narrow")
     validation = {}
     for r in held:
         validation[r.path] = _validate(model, r, estimate, best.theta, segment, substeps, problem.sigma)
