@@ -68,14 +68,16 @@ def test_every_scenario_tracks_within_its_goal_on_the_nominal_plant(name):
 
 
 @pytest.mark.parametrize("name", sorted(GOALS))
-def test_the_build_ships_the_recorded_poles_in_double_and_float32(name, tmp_path):
-    for flag in ([], ["--float32"]):
-        out = tmp_path / ("float" if flag else "double")
-        err = io.StringIO()
-        with contextlib.redirect_stderr(err):
-            assert main(["build", str(FIELD / f"{name}.yaml"), "-o", str(out), *flag]) == 0, err.getvalue()
-        manifest = json.loads((out / "manifest.json").read_text())
-        assert manifest["design"]["source"] == "recorded", manifest["design"]
+def test_the_build_ships_the_recorded_poles(name, tmp_path):
+    """`synth MODEL --float32`: the record verified on every declared plant, the float32 C compiled
+    under the strict flags (the double C of the same law is built and proven below)."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(["build", str(FIELD / f"{name}.yaml"), "-o", str(tmp_path / "out"), "--float32"]) == 0, \
+            err.getvalue()
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["design"]["source"] == "recorded", manifest["design"]
+    assert "recorded by `synth design`" in err.getvalue()
 
 
 @needs_frama_c
