@@ -287,17 +287,28 @@ def _identify(args) -> int:
     from synth.progress import Progress
     with Progress("identify: Levenberg-Marquardt", unit="iterations") as progress:
         result = identify(model, args.data, estimate, args.validate, progress=progress)
-    if args.update or args.ranges is not None:
-        if result.unidentifiable:
-            raise IdentifyError("not written into the model: " + "; ".join(result.unidentifiable),
-                                file=model.source, line=1, key="parameters")
-        update_model_file(model.source, {e.name: (e.value, e.interval) for e in result.estimates}, args.ranges)
+    update = args.update or args.ranges is not None
+    if update and result.unidentifiable:
+        raise IdentifyError("not written into the model: " + "; ".join(result.unidentifiable),
+                            file=model.source, line=1, key="parameters")
     path = Path(args.output) if args.output else identification_path(model.source)
-    text = record_text(result, version)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    plot_identification(result, path.with_suffix(".png"))
+    # the record and its figure beside their places first, the model file after, then both moved in
+    tmp, tmp_png = path.with_name(path.name + ".tmp"), path.with_name(path.stem + ".tmp.png")
+    try:
+        tmp.write_text(record_text(result, version), encoding="utf-8")
+        plot_identification(result, tmp_png)
+        if update:
+            update_model_file(model.source, {e.name: (e.value, e.interval) for e in result.estimates},
+                              args.ranges)
+        os.replace(tmp, path)
+        os.replace(tmp_png, path.with_suffix(".png"))
+    except OSError as exc:
+        raise IdentifyError(f"cannot write '{exc.filename or path}': {exc.strerror or exc}",
+                            file=model.source, line=1, key="output") from None
+    finally:        # nothing half-written stays behind (a refused update, a full disk)
+        for leftover in (tmp, tmp_png):
+            if leftover.exists():
+                leftover.unlink()
     if args.json:
         print(json.dumps(identification_data(result), indent=2, allow_nan=False))
     else:

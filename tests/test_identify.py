@@ -250,3 +250,14 @@ def test_a_time_in_ms_converts_on_a_model_without_units(tmp_path):
     path = tmp_path / "run.csv"
     path.write_text("t [ms],u,x\n0,0.5,0\n10,0.5,0.005\n20,0.5,0.01\n")
     assert read_record(model, path).t.tolist() == [0.0, 0.01, 0.02]
+
+
+def test_an_output_that_cannot_be_written_is_one_located_line(axis_record, tmp_path):
+    model_path, csv = axis_record
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["identify", str(model_path), "--data", str(csv), "--estimate", "m",
+                     "-o", str(tmp_path / "missing" / "r.yaml")])
+    line = err.getvalue().strip().splitlines()[-1]
+    assert code == 1 and ": output: cannot write" in line, err.getvalue()
+    assert list(tmp_path.iterdir()) == []
