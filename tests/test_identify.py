@@ -261,3 +261,27 @@ def test_an_output_that_cannot_be_written_is_one_located_line(axis_record, tmp_p
     line = err.getvalue().strip().splitlines()[-1]
     assert code == 1 and ": output: cannot write" in line, err.getvalue()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_validation_is_a_free_run_on_a_stable_plant_and_a_prediction_on_an_integrator(axis_record, tmp_path):
+    model = synth.load_model("tests/models/first_order.yaml")
+    t = np.arange(0.0, 30.0, 0.05)
+    records = []
+    for k, freq in enumerate((0.3, 0.5)):
+        u = 0.5 + 0.4 * np.sin(freq * t)
+        h = [0.5]
+        for q in range(len(t) - 1):
+            x = h[-1]
+            for _ in range(20):
+                x += 0.0025 * (0.1 * u[q] - 0.03 * np.sqrt(x)) / 0.5
+            h.append(x)
+        noisy = np.array(h) + np.random.default_rng(k).normal(0.0, 1e-3, len(t))
+        path = tmp_path / f"tank{k}.csv"
+        np.savetxt(path, np.column_stack([t, u, noisy]), delimiter=",", header="t,u,h", comments="")
+        records.append(path)
+    result = identify(model, [records[0]], ["k"], validate=[records[1]])
+    val = result.validation[str(records[1])]
+    assert val["kind"].startswith("free run") and val["sensors"]["h"]["fit_percent"] > 95.0, val
+    model_path, csv = axis_record
+    axis = identify(synth.load_model(str(model_path)), [csv], ["m", "b", "F_c"], validate=[csv])
+    assert axis.validation[str(csv)]["kind"].startswith("10-sample prediction"), axis.validation

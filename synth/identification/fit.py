@@ -263,15 +263,76 @@ def _fit_table(problem: Problem, fit: Fit) -> dict:
 
 
 def _validate(model, record, estimate, theta, segment, substeps, sigma) -> dict:
-    """The fit of a held-out record with the estimates fixed: the states at its nodes fitted, each
-    piece of `segment` samples predicted from its node (a `segment`-sample prediction: the record
-    may come from a plant with an integrator, where a free run from the first sample says little)."""
+    """The fit of a held-out record with the estimates fixed.  The states at its nodes are fitted;
+    where the plant is stable along the record (every eigenvalue of its Jacobian at the fitted
+    states' mean in the open left half plane) the validation is the free run from the first node,
+    else (an integrator: a position axis) each piece of `segment` samples predicted from its node,
+    since a free run of a plant that is not stable says little; `kind` says which."""
     problem = Problem(model, [record], estimate, segment, substeps)
     problem.sigma = sigma
     solver = Solver(problem, fix_theta=True)
     fit = solver.solve(theta, problem.initial_nodes(theta), [(None, None)] * len(estimate))
+    growth = _largest_growth(problem, fit, theta)
+    if growth is not None and growth < 0:
+        predicted = _free_run(problem, fit.nodes[0], theta)
+        return {"kind": f"free run from the state fitted at the first sample (the plant is stable: largest "
+                        f"eigenvalue real part {growth:.3g})",
+                "sensors": _prediction_table(problem, record, predicted)}
+    why = ("of unknown stability" if growth is None else
+           f"not asymptotically stable: largest eigenvalue real part {growth:.3g}"
+           + (", an integrator" if abs(growth) < 1e-9 else ""))
     table = _fit_table(problem, fit)[record.path]
-    return {"kind": f"{segment}-sample prediction from states fitted at the nodes", "sensors": table}
+    return {"kind": f"{segment}-sample prediction from states fitted at the nodes (the plant is {why})",
+            "sensors": table}
+
+
+def _largest_growth(problem: Problem, fit: Fit, theta) -> float | None:
+    """The largest real part of the plant's Jacobian's eigenvalues at the mean fitted state, input
+    and disturbance of the record (None where it is not finite)."""
+    import casadi as ca
+    from synth.emit.casadi_function import plant_function
+    m = problem.model
+    plant = plant_function(m)
+    x = ca.SX.sym("x", problem.nx)
+    r = problem.records[0]
+    p = problem.p_nominal.copy()
+    p[problem.index] = theta
+    jac = ca.Function("plant_jacobian", [x], [ca.jacobian(plant(x, r.u.mean(axis=0), r.d.mean(axis=0), p), x)])
+    a = np.array(jac(fit.nodes.mean(axis=0)), dtype=float)
+    if not np.all(np.isfinite(a)):
+        return None
+    return float(np.max(np.linalg.eigvals(a).real))
+
+
+def _free_run(problem: Problem, x0, theta) -> np.ndarray:
+    """The readings of a free run from x0 over the record's measured inputs (NaN after a blow-up)."""
+    r = problem.records[0]
+    out = np.full_like(r.y, np.nan)
+    x = np.array(x0, dtype=float)
+    for k in range(len(r.t)):
+        out[k] = np.array(problem.read(x, r.d[k], theta, problem.p_nominal)).ravel()
+        if k + 1 < len(r.t):
+            x = np.array(problem.step(x, r.u[k], r.d[k], r.t[k + 1] - r.t[k], theta, problem.p_nominal)).ravel()
+            if not np.all(np.isfinite(x)):
+                break
+    return out
+
+
+def _prediction_table(problem: Problem, record, predicted) -> dict:
+    """Per sensor of a record: rms of measured minus predicted, the declared noise and the fit %."""
+    rows = {}
+    for j, name in enumerate(record.names):
+        e = record.y[:, j] - predicted[:, j]
+        good = np.isfinite(e)
+        y = record.y[good, j]
+        e = e[good]
+        kind, i = record.signals[j]
+        spread = float(np.linalg.norm(y - y.mean())) if y.size else 0.0
+        rows[name] = {"rms": _round(float(np.sqrt(np.mean(e ** 2)))) if e.size else None,
+                      "noise": problem.model.measurements[i].noise if kind == "meas" else None,
+                      "fit_percent": _round(100.0 * (1.0 - float(np.linalg.norm(e)) / spread)) if spread else None,
+                      "samples": int(e.size)}
+    return rows
 
 
 def _finite(value):
