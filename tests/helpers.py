@@ -194,3 +194,24 @@ def shipped_cylinder_text() -> str:
     record = read_record(design_path(str(CYLINDER)))
     assert text.count(GIVEN_POLES) == 1
     return text.replace(GIVEN_POLES, f"poles: {{y: [{', '.join(pole_text(p) for p in record.poles['y'])}]}}")
+
+
+def simulated_sample(runner, params, plant_vector, x, k: int) -> np.ndarray:
+    """One sample of the simulated loop from state `x` at sample `k`: the compiled controller's
+    command (no disturbance fed), then the compiled plant's RK4 with it held (no declared lag).
+    `runner` is a ScenarioRunner, `params` its controller's params struct, `plant_vector` the
+    plant's parameters in model order; the state after the sample."""
+    compiled = runner.compiled
+    x = np.ascontiguousarray(x, dtype=float)
+    nu = len(runner.law.model.inputs)
+    u, dist = np.zeros(nu), np.zeros(max(1, len(runner.law.disturbances)))
+    ref = np.ascontiguousarray(runner.ref[k])
+    compiled.control(params.ctypes.data, x.ctypes.data, ref.ctypes.data, dist.ctypes.data, u.ctypes.data)
+    out, lo, hi = np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x))
+    grid = np.ascontiguousarray(runner.dgrid[k])
+    lag, lag_out = np.zeros(2 * nu), np.zeros(nu)
+    pp = np.ascontiguousarray(plant_vector, dtype=float)
+    h = runner.scenario.sample_time / runner.substeps
+    compiled.advance(pp.ctypes.data, x.ctypes.data, out.ctypes.data, u.ctypes.data, lag.ctypes.data,
+                     lag_out.ctypes.data, grid.ctypes.data, runner.substeps, h, lo.ctypes.data, hi.ctypes.data)
+    return out

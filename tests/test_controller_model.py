@@ -23,6 +23,8 @@ from synth.symbolic.interface import Interface
 
 from synth.errors import ModelError
 
+from helpers import simulated_sample
+
 PLANT = """
 name: fcart
 states:
@@ -112,20 +114,9 @@ def test_the_sampled_loop_is_the_derivative_of_the_simulated_loop_on_the_plant()
     _, runner, loop, traj = runs.runs[0]
     pp = np.ascontiguousarray(loop.plant_vector(runner.plant_values, {}))
     params = synth.emit.c_code.params_struct(runner.compiled.dll, runner.law)
-    h = runner.scenario.sample_time / runner.substeps
-    compiled = runner.compiled
 
     def step(x, k):
-        x = np.ascontiguousarray(x, dtype=float)
-        u, dist = np.zeros(1), np.zeros(1)
-        ref = np.ascontiguousarray(runner.ref[k])
-        compiled.control(params.ctypes.data, x.ctypes.data, ref.ctypes.data, dist.ctypes.data, u.ctypes.data)
-        out, lo, hi = np.zeros(2), np.zeros(2), np.zeros(2)
-        grid = np.ascontiguousarray(runner.dgrid[k])
-        lag, lag_out = np.zeros(2), np.zeros(1)
-        compiled.advance(pp.ctypes.data, x.ctypes.data, out.ctypes.data, u.ctypes.data, lag.ctypes.data,
-                         lag_out.ctypes.data, grid.ctypes.data, runner.substeps, h, lo.ctypes.data, hi.ctypes.data)
-        return out
+        return simulated_sample(runner, params, pp, x, k)
     for k in (5, 60, 200):
         jac = traj.jacobian(k, pp)
         x0 = traj.states[k]

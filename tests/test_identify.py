@@ -60,6 +60,19 @@ scenarios:
 TRUTH = {"m": 8.0, "b": 35.0, "F_c": 18.0}
 
 
+def tank_levels(u: np.ndarray, k: float, substep: float = 0.0025, substeps: int = 20) -> np.ndarray:
+    """The level of first_order.yaml's tank (A 0.5 m^2, pump 0.1 m^3/s at full command, outflow
+    coefficient k) from 0.5 m, sampled every substep * substeps s with the command u held: explicit
+    Euler substeps, independent of synth's integrators."""
+    h = [0.5]
+    for command in u[:-1]:
+        x = h[-1]
+        for _ in range(substeps):
+            x += substep * (0.1 * command - k * np.sqrt(x)) / 0.5
+        h.append(x)
+    return np.array(h)
+
+
 @pytest.fixture(scope="module")
 def axis_record(tmp_path_factory):
     """The axis in closed loop on the plant of TRUTH, as `synth simulate` writes it."""
@@ -109,12 +122,7 @@ def test_the_truth_is_inside_most_intervals_over_noise_seeds(tmp_path):
     model = synth.load_model("tests/models/first_order.yaml")
     t = np.arange(0.0, 30.0, 0.05)
     u = 0.5 + 0.4 * np.sin(0.3 * t)
-    h = [0.5]
-    for k in range(len(t) - 1):
-        x = h[-1]
-        for _ in range(20):
-            x += 0.0025 * (0.1 * u[k] - 0.03 * np.sqrt(x)) / 0.5
-        h.append(x)
+    h = tank_levels(u, k=0.03)
     inside = 0
     for seed in range(10):
         noisy = np.array(h) + np.random.default_rng(seed).normal(0.0, 2e-3, len(t))
@@ -135,9 +143,7 @@ def test_a_pair_that_only_its_product_determines_is_named(tmp_path):
     model = synth.load_model_text(text, str(tmp_path / "tank.yaml"))
     t = np.arange(0.0, 20.0, 0.05)
     u = 0.5 + 0.4 * np.sin(0.3 * t)
-    h = [0.5]
-    for k in range(len(t) - 1):
-        h.append(h[-1] + 0.05 * (0.1 * u[k] - 0.02 * np.sqrt(h[-1])) / 0.5)
+    h = tank_levels(u, k=0.02, substep=0.05, substeps=1)     # q*g = 0.1: the file's values
     path = tmp_path / "tank.csv"
     np.savetxt(path, np.column_stack([t, u, h]), delimiter=",", header="t,u,h", comments="")
     result = identify(model, [path], ["q", "g"])
@@ -269,12 +275,7 @@ def test_validation_is_a_free_run_on_a_stable_plant_and_a_prediction_on_an_integ
     records = []
     for k, freq in enumerate((0.3, 0.5)):
         u = 0.5 + 0.4 * np.sin(freq * t)
-        h = [0.5]
-        for q in range(len(t) - 1):
-            x = h[-1]
-            for _ in range(20):
-                x += 0.0025 * (0.1 * u[q] - 0.03 * np.sqrt(x)) / 0.5
-            h.append(x)
+        h = tank_levels(u, k=0.03)
         noisy = np.array(h) + np.random.default_rng(k).normal(0.0, 1e-3, len(t))
         path = tmp_path / f"tank{k}.csv"
         np.savetxt(path, np.column_stack([t, u, noisy]), delimiter=",", header="t,u,h", comments="")

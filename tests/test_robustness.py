@@ -29,7 +29,7 @@ from synth.design.poles import with_poles
 from synth.design.search import robust_design
 from synth.symbolic.gains import coefficients_from_poles
 
-from helpers import CYLINDER, MODELS, analyze_error
+from helpers import CYLINDER, MODELS, analyze_error, simulated_sample
 
 DI = MODELS / "uncertain_double_integrator.yaml"
 T = 0.1
@@ -238,23 +238,10 @@ def test_loop_jacobian_is_the_derivative_of_the_simulated_loop(a, b, w, k, facto
     name, runner, loop, traj = runs.runs[0]
     plant = {"a": a * factor, "k": k / factor}
     vec = np.array([dict(runner.plant_values, **plant)[p.name] for p in model.parameters])
-    compiled = runner.compiled
-    params = params_struct(compiled.dll, law, runner.field_values)
-    pp = np.ascontiguousarray(vec)
-    h = runner.scenario.sample_time / runner.substeps
+    params = params_struct(runner.compiled.dll, law, runner.field_values)
 
     def step(x, k_sample):
-        x = np.ascontiguousarray(x, dtype=float)
-        u = np.zeros(1)
-        ref = np.ascontiguousarray(runner.ref[k_sample])
-        dist = np.zeros(1)
-        compiled.control(params.ctypes.data, x.ctypes.data, ref.ctypes.data, dist.ctypes.data, u.ctypes.data)
-        out, lo, hi = np.zeros(3), np.zeros(3), np.zeros(3)
-        grid = np.ascontiguousarray(runner.dgrid[k_sample])
-        lag, lag_out = np.zeros(2 * len(u)), np.zeros(len(u))     # no declared lag
-        compiled.advance(pp.ctypes.data, x.ctypes.data, out.ctypes.data, u.ctypes.data, lag.ctypes.data,
-                         lag_out.ctypes.data, grid.ctypes.data, runner.substeps, h, lo.ctypes.data, hi.ctypes.data)
-        return out
+        return simulated_sample(runner, params, vec, x, k_sample)
     for sample in (3, 9, 15):
         jac = traj.jacobian(sample, vec)
         x0 = traj.states[sample]

@@ -286,13 +286,11 @@ def _disturbances(model: Model, values, names) -> tuple[np.ndarray, list[str]]:
     for i, dist in enumerate(model.disturbances):
         direct = [mm.name for mm in model.measurements if mm.expr == dist.sym and mm.name in names]
         if direct:        # a sensor's noise fed as an input acts on the plant: smoothed, zero-phase
-            col = _smoothed(_held(values[:, names.index(direct[0])]))
+            d[:, i] = _smoothed(_held(values[:, names.index(direct[0])]))
         elif dist.name in names:
-            col = values[:, names.index(dist.name)]
+            d[:, i] = _held(values[:, names.index(dist.name)])
         else:
             unmeasured.append(dist.name)
-            continue
-        d[:, i] = _held(col)
     return d, unmeasured
 
 

@@ -249,17 +249,25 @@ def _fit_table(problem: Problem, fit: Fit) -> dict:
             y = np.concatenate([r.y[a:a + ln, j] for a, ln in zip(pc.start, pc.length)])
             good = np.isfinite(e) & np.isfinite(y)
             e, y = e[good], y[good]
-            kind, i = r.signals[j]
-            declared = problem.model.measurements[i].noise if kind == "meas" else None
-            spread = float(np.linalg.norm(y - y.mean())) if y.size else 0.0
-            rows[name] = {"rms": _round(float(np.sqrt(np.mean(e ** 2)))) if e.size else None,
-                          "noise": declared,
-                          "fit_percent": _round(100.0 * (1.0 - float(np.linalg.norm(e)) / spread)) if spread else None,
-                          "autocorrelation_lag1": _round(float(np.corrcoef(e[:-1], e[1:])[0, 1]))
-                          if e.size > 2 and np.std(e) > 0 else None,
-                          "samples": int(e.size)}
+            rows[name] = _sensor_row(problem.model, r.signals[j], e, y, autocorrelation=True)
         out[r.path] = rows
     return out
+
+
+def _sensor_row(model, signal, e: np.ndarray, y: np.ndarray, autocorrelation: bool = False) -> dict:
+    """One sensor's figures from its residuals e and readings y (both finite): the rms residual (in
+    the sensor's unit), its declared noise, the fit % (100 (1 - |e| / |y - mean y|)), with
+    `autocorrelation` the residuals' lag-1 autocorrelation, and the samples."""
+    kind, i = signal
+    spread = float(np.linalg.norm(y - y.mean())) if y.size else 0.0
+    row = {"rms": _round(float(np.sqrt(np.mean(e ** 2)))) if e.size else None,
+           "noise": model.measurements[i].noise if kind == "meas" else None,
+           "fit_percent": _round(100.0 * (1.0 - float(np.linalg.norm(e)) / spread)) if spread else None}
+    if autocorrelation:
+        row["autocorrelation_lag1"] = (_round(float(np.corrcoef(e[:-1], e[1:])[0, 1]))
+                                       if e.size > 2 and np.std(e) > 0 else None)
+    row["samples"] = int(e.size)
+    return row
 
 
 def _validate(model, record, estimate, theta, segment, substeps, sigma) -> dict:
@@ -290,9 +298,7 @@ def _largest_growth(problem: Problem, fit: Fit, theta) -> float | None:
     """The largest real part of the plant's Jacobian's eigenvalues at the mean fitted state, input
     and disturbance of the record (None where it is not finite)."""
     import casadi as ca
-    from synth.emit.casadi_function import plant_function
-    m = problem.model
-    plant = plant_function(m)
+    plant = problem.plant
     x = ca.SX.sym("x", problem.nx)
     r = problem.records[0]
     p = problem.p_nominal.copy()
@@ -319,19 +325,12 @@ def _free_run(problem: Problem, x0, theta) -> np.ndarray:
 
 
 def _prediction_table(problem: Problem, record, predicted) -> dict:
-    """Per sensor of a record: rms of measured minus predicted, the declared noise and the fit %."""
+    """Per sensor of a record: the figures of `_sensor_row` for measured minus predicted."""
     rows = {}
     for j, name in enumerate(record.names):
         e = record.y[:, j] - predicted[:, j]
         good = np.isfinite(e)
-        y = record.y[good, j]
-        e = e[good]
-        kind, i = record.signals[j]
-        spread = float(np.linalg.norm(y - y.mean())) if y.size else 0.0
-        rows[name] = {"rms": _round(float(np.sqrt(np.mean(e ** 2)))) if e.size else None,
-                      "noise": problem.model.measurements[i].noise if kind == "meas" else None,
-                      "fit_percent": _round(100.0 * (1.0 - float(np.linalg.norm(e)) / spread)) if spread else None,
-                      "samples": int(e.size)}
+        rows[name] = _sensor_row(problem.model, record.signals[j], e[good], record.y[good, j])
     return rows
 
 

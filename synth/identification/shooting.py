@@ -134,6 +134,8 @@ class Problem:
         self.piece = piece.map(max(1, sum(len(pc.start) for pc in self.pieces)), "thread", threads)
         self.read = read
         self.step = step
+        #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi_function)
+        self.plant = plant
 
     def _state_scale(self) -> np.ndarray:
         out = []

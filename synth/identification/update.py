@@ -22,6 +22,7 @@ import os
 from pathlib import Path
 
 from synth.errors import SynthError
+from synth.identification.fit import Z95
 from synth.model.numbers import number_text
 
 #: the 99 % quantile of the normal distribution (two-sided)
@@ -139,7 +140,7 @@ def _range(value: float, interval: tuple[float, float], factor: float) -> tuple[
     """The 99 % interval (from the 95 % one) widened by `factor` about the estimate, kept on the
     estimate's side of zero."""
     lo, hi = interval
-    half = max(value - lo, hi - value) * Z99 / 1.959963984540054 * factor
+    half = max(value - lo, hi - value) * Z99 / Z95 * factor
     new_lo, new_hi = value - half, value + half
     if value > 0 and new_lo <= 0:
         new_lo = value / (1.0 + half / value)
