@@ -31,6 +31,7 @@ from synth.identification.data import Record
 from synth.model.model import Model
 from synth.progress import QUIET
 from synth.symbolic.casadi_bridge import Translator
+from synth.symbolic.domain import _scale
 
 #: the defect's standard deviation, relative to each state's scale: loose first (the pieces may
 #: disagree while the parameters move), then tight (a continuity constraint in all but name)
@@ -138,11 +139,8 @@ class Problem:
         self.plant = plant
 
     def _state_scale(self) -> np.ndarray:
-        out = []
-        for v in self.model.states:
-            span = [abs(b) for b in (v.min, v.max) if b is not None]
-            out.append(max(span) if span and max(span) > 0 else abs(v.nominal or 0.0) or 1.0)
-        return np.array(out, dtype=float)
+        """Each state's typical magnitude (`symbolic.domain`'s rule: its bounds, its nominal value)."""
+        return np.array([_scale(v, () if v.nominal is None else (v.nominal,)) for v in self.model.states])
 
     @staticmethod
     def _parameter_scale(p) -> float:

@@ -587,12 +587,6 @@ def _lagged_dynamics(m: Model, f: list, lagged: list, spool: dict) -> list:
             + [(u.sym - sym) / sympy.Float(tau) for u, sym, tau in lagged])
 
 
-def _input_scale(u) -> float:
-    """An input's typical magnitude: the larger of its limits' magnitudes, else 1."""
-    limits = [abs(v) for v in (u.min, u.max) if v is not None and v != 0]
-    return max(limits) if limits else 1.0
-
-
 def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesign:
     m = law.model
     z = list(m.state_syms)
@@ -640,7 +634,7 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         z.append(sym)
         names.append(str(sym))
         owner.append((u.name, "lag"))
-        scale.append(given.get(u.name) or _input_scale(u))
+        scale.append(given.get(u.name) or _scale(u, ()))
         initial.append(fallback_value(u.min, u.max))
     spool = {u.sym: sym for u, sym, _ in lagged}
     f = _lagged_dynamics(m, f, lagged, spool)
