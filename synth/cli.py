@@ -277,6 +277,7 @@ def _identify(args) -> int:
     from synth.identification.fit import (IdentifyError, identification_data, identification_path,
                                           identification_text, identify, record_text)
     from synth.identification.plots import plot_identification
+    from synth.files import staged
     from synth.identification.update import update_model_file
     from synth.model.loader import load_model
     model = load_model(args.model)
@@ -292,23 +293,17 @@ def _identify(args) -> int:
         raise IdentifyError("not written into the model: " + "; ".join(result.unidentifiable),
                             file=model.source, line=1, key="parameters")
     path = Path(args.output) if args.output else identification_path(model.source)
-    # the record and its figure beside their places first, the model file after, then both moved in
-    tmp, tmp_png = path.with_name(path.name + ".tmp"), path.with_name(path.stem + ".tmp.png")
+    # the record and its figure staged beside their places, the model file updated, then both moved in
     try:
-        tmp.write_text(record_text(result, version), encoding="utf-8")
-        plot_identification(result, tmp_png)
-        if update:
-            update_model_file(model.source, {e.name: (e.value, e.interval) for e in result.estimates},
-                              args.ranges)
-        os.replace(tmp, path)
-        os.replace(tmp_png, path.with_suffix(".png"))
+        with staged(path) as tmp, staged(path.with_suffix(".png")) as tmp_png:
+            tmp.write_text(record_text(result, version), encoding="utf-8", newline="\n")
+            plot_identification(result, tmp_png)
+            if update:
+                update_model_file(model.source, {e.name: (e.value, e.interval) for e in result.estimates},
+                                  args.ranges)
     except OSError as exc:
         raise IdentifyError(f"cannot write '{exc.filename or path}': {exc.strerror or exc}",
                             file=model.source, line=1, key="output") from None
-    finally:        # nothing half-written stays behind (a refused update, a full disk)
-        for leftover in (tmp, tmp_png):
-            if leftover.exists():
-                leftover.unlink()
     if args.json:
         print(json.dumps(identification_data(result), indent=2, allow_nan=False))
     else:

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: bottom up; a module imports only from its own layer or below
 LAYERS = (
-    ("synth.errors", "synth.progress"),
+    ("synth.errors", "synth.progress", "synth.files"),
     ("synth.model",),
     ("synth.symbolic",),
     ("synth.emit",),

@@ -294,21 +294,11 @@ def read_record_text(text: str, file: str) -> DesignRecord:
 
 def write_record(record: DesignRecord, path: str | Path) -> Path:
     """Write the design file all or nothing (a temporary file beside it, then a rename)."""
-    import os
-    import tempfile
+    from synth.files import staged
     path = Path(path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(record_text(record))
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        with staged(path) as tmp:
+            tmp.write_text(record_text(record), encoding="utf-8", newline="\n")
     except OSError as exc:
         raise DesignError(f"cannot write the design file: {exc.strerror or exc}", file=str(path), line=1,
                           key="output") from None

@@ -18,10 +18,10 @@ Example:
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from synth.errors import SynthError
+from synth.files import staged
 from synth.identification.fit import Z95
 from synth.model.numbers import number_text
 
@@ -131,9 +131,8 @@ def update_model_file(path: str | Path, estimates: dict, ranges: float | None) -
             edits.append((lines[kl + 1], lines[kl + 1], "".join(f"{' ' * kc}{m}\n" for m in missing)))
     for start, end, new in sorted(edits, reverse=True):
         text = text[:start] + new + text[end:]
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    with staged(path) as tmp:
+        tmp.write_text(text, encoding="utf-8", newline="\n")
 
 
 def _range(value: float, interval: tuple[float, float], factor: float) -> tuple[float, float]:
