@@ -151,9 +151,14 @@ def test_output_naming_a_file_or_a_path_under_a_file(capsys, tmp_path):
 def test_output_not_writable(capsys, tmp_path, monkeypatch):
     """An OSError while writing (a read-only or full disk) is a located error, and nothing is left."""
     import synth.build
+    original = synth.build.Path.write_text
 
     def refuse(self, *args, **kwargs):
-        raise PermissionError(13, "Permission denied", str(self))
+        # only the output's disk is full: the build's own scratch files (the sampled loop's C,
+        # compiled in a temporary directory unless an earlier test left it compiled) still write
+        if tmp_path in self.parents:
+            raise PermissionError(13, "Permission denied", str(self))
+        return original(self, *args, **kwargs)
     monkeypatch.setattr(synth.build.Path, "write_text", refuse)
     code, _, err = run(capsys, str(CYLINDER), "-o", str(tmp_path / "out"), "--no-compile-check")
     assert code == 1 and "output: cannot write the output directory" in err and "Permission denied" in err
