@@ -191,6 +191,31 @@ def test_float32_step_follows_the_double_one(tmp_path):
     assert worst_parameter < 1e-2, worst_parameter
 
 
+def test_a_float32_prediction_that_cannot_be_followed_is_held_and_reported(tmp_path):
+    """Maglev's Jacobian 2 k i^2 / (m z^3) at the model box's floor of the gap (4 um) with 3 A grows
+    the float32 tangent past its bound (2^50 for 5 quantities: where float's Phi P Phi' stays finite)
+    within a substep: the prediction is held (z as the update left it, P grown by the process noise)
+    with STATUS_ESTIMATOR, the command finite and in its limits; in the nominal hold nothing of it acts.
+    (That the bound makes the float32 step provable is test_field's proof test.)"""
+    from synth.design.shipped import shipped_law
+    from synth.emit.c_estimator import tangent_bound
+    law = shipped_law(synth.load_model(str(MODELS / "field" / "maglev.yaml"))).law
+    c = CStep(law, tmp_path, "float")
+    ref = np.array([0.01, 0.0, 0.0, 0.0])
+    assert c.init(np.array([0.01, 0.7])) & 128 == 0
+    for _ in range(20):
+        status, u = c.step(np.array([0.01, 0.7]), ref)
+        assert status & 128 == 0
+    z = c.member("z")
+    z[0], z[1], z[2] = 4e-6, 0.0, 3.0       # an estimate where the linearization cannot be followed
+    held = z.copy()
+    status, u = c.step(np.full(2, np.nan), ref)      # readings missing: the update leaves z as it is
+    assert status & 128 and np.isfinite(u).all() and -30.0 <= u[0] <= 30.0
+    assert np.isfinite(c.state).all()
+    assert np.array_equal(c.member("z")[:3], held[:3]) or status & 512      # held (or restarted)
+    assert tangent_bound("float", len(c.design.z)) == 2.0 ** 50
+
+
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_a_nonfinite_measurement_is_skipped_and_never_poisons_the_state(tmp_path, bad):
     law = law_of(str(CYLINDER))

@@ -81,12 +81,7 @@ def test_the_build_ships_the_recorded_poles(name, tmp_path):
 
 
 @needs_frama_c
-@pytest.mark.parametrize("name,real", [
-    pytest.param(n, r, marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 36: the float32 step's transition-matrix RK4 (maglev_phi_times) has 66 alarms in the "
-        "declared box: Eva's intervals of the Jacobian 2 k i^2 / (m z^3) at the 4 mm gap times phi "
-        "overflow float; double proves")) if (n, r) == ("maglev", "float") else ())
-    for n in sorted(GOALS) for r in ("double", "float")])
+@pytest.mark.parametrize("name,real", [(n, r) for n in sorted(GOALS) for r in ("double", "float")])
 def test_every_proof_run_has_no_alarm(name, real):
     law = shipped_law(field_model(name)).law
     proof = prove(build_files(law, real), law, real)

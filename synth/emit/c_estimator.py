@@ -37,6 +37,21 @@ STEP_STATUS = (
 )
 #: variances of the scaled covariance are kept inside [min, max] (float: the floor above its resolution)
 VARIANCE_BOUNDS = {"double": (1e-15, 1e6), "float": (1e-13, 1e6)}
+#: the largest magnitude of a float32 value (FLT_MAX), for the tangent's bound
+FLOAT_MAX = 3.4028234663852886e38
+
+
+def tangent_bound(real: str, nz: int) -> float:
+    """The bound of Phi's entries (scaled coordinates) a float32 prediction may need: the largest power
+    of two B with 4 nz^2 B^2 var_max <= FLT_MAX (with |Phi_ij| <= B and |P_ij| <= var_max,
+    Phi P Phi' + Q is finite, and each RK4 stage's tangent bounded the same keeps the next stage's
+    products finite).  A Phi that reaches B (a scaled deviation grown 1e15 times in one sample for
+    nz = 5: a linearization no substep follows) is not a prediction: it is held as one that is not
+    finite."""
+    high = VARIANCE_BOUNDS[real][1]
+    return float(2.0 ** math.floor(math.log2(math.sqrt(FLOAT_MAX / (4.0 * nz * nz * high)))))
+
+
 #: the missing count _init gives a sensor it could not use: its first plausible reading resets
 NEVER_SEEN = 1e6
 #: a run of rejected readings is steady (the estimate has drifted from the sensor by an offset) while
@@ -194,6 +209,10 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                                            law.jump_fields)
         ctx["steep"] = [i * nz + j for i, j in design.jac_steep]
         ctx["tangent_limit"] = lit(TANGENT_LIMIT)
+        # float32, whose range does not carry every tangent the model's box allows: Phi bounded
+        bound = tangent_bound(real, nz) if real == "float" else None
+        ctx["tangent_bound"] = None if bound is None else lit(bound)
+        ctx["predict_type"] = "void" if bound is None else "int"
         # Phi's structural nonzeros: what each quantity's row reaches through A's (the identity where
         # a row of A is zero: an estimated parameter, the top of a disturbance chain); the tangent,
         # the RK4 combinations and Phi P Phi' run over those only
@@ -204,6 +223,10 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         # one RK4 stage of the tangent at Phi's nonzeros: t = (A M)[i][j] over A's structural
         # nonzeros and M's, accumulated and advanced to the next stage's M
         tangent = []
+        prefix = m.name
+
+        def bounded(value):
+            return value if bound is None else f"{prefix}_bounded({value}, &bounded)"
         for i, row in enumerate(design.jac):
             cols = [k for k, a in enumerate(row) if a != 0]
             for j in pattern[i]:
@@ -212,8 +235,9 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                 if not terms:     # a row of A that is zero: its tangent is 0
                     tangent.append(f"    next[{e}] = phi[{e}];")
                     continue
+                advanced = f"phi[{e}] + offset * t"
                 tangent.append(f"    t = {terms};\n    acc[{e}] += weight * t;\n"
-                               f"    next[{e}] = phi[{e}] + offset * t;")
+                               f"    next[{e}] = {bounded(advanced)};")
         ctx["tangent_body"] = "\n".join(tangent)
         ctx["tangent_uses_t"] = any(" t = " in line for line in tangent)
         # each measurement's row of H: its structural nonzeros (CSR)
