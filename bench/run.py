@@ -911,6 +911,29 @@ def bench_identify(tmp: Path) -> None:
                   f"{100 * (e.value / truth[e.name] - 1):+.2f} % of the truth")
 
 
+def bench_identify_real(tmp: Path) -> None:
+    """Issue 37's goal on a real record: the EMPS benchmark's positioning axis (tests/records/emps/),
+    from guesses 40-60 % off, against the published IDIM-LS values."""
+    from synth.identification.fit import identify
+    print("\n== Identification: a real record (EMPS benchmark, closed loop, 4,968 samples of 5 ms)")
+    print("goals: M within 3 %, F_v 5 %, F_c 10 % of the published values from guesses 40-60 % off; "
+          "a validation fit on the second record; <= 120 s")
+    folder = ROOT / "tests" / "records" / "emps"
+    published = {"M": 95.1089, "F_v": 203.5034, "F_c": 20.3935, "OF": -3.1648}
+    result = identify(synth.load_model(str(folder / "emps.yaml")), [folder / "estimation.csv"], list(published),
+                      validate=[folder / "validation.csv"])
+    print(f"{result.seconds:.1f} s, {result.method['iterations']} iterations")
+    for e in result.estimates:
+        print(f"   {e.name:<4} {e.value:.6g} (std {e.std:.3g}, 95 % [{e.interval[0]:.6g}, {e.interval[1]:.6g}], "
+              f"from {e.initial:g}): {100 * (e.value / published[e.name] - 1):+.2f} % of the published "
+              f"{published[e.name]:g}")
+    for path, val in result.validation.items():
+        fits = ", ".join(f"{n} {v['fit_percent']:.3f} % (rms {v['rms']:.3g})" for n, v in val["sensors"].items())
+        print(f"   validation {Path(path).name} ({val['kind'].split(' (')[0]}): {fits}")
+    for w in result.warnings:
+        print(f"   warning: {w}")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -925,6 +948,7 @@ def main() -> None:
         bench_lag_estimation(tmp)
         bench_field(tmp)
         bench_identify(tmp)
+        bench_identify_real(tmp)
         bench_fragility(tmp)
         bench_robustness(tmp)
         bench_sweep(tmp)

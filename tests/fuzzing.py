@@ -47,6 +47,7 @@ def seeds() -> list[tuple[str, bytes]]:
     files += sorted((ROOT / "tests" / "models" / "published").glob("*.yaml"))
     files += sorted((ROOT / "tests" / "models" / "bad").glob("*.yaml"))
     files += sorted(f for f in (ROOT / "tests" / "models" / "field").glob("*.yaml") if ".design." not in f.name)
+    files += [ROOT / "tests" / "records" / "emps" / "emps.yaml"]      # a machine's model, as identify takes it
     return [("hydraulic_cylinder", shipped_cylinder_text().encode())] + [(f.stem, f.read_bytes()) for f in files]
 
 

@@ -4,13 +4,16 @@ Round trips that would catch a wrong fit: a position axis (an integrator, viscou
 friction) run in closed loop by synth's own firmware on a plant with other parameters, its
 simulated sensor readings written by `synth simulate` and identified back from guesses 37-44 %
 off; a pair of parameters that only their product determines is named, not estimated; every bad
-data file is one located line and exit 1.  (The cylinder's round trip, 27 s, is in `make bench`.)
+data file is one located line and exit 1; and a real record recorded by others (the EMPS benchmark's
+positioning axis, tests/records/emps/) gives the published values.  (The cylinder's round trip, 27 s,
+and the whole EMPS records are in `make bench`.)
 """
 from __future__ import annotations
 
 import contextlib
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -286,3 +289,31 @@ def test_validation_is_a_free_run_on_a_stable_plant_and_a_prediction_on_an_integ
     model_path, csv = axis_record
     axis = identify(synth.load_model(str(model_path)), [csv], ["m", "b", "F_c"], validate=[csv])
     assert axis.validation[str(csv)]["kind"].startswith("10-sample prediction"), axis.validation
+
+
+EMPS = Path(__file__).parent / "records" / "emps"
+#: Janot, Gautier, Brunot (2019), the EMPS benchmark's IDIM-LS values; the goals of issue 37
+EMPS_PUBLISHED = {"M": (95.1089, 0.03), "F_v": (203.5034, 0.05), "F_c": (20.3935, 0.10)}
+
+
+def test_a_real_closed_loop_record_gives_the_published_values(tmp_path):
+    """The EMPS benchmark's estimation record (a real positioning axis under its own controller,
+    recorded by others), its first 12 s, identified from first guesses 40-60 % off: mass within 3 %,
+    viscous friction 5 %, Coulomb friction 10 % of the published values, the offset's sign and size;
+    validated on the first 6 s of the other record (with its measured force pulses).  The whole
+    records, and the time, are in `make bench`."""
+    part, check = tmp_path / "estimation.csv", tmp_path / "validation.csv"
+    part.write_text("\n".join((EMPS / "estimation.csv").read_text().splitlines()[:2401]) + "\n")
+    check.write_text("\n".join((EMPS / "validation.csv").read_text().splitlines()[:1201]) + "\n")
+    model = synth.load_model(str(EMPS / "emps.yaml"))
+    result = identify(model, [part], ["M", "F_v", "F_c", "OF"], validate=[check])
+    found = {e.name: e for e in result.estimates}
+    for name, (published, within) in EMPS_PUBLISHED.items():
+        assert abs(found[name].value / published - 1) <= within, (name, found[name].value, published)
+        assert abs(found[name].initial / published - 1) >= 0.4          # the guesses were far
+        assert found[name].std > 0
+    assert -4.0 < found["OF"].value < -2.5                             # published -3.1648 N
+    pulses = read_record(model, check)
+    assert pulses.names == ("pos",) and pulses.unmeasured_disturbances == ()     # F_d measured
+    val = result.validation[str(check)]
+    assert val["kind"].startswith("10-sample prediction") and val["sensors"]["pos"]["fit_percent"] > 99.0, val

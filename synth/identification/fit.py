@@ -386,13 +386,12 @@ def identification_text(result: Identification) -> str:
     for path, rows in result.fit.items():
         lines.append(f"fit {path}: " + "; ".join(
             f"{n} rms {v['rms']:.3g}" + (f" (noise {v['noise']:.3g})" if v["noise"] else "") +
-            (f", {v['fit_percent']:.1f} %" if v["fit_percent"] is not None else "") for n, v in rows.items()))
+            (f", {v['fit_percent']:.2f} %" if v["fit_percent"] is not None else "") for n, v in rows.items()))
     for path, val in result.validation.items():
         lines.append(f"validation {path} ({val['kind']}): " + "; ".join(
-            f"{n} {v['fit_percent']:.1f} %" for n, v in val["sensors"].items() if v["fit_percent"] is not None))
+            f"{n} {v['fit_percent']:.2f} %" for n, v in val["sensors"].items() if v["fit_percent"] is not None))
     lines += [f"not identifiable: {u}" for u in result.unidentifiable]
-    lines += [f"warning: {w}" for w in result.warnings]
-    return "\n".join(lines)
+    return "\n".join(lines)      # the warnings go to stderr, located (the CLI), or stay in `warnings`
 
 
 
