@@ -44,8 +44,7 @@ def _batch(seed: int, timeout: int) -> list[tuple[bytes, list[tuple[str, str, st
             name, data = rng.choice(corpus)
             case = fuzzing.mutate(rng, data)
             try:
-                outcomes = fuzzing.check_case(case, work, fuzzing.hang_seconds(name, timeout),
-                                              float32=rng.random() < 0.3)
+                outcomes = fuzzing.check_mutated(name, case, work, timeout, float32=rng.random() < 0.3)
             except MemoryError:
                 outcomes = [fuzzing.Outcome("any", "memory", "over 2 GiB")]
             results.append((case, [(o.command, o.kind, o.detail) for o in outcomes]))

@@ -267,5 +267,19 @@ def hang_seconds(name: str, seconds: int) -> int:
     return max(seconds, math.ceil(HANG_FACTOR * seed_seconds(name)))
 
 
+def check_mutated(name: str, case: bytes, workdir: Path, seconds: int, float32: bool = False) -> list[Outcome]:
+    """check_case on a case mutated from seed `name`, within `seconds`, and where it takes longer,
+    again within `hang_seconds` (HANG_FACTOR times the seed's own time): the seed is measured only
+    where a case of it needs more than `seconds`, so that a slow seed (the reference plant's analysis,
+    a field plant's verification) is timed only where its cases need it."""
+    outcomes = check_case(case, workdir, seconds=seconds, float32=float32)
+    if any(o.kind == "hang" for o in outcomes):
+        limit = hang_seconds(name, seconds)
+        if limit > seconds:
+            shutil.rmtree(workdir / "out", ignore_errors=True)
+            outcomes = check_case(case, workdir, seconds=limit, float32=float32)
+    return outcomes
+
+
 def fresh_workdir() -> Path:
     return Path(tempfile.mkdtemp(prefix="synth-fuzz-"))

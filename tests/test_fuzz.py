@@ -26,8 +26,7 @@ def test_mutated_model_files_keep_the_promises(seed, tmp_path):
     for _ in range(CASES // 4):
         name, data = rng.choice(corpus)
         case = fuzzing.mutate(rng, data)
-        outcomes = fuzzing.check_case(case, tmp_path, seconds=fuzzing.hang_seconds(name, 20),
-                                      float32=rng.random() < 0.3)
+        outcomes = fuzzing.check_mutated(name, case, tmp_path, 20, float32=rng.random() < 0.3)
         bad = [o for o in outcomes if o.kind not in ("ok", "error")]
         if bad:
             broken.append((name, case[:2000], bad))
