@@ -185,3 +185,96 @@ def test_interval_bounds_decide_which_factors_can_vanish():
     assert never_zero(k * (1 + sympy.sin(th) ** 2) ** 2, {k: 3.0}, {})
     assert not never_zero(sympy.cos(th), {}, {})
     assert never_zero(sympy.cos(th), {}, {th: (-1.0, 1.0)})
+
+
+# --- non-minimum phase plants: the cause said, the law shipped where the user accepts it ----------
+
+def _upright_cartpole(text: str) -> str:
+    """The cart-pole of cartpole.yaml balancing upright (theta = pi from hanging), its angle's range
+    widened to hold it."""
+    text = text.replace("theta: {description: pole angle from hanging down, unit: rad, min: -3.0, max: 3.0}",
+                        "theta: {description: pole angle from hanging down, unit: rad, min: 2.0, max: 4.3}")
+    text = text.replace("initial_state: {s: 0.0, theta: 0.0, v: 0.0, omega: 0.0}",
+                        "initial_state: {s: 0.0, theta: 3.1416, v: 0.0, omega: 0.0}")
+    return text.replace("  hanging:", "  upright_hold:").replace('reference: {y: "0.5*sin(t)"}', 'reference: {y: "0"}')
+
+
+#: (published model, how its text is changed, the scenario whose equilibrium is unstable)
+NON_MINIMUM_PHASE = {
+    "cartpole": (_upright_cartpole, "upright_hold"),
+    "acrobot": (lambda text: text, "upright_hold"),
+    "pvtol": (lambda text: text, "hover"),
+    "boost_converter": (lambda text: text, "regulate"),
+}
+
+
+def _cli(argv):
+    import contextlib
+    import io
+    from synth.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.mark.parametrize("name", sorted(NON_MINIMUM_PHASE))
+def test_a_non_minimum_phase_plant_is_refused_with_its_cause_and_ships_where_accepted(name, tmp_path):
+    """Cart-pole upright, acrobot upright, PVTOL, boost converter (its output voltage): the build and
+    `synth design` stop with one located line that names the zero dynamics and says no poles, sample
+    time or observer tuning can change them (never "slower poles", never the estimator); with
+    `controller: {internal_dynamics: accepted}` the build ships the law, and its stderr, manifest and
+    report say where the loop is unstable."""
+    change, scenario = NON_MINIMUM_PHASE[name]
+    text = change((PUBLISHED / f"{name}.yaml").read_text())
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    commands = [[str(path), "-o", str(tmp_path / "out")]]
+    if "sample_time" in text.split("controller:", 1)[1].split("scenarios:", 1)[0]:
+        commands.append(["design", str(path), "-o", str(tmp_path / f"{name}.design.yaml")])
+    for argv in commands:
+        code, out, err = _cli(argv)
+        lines = err.strip().splitlines()
+        assert code == 1 and len(lines) == 1, (argv, err)
+        assert lines[0].startswith(f"{path}:") and ": controller: the zero dynamics (" in lines[0], lines[0]
+        assert f"unstable at the equilibrium of scenario '{scenario}'" in lines[0]
+        assert "no poles, sample time or observer tuning can change them" in lines[0]
+        assert "internal_dynamics: accepted" in lines[0]
+        assert "slower poles" not in lines[0] and "estimator" not in lines[0] and "process noise" not in lines[0]
+        assert not (tmp_path / "out").exists()
+    path.write_text(text.replace("controller:\n", "controller:\n  internal_dynamics: accepted\n", 1))
+    code, out, err = _cli([str(path), "-o", str(tmp_path / "out")])
+    assert code == 0, err
+    assert any(": warning: the zero dynamics (" in ln and "accepted (controller.internal_dynamics)" in ln
+               for ln in err.splitlines()), err
+    import json
+    accepted = json.loads((tmp_path / "out" / "manifest.json").read_text())["analysis"]["zero_dynamics"]["accepted"]
+    assert accepted["unstable_at_equilibrium"] == [scenario]
+    assert accepted["text"] in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_a_divisor_the_box_shows_nonzero_only_expanded_is_written_expanded():
+    """The acrobot's mass-matrix determinant d11 d22 - d12^2: each entry a function of cos(q2), the
+    plain form's interval holds 0, the expanded form e (a - e) - b^2 cos(q2)^2 does not (Eva follows
+    the square: `_control` proves without alarm, test_proof); the law writes it expanded, the same
+    value at random points of the box (NumPy)."""
+    import numpy as np
+    from synth.symbolic.sign_facts import _box, interval
+    model = synth.load_model(PUBLISHED / "acrobot.yaml")
+    law = synth.derive_law(synth.analyze(model))
+    given = dict(law.analysis.definitions)
+    written = dict(law.law_definitions)
+    det = next(s for s in given if str(s) == "det")
+    env = _box(model)
+    for sym, expr in law.analysis.definitions:
+        env[sym] = interval(expr, env)
+    assert env[det][0] <= 0 <= env[det][1]                        # the plain form cannot tell
+    lo, _ = interval(written[det], env)
+    assert lo > 0.7                                                # 1.773 - 1: e (a - e) - b^2
+    from synth.model.model import inline_definitions
+    plain = inline_definitions(list(law.analysis.definitions))[det]
+    values = {p.sym: p.value for p in model.parameters}
+    rng = np.random.default_rng(3)
+    for q2 in rng.uniform(-3.0, 3.0, 20):
+        point = {**values, model.states[1].sym: q2}
+        assert float(written[det].subs(point)) == pytest.approx(float(plain.subs(point)), rel=1e-12)

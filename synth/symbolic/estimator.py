@@ -53,7 +53,7 @@ from synth.symbolic.contract import fallback_value
 from synth.model.time_signals import derivative_functions
 from synth.symbolic.domain import _anchors, _scale, sample
 from synth.symbolic.law import ControlLaw, per_law
-from synth.symbolic.sign_facts import SqrtNear, root_forms, sqrt_near
+from synth.symbolic.sign_facts import SqrtNear, proven_forms, sqrt_near
 
 #: relative singular-value threshold of the observability rank test
 OBSERVABILITY_TOL = 1e-9
@@ -646,7 +646,7 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
     definitions = tuple((d.sym, d.expr.xreplace({s: 0 for s in unused}).xreplace(spool))
                         for d in source.definitions)
     # roots the declared ranges show non-negative in the form Eva follows, as the law's (sign_facts)
-    definitions, _ = root_forms(m, definitions)
+    definitions, _ = proven_forms(m, definitions)
     meas = [e.xreplace({s: 0 for s in unused}) for e in common["meas_exprs"]]
     # a measurement of nothing the estimator models (a disturbance the law does not use) is refused
     for mm, e in zip(common["measurements"], meas):

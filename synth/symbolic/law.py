@@ -28,7 +28,7 @@ from synth.symbolic.analysis import Analysis
 from synth.symbolic.branches import Sides
 from synth.symbolic.calculus import derivative_symbol
 from synth.errors import LawError
-from synth.symbolic.sign_facts import root_forms
+from synth.symbolic.sign_facts import proven_forms
 from synth.model.expressions import symbol
 
 
@@ -272,7 +272,7 @@ def derive_law(analysis: Analysis) -> ControlLaw:
         law_definitions, blocks = _jump_sides(model, outputs, list(analysis.definitions if law_definitions is None
                                                                    else law_definitions), blocks, taken)
     given = analysis.definitions if law_definitions is None else law_definitions
-    rooted, facts = root_forms(model, given)
+    rooted, facts = proven_forms(model, given)
     if rooted is not given:
         law_definitions = rooted
     return ControlLaw(analysis, tuple(references), tuple(disturbances), tuple(gains), tuple(blocks),

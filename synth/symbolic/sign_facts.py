@@ -1,4 +1,10 @@
-"""Sign facts of the law's roots, proven over the declared ranges, and the form the C takes from them.
+"""Sign facts of the law's roots and divisors, proven over the declared ranges, and the form the C
+takes from them.
+
+A divisor of the model's equations (a definition it divides by) whose plain form interval
+arithmetic cannot show nonzero, but whose form expanded over the definitions before it can, is
+written expanded (`divisor_forms`): a mass matrix's determinant d11 d22 - d12^2 with cos(q2) in
+each entry is e (a - e) - b^2 cos(q2)^2, which the proof's analysis bounds (it follows a square).
 
 The C guards every root whose argument SymPy cannot see to be non-negative (`synth__sqrt`: a quiet
 NaN below zero, the law's fallback).  A model of the field often has a root whose argument is
@@ -31,6 +37,8 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import sympy
+
+from synth.model.model import inline_definitions
 
 INF = math.inf
 #: the rounding a root's form may leave below zero, relative to the largest magnitude of its terms:
@@ -244,15 +252,72 @@ def _magnitude(expr, env) -> float:
     return out
 
 
+#: a divisor's expanded form is tried only up to this many operations (a larger one is left as it is)
+DIVISOR_FORM_OPS = 200
+
+
+def _box(model) -> dict:
+    """The box the law runs in: each state, disturbance and input in its declared range (unbounded
+    where none is declared), the parameters at their values."""
+    env: dict = {p.sym: (p.value, p.value) for p in model.parameters}
+    for v in model.states + model.disturbances + model.inputs:
+        env[v.sym] = (-INF if v.min is None else v.min, INF if v.max is None else v.max)
+    return env
+
+
+def _divisors(model) -> set:
+    """The definitions the model's equations divide by (a negative power of one)."""
+    names = {d.sym for d in model.definitions}
+    exprs = list(model.dynamics) + [d.expr for d in model.definitions]
+    return {e.base for x in exprs for e in x.atoms(sympy.Pow)
+            if e.base in names and e.exp.is_number and e.exp < 0}
+
+
+def divisor_forms(model, definitions):
+    """The definitions with each divisor of the model's equations that its plain form cannot show
+    nonzero on the box, but its form expanded over the definitions before it can (a mass matrix's
+    determinant d11 d22 - d12^2, each entry a function of cos(q2), is e (a - e) - b^2 cos(q2)^2
+    expanded: bounded away from 0 where the product of the plain form's intervals is not), written in
+    that form (the same value in exact arithmetic, a form the proof's analysis follows).  Returned as
+    given where nothing changed."""
+    wanted = _divisors(model)
+    if not wanted:
+        return tuple(definitions)
+    env = _box(model)
+    values = {p.sym: sympy.Float(p.value) for p in model.parameters}
+    inline = None
+    out, changed = [], False
+    for sym, expr in definitions:
+        new = expr
+        lo, hi = interval(expr, env)
+        if sym in wanted and lo <= 0 <= hi:
+            inline = inline_definitions(definitions) if inline is None else inline
+            full = inline[sym]
+        if sym in wanted and lo <= 0 <= hi and sympy.count_ops(full) <= DIVISOR_FORM_OPS:
+            form = sympy.expand(full.xreplace(values))
+            f_lo, f_hi = interval(form, env)
+            if math.isfinite(f_lo) and math.isfinite(f_hi) and (f_lo > 0 or f_hi < 0) \
+                    and sympy.count_ops(form) <= DIVISOR_FORM_OPS:
+                new = sympy.expand(full)
+        out.append((sym, new))
+        changed = changed or new is not expr
+        env[sym] = interval(new, env)
+    return tuple(out) if changed else tuple(definitions)
+
+
+def proven_forms(model, definitions):
+    """`root_forms` of `divisor_forms`: the definitions in the forms the box shows their roots'
+    arguments non-negative and their divisors nonzero in, and the facts of the roots."""
+    return root_forms(model, divisor_forms(model, definitions))
+
+
 def root_forms(model, definitions):
     """(the definitions with each root the box shows non-negative written as `SqrtNear`, the facts of
     every root whose argument may be negative in its plain form).  The box: each state and
     disturbance in its declared range (unbounded where none is declared), the parameters at their
     values.  The definitions come back as given where nothing changed."""
     values = {p.sym: sympy.Float(p.value) for p in model.parameters}
-    env: dict = {p.sym: (p.value, p.value) for p in model.parameters}
-    for v in model.states + model.disturbances + model.inputs:
-        env[v.sym] = (-INF if v.min is None else v.min, INF if v.max is None else v.max)
+    env = _box(model)
     facts, out, changed = [], [], False
     names = {d.sym: d.name for d in model.definitions}
     for sym, expr in definitions:
