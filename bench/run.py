@@ -934,6 +934,54 @@ def bench_identify_real(tmp: Path) -> None:
         print(f"   warning: {w}")
 
 
+def bench_identify_coverage(tmp: Path) -> None:
+    """Issue 37's coverage: random oscillators with a random bounded nonlinearity
+    (tests/identification_plants.py), simulated by NumPy, identified back from guesses 20-45 % off;
+    how often the truth is inside the reported 95 % interval (measured, not assumed)."""
+    import math
+    from hypothesis import given
+    sys.path.insert(0, str(ROOT / "tests"))
+    import identification_plants
+    from helpers import fuzz_settings
+    from synth.errors import SynthError
+    from synth.identification.fit import identify
+    print("\n== Identification: random plants, the truth inside the 95 % interval (goal: about 95 %)")
+    found = {"skipped": 0, "refused": 0, "inside": 0, "determined": 0, "undetermined": 0, "seconds": 0.0}
+    worst = []
+
+    @fuzz_settings(60)
+    @given(identification_plants.cases)
+    def one(spec):
+        folder = Path(tempfile.mkdtemp(dir=tmp))
+        made = identification_plants.case(spec, folder)
+        if made is None:
+            found["skipped"] += 1
+            return
+        model_path, record, truth = made
+        try:
+            result = identify(synth.load_model(str(model_path)), [record], list(truth))
+        except SynthError:
+            found["refused"] += 1
+            return
+        found["seconds"] += result.seconds
+        for e in result.estimates:
+            if math.isinf(e.std):
+                found["undetermined"] += 1
+                continue
+            found["determined"] += 1
+            found["inside"] += e.interval[0] <= truth[e.name] <= e.interval[1]
+            worst.append((abs(e.value - truth[e.name]) / e.std, e.name, spec[0]))
+    one()
+    plants = 60 - found["skipped"]
+    print(f"{plants} plants identified ({found['skipped']} of 60 trees leave the finite numbers, "
+          f"{found['refused']} refused), {found['seconds']:.0f} s in identify")
+    print(f"truth inside the 95 % interval: {found['inside']} of {found['determined']} determined estimates "
+          f"({100 * found['inside'] / max(found['determined'], 1):.1f} %); {found['undetermined']} estimates named "
+          "undetermined (std infinite)")
+    for z, name, tree in sorted(worst, reverse=True)[:3]:
+        print(f"   worst: {name} {z:.2f} stds off, tree {tree[:70]}")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
@@ -949,6 +997,7 @@ def main() -> None:
         bench_field(tmp)
         bench_identify(tmp)
         bench_identify_real(tmp)
+        bench_identify_coverage(tmp)
         bench_fragility(tmp)
         bench_robustness(tmp)
         bench_sweep(tmp)

@@ -13,15 +13,20 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
 
 import synth
 from synth.cli import main
 from synth.identification.data import DataError, read_record
 from synth.identification.fit import identify
+
+import identification_plants
+from helpers import fuzz_settings
 
 AXIS = """
 name: axis
@@ -152,6 +157,13 @@ def test_a_pair_that_only_its_product_determines_is_named(tmp_path):
     result = identify(model, [path], ["q", "g"])
     assert len(result.unidentifiable) == 1
     assert "q, g cannot be told apart" in result.unidentifiable[0] and "ln q" in result.unidentifiable[0]
+    # neither is given a std the records did not show: infinite, the interval g's declared range (q
+    # declares none: unbounded), null in the JSON
+    found = {e.name: e for e in result.estimates}
+    assert found["g"].std == float("inf") and found["g"].interval == (0.5, 2.0)
+    assert found["q"].interval == (-float("inf"), float("inf"))
+    from synth.identification.fit import identification_data
+    assert identification_data(result)["parameters"]["q"]["std"] is None
 
 
 BAD = [
@@ -317,3 +329,25 @@ def test_a_real_closed_loop_record_gives_the_published_values(tmp_path):
     assert pulses.names == ("pos",) and pulses.unmeasured_disturbances == ()     # F_d measured
     val = result.validation[str(check)]
     assert val["kind"].startswith("10-sample prediction") and val["sensors"]["pos"]["fit_percent"] > 99.0, val
+
+
+@fuzz_settings(3)
+@given(identification_plants.cases)
+def test_random_plants_are_identified_back_within_their_intervals(spec):
+    """Random oscillators with a random bounded nonlinearity (tests/identification_plants.py),
+    simulated by NumPy, not synth, identified back from guesses 20-45 % off: every parameter the
+    records determine within 5 of its reported stds of the truth (the 95 % interval's coverage over
+    many such plants is measured in `make bench`: it is reported, not assumed), every other one named."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        made = identification_plants.case(spec, Path(tmp))
+        if made is None:
+            return                          # the tree takes the plant out of the finite numbers
+        model_path, record, truth = made
+        result = identify(synth.load_model(str(model_path)), [record], list(truth))
+    named = " ".join(result.unidentifiable)
+    for e in result.estimates:
+        if math.isinf(e.std):
+            assert e.name in named, (e.name, result.unidentifiable)
+            continue
+        assert abs(e.value - truth[e.name]) <= 5 * e.std, (e.name, e.value, truth[e.name], e.std, spec[0])

@@ -168,21 +168,34 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         best = solver.refresh(best)
     n_unknown = problem.ne + best.nodes.size
     n_res = int(np.sum(np.isfinite(best.residuals)))
-    cov, s2, schur = parameter_covariance(problem, best, n_res - n_unknown + best.nodes.size)
+    readings, kinks = solver.at_solution(best)
+    cov, s2, schur = parameter_covariance(problem, best, n_res - n_unknown + best.nodes.size, readings)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     names = estimate
-    unidentifiable = identifiability(names, schur, best.theta, problem.theta_scale)
+    unidentifiable, undetermined = identifiability(names, schur, best.theta, problem.theta_scale)
     corr = cov / np.outer(np.where(std > 0, std, 1.0), np.where(std > 0, std, 1.0))
     from synth.model.quantities import QuantityUnits
     q = QuantityUnits(model)
-    estimates = tuple(Estimate(n, _round(v), _round(s), (_round(v - Z95 * s), _round(v + Z95 * s)),
-                               q.of(n) or params[n].unit, float(params[n].value), not free)
+
+    def interval(n, v, s):
+        """The 95 % interval; for a parameter the records do not determine, its declared range (the
+        data showed nothing more; unbounded where none is declared), its std infinite."""
+        if n not in undetermined:
+            return _round(s), (_round(v - Z95 * s), _round(v + Z95 * s))
+        p = params[n]
+        return math.inf, (-math.inf if p.min is None else p.min, math.inf if p.max is None else p.max)
+    estimates = tuple(Estimate(n, _round(v), *interval(n, v, s), q.of(n) or params[n].unit,
+                               float(params[n].value), not free)
                       for n, v, s, free in zip(names, best.theta, std, best.free))
     warnings = []
     for e in estimates:
         if e.at_bound:
             warnings.append(f"{e.name} ended at its declared bound ({e.value:g}): the data may want it "
                             "outside the range; its interval is not meaningful there")
+    if kinks:
+        warnings.append(f"{kinks} of the {len(solver.links)} pieces of the records pass where the model has no finite "
+                        "derivative (a quotient through its pole, a kink met exactly): their sensitivities there "
+                        "count 0, and the intervals are less certain for it")
     for r in records:
         if r.unmeasured_disturbances:
             warnings.append(f"{r.path}: no column for {', '.join(r.unmeasured_disturbances)}: taken as 0")

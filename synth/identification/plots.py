@@ -3,6 +3,7 @@ and their residual, and the estimates with their 95 % intervals relative to the 
 from.  Axes in units with a SI prefix chosen from the data (`sim.plotting.axis_label`)."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +41,11 @@ def plot_identification(result, path: str | Path) -> None:
     ax = axes[row][0]
     names = [e.name for e in result.estimates]
     rel = [100 * (e.value / e.initial - 1) if e.initial else 0.0 for e in result.estimates]
-    err = [100 * (e.interval[1] - e.value) / abs(e.initial) if e.initial else 0.0 for e in result.estimates]
+    # each side of the interval (a parameter the records do not determine: its declared range; none
+    # drawn where that is unbounded)
+    def side(e, end):
+        return 100 * abs(end - e.value) / abs(e.initial) if e.initial and math.isfinite(end) else 0.0
+    err = [[side(e, e.interval[0]) for e in result.estimates], [side(e, e.interval[1]) for e in result.estimates]]
     ax.errorbar(range(len(names)), rel, yerr=err, fmt="o", capsize=4)
     ax.axhline(0.0, color="grey", lw=0.6)
     ax.set_xticks(range(len(names)), [f"{e.name} [{e.unit}]" if e.unit else e.name for e in result.estimates])

@@ -259,6 +259,8 @@ class Solver:
         self.fix_theta = fix_theta
         self.mask = np.isfinite(self.Y)
         self.Yz = np.where(self.mask, self.Y, 0.0)
+        #: the pieces whose sensitivities were not finite at the last evaluation (`_system`)
+        self.nondifferentiable: set[int] = set()
 
     def evaluate(self, theta, nodes, jacobian=True):
         pr = self.pr
@@ -302,6 +304,12 @@ class Solver:
             Jm = Jm * mask[:, None]
             Jd = J[ny * L:] / (self.defect_std * pr.x_scale)[:, None]
             block = np.vstack([Jm, Jd])
+            finite = np.isfinite(block)
+            if not finite.all():
+                # the piece passes where the model has no finite derivative (a quotient through its
+                # pole, a kink evaluated at it): there its sensitivities count 0, and the fit says so
+                block = np.where(finite, block, 0.0)
+                self.nondifferentiable.add(k)
             block_res = np.concatenate([r, r_def[k]])
             n_rows = len(block_res)
             # columns: the node (scaled), the parameters (scaled)
@@ -321,6 +329,16 @@ class Solver:
         J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(offset, n_cols))
         return np.concatenate(res), J, r_meas
+
+    def at_solution(self, fit: Fit) -> tuple[sp.csr_matrix, int]:
+        """(the rows of the weighted readings in the Jacobian at the fit's solution, the defects'
+        rows left out, in the scaled variables of `_system`; how many pieces pass there where the
+        model has no finite derivative): one evaluation for both."""
+        self.nondifferentiable = set()
+        _, J, _ = self._system(fit.theta, fit.nodes)
+        L, ny, nx = self.pr.segment, self.pr.ny, self.pr.nx
+        piece = np.concatenate([np.ones(ny * L, dtype=bool), np.zeros(nx, dtype=bool)])
+        return J[np.flatnonzero(np.tile(piece, len(self.links)))], len(self.nondifferentiable)
 
     def refresh(self, fit: Fit) -> Fit:
         """The fit's residuals and Hessian again at its solution (after the weights changed)."""
@@ -405,10 +423,14 @@ class Solver:
         return Fit(theta, nodes, cost, it, np.where(self.mask, r_meas, np.nan), H, converged, message, free)
 
 
-def parameter_covariance(problem: Problem, fit: Fit, dof: int) -> tuple[np.ndarray, float, np.ndarray]:
+def parameter_covariance(problem: Problem, fit: Fit, dof: int, readings: sp.csr_matrix) -> tuple[np.ndarray, float, np.ndarray]:
     """(the covariance of the estimated parameters in their units, the residual variance factor s^2,
-    the scaled parameter block of the inverse Hessian): the Gauss-Newton Hessian's inverse, its
-    parameter block through the sparse factor of the nodes' block (the Schur complement)."""
+    the scaled parameter block of the Gauss-Newton Hessian's inverse's inverse: the information
+    `identifiability` reads).  The covariance is the fit's own sandwich, s^2 E J_m' J_m E' with E the
+    parameters' rows of H^-1 (H = J'J of readings and defects) and J_m the readings' rows: the
+    defects, soft in the fit, are no noise of the plant, so the readings alone carry the scatter (the
+    plain H^-1 counted them as if they were, and its intervals were about three times too wide on
+    random plants; bench_identify_coverage).  `readings`: J_m (`Solver.at_solution`)."""
     ne = problem.ne
     H = fit.hessian
     r2 = np.nansum(fit.residuals ** 2)
@@ -418,34 +440,45 @@ def parameter_covariance(problem: Problem, fit: Fit, dof: int) -> tuple[np.ndarr
     A = H[:ne, :ne].toarray()
     B = H[:ne, ne:].toarray()
     C = H[ne:, ne:].tocsc()
-    lu = spla.splu(C)
+    ridge = 1e-12 * max(float(np.max(np.abs(H.diagonal()))), 1e-300)
+    try:
+        lu = spla.splu(C)
+    except RuntimeError:
+        # a node the records do not determine: a ridge of 1e-12 of the largest curvature (the
+        # parameters' covariance then holds what the records determine; identifiability names what
+        # they do not)
+        lu = spla.splu((C + ridge * sp.identity(C.shape[0], format="csc")).tocsc())
     schur = A - B @ lu.solve(B.T)
     schur = 0.5 * (schur + schur.T)
     try:
-        inv = np.linalg.inv(schur)
-    except np.linalg.LinAlgError:
-        inv = np.linalg.pinv(schur)
-    cov = s2 * inv * np.outer(problem.theta_scale, problem.theta_scale)
+        full = spla.splu(H.tocsc())
+    except RuntimeError:
+        full = spla.splu((H + ridge * sp.identity(H.shape[0], format="csc")).tocsc())
+    rows = full.solve(np.eye(H.shape[0])[:, :ne])           # the parameters' columns of H^-1 (H symmetric)
+    spread = readings @ rows
+    sandwich = spread.T @ spread
+    cov = s2 * 0.5 * (sandwich + sandwich.T) * np.outer(problem.theta_scale, problem.theta_scale)
     return cov, s2, schur
 
 
 def identifiability(names: list[str], schur: np.ndarray, theta: np.ndarray, scale: np.ndarray,
-                    limit: float = 1e10) -> list[str]:
-    """Messages naming the parameters these records cannot tell apart: the directions (in relative
-    terms) of the parameter block of the Hessian whose curvature is below 1/limit of the largest,
-    with the combination that is determined."""
+                    limit: float = 1e10) -> tuple[list[str], set[str]]:
+    """(messages naming the parameters these records cannot tell apart, their names): the directions
+    (in relative terms) of the parameter block of the Hessian whose curvature is below 1/limit of the
+    largest, with the combination that is determined."""
     if len(names) == 0:
-        return []
+        return [], set()
     rel = np.abs(theta) / scale
     rel[rel == 0] = 1.0
     H = schur / np.outer(rel, rel)             # curvature per relative change of each parameter
     w, v = np.linalg.eigh(0.5 * (H + H.T))
     top = max(float(w[-1]), 1e-300)
-    out = []
+    out, undetermined = [], set()
     for k in range(len(w)):
         if w[k] > top / limit:
             continue
         involved = [names[i] for i in range(len(names)) if abs(v[i, k]) > 0.1]
+        undetermined.update(involved)
         if len(involved) == 1:
             out.append(f"{involved[0]} is not determined by these records (its relative curvature is "
                        f"{w[k] / top:.1e} of the best-determined direction): excite it or do not estimate it")
@@ -457,7 +490,7 @@ def identifiability(names: list[str], schur: np.ndarray, theta: np.ndarray, scal
                                 for i, c in zip(sub, _orthogonal(null)))
         out.append(f"{', '.join(involved)} cannot be told apart by these records (condition "
                    f"{top / max(w[k], 1e-300):.1e}): they determine {determined}, not each")
-    return out
+    return out, undetermined
 
 
 def _orthogonal(null: np.ndarray) -> np.ndarray:
