@@ -132,9 +132,16 @@ def write_files(files: Mapping[str, str], directory: str | Path) -> list[Path]:
                          key="output") from None
 
 
-def _swap_in(files: Mapping[str, str], directory: Path) -> list[Path]:
+def check_output(files: Mapping[str, str], directory: Path) -> None:
+    """Raise BuildError (key output) where `files` could not replace `directory`: it is a file, a
+    folder above it is a file, or it holds files synth did not write.  A build checks this before its
+    verification (a wrong -o is said at once), and again when it writes."""
+    directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise BuildError(f"'{directory}' exists and is not a directory", key="output")
+    above = next((a for a in directory.parents if a.exists()), None)
+    if above is not None and not above.is_dir():
+        raise BuildError(f"cannot write the output directory '{directory}': '{above}' is a file", key="output")
     if directory.exists():
         foreign = sorted(e.name for e in directory.iterdir() if e.name not in _ours(files, directory))
         if foreign:
@@ -142,6 +149,10 @@ def _swap_in(files: Mapping[str, str], directory: Path) -> list[Path]:
             raise BuildError(f"the output directory '{directory}' holds files synth did not write ({shown}); "
                              "a build replaces its directory as a whole: give it a directory of its own",
                              key="output")
+
+
+def _swap_in(files: Mapping[str, str], directory: Path) -> list[Path]:
+    check_output(files, directory)
     parent = directory.parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=parent))

@@ -167,7 +167,7 @@ def _sweep(args) -> int:
 
 
 def _build(args) -> int:
-    from synth.build import build_files, check_c_compiles, write_files
+    from synth.build import build_files, check_c_compiles, check_output, write_files
     from synth.design.shipped import shipped_law
     from synth.model.loader import load_model
     model = load_model(args.model)
@@ -180,6 +180,7 @@ def _build(args) -> int:
     unproven = None
     notes: list[str] = []      # printed once the build succeeded: an error is its one located line
     try:
+        check_output(files, out)           # a wrong -o is said before the verification's seconds
         if not args.no_compile_check:
             check_c_compiles(files, real)
         verified = _verify(shipped, notes, skip_without_compiler=args.no_compile_check)

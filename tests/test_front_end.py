@@ -160,7 +160,8 @@ def test_output_not_writable(capsys, tmp_path, monkeypatch):
             raise PermissionError(13, "Permission denied", str(self))
         return original(self, *args, **kwargs)
     monkeypatch.setattr(synth.build.Path, "write_text", refuse)
-    code, _, err = run(capsys, str(CYLINDER), "-o", str(tmp_path / "out"), "--no-compile-check")
+    # any model writes the same way; the pendulum's build takes a second where the reference's takes ten
+    code, _, err = run(capsys, str(MODELS / "pendulum.yaml"), "-o", str(tmp_path / "out"), "--no-compile-check")
     assert code == 1 and "output: cannot write the output directory" in err and "Permission denied" in err
     assert list(tmp_path.iterdir()) == []
 
