@@ -170,7 +170,8 @@ def test_failed_build_leaves_the_old_files(capsys, tmp_path, monkeypatch):
     """Writes are all-or-nothing: a failure half-way keeps the old .c and .h together, no temporaries."""
     import synth.build
     out = tmp_path / "hc"
-    assert run(capsys, str(CYLINDER), "-o", str(out))[0] == 0
+    # the old files: another model's (first_order builds in a second, the reference in ten)
+    assert run(capsys, str(MODELS / "first_order.yaml"), "-o", str(out))[0] == 0
     (out / "sim").mkdir()
     (out / "sim" / "bell.csv").write_text("t\n0\n")
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
@@ -190,7 +191,7 @@ def test_failed_build_leaves_the_old_files(capsys, tmp_path, monkeypatch):
     monkeypatch.undo()
     # a successful rebuild replaces the files and keeps the simulation results
     assert run(capsys, str(MODELS / "pendulum.yaml"), "-o", str(out))[0] == 0
-    assert (out / "pendulum.c").exists() and not (out / "hydraulic_cylinder.c").exists()
+    assert (out / "pendulum.c").exists() and not (out / "first_order.c").exists()
     assert (out / "sim" / "bell.csv").read_text() == "t\n0\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hc"]
 
