@@ -6,6 +6,7 @@ error-ODE tests of test_emit_c.py and test_law.py run on every one of them.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 import sympy
@@ -278,3 +279,38 @@ def test_a_divisor_the_box_shows_nonzero_only_expanded_is_written_expanded():
     for q2 in rng.uniform(-3.0, 3.0, 20):
         point = {**values, model.states[1].sym: q2}
         assert float(written[det].subs(point)) == pytest.approx(float(plain.subs(point)), rel=1e-12)
+
+
+def test_every_warning_is_on_stderr_with_its_file(tmp_path):
+    """Each kind of warning, from the command that prints it: the analysis' (a non-minimum-phase
+    plant: analyze, build, simulate), the accepted internal dynamics and the loop's growth (build),
+    a record's (identify: a disturbance without its column, correlated residuals).  Every one is a
+    line `FILE: warning: ...` on standard error; the standard output of a build, a simulation and an
+    identification carries none (analyze's is the analysis report, which lists them as report.md
+    does)."""
+    acrobot = tmp_path / "acrobot.yaml"
+    acrobot.write_text((PUBLISHED / "acrobot.yaml").read_text().replace(
+        "controller:\n", "controller:\n  internal_dynamics: accepted\n", 1))
+    emps = Path(__file__).parent / "records" / "emps"
+    record = tmp_path / "short.csv"
+    record.write_text("\n".join((emps / "estimation.csv").read_text().splitlines()[:801]) + "\n")
+    model = tmp_path / "emps.yaml"
+    model.write_text((emps / "emps.yaml").read_text())
+    pvtol = str(PUBLISHED / "pvtol.yaml")
+    runs = [
+        (["analyze", pvtol], pvtol, "non-minimum phase"),
+        (["analyze", str(acrobot), "--json"], str(acrobot), "non-minimum phase"),
+        ([str(acrobot), "-o", str(tmp_path / "out")], str(acrobot), "accepted (controller.internal_dynamics)"),
+        ([str(acrobot), "-o", str(tmp_path / "out")], str(acrobot), "the internal dynamics (q1, w1) grow"),
+        (["simulate", str(acrobot), "--scenario", "upright_hold", "-o", str(tmp_path / "sim")], str(acrobot),
+         "non-minimum phase"),
+        (["identify", str(model), "--data", str(record), "--estimate", "M,F_v,F_c,OF", "-o",
+          str(tmp_path / "id.yaml")], str(model), "identify: "),
+    ]
+    for argv, source, kind in runs:
+        code, out, err = _cli(argv)
+        assert code == 0, (argv, err)
+        assert argv[0] == "analyze" or "warning:" not in out, (argv, out)
+        warned = [ln for ln in err.splitlines() if "warning:" in ln]
+        assert warned and all(ln.startswith(f"{source}: warning: ") for ln in warned), (argv, warned)
+        assert any(kind in ln for ln in warned), (argv, kind, warned)
