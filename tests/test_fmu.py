@@ -126,7 +126,9 @@ def test_cli_writes_the_fmu_and_the_manifest_maps_it(tmp_path, capsys):
     first = fmu.read_bytes()
     assert main([str(CYLINDER), "-o", str(out), "--fmu"]) == 0
     assert fmu.read_bytes() == first, "the FMU must be byte-identical across builds"
-    assert main([str(CYLINDER), "-o", str(out)]) == 0     # a later build without --fmu is allowed
+    # a later build without --fmu is allowed (the directory's replacement is under test, not the
+    # loop's verification, which the two builds above ran)
+    assert main([str(CYLINDER), "-o", str(out), "--no-compile-check"]) == 0
 
 
 def test_fmu_without_fmpy_is_a_located_error(tmp_path, capsys, monkeypatch):

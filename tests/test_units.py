@@ -168,7 +168,8 @@ def test_the_fmus_carry_units(tmp_path, capsys):
     pytest.importorskip("fmpy")
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
-    assert main([str(CYLINDER), "-o", str(tmp_path / "out"), "--fmu", "--fmu-plant"]) == 0
+    # the units are the model description's: the loop's verification (ten seconds) is not under test
+    assert main([str(CYLINDER), "-o", str(tmp_path / "out"), "--fmu", "--fmu-plant", "--no-compile-check"]) == 0
     for fmu in sorted((tmp_path / "out").glob("*.fmu")):
         assert validate_fmu(str(fmu)) == [], fmu
         md = read_model_description(str(fmu))
