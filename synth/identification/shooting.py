@@ -454,7 +454,9 @@ def parameter_covariance(problem: Problem, fit: Fit, dof: int, readings: sp.csr_
         full = spla.splu(H.tocsc())
     except RuntimeError:
         full = spla.splu((H + ridge * sp.identity(H.shape[0], format="csc")).tocsc())
-    rows = full.solve(np.eye(H.shape[0])[:, :ne])           # the parameters' columns of H^-1 (H symmetric)
+    unit = np.zeros((H.shape[0], ne))
+    unit[np.arange(ne), np.arange(ne)] = 1.0
+    rows = full.solve(unit)               # the parameters' columns of H^-1 (H symmetric), ne solves
     spread = readings @ rows
     sandwich = spread.T @ spread
     cov = s2 * 0.5 * (sandwich + sandwich.T) * np.outer(problem.theta_scale, problem.theta_scale)
