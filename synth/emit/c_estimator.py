@@ -180,8 +180,11 @@ def _cascade_derivative(w: str, base: str, order: int, k: int, lit) -> str:
 
 
 def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
-    """Template variables of `c_step.c.j2` (and the header's step part)."""
-    m, law = design.model, design.law
+    """Template variables of `c_step.c.j2` (and the header's step part): the state's layout and the
+    measurements, the EKF's model and tangent (`_ekf_model_context`), its state and tuning
+    (`_ekf_state_context`), where the law's arrays come from (`_sources`), the filters and the
+    reference's (`_filter_context`), and what every step has (`_step_tail`)."""
+    m = design.model
     units = QuantityUnits(m)
     lit = lambda v: real_literal(v, real)  # noqa: E731
     ctx: dict = {"kind": design.kind, "zero": lit(0.0), "half": lit(0.5), "two": lit(2.0), "six": lit(6.0),
@@ -198,111 +201,141 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                            "index": i} for i, mm in enumerate(design.measurements)]}
     bodies = []
     if design.kind == "ekf":
-        nz = len(design.z)
-        loads = [(s, _clamped(f"synth__z[{i}]", box, lit)) for i, (s, box) in
-                 enumerate(zip(design.z, design.model_box or (None,) * nz))]
-        loads += [(u.sym, f"synth__u[{j}]") for j, u in enumerate(m.inputs)]
-        outputs = [(f"synth__dz[{i}]", f) for i, f in enumerate(design.f)]
-        outputs += [(f"synth__A[{i * nz + j}]", a) for i, row in enumerate(design.jac)
-                    for j, a in enumerate(row) if a != 0]
-        ctx["model_body"] = _function_body(m, real, real_t, loads, outputs, design.definitions, True,
-                                           law.jump_fields)
-        ctx["steep"] = [i * nz + j for i, j in design.jac_steep]
-        ctx["tangent_limit"] = lit(TANGENT_LIMIT)
-        # float32, whose range does not carry every tangent the model's box allows: Phi bounded
-        bound = tangent_bound(real, nz) if real == "float" else None
-        ctx["tangent_bound"] = None if bound is None else lit(bound)
-        ctx["predict_type"] = "void" if bound is None else "int"
-        # Phi's structural nonzeros: what each quantity's row reaches through A's (the identity where
-        # a row of A is zero: an estimated parameter, the top of a disturbance chain); the tangent,
-        # the RK4 combinations and Phi P Phi' run over those only
-        pattern = phi_pattern(design.jac)
-        ctx["phi_nz"] = [i * nz + j for i, row in enumerate(pattern) for j in row]
-        ctx["phi_col"] = [j for row in pattern for j in row]
-        ctx["phi_row"] = [sum(len(r) for r in pattern[:i]) for i in range(nz + 1)]
-        # one RK4 stage of the tangent at Phi's nonzeros: t = (A M)[i][j] over A's structural
-        # nonzeros and M's, accumulated and advanced to the next stage's M
-        tangent = []
-        prefix = m.name
+        bodies += _ekf_model_context(ctx, design, real, real_t, lit)
+        bodies += _ekf_state_context(ctx, design, real, real_t, lit)
+    ctx["x_src"], ctx["dist_src"] = _sources(design, lit)
+    bodies += _filter_context(ctx, design, real, real_t)
+    _step_tail(ctx, design, real, lit)
+    ctx["step_guards"] = used_guards("\n".join(bodies))
+    return ctx
 
-        def bounded(value):
-            return value if bound is None else f"{prefix}_bounded({value}, &bounded)"
-        for i, row in enumerate(design.jac):
-            cols = [k for k, a in enumerate(row) if a != 0]
-            for j in pattern[i]:
-                terms = " + ".join(f"a[{i * nz + k}] * m[{k * nz + j}]" for k in cols if j in pattern[k])
-                e = i * nz + j
-                if not terms:     # a row of A that is zero: its tangent is 0
-                    tangent.append(f"    next[{e}] = phi[{e}];")
-                    continue
-                advanced = f"phi[{e}] + offset * t"
-                tangent.append(f"    t = {terms};\n    acc[{e}] += weight * t;\n"
-                               f"    next[{e}] = {bounded(advanced)};")
-        ctx["tangent_body"] = "\n".join(tangent)
-        ctx["tangent_uses_t"] = any(" t = " in line for line in tangent)
-        # each measurement's row of H: its structural nonzeros (CSR)
-        hrows = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
-        ctx["h_col"] = [j for row in hrows for j in row] or [0]
-        ctx["h_row"] = [sum(len(r) for r in hrows[:i]) for i in range(len(hrows) + 1)]
-        zl = [(s, f"synth__z[{i}]") for i, s in enumerate(design.z)]
-        houts = [(f"synth__h[{i}]", h) for i, h in enumerate(design.h)]
-        houts += [(f"synth__H[{i * nz + j}]", a) for i, row in enumerate(design.hjac)
-                  for j, a in enumerate(row) if a != 0]
-        ctx["meas_body"] = _function_body(m, real, real_t, zl, houts, design.definitions,
-                                          jump_fields=law.jump_fields)
-        bodies += [ctx["model_body"], ctx["meas_body"]]
-        ctx["inv_scale"] = [lit(1.0 / s) for s in design.z_scale]
-        ctx["diag"] = [i * (nz + 1) for i in range(nz)]     # P[i][i] in the row-major array
-        ctx["scale"] = [lit(s) for s in design.z_scale]
-        ctx["initial"] = [lit(v) for v in design.z_initial]
-        for name, i, _, _ in design.parameters_estimated:   # an estimate starts at the params' value
-            ctx["initial"][i] = f"p->{c_name(name)}"
-        ctx["projections"] = [{"index": i, "name": name, "field": c_name(name), "min": lit(lo), "max": lit(hi), "diag": i * (nz + 1),
-                               "inv_scale": lit(1.0 / design.z_scale[i])}
-                              for name, i, lo, hi in design.parameters_estimated]
-        # the model's divisors keep the sign they have at the design point, else no prediction
-        dl = [(sym, f"synth__z[{i}]") for i, sym in enumerate(design.z)]
-        douts = [(f"synth__v[{k}]", base) for k, (base, _) in enumerate(design.divisors)]
-        ctx["divisor_body"] = _function_body(m, real, real_t, dl, douts, design.definitions,
-                                             jump_fields=law.jump_fields) if douts else ""
-        ctx["divisor_signs"] = [{"index": k, "positive": sign > 0, "text": sympy.sstr(base)}
-                                for k, (base, sign) in enumerate(design.divisors)]
-        bodies.append(ctx["divisor_body"])
-        low, high = VARIANCE_BOUNDS[real]
-        ctx["var_min"], ctx["var_max"] = lit(low), lit(high)
-        # what each sensor observes (the structural nonzeros of its row of H), for its reset
-        ctx["observes"] = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
-        ctx["gates"] = [c_name(f) for f, _ in design.gates]
-        # the model's domain for the estimate (_in_domain's tests); the invariant's bounds of each
-        # z[i] (any finite value where None) and the value a NaN is given (0 where inside, else the
-        # nearer bound)
-        bounds = z_bounds(design)
-        big = real_max(real)
-        ctx["z_domain"] = [{"index": i, "lo": None if st.min is None else lit(bounds[i][0]),
-                            "hi": None if st.max is None else lit(bounds[i][1])}
-                           for i, st in enumerate(m.states) if st.min is not None or st.max is not None]
-        ctx["z_lo"] = ["-" + big if lo is None else lit(lo) for lo, _ in bounds]
-        ctx["z_hi"] = [big if hi is None else lit(hi) for _, hi in bounds]
-        ctx["z_rest"] = [lit(min(max(0.0, -math.inf if lo is None else lo), math.inf if hi is None else hi))
-                         for lo, hi in bounds]
-        ctx["law_params"] = [{"field": c_name(name), "src": f"s->z[{i}]"}
-                             for name, i, _, _ in design.parameters_estimated]
-        if law.jump_fields:
-            # the law takes its jumps in expectation over the posterior std of the estimate
-            for f in law.jump_fields:
-                i = [s.name for s in m.states].index(f.state)
-                d = f"s->P[{i * (nz + 1)}]"
-                ctx["law_params"].append({"field": c_name(str(f.sym)),
-                                          "src": f"isgreater({d}, {lit(0.0)}) ? {lit(design.z_scale[i])} * "
-                                                 f"sqrt{'f' if real == 'float' else ''}({d}) : {lit(0.0)}"})
-        ctx["from_meas"] = list(design.z_from_meas)
-        ctx["q"] = [c_name(f) for f, _ in design.process_noise]
-        ctx["sigma0"] = [c_name(f) for f, _ in design.initial_std]
-        ctx["r"] = [c_name(f) for f, _ in design.meas_noise]
-        ctx["substeps"] = design.substeps
-        ctx["inv_substeps"] = lit(1.0 / design.substeps)
-        ctx["r_of_z"] = [ctx["r"][i] if i is not None else None for i in design.z_from_meas]
-    # where the law's arrays come from
+
+def _ekf_model_context(ctx: dict, design: EstimatorDesign, real: str, real_t: str, lit) -> list[str]:
+    """The EKF's model and its Jacobian, Phi's structural nonzeros, one RK4 stage of the tangent
+    (bounded in float32), the measurements and their Jacobian, into `ctx`; the bodies written."""
+    m, law = design.model, design.law
+    nz = len(design.z)
+    loads = [(s, _clamped(f"synth__z[{i}]", box, lit)) for i, (s, box) in
+             enumerate(zip(design.z, design.model_box or (None,) * nz))]
+    loads += [(u.sym, f"synth__u[{j}]") for j, u in enumerate(m.inputs)]
+    outputs = [(f"synth__dz[{i}]", f) for i, f in enumerate(design.f)]
+    outputs += [(f"synth__A[{i * nz + j}]", a) for i, row in enumerate(design.jac)
+                for j, a in enumerate(row) if a != 0]
+    ctx["model_body"] = _function_body(m, real, real_t, loads, outputs, design.definitions, True,
+                                       law.jump_fields)
+    ctx["steep"] = [i * nz + j for i, j in design.jac_steep]
+    ctx["tangent_limit"] = lit(TANGENT_LIMIT)
+    # float32, whose range does not carry every tangent the model's box allows: Phi bounded
+    bound = tangent_bound(real, nz) if real == "float" else None
+    ctx["tangent_bound"] = None if bound is None else lit(bound)
+    ctx["predict_type"] = "void" if bound is None else "int"
+    # Phi's structural nonzeros: what each quantity's row reaches through A's (the identity where
+    # a row of A is zero: an estimated parameter, the top of a disturbance chain); the tangent,
+    # the RK4 combinations and Phi P Phi' run over those only
+    pattern = phi_pattern(design.jac)
+    ctx["phi_nz"] = [i * nz + j for i, row in enumerate(pattern) for j in row]
+    ctx["phi_col"] = [j for row in pattern for j in row]
+    ctx["phi_row"] = [sum(len(r) for r in pattern[:i]) for i in range(nz + 1)]
+    ctx["tangent_body"] = _tangent_body(design, pattern, None if bound is None else m.name)
+    ctx["tangent_uses_t"] = " t = " in ctx["tangent_body"]
+    # each measurement's row of H: its structural nonzeros (CSR)
+    hrows = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
+    ctx["h_col"] = [j for row in hrows for j in row] or [0]
+    ctx["h_row"] = [sum(len(r) for r in hrows[:i]) for i in range(len(hrows) + 1)]
+    zl = [(s, f"synth__z[{i}]") for i, s in enumerate(design.z)]
+    houts = [(f"synth__h[{i}]", h) for i, h in enumerate(design.h)]
+    houts += [(f"synth__H[{i * nz + j}]", a) for i, row in enumerate(design.hjac)
+              for j, a in enumerate(row) if a != 0]
+    ctx["meas_body"] = _function_body(m, real, real_t, zl, houts, design.definitions,
+                                      jump_fields=law.jump_fields)
+    return [ctx["model_body"], ctx["meas_body"]]
+
+
+def _tangent_body(design: EstimatorDesign, pattern, bounded_by: str | None) -> str:
+    """One RK4 stage of the tangent at Phi's nonzeros: t = (A M)[i][j] over A's structural nonzeros
+    and M's, accumulated and advanced to the next stage's M (through `<bounded_by>_bounded` where
+    given: the float32 bound)."""
+    nz = len(design.z)
+    tangent = []
+    for i, row in enumerate(design.jac):
+        cols = [k for k, a in enumerate(row) if a != 0]
+        for j in pattern[i]:
+            terms = " + ".join(f"a[{i * nz + k}] * m[{k * nz + j}]" for k in cols if j in pattern[k])
+            e = i * nz + j
+            if not terms:     # a row of A that is zero: its tangent is 0
+                tangent.append(f"    next[{e}] = phi[{e}];")
+                continue
+            advanced = f"phi[{e}] + offset * t"
+            if bounded_by is not None:
+                advanced = f"{bounded_by}_bounded({advanced}, &bounded)"
+            tangent.append(f"    t = {terms};\n    acc[{e}] += weight * t;\n"
+                           f"    next[{e}] = {advanced};")
+    return "\n".join(tangent)
+
+
+def _ekf_state_context(ctx: dict, design: EstimatorDesign, real: str, real_t: str, lit) -> list[str]:
+    """The EKF's state and tuning into `ctx`: scales, initial values, projections of the estimated
+    parameters, the divisors' signs, the variances' bounds, what each sensor observes, the
+    estimate's domain and the invariant's bounds, the params the law receives, the noise fields;
+    the bodies written."""
+    m, law = design.model, design.law
+    nz = len(design.z)
+    ctx["inv_scale"] = [lit(1.0 / s) for s in design.z_scale]
+    ctx["diag"] = [i * (nz + 1) for i in range(nz)]     # P[i][i] in the row-major array
+    ctx["scale"] = [lit(s) for s in design.z_scale]
+    ctx["initial"] = [lit(v) for v in design.z_initial]
+    for name, i, _, _ in design.parameters_estimated:   # an estimate starts at the params' value
+        ctx["initial"][i] = f"p->{c_name(name)}"
+    ctx["projections"] = [{"index": i, "name": name, "field": c_name(name), "min": lit(lo), "max": lit(hi), "diag": i * (nz + 1),
+                           "inv_scale": lit(1.0 / design.z_scale[i])}
+                          for name, i, lo, hi in design.parameters_estimated]
+    # the model's divisors keep the sign they have at the design point, else no prediction
+    dl = [(sym, f"synth__z[{i}]") for i, sym in enumerate(design.z)]
+    douts = [(f"synth__v[{k}]", base) for k, (base, _) in enumerate(design.divisors)]
+    ctx["divisor_body"] = _function_body(m, real, real_t, dl, douts, design.definitions,
+                                         jump_fields=law.jump_fields) if douts else ""
+    ctx["divisor_signs"] = [{"index": k, "positive": sign > 0, "text": sympy.sstr(base)}
+                            for k, (base, sign) in enumerate(design.divisors)]
+    low, high = VARIANCE_BOUNDS[real]
+    ctx["var_min"], ctx["var_max"] = lit(low), lit(high)
+    # what each sensor observes (the structural nonzeros of its row of H), for its reset
+    ctx["observes"] = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
+    ctx["gates"] = [c_name(f) for f, _ in design.gates]
+    # the model's domain for the estimate (_in_domain's tests); the invariant's bounds of each
+    # z[i] (any finite value where None) and the value a NaN is given (0 where inside, else the
+    # nearer bound)
+    bounds = z_bounds(design)
+    big = real_max(real)
+    ctx["z_domain"] = [{"index": i, "lo": None if st.min is None else lit(bounds[i][0]),
+                        "hi": None if st.max is None else lit(bounds[i][1])}
+                       for i, st in enumerate(m.states) if st.min is not None or st.max is not None]
+    ctx["z_lo"] = ["-" + big if lo is None else lit(lo) for lo, _ in bounds]
+    ctx["z_hi"] = [big if hi is None else lit(hi) for _, hi in bounds]
+    ctx["z_rest"] = [lit(min(max(0.0, -math.inf if lo is None else lo), math.inf if hi is None else hi))
+                     for lo, hi in bounds]
+    ctx["law_params"] = [{"field": c_name(name), "src": f"s->z[{i}]"}
+                         for name, i, _, _ in design.parameters_estimated]
+    if law.jump_fields:
+        # the law takes its jumps in expectation over the posterior std of the estimate
+        for f in law.jump_fields:
+            i = [s.name for s in m.states].index(f.state)
+            d = f"s->P[{i * (nz + 1)}]"
+            ctx["law_params"].append({"field": c_name(str(f.sym)),
+                                      "src": f"isgreater({d}, {lit(0.0)}) ? {lit(design.z_scale[i])} * "
+                                             f"sqrt{'f' if real == 'float' else ''}({d}) : {lit(0.0)}"})
+    ctx["from_meas"] = list(design.z_from_meas)
+    ctx["q"] = [c_name(f) for f, _ in design.process_noise]
+    ctx["sigma0"] = [c_name(f) for f, _ in design.initial_std]
+    ctx["r"] = [c_name(f) for f, _ in design.meas_noise]
+    ctx["substeps"] = design.substeps
+    ctx["inv_substeps"] = lit(1.0 / design.substeps)
+    ctx["r_of_z"] = [ctx["r"][i] if i is not None else None for i in design.z_from_meas]
+    return [ctx["divisor_body"]]
+
+
+def _sources(design: EstimatorDesign, lit) -> tuple[list[dict], list[dict]]:
+    """Where the law's state and disturbance arrays come from: an estimate (inside the model's
+    box), a measurement, a derivative filter's output, or 0."""
     box = design.model_box or ()
 
     def source(src) -> str:
@@ -316,8 +349,14 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
             at = "s->filt" if offset == 0 else f"(&s->filt[{offset}])"   # no `+ 0` (MISRA 2.2, 18.4)
             return _cascade_derivative(f"p->{fl.corner}", at, fl.order, src[2], lit)
         return lit(0.0)
-    ctx["x_src"] = [{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.x_source]
-    ctx["dist_src"] = [{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.dist_source]
+    return ([{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.x_source],
+            [{"src": source(s), "meas": s[1] if s[0] == "meas" else None} for s in design.dist_source])
+
+
+def _filter_context(ctx: dict, design: EstimatorDesign, real: str, real_t: str) -> list[str]:
+    """The derivative filters' cascades, the reference prefilters and the raw setpoints each output
+    takes, with the setpoints' usable ranges, into `ctx`; the bodies written."""
+    m, law = design.model, design.law
     offsets, pos = [], 0
     for c in design.filters:
         offsets.append(pos)
@@ -365,7 +404,15 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
         ctx["ref_usable"] = [r for r in ctx["ref_usable"] if r["cond"]]
     if refs:
         ctx["outputs_body"] = _outputs_body(m, real, real_t)
-        bodies.append(ctx["outputs_body"])
+        return [ctx["outputs_body"]]
+    return []
+
+
+def _step_tail(ctx: dict, design: EstimatorDesign, real: str, lit) -> None:
+    """What every step has, into `ctx`: the valve overlaps, the members the invariant holds finite,
+    the params the law receives (its own step gains, a schedule's mixture), the counts' and the
+    gates' constants, the measurement checks."""
+    m, law = design.model, design.law
     ctx["overlaps"] = [{"index": j, "field": c_name(f), "band": c_name(bf), "name": m.inputs[j].name}
                        for j, f, _, bf, _ in design.overlaps]
     # the members the invariant holds finite (beyond z and P, which it bounds)
@@ -388,8 +435,6 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     ctx["meas_checks"] = _measurement_checks(design, real)
     ctx["derived_update"] = ""      # c_code fills it: the derived[] terms of the estimated parameters
     ctx["law_p"] = "&law_p" if ctx["law_params"] else "p"
-    ctx["step_guards"] = used_guards("\n".join(bodies))
-    return ctx
 
 
 def schedule_terms(design: EstimatorDesign, lit, z_of: str, t_of: str):
