@@ -427,6 +427,9 @@ def _needed_symbols(blocks, definitions) -> set:
 
 def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, name: str,
            predict: str | None = None) -> None:
+    """One block of the law in C: its shared terms, per branch the solve of A u = w with its sign
+    conditions and clips (`_solve_one`, `_solve_system`), the branches in the order the sign of w
+    suggests where `predict` gives it (`_lay_out`), and the fallback's status (`_fallback`)."""
     m = law.model
     k = len(block.inputs)
     fabs = "fabsf" if real == "float" else "fabs"
@@ -436,7 +439,6 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.line(f"/* block {b}: outputs {outs}; inputs {ins} */")
     # Generated locals carry "synth__": model names cannot contain "__", so they never clash.
     solved, failed = f"synth__solved{b}", f"synth__failed{b}"
-    a_name, m_name, v_name = f"synth__a{b}", f"synth__M{b}", f"synth__v{b}"
     body.line(f"int {solved} = 0;")
     # why a branch's solution was refused: STATUS_DOMAIN (NaN terms) or STATUS_SINGULAR, or'd
     body.line(f"int {failed} = 0;")
@@ -457,6 +459,7 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
     body.declare(shared)
     for name_w, expr in zip(rhs_names, before):
         body.line(f"const {body.real} {name_w} = {body.c(expr)};")
+    NAME = name.upper()
     codes = []
     for n, br in enumerate(block.branches):
         # a predicted block lays its branches out one level deeper (inside the test of w's sign)
@@ -469,8 +472,6 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
         cand = [c_name(m.inputs[j].name) for j in block.inputs]
         cond = " && ".join(f"{_c_side(scope, a.g, v)}" for a, v in zip(br.sides.atoms, br.sides.values)) or "1"
         stores = " ".join(f"u[{j}] = {c};" for j, c in zip(block.inputs, cand)) + _clips(m, block, br, name)
-        real_t = body.real
-        NAME = name.upper()
         # u stored only when finite: a side no limit clips is tested against LIMIT (visibly to an
         # analyser; |w| < LIMIT |a| bounds it too, but only relationally)
         open_sides = [t for j, c in zip(block.inputs, cand) for t in
@@ -480,104 +481,127 @@ def _block(body: Scope, law: ControlLaw, b: int, block: BlockLaw, real: str, nam
         if k == 1 and open_sides:
             take = f"if ({' && '.join(open_sides)}) {{ {take} }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}"
         if k == 1:
-            scope.assign([(a_name, matrix[0])], available=temps)
-            # |a| > FLOOR and |w| < LIMIT |a| test the divisor before dividing (false for a = 0
-            # and for NaN, quietly) and bound |u| by LIMIT without an overflowing quotient. Each
-            # sign of a has its own test, so that an analyser that keeps one interval per value
-            # sees the divisor away from 0 ([FLOOR, +inf) or (-inf, -FLOOR]) where it divides;
-            # the likelier sign is tested first.
-            signs = ("-", "") if predict == "negative" else ("", "-")
-            w = rhs_names[0]
-            for n_sign, sign in enumerate(signs):
-                test = "isless" if sign else "isgreater"
-                keyword = "if" if n_sign == 0 else "} else if"
-                scope.line(f"{keyword} ({test}({a_name}, {sign}{NAME}_SINGULAR_FLOOR) != 0 && "
-                           f"isless({fabs}({w}), {sign}{NAME}_SINGULAR_LIMIT * {a_name}) != 0) {{")
-                scope.line(f"    const {real_t} {cand[0]} = {w} / {a_name};")
-                scope.line(f"    {take}")
-            nan = f"{w} != {w} || {a_name} != {a_name}"
-            scope.line(f"}} else {{ {failed} |= ({nan}) ? {NAME}_STATUS_DOMAIN : {NAME}_STATUS_SINGULAR; }}")
-            codes.append(scope.lines)
-            continue
-        entries = [(f"{m_name}[{r * k + c}]", matrix[r * k + c]) for r in range(k) for c in range(k)]
-        for w in rhs_names:
-            scope.printer.names[sympy.Symbol(w, real=True)] = w
-        scope.line(f"{real_t} {m_name}[{k * k}];")
-        scope.line(f"{real_t} {v_name}[{k}];")
-        scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
-                                for r, w in enumerate(rhs_names)], [False] * (len(entries) + k),
-                     available=temps)
-        nan = " || ".join([f"{v_name}[{r}] != {v_name}[{r}]" for r in range(k)] +
-                          [f"{m_name}[{r}] != {m_name}[{r}]" for r in range(k * k)])
-        # NaN entries are found before anything compares them (quietly, with !=).
-        scope.line(f"if ({nan}) {{")
-        scope.line(f"    {failed} |= {NAME}_STATUS_DOMAIN;")
-        if k == 2:
-            # Cramer's rule, the divisor tested as for one input: |det| above FLOOR and above TOL
-            # times the size of its two products (a cancellation to TOL of them is singular), the
-            # quotients taken by |det| (sign moved to the numerator: the same value) and bounded
-            # by LIMIT, so that each is visibly finite to an analyser.
-            M, v = m_name, v_name
-            det, size, mag = f"synth__det{b}", f"synth__size{b}", f"synth__mag{b}"
-            scope.line("} else {")
-            scope.line(f"    const {real_t} {det} = {M}[0] * {M}[3] - {M}[1] * {M}[2];")
-            scope.line(f"    const {real_t} {size} = {fabs}({M}[0] * {M}[3]) + {fabs}({M}[1] * {M}[2]);")
-            scope.line(f"    const {real_t} {mag} = {fabs}({det});")
-            scope.line(f"    if (isgreater({mag}, {NAME}_SINGULAR_FLOOR) != 0 && "
-                       f"isgreater({mag}, {NAME}_SINGULAR_TOL * {size}) != 0) {{")
-            numerators = [f"{M}[3] * {v}[0] - {M}[1] * {v}[1]", f"{M}[0] * {v}[1] - {M}[2] * {v}[0]"]
-            for r, (c, num) in enumerate(zip(cand, numerators)):
-                scope.line(f"        const {real_t} synth__n{b}_{r} = {num};")
-                scope.line(f"        const {real_t} {c} = (isless({det}, {body.printer.lit(0)}) != 0 ? "
-                           f"-synth__n{b}_{r} : synth__n{b}_{r}) / {mag};")
-            bounded = " && ".join(f"isless({c}, {NAME}_SINGULAR_LIMIT) != 0 && "
-                                  f"isgreater({c}, -{NAME}_SINGULAR_LIMIT) != 0" for c in cand)
-            scope.line(f"        if ({bounded}) {{ {take} }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
-            scope.line(f"    }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
-            scope.line("}")
+            _solve_one(scope, f"synth__a{b}", matrix[0], temps, rhs_names[0], cand[0], take, failed, NAME,
+                       fabs, predict)
         else:
-            # the solve's result tested where it is used, each bound on its own and v == v first (an
-            # analyser does not tie the solve's return value to v, reduces v through no fabs, and
-            # excludes NaN only by an equality in Eva 25)
-            bounded = " && ".join(f"{v_name}[{r}] == {v_name}[{r}] && (isless({v_name}[{r}], {NAME}_SINGULAR_LIMIT) "
-                                  f"!= 0) && (isgreater({v_name}[{r}], -{NAME}_SINGULAR_LIMIT) != 0)"
-                                  for r in range(k))
-            scope.line(f"}} else if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
-            for r, c in enumerate(cand):
-                scope.line(f"    const {real_t} {c} = {v_name}[{r}];")
-            # a branch without sign conditions takes its solution as it is (no `if (1)`: MISRA 14.4)
-            scope.line(f"    {take}")
-            scope.line(f"}} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
+            _solve_system(scope, b, k, matrix, rhs_names, temps, cand, take, failed, name, fabs)
         codes.append(scope.lines)
-    heads = [f"  /* branch {br.condition} */" for br in block.branches]
+    _lay_out(body, codes, [f"  /* branch {br.condition} */" for br in block.branches], predict, solved,
+             rhs_names[0])
+    _fallback(body, m, block, name, solved, failed)
+
+
+def _solve_one(scope: Scope, a_name: str, a, temps, w: str, u: str, take: str, failed: str, NAME: str,
+               fabs: str, predict: str | None) -> None:
+    """One input: u = w / a where |a| > FLOOR and |w| < LIMIT |a|, which test the divisor before
+    dividing (false for a = 0 and for NaN, quietly) and bound |u| by LIMIT without an overflowing
+    quotient.  Each sign of a has its own test, so that an analyser that keeps one interval per
+    value sees the divisor away from 0 ([FLOOR, +inf) or (-inf, -FLOOR]) where it divides; the
+    likelier sign is tested first."""
+    scope.assign([(a_name, a)], available=temps)
+    signs = ("-", "") if predict == "negative" else ("", "-")
+    for n_sign, sign in enumerate(signs):
+        test = "isless" if sign else "isgreater"
+        keyword = "if" if n_sign == 0 else "} else if"
+        scope.line(f"{keyword} ({test}({a_name}, {sign}{NAME}_SINGULAR_FLOOR) != 0 && "
+                   f"isless({fabs}({w}), {sign}{NAME}_SINGULAR_LIMIT * {a_name}) != 0) {{")
+        scope.line(f"    const {scope.real} {u} = {w} / {a_name};")
+        scope.line(f"    {take}")
+    nan = f"{w} != {w} || {a_name} != {a_name}"
+    scope.line(f"}} else {{ {failed} |= ({nan}) ? {NAME}_STATUS_DOMAIN : {NAME}_STATUS_SINGULAR; }}")
+
+
+def _solve_system(scope: Scope, b: int, k: int, matrix, rhs_names, temps, cand, take: str, failed: str,
+                  name: str, fabs: str) -> None:
+    """k inputs: M u = v with M and v written out, their NaN entries found before anything
+    compares them (quietly, with !=); Cramer's rule for two inputs, the model's own solve for more."""
+    m_name, v_name = f"synth__M{b}", f"synth__v{b}"
+    NAME, real_t = name.upper(), scope.real
+    entries = [(f"{m_name}[{r * k + c}]", matrix[r * k + c]) for r in range(k) for c in range(k)]
+    for w in rhs_names:
+        scope.printer.names[sympy.Symbol(w, real=True)] = w
+    scope.line(f"{real_t} {m_name}[{k * k}];")
+    scope.line(f"{real_t} {v_name}[{k}];")
+    scope.assign(entries + [(f"{v_name}[{r}]", sympy.Symbol(w, real=True))
+                            for r, w in enumerate(rhs_names)], [False] * (len(entries) + k),
+                 available=temps)
+    nan = " || ".join([f"{v_name}[{r}] != {v_name}[{r}]" for r in range(k)] +
+                      [f"{m_name}[{r}] != {m_name}[{r}]" for r in range(k * k)])
+    scope.line(f"if ({nan}) {{")
+    scope.line(f"    {failed} |= {NAME}_STATUS_DOMAIN;")
+    if k == 2:
+        # Cramer's rule, the divisor tested as for one input: |det| above FLOOR and above TOL
+        # times the size of its two products (a cancellation to TOL of them is singular), the
+        # quotients taken by |det| (sign moved to the numerator: the same value) and bounded
+        # by LIMIT, so that each is visibly finite to an analyser.
+        M, v = m_name, v_name
+        det, size, mag = f"synth__det{b}", f"synth__size{b}", f"synth__mag{b}"
+        scope.line("} else {")
+        scope.line(f"    const {real_t} {det} = {M}[0] * {M}[3] - {M}[1] * {M}[2];")
+        scope.line(f"    const {real_t} {size} = {fabs}({M}[0] * {M}[3]) + {fabs}({M}[1] * {M}[2]);")
+        scope.line(f"    const {real_t} {mag} = {fabs}({det});")
+        scope.line(f"    if (isgreater({mag}, {NAME}_SINGULAR_FLOOR) != 0 && "
+                   f"isgreater({mag}, {NAME}_SINGULAR_TOL * {size}) != 0) {{")
+        numerators = [f"{M}[3] * {v}[0] - {M}[1] * {v}[1]", f"{M}[0] * {v}[1] - {M}[2] * {v}[0]"]
+        for r, (c, num) in enumerate(zip(cand, numerators)):
+            scope.line(f"        const {real_t} synth__n{b}_{r} = {num};")
+            scope.line(f"        const {real_t} {c} = (isless({det}, {scope.printer.lit(0)}) != 0 ? "
+                       f"-synth__n{b}_{r} : synth__n{b}_{r}) / {mag};")
+        bounded = " && ".join(f"isless({c}, {NAME}_SINGULAR_LIMIT) != 0 && "
+                              f"isgreater({c}, -{NAME}_SINGULAR_LIMIT) != 0" for c in cand)
+        scope.line(f"        if ({bounded}) {{ {take} }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
+        scope.line(f"    }} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
+        scope.line("}")
+        return
+    # the solve's result tested where it is used, each bound on its own and v == v first (an
+    # analyser does not tie the solve's return value to v, reduces v through no fabs, and
+    # excludes NaN only by an equality in Eva 25)
+    bounded = " && ".join(f"{v_name}[{r}] == {v_name}[{r}] && (isless({v_name}[{r}], {NAME}_SINGULAR_LIMIT) "
+                          f"!= 0) && (isgreater({v_name}[{r}], -{NAME}_SINGULAR_LIMIT) != 0)"
+                          for r in range(k))
+    scope.line(f"}} else if ({name}_solve({k}, {m_name}, {v_name}) == 0 && {bounded}) {{")
+    for r, c in enumerate(cand):
+        scope.line(f"    const {real_t} {c} = {v_name}[{r}];")
+    # a branch without sign conditions takes its solution as it is (no `if (1)`: MISRA 14.4)
+    scope.line(f"    {take}")
+    scope.line(f"}} else {{ {failed} |= {NAME}_STATUS_SINGULAR; }}")
+
+
+def _lay_out(body: Scope, codes, heads, predict: str | None, solved: str, w: str) -> None:
+    """The branches' code in order, each tried while none solved; where the sign of a is `predict`
+    on both, the sign of w says which branch's condition the solution will meet: that branch is
+    tried first, the other only if needed.  Both orders are written out (no loop): fewer
+    instructions, and no join of the passes' states for an analyser."""
     if predict is None:
         for n, code in enumerate(codes):
             body.line(("{" if n == 0 else f"if (!{solved}) {{") + heads[n])
             body.lines.extend(code)
             body.line("}")
-    else:
-        # The sign of a is the same on both branches, so the sign of w says which branch's
-        # condition the solution will meet: that branch is tried first, the other only if needed.
-        # Both orders are written out (no loop): fewer instructions, and no join of the passes'
-        # states for an analyser.
-        body.line(f"/* a is {predict} on both branches: the sign of w picks the branch to try first */")
-        test = "isless" if predict == "positive" else "isgreater"
-        body.line(f"if ({test}({rhs_names[0]}, {body.printer.lit(0)}) != 0) {{")
-        for order in ((1, 0), (0, 1)):
-            for n, which in enumerate(order):
-                body.line(("    {" if n == 0 else f"    if (!{solved}) {{") + heads[which])
-                body.lines.extend(codes[which])
-                body.line("    }")
-            body.line("} else {" if order == (1, 0) else "}")
+        return
+    body.line(f"/* a is {predict} on both branches: the sign of w picks the branch to try first */")
+    test = "isless" if predict == "positive" else "isgreater"
+    body.line(f"if ({test}({w}, {body.printer.lit(0)}) != 0) {{")
+    for order in ((1, 0), (0, 1)):
+        for n, which in enumerate(order):
+            body.line(("    {" if n == 0 else f"    if (!{solved}) {{") + heads[which])
+            body.lines.extend(codes[which])
+            body.line("    }")
+        body.line("} else {" if order == (1, 0) else "}")
+
+
+def _fallback(body: Scope, m, block: BlockLaw, name: str, solved: str, failed: str) -> None:
+    """Where no branch solved: the declared start-up input while A is singular, and the status that
+    says why (DOMAIN: NaN terms, SINGULAR, or NO_BRANCH: no branch's condition met)."""
+    NAME = name.upper()
     body.line(f"if (!{solved}) {{")
     if any(m.inputs[j].on_singular is not None for j in block.inputs):
         # the declared start-up input while the decoupling matrix is singular (not on NaN: DOMAIN)
-        start = " ".join(f"u[{j}] = {name.upper()}_ON_SINGULAR_{m.inputs[j].name};"
+        start = " ".join(f"u[{j}] = {NAME}_ON_SINGULAR_{m.inputs[j].name};"
                          for j in block.inputs if m.inputs[j].on_singular is not None)
-        body.line(f"    if ({failed} == {name.upper()}_STATUS_SINGULAR) {{ {start} }}")
-    body.line(f"    status |= {name.upper()}_STATUS_FALLBACK | ((({failed} & {name.upper()}_STATUS_DOMAIN) != 0) ? "
-              f"{name.upper()}_STATUS_DOMAIN : ({failed} != 0) ? {name.upper()}_STATUS_SINGULAR "
-              f": {name.upper()}_STATUS_NO_BRANCH);")
+        body.line(f"    if ({failed} == {NAME}_STATUS_SINGULAR) {{ {start} }}")
+    body.line(f"    status |= {NAME}_STATUS_FALLBACK | ((({failed} & {NAME}_STATUS_DOMAIN) != 0) ? "
+              f"{NAME}_STATUS_DOMAIN : ({failed} != 0) ? {NAME}_STATUS_SINGULAR "
+              f": {NAME}_STATUS_NO_BRANCH);")
     body.line("}")
 
 
