@@ -3,8 +3,8 @@
 `identify(model, records, estimate)` fits the named parameters (and every unmeasured state at the
 nodes) by multiple shooting (`shooting`), from the model file's values and, where the fit from
 there leaves residuals well above the sensors' noise, from further starts inside the declared
-ranges; it returns the estimates with standard deviations (the inverse Gauss-Newton Hessian scaled
-by the residuals), 95 % intervals, the correlation matrix, the parameters the records cannot tell
+ranges; it returns the estimates with standard deviations (the fit's sandwich covariance scaled by
+the residuals: `shooting.parameter_covariance`), 95 % intervals, the correlation matrix, the parameters the records cannot tell
 apart, the fit per record and sensor (rms against the declared noise, fit %, the residuals' lag-1
 autocorrelation) and, on held-out records, the validation fit.
 
@@ -168,8 +168,8 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         best = solver.refresh(best)
     n_unknown = problem.ne + best.nodes.size
     n_res = int(np.sum(np.isfinite(best.residuals)))
-    readings, kinks = solver.at_solution(best)
-    cov, s2, schur = parameter_covariance(problem, best, n_res - n_unknown + best.nodes.size, readings)
+    cov, s2, schur = parameter_covariance(problem, best, n_res - n_unknown + best.nodes.size,
+                                          solver.reading_rows(best))
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     names = estimate
     unidentifiable, undetermined = identifiability(names, schur, best.theta, problem.theta_scale)
@@ -192,8 +192,8 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         if e.at_bound:
             warnings.append(f"{e.name} ended at its declared bound ({e.value:g}): the data may want it "
                             "outside the range; its interval is not meaningful there")
-    if kinks:
-        warnings.append(f"{kinks} of the {len(solver.links)} pieces of the records pass where the model has no finite "
+    if best.nondifferentiable:
+        warnings.append(f"{best.nondifferentiable} of the {len(solver.links)} pieces of the records pass where the model has no finite "
                         "derivative (a quotient through its pole, a kink met exactly): their sensitivities there "
                         "count 0, and the intervals are less certain for it")
     for r in records:
@@ -422,8 +422,8 @@ def record_text(result: Identification, version: str) -> str:
         return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
     m = result.model
     lines = [f"# The identification of {Path(m.source).name} by `synth identify` (synth {version}): the",
-             "# estimates are in the model's units; `interval` is the 95 % interval from the inverse",
-             "# Gauss-Newton Hessian scaled by the residuals (it assumes the model explains the data).",
+             "# estimates are in the model's units; `interval` is the 95 % interval from the fit's",
+             "# sandwich covariance scaled by the residuals (it assumes the model explains the data).",
              f"identification_of: {q(Path(m.source).name)}",
              f"model_digest: {q(m.digest)}",
              f"synth: {q(version)}",

@@ -12,9 +12,9 @@ fit at every node (the initial state included).
 Exact derivatives come from CasADi (one function per piece, mapped over the pieces on two
 threads); the least-squares problem is solved by Levenberg-Marquardt on the sparse normal
 equations (the nodes couple only their neighbours), with the parameters kept in their declared
-ranges.  The covariance of the estimates is the inverse Gauss-Newton Hessian scaled by the
-residuals; a parameter block whose Hessian is near singular is named, with the combination it
-does determine.
+ranges.  The covariance of the estimates is the fit's sandwich over the readings' residuals (the
+soft defects between pieces are no noise of the plant; `parameter_covariance`); a parameter block
+whose Hessian is near singular is named, with the combination it does determine.
 """
 from __future__ import annotations
 
@@ -240,10 +240,18 @@ class Fit:
     cost: float
     iterations: int
     residuals: np.ndarray            # weighted reading residuals, pieces x ny x L (NaN: none)
-    hessian: sp.csc_matrix | None = None
+    #: the weighted Jacobian at the solution (scaled variables, rows piece by piece: readings, defect)
+    jacobian: sp.csr_matrix | None = None
     converged: bool = False
     message: str = ""
     free: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    #: the pieces that pass, at the solution, where the model has no finite derivative
+    nondifferentiable: int = 0
+
+    @property
+    def hessian(self) -> sp.csc_matrix:
+        """The Gauss-Newton Hessian J'J at the solution."""
+        return (self.jacobian.T @ self.jacobian).tocsc()
 
 
 class Solver:
@@ -259,8 +267,6 @@ class Solver:
         self.fix_theta = fix_theta
         self.mask = np.isfinite(self.Y)
         self.Yz = np.where(self.mask, self.Y, 0.0)
-        #: the pieces whose sensitivities were not finite at the last evaluation (`_system`)
-        self.nondifferentiable: set[int] = set()
 
     def evaluate(self, theta, nodes, jacobian=True):
         pr = self.pr
@@ -285,8 +291,9 @@ class Solver:
         return r_meas, r_def, jac
 
     def _system(self, theta, nodes):
-        """The residual vector and its sparse Jacobian in scaled variables z = (theta / theta_scale,
-        nodes / x_scale): rows piece by piece (readings, then the defect)."""
+        """(the residual vector, its sparse Jacobian in scaled variables z = (theta / theta_scale,
+        nodes / x_scale) with rows piece by piece (readings, then the defect), the readings'
+        residuals, how many pieces had no finite derivative: their sensitivities count 0)."""
         pr = self.pr
         r_meas, r_def, jac = self.evaluate(theta, nodes)
         L, ny, nx, ne = pr.segment, pr.ny, pr.nx, pr.ne
@@ -294,6 +301,7 @@ class Solver:
         rows, cols, vals = [], [], []
         res = []
         offset = 0
+        kinks = 0
         node_col = ne
         sig = np.tile(pr.sigma, L)                       # readings ordered sample-major (vec of ny x L)
         for k, (a, b) in enumerate(self.links):
@@ -309,7 +317,7 @@ class Solver:
                 # the piece passes where the model has no finite derivative (a quotient through its
                 # pole, a kink evaluated at it): there its sensitivities count 0, and the fit says so
                 block = np.where(finite, block, 0.0)
-                self.nondifferentiable.add(k)
+                kinks += 1
             block_res = np.concatenate([r, r_def[k]])
             n_rows = len(block_res)
             # columns: the node (scaled), the parameters (scaled)
@@ -328,25 +336,21 @@ class Solver:
         n_cols = ne + self.n_nodes * nx
         J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(offset, n_cols))
-        return np.concatenate(res), J, r_meas
+        return np.concatenate(res), J, r_meas, kinks
 
-    def at_solution(self, fit: Fit) -> tuple[sp.csr_matrix, int]:
-        """(the rows of the weighted readings in the Jacobian at the fit's solution, the defects'
-        rows left out, in the scaled variables of `_system`; how many pieces pass there where the
-        model has no finite derivative): one evaluation for both."""
-        self.nondifferentiable = set()
-        _, J, _ = self._system(fit.theta, fit.nodes)
+    def reading_rows(self, fit: Fit) -> sp.csr_matrix:
+        """The rows of the weighted readings in the fit's Jacobian (the defects' rows left out)."""
         L, ny, nx = self.pr.segment, self.pr.ny, self.pr.nx
         piece = np.concatenate([np.ones(ny * L, dtype=bool), np.zeros(nx, dtype=bool)])
-        return J[np.flatnonzero(np.tile(piece, len(self.links)))], len(self.nondifferentiable)
+        return fit.jacobian[np.flatnonzero(np.tile(piece, len(self.links)))]
 
     def refresh(self, fit: Fit) -> Fit:
         """The fit's residuals and Hessian again at its solution (after the weights changed)."""
-        _, J, r_meas = self._system(fit.theta, fit.nodes)
+        _, J, r_meas, kinks = self._system(fit.theta, fit.nodes)
         mask_r = np.where(self.mask, r_meas, np.nan)
         cost = 0.5 * float(np.nansum(mask_r ** 2))
-        return Fit(fit.theta, fit.nodes, cost, fit.iterations, mask_r, (J.T @ J).tocsc(), fit.converged,
-                   fit.message, fit.free)
+        return Fit(fit.theta, fit.nodes, cost, fit.iterations, mask_r, J, fit.converged,
+                   fit.message, fit.free, kinks)
 
     def solve(self, theta0, nodes0, bounds) -> Fit:
         """The fit from (theta0, nodes0), through the sequence of defect weights DEFECT_STDS."""
@@ -366,7 +370,7 @@ class Solver:
         theta, nodes = theta0.astype(float).copy(), nodes0.astype(float).copy()
         lo = np.array([b[0] if b[0] is not None else -np.inf for b in bounds])
         hi = np.array([b[1] if b[1] is not None else np.inf for b in bounds])
-        r, J, r_meas = self._system(theta, nodes)
+        r, J, r_meas, kinks = self._system(theta, nodes)
         cost = 0.5 * float(r @ r)
         lam = 1e-3
         it = 0
@@ -398,7 +402,7 @@ class Solver:
                     full = step
                 new_theta = np.clip(theta + full[:ne] * pr.theta_scale, lo, hi) if ne else theta
                 new_nodes = nodes + (full[ne:].reshape(-1, nx) * pr.x_scale[None, :])
-                r_new, J_new, rm_new = self._system(new_theta, new_nodes)
+                r_new, J_new, rm_new, kinks_new = self._system(new_theta, new_nodes)
                 new_cost = 0.5 * float(r_new @ r_new)
                 if np.isfinite(new_cost) and new_cost < cost:
                     improved = True
@@ -409,28 +413,30 @@ class Solver:
                 message = "no step lowers the cost further"
                 break
             decrease = (cost - new_cost) / max(cost, 1e-300)
-            theta, nodes, r, J, r_meas, cost = new_theta, new_nodes, r_new, J_new, rm_new, new_cost
+            theta, nodes, r, J, r_meas, cost, kinks = new_theta, new_nodes, r_new, J_new, rm_new, new_cost, kinks_new
             lam = max(lam / 10.0, 1e-12)
             if decrease < COST_TOLERANCE:
                 converged = True
                 message = "the cost no longer decreases"
                 break
-        H = (J.T @ J).tocsc()
         free = np.ones(ne, dtype=bool)
         if ne:
             span = np.maximum(np.abs(theta), 1e-300)
             free = ~((np.isfinite(lo) & (theta - lo <= 1e-9 * span)) | (np.isfinite(hi) & (hi - theta <= 1e-9 * span)))
-        return Fit(theta, nodes, cost, it, np.where(self.mask, r_meas, np.nan), H, converged, message, free)
+        return Fit(theta, nodes, cost, it, np.where(self.mask, r_meas, np.nan), J, converged, message, free,
+                   kinks)
 
 
 def parameter_covariance(problem: Problem, fit: Fit, dof: int, readings: sp.csr_matrix) -> tuple[np.ndarray, float, np.ndarray]:
     """(the covariance of the estimated parameters in their units, the residual variance factor s^2,
-    the scaled parameter block of the Gauss-Newton Hessian's inverse's inverse: the information
-    `identifiability` reads).  The covariance is the fit's own sandwich, s^2 E J_m' J_m E' with E the
-    parameters' rows of H^-1 (H = J'J of readings and defects) and J_m the readings' rows: the
-    defects, soft in the fit, are no noise of the plant, so the readings alone carry the scatter (the
-    plain H^-1 counted them as if they were, and its intervals were about three times too wide on
-    random plants; bench_identify_coverage).  `readings`: J_m (`Solver.at_solution`)."""
+    the parameters' information with the nodes eliminated, scaled: the Schur complement S of the
+    nodes' block of the Gauss-Newton Hessian H, which `identifiability` reads).  The covariance is
+    the fit's own sandwich, s^2 E' J_m' J_m E with E the parameters' columns of H^-1 (from the block
+    inverse: S^-1 over -C^-1 B' S^-1, C the nodes' block, B the parameters' coupling to it) and J_m
+    the readings' rows (`readings`, `Solver.reading_rows`): the defects, soft in the fit, are no noise
+    of the plant, so the readings alone carry the scatter (the plain S^-1 counted them as if they
+    were, and its intervals were about three times too wide on random plants;
+    bench_identify_coverage)."""
     ne = problem.ne
     H = fit.hessian
     r2 = np.nansum(fit.residuals ** 2)
@@ -440,24 +446,22 @@ def parameter_covariance(problem: Problem, fit: Fit, dof: int, readings: sp.csr_
     A = H[:ne, :ne].toarray()
     B = H[:ne, ne:].toarray()
     C = H[ne:, ne:].tocsc()
-    ridge = 1e-12 * max(float(np.max(np.abs(H.diagonal()))), 1e-300)
     try:
         lu = spla.splu(C)
     except RuntimeError:
         # a node the records do not determine: a ridge of 1e-12 of the largest curvature (the
         # parameters' covariance then holds what the records determine; identifiability names what
         # they do not)
+        ridge = 1e-12 * max(float(np.max(np.abs(H.diagonal()))), 1e-300)
         lu = spla.splu((C + ridge * sp.identity(C.shape[0], format="csc")).tocsc())
-    schur = A - B @ lu.solve(B.T)
+    coupled = lu.solve(B.T)                          # C^-1 B'
+    schur = A - B @ coupled
     schur = 0.5 * (schur + schur.T)
     try:
-        full = spla.splu(H.tocsc())
-    except RuntimeError:
-        full = spla.splu((H + ridge * sp.identity(H.shape[0], format="csc")).tocsc())
-    unit = np.zeros((H.shape[0], ne))
-    unit[np.arange(ne), np.arange(ne)] = 1.0
-    rows = full.solve(unit)               # the parameters' columns of H^-1 (H symmetric), ne solves
-    spread = readings @ rows
+        inv = np.linalg.inv(schur)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(schur)
+    spread = readings @ np.vstack([inv, -coupled @ inv])
     sandwich = spread.T @ spread
     cov = s2 * 0.5 * (sandwich + sandwich.T) * np.outer(problem.theta_scale, problem.theta_scale)
     return cov, s2, schur
