@@ -22,11 +22,10 @@ import tempfile
 from pathlib import Path
 from typing import Mapping
 
-import numpy as np
 import sympy
 
 from synth.emit.c_code import emit_c
-from synth.emit.cprinter import LiteralRangeError
+from synth.emit.cprinter import FLT_MAX, LiteralRangeError
 from synth.emit.casadi_function import emit_casadi
 from synth.emit.proof_harness import FOLDER as PROOF_FOLDER, emit_proof_harness
 from synth.emit.report import emit_manifest, emit_report
@@ -76,8 +75,6 @@ def add_proof(files: dict[str, str], law: ControlLaw, proof: dict, real: str = "
         out.update(part)
     return dict(sorted(out.items()))
 
-
-FLT_MAX = float(np.finfo(np.float32).max)
 
 
 def check_float_range(law: ControlLaw) -> None:

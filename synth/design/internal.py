@@ -27,18 +27,6 @@ from synth.errors import BuildError, SynthError
 MAX_STATES_SEARCHED = 8
 
 
-def accepted(model) -> bool:
-    """Has the user declared the internal dynamics accepted (controller.internal_dynamics)?"""
-    ctl = model.controller
-    return ctl is not None and ctl.internal_dynamics == "accepted"
-
-
-def unstable_equilibria(law) -> list:
-    """The analysis' equilibria of the zero dynamics that are unstable (scenario, eigenvalue)."""
-    zd = law.analysis.zero_dynamics
-    return [eq for eq in (zd.equilibria if zd is not None else ()) if eq.stable is False]
-
-
 def growing(cases) -> list:
     """The declared plants on which the internal dynamics grow along some scenario's run."""
     return [c for c in cases if c.internal_growing]
@@ -52,7 +40,7 @@ def zero_dynamics_cause(law, cases=()) -> str | None:
         return None
     states = ", ".join(zd.coordinates) or f"{zd.dimension} internal state(s)"
     parts = []
-    for eq in unstable_equilibria(law):
+    for eq in zd.unstable_equilibria:
         worst = max(eq.eigenvalues, key=lambda z: z.real)
         at = f"scenario '{eq.scenario}'" if eq.scenario else "the sampled operating point"
         parts.append(f"unstable at the equilibrium of {at} (eigenvalue {worst.real:.4g}{worst.imag:+.4g}j)")
@@ -109,6 +97,6 @@ def check_internal(law, cases, where: dict) -> list[str]:
     cause = zero_dynamics_cause(law, cases)
     if cause is None:
         return []
-    if not accepted(law.model):
+    if not law.model.internal_dynamics_accepted:
         raise BuildError(f"{cause}; {remedies(law.model)}", **where)
     return [f"{cause}: accepted (controller.internal_dynamics), the law ships with them"]

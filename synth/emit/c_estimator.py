@@ -20,7 +20,7 @@ import math
 
 import sympy
 
-from synth.emit.cprinter import CPrinter, c_name, real_literal, used_guards
+from synth.emit.cprinter import FLT_MAX, CPrinter, c_name, real_literal, used_guards
 from synth.emit.cstatements import Scope
 from synth.model.model import inline_definitions
 from synth.symbolic.estimator import TANGENT_LIMIT, EstimatorDesign, domain_bounds
@@ -37,8 +37,6 @@ STEP_STATUS = (
 )
 #: variances of the scaled covariance are kept inside [min, max] (float: the floor above its resolution)
 VARIANCE_BOUNDS = {"double": (1e-15, 1e6), "float": (1e-13, 1e6)}
-#: the largest magnitude of a float32 value (FLT_MAX), for the tangent's bound
-FLOAT_MAX = 3.4028234663852886e38
 
 
 def tangent_bound(real: str, nz: int) -> float:
@@ -49,7 +47,7 @@ def tangent_bound(real: str, nz: int) -> float:
     nz = 5: a linearization no substep follows) is not a prediction: it is held as one that is not
     finite."""
     high = VARIANCE_BOUNDS[real][1]
-    return float(2.0 ** math.floor(math.log2(math.sqrt(FLOAT_MAX / (4.0 * nz * nz * high)))))
+    return float(2.0 ** math.floor(math.log2(math.sqrt(FLT_MAX / (4.0 * nz * nz * high)))))
 
 
 #: the missing count _init gives a sensor it could not use: its first plausible reading resets

@@ -34,6 +34,8 @@ MATH = {"exp": "exp", "log": "log", "sin": "sin", "cos": "cos", "tan": "tan", "a
         "atan2": "atan2", "sinh": "sinh", "cosh": "cosh", "tanh": "tanh", "asin": "asin",
         "acos": "acos", "erfc_": "erfc"}
 MAX_MUL_POWER = 8
+#: the largest finite float32 value (C's FLT_MAX)
+FLT_MAX = float(np.finfo(np.float32).max)
 #: C99 comparison macros that do not raise FE_INVALID on NaN
 QUIET = {"<": "isless", "<=": "islessequal", ">": "isgreater", ">=": "isgreaterequal"}
 #: guarded operations the printer may call (defined by templates/c_guards.j2 where used)

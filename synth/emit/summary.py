@@ -214,10 +214,9 @@ def _acceptance(a: Analysis) -> dict[str, Any]:
     """{"accepted": ...} where the model declares its internal dynamics accepted
     (controller.internal_dynamics): the scenarios at whose equilibrium they are unstable, and what
     that means for the law it ships; {} otherwise (the data of other models is as it was)."""
-    ctl = a.model.controller
-    if ctl is None or ctl.internal_dynamics != "accepted":
+    if not a.model.internal_dynamics_accepted:
         return {}
-    where = [e.scenario or "the sampled operating point" for e in a.zero_dynamics.equilibria if e.stable is False]
+    where = [e.scenario or "the sampled operating point" for e in a.zero_dynamics.unstable_equilibria]
     text = ("declared accepted (controller.internal_dynamics): the law ships with them"
             + (f"; unstable at the equilibrium of {', '.join(where)}, where exact tracking leaves the plant's "
                "internal states to run off (the loop is unstable there whatever its poles)" if where else ""))

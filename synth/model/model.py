@@ -346,6 +346,11 @@ class Model:
         return {"file": self.source, "line": key_line(self.lines, key), "key": key}
 
     @property
+    def internal_dynamics_accepted(self) -> bool:
+        """Has the user declared the internal dynamics accepted (controller.internal_dynamics)?"""
+        return self.controller is not None and self.controller.internal_dynamics == "accepted"
+
+    @property
     def state_syms(self) -> tuple[sympy.Symbol, ...]:
         return tuple(s.sym for s in self.states)
 

@@ -69,6 +69,11 @@ class ZeroDynamics:
     inputs_in_equations: tuple[str, ...] = ()
 
     @property
+    def unstable_equilibria(self) -> tuple[Equilibrium, ...]:
+        """The equilibria (a scenario's, or the sampled operating point) where they are unstable."""
+        return tuple(e for e in self.equilibria if e.stable is False)
+
+    @property
     def stable(self) -> bool | None:
         """False if unstable anywhere it was checked, True if stable everywhere, else None (unknown)."""
         if self.dimension == 0:
