@@ -15,9 +15,13 @@ end; a sequence that has not recovered 1 s after the event is a lock-up.
 Event classes (EVENTS): one sensor NaN or +-Inf (1-20 samples), a huge finite value or a raw bit
 pattern (1-5), a denormal (1-20), stuck at its last value (20-400), offset by 5-50 % of its scale
 (7-400), a spike of 10-100 % of its scale (1), a dropout (20-400), every sensor out (20 samples to
-2 s), a noise burst of 100x its noise (50), a NaN, Inf or huge setpoint (1-50), and wild tuning
+2 s), a noise burst of 100x its noise (50), a NaN, Inf or huge setpoint (1-50), wild tuning
 (a time constant of 4000 s, a noise of 1e30, a negative gate, a NaN overlap or prefilter coefficient,
-an unstable prefilter) through `_params_update` (1-50, then the defaults again).
+an unstable prefilter) through `_params_update` (1-50, then the defaults again), readings of zero
+(20-400), and multi-fault bursts (2 to MULTI_FAULTS sensor faults of those classes, each on a random
+sensor, starting within MULTI_SPREAD samples of the first).  Beyond the recovery, every burst has
+the machine's criterion: the tracking error from RECOVERY_S after the readings are clean to the end
+(`late_over`: more than TRACK_LIMIT).  `scripted` runs one given fault.
 """
 from __future__ import annotations
 
@@ -37,13 +41,19 @@ from synth.sim.sampled_loop import declared_plants
 from synth.sim.simulate import ScenarioRunner, lag_gains
 
 EVENTS = ("nan", "inf", "huge", "bits", "denormal", "stuck", "offset", "spike", "dropout", "all_out",
-          "noise_burst", "setpoint", "tuning", "none")
+          "noise_burst", "setpoint", "tuning", "zero", "multi", "none")
 SETTLE_S = 0.5          # before the event
 AFTER_S = 1.5           # after it: recovery within RECOVERY_S, then held to the end
 RECOVERY_S = 1.0
 CALIBRATION = 32        # clean sequences per plant that set the tolerances
 CALIBRATION_SEED = 7919
-NRES = 12               # result columns per sequence (see run_sequences)
+NRES = 13               # result columns per sequence (see run_sequences)
+#: the tracking criterion of a burst: back within this [m, the output's unit] RECOVERY_S after the
+#: readings are clean, and held to the end
+TRACK_LIMIT = 5e-3
+#: a multi-fault burst: up to this many faults, each starting within MULTI_SPREAD samples of the first
+MULTI_FAULTS = 4
+MULTI_SPREAD = 200
 
 HARNESS = r"""
 #include <math.h>
@@ -110,14 +120,54 @@ static int inside_limits(const real_t u[])
     return 1;
 }}
 
+/* one fault of class e on reading v (k the sample, b its slot: its held value, offset, sign) */
+static double faulted(int e, double v, double held, double offset, double scale, double sign, double value,
+                      uint64_t *rng)
+{{
+    uint64_t bits;
+    double raw;
+    switch (e) {{
+    case 0: case 8: case 9: return NAN;
+    case 1: return sign * INFINITY;
+    case 2: return sign * {huge};
+    case 3: bits = next_u64(rng); memcpy(&raw, &bits, sizeof raw); return raw;
+    case 4: return sign * 1e-310;
+    case 5: return held;
+    case 6: case 7: return v + offset * scale;
+    case 13: return value;
+    default: return v;
+    }}
+}}
+
+/* a fault's duration [samples] by its class (offset and sign drawn where it has them) */
+static int duration_of(int e, uint64_t *rng, double h, int substeps, double *offset, double sign)
+{{
+    switch (e) {{
+    case 0: case 1: return between(rng, 1, 20);            /* nan, inf */
+    case 2: case 3: return between(rng, 1, 5);             /* huge, bits */
+    case 4: return between(rng, 1, 20);                    /* denormal */
+    case 5: return between(rng, 20, 400);                  /* stuck */
+    case 6: {{ const int d = between(rng, 7, 400); *offset = sign * (0.05 + 0.45 * uniform(rng)); return d; }}
+    case 7: *offset = sign * (0.1 + 0.9 * uniform(rng)); return 1;                        /* spike */
+    case 8: return between(rng, 20, 400);                  /* dropout */
+    case 9: return between(rng, 20, (int)(2.0 / (h * substeps)));    /* all out */
+    case 10: return 50;                                    /* noise burst */
+    case 11: case 12: return between(rng, 1, 50);          /* setpoint, tuning */
+    case 13: return between(rng, 20, 400);                 /* zero */
+    default: return 1;                                     /* none: the control class */
+    }}
+}}
+
 /* results[NRES] per sequence: event, duration, violations, estimate recovered (1/0), its recovery samples,
    twin mismatch, ESTIMATOR samples after the event, tracking recovered (1/0), its recovery samples,
-   the sensor (of single-sensor events), the largest estimate and tracking errors from the event on */
+   the sensor (of single-sensor events), the largest estimate and tracking errors from the event on, the
+   largest tracking error from {recovery} s after the readings are clean to the end.
+   script (or NULL): start, first faulted sample, duration, sensor, event class, value (of "zero") */
 void run_sequences(const double *pp, const {name}_params_t *defaults, const double *xs, const double *steps_ref,
                    const double *dgrid, int n_total, int substeps, double h, const double *noise,
                    const double *scale, double tol_est, double tol_track,
                    uint64_t seed, int first, int count, int only_event, int seq_len, double *results,
-                   double *trace)
+                   double *trace, const double *script)
 {{
     const int nd_stride = 2 * substeps + 1;
     int q;
@@ -128,10 +178,11 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
         int duration = 1;
         int start = between(&rng, 0, n_total - seq_len - 1);
         int k0 = {settle} + between(&rng, 0, {settle} / 2);
-        int k1, k, i, violations = 0, mismatch = 0, last_bad_est = -1, last_bad_track = -1, estimator_after = 0;
-        double max_est = 0.0, max_track = 0.0;
+        int k1, k, i, b, violations = 0, mismatch = 0, last_bad_est = -1, last_bad_track = -1, estimator_after = 0;
+        int nsub = 1, sub_event[{multi}], sub_sensor[{multi}], sub_k0[{multi}], sub_k1[{multi}];
+        double max_est = 0.0, max_track = 0.0, late_track = 0.0, value = 0.0;
         int twin = (q % 16) == 0;
-        double x[{NX}], xn[{NX}], lo[{NX}], hi[{NX}], m_true[{NM}], held[{NM}];
+        double x[{NX}], xn[{NX}], lo[{NX}], hi[{NX}], m_true[{NM}], held[{multi}][{NM}], sub_offset[{multi}];
         /* the inputs' declared lags: their gains follow the plant's parameters in pp, their outputs
          * start closed (the settling samples before the first fault absorb it) */
         const double *lag = pp + {NPP};
@@ -140,22 +191,31 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
         {name}_params_t p = *defaults;
         {name}_state_t s, s2;
         real_t meas[{NM}], ref[{NREF}], u[{NU}], u2[{NU}];
-        switch (event) {{
-        case 0: case 1: duration = between(&rng, 1, 20); break;            /* nan, inf */
-        case 2: case 3: duration = between(&rng, 1, 5); break;             /* huge, bits */
-        case 4: duration = between(&rng, 1, 20); break;                    /* denormal */
-        case 5: duration = between(&rng, 20, 400); break;                  /* stuck */
-        case 6: duration = between(&rng, 7, 400);                          /* offset */
-            offset = sign * (0.05 + 0.45 * uniform(&rng)); break;
-        case 7: duration = 1; offset = sign * (0.1 + 0.9 * uniform(&rng)); break;   /* spike */
-        case 8: duration = between(&rng, 20, 400); break;                  /* dropout */
-        case 9: duration = between(&rng, 20, (int)(2.0 / (h * substeps))); break;    /* all out */
-        case 10: duration = 50; break;                                     /* noise burst */
-        case 11: duration = between(&rng, 1, 50); break;                   /* setpoint */
-        case 12: duration = between(&rng, 1, 50); break;                   /* tuning */
-        default: duration = 1; break;                                      /* none: the control class */
+        if (event == 14) {{
+            /* multi: 2 to {multi} faults of the sensor classes, each on its own random sensor */
+            static const int classes[] = {{0, 2, 3, 4, 5, 6, 7, 8, 13}};
+            nsub = between(&rng, 2, {multi});
+            for (b = 0; b < nsub; ++b) {{
+                sub_event[b] = classes[between(&rng, 0, (int)(sizeof classes / sizeof classes[0]) - 1)];
+                sub_sensor[b] = (int)(next_u64(&rng) % {NAME}_NM);
+                sub_offset[b] = 0.0;
+                sub_k0[b] = k0 + (b == 0 ? 0 : between(&rng, 0, {spread}));
+                sub_k1[b] = sub_k0[b] + duration_of(sub_event[b], &rng, h, substeps, &sub_offset[b], sign);
+            }}
+        }} else {{
+            duration = duration_of(event, &rng, h, substeps, &offset, sign);
+            if (script) {{
+                start = (int)script[0]; k0 = (int)script[1]; duration = (int)script[2];
+                sensor = (int)script[3]; event = (int)script[4]; value = script[5];
+            }}
+            sub_event[0] = event; sub_sensor[0] = sensor; sub_offset[0] = offset;
+            sub_k0[0] = k0; sub_k1[0] = k0 + duration;
         }}
-        k1 = k0 + duration;
+        k1 = k0;
+        for (b = 0; b < nsub; ++b) {{
+            if (sub_k1[b] > k1) k1 = sub_k1[b];
+        }}
+        duration = k1 - k0;
         for (i = 0; i < {NX}; ++i) x[i] = xs[(size_t)start * {NX} + (size_t)i];
         for (k = 0; k < seq_len; ++k) {{
             const int g = start + k;
@@ -165,20 +225,10 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
             plant_meas(pp, x, dg, m_true);
             for (i = 0; i < {NM}; ++i) {{
                 double v = m_true[i] + noise[i] * normal(&rng) * (event == 10 && active ? 100.0 : 1.0);
-                if (event == 5 && k == k0) held[i] = v;
-                if (active && (i == sensor || event == 9)) {{
-                    uint64_t bits;
-                    double raw;
-                    switch (event) {{
-                    case 0: case 8: case 9: v = NAN; break;
-                    case 1: v = sign * INFINITY; break;
-                    case 2: v = sign * {huge}; break;
-                    case 3: bits = next_u64(&rng); memcpy(&raw, &bits, sizeof raw); v = raw; break;
-                    case 4: v = sign * 1e-310; break;
-                    case 5: v = held[i]; break;
-                    case 6: case 7: v += offset * scale[i]; break;
-                    default: break;
-                    }}
+                for (b = 0; b < nsub; ++b) {{
+                    if (k == sub_k0[b]) held[b][i] = v;
+                    if (k >= sub_k0[b] && k < sub_k1[b] && (i == sub_sensor[b] || sub_event[b] == 9))
+                        v = faulted(sub_event[b], v, held[b][i], sub_offset[b], scale[i], sign, value, &rng);
                 }}
                 meas[i] = (real_t)v;
             }}
@@ -228,6 +278,7 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
                 if (k >= k0 && !(worst_track <= max_track)) max_track = worst_track;
                 if (k >= k0 && !(worst_est <= tol_est)) last_bad_est = k;
                 if (k >= k0 && !(worst_track <= tol_track)) last_bad_track = k;
+                if (k >= k1 + (int)({recovery} / (h * substeps)) && !(worst_track <= late_track)) late_track = worst_track;
                 if (trace) {{
                     double *row = trace + (size_t)k * {TRACE};
                     row[0] = worst_est;
@@ -264,6 +315,7 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
             res[9] = sensor;
             res[10] = max_est;
             res[11] = max_track;
+            res[12] = late_track;
         }}
     }}
 }}
@@ -274,14 +326,17 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
 class FaultResults:
     """One row per sequence: event class, its duration [samples], contract violations, estimate
     recovered (1/0), its recovery [samples], twin mismatch, ESTIMATOR samples after the event,
-    tracking recovered (1/0), its recovery [samples], the faulted sensor."""
+    tracking recovered (1/0), its recovery [samples], the faulted sensor, the largest estimate and
+    tracking errors from the event on, the largest tracking error from RECOVERY_S after the readings
+    are clean to the end."""
     table: np.ndarray
     sample_time: float
 
     def per_event(self) -> dict:
         """Per event class: sequences, violations, lock-ups (the estimate not back within 1 s),
         twin mismatches, estimate recovery p99/max [s], tracking slow (not back within 1 s) and
-        tracking recovery p99/max [s]."""
+        tracking recovery p99/max [s], bursts after which the loop is more than TRACK_LIMIT off from
+        RECOVERY_S after clean readings on (late_over) and the largest such error [m]."""
         out = {}
         for k, name in enumerate(EVENTS):
             rows = self.table[self.table[:, 0] == k]
@@ -292,7 +347,8 @@ class FaultResults:
                          "lockups": int((rows[:, 3] == 0).sum()), "mismatches": int(rows[:, 5].sum()),
                          "estimate_p99_s": float(np.quantile(est, 0.99)), "estimate_max_s": float(est.max()),
                          "tracking_slow": int((rows[:, 7] == 0).sum()),
-                         "tracking_p99_s": float(np.quantile(track, 0.99)), "tracking_max_s": float(track.max())}
+                         "tracking_p99_s": float(np.quantile(track, 0.99)), "tracking_max_s": float(track.max()),
+                         "late_over": int((rows[:, 12] > TRACK_LIMIT).sum()), "late_max_m": float(rows[:, 12].max())}
         return out
 
 
@@ -300,7 +356,7 @@ class FaultHarness:
     """The firmware of a model's scenario (double or float), its plant and the harness, compiled."""
 
     def __init__(self, model, scenario: str, real: str, directory: Path, law=None, cc: str = "gcc",
-                 flags=("-O2",)):
+                 flags=("-O2",), calibrate: bool = True):
         directory.mkdir(parents=True, exist_ok=True)
         runner = ScenarioRunner(model, scenario, law)
         self.runner, law = runner, runner.law
@@ -369,7 +425,7 @@ class FaultHarness:
             NY=len(m.outputs), NS=n_state, TRACE=4 + len(plant.states) + len(design.measurements) + n_state, ND=max(len(plant.disturbances), 1), n_events=len(EVENTS), NRES=NRES,
             ref_cols=", ".join(str(next(k for k, sg in enumerate(law.references) if sg.signal == o.name and sg.order == 0)) for o in m.outputs),
             settle=int(round(SETTLE_S / self.period)), huge="1e300" if real == "double" else "1e30",
-            allowed=allowed, wild=wild, recovery=repr(RECOVERY_S))
+            allowed=allowed, wild=wild, recovery=repr(RECOVERY_S), multi=MULTI_FAULTS, spread=MULTI_SPREAD)
         (directory / "harness.c").write_text(text)
         lib = directory / f"libfault_{real}.so"
         proc = subprocess.run([cc, "-std=c99", *flags, "-shared", "-fPIC", str(directory / f"{name}.c"),
@@ -403,7 +459,7 @@ class FaultHarness:
         vp = ctypes.c_void_p
         fn.argtypes = [vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_int, ctypes.c_double, vp, vp, ctypes.c_double,
                        ctypes.c_double, ctypes.c_uint64, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int,
-                       vp, vp]
+                       vp, vp, vp]
         self._fn = fn
         self.trace_width = 4 + len(plant.states) + len(design.measurements) + n_state
         # back "within the model's tracking accuracy", measured on clean sequences (no event) of this
@@ -412,6 +468,8 @@ class FaultHarness:
         # largest on a declared plant (after a fault the estimated parameters may sit anywhere in
         # their declared ranges, where the law is as good as on those plants)
         self.tol_est = self.tol_track = math.inf
+        if not calibrate:       # scripted sequences judge by their own criteria
+            return
         clean = self.run(CALIBRATION, seed=CALIBRATION_SEED, event="none").table
         self.tol_est = track = float(2 * max(clean[:, 11].max(), 1e-12))
         nominal_pp = self.pp.copy()
@@ -436,13 +494,23 @@ class FaultHarness:
         self._call(seed, index, 1, event, out, rows)
         return out[0], rows
 
-    def _call(self, seed, first, count, event, out, trace):
+    def scripted(self, start: int, k0: int, duration: int, sensor: int, event: str, value: float = 0.0):
+        """One sequence of a given fault (no random draw decides it): from the nominal run's sample
+        `start`, `event` on `sensor` over samples k0 .. k0+duration-1 ("zero": the reading `value`).
+        Returns (its result row, its trace as `trace`)."""
+        out = np.zeros((1, NRES))
+        rows = np.zeros((self.seq_len, self.trace_width))
+        script = np.array([start, k0, duration, sensor, EVENTS.index(event), value], dtype=float)
+        self._call(0, 0, 1, None, out, rows, script)
+        return out[0], rows
+
+    def _call(self, seed, first, count, event, out, trace, script=None):
         h = self.period / self.runner.substeps
         self._fn(self.pp.ctypes.data, self.defaults.ctypes.data, self.xs.ctypes.data, self.step_ref.ctypes.data,
                  self.dgrid.ctypes.data, self.n_total, self.runner.substeps, h, self.noise.ctypes.data,
                  self.scale.ctypes.data, self.tol_est, self.tol_track, seed, first, count,
                  -1 if event is None else EVENTS.index(event), self.seq_len, out.ctypes.data,
-                 None if trace is None else trace.ctypes.data)
+                 None if trace is None else trace.ctypes.data, None if script is None else script.ctypes.data)
 
 
 def _plain_body(loads, outputs) -> str:

@@ -77,9 +77,15 @@ def test_manifest_contract():
                             {"name": "p_B", "expr": "x4", "unit": "Pa"}, {"name": "F", "expr": "F_d", "unit": "N"}]
     assert step["ref"] == m["ref"] and step["estimator"] == "ekf"
     assert step["estimated"] == ["x1", "x2", "x3", "x4", "F_d_0", "F_d_1", "E_oil", "m_ta", "F_c"]
-    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "z", "P", "missing", "rejected", "steady",
-                                                    "run_innovation", "quiet"]
-    assert step["status"] == {"MEAS_NONFINITE": 64, "ESTIMATOR": 128, "REJECTED": 256, "RESET": 512}
+    assert [s["member"] for s in step["state"]] == ["x", "dist", "ref", "u", "z", "P", "missing", "rejected",
+                                                    "consistent", "run_innovation", "reach", "probation", "quiet"]
+    assert step["status"] == {"MEAS_NONFINITE": 64, "ESTIMATOR": 128, "REJECTED": 256, "RESET": 512,
+                              "UNREACHABLE": 1024}
+    # every sensor of the cylinder measures an estimated quantity as it is: each has a reach, the
+    # encoder's rate bounded by x2's declared range, the force sensor's by nothing but the estimate
+    reach = {r["measurement"]: r for r in step["reach"]}
+    assert reach["s"]["quantity"] == "x1" and reach["s"]["rate_bound"] == 1.0 and reach["s"]["cap_text"] == "0.9 m"
+    assert reach["F"]["quantity"] == "F_d_0" and reach["F"]["rate_bound"] is None
     assert m["status"]["SATURATED"] == 1 and m["status"]["INPUT_NONFINITE"] == 2
     assert m["analysis"] == json.loads(json.dumps(synth.analysis_data(synth.analyze(synth.load_model(CYLINDER)))))
     header = files["hydraulic_cylinder.h"]

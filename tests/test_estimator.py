@@ -388,7 +388,14 @@ def test_params_update_refuses_any_field_not_finite_and_an_estimated_nominal_out
     c.init(np.zeros(nm))
     before = c.state.copy()
     status, u = c.step(np.zeros(nm), np.zeros(4))
+    # the state untouched but for the sensors' reaches: unfollowed, the machine may be anywhere
+    from synth.emit.c_estimator import reach_caps
+    assert np.array_equal(c.member("reach"), reach_caps(c.design))
+    c.member("reach")[:] = 0.0          # as _init left it (every sensor read)
     assert status & domain and u[0] == 0.0 and np.array_equal(c.state, before)
+    # the T_s the firmware runs with is accepted within 100x of the design's, either way
+    assert run({"T_s": 0.004 * 99})[1] == 1.0 and run({"T_s": 0.004 * 101})[1] == 0.0
+    assert run({"T_s": 0.004 / 99})[1] == 1.0 and run({"T_s": 0.004 / 101})[1] == 0.0
 
 
 def test_filters_without_reference_filter_build_and_take_the_references_as_given(tmp_path):

@@ -17,6 +17,7 @@ import pytest
 import synth
 from synth.emit.c_code import Interface
 from fault_injection import EVENTS, FaultHarness, FaultResults
+from synth.emit.c_estimator import STEP_STATUS
 from helpers import CYLINDER, MODELS, ROOT
 from synth.design.shipped import shipped_law
 
@@ -39,7 +40,10 @@ CART_MOVING = """  moving:
 #: sensor (the law moves the axis by the error while it lasts; the cart's filters cannot see a
 #: stuck sensor at all), every sensor out (the axis coasts on the model or on the fallback), and on
 #: the cart a dropout (its filters give the fallback while a sensor is gone)
-ACTUATOR_BOUND = {"cylinder": {"stuck", "offset", "all_out"}, "cart": {"stuck", "offset", "all_out", "dropout"}}
+#: (the cart's filters follow any plausible reading: readings of zero and multi-fault bursts of stuck,
+#: offset or zero readings move its axis as a stuck or offset sensor does)
+ACTUATOR_BOUND = {"cylinder": {"stuck", "offset", "all_out"},
+                  "cart": {"stuck", "offset", "all_out", "dropout", "zero", "multi"}}
 PER_EVENT = 24
 
 
@@ -50,10 +54,45 @@ def cart_model(directory: Path):
     return synth.load_model(path)
 
 
+def on_stops(name: str, duration: float, reference: str, disturbance: str, initial: str) -> str:
+    """A scenario of the cylinder on what the testbed measures, on a plant with the testbed's end stops
+    (and no pressure below zero): a fault that drives the valve open runs the piston into its stop."""
+    return f"""  {name}:
+    duration: {duration}
+    sample_time: 0.004
+    reference: {{y: "{reference}"}}
+    disturbance: {{F_d: "{disturbance}"}}
+    initial_state: {{{initial}}}
+    sensors:
+      s:   {{resolution: 1.0e-6}}
+      p_A: {{noise: 5.0e+3}}
+      p_B: {{noise: 5.0e+3}}
+      F:   {{noise: 20.0}}
+    plant:
+      limits:
+        x1: {{min: 0.0, max: 0.5, stop: x2}}
+        x3: {{min: 0.0}}
+        x4: {{min: 0.0}}
+"""
+
+
+#: bell_measured on the plant with end stops
+CYLINDER_STOPS = on_stops("bell_measured_stops", 10.0, "0.05*sin(1.5*t) + 0.25", "20e3*exp(-(t - 3)**2/1.0)",
+                          "x1: 0.25, x2: 0.075, x3: 25.3284e5, x4: 40.0e5")
+
+
+def cylinder_model(directory: Path):
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / "hydraulic_cylinder.yaml"
+    path.write_text(CYLINDER.read_text() + CYLINDER_STOPS)
+    return synth.load_model(path)
+
+
 def _harness(case: str, real: str, directory: Path, **kw) -> FaultHarness:
     if case == "cylinder":
-        model = synth.load_model(CYLINDER)
-        return FaultHarness(model, "bell_measured", real, directory, law=shipped_law(model).law, **kw)
+        # the shipped law (its design record is of the example as it is) on the copy's scenario
+        law = shipped_law(synth.load_model(CYLINDER)).law
+        return FaultHarness(cylinder_model(directory), "bell_measured_stops", real, directory, law=law, **kw)
     model = cart_model(directory)
     return FaultHarness(model, "moving", real, directory, **kw)
 
@@ -159,7 +198,39 @@ def test_an_estimate_that_leaves_physics_starts_over(real, tmp_path_factory):
     to -143 and +346 bar after the reset, inside that domain, and the loop dithered for 1.7 s (a
     lock-up); with two fifths of the span the step starts over: the estimate back after 0.2 s."""
     h = _built("cylinder", real, tmp_path_factory)
-    row, _ = h.trace(2026, 35165)
+    row, _ = h.trace(2026, 35165, event="offset")   # the event class given: the draws as with 14 classes
     assert row[0] == EVENTS.index("offset") and row[2] == 0
     assert row[3] == 1 and row[4] * h.period <= 0.3, row          # the estimate back
     assert row[7] == 1 and row[8] * h.period <= 0.7, row          # and the tracking
+
+
+#: the piston held at 0.436 m, near the top end stop at 0.5 m, on the plant with end stops
+CYLINDER_HOLD = on_stops("hold_measured_stops", 8.0, "0.436", "0", "x1: 0.436, x2: 0.0, x3: 25.3284e5, x4: 40.0e5")
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_a_stuck_encoder_on_a_resting_axis_never_drives_it_into_its_end_stop(real, tmp_path):
+    """Issue 40's sequence: the encoder sticks at a tiny value (2.2e-308, 0.436 m below the piston) for
+    1.5 s while the piston rests at 0.436 m, 64 mm below its end stop; pressures and force read true.
+    The rule "reset to a sensor whose innovation is steady" reset the position to 0 after 0.1 s, the
+    law opened the valve fully and the piston ran into the stop at 0.5 m, and the returning readings
+    were refused for more than a second.  The reset is one the machine could not have made (the
+    encoder's reach, from the prediction's uncertainty, is millimetres): it is refused
+    (UNREACHABLE), the estimate stays with the piston, and the returning readings are fused."""
+    directory = tmp_path / "hold"
+    directory.mkdir()
+    (directory / "hydraulic_cylinder.yaml").write_text(CYLINDER.read_text() + CYLINDER_HOLD)
+    law = shipped_law(synth.load_model(CYLINDER)).law
+    h = FaultHarness(synth.load_model(directory / "hydraulic_cylinder.yaml"), "hold_measured_stops", real,
+                     directory, law=law, calibrate=False)
+    k0, duration = 125, int(round(1.5 / h.period))
+    row, trace = h.scripted(start=250, k0=k0, duration=duration, sensor=0, event="zero", value=2.2e-308)
+    status = trace[:, 2].astype(int)
+    bits = {name: bit for name, bit, _ in STEP_STATUS}
+    assert row[2] == 0                                          # the contract held
+    during = status[k0 + 1:k0 + duration]
+    assert (during & bits["UNREACHABLE"]).any()                 # the reset was refused, and said so
+    assert not (during & bits["RESET"]).any()
+    assert trace[:, 4].max() < 0.45                             # the piston never neared its stop
+    assert row[10] < 1e-3                                       # the estimate within 1 mm throughout
+    assert row[11] < 5e-3 and row[12] < 5e-3                    # the tracking within 5 mm throughout

@@ -289,6 +289,11 @@ int hydraulic_cylinder_params_update(hydraulic_cylinder_params_t *p)
     if (!(p->t_hold_parameters - p->t_hold_parameters == 0.0) || isless(p->t_hold_parameters, 0.0)) {
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
+    if (!(isgreaterequal(p->T_s, 4e-05) && islessequal(p->T_s, 0.4))) {
+        /* a sample time this far from the design's: the model's prediction, the reaches and the gains
+         * would not be the machine's */
+        synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
+    }
     if (!(isgreaterequal(p->E_oil, 800000000.0) && islessequal(p->E_oil, 1600000000.0))) {
         /* the estimate of E_oil starts at this value and is kept inside its declared range */
         synth__status = HYDRAULIC_CYLINDER_STATUS_DOMAIN;
@@ -453,6 +458,37 @@ static hydraulic_cylinder_real_t hydraulic_cylinder_count(const hydraulic_cylind
 
 /* Scale of each estimated quantity: the covariance lives in z / scale. */
 static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLINDER_NZ] = { 0.5, 0.1, 5000000.0, 5000000.0, 20000.0, 500000.0, 200000000.0, 10.0, 62.5 };
+
+/* The z index each measurement gives as it is (-1: none): such a sensor has a reach, at most its cap. */
+static const int hydraulic_cylinder_direct[HYDRAULIC_CYLINDER_NM] = { 0, 2, 3, 4 };
+static const hydraulic_cylinder_real_t hydraulic_cylinder_reach_cap[HYDRAULIC_CYLINDER_NM] = { 0.8999999999999999, 45000000.0, 45000000.0, 20000000.0 };
+
+/* A reach r widened over one sample, at most cap: by REACH_STDS stds of the change P carries (var,
+ * scaled; unit = REACH_STDS x the scale), added as an error that persists (a velocity's), each sample
+ * at most `most` (the declared bound of the rate over a sample, else cap; also where var is not finite
+ * or negative), and by the process noise's REACH_STDS stds (noise2, its square in the quantity's
+ * unit), added as an independent one (root of the sum of squares). */
+static hydraulic_cylinder_real_t hydraulic_cylinder_widen(const hydraulic_cylinder_real_t r, const hydraulic_cylinder_real_t var, const hydraulic_cylinder_real_t noise2, const hydraulic_cylinder_real_t unit,
+                                                         const hydraulic_cylinder_real_t most, const hydraulic_cylinder_real_t cap)
+{
+    hydraulic_cylinder_real_t grow = most;
+    hydraulic_cylinder_real_t next;
+    if (isgreaterequal(var, 0.0) && islessequal(var, DBL_MAX)) {
+        const hydraulic_cylinder_real_t w = unit * sqrt(var);
+        if (isless(w, most) != 0) {
+            grow = w;
+        }
+    }
+    next = r + grow;
+    if (!(next == next && islessequal(next, cap))) {
+        return cap;
+    }
+    next = sqrt(next * next + noise2);
+    if (next == next && isgreaterequal(next, 0.0) && islessequal(next, cap)) {
+        return next;    /* tested in the form a static analyser follows: within [0, cap] */
+    }
+    return cap;
+}
 
 /* Phi's structural nonzeros (row-major flat indices), their columns and each row's first (CSR);
  * the structural nonzeros of each measurement's row of H (CSR). */
@@ -756,8 +792,10 @@ static void hydraulic_cylinder_process_noise(const hydraulic_cylinder_params_t *
 
 /* Prediction over one sample with u held: RK4 substeps of the model and of its tangent
  * (Phi, the Jacobian of the discrete map: each stage's Jacobian acts on its stage's tangent),
- * then P <- Phi P Phi^T + Q T. */
-static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t u[])
+ * then P <- Phi P Phi^T + Q T; change[i] the variance of z[i]'s change over the sample that P
+ * carries, ((Phi - I) P (Phi - I)^T)_ii (scaled; the process noise's is Q_ii T). */
+static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hydraulic_cylinder_real_t z[], hydraulic_cylinder_real_t P[], const hydraulic_cylinder_real_t u[],
+                                      hydraulic_cylinder_real_t change[])
 {
     hydraulic_cylinder_real_t phi[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t stage_a[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
@@ -826,6 +864,10 @@ static void hydraulic_cylinder_predict(const hydraulic_cylinder_params_t *p, hyd
             for (q = hydraulic_cylinder_phi_row[i]; q < hydraulic_cylinder_phi_row[i + 1]; ++q) {
                 v += phi[i * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_phi_col[q]] * A[j * HYDRAULIC_CYLINDER_NZ + hydraulic_cylinder_phi_col[q]];
             }
+            if (j == i) {
+                /* P[i][i] is still the sample's first: (Phi P Phi')_ii - 2 (Phi P)_ii + P_ii */
+                change[i] = v - 2.0 * A[i * (HYDRAULIC_CYLINDER_NZ + 1)] + P[i * (HYDRAULIC_CYLINDER_NZ + 1)];
+            }
             P[i * HYDRAULIC_CYLINDER_NZ + j] = v;
             P[j * HYDRAULIC_CYLINDER_NZ + i] = v;
         }
@@ -853,6 +895,7 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
     hydraulic_cylinder_real_t v[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t r[HYDRAULIC_CYLINDER_NM];
     hydraulic_cylinder_real_t gate[HYDRAULIC_CYLINDER_NM];
+    hydraulic_cylinder_real_t hold[HYDRAULIC_CYLINDER_NM];    /* the reset times: a sensor this long after its reset is trusted */
     hydraulic_cylinder_real_t sd[HYDRAULIC_CYLINDER_NZ];
     int status = 0;
     int i;
@@ -861,12 +904,16 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
     int q;
     r[0] = p->r_s;
     gate[0] = p->gate_s;
+    hold[0] = p->t_reset_s;
     r[1] = p->r_p_A;
     gate[1] = p->gate_p_A;
+    hold[1] = p->t_reset_p_A;
     r[2] = p->r_p_B;
     gate[2] = p->gate_p_B;
+    hold[2] = p->t_reset_p_B;
     r[3] = p->r_F;
     gate[3] = p->gate_F;
+    hold[3] = p->t_reset_F;
     hydraulic_cylinder_est_meas(p, z, hv, H);
     for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
         const hydraulic_cylinder_real_t d = P[j * (HYDRAULIC_CYLINDER_NZ + 1)];
@@ -898,22 +945,23 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
             continue;
         }
         if (isgreater(nu * nu, gate[i] * gate[i] * S) != 0) {
-            /* a run of rejections is steady while its innovation stays within 5 stds of the
-             * run's first: the estimate and the sensor disagree by an offset (the estimate has
-             * drifted, or the sensor has an offset nothing else can refute), not by a moving or
-             * wild error (a stuck sensor on a moving axis, a noise burst) */
-            const hydraulic_cylinder_real_t change = nu - s->run_innovation[i];
-            if (s->steady[i] == 0.0 || !(change * change <= 25.0 * S)) {
-                s->run_innovation[i] = nu;
-                s->steady[i] = 0.0;
-            }
-            s->steady[i] = hydraulic_cylinder_count(s->steady[i]);
+                /* a sensor of an estimated quantity as it is: its run of rejections is consistent while
+                 * each reading is within the quantity's reach (how far it may have moved from the
+                 * estimate since the sensor's last fused reading) widened by the gate; a reading
+                 * beyond (a stuck or offset sensor the machine has moved away from, a spike) ends it */
+                const hydraulic_cylinder_real_t beyond = fabs(nu) - s->reach[i];
+                if (isgreater(beyond, 0.0) && isgreater(beyond * beyond, gate[i] * gate[i] * S)) {
+                    s->consistent[i] = 0.0;
+                    status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
+                } else {
+                    s->consistent[i] = hydraulic_cylinder_count(s->consistent[i]);
+                }
             s->rejected[i] = hydraulic_cylinder_count(s->rejected[i]);
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
             continue;
         }
         s->rejected[i] = 0.0;
-        s->steady[i] = 0.0;
+        s->consistent[i] = 0.0;
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
             g[j] = ph[j] / S;
         }
@@ -929,6 +977,27 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
             const hydraulic_cylinder_real_t c = g[j] * nu;
             const hydraulic_cylinder_real_t b = gate[i] * sd[j];
             dz[j] += isgreater(c, b) ? b : (isless(c, -b) ? -b : c);
+        }
+        if (hydraulic_cylinder_direct[i] >= 0) {
+            const int d = hydraulic_cylinder_direct[i];
+            if (!isgreater(nu * nu, 25.0 * S)) {
+                if (isgreaterequal(s->probation[i] * p->T_s, hold[i]) != 0) {
+                    /* a reading within 5 stds of a sensor not reset within its reset time: the
+                     * quantity is where it reads */
+                    s->reach[i] = 0.0;
+                }
+            } else {
+                /* fused, but farther out (a stuck sensor the wide gate lets in on a slowly moving
+                 * axis): what it moved the estimate by may be wrong, and is added to the reach */
+                const hydraulic_cylinder_real_t c = g[d] * nu;
+                const hydraulic_cylinder_real_t b = gate[i] * sd[d];
+                const hydraulic_cylinder_real_t moved = fabs(isgreater(c, b) ? b : (isless(c, -b) ? -b : c)) * hydraulic_cylinder_scale[d];
+                hydraulic_cylinder_real_t grown = s->reach[i] + moved;
+                if (!(grown == grown && isgreaterequal(grown, 0.0) && islessequal(grown, hydraulic_cylinder_reach_cap[i]))) {
+                    grown = hydraulic_cylinder_reach_cap[i];
+                }
+                s->reach[i] = grown;
+            }
         }
         /* (I - g h') P (I - g h')' + r^2 g g' in one pass: with P1 = P - g ph', P1 h = ph - g (S - r^2) */
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
@@ -1202,6 +1271,14 @@ static void hydraulic_cylinder_start(const hydraulic_cylinder_params_t *p, hydra
     s->P[70] = (p->sigma0_m_ta * 0.1) * (p->sigma0_m_ta * 0.1);
     s->z[8] = p->F_c;
     s->P[80] = (p->sigma0_F_c * 0.016) * (p->sigma0_F_c * 0.016);
+    s->reach[0] = ok[0] ? 0.0 : 0.8999999999999999;   /* unseen: anywhere */
+    s->probation[0] = 1000000.0;
+    s->reach[1] = ok[1] ? 0.0 : 45000000.0;   /* unseen: anywhere */
+    s->probation[1] = 1000000.0;
+    s->reach[2] = ok[2] ? 0.0 : 45000000.0;   /* unseen: anywhere */
+    s->probation[2] = 1000000.0;
+    s->reach[3] = ok[3] ? 0.0 : 20000000.0;   /* unseen: anywhere */
+    s->probation[3] = 1000000.0;
     (void)hydraulic_cylinder_health(s->P, 1);
 }
 
@@ -1274,7 +1351,7 @@ static int hydraulic_cylinder_restart(const hydraulic_cylinder_params_t *p, hydr
     (void)hydraulic_cylinder_health(s->P, 1);
     for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
         s->rejected[i] = 0.0;
-        s->steady[i] = 0.0;
+        s->consistent[i] = 0.0;
     }
     return HYDRAULIC_CYLINDER_STATUS_RESET;
 }
@@ -1336,10 +1413,16 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
         s->rejected[i] = 0.0;
     }
     for (i = 0; i < 4; ++i) {
-        s->steady[i] = 0.0;
+        s->consistent[i] = 0.0;
     }
     for (i = 0; i < 4; ++i) {
         s->run_innovation[i] = 0.0;
+    }
+    for (i = 0; i < 4; ++i) {
+        s->reach[i] = 0.0;
+    }
+    for (i = 0; i < 4; ++i) {
+        s->probation[i] = 0.0;
     }
     for (i = 0; i < 1; ++i) {
         s->quiet[i] = 0.0;
@@ -1435,15 +1518,22 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     hydraulic_cylinder_params_t law_p;
     hydraulic_cylinder_real_t z_keep[HYDRAULIC_CYLINDER_NZ];
     hydraulic_cylinder_real_t P_keep[HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ];
+    hydraulic_cylinder_real_t change[HYDRAULIC_CYLINDER_NZ];   /* the variance of each z[i]'s change over the prediction (scaled) */
     if (!(p->valid == 1.0)) {
-        /* _params_update found the step's tuning unsafe: the fallback, the state left as it was */
+        /* _params_update found the step's tuning unsafe: the fallback, the state left as it was         * but for the reaches: unfollowed, the machine may be anywhere it can go */
         u[0] = HYDRAULIC_CYLINDER_FALLBACK_U;
+        s->reach[0] = 0.8999999999999999;
+        s->reach[1] = 45000000.0;
+        s->reach[2] = 45000000.0;
+        s->reach[3] = 20000000.0;
         return HYDRAULIC_CYLINDER_STATUS_FALLBACK | HYDRAULIC_CYLINDER_STATUS_DOMAIN;
     }
     /* each reading: missing (counted), implausible (rejected, counted), or in use. A sensor back
      * after a dropout longer than its reset time resets what it observes; so does one whose
-     * readings have been rejected that long with a steady innovation (the estimate has drifted
-     * from it); one that is stuck or erratic while the estimate moves is never followed */
+     * readings have been rejected that long but consistently (the estimate has drifted from it):
+     * a sensor of an estimated quantity as it is only to a reading within the quantity's reach (a
+     * stuck or offset sensor the machine has moved away from is never followed), another while its
+     * innovation is steady (one that is stuck or erratic while the estimate moves is never followed) */
     {
         const hydraulic_cylinder_real_t v = meas[0];
         use[0] = 0;
@@ -1455,12 +1545,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             /* no reading to use, like a dropout */
             s->missing[0] = hydraulic_cylinder_count(s->missing[0]);
             s->rejected[0] = hydraulic_cylinder_count(s->rejected[0]);
-            s->steady[0] = 0.0;
+            s->consistent[0] = 0.0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
-            const hydraulic_cylinder_real_t gone = s->missing[0] > s->steady[0] ? s->missing[0] : s->steady[0];
+            const hydraulic_cylinder_real_t gone = s->missing[0] > s->consistent[0] ? s->missing[0] : s->consistent[0];
+            /* within the reach of s's quantity (how far it may have moved from its estimate
+             * since the last fused reading), widened by the gate: a reset to it is one the machine
+             * could have made */
+            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[0]) - s->reach[0];
+            const hydraulic_cylinder_real_t sd2 = s->P[0] * (0.5 * 0.5) + p->r_s * p->r_s;
+            int reachable = 1;
             use[0] = 1;
             good[0] = 1;
+            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_s * p->gate_s * sd2) != 0)) {
+                reachable = 0;
+            }
+            if ((isgreaterequal(gone * p->T_s, p->t_reset_s) != 0) && (reachable == 0)) {
+                /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
+                s->consistent[0] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
+            } else
             if (isgreaterequal(gone * p->T_s, p->t_reset_s) != 0) {
                 int k = 0;
                 due += 1;
@@ -1471,13 +1575,23 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                     s->P[k * HYDRAULIC_CYLINDER_NZ] = 0.0;
                 }
                 s->P[0] = (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
+                /* a reset is no proof: the quantity may still be anywhere it could reach before the
+                 * jump, until the sensor has been fused for its reset time after it (probation) */
+                s->reach[0] = fabs(v - s->z[0]) + s->reach[0];
+                if (!(s->reach[0] == s->reach[0] && isgreaterequal(s->reach[0], 0.0)
+                      && islessequal(s->reach[0], 0.8999999999999999))) {
+                    s->reach[0] = 0.8999999999999999;
+                }
                 s->z[0] = v;
                 s->P[0] = (p->r_s * 2.0) * (p->r_s * 2.0);
+                s->probation[0] = 0.0;
                 use[0] = 0;
                 (void)k;
                 s->rejected[0] = 0.0;
-                s->steady[0] = 0.0;
+                s->consistent[0] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            } else {
+                /* not due: the gate decides */
             }
             s->missing[0] = 0.0;
         }
@@ -1493,12 +1607,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             /* no reading to use, like a dropout */
             s->missing[1] = hydraulic_cylinder_count(s->missing[1]);
             s->rejected[1] = hydraulic_cylinder_count(s->rejected[1]);
-            s->steady[1] = 0.0;
+            s->consistent[1] = 0.0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
-            const hydraulic_cylinder_real_t gone = s->missing[1] > s->steady[1] ? s->missing[1] : s->steady[1];
+            const hydraulic_cylinder_real_t gone = s->missing[1] > s->consistent[1] ? s->missing[1] : s->consistent[1];
+            /* within the reach of p_A's quantity (how far it may have moved from its estimate
+             * since the last fused reading), widened by the gate: a reset to it is one the machine
+             * could have made */
+            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[2]) - s->reach[1];
+            const hydraulic_cylinder_real_t sd2 = s->P[20] * (5000000.0 * 5000000.0) + p->r_p_A * p->r_p_A;
+            int reachable = 1;
             use[1] = 1;
             good[1] = 1;
+            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_p_A * p->gate_p_A * sd2) != 0)) {
+                reachable = 0;
+            }
+            if ((isgreaterequal(gone * p->T_s, p->t_reset_p_A) != 0) && (reachable == 0)) {
+                /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
+                s->consistent[1] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
+            } else
             if (isgreaterequal(gone * p->T_s, p->t_reset_p_A) != 0) {
                 int k = 0;
                 due += 1;
@@ -1509,13 +1637,23 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                     s->P[k * HYDRAULIC_CYLINDER_NZ + 2] = 0.0;
                 }
                 s->P[20] = (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
+                /* a reset is no proof: the quantity may still be anywhere it could reach before the
+                 * jump, until the sensor has been fused for its reset time after it (probation) */
+                s->reach[1] = fabs(v - s->z[2]) + s->reach[1];
+                if (!(s->reach[1] == s->reach[1] && isgreaterequal(s->reach[1], 0.0)
+                      && islessequal(s->reach[1], 45000000.0))) {
+                    s->reach[1] = 45000000.0;
+                }
                 s->z[2] = v;
                 s->P[20] = (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07);
+                s->probation[1] = 0.0;
                 use[1] = 0;
                 (void)k;
                 s->rejected[1] = 0.0;
-                s->steady[1] = 0.0;
+                s->consistent[1] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            } else {
+                /* not due: the gate decides */
             }
             s->missing[1] = 0.0;
         }
@@ -1531,12 +1669,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             /* no reading to use, like a dropout */
             s->missing[2] = hydraulic_cylinder_count(s->missing[2]);
             s->rejected[2] = hydraulic_cylinder_count(s->rejected[2]);
-            s->steady[2] = 0.0;
+            s->consistent[2] = 0.0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
-            const hydraulic_cylinder_real_t gone = s->missing[2] > s->steady[2] ? s->missing[2] : s->steady[2];
+            const hydraulic_cylinder_real_t gone = s->missing[2] > s->consistent[2] ? s->missing[2] : s->consistent[2];
+            /* within the reach of p_B's quantity (how far it may have moved from its estimate
+             * since the last fused reading), widened by the gate: a reset to it is one the machine
+             * could have made */
+            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[3]) - s->reach[2];
+            const hydraulic_cylinder_real_t sd2 = s->P[30] * (5000000.0 * 5000000.0) + p->r_p_B * p->r_p_B;
+            int reachable = 1;
             use[2] = 1;
             good[2] = 1;
+            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_p_B * p->gate_p_B * sd2) != 0)) {
+                reachable = 0;
+            }
+            if ((isgreaterequal(gone * p->T_s, p->t_reset_p_B) != 0) && (reachable == 0)) {
+                /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
+                s->consistent[2] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
+            } else
             if (isgreaterequal(gone * p->T_s, p->t_reset_p_B) != 0) {
                 int k = 0;
                 due += 1;
@@ -1547,13 +1699,23 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                     s->P[k * HYDRAULIC_CYLINDER_NZ + 3] = 0.0;
                 }
                 s->P[30] = (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
+                /* a reset is no proof: the quantity may still be anywhere it could reach before the
+                 * jump, until the sensor has been fused for its reset time after it (probation) */
+                s->reach[2] = fabs(v - s->z[3]) + s->reach[2];
+                if (!(s->reach[2] == s->reach[2] && isgreaterequal(s->reach[2], 0.0)
+                      && islessequal(s->reach[2], 45000000.0))) {
+                    s->reach[2] = 45000000.0;
+                }
                 s->z[3] = v;
                 s->P[30] = (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07);
+                s->probation[2] = 0.0;
                 use[2] = 0;
                 (void)k;
                 s->rejected[2] = 0.0;
-                s->steady[2] = 0.0;
+                s->consistent[2] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            } else {
+                /* not due: the gate decides */
             }
             s->missing[2] = 0.0;
         }
@@ -1569,12 +1731,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             /* no reading to use, like a dropout */
             s->missing[3] = hydraulic_cylinder_count(s->missing[3]);
             s->rejected[3] = hydraulic_cylinder_count(s->rejected[3]);
-            s->steady[3] = 0.0;
+            s->consistent[3] = 0.0;
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
-            const hydraulic_cylinder_real_t gone = s->missing[3] > s->steady[3] ? s->missing[3] : s->steady[3];
+            const hydraulic_cylinder_real_t gone = s->missing[3] > s->consistent[3] ? s->missing[3] : s->consistent[3];
+            /* within the reach of F's quantity (how far it may have moved from its estimate
+             * since the last fused reading), widened by the gate: a reset to it is one the machine
+             * could have made */
+            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[4]) - s->reach[3];
+            const hydraulic_cylinder_real_t sd2 = s->P[40] * (20000.0 * 20000.0) + p->r_F * p->r_F;
+            int reachable = 1;
             use[3] = 1;
             good[3] = 1;
+            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_F * p->gate_F * sd2) != 0)) {
+                reachable = 0;
+            }
+            if ((isgreaterequal(gone * p->T_s, p->t_reset_F) != 0) && (reachable == 0)) {
+                /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
+                s->consistent[3] = 0.0;
+                status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
+            } else
             if (isgreaterequal(gone * p->T_s, p->t_reset_F) != 0) {
                 int k = 0;
                 due += 1;
@@ -1585,13 +1761,23 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                     s->P[k * HYDRAULIC_CYLINDER_NZ + 4] = 0.0;
                 }
                 s->P[40] = (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
+                /* a reset is no proof: the quantity may still be anywhere it could reach before the
+                 * jump, until the sensor has been fused for its reset time after it (probation) */
+                s->reach[3] = fabs(v - s->z[4]) + s->reach[3];
+                if (!(s->reach[3] == s->reach[3] && isgreaterequal(s->reach[3], 0.0)
+                      && islessequal(s->reach[3], 20000000.0))) {
+                    s->reach[3] = 20000000.0;
+                }
                 s->z[4] = v;
                 s->P[40] = (p->r_F * 5e-05) * (p->r_F * 5e-05);
+                s->probation[3] = 0.0;
                 use[3] = 0;
                 (void)k;
                 s->rejected[3] = 0.0;
-                s->steady[3] = 0.0;
+                s->consistent[3] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_RESET;
+            } else {
+                /* not due: the gate decides */
             }
             s->missing[3] = 0.0;
         }
@@ -1609,7 +1795,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             for (i = 0; i < HYDRAULIC_CYLINDER_NM; ++i) {
                 use[i] = 0;
                 s->rejected[i] = 0.0;
-                s->steady[i] = 0.0;
+                s->consistent[i] = 0.0;
             }
             status |= HYDRAULIC_CYLINDER_STATUS_RESET;
         }
@@ -1684,17 +1870,41 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
     s->u[0] = u[0];
     hydraulic_cylinder_copy(s->z, z_keep, HYDRAULIC_CYLINDER_NZ);
     hydraulic_cylinder_copy(s->P, P_keep, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
+    {
+        int i;
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            change[i] = -1.0;    /* until a prediction follows the model: each reach grows by its rate's bound */
+        }
+    }
     if (hydraulic_cylinder_model_valid(&law_p, s->z) != 0) {
-        hydraulic_cylinder_predict(&law_p, s->z, s->P, s->u);
+        hydraulic_cylinder_predict(&law_p, s->z, s->P, s->u, change);
     }
     if (!hydraulic_cylinder_model_valid(&law_p, z_keep) || !hydraulic_cylinder_finite(s->z, HYDRAULIC_CYLINDER_NZ)
         || !hydraulic_cylinder_finite(s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ)) {
         /* the model could not be followed over the sample: hold the estimate, let it grow uncertain */
+        int i;
         hydraulic_cylinder_copy(z_keep, s->z, HYDRAULIC_CYLINDER_NZ);
         hydraulic_cylinder_copy(P_keep, s->P, HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ);
         hydraulic_cylinder_process_noise(&law_p, s->P);
+        for (i = 0; i < HYDRAULIC_CYLINDER_NZ; ++i) {
+            change[i] = -1.0;    /* not followed: each reach grows by its rate's bound */
+        }
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;
     }
+    /* each sensor's reach widened by its quantity's change over the sample (5 stds), at most the
+     * declared bound of its rate */
+    s->reach[0] = hydraulic_cylinder_widen(s->reach[0], change[0], (5.0 * p->q_x1) * (5.0 * p->q_x1) * p->T_s,
+                                                   2.5, 1.0 * p->T_s, 0.8999999999999999);
+    s->probation[0] = hydraulic_cylinder_count(s->probation[0]);
+    s->reach[1] = hydraulic_cylinder_widen(s->reach[1], change[2], (5.0 * p->q_x3) * (5.0 * p->q_x3) * p->T_s,
+                                                   25000000.0, 34917579959.89972 * p->T_s, 45000000.0);
+    s->probation[1] = hydraulic_cylinder_count(s->probation[1]);
+    s->reach[2] = hydraulic_cylinder_widen(s->reach[2], change[3], (5.0 * p->q_x4) * (5.0 * p->q_x4) * p->T_s,
+                                                   25000000.0, 24864544839.928368 * p->T_s, 45000000.0);
+    s->probation[2] = hydraulic_cylinder_count(s->probation[2]);
+    s->reach[3] = hydraulic_cylinder_widen(s->reach[3], change[4], (5.0 * p->q_F_d_0) * (5.0 * p->q_F_d_0) * p->T_s,
+                                                   100000.0, 20000000.0, 20000000.0);
+    s->probation[3] = hydraulic_cylinder_count(s->probation[3]);
     hydraulic_cylinder_project(s->z, s->P);
     if (hydraulic_cylinder_health(s->P, 1) != 0) {
         status |= HYDRAULIC_CYLINDER_STATUS_ESTIMATOR;

@@ -51,7 +51,8 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE 64  /* hydraulic_cylinder_step: a measurement or raw setpoint was NaN or Inf: it was skipped, the last value kept */
 #define HYDRAULIC_CYLINDER_STATUS_ESTIMATOR 128  /* hydraulic_cylinder_step: an estimator step was not finite (or an innovation variance not positive, or the covariance not positive definite): it was skipped or repaired */
 #define HYDRAULIC_CYLINDER_STATUS_REJECTED 256  /* hydraulic_cylinder_step: a reading was outside its innovation gate or its physical range: it was not fused */
-#define HYDRAULIC_CYLINDER_STATUS_RESET 512  /* hydraulic_cylinder_step: the quantities a sensor observes were re-initialized from it (back after a dropout, or rejected with a steady innovation, for longer than its reset time) */
+#define HYDRAULIC_CYLINDER_STATUS_RESET 512  /* hydraulic_cylinder_step: the quantities a sensor observes were re-initialized from it (back after a dropout, or rejected but consistent, for longer than its reset time) */
+#define HYDRAULIC_CYLINDER_STATUS_UNREACHABLE 1024  /* hydraulic_cylinder_step: a reading was farther from the estimate than the machine could have moved since the sensor's last fused reading: not fused, and no reset to it made */
 
 /* x[]: states, model order */
 #define HYDRAULIC_CYLINDER_X_x1 0  /* piston position, [m] */
@@ -211,8 +212,10 @@ typedef struct {
     hydraulic_cylinder_real_t P[81];  /* EKF: its covariance in scaled coordinates (row-major) */
     hydraulic_cylinder_real_t missing[4];  /* per measurement: samples in a row without a usable reading (not finite, or outside its physical range) */
     hydraulic_cylinder_real_t rejected[4];  /* per measurement: readings in a row rejected (gate or range) */
-    hydraulic_cylinder_real_t steady[4];  /* EKF, per measurement: the latest run of those gate rejections whose innovation stayed within STEADY_STDS stds of the run's first (a steady offset: this long, and the sensor resets what it observes) */
+    hydraulic_cylinder_real_t consistent[4];  /* EKF, per measurement: the latest run of those gate rejections that stayed consistent (a sensor of an estimated quantity as it is: each reading within its reach; another: its innovation within STEADY_STDS stds of the run's first); this long, and the sensor resets what it observes */
     hydraulic_cylinder_real_t run_innovation[4];  /* EKF, per measurement: that run's first innovation */
+    hydraulic_cylinder_real_t reach[4];  /* EKF, per measurement of an estimated quantity as it is: how far the quantity may be from its estimate since the sensor's last fused reading (the prediction's uncertainty accumulated, each sample at most the declared bound of its rate); a reading beyond it is never reset to */
+    hydraulic_cylinder_real_t probation[4];  /* EKF, per measurement of an estimated quantity as it is: samples since the sensor's last reset (NEVER_SEEN: none); its fused readings narrow its reach only after its reset time */
     hydraulic_cylinder_real_t quiet[1];  /* EKF: samples since a reading was last missing, rejected or reset (the estimated parameters learn after their hold) */
 } hydraulic_cylinder_state_t;
 
@@ -234,7 +237,9 @@ typedef struct {
   @   && (\forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> 0.00000000000000100000000000000007770539987666107923830718560119501514549256171449087560176849365234375 <= s->P[i * (HYDRAULIC_CYLINDER_NZ + 1)])
   @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->missing[i] <= 1000000.0)
   @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->rejected[i] <= 1000000.0)
-  @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->steady[i] <= 1000000.0)
+  @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->consistent[i] <= 1000000.0)
+  @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->reach[i] <= 45000000.0)
+  @   && (\forall integer i; 0 <= i < 4 ==> 0.0 <= s->probation[i] <= 1000000.0)
   @   && (\forall integer i; 0 <= i < 1 ==> 0.0 <= s->quiet[i] <= 1000000.0);
   @*/
 
@@ -243,7 +248,7 @@ typedef struct {
   @ requires valid_meas: \valid_read(meas + (0 .. HYDRAULIC_CYLINDER_NM - 1));
   @ requires apart: \separated(s, p, meas + (0 .. HYDRAULIC_CYLINDER_NM - 1));
   @ assigns *s;
-  @ ensures status_bits: (\result & ~1023) == 0;
+  @ ensures status_bits: (\result & ~2047) == 0;
   @ ensures z_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->z[i]);
   @ ensures P_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->P[i]);
   @ ensures invariant: hydraulic_cylinder_invariant(s);
@@ -259,7 +264,7 @@ int hydraulic_cylinder_init(hydraulic_cylinder_state_t *s, const hydraulic_cylin
   @ requires invariant: hydraulic_cylinder_invariant(s);
   @ assigns *s, u[0 .. HYDRAULIC_CYLINDER_NU - 1];
   @ ensures u_U: \is_finite(u[0]) && -1.0 <= u[0] && u[0] <= 1.0;
-  @ ensures status_bits: (\result & ~1023) == 0;
+  @ ensures status_bits: (\result & ~2047) == 0;
   @ ensures z_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->z[i]);
   @ ensures P_finite: \forall integer i; 0 <= i < HYDRAULIC_CYLINDER_NZ * HYDRAULIC_CYLINDER_NZ ==> \is_finite(s->P[i]);
   @ ensures invariant: hydraulic_cylinder_invariant(s);

@@ -83,6 +83,8 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
             values += [real_literal(v, real) for v in list(phi.ravel()) + list(gamma)]
         context["filter"] = values
         context["estimator_checks"] = _tuning_checks(design)
+        context["sample_time_range"] = [real_literal(design.sample_time / SAMPLE_TIME_FACTOR, real),
+                                        real_literal(design.sample_time * SAMPLE_TIME_FACTOR, real)]
         context["overlap_checks"] = [
             {"overlap": c_name(f), "band": c_name(bf), "positive_band": True,
              "span": real_literal(min(abs(b) for b in bounds), real)}
@@ -200,7 +202,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
 def _invariant_clauses(step: dict, design, real: str, NAME: str) -> list[str]:
     """The ACSL clauses of `<name>_invariant(s)`: what every state _init and _step leave satisfies
     (the bounds _keep tests, the counts _count bounds), limits as their literals' exact values."""
-    from synth.emit.c_estimator import COUNT_MEMBERS, z_bounds
+    from synth.emit.c_estimator import COUNT_MEMBERS, reach_caps, z_bounds
     exact = lambda v: exact_decimal(real_literal(v, real), real)  # noqa: E731
     out = []
     n = f"{NAME}_NZ"
@@ -222,6 +224,9 @@ def _invariant_clauses(step: dict, design, real: str, NAME: str) -> list[str]:
     for member, size, _ in step["layout"]:
         if member in COUNT_MEMBERS:
             out.append(f"\\forall integer i; 0 <= i < {size} ==> 0.0 <= s->{member}[i] <= {never}")
+        if member == "reach":
+            most = exact(max(c for c in reach_caps(design) if c is not None))
+            out.append(f"\\forall integer i; 0 <= i < {size} ==> 0.0 <= s->reach[i] <= {most}")
     return out
 
 
@@ -234,6 +239,12 @@ def exact_decimal(literal: str, real: str) -> str:
         value = float(np.float32(value))
     text = format(decimal.Decimal(value), "f")
     return text if "." in text else text + ".0"
+
+
+#: `<name>_step`'s sample time T_s is accepted within this factor of the design's (either way): beyond,
+#: its prediction and reaches are not the machine's (a T_s of 1e-30 s froze the estimate while the
+#: machine moved 30 mm, and no reach grew)
+SAMPLE_TIME_FACTOR = 100.0
 
 
 def _tuning_checks(design) -> list[dict]:

@@ -33,7 +33,9 @@ STEP_STATUS = (
                        "covariance not positive definite): it was skipped or repaired"),
     ("REJECTED", 256, "a reading was outside its innovation gate or its physical range: it was not fused"),
     ("RESET", 512, "the quantities a sensor observes were re-initialized from it (back after a dropout, or "
-                   "rejected with a steady innovation, for longer than its reset time)"),
+                   "rejected but consistent, for longer than its reset time)"),
+    ("UNREACHABLE", 1024, "a reading was farther from the estimate than the machine could have moved since "
+                          "the sensor's last fused reading: not fused, and no reset to it made"),
 )
 #: variances of the scaled covariance are kept inside [min, max] (float: the floor above its resolution)
 VARIANCE_BOUNDS = {"double": (1e-15, 1e6), "float": (1e-13, 1e6)}
@@ -63,7 +65,16 @@ FILTER_RANGE_MARGIN = 0.05
 #: the state's members the invariant holds finite (beyond z and P, which it bounds), and its counts
 #: (in [0, NEVER_SEEN])
 FINITE_MEMBERS = ("filt", "rfilt", "setpoint")
-COUNT_MEMBERS = ("missing", "rejected", "steady", "quiet")
+COUNT_MEMBERS = ("missing", "rejected", "consistent", "quiet", "probation")
+#: a sensor's reach is at most this many spans of its quantity's domain (10^3 scales where the domain is
+#: open): the widest a quantity can be from its estimate, for the invariant's bound
+REACH_SPANS = 1.0
+REACH_SCALES = 1e3
+#: a sensor's reach grows each sample by this many stds of its quantity's change over the sample (the
+#: prediction's uncertainty, accumulated linearly: a velocity error persists); not the innovation gate,
+#: whose width (50 stds) is for a model that is off, and at which the cylinder's encoder reach grew by
+#: 86 mm/s and followed a stuck encoder on an axis moving at 70 mm/s
+REACH_STDS = 5.0
 
 
 def real_max(real: str) -> str:
@@ -101,11 +112,18 @@ def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
             ("missing", len(design.measurements), "per measurement: samples in a row without a usable reading (not "
                                                   "finite, or outside its physical range)"),
             ("rejected", len(design.measurements), "per measurement: readings in a row rejected (gate or range)"),
-            ("steady", len(design.measurements) if nz else 0,
-             "EKF, per measurement: the latest run of those gate rejections whose innovation stayed within "
-             "STEADY_STDS stds of the run's first (a steady offset: this long, and the sensor resets what it "
-             "observes)"),
+            ("consistent", len(design.measurements) if nz else 0,
+             "EKF, per measurement: the latest run of those gate rejections that stayed consistent (a sensor "
+             "of an estimated quantity as it is: each reading within its reach; another: its innovation within "
+             "STEADY_STDS stds of the run's first); this long, and the sensor resets what it observes"),
             ("run_innovation", len(design.measurements) if nz else 0, "EKF, per measurement: that run's first innovation"),
+            ("reach", len(design.measurements) if any(i is not None for i in design.z_from_meas) else 0,
+             "EKF, per measurement of an estimated quantity as it is: how far the quantity may be from its "
+             "estimate since the sensor's last fused reading (the prediction's uncertainty accumulated, each "
+             "sample at most the declared bound of its rate); a reading beyond it is never reset to"),
+            ("probation", len(design.measurements) if any(i is not None for i in design.z_from_meas) else 0,
+             "EKF, per measurement of an estimated quantity as it is: samples since the sensor's last reset "
+             "(NEVER_SEEN: none); its fused readings narrow its reach only after its reset time"),
             ("setpoint", len(design.reference_filters), "per filtered output: the last usable raw setpoint (held "
                                                           "through NaN, Inf or one outside the output's range)"),
             ("quiet", 1 if design.parameter_hold else 0, "EKF: samples since a reading was last missing, rejected "
@@ -431,6 +449,21 @@ def _step_tail(ctx: dict, design: EstimatorDesign, real: str, lit) -> None:
     ctx["hold"] = c_name(design.parameter_hold[0]) if design.parameter_hold else None
     ctx["resets"] = [c_name(f) for f, _ in design.resets]
     ctx["meas_checks"] = _measurement_checks(design, real)
+    # the sensors of an estimated quantity as it is (a reach: reset only to a reading within it) and the
+    # others (reset after a run of steady innovations)
+    ctx["direct_of"] = [-1 if c["direct"] is None else c["direct"] for c in ctx["meas_checks"]]
+    ctx["reach_sensors"] = [c for c in ctx["meas_checks"] if c["direct"] is not None]
+    ctx["reach_stds"] = f"{REACH_STDS:g}"
+    ctx["reach_s2"] = lit(REACH_STDS ** 2)
+    ctx["reach_cap_of"] = [lit(0.0) if cap is None else lit(cap) for cap in reach_caps(design)]
+    # per measurement with a reach: REACH_STDS x the scale of its quantity (the widening per scaled std)
+    for c in ctx["reach_sensors"]:
+        j = c["direct"]
+        c["unit"] = lit(REACH_STDS * design.z_scale[j])
+        q = c_name(design.process_noise[j][0]) if design.process_noise and design.process_noise[j][0] else None
+        # the process noise's REACH_STDS stds over a sample, squared, in the quantity's unit
+        c["noise2"] = f"({lit(REACH_STDS)} * p->{q}) * ({lit(REACH_STDS)} * p->{q}) * p->T_s" if q else lit(0.0)
+    ctx["offset_sensors"] = [c for c in ctx["meas_checks"] if c["direct"] is None] if design.kind == "ekf" else []
     ctx["derived_update"] = ""      # c_code fills it: the derived[] terms of the estimated parameters
     ctx["law_p"] = "&law_p" if ctx["law_params"] else "p"
 
@@ -473,7 +506,41 @@ def _measurement_checks(design: EstimatorDesign, real: str) -> list[dict]:
         direct = None
         if design.kind == "ekf":
             direct = next((j for j, src in enumerate(design.z_from_meas) if src == i), None)
-        out.append({"index": i, "name": mm.name, "plausible": plausible, "direct": direct})
+        entry = {"index": i, "name": mm.name, "plausible": plausible, "direct": direct}
+        if direct is not None:
+            rate = design.rate_bounds[direct] if design.rate_bounds else None
+            entry.update(rate=None if rate is None else real_literal(rate, real),
+                         cap=real_literal(reach_caps(design)[i], real))
+        out.append(entry)
+    return out
+
+
+def reach_plan(design: EstimatorDesign) -> list[dict]:
+    """Per measurement how `<name>_step` decides a reset (manifest and report): a sensor of an
+    estimated quantity as it is has a reach (the quantity, the declared bound of its rate [its unit
+    per second] or None where nothing bounds it, the reach's cap); another resets after a steady
+    innovation (quantity None)."""
+    caps = reach_caps(design)
+    out = []
+    for i, mm in enumerate(design.measurements):
+        j = next((k for k, src in enumerate(design.z_from_meas) if src == i), None) if design.kind == "ekf" else None
+        rate = design.rate_bounds[j] if j is not None and design.rate_bounds else None
+        out.append({"measurement": mm.name, "quantity": None if j is None else design.z_names[j],
+                    "rate_bound": rate, "cap": caps[i]})
+    return out
+
+
+def reach_caps(design: EstimatorDesign) -> list[float | None]:
+    """Per measurement the largest reach it keeps (REACH_SPANS of its quantity's domain, REACH_SCALES
+    of its scale where the domain is open), None for a sensor that measures no estimated quantity as
+    it is (it has no reach)."""
+    bounds = z_bounds(design)
+    out: list[float | None] = [None] * len(design.measurements)
+    for j, i in enumerate(design.z_from_meas if design.kind == "ekf" else ()):
+        if i is None:
+            continue
+        lo, hi = bounds[j]
+        out[i] = REACH_SPANS * (hi - lo) if lo is not None and hi is not None else REACH_SCALES * design.z_scale[j]
     return out
 
 

@@ -111,7 +111,7 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
 
 def _step_data(law: ControlLaw) -> dict:
     """The manifest's `step` entry: the contract of <name>_init/_step (none without measurements)."""
-    from synth.emit.c_estimator import STEP_STATUS, state_layout
+    from synth.emit.c_estimator import REACH_STDS, STEADY_STDS, STEP_STATUS, state_layout
     from synth.symbolic.estimator import estimator_of
     design = estimator_of(law)
     if design is None:
@@ -138,8 +138,23 @@ def _step_data(law: ControlLaw) -> dict:
         "status": {n: bit for n, bit, _ in STEP_STATUS},
         "status_meaning": {n: text for n, _, text in STEP_STATUS},
         "overlap": {law.model.inputs[j].name: {"overlap": v, "band": b} for j, _, v, _, b in design.overlaps},
+        "reach": _reach_rows(design, units) if design.kind == "ekf" else [],
+        "reach_stds": REACH_STDS, "steady_stds": STEADY_STDS,
         "warnings": list(design.warnings),
     }}
+
+
+def _reach_rows(design, units) -> list[dict]:
+    """`c_estimator.reach_plan` with the rate bound and the cap as text in the quantity's unit."""
+    from synth.emit.c_estimator import reach_plan
+    rows = []
+    for r in reach_plan(design):
+        unit = units.z[design.z_names.index(r["quantity"])] if r["quantity"] else ""
+        rows.append({**r, "unit": unit,
+                     "rate_text": "" if r["quantity"] is None else "none: the estimate's uncertainty alone bounds it"
+                     if r["rate_bound"] is None else f"{r['rate_bound']:.4g} {unit}/s",
+                     "cap_text": "" if r["cap"] is None else f"{r['cap']:.4g} {unit}".strip()})
+    return rows
 
 
 def emit_manifest(law: ControlLaw, real: str = "double", fmu: bool = False,

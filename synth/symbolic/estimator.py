@@ -175,6 +175,11 @@ class EstimatorDesign:
     #: each divisor linear in it keeps its design sign (`model_box`); an RK4 stage beyond it sees the
     #: model at its edge, in the C and the CasADi estimator alike
     model_box: tuple[tuple[float | None, float | None] | None, ...] = ()
+    #: EKF: per z entry, the largest |dz/dt| the declared ranges allow (interval arithmetic of its
+    #: equation over the states', inputs' and disturbances' ranges and the estimated parameters'; the
+    #: other parameters at their values), or None where nothing bounds it (a disturbance's chain, a
+    #: state without a range, a random walk): how far a sensor's quantity can move per second at most
+    rate_bounds: tuple[float | None, ...] = ()
 
     @property
     def model(self) -> Model:
@@ -677,6 +682,7 @@ def _ekf_design(law, spec, direct, needed_dist, common, where) -> EstimatorDesig
         divisors=(divisors := _divisors(f, z, initial, definitions, m, set(m.input_syms) | set(spool.values()))),
         lags=tuple((u.name, z.index(sym), tau) for u, sym, tau in lagged),
         model_box=model_box(m, z, scale, initial, divisors, definitions),
+        rate_bounds=rate_bounds(m, z, f, definitions, estimated),
         gates=tuple((f"gate_{mm.name}", DEFAULT_GATE) for mm in common["measurements"]),
         parameter_hold=("t_hold_parameters", DEFAULT_PARAMETER_HOLD) if estimated else None,
         **common)
@@ -711,6 +717,25 @@ def domain_bounds(m: Model, scale) -> list[tuple[float | None, float | None]]:
         width = DOMAIN_MARGIN * (st.max - st.min) if st.min is not None and st.max is not None else 10 * s
         out.append((None if st.min is None else st.min - width, None if st.max is None else st.max + width))
     return out
+
+
+def rate_bounds(m: Model, z, f, definitions, estimated) -> tuple[float | None, ...]:
+    """Per z entry the largest |dz/dt| over the declared box (see EstimatorDesign.rate_bounds)."""
+    from synth.symbolic.sign_facts import interval
+    env: dict = {p.sym: (p.value, p.value) for p in m.parameters}
+    env.update({p.sym: (p.min, p.max) for p in estimated})
+    for v in m.states + m.disturbances + m.inputs:
+        env[v.sym] = (-math.inf if v.min is None else v.min, math.inf if v.max is None else v.max)
+    inline = inline_definitions([(s, e) for s, e in definitions])
+    out = []
+    for e in f:
+        if e == 0:      # a random walk (a chain's top, a parameter): its process noise is all it says
+            out.append(None)
+            continue
+        lo, hi = interval(sympy.sympify(e).xreplace(inline), env)
+        bound = max(abs(lo), abs(hi))
+        out.append(float(bound) if math.isfinite(bound) else None)
+    return tuple(out)
 
 
 def model_box(m: Model, z, scale, initial, divisors, definitions) -> tuple:
