@@ -773,15 +773,18 @@ def bench_faults(tmp: Path) -> None:
               f"{cpu / len(table) * 1e3:.1f} ms CPU each; tolerance: estimate {tol_est * 1e3:.2f} mm, tracking "
               f"{tol_track * 1e3:.2f} mm; violations {total['violations']}, lock-ups {total['lockups']}, twin "
               f"mismatches {total['mismatches']}, tracking slower than 1 s {total['tracking_slow']}")
+        late = sum(v["late_over"] for v in summary.values())
+        print(f"  bursts after which the loop is more than 5 mm off 1 s after clean readings: {late} "
+              f"({100 * late / len(table):.2f} %; goal 0)")
         print(f"  {'event':<12}{'sequences':>10}{'viol.':>7}{'lock-ups':>9}{'estimate p99/max s':>20}"
-              f"{'tracking >1 s':>14}{'tracking p99/max s':>20}")
+              f"{'tracking >1 s':>14}{'tracking p99/max s':>20}{'late >5 mm':>11}")
         for event in EVENTS:
             row = summary.get(event)
             if row is None:
                 continue
             print(f"  {event:<12}{row['sequences']:>10}{row['violations']:>7}{row['lockups']:>9}"
                   f"{row['estimate_p99_s']:>11.2f}/{row['estimate_max_s']:<8.2f}{row['tracking_slow']:>14}"
-                  f"{row['tracking_p99_s']:>11.2f}/{row['tracking_max_s']:<8.2f}")
+                  f"{row['tracking_p99_s']:>11.2f}/{row['tracking_max_s']:<8.2f}{row['late_over']:>11}")
         out = table[table[:, 0] == EVENTS.index("all_out")]
         long = out[out[:, 1] * period >= 1.0]
         if len(long):
