@@ -463,6 +463,26 @@ static const hydraulic_cylinder_real_t hydraulic_cylinder_scale[HYDRAULIC_CYLIND
 static const int hydraulic_cylinder_direct[HYDRAULIC_CYLINDER_NM] = { 0, 2, 3, 4 };
 static const hydraulic_cylinder_real_t hydraulic_cylinder_reach_cap[HYDRAULIC_CYLINDER_NM] = { 0.8999999999999999, 45000000.0, 45000000.0, 20000000.0 };
 
+/* r where it is within [0, cap] (tested in the form a static analyser follows), else cap (NaN too). */
+static hydraulic_cylinder_real_t hydraulic_cylinder_capped(const hydraulic_cylinder_real_t r, const hydraulic_cylinder_real_t cap)
+{
+    if (r == r && isgreaterequal(r, 0.0) && islessequal(r, cap)) {
+        return r;
+    }
+    return cap;
+}
+
+/* 1 when a reading's innovation nu lies beyond a reach widened by the gate, |nu| - reach > gate
+ * sqrt(S) (gate2s = gate^2 S), else 0. */
+static int hydraulic_cylinder_beyond(const hydraulic_cylinder_real_t nu, const hydraulic_cylinder_real_t reach, const hydraulic_cylinder_real_t gate2s)
+{
+    const hydraulic_cylinder_real_t out = fabs(nu) - reach;
+    if ((isgreater(out, 0.0) != 0) && (isgreater(out * out, gate2s) != 0)) {
+        return 1;
+    }
+    return 0;
+}
+
 /* A reach r widened over one sample, at most cap: by REACH_STDS stds of the change P carries (var,
  * scaled; unit = REACH_STDS x the scale), added as an error that persists (a velocity's), each sample
  * at most `most` (the declared bound of the rate over a sample, else cap; also where var is not finite
@@ -479,15 +499,14 @@ static hydraulic_cylinder_real_t hydraulic_cylinder_widen(const hydraulic_cylind
             grow = w;
         }
     }
-    next = r + grow;
-    if (!(next == next && islessequal(next, cap))) {
-        return cap;
-    }
-    next = sqrt(next * next + noise2);
-    if (next == next && isgreaterequal(next, 0.0) && islessequal(next, cap)) {
-        return next;    /* tested in the form a static analyser follows: within [0, cap] */
-    }
-    return cap;
+    next = hydraulic_cylinder_capped(r + grow, cap);
+    return hydraulic_cylinder_capped(sqrt(next * next + noise2), cap);
+}
+
+/* c within [-b, b] (b >= 0; a NaN c stays NaN). */
+static inline hydraulic_cylinder_real_t hydraulic_cylinder_clip(const hydraulic_cylinder_real_t c, const hydraulic_cylinder_real_t b)
+{
+    return isgreater(c, b) ? b : (isless(c, -b) ? -b : c);
 }
 
 /* Phi's structural nonzeros (row-major flat indices), their columns and each row's first (CSR);
@@ -949,8 +968,7 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
                  * each reading is within the quantity's reach (how far it may have moved from the
                  * estimate since the sensor's last fused reading) widened by the gate; a reading
                  * beyond (a stuck or offset sensor the machine has moved away from, a spike) ends it */
-                const hydraulic_cylinder_real_t beyond = fabs(nu) - s->reach[i];
-                if (isgreater(beyond, 0.0) && isgreater(beyond * beyond, gate[i] * gate[i] * S)) {
+                if (hydraulic_cylinder_beyond(nu, s->reach[i], gate[i] * gate[i] * S) != 0) {
                     s->consistent[i] = 0.0;
                     status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
                 } else {
@@ -974,9 +992,7 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
          * semidefinite) and |nu| <= gate sqrt(S) (the gate above), and a variance only shrinks in an
          * update. The bound never binds in exact arithmetic; written out, a static analyser sees it */
         for (j = 0; j < HYDRAULIC_CYLINDER_NZ; ++j) {
-            const hydraulic_cylinder_real_t c = g[j] * nu;
-            const hydraulic_cylinder_real_t b = gate[i] * sd[j];
-            dz[j] += isgreater(c, b) ? b : (isless(c, -b) ? -b : c);
+            dz[j] += hydraulic_cylinder_clip(g[j] * nu, gate[i] * sd[j]);
         }
         if (hydraulic_cylinder_direct[i] >= 0) {
             const int d = hydraulic_cylinder_direct[i];
@@ -989,14 +1005,8 @@ static int hydraulic_cylinder_update(const hydraulic_cylinder_params_t *p, hydra
             } else {
                 /* fused, but farther out (a stuck sensor the wide gate lets in on a slowly moving
                  * axis): what it moved the estimate by may be wrong, and is added to the reach */
-                const hydraulic_cylinder_real_t c = g[d] * nu;
-                const hydraulic_cylinder_real_t b = gate[i] * sd[d];
-                const hydraulic_cylinder_real_t moved = fabs(isgreater(c, b) ? b : (isless(c, -b) ? -b : c)) * hydraulic_cylinder_scale[d];
-                hydraulic_cylinder_real_t grown = s->reach[i] + moved;
-                if (!(grown == grown && isgreaterequal(grown, 0.0) && islessequal(grown, hydraulic_cylinder_reach_cap[i]))) {
-                    grown = hydraulic_cylinder_reach_cap[i];
-                }
-                s->reach[i] = grown;
+                const hydraulic_cylinder_real_t moved = fabs(hydraulic_cylinder_clip(g[d] * nu, gate[i] * sd[d])) * hydraulic_cylinder_scale[d];
+                s->reach[i] = hydraulic_cylinder_capped(s->reach[i] + moved, hydraulic_cylinder_reach_cap[i]);
             }
         }
         /* (I - g h') P (I - g h')' + r^2 g g' in one pass: with P1 = P - g ph', P1 h = ph - g (S - r^2) */
@@ -1549,23 +1559,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
             const hydraulic_cylinder_real_t gone = s->missing[0] > s->consistent[0] ? s->missing[0] : s->consistent[0];
-            /* within the reach of s's quantity (how far it may have moved from its estimate
-             * since the last fused reading), widened by the gate: a reset to it is one the machine
-             * could have made */
-            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[0]) - s->reach[0];
-            const hydraulic_cylinder_real_t sd2 = s->P[0] * (0.5 * 0.5) + p->r_s * p->r_s;
+            int reset_due = 0;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_s) != 0) {
+                reset_due = 1;
+            }
+            /* a due reset only to a reading within the reach of s's quantity (how far it may
+             * have moved from its estimate since the last trusted reading) widened by the gate: one
+             * the machine could have made */
             int reachable = 1;
+            if (reset_due != 0) {
+                const hydraulic_cylinder_real_t sd2 = s->P[0] * (0.5 * 0.5) + p->r_s * p->r_s;
+                reachable = 1 - hydraulic_cylinder_beyond(v - s->z[0], s->reach[0], p->gate_s * p->gate_s * sd2);
+            }
             use[0] = 1;
             good[0] = 1;
-            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_s * p->gate_s * sd2) != 0)) {
-                reachable = 0;
-            }
-            if ((isgreaterequal(gone * p->T_s, p->t_reset_s) != 0) && (reachable == 0)) {
+            if ((reset_due != 0) && (reachable == 0)) {
                 /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
                 s->consistent[0] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
             } else
-            if (isgreaterequal(gone * p->T_s, p->t_reset_s) != 0) {
+            if (reset_due != 0) {
                 int k = 0;
                 due += 1;
                 /* what s observes starts again from its initial uncertainty (correlations
@@ -1577,11 +1590,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->P[0] = (p->sigma0_x1 * 2.0) * (p->sigma0_x1 * 2.0);
                 /* a reset is no proof: the quantity may still be anywhere it could reach before the
                  * jump, until the sensor has been fused for its reset time after it (probation) */
-                s->reach[0] = fabs(v - s->z[0]) + s->reach[0];
-                if (!(s->reach[0] == s->reach[0] && isgreaterequal(s->reach[0], 0.0)
-                      && islessequal(s->reach[0], 0.8999999999999999))) {
-                    s->reach[0] = 0.8999999999999999;
-                }
+                s->reach[0] = hydraulic_cylinder_capped(fabs(v - s->z[0]) + s->reach[0], 0.8999999999999999);
                 s->z[0] = v;
                 s->P[0] = (p->r_s * 2.0) * (p->r_s * 2.0);
                 s->probation[0] = 0.0;
@@ -1611,23 +1620,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
             const hydraulic_cylinder_real_t gone = s->missing[1] > s->consistent[1] ? s->missing[1] : s->consistent[1];
-            /* within the reach of p_A's quantity (how far it may have moved from its estimate
-             * since the last fused reading), widened by the gate: a reset to it is one the machine
-             * could have made */
-            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[2]) - s->reach[1];
-            const hydraulic_cylinder_real_t sd2 = s->P[20] * (5000000.0 * 5000000.0) + p->r_p_A * p->r_p_A;
+            int reset_due = 0;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_p_A) != 0) {
+                reset_due = 1;
+            }
+            /* a due reset only to a reading within the reach of p_A's quantity (how far it may
+             * have moved from its estimate since the last trusted reading) widened by the gate: one
+             * the machine could have made */
             int reachable = 1;
+            if (reset_due != 0) {
+                const hydraulic_cylinder_real_t sd2 = s->P[20] * (5000000.0 * 5000000.0) + p->r_p_A * p->r_p_A;
+                reachable = 1 - hydraulic_cylinder_beyond(v - s->z[2], s->reach[1], p->gate_p_A * p->gate_p_A * sd2);
+            }
             use[1] = 1;
             good[1] = 1;
-            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_p_A * p->gate_p_A * sd2) != 0)) {
-                reachable = 0;
-            }
-            if ((isgreaterequal(gone * p->T_s, p->t_reset_p_A) != 0) && (reachable == 0)) {
+            if ((reset_due != 0) && (reachable == 0)) {
                 /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
                 s->consistent[1] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
             } else
-            if (isgreaterequal(gone * p->T_s, p->t_reset_p_A) != 0) {
+            if (reset_due != 0) {
                 int k = 0;
                 due += 1;
                 /* what p_A observes starts again from its initial uncertainty (correlations
@@ -1639,11 +1651,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->P[20] = (p->sigma0_x3 * 2e-07) * (p->sigma0_x3 * 2e-07);
                 /* a reset is no proof: the quantity may still be anywhere it could reach before the
                  * jump, until the sensor has been fused for its reset time after it (probation) */
-                s->reach[1] = fabs(v - s->z[2]) + s->reach[1];
-                if (!(s->reach[1] == s->reach[1] && isgreaterequal(s->reach[1], 0.0)
-                      && islessequal(s->reach[1], 45000000.0))) {
-                    s->reach[1] = 45000000.0;
-                }
+                s->reach[1] = hydraulic_cylinder_capped(fabs(v - s->z[2]) + s->reach[1], 45000000.0);
                 s->z[2] = v;
                 s->P[20] = (p->r_p_A * 2e-07) * (p->r_p_A * 2e-07);
                 s->probation[1] = 0.0;
@@ -1673,23 +1681,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
             const hydraulic_cylinder_real_t gone = s->missing[2] > s->consistent[2] ? s->missing[2] : s->consistent[2];
-            /* within the reach of p_B's quantity (how far it may have moved from its estimate
-             * since the last fused reading), widened by the gate: a reset to it is one the machine
-             * could have made */
-            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[3]) - s->reach[2];
-            const hydraulic_cylinder_real_t sd2 = s->P[30] * (5000000.0 * 5000000.0) + p->r_p_B * p->r_p_B;
+            int reset_due = 0;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_p_B) != 0) {
+                reset_due = 1;
+            }
+            /* a due reset only to a reading within the reach of p_B's quantity (how far it may
+             * have moved from its estimate since the last trusted reading) widened by the gate: one
+             * the machine could have made */
             int reachable = 1;
+            if (reset_due != 0) {
+                const hydraulic_cylinder_real_t sd2 = s->P[30] * (5000000.0 * 5000000.0) + p->r_p_B * p->r_p_B;
+                reachable = 1 - hydraulic_cylinder_beyond(v - s->z[3], s->reach[2], p->gate_p_B * p->gate_p_B * sd2);
+            }
             use[2] = 1;
             good[2] = 1;
-            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_p_B * p->gate_p_B * sd2) != 0)) {
-                reachable = 0;
-            }
-            if ((isgreaterequal(gone * p->T_s, p->t_reset_p_B) != 0) && (reachable == 0)) {
+            if ((reset_due != 0) && (reachable == 0)) {
                 /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
                 s->consistent[2] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
             } else
-            if (isgreaterequal(gone * p->T_s, p->t_reset_p_B) != 0) {
+            if (reset_due != 0) {
                 int k = 0;
                 due += 1;
                 /* what p_B observes starts again from its initial uncertainty (correlations
@@ -1701,11 +1712,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->P[30] = (p->sigma0_x4 * 2e-07) * (p->sigma0_x4 * 2e-07);
                 /* a reset is no proof: the quantity may still be anywhere it could reach before the
                  * jump, until the sensor has been fused for its reset time after it (probation) */
-                s->reach[2] = fabs(v - s->z[3]) + s->reach[2];
-                if (!(s->reach[2] == s->reach[2] && isgreaterequal(s->reach[2], 0.0)
-                      && islessequal(s->reach[2], 45000000.0))) {
-                    s->reach[2] = 45000000.0;
-                }
+                s->reach[2] = hydraulic_cylinder_capped(fabs(v - s->z[3]) + s->reach[2], 45000000.0);
                 s->z[3] = v;
                 s->P[30] = (p->r_p_B * 2e-07) * (p->r_p_B * 2e-07);
                 s->probation[2] = 0.0;
@@ -1735,23 +1742,26 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
             status |= HYDRAULIC_CYLINDER_STATUS_REJECTED;
         } else {
             const hydraulic_cylinder_real_t gone = s->missing[3] > s->consistent[3] ? s->missing[3] : s->consistent[3];
-            /* within the reach of F's quantity (how far it may have moved from its estimate
-             * since the last fused reading), widened by the gate: a reset to it is one the machine
-             * could have made */
-            const hydraulic_cylinder_real_t beyond = fabs(v - s->z[4]) - s->reach[3];
-            const hydraulic_cylinder_real_t sd2 = s->P[40] * (20000.0 * 20000.0) + p->r_F * p->r_F;
+            int reset_due = 0;
+            if (isgreaterequal(gone * p->T_s, p->t_reset_F) != 0) {
+                reset_due = 1;
+            }
+            /* a due reset only to a reading within the reach of F's quantity (how far it may
+             * have moved from its estimate since the last trusted reading) widened by the gate: one
+             * the machine could have made */
             int reachable = 1;
+            if (reset_due != 0) {
+                const hydraulic_cylinder_real_t sd2 = s->P[40] * (20000.0 * 20000.0) + p->r_F * p->r_F;
+                reachable = 1 - hydraulic_cylinder_beyond(v - s->z[4], s->reach[3], p->gate_F * p->gate_F * sd2);
+            }
             use[3] = 1;
             good[3] = 1;
-            if ((isgreater(beyond, 0.0) != 0) && (isgreater(beyond * beyond, p->gate_F * p->gate_F * sd2) != 0)) {
-                reachable = 0;
-            }
-            if ((isgreaterequal(gone * p->T_s, p->t_reset_F) != 0) && (reachable == 0)) {
+            if ((reset_due != 0) && (reachable == 0)) {
                 /* beyond: a stuck or offset sensor the machine cannot have followed; the gate decides */
                 s->consistent[3] = 0.0;
                 status |= HYDRAULIC_CYLINDER_STATUS_UNREACHABLE;
             } else
-            if (isgreaterequal(gone * p->T_s, p->t_reset_F) != 0) {
+            if (reset_due != 0) {
                 int k = 0;
                 due += 1;
                 /* what F observes starts again from its initial uncertainty (correlations
@@ -1763,11 +1773,7 @@ int hydraulic_cylinder_step(const hydraulic_cylinder_params_t *p, hydraulic_cyli
                 s->P[40] = (p->sigma0_F_d_0 * 5e-05) * (p->sigma0_F_d_0 * 5e-05);
                 /* a reset is no proof: the quantity may still be anywhere it could reach before the
                  * jump, until the sensor has been fused for its reset time after it (probation) */
-                s->reach[3] = fabs(v - s->z[4]) + s->reach[3];
-                if (!(s->reach[3] == s->reach[3] && isgreaterequal(s->reach[3], 0.0)
-                      && islessequal(s->reach[3], 20000000.0))) {
-                    s->reach[3] = 20000000.0;
-                }
+                s->reach[3] = hydraulic_cylinder_capped(fabs(v - s->z[4]) + s->reach[3], 20000000.0);
                 s->z[4] = v;
                 s->P[40] = (p->r_F * 5e-05) * (p->r_F * 5e-05);
                 s->probation[3] = 0.0;

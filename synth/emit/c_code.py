@@ -202,7 +202,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
 def _invariant_clauses(step: dict, design, real: str, NAME: str) -> list[str]:
     """The ACSL clauses of `<name>_invariant(s)`: what every state _init and _step leave satisfies
     (the bounds _keep tests, the counts _count bounds), limits as their literals' exact values."""
-    from synth.emit.c_estimator import COUNT_MEMBERS, reach_caps, z_bounds
+    from synth.emit.c_estimator import COUNT_MEMBERS, reach_bound, z_bounds
     exact = lambda v: exact_decimal(real_literal(v, real), real)  # noqa: E731
     out = []
     n = f"{NAME}_NZ"
@@ -225,7 +225,7 @@ def _invariant_clauses(step: dict, design, real: str, NAME: str) -> list[str]:
         if member in COUNT_MEMBERS:
             out.append(f"\\forall integer i; 0 <= i < {size} ==> 0.0 <= s->{member}[i] <= {never}")
         if member == "reach":
-            most = exact(max(c for c in reach_caps(design) if c is not None))
+            most = exact(reach_bound(design))
             out.append(f"\\forall integer i; 0 <= i < {size} ==> 0.0 <= s->reach[i] <= {most}")
     return out
 

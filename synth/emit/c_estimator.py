@@ -100,6 +100,8 @@ def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
     """(member, size, meaning) of `<name>_state_t`, in order; all members are real_t arrays."""
     law, m = design.law, design.model
     nz = len(design.z)
+    # per measurement of an estimated quantity as it is: its reach and probation
+    reached = len(design.measurements) if any(j is not None for j in direct_indices(design)) else 0
     rows = [("x", len(m.states), "the states passed to <name>_control (estimated or measured)"),
             ("dist", len(law.disturbances), "the disturbances and derivatives passed to <name>_control"),
             ("ref", len(law.references), "the reference and derivatives passed to <name>_control"),
@@ -117,11 +119,11 @@ def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
              "of an estimated quantity as it is: each reading within its reach; another: its innovation within "
              "STEADY_STDS stds of the run's first); this long, and the sensor resets what it observes"),
             ("run_innovation", len(design.measurements) if nz else 0, "EKF, per measurement: that run's first innovation"),
-            ("reach", len(design.measurements) if any(i is not None for i in design.z_from_meas) else 0,
+            ("reach", reached,
              "EKF, per measurement of an estimated quantity as it is: how far the quantity may be from its "
              "estimate since the sensor's last fused reading (the prediction's uncertainty accumulated, each "
              "sample at most the declared bound of its rate); a reading beyond it is never reset to"),
-            ("probation", len(design.measurements) if any(i is not None for i in design.z_from_meas) else 0,
+            ("probation", reached,
              "EKF, per measurement of an estimated quantity as it is: samples since the sensor's last reset "
              "(NEVER_SEEN: none); its fused readings narrow its reach only after its reset time"),
             ("setpoint", len(design.reference_filters), "per filtered output: the last usable raw setpoint (held "
@@ -495,6 +497,7 @@ def _measurement_checks(design: EstimatorDesign, real: str) -> list[dict]:
     FILTER_RANGE_MARGIN of the span or 10 noise stds for the filters), the z index it gives directly
     (EKF) and the sensor's reset plan."""
     out = []
+    reach = reach_plan(design)
     for i, (mm, rng) in enumerate(zip(design.measurements, design.plausible)):
         if design.kind == "ekf":
             margin = f"p->{c_name(design.gates[i][0])} * p->{c_name(design.meas_noise[i][0])}"
@@ -503,45 +506,51 @@ def _measurement_checks(design: EstimatorDesign, real: str) -> list[dict]:
             width = max(FILTER_RANGE_MARGIN * span, 10 * (mm.noise or 0.0))
             margin = real_literal(width, real) if width > 0 else ""
         plausible = _range_condition(rng, real, margin=margin)
-        direct = None
-        if design.kind == "ekf":
-            direct = next((j for j, src in enumerate(design.z_from_meas) if src == i), None)
-        entry = {"index": i, "name": mm.name, "plausible": plausible, "direct": direct}
-        if direct is not None:
-            rate = design.rate_bounds[direct] if design.rate_bounds else None
-            entry.update(rate=None if rate is None else real_literal(rate, real),
-                         cap=real_literal(reach_caps(design)[i], real))
+        plan = reach[i]
+        entry = {"index": i, "name": mm.name, "plausible": plausible, "direct": plan["z_index"]}
+        if plan["z_index"] is not None:
+            entry.update(rate=None if plan["rate_bound"] is None else real_literal(plan["rate_bound"], real),
+                         cap=real_literal(plan["cap"], real))
         out.append(entry)
     return out
 
 
+def direct_indices(design: EstimatorDesign) -> list[int | None]:
+    """Per measurement the z index of the quantity it measures as it is (EKF), else None."""
+    out: list[int | None] = [None] * len(design.measurements)
+    for j, i in enumerate(design.z_from_meas if design.kind == "ekf" else ()):
+        if i is not None:
+            out[i] = j
+    return out
+
+
 def reach_plan(design: EstimatorDesign) -> list[dict]:
-    """Per measurement how `<name>_step` decides a reset (manifest and report): a sensor of an
-    estimated quantity as it is has a reach (the quantity, the declared bound of its rate [its unit
-    per second] or None where nothing bounds it, the reach's cap); another resets after a steady
-    innovation (quantity None)."""
-    caps = reach_caps(design)
+    """Per measurement how `<name>_step` decides a reset (manifest, report and the C): a sensor of an
+    estimated quantity as it is has a reach (the quantity and its z index, the declared bound of its
+    rate [its unit per second] or None where nothing bounds it, the reach's cap: REACH_SPANS of the
+    quantity's domain, REACH_SCALES of its scale where the domain is open); another resets after a
+    steady innovation (quantity, z index and cap None)."""
+    bounds = z_bounds(design)
     out = []
-    for i, mm in enumerate(design.measurements):
-        j = next((k for k, src in enumerate(design.z_from_meas) if src == i), None) if design.kind == "ekf" else None
-        rate = design.rate_bounds[j] if j is not None and design.rate_bounds else None
-        out.append({"measurement": mm.name, "quantity": None if j is None else design.z_names[j],
-                    "rate_bound": rate, "cap": caps[i]})
+    for mm, j in zip(design.measurements, direct_indices(design)):
+        entry = {"measurement": mm.name, "quantity": None, "z_index": j, "rate_bound": None, "cap": None}
+        if j is not None:
+            lo, hi = bounds[j]
+            entry.update(quantity=design.z_names[j], rate_bound=design.rate_bounds[j] if design.rate_bounds else None,
+                         cap=REACH_SPANS * (hi - lo) if lo is not None and hi is not None
+                         else REACH_SCALES * design.z_scale[j])
+        out.append(entry)
     return out
 
 
 def reach_caps(design: EstimatorDesign) -> list[float | None]:
-    """Per measurement the largest reach it keeps (REACH_SPANS of its quantity's domain, REACH_SCALES
-    of its scale where the domain is open), None for a sensor that measures no estimated quantity as
-    it is (it has no reach)."""
-    bounds = z_bounds(design)
-    out: list[float | None] = [None] * len(design.measurements)
-    for j, i in enumerate(design.z_from_meas if design.kind == "ekf" else ()):
-        if i is None:
-            continue
-        lo, hi = bounds[j]
-        out[i] = REACH_SPANS * (hi - lo) if lo is not None and hi is not None else REACH_SCALES * design.z_scale[j]
-    return out
+    """Per measurement the largest reach it keeps (`reach_plan`), None for a sensor without one."""
+    return [r["cap"] for r in reach_plan(design)]
+
+
+def reach_bound(design: EstimatorDesign) -> float:
+    """The largest reach of any sensor: the invariant's bound of every entry of `reach`."""
+    return max(c for c in reach_caps(design) if c is not None)
 
 
 def phi_pattern(jac) -> list[list[int]]:

@@ -155,13 +155,13 @@ def _step(law: ControlLaw, boxes: _Boxes, lit, real: str) -> dict | None:
 def _invariant_state(design, real: str) -> dict:
     """What synth_eva_step_any puts in the state: each member the invariant bounds anywhere in its
     bounds (P symmetric), the others any double."""
-    from synth.emit.c_estimator import NEVER_SEEN, VARIANCE_BOUNDS, reach_caps, real_max, state_layout, z_bounds
+    from synth.emit.c_estimator import NEVER_SEEN, VARIANCE_BOUNDS, reach_bound, real_max, state_layout, z_bounds
     lit = lambda v: real_literal(v, real)  # noqa: E731
     big = real_max(real)
     layout = state_layout(design)
     members = [(m, size, "-" + big, big) for m, size, _ in layout if m in FINITE_MEMBERS]
     members += [(m, size, lit(0.0), lit(NEVER_SEEN)) for m, size, _ in layout if m in COUNT_MEMBERS]
-    members += [(m, size, lit(0.0), lit(max(c for c in reach_caps(design) if c is not None)))
+    members += [(m, size, lit(0.0), lit(reach_bound(design)))
                 for m, size, _ in layout if m == "reach"]
     z = [("-" + big if lo is None else lit(lo), big if hi is None else lit(hi)) for lo, hi in z_bounds(design)]
     low, high = VARIANCE_BOUNDS[real]

@@ -149,7 +149,7 @@ def _reach_rows(design, units) -> list[dict]:
     from synth.emit.c_estimator import reach_plan
     rows = []
     for r in reach_plan(design):
-        unit = units.z[design.z_names.index(r["quantity"])] if r["quantity"] else ""
+        unit = units.z[r["z_index"]] if r["z_index"] is not None else ""
         rows.append({**r, "unit": unit,
                      "rate_text": "" if r["quantity"] is None else "none: the estimate's uncertainty alone bounds it"
                      if r["rate_bound"] is None else f"{r['rate_bound']:.4g} {unit}/s",
