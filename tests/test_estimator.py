@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -640,6 +641,98 @@ def test_random_plants_were_compared():
     if not COMPARED:
         test_random_plants_ekf_c_equals_casadi()
     assert len(COMPARED) >= 20, len(COMPARED)
+
+
+def _measured_random_plants(specs):
+    """(k, model text, law, estimator design) of each random plant of `specs` (measured as MEASURED)
+    that builds; a refusal must be one located, allowed message.  (The test above writes this loop
+    out: its derandomized examples follow its source, and the examples of an edit of it meet a plant
+    whose prediction is so ill-conditioned -- sin(x2^7) u, P's x2 variance 322 times larger after one
+    sample -- that the C and CasADi differ by 6e-8 of P in rounding; see issue 40's note.)"""
+    for k, (family, f, g, h, kk) in enumerate(specs):
+        text = plant_text(k, family, f, g, h, kk).replace("controller: {poles: {y: [-2, -3]}}",
+                                                          "controller:\n  poles: {y: [-2, -3]}" + MEASURED)
+        try:
+            law = synth.derive_law(synth.analyze(synth.load_model_text(text, f"plant{k}.yaml")))
+            design = design_estimator(law)
+        except SynthError as exc:
+            assert str(exc).startswith(f"plant{k}.yaml"), str(exc)
+            assert any(m in str(exc) for m in ALLOWED_REFUSALS + ("not observable",)), str(exc)
+            continue
+        yield k, text, law, design
+
+
+REACHES: list = []
+
+
+def widened_reach(r: float, change: float, noise2: float, unit: float, most: float, cap: float) -> float:
+    """`<name>_widen` of the C, in Python: r grown by unit sqrt(change) (at most `most`; `most` where
+    change is not a finite variance), capped, then by noise2 as a root of the sum of squares, capped."""
+    def capped(v):
+        return v if v == v and 0.0 <= v <= cap else cap
+    grow = most
+    if 0.0 <= change <= sys.float_info.max and unit * math.sqrt(change) < most:
+        grow = unit * math.sqrt(change)
+    nxt = capped(r + grow)
+    return capped(math.sqrt(nxt * nxt + noise2))
+
+
+@fuzz_settings(examples=4)
+@given(st.lists(st.tuples(st.sampled_from(("plain", "switched")), *[expressions(STATES, max_leaves=6)] * 4),
+                min_size=3, max_size=3))
+def test_random_plants_reach_grows_by_the_casadi_change(specs):
+    """Random plants, beyond the zoo: while m1 (x1 as it is) is missing, its reach in the C grows each
+    sample as `widened_reach` of `change_function`'s variance (CasADi's own differentiation of the RK4
+    map: diag((Phi - I) P (Phi - I)')), REACH_STDS scales, the declared rate bound and the process
+    noise; to the rounding of the C's form (Phi P Phi')_ii - 2 (Phi P)_ii + P_ii of that variance."""
+    import tempfile
+    from pathlib import Path
+    from synth.emit.c_code import Interface
+    from synth.emit.c_estimator import REACH_STDS, direct_indices, reach_caps
+    from synth.emit.casadi_function import change_function
+    from synth.emit.cprinter import c_name
+    for k, text, law, design in _measured_random_plants(specs):
+        j = direct_indices(design)[0]
+        assert j == 0 and direct_indices(design)[1] is None      # m1 = x1 has a reach, m2 has none
+        fields = dict((f, v) for f, v, *_ in Interface.of(law).params)
+        q, ts = fields[c_name(design.process_noise[j][0])], fields["T_s"]
+        unit, cap, rate = REACH_STDS * design.z_scale[j], reach_caps(design)[0], design.rate_bounds[j]
+        most = cap if rate is None else rate * ts
+        noise2 = (REACH_STDS * q) * (REACH_STDS * q) * ts
+        diag = j * (len(design.z) + 1)
+        with tempfile.TemporaryDirectory() as tmp:
+            c = CStep(law, Path(tmp))
+            fn = change_function(law)
+            p = c.params[:fn.size1_in(4)]
+            rng = np.random.default_rng(k)
+            meas = np.array([0.1, 0.2])
+            c.init(meas)
+            for step in range(25):
+                meas = meas + rng.normal(0.0, 0.05, 2)
+                reading = meas.copy()
+                if step >= 5:
+                    reading[0] = math.nan          # m1 gone: the update leaves its reach alone
+                z0, p0, r0 = c.member("z").copy(), c.member("P").copy(), float(c.member("reach")[0])
+                status, _ = c.step(reading, np.array([0.3, 0.0, 0.0]))
+                if status & 0x280 or not np.isfinite(c.state).all():
+                    break       # a held prediction, a reset or a restart: the fault handling's, not the growth
+                if step < 5:
+                    continue
+                change = np.asarray(fn(z0, p0, reading, c.member("u"), p)).ravel()
+                if not np.isfinite(change).all():
+                    break
+                expected = widened_reach(r0, float(change[j]), noise2, unit, most, cap)
+                # the C's variance is a difference of terms of the size of P_jj: its rounding, through the root
+                tol = unit * math.sqrt(16 * sys.float_info.epsilon * (abs(p0[diag]) + abs(c.member("P")[diag]))) + 1e-12
+                REACHES.append(1)
+                assert abs(float(c.member("reach")[0]) - expected) <= tol, (text, step, expected, c.member("reach")[0])
+
+
+def test_random_plants_reaches_were_compared():
+    """The property test above compared reach growths (random trees may leave their domain)."""
+    if not REACHES:
+        test_random_plants_reach_grows_by_the_casadi_change()
+    assert len(REACHES) >= 20, len(REACHES)
 
 
 def test_manifest_and_report_of_a_model_with_filters():

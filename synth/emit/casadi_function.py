@@ -143,6 +143,32 @@ def estimator_function(law: ControlLaw) -> ca.Function | None:
                        ["z", "P", "meas", "u", "p"], ["z_post", "P_post", "z_next", "P_next"])
 
 
+def change_function(law: ControlLaw) -> ca.Function | None:
+    """What `<name>_step`'s reaches grow by, as CasADi: `(z, P, meas, u, p) -> change`, the variance of
+    each z entry's change over the prediction that P carries after the update, diag((Phi - I) P
+    (Phi - I)') in scaled coordinates, Phi from CasADi's own differentiation of the RK4 map (the C
+    forms it as (Phi P Phi')_ii - 2 (Phi P)_ii + P_ii); None without an EKF.
+
+    Example:
+        >>> from synth import analyze, derive_law, load_model
+        >>> f = change_function(derive_law(analyze(load_model("examples/hydraulic_cylinder.yaml"))))
+        >>> f.name_in(), f.name_out()
+        (['z', 'P', 'meas', 'u', 'p'], ['change'])
+    """
+    from synth.symbolic.estimator import estimator_of
+    design = estimator_of(law)
+    if design is None or design.kind != "ekf":
+        return None
+    ekf = EkfGraph(law)
+    Z, PF, MEAS, U, PP = (ca.MX.sym(n, k) for n, k in (("z", ekf.nz), ("P", ekf.nz ** 2), ("meas", ekf.nm),
+                                                        ("u", len(law.model.inputs)),
+                                                        ("p", len(Interface.of(law).params))))
+    z_post, p_post = ekf.update(Z, PF, MEAS, PP)
+    _, _, change = ekf.predict(z_post, p_post, U, ekf.law_params(PP, z_post, p_post), change=True)
+    return ca.Function(f"{law.model.name}_change", [Z, PF, MEAS, U, PP], [change],
+                       ["z", "P", "meas", "u", "p"], ["change"])
+
+
 class EkfGraph:
     """The EKF of `<name>_step` as CasADi MX pieces over the SX model and measurement functions
     (one copy of each in a graph, not one per RK4 stage): `update` and `predict`, with P
@@ -257,9 +283,10 @@ class EkfGraph:
         hv, _ = self.meas(Z, PP)
         return Z + ca.mtimes(ca.reshape(K, self.nm, nz).T, MEAS - hv)
 
-    def predict(self, z_post, PF, U, PP, covariance: bool = True):
+    def predict(self, z_post, PF, U, PP, covariance: bool = True, change: bool = False):
         """(z_next, P_next): RK4 substeps of the model and of its tangent (each stage's own
-        Jacobian); without `covariance`, z_next alone (P_next is None)."""
+        Jacobian); without `covariance`, z_next alone (P_next is None); with `change` also the
+        variance of each entry's change that P carries, diag((Phi - I) P (Phi - I)')."""
         design, nz, arg, model = self.design, self.nz, self._arg(PP), self.model
         h_step = arg["T_s"] / design.substeps
         zk, phi = z_post, ca.MX.eye(nz)
@@ -288,6 +315,9 @@ class EkfGraph:
         noise = ca.vertcat(*[(arg[qf] / design.z_scale[i]) ** 2 * arg["T_s"]
                              for i, (qf, _) in enumerate(design.process_noise)])
         p_next = 0.5 * (p_next + p_next.T) + ca.diag(noise)
+        if change:
+            moved = phi - ca.MX.eye(nz)
+            return zk, _flat(_covariance(p_next, nz), nz), ca.diag(ca.mtimes(ca.mtimes(moved, P), moved.T))
         return zk, _flat(_covariance(p_next, nz), nz)
 
 
