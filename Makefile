@@ -37,11 +37,12 @@ demo: $(STAMP)
 	$(VENV)/bin/synth examples/hydraulic_cylinder.yaml
 	$(VENV)/bin/synth simulate examples/hydraulic_cylinder.yaml --scenario all
 
-# The suite runs in parallel (pytest-xdist), one worker per core up to four: 2 cores took 9.5
+# The suite runs in parallel (pytest-xdist, work stealing: a long test no longer idles a worker at the end),
+# one worker per core up to four: 2 cores took 9.5
 # minutes on the machine it was last measured on (2026-12-24; CI's are slower by about a tenth).
 TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); [ $$n -gt 4 ] && n=4; echo $$n)
 test: $(STAMP) tools
-	$(PY) -m pytest -q -n $(TEST_WORKERS)
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 
 bench: $(STAMP) tools
 	$(PY) bench/run.py

@@ -436,6 +436,32 @@ def test_reference_prefilter_with_its_own_poles_equals_scipy(poles, tmp_path):
         assert c.member("ref") == pytest.approx(xi, rel=1e-9, abs=1e-9 * np.max(np.abs(xi)) + 1e-12)
 
 
+def test_a_prefilter_too_fast_for_the_exponentials_scaling_holds_and_says_so(tmp_path):
+    """The prefilter's matrix exponential takes at most MAX_SQUARINGS squarings (params_update's work
+    bounded whatever the fields hold): the cart's w T times its companion norm (8 w T) just inside
+    2^15 is discretized (the filter then passes the reference on within a sample, as the exact ZOH
+    does), just outside it holds with DOMAIN (Phi = I, Gamma = 0) and the step runs the fallback."""
+    from synth.emit.c_code import STATUS, Interface, params_buffer, params_update_function
+    from synth.emit.c_estimator import MAX_SQUARINGS
+    domain = dict((n, bit) for n, bit, _ in STATUS)["DOMAIN"]
+    law = law_of(str(CART))
+    c = CStep(law, tmp_path)
+    update = params_update_function(c.dll, law)
+    defaults = {f: v for f, v, *_ in Interface.of(law).params}
+    limit = 2.0 ** MAX_SQUARINGS / 2 / (8 * defaults["T_s"])       # the largest w the scaling takes
+    for w, ok in ((0.99 * limit, True), (1.01 * limit, False)):
+        buf = params_buffer(law, [w if f == "wr_y" else v for f, v in defaults.items()], np.float64)
+        status = update(buf.ctypes.data)
+        assert bool(status & domain) is not ok and buf[-1] == (1.0 if ok else 0.0), (w, status)
+        c.set_params([w if f == "wr_y" else v for f, v in defaults.items()])
+        c.init(np.array([0.0, 0.0]))
+        status, _ = c.step(np.array([0.0, 0.0]), np.array([0.2]))
+        if ok:
+            assert c.member("ref")[0] == pytest.approx(0.2, rel=1e-9), c.member("ref")
+        else:
+            assert status & domain
+
+
 def test_casadi_filters_function_equals_the_c(tmp_path):
     law = law_of(str(CART))
     c = CStep(law, tmp_path)

@@ -52,6 +52,10 @@ def tangent_bound(real: str, nz: int) -> float:
     return float(2.0 ** math.floor(math.log2(math.sqrt(FLT_MAX / (4.0 * nz * nz * high)))))
 
 
+#: squarings a reference prefilter's matrix exponential may take (its w T times the companion
+#: matrix's norm up to 2^15): beyond that the discretization is a pass-through to rounding, the
+#: filter holds with DOMAIN, and params_update's work is bounded whatever the parameters hold
+MAX_SQUARINGS = 16
 #: the missing count _init gives a sensor it could not use: its first plausible reading resets
 NEVER_SEEN = 1e6
 #: a run of rejected readings is steady (the estimate has drifted from the sensor by an offset) while
@@ -389,6 +393,8 @@ def _filter_context(ctx: dict, design: EstimatorDesign, real: str, real_t: str) 
     ctx["nfilter"] = pos
     ctx["max_prefilter"] = max([rf.order for rf in design.reference_filters] or [0]) + 1
     ctx["max_prefilter_square"] = ctx["max_prefilter"] ** 2
+    ctx["max_squarings"] = MAX_SQUARINGS
+    ctx["max_expm_norm"] = f"{2 ** MAX_SQUARINGS // 2:d}"
     filt_offsets, pos = [], 0
     for f in design.filters:
         filt_offsets.append(pos)
