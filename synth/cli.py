@@ -85,6 +85,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("-o", "--output", help="output directory (default: generated/<name>/sim)")
     sim.add_argument("--plant", help="another model file to run the controller on (same inputs and "
                                      "disturbances, the controller's states by name, possibly more)")
+    sim.add_argument("--no-robustness", action="store_true",
+                     help="skip the check the build makes of poles not recorded by `synth design` (the "
+                          "sampled loop on every declared plant), which says when the build would refuse them")
     where = sim.add_mutually_exclusive_group()
     where.add_argument("--float32", action="store_true",
                        help="run the float32 build of the firmware on this machine (software in the loop)")
@@ -222,7 +225,8 @@ def _build(args) -> int:
         raise unproven.located(file=args.model, line=1, key="prove")
     for line in notes:
         print(line, file=sys.stderr)
-    _warn(law.analysis, verified is not None and all(c.verdict != "unstable" for c in verified.cases))
+    _warn(law.analysis, verified is not None and all(c.verdict != "unstable" for c in verified.cases),
+          internal_said=model.internal_dynamics_accepted)
     from synth.symbolic.estimator import estimator_of
     estimator = estimator_of(law)
     for warning in estimator.warnings if estimator else ():
@@ -247,8 +251,8 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
         return None
     with Progress("verifying the shipped poles", unit="runs", final=notes) as progress:
         found = robustness(shipped.law, margins=False, progress=progress)
-    notes += [f"{model.source}: warning: {line}"
-              for line in check_internal(shipped.law, found.cases if found else (), model.where("controller"))]
+    accepted = check_internal(shipped.law, found.cases if found else (), model.where("controller"))
+    notes += [f"{model.source}: warning: {line}" for line in accepted]
     if found is None:
         return None
     data = robustness_data(found)
@@ -268,8 +272,29 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
                          f"rho {worst.worst:.3f} in scenario {where}): run `synth design {model.source}` to choose "
                          f"and record poles stable on every declared plant (it writes {shipped.path}), or give "
                          "slower poles or a shorter sample time", **model.where("controller.poles"))
-    notes += [f"{model.source}: warning: {warning}" for warning in found.warnings]
+    # accepted internal dynamics are said once, in check_internal's line (which holds their growth)
+    notes += [f"{model.source}: warning: {warning}" for warning in found.warnings
+              if not (accepted and warning in found.internal_warnings)]
     return found
+
+
+def _refused(shipped) -> str | None:
+    """Why the build would refuse the poles `synth simulate` runs, in one line (None where it would
+    ship them): the build's own check of the sampled loop on every declared plant, made for poles
+    no current design record verified."""
+    from synth.sim.sampled_loop import robustness
+    if shipped.record is not None:
+        return None          # `synth design` verified them on every declared plant
+    found = robustness(shipped.law, margins=False)
+    unstable = [c for c in found.cases if c.verdict == "unstable"] if found else []
+    if not unstable:
+        return None
+    worst = max(unstable, key=lambda c: c.worst)
+    where = max(worst.radius, key=worst.radius.get)
+    plants = "the nominal plant" if worst.label == "nominal" else f"{len(unstable)} of {len(found.cases)} declared plants"
+    return (f"the build would refuse these poles ({shipped.poles_text()}): the sampled loop is unstable on {plants} "
+            f"(worst {worst.label}, rho {worst.worst:.3f} in scenario {where}); simulated as given "
+            f"(`synth design {shipped.law.model.source}` chooses poles the build ships)")
 
 
 def _identify(args) -> int:
@@ -366,11 +391,14 @@ def _proof_notes(source: str, proof: dict, model=None, files=None) -> BuildError
     return None
 
 
-def _warn(analysis, loop_verified: bool = False) -> None:
+def _warn(analysis, loop_verified: bool = False, internal_said: bool = False) -> None:
     """The analysis' warnings on stderr; where the build verified the loop as it runs on every declared
-    plant, those of the error ODE's integrator chain are notes (that loop is what runs)."""
+    plant, those of the error ODE's integrator chain are notes (that loop is what runs); where the
+    build said the accepted zero dynamics in a line of its own (`internal_said`), not again."""
     from synth.emit.summary import chain_note
     for warning in analysis.warnings:
+        if internal_said and warning in analysis.zero_dynamics_warnings:
+            continue
         note = chain_note(analysis, warning) if loop_verified else None
         if note is not None:
             print(f"{analysis.model.source}: note: {note} (rho above)", file=sys.stderr)
@@ -427,12 +455,15 @@ def _simulate(args) -> int:
         if args.scenario != "all" and args.scenario not in {s.name for s in model.scenarios}:
             known = ", ".join(s.name for s in model.scenarios) or "none"
             raise BuildError(f"no scenario '{args.scenario}' (the model has: {known})", **model.where("scenarios"))
-        law = shipped_law(model).law if model.scenarios else None
-        results = run_scenarios(model, args.scenario, out, plant, law, firmware)
+        shipped = shipped_law(model) if model.scenarios else None
+        refused = None if shipped is None or args.no_robustness else _refused(shipped)
+        results = run_scenarios(model, args.scenario, out, plant, shipped.law if shipped else None, firmware)
     except OSError as exc:
         raise BuildError(f"cannot write the simulation results to '{out}': {exc.strerror or exc}",
                          file=args.model, line=1, key="output") from None
     _warn(results[0].law.analysis)
+    if refused is not None:
+        print(f"{model.source}: note: {refused}", file=sys.stderr)
     for result in results:
         print(result.summary())
         for warning in result.metrics.get("warnings", []):

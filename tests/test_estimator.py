@@ -806,7 +806,8 @@ def test_a_weakly_observable_design_warns(tmp_path, capsys):
     path.write_text(text)
     assert main([str(path), "-o", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err
-    assert ": warning: measurements: " in err and "only weakly observable from the measurements (p_B)" in err, err
+    assert any(ln.startswith(f"{path}: warning: measurements: ") and "only weakly observable from the "
+               "measurements (p_B)" in ln for ln in err.splitlines()), err
     import json
     assert json.loads((tmp_path / "out" / "manifest.json").read_text())["step"]["warnings"]
     assert not design_estimator(law_of(str(CYLINDER))).warnings

@@ -224,8 +224,8 @@ def test_a_non_minimum_phase_plant_is_refused_with_its_cause_and_ships_where_acc
     """Cart-pole upright, acrobot upright, PVTOL, boost converter (its output voltage): the build and
     `synth design` stop with one located line that names the zero dynamics and says no poles, sample
     time or observer tuning can change them (never "slower poles", never the estimator); with
-    `controller: {internal_dynamics: accepted}` the build ships the law, and its stderr, manifest and
-    report say where the loop is unstable."""
+    `controller: {internal_dynamics: accepted}` the build ships the law, and its stderr (in one line),
+    manifest and report say where the loop is unstable."""
     change, scenario = NON_MINIMUM_PHASE[name]
     text = change((PUBLISHED / f"{name}.yaml").read_text())
     path = tmp_path / f"{name}.yaml"
@@ -248,6 +248,9 @@ def test_a_non_minimum_phase_plant_is_refused_with_its_cause_and_ships_where_acc
     assert code == 0, err
     assert any(": warning: the zero dynamics (" in ln and "accepted (controller.internal_dynamics)" in ln
                for ln in err.splitlines()), err
+    # said once: not again as the analysis' equilibrium warning or the loop's growth warning (issue 38)
+    said = [ln for ln in err.splitlines() if " dynamics (" in ln]
+    assert len(said) == 1, err
     import json
     accepted = json.loads((tmp_path / "out" / "manifest.json").read_text())["analysis"]["zero_dynamics"]["accepted"]
     assert accepted["unstable_at_equilibrium"] == [scenario]
@@ -283,8 +286,11 @@ def test_a_divisor_the_box_shows_nonzero_only_expanded_is_written_expanded():
 
 def test_every_warning_is_on_stderr_with_its_file(tmp_path):
     """Each kind of warning, from the command that prints it: the analysis' (a non-minimum-phase
-    plant: analyze, build, simulate), the accepted internal dynamics and the loop's growth (build),
-    a record's (identify: a disturbance without its column, correlated residuals).  Every one is a
+    plant: analyze, build, simulate; a start on the singular set; the error ODE's integrator chain;
+    a stale design file), the sampled loop's (unstable, the internal dynamics' growth), the accepted
+    internal dynamics with their growth (build, one line), a scenario's (simulate: a parameter it
+    hardly excites), a record's (identify: a disturbance without its column, correlated residuals);
+    the estimator's (build) in test_estimator.  Every one is a
     line `FILE: warning: ...` on standard error; the standard output of a build, a simulation and an
     identification carries none (analyze's is the analysis report, which lists them as report.md
     does)."""
@@ -297,11 +303,31 @@ def test_every_warning_is_on_stderr_with_its_file(tmp_path):
     model = tmp_path / "emps.yaml"
     model.write_text((emps / "emps.yaml").read_text())
     pvtol = str(PUBLISHED / "pvtol.yaml")
+    from helpers import CYLINDER, MODELS
+    from test_uncertainty import CART
+    files = {"cart": CART, "di": (MODELS / "uncertain_double_integrator.yaml").read_text().replace(
+        "min: 0.5, max: 1.5", "min: 0.5, max: 7.0"),   # not 6.0: test_robustness wants its own progress line
+        "soft": CYLINDER.read_text().replace('  poles: {y: [-300, "-50+50j", "-50-50j"]}',
+                                             '  poles: {y: [-42.7, "-81+255j", "-81-255j"]}\n'
+                                             '  step_poles: {y: [-68, "-39+265j", "-39-265j"]}'),
+        "stale": CYLINDER.read_text().replace("f_vi:    {value: 2000.0,", "f_vi:    {value: 2100.0,")}
+    for name, text in files.items():
+        (tmp_path / f"{name}.yaml").write_text(text)
+    (tmp_path / "stale.design.yaml").write_text(CYLINDER.with_suffix(".design.yaml").read_text())
+    cart, di, soft, stale = (str(tmp_path / f"{name}.yaml") for name in files)
+    motor = str(MODELS / "series_dc_start.yaml")
     runs = [
         (["analyze", pvtol], pvtol, "non-minimum phase"),
         (["analyze", str(acrobot), "--json"], str(acrobot), "non-minimum phase"),
+        (["analyze", str(acrobot)], str(acrobot), "the internal dynamics (q1, w1) grow along the runs"),
+        # the build says the accepted zero dynamics and their growth in one line
         ([str(acrobot), "-o", str(tmp_path / "out")], str(acrobot), "accepted (controller.internal_dynamics)"),
-        ([str(acrobot), "-o", str(tmp_path / "out")], str(acrobot), "the internal dynamics (q1, w1) grow"),
+        ([str(acrobot), "-o", str(tmp_path / "out")], str(acrobot), "growing along the runs of upright_hold"),
+        (["analyze", motor, "--no-robustness"], motor, "lies on (or next to) the singular set"),
+        (["analyze", soft, "--no-robustness"], soft, "of <name>_step (step_poles)"),
+        (["analyze", di], di, "the sampled loop (T = 0.1 s) is unstable on declared plants"),
+        (["analyze", stale, "--no-robustness"], stale, "the design file is set aside"),
+        (["simulate", cart, "--scenario", "rest", "-o", str(tmp_path / "cart")], cart, "hardly excites m"),
         (["simulate", str(acrobot), "--scenario", "upright_hold", "-o", str(tmp_path / "sim")], str(acrobot),
          "non-minimum phase"),
         (["identify", str(model), "--data", str(record), "--estimate", "M,F_v,F_c,OF", "-o",

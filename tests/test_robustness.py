@@ -160,6 +160,13 @@ def test_the_build_refuses_unstable_poles_and_ships_the_recorded_design(capsys, 
     err = capsys.readouterr().err
     assert f"{path}:" in err and "controller.poles: the sampled loop of the model's poles is unstable on 1 of 3" in err
     assert f"synth design {path}" in err and not out.exists()
+    # simulate runs them, and says in one line that the build would not ship them (issue 38)
+    def refusals(*extra):
+        assert main(["simulate", str(path), "--scenario", "all", "-o", str(tmp_path / "sim"), *extra]) == 0
+        return [ln for ln in capsys.readouterr().err.splitlines() if "the build would refuse these poles" in ln]
+    said = refusals()
+    assert len(said) == 1 and said[0].startswith(f"{path}: note: ") and "unstable on 1 of 3 declared plants" in said[0]
+    assert f"`synth design {path}`" in said[0] and refusals("--no-robustness") == []
     assert main(["design", str(path)]) == 0
     record_path = tmp_path / "di.design.yaml"
     assert capsys.readouterr().out.strip() == str(record_path)
@@ -171,6 +178,7 @@ def test_the_build_refuses_unstable_poles_and_ships_the_recorded_design(capsys, 
     assert main([str(path), "-o", str(out)]) == 0
     err = capsys.readouterr().err
     assert "note: the sampled loop of the shipped poles y: [" in err and "recorded by `synth design`" in err
+    assert refusals() == []
     manifest = json.loads((out / "manifest.json").read_text())
     design = manifest["design"]
     assert design["source"] == "recorded" and design["file"] == "di.design.yaml"

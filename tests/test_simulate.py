@@ -97,6 +97,36 @@ def test_cli_writes_csv_png_json(tmp_path, capsys):
     assert png.startswith(b"\x89PNG") and len(png) > 20000
 
 
+def test_plots_have_one_dimension_per_panel_in_a_unit_chosen_from_the_data():
+    """Issue 38: the velocity on an axis of its own (mm/s, its +-1 m/s bounds not squashing it), the
+    pressures in bar, every estimate in its display unit; a mechanical velocity declared in rad/s
+    is shown in rad/s (the series DC motor's speed, its output)."""
+    import re
+    from synth.sim.plotting import result_figure
+    import dataclasses
+    model = synth.load_model(CYLINDER)
+    short = tuple(dataclasses.replace(sc, duration=2.5) for sc in model.scenarios)
+    r = simulate.run_scenario(dataclasses.replace(model, scenarios=short), "bell_measured")
+    fig = result_figure(r)
+    labels = [a.get_ylabel().split("\n")[0] for a in fig.axes]
+    assert all(len(re.findall(r"\[", label)) <= 1 for label in labels), labels
+    assert labels[:6] == ["y [mm]", "tracking error [\u00b5m]", "F_d [kN]", "U", "x2 [mm/s]", "states [bar]"], labels
+    assert {"x3 [bar]", "x4 [bar]", "E_oil [GPa]", "m_ta [kg]", "F_c [N]", "F_d_1 [kN/s]"} <= set(labels), labels
+    velocity = fig.axes[labels.index("x2 [mm/s]")]
+    lo, hi = velocity.get_ylim()
+    assert 70 < hi < 120 and -120 < lo < -70, (lo, hi)           # the data (+-75 mm/s), not +-1000
+    pressures = fig.axes[labels.index("states [bar]")]
+    assert pressures.get_ylim()[0] < 0 < pressures.get_ylim()[1] < 120   # 0 bar shown, 250 bar not
+    assert [ln.get_label() for ln in pressures.get_lines() if not ln.get_label().startswith("_")] == \
+        ["pressure in chamber A (p_A)", "pressure in chamber B (p_B)"]
+    motor = synth.load_model("tests/models/series_dc_start.yaml")
+    r = simulate.run_scenario(motor, motor.scenarios[0].name)
+    labels = [a.get_ylabel().split("\n")[0] for a in result_figure(r).axes]
+    assert labels[:2] == ["y [rad/s]", "tracking error [mrad/s]"] and "i [A]" in labels, labels   # y: omega
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
 def test_unknown_scenario_and_model_without_scenarios(tmp_path, capsys, cylinder):
     assert main(["simulate", str(CYLINDER), "--scenario", "nope", "-o", str(tmp_path)]) == 1
     assert ("no scenario 'nope' (the model has: bell, damped, damped_physical, bell_estimated, "

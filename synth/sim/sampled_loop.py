@@ -185,6 +185,9 @@ class Robustness:
     #: the poles the analysis used, per output (None where the law was given coefficients)
     poles: Mapping[str, tuple[complex, ...]] | None = None
     notes: tuple[str, ...] = field(default=())
+    #: those of `warnings` that the internal dynamics grow along the runs (where the model accepts
+    #: them, the build's one line of `design.internal` says it)
+    internal_warnings: tuple[str, ...] = field(default=())
 
     @property
     def nominal(self) -> LoopCase:
@@ -853,19 +856,20 @@ def _robustness(law: ControlLaw, controller, margins: bool, substeps, progress) 
                         f"declared plants (rho within {100 * MARGINAL_BAND['moving']:g} % of its limit: "
                         f"{worst.label}, rho {worst.worst:.6f} in scenario {where})")
     growing = [c for c in cases if c.internal_growing]
+    internal = []
     if growing:
         worst = max(growing, key=lambda c: max(c.internal[n] for n in c.internal_growing))
         where = max(worst.internal_growing, key=worst.internal.get)
         zd = law.analysis.zero_dynamics
         coordinates = f" ({', '.join(zd.coordinates)})" if zd is not None and zd.coordinates else ""
-        warnings.append(f"the internal dynamics{coordinates} grow along the runs on {len(growing)} of {len(cases)} "
+        internal.append(f"the internal dynamics{coordinates} grow along the runs on {len(growing)} of {len(cases)} "
                         f"declared plants: worst {worst.label}, rho {worst.internal[where]:.4f} in scenario {where}; "
                         "they are what exact tracking of the outputs leaves to the plant (the zero dynamics): no "
                         "poles, sample time or observer tuning change them")
     notes = tuple(f"scenario {name}: its plant's acting limits and actuators are not part of the linearization"
                   for name, runner, *_ in runs.runs if runner.scenario.plant.limits or runner.scenario.plant.actuators)
-    return Robustness(runs.period, runs.names, tuple(cases), tuple(found), tuple(warnings), runs.substeps,
-                      _poles(law), notes)
+    return Robustness(runs.period, runs.names, tuple(cases), tuple(found), tuple(warnings + internal), runs.substeps,
+                      _poles(law), notes, tuple(internal))
 
 
 def declared_plants(model) -> list[tuple[str, dict]]:

@@ -134,6 +134,9 @@ class Analysis:
     #: each the start of one of `warnings` (before its advice); a build that verifies the loop as it runs
     #: on every declared plant notes them instead
     chain_warnings: tuple[str, ...] = ()
+    #: those of `warnings` that the zero dynamics are unstable at a scenario's equilibrium: where the
+    #: model accepts them, the build says so in one line of its own (`design.internal`) instead
+    zero_dynamics_warnings: tuple[str, ...] = ()
 
     @property
     def relative_degrees(self) -> tuple[int, ...]:
@@ -263,16 +266,17 @@ class _Analyzer:
         gains = self.gains(rows)
         zd = zero_dynamics(m, rows, blocks, tuple(self.calc.definitions.items()), self.calc.signal_symbol,
                            self.base, self.user_text)
+        unstable = []
         for eq in zd.equilibria:
             if eq.stable is False:
                 at = f"scenario '{eq.scenario}'" if eq.scenario else "the sampled operating point"
                 worst = max(eq.eigenvalues, key=lambda z: z.real)
-                self.warnings.append(
+                unstable.append(
                     f"the zero dynamics ({', '.join(zd.coordinates)}) are unstable at the equilibrium of {at} "
                     f"(eigenvalue {worst.real:.4g}{worst.imag:+.4g}j): the plant is non-minimum phase there, "
                     "and perfect tracking drives the internal states away")
         return Analysis(m, tuple(rows), blocks, tuple(self.calc.definitions.items()), gains,
-                        tuple(self.warnings), zd, tuple(self.chain_warnings))
+                        tuple(self.warnings + unstable), zd, tuple(self.chain_warnings), tuple(unstable))
 
     def check_affine(self) -> None:
         for state, rhs in zip(self.model.states, self.calc.dynamics.values()):
