@@ -538,3 +538,28 @@ def test_a_velocity_of_a_coordinate_in_rad_is_shown_in_rad_per_s(tmp_path):
     model = synth.load_model_text(text, str(tmp_path / "swing.yaml"))
     q = QuantityUnits(model)
     assert (q.of("q"), q.of("q_dot")) == ("rad", "rad/s")
+
+
+def test_the_fmus_units_are_modelica_unit_strings():
+    """Issue 38: the FMUs' variables and UnitDefinitions spell units as Modelica and FMI do (`m/s3`,
+    `N.s/m`, `Ohm`): factors joined by dots, integer exponents after the symbol, one slash; only a
+    unit with a fractional power (a process noise per sqrt(s)), which that syntax cannot write,
+    keeps its own spelling. Every unit a variable uses is defined, under the same name."""
+    from synth.emit.fmu import emit_controller_fmu, emit_plant_fmu
+    from helpers import CYLINDER, law_of
+    factor = r"[A-Za-z%]+(?:[-+]?\d+)?"
+    grammar = re.compile(rf"^(?:1|{factor}(?:\.{factor})*)(?:/(?:{factor}|\({factor}(?:\.{factor})+\)))?$")
+    law = law_of(str(CYLINDER))
+    for xml in (emit_controller_fmu(law)["modelDescription.xml"], emit_plant_fmu(law.model)["modelDescription.xml"]):
+        used = set(re.findall(r' unit="([^"]*)"', xml))
+        defined = set(re.findall(r'<Unit name="([^"]*)"', xml))
+        assert used and used <= defined, used - defined
+        other = {u for u in used if not grammar.match(u)}
+        assert all(re.search(r"\^\(\d+/\d+\)|sqrt", u) for u in other), other
+    assert {"m/s3", "N/s", "1/s3", "m/s", "Pa", "N.s/m"} <= used | set(re.findall(
+        r' unit="([^"]*)"', emit_controller_fmu(law)["modelDescription.xml"])), used
+    ohm = "name: r\nstates:\n  i: {unit: A}\ninputs:\n  v: {unit: kV}\noutputs:\n  y: i\nparameters:\n" \
+          "  R: {value: 2.0, unit: kOhm}\n  L: {value: 0.1, unit: kOhm*s}\ndynamics:\n  i: (v - R*i)/L\n" \
+          "controller:\n  poles: {y: [-5]}\n"
+    xml = emit_plant_fmu(synth.load_model_text(ohm, "r.yaml"))["modelDescription.xml"]
+    assert 'unit="kOhm"' in xml and '<Unit name="kOhm">' in xml and 'unit="kOhm.s"' in xml, xml

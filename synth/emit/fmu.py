@@ -335,10 +335,12 @@ def unit_definitions(variables: list[dict]) -> list[dict]:
     """FMI 2.0's UnitDefinitions of the units the variables use: each unit's SI base exponents
     (integers only: a unit with a fractional power, sqrt(Pa), is declared by name alone) and
     its factor to them."""
-    from synth.model.units import BASE, UnitError, parse_unit
+    from synth.model.units import BASE, UnitError, modelica_unit, parse_unit
     fmi = {"m": "m", "kg": "kg", "s": "s", "A": "A", "K": "K", "mol": "mol", "cd": "cd"}
     out = []
-    for name in sorted({v["unit"] for v in variables if v.get("unit")}):
+    written = {modelica_unit(v["unit"]): v["unit"] for v in variables if v.get("unit")}
+    for spelled in sorted(written):
+        name = written[spelled]
         try:
             u = parse_unit(name)
         except UnitError:
@@ -349,12 +351,14 @@ def unit_definitions(variables: list[dict]) -> list[dict]:
             if u.scale != 1:
                 attrs.append(f'factor="{_number(float(u.scale))}"')
             base = " ".join(attrs)
-        out.append({"name": escape(name, {'"': "&quot;"}), "base": base})
+        out.append({"name": escape(spelled, {'"': "&quot;"}), "base": base})
     return out
 
 
 def _described(variables: list[dict]) -> list[dict]:
-    """Variables with the attributes of the model description, XML-escaped."""
+    """Variables with the attributes of the model description, XML-escaped, units in Modelica's
+    spelling (`m/s2`, `N.s/m`, `Ohm`: FMI's unit strings)."""
+    from synth.model.units import modelica_unit
     out = []
     for v in variables:
         d = dict(v)
@@ -362,7 +366,7 @@ def _described(variables: list[dict]) -> list[dict]:
                                                           else _number(d["start"]))
         d["initial"] = "calculated" if d["causality"] == "output" else None
         d["description"] = escape(d["description"], {'"': "&quot;"}) if d.get("description") else None
-        d["unit"] = escape(d["unit"], {'"': "&quot;"}) if d.get("unit") else None
+        d["unit"] = escape(modelica_unit(d["unit"]), {'"': "&quot;"}) if d.get("unit") else None
         d["name"] = escape(d["name"])
         out.append(d)
     return out

@@ -302,3 +302,42 @@ def quantity_value(text: str, unit: Unit) -> Fraction:
     if not ratio.is_Rational:
         raise UnitError(f"{text!r} does not convert exactly into {unit}")
     return number * Fraction(int(ratio.p), int(ratio.q))
+
+
+#: pint's symbols that Modelica spells otherwise (its unit strings are ASCII: `Ohm`, the prefix `u`, `degC`)
+_MODELICA_SYMBOLS = (("Ω", "Ohm"), ("µ", "u"), ("μ", "u"), ("°C", "degC"), ("°F", "degF"), ("°", "deg"))
+
+
+def modelica_unit(text: str) -> str:
+    """A unit in Modelica's (and FMI's) unit-string syntax: factors joined by `.`, integer exponents
+    written after the symbol, one `/` before a factor or a parenthesized product (`kg.m/s2`,
+    `N.s/m`, `1/s3`, `kOhm`); a dimensionless one is "1".  A unit with a fractional power has no
+    such form (`m^3/(s sqrt(Pa))`) and is returned as written, as is one pint does not read.
+
+    Example:
+        >>> [modelica_unit(t) for t in ("m/s^2", "N s/m", "kg*m^2/(A*s^3)", "1/s^3", "rad/s", "kOhm", "-")]
+        ['m/s2', 'N.s/m', 'kg.m2/(A.s3)', '1/s3', 'rad/s', 'kOhm', '1']
+        >>> modelica_unit("m^3/(s sqrt(Pa))")
+        'm^3/(s sqrt(Pa))'
+    """
+    written = text.strip()
+    if written.lower() in DIMENSIONLESS_TEXT or written in {"1", "-"}:
+        return "1"
+    try:
+        units = registry().parse_units(_pint_text(written))
+    except Exception:       # noqa: BLE001 -- pint raises several kinds for text it cannot read
+        return written
+    if any(Fraction(e).denominator != 1 for e in units._units.values()):
+        return written
+
+    def factor(name: str, power: int) -> str:
+        symbol = registry().get_symbol(name)
+        for theirs, ours in _MODELICA_SYMBOLS:
+            symbol = symbol.replace(theirs, ours)
+        return symbol + (str(power) if power != 1 else "")
+    up = [factor(n, int(e)) for n, e in units._units.items() if e > 0]
+    down = [factor(n, -int(e)) for n, e in units._units.items() if e < 0]
+    numerator = ".".join(up) or "1"
+    if not down:
+        return numerator
+    return f"{numerator}/{down[0]}" if len(down) == 1 else f"{numerator}/({'.'.join(down)})"
