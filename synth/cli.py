@@ -391,11 +391,28 @@ def _proof_notes(source: str, proof: dict, model=None, files=None) -> BuildError
     return None
 
 
+def _advised(analysis):
+    """`analysis` with each warning that its zero dynamics are unstable at an equilibrium completed by
+    what follows from it: no poles, sample time or observer tuning change them, and what can (other
+    outputs synth checked, the acceptance; `design.internal.remedies`) or that the model accepts them."""
+    from dataclasses import replace
+    from synth.design.internal import remedies
+    if not analysis.zero_dynamics_warnings:
+        return analysis
+    m = analysis.model
+    tail = ("accepted (controller.internal_dynamics)" if m.internal_dynamics_accepted else
+            f"no poles, sample time or observer tuning can change them; {remedies(m)}")
+    done = {w: f"{w}; {tail}" for w in analysis.zero_dynamics_warnings}
+    return replace(analysis, warnings=tuple(done.get(w, w) for w in analysis.warnings),
+                   zero_dynamics_warnings=tuple(done.values()))
+
+
 def _warn(analysis, loop_verified: bool = False, internal_said: bool = False) -> None:
     """The analysis' warnings on stderr; where the build verified the loop as it runs on every declared
     plant, those of the error ODE's integrator chain are notes (that loop is what runs); where the
     build said the accepted zero dynamics in a line of its own (`internal_said`), not again."""
     from synth.emit.summary import chain_note
+    analysis = _advised(analysis)
     for warning in analysis.warnings:
         if internal_said and warning in analysis.zero_dynamics_warnings:
             continue
@@ -413,7 +430,7 @@ def _analyze(args) -> int:
     from synth.symbolic.analysis import analyze
     model = load_model(args.model)
     shipped_as, record, path, given, stale = shipped_model(model, stale="given")
-    analysis = analyze(shipped_as)
+    analysis = _advised(analyze(shipped_as))
     robust = design = None
     if analysis.gains is not None:
         design = {"poles": shipped_text(analysis, record, path, given),

@@ -243,6 +243,12 @@ def test_a_non_minimum_phase_plant_is_refused_with_its_cause_and_ships_where_acc
         assert "internal_dynamics: accepted" in lines[0]
         assert "slower poles" not in lines[0] and "estimator" not in lines[0] and "process noise" not in lines[0]
         assert not (tmp_path / "out").exists()
+    # analyze (exit 0: it refuses nothing) says the cause, that no tuning changes it, and what can
+    code, out, err = _cli(["analyze", str(path), "--no-robustness"])
+    said = [ln for ln in err.splitlines() if ": warning: the zero dynamics (" in ln]
+    assert code == 0 and len(said) == 1 and f"scenario '{scenario}'" in said[0], err
+    assert "no poles, sample time or observer tuning can change them; what can: another " in said[0]
+    assert "internal_dynamics: accepted" in said[0] and said[0].split(": warning: ", 1)[1] in out
     path.write_text(text.replace("controller:\n", "controller:\n  internal_dynamics: accepted\n", 1))
     code, out, err = _cli([str(path), "-o", str(tmp_path / "out")])
     assert code == 0, err
