@@ -255,6 +255,8 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
     notes += [f"{model.source}: warning: {line}" for line in accepted]
     if found is None:
         return None
+    for name, message in found.fallen:       # rho along a run of the fallback says nothing of the law
+        raise BuildError(message, **model.where(f"scenarios.{name}"))
     data = robustness_data(found)
     notes.append(f"{model.source}: note: the sampled loop of the shipped {shipped.text()}, T = "
                  f"{found.sample_time:g} s, rho per declared plant and scenario:")

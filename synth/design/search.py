@@ -304,6 +304,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
     if schedule is not None:
         chosen.pop("step_poles", None)     # the schedule is what _step runs
     if not changed:
+        runs.check_held()          # the given poles' runs, along which every case was judged
         return RobustDesign(False, given["poles"], given["poles"], reason, before, before, tuple(cases),
                             step_given=given.get("step_poles"), step_poles=given.get("step_poles"), joint=joint,
                             schedule=schedule, schedule_given=schedule_given, schedule_labels=labels)
@@ -313,6 +314,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
     for k, corner in enumerate(schedule or ()):
         fields.update(_fields(corner, (corner_namers[k],)))
     runs.retrace(fields)
+    runs.check_held()              # the chosen poles' runs
     checked = declared_cases(runs)
     check_internal(law, checked, m.where("controller"))
     after = max(checked, key=lambda c: c.worst)

@@ -188,6 +188,9 @@ class Robustness:
     #: those of `warnings` that the internal dynamics grow along the runs (where the model accepts
     #: them, the build's one line of `design.internal` says it)
     internal_warnings: tuple[str, ...] = field(default=())
+    #: (scenario, why) of the scenarios whose nominal run fell back in most of its samples: their rho
+    #: is the fallback's, not the law's (a build refuses them, analyze warns)
+    fallen: tuple[tuple[str, str], ...] = field(default=())
 
     @property
     def nominal(self) -> LoopCase:
@@ -708,14 +711,30 @@ class LoopRuns:
 
     def retrace(self, controller: Mapping[str, float] | None = None) -> list:
         """Run the scenarios again with these controller fields (gains); returns the results."""
+        from synth.sim.simulate import FALLBACK_LIMIT, FALLBACK_REASONS
         self.controller = dict(controller or {})
         results = []
+        self.fallen = {}
         for run in self.runs:
-            _, runner, loop, _ = run
+            name, runner, loop, _ = run
             result = runner.run(controller=self.controller)
             run[3] = loop.trajectory(result, runner.plant_values, self._values(runner))
             results.append(result)
+            if result.metrics["fallback_fraction"] > FALLBACK_LIMIT:
+                why = ", ".join(f"{k} {v}" for k, v in result.metrics["status_counts"].items()
+                                if k in FALLBACK_REASONS and v)
+                self.fallen[name] = (f"the law fell back to the safe input in {100 * result.metrics['fallback_fraction']:.0f}% "
+                                     f"of the samples of this scenario's nominal run ({why}): the sampled loop is "
+                                     "verified along the law's run, and this run is not the law's, so no poles are "
+                                     "verified on it (`synth simulate` shows the run)")
         return results
+
+    def check_held(self) -> None:
+        """Refuse (ScenarioError at the scenario) where the last runs fell back in most samples: a
+        loop linearized along such a run is the fallback's, and its rho says nothing of the law."""
+        from synth.errors import ScenarioError
+        for name, message in self.fallen.items():
+            raise ScenarioError(message, **self.law.model.where(f"scenarios.{name}"))
 
     def _values(self, runner, controller: Mapping[str, float] | None = None) -> np.ndarray:
         values = list(runner.field_values)
@@ -868,8 +887,9 @@ def _robustness(law: ControlLaw, controller, margins: bool, substeps, progress) 
                         "poles, sample time or observer tuning change them")
     notes = tuple(f"scenario {name}: its plant's acting limits and actuators are not part of the linearization"
                   for name, runner, *_ in runs.runs if runner.scenario.plant.limits or runner.scenario.plant.actuators)
-    return Robustness(runs.period, runs.names, tuple(cases), tuple(found), tuple(warnings + internal), runs.substeps,
-                      _poles(law), notes, tuple(internal))
+    fallen = tuple(f"scenario {name}: {message}" for name, message in runs.fallen.items())
+    return Robustness(runs.period, runs.names, tuple(cases), tuple(found), tuple(warnings + internal) + fallen,
+                      runs.substeps, _poles(law), notes, tuple(internal), tuple(runs.fallen.items()))
 
 
 def declared_plants(model) -> list[tuple[str, dict]]:
