@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
-from synth.emit.c_estimator import STEP_STATUS, state_layout
+from synth.emit.c_estimator import state_layout, step_status
 from synth.emit.cprinter import c_name
 from synth.emit.plant_code import emit_plant
 from synth.sim.sampled_loop import declared_plants
@@ -387,7 +387,7 @@ class FaultHarness:
             if hi is not None:
                 checks.append(f"    if (!(u[{j}] <= {NAME}_MAX_{uname})) return 0;")
         allowed = 0
-        for _, bit, _ in STATUS + STEP_STATUS:
+        for _, bit, _ in STATUS + step_status(design):
             allowed |= bit
         fields = [f[0] for f in iface.params]
         # one wild tuning per sequence, drawn from these (each the kind the issue met)

@@ -97,6 +97,51 @@ def test_bad_on_singular_is_located(spec, fragment, tmp_path, capsys):
     assert code == 1 and err.startswith(f"{path}:{line}: inputs.V.on_singular: ") and fragment in err, err
 
 
+@pytest.mark.parametrize("spec, key, fragment", [
+    ("{after: 0.1, then: close}", None, None),                          # accepted
+    ("3", "fallback", "a fallback is a mapping"),
+    ("{then: close}", "fallback", "needs its time-out `after`"),
+    ("{after: -0.1, then: close}", "fallback.after", "must be positive"),
+    ("{after: 5 kg, then: close}", "fallback.after", "kg"),
+    ("{after: 0.1, then: open}", "fallback.then", "then must be one of hold, close, rate"),
+    ("{after: 0.1}", "fallback", "then must be one of"),
+    ("{after: 0.1, then: rate}", "fallback", "needs `rate`"),
+    ("{after: 0.1, then: rate, rate: 0}", "fallback.rate", "must be positive"),
+    ("{after: 0.1, then: hold, rate: 2}", "fallback.rate", "is the limit of then: rate"),
+    ("{after: 0.1, then: close, sensors: [speed]}", "fallback.sensors", "no measurement 'speed'"),
+    ("{after: 0.1, then: close, sensors: [F]}", "fallback.sensors", "'F' does not measure a state as it is"),
+    ("{after: 0.1, then: close, sensors: [s, s]}", "fallback.sensors", "listed twice"),
+    ("{after: 0.1, then: close, when: ever}", "fallback.when", "unknown key 'when'"),
+])
+def test_bad_fallback_is_located(spec, key, fragment, tmp_path, capsys):
+    """Issue 40 item 3: an input's fallback, each mistake one located line (and the model without
+    measurements, and one whose estimator is derivative filters)."""
+    from helpers import CYLINDER
+    text = CYLINDER.read_text().replace("      lag: {max: 0.005}}", f"      lag: {{max: 0.005}}, fallback: {spec}}}")
+    path = tmp_path / "m.yaml"
+    path.write_text(text)
+    code, _, err = run(capsys, "analyze", str(path), "--no-robustness")
+    if key is None:
+        assert code == 0, err
+        return
+    line = next(k for k, ln in enumerate(text.splitlines(), 1) if "fallback:" in ln)
+    assert code == 1 and err.startswith(f"{path}:{line}: inputs.U.{key}: ") and fragment in err, err
+
+
+def test_a_fallback_needs_what_it_watches(tmp_path, capsys):
+    from helpers import MODELS
+    for model, fragment in (("uncertain_double_integrator", "the model has none"),
+                            ("measured_cart", "a fallback is run by the EKF's step")):
+        text = (MODELS / f"{model}.yaml").read_text()
+        name = next(ln.split(":")[0].strip() for ln in text.split("inputs:", 1)[1].splitlines()[1:] if ":" in ln)
+        text = text.replace(f"  {name}: {{", f"  {name}: {{fallback: {{after: 0.1, then: hold}}, ", 1)
+        assert "fallback:" in text
+        path = tmp_path / f"{model}.yaml"
+        path.write_text(text)
+        code, _, err = run(capsys, str(path), "-o", str(tmp_path / "out"))
+        assert code == 1 and f": inputs.{name}.fallback: " in err and fragment in err and err.count("\n") == 1, err
+
+
 def test_nothing_in_an_expression_runs(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, _, _ = run(capsys, "analyze", str(Path(__file__).parent / "models/bad/import.yaml"))

@@ -234,3 +234,46 @@ def test_a_stuck_encoder_on_a_resting_axis_never_drives_it_into_its_end_stop(rea
     assert trace[:, 4].max() < 0.45                             # the piston never neared its stop
     assert row[10] < 1e-3                                       # the estimate within 1 mm throughout
     assert row[11] < 5e-3 and row[12] < 5e-3                    # the tracking within 5 mm throughout
+
+
+@pytest.mark.parametrize("then", ["close", "hold", "rate"])
+def test_an_input_fallback_limits_the_command_while_the_encoder_is_not_fused(then, tmp_path):
+    """Issue 40 item 3: `inputs.U.fallback: {after: 100 ms, then: ..., sensors: [s]}`.  The encoder
+    reads 0 for 1.5 s while the piston rests at 0.436 m (refused: UNREACHABLE); from 0.1 s after its
+    last fused reading the command is 0 (close), the last one (hold), or moves at most 0.5 per s
+    (rate), with STATUS_TIMEOUT, and never before; when the encoder reads true again and is fused,
+    the law's command is back and TIMEOUT gone."""
+    from helpers import shipped_cylinder_text
+    from synth.emit.c_estimator import TIMEOUT_STATUS, state_layout
+    from synth.symbolic.estimator import estimator_of
+    rate = ", rate: 0.5" if then == "rate" else ""
+    text = shipped_cylinder_text().replace(
+        "      lag: {max: 0.005}}", f"      lag: {{max: 0.005}}, fallback: {{after: 100 ms, then: {then}{rate}, sensors: [s]}}}}")
+    assert "fallback:" in text
+    law = synth.derive_law(synth.analyze(synth.load_model_text(text, "fallback.yaml")))
+    directory = tmp_path / "hold"
+    directory.mkdir()
+    (directory / "hydraulic_cylinder.yaml").write_text(CYLINDER.read_text() + CYLINDER_HOLD)
+    h = FaultHarness(synth.load_model(directory / "hydraulic_cylinder.yaml"), "hold_measured_stops", "double",
+                     directory, law=law, calibrate=False)
+    k0, duration = 125, int(round(1.5 / h.period))
+    row, trace = h.scripted(start=250, k0=k0, duration=duration, sensor=0, event="zero", value=0.0)
+    status = trace[:, 2].astype(int)
+    timeout = TIMEOUT_STATUS[1]
+    layout = state_layout(estimator_of(law))
+    offset = sum(size for member, size, _ in layout[:[m for m, *_ in layout].index("u")])
+    u = trace[:, 4 + 4 + 4 + offset]                                  # the command, as the model sees it
+    late = k0 + int(round(0.1 / h.period))                            # 0.1 s after the last fused reading
+    assert row[2] == 0                                                # the contract held
+    assert not (status[:late - 1] & timeout).any()
+    assert (status[late + 1:k0 + duration] & timeout).all()
+    held = u[late + 1:k0 + duration]
+    if then == "close":
+        assert np.all(held == 0.0)
+    elif then == "hold":
+        assert np.all(held == u[late - 1])
+    else:
+        assert np.all(np.abs(np.diff(u[late - 1:k0 + duration])) <= 0.5 * h.period * (1 + 1e-9))
+    back = k0 + duration + int(round(0.3 / h.period))                 # the encoder fused again
+    assert not (status[back:] & timeout).any()
+    assert trace[:, 4].max() < 0.45 and row[11] < 5e-3                # the piston held, the tracking within 5 mm

@@ -166,6 +166,24 @@ def test_the_published_vessel_proves_and_a_failed_proof_names_what_eva_could_not
 
 
 @needs_frama_c
+def test_the_step_with_an_input_fallback_proves_on_its_box_and_for_ever():
+    """Issue 40 item 3: the cylinder with `U: {fallback: {after: 100 ms, then: rate, rate: 0.5}}` in
+    float32 (the clip of the rate limit, the last command of a state of any bits): _step on the
+    declared box, _init and _step for ever on any double, 0 alarms and every contract valid."""
+    import synth
+    from helpers import shipped_cylinder_text
+    from synth.proof import STEP_ANY_ENTRIES
+    text = shipped_cylinder_text().replace(
+        "      lag: {max: 0.005}}", "      lag: {max: 0.005}, fallback: {after: 100 ms, then: rate, rate: 0.5}}")
+    law = synth.derive_law(synth.analyze(synth.load_model_text(text, "fallback.yaml")))
+    assert "STATUS_TIMEOUT" in build_files(law, "float")["hydraulic_cylinder.c"]
+    proof = prove(build_files(law, "float"), law, "float", only=(STEP_ENTRY,) + tuple(e for e, _ in STEP_ANY_ENTRIES))
+    assert len(proof["entries"]) == 1 + len(STEP_ANY_ENTRIES)
+    for entry in proof["entries"]:
+        assert entry["alarms"] == [] and proven(entry), (entry["entry"], entry["alarms"][:3], entry["ensures"])
+
+
+@needs_frama_c
 def test_a_broken_clip_is_caught():
     """The proof can fail: u written as twice its clipped value breaks the ensures."""
     law = law_of(str(MODELS / "first_order.yaml"))

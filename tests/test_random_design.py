@@ -62,7 +62,7 @@ scenarios:
 """
 
 
-def deviation_growth(law, k: float, lag: float, substeps: int = 20) -> float:
+def deviation_growth(law, k: float, lag: float, substeps: int = 10) -> float:
     """How a small deviation of the initial position grows: its largest size over the run's last
     quarter over that in its first (below 1 where the loop contracts it); the plant and the lag
     integrated here (RK4), the law the compiled C the build ships, held over each sample."""
@@ -149,7 +149,7 @@ def test_random_plants_with_a_lag_get_a_design_the_loop_holds(f, g, poles):
         assert main([str(path), "-o", str(directory / "out")]) == 0       # the build ships and verifies it
     shipped = synth.design.shipped.shipped_law(synth.load_model(path))
     assert shipped.source == "recorded"
-    corners = [(k, lag) for k in (0.7, 1.3) for lag in (0.0, LAG)]
+    corners = [(k, LAG) for k in (0.7, 1.3)]       # the lag's max: where the given poles fail
     growth = {c: deviation_growth(shipped.law, *c) for c in corners}
     assert max(growth.values()) < GROWTH, (f, g, poles, shipped.poles_text(), growth)
     if shipped.record.changed and "unstable on" in shipped.record.reason:

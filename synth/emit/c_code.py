@@ -255,6 +255,8 @@ def _tuning_checks(design) -> list[dict]:
     out += [{"field": c_name(f), "strict": True} for f, _ in design.gates + design.resets]
     if design.parameter_hold:
         out.append({"field": c_name(design.parameter_hold[0]), "strict": False})
+    for fb in design.fallbacks:
+        out += [{"field": c_name(f), "strict": True} for f in (fb.after_field, fb.rate_field) if f]
     # a prefilter's coefficients may take any finite value (a wrong one shows in its matrices)
     for _, f, _, bf, _ in design.overlaps:
         out += [{"field": c_name(f), "strict": False}, {"field": c_name(bf), "strict": False}]

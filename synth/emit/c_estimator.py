@@ -37,6 +37,16 @@ STEP_STATUS = (
     ("UNREACHABLE", 1024, "a reading was farther from the estimate than the machine could have moved since "
                           "the sensor's last fused reading: not fused, and no reset to it made"),
 )
+#: the status bit of a model whose inputs declare a fallback (`inputs.<u>.fallback`)
+TIMEOUT_STATUS = ("TIMEOUT", 2048, "a sensor an input's fallback watches had no fused reading for longer than "
+                                   "its time-out: that input's command was held, 0 or rate limited as declared")
+
+
+def step_status(design: EstimatorDesign) -> tuple[tuple[str, int, str], ...]:
+    """The status bits `<name>_step` may set beyond `<name>_control`'s."""
+    return STEP_STATUS + ((TIMEOUT_STATUS,) if design.fallbacks else ())
+
+
 #: variances of the scaled covariance are kept inside [min, max] (float: the floor above its resolution)
 VARIANCE_BOUNDS = {"double": (1e-15, 1e6), "float": (1e-13, 1e6)}
 
@@ -69,7 +79,7 @@ FILTER_RANGE_MARGIN = 0.05
 #: the state's members the invariant holds finite (beyond z and P, which it bounds), and its counts
 #: (in [0, NEVER_SEEN])
 FINITE_MEMBERS = ("filt", "rfilt", "setpoint")
-COUNT_MEMBERS = ("missing", "rejected", "consistent", "quiet", "probation")
+COUNT_MEMBERS = ("missing", "rejected", "consistent", "quiet", "probation", "unfused")
 #: a sensor's reach is at most this many spans of its quantity's domain (10^3 scales where the domain is
 #: open): the widest a quantity can be from its estimate, for the invariant's bound
 REACH_SPANS = 1.0
@@ -133,7 +143,9 @@ def state_layout(design: EstimatorDesign) -> list[tuple[str, int, str]]:
             ("setpoint", len(design.reference_filters), "per filtered output: the last usable raw setpoint (held "
                                                           "through NaN, Inf or one outside the output's range)"),
             ("quiet", 1 if design.parameter_hold else 0, "EKF: samples since a reading was last missing, rejected "
-                                                         "or reset (the estimated parameters learn after their hold)")]
+                                                         "or reset (the estimated parameters learn after their hold)"),
+            ("unfused", len(design.measurements) if design.fallbacks else 0,
+             "EKF with an input's fallback, per measurement: samples since its last fused reading (NEVER_SEEN: none)")]
     return [r for r in rows if r[1] > 0]
 
 
@@ -214,7 +226,8 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
                  "nm": len(design.measurements),
                  "layout": [(member, size, meaning.replace("<name>", m.name))
                             for member, size, meaning in state_layout(design)],
-                 "z_names": list(design.z_names), "step_status": STEP_STATUS, "ny": len(m.outputs),
+                 "z_names": list(design.z_names), "step_status": step_status(design), "ny": len(m.outputs),
+                 "fallbacks": [],
                  "z_notes": [f"  /* [{units.z_unit(design, n)}] */" if units.z_unit(design, n) else ""
                              for n in design.z_names],
                  "meas": [{"name": mm.name, "c": mm.name, "expr": sympy.sstr(mm.expr),
@@ -230,6 +243,19 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     _step_tail(ctx, design, real, lit)
     ctx["step_guards"] = used_guards("\n".join(bodies))
     return ctx
+
+
+def _fallback_context(fb, design: EstimatorDesign, lit) -> dict:
+    """One input's fallback as `_step` runs it: the sensors it watches, its time-out field, the command
+    while one of them is stale (from s->u, the last command, and the law's u[]) and the input's limits."""
+    m = design.model
+    name, i, u = m.name, fb.input, m.inputs[fb.input]
+    last = f"s->u[{i}]"       # the last command, as the model sees it
+    command = {"hold": last, "close": lit(0.0),
+               "rate": f"{last} + {name}_clip(u[{i}] - {last}, p->{c_name(fb.rate_field or '')} * p->T_s)"}[fb.then]
+    return {"index": i, "name": u.name, "then": fb.then, "after": c_name(fb.after_field), "command": command,
+            "sensors": list(fb.sensors), "watched": ", ".join(design.measurements[k].name for k in fb.sensors),
+            "min": u.min is not None, "max": u.max is not None}
 
 
 def _ekf_model_context(ctx: dict, design: EstimatorDesign, real: str, real_t: str, lit) -> list[str]:
@@ -456,6 +482,7 @@ def _step_tail(ctx: dict, design: EstimatorDesign, real: str, lit) -> None:
     ctx["steady_s2"] = lit(STEADY_STDS ** 2)
     ctx["hold"] = c_name(design.parameter_hold[0]) if design.parameter_hold else None
     ctx["resets"] = [c_name(f) for f, _ in design.resets]
+    ctx["fallbacks"] = [_fallback_context(fb, design, lit) for fb in design.fallbacks]
     ctx["meas_checks"] = _measurement_checks(design, real)
     # the sensors of an estimated quantity as it is (a reach: reset only to a reading within it) and the
     # others (reset after a run of steady innovations)

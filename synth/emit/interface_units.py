@@ -68,6 +68,10 @@ def interface_units(law: ControlLaw) -> InterfaceUnits:
             fields[f] = time
         if design.parameter_hold:
             fields[design.parameter_hold[0]] = time
+        for fb in design.fallbacks:
+            fields[fb.after_field] = time
+            if fb.rate_field:
+                fields[fb.rate_field] = q.derivative(fb.name, 1)
         meas = tuple(q.measurement(mm.name) for mm in design.measurements)
         z = tuple(q.z_unit(design, n) for n in design.z_names) if design.kind == "ekf" else ()
     return InterfaceUnits(

@@ -111,7 +111,7 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
 
 def _step_data(law: ControlLaw) -> dict:
     """The manifest's `step` entry: the contract of <name>_init/_step (none without measurements)."""
-    from synth.emit.c_estimator import REACH_STDS, STEADY_STDS, STEP_STATUS, state_layout
+    from synth.emit.c_estimator import REACH_STDS, STEADY_STDS, state_layout, step_status
     from synth.symbolic.estimator import estimator_of
     design = estimator_of(law)
     if design is None:
@@ -135,11 +135,17 @@ def _step_data(law: ControlLaw) -> dict:
         "estimated_units": list(units.z),
         "state": [{"member": member, "size": size, "meaning": meaning}
                   for member, size, meaning in state_layout(design)],
-        "status": {n: bit for n, bit, _ in STEP_STATUS},
-        "status_meaning": {n: text for n, _, text in STEP_STATUS},
+        "status": {n: bit for n, bit, _ in step_status(design)},
+        "status_meaning": {n: text for n, _, text in step_status(design)},
         "overlap": {law.model.inputs[j].name: {"overlap": v, "band": b} for j, _, v, _, b in design.overlaps},
         "reach": _reach_rows(design, units) if design.kind == "ekf" else [],
         "reach_stds": REACH_STDS, "steady_stds": STEADY_STDS,
+        **({"fallback": [{"input": fb.name, "then": fb.then,
+                          "after": {"field": fb.after_field, "value": fb.after, "unit": units.fields[fb.after_field]},
+                          **({"rate": {"field": fb.rate_field, "value": fb.rate, "unit": units.fields[fb.rate_field]}}
+                             if fb.rate_field else {}),
+                          "sensors": [design.measurements[i].name for i in fb.sensors]}
+                         for fb in design.fallbacks]} if design.fallbacks else {}),
         "warnings": list(design.warnings),
     }}
 

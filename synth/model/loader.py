@@ -33,8 +33,8 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.dimensions import check_units
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
 from synth.model.units import UnitError, is_quantity, parse_unit, quantity_value, split_quantity
-from synth.model.model import (Actuator, ControllerModel, DeclaredRange, EstimatorSpec, Limit, Measurement, Model,
-                               Named,
+from synth.model.model import (Actuator, ControllerModel, DeclaredRange, EstimatorSpec, InputFallback, Limit,
+                               Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, key_line, order_definitions,
                                parameter_value, pole_value)
@@ -47,7 +47,9 @@ MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces",
 VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
 SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
                  "disturbance_derivatives", "sensors", "seed"}
-INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag", "delay"}
+INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag", "delay", "fallback"}
+FALLBACK_KEYS = {"after", "then", "rate", "sensors"}
+FALLBACK_ACTIONS = ("hold", "close", "rate")
 RANGE_KEYS = {"value", "min", "max"}
 MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
 ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps", "lags"}
@@ -358,8 +360,70 @@ def _variables(section: str, raw: dict[str, Any], doc: _Doc, allow_check: bool) 
             var = dataclasses.replace(var, lag=_lag(spec["lag"], doc, f"{key}.lag"))
         if section == "inputs" and "delay" in spec:
             var = dataclasses.replace(var, delay=_delay(spec["delay"], doc, f"{key}.delay"))
+        if section == "inputs" and "fallback" in spec:
+            var = dataclasses.replace(var, fallback=_fallback(spec["fallback"], var, doc, f"{key}.fallback"))
         out.append(var)
     return tuple(out)
+
+
+def _fallback(raw: Any, var: Variable, doc: _Doc, key: str) -> InputFallback:
+    """An input's fallback: `{after: 100 ms, then: hold | close | rate, rate: <per s>, sensors: [...]}`
+    (the sensors checked against the measurements in `_check_fallbacks`)."""
+    if not isinstance(raw, dict):
+        raise ModelError("a fallback is a mapping, e.g. {after: 100 ms, then: close}", **doc.err(key))
+    _unknown(raw, FALLBACK_KEYS, doc, key)
+    if "after" not in raw:
+        raise ModelError("a fallback needs its time-out `after` (e.g. 100 ms): how long a watched sensor may "
+                         "go without a fused reading", **doc.err(key))
+    after = _quantity(raw["after"], "s", doc, f"{key}.after", lambda r: parameter_value(r, doc.err(f"{key}.after")))
+    if not after > 0:
+        raise ModelError(f"the time-out must be positive (got {after:g} s)", **doc.err(f"{key}.after"))
+    then = raw.get("then")
+    if then not in FALLBACK_ACTIONS:
+        raise ModelError(f"then must be one of {', '.join(FALLBACK_ACTIONS)} (hold the last command, command 0, "
+                         "or move toward the law's command at most `rate` per second)", **doc.err(f"{key}.then" if "then" in raw else key))
+    rate = None
+    if then == "rate":
+        if "rate" not in raw:
+            raise ModelError("then: rate needs `rate`, the most the command may move per second", **doc.err(key))
+        per_second = f"({var.unit})/s" if var.unit else "1/s"
+        rate = _quantity(raw["rate"], per_second, doc, f"{key}.rate", lambda r: parameter_value(r, doc.err(f"{key}.rate")))
+        if not rate > 0:
+            raise ModelError(f"the rate must be positive (got {rate:g})", **doc.err(f"{key}.rate"))
+    elif "rate" in raw:
+        raise ModelError(f"rate is the limit of then: rate (this fallback is then: {then})", **doc.err(f"{key}.rate"))
+    if then == "close" and not ((var.min is None or var.min <= 0.0) and (var.max is None or var.max >= 0.0)):
+        raise ModelError(f"then: close commands 0, outside {var.name}'s limits [{var.min:g}, {var.max:g}]",
+                         **doc.err(f"{key}.then"))
+    sensors = raw.get("sensors")
+    if sensors is not None:
+        if not isinstance(sensors, list) or not sensors or not all(isinstance(n, str) for n in sensors):
+            raise ModelError("sensors is a list of measurement names", **doc.err(f"{key}.sensors"))
+        for i, n in enumerate(sensors):
+            if n in sensors[:i]:
+                raise ModelError(f"'{n}' is listed twice", **doc.err(f"{key}.sensors"))
+        sensors = tuple(sensors)
+    return InputFallback(after, then, rate, sensors)
+
+
+def _check_fallbacks(inputs, measurements, states, doc: _Doc) -> None:
+    """Each input's fallback watches measurements of the model, each of a state as it is; the model has
+    them."""
+    direct = {mm.name for mm in measurements if mm.expr in {s.sym for s in states}}
+    for u in inputs:
+        if u.fallback is None:
+            continue
+        key = f"inputs.{u.name}.fallback"
+        if not direct:
+            raise ModelError("a fallback watches the sensors of states measured as they are, and the model has none "
+                             "(measurements: a state's expr)", **doc.err(key))
+        for n in u.fallback.sensors or ():
+            if n not in {mm.name for mm in measurements}:
+                raise ModelError(f"no measurement '{n}' (the model's: {', '.join(mm.name for mm in measurements)})",
+                                 **doc.err(f"{key}.sensors"))
+            if n not in direct:
+                raise ModelError(f"'{n}' does not measure a state as it is (a fallback watches those: "
+                                 f"{', '.join(sorted(direct))})", **doc.err(f"{key}.sensors"))
 
 
 def _delay(raw: Any, doc: _Doc, key: str) -> DeclaredRange:
@@ -524,6 +588,7 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
                                              doc.lines, doc.file)
     measurements = _measurements(_mapping(data.get("measurements"), doc, "measurements", "measurements" in data),
                                  names, doc)
+    _check_fallbacks(inputs, measurements, states, doc)
     estimator = _estimator(data.get("estimator"), doc) if "estimator" in data else None
     if estimator is not None and not measurements:
         raise ModelError("an estimator needs a 'measurements' section", **doc.err("estimator"))

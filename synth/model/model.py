@@ -55,10 +55,26 @@ class Variable:
     lag: "DeclaredRange | None" = None
     #: inputs only: the command's transport delay in whole samples, as a range; None: none
     delay: "DeclaredRange | None" = None
+    #: inputs only: what `<name>_step` commands while a sensor of a state the law uses has had no
+    #: fused reading for longer than a time-out; None: the law's command always
+    fallback: "InputFallback | None" = None
 
     @property
     def sym(self) -> sympy.Symbol:
         return symbol(self.name)
+
+
+@dataclass(frozen=True)
+class InputFallback:
+    """An input's command while an estimate the law uses is in doubt: when a watched sensor (by
+    default every sensor of a state as it is) has had no fused reading for `after` [s], `<name>_step`
+    holds the last command (`hold`), gives 0 (`close`: a valve's centre), or lets the command move at
+    most `rate` per second toward the law's (`rate`), and reports STATUS_TIMEOUT."""
+    after: float
+    then: str
+    rate: float | None = None
+    #: the measurements it watches (names); None: every measurement of a state as it is
+    sensors: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)

@@ -167,6 +167,8 @@ class EstimatorDesign:
     #: EKF with estimated parameters: (the hold field, its default [s]); None without
     parameter_hold: tuple[str, float] | None = None
     warnings: tuple[str, ...] = ()
+    #: EKF: the inputs' fallbacks (`inputs.<u>.fallback`), each as `_step` runs it
+    fallbacks: tuple["FallbackPlan", ...] = ()
     #: EKF: the actuator lags it models, (input, z index of the lagged input, time constant [s]): the
     #: plant's equations see z[index], which follows the commanded input (estimator.lags)
     lags: tuple[tuple[str, int, float], ...] = ()
@@ -226,6 +228,14 @@ class EstimatorDesign:
             f, v = self.parameter_hold
             out.append((f, v, "after a reading was missing, rejected or reset, the estimated parameters are held "
                               f"this long [{t}]"))
+        for fb in self.fallbacks:
+            watched = ", ".join(self.measurements[i].name for i in fb.sensors)
+            out.append((fb.after_field, fb.after, f"time-out of {fb.name}'s fallback ({fb.then}) [{t}]: a sensor it "
+                                                  f"watches ({watched}) without a fused reading this long"))
+            if fb.rate_field:
+                unit = q.of(fb.name)
+                per = f"{unit}/{t}" if unit and unit != "1" else f"1/{t}"
+                out.append((fb.rate_field, fb.rate, f"the most {fb.name}'s command moves per {t} in its fallback [{per}]"))
         return tuple(out)
 
     @property
@@ -265,6 +275,11 @@ def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | No
         covered = all(s in direct for s in m.state_syms) and all(
             symbol(d) in direct for d in needed_dist)
         kind = "filters" if covered and not (spec and spec.lags) else "ekf"
+    if kind == "filters" and any(u.fallback for u in m.inputs):
+        u = next(u for u in m.inputs if u.fallback)
+        raise ModelError("a fallback is run by the EKF's step (estimator type: ekf), which knows when a sensor was "
+                         "last fused; with derivative filters a stale reading gives the law's fallback already",
+                         **m.where(f"inputs.{u.name}.fallback"))
     if kind == "filters" and spec is not None and spec.lags:
         raise ModelError("an actuator lag is modelled by the EKF only (type: ekf); derivative filters "
                          "have no model to put it in", **m.where(f"estimator.lags.{next(iter(spec.lags))}"))
@@ -278,6 +293,7 @@ def design_estimator(law: ControlLaw, measurements: tuple[Measurement, ...] | No
         design = _filters_design(law, spec, direct, needed_dist, common)
     else:
         design = _ekf_design(law, spec, direct, needed_dist, common, where)
+        design = replace(design, fallbacks=_fallbacks(m, measurements, exprs))
     _check_field_names(design)
     return design
 
@@ -361,6 +377,39 @@ def prefilter_matrices(w: float, coefficients, period: float) -> tuple[np.ndarra
         e = mpmath.expm(aug * mpmath.mpf(period))
         phi = np.array([[float(e[i, j]) for j in range(n)] for i in range(n)])
         return phi, np.array([float(e[i, n]) for i in range(n)])
+
+
+@dataclass(frozen=True)
+class FallbackPlan:
+    """An input's fallback in `<name>_step`: while one of `sensors` (measurement indices) has had no
+    fused reading for params field `after_field` [s], the command is held, 0 or rate limited."""
+    input: int
+    name: str
+    after_field: str
+    after: float
+    then: str
+    rate_field: str | None
+    rate: float | None
+    sensors: tuple[int, ...]
+
+
+def _fallbacks(m: Model, measurements, exprs) -> tuple[FallbackPlan, ...]:
+    """The inputs' declared fallbacks with the measurements each watches (by default every one of a
+    state as it is; the loader checked the names)."""
+    states = set(m.state_syms)
+    direct = [i for i, e in enumerate(exprs) if e in states]
+    names = [mm.name for mm in measurements]
+    out = []
+    for j, u in enumerate(m.inputs):
+        f = u.fallback
+        if f is None:
+            continue
+        sensors = tuple(direct) if f.sensors is None else tuple(names.index(n) for n in f.sensors if n in names)
+        if not sensors:
+            continue      # a scenario's estimator without the sensors it watches (the firmware has them)
+        out.append(FallbackPlan(j, u.name, f"t_fallback_{u.name}", f.after, f.then,
+                                f"rate_fallback_{u.name}" if f.then == "rate" else None, f.rate, sensors))
+    return tuple(out)
 
 
 def _overlaps(m: Model):
