@@ -462,6 +462,46 @@ def test_a_prefilter_too_fast_for_the_exponentials_scaling_holds_and_says_so(tmp
             assert status & domain
 
 
+@pytest.mark.parametrize("then", ["hold", "rate"])
+def test_an_input_fallback_holds_or_rate_limits_the_command_while_the_encoder_is_missing(then, tmp_path):
+    """Issue 40 item 3 on the step alone: the cylinder at rest, the encoder missing (NaN) for 0.4 s and
+    the reference stepping 10 mm meanwhile.  Without a fallback the law opens the valve fully on the
+    estimate alone; with `fallback: {after: 100 ms, then: hold | rate, rate: 0.5}` it keeps the last
+    command, or moves at most 0.5 per s, from 0.1 s after the encoder's last fused reading
+    (STATUS_TIMEOUT) until the encoder is back."""
+    from synth.emit.c_estimator import TIMEOUT_STATUS
+
+    def run(fallback, directory):
+        text = shipped_cylinder_text()
+        if fallback:
+            text = text.replace("      lag: {max: 0.005}}", f"      lag: {{max: 0.005}}, fallback: {fallback}}}")
+            assert "fallback:" in text
+        c = CStep(synth.derive_law(synth.analyze(synth.load_model_text(text, "fb.yaml"))), directory)
+        p_a, area, phi = 40e5, 3.1172e-3, 1.6754
+        meas = np.array([0.25, p_a, (p_a * area - 500.0) * phi / area, 0.0])     # at rest, the friction held
+        c.init(meas)
+        out = []
+        for k in range(160):
+            m = meas.copy()
+            m[0] = math.nan if 50 <= k < 150 else m[0]
+            status, u = c.step(m, np.array([0.25 if k < 80 else 0.26, 0.0, 0.0, 0.0]))
+            out.append((status, float(u[0])))
+        return np.array([s for s, _ in out]), np.array([u for _, u in out])
+    _, free = run(None, tmp_path / "none")
+    assert free[80:150].max() == 1.0                        # on the estimate alone: fully open
+    rate = ", rate: 0.5" if then == "rate" else ""
+    status, u = run(f"{{after: 100 ms, then: {then}{rate}, sensors: [s]}}", tmp_path / then)
+    late = (status & TIMEOUT_STATUS[1]) != 0
+    first = int(np.argmax(late))
+    assert first == 50 + round(0.1 / 0.004) - 1 and late[first:150].all() and not late[151:].any(), late
+    if then == "hold":
+        assert np.all(u[first:150] == u[first - 1])
+    else:
+        assert np.all(np.abs(np.diff(u[first - 1:150])) <= 0.5 * 0.004 * (1 + 1e-9))
+        assert u[149] - u[first] > 0.1                      # toward the law's command, at the rate
+    assert u[first:150].max() < 0.2
+
+
 def test_casadi_filters_function_equals_the_c(tmp_path):
     law = law_of(str(CART))
     c = CStep(law, tmp_path)

@@ -236,13 +236,12 @@ def test_a_stuck_encoder_on_a_resting_axis_never_drives_it_into_its_end_stop(rea
     assert row[11] < 5e-3 and row[12] < 5e-3                    # the tracking within 5 mm throughout
 
 
-@pytest.mark.parametrize("then", ["close", "hold", "rate"])
-def test_an_input_fallback_limits_the_command_while_the_encoder_is_not_fused(then, tmp_path):
-    """Issue 40 item 3: `inputs.U.fallback: {after: 100 ms, then: ..., sensors: [s]}`.  The encoder
-    reads 0 for 1.5 s while the piston rests at 0.436 m (refused: UNREACHABLE); from 0.1 s after its
-    last fused reading the command is 0 (close), the last one (hold), or moves at most 0.5 per s
-    (rate), with STATUS_TIMEOUT, and never before; when the encoder reads true again and is fused,
-    the law's command is back and TIMEOUT gone."""
+def test_an_input_fallback_closes_the_valve_while_the_encoder_is_not_fused(tmp_path, then="close"):
+    """Issue 40 item 3: `inputs.U.fallback: {after: 100 ms, then: close, sensors: [s]}` on the plant
+    with end stops.  The encoder reads 0 for 1.5 s while the piston rests at 0.436 m (refused:
+    UNREACHABLE); from 0.1 s after its last fused reading the command is 0 with STATUS_TIMEOUT, and
+    never before; when the encoder reads true again and is fused, the law's command is back and
+    TIMEOUT gone (hold and rate: test_estimator, on the step alone)."""
     from helpers import shipped_cylinder_text
     from synth.emit.c_estimator import TIMEOUT_STATUS, state_layout
     from synth.symbolic.estimator import estimator_of
