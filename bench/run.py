@@ -733,7 +733,8 @@ def _fault_chunk(case: str, real: str, directory: str, first: int, count: int):
 FAULT_SEED = 2026
 #: sequences per task of the fault benchmark (the unit of its progress)
 FAULT_CHUNK = 2000
-FAULT_BUILDS = (("cylinder", "double"), ("cylinder", "float"), ("cart", "double"), ("cart", "float"))
+FAULT_BUILDS = (("cylinder", "double"), ("cylinder", "float"), ("cylinder_close", "double"), ("cart", "double"),
+                ("cart", "float"))
 
 
 def bench_faults(tmp: Path) -> None:
@@ -769,7 +770,7 @@ def bench_faults(tmp: Path) -> None:
         summary = FaultResults(table, period).per_event()
         total = {k: sum(v[k] for v in summary.values()) for k in ("violations", "lockups", "mismatches",
                                                                    "tracking_slow")}
-        print(f"{case} ({'EKF' if case == 'cylinder' else 'filters'}), {real}: {len(table)} sequences, "
+        print(f"{case} ({'filters' if case == 'cart' else 'EKF'}{', U closed after 100 ms without the encoder' if case == 'cylinder_close' else ''}), {real}: {len(table)} sequences, "
               f"{cpu / len(table) * 1e3:.1f} ms CPU each; tolerance: estimate {tol_est * 1e3:.2f} mm, tracking "
               f"{tol_track * 1e3:.2f} mm; violations {total['violations']}, lock-ups {total['lockups']}, twin "
               f"mismatches {total['mismatches']}, tracking slower than 1 s {total['tracking_slow']}")

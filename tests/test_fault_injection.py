@@ -88,10 +88,21 @@ def cylinder_model(directory: Path):
     return synth.load_model(path)
 
 
+#: the example's U with the fallback the bench compares (issue 40 item 3): the valve centred while
+#: the encoder has had no fused reading for 100 ms
+CLOSE_ON_ENCODER = "      lag: {max: 0.005}, fallback: {after: 100 ms, then: close, sensors: [s]}}"
+
+
 def _harness(case: str, real: str, directory: Path, **kw) -> FaultHarness:
     if case == "cylinder":
         # the shipped law (its design record is of the example as it is) on the copy's scenario
         law = shipped_law(synth.load_model(CYLINDER)).law
+        return FaultHarness(cylinder_model(directory), "bell_measured_stops", real, directory, law=law, **kw)
+    if case == "cylinder_close":
+        # the same with CLOSE_ON_ENCODER (written into the text with the shipped poles)
+        from helpers import shipped_cylinder_text
+        text = shipped_cylinder_text().replace("      lag: {max: 0.005}}", CLOSE_ON_ENCODER)
+        law = synth.derive_law(synth.analyze(synth.load_model_text(text, "hydraulic_cylinder.yaml")))
         return FaultHarness(cylinder_model(directory), "bell_measured_stops", real, directory, law=law, **kw)
     model = cart_model(directory)
     return FaultHarness(model, "moving", real, directory, **kw)
