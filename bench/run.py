@@ -778,14 +778,16 @@ def bench_faults(tmp: Path) -> None:
         print(f"  bursts after which the loop is more than 5 mm off 1 s after clean readings: {late} "
               f"({100 * late / len(table):.2f} %; goal 0)")
         print(f"  {'event':<12}{'sequences':>10}{'viol.':>7}{'lock-ups':>9}{'estimate p99/max s':>20}"
-              f"{'tracking >1 s':>14}{'tracking p99/max s':>20}{'late >5 mm':>11}")
+              f"{'tracking >1 s':>14}{'tracking p99/max s':>20}{'late >5 mm':>11}{'sensor back p99/max s':>23}"
+              f"{'never':>6}")
         for event in EVENTS:
             row = summary.get(event)
             if row is None:
                 continue
             print(f"  {event:<12}{row['sequences']:>10}{row['violations']:>7}{row['lockups']:>9}"
                   f"{row['estimate_p99_s']:>11.2f}/{row['estimate_max_s']:<8.2f}{row['tracking_slow']:>14}"
-                  f"{row['tracking_p99_s']:>11.2f}/{row['tracking_max_s']:<8.2f}{row['late_over']:>11}")
+                  f"{row['tracking_p99_s']:>11.2f}/{row['tracking_max_s']:<8.2f}{row['late_over']:>11}"
+                  f"{row['back_p99_s']:>14.2f}/{row['back_max_s']:<8.2f}{row['never_back']:>6}")
         out = table[table[:, 0] == EVENTS.index("all_out")]
         long = out[out[:, 1] * period >= 1.0]
         if len(long):

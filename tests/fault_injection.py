@@ -47,7 +47,7 @@ AFTER_S = 1.5           # after it: recovery within RECOVERY_S, then held to the
 RECOVERY_S = 1.0
 CALIBRATION = 32        # clean sequences per plant that set the tolerances
 CALIBRATION_SEED = 7919
-NRES = 13               # result columns per sequence (see run_sequences)
+NRES = 14               # result columns per sequence (see run_sequences)
 #: the tracking criterion of a burst: back within this [m, the output's unit] RECOVERY_S after the
 #: readings are clean, and held to the end
 TRACK_LIMIT = 5e-3
@@ -181,6 +181,7 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
         int k1, k, i, b, violations = 0, mismatch = 0, last_bad_est = -1, last_bad_track = -1, estimator_after = 0;
         int nsub = 1, sub_event[{multi}], sub_sensor[{multi}], sub_k0[{multi}], sub_k1[{multi}];
         double max_est = 0.0, max_track = 0.0, late_track = 0.0, value = 0.0;
+        int back = -1;     /* samples from clean readings until every faulted sensor is used again */
         int twin = (q % 16) == 0;
         double x[{NX}], xn[{NX}], lo[{NX}], hi[{NX}], m_true[{NM}], held[{multi}][{NM}], sub_offset[{multi}];
         /* the inputs' declared lags: their gains follow the plant's parameters in pp, their outputs
@@ -263,6 +264,16 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
             if (!(p.valid == 1) && (status & ({NAME}_STATUS_FALLBACK | {NAME}_STATUS_DOMAIN)) !=
                 ({NAME}_STATUS_FALLBACK | {NAME}_STATUS_DOMAIN)) violations++;   /* unsafe tuning: the fallback */
             if (k >= k1 && (status & {NAME}_STATUS_ESTIMATOR)) estimator_after++;
+            if (k >= k1 && back < 0) {{
+                /* back in: neither missing nor rejected (fused, or reset to) */
+                int in = 1;
+                for (b = 0; b < nsub; ++b) {{
+                    for (i = 0; i < {NM}; ++i) {{
+                        if ((i == sub_sensor[b] || sub_event[b] == 9) && !(s.missing[i] == 0 && s.rejected[i] == 0)) in = 0;
+                    }}
+                }}
+                if (in) back = k - k1;
+            }}
             {{
                 double xe[{NX}], ye[{NY}], yt[{NY}], worst_est = 0.0, worst_track = 0.0;
                 for (i = 0; i < {NX}; ++i) xe[i] = (double)s.x[i];
@@ -316,6 +327,7 @@ void run_sequences(const double *pp, const {name}_params_t *defaults, const doub
             res[10] = max_est;
             res[11] = max_track;
             res[12] = late_track;
+            res[13] = back;
         }}
     }}
 }}
@@ -348,8 +360,17 @@ class FaultResults:
                          "estimate_p99_s": float(np.quantile(est, 0.99)), "estimate_max_s": float(est.max()),
                          "tracking_slow": int((rows[:, 7] == 0).sum()),
                          "tracking_p99_s": float(np.quantile(track, 0.99)), "tracking_max_s": float(track.max()),
-                         "late_over": int((rows[:, 12] > TRACK_LIMIT).sum()), "late_max_m": float(rows[:, 12].max())}
+                         "late_over": int((rows[:, 12] > TRACK_LIMIT).sum()), "late_max_m": float(rows[:, 12].max()),
+                         **_back_in(rows[:, 13], self.sample_time)}
         return out
+
+
+def _back_in(samples: np.ndarray, period: float) -> dict:
+    """How fast the faulted sensors are used again once their readings are clean: p99 and max [s] over
+    the sequences where they were, and in how many they were not by the sequence's end."""
+    back = samples[samples >= 0] * period
+    return {"back_p99_s": float(np.quantile(back, 0.99)) if back.size else math.nan,
+            "back_max_s": float(back.max()) if back.size else math.nan, "never_back": int((samples < 0).sum())}
 
 
 class FaultHarness:

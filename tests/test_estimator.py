@@ -502,6 +502,25 @@ def test_an_input_fallback_holds_or_rate_limits_the_command_while_the_encoder_is
     assert u[first:150].max() < 0.2
 
 
+def test_a_plausible_reading_ends_a_run_of_rejections_in_the_filters_step(tmp_path):
+    """Found by measuring how fast sensors are back after a fault (fault bench, `never_back`): the
+    filters' step counted an implausible reading as rejected and never cleared the count when the
+    readings were plausible again, so a 3-sample burst left `rejected` at 3 for ever (199 of 400 huge
+    bursts on the cart never back) and every later burst added to it until a single bad reading reset
+    the filters. A plausible reading ends the run, as the EKF's fused one does."""
+    c = CStep(law_of(str(CART)), tmp_path)
+    c.init(np.array([0.0, 0.0]))
+    ref = np.array([0.0])
+    for k in range(5):
+        c.step(np.array([0.0, 0.0]), ref)
+    for k in range(3):
+        status, _ = c.step(np.array([10.0, 0.0]), ref)      # outside x's range [-1, 1]: implausible
+        assert status & 256
+    assert c.member("rejected")[0] == 3.0
+    c.step(np.array([0.0, 0.0]), ref)
+    assert c.member("rejected")[0] == 0.0 and c.member("missing")[0] == 0.0
+
+
 def test_casadi_filters_function_equals_the_c(tmp_path):
     law = law_of(str(CART))
     c = CStep(law, tmp_path)
