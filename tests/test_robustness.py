@@ -285,6 +285,8 @@ def _numpy_growth(jacobians, scale, counted, keep, start, along=None, part="loop
         j = jac[np.ix_(keep, keep)] * d[None, :] / d[:, None]
         v = project(j @ v)
         norm = np.linalg.norm(v)
+        if not math.isfinite(norm):
+            return math.inf     # as the driver: a product that overflows is unbounded growth (status 1)
         if count:
             total += math.log(max(norm, 1e-300))
         v /= norm
