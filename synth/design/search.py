@@ -242,14 +242,7 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
         from synth.symbolic.analysis import analyze
         from synth.symbolic.law import derive_law
         law = derive_law(analyze(replace(m, controller=replace(ctl, step_poles=ctl.poles))))
-    namers = {"poles": (gain_symbol,), "step_poles": (step_gain_symbol,) if law.step_gains else (gain_symbol,)}
-    corner_namers = ()
-    if sched is not None:     # until its corners are designed apart, the schedule is one set for every corner
-        corner_namers = tuple(schedule_namer(k) for k in range(sched.corners))
-        if apart:
-            namers["step_poles"] = corner_namers
-        else:
-            namers["poles"] += corner_namers
+    namers, corner_namers = _namers(law, sched, apart)
     check_internal(law, (), m.where("controller"))      # unstable at an equilibrium: no design decides them
     runs = LoopRuns(law, progress=progress)
     nominal_results = {r.scenario.name: r for r in runs.retrace()}
@@ -323,6 +316,21 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
     return RobustDesign(True, given["poles"], chosen["poles"], reason, before, after, tuple(checked), evaluations,
                         given.get("step_poles", given["poles"]) if step_poles else None, step_poles, costs, joint,
                         schedule, schedule_given, labels, choices, noise)
+
+
+def _namers(law: ControlLaw, sched, apart: bool):
+    """The gain fields each configuration's poles set (per section: the namers of its coefficients)
+    and those of a schedule's corners; until its corners are designed apart, the schedule is one set
+    for every corner."""
+    namers = {"poles": (gain_symbol,), "step_poles": (step_gain_symbol,) if law.step_gains else (gain_symbol,)}
+    corner_namers = ()
+    if sched is not None:
+        corner_namers = tuple(schedule_namer(k) for k in range(sched.corners))
+        if apart:
+            namers["step_poles"] = corner_namers
+        else:
+            namers["poles"] += corner_namers
+    return namers, corner_namers
 
 
 #: the key `_one` marks its extras with where its start came from the pole families

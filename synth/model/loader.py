@@ -597,31 +597,7 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
                          "has no 'measurements' section", **doc.err("controller.step_poles"))
     if controller is not None and controller.schedule is not None:
         _check_schedule(controller.schedule, estimator, parameters, doc)
-    ref_filter = None
-    if "reference_filter" in data:
-        raw = _mapping(data["reference_filter"], doc, "reference_filter", True)
-        _unknown(raw, {o.name for o in outputs}, doc, "reference_filter")
-        ref_filter = {}
-        for oname, spec in raw.items():
-            rkey = f"reference_filter.{oname}"
-            if isinstance(spec, list):
-                if not spec:
-                    raise ModelError("expected a corner [rad/s] or a list of poles", **doc.err(rkey))
-                poles = tuple(pole_value(v, doc.err(rkey)) for v in spec)
-                if any(not z.real < 0 for z in poles):
-                    raise ModelError("the poles of a reference filter need negative real parts", **doc.err(rkey))
-                if sorted((z.real, z.imag) for z in poles) != sorted((z.real, -z.imag) for z in poles):
-                    raise ModelError("complex poles of a reference filter come in conjugate pairs", **doc.err(rkey))
-                ref_filter[oname] = poles
-                continue
-            value = parameter_value(spec, doc.err(rkey))
-            if not value > 0:
-                raise ModelError("the corner of a reference filter is a positive frequency [rad/s]", **doc.err(rkey))
-            ref_filter[oname] = value
-        missing = [o.name for o in outputs if o.name not in ref_filter]
-        if missing:
-            raise ModelError(f"every output needs a corner (missing: {', '.join(missing)})",
-                             **doc.err("reference_filter"))
+    ref_filter = _reference_filter(data["reference_filter"], outputs, doc) if "reference_filter" in data else None
     model = Model(name=name, description=str(data.get("description") or ""), states=states,
                   inputs=inputs, disturbances=disturbances, outputs=tuple(outputs),
                   parameters=parameters, definitions=definitions, dynamics=dynamics,
@@ -640,6 +616,35 @@ def _build(data: dict[str, Any], doc: _Doc) -> Model:
     if isinstance(raw_controller, Mapping) and raw_controller.get("model") is not None:
         model = _controller_model(raw_controller["model"], model, names, doc, time_unit)
     return model
+
+
+def _reference_filter(raw: Any, outputs, doc: _Doc) -> dict:
+    """The `reference_filter:` section: per output a corner [rad/s] (all poles there) or its poles
+    (negative real parts, conjugate pairs); every output needs one."""
+    raw = _mapping(raw, doc, "reference_filter", True)
+    _unknown(raw, {o.name for o in outputs}, doc, "reference_filter")
+    ref_filter = {}
+    for oname, spec in raw.items():
+        rkey = f"reference_filter.{oname}"
+        if isinstance(spec, list):
+            if not spec:
+                raise ModelError("expected a corner [rad/s] or a list of poles", **doc.err(rkey))
+            poles = tuple(pole_value(v, doc.err(rkey)) for v in spec)
+            if any(not z.real < 0 for z in poles):
+                raise ModelError("the poles of a reference filter need negative real parts", **doc.err(rkey))
+            if sorted((z.real, z.imag) for z in poles) != sorted((z.real, -z.imag) for z in poles):
+                raise ModelError("complex poles of a reference filter come in conjugate pairs", **doc.err(rkey))
+            ref_filter[oname] = poles
+            continue
+        value = parameter_value(spec, doc.err(rkey))
+        if not value > 0:
+            raise ModelError("the corner of a reference filter is a positive frequency [rad/s]", **doc.err(rkey))
+        ref_filter[oname] = value
+    missing = [o.name for o in outputs if o.name not in ref_filter]
+    if missing:
+        raise ModelError(f"every output needs a corner (missing: {', '.join(missing)})",
+                         **doc.err("reference_filter"))
+    return ref_filter
 
 
 CONTROLLER_MODEL_KEYS = {"parameters", "definitions"}
