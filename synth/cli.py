@@ -262,10 +262,7 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
                  f"{found.sample_time:g} s, rho per declared plant and scenario:")
     notes += [f"  {row}" for row in robustness_rows(data)]
     if data["verdict"] == "unstable":
-        worst = max((c for c in found.cases if c.verdict == "unstable"), key=lambda c: c.worst)
-        where = max(worst.radius, key=worst.radius.get)
-        count = sum(c.verdict == "unstable" for c in found.cases)
-        plants = "the nominal plant" if worst.label == "nominal" else f"{count} of {len(found.cases)} declared plants"
+        worst, where, plants = _unstable(found)
         if shipped.record is not None:
             raise BuildError(f"the recorded poles make the sampled loop unstable on {plants} here (worst "
                              f"{worst.label}, rho {worst.worst:.3f} in scenario {where}): run `synth design "
@@ -280,6 +277,17 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
     return found
 
 
+def _unstable(found):
+    """(the worst unstable case, its scenario, "the nominal plant" or "N of M declared plants") of a
+    verification with an unstable case, else None."""
+    unstable = [c for c in found.cases if c.verdict == "unstable"] if found else []
+    if not unstable:
+        return None
+    worst = max(unstable, key=lambda c: c.worst)
+    plants = "the nominal plant" if worst.label == "nominal" else f"{len(unstable)} of {len(found.cases)} declared plants"
+    return worst, max(worst.radius, key=worst.radius.get), plants
+
+
 def _refused(shipped) -> str | None:
     """Why the build would refuse the poles `synth simulate` runs, in one line (None where it would
     ship them): the build's own check of the sampled loop on every declared plant, made for poles
@@ -287,13 +295,10 @@ def _refused(shipped) -> str | None:
     from synth.sim.sampled_loop import robustness
     if shipped.record is not None:
         return None          # `synth design` verified them on every declared plant
-    found = robustness(shipped.law, margins=False)
-    unstable = [c for c in found.cases if c.verdict == "unstable"] if found else []
-    if not unstable:
+    summary = _unstable(robustness(shipped.law, margins=False))
+    if summary is None:
         return None
-    worst = max(unstable, key=lambda c: c.worst)
-    where = max(worst.radius, key=worst.radius.get)
-    plants = "the nominal plant" if worst.label == "nominal" else f"{len(unstable)} of {len(found.cases)} declared plants"
+    worst, where, plants = summary
     return (f"the build would refuse these poles ({shipped.poles_text()}): the sampled loop is unstable on {plants} "
             f"(worst {worst.label}, rho {worst.worst:.3f} in scenario {where}); simulated as given "
             f"(`synth design {shipped.law.model.source}` chooses poles the build ships)")
