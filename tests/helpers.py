@@ -196,6 +196,16 @@ def shipped_cylinder_text() -> str:
     return text.replace(GIVEN_POLES, f"poles: {{y: [{', '.join(pole_text(p) for p in record.poles['y'])}]}}")
 
 
+#: the example's valve input as written, where a test adds its fallback
+CYLINDER_U_END = "      lag: {max: 0.005}}"
+
+
+def with_fallback(text: str, spec: str) -> str:
+    """The cylinder's `text` (the example's or a copy) with `inputs.U.fallback: spec`."""
+    assert text.count(CYLINDER_U_END) == 1
+    return text.replace(CYLINDER_U_END, f"      lag: {{max: 0.005}}, fallback: {spec}}}")
+
+
 def simulated_sample(runner, params, plant_vector, x, k: int) -> np.ndarray:
     """One sample of the simulated loop from state `x` at sample `k`: the compiled controller's
     command (no disturbance fed), then the compiled plant's RK4 with it held (no declared lag).

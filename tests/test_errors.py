@@ -116,8 +116,8 @@ def test_bad_on_singular_is_located(spec, fragment, tmp_path, capsys):
 def test_bad_fallback_is_located(spec, key, fragment, tmp_path, capsys):
     """Issue 40 item 3: an input's fallback, each mistake one located line (and the model without
     measurements, and one whose estimator is derivative filters)."""
-    from helpers import CYLINDER
-    text = CYLINDER.read_text().replace("      lag: {max: 0.005}}", f"      lag: {{max: 0.005}}, fallback: {spec}}}")
+    from helpers import CYLINDER, with_fallback
+    text = with_fallback(CYLINDER.read_text(), spec)
     path = tmp_path / "m.yaml"
     path.write_text(text)
     code, _, err = run(capsys, "analyze", str(path), "--no-robustness")

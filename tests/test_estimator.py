@@ -25,7 +25,7 @@ from synth.sim.simulate import ScenarioRunner, run_scenario
 from synth.symbolic.estimator import cascade_coefficients, design_estimator
 
 from estimator_helpers import CStep
-from helpers import CYLINDER, MODELS, fuzz_settings, law_of, shipped_cylinder_text
+from helpers import CYLINDER, MODELS, fuzz_settings, law_of, shipped_cylinder_text, with_fallback
 from test_random_plants import ALLOWED_REFUSALS, STATES, plant_text
 from trees import expressions
 
@@ -472,10 +472,7 @@ def test_an_input_fallback_holds_or_rate_limits_the_command_while_the_encoder_is
     from synth.emit.c_estimator import TIMEOUT_STATUS
 
     def run(fallback, directory):
-        text = shipped_cylinder_text()
-        if fallback:
-            text = text.replace("      lag: {max: 0.005}}", f"      lag: {{max: 0.005}}, fallback: {fallback}}}")
-            assert "fallback:" in text
+        text = with_fallback(shipped_cylinder_text(), fallback) if fallback else shipped_cylinder_text()
         c = CStep(synth.derive_law(synth.analyze(synth.load_model_text(text, "fb.yaml"))), directory)
         p_a, area, phi = 40e5, 3.1172e-3, 1.6754
         meas = np.array([0.25, p_a, (p_a * area - 500.0) * phi / area, 0.0])     # at rest, the friction held

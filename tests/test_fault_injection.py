@@ -88,9 +88,9 @@ def cylinder_model(directory: Path):
     return synth.load_model(path)
 
 
-#: the example's U with the fallback the bench compares (issue 40 item 3): the valve centred while
-#: the encoder has had no fused reading for 100 ms
-CLOSE_ON_ENCODER = "      lag: {max: 0.005}, fallback: {after: 100 ms, then: close, sensors: [s]}}"
+#: the fallback the bench compares (issue 40 item 3): the valve centred while the encoder has had no
+#: fused reading for 100 ms
+CLOSE_ON_ENCODER = "{after: 100 ms, then: close, sensors: [s]}"
 
 
 def _harness(case: str, real: str, directory: Path, **kw) -> FaultHarness:
@@ -100,8 +100,8 @@ def _harness(case: str, real: str, directory: Path, **kw) -> FaultHarness:
         return FaultHarness(cylinder_model(directory), "bell_measured_stops", real, directory, law=law, **kw)
     if case == "cylinder_close":
         # the same with CLOSE_ON_ENCODER (written into the text with the shipped poles)
-        from helpers import shipped_cylinder_text
-        text = shipped_cylinder_text().replace("      lag: {max: 0.005}}", CLOSE_ON_ENCODER)
+        from helpers import shipped_cylinder_text, with_fallback
+        text = with_fallback(shipped_cylinder_text(), CLOSE_ON_ENCODER)
         law = synth.derive_law(synth.analyze(synth.load_model_text(text, "hydraulic_cylinder.yaml")))
         return FaultHarness(cylinder_model(directory), "bell_measured_stops", real, directory, law=law, **kw)
     model = cart_model(directory)
@@ -247,19 +247,16 @@ def test_a_stuck_encoder_on_a_resting_axis_never_drives_it_into_its_end_stop(rea
     assert row[11] < 5e-3 and row[12] < 5e-3                    # the tracking within 5 mm throughout
 
 
-def test_an_input_fallback_closes_the_valve_while_the_encoder_is_not_fused(tmp_path, then="close"):
+def test_an_input_fallback_closes_the_valve_while_the_encoder_is_not_fused(tmp_path):
     """Issue 40 item 3: `inputs.U.fallback: {after: 100 ms, then: close, sensors: [s]}` on the plant
     with end stops.  The encoder reads 0 for 1.5 s while the piston rests at 0.436 m (refused:
     UNREACHABLE); from 0.1 s after its last fused reading the command is 0 with STATUS_TIMEOUT, and
     never before; when the encoder reads true again and is fused, the law's command is back and
     TIMEOUT gone (hold and rate: test_estimator, on the step alone)."""
-    from helpers import shipped_cylinder_text
+    from helpers import shipped_cylinder_text, with_fallback
     from synth.emit.c_estimator import TIMEOUT_STATUS, state_layout
     from synth.symbolic.estimator import estimator_of
-    rate = ", rate: 0.5" if then == "rate" else ""
-    text = shipped_cylinder_text().replace(
-        "      lag: {max: 0.005}}", f"      lag: {{max: 0.005}}, fallback: {{after: 100 ms, then: {then}{rate}, sensors: [s]}}}}")
-    assert "fallback:" in text
+    text = with_fallback(shipped_cylinder_text(), CLOSE_ON_ENCODER)
     law = synth.derive_law(synth.analyze(synth.load_model_text(text, "fallback.yaml")))
     directory = tmp_path / "hold"
     directory.mkdir()
@@ -277,13 +274,7 @@ def test_an_input_fallback_closes_the_valve_while_the_encoder_is_not_fused(tmp_p
     assert row[2] == 0                                                # the contract held
     assert not (status[:late - 1] & timeout).any()
     assert (status[late + 1:k0 + duration] & timeout).all()
-    held = u[late + 1:k0 + duration]
-    if then == "close":
-        assert np.all(held == 0.0)
-    elif then == "hold":
-        assert np.all(held == u[late - 1])
-    else:
-        assert np.all(np.abs(np.diff(u[late - 1:k0 + duration])) <= 0.5 * h.period * (1 + 1e-9))
+    assert np.all(u[late + 1:k0 + duration] == 0.0)
     back = k0 + duration + int(round(0.3 / h.period))                 # the encoder fused again
     assert not (status[back:] & timeout).any()
     assert trace[:, 4].max() < 0.45 and row[11] < 5e-3                # the piston held, the tracking within 5 mm

@@ -171,10 +171,9 @@ def test_the_step_with_an_input_fallback_proves_on_its_box_and_for_ever():
     float32 (the clip of the rate limit, the last command of a state of any bits): _step on the
     declared box, _init and _step for ever on any double, 0 alarms and every contract valid."""
     import synth
-    from helpers import shipped_cylinder_text
+    from helpers import shipped_cylinder_text, with_fallback
     from synth.proof import STEP_ANY_ENTRIES
-    text = shipped_cylinder_text().replace(
-        "      lag: {max: 0.005}}", "      lag: {max: 0.005}, fallback: {after: 100 ms, then: rate, rate: 0.5}}")
+    text = with_fallback(shipped_cylinder_text(), "{after: 100 ms, then: rate, rate: 0.5}")
     law = synth.derive_law(synth.analyze(synth.load_model_text(text, "fallback.yaml")))
     assert "STATUS_TIMEOUT" in build_files(law, "float")["hydraulic_cylinder.c"]
     proof = prove(build_files(law, "float"), law, "float", only=(STEP_ENTRY,) + tuple(e for e, _ in STEP_ANY_ENTRIES))

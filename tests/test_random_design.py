@@ -62,11 +62,13 @@ scenarios:
 """
 
 
-def deviation_growth(law, k: float, lag: float, substeps: int = 10) -> float:
+def deviation_growth(control: CController, k: float, lag: float, substeps: int = 10) -> float:
     """How a small deviation of the initial position grows: its largest size over the run's last
     quarter over that in its first (below 1 where the loop contracts it); the plant and the lag
-    integrated here (RK4), the law the compiled C the build ships, held over each sample."""
+    integrated here (RK4), the law `control` (the compiled C the build ships) held over each sample;
+    `lag` > 0."""
     from synth.model.model import inline_definitions
+    law = control.law
     m = law.model
     x1, x2, a = (sympy.Symbol(n) for n in ("x1", "x2", "a"))
     defs = inline_definitions(m.definitions)
@@ -74,7 +76,6 @@ def deviation_growth(law, k: float, lag: float, substeps: int = 10) -> float:
     accel = sympy.sympify(m.dynamics[1]).xreplace(defs).xreplace(values).xreplace({m.inputs[0].sym: a})
     state = dict(zip((s.sym for s in m.states), (x1, x2)))
     f = sympy.lambdify((x1, x2, a), accel.xreplace(state), "numpy")
-    control = CController(law, "double", Path(_tmp()))
     refs = law.references
 
     def reference(t):
@@ -88,11 +89,8 @@ def deviation_growth(law, k: float, lag: float, substeps: int = 10) -> float:
             u, _ = control(z[None, :2], [reference(step * T)], [[0.0]])
             u = float(u[0, 0])
 
-            if lag == 0.0:
-                z[2] = u           # no lag: the input acts at once
-
             def d(z):
-                return np.array([z[1], f(z[0], z[1], z[2]), (u - z[2]) / lag if lag > 0 else 0.0])
+                return np.array([z[1], f(z[0], z[1], z[2]), (u - z[2]) / lag])
             for _ in range(substeps):
                 k1 = d(z)
                 k2 = d(z + h / 2 * k1)
@@ -112,23 +110,18 @@ def deviation_growth(law, k: float, lag: float, substeps: int = 10) -> float:
     return float(np.max(gap[-quarter:]) / np.max(gap[:quarter]))
 
 
-_TMP: list[str] = []
-
-
-def _tmp() -> str:
-    import tempfile
-    _TMP.append(tempfile.mkdtemp(prefix="synth-design-"))
-    return _TMP[-1]
-
-
 @fuzz_settings(2)
 @given(expressions(("x1", "x2"), max_leaves=6), expressions(("x1", "x2"), max_leaves=5),
        st.sampled_from(((-60, -80), (-90, -90), (-50, -120))))
 def test_random_plants_with_a_lag_get_a_design_the_loop_holds(f, g, poles):
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="synth-lag-") as tmp:
+        _design_holds(Path(tmp), f, g, poles)
+
+
+def _design_holds(directory: Path, f: str, g: str, poles) -> None:
     import contextlib
     import io
-    import tempfile
-    directory = Path(tempfile.mkdtemp(prefix="synth-lag-"))
     path = directory / "lagged.yaml"
     path.write_text(plant_text(f, g, poles))
     err = io.StringIO()
@@ -150,12 +143,13 @@ def test_random_plants_with_a_lag_get_a_design_the_loop_holds(f, g, poles):
     shipped = synth.design.shipped.shipped_law(synth.load_model(path))
     assert shipped.source == "recorded"
     corners = [(k, LAG) for k in (0.7, 1.3)]       # the lag's max: where the given poles fail
-    growth = {c: deviation_growth(shipped.law, *c) for c in corners}
+    control = CController(shipped.law, "double", directory / "shipped")
+    growth = {c: deviation_growth(control, *c) for c in corners}
     assert max(growth.values()) < GROWTH, (f, g, poles, shipped.poles_text(), growth)
     if shipped.record.changed and "unstable on" in shipped.record.reason:
         # the harness can tell: the given poles, unstable on a declared plant by the design's
         # analysis, let a deviation grow on one of the corners here too
-        given = synth.derive_law(synth.analyze(synth.load_model(path)))
+        given = CController(synth.derive_law(synth.analyze(synth.load_model(path))), "double", directory / "given")
         assert max(deviation_growth(given, *c) for c in corners) > GROWTH, (f, g, poles, shipped.record.reason)
 
 
