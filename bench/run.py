@@ -26,7 +26,7 @@ import baselines  # noqa: E402
 import chain  # noqa: E402
 
 import synth  # noqa: E402
-from synth.emit.c_code import emit_c  # noqa: E402
+from synth.emit.c.code import emit_c  # noqa: E402
 
 CYLINDER = ROOT / "examples" / "hydraulic_cylinder.yaml"
 POINTS = 1000

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from synth.symbolic.analysis import Analysis, analyze
 from synth.build import build_files, write_files
-from synth.emit.casadi_function import control_function, estimator_function, plant_function, step_function
+from synth.emit.casadi.function import control_function, estimator_function, plant_function, step_function
 from synth.model.expressions import symbol
 from synth.symbolic.law import ControlLaw, derive_law
 from synth.model.loader import load_model, load_model_text
@@ -22,7 +22,7 @@ from synth.model.model import Controller, EstimatorSpec, Measurement, Model, Par
 from synth.symbolic.estimator import EstimatorDesign, design_estimator
 from synth.symbolic.evaluator import LawEvaluator
 from synth.sim.simulate import SimulationResult, run_scenario, run_scenarios, write_result
-from synth.emit.summary import analysis_data, analysis_text
+from synth.emit.analysis.summary import analysis_data, analysis_text
 from synth.sweeps.runs import Vary, sweep
 from synth.sweeps.tune import tune
 from synth.sim.sampled_loop import robustness

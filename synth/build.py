@@ -1,7 +1,6 @@
 """Build: ControlLaw -> every artifact as {relative path: text}, and writing them to disk.
 
-`build_files` calls the pure emitters (C, CasADi, manifest, report) and merges
-their outputs; `write_files` is the only place that touches the file system,
+`build_files` runs the pure backends of `emit.registry` and merges their outputs; `write_files` is the only place that touches the file system,
 and `check_c_compiles` proves the C with the system compiler before a build
 reports success.
 The same model always gives byte-identical files.
@@ -24,20 +23,19 @@ from typing import Mapping
 
 import sympy
 
-from synth.emit.c_code import emit_c
-from synth.emit.cprinter import FLT_MAX, LiteralRangeError
-from synth.emit.casadi_function import emit_casadi
-from synth.emit.proof_harness import FOLDER as PROOF_FOLDER, emit_proof_harness
-from synth.emit.report import emit_manifest, emit_report
+from synth.emit.c.printer import FLT_MAX, LiteralRangeError
+from synth.emit.options import EmitOptions
+from synth.emit.proof.harness import FOLDER as PROOF_FOLDER
+from synth.emit.registry import BACKENDS
 from synth.errors import BuildError
 from synth.symbolic.law import ControlLaw
 
 
 def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
                 fmu_plant: bool = False, design: dict | None = None, proof: dict | None = None) -> dict[str, str]:
-    """All generated files for `law`; `real` is "double" or "float" (the C type); `design` says where
-    the shipped poles come from (`design.shipped.Shipped.data`: the recorded design), for manifest and report;
-    `proof` is what Frama-C's Eva proved of this C (`synth.proof.prove`), with the harness it ran.
+    """All generated files for `law` but the FMUs' (`fmu_members`): what every backend of the
+    registry (`emit.registry.BACKENDS`) that runs with these options gives; the arguments are
+    `emit.options.EmitOptions`' fields.
 
     Example:
         >>> from synth import analyze, derive_law, load_model
@@ -45,36 +43,45 @@ def build_files(law: ControlLaw, real: str = "double", fmu: bool = False,
         >>> sorted(build_files(law, "float"))
         ['manifest.json', 'pendulum.c', 'pendulum.casadi', 'pendulum.h', 'report.md']
     """
+    options = EmitOptions(real, fmu, fmu_plant, design, proof)
     if real == "float":
         check_float_range(law)
-    try:
-        c_files = emit_c(law, real)
-    except LiteralRangeError as exc:
-        raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
-                         **law.model.where("document")) from None
-    files: dict[str, str] = {}
-    parts = [c_files, emit_casadi(law), emit_manifest(law, real, fmu, fmu_plant, design, proof),
-             emit_report(law, real, design, proof)]
-    if proof is not None:
-        parts.append(emit_proof_harness(law, real))
-    for part in parts:
-        overlap = files.keys() & part.keys()
-        if overlap:
-            raise RuntimeError(f"two emitters produced {sorted(overlap)}")
-        files.update(part)
-    return dict(sorted(files.items()))
+    return _emitted(law, options, [b for b in BACKENDS if b.runs(options) and not b.packaged])
 
 
 def add_proof(files: dict[str, str], law: ControlLaw, proof: dict, real: str = "double", fmu: bool = False,
               fmu_plant: bool = False, design: dict | None = None) -> dict[str, str]:
     """`files` of build_files with `proof` in manifest and report, and the harness it ran (as
     build_files(..., proof=proof) gives them, without emitting the C again)."""
-    out = dict(files)
-    for part in (emit_manifest(law, real, fmu, fmu_plant, design, proof), emit_report(law, real, design, proof),
-                 emit_proof_harness(law, real)):
-        out.update(part)
-    return dict(sorted(out.items()))
+    options = EmitOptions(real, fmu, fmu_plant, design, proof)
+    again = _emitted(law, options, [b for b in BACKENDS if b.reads_proof and b.runs(options)])
+    return dict(sorted({**files, **again}.items()))
 
+
+def fmu_members(law: ControlLaw, fmu: bool = False, fmu_plant: bool = False) -> dict[str, dict[str, str]]:
+    """The archives the packaged backends give, `{identifier: {member: text}}`, for `package_fmu`."""
+    options = EmitOptions(fmu=fmu, fmu_plant=fmu_plant)
+    archives: dict[str, dict[str, str]] = {}
+    for path, text in _emitted(law, options, [b for b in BACKENDS if b.packaged and b.runs(options)]).items():
+        archive, _, member = path.partition("/")
+        archives.setdefault(archive.removesuffix(".fmu"), {})[member] = text
+    return archives
+
+
+def _emitted(law: ControlLaw, options: EmitOptions, backends) -> dict[str, str]:
+    """The backends' files merged in order; two backends writing one path is a bug."""
+    files: dict[str, str] = {}
+    for backend in backends:
+        try:
+            part = backend.emit(law, options)
+        except LiteralRangeError as exc:
+            raise BuildError(f"{exc} (a constant the law derives from the model): --float32 cannot represent it",
+                             **law.model.where("document")) from None
+        overlap = files.keys() & part.keys()
+        if overlap:
+            raise RuntimeError(f"two emitters produced {sorted(overlap)}")
+        files.update(part)
+    return dict(sorted(files.items()))
 
 
 def check_float_range(law: ControlLaw) -> None:

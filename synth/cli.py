@@ -203,15 +203,9 @@ def _build(args) -> int:
                 files = add_proof(files, law, proof, real, fmu=args.fmu, fmu_plant=args.fmu_plant,
                                   design=shipped.data())
         if args.fmu or args.fmu_plant:
-            from synth.build import package_fmu
-            from synth.emit import fmu
-            wanted = [(fmu.controller_identifier(law), lambda: fmu.emit_controller_fmu(law))] if args.fmu else []
-            if args.fmu and model.measurements:
-                wanted.append((fmu.firmware_identifier(law), lambda: fmu.emit_firmware_fmu(law)))
-            if args.fmu_plant:
-                wanted.append((fmu.plant_identifier(model), lambda: fmu.emit_plant_fmu(model)))
-            for ident, members in wanted:
-                files[f"{ident}.fmu"], built = package_fmu(members(), ident)
+            from synth.build import fmu_members, package_fmu
+            for ident, members in fmu_members(law, fmu=args.fmu, fmu_plant=args.fmu_plant).items():
+                files[f"{ident}.fmu"], built = package_fmu(members, ident)
                 binary = binary and built
         written = write_files(files, out)
     except SynthError as exc:
@@ -241,7 +235,7 @@ def _verify(shipped, notes: list[str], skip_without_compiler: bool = False):
     import shutil
     from synth.progress import Progress
     from synth.sim.sampled_loop import robustness, robustness_data
-    from synth.emit.summary import robustness_rows
+    from synth.emit.analysis.summary import robustness_rows
     from synth.design.internal import check_internal
     model = shipped.law.model
     if skip_without_compiler and not (shutil.which("cc") or shutil.which("gcc")):
@@ -418,7 +412,7 @@ def _warn(analysis, loop_verified: bool = False, internal_said: bool = False) ->
     """The analysis' warnings on stderr; where the build verified the loop as it runs on every declared
     plant, those of the error ODE's integrator chain are notes (that loop is what runs); where the
     build said the accepted zero dynamics in a line of its own (`internal_said`), not again."""
-    from synth.emit.summary import chain_note
+    from synth.emit.analysis.summary import chain_note
     analysis = _advised(analysis)
     for warning in analysis.warnings:
         if internal_said and warning in analysis.zero_dynamics_warnings:
@@ -433,7 +427,7 @@ def _warn(analysis, loop_verified: bool = False, internal_said: bool = False) ->
 def _analyze(args) -> int:
     from synth.design.shipped import shipped_model, shipped_text
     from synth.model.loader import load_model
-    from synth.emit.summary import analysis_data, analysis_text
+    from synth.emit.analysis.summary import analysis_data, analysis_text
     from synth.symbolic.analysis import analyze
     model = load_model(args.model)
     shipped_as, record, path, given, stale = shipped_model(model, stale="given")

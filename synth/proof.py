@@ -1,6 +1,6 @@
 """Proof stage: the generated C and its Eva harness -> Frama-C runs -> the `proof` record.
 
-`prove` writes the build's C and `emit.proof_harness`'s files into a temporary folder, runs
+`prove` writes the build's C and `emit.proof.harness`'s files into a temporary folder, runs
 Frama-C's Eva once per entry point of the harness (in parallel), and reads its property
 report: every alarm (an operation Eva cannot prove free of run-time errors) with its kind and
 line, and the status of every contract of the generated functions.  `synth_eva_control` runs
@@ -33,7 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Mapping
 
-from synth.emit.proof_harness import ENTRIES, FOLDER, STEP_ANY_ENTRIES, STEP_ENTRY, emit_proof_harness, harness_box
+from synth.emit.proof.harness import ENTRIES, FOLDER, STEP_ANY_ENTRIES, STEP_ENTRY, emit_proof_harness, harness_box
 from synth.errors import BuildError
 from synth.symbolic.estimator import estimator_of
 from synth.symbolic.law import ControlLaw

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.emit.c_code import emit_c, params_struct
-from synth.emit.c_estimator import state_layout
+from synth.emit.c.code import emit_c, params_struct
+from synth.emit.c.estimator import state_layout
 from synth.symbolic.estimator import estimator_of
 
 from helpers import STRICT

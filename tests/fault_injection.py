@@ -33,10 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
-from synth.emit.c_estimator import state_layout, step_status
-from synth.emit.cprinter import c_name
-from synth.emit.plant_code import emit_plant
+from synth.emit.c.code import STATUS, Interface, emit_c, params_struct
+from synth.emit.c.estimator import state_layout, step_status
+from synth.emit.c.printer import c_name
+from synth.emit.plant.code import emit_plant
 from synth.sim.sampled_loop import declared_plants
 from synth.sim.simulate import ScenarioRunner, lag_gains
 
@@ -434,8 +434,8 @@ class FaultHarness:
         self.period = runner.scenario.sample_time
         steps = int(round((SETTLE_S * 1.5 + AFTER_S) / self.period))
         self.seq_len = steps + int(round(2.0 / self.period)) + 10
-        from synth.emit.c_code import guard_source
-        from synth.emit.cprinter import used_guards
+        from synth.emit.c.code import guard_source
+        from synth.emit.c.printer import used_guards
         guards = guard_source("double", "double", used_guards(meas_body + "\n" + out_body))
         n_state = sum(size for _, size, _ in state_layout(design))
         text = HARNESS.format(
@@ -536,8 +536,8 @@ class FaultHarness:
 
 def _plain_body(loads, outputs) -> str:
     """C statements (double) computing outputs from loads; every symbol is a load."""
-    from synth.emit.cprinter import CPrinter
-    from synth.emit.cstatements import Scope
+    from synth.emit.c.printer import CPrinter
+    from synth.emit.c.statements import Scope
     printer = CPrinter({sym: src for sym, src in loads}, "double")
     scope = Scope(printer, "double", indent=1)
     scope.assign(list(outputs), [False] * len(outputs))

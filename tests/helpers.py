@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 import synth
-from synth.emit.c_code import emit_c, params_struct
+from synth.emit.c.code import emit_c, params_struct
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "tests" / "models"
@@ -134,7 +134,7 @@ class CController:
         self.fn.restype = ctypes.c_int
         self.law = law
         #: the params fields (model parameters, then gains), as the CasADi function takes them
-        self.param_values = np.array([v for _, v, *_ in synth.emit.c_code.Interface.of(law).params])
+        self.param_values = np.array([v for _, v, *_ in synth.emit.c.code.Interface.of(law).params])
         self.default_params = params_struct(self.dll, law, dtype=self.np_type)
         self.nu = len(law.model.inputs)
 

@@ -9,7 +9,7 @@ import sympy
 
 import synth
 from synth.model.expressions import symbol
-from synth.emit.summary import analysis_data
+from synth.emit.analysis.summary import analysis_data
 
 from helpers import CYLINDER, MODELS, chain_module
 
@@ -226,7 +226,7 @@ def test_cylinder_zero_dynamics_is_the_pressure_level():
 
 
 def test_zero_dynamics_text_names_the_law_and_the_stability_per_operating_point():
-    from synth.emit.summary import analysis_text
+    from synth.emit.analysis.summary import analysis_text
     a = synth.analyze(synth.load_model(CYLINDER))
     text = analysis_text(a)
     assert "where U is the law at zero error" in text

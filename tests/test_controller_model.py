@@ -113,7 +113,7 @@ def test_the_sampled_loop_is_the_derivative_of_the_simulated_loop_on_the_plant()
     runs = LoopRuns(law_of(model))
     _, runner, loop, traj = runs.runs[0]
     pp = np.ascontiguousarray(loop.plant_vector(runner.plant_values, {}))
-    params = synth.emit.c_code.params_struct(runner.compiled.dll, runner.law)
+    params = synth.emit.c.code.params_struct(runner.compiled.dll, runner.law)
 
     def step(x, k):
         return simulated_sample(runner, params, pp, x, k)

@@ -10,7 +10,7 @@ import sympy
 import pytest
 
 import synth
-from synth.emit.c_code import STATUS
+from synth.emit.c.code import STATUS
 
 import paper
 
@@ -135,7 +135,7 @@ def clipped_eq19(x, ref, dist, p):
 def test_cylinder_c_matches_paper_eq19(tmp_path):
     law = paper_law()
     c = CController(law, "double", tmp_path)
-    names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
+    names = [p[0] for p in synth.emit.c.code.Interface.of(law).params]
     params = dict(zip(names, c.param_values))
     x, ref, dist = random_inputs(law, 3000, seed=4)
     rng = np.random.default_rng(4)
@@ -260,10 +260,10 @@ def test_params_update_and_defaults_agree(path, tmp_path):
     default = np.ctypeslib.as_array(ctypes.cast(getattr(c.dll, f"{law.model.name}_params_default"),
                                                 ctypes.POINTER(ctypes.c_double)), (len(c.default_params),))
     np.testing.assert_allclose(default, c.default_params, rtol=1e-15)
-    assert not any(str(g.sym) in str(e) for _, e in synth.emit.c_code.derived_terms(law) for g in law.gains)
+    assert not any(str(g.sym) in str(e) for _, e in synth.emit.c.code.derived_terms(law) for g in law.gains)
     x, ref, dist = random_inputs(law, 200, seed=5)
     values = c.param_values.copy()
-    names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
+    names = [p[0] for p in synth.emit.c.code.Interface.of(law).params]
     values[names.index(str(law.gains[0].sym))] *= 1.5          # a gain
     values[0] *= 1.1                                           # a physical parameter
     u_c, st_c = c(x, ref, dist, values)

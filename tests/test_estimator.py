@@ -19,7 +19,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import synth
-from synth.emit.casadi_function import estimator_function
+from synth.emit.casadi.function import estimator_function
 from synth.errors import ModelError, SynthError
 from synth.sim.simulate import ScenarioRunner, run_scenario
 from synth.symbolic.estimator import cascade_coefficients, design_estimator
@@ -199,7 +199,7 @@ def test_a_float32_prediction_that_cannot_be_followed_is_held_and_reported(tmp_p
     with STATUS_ESTIMATOR, the command finite and in its limits; in the nominal hold nothing of it acts.
     (That the bound makes the float32 step provable is test_field's proof test.)"""
     from synth.design.shipped import shipped_law
-    from synth.emit.c_estimator import tangent_bound
+    from synth.emit.c.estimator import tangent_bound
     law = shipped_law(synth.load_model(str(MODELS / "field" / "maglev.yaml"))).law
     c = CStep(law, tmp_path, "float")
     ref = np.array([0.01, 0.0, 0.0, 0.0])
@@ -240,8 +240,8 @@ def test_a_nonfinite_measurement_is_skipped_and_never_poisons_the_state(tmp_path
 def test_bad_tuning_is_reported_by_params_update_and_never_poisons_the_state(tmp_path):
     law = law_of(str(CYLINDER))
     c = CStep(law, tmp_path)
-    fields = [f[0] for f in synth.emit.c_code.Interface.of(law).params]
-    values = [f[1] for f in synth.emit.c_code.Interface.of(law).params]
+    fields = [f[0] for f in synth.emit.c.code.Interface.of(law).params]
+    values = [f[1] for f in synth.emit.c.code.Interface.of(law).params]
     update = getattr(c.dll, "hydraulic_cylinder_params_update")
     meas, ref = _replay("bell", 5)
     for field, value in (("r_s", 0.0), ("T_s", -1.0), ("q_x2", np.nan), ("sigma0_x2", -1.0)):
@@ -360,7 +360,7 @@ def test_params_update_refuses_any_field_not_finite_and_an_estimated_nominal_out
     outside its declared range (where its estimate starts): DOMAIN, valid 0, and _step gives the
     fallback with the state untouched (fault fuzzing of the issue: m_ta = inf was accepted, then z
     went non-finite)."""
-    from synth.emit.c_code import STATUS, Interface, params_buffer, params_update_function
+    from synth.emit.c.code import STATUS, Interface, params_buffer, params_update_function
     domain = dict((n, bit) for n, bit, _ in STATUS)["DOMAIN"]
     law = law_of(str(CYLINDER))
     c = CStep(law, tmp_path)
@@ -390,7 +390,7 @@ def test_params_update_refuses_any_field_not_finite_and_an_estimated_nominal_out
     before = c.state.copy()
     status, u = c.step(np.zeros(nm), np.zeros(4))
     # the state untouched but for the sensors' reaches: unfollowed, the machine may be anywhere
-    from synth.emit.c_estimator import reach_caps
+    from synth.emit.c.estimator import reach_caps
     assert np.array_equal(c.member("reach"), reach_caps(c.design))
     c.member("reach")[:] = 0.0          # as _init left it (every sensor read)
     assert status & domain and u[0] == 0.0 and np.array_equal(c.state, before)
@@ -441,8 +441,8 @@ def test_a_prefilter_too_fast_for_the_exponentials_scaling_holds_and_says_so(tmp
     bounded whatever the fields hold): the cart's w T times its companion norm (8 w T) just inside
     2^15 is discretized (the filter then passes the reference on within a sample, as the exact ZOH
     does), just outside it holds with DOMAIN (Phi = I, Gamma = 0) and the step runs the fallback."""
-    from synth.emit.c_code import STATUS, Interface, params_buffer, params_update_function
-    from synth.emit.c_estimator import MAX_SQUARINGS
+    from synth.emit.c.code import STATUS, Interface, params_buffer, params_update_function
+    from synth.emit.c.estimator import MAX_SQUARINGS
     domain = dict((n, bit) for n, bit, _ in STATUS)["DOMAIN"]
     law = law_of(str(CART))
     c = CStep(law, tmp_path)
@@ -469,7 +469,7 @@ def test_an_input_fallback_holds_or_rate_limits_the_command_while_the_encoder_is
     estimate alone; with `fallback: {after: 100 ms, then: hold | rate, rate: 0.5}` it keeps the last
     command, or moves at most 0.5 per s, from 0.1 s after the encoder's last fused reading
     (STATUS_TIMEOUT) until the encoder is back."""
-    from synth.emit.c_estimator import TIMEOUT_STATUS
+    from synth.emit.c.estimator import TIMEOUT_STATUS
 
     def run(fallback, directory):
         text = with_fallback(shipped_cylinder_text(), fallback) if fallback else shipped_cylinder_text()
@@ -769,10 +769,10 @@ def test_random_plants_reach_grows_by_the_casadi_change(specs):
     noise; to the rounding of the C's form (Phi P Phi')_ii - 2 (Phi P)_ii + P_ii of that variance."""
     import tempfile
     from pathlib import Path
-    from synth.emit.c_code import Interface
-    from synth.emit.c_estimator import REACH_STDS, direct_indices, reach_caps
-    from synth.emit.casadi_function import change_function
-    from synth.emit.cprinter import c_name
+    from synth.emit.c.code import Interface
+    from synth.emit.c.estimator import REACH_STDS, direct_indices, reach_caps
+    from synth.emit.casadi.function import change_function
+    from synth.emit.c.printer import c_name
     for k, text, law, design in _measured_random_plants(specs):
         j = direct_indices(design)[0]
         assert j == 0 and direct_indices(design)[1] is None      # m1 = x1 has a reach, m2 has none

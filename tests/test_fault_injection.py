@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import synth
-from synth.emit.c_code import Interface
+from synth.emit.c.code import Interface
 from fault_injection import EVENTS, FaultHarness, FaultResults
-from synth.emit.c_estimator import STEP_STATUS
+from synth.emit.c.estimator import STEP_STATUS
 from helpers import CYLINDER, MODELS, ROOT
 from synth.design.shipped import shipped_law
 
@@ -254,7 +254,7 @@ def test_an_input_fallback_closes_the_valve_while_the_encoder_is_not_fused(tmp_p
     never before; when the encoder reads true again and is fused, the law's command is back and
     TIMEOUT gone (hold and rate: test_estimator, on the step alone)."""
     from helpers import shipped_cylinder_text, with_fallback
-    from synth.emit.c_estimator import TIMEOUT_STATUS, state_layout
+    from synth.emit.c.estimator import TIMEOUT_STATUS, state_layout
     from synth.symbolic.estimator import estimator_of
     text = with_fallback(shipped_cylinder_text(), CLOSE_ON_ENCODER)
     law = synth.derive_law(synth.analyze(synth.load_model_text(text, "fallback.yaml")))

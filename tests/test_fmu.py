@@ -15,7 +15,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 import synth  # noqa: E402
 from synth.build import package_fmu  # noqa: E402
 from synth.cli import main  # noqa: E402
-from synth.emit.fmu import controller_identifier, emit_controller_fmu  # noqa: E402
+from synth.emit.fmu.export import controller_identifier, emit_controller_fmu  # noqa: E402
 from synth.sim import simulate  # noqa: E402
 
 from helpers import CYLINDER, LAW_MODELS, CController, law_of, random_inputs  # noqa: E402
@@ -94,7 +94,7 @@ def test_a_gain_set_in_the_fmu_acts_like_the_params_struct(tmp_path):
     c = CController(law, "double", tmp_path)
     x, ref, dist = random_inputs(law, 50, seed=21)
     values = c.param_values.copy()
-    names = [p[0] for p in synth.emit.c_code.Interface.of(law).params]
+    names = [p[0] for p in synth.emit.c.code.Interface.of(law).params]
     values[names.index("c1_y")] *= 2.0
     values[names.index("m_ta")] *= 1.2      # a physical parameter: params_update inside the FMU
     u_c, st_c = c(x, ref, dist, values)
@@ -142,7 +142,7 @@ def test_fmu_without_fmpy_is_a_located_error(tmp_path, capsys, monkeypatch):
 
 
 def build_plant_fmu(model, directory: Path) -> Path:
-    from synth.emit.fmu import emit_plant_fmu, plant_identifier
+    from synth.emit.fmu.export import emit_plant_fmu, plant_identifier
     return _write_fmu(emit_plant_fmu(model), plant_identifier(model), directory)
 
 
@@ -152,7 +152,7 @@ class PlantSlave:
     and their derivatives (orders 1-5, FMI input derivatives)."""
 
     def __init__(self, model, scenario, tmp: Path):
-        from synth.emit.fmu import PLANT_INPUT_ORDER
+        from synth.emit.fmu.export import PLANT_INPUT_ORDER
         from synth.sim.signals import derivative_functions
         md = read_model_description(str(build_plant_fmu(model, tmp / "p")))
         unzipped = fmpy.extract(str(tmp / "p" / f"{model.name}_plant.fmu"), unzipdir=str(tmp / "pu"))
@@ -173,7 +173,7 @@ class PlantSlave:
 
     def sample(self, t0: float, h: float, u) -> None:
         """Hold u over one controller sample of length h, communicating at every RK4 step."""
-        from synth.emit.fmu import PLANT_INPUT_ORDER, PLANT_SUBSTEPS
+        from synth.emit.fmu.export import PLANT_INPUT_ORDER, PLANT_SUBSTEPS
         self.fmu.setReal([self.vr[f"u.{u_.name}"] for u_ in self.model.inputs], list(u))
         for j in range(PLANT_SUBSTEPS):
             t = t0 + j * (h / PLANT_SUBSTEPS)
@@ -251,7 +251,7 @@ def test_firmware_fmu_on_the_plant_fmu_reproduces_the_measured_run(tmp_path):
     disturbance as ideal sensors would, follows `synth simulate`'s run of the same scenario to 1e-9
     until the Stribeck region (as the controller FMU above); reading the outputs twice at a point
     never steps twice; the estimates it outputs are the ones simulate records."""
-    from synth.emit.fmu import emit_firmware_fmu, firmware_identifier
+    from synth.emit.fmu.export import emit_firmware_fmu, firmware_identifier
     text = CYLINDER.read_text()
     block = text[text.index("  bell_measured:"):text.index("  damped_measured:")]
     ideal = block[:block.index("    sensors:")] + "    sensors:\n      s: {resolution: 0}\n"

@@ -208,14 +208,16 @@ def test_directory_with_foreign_files_is_refused(capsys, tmp_path):
 # the build proves its C
 
 def test_c_the_compiler_rejects_is_an_internal_error(capsys, tmp_path, monkeypatch):
+    from dataclasses import replace
     import synth.build
-    real_emit = synth.build.emit_c
+    from synth.emit.registry import BACKENDS
 
-    def broken(law, real):
-        files = real_emit(law, real)
+    def broken(law, options):
+        files = BACKENDS[0].emit(law, options)
         return {k: (v + "\nint broken(void) { return undeclared; }\n" if k.endswith(".c") else v)
                 for k, v in files.items()}
-    monkeypatch.setattr(synth.build, "emit_c", broken)
+    assert BACKENDS[0].name == "c"
+    monkeypatch.setattr(synth.build, "BACKENDS", (replace(BACKENDS[0], emit=broken),) + BACKENDS[1:])
     code, out, err = run(capsys, str(CYLINDER), "-o", str(tmp_path / "out"))
     assert code == 2 and "does not compile" in err and out == ""
     assert not (tmp_path / "out").exists()

@@ -192,7 +192,7 @@ def _cylinder_with_jump_side(line: str = JUMP_SIDE_LINE) -> str:
 def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tmp_path):
     """Inside the band the law's friction follows y_ref' -- the compiled C, CasADi and NumPy alike --
     outside it x2's sign, as the law without the declaration does everywhere."""
-    from synth.emit.casadi_function import control_function
+    from synth.emit.casadi.function import control_function
     from synth.symbolic.evaluator import LawEvaluator
     with_side = synth.derive_law(synth.analyze(synth.load_model_text(_cylinder_with_jump_side(), "side.yaml")))
     plain = paper_law()
@@ -207,7 +207,7 @@ def test_jump_side_takes_the_friction_side_from_the_reference_near_a_reversal(tm
     for name, law in (("side", with_side), ("plain", plain)):
         c = CController(law, "double", tmp_path / name)
         fn, ev = control_function(law), LawEvaluator(law)
-        values = [v for _, v, *_ in synth.emit.c_code.Interface.of(law).params]
+        values = [v for _, v, *_ in synth.emit.c.code.Interface.of(law).params]
         rows = []
         for x, ref in points:
             u_c = c(x, ref, dist)[0][0, 0]
@@ -246,10 +246,10 @@ def test_jump_side_and_expected_jumps_together_are_a_located_error(tmp_path, cap
 @functools.lru_cache(maxsize=None)
 def _jump_side_implementations():
     import tempfile
-    from synth.emit.casadi_function import control_function
+    from synth.emit.casadi.function import control_function
     from synth.symbolic.evaluator import LawEvaluator
     law = synth.derive_law(synth.analyze(synth.load_model_text(_cylinder_with_jump_side(), "side.yaml")))
-    values = [v for _, v, *_ in synth.emit.c_code.Interface.of(law).params]
+    values = [v for _, v, *_ in synth.emit.c.code.Interface.of(law).params]
     return CController(law, "double", Path(tempfile.mkdtemp())), control_function(law), LawEvaluator(law), values
 
 

@@ -20,7 +20,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from synth.build import build_files
-from synth.emit.proof_harness import emit_proof_harness
+from synth.emit.proof.harness import emit_proof_harness
 from synth.proof import STEP_ENTRY, frama_c, prove, proven
 from synth.symbolic.domain import box
 from synth.symbolic.estimator import estimator_of
@@ -216,7 +216,7 @@ def test_the_box_names_every_interval_the_model_does_not_declare():
     the model does not declare (dF_d/dt, the references' derivatives) from the sampling domain and
     says so (the report lists them, `box_not_declared`); a model without them gets the sampling
     domain's intervals, named as such."""
-    from synth.emit.proof_harness import harness_box
+    from synth.emit.proof.harness import harness_box
     box = {f"{r['where']} {r['name']}": r for r in harness_box(law_of(str(CYLINDER)))}
     assert box["x x1"]["why"] == box["x x2"]["why"] == box["x x3"]["why"] == box["dist F_d"]["why"] == "declared"
     assert box["dist F_d^(1)"]["why"] == "the sampling domain's magnitude of a derivative"
@@ -258,7 +258,7 @@ def test_prove_writes_the_proof_into_manifest_report_and_proof_folder(tmp_path):
     assert (out / "proof" / "pendulum_eva.c").exists() and (out / "proof" / "eva_prelude.h").exists()
     report = (out / "report.md").read_text()
     elsewhere = manifest["proof"]["box_not_declared"]
-    from synth.emit.proof_harness import harness_box
+    from synth.emit.proof.harness import harness_box
     assert [r["from"] for r in elsewhere] == [r["why"] for r in harness_box(law_of(model)) if r["why"] != "declared"]
     for r in elsewhere:
         assert f"| `{r['input']}` | [{r['lo']}, {r['hi']}] | {r['from']} |" in report
@@ -305,7 +305,7 @@ def test_random_plants_keep_their_contract_on_any_double(specs):
 
 def test_a_reading_unbounded_over_the_boxes_is_any_large_number(monkeypatch):
     import sympy
-    from synth.emit import proof_harness
+    from synth.emit.proof import harness as proof_harness
     law = law_of(str(MODELS / "measured_cart.yaml"))
     monkeypatch.setattr(proof_harness, "interval_of", lambda expr, boxes: (-sympy.oo, sympy.Integer(3)))
     harness = emit_proof_harness(law)["proof/measured_cart_eva.c"]

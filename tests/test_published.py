@@ -13,7 +13,7 @@ import sympy
 
 import synth
 from synth.errors import AnalysisError, ModelError
-from synth.emit.summary import analysis_data
+from synth.emit.analysis.summary import analysis_data
 
 from helpers import PUBLISHED, published_models
 

@@ -29,7 +29,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import synth
-from synth.emit.c_code import Interface, emit_c, params_struct
+from synth.emit.c.code import Interface, emit_c, params_struct
 from synth.errors import SynthError
 
 from helpers import STRICT, fuzz_settings, random_inputs

@@ -23,9 +23,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from synth.symbolic.casadi_bridge import Translator
-from synth.emit.c_code import guard_source
-from synth.emit.cprinter import CPrinter, LiteralRangeError, used_guards
-from synth.emit.cstatements import Scope
+from synth.emit.c.code import guard_source
+from synth.emit.c.printer import CPrinter, LiteralRangeError, used_guards
+from synth.emit.c.statements import Scope
 from synth.errors import ExpressionError
 from sympy.printing.numpy import NumPyPrinter
 

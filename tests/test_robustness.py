@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import synth
-from synth.emit.c_code import params_struct
+from synth.emit.c.code import params_struct
 from synth.model.model import Parameter
 from synth.sim.sampled_loop import LoopRuns, MARGIN_RESOLUTION, robustness
 from synth.sim.simulate import ScenarioRunner

@@ -20,7 +20,7 @@ import synth
 from synth.design.record import DesignError, read_record_text, record_text
 from synth.design.search import design_record, robust_design
 from synth.design.shipped import check_record, shipped_law
-from synth.emit.casadi_function import step_function
+from synth.emit.casadi.function import step_function
 from synth.errors import SynthError
 from synth.symbolic.gains import sampled_loop_stable, schedule_mixture, schedule_weights
 

@@ -19,7 +19,7 @@ import synth
 from synth.design.record import DesignError, read_record_text, record_text
 from synth.design.search import configurations, design_record, robust_design
 from synth.design.shipped import check_record, shipped_law
-from synth.emit.casadi_function import step_function
+from synth.emit.casadi.function import step_function
 from synth.sim.sampled_loop import declared_plants
 from synth.sim.simulate import ScenarioRunner
 from synth.errors import SynthError

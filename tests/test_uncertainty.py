@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 import synth
 from synth.cli import main
-from synth.emit.c_code import Interface
-from synth.emit.casadi_function import estimator_function, step_function
+from synth.emit.c.code import Interface
+from synth.emit.casadi.function import estimator_function, step_function
 from synth.sim.simulate import ScenarioRunner
 
 from estimator_helpers import CStep

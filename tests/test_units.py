@@ -545,7 +545,7 @@ def test_the_fmus_units_are_modelica_unit_strings():
     `N.s/m`, `Ohm`): factors joined by dots, integer exponents after the symbol, one slash; only a
     unit with a fractional power (a process noise per sqrt(s)), which that syntax cannot write,
     keeps its own spelling. Every unit a variable uses is defined, under the same name."""
-    from synth.emit.fmu import emit_controller_fmu, emit_plant_fmu
+    from synth.emit.fmu.export import emit_controller_fmu, emit_plant_fmu
     from helpers import CYLINDER, law_of
     factor = r"[A-Za-z%]+(?:[-+]?\d+)?"
     grammar = re.compile(rf"^(?:1|{factor}(?:\.{factor})*)(?:/(?:{factor}|\({factor}(?:\.{factor})+\)))?$")

@@ -1,11 +1,14 @@
-"""Jinja2 environment for all text output; templates live in the package `synth.templates`.
+"""Jinja2 environment for all text output; each backend keeps its templates beside its code.
 
-StrictUndefined makes a missing variable an error instead of empty text, and
-templates are read through importlib.resources so they work from a wheel.
+A template is named `<backend>/<file>` and read from `synth/emit/<backend>/templates/<file>`
+(`c/c_step.c.j2`), through importlib.resources so it works from a wheel; a template of one backend
+may include another's by the same name (the FMU plant includes `c/c_guards.j2`).
+StrictUndefined makes a missing variable an error instead of empty text.
 
 Example:
-    >>> "hydraulic" in render("report.md.j2", **{}) # doctest: +SKIP
-    True
+    >>> render("c/c_header.h.j2")
+    Traceback (most recent call last):
+    jinja2.exceptions.UndefinedError: 'name' is undefined
 """
 from __future__ import annotations
 
@@ -16,7 +19,13 @@ import jinja2
 
 
 def _load(name: str) -> str:
-    return resources.files("synth.templates").joinpath(name).read_text(encoding="utf-8")
+    backend, sep, file = name.partition("/")
+    if not sep or "/" in file or not backend.isidentifier():
+        raise jinja2.TemplateNotFound(name)
+    path = resources.files(f"synth.emit.{backend}").joinpath("templates", file)
+    if not path.is_file():
+        raise jinja2.TemplateNotFound(name)
+    return path.read_text(encoding="utf-8")
 
 
 @lru_cache(maxsize=1)
@@ -28,11 +37,5 @@ def environment() -> jinja2.Environment:
 
 
 def render(template: str, **context) -> str:
-    """Render a template from `templates/` with `context`.
-
-    Example:
-        >>> render("c_header.h.j2")  # doctest: +SKIP
-        Traceback (most recent call last):
-        jinja2.exceptions.UndefinedError: 'name' is undefined
-    """
+    """Render the template `<backend>/<file>` with `context`."""
     return environment().get_template(template).render(**context)

@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from synth.emit.casadi_function import plant_function
+from synth.emit.casadi.function import plant_function
 from synth.identification.data import Record
 from synth.model.model import Model
 from synth.progress import QUIET
@@ -135,7 +135,7 @@ class Problem:
         self.piece = piece.map(max(1, sum(len(pc.start) for pc in self.pieces)), "thread", threads)
         self.read = read
         self.step = step
-        #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi_function)
+        #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi.function)
         self.plant = plant
 
     def _state_scale(self) -> np.ndarray:

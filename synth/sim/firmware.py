@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.emit.c_code import emit_c, params_buffer, params_update_function
+from synth.emit.c.code import emit_c, params_buffer, params_update_function
 from synth.errors import ScenarioError
 from synth.symbolic.interface import Interface
 from synth.symbolic.estimator import estimator_of
@@ -89,7 +89,7 @@ class HostFirmware:
         design = estimator_of(law)
         self.state_size = 0
         if design is not None:
-            from synth.emit.c_estimator import state_layout
+            from synth.emit.c.estimator import state_layout
             self.state_size = sum(size for _, size, _ in state_layout(design))
             self._init = getattr(self.dll, f"{name}_init")
             self._init.argtypes, self._init.restype = [vp] * 3, ctypes.c_int

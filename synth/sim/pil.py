@@ -1,7 +1,7 @@
 """Processor in the loop: the float32 firmware on an emulated Cortex-M4F, driven by the host's plant.
 
 `TargetFirmware(law)` builds the firmware C (`emit_c(law, "float")`) and the target
-runtime (`synth.emit.pil_runtime`) with `arm-none-eabi-gcc` for the Cortex-M4F
+runtime (`synth.emit.pil.runtime`) with `arm-none-eabi-gcc` for the Cortex-M4F
 (-O2, FPv4-SP, hard-float ABI, newlib's libm), links them for QEMU's `mps2-an386`
 board and runs the image under `qemu-system-arm`. The host sends each sample's
 inputs over semihosting and reads u, the status and (on sensors) the step's state
@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.emit.c_code import emit_c
-from synth.emit.pil_runtime import pil_runtime
+from synth.emit.c.code import emit_c
+from synth.emit.pil.runtime import pil_runtime
 from synth.errors import ScenarioError
 from synth.symbolic.interface import Interface
 from synth.symbolic.estimator import estimator_of
@@ -122,7 +122,7 @@ class TargetFirmware:
         #: where _step keeps the law's x, dist and ref in its state: _control is measured there too
         self._law_inputs = None
         if design is not None:
-            from synth.emit.c_estimator import state_layout
+            from synth.emit.c.estimator import state_layout
             offsets, at = {}, 0
             for member, size, _ in state_layout(design):
                 offsets[member] = (at, size)

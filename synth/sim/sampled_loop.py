@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 import sympy
 
-from synth.emit.c_code import Interface
+from synth.symbolic.interface import Interface
 from synth.model.model import Uncertain, delay_name, lag_name, plant_of
 from synth.emit.templating import render
 from synth.sim.firmware import PendingLibrary
@@ -214,12 +214,12 @@ def uncertain_parameters(model) -> list[Uncertain]:
 class _Loop:
     """One sample of the closed loop of a scenario (the plant RK4 over the sample with the command
     held, the law, the estimator) as CasADi MX, and its Jacobian-vector product J v compiled to C
-    together with the drivers of `templates/loop_growth.c.j2`: the growth of a deviation along a
+    together with the drivers of `emit/plant/templates/loop_growth.c.j2`: the growth of a deviation along a
     whole trajectory is one C call, which releases the GIL, so plants run in parallel threads.
     The compiler starts when the loop is built and runs until the first evaluation."""
 
     def __init__(self, law: ControlLaw, runner, substeps: int):
-        from synth.emit.casadi_function import StepGraph, control_function, plant_function
+        from synth.emit.casadi.function import StepGraph, control_function, plant_function
         m = law.model
         self.law, self.runner = law, runner
         iface = Interface.of(law)
@@ -342,7 +342,7 @@ class _Loop:
         generator.add(loop)
         if gain is not None:
             generator.add(gain)
-        self.source = generator.dump() + render("loop_growth.c.j2", name="synth_loop",
+        self.source = generator.dump() + render("plant/loop_growth.c.j2", name="synth_loop",
                                                 gain="synth_gain" if gain is not None else None)
         self.has_gain = gain is not None
         self.library = _library(self.source)
@@ -590,7 +590,7 @@ def _manifold_jacobian(law: ControlLaw):
     m = law.model
     if an.internal_dynamics_dim <= 0:
         return None
-    from synth.emit.casadi_function import _arguments
+    from synth.emit.casadi.function import _arguments
     (x, sig, p), env = _arguments(("x", m.state_syms), ("sig", [s.sym for s in law.disturbances]),
                                 ("p", [q.sym for q in m.parameters]))
     tr = Translator(env)
@@ -840,7 +840,7 @@ _ANALYSED: dict[str, "Robustness"] = {}
 def _content_key(law: ControlLaw, controller, margins: bool, substeps) -> str:
     """What a sampled-loop analysis depends on: the law's C (gains, parameters, estimator and its
     tuning), the model (plant, scenarios), the overrides."""
-    from synth.emit.c_code import emit_c
+    from synth.emit.c.code import emit_c
     text = "".join(emit_c(law, "double").values())
     model = replace(law.model, source="", lines={})
     return hashlib.sha256(f"{text}\n{model!r}\n{sorted((controller or {}).items())}\n{margins}\n{substeps}"

@@ -30,8 +30,10 @@ import numpy as np
 import sympy
 
 from synth.symbolic.analysis import analyze
-from synth.emit.c_code import STATUS, Interface, emit_c, params_struct
-from synth.emit.plant_code import emit_plant
+from synth.emit.c.code import emit_c, params_struct
+from synth.symbolic.contract import STATUS
+from synth.symbolic.interface import Interface
+from synth.emit.plant.code import emit_plant
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
 from synth.model.model import Model, Scenario, delay_name, inline_definitions, lag_name, plant_of
@@ -479,7 +481,7 @@ class _Sensors:
     quantized to the resolution, `delay` samples late.  Also the bookkeeping of the estimates."""
 
     def __init__(self, law: ControlLaw, scenario: Scenario, plant: Model):
-        from synth.emit.c_estimator import state_layout
+        from synth.emit.c.estimator import state_layout
         from synth.symbolic.estimator import estimator_of
         self.law, self.scenario = law, scenario
         model = law.model

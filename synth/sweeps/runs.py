@@ -119,7 +119,7 @@ def run_batch(model_text: str, source: str, scenario: str, runs: list[tuple[int,
 def check_varies(model, varies: list[Vary], where: dict) -> None:
     from synth.symbolic.analysis import analyze
     from synth.symbolic.law import derive_law
-    from synth.emit.c_code import Interface
+    from synth.symbolic.interface import Interface
     lags = {lag_name(u.name) for u in model.inputs if u.lag is not None}
     delays = {delay_name(u.name) for u in model.inputs}
     fields = {f.field for f in Interface.of(derive_law(analyze(model))).params} | lags

@@ -31,6 +31,9 @@ SINGULAR_LIMIT = {"double": 1e12, "float": 1e6}
 #: the C computes is then bounded by |w| / FLOOR, visibly to a static analyser (no overflow for
 #: |w| < 1e158 in double, 3e18 in float)
 SINGULAR_FLOOR = {"double": 1e-150, "float": 1e-20}
+#: variances of the EKF's scaled covariance are kept inside [min, max] by every implementation of
+#: `_step` (float: the floor above its resolution)
+VARIANCE_BOUNDS = {"double": (1e-15, 1e6), "float": (1e-13, 1e6)}
 
 
 def fallback_value(lo: float | None, hi: float | None) -> float:

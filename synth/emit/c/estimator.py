@@ -1,6 +1,6 @@
 """C of `<name>_step`: EstimatorDesign -> template context (estimator, filters, overlap compensation).
 
-`c_code.emit_c` adds this context when the model has measurements; the
+`c.code.emit_c` adds this context when the model has measurements; the
 template `c_step.c.j2` lays it out.  The Python side plans the model-specific
 statements (the augmented right-hand side with its scaled Jacobian, the
 measurement functions, where the law's x[] and dist[] come from, cascade
@@ -20,9 +20,10 @@ import math
 
 import sympy
 
-from synth.emit.cprinter import FLT_MAX, CPrinter, c_name, real_literal, used_guards
-from synth.emit.cstatements import Scope
+from synth.emit.c.printer import FLT_MAX, CPrinter, c_name, real_literal, used_guards
+from synth.emit.c.statements import Scope
 from synth.model.model import inline_definitions
+from synth.symbolic.contract import VARIANCE_BOUNDS  # noqa: F401 (the harness reads it here)
 from synth.symbolic.estimator import TANGENT_LIMIT, EstimatorDesign, domain_bounds
 from synth.model.quantities import QuantityUnits
 
@@ -47,8 +48,6 @@ def step_status(design: EstimatorDesign) -> tuple[tuple[str, int, str], ...]:
     return STEP_STATUS + ((TIMEOUT_STATUS,) if design.fallbacks else ())
 
 
-#: variances of the scaled covariance are kept inside [min, max] (float: the floor above its resolution)
-VARIANCE_BOUNDS = {"double": (1e-15, 1e6), "float": (1e-13, 1e6)}
 
 
 def tangent_bound(real: str, nz: int) -> float:
@@ -499,7 +498,7 @@ def _step_tail(ctx: dict, design: EstimatorDesign, real: str, lit) -> None:
         # the process noise's REACH_STDS stds over a sample, squared, in the quantity's unit
         c["noise2"] = f"({lit(REACH_STDS)} * p->{q}) * ({lit(REACH_STDS)} * p->{q}) * p->T_s" if q else lit(0.0)
     ctx["offset_sensors"] = [c for c in ctx["meas_checks"] if c["direct"] is None] if design.kind == "ekf" else []
-    ctx["derived_update"] = ""      # c_code fills it: the derived[] terms of the estimated parameters
+    ctx["derived_update"] = ""      # c.code fills it: the derived[] terms of the estimated parameters
     ctx["law_p"] = "&law_p" if ctx["law_params"] else "p"
 
 
@@ -507,7 +506,7 @@ def schedule_terms(design: EstimatorDesign, lit, z_of: str, t_of: str):
     """The schedule in C: per scheduled parameter {"z": its estimate, "lo": its min, "span": max -
     min}, and per gain of the law's `gains` the mixture of the corners' fields (`t_of` names the clamped
     position t_i in [0, 1]; corner k weighs the product of t_i where bit i of k is set, else 1 - t_i,
-    multiplied left to right as `casadi_function.schedule_gains` does)."""
+    multiplied left to right as `casadi.function.schedule_gains` does)."""
     law = design.law
     sc = law.model.controller.schedule
     estimated = {name: (i, lo, hi) for name, i, lo, hi in design.parameters_estimated}

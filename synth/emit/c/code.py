@@ -19,9 +19,9 @@ from collections import ChainMap
 import numpy as np
 import sympy
 
-from synth.emit.cparams import ParameterLift
-from synth.emit.cprinter import GUARDS, MATH, CPrinter, c_name, limit_literals, real_literal, used_guards
-from synth.emit.cstatements import Scope, hoist
+from synth.emit.c.params import ParameterLift
+from synth.emit.c.printer import GUARDS, MATH, CPrinter, c_name, limit_literals, real_literal, used_guards
+from synth.emit.c.statements import Scope, hoist
 from synth.emit.templating import render
 from synth.errors import BuildError
 from synth.symbolic.branches import Atom
@@ -67,7 +67,7 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
     context["filter"] = []
     context["overlap_checks"] = []
     if design is not None:
-        from synth.emit.c_estimator import step_context
+        from synth.emit.c.estimator import step_context
         step = step_context(design, real, context["real_t"])
         context["step"] = step
         context["step_bits"] = context["control_bits"] + sum(bit for _, bit, _ in step["step_status"])
@@ -97,8 +97,8 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
         picked = [(k, e) for k, (_, e) in enumerate(_lifted(law)[0].derived) if e.free_symbols & estimated]
         step["derived_update"] = _derived_assignments(law, picked, real, context["real_t"]) if picked else ""
         step["invariant"] = _invariant_clauses(step, design, real, name.upper())
-    return {f"{name}.h": render("c_header.h.j2", **context),
-            f"{name}.c": render("c_source.c.j2", **context)}
+    return {f"{name}.h": render("c/c_header.h.j2", **context),
+            f"{name}.c": render("c/c_source.c.j2", **context)}
 
 
 def _prepare(law: ControlLaw, real: str) -> dict:
@@ -202,7 +202,7 @@ def _prepare(law: ControlLaw, real: str) -> dict:
 def _invariant_clauses(step: dict, design, real: str, NAME: str) -> list[str]:
     """The ACSL clauses of `<name>_invariant(s)`: what every state _init and _step leave satisfies
     (the bounds _keep tests, the counts _count bounds), limits as their literals' exact values."""
-    from synth.emit.c_estimator import COUNT_MEMBERS, reach_bound, z_bounds
+    from synth.emit.c.estimator import COUNT_MEMBERS, reach_bound, z_bounds
     exact = lambda v: exact_decimal(real_literal(v, real), real)  # noqa: E731
     out = []
     n = f"{NAME}_NZ"
@@ -293,7 +293,7 @@ def _param_comments(law: ControlLaw) -> list[str]:
 
 def guard_source(real_t: str, real: str, guards=GUARDS) -> str:
     """C definitions of the guarded operations (templates/c_guards.j2), for code printed outside a model."""
-    return render("c_guards.j2", guards=guards, real_t=real_t, zero=real_literal(0.0, real),
+    return render("c/c_guards.j2", guards=guards, real_t=real_t, zero=real_literal(0.0, real),
                   one=real_literal(1.0, real), suffix="f" if real == "float" else "")
 
 
@@ -326,7 +326,7 @@ def _params_update(law: ControlLaw, derived, real: str, real_t: str) -> tuple[st
 
 @per_law()
 def _lifted(law: ControlLaw):
-    """The law's definitions and blocks with parameter-only subexpressions lifted (cparams); the C,
+    """The law's definitions and blocks with parameter-only subexpressions lifted (c.params); the C,
     manifest and report emitters of one build all need it."""
     lift = ParameterLift({p.sym for p in law.model.parameters})
     definitions = [(s, lift(e)) for s, e in law.definitions]

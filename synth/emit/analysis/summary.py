@@ -258,4 +258,4 @@ def analysis_text(a: Analysis, robustness: dict | None = None, design: dict | No
     """
     data = analysis_data(a, robustness, design)
     rows = robustness_rows(robustness) if robustness is not None else []
-    return render("analysis.txt.j2", data=data, model=a.model, robustness_rows=rows)
+    return render("analysis/analysis.txt.j2", data=data, model=a.model, robustness_rows=rows)

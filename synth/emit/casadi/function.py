@@ -22,7 +22,8 @@ from pathlib import Path
 import casadi as ca
 
 from synth.symbolic.casadi_bridge import Translator, choose_inputs
-from synth.emit.c_code import SINGULAR_LIMIT, Interface, fallback_value
+from synth.symbolic.contract import SINGULAR_LIMIT, fallback_value
+from synth.symbolic.interface import Interface
 from synth.model.expressions import symbol
 from synth.symbolic.law import ControlLaw
 from synth.model.model import Model
@@ -332,7 +333,7 @@ def step_gains(law: ControlLaw, fields: list[str], values: list) -> list:
 
 def schedule_gains(design, fields: list[str], values: list, z) -> list:
     """`values` with the law's gains replaced by the schedule's mixture at the estimates in `z`, in
-    the C's order of operations (`c_estimator.schedule_terms`)."""
+    the C's order of operations (`c.estimator.schedule_terms`)."""
     law = design.law
     sc = law.model.controller.schedule
     estimated = {name: (i, lo, hi) for name, i, lo, hi in design.parameters_estimated}
@@ -357,7 +358,7 @@ def schedule_gains(design, fields: list[str], values: list, z) -> list:
 def _covariance(P, n: int):
     """P as the C keeps it (its health check): symmetric, each variance inside the double bounds of
     the scaled coordinates (the C's repair of a matrix that is not positive definite is not here)."""
-    from synth.emit.c_estimator import VARIANCE_BOUNDS
+    from synth.symbolic.contract import VARIANCE_BOUNDS
     lo, hi = VARIANCE_BOUNDS["double"]
     P = 0.5 * (P + P.T)
     for i in range(n):

@@ -22,8 +22,8 @@ import math
 
 import sympy
 
-from synth.emit.c_estimator import COUNT_MEMBERS, FINITE_MEMBERS
-from synth.emit.cprinter import real_literal
+from synth.emit.c.estimator import COUNT_MEMBERS, FINITE_MEMBERS
+from synth.emit.c.printer import real_literal
 from synth.emit.templating import render
 from synth.symbolic.domain import EXTRA_MAGNITUDE, box, signal_magnitude
 from synth.symbolic.estimator import estimator_of
@@ -78,8 +78,8 @@ def emit_proof_harness(law: ControlLaw, real: str = "double") -> dict[str, str]:
     types = [{"real": "float" if real == "float" else "double", "suffix": "f" if real == "float" else "",
               "interval": "float" if real == "float" else "double", "zero": lit(0.0), "one": lit(1.0),
               "two": lit(2.0), "max": "FLT_MAX" if real == "float" else "DBL_MAX"}]
-    return {f"{FOLDER}/eva_prelude.h": render("eva_prelude.h.j2", types=types),
-            f"{FOLDER}/{m.name}_eva.c": render("eva_harness.c.j2", **context)}
+    return {f"{FOLDER}/eva_prelude.h": render("proof/eva_prelude.h.j2", types=types),
+            f"{FOLDER}/{m.name}_eva.c": render("proof/eva_harness.c.j2", **context)}
 
 
 class _Boxes(dict):
@@ -155,7 +155,7 @@ def _step(law: ControlLaw, boxes: _Boxes, lit, real: str) -> dict | None:
 def _invariant_state(design, real: str) -> dict:
     """What synth_eva_step_any puts in the state: each member the invariant bounds anywhere in its
     bounds (P symmetric), the others any double."""
-    from synth.emit.c_estimator import NEVER_SEEN, VARIANCE_BOUNDS, reach_bound, real_max, state_layout, z_bounds
+    from synth.emit.c.estimator import NEVER_SEEN, VARIANCE_BOUNDS, reach_bound, real_max, state_layout, z_bounds
     lit = lambda v: real_literal(v, real)  # noqa: E731
     big = real_max(real)
     layout = state_layout(design)

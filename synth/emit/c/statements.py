@@ -9,7 +9,7 @@ before its first use, after everything it depends on.
 
 Example:
     >>> from synth.model.expressions import symbol
-    >>> from synth.emit.cprinter import CPrinter
+    >>> from synth.emit.c.printer import CPrinter
     >>> x, a = symbol("x"), symbol("a")
     >>> code = Scope(CPrinter({x: "x", a: "a"}), "double")
     >>> code.define([(a, (x + 1)**2 + (x + 1)**3)])
@@ -25,7 +25,7 @@ from typing import Sequence
 
 import sympy
 
-from synth.emit.cprinter import CPrinter
+from synth.emit.c.printer import CPrinter
 
 Defs = Sequence[tuple[sympy.Symbol, sympy.Expr]]
 

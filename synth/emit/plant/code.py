@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import sympy
 
-from synth.emit.cprinter import CPrinter, c_name, used_guards
-from synth.emit.cstatements import Scope
+from synth.emit.c.printer import CPrinter, c_name, used_guards
+from synth.emit.c.statements import Scope
 from synth.model.model import Model
 from synth.emit.templating import render
 
@@ -58,7 +58,7 @@ def emit_plant(model: Model, limits=()) -> str:
     acting = [{"i": index[lim.state], "min": None if lim.min is None else repr(float(lim.min)),
                "max": None if lim.max is None else repr(float(lim.max)),
                "stop": None if lim.stop is None else index[lim.stop]} for lim in limits]
-    return render("plant.c.j2", name=model.name, body=source, nx=len(model.states), nu=len(model.inputs),
+    return render("plant/plant.c.j2", name=model.name, body=source, nx=len(model.states), nu=len(model.inputs),
                   limits=acting,
                   nd_stride=max(len(model.disturbances), 1), guards=used_guards(source),
                   real_t="double", zero="0.0", one="1.0", suffix="")

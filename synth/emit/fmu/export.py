@@ -33,8 +33,9 @@ from xml.sax.saxutils import escape
 from synth.emit.interface_units import interface_units
 from synth.model.quantities import QuantityUnits
 from synth import __version__
-from synth.emit.c_code import Interface, emit_c
-from synth.emit.cprinter import c_name
+from synth.emit.c.code import emit_c
+from synth.symbolic.interface import Interface
+from synth.emit.c.printer import c_name
 from synth.emit.templating import render
 from synth.symbolic.law import ControlLaw
 
@@ -124,7 +125,7 @@ def emit_controller_fmu(law: ControlLaw) -> dict[str, str]:
                   for v in reals if v["causality"] == "input" and v["start"] != 0.0]
         return dict(nx=len(iface.states), nref=max(len(iface.ref), 1), ndist=max(len(iface.dist), 1),
                     nu=len(iface.inputs), starts=starts)
-    return _emit_wrapped(law, controller_identifier(law), fmu_variables(law), lvalue, "fmu_controller.c.j2",
+    return _emit_wrapped(law, controller_identifier(law), fmu_variables(law), lvalue, "fmu/fmu_controller.c.j2",
                          m.description or f"synth controller of {m.name}", step, context)
 
 
@@ -146,7 +147,7 @@ def _emit_wrapped(law: ControlLaw, ident: str, variables: list[dict], lvalue: di
 
     # the GUID covers everything but itself: model description with a placeholder, and the sources
     def description(guid: str) -> str:
-        return render("fmu_model_description.xml.j2", model_name=escape(m.name), guid=guid,
+        return render("fmu/fmu_model_description.xml.j2", model_name=escape(m.name), guid=guid,
                       description=escape(description_text, {'"': "&quot;"}),
                       version=__version__, id=ident, sources=sources, units=units, stop=None, interpolate="false",
                       step=_number(step), variables=described, outputs=outputs,
@@ -220,7 +221,7 @@ def emit_firmware_fmu(law: ControlLaw) -> dict[str, str]:
               "est_x": lambda v: f"s->next.x[{v['index']}]", "est_dist": lambda v: f"s->next.dist[{v['index']}]",
               "est_z": lambda v: f"s->next.z[{v['index']}]"}
     nref = len(design.reference_filters) or len(law.references)
-    return _emit_wrapped(law, firmware_identifier(law), firmware_fmu_variables(law), lvalue, "fmu_firmware.c.j2",
+    return _emit_wrapped(law, firmware_identifier(law), firmware_fmu_variables(law), lvalue, "fmu/fmu_firmware.c.j2",
                          f"synth firmware of {m.name}: estimator, law and compensation", design.sample_time,
                          lambda reals: dict(nm=len(design.measurements), nref=nref, nu=len(m.inputs)))
 
@@ -271,9 +272,9 @@ def plant_fmu_variables(model) -> list[dict]:
 
 def emit_plant_fmu(model) -> dict[str, str]:
     """The text members of `<name>_plant.fmu`: the model with synth simulate's fixed-step RK4."""
-    from synth.emit.cstatements import Scope
-    from synth.emit.cprinter import CPrinter, real_literal, used_guards
-    from synth.emit.plant_code import emit_plant
+    from synth.emit.c.statements import Scope
+    from synth.emit.c.printer import CPrinter, real_literal, used_guards
+    from synth.emit.plant.code import emit_plant
     from synth.errors import BuildError
     for u in model.inputs:
         if u.delay is not None and u.delay.value > 0:
@@ -313,7 +314,7 @@ def emit_plant_fmu(model) -> dict[str, str]:
     plant_c = emit_plant(model)   # the model as written: no scenario's limits
 
     def description(guid: str) -> str:
-        return render("fmu_model_description.xml.j2", model_name=escape(model.name), guid=guid,
+        return render("fmu/fmu_model_description.xml.j2", model_name=escape(model.name), guid=guid,
                       description=escape(f"plant model of {model.name} (synth)", {'"': "&quot;"}),
                       version=__version__, id=ident, sources=sources, units=units, stop=None,
                       interpolate="true", step=_number(steps[0] if steps else 1e-3), variables=described,
@@ -327,7 +328,7 @@ def emit_plant_fmu(model) -> dict[str, str]:
                    x0_default=", ".join(lit(v["start"]) for v in variables if v["array"] == "x0"),
                    outputs_body="\n".join(scope.lines), reals=reals, settable=settable,
                    guards=used_guards("\n".join(scope.lines)), real_t="double", zero="0.0", one="1.0", suffix="")
-    return {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": render("fmu_plant.c.j2", **context),
+    return {"modelDescription.xml": description(guid), "sources/fmu_wrapper.c": render("fmu/fmu_plant.c.j2", **context),
             "sources/plant.c": plant_c}
 
 

@@ -24,7 +24,7 @@ def pil_runtime(law: ControlLaw) -> dict[str, str]:
     name = law.model.name
     context = {"name": name, "NAME": name.upper(), "n_fields": len(Interface.of(law).params),
                "step": estimator_of(law) is not None}
-    return {"pil_startup.c": render("pil_startup.c.j2", **context),
-            "pil_target.h": render("pil_target.h.j2", **context),
-            "pil_link.ld": render("pil_link.ld.j2", **context),
-            "pil_main.c": render("pil_main.c.j2", **context)}
+    return {"pil_startup.c": render("pil/pil_startup.c.j2", **context),
+            "pil_target.h": render("pil/pil_target.h.j2", **context),
+            "pil_link.ld": render("pil/pil_link.ld.j2", **context),
+            "pil_main.c": render("pil/pil_main.c.j2", **context)}
