@@ -332,6 +332,29 @@ def bench_instructions(tmp: Path) -> None:
           "bell_measured: encoder, pressures and force with their noise)")
 
 
+def bench_operation_counts(tmp: Path) -> None:
+    """The header's operation counts (`emit.c.costs`) of the reference plant's build, both reals, the
+    committed manifest's beside them, and the same count of the baselines of eq. 19."""
+    import json
+    from synth.emit.c.code import operation_costs
+    from synth.emit.c.costs import operation_counts
+    print("\n== Operations per call in the generated C (static counts the header and manifest carry)")
+    from synth.design.shipped import shipped_law
+    law = shipped_law(synth.load_model(CYLINDER)).law     # as `synth examples/hydraulic_cylinder.yaml` builds it
+    committed = json.loads((ROOT / "generated" / "hydraulic_cylinder" / "manifest.json").read_text()).get("costs", {})
+    print(f"{'function':<44}{'add':>7}{'mul':>7}{'div':>6}{'root':>6}{'transc':>7}")
+    for real in ("double", "float"):
+        for function, c in operation_costs(law, real).items():
+            said = committed.get(function)
+            note = "" if real != "double" or said == c.as_dict() else \
+                ("  (not in the committed manifest)" if said is None else f"  (committed: {said})")
+            print(f"{function + ' ' + real:<44}{c.add:>7}{c.mul:>7}{c.div:>6}{c.root:>6}{c.transcendental:>7}{note}")
+    for label, function, source in (("CasADi codegen of eq. 19 (one branch)", "casadi_eq19", baselines.casadi_source("casadi_eq19")),
+                                    ("SymPy cse+ccode of eq. 19 (one branch)", "sympy_eq19", baselines.sympy_source("sympy_eq19"))):
+        c = operation_counts(source, (function,))[function]
+        print(f"{label:<44}{c.add:>7}{c.mul:>7}{c.div:>6}{c.root:>6}{c.transcendental:>7}")
+
+
 def measured_points():
     """POINTS consecutive samples of bell_measured as the sensors deliver them, and the step's ref[]."""
     from synth.sim.simulate import ScenarioRunner
@@ -996,6 +1019,7 @@ def main() -> None:
         bench_reproducible_build(tmp)
         bench_units(tmp)
         bench_instructions(tmp)
+        bench_operation_counts(tmp)
         bench_size(tmp)
         bench_simulation(tmp)
         bench_estimation(tmp)

@@ -25,6 +25,15 @@
  * terms of the law (1/m, products of constants) that are computed once
  * instead of on every call, and returns HYDRAULIC_CYLINDER_STATUS_DOMAIN if one of
  * them is not finite (a zero divisor), 0 otherwise.
+ *
+ * Operations per call, counted in the generated source (synth.emit.c.costs): add counts
+ * + and -, a loop's body counts once per iteration, every arm of a branch counts (an arm that
+ * returns, once): an upper bound of the work, not a timing.
+ *   function                                    add    mul    div   root transc
+ *   hydraulic_cylinder_params_update            161     11      5      0      0
+ *   hydraulic_cylinder_control                   63     41     10      8      2
+ *   hydraulic_cylinder_init                     737    813      9     18      0
+ *   hydraulic_cylinder_step                   12266  14020    566    215     34
  */
 #ifndef HYDRAULIC_CYLINDER_H
 #define HYDRAULIC_CYLINDER_H

@@ -19,6 +19,7 @@ from collections import ChainMap
 import numpy as np
 import sympy
 
+from synth.emit.c.costs import Counts, cost_lines, operation_counts
 from synth.emit.c.params import ParameterLift
 from synth.emit.c.printer import GUARDS, MATH, CPrinter, c_name, limit_literals, real_literal, used_guards
 from synth.emit.c.statements import Scope, hoist
@@ -97,8 +98,25 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
         picked = [(k, e) for k, (_, e) in enumerate(_lifted(law)[0].derived) if e.free_symbols & estimated]
         step["derived_update"] = _derived_assignments(law, picked, real, context["real_t"]) if picked else ""
         step["invariant"] = _invariant_clauses(step, design, real, name.upper())
-    return {f"{name}.h": render("c/c_header.h.j2", **context),
-            f"{name}.c": render("c/c_source.c.j2", **context)}
+    source = render("c/c_source.c.j2", **context)
+    # the header's table of operation counts is read from the source and the header's own macros
+    bare = render("c/c_header.h.j2", **context, cost_lines=[])
+    counts = operation_counts(source + bare, public_functions(law))
+    return {f"{name}.h": render("c/c_header.h.j2", **context, cost_lines=cost_lines(counts)), f"{name}.c": source}
+
+
+def public_functions(law: ControlLaw) -> tuple[str, ...]:
+    """The functions the header declares for firmware, in the header's order."""
+    name = law.model.name
+    step = (f"{name}_init", f"{name}_step") if estimator_of(law) is not None else ()
+    return (f"{name}_params_update", f"{name}_control") + step
+
+
+def operation_costs(law: ControlLaw, real: str = "double") -> dict[str, Counts]:
+    """The operation counts of one call of each public function of the C in `real` (`emit.c.costs`)."""
+    files = emit_c(law, real)
+    name = law.model.name
+    return operation_counts(files[f"{name}.c"] + files[f"{name}.h"], public_functions(law))
 
 
 def _prepare(law: ControlLaw, real: str) -> dict:

@@ -17,7 +17,7 @@ import json
 import sympy
 
 from synth.emit.analysis.summary import analysis_data
-from synth.emit.c.code import derived_terms
+from synth.emit.c.code import derived_terms, operation_costs
 from synth.symbolic.contract import STATUS, fallback_value
 from synth.symbolic.interface import Interface
 from synth.emit.c.printer import c_name
@@ -75,6 +75,7 @@ def manifest_data(law: ControlLaw, real: str) -> dict:
         "files": {"header": f"{law.model.name}.h", "source": f"{law.model.name}.c",
                   "casadi": f"{law.model.name}.casadi", "report": "report.md"},
         "analysis": analysis_data(law.analysis),
+        "costs": {f: c.as_dict() for f, c in operation_costs(law, real).items()},
         **_step_data(law),
     }
 

@@ -25,6 +25,13 @@
  * terms of the law (1/m, products of constants) that are computed once
  * instead of on every call, and returns MIMO_VALVES_STATUS_DOMAIN if one of
  * them is not finite (a zero divisor), 0 otherwise.
+ *
+ * Operations per call, counted in the generated source (synth.emit.c.costs): add counts
+ * + and -, a loop's body counts once per iteration, every arm of a branch counts (an arm that
+ * returns, once): an upper bound of the work, not a timing.
+ *   function                                    add    mul    div   root transc
+ *   mimo_valves_params_update                    21      4      1      0      0
+ *   mimo_valves_control                          43     56      8      8      0
  */
 #ifndef MIMO_VALVES_H
 #define MIMO_VALVES_H
