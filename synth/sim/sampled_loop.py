@@ -211,6 +211,23 @@ def uncertain_parameters(model) -> list[Uncertain]:
     return out + [Uncertain(delay_name(u.name), u.delay.value, u.delay.min, u.delay.max, floor=0.0, discrete=True)
                   for u in model.inputs if u.delay is not None and u.delay.uncertain]
 
+def _rk4_substep(plant, nx: int, nu: int, nd: int, n_dist: int, np_plant: int, h: float) -> ca.Function:
+    """One RK4 substep of the plant with the command held and its directional derivative in one SX
+    graph (the nominal stages are computed once and shared; a separate forward function would
+    compute them again): (x, dx, u, du, d, p) -> (x_next, J (dx, du)); `nd` rows of d, of which
+    the plant reads the first `n_dist`."""
+    xs, us, ds, ps = (ca.SX.sym(n, k) for n, k in (("x", nx), ("u", nu), ("d", nd), ("p", np_plant)))
+    d_in = ds[:n_dist] if n_dist else ca.SX(0, 1)
+    k1 = plant(xs, us, d_in, ps)
+    k2 = plant(xs + h / 2 * k1, us, d_in, ps)
+    k3 = plant(xs + h / 2 * k2, us, d_in, ps)
+    k4 = plant(xs + h * k3, us, d_in, ps)
+    x_next = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    dxs, dus = ca.SX.sym("dx", nx), ca.SX.sym("du", nu)
+    return ca.Function("substep", [xs, dxs, us, dus, ds, ps],
+                       [x_next, ca.jtimes(x_next, ca.vertcat(xs, us), ca.vertcat(dxs, dus))])
+
+
 class _Loop:
     """One sample of the closed loop of a scenario (the plant RK4 over the sample with the command
     held, the law, the estimator) as CasADi MX, and its Jacobian-vector product J v compiled to C
@@ -219,12 +236,11 @@ class _Loop:
     The compiler starts when the loop is built and runs until the first evaluation."""
 
     def __init__(self, law: ControlLaw, runner, substeps: int):
-        from synth.emit.casadi.function import StepGraph, control_function, plant_function
+        from synth.emit.casadi.function import plant_function
         m = law.model
         self.law, self.runner = law, runner
-        iface = Interface.of(law)
         nx, nu, nd = len(m.states), len(m.inputs), max(len(m.disturbances), 1)
-        np_plant, np_ctrl = len(runner.plant.parameters), len(iface.params)
+        np_plant, np_ctrl = len(runner.plant.parameters), len(Interface.of(law).params)
         #: the inputs with a declared actuator lag: the plant receives each through a first-order
         #: lag acting inside the sample (as `synth simulate`'s plant: `simulate.lag_gains`), whose
         #: output is a state of the loop and whose per-substep gains (beta, gamma) follow the
@@ -236,51 +252,14 @@ class _Loop:
         #: weights per input that pick the delayed one (one of them 1)
         self.delayed = [(j, u.delay.max) for j, u in enumerate(m.inputs) if u.delay is not None and u.delay.max > 0]
         nbuf = sum(d for _, d in self.delayed)
-        plant = plant_function(runner.plant)
         period = runner.scenario.sample_time
         self.period, self.substeps = period, substeps
-        h = period / substeps
-        xs, us, ds, ps = (ca.SX.sym(n, k) for n, k in (("x", nx), ("u", nu), ("d", nd), ("p", np_plant)))
-        d_in = ds[:len(m.disturbances)] if m.disturbances else ca.SX(0, 1)
-        k1 = plant(xs, us, d_in, ps)
-        k2 = plant(xs + h / 2 * k1, us, d_in, ps)
-        k3 = plant(xs + h / 2 * k2, us, d_in, ps)
-        k4 = plant(xs + h * k3, us, d_in, ps)
-        x_next = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        dxs, dus = ca.SX.sym("dx", nx), ca.SX.sym("du", nu)
-        # one RK4 substep and its directional derivative in one SX graph (the nominal stages are
-        # computed once and shared; a separate forward function would compute them again)
-        substep = ca.Function("substep", [xs, dxs, us, dus, ds, ps],
-                              [x_next, ca.jtimes(x_next, ca.vertcat(xs, us), ca.vertcat(dxs, dus))])
+        substep = _rk4_substep(plant_function(runner.plant), nx, nu, nd, len(m.disturbances), np_plant,
+                               period / substeps)
         X, D, PPL, PC = (ca.MX.sym(n, k) for n, k in (("x", nx), ("d", nd), ("pp", np_plant + 2 * nlag + nbuf + len(self.delayed)), ("pc", np_ctrl)))
         PPM = PPL[:np_plant] if np_plant else ca.MX(0, 1)
-        REF = ca.MX.sym("ref", len(law.references))
         self.sensors = runner.sensors is not None
-        gain = None
-        if not self.sensors:
-            DIST = ca.MX.sym("dist", max(len(law.disturbances), 1))
-            cmd = control_function(law)(X, REF, DIST[:len(law.disturbances)] if law.disturbances else
-                                        ca.MX(0, 1), PC)
-            state, extra, est_next = X, [REF, DIST], None
-        else:
-            graph = StepGraph(law)
-            n_est = graph.state_size
-            EST = ca.MX.sym("est", n_est)
-            meas = _measurement(graph.design, m, runner.plant, X, D, PPM)
-            if graph.ekf is not None:
-                # the EKF's gain and posterior covariance frozen along the run (a linearization holds
-                # P, and with it K, at the run's values)
-                nm = graph.ekf.nm
-                K, PPOST = ca.MX.sym("K", n_est * nm), ca.MX.sym("Ppost", n_est * n_est)
-                out = graph(EST, None, meas, REF, PC, frozen=(K, PPOST))
-                extra = [REF, K, PPOST]
-                Z, PF, PAR = ca.MX.sym("z", n_est), ca.MX.sym("P", n_est * n_est), ca.MX.sym("p", np_ctrl)
-                gain = ca.Function("synth_gain", [Z, PF, PAR], list(graph.ekf.frozen_gain(Z, PF, PAR)))
-                self.gain_sizes = (n_est, n_est * nm)
-            else:
-                out = graph(EST, None, meas, REF, PC)
-                extra = [REF]
-            state, cmd, est_next = ca.vertcat(X, EST), out["u"], out["est_next"]
+        state, cmd, est_next, extra, gain, graph = self._controller(X, D, PPM, PC, np_ctrl)
         lag_at = state.shape[0]
         if nlag:
             LAG = ca.MX.sym("u_lag", nlag)
@@ -296,18 +275,7 @@ class _Loop:
         dcmd = ca.jtimes(cmd, state, V)
         buf_next = []
         if nbuf:
-            # the command the plant gets: the weights' pick among this sample's and the D before
-            rows, drows = [cmd[j] for j in range(nu)], [dcmd[j] for j in range(nu)]
-            k_buf, k_w = 0, np_plant + 2 * nlag
-            for j, dmax in self.delayed:
-                past = [BUF[k_buf + i] for i in range(dmax)]
-                dpast = [V[buf_at + k_buf + i] for i in range(dmax)]
-                weights = [PPL[k_w + i] for i in range(dmax + 1)]
-                rows[j] = weights[0] * cmd[j] + sum(w * b for w, b in zip(weights[1:], past))
-                drows[j] = weights[0] * dcmd[j] + sum(w * b for w, b in zip(weights[1:], dpast))
-                buf_next += [dcmd[j]] + dpast[:-1]
-                k_buf, k_w = k_buf + dmax, k_w + dmax + 1
-            cmd, dcmd = ca.vertcat(*rows), ca.vertcat(*drows)
+            cmd, dcmd, buf_next = self._delayed_command(cmd, dcmd, BUF, V, PPL, buf_at, np_plant + 2 * nlag)
         xk, dxk = X, V[:nx]
         if nlag:
             # per substep, each lag's output a moves to c + (a - c) beta and the plant takes its mean
@@ -332,6 +300,63 @@ class _Loop:
             jv = ca.vertcat(jv, *da)
         if nbuf:
             jv = ca.vertcat(jv, *buf_next)
+        self._compile(state, V, jv, extra, D, PPL, PC, nd, gain)
+        self.surfaces, self.surface_parameters = _surfaces(law)
+        #: the output's derivatives below the relative degree as functions of the plant's state:
+        #: their Jacobian's kernel is the internal dynamics' directions (None: there are none)
+        self.manifold = _manifold_jacobian(law)
+        self._rows(graph, lag_at)
+
+    def _controller(self, X, D, PPM, PC, np_ctrl):
+        """The law on the states (full state) or the firmware step on the plant's readings: the loop's
+        state so far, the command, the estimator's next state (None: none), the inputs that vary per
+        sample, the EKF's frozen gain function (None: none) and the step's graph."""
+        from synth.emit.casadi.function import StepGraph, control_function
+        law, m = self.law, self.law.model
+        REF = ca.MX.sym("ref", len(law.references))
+        gain, graph = None, None
+        if not self.sensors:
+            DIST = ca.MX.sym("dist", max(len(law.disturbances), 1))
+            cmd = control_function(law)(X, REF, DIST[:len(law.disturbances)] if law.disturbances else
+                                        ca.MX(0, 1), PC)
+            return X, cmd, None, [REF, DIST], None, None
+        graph = StepGraph(law)
+        n_est = graph.state_size
+        EST = ca.MX.sym("est", n_est)
+        meas = _measurement(graph.design, m, self.runner.plant, X, D, PPM)
+        if graph.ekf is not None:
+            # the EKF's gain and posterior covariance frozen along the run (a linearization holds
+            # P, and with it K, at the run's values)
+            nm = graph.ekf.nm
+            K, PPOST = ca.MX.sym("K", n_est * nm), ca.MX.sym("Ppost", n_est * n_est)
+            out = graph(EST, None, meas, REF, PC, frozen=(K, PPOST))
+            extra = [REF, K, PPOST]
+            Z, PF, PAR = ca.MX.sym("z", n_est), ca.MX.sym("P", n_est * n_est), ca.MX.sym("p", np_ctrl)
+            gain = ca.Function("synth_gain", [Z, PF, PAR], list(graph.ekf.frozen_gain(Z, PF, PAR)))
+            self.gain_sizes = (n_est, n_est * nm)
+        else:
+            out = graph(EST, None, meas, REF, PC)
+            extra = [REF]
+        return ca.vertcat(X, EST), out["u"], out["est_next"], extra, gain, graph
+
+    def _delayed_command(self, cmd, dcmd, BUF, V, PPL, buf_at: int, k_w: int):
+        """The command the plant gets: the weights' pick among this sample's and the D before, with
+        its derivative, and the delay buffer's next derivative."""
+        nu = cmd.shape[0]
+        rows, drows, buf_next = [cmd[j] for j in range(nu)], [dcmd[j] for j in range(nu)], []
+        k_buf = 0
+        for j, dmax in self.delayed:
+            past = [BUF[k_buf + i] for i in range(dmax)]
+            dpast = [V[buf_at + k_buf + i] for i in range(dmax)]
+            weights = [PPL[k_w + i] for i in range(dmax + 1)]
+            rows[j] = weights[0] * cmd[j] + sum(w * b for w, b in zip(weights[1:], past))
+            drows[j] = weights[0] * dcmd[j] + sum(w * b for w, b in zip(weights[1:], dpast))
+            buf_next += [dcmd[j]] + dpast[:-1]
+            k_buf, k_w = k_buf + dmax, k_w + dmax + 1
+        return ca.vertcat(*rows), ca.vertcat(*drows), buf_next
+
+    def _compile(self, state, V, jv, extra, D, PPL, PC, nd: int, gain) -> None:
+        """The loop's J v and the drivers as C, its compilation started (`_library`)."""
         #: the inputs that change from sample to sample, stacked in one vector per sample
         self.sample_parts = [(e.name(), e.shape[0]) for e in extra] + [("d", nd)]
         SAMPLE = ca.MX.sym("sample", sum(k for _, k in self.sample_parts))
@@ -346,26 +371,28 @@ class _Loop:
                                                 gain="synth_gain" if gain is not None else None)
         self.has_gain = gain is not None
         self.library = _library(self.source)
-        self.surfaces, self.surface_parameters = _surfaces(law)
-        #: the output's derivatives below the relative degree as functions of the plant's state:
-        #: their Jacobian's kernel is the internal dynamics' directions (None: there are none)
-        self.manifold = _manifold_jacobian(law)
+
+    def _rows(self, graph, lag_at: int) -> None:
+        """What each row of the loop's state is: its typical magnitude, the copies of plant states,
+        the estimated parameters."""
+        m, nx = self.law.model, len(self.law.model.states)
+        ekf = self.sensors and graph.ekf is not None
         #: each row's typical magnitude: a state's declared one, the EKF's scale of its own entries, an
         #: actuator's input span (1 where nothing is declared)
         self.typical = np.ones(self.size)
         self.typical[:nx] = [_scale(v, _anchors(m, v)) for v in m.states]
-        if self.sensors and graph.ekf is not None:
-            self.typical[nx:nx + n_est] = graph.design.z_scale
+        if ekf:
+            self.typical[nx:nx + graph.state_size] = graph.design.z_scale
         for i, j in enumerate(self.lagged):
             self.typical[lag_at + i] = _scale(m.inputs[j], ())
         # a declared range of 1e200 is no magnitude: deviations of that size would overflow the loop
         self.typical = np.where(np.isfinite(self.typical) & (self.typical <= TYPICAL_LIMIT), self.typical, 1.0)
         #: the rows of the loop state that copy a plant state (the EKF's estimate of it)
-        self.copies = list(range(nx, 2 * nx)) if self.sensors and graph.ekf is not None else []
+        self.copies = list(range(nx, 2 * nx)) if ekf else []
         #: (row of the loop state, index among the plant's parameters) of each estimated parameter
         self.estimated = []
-        if self.sensors and graph.ekf is not None:
-            names = [p.name for p in runner.plant.parameters]
+        if ekf:
+            names = [p.name for p in self.runner.plant.parameters]
             self.estimated = [(nx + i, names.index(name)) for name, i, _, _ in graph.design.parameters_estimated]
 
     def trajectory(self, result, plant_values: Mapping[str, float], controller_values) -> "_Trajectory":

@@ -404,45 +404,53 @@ class ScenarioRunner:
         wall = time.perf_counter() - start
         if not same:   # xc was filled row by row in the loop; the extremes are the plant's
             lo, hi = lo[:, gather], hi[:, gather]
-        plant_x = xs[:n]
-        xs = xc[:n]
-        y = self.outputs(xs[:steps])
-        y_ref = np.stack([ref[:steps, [k for k, s in enumerate(law.references) if s.signal == o.name][0]]
-                          for o in model.outputs], axis=1)
-        result = SimulationResult(scenario, law, self.times[:steps], xs[:steps], us[:steps], ref[:steps],
-                                  dist[:steps], y, y_ref, status[:steps], lo[:steps], hi[:steps])
+        result = SimulationResult(scenario, law, self.times[:steps], xc[:steps], us[:steps], ref[:steps],
+                                  dist[:steps], self.outputs(xc[:steps]), self._output_references(steps),
+                                  status[:steps], lo[:steps], hi[:steps])
         result.metrics = _metrics(result, wall, steps < n, substeps)
         result.metrics["firmware"] = firmware.report() if firmware is not None else \
             {"kind": "sil", "real": "double", "runs_on": "this machine (the system compiler)"}
-        result.plant_x = plant_x[:steps]
+        result.plant_x = xs[:steps]
         result.u_applied = applied[:steps]
         result.u_lag = u_lag[:steps]     # each declared lag's output at the start of each sample
         result.estimates = None
         result.readings = None
         if sensors is not None:
-            #: what the firmware read at each sample (noise, resolution, bias and delay as declared)
-            result.readings = readings[:steps]
-            result.reading_names = tuple(mm.name for mm in sensors.design.measurements)
-            result.step_state = est[:steps]
-            result.estimates = sensors.estimates(est[:steps], xs[:steps], self.times[:steps], plant_values)
-            nx = len(model.states)
-            result.dist = est[:steps, nx:nx + len(law.disturbances)]     # what the law was fed: the estimates
-            result.metrics["estimation"] = sensors.errors(result.estimates)
-            result.metrics["warnings"] = [
-                f"scenario {scenario.name}: without the sensor(s) {', '.join(se.measurement for se in scenario.sensors if not se.present)},"
-                f" {name} is not observable and not estimated (the law uses its declared value)"
-                for name in self.dropped]
-            if sensors.design.parameters_estimated:
-                result.metrics["parameter_estimation"] = sensors.parameter_report(
-                    est[:steps], self.times[:steps], plant_values)
-                result.metrics["warnings"] += [
-                    f"scenario {scenario.name} hardly excites {name}: the std of its estimate falls only to "
-                    f"{100 * rep['std_ratio']:.0f}% of its initial value, so the estimate stays near where it started"
-                    for name, rep in result.metrics["parameter_estimation"].items()
-                    if rep["std_ratio"] > EXCITATION_STD_RATIO]
-            result.metrics["sensors"] = sensors.describe()
-            result.metrics["disturbance_derivatives"] = f"from the sensors ({sensors.design.kind})"
+            self._add_estimation(result, est[:steps], readings[:steps], plant_values)
         return result
+
+    def _output_references(self, steps: int) -> np.ndarray:
+        """Each output's reference y_rt over the first `steps` samples."""
+        law = self.law
+        return np.stack([self.ref[:steps, [k for k, s in enumerate(law.references) if s.signal == o.name][0]]
+                         for o in self.model.outputs], axis=1)
+
+    def _add_estimation(self, result: SimulationResult, est: np.ndarray, readings: np.ndarray,
+                        plant_values: Mapping[str, float]) -> None:
+        """What the firmware read and estimated, into `result`: its readings, its step state, the
+        estimates and their errors, the disturbances it fed the law, the parameters' estimation."""
+        sensors, scenario, times = self.sensors, self.scenario, result.t
+        #: what the firmware read at each sample (noise, resolution, bias and delay as declared)
+        result.readings = readings
+        result.reading_names = tuple(mm.name for mm in sensors.design.measurements)
+        result.step_state = est
+        result.estimates = sensors.estimates(est, result.x, times, plant_values)
+        nx = len(self.model.states)
+        result.dist = est[:, nx:nx + len(self.law.disturbances)]     # what the law was fed: the estimates
+        result.metrics["estimation"] = sensors.errors(result.estimates)
+        result.metrics["warnings"] = [
+            f"scenario {scenario.name}: without the sensor(s) {', '.join(se.measurement for se in scenario.sensors if not se.present)},"
+            f" {name} is not observable and not estimated (the law uses its declared value)"
+            for name in self.dropped]
+        if sensors.design.parameters_estimated:
+            result.metrics["parameter_estimation"] = sensors.parameter_report(est, times, plant_values)
+            result.metrics["warnings"] += [
+                f"scenario {scenario.name} hardly excites {name}: the std of its estimate falls only to "
+                f"{100 * rep['std_ratio']:.0f}% of its initial value, so the estimate stays near where it started"
+                for name, rep in result.metrics["parameter_estimation"].items()
+                if rep["std_ratio"] > EXCITATION_STD_RATIO]
+        result.metrics["sensors"] = sensors.describe()
+        result.metrics["disturbance_derivatives"] = f"from the sensors ({sensors.design.kind})"
 
 
 def _law_with_sensors(law: ControlLaw, scenario: Scenario) -> ControlLaw:
