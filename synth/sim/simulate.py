@@ -312,16 +312,9 @@ class ScenarioRunner:
         controller: a float32 host build, or the target under QEMU (processor in the loop)."""
         model, scenario, law, n, substeps = self.model, self.scenario, self.law, self.n, self.substeps
         compiled = self.compiled
-        values = list(self.field_values)
-        for name, value in (controller or {}).items():
-            values[self.fields.index(name)] = value
+        values = self._controller_values(controller or {})
         params = params_struct(compiled.dll, law, values)
-        changes = dict(plant or {})
-        lags = {name: changes.pop(name) for name in list(changes) if name in self.lags}
-        delays = dict(self.delays, **{name: changes.pop(name) for name in list(changes) if name in self.delays})
-        if changes.keys() - self.plant_values.keys():
-            raise KeyError(f"the plant has no {', '.join(sorted(changes.keys() - self.plant_values.keys()))}")
-        plant_values = dict(self.plant_values, **changes)
+        plant_values, lags, delays = self._plant_changes(plant or {})
         plant_params = np.array([plant_values[p.name] for p in self.plant.parameters] or [0.0])
         nx, nu = len(self.plant.states), len(model.inputs)
         same = [st.name for st in self.plant.states] == [st.name for st in model.states]
@@ -348,21 +341,16 @@ class ScenarioRunner:
         delayed = np.zeros((n, nu)) if any(delay) else us
         applied = np.zeros((n, nu)) if actuate or any(delay) else us   # what the plant receives
         g_ptr, l_ptr = _ptr(gains), _ptr(lagged)
-        rows = [(arr.ctypes.data, arr.strides[0])
-                for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi, xc, applied)]
         (x0, xs_s), (u0, us_s), (r0, r_s), (d0, d_s), (g0, g_s), (lo0, lo_s), (hi0, hi_s), (c0, c_s), \
-            (a0, a_s) = rows
-        gather = self.gather
-        steps = n
-        sensors = self.sensors
+            (a0, a_s) = [(arr.ctypes.data, arr.strides[0])
+                         for arr in (xs, us, ref_c, dist_c, self.dgrid, lo, hi, xc, applied)]
+        gather, steps, sensors = self.gather, n, self.sensors
         if sensors is not None:
-            est = sensors.start(n)
-            state = np.zeros(sensors.state_size)
-            s_ptr = _ptr(state)
-            meas = np.zeros(max(len(sensors.design.measurements), 1))
-            m_ptr = _ptr(meas)
-            step_ref = np.ascontiguousarray(sensors.step_reference(ref, self.times))
-            sr0, sr_s = step_ref.ctypes.data, step_ref.strides[0]
+            # the firmware's state, its readings and raw setpoints, what it estimated and read
+            est, state, meas, step_ref = (sensors.start(n), np.zeros(sensors.state_size),
+                                          np.zeros(max(len(sensors.design.measurements), 1)),
+                                          np.ascontiguousarray(sensors.step_reference(ref, self.times)))
+            s_ptr, m_ptr, sr0, sr_s = _ptr(state), _ptr(meas), step_ref.ctypes.data, step_ref.strides[0]
             step, init = compiled.step, compiled.init
             readings = np.full((n, len(sensors.design.measurements)), np.nan)
         if firmware is not None:
@@ -418,6 +406,22 @@ class ScenarioRunner:
         if sensors is not None:
             self._add_estimation(result, est[:steps], readings[:steps], plant_values)
         return result
+
+    def _controller_values(self, controller: Mapping[str, float]) -> list[float]:
+        """The params struct's field values of one run with `controller`'s changes."""
+        values = list(self.field_values)
+        for name, value in controller.items():
+            values[self.fields.index(name)] = value
+        return values
+
+    def _plant_changes(self, plant: Mapping[str, float]) -> tuple[dict, dict, dict]:
+        """The plant's parameter values, lags and delays of one run with `plant`'s changes."""
+        changes = dict(plant)
+        lags = {name: changes.pop(name) for name in list(changes) if name in self.lags}
+        delays = dict(self.delays, **{name: changes.pop(name) for name in list(changes) if name in self.delays})
+        if changes.keys() - self.plant_values.keys():
+            raise KeyError(f"the plant has no {', '.join(sorted(changes.keys() - self.plant_values.keys()))}")
+        return dict(self.plant_values, **changes), lags, delays
 
     def _output_references(self, steps: int) -> np.ndarray:
         """Each output's reference y_rt over the first `steps` samples."""
