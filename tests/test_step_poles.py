@@ -293,3 +293,24 @@ def test_declared_step_poles_are_kept_where_stable_on_their_own_scenarios():
     design = robust_design(law_of_text(cart_text(full_state=False)))
     assert not design.changed and design.step_poles == {"y": (-12 + 0j, -15 + 0j)}, design.reason
     assert "stable on all 3 declared plants" in design.reason
+
+
+@pytest.mark.parametrize("path", ["tests/models/mimo_valves.yaml", "tests/models/measured_cart.yaml",
+                                  "examples/hydraulic_cylinder.yaml"])
+def test_the_one_way_to_give_a_law_poles_is_exact_on_its_shortcut(path):
+    """designed_law patches the gains where only the poles change: the same C, byte for byte, as the
+    law derived again from the designed model; tune's fields are the same gains."""
+    from synth.design.poles import gain_fields
+    from synth.design.shipped import designed_law
+    from synth.emit.c.code import emit_c
+    from synth.symbolic.law import gain_symbol
+    model = synth.load_model(path)
+    law = synth.derive_law(synth.analyze(model))
+    poles = {o.name: tuple(complex(1.3 * p.real, 0.7 * p.imag) for p in model.controller.poles[o.name])
+             for o in law.analysis.outputs}
+    patched = designed_law(model, poles, law=law)
+    derived = designed_law(model, poles)
+    assert patched is not derived and patched.gains == derived.gains
+    for real in ("double", "float"):
+        assert emit_c(patched, real) == emit_c(derived, real)
+    assert {str(gain_symbol(g.output, g.order)): g.value for g in patched.gains} == gain_fields(poles)

@@ -1,4 +1,6 @@
-"""Poles as the design and tuning move them, and a law with other poles.
+"""Poles as the design and tuning move them, their gains (`gain_fields`: the params fields of a set of
+poles, what tune and the design search set) and a law with other poles (`with_poles`: the shortcut
+`shipped.designed_law` takes where only the poles change).
 
 The poles of an output with relative degree r are parametrized as in the
 paper: one real pole -a per odd order and complex pairs -b (cos t +- j sin t)
@@ -20,7 +22,7 @@ import math
 from dataclasses import replace
 from typing import Mapping
 
-from synth.symbolic.gains import coefficients_from_poles, sampled_eigenvalue_magnitudes, sampled_loop_stable
+from synth.symbolic.gains import coefficients_from_poles, sampled_error_loops
 from synth.symbolic.law import ControlLaw, gain_symbol
 
 
@@ -103,11 +105,7 @@ def with_poles(law: ControlLaw, poles: Mapping[str, tuple[complex, ...]]) -> Con
     a = law.analysis
     names = [o.name for o in a.outputs]
     coefficients = tuple(coefficients_from_poles(poles[n]) for n in names)
-    period = a.gains.sample_time
-    sampled = stable = None
-    if period is not None:
-        sampled = tuple(tuple(sampled_eigenvalue_magnitudes(c, period)) for c in coefficients)
-        stable = tuple(sampled_loop_stable(c, period) for c in coefficients)
+    sampled, stable = sampled_error_loops(coefficients, a.gains.sample_time)
     gains = replace(a.gains, coefficients=coefficients, poles=tuple(tuple(poles[n]) for n in names),
                     sampled_magnitudes=sampled, sampled_stable=stable)
     model = replace(a.model, controller=replace(a.model.controller, poles={n: tuple(poles[n]) for n in names}))

@@ -150,23 +150,10 @@ class RobustDesign:
 
     def law(self, law: ControlLaw) -> ControlLaw:
         """`law` (of the model designed) with these poles, and `_step`'s own where the design chose them."""
-        from synth.design.poles import with_poles
-        if self.schedule is not None or self.choices or self.process_noise:
-            return self._derived(law, None)
-        if self.step_poles is None or dict(self.step_poles) == dict(self.poles):
-            return with_poles(law, self.poles) if not law.step_gains else self._derived(law, None)
-        return self._derived(law, self.step_poles)
-
-    def _derived(self, law: ControlLaw, step_poles) -> ControlLaw:
-        from synth.design.shipped import designed_model
-        from synth.symbolic.analysis import analyze
-        from synth.symbolic.law import derive_law
-        if step_poles is None and self.step_poles is not None and dict(self.step_poles) != dict(self.poles):
-            step_poles = self.step_poles
-        model = designed_model(law.model, self.poles, step_poles,
-                               None if self.schedule is None else tuple(dict(c) for c in self.schedule),
-                               self.choices, self.process_noise)
-        return derive_law(analyze(model))
+        from synth.design.shipped import designed_law
+        return designed_law(law.model, self.poles, self.step_poles,
+                            None if self.schedule is None else tuple(dict(c) for c in self.schedule),
+                            self.choices, self.process_noise, law=law)
 
     def text(self) -> str:
         def shown(given, poles):

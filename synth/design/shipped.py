@@ -114,15 +114,26 @@ def shipped_law(model, stale: str = "error", record=_READ) -> Shipped:
     for another version of it raises DesignError (`stale="error"`, what a build does) or is set aside
     with a message in `Shipped.stale` (`stale="given"`, what `synth analyze` does).  `record` is the
     design already read (a sweep's workers get it with the model's text), None for none."""
-    from synth.symbolic.analysis import analyze
-    from synth.symbolic.law import derive_law
-    shipped, record, path, given, message = shipped_model(model, stale, record)
-    return Shipped(derive_law(analyze(shipped)), record, path, given, message)
+    path, record, given, message = _record_of(model, stale, record)
+    if record is None:
+        from synth.symbolic.analysis import analyze
+        from synth.symbolic.law import derive_law
+        return Shipped(derive_law(analyze(model)), record, path, given, message)
+    return Shipped(designed_law(model, **_design_values(record, given)), record, path, given, message)
 
 
 def shipped_model(model, stale: str = "error", record=_READ):
     """(the model with the poles a build ships, the design record or None, the design file's path,
     the model's own poles, the message of a stale record set aside): `shipped_law` before the law."""
+    path, record, given, message = _record_of(model, stale, record)
+    if record is not None:
+        model = designed_model(model, **_design_values(record, given))
+    return model, record, path, given, message
+
+
+def _record_of(model, stale: str, record):
+    """(the design file's path, its record that holds for `model` or None, the model's own poles, the
+    message of a stale record set aside)."""
     path = design_path(model.source)
     ctl = model.controller
     given = dict(ctl.poles) if ctl is not None and ctl.poles is not None else None
@@ -136,13 +147,33 @@ def shipped_model(model, stale: str = "error", record=_READ):
             if stale == "error" or not getattr(exc, "stale", False):
                 raise
             record, message = None, str(exc)
-    if record is not None:
-        model = designed_model(model, {n: tuple(record.poles[n]) for n in given},
-                               None if record.step_poles is None else {n: tuple(record.step_poles[n]) for n in given},
-                               None if record.schedule is None else
-                               tuple({n: tuple(c[n]) for n in given} for _, c in record.schedule),
-                               record.controller_model, record.process_noise)
-    return model, record, path, given, message
+    return path, record, given, message
+
+
+def _design_values(record: DesignRecord, given) -> dict:
+    """A record's values as `designed_model` takes them."""
+    return {"poles": {n: tuple(record.poles[n]) for n in given},
+            "step_poles": None if record.step_poles is None else {n: tuple(record.step_poles[n]) for n in given},
+            "schedule": None if record.schedule is None else tuple({n: tuple(c[n]) for n in given}
+                                                                    for _, c in record.schedule),
+            "choices": record.controller_model, "process_noise": record.process_noise}
+
+
+def designed_law(model, poles, step_poles=None, schedule=None, choices=None, process_noise=None, law=None):
+    """The one way to give a law a design's values (the shipped law, the design's search, its
+    record): the law of `designed_model(model, ...)`.  `law`, the law of `model` already derived,
+    lets poles alone (no `_step` poles of their own, no schedule, no choices, no process noise, a law
+    without step gains) patch its gains (`poles.with_poles`: the analysis does not depend on the
+    poles, so the law is the same without analyzing again)."""
+    own_step = step_poles is not None and dict(step_poles) != dict(poles)
+    if law is not None and schedule is None and not choices and not process_noise and not own_step \
+            and not law.step_gains:
+        from synth.design.poles import with_poles
+        return with_poles(law, poles)
+    from synth.symbolic.analysis import analyze
+    from synth.symbolic.law import derive_law
+    return derive_law(analyze(designed_model(model, poles, step_poles if own_step else None, schedule,
+                                             choices, process_noise)))
 
 
 def designed_model(model, poles, step_poles=None, schedule=None, choices=None, process_noise=None):

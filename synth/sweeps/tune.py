@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from synth.design.poles import decode_poles, encode_poles, pole_parameters, poles_of
+from synth.design.poles import decode_poles, encode_poles, gain_fields, pole_parameters, poles_of
 from synth.errors import ScenarioError
 
 
@@ -57,13 +57,13 @@ def tune(model, scenarios: list[str], variations: list[dict] | None = None, max_
     sample_time = model.controller.sample_time
 
     def gains(values_per_output) -> dict | None:
-        fields = {}
-        for (name, r), values in zip(outputs, values_per_output):
-            coeffs = coefficients_from_poles(poles_of(values, r))
-            if sample_time and not sampled_loop_stable(coeffs, sample_time):
-                return None
-            fields.update({str(gain_symbol_of(name, j)): c for j, c in enumerate(coeffs)})
-        return fields
+        """The params fields of these poles (`design.poles.gain_fields`, as the design gives a law its
+        poles); None where a sampled error loop would be unstable."""
+        poles = {name: poles_of(values, r) for (name, r), values in zip(outputs, values_per_output)}
+        if sample_time and not all(sampled_loop_stable(coefficients_from_poles(p), sample_time)
+                                   for p in poles.values()):
+            return None
+        return gain_fields(poles, gain_symbol_of)
 
     def evaluate(fields, scale=None):
         worst, detail = 0.0, None

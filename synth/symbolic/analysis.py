@@ -767,14 +767,11 @@ class _Analyzer:
                     coefficients.append(tuple(float(c) for c in values))
             except SynthError as exc:
                 raise exc.located(**self.model.where(key))
-        sampled = stable = None
+        try:
+            sampled, stable = gains_mod.sampled_error_loops(coefficients, ctl.sample_time)
+        except SynthError as exc:
+            raise exc.located(**self.model.where("controller.sample_time"))
         if ctl.sample_time is not None:
-            try:
-                sampled = tuple(tuple(gains_mod.sampled_eigenvalue_magnitudes(c, ctl.sample_time))
-                                for c in coefficients)
-            except SynthError as exc:
-                raise exc.located(**self.model.where("controller.sample_time"))
-            stable = tuple(gains_mod.sampled_loop_stable(c, ctl.sample_time) for c in coefficients)
             which = which or ("" if section != "step_poles" else " of <name>_step (step_poles)")
             for row, mags, ok in zip(rows, sampled, stable):
                 if not ok:

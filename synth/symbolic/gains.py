@@ -201,6 +201,16 @@ def sampled_loop_stable(coefficients: Sequence[float], period: float) -> bool:
     return schur_stable(sampled_loop_polynomial(coefficients, period))
 
 
+def sampled_error_loops(coefficients: Sequence[Sequence[float]], period: float | None):
+    """(|eigenvalues| of each output's sampled error loop, whether each is stable), or (None, None)
+    without a sample time: what the analysis records of a set of gains and a law given other poles
+    (`design.poles.with_poles`) records again."""
+    if period is None:
+        return None, None
+    return (tuple(tuple(sampled_eigenvalue_magnitudes(c, period)) for c in coefficients),
+            tuple(sampled_loop_stable(c, period) for c in coefficients))
+
+
 def _fmt(z: complex) -> str:
     return f"{z.real:g}" if z.imag == 0 else f"{z.real:g}{z.imag:+g}j"
 
