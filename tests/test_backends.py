@@ -45,12 +45,14 @@ def test_every_template_is_in_a_backend_folder_and_rendered_by_its_name():
     templates = sorted(EMIT.rglob("*.j2"))
     assert templates and all(t.parent.name == "templates" and t.parent.parent.parent == EMIT for t in templates)
     assert not (ROOT / "templates").exists()
-    named = {f"{t.parent.parent.name}/{t.name}" for t in templates}
+    named = {f"{t.parent.parent.name}/{t.name}": t.name.split(".")[0] for t in templates}
     used = set()
     for path in list((ROOT / "synth").rglob("*.py")) + templates:
         text = path.read_text()
-        used |= {n for n in named if f'"{n}"' in text}
-    assert used == named      # every template is rendered or included under its backend's name
+        # rendered or included by its name, or named in a plan of pieces (`c.estimator.step_pieces`,
+        # the report's and analyze's sections), which adds the backend and the suffix
+        used |= {n for n, stem in named.items() if f'"{n}"' in text or f'"{stem}"' in text}
+    assert used == set(named)
     with pytest.raises(Exception, match="c_step.c.j2"):
         render("c_step.c.j2")  # a name without its backend is not found
 
@@ -101,3 +103,48 @@ def test_the_casadi_backend_reads_the_contract_from_symbolic():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module:
                 assert not node.module.startswith("synth.emit.c."), (path.name, node.module)
+
+
+def _tag_lines_and_depth(text: str) -> tuple[int, int]:
+    import re
+    depth = deepest = 0
+    for tag in re.findall(r"\{%-?\s*(\w+)", text):
+        if tag in ("if", "for", "macro", "block"):
+            depth += 1
+            deepest = max(deepest, depth)
+        elif tag in ("endif", "endfor", "endmacro", "endblock"):
+            depth -= 1
+    return sum(1 for line in text.splitlines() if "{%" in line), deepest
+
+
+def test_templates_hold_few_decisions():
+    """No template has more than 60 lines with Jinja tags or nests them deeper than 2: what varies
+    is data prepared in Python (the step's pieces, the report's and analyze's sections, lists as text)."""
+    over = {}
+    for path in sorted(EMIT.rglob("*.j2")):
+        lines, deepest = _tag_lines_and_depth(path.read_text())
+        if lines > 60 or deepest > 2:
+            over[f"{path.parent.parent.name}/{path.name}"] = (lines, deepest)
+    assert over == {}
+    assert _tag_lines_and_depth("{% if a %}{% for b in c %}{% if d %}{% endif %}{% endfor %}{% endif %}\n") == (1, 3)
+
+
+def test_the_step_is_assembled_from_the_pieces_its_plan_names(law):
+    """<name>_step's template only includes what c.estimator.step_pieces chose: the EKF's pieces for
+    an EKF, the filters' for filters, the reference filters' where declared."""
+    from synth.emit.c.code import emit_c
+    from synth.emit.c.estimator import step_context, step_pieces
+    from synth.symbolic.estimator import estimator_of
+    design = estimator_of(law)                       # measured_cart: filters and a reference filter
+    pieces = step_pieces(design, step_context(design, "double", "r"))
+    assert "c/step_filters_readings.c.j2" in pieces and "c/step_ref_filtered.c.j2" in pieces
+    assert not any("ekf" in p for p in pieces)
+    for piece in pieces:
+        assert (EMIT / "c" / "templates" / piece.split("/")[1]).is_file()
+    cylinder = derive_law(analyze(load_model(str(ROOT / "examples" / "hydraulic_cylinder.yaml"))))
+    ekf = estimator_of(cylinder)
+    ekf_pieces = step_pieces(ekf, step_context(ekf, "double", "r"))
+    assert "c/c_ekf.c.j2" in ekf_pieces and "c/step_ref_raw.c.j2" in ekf_pieces
+    assert not any("filters" in p for p in ekf_pieces)
+    source = emit_c(cylinder)["hydraulic_cylinder.c"]
+    assert source.count("int hydraulic_cylinder_step(") == 1 and "hydraulic_cylinder_predict(" in source

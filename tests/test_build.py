@@ -189,3 +189,20 @@ def test_a_chain_warning_is_a_note_where_the_loop_as_it_runs_was_verified(tmp_pa
     assert main(["analyze", str(path)]) == 0
     out = capsys.readouterr().out
     assert f"note: {finding[0]}; the sampled loop as it runs" in out and "warning: output 'y'" not in out
+
+
+@pytest.mark.parametrize("spec, then", [("{after: 100 ms, then: hold}", "`hold`"),
+                                        ("{after: 100 ms, then: close, sensors: [s]}", "`close`"),
+                                        ("{after: 100 ms, then: rate, rate: 0.5}", "`rate` (0.5 1/s, `rate_fallback_U`)")])
+def test_every_kind_of_input_fallback_builds_with_its_report_row(spec, then, tmp_path):
+    """A fallback without a rate (hold, close) once stopped the report with an internal error (its
+    template asked every fallback for its rate); each kind now builds and says what it does."""
+    from helpers import with_fallback
+    path = tmp_path / "hydraulic_cylinder.yaml"
+    path.write_text(with_fallback(CYLINDER.read_text(), spec))
+    law = synth.derive_law(synth.analyze(synth.load_model(str(path))))
+    files = synth.build_files(law)
+    row = next(line for line in files["report.md"].splitlines() if line.startswith("| `U` | `"))
+    assert row.startswith(f"| `U` | {then} | 0.1 s (`t_fallback_U`) |"), row
+    fallback = json.loads(files["manifest.json"])["step"]["fallback"][0]
+    assert fallback["then"] == then.split("`")[1] and ("rate" in fallback) == ("rate" in then)

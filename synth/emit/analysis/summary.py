@@ -258,4 +258,29 @@ def analysis_text(a: Analysis, robustness: dict | None = None, design: dict | No
     """
     data = analysis_data(a, robustness, design)
     rows = robustness_rows(robustness) if robustness is not None else []
-    return render("analysis/analysis.txt.j2", data=data, model=a.model, robustness_rows=rows)
+    zero = data.get("zero_dynamics")
+    sections = ["units", "outputs"] + (["zero_dynamics"] if zero and zero.get("dimension") else []) + ["decoupling"] \
+        + (["controller"] if data.get("controller") else []) + (["robustness"] if data.get("robustness") else []) + ["notes"]
+    for block in data["decoupling_matrix"]["blocks"]:
+        for br in block["branches"]:
+            br["matrix_text"] = "".join(f"[{', '.join(str(v) for v in row)}]" for row in br["matrix"])
+    return render("analysis/analysis.txt.j2", sections=[f"analysis/{s}.txt.j2" for s in sections],
+                  lists=_text_lists(data), data=data, model=a.model, robustness_rows=rows)
+
+
+def _text_lists(data: dict) -> dict:
+    """The lists analyze writes in a line, as text: the units, the zero dynamics' equilibria and their
+    eigenvalues, the schedule's corners."""
+    un = data["units"]
+    zero = data.get("zero_dynamics") or {}
+    schedule = (data.get("controller") or {}).get("schedule") or {}
+    return {
+        "quantities": ", ".join(f"{k} [{v}]" for k, v in (un.get("quantities") or {}).items()
+                                if not k.startswith("measurements.")),
+        "inferred": ", ".join(f"{k} [{v}]" for k, v in (un.get("inferred") or {}).items()),
+        "equilibria": [", ".join(f"{k} = {v:.6g}" for k, v in e["state"].items()) for e in zero.get("equilibria", [])],
+        "eigenvalues": [", ".join("%.4g%+.4gj" % (v["re"], v["im"]) for v in e["eigenvalues"])
+                        for e in zero.get("equilibria", [])],
+        "schedule": [f"{o} at {', '.join(f'{n} {side}' for n, side in corner['at'].items())}: {', '.join(str(v) for v in c)}"
+                     for corner in schedule.get("corners", []) for o, c in corner["coefficients"].items()],
+    }

@@ -68,9 +68,12 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
     context["filter"] = []
     context["overlap_checks"] = []
     if design is not None:
-        from synth.emit.c.estimator import step_context
+        from synth.emit.c.estimator import step_context, step_pieces
         step = step_context(design, real, context["real_t"])
         context["step"] = step
+        for o in step["overlaps"]:      # the input's limits the compensated command is clipped to
+            o["limit_max"] = context["inputs"][o["index"]]["max"] is not None
+            o["limit_min"] = context["inputs"][o["index"]]["min"] is not None
         context["step_bits"] = context["control_bits"] + sum(bit for _, bit, _ in step["step_status"])
         context.update({k: step[k] for k in ("half", "two", "six", "eighty", "eps")})
         context["guards"] = tuple(sorted(set(context["guards"]) | set(step["step_guards"])))
@@ -97,6 +100,7 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
         estimated = {sympy.Symbol(n, real=True) for n, *_ in design.parameters_estimated}
         picked = [(k, e) for k, (_, e) in enumerate(_lifted(law)[0].derived) if e.free_symbols & estimated]
         step["derived_update"] = _derived_assignments(law, picked, real, context["real_t"]) if picked else ""
+        step["pieces"] = step_pieces(design, step)
         step["invariant"] = _invariant_clauses(step, design, real, name.upper())
     source = render("c/c_source.c.j2", **context)
     # the header's table of operation counts is read from the source and the header's own macros
@@ -206,8 +210,8 @@ def _prepare(law: ControlLaw, real: str) -> dict:
         "early": "\n".join(early.lines), "loads": "\n".join(load_lines), "body": source,
         "guards": used_guards(source + "\n" + update + "\n" + "\n".join(early.lines)),
         "suffix": "f" if real == "float" else "", "update": update,
-        "derived": [{"value": v, "expr": sympy.sstr(e).replace("*/", "* /")}
-                    for v, (_, e) in zip(derived_values, lift.derived)],
+        "derived": [{"value": v, "expr": sympy.sstr(e).replace("*/", "* /"), "sep": "," if k < len(lift.derived) - 1 else ""}
+                    for k, (v, (_, e)) in enumerate(zip(derived_values, lift.derived))],
         "uses_solve": f"{m.name}_solve(" in source,
         "fabs": "fabsf" if real == "float" else "fabs",
         "max_block": max(len(b.inputs) for b in law.blocks),

@@ -244,6 +244,27 @@ def step_context(design: EstimatorDesign, real: str, real_t: str) -> dict:
     return ctx
 
 
+def step_pieces(design: EstimatorDesign, ctx: dict) -> tuple[str, ...]:
+    """The templates of `<name>_step`'s C in order (`templates/c_step.c.j2` includes them): what the
+    estimator's kind and the model's reference filters, finite members and estimated derived terms
+    ask for, decided here rather than in the templates."""
+    ekf, rf = design.kind == "ekf", bool(ctx["ref_filters"])
+    helpers = [("step_outputs", rf), ("step_finite", ekf or rf), ("step_count", True),
+               ("step_zero_nonfinite", bool(ctx["finite_members"])), ("c_ekf", ekf),
+               ("step_derived", bool(ctx.get("derived_update")))]
+    if ekf:
+        kind = ["step_ekf_start", "step_ekf_bounds", "step_ekf_keep", "step_init_readings", "step_ekf_init_sources"]
+        run = ["step_ekf_begin", "step_ekf_readings", "step_ekf_update", "step_ekf_sources"]
+        end = "step_ekf_predict"
+    else:
+        kind = ["step_filters_keep", "step_init_readings", "step_filters_init_sources"]
+        run = ["step_filters_begin", "step_filters_readings", "step_filters_update", "step_filters_sources"]
+        end = "step_filters_end"
+    names = [name for name, used in helpers if used] + kind + (["step_init_ref_filters"] if rf else []) \
+        + ["step_init_end"] + run + ["step_ref_filtered" if rf else "step_ref_raw", "step_command", end]
+    return tuple(f"c/{name}.c.j2" for name in names)
+
+
 def _fallback_context(fb, design: EstimatorDesign, lit) -> dict:
     """One input's fallback as `_step` runs it: the sensors it watches, its time-out field, the command
     while one of them is stale (from s->u, the last command, and the law's u[]) and the input's limits."""
@@ -343,10 +364,18 @@ def _ekf_state_context(ctx: dict, design: EstimatorDesign, real: str, real_t: st
                                          jump_fields=law.jump_fields) if douts else ""
     ctx["divisor_signs"] = [{"index": k, "positive": sign > 0, "text": sympy.sstr(base)}
                             for k, (base, sign) in enumerate(design.divisors)]
+    # _model_valid's comment and test: each divisor's sign at the design point
+    ctx["divisor_list"] = f" ({', '.join(d['text'] for d in ctx['divisor_signs'])})" if ctx["divisor_signs"] else ""
+    ctx["divisor_test"] = " && ".join(f"{'isgreater' if d['positive'] else 'isless'}(synth__v[{d['index']}], {lit(0.0)})"
+                                      for d in ctx["divisor_signs"])
     low, high = VARIANCE_BOUNDS[real]
     ctx["var_min"], ctx["var_max"] = lit(low), lit(high)
     # what each sensor observes (the structural nonzeros of its row of H), for its reset
     ctx["observes"] = [[j for j, a in enumerate(row) if a != 0] for row in design.hjac]
+    # each observed z[j] with its row's and column's offset in P (row-major, NZ by NZ)
+    nz_macro = f"{design.model.name.upper()}_NZ"
+    ctx["observes_at"] = [[{"j": j, "row": f"{j} * {nz_macro} + " if j else "", "col": f" + {j}" if j else ""}
+                           for j in row] for row in ctx["observes"]]
     ctx["gates"] = [c_name(f) for f, _ in design.gates]
     # the model's domain for the estimate (_in_domain's tests); the invariant's bounds of each
     # z[i] (any finite value where None) and the value a NaN is given (0 where inside, else the
@@ -412,7 +441,8 @@ def _filter_context(ctx: dict, design: EstimatorDesign, real: str, real_t: str) 
     prefilters = []
     for rf in design.reference_filters:
         prefilters.append({"order": rf.order, "corner": rf.corner, "offset": pos,
-                           "coefficients": [c_name(f) for f, _ in rf.coefficients]})
+                           "coefficients": [c_name(f) for f, _ in rf.coefficients],
+                           "coefficient_list": ", ".join(f"p->{c_name(f)}" for f, _ in rf.coefficients)})
         pos += rf.n_values
     ctx["prefilters"] = prefilters
     ctx["nfilter"] = pos
@@ -424,7 +454,7 @@ def _filter_context(ctx: dict, design: EstimatorDesign, real: str, real_t: str) 
     for f in design.filters:
         filt_offsets.append(pos)
         pos += f.order
-    ctx["filters"] = [{"meas": f.meas, "order": f.order, "offset": o, "cascade": k}
+    ctx["filters"] = [{"meas": f.meas, "order": f.order, "offset": o, "cascade": k, "at": f"{o} + " if o else ""}
                       for k, (f, o) in enumerate(zip(design.filters, filt_offsets))]
     # reference: one raw setpoint per output where filtered, else the law's layout as it is
     refs = []
@@ -497,6 +527,8 @@ def _step_tail(ctx: dict, design: EstimatorDesign, real: str, lit) -> None:
         q = c_name(design.process_noise[j][0]) if design.process_noise and design.process_noise[j][0] else None
         # the process noise's REACH_STDS stds over a sample, squared, in the quantity's unit
         c["noise2"] = f"({lit(REACH_STDS)} * p->{q}) * ({lit(REACH_STDS)} * p->{q}) * p->T_s" if q else lit(0.0)
+        # how far the quantity may move in a sample: its rate's bound over T_s, else the cap
+        c["sample_bound"] = f"{c['rate']} * p->T_s" if c["rate"] is not None else c["cap"]
     ctx["offset_sensors"] = [c for c in ctx["meas_checks"] if c["direct"] is None] if design.kind == "ekf" else []
     ctx["derived_update"] = ""      # c.code fills it: the derived[] terms of the estimated parameters
     ctx["law_p"] = "&law_p" if ctx["law_params"] else "p"

@@ -352,7 +352,10 @@ def unit_definitions(variables: list[dict]) -> list[dict]:
             if u.scale != 1:
                 attrs.append(f'factor="{_number(float(u.scale))}"')
             base = " ".join(attrs)
-        out.append({"name": escape(spelled, {'"': "&quot;"}), "base": base})
+        spelled_xml = escape(spelled, {'"': "&quot;"})
+        out.append({"name": spelled_xml, "base": base,
+                    "xml": f'    <Unit name="{spelled_xml}"/>' if base is None else
+                    f'    <Unit name="{spelled_xml}">\n      <BaseUnit {base}/>\n    </Unit>'})
     return out
 
 

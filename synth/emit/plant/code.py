@@ -55,10 +55,14 @@ def emit_plant(model: Model, limits=()) -> str:
             body.line(f"(void){array};")
     source = "\n".join(body.lines)
     index = {st.name: k for k, st in enumerate(model.states)}
-    acting = [{"i": index[lim.state], "min": None if lim.min is None else repr(float(lim.min)),
-               "max": None if lim.max is None else repr(float(lim.max)),
-               "stop": None if lim.stop is None else index[lim.stop]} for lim in limits]
+    # each limit's clamps, its lower bound's first: the state held at the bound, an end stop's velocity
+    # stopped where it points further out
+    clamps = [{"i": index[lim.state], "op": op, "bound": repr(float(bound)), "open": opening,
+               "stop": None if lim.stop is None else index[lim.stop]}
+              for lim in limits
+              for op, bound, opening in (("<", lim.min, "{  /* a limit that acts */"), (">", lim.max, "{"))
+              if bound is not None]
     return render("plant/plant.c.j2", name=model.name, body=source, nx=len(model.states), nu=len(model.inputs),
-                  limits=acting,
+                  clamps=clamps,
                   nd_stride=max(len(model.disturbances), 1), guards=used_guards(source),
                   real_t="double", zero="0.0", one="1.0", suffix="")

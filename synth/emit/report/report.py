@@ -107,19 +107,58 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
                                                                    for n in sc.over)
                 + ", the gains mixed multilinearly between " + "; ".join(
                     f"{_poles_text(a, c)} at {sc.corner_label(k)}" for k, c in enumerate(a.gains.schedule_poles)))
+    for c in configurations:
+        c["fields_text"] = ", ".join(f"`{f}`" for f in c["fields"])
+    step = manifest.get("step")
+    sections = ["model", "analysis", "law", "gains"] + (["design"] if design else []) + (["proof"] if proof else []) \
+        + ["usage"] + (["step"] if step else [])
     return {"report.md": render(
-        "report/report.md.j2", model=m, data=data, outputs=outputs, blocks=blocks, real=real,
+        "report/report.md.j2", sections=[f"report/{s}.md.j2" for s in sections],
+        lists=_lists(manifest, data, _units_of(m)),
+        model=m, data=data, outputs=outputs, blocks=blocks, real=real,
         configurations=configurations, split_gains=bool(law.step_gains or law.schedule_gains),
         schedule_gains=[(g, law.schedule_corner[str(g.sym)]) for corner in law.schedule_gains for g in corner],
         definitions=[(latex_name(str(s)), _latex(e)) for s, e in a.definitions],
         jump_side=m.controller.jump_side if m.controller is not None else (), side_definitions=side_definitions,
-        gains=law.gains, step_gains=law.step_gains, status=STATUS, manifest=manifest, step=manifest.get("step"),
+        gains=law.gains, step_gains=law.step_gains, status=STATUS, manifest=manifest, step=step,
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
         units_of=_units_of(m), field_units={p["name"]: p["unit"] for p in manifest["params"]},
         design=design, design_rows=_design_rows(design), design_given=_poles_line(design, "given_poles"),
         design_shipped=_shipped_line(design), proof=proof, proof_rows=_proof_rows(proof),
         proof_alarms=_proof_alarms(proof))}
+
+
+def _with_units(pairs) -> str:
+    """`a [m], b` of (name, unit) pairs (no brackets for a unit that is empty)."""
+    return ", ".join(f"{n} [{u}]" if u else str(n) for n, u in pairs)
+
+
+def _lists(manifest: dict, data: dict, units_of: dict) -> dict:
+    """The lists the report writes in a sentence, as text: the arrays with their units, the units the
+    check inferred, the sampled loops' eigenvalues, the step's reaches and fallbacks."""
+    step = manifest.get("step") or {}
+    dist = _with_units((f"{d['signal']}^({d['order']})", d["unit"]) for d in manifest["dist"])
+    units = data["units"]
+    controller = data.get("controller") or {}
+    sampled = "; ".join(f"`{o}`: {', '.join(str(round(v, 3)) for v in mags)}"
+                        for o, mags in (controller.get("discrete_eigenvalue_magnitudes") or {}).items())
+    return {
+        "x": _with_units((s, units_of[s]) for s in manifest["x"]),
+        "ref": _with_units((f"{r['signal']}^({r['order']})", r["unit"]) for r in manifest["ref"]),
+        "dist_part": f", dist = [{dist}]" if manifest["dist"] else "",
+        "u": _with_units((u["name"], u["unit"]) for u in manifest["u"]),
+        "z": _with_units(zip(step.get("estimated", []), step.get("estimated_units", []))),
+        "meas": _with_units((mm["name"], mm["unit"]) for mm in step.get("meas", [])),
+        "inferred": ("; inferred from the equations: " + ", ".join(f"`{k}` [{v}]" for k, v in units["inferred"].items())
+                     if units.get("inferred") else ""),
+        "sampled": sampled,
+        "reach_of": [f"`{r['quantity']}`" if r["quantity"] else
+                     f"none: reset after a steady innovation (within {step['steady_stds']} stds)"
+                     for r in step.get("reach", [])],
+        "fallback_then": [f"`{f['then']}`" + (f" ({f['rate']['value']} {f['rate']['unit']}, `{f['rate']['field']}`)"
+                                              if f.get("rate") else "") for f in step.get("fallback", [])],
+    }
 
 
 def _proof_rows(proof: dict | None) -> list[str]:
