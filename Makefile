@@ -4,13 +4,13 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench fuzz tools clean regenerate
+.PHONY: demo test bench docs fuzz tools clean regenerate
 
 # constraints.txt pins every library to the version the committed output was made with.
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[test,fmu]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test,fmu,docs]'
 	touch $(STAMP)
 
 # Cross compiler and newlib for the Cortex-M4F checks, QEMU for processor-in-the-loop runs,
@@ -46,6 +46,12 @@ test: $(STAMP) tools
 
 bench: $(STAMP) tools
 	$(PY) bench/run.py
+
+# The documentation site (docs/, Sphinx with MyST) as HTML in build/docs, offline; a warning is an
+# error. The suite builds it too (tests/test_docs.py), and runs its examples.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -q -b html docs build/docs
+	@echo "build/docs/index.html"
 
 # Mutation fuzzer over the model files (tests/fuzzing.py): FUZZ_MINUTES of cases, then the table
 # of outcomes; cases that broke a promise are saved in fuzz/out/.

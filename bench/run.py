@@ -600,7 +600,7 @@ def cylinder_variant(estimate: bool = True, testbed: bool = False):
     return synth.load_model_text(text, str(CYLINDER))
 
 
-#: `_step` poles measured for their sensitivity beside the shipped ones (README "Design"): the
+#: `_step` poles measured for their sensitivity beside the shipped ones (docs/guides/design.md): the
 #: 80-degree set the search finds with that angle in its start grid, and a schedule's soft corner
 FRAGILITY_POLES = (("80-degree set (not shipped)", (-57.7, complex(-46.5, 282), complex(-46.5, -282))),
                    ("soft corner -68, -39+-265j", (-68.0, complex(-39, 265), complex(-39, -265))))
@@ -1011,7 +1011,35 @@ def bench_identify_coverage(tmp: Path) -> None:
         print(f"   worst: {name} {z:.2f} stds off, tree {tree[:70]}")
 
 
+class _Tee:
+    """Standard output, also kept to be written into docs/bench-output.txt once the bench completes."""
+
+    def __init__(self, stream):
+        self.stream, self.kept = stream, []
+
+    def write(self, text: str) -> int:
+        self.kept.append(text)
+        return self.stream.write(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+OUTPUT = ROOT / "docs" / "bench-output.txt"
+
+
 def main() -> None:
+    tee = _Tee(sys.stdout)
+    sys.stdout = tee
+    try:
+        run_all()
+    finally:
+        sys.stdout = tee.stream
+    OUTPUT.write_text("".join(tee.kept), encoding="utf-8")    # the docs' Measurements page
+    print(f"written to {OUTPUT.relative_to(ROOT)}")
+
+
+def run_all() -> None:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
         bench_analysis(tmp)

@@ -57,7 +57,7 @@ def analyze_error(text: str, tmp_path: Path, capsys) -> tuple[Path, str]:
     return path, err
 
 
-#: the example's `controller: jump_side` line (README "Sticking at a reversal")
+#: the example's `controller: jump_side` line (docs/guides/design.md, "Sticking at a reversal")
 JUMP_SIDE_LINE = "  jump_side: {x2: 0.005}\n"
 
 

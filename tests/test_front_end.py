@@ -298,7 +298,7 @@ def test_no_floating_point_trap_where_divisors_vanish(tmp_path):
 
 def test_analyze_prints_each_warning_on_stderr_with_its_file(capsys):
     """The report on stdout holds the warning; standard error carries it as `FILE: warning: ...`, as
-    every warning of synth does (the README's promise)."""
+    every warning of synth does (the documentation's promise, docs/guides/command-line.md)."""
     path = "tests/models/published/pvtol.yaml"
     assert main(["analyze", path, "--no-robustness"]) == 0
     out, err = capsys.readouterr()

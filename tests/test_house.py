@@ -2,7 +2,7 @@
 
 The import graph is read from the AST of every module (imports inside functions and under
 TYPE_CHECKING count: a lazy import is still an arrow). The layers, bottom up, are the data flow
-of the README; an import from a lower layer to a higher one runs against it.
+of the README's layout (docs/guides/python-api.md); an import from a lower layer to a higher one runs against it.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """MISRA C:2012 on the generated C: cppcheck's MISRA addon (Debian's cppcheck) on the double and
 float32 C of the reference plant and the zoo. No finding of a mandatory or required rule; every
-advisory finding is of a rule in the README's deviation table, which gives the reason."""
+advisory finding is of a rule in the deviation table of docs/guides/generated-c.md, which gives the reason."""
 from __future__ import annotations
 
 import re
@@ -12,13 +12,13 @@ import pytest
 
 from helpers import CYLINDER, MODELS, ZOO, have, law_of, write_sources
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+DEVIATIONS = Path(__file__).resolve().parent.parent / "docs" / "guides" / "generated-c.md"
 pytestmark = pytest.mark.skipif(not have("cppcheck"), reason="cppcheck not installed (Debian: cppcheck)")
 
 
 def deviations() -> dict[str, str]:
-    """Rule -> reason, from the README's table "MISRA C:2012 deviations"."""
-    lines = README.read_text().split("#### MISRA C:2012 deviations", 1)[1].splitlines()
+    """Rule -> reason, from the table "MISRA C:2012 deviations" of the guide to the generated C."""
+    lines = DEVIATIONS.read_text().split("## MISRA C:2012 deviations", 1)[1].splitlines()
     start = next(k for k, line in enumerate(lines) if line.startswith("| rule"))
     rows = []
     for line in lines[start + 2:]:

@@ -33,27 +33,27 @@ from synth.model.expressions import parse_expression, symbol
 from synth.model.dimensions import check_units
 from synth.model.mechanics import check_mass_matrix, lagrange_accelerations, sample_coordinates, solve_mass_matrix
 from synth.model.units import UnitError, is_quantity, parse_unit, quantity_value, split_quantity
+from synth.model.schema import keys
 from synth.model.model import (Actuator, ControllerModel, DeclaredRange, EstimatorSpec, InputFallback, Limit,
                                Measurement, Model, Named,
                                Parameter, Plant, Scenario, Sensor, Variable, check_identifier, check_model,
                                controller_from_mapping, inline_definitions, key_line, order_definitions,
                                parameter_value, pole_value)
 
-TOP_KEYS = {"name", "description", "states", "inputs", "disturbances", "outputs",
-            "parameters", "definitions", "dynamics", "mechanics", "controller", "scenarios",
-            "measurements", "estimator", "reference_filter", "time_unit"}
+# the keys each section accepts: model.schema, which says what each means (the docs' reference)
+TOP_KEYS = keys("")
 REQUIRED = ("name", "inputs", "outputs")
-MECHANICS_KEYS = {"coordinates", "velocities", "kinetic", "potential", "forces", "mass_matrix"}
-VARIABLE_KEYS = {"description", "unit", "min", "max", "nominal"}
-SCENARIO_KEYS = {"duration", "sample_time", "reference", "disturbance", "initial_state", "plant",
-                 "disturbance_derivatives", "sensors", "seed"}
-INPUT_KEYS = VARIABLE_KEYS | {"overlap", "overlap_band", "on_singular", "lag", "delay", "fallback"}
-FALLBACK_KEYS = {"after", "then", "rate", "sensors"}
+MECHANICS_KEYS = keys("mechanics")
+VARIABLE_KEYS = keys("states.<name>")
+SCENARIO_KEYS = keys("scenarios.<name>")
+INPUT_KEYS = keys("inputs.<name>")
+FALLBACK_KEYS = keys("inputs.<name>.fallback")
 FALLBACK_ACTIONS = ("hold", "close", "rate")
-RANGE_KEYS = {"value", "min", "max"}
-MEASUREMENT_KEYS = {"expr", "unit", "description", "noise"}
-ESTIMATOR_KEYS = {"type", "process_noise", "initial_std", "substeps", "filter_corner", "parameters", "jumps", "lags"}
-SENSOR_KEYS = {"resolution", "noise", "delay", "bias", "present"}
+RANGE_KEYS = keys("inputs.<name>.lag")
+PARAMETER_KEYS = keys("parameters.<name>")
+MEASUREMENT_KEYS = keys("measurements.<name>")
+ESTIMATOR_KEYS = keys("estimator")
+SENSOR_KEYS = keys("scenarios.<name>.sensors.<name>")
 
 
 _PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("map", "seq", "str", "int", "float", "bool", "null")}
@@ -480,7 +480,7 @@ def _parameters(raw: dict[str, Any], doc: _Doc) -> tuple[Parameter, ...]:
         value_key = f"{key}.value"
         if not isinstance(spec, dict):       # `name: number` (or `name: "80 bar"`)
             spec, value_key = {"value": spec}, key
-        _unknown(spec, {"value", "unit", "description", "min", "max"}, doc, key)
+        _unknown(spec, PARAMETER_KEYS, doc, key)
         if "value" not in spec:
             raise ModelError("missing key 'value'", **doc.err(key))
         unit = spec.get("unit")
@@ -647,7 +647,7 @@ def _reference_filter(raw: Any, outputs, doc: _Doc) -> dict:
     return ref_filter
 
 
-CONTROLLER_MODEL_KEYS = {"parameters", "definitions"}
+CONTROLLER_MODEL_KEYS = keys("controller.model")
 
 
 def _controller_model(raw: Any, plant: Model, names: Mapping[str, sympy.Basic], doc: _Doc, time_unit: str) -> Model:
@@ -975,9 +975,9 @@ def _sensors(raw: Any, model: Model, doc: _Doc, key: str) -> tuple[Sensor, ...]:
     return tuple(out)
 
 
-PLANT_KEYS = {"parameters", "limits", "actuators"}
-ACTUATOR_KEYS = {"delay", "lag", "rate_limit", "overlap"}
-LIMIT_KEYS = {"min", "max", "stop"}
+PLANT_KEYS = keys("scenarios.<name>.plant")
+ACTUATOR_KEYS = keys("scenarios.<name>.plant.actuators.<name>")
+LIMIT_KEYS = keys("scenarios.<name>.plant.limits.<name>")
 
 
 def _plant(raw: Any, model: Model, doc: _Doc, key: str) -> Plant:
@@ -993,7 +993,7 @@ def _plant(raw: Any, model: Model, doc: _Doc, key: str) -> Plant:
         if name not in values:
             raise ModelError(f"'{name}' is not a parameter of the model", **where)
         if isinstance(spec, dict):
-            _unknown(spec, {"factor", "value"}, doc, f"{key}.parameters.{name}")
+            _unknown(spec, keys("scenarios.<name>.plant.parameters.<name>"), doc, f"{key}.parameters.{name}")
             if len(spec) != 1:
                 raise ModelError("give one of 'factor' or 'value'", **where)
             if "factor" in spec:

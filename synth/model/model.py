@@ -26,6 +26,7 @@ import sympy
 
 from synth.errors import ModelError
 from synth.model.expressions import RESERVED, not_real_reason, number, symbol
+from synth.model.schema import keys
 
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -675,11 +676,10 @@ def controller_from_mapping(raw: Mapping[str, Any], lines: Mapping[str, int], fi
     """
     def err(key: str) -> dict[str, Any]:
         return {"file": file, "line": lines.get(key, lines.get("controller")), "key": key}
+    allowed = keys("controller")
     for k in raw:
-        if k not in ("poles", "coefficients", "sample_time", "jump_side", "step_poles", "schedule", "model",
-                     "internal_dynamics"):
-            raise ModelError(f"unknown key '{k}' (allowed: coefficients, internal_dynamics, jump_side, model, poles, "
-                             "sample_time, schedule, step_poles)", **err(f"controller.{k}"))
+        if k not in allowed:
+            raise ModelError(f"unknown key '{k}' (allowed: {', '.join(sorted(allowed))})", **err(f"controller.{k}"))
     if raw.get("internal_dynamics") not in (None, "accepted"):
         raise ModelError("the only value is 'accepted' (ship the law although its internal dynamics are unstable)",
                          **err("controller.internal_dynamics"))
@@ -739,8 +739,9 @@ def _schedule(raw: Any, err, per_output) -> Schedule:
         raise ModelError("expected a mapping with 'over' (the estimated parameters the gains follow) and "
                          "optionally 'step_poles' (the poles at each corner of their box)", **err(where))
     for k in raw:
-        if k not in ("over", "step_poles"):
-            raise ModelError(f"unknown key '{k}' (allowed: over, step_poles)", **err(f"{where}.{k}"))
+        if k not in keys("controller.schedule"):
+            raise ModelError(f"unknown key '{k}' (allowed: {', '.join(sorted(keys('controller.schedule')))})",
+                             **err(f"{where}.{k}"))
     over = raw.get("over")
     if isinstance(over, str):
         over = [over]

@@ -3,7 +3,7 @@
 The law needs every state, each disturbance with its derivatives up to the
 order it uses, and the reference with its derivatives.  Whatever the
 `measurements:` section does not give directly is reconstructed by one of two
-generated designs (README, "Estimation"):
+generated designs (docs/guides/estimators.md):
 
 * `ekf`: an extended Kalman filter on the augmented state z = (x, d, d', ...):
   each disturbance the law uses becomes an integrator chain up to the order the
@@ -60,7 +60,7 @@ OBSERVABILITY_TOL = 1e-9
 #: below this smallest relative singular value (at the best sampled point) the design warns: the
 #: estimates of the weak direction converge slowly and follow noise and model errors
 WEAK_OBSERVABILITY = 1e-5
-#: default tuning, relative to each quantity's typical magnitude (README, "Estimation")
+#: default tuning, relative to each quantity's typical magnitude (docs/guides/estimators.md)
 DEFAULT_STATE_NOISE = 1e-2      # per sqrt(s)
 DEFAULT_CHAIN_NOISE = 10.0      # the top derivative of a disturbance chain, per sqrt(s)
 DEFAULT_MEAS_NOISE = 1e-3

@@ -23,7 +23,7 @@ state in such a condition gets a params field `sigma_<state>` (default 0), and w
 and its own prediction); `_control` users can set them from their own observer.  `jumps: plain`
 (the default) keeps the plain law, and the model has no such fields: measured on the
 cylinder, the expectation loses to the plain law once the gains are robust and the parameters
-estimated (README, "Jumps in an estimated state").
+estimated (docs/guides/estimators.md, "Jumps in an estimated state").
 
 Example:
     >>> from dataclasses import replace

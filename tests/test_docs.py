@@ -1,0 +1,146 @@
+"""The documentation: `make docs` builds it without a warning, its examples run as written, the
+commands it shows are the CLI's, its references list everything the code has, and the README
+stays short.
+
+What runs: every ```python block of the README and of docs/ (executed); the tutorial's ```yaml
+blocks that start with `# file: NAME` (written) and its ```console blocks (every `$ synth ...`
+line run, exit 0, in order). The ```sh blocks show commands on the reference plant, some of them
+minutes long: each `synth` line in them is parsed by the CLI's own parser, so an option that is
+renamed or gone fails here.
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+DOCS = ROOT / "docs"
+PAGES = sorted(DOCS.rglob("*.md"))
+FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
+
+
+def blocks(path: Path, language: str) -> list[str]:
+    return [body for lang, body in FENCE.findall(path.read_text()) if lang == language]
+
+
+PYTHON = [(path, k, code) for path in [ROOT / "README.md"] + PAGES for k, code in enumerate(blocks(path, "python"))]
+
+
+def test_docs_build_without_warnings(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(DOCS),
+                           str(tmp_path / "html")], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cli = (tmp_path / "html" / "reference" / "cli.html").read_text()
+    assert "synth identify" in cli and "--no-compile-check" in cli
+    api = (tmp_path / "html" / "reference" / "api.html").read_text()
+    assert "synth.api.derive_law" in api
+
+
+@pytest.mark.parametrize("path, index, code", PYTHON, ids=[f"{p.name}[{k}]" for p, k, _ in PYTHON])
+def test_python_example_runs(path, index, code, tmp_path, monkeypatch, capsys):
+    (tmp_path / "examples").symlink_to(ROOT / "examples")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, f"{path.name}[python {index}]", "exec"), {})
+    assert capsys.readouterr().out
+
+
+def test_the_tutorial_runs_as_written(tmp_path, monkeypatch, capsys):
+    from synth.cli import main
+    page = DOCS / "tutorial.md"
+    files = 0
+    for body in blocks(page, "yaml"):
+        first, _, rest = body.partition("\n")
+        if first.startswith("# file: "):
+            (tmp_path / first.removeprefix("# file: ").strip()).write_text(rest)
+            files += 1
+    commands = [line[2:] for body in blocks(page, "console") for line in body.splitlines() if line.startswith("$ ")]
+    assert files == 1 and [c.split()[:2] for c in commands] == [
+        ["synth", "analyze"], ["synth", "design"], ["synth", "motor.yaml"], ["synth", "simulate"]]
+    monkeypatch.chdir(tmp_path)
+    for command in commands:          # in this process, as `synth` runs them (main is its entry point)
+        argv = shlex.split(command)
+        code = main(argv[1:])
+        err = capsys.readouterr().err
+        if code != 0 and "--prove" in argv and "frama-c" in err.lower():
+            pytest.skip(f"no Frama-C here: {err.strip()[:200]}")
+        assert code == 0, (command, err[-2000:])
+    assert (tmp_path / "generated" / "motor" / "proof" / "motor_eva.c").exists()
+    assert (tmp_path / "generated" / "motor" / "sim" / "track.csv").exists()
+    assert (tmp_path / "motor.design.yaml").exists()
+
+
+def _synth_lines(text: str) -> list[str]:
+    """The `synth ...` command lines of a shell block, continuation lines joined, comments dropped."""
+    joined = text.replace("\\\n", " ")
+    out = []
+    for line in joined.splitlines():
+        line = line.split("#", 1)[0].strip()
+        line = line.split("&&")[-1].strip()
+        if line.startswith("synth ") and "|" not in line:
+            out.append(line)
+    return out
+
+
+SH = [(path, line) for path in [ROOT / "README.md"] + PAGES for body in blocks(path, "sh") for line in _synth_lines(body)]
+
+
+@pytest.mark.parametrize("path, line", SH, ids=[f"{p.name}: {line[:40]}" for p, line in SH])
+def test_every_command_shown_is_one_the_cli_takes(path, line):
+    from synth.cli import _parser
+    argv = shlex.split(line)[1:]
+    if argv and argv[0] not in ("build", "design", "analyze", "simulate", "sweep", "tune", "identify",
+                                "--help", "--version") and not argv[0].startswith("-"):
+        argv = ["build", *argv]            # `synth MODEL.yaml` is `synth build MODEL.yaml`
+    if argv[:1] in (["--help"], ["--version"]):
+        return
+    try:
+        _parser().parse_args(argv)
+    except SystemExit as exc:
+        pytest.fail(f"{path.name}: `{line}` is refused by the CLI (exit {exc.code})")
+
+
+def test_the_references_list_everything_the_code_has():
+    sys.path.insert(0, str(DOCS / "_ext"))
+    from synth_reference import cli_lines, model_format_lines
+    from synth.cli import _parser
+    from synth.model.schema import SECTIONS
+    cli = "\n".join(cli_lines())
+    parser = _parser()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in subparsers.choices.items():
+        assert f"## synth {name}" in cli
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue           # every subcommand has -h, --help
+            for flag in action.option_strings:
+                assert flag in cli, (name, flag)
+    keys = "\n".join(model_format_lines())
+    for section, entries in SECTIONS.items():
+        for key in entries:
+            assert f"| `{key}` |" in keys, (section, key)
+
+
+def test_the_loader_refuses_keys_with_the_schema(tmp_path):
+    """The schema the reference is made from is the loader's: an unknown key's message lists it."""
+    from synth.model.schema import keys
+    path = tmp_path / "m.yaml"
+    path.write_text((ROOT / "examples" / "hydraulic_cylinder.yaml").read_text()
+                    .replace("controller:\n", "controller:\n  bogus: 1\n", 1))
+    proc = subprocess.run([sys.executable, "-m", "synth", "analyze", str(path)], capture_output=True, text=True)
+    assert proc.returncode == 1 and f"(allowed: {', '.join(sorted(keys('controller')))})" in proc.stderr
+
+
+def test_the_readme_is_what_a_newcomer_needs_first():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    assert "make demo" in text and "make test" in text and "make docs" in text
+    for link in re.findall(r"\]\((docs/[^)#]+)", text):
+        assert (ROOT / link).is_file(), link
+    for page in ["getting-started", "tutorial"] + [p.stem for p in (DOCS / "guides").glob("*.md")]:
+        assert page in text, page
