@@ -2,11 +2,12 @@
 commands it shows are the CLI's, its references list everything the code has, and the README
 stays short.
 
-What runs: every ```python block of the README and of docs/ (executed); the tutorial's ```yaml
-blocks that start with `# file: NAME` (written) and its ```console blocks (every `$ synth ...`
-line run, exit 0, in order). The ```sh blocks show commands on the reference plant, some of them
-minutes long: each `synth` line in them is parsed by the CLI's own parser, so an option that is
-renamed or gone fails here.
+What is checked, block by block: every ```python block of the README and of docs/ runs; the
+tutorial's ```yaml block marked `# file: NAME` is written and its ```console commands (`$ synth
+...`) run in order, each with exit 0; every other ```yaml block reads as YAML (model files and the
+format guide's annotated excerpt); every ```c block compiles against the committed header of the
+reference plant; the ```sh blocks show commands on the reference plant, some minutes long: each
+`synth` line in them is parsed by the CLI's own parser, so an option renamed or gone fails here.
 """
 from __future__ import annotations
 
@@ -144,3 +145,49 @@ def test_the_readme_is_what_a_newcomer_needs_first():
         assert (ROOT / link).is_file(), link
     for page in ["getting-started", "tutorial"] + [p.stem for p in (DOCS / "guides").glob("*.md")]:
         assert page in text, page
+
+
+YAML = [(path, k, body) for path in PAGES for k, body in enumerate(blocks(path, "yaml"))]
+
+
+@pytest.mark.parametrize("path, index, body", YAML, ids=[f"{p.name}[{k}]" for p, k, _ in YAML])
+def test_every_yaml_block_is_yaml(path, index, body):
+    """A model file or an excerpt of one (the format guide's annotated example): each reads as YAML."""
+    import yaml
+    assert yaml.safe_load(body) is not None
+
+
+C_BLOCKS = [(path, k, body) for path in PAGES for k, body in enumerate(blocks(path, "c"))]
+
+
+@pytest.mark.parametrize("path, index, body", C_BLOCKS, ids=[f"{p.name}[{k}]" for p, k, _ in C_BLOCKS])
+def test_every_c_block_compiles_against_the_reference_header(path, index, body, tmp_path):
+    """The C the guides show is C the committed header of the reference plant takes (in a function,
+    with the arrays a snippet uses but does not declare declared before it)."""
+    import shutil
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler (cc, gcc)")
+    includes = [line for line in body.splitlines() if line.startswith("#include")]
+    code = "\n".join(line for line in body.splitlines() if not line.startswith("#include"))
+    declared = set(re.findall(r"hydraulic_cylinder_real_t\s+([^;=]+)", code))
+    arrays = {"x": "NX", "ref": "NREF", "dist": "NDIST", "u": "NU", "meas": "NM"}
+    names = " ".join(declared)
+    prelude = [f"hydraulic_cylinder_real_t {n}[HYDRAULIC_CYLINDER_{size}] = {{0}};" for n, size in arrays.items()
+               if re.search(rf"\b{n}\b", code) and not re.search(rf"\b{n}\[", names)]
+    source = "\n".join(['#include "hydraulic_cylinder.h"', *includes, "int main(void)", "{", *prelude, code,
+                        "    return 0;", "}", ""])
+    (tmp_path / "snippet.c").write_text(source)
+    proc = subprocess.run([compiler, "-std=c99", "-fsyntax-only", "-I", str(ROOT / "generated" / "hydraulic_cylinder"),
+                           str(tmp_path / "snippet.c")], capture_output=True, text=True)
+    assert proc.returncode == 0, (source, proc.stderr)
+
+
+def test_every_block_is_of_a_kind_the_suite_checks():
+    """A new kind of block (or one without its language) must come with its check here; ```text
+    blocks are what synth prints, MyST directives ({toctree}, ...) are the site's structure."""
+    kinds = {p.name: {lang for lang in re.findall(r"^```(\S*)", p.read_text(), re.M)[::2]}
+             for p in [ROOT / "README.md"] + PAGES}
+    allowed = {"python", "console", "yaml", "c", "sh", "text"}
+    assert {name: k - allowed for name, k in kinds.items()
+            if {lang for lang in k - allowed if not lang.startswith("{")}} == {}
