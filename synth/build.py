@@ -1,8 +1,8 @@
 """Build: ControlLaw -> every artifact as {relative path: text}, and writing them to disk.
 
-`build_files` runs the pure backends of `emit.registry` and merges their outputs; `write_files` is the only place that touches the file system,
-and `check_c_compiles` proves the C with the system compiler before a build
-reports success.
+`build_files` runs the pure backends of `emit.registry` and merges their outputs;
+`write_files` is the only place that touches the file system, and `check_c_compiles` proves the C
+with the system compiler before a build reports success.
 The same model always gives byte-identical files.
 
 Example:

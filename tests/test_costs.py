@@ -15,7 +15,8 @@ from synth.emit.c.costs import Counts, operation_counts
 
 MODELS = Path(__file__).parent / "models"
 
-_LEAVES = st.sampled_from(["x[0]", "x[1]", "p->a", "p->b_c", "2.0", "1.5e-3", "3", "0.5f", "1e+4", "(-2.0)"])
+_LEAVES = st.sampled_from(["x[0]", "x[1]", "p->a", "p->b_c", "2.0", "1.5e-3", "3", "0.5f", "1e+4", "(-2.0)",
+                           "v_t", "p->omega_t"])
 
 
 @st.composite
@@ -49,8 +50,8 @@ HELPER = "static double synth__div(double n, double d) { return d != 0.0 ? n / d
 @given(trees(), trees())
 def test_counts_of_random_expressions_are_the_trees(first, second):
     (a, ca), (b, cb) = first, second
-    source = (HELPER + "int f(const params_t *p, const double x[], double u[])\n{\n"
-              f"    const double *row = x;\n    double t = {a};\n    u[0] = t;\n    u[1] -= {b};\n    return 0;\n}}\n")
+    source = (HELPER + "int f(const m_params_t *p, const double x[], double u[], double v_t)\n{\n"
+              f"    const m_real_t *row = x;\n    double t = {a};\n    u[0] = t;\n    u[1] -= {b};\n    return 0;\n}}\n")
     assert operation_counts(source)["f"] == ca + cb + Counts(add=1)
 
 

@@ -394,9 +394,14 @@ def _binary(previous: str) -> bool:
     return previous not in _KEYWORDS and bool(_OPERAND_END.match(previous))
 
 
+#: the type names the generated C declares pointers of (`<name>_real_t`, `_params_t`, `_state_t`)
+_GENERATED_TYPE = re.compile(r"_(?:real|params|state)_t$")
+
+
 def _declarator(toks, i: int) -> bool:
-    """`real_t *row = ...`: a `*` after a type name declares a pointer."""
-    return toks[i] == "*" and (toks[i - 1] in _TYPES or toks[i - 1].endswith("_t"))
+    """`const <name>_real_t *row = ...`: a `*` after a type name declares a pointer (a model's own
+    name ending in `_t`, `v_t * k`, is not a type: it multiplies)."""
+    return toks[i] == "*" and (toks[i - 1] in _TYPES or bool(_GENERATED_TYPE.search(toks[i - 1])))
 
 
 _OP = {"+": Counts(add=1), "-": Counts(add=1), "*": Counts(mul=1), "/": Counts(div=1)}
