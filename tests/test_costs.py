@@ -142,3 +142,10 @@ def test_the_baselines_of_eq19_are_counted_whole():
     import baselines
     casadi = operation_counts(baselines.casadi_source("casadi_eq19"), ("casadi_eq19",))["casadi_eq19"]
     assert casadi.mul > 20 and casadi.root >= 1 and casadi.bounded
+
+
+def test_a_function_with_a_long_signature_is_read_whole():
+    params = ", ".join(f"const double a{k}[]" for k in range(40))
+    source = f"static double g({params}) {{ return a0[0] * a39[0]; }}\nint f(double y[]) {{ y[0] = g(" + \
+        ", ".join("y" for _ in range(40)) + "); return 0; }"
+    assert operation_counts(source)["f"] == Counts(mul=1)

@@ -97,14 +97,13 @@ class _Source:
         while i < len(toks):
             if toks[i] == "{":          # a function body or an initializer at the top level
                 end = _matching(toks, i)
-                head = toks[max(0, i - 60):i]
-                if head and head[-1] == ")":
-                    open_ = _matching(head, len(head) - 1)
-                    if open_ > 0 and re.match(r"[A-Za-z_]\w*$", head[open_ - 1]):
-                        params = _parameter_names(head[open_ + 1:-1])
-                        self.functions[head[open_ - 1]] = _Function(tuple(params), tuple(toks[i + 1:end]))
-                elif len(head) >= 4 and head[-1] == "=" and head[-2] == "]":
-                    name = head[_matching(head, len(head) - 2) - 1]
+                if i > 0 and toks[i - 1] == ")":
+                    open_ = _matching(toks, i - 1)
+                    if open_ > 0 and re.match(r"[A-Za-z_]\w*$", toks[open_ - 1]):
+                        params = _parameter_names(toks[open_ + 1:i - 1])
+                        self.functions[toks[open_ - 1]] = _Function(tuple(params), tuple(toks[i + 1:end]))
+                elif i > 1 and toks[i - 1] == "=" and toks[i - 2] == "]":
+                    name = toks[_matching(toks, i - 2) - 1]
                     self.tables[name] = _split(toks[i + 1:end], ",")
                 i = end + 1
             else:
