@@ -479,7 +479,9 @@ def _simulate(args) -> int:
     except OSError as exc:
         raise BuildError(f"cannot write the simulation results to '{out}': {exc.strerror or exc}",
                          file=args.model, line=1, key="output") from None
-    _warn(results[0].law.analysis)
+    # the poles simulated were verified on every declared plant (by the design that recorded them, or
+    # by the build's check just made): the error ODE's chain findings are notes, as in a build
+    _warn(results[0].law.analysis, loop_verified=shipped is not None and not args.no_robustness and refused is None)
     if refused is not None:
         print(f"{model.source}: note: {refused}", file=sys.stderr)
     for result in results:

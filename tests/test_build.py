@@ -189,6 +189,13 @@ def test_a_chain_warning_is_a_note_where_the_loop_as_it_runs_was_verified(tmp_pa
     assert main(["analyze", str(path)]) == 0
     out = capsys.readouterr().out
     assert f"note: {finding[0]}; the sampled loop as it runs" in out and "warning: output 'y'" not in out
+    # simulate runs the build's check of poles no design recorded: a note there too (it said "warning:
+    # ... choose slower poles" for poles the loop as it runs was verified with); without the check, a warning
+    assert main(["simulate", str(path), "--scenario", "bell", "-o", str(tmp_path / "sim")]) == 0
+    err = capsys.readouterr().err
+    assert f"{path}: note: {finding[0]}; the sampled loop as it runs" in err and "warning: output 'y'" not in err, err
+    assert main(["simulate", str(path), "--scenario", "bell", "--no-robustness", "-o", str(tmp_path / "sim")]) == 0
+    assert f"{path}: warning: {finding[0]}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("spec, then", [("{after: 100 ms, then: hold}", "`hold`"),
