@@ -1035,7 +1035,8 @@ def main() -> None:
         run_all()
     finally:
         sys.stdout = tee.stream
-    OUTPUT.write_text("".join(tee.kept), encoding="utf-8")    # the docs' Measurements page
+    # the docs' Measurements page, with the paths of this checkout relative to it (no machine's paths)
+    OUTPUT.write_text("".join(tee.kept).replace(f"{ROOT}/", ""), encoding="utf-8")
     print(f"written to {OUTPUT.relative_to(ROOT)}")
 
 
