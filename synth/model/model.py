@@ -738,10 +738,10 @@ def _schedule(raw: Any, err, per_output) -> Schedule:
     if not isinstance(raw, Mapping):
         raise ModelError("expected a mapping with 'over' (the estimated parameters the gains follow) and "
                          "optionally 'step_poles' (the poles at each corner of their box)", **err(where))
+    allowed = keys("controller.schedule")
     for k in raw:
-        if k not in keys("controller.schedule"):
-            raise ModelError(f"unknown key '{k}' (allowed: {', '.join(sorted(keys('controller.schedule')))})",
-                             **err(f"{where}.{k}"))
+        if k not in allowed:
+            raise ModelError(f"unknown key '{k}' (allowed: {', '.join(sorted(allowed))})", **err(f"{where}.{k}"))
     over = raw.get("over")
     if isinstance(over, str):
         over = [over]

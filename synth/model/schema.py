@@ -167,10 +167,6 @@ SECTIONS: dict[str, dict[str, str]] = {
     },
 }
 
-#: the keys a range of a lag, a delay or a controller-model parameter may hold
-RANGE = SECTIONS["inputs.<name>.lag"]
-
-
 def keys(section: str) -> set[str]:
     """The keys `section` accepts."""
     return set(SECTIONS[section])

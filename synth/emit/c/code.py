@@ -47,20 +47,25 @@ def emit_c(law: ControlLaw, real: str = "double") -> dict[str, str]:
     """
     if real not in SINGULAR_LIMIT:
         raise ValueError(f"real must be 'double' or 'float', not {real!r}")
+    return dict(_emitted_c(law, real)[0])
+
+
+def _emitted_c(law: ControlLaw, real: str) -> tuple[dict[str, str], dict[str, Counts]]:
+    """The C of `law` in `real` and its operation counts, emitted once."""
     emitted = _emitted(law)
     if real not in emitted:
         emitted[real] = _emit_c(law, real)
-    return dict(emitted[real])
+    return emitted[real]
 
 
 @per_law(8)
-def _emitted(law: ControlLaw) -> dict[str, dict[str, str]]:
-    """The C already emitted for this law, per real type (a build, its checks and each scenario's
-    simulation ask for the same text)."""
+def _emitted(law: ControlLaw) -> dict[str, tuple[dict[str, str], dict[str, Counts]]]:
+    """The C already emitted for this law and its operation counts, per real type (a build, its
+    checks, its manifest and report and each scenario's simulation ask for the same)."""
     return {}
 
 
-def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
+def _emit_c(law: ControlLaw, real: str) -> tuple[dict[str, str], dict[str, Counts]]:
     name = law.model.name
     context = _prepare(law, real)
     design = estimator_of(law)
@@ -106,7 +111,8 @@ def _emit_c(law: ControlLaw, real: str) -> dict[str, str]:
     # the header's table of operation counts is read from the source and the header's own macros
     bare = render("c/c_header.h.j2", **context, cost_lines=[])
     counts = operation_counts(source + bare, public_functions(law))
-    return {f"{name}.h": render("c/c_header.h.j2", **context, cost_lines=cost_lines(counts)), f"{name}.c": source}
+    return ({f"{name}.h": render("c/c_header.h.j2", **context, cost_lines=cost_lines(counts)), f"{name}.c": source},
+            counts)
 
 
 def public_functions(law: ControlLaw) -> tuple[str, ...]:
@@ -117,10 +123,9 @@ def public_functions(law: ControlLaw) -> tuple[str, ...]:
 
 
 def operation_costs(law: ControlLaw, real: str = "double") -> dict[str, Counts]:
-    """The operation counts of one call of each public function of the C in `real` (`emit.c.costs`)."""
-    files = emit_c(law, real)
-    name = law.model.name
-    return operation_counts(files[f"{name}.c"] + files[f"{name}.h"], public_functions(law))
+    """The operation counts of one call of each public function of the C in `real` (`emit.c.costs`):
+    those the header's table shows, counted once with the C."""
+    return dict(_emitted_c(law, real)[1])
 
 
 def _prepare(law: ControlLaw, real: str) -> dict:

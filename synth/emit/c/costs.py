@@ -59,9 +59,6 @@ class Counts:
         return Counts(*(getattr(self, f.name) + getattr(other, f.name) for f in fields(self)[:-1]),
                       bounded=self.bounded and other.bounded)
 
-    def times(self, n: int) -> Counts:
-        return Counts(*(getattr(self, f.name) * n for f in fields(self)[:-1]), bounded=self.bounded)
-
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
@@ -279,7 +276,7 @@ class _Counter:
         return toks[0], self.integer(toks[2:], env)
 
     def _condition(self, var: str, toks, env):
-        first = _split_and(toks)[0]       # `i < N && data` : the constant part bounds it
+        first = _split(toks, "&&")[0]     # `i < N && data` : the constant part bounds it
         if len(first) < 3 or first[0] != var or first[1] not in ("<", "<=", ">", ">="):
             raise _Unknown
         self.integer(first[2:], {**env, var: 0})     # evaluable at all?
@@ -373,10 +370,6 @@ def _arithmetic(toks: list[str]) -> int:
     if pos != len(toks):
         raise _Unknown
     return value
-
-
-def _split_and(toks) -> list[list[str]]:
-    return _split(toks, "&&")
 
 
 def _larger(a: Counts, b: Counts) -> Counts:

@@ -110,11 +110,12 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
     for c in configurations:
         c["fields_text"] = ", ".join(f"`{f}`" for f in c["fields"])
     step = manifest.get("step")
+    units_of = _units_of(m)
     sections = ["model", "analysis", "law", "gains"] + (["design"] if design else []) + (["proof"] if proof else []) \
         + ["usage"] + (["step"] if step else [])
     return {"report.md": render(
         "report/report.md.j2", sections=[f"report/{s}.md.j2" for s in sections],
-        lists=_lists(manifest, data, _units_of(m)),
+        lists=_lists(manifest, data, units_of),
         model=m, data=data, outputs=outputs, blocks=blocks, real=real,
         configurations=configurations, split_gains=bool(law.step_gains or law.schedule_gains),
         schedule_gains=[(g, law.schedule_corner[str(g.sym)]) for corner in law.schedule_gains for g in corner],
@@ -123,7 +124,7 @@ def emit_report(law: ControlLaw, real: str = "double", design: dict | None = Non
         gains=law.gains, step_gains=law.step_gains, status=STATUS, manifest=manifest, step=step,
         step_raw_setpoints=any(r.get("raw") for r in manifest.get("step", {}).get("ref", [])),
         tuning=[p for p in manifest["params"] if p["role"] == "estimator"], parameters=m.parameters,
-        units_of=_units_of(m), field_units={p["name"]: p["unit"] for p in manifest["params"]},
+        units_of=units_of, field_units={p["name"]: p["unit"] for p in manifest["params"]},
         design=design, design_rows=_design_rows(design), design_given=_poles_line(design, "given_poles"),
         design_shipped=_shipped_line(design), proof=proof, proof_rows=_proof_rows(proof),
         proof_alarms=_proof_alarms(proof))}
