@@ -68,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     ident.add_argument("--json", action="store_true", help="print exactly one JSON object")
     ident.add_argument("-o", "--output", help="where to write the record (default: MODEL.identification.yaml "
                                               "beside the model; its figure beside it, .png)")
+    ident.add_argument("--substeps", type=int, metavar="N",
+                       help="RK4 substeps per sample of the fit (default: 10, or 40 where the model jumps in a "
+                            "state, such as a Coulomb friction's sign)")
     ident.add_argument("--update", action="store_true",
                        help="write the estimates into the model file (its comments and layout kept)")
     ident.add_argument("--ranges", type=float, metavar="FACTOR",
@@ -314,7 +317,7 @@ def _identify(args) -> int:
                             file=model.source, line=1, key="ranges")
     from synth.progress import Progress
     with Progress("identify: Levenberg-Marquardt", unit="iterations") as progress:
-        result = identify(model, args.data, estimate, args.validate, progress=progress)
+        result = identify(model, args.data, estimate, args.validate, substeps=args.substeps, progress=progress)
     update = args.update or args.ranges is not None
     if update and result.unidentifiable:
         raise IdentifyError("not written into the model: " + "; ".join(result.unidentifiable),

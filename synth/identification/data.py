@@ -68,6 +68,11 @@ class Record:
     unmeasured_disturbances: tuple[str, ...] = ()
     #: [start, stop) sample ranges without a gap
     segments: tuple[tuple[int, int], ...] = ()
+    #: per disturbance the index of the sensor that reads it as it is (-1: none), and that sensor's
+    #: readings per sample (NaN: missing, or no such sensor): the fit takes such a disturbance as
+    #: unknown at each sample, with the reading as its measurement (errors in variables)
+    d_sensor: tuple[int, ...] = ()
+    d_read: np.ndarray | None = None
 
     @property
     def missing(self) -> int:
@@ -124,7 +129,7 @@ def read_record(model: Model, path: str | Path, minimum_samples: int = 2) -> Rec
     _check_time(t, line_of, path)
     u = _inputs(model, values, names, line_of, path)
     signals, columns, ignored = _readings(model, names, kinds)
-    d, unmeasured = _disturbances(model, values, names)
+    d, unmeasured, d_sensor, d_read = _disturbances(model, values, names)
     if not columns:
         raise DataError("the record holds no reading to fit (a sensor of measurements:, or a state's column)",
                         file=path, line=1, key="header")
@@ -133,7 +138,7 @@ def read_record(model: Model, path: str | Path, minimum_samples: int = 2) -> Rec
         raise DataError(f"{len(t)} samples; at least {minimum_samples} are needed for what is estimated",
                         file=path, line=line_of[-1] if line_of else 1, key="t")
     return Record(path, "sha256:" + hashlib.sha256(raw).hexdigest(), t, u, d, y, tuple(signals),
-                  tuple(columns), tuple(names), tuple(ignored), tuple(unmeasured), _segments(t))
+                  tuple(columns), tuple(names), tuple(ignored), tuple(unmeasured), _segments(t), d_sensor, d_read)
 
 
 class _Kinds:
@@ -278,20 +283,26 @@ def _readings(model: Model, names, kinds: _Kinds):
     return signals, columns, ignored
 
 
-def _disturbances(model: Model, values, names) -> tuple[np.ndarray, list[str]]:
-    """Each disturbance per sample: a sensor that reads it as it is (smoothed), else its own column,
-    else 0 (named in the second part)."""
+def _disturbances(model: Model, values, names) -> tuple[np.ndarray, list[str], tuple[int, ...], np.ndarray]:
+    """(each disturbance per sample: a sensor that reads it as it is (smoothed: the fit's first
+    guess), else its own column, else 0; the disturbances without either; per disturbance the index
+    of the sensor that reads it or -1; those sensors' raw readings, NaN elsewhere)."""
     d = np.zeros((len(values), len(model.disturbances)))
+    read = np.full((len(values), len(model.disturbances)), np.nan)
+    sensor = []
     unmeasured = []
     for i, dist in enumerate(model.disturbances):
-        direct = [mm.name for mm in model.measurements if mm.expr == dist.sym and mm.name in names]
+        direct = [k for k, mm in enumerate(model.measurements) if mm.expr == dist.sym and mm.name in names]
+        sensor.append(direct[0] if direct else -1)
         if direct:        # a sensor's noise fed as an input acts on the plant: smoothed, zero-phase
-            d[:, i] = _smoothed(_held(values[:, names.index(direct[0])]))
+            column = values[:, names.index(model.measurements[direct[0]].name)]
+            read[:, i] = column
+            d[:, i] = _smoothed(_held(column))
         elif dist.name in names:
             d[:, i] = _held(values[:, names.index(dist.name)])
         else:
             unmeasured.append(dist.name)
-    return d, unmeasured
+    return d, unmeasured, tuple(sensor), read
 
 
 def _held(col: np.ndarray) -> np.ndarray:

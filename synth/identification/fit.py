@@ -43,6 +43,7 @@ import numpy as np
 from synth.errors import SynthError
 from synth.identification.data import DataError, Record, read_record
 from synth.identification.shooting import Fit, Problem, Solver, identifiability, parameter_covariance
+from synth.identification.smoothing import fit_substeps
 from synth.model.model import Model
 from synth.model.numbers import number_text
 from synth.progress import QUIET
@@ -56,6 +57,8 @@ CORRELATED_RESIDUALS = 0.2
 #: significant digits of the values written (the record and the JSON), so that another CPU's last
 #: bits do not change a byte: well below any standard deviation the fit can show
 DIGITS = 6
+#: the most RK4 substeps per sample `--substeps` takes (the fit's work grows with them)
+MAX_SUBSTEPS = 400
 
 
 class IdentifyError(SynthError):
@@ -123,12 +126,17 @@ def _round(v: float) -> float:
     return float(f"{v:.{DIGITS}g}") if math.isfinite(v) and v != 0 else float(v)
 
 
-def identify(model: Model, data, estimate, validate=(), segment: int = 10, substeps: int = 10,
+def identify(model: Model, data, estimate, validate=(), segment: int = 10, substeps: int | None = None,
              progress=QUIET) -> Identification:
     """Fit `estimate` (parameter names) to the records `data` (paths or Records); `validate` are
-    held-out records; `progress` (synth.progress) is told of every iteration.  See the module
-    docstring."""
+    held-out records; `substeps` the RK4 substeps per sample (default: `smoothing.fit_substeps`);
+    `progress` (synth.progress) is told of every iteration.  See the module docstring."""
     started = time.perf_counter()
+    if substeps is None:
+        substeps = fit_substeps(model)
+    elif not (isinstance(substeps, int) and 1 <= substeps <= MAX_SUBSTEPS):
+        raise IdentifyError(f"substeps must be a whole number from 1 to {MAX_SUBSTEPS}, not {substeps!r}",
+                            file=model.source, line=1, key="substeps")
     estimate = list(estimate)
     _check_estimate(model, estimate)
     records = [r if isinstance(r, Record) else read_record(model, r) for r in data]
@@ -158,12 +166,17 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         if _weighted_rms(best) <= RESTART_RMS:
             break
     # each sensor weighed by its own residuals; the fit repeated from there where a weight moved by
-    # more than a factor of two, else only its Hessian taken again with the new weights
+    # more than a factor of two, else only its Hessian taken again with the new weights.  Where a
+    # disturbance is fitted at every sample, a sensor with a declared noise keeps it: the fitted
+    # force takes up part of every residual, so their rms is no estimate of the noise (the
+    # cylinder's encoder: 0.035 um against its 0.3)
     rms = _sensor_rms(best, problem)
+    if problem.nf:
+        rms = np.where(problem.declared_noise, 1.0, rms)
     problem.sigma = problem.sigma * np.where(rms > 0, rms, 1.0)
     solver = Solver(problem, progress=progress)
     if np.any((rms > 0) & ((rms > 2.0) | (rms < 0.5))):
-        best = solver.solve(best.theta, best.nodes, bounds)
+        best = solver.solve(best.theta, best.nodes, bounds, best.disturbances)
     else:
         best = solver.refresh(best)
     n_unknown = problem.ne + best.nodes.size
@@ -331,7 +344,8 @@ def _free_run(problem: Problem, x0, theta) -> np.ndarray:
     for k in range(len(r.t)):
         out[k] = np.array(problem.read(x, r.d[k], theta, problem.p_nominal)).ravel()
         if k + 1 < len(r.t):
-            x = np.array(problem.step(x, r.u[k], r.d[k], r.t[k + 1] - r.t[k], theta, problem.p_nominal)).ravel()
+            x = np.array(problem.step(x, r.u[k], r.d[k], r.d[k + 1], r.t[k + 1] - r.t[k], theta,
+                                      problem.p_nominal, 0.0)).ravel()
             if not np.all(np.isfinite(x)):
                 break
     return out

@@ -28,14 +28,17 @@ import scipy.sparse.linalg as spla
 
 from synth.emit.casadi.function import plant_function
 from synth.identification.data import Record
+from synth.identification.smoothing import smoothed_plant
 from synth.model.model import Model
 from synth.progress import QUIET
 from synth.symbolic.casadi_bridge import Translator
 from synth.symbolic.domain import _scale
 
-#: the defect's standard deviation, relative to each state's scale: loose first (the pieces may
-#: disagree while the parameters move), then tight (a continuity constraint in all but name)
-DEFECT_STDS = (1e-2, 1e-3, 1e-4)
+#: the fit's stages: the defect's standard deviation, relative to each state's scale, loose first
+#: (the pieces may disagree while the parameters move), then tight (a continuity constraint in all
+#: but name); with it the width over which the model's jumps in a state are blended, relative to
+#: each surface's scale (`smoothing`), narrowed to 0 (the model itself) in the last stage
+STAGES = ((1e-2, 1e-2), (1e-3, 1e-3), (1e-4, 0.0))
 #: records of more samples times substeps than this have their pieces compiled (JIT)
 JIT_WORK = 20000
 #: Levenberg-Marquardt: iterations at most, the relative decrease of the cost that ends them
@@ -85,30 +88,65 @@ class Problem:
             if r.signals != self.signals:
                 raise ValueError("records with other sensors")      # data.check_records says which
         self.ny = len(self.signals)
+        #: the disturbances a sensor reads as they are: unknown at every sample, their readings
+        #: measurements of them (errors in variables: a force sensor's noise fed as an input would
+        #: act on the plant as a force, and bias every parameter the force balance holds)
+        self.free_d = tuple(i for i, k in enumerate(records[0].d_sensor) if k >= 0)
+        for r in records[1:]:
+            if r.d_sensor != records[0].d_sensor:
+                raise ValueError("records with other disturbance sensors")
+        self.nf = len(self.free_d)
+        self.sample_offset = np.cumsum([0] + [len(r.t) for r in records])
         self._build(substeps, threads)
         self.x_scale = self._state_scale()
         self.theta_scale = np.array([self._parameter_scale(model.parameters[i]) for i in self.index])
         self.sigma = np.array([self._noise(s) for s in self.signals])
+        #: per sensor: is its noise declared (else `sigma` is a guess from the readings' spread)
+        self.declared_noise = np.array([kind == "meas" and bool(model.measurements[i].noise)
+                                        for kind, i in self.signals], dtype=bool)
+        self.d_sigma = np.array([self._noise(("meas", records[0].d_sensor[i]), i) for i in self.free_d])
+        self.d_scale = np.array([max(float(np.sqrt(np.nanmean(self.d_readings()[:, j] ** 2))), sig)
+                                 if np.isfinite(self.d_readings()[:, j]).any() else sig
+                                 for j, sig in enumerate(self.d_sigma)])
 
     # --- the CasADi functions
     def _build(self, substeps: int, threads: int) -> None:
         m = self.model
         plant = plant_function(m)
+        blended = smoothed_plant(m)
         x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("d", self.nd)
+        d_next = ca.SX.sym("d_next", self.nd)
         th, pf, dt = ca.SX.sym("th", self.ne), ca.SX.sym("pf", len(self.p_nominal)), ca.SX.sym("dt")
+        width = ca.SX.sym("width")
         p = [pf[i] for i in range(len(self.p_nominal))]
         for k, i in enumerate(self.index):
             p[i] = th[k]
         p = ca.vertcat(*p)
-        h = dt / substeps
-        xs = x
-        for _ in range(substeps):
-            k1 = plant(xs, u, d, p)
-            k2 = plant(xs + h / 2 * k1, u, d, p)
-            k3 = plant(xs + h / 2 * k2, u, d, p)
-            k4 = plant(xs + h * k3, u, d, p)
-            xs = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        step = ca.Function("step", [x, u, d, dt, th, pf], [xs])
+        # one RK4 substep with the input held (the firmware holds it) and the disturbance at the
+        # substep's start and end (interpolated linearly between the samples: a force is no
+        # staircase; held, it lagged half a sample); the sample is `substeps` of them, a loop in
+        # CasADi (its code and compile time do not grow with the substeps)
+        da, db, h = ca.SX.sym("da", self.nd), ca.SX.sym("db", self.nd), ca.SX.sym("h")
+        dm = (da + db) / 2
+        k1 = blended(x, u, da, p, width)
+        k2 = blended(x + h / 2 * k1, u, dm, p, width)
+        k3 = blended(x + h / 2 * k2, u, dm, p, width)
+        k4 = blended(x + h * k3, u, db, p, width)
+        substep = ca.Function("substep", [x, u, da, db, h, th, pf, width], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        xm, um, dm0, dm1 = (ca.MX.sym(n, k) for n, k in (("x", self.nx), ("u", self.nu), ("d", self.nd),
+                                                          ("d_next", self.nd)))
+        dtm, thm, pfm, wm = ca.MX.sym("dt"), ca.MX.sym("th", self.ne), ca.MX.sym("pf", len(self.p_nominal)), ca.MX.sym("w")
+        start = ca.DM(np.arange(substeps)[None, :] / substeps)
+        n = substeps
+        xs = substep.mapaccum("substeps", n)(
+            xm, ca.repmat(um, 1, n), ca.repmat(dm0, 1, n) + ca.mtimes(dm1 - dm0, start),
+            ca.repmat(dm0, 1, n) + ca.mtimes(dm1 - dm0, start + 1.0 / n), ca.repmat(dtm / n, 1, n),
+            ca.repmat(thm, 1, n), ca.repmat(pfm, 1, n), ca.repmat(wm, 1, n))[:, n - 1]
+        step = ca.Function("step", [xm, um, dm0, dm1, dtm, thm, pfm, wm], [xs])
+        work = sum(len(r.t) for r in self.records) * substeps
+        compiled = work > JIT_WORK
+        if not compiled:         # CasADi's virtual machine runs the substeps inlined faster
+            step = step.expand()
         env = dict(zip(m.state_syms, ca.vertsplit(x)))
         env.update(zip(m.disturbance_syms, ca.vertsplit(d)))
         env.update(zip([q.sym for q in m.parameters], ca.vertsplit(p)))
@@ -117,24 +155,30 @@ class Problem:
         read = ca.Function("read", [x, d, th, pf], [ca.vertcat(*readings)])
         L = self.segment
         s = ca.MX.sym("s", self.nx)
-        U, D, DT = ca.MX.sym("U", self.nu, L), ca.MX.sym("D", self.nd, L), ca.MX.sym("DT", 1, L)
+        U, DT = ca.MX.sym("U", self.nu, L), ca.MX.sym("DT", 1, L)
+        # the disturbances in two parts: given (fed as they are) and free (fitted at each sample)
+        DG, DF = ca.MX.sym("DG", self.nd - self.nf, L + 1), ca.MX.sym("DF", self.nf, L + 1)
+        given = [i for i in range(self.nd) if i not in self.free_d]
+        D = ca.vertcat(*[DF[self.free_d.index(i), :] if i in self.free_d else DG[given.index(i), :]
+                         for i in range(self.nd)]) if self.nd else ca.MX(0, L + 1)
         TH, PF = ca.MX.sym("TH", self.ne), ca.MX.sym("PF", len(self.p_nominal))
-        X = step.mapaccum("steps", L)(s, U, D, DT, ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
+        W = ca.MX.sym("W")
+        X = step.mapaccum("steps", L)(s, U, D[:, :L], D[:, 1:], DT, ca.repmat(TH, 1, L), ca.repmat(PF, 1, L),
+                                      ca.repmat(W, 1, L))
         before = ca.horzcat(s, X[:, :L - 1])          # the state at each sample of the piece
-        Y = read.map(L)(before, D, ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
+        Y = read.map(L)(before, D[:, :L], ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
         out = ca.vertcat(ca.vec(Y), X[:, L - 1])
-        jac = ca.jacobian(out, ca.vertcat(s, TH))
-        piece = ca.Function("piece", [s, U, D, DT, TH, PF], [out, jac])
-        work = sum(len(r.t) for r in self.records) * substeps
-        if work > JIT_WORK:      # compiled with the system C compiler where one is there (8 s at -O1 for
+        jac = ca.jacobian(out, ca.vertcat(s, TH, ca.vec(DF)))
+        piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac])
+        if compiled:             # compiled with the system C compiler where one is there (3 s at -O1 for
             try:                 # the cylinder, then 8x faster); CasADi's virtual machine otherwise
-                piece = ca.Function("piece", [s, U, D, DT, TH, PF], [out, jac],
+                piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac],
                                     {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}})
             except RuntimeError:
                 pass
         self.piece = piece.map(max(1, sum(len(pc.start) for pc in self.pieces)), "thread", threads)
         self.read = read
-        self.step = step
+        self.step = step.expand() if compiled else step     # called sample by sample from Python: SX
         #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi.function)
         self.plant = plant
 
@@ -146,11 +190,21 @@ class Problem:
     def _parameter_scale(p) -> float:
         return abs(p.value) if p.value else (p.max - p.min if p.min is not None and p.max is not None else 1.0)
 
-    def _noise(self, signal) -> float:
+    def d_readings(self) -> np.ndarray:
+        """The free disturbances' readings over all records (samples x nf; NaN: missing)."""
+        return np.concatenate([r.d_read[:, list(self.free_d)] for r in self.records]) if self.nf else \
+            np.zeros((int(self.sample_offset[-1]), 0))
+
+    def d_start(self) -> np.ndarray:
+        """The free disturbances' first guess over all records: the smoothed readings."""
+        return np.concatenate([r.d[:, list(self.free_d)] for r in self.records])
+
+    def _noise(self, signal, disturbance: int | None = None) -> float:
         kind, i = signal
         if kind == "meas" and self.model.measurements[i].noise:
             return float(self.model.measurements[i].noise)
-        column = np.concatenate([r.y[:, self.signals.index(signal)] for r in self.records])
+        column = (np.concatenate([r.d_read[:, disturbance] for r in self.records]) if disturbance is not None
+                  else np.concatenate([r.y[:, self.signals.index(signal)] for r in self.records]))
         column = column[np.isfinite(column)]
         spread = float(np.std(column)) if column.size > 1 else 0.0
         return 1e-3 * spread if spread > 0 else 1e-6
@@ -165,24 +219,37 @@ class Problem:
         return first, n
 
     def arrays(self):
-        """The mapped piece function's inputs U, D, DT (padded with dt = 0) and the readings Y
-        (NaN where missing or padded), piece by piece over all records."""
+        """The mapped piece function's inputs U, D (the disturbances at each sample of the piece
+        and at the sample after its last), DT (padded with dt = 0) and the readings Y (NaN where
+        missing or padded), piece by piece over all records."""
         L = self.segment
         U, D, DT, Y = [], [], [], []
         for r, pc in zip(self.records, self.pieces):
             for a, n in zip(pc.start, pc.length):
                 u = np.zeros((self.nu, L))
-                d = np.zeros((self.nd, L))
+                d = np.zeros((self.nd, L + 1))
                 dt = np.zeros((1, L))
                 y = np.full((self.ny, L), np.nan)
                 u[:, :n] = r.u[a:a + n].T
-                d[:, :n] = r.d[a:a + n].T
+                d[:, :n + 1] = r.d[a:a + n + 1].T
                 dt[0, :n] = np.diff(r.t[a:a + n + 1])
                 y[:, :n] = r.y[a:a + n].T
                 u[:, n:] = u[:, n - 1:n]
-                d[:, n:] = d[:, n - 1:n]
+                d[:, n + 1:] = d[:, n:n + 1]
                 U.append(u), D.append(d), DT.append(dt), Y.append(y)
         return np.hstack(U), np.hstack(D), np.hstack(DT), np.stack(Y)
+
+    def piece_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """(per piece and column of D its sample's index over all records, padded with the last;
+        True where the column is the piece's own, not padding)."""
+        L = self.segment
+        index, own = [], []
+        for r, pc, offset in zip(self.records, self.pieces, self.sample_offset):
+            for a, n in zip(pc.start, pc.length):
+                cols = np.minimum(np.arange(L + 1), n)
+                index.append(offset + a + cols)
+                own.append(np.arange(L + 1) <= n)
+        return np.array(index, dtype=int), np.array(own, dtype=bool)
 
     def node_map(self):
         """Per piece: (its node, the node its end must meet or -1, its last reading's sample + 1)."""
@@ -221,7 +288,8 @@ class Problem:
                         x[i] = r.y[a, j]
                 nodes.append(x.copy())
                 for q in range(a, a + n):
-                    nxt = np.array(self.step(x, r.u[q], r.d[q], r.t[q + 1] - r.t[q], theta, self.p_nominal)).ravel()
+                    nxt = np.array(self.step(x, r.u[q], r.d[q], r.d[q + 1], r.t[q + 1] - r.t[q], theta,
+                                             self.p_nominal, 0.0)).ravel()
                     x = nxt if np.all(np.isfinite(nxt)) else x
                 if pc.chain_end[k]:
                     end = a + n
@@ -234,19 +302,25 @@ class Problem:
 
 @dataclass
 class Fit:
-    """The solution of one start: parameters, nodes, the residuals, the normal equations' parts."""
+    """The solution of one start: parameters, nodes, the free disturbances, the residuals, the
+    normal equations' parts."""
     theta: np.ndarray
     nodes: np.ndarray
     cost: float
     iterations: int
     residuals: np.ndarray            # weighted reading residuals, pieces x ny x L (NaN: none)
-    #: the weighted Jacobian at the solution (scaled variables, rows piece by piece: readings, defect)
+    #: the weighted Jacobian at the solution (scaled variables; rows piece by piece: readings,
+    #: defect; then the free disturbances' readings)
     jacobian: sp.csr_matrix | None = None
     converged: bool = False
     message: str = ""
     free: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     #: the pieces that pass, at the solution, where the model has no finite derivative
     nondifferentiable: int = 0
+    #: the free disturbances at every sample of the records (samples x nf) and their readings'
+    #: weighted residuals (NaN: no reading)
+    disturbances: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    disturbance_residuals: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def hessian(self) -> sp.csc_matrix:
@@ -255,25 +329,35 @@ class Fit:
 
 
 class Solver:
-    """Levenberg-Marquardt over (the estimated parameters, every node) of one Problem."""
+    """Levenberg-Marquardt over (the estimated parameters, every node, the free disturbances at
+    every sample) of one Problem."""
 
     def __init__(self, problem: Problem, fix_theta: bool = False, progress=QUIET):
         self.pr = problem
         #: told of each Levenberg-Marquardt iteration (synth.progress)
         self.progress = progress
-        self.defect_std = DEFECT_STDS[-1]
-        self.U, self.D, self.DT, self.Y = problem.arrays()
+        self.defect_std, self.width = STAGES[-1]
+        self.U, D, self.DT, self.Y = problem.arrays()
+        self.DG = D[[i for i in range(problem.nd) if i not in problem.free_d]]
+        self.samples, own = problem.piece_samples()
+        self.own = own
         self.links, self.n_nodes = problem.node_map()
         self.fix_theta = fix_theta
         self.mask = np.isfinite(self.Y)
         self.Yz = np.where(self.mask, self.Y, 0.0)
+        self.d_read = problem.d_readings()
+        self.d_mask = np.isfinite(self.d_read)
+        #: the first column of the free disturbances in the unknowns (after theta and the nodes)
+        self.d_col = problem.ne + self.n_nodes * problem.nx
 
-    def evaluate(self, theta, nodes, jacobian=True):
+    def evaluate(self, theta, nodes, dist, jacobian=True):
         pr = self.pr
         first = np.array([a for a, _ in self.links])
         S = nodes[first].T
-        out, jac = pr.piece(S, self.U, self.D, self.DT, np.tile(theta[:, None], (1, len(first))) if pr.ne else
-                            np.zeros((0, len(first))), np.tile(pr.p_nominal[:, None], (1, len(first))))
+        DF = dist[self.samples.ravel()].T if pr.nf else np.zeros((0, self.samples.size))
+        out, jac = pr.piece(S, self.U, self.DG, DF, self.DT,
+                            np.tile(theta[:, None], (1, len(first))) if pr.ne else np.zeros((0, len(first))),
+                            np.tile(pr.p_nominal[:, None], (1, len(first))), np.full((1, len(first)), self.width))
         out = np.array(out)
         L, ny, nx = pr.segment, pr.ny, pr.nx
         n_out = ny * L + nx
@@ -285,25 +369,29 @@ class Solver:
         ends = np.array([b for _, b in self.links])
         defect_scale = self.defect_std * pr.x_scale
         r_def = (xend - nodes[ends]) / defect_scale
+        r_dist = np.where(self.d_mask, (dist - np.where(self.d_mask, self.d_read, 0.0)) / pr.d_sigma[None, :], 0.0)
         if not jacobian:
-            return r_meas, r_def, None
-        jac = np.array(jac).reshape(n_out, len(first), nx + pr.ne).transpose(1, 0, 2)
-        return r_meas, r_def, jac
+            return r_meas, r_def, r_dist, None
+        n_cols = nx + pr.ne + pr.nf * (L + 1)
+        jac = np.array(jac).reshape(n_out, len(first), n_cols).transpose(1, 0, 2)
+        return r_meas, r_def, r_dist, jac
 
-    def _system(self, theta, nodes):
+    def _system(self, theta, nodes, dist):
         """(the residual vector, its sparse Jacobian in scaled variables z = (theta / theta_scale,
-        nodes / x_scale) with rows piece by piece (readings, then the defect), the readings'
-        residuals, how many pieces had no finite derivative: their sensitivities count 0)."""
+        nodes / x_scale, free disturbances / d_scale) with rows piece by piece (readings, then the
+        defect) and then the free disturbances' readings, the readings' residuals, the
+        disturbances' residuals, how many pieces had no finite derivative: their sensitivities
+        count 0)."""
         pr = self.pr
-        r_meas, r_def, jac = self.evaluate(theta, nodes)
-        L, ny, nx, ne = pr.segment, pr.ny, pr.nx, pr.ne
-        n_pieces = len(self.links)
+        r_meas, r_def, r_dist, jac = self.evaluate(theta, nodes, dist)
+        L, ny, nx, ne, nf = pr.segment, pr.ny, pr.nx, pr.ne, pr.nf
         rows, cols, vals = [], [], []
         res = []
         offset = 0
         kinks = 0
         node_col = ne
         sig = np.tile(pr.sigma, L)                       # readings ordered sample-major (vec of ny x L)
+        d_scale = np.tile(pr.d_scale, L + 1)             # vec of nf x (L + 1): sample-major
         for k, (a, b) in enumerate(self.links):
             mask = self.mask[k].T.ravel()                # L x ny -> sample-major like vec(Y)
             r = r_meas[k].T.ravel()
@@ -320,57 +408,76 @@ class Solver:
                 kinks += 1
             block_res = np.concatenate([r, r_def[k]])
             n_rows = len(block_res)
-            # columns: the node (scaled), the parameters (scaled)
+            # columns: the node (scaled), the parameters (scaled), the free disturbances (scaled)
             node_part = block[:, :nx] * pr.x_scale[None, :]
-            theta_part = block[:, nx:] * pr.theta_scale[None, :]
+            theta_part = block[:, nx:nx + ne] * pr.theta_scale[None, :]
             rr, cc = np.nonzero(node_part)
             rows.append(offset + rr), cols.append(node_col + a * nx + cc), vals.append(node_part[rr, cc])
             if ne and not self.fix_theta:
                 rr, cc = np.nonzero(theta_part)
                 rows.append(offset + rr), cols.append(cc), vals.append(theta_part[rr, cc])
+            if nf:
+                dist_part = block[:, nx + ne:] * d_scale[None, :]
+                own = np.repeat(self.own[k], nf)
+                dist_part[:, ~own] = 0.0                 # a padded column is the last sample again
+                rr, cc = np.nonzero(dist_part)
+                sample = self.samples[k][cc // nf]
+                rows.append(offset + rr), cols.append(self.d_col + sample * nf + cc % nf), vals.append(dist_part[rr, cc])
             # the defect's -I on the next node
             rows.append(offset + ny * L + np.arange(nx)), cols.append(node_col + b * nx + np.arange(nx))
             vals.append(-pr.x_scale / (self.defect_std * pr.x_scale))
             res.append(block_res)
             offset += n_rows
-        n_cols = ne + self.n_nodes * nx
+        if nf:
+            q, j = np.nonzero(self.d_mask)
+            rows.append(offset + np.arange(len(q))), cols.append(self.d_col + q * nf + j)
+            vals.append(pr.d_scale[j] / pr.d_sigma[j])
+            res.append(r_dist[q, j])
+            offset += len(q)
+        n_cols = self.d_col + self.d_read.shape[0] * nf
         J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(offset, n_cols))
-        return np.concatenate(res), J, r_meas, kinks
+        return np.concatenate(res), J, r_meas, r_dist, kinks
 
     def reading_rows(self, fit: Fit) -> sp.csr_matrix:
-        """The rows of the weighted readings in the fit's Jacobian (the defects' rows left out)."""
+        """The rows of the weighted readings in the fit's Jacobian (the defects' rows left out; the
+        free disturbances' readings kept)."""
         L, ny, nx = self.pr.segment, self.pr.ny, self.pr.nx
         piece = np.concatenate([np.ones(ny * L, dtype=bool), np.zeros(nx, dtype=bool)])
-        return fit.jacobian[np.flatnonzero(np.tile(piece, len(self.links)))]
+        keep = np.concatenate([np.tile(piece, len(self.links)), np.ones(int(np.sum(self.d_mask)), dtype=bool)])
+        return fit.jacobian[np.flatnonzero(keep)]
+
+    def _fit(self, theta, nodes, dist, cost, iterations, J, r_meas, r_dist, converged, message, free, kinks) -> Fit:
+        return Fit(theta, nodes, cost, iterations, np.where(self.mask, r_meas, np.nan), J, converged, message, free,
+                   kinks, dist, np.where(self.d_mask, r_dist, np.nan))
 
     def refresh(self, fit: Fit) -> Fit:
         """The fit's residuals and Hessian again at its solution (after the weights changed)."""
-        _, J, r_meas, kinks = self._system(fit.theta, fit.nodes)
-        mask_r = np.where(self.mask, r_meas, np.nan)
-        cost = 0.5 * float(np.nansum(mask_r ** 2))
-        return Fit(fit.theta, fit.nodes, cost, fit.iterations, mask_r, J, fit.converged,
-                   fit.message, fit.free, kinks)
+        r, J, r_meas, r_dist, kinks = self._system(fit.theta, fit.nodes, fit.disturbances)
+        return self._fit(fit.theta, fit.nodes, fit.disturbances, 0.5 * float(r @ r), fit.iterations, J, r_meas,
+                         r_dist, fit.converged, fit.message, fit.free, kinks)
 
-    def solve(self, theta0, nodes0, bounds) -> Fit:
-        """The fit from (theta0, nodes0), through the sequence of defect weights DEFECT_STDS."""
+    def solve(self, theta0, nodes0, bounds, dist0=None) -> Fit:
+        """The fit from (theta0, nodes0, dist0: the free disturbances, by default their smoothed
+        readings), through the STAGES of defect weight and jump width."""
         fit = None
         iterations = 0
-        for std in DEFECT_STDS:
-            self.defect_std = std
-            fit = self._solve(theta0, nodes0, bounds)
-            theta0, nodes0 = fit.theta, fit.nodes
+        dist0 = self.pr.d_start() if dist0 is None else dist0
+        for std, width in STAGES:
+            self.defect_std, self.width = std, width
+            fit = self._solve(theta0, nodes0, dist0, bounds)
+            theta0, nodes0, dist0 = fit.theta, fit.nodes, fit.disturbances
             iterations += fit.iterations
         fit.iterations = iterations
         return fit
 
-    def _solve(self, theta0, nodes0, bounds) -> Fit:
+    def _solve(self, theta0, nodes0, dist0, bounds) -> Fit:
         pr = self.pr
-        nx, ne = pr.nx, pr.ne
-        theta, nodes = theta0.astype(float).copy(), nodes0.astype(float).copy()
+        nx, ne, nf = pr.nx, pr.ne, pr.nf
+        theta, nodes, dist = theta0.astype(float).copy(), nodes0.astype(float).copy(), dist0.astype(float).copy()
         lo = np.array([b[0] if b[0] is not None else -np.inf for b in bounds])
         hi = np.array([b[1] if b[1] is not None else np.inf for b in bounds])
-        r, J, r_meas, kinks = self._system(theta, nodes)
+        r, J, r_meas, r_dist, kinks = self._system(theta, nodes, dist)
         cost = 0.5 * float(r @ r)
         lam = 1e-3
         it = 0
@@ -401,8 +508,9 @@ class Solver:
                 else:
                     full = step
                 new_theta = np.clip(theta + full[:ne] * pr.theta_scale, lo, hi) if ne else theta
-                new_nodes = nodes + (full[ne:].reshape(-1, nx) * pr.x_scale[None, :])
-                r_new, J_new, rm_new, kinks_new = self._system(new_theta, new_nodes)
+                new_nodes = nodes + (full[ne:self.d_col].reshape(-1, nx) * pr.x_scale[None, :])
+                new_dist = dist + (full[self.d_col:].reshape(-1, nf) * pr.d_scale[None, :]) if nf else dist
+                r_new, J_new, rm_new, rd_new, kinks_new = self._system(new_theta, new_nodes, new_dist)
                 new_cost = 0.5 * float(r_new @ r_new)
                 if np.isfinite(new_cost) and new_cost < cost:
                     improved = True
@@ -413,7 +521,8 @@ class Solver:
                 message = "no step lowers the cost further"
                 break
             decrease = (cost - new_cost) / max(cost, 1e-300)
-            theta, nodes, r, J, r_meas, cost, kinks = new_theta, new_nodes, r_new, J_new, rm_new, new_cost, kinks_new
+            theta, nodes, dist, r, J, r_meas, r_dist, cost, kinks = (new_theta, new_nodes, new_dist, r_new, J_new,
+                                                                    rm_new, rd_new, new_cost, kinks_new)
             lam = max(lam / 10.0, 1e-12)
             if decrease < COST_TOLERANCE:
                 converged = True
@@ -423,8 +532,7 @@ class Solver:
         if ne:
             span = np.maximum(np.abs(theta), 1e-300)
             free = ~((np.isfinite(lo) & (theta - lo <= 1e-9 * span)) | (np.isfinite(hi) & (hi - theta <= 1e-9 * span)))
-        return Fit(theta, nodes, cost, it, np.where(self.mask, r_meas, np.nan), J, converged, message, free,
-                   kinks)
+        return self._fit(theta, nodes, dist, cost, it, J, r_meas, r_dist, converged, message, free, kinks)
 
 
 def parameter_covariance(problem: Problem, fit: Fit, dof: int, readings: sp.csr_matrix) -> tuple[np.ndarray, float, np.ndarray]:
@@ -439,7 +547,7 @@ def parameter_covariance(problem: Problem, fit: Fit, dof: int, readings: sp.csr_
     bench_identify_coverage)."""
     ne = problem.ne
     H = fit.hessian
-    r2 = np.nansum(fit.residuals ** 2)
+    r2 = np.nansum(fit.residuals ** 2) + np.nansum(fit.disturbance_residuals ** 2)
     s2 = float(r2 / max(dof, 1))
     if ne == 0:
         return np.zeros((0, 0)), s2, np.zeros((0, 0))
