@@ -351,3 +351,46 @@ def test_random_plants_are_identified_back_within_their_intervals(spec):
             assert e.name in named, (e.name, result.unidentifiable)
             continue
         assert abs(e.value - truth[e.name]) <= 5 * e.std, (e.name, e.value, truth[e.name], e.std, spec[0])
+
+
+def test_a_friction_that_jumps_is_identified_through_its_jump(tmp_path):
+    """The axis with a Coulomb friction that jumps (F_c sign(v), no smoothing) in closed loop: the
+    fit goes through the jump (started on the model with the jump blended, ended on the model
+    itself, at simulate's 40 substeps) and the truth is inside each 95 % interval.  Fitted on the
+    model alone (no blending) b and F_c were 3.8 and 4.1 standard deviations off; at 10 substeps
+    12.6 and 15."""
+    model_path = tmp_path / "axis.yaml"
+    model_path.write_text(AXIS.replace("F_c*tanh(v/v_s)", "F_c*sign(v)"))
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        assert main(["simulate", str(model_path), "--scenario", "run", "-o", str(tmp_path / "sim")]) == 0
+    result = identify(synth.load_model(str(model_path)), [tmp_path / "sim" / "run.csv"], list(TRUTH))
+    assert result.method["substeps"] == 40
+    for e in result.estimates:
+        assert e.interval[0] <= TRUTH[e.name] <= e.interval[1], e
+
+
+def test_the_blended_model_is_the_model_at_width_zero_and_only_its_jumps_are_blended():
+    """smoothing.smoothed_plant against the plant function at random states: bit for bit at width
+    0; at a width, the model itself (bit for bit) beyond 20 widths from the jump surface, and the
+    kinks that do not jump (the valve's sign(p0 - x3) sqrt(|p0 - x3|)) stay exact."""
+    from synth.emit.casadi.function import plant_function
+    from synth.identification.smoothing import fit_substeps, smoothed_plant, surface_scales
+    m = synth.load_model("examples/hydraulic_cylinder.yaml")
+    assert [str(g) for g in surface_scales(m)] == ["x2"]
+    assert fit_substeps(m) == 40 and fit_substeps(synth.load_model("tests/models/first_order.yaml")) == 10
+    blended, exact = smoothed_plant(m), plant_function(m)
+    p = [q.value for q in m.parameters]
+    scale = surface_scales(m)[next(iter(surface_scales(m)))]
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        x = [rng.uniform(0, 0.5), rng.choice([-1, 1]) * 10 ** rng.uniform(-6, 0), rng.uniform(0, 25e6),
+             rng.uniform(0, 25e6)]
+        u, d = [rng.uniform(-1, 1)], [rng.uniform(-3e4, 3e4)]
+        plain = np.array(exact(x, u, d, p)).ravel()
+        assert np.array_equal(np.array(blended(x, u, d, p, 0.0)).ravel(), plain)
+        smooth = np.array(blended(x, u, d, p, 1e-3)).ravel()
+        assert np.array_equal(smooth[[0, 2, 3]], plain[[0, 2, 3]])        # the pressures' kinks: exact
+        if abs(x[1]) > 20 * 1e-3 * scale:
+            assert smooth[1] == plain[1]
+        elif abs(x[1]) < 1e-3 * 1e-3 * scale:
+            assert abs(smooth[1] - plain[1]) > 1.0            # at rest: nearly the whole 500 N jump blended

@@ -7,7 +7,7 @@ stalls with its steps rejected one after another (the cylinder's round trip stop
 where the truth costs 212).  The fit therefore starts on the model with each jump blended over a
 width, narrows it, and ends on the model itself:
 
-    Piecewise((a, g >= 0), (b, True))  ->  b + (a - b) (1 + tanh(g / w)) / 2
+    Piecewise((a, g >= 0), (b, True))  ->  a (1 + tanh(g / w)) / 2 + b (1 - tanh(g / w)) / 2
     sign(g)                            ->  tanh(g / w)
 
 with w = `width` times g's typical magnitude (its root mean square over the analysis' sampling
@@ -76,14 +76,20 @@ class _Blending(Translator):
                 g = _margin(cond, self.states, self.inputs)
                 high, exact = self(value), ca.if_else(self(cond), self(value), out)
                 if g in self.surfaces:
-                    low = out
-                    out = self._blend(g, exact, lambda t, hi=high, lo=low: lo + (hi - lo) * (1 + t) / 2)
+                    out = self._blend(g, exact, lambda t, hi=high, lo=out: _mixed(hi, lo, t))
                 else:
                     out = exact
             return out
         if isinstance(e, sympy.sign) and e.args[0] in self.surfaces:
             return self._blend(e.args[0], ca.sign(self(e.args[0])), lambda t: t)
         return super()._convert(e)
+
+
+def _mixed(high, low, t):
+    """high (1 + t) / 2 + low (1 - t) / 2, and exactly one piece where the other's weight is 0 (the
+    other piece may be huge there: a Stribeck exp(|v| / c_s) on the wrong side of v = 0)."""
+    w_high, w_low = (1 + t) / 2, (1 - t) / 2
+    return ca.if_else(w_low == 0, high, ca.if_else(w_high == 0, low, high * w_high + low * w_low))
 
 
 def surface_scales(model: Model) -> dict[sympy.Expr, float]:
