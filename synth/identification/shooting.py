@@ -168,12 +168,13 @@ class Problem:
         before = ca.horzcat(s, X[:, :L - 1])          # the state at each sample of the piece
         Y = read.map(L)(before, D[:, :L], ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
         out = ca.vertcat(ca.vec(Y), X[:, L - 1])
-        jac = ca.jacobian(out, ca.vertcat(s, TH, ca.vec(DF)))
+        # (an empty block left out: CasADi's C for a 0-row Jacobian block does not compile cleanly)
+        jac = ca.jacobian(out, ca.vertcat(s, TH, ca.vec(DF)) if self.nf else ca.vertcat(s, TH))
         piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac])
-        if compiled:             # compiled with the system C compiler where one is there (3 s at -O1 for
+        if compiled:             # compiled with the system C compiler where one is there (3.5 s at -O2 for
             try:                 # the cylinder, then 8x faster); CasADi's virtual machine otherwise
                 piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac],
-                                    {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}})
+                                    {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}})
             except RuntimeError:
                 pass
         self.piece = piece.map(max(1, sum(len(pc.start) for pc in self.pieces)), "thread", threads)

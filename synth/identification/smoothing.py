@@ -43,8 +43,8 @@ from synth.symbolic.jumps import _margin, jump_surfaces
 #: RK4 substeps per sample of the fit: a smooth model's error is far below any sensor's noise at 10;
 #: across a jump RK4 is only first-order accurate (a reversal under Coulomb friction chatters by a
 #: step's worth of velocity), so a model with a jump in a state is integrated as finely as `synth
-#: simulate` integrates its plant (40: the cylinder's round trip at 10 put F_s 7 %, f_vi 2.7 % off,
-#: each 2-4 standard deviations; at 40 every estimate within 2.3)
+#: simulate` integrates its plant (the cylinder's round trip at 10: F_s +7.3 %, f_vi +2.7 %; at 40
+#: +2.7 % and +1.9 %, the rest of the bias the force sensor's noise, `shooting.Problem.free_d`)
 SMOOTH_SUBSTEPS = 10
 JUMP_SUBSTEPS = 40
 
