@@ -394,3 +394,31 @@ def test_the_blended_model_is_the_model_at_width_zero_and_only_its_jumps_are_ble
             assert smooth[1] == plain[1]
         elif abs(x[1]) < 1e-3 * 1e-3 * scale:
             assert abs(smooth[1] - plain[1]) > 1.0            # at rest: nearly the whole 500 N jump blended
+
+
+def test_the_compiled_fit_of_a_model_without_disturbances_compiles_cleanly(tmp_path, monkeypatch, capfd):
+    """CasADi's C for a mapped function with an empty argument passes an integer as a pointer
+    (-Wint-conversion: 12 warnings on the random plants of `make bench`, an error with GCC 14, where
+    the fit would fall back to CasADi's virtual machine); the fit's functions take one unused
+    disturbance entry instead.  The tank (no disturbances) fitted with its pieces compiled."""
+    import shutil
+    import synth.identification.shooting as shooting
+    if shutil.which("gcc") is None:
+        pytest.skip("no C compiler: the fit runs in CasADi's virtual machine")
+    monkeypatch.setattr(shooting, "JIT_WORK", 0)
+    model = synth.load_model_text("name: lag1\nstates: {x: {min: -10, max: 10}}\ninputs: {u: {min: -5, max: 5}}\n"
+                                  "outputs: {y: x}\nparameters: {a: {value: 1.0, min: 0.2, max: 5.0}}\n"
+                                  "dynamics: {x: -a*x + u}\n", str(tmp_path / "lag1.yaml"))
+    assert not model.disturbances
+    t = np.arange(0.0, 20.0, 0.05)
+    u = np.sign(np.sin(0.7 * t))
+    x = [0.0]
+    for k in range(len(t) - 1):                      # exact for u held: a = 1.6
+        x.append(x[-1] * math.exp(-1.6 * 0.05) + u[k] / 1.6 * (1 - math.exp(-1.6 * 0.05)))
+    x = np.array(x) + np.random.default_rng(0).normal(0.0, 1e-3, len(t))
+    path = tmp_path / "lag1.csv"
+    np.savetxt(path, np.column_stack([t, u, x]), delimiter=",", header="t,u,x", comments="")
+    monkeypatch.chdir(tmp_path)
+    a = identify(model, [path], ["a"]).estimates[0]
+    assert a.interval[0] < 1.6 < a.interval[1], a
+    assert "warning" not in capfd.readouterr().err

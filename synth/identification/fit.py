@@ -200,26 +200,8 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
     estimates = tuple(Estimate(n, _round(v), *interval(n, v, s), q.of(n) or params[n].unit,
                                float(params[n].value), not free)
                       for n, v, s, free in zip(names, best.theta, std, best.free))
-    warnings = []
-    for e in estimates:
-        if e.at_bound:
-            warnings.append(f"{e.name} ended at its declared bound ({e.value:g}): the data may want it "
-                            "outside the range; its interval is not meaningful there")
-    if best.nondifferentiable:
-        warnings.append(f"{best.nondifferentiable} of the {len(solver.links)} pieces of the records pass where the model has no finite "
-                        "derivative (a quotient through its pole, a kink met exactly): their sensitivities there "
-                        "count 0, and the intervals are less certain for it")
-    for r in records:
-        if r.unmeasured_disturbances:
-            warnings.append(f"{r.path}: no column for {', '.join(r.unmeasured_disturbances)}: taken as 0")
     fit_table = _fit_table(problem, best)
-    for path, rows in fit_table.items():
-        for name, row in rows.items():
-            rho = row["autocorrelation_lag1"]
-            if rho is not None and rho > CORRELATED_RESIDUALS:
-                warnings.append(f"{path}: the residuals of {name} are correlated (lag-1 {rho:.2f}): the model does "
-                                "not explain all of this record, and the intervals, which assume it does, may be "
-                                "too narrow")
+    warnings = _warnings(estimates, best, len(solver.links), records, fit_table)
     validation = {}
     for r in held:
         validation[r.path] = _validate(model, r, estimate, best.theta, segment, substeps, problem.sigma)
@@ -231,6 +213,31 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
                           tuple(tuple(_round(float(c)) for c in row) for row in corr), method, fit_table,
                           validation, tuple(unidentifiable), tuple(warnings),
                           time.perf_counter() - started, tuple(tried), _series(problem, best))
+
+
+def _warnings(estimates, best: Fit, pieces: int, records, fit_table: dict) -> list[str]:
+    """What the fit's figures should be read with: estimates at a bound, pieces without a finite
+    derivative, disturbances the records lack, residuals that are correlated (model error)."""
+    warnings = []
+    for e in estimates:
+        if e.at_bound:
+            warnings.append(f"{e.name} ended at its declared bound ({e.value:g}): the data may want it "
+                            "outside the range; its interval is not meaningful there")
+    if best.nondifferentiable:
+        warnings.append(f"{best.nondifferentiable} of the {pieces} pieces of the records pass where the model has no finite "
+                        "derivative (a quotient through its pole, a kink met exactly): their sensitivities there "
+                        "count 0, and the intervals are less certain for it")
+    for r in records:
+        if r.unmeasured_disturbances:
+            warnings.append(f"{r.path}: no column for {', '.join(r.unmeasured_disturbances)}: taken as 0")
+    for path, rows in fit_table.items():
+        for name, row in rows.items():
+            rho = row["autocorrelation_lag1"]
+            if rho is not None and rho > CORRELATED_RESIDUALS:
+                warnings.append(f"{path}: the residuals of {name} are correlated (lag-1 {rho:.2f}): the model does "
+                                "not explain all of this record, and the intervals, which assume it does, may be "
+                                "too narrow")
+    return warnings
 
 
 def _series(problem: Problem, fit: Fit) -> tuple[dict, ...]:
@@ -339,12 +346,13 @@ def _largest_growth(problem: Problem, fit: Fit, theta) -> float | None:
 def _free_run(problem: Problem, x0, theta) -> np.ndarray:
     """The readings of a free run from x0 over the record's measured inputs (NaN after a blow-up)."""
     r = problem.records[0]
+    dist = problem.dist(r)
     out = np.full_like(r.y, np.nan)
     x = np.array(x0, dtype=float)
     for k in range(len(r.t)):
-        out[k] = np.array(problem.read(x, r.d[k], theta, problem.p_nominal)).ravel()
+        out[k] = np.array(problem.read(x, dist[k], theta, problem.p_nominal)).ravel()
         if k + 1 < len(r.t):
-            x = np.array(problem.step(x, r.u[k], r.d[k], r.d[k + 1], r.t[k + 1] - r.t[k], theta,
+            x = np.array(problem.step(x, r.u[k], dist[k], dist[k + 1], r.t[k + 1] - r.t[k], theta,
                                       problem.p_nominal, 0.0)).ravel()
             if not np.all(np.isfinite(x)):
                 break

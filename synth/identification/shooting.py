@@ -105,17 +105,23 @@ class Problem:
         self.declared_noise = np.array([kind == "meas" and bool(model.measurements[i].noise)
                                         for kind, i in self.signals], dtype=bool)
         self.d_sigma = np.array([self._noise(("meas", records[0].d_sensor[i]), i) for i in self.free_d])
-        self.d_scale = np.array([max(float(np.sqrt(np.nanmean(self.d_readings()[:, j] ** 2))), sig)
-                                 if np.isfinite(self.d_readings()[:, j]).any() else sig
-                                 for j, sig in enumerate(self.d_sigma)])
+        read = self.d_readings()
+        self.d_scale = np.array([max(float(np.sqrt(np.nanmean(read[:, j] ** 2))), sig)
+                                 if np.isfinite(read[:, j]).any() else sig for j, sig in enumerate(self.d_sigma)])
 
     # --- the CasADi functions
     def _build(self, substeps: int, threads: int) -> None:
         m = self.model
         plant = plant_function(m)
         blended = smoothed_plant(m)
-        x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("d", self.nd)
-        d_next = ca.SX.sym("d_next", self.nd)
+        # the functions' disturbance arguments have one entry (unused) where the model has none:
+        # CasADi's C for a mapped function with an empty argument does not compile cleanly
+        # (an integer passed as a pointer: -Wint-conversion, an error with GCC 14)
+        nd = max(self.nd, 1)
+
+        def real(v):
+            return v[:self.nd] if self.nd else ca.SX(0, 1)
+        x, u, d = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("d", nd)
         th, pf, dt = ca.SX.sym("th", self.ne), ca.SX.sym("pf", len(self.p_nominal)), ca.SX.sym("dt")
         width = ca.SX.sym("width")
         p = [pf[i] for i in range(len(self.p_nominal))]
@@ -126,15 +132,15 @@ class Problem:
         # substep's start and end (interpolated linearly between the samples: a force is no
         # staircase; held, it lagged half a sample); the sample is `substeps` of them, a loop in
         # CasADi (its code and compile time do not grow with the substeps)
-        da, db, h = ca.SX.sym("da", self.nd), ca.SX.sym("db", self.nd), ca.SX.sym("h")
+        da, db, h = ca.SX.sym("da", nd), ca.SX.sym("db", nd), ca.SX.sym("h")
         dm = (da + db) / 2
-        k1 = blended(x, u, da, p, width)
-        k2 = blended(x + h / 2 * k1, u, dm, p, width)
-        k3 = blended(x + h / 2 * k2, u, dm, p, width)
-        k4 = blended(x + h * k3, u, db, p, width)
+        k1 = blended(x, u, real(da), p, width)
+        k2 = blended(x + h / 2 * k1, u, real(dm), p, width)
+        k3 = blended(x + h / 2 * k2, u, real(dm), p, width)
+        k4 = blended(x + h * k3, u, real(db), p, width)
         substep = ca.Function("substep", [x, u, da, db, h, th, pf, width], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-        xm, um, dm0, dm1 = (ca.MX.sym(n, k) for n, k in (("x", self.nx), ("u", self.nu), ("d", self.nd),
-                                                          ("d_next", self.nd)))
+        xm, um, dm0, dm1 = (ca.MX.sym(n, k) for n, k in (("x", self.nx), ("u", self.nu), ("d", nd),
+                                                          ("d_next", nd)))
         dtm, thm, pfm, wm = ca.MX.sym("dt"), ca.MX.sym("th", self.ne), ca.MX.sym("pf", len(self.p_nominal)), ca.MX.sym("w")
         start = ca.DM(np.arange(substeps)[None, :] / substeps)
         n = substeps
@@ -160,7 +166,7 @@ class Problem:
         DG, DF = ca.MX.sym("DG", self.nd - self.nf, L + 1), ca.MX.sym("DF", self.nf, L + 1)
         given = [i for i in range(self.nd) if i not in self.free_d]
         D = ca.vertcat(*[DF[self.free_d.index(i), :] if i in self.free_d else DG[given.index(i), :]
-                         for i in range(self.nd)]) if self.nd else ca.MX(0, L + 1)
+                         for i in range(self.nd)]) if self.nd else ca.MX.zeros(1, L + 1)
         TH, PF = ca.MX.sym("TH", self.ne), ca.MX.sym("PF", len(self.p_nominal))
         W = ca.MX.sym("W")
         X = step.mapaccum("steps", L)(s, U, D[:, :L], D[:, 1:], DT, ca.repmat(TH, 1, L), ca.repmat(PF, 1, L),
@@ -190,6 +196,11 @@ class Problem:
     @staticmethod
     def _parameter_scale(p) -> float:
         return abs(p.value) if p.value else (p.max - p.min if p.min is not None and p.max is not None else 1.0)
+
+    def dist(self, record: Record) -> np.ndarray:
+        """The record's disturbances as the step and read functions take them (one column of 0
+        where the model has none)."""
+        return record.d if self.nd else np.zeros((len(record.t), 1))
 
     def d_readings(self) -> np.ndarray:
         """The free disturbances' readings over all records (samples x nf; NaN: missing)."""
@@ -283,13 +294,14 @@ class Problem:
         nodes = []
         for r, pc in zip(self.records, self.pieces):
             x = guess.copy()
+            dist = self.dist(r)
             for k, (a, n) in enumerate(zip(pc.start, pc.length)):
                 for i, j in direct.items():
                     if np.isfinite(r.y[a, j]):
                         x[i] = r.y[a, j]
                 nodes.append(x.copy())
                 for q in range(a, a + n):
-                    nxt = np.array(self.step(x, r.u[q], r.d[q], r.d[q + 1], r.t[q + 1] - r.t[q], theta,
+                    nxt = np.array(self.step(x, r.u[q], dist[q], dist[q + 1], r.t[q + 1] - r.t[q], theta,
                                              self.p_nominal, 0.0)).ravel()
                     x = nxt if np.all(np.isfinite(nxt)) else x
                 if pc.chain_end[k]:
