@@ -223,6 +223,7 @@ def test_the_record_reads_back_as_numbers_in_yaml(axis_record, tmp_path):
     assert p["value"] == result.estimates[0].value
     assert p["interval"][0] < p["value"] < p["interval"][1]
     assert data["data"][0]["digest"].startswith("sha256:")
+    assert data["method"]["disturbances_fitted"] == [] and data["method"]["substeps"] == 10
 
 
 def test_update_writes_the_estimates_and_ranges_into_the_model_keeping_its_text(axis_record, tmp_path):
@@ -422,3 +423,27 @@ def test_the_compiled_fit_of_a_model_without_disturbances_compiles_cleanly(tmp_p
     a = identify(model, [path], ["a"]).estimates[0]
     assert a.interval[0] < 1.6 < a.interval[1], a
     assert "warning" not in capfd.readouterr().err
+
+
+def test_a_disturbance_a_sensor_reads_is_fitted_at_every_sample_with_its_reading_as_a_measurement(tmp_path):
+    """The cylinder's load force read by its force sensor (noise 20 N): unknown at every sample of the
+    fit, its reading a measurement of it weighted by the sensor's noise, started from the smoothed
+    reading; the other sensors are the fit's readings."""
+    from synth.identification.shooting import Problem, Solver
+    model = synth.load_model("examples/hydraulic_cylinder.yaml")
+    t = np.arange(40) * 0.004
+    force = 1000.0 + 50.0 * np.sin(20 * t)
+    rows = np.column_stack([t, np.full(40, 0.1), 0.25 + 0.01 * t, np.full(40, 30e5), np.full(40, 40e5), force])
+    path = tmp_path / "run.csv"
+    np.savetxt(path, rows, delimiter=",", header="t,U,s,p_A,p_B,F", comments="")
+    record = read_record(model, path)
+    assert record.names == ("s", "p_A", "p_B") and record.d_sensor == (3,)
+    np.testing.assert_array_equal(record.d_read[:, 0], force)
+    problem = Problem(model, [record], ["m_ta"], 10, 4)
+    assert problem.free_d == (0,) and problem.d_sigma.tolist() == [20.0]
+    solver = Solver(problem)
+    theta = np.array([100.0])
+    r, J, _, r_dist, _ = solver._system(theta, problem.initial_nodes(theta), problem.d_start())
+    assert J.shape[1] == 1 + solver.n_nodes * 4 + 40          # theta, the nodes, the force at each sample
+    np.testing.assert_allclose(r_dist[:, 0], (problem.d_start()[:, 0] - force) / 20.0)
+    assert np.all(np.isfinite(r))

@@ -9,7 +9,8 @@ apart, the fit per record and sensor (rms against the declared noise, fit %, the
 autocorrelation) and, on held-out records, the validation fit.
 
 Each sensor's weight is its declared noise; after the first fit each weight is set to the rms of
-that sensor's residuals and the fit repeated (sensors of different scales weigh as they deserve).
+that sensor's residuals and the fit repeated (sensors of different scales weigh as they deserve),
+except, where a disturbance is fitted at every sample, for a sensor whose noise is declared.
 
 Example (the tank of tests/models/first_order.yaml, its outflow coefficient k 0.03 where the
 model says 0.02, the level read with 1 mm noise):
@@ -206,6 +207,7 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
     for r in held:
         validation[r.path] = _validate(model, r, estimate, best.theta, segment, substeps, problem.sigma)
     method = {"name": "multiple shooting", "segment_samples": segment, "substeps": substeps,
+              "disturbances_fitted": [model.disturbances[i].name for i in problem.free_d],
               "solver": "Levenberg-Marquardt on the sparse normal equations (CasADi derivatives)",
               "iterations": best.iterations, "converged": best.converged, "stop": best.message,
               "residual_variance_factor": _round(s2), "starts": len(tried)}
@@ -452,8 +454,9 @@ def record_text(result: Identification, version: str) -> str:
              "data:"]
     for r in result.records:
         lines.append(f"  - {{file: {q(Path(r.path).name)}, digest: {q(r.digest)}, samples: {len(r.t)}}}")
+    fitted = ", ".join(q(n) for n in result.method["disturbances_fitted"])
     lines.append(f"method: {{name: {q(result.method['name'])}, segment_samples: {result.method['segment_samples']}, "
-                 f"substeps: {result.method['substeps']}}}")
+                 f"substeps: {result.method['substeps']}, disturbances_fitted: [{fitted}]}}")
     def num(v: float) -> str:
         return number_text(v) if math.isfinite(v) else "null"
     lines.append("parameters:")

@@ -9,6 +9,12 @@ that switches with the velocity or under a closed loop does not accumulate over 
 piece, so the fit holds where output-error fits diverge; states no sensor reads come out of the
 fit at every node (the initial state included).
 
+A disturbance a sensor reads as it is (a load-force sensor) is fitted too, at every sample, with
+its reading as a measurement of it (errors in variables): fed as an input, the sensor's noise would
+act on the plant as a force.  The disturbances are interpolated linearly between samples, the
+inputs held.  A model that jumps in a state is fitted through its jump: the first stages blend each
+jump over a width, the last is the model itself (`smoothing`, STAGES).
+
 Exact derivatives come from CasADi (one function per piece, mapped over the pieces on two
 threads); the least-squares problem is solved by Levenberg-Marquardt on the sparse normal
 equations (the nodes couple only their neighbours), with the parameters kept in their declared
@@ -174,7 +180,6 @@ class Problem:
         before = ca.horzcat(s, X[:, :L - 1])          # the state at each sample of the piece
         Y = read.map(L)(before, D[:, :L], ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
         out = ca.vertcat(ca.vec(Y), X[:, L - 1])
-        # (an empty block left out: CasADi's C for a 0-row Jacobian block does not compile cleanly)
         jac = ca.jacobian(out, ca.vertcat(s, TH, ca.vec(DF)) if self.nf else ca.vertcat(s, TH))
         piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac])
         if compiled:             # compiled with the system C compiler where one is there (3.5 s at -O2 for
