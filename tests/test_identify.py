@@ -401,7 +401,8 @@ def test_the_compiled_fit_of_a_model_without_disturbances_compiles_cleanly(tmp_p
     """CasADi's C for a mapped function with an empty argument passes an integer as a pointer
     (-Wint-conversion: 12 warnings on the random plants of `make bench`, an error with GCC 14, where
     the fit would fall back to CasADi's virtual machine); the fit's functions take one unused
-    disturbance entry instead.  The tank (no disturbances) fitted with its pieces compiled."""
+    disturbance entry instead.  A first-order lag (no disturbances) fitted with its pieces compiled,
+    which writes nothing where it runs (CasADi's default wrote its C into the current directory)."""
     import shutil
     import synth.identification.shooting as shooting
     if shutil.which("gcc") is None:
@@ -423,6 +424,7 @@ def test_the_compiled_fit_of_a_model_without_disturbances_compiles_cleanly(tmp_p
     a = identify(model, [path], ["a"]).estimates[0]
     assert a.interval[0] < 1.6 < a.interval[1], a
     assert "warning" not in capfd.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lag1.csv"]      # its C compiled elsewhere
 
 
 def test_a_disturbance_a_sensor_reads_is_fitted_at_every_sample_with_its_reading_as_a_measurement(tmp_path):

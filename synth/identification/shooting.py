@@ -74,6 +74,18 @@ def cut(record: Record, segment: int) -> Pieces:
     return Pieces(np.array(starts, dtype=int), np.array(lengths, dtype=int), np.array(ends, dtype=bool))
 
 
+def _compiled(name: str, inputs: list, outputs: list) -> ca.Function:
+    """The function of `outputs` over `inputs` compiled with the system C compiler (CasADi's JIT) in a private temporary directory,
+    removed once the library is loaded: nothing is written where the user runs synth (CasADi's
+    default, the current directory, kept its source files there when a run was interrupted)."""
+    import os
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="synth-jit-") as directory:
+        return ca.Function(name, inputs, outputs,
+                           {"jit": True, "compiler": "shell", "jit_cleanup": False,
+                            "jit_options": {"flags": ["-O2"], "directory": directory + os.sep, "cleanup": False}})
+
+
 class Problem:
     """The fit of `estimate` (parameter names) to `records`, by multiple shooting."""
 
@@ -184,8 +196,7 @@ class Problem:
         piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac])
         if compiled:             # compiled with the system C compiler where one is there (3.5 s at -O2 for
             try:                 # the cylinder, then 8x faster); CasADi's virtual machine otherwise
-                piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac],
-                                    {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}})
+                piece = _compiled("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac])
             except RuntimeError:
                 pass
         self.piece = piece.map(max(1, sum(len(pc.start) for pc in self.pieces)), "thread", threads)
