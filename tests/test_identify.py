@@ -449,3 +449,17 @@ def test_a_disturbance_a_sensor_reads_is_fitted_at_every_sample_with_its_reading
     assert J.shape[1] == 1 + solver.n_nodes * 4 + 40          # theta, the nodes, the force at each sample
     np.testing.assert_allclose(r_dist[:, 0], (problem.d_start()[:, 0] - force) / 20.0)
     assert np.all(np.isfinite(r))
+
+
+@pytest.mark.parametrize("substeps", ["0", "-3", "401"])
+def test_substeps_out_of_range_are_one_located_line(substeps, tmp_path):
+    path = tmp_path / "run.csv"
+    path.write_text("t,u,h\n" + "".join(f"{k * 0.1},0.5,{0.5 + 0.001 * k}\n" for k in range(40)))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["identify", "tests/models/first_order.yaml", "--data", str(path), "--estimate", "k",
+                     "--substeps", substeps, "-o", str(tmp_path / "r.yaml")])
+    line = err.getvalue().strip()
+    assert code == 1 and len(line.splitlines()) == 1 and "Traceback" not in line, line
+    assert line.startswith("tests/models/first_order.yaml:1: substeps: ") and "from 1 to 400" in line, line
+    assert not (tmp_path / "r.yaml").exists()
