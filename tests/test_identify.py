@@ -463,3 +463,22 @@ def test_substeps_out_of_range_are_one_located_line(substeps, tmp_path):
     assert code == 1 and len(line.splitlines()) == 1 and "Traceback" not in line, line
     assert line.startswith("tests/models/first_order.yaml:1: substeps: ") and "from 1 to 400" in line, line
     assert not (tmp_path / "r.yaml").exists()
+
+
+def test_records_with_and_without_the_force_sensor_are_one_located_line(tmp_path):
+    """Two records of the cylinder, one with its force sensor's column and one without: the force is
+    fitted per sample in one and fed as 0 in the other, which one fit cannot be (it was an internal
+    error); one located line at the second record."""
+    t = np.arange(40) * 0.004
+    base = np.column_stack([t, np.full(40, 0.1), 0.25 + 0.01 * t, np.full(40, 30e5), np.full(40, 40e5)])
+    with_force, without = tmp_path / "a.csv", tmp_path / "b.csv"
+    np.savetxt(with_force, np.column_stack([base, np.full(40, 1000.0)]), delimiter=",", header="t,U,s,p_A,p_B,F",
+               comments="")
+    np.savetxt(without, base, delimiter=",", header="t,U,s,p_A,p_B", comments="")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["identify", "examples/hydraulic_cylinder.yaml", "--data", str(with_force), "--data",
+                     str(without), "--estimate", "m_ta", "-o", str(tmp_path / "r.yaml")])
+    line = err.getvalue().strip()
+    assert code == 1 and len(line.splitlines()) == 1, line
+    assert line.startswith(f"{without}:1: header: ") and "disturbance sensors none, the first one F" in line, line

@@ -148,6 +148,11 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         if r.signals != records[0].signals:
             raise DataError(f"the record reads {', '.join(r.names)}, the first one {', '.join(records[0].names)}: "
                             "every record must hold the same sensors", file=r.path, line=1, key="header")
+        if r.d_sensor != records[0].d_sensor:
+            def read(rec):
+                return ", ".join(model.measurements[k].name for k in rec.d_sensor if k >= 0) or "none"
+            raise DataError(f"the record reads the disturbance sensors {read(r)}, the first one {read(records[0])}: "
+                            "every record must hold the same sensors", file=r.path, line=1, key="header")
     n_readings = sum(int(np.sum(np.isfinite(r.y))) for r in records)
     if n_readings < 10 * max(1, len(estimate)):
         last = records[-1]
