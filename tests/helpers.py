@@ -25,6 +25,18 @@ ZOO = ["first_order", "pendulum", "mimo", "decouplable", "unreached", "valves2",
 PUBLISHED = MODELS / "published"
 
 
+def rk4(deriv, z, h: float, substeps: int):
+    """z after `substeps` classic RK4 steps of h on z' = deriv(z): the tests' own integrator of a
+    plant, independent of synth's."""
+    for _ in range(substeps):
+        k1 = deriv(z)
+        k2 = deriv(z + h / 2 * k1)
+        k3 = deriv(z + h / 2 * k2)
+        k4 = deriv(z + h * k3)
+        z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return z
+
+
 def published_models() -> list[tuple[Path, list[int] | None]]:
     """Every published plant with the relative degree its source gives (None: no vector relative degree)."""
     out = []

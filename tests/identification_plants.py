@@ -16,6 +16,7 @@ import numpy as np
 import sympy
 from hypothesis import strategies as st
 
+from helpers import rk4
 from trees import expressions
 
 #: (name, lower bound, upper bound of the truth, declared min, declared max)
@@ -72,12 +73,7 @@ def case(spec, directory: Path):
     states = [x]
     h = PERIOD / SUBSTEPS
     for command in u[:-1]:
-        for _ in range(SUBSTEPS):
-            k1 = f(x, command)
-            k2 = f(x + h / 2 * k1, command)
-            k3 = f(x + h / 2 * k2, command)
-            k4 = f(x + h * k3, command)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4(lambda z, c=command: f(z, c), x, h, SUBSTEPS)
         states.append(x)
     positions = np.array([s[0] for s in states])
     if not np.isfinite(positions).all() or np.abs(positions).max() > 9.0:

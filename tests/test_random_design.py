@@ -25,7 +25,7 @@ import synth
 from synth.cli import main
 from synth.sim.sampled_loop import MARGINAL_GROWTH
 
-from helpers import CController, fuzz_settings
+from helpers import CController, fuzz_settings, rk4
 from test_random_plants import ALLOWED_REFUSALS
 from trees import expressions
 
@@ -91,12 +91,7 @@ def deviation_growth(control: CController, k: float, lag: float, substeps: int =
 
             def d(z):
                 return np.array([z[1], f(z[0], z[1], z[2]), (u - z[2]) / lag])
-            for _ in range(substeps):
-                k1 = d(z)
-                k2 = d(z + h / 2 * k1)
-                k3 = d(z + h / 2 * k2)
-                k4 = d(z + h * k3)
-                z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            z = rk4(d, z, h, substeps)
             out.append(z.copy())
         return np.array(out)
     u0, _ = control(np.array([[0.0, 0.6]]), [reference(0.0)], [[0.0]])

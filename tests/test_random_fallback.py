@@ -26,7 +26,7 @@ from synth.emit.c.estimator import TIMEOUT_STATUS
 from synth.errors import SynthError
 
 from estimator_helpers import CStep
-from helpers import fuzz_settings
+from helpers import fuzz_settings, rk4
 from test_random_plants import ALLOWED_REFUSALS
 from trees import expressions
 
@@ -95,13 +95,7 @@ def closed_loop(step: CStep, f: str, g: str, substeps: int = 10):
         status, command = step.step(np.array([reading]), ref)
         a = float(command[0])
         out.append((status, a, z.copy()))
-        h = T / substeps
-        for _ in range(substeps):
-            k1 = deriv(z, a)
-            k2 = deriv(z + h / 2 * k1, a)
-            k3 = deriv(z + h / 2 * k2, a)
-            k4 = deriv(z + h * k3, a)
-            z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        z = rk4(lambda v: deriv(v, a), z, T / substeps, substeps)
     return (np.array([s for s, _, _ in out]), np.array([a for _, a, _ in out]),
             np.array([x for _, _, x in out]))
 

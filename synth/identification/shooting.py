@@ -368,8 +368,7 @@ class Solver:
         self.defect_std, self.width = STAGES[-1]
         self.U, D, self.DT, self.Y = problem.arrays()
         self.DG = D[[i for i in range(problem.nd) if i not in problem.free_d]]
-        self.samples, own = problem.piece_samples()
-        self.own = own
+        self.samples, self.own = problem.piece_samples()
         self.links, self.n_nodes = problem.node_map()
         self.fix_theta = fix_theta
         self.mask = np.isfinite(self.Y)
