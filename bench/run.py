@@ -677,6 +677,7 @@ def bench_robustness(tmp: Path) -> None:
           f"{design.text()}")
     shipped = shipped_law(model)
     law = shipped.law
+    _design_regression(design, shipped.record)
     print(f"the build ships the {shipped.text()}"
           + ("" if shipped.record is None or dict(shipped.record.poles) == dict(design.poles) else
              f"; the search here found {design.poles} (the recorded design comes from the machine that ran it)"))
@@ -879,6 +880,20 @@ def bench_field(tmp: Path) -> None:
             metrics = run_scenario(m, scenario.name, law=law).metrics
             errors.append(f"{scenario.name} {metrics['max_abs_error']['y'] * 1e3:.3g}")
         print(f"{'':<20} nominal max|e| (x1000, the output's unit): " + ", ".join(errors))
+
+
+def _design_regression(design, record) -> None:
+    """The search's own simulated worst case (one set for every scenario) beside the recorded design's:
+    a search that lands worse than the record it shipped is a regression of `synth design` (it was,
+    from 1f3517f to the start's sweep: 1.36 against 0.863)."""
+    found = design.costs.get("joint")
+    recorded = (record.search or {}).get("simulated_cost_after") if record is not None else None
+    if found is None or recorded is None:
+        print("design regression check: no joint cost to compare (the record or the search has none)")
+        return
+    verdict = "ok" if found[1] <= 1.05 * recorded else "REGRESSION (the search lands more than 5 % worse)"
+    print(f"design regression check: the search's simulated worst case {found[1]:.3f} against the record's "
+          f"{recorded:.3f} ({verdict})")
 
 
 def _record_body(path: Path) -> str:

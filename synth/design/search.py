@@ -8,7 +8,9 @@ scenario, they are kept.  Otherwise poles are chosen for the worst case over the
    set; rho of a candidate on it is evaluated along the frozen nominal trajectories (a new
    linearization costs a C call per pair, no simulation); the given real poles and pairs are
    scaled by a grid of factors (GRID), and the candidate stable on the critical set (rho below
-   RHO_SEARCH) with the smallest simulated worst case (below) is the start;
+   RHO_SEARCH) with the smallest simulated worst case (below) is the start, and its worst declared
+   plant in each scenario joins the simulated set (the given poles' worst plants say little about
+   poles far from them);
 2. from there, Nelder-Mead over the pole family of `synth tune` (a real pole -a per odd order,
    pairs -b e^(+-jt)) minimizes the simulated worst case (max|e| relative to the given design's
    nominal run of that scenario, plus 10 x the saturated and 100 x the fallback fraction, 1000 if
@@ -17,7 +19,10 @@ scenario, they are kept.  Otherwise poles are chosen for the worst case over the
 3. the poles are rounded to three significant digits and checked on every declared plant and
    scenario, with the scenarios run again at the new gains; a plant that is still unstable joins
    the critical set, each scenario's new worst plant the simulated set, and the search continues
-   (at most ROUNDS times), else `synth design` refuses.
+   (at most ROUNDS times), else `synth design` refuses.  A stable round is followed by another
+   where that sweep over every declared plant costs more than SWEEP_GAP times what the round's
+   simulated set showed (the set lacked a scenario's worst plant; the next round sees it); of the
+   stable rounds, the one with the smallest sweep is kept.
 
 Where the model has scenarios on the full state (`<name>_control`) and on sensors (`<name>_step`)
 and gives no step_poles, the set found for every scenario is then refined for each configuration
@@ -110,6 +115,9 @@ JOINT_EVALUATIONS = 40
 TUNING_FACTORS = ((10.0, 1.0, 1.0), (100.0, 1.0, 1.0), (1.0, 1.0, 0.1), (10.0, 1.0, 0.1), (100.0, 1.0, 0.1),
                   (1.0, 1.0, 10.0), (10.0, 1.0, 10.0), (10.0, 10.0, 1.0), (10.0, 10.0, 10.0), (10.0, 100.0, 10.0),
                   (100.0, 100.0, 1.0), (10.0, 100.0, 1.0), (1.0, 100.0, 1.0), (1.0, 10.0, 1.0))
+#: another round follows a stable one where the sweep over every declared plant costs more than this
+#: factor times what the round's simulated set showed (the set lacked a scenario's worst plant)
+SWEEP_GAP = 1.1
 #: the weight of a scenario's worst case above its bound (a free choice of poles gives no scenario away)
 BOUND_WEIGHT = 10.0
 
@@ -413,47 +421,62 @@ def _search(search, runs, outputs, given, cases, unstable, namers, names, where)
     if start is None:
         from synth.design.diagnosis import what_limits
         raise BuildError(what_limits(search, before), **where)
+    if unstable:      # the start's worst declared plants, which the given poles' sweep may not have had
+        search.sweep(search._fields_of(start))
     z = start
     verified = search.ranked and unstable     # a start from the families was verified on every declared plant
+    best, stable = None, False
     for attempt in range(ROUNDS + (1 if verified else 0)):
         # the last attempt of a verified start is that start itself, where no round found better that holds
+        if attempt == ROUNDS and best is not None:
+            break
         z = search.minimize(z) if attempt < ROUNDS else start
         poles = {name: round_poles(poles_of(v, r)) for (name, r), v in zip(outputs, search.split(z))}
         chosen = search.chosen(z)
         fields = dict(_fields(poles, namers), **chosen)
         runs.retrace(dict(search.held, **fields))      # the other configuration's gains held
         checked = [_part(c, names) for c in declared_cases(runs, internal=False)]
-        after = max(checked, key=lambda c: c.worst)
+        seen = search.cost(fields)             # what the round saw: its simulated set
         cost_after = search.sweep(fields)       # every scenario on every declared plant
-        if all(c.stable for c in checked):
-            if not unstable and (not cost_after < cost_before
-                                 or any(search.swept[n] > search.bounds[n] for n in search.bounds)):
-                search.extras = {}
-                runs.retrace(search.held)
-                return dict(given), (f"the poles for every scenario, kept: the search found none with a smaller "
-                                     f"simulated worst case ({cost_before:.3g}) that is no worse in any scenario"), \
-                    (cost_before, cost_before)
-            if unstable:
-                head = (f"the sampled loop of the given poles was unstable on {len(unstable)} of {len(cases)} declared "
-                        f"plants, worst {before.label} with rho {before.worst:.3f} in scenario "
-                        f"{max(before.radius, key=before.radius.get)}")
-            else:
-                head = "refined from the poles for every scenario, no scenario's worst case larger"
-            search.extras = dict(search.tuning, **chosen)
-            reason = (f"{head}; with these{search.extras_text()}, the worst is rho {after.worst:.3f} "
-                      f"({after.label}), and the simulated worst case over the declared plants (max|e| relative to the "
-                      f"given design's nominal run, penalties added; the mean over the scenarios) went from "
-                      f"{cost_before:.3g} to {cost_after:.3g}")
-            return poles, reason, (cost_before, cost_after)
-        search.watch(checked)
-    if not unstable:
+        if not all(c.stable for c in checked):
+            search.watch(checked)
+            continue
+        stable = True
+        # a free choice gives no scenario away
+        kept = unstable or (cost_after < cost_before and not any(search.swept[n] > search.bounds[n]
+                                                                  for n in search.bounds))
+        if kept and (best is None or cost_after < best[0]):
+            best = (cost_after, poles, chosen, max(checked, key=lambda c: c.worst), fields)
+        if not cost_after > SWEEP_GAP * seen:
+            break       # the simulated set held (nearly) every scenario's worst declared plant
+        # the sweep found worse plants than the round saw (they joined the simulated set): the next sees them
+    if best is None:
+        if unstable:
+            after = max(checked, key=lambda c: c.worst)
+            raise BuildError(f"no poles found that keep the sampled loop stable on every declared plant (still rho "
+                             f"{after.worst:.3f} at {after.label} after {search.evaluations} evaluations): narrow the "
+                             "ranges, shorten the sample time or estimate the parameters online", **where)
         search.extras = {}
         runs.retrace(search.held)
-        return dict(given), ("the poles for every scenario, kept: the search found none stable on every declared "
+        return dict(given), ((f"the poles for every scenario, kept: the search found none with a smaller simulated "
+                              f"worst case ({cost_before:.3g}) that is no worse in any scenario") if stable else
+                             "the poles for every scenario, kept: the search found none stable on every declared "
                              "plant that does better"), (cost_before, cost_before)
-    raise BuildError(f"no poles found that keep the sampled loop stable on every declared plant (still rho "
-                     f"{after.worst:.3f} at {after.label} after {search.evaluations} evaluations): narrow the ranges, "
-                     "shorten the sample time or estimate the parameters online", **where)
+    cost_after, poles, chosen, after, kept_fields = best
+    if kept_fields != fields:
+        runs.retrace(dict(search.held, **kept_fields))
+    if unstable:
+        head = (f"the sampled loop of the given poles was unstable on {len(unstable)} of {len(cases)} declared "
+                f"plants, worst {before.label} with rho {before.worst:.3f} in scenario "
+                f"{max(before.radius, key=before.radius.get)}")
+    else:
+        head = "refined from the poles for every scenario, no scenario's worst case larger"
+    search.extras = dict(search.tuning, **chosen)
+    reason = (f"{head}; with these{search.extras_text()}, the worst is rho {after.worst:.3f} "
+              f"({after.label}), and the simulated worst case over the declared plants (max|e| relative to the "
+              f"given design's nominal run, penalties added; the mean over the scenarios) went from "
+              f"{cost_before:.3g} to {cost_after:.3g}")
+    return poles, reason, (cost_before, cost_after)
 
 
 def design_record(model, design: RobustDesign, version: str) -> DesignRecord:
