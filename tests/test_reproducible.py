@@ -3,8 +3,8 @@
 The committed generated/hydraulic_cylinder is what `synth examples/hydraulic_cylinder.yaml`
 makes (test_build.py); here the same build runs in fresh processes under other numeric
 configurations -- NumPy's SIMD kernels limited to AVX2 and to the SSE baseline, OpenBLAS with
-one thread and with another kernel family, and every machine-dependent kernel's result moved
-by a few ulps (tests/numeric_noise.py) -- and must write the same bytes.  The numbers that
+one thread and with another kernel family, and (with the first) every machine-dependent kernel's
+result moved by a few ulps (tests/numeric_noise.py) -- and must write the same bytes.  The numbers that
 reach the files are exact or computed in mpmath (gains from decimal poles in rational
 arithmetic, the sampled error loop, the zero dynamics' equilibria), or recorded (the design).
 """
@@ -37,13 +37,15 @@ def _configurations() -> list[tuple[str, dict[str, str], list[str]]]:
     have = _cpu_features()
     wide = [f for f in ("X86_V4", "AVX512_ICL", "AVX512_SPR", "AVX512F", "AVX512_SKX") if f in have]
     narrow = wide + [f for f in ("X86_V3", "AVX2", "FMA3") if f in have]
+    # two fresh processes (each a whole build of the reference): the ulp noise rides on the AVX2
+    # configuration; the default kernels are those test_build.py's build ran on
     return [
-        ("AVX2 kernels, one BLAS thread", {"NPY_DISABLE_CPU_FEATURES": " ".join(wide), "OPENBLAS_NUM_THREADS": "1",
-                                           "OMP_NUM_THREADS": "1"}, []),
+        ("AVX2 kernels, one BLAS thread, every machine-dependent kernel moved by a few ulps",
+         {"NPY_DISABLE_CPU_FEATURES": " ".join(wide), "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
+         ["noise"]),
         ("SSE baseline, Sandy Bridge BLAS kernels, two threads",
          {"NPY_DISABLE_CPU_FEATURES": " ".join(narrow), "OPENBLAS_CORETYPE": "Sandybridge",
           "OPENBLAS_NUM_THREADS": "2"}, []),
-        ("every machine-dependent kernel moved by a few ulps", {}, ["noise"]),
     ]
 
 
