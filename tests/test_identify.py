@@ -449,6 +449,13 @@ def test_a_disturbance_a_sensor_reads_is_fitted_at_every_sample_with_its_reading
     assert J.shape[1] == 1 + solver.n_nodes * 4 + 40          # theta, the nodes, the force at each sample
     np.testing.assert_allclose(r_dist[:, 0], (problem.d_start()[:, 0] - force) / 20.0)
     assert np.all(np.isfinite(r))
+    # the residual alone (what a trial step of the fit evaluates) is the system's, entry for entry,
+    # here and away from the start
+    np.testing.assert_array_equal(solver.residual(theta, problem.initial_nodes(theta), problem.d_start()), r)
+    rng = np.random.default_rng(5)
+    nodes = problem.initial_nodes(theta) * (1 + 1e-3 * rng.standard_normal((solver.n_nodes, 4)))
+    dist = problem.d_start() + rng.standard_normal(problem.d_start().shape)
+    np.testing.assert_array_equal(solver.residual(theta * 1.1, nodes, dist), solver._system(theta * 1.1, nodes, dist)[0])
 
 
 @pytest.mark.parametrize("substeps", ["0", "-3", "401"])

@@ -193,13 +193,18 @@ class Problem:
         Y = read.map(L)(before, D[:, :L], ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
         out = ca.vertcat(ca.vec(Y), X[:, L - 1])
         jac = ca.jacobian(out, ca.vertcat(s, TH, ca.vec(DF)) if self.nf else ca.vertcat(s, TH))
-        piece = ca.Function("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac])
+        args = [s, U, DG, DF, DT, TH, PF, W]
+        # the pieces with their sensitivities, and their values alone (a trial step the fit rejects needs
+        # no Jacobian: on the cylinder's 25,000 samples, 20 tangent directions per piece)
+        piece, value = ca.Function("piece", args, [out, jac]), ca.Function("piece_value", args, [out])
         if compiled:             # compiled with the system C compiler where one is there (3.5 s at -O2 for
             try:                 # the cylinder, then 8x faster); CasADi's virtual machine otherwise
-                piece = _compiled("piece", [s, U, DG, DF, DT, TH, PF, W], [out, jac])
+                piece, value = _compiled("piece", args, [out, jac]), _compiled("piece_value", args, [out])
             except RuntimeError:
                 pass
-        self.piece = piece.map(max(1, sum(len(pc.start) for pc in self.pieces)), "thread", threads)
+        count = max(1, sum(len(pc.start) for pc in self.pieces))
+        self.piece = piece.map(count, "thread", threads)
+        self.piece_value = value.map(count, "thread", threads)
         self.read = read
         self.step = step.expand() if compiled else step     # called sample by sample from Python: SX
         #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi.function)
@@ -383,9 +388,13 @@ class Solver:
         first = np.array([a for a, _ in self.links])
         S = nodes[first].T
         DF = dist[self.samples.ravel()].T if pr.nf else np.zeros((0, self.samples.size))
-        out, jac = pr.piece(S, self.U, self.DG, DF, self.DT,
-                            np.tile(theta[:, None], (1, len(first))) if pr.ne else np.zeros((0, len(first))),
-                            np.tile(pr.p_nominal[:, None], (1, len(first))), np.full((1, len(first)), self.width))
+        args = (S, self.U, self.DG, DF, self.DT,
+                np.tile(theta[:, None], (1, len(first))) if pr.ne else np.zeros((0, len(first))),
+                np.tile(pr.p_nominal[:, None], (1, len(first))), np.full((1, len(first)), self.width))
+        if jacobian:
+            out, jac = pr.piece(*args)
+        else:
+            out = pr.piece_value(*args)
         out = np.array(out)
         L, ny, nx = pr.segment, pr.ny, pr.nx
         n_out = ny * L + nx
@@ -403,6 +412,15 @@ class Solver:
         n_cols = nx + pr.ne + pr.nf * (L + 1)
         jac = np.array(jac).reshape(n_out, len(first), n_cols).transpose(1, 0, 2)
         return r_meas, r_def, r_dist, jac
+
+    def residual(self, theta, nodes, dist) -> np.ndarray:
+        """The residual vector of `_system` (the same entries in the same order) without the Jacobian."""
+        r_meas, r_def, r_dist, _ = self.evaluate(theta, nodes, dist, jacobian=False)
+        res = [np.concatenate([r_meas[k].T.ravel(), r_def[k]]) for k in range(len(self.links))]
+        if self.pr.nf:
+            q, j = np.nonzero(self.d_mask)
+            res.append(r_dist[q, j])
+        return np.concatenate(res)
 
     def _system(self, theta, nodes, dist):
         """(the residual vector, its sparse Jacobian in scaled variables z = (theta / theta_scale,
@@ -538,10 +556,11 @@ class Solver:
                 new_theta = np.clip(theta + full[:ne] * pr.theta_scale, lo, hi) if ne else theta
                 new_nodes = nodes + (full[ne:self.d_col].reshape(-1, nx) * pr.x_scale[None, :])
                 new_dist = dist + (full[self.d_col:].reshape(-1, nf) * pr.d_scale[None, :]) if nf else dist
-                r_new, J_new, rm_new, rd_new, kinks_new = self._system(new_theta, new_nodes, new_dist)
+                r_new = self.residual(new_theta, new_nodes, new_dist)
                 new_cost = 0.5 * float(r_new @ r_new)
                 if np.isfinite(new_cost) and new_cost < cost:
                     improved = True
+                    r_new, J_new, rm_new, rd_new, kinks_new = self._system(new_theta, new_nodes, new_dist)
                     break
                 lam *= 10.0
             if not improved:
