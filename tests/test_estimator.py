@@ -22,7 +22,7 @@ import synth
 from synth.emit.casadi.function import estimator_function
 from synth.errors import ModelError, SynthError
 from synth.sim.simulate import ScenarioRunner, run_scenario
-from synth.symbolic.estimator import cascade_coefficients, design_estimator
+from synth.symbolic.estimator import cascade_coefficients, design_estimator, estimator_of
 
 from estimator_helpers import CStep
 from helpers import CYLINDER, MODELS, fuzz_settings, law_of, shipped_cylinder_text, with_fallback
@@ -869,13 +869,19 @@ def test_a_weakly_observable_design_warns(tmp_path, capsys):
     assert not design_estimator(law_of(str(CYLINDER))).warnings
 
 
-def test_observability_is_not_fooled_by_a_huge_input_range(tmp_path, capsys):
+def test_observability_is_not_fooled_by_a_huge_input_range(tmp_path):
     """Found by the fuzzer: with U's min at -1e200 every drawn point overflowed the observability test
-    (an internal error, then a false 'not observable'); points with the inputs near rest decide it."""
-    from synth.cli import main
+    (an internal error, then a false 'not observable'); points with the inputs near rest decide it.
+    The law, its estimator and its C (compiled under the strict flags); the sampled loop's
+    verification, which does not test observability, is the build's of the cylinder elsewhere."""
+    from synth.build import build_files, check_c_compiles
     path = tmp_path / "m.yaml"
     path.write_text(_with(shipped_cylinder_text(), "reserve), min: -1.0, max: 1.0,", "reserve), min: -1.0e+200, max: 1.0,"))
-    assert main([str(path), "-o", str(tmp_path / "out")]) == 0, capsys.readouterr().err
+    law = synth.derive_law(synth.analyze(synth.load_model(str(path))))
+    design = estimator_of(law)
+    assert design is not None and design.kind == "ekf"
+    assert not [w for w in design.warnings if "observable" in w], design.warnings
+    check_c_compiles(build_files(law))
 
 
 def test_the_default_tuning_works_for_the_cylinder():

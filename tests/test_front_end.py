@@ -224,11 +224,15 @@ def test_c_the_compiler_rejects_is_an_internal_error(capsys, tmp_path, monkeypat
 
 
 def test_missing_compiler_is_a_located_error(capsys, tmp_path, monkeypatch):
+    # a model with a sample time and declared uncertainty (its build verifies the sampled loop), smaller
+    # than the cylinder: the error and the way past it are the same, the suite's seconds are not
+    path = MODELS / "uncertain_double_integrator.yaml"
     monkeypatch.setenv("CC", "no-such-compiler-synth")
-    code, _, err = run(capsys, str(CYLINDER), "-o", str(tmp_path / "out"))
-    assert code == 1 and err.startswith(f"{CYLINDER}:1: output: no C compiler") and "--no-compile-check" in err
-    code, _, _ = run(capsys, str(CYLINDER), "-o", str(tmp_path / "out"), "--no-compile-check")
-    assert code == 0 and (tmp_path / "out" / "hydraulic_cylinder.c").exists()
+    code, _, err = run(capsys, str(path), "-o", str(tmp_path / "out"))
+    assert code == 1 and err.startswith(f"{path}:1: output: no C compiler") and "--no-compile-check" in err
+    assert not (tmp_path / "out").exists()
+    code, _, _ = run(capsys, str(path), "-o", str(tmp_path / "out"), "--no-compile-check")
+    assert code == 0 and (tmp_path / "out" / "uncertain_double_integrator.c").exists()
 
 
 # 7. generated C outside the stated promises
