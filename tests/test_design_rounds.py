@@ -16,12 +16,21 @@ from synth.design import search as S
 from synth.errors import BuildError
 
 
+def _run(sensors: bool, error: float):
+    return SimpleNamespace(scenario=SimpleNamespace(sensors=("s",) if sensors else ()),
+                           metrics={"max_abs_error": {"y": error}})
+
+
 class _Runs:
+    #: nominal runs: the scenario on sensors tracks 5 x worse than the one on the full state
+    results = [_run(False, 1.0), _run(True, 5.0)]
+
     def __init__(self):
         self.traced = []
 
     def retrace(self, fields=None):
         self.traced.append(dict(fields or {}))
+        return self.results
 
 
 class _Searched:
@@ -143,3 +152,59 @@ def test_a_free_choice_keeps_the_given_poles_unless_a_round_gives_no_scenario_aw
     search = _Searched(seen=[5.9, 1.0, 1.0], swept=[6.0, 3.0, 1.0], stable=[True, True, True])
     poles, reason, costs = rounds(search, unstable=False)
     assert poles == {"y": (complex(-9.0),)} and costs == (5.0, 5.0) and "kept" in reason
+
+
+@pytest.fixture
+def observer(monkeypatch):
+    """_observer_choice with `_one` a stand-in that returns the second search's (poles, cost) or raises."""
+    def choose(second, chains=None, results=None):
+        chains = {"q_T_L_1": 1.0} if chains is None else chains
+        monkeypatch.setattr(S, "_noise_groups", lambda law: {"disturbances": chains} if chains else {})
+        monkeypatch.setattr(S, "declared_cases", lambda runs, internal=False: [])
+        monkeypatch.setattr(S, "_fields", lambda poles, namers: {"c0_y": -poles["y"][0].real})
+        calls = []
+
+        def one(runs, outputs, cases, nominal, names, namers, given, free, where, free_model=False):
+            calls.append(dict(runs.traced[-1]))
+            if isinstance(second, Exception):
+                raise second
+            return {"y": (complex(-2.0),)}, "searched again", (50.0, second), 7, {"q_w": 3.0}
+        monkeypatch.setattr(S, "_one", one)
+        runs = _Runs()
+        if results is not None:
+            runs.results = results
+        runs.names = ("a",)
+        runs.law = SimpleNamespace(model=SimpleNamespace(controller=SimpleNamespace(poles={"y": (-9.0,)})))
+        found = ({"y": (complex(-1.0),)}, "first", (60.0, 2.5), {"q_w": 1.0})
+        out = S._observer_choice(runs, [("y", 1)], {}, ("n",), found, {})
+        return out, calls, runs
+    return choose
+
+
+def test_a_faster_observer_is_kept_where_the_search_with_it_does_better_by_the_gain(observer):
+    (poles, reason, costs, n, extras), calls, runs = observer(2.3)
+    assert calls == [{"q_T_L_1": 10.0}]                 # the second search ran with the observer held
+    assert poles == {"y": (complex(-2.0),)} and costs == (60.0, 2.3) and n == 7
+    assert extras == {"q_T_L_1": 10.0, "q_w": 3.0} and reason.startswith("with the disturbance observer 10 x faster")
+    assert runs.traced[-1] == {"q_T_L_1": 10.0, "q_w": 3.0, "c0_y": 2.0}     # the runs left at the choice
+
+
+@pytest.mark.parametrize("second", [2.45, BuildError("no poles found")])
+def test_an_observer_that_does_not_do_better_by_the_gain_leaves_the_first_design(observer, second):
+    (poles, reason, costs, _, extras), _, runs = observer(second)
+    assert poles == {"y": (complex(-1.0),)} and reason == "first" and costs == (60.0, 2.5)
+    assert extras == {"q_w": 1.0} and runs.traced[-1] == {"q_w": 1.0, "c0_y": 1.0}
+
+
+def test_a_model_without_a_disturbance_chain_has_no_observer_to_choose(observer):
+    (poles, reason, costs, n, extras), calls, _ = observer(0.1, chains={})
+    assert calls == [] and n == 0 and reason == "first" and extras == {"q_w": 1.0}
+
+
+def test_where_the_estimator_does_not_limit_no_faster_observer_is_tried(observer):
+    """The scenarios on sensors track within OBSERVER_LIMITS of those on the full state: the poles,
+    not the estimator, limit, and the second search (as long as the first) is not run."""
+    (poles, reason, _, n, _), calls, _ = observer(0.1, results=[_run(False, 1.0), _run(True, 2.9)])
+    assert calls == [] and n == 0 and reason == "first" and poles == {"y": (complex(-1.0),)}
+    assert S._estimation_limits([_run(False, 1.0), _run(True, 3.1)])
+    assert not S._estimation_limits([_run(True, 3.1)])          # nothing on the full state to compare with

@@ -51,10 +51,7 @@ def test_the_recorded_design_is_current_and_verified_every_declared_plant(name):
     assert record.changed == (record.poles != record.given)
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    strict=True, reason="issue 36: load_measured 24 mrad on the nominal plant against the 20 mrad goal "
-                        "(the design keeps the user's slow load-torque observer, q_T_L = 1)"))
-    if n == "rotary_actuator" else n for n in sorted(GOALS)])
+@pytest.mark.parametrize("name", sorted(GOALS))
 def test_every_scenario_tracks_within_its_goal_on_the_nominal_plant(name):
     model = field_model(name)
     law = shipped_law(model).law

@@ -118,6 +118,14 @@ TUNING_FACTORS = ((10.0, 1.0, 1.0), (100.0, 1.0, 1.0), (1.0, 1.0, 0.1), (10.0, 1
 #: another round follows a stable one where the sweep over every declared plant costs more than this
 #: factor times what the round's simulated set showed (the set lacked a scenario's worst plant)
 SWEEP_GAP = 1.1
+#: factors on the observer's process noise (the tops of the disturbance chains) a design found from the
+#: pole families also tries (`_observer_choice`), and by how much the mean simulated worst case must fall
+OBSERVER_FACTORS = (10.0,)
+OBSERVER_GAIN = 1.05
+#: ... where a scenario on sensors tracks more than this factor worse on the nominal plant than every
+#: scenario on the full state (the estimator, not the poles, limits; the rotary actuator 5.7, the
+#: pneumatic cylinder 1.8)
+OBSERVER_LIMITS = 3.0
 #: the weight of a scenario's worst case above its bound (a free choice of poles gives no scenario away)
 BOUND_WEIGHT = 10.0
 
@@ -254,6 +262,11 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
             m.where("controller.poles"), free_model=True)
         evaluations += n
         from_families = extras.pop(_FROM_FAMILIES, None) is not None
+        if from_families:
+            joint, reasons["joint"], costs["joint"], n, extras = _observer_choice(
+                runs, outputs, nominal_results, both, (joint, reasons["joint"], costs["joint"], extras),
+                m.where("controller.poles"))
+            evaluations += n
         refined = None
         for section, names in parts.items():
             if from_families:
@@ -382,6 +395,60 @@ def _reason(reasons: dict[str, str]) -> str:
     parts += [f"{what}: {reasons[section]}" for section, what in CONFIGURATIONS if section in reasons]
     parts += [f"_step at the schedule's corner {text}" for key, text in reasons.items() if key.startswith("schedule")]
     return "; ".join(parts)
+
+
+def _observer_choice(runs, outputs, nominal_results, namers, found, where):
+    """For a set for every scenario found from the pole families (no poles near the given ones held:
+    the estimator as its user first tuned it is a suspect) whose nominal runs say the estimator
+    limits (`_estimation_limits`), `found` (poles, reason, costs, extras) or the design searched
+    again with a faster disturbance observer where that does better: for each
+    of OBSERVER_FACTORS, the process noise of the tops of the EKF's disturbance chains (the
+    observer's bandwidth; `_noise_groups`) times the factor is held and the poles (and the other
+    process noise, as the first search) are searched again from the given ones; the result is kept
+    where its simulated worst case over every declared plant, on the first search's scale, is smaller
+    by OBSERVER_GAIN.  A disturbance observer slower than the loop can carry leaves a load's error
+    to the loop (the rotary actuator's load torque: 24.6 mrad, with the observer 10 x faster 16.6).
+    Returns (poles, reason, costs, evaluations, extras)."""
+    poles, reason, costs, extras = found
+    chains = _noise_groups(runs.law).get("disturbances", {})
+    if not chains or costs is None or not _estimation_limits(runs.retrace(dict(extras, **_fields(poles, namers)))):
+        return poles, reason, costs, 0, extras
+    given = {name: tuple(complex(p) for p in runs.law.model.controller.poles[name]) for name, _ in outputs}
+    evaluations, best = 0, None
+    for factor in OBSERVER_FACTORS:
+        tuning = {f: v * factor for f, v in chains.items()}
+        runs.retrace(tuning)       # the given poles' runs, with that observer
+        cases = declared_cases(runs, internal=False)
+        try:
+            tried, why, cost, n, chosen = _one(runs, outputs, cases, nominal_results, runs.names, namers, given,
+                                               False, where, free_model=True)
+        except BuildError:      # no poles carry that observer
+            continue
+        evaluations += n
+        chosen = {k: v for k, v in chosen.items() if k != _FROM_FAMILIES}
+        if cost is not None and cost[1] < (best[2][1] if best else costs[1] / OBSERVER_GAIN):
+            best = (tried, why, cost, dict(tuning, **chosen), factor)
+    runs.retrace(dict(best[3] if best else extras, **_fields(best[0] if best else poles, namers)))
+    if best is None:
+        return poles, reason, costs, evaluations, extras
+    tried, why, cost, chosen, factor = best
+    noise = ", ".join(f"{f} = {chosen[f]:.3g}" for f in chains)
+    return tried, (f"with the disturbance observer {factor:g} x faster ({noise}; its simulated worst case "
+                   f"{cost[1]:.3g} against {costs[1]:.3g} with the model's): {why}"), (costs[0], cost[1]), \
+        evaluations, chosen
+
+
+def _estimation_limits(results) -> bool:
+    """Do these nominal runs say the estimator limits: an output's largest max|e| over the scenarios on
+    sensors more than OBSERVER_LIMITS times its largest over the scenarios on the full state (what the
+    poles do with the state known)?"""
+    worst: dict[bool, dict[str, float]] = {True: {}, False: {}}
+    for r in results:
+        side = worst[bool(r.scenario.sensors)]
+        for name, value in r.metrics["max_abs_error"].items():
+            side[name] = max(side.get(name, 0.0), value)
+    return any(value > OBSERVER_LIMITS * worst[False][name] for name, value in worst[True].items()
+               if worst[False].get(name, 0.0) > 0)
 
 
 def _one(runs, outputs, cases, nominal_results, names, namers, given, free, where, free_model=False):
