@@ -256,32 +256,9 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
     reasons, costs, evaluations, joint, extras = {}, {}, 0, None, {}
     if apart and ctl.step_poles is None:
         # one set for every scenario, then each configuration's own refinement of it
-        both = namers["poles"] + namers["step_poles"]
-        joint, reasons["joint"], costs["joint"], n, extras = _one(
-            runs, outputs, cases, nominal_results, runs.names, both, given["poles"], False,
-            m.where("controller.poles"), free_model=True)
-        evaluations += n
-        from_families = extras.pop(_FROM_FAMILIES, None) is not None
-        if from_families:
-            joint, reasons["joint"], costs["joint"], n, extras = _observer_choice(
-                runs, outputs, nominal_results, both, (joint, reasons["joint"], costs["joint"], extras),
-                m.where("controller.poles"))
-            evaluations += n
-        refined = None
-        for section, names in parts.items():
-            if from_families:
-                # found from the pole families: the margins are thin where no poles near the given ones
-                # hold, and a configuration's own refinement costs the design as much again
-                chosen[section], reasons[section], costs[section] = joint, (
-                    "the poles for every scenario, not refined apart (they were found from the pole families: "
-                    "`synth tune` refines one configuration)"), None
-                continue
-            runs.retrace(dict(extras, **_fields(joint, both)))     # each refinement starts from the one set's runs
-            refined = refined or declared_cases(runs, internal=False)
-            chosen[section], reasons[section], costs[section], n, _ = _one(
-                runs, outputs, refined, nominal_results, names, namers[section], joint, True,
-                m.where("controller.poles"))
-            evaluations += n
+        joint, extras, evaluations = _joint_then_apart(runs, outputs, cases, nominal_results, namers, parts,
+                                                       given["poles"], (chosen, reasons, costs),
+                                                       m.where("controller.poles"))
     else:
         for section, names in parts.items():
             if extras:        # the first configuration's choices and tuning, held for the next
@@ -324,6 +301,37 @@ def robust_design(law: ControlLaw, progress=None) -> RobustDesign:
     return RobustDesign(True, given["poles"], chosen["poles"], reason, before, after, tuple(checked), evaluations,
                         given.get("step_poles", given["poles"]) if step_poles else None, step_poles, costs, joint,
                         schedule, schedule_given, labels, choices, noise)
+
+
+def _joint_then_apart(runs, outputs, cases, nominal_results, namers, parts, given, tables, where):
+    """One set for every scenario (with the controller model's choices and, where it came from the
+    pole families, the observer's), then each configuration's own refinement of it (a free choice);
+    fills `tables` (chosen, reasons, costs) per section and "joint"; returns (the one set, the
+    extras chosen with it, evaluations)."""
+    chosen, reasons, costs = tables
+    both = namers["poles"] + namers["step_poles"]
+    joint, reasons["joint"], costs["joint"], evaluations, extras = _one(
+        runs, outputs, cases, nominal_results, runs.names, both, given, False, where, free_model=True)
+    from_families = extras.pop(_FROM_FAMILIES, None) is not None
+    if from_families:
+        joint, reasons["joint"], costs["joint"], n, extras = _observer_choice(
+            runs, outputs, nominal_results, both, (joint, reasons["joint"], costs["joint"], extras), where)
+        evaluations += n
+    refined = None
+    for section, names in parts.items():
+        if from_families:
+            # found from the pole families: the margins are thin where no poles near the given ones
+            # hold, and a configuration's own refinement costs the design as much again
+            chosen[section], reasons[section], costs[section] = joint, (
+                "the poles for every scenario, not refined apart (they were found from the pole families: "
+                "`synth tune` refines one configuration)"), None
+            continue
+        runs.retrace(dict(extras, **_fields(joint, both)))     # each refinement starts from the one set's runs
+        refined = refined or declared_cases(runs, internal=False)
+        chosen[section], reasons[section], costs[section], n, _ = _one(
+            runs, outputs, refined, nominal_results, names, namers[section], joint, True, where)
+        evaluations += n
+    return joint, extras, evaluations
 
 
 def _namers(law: ControlLaw, sched, apart: bool):
