@@ -196,3 +196,24 @@ def test_a_scenario_that_always_falls_back_fails_loudly(tmp_path, capsys):
     assert metrics["fallback_fraction"] == 1.0
     assert metrics["fallback_intervals"] == [[0.0, 2.0, ["SINGULAR"]]]
     assert (tmp_path / "from_rest.png").exists() and (tmp_path / "from_rest.csv").exists()
+
+
+def test_readings_the_firmware_refused_are_counted_per_sensor_and_said(tmp_path, capsys):
+    """The example's damped_measured: its plant (the paper's equations: no cavitation) drives p_A below
+    x3's declared min 0 in the first swing, and the firmware refuses those readings (REJECTED, the
+    gate or the physical range); the run counts them per sensor from the step's own counters and
+    says which sensor, beside the state violation that explains them (it looked like a gate refusing
+    healthy readings)."""
+    assert main(["simulate", str(CYLINDER), "--scenario", "damped_measured", "-o", str(tmp_path)]) == 0
+    line = next(s for s in capsys.readouterr().out.splitlines() if s.startswith("damped_measured: "))
+    metrics = json.loads((tmp_path / "damped_measured.json").read_text())
+    refused = metrics["refused_readings"]
+    assert refused["p_A"] > 50 and refused["s"] == refused["p_B"] == refused["F"] == 0, refused
+    assert f"readings refused (outside the gate or the declared range of what they read): p_A {refused['p_A']} " \
+           "samples" in line and "state violations: x3 min bound left" in line, line
+    csv = tmp_path / "damped_measured.csv"
+    header = [h.split(" [")[0] for h in csv.read_text().splitlines()[0].split(",")]
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+    rejected = (rows[:, header.index("status")].astype(np.int64) & 256) != 0
+    assert int(np.count_nonzero(rejected)) == refused["p_A"]     # the status bit, sample for sample
+    assert np.all(rows[rejected, header.index("p_A")] < 0.0)      # each refused reading is of a pressure below 0

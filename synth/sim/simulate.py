@@ -85,6 +85,10 @@ class SimulationResult:
         measured = ""
         if m.get("sensors"):
             measured = f"; on sensors {', '.join(m['sensors']['measurements'])} ({m['sensors']['estimator']})"
+            refused = {k: v for k, v in m.get("refused_readings", {}).items() if v}
+            if refused:
+                measured += ("; readings refused (outside the gate or the declared range of what they read): "
+                             + ", ".join(f"{k} {v} samples" for k, v in refused.items()))
         fw = m.get("firmware", {})
         where = ""
         if fw.get("kind") == "pil":
@@ -454,6 +458,11 @@ class ScenarioRunner:
                 for name, rep in result.metrics["parameter_estimation"].items()
                 if rep["std_ratio"] > EXCITATION_STD_RATIO]
         result.metrics["sensors"] = sensors.describe()
+        # per sensor, the samples whose reading the firmware refused (outside its innovation gate or the
+        # physical range of what it reads: REJECTED), from the step's own counters
+        rejected = sensors.member(est, "rejected")
+        result.metrics["refused_readings"] = {mm.name: int(np.count_nonzero(rejected[:, i] > 0))
+                                              for i, mm in enumerate(sensors.design.measurements)}
         result.metrics["disturbance_derivatives"] = f"from the sensors ({sensors.design.kind})"
 
 
