@@ -46,6 +46,7 @@ class _Searched:
         self.start_cost = start_cost
         self.sweeps_at = []
         self.choice_start = []
+        self.simulated = []
 
     # the pieces _search calls
     def start(self, given):
@@ -64,7 +65,7 @@ class _Searched:
     def _fields_of(self, z):
         return {"k": float(z[0])}
 
-    def cost(self, fields):
+    def cost(self, fields, pairs=None, known=None):
         return self.seen[int(fields["c0_y"]) - 1]
 
     def objective(self, z):       # the start is better than the given poles (a refinement starts there)
@@ -73,10 +74,10 @@ class _Searched:
     def sweep(self, fields):
         self.sweeps_at.append(fields)
         if fields.get("c0_y", 9.0) == 9.0:      # the given poles (-9) and the start
-            self.swept = {"a": self.start_cost}
+            self.swept, self.swept_runs = {"a": self.start_cost}, {}
             return self.start_cost
         k = int(fields["c0_y"]) - 1
-        self.swept = {"a": self.sweeps[k]}
+        self.swept, self.swept_runs = {"a": self.sweeps[k]}, {}
         return self.sweeps[k]
 
     def watch(self, cases):

@@ -511,8 +511,9 @@ def _search(search, runs, outputs, given, cases, unstable, namers, names, where)
         fields = dict(_fields(poles, namers), **chosen)
         runs.retrace(dict(search.held, **fields))      # the other configuration's gains held
         checked = [_part(c, names) for c in declared_cases(runs, internal=False)]
-        seen = search.cost(fields)             # what the round saw: its simulated set
+        simulated = list(search.simulated)      # what the round saw (the sweep adds its worst plants)
         cost_after = search.sweep(fields)       # every scenario on every declared plant
+        seen = search.cost(fields, simulated, search.swept_runs)
         if not all(c.stable for c in checked):
             search.watch(checked)
             continue
@@ -642,18 +643,21 @@ class _Search:
     def sweep(self, fields) -> float:
         """The objective of these gains with every scenario on every declared plant; the worst plant of
         each scenario joins the set the search simulates."""
-        worst = {}
+        worst, runs = {}, {}
         for name, runner, *_ in self.runs.runs:
             if name not in self.names:
                 continue
             costs = [(self._run_cost(runner, fields, changes), label, changes)
                      for label, changes in declared_plants(self.runs.law.model)]
+            runs.update({(name, _plant_key(changes)): value for value, _, changes in costs})
             top = max(costs, key=lambda t: t[0])
             worst[name] = top[0]
             for pair in ((name, {}), (name, top[2])):
                 if pair not in self.simulated:
                     self.simulated.append(pair)
         self.swept = worst
+        #: each (scenario, plant key) run's cost in that sweep
+        self.swept_runs = runs
         return float(np.mean(list(worst.values())))
 
     def _run_cost(self, runner, fields, changes) -> float:
@@ -699,14 +703,18 @@ class _Search:
                 break
         return worst
 
-    def cost(self, fields) -> float:
+    def cost(self, fields, pairs=None, known=None) -> float:
         """The mean over the scenarios of each one's simulated worst case over its part of the simulated
-        set (the nominal plant and the declared plants that were its worst in a sweep), plus
-        BOUND_WEIGHT x the excess of each over its bound (`bounds`: a free choice)."""
+        set (the nominal plant and the declared plants that were its worst in a sweep; or `pairs`),
+        plus BOUND_WEIGHT x the excess of each over its bound (`bounds`: a free choice).  `known`
+        (a sweep's `swept_runs` at these fields) gives the runs it has."""
         runners = {name: runner for name, runner, *_ in self.runs.runs}
         worst: dict[str, float] = {}
-        for name, changes in self.simulated:
-            worst[name] = max(worst.get(name, 0.0), self._run_cost(runners[name], fields, changes))
+        for name, changes in self.simulated if pairs is None else pairs:
+            value = (known or {}).get((name, _plant_key(changes)))
+            if value is None:
+                value = self._run_cost(runners[name], fields, changes)
+            worst[name] = max(worst.get(name, 0.0), value)
         excess = sum(max(0.0, w - self.bounds[name]) for name, w in worst.items() if name in self.bounds)
         return float(np.mean(list(worst.values()))) + BOUND_WEIGHT * excess
 
@@ -958,6 +966,11 @@ class _Search:
                           options={"maxfev": MAX_EVALUATIONS, "xatol": 1e-2, "fatol": 1e-3,
                                    "initial_simplex": np.array(simplex)})
         return result.x if result.fun <= best else z0
+
+
+def _plant_key(changes: Mapping[str, float]) -> tuple:
+    """A declared plant's parameter changes as a dictionary key."""
+    return tuple(sorted(changes.items()))
 
 
 def _noise_groups(law) -> dict[str, dict[str, float]]:
