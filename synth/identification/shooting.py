@@ -414,8 +414,13 @@ class Solver:
         return r_meas, r_def, r_dist, jac
 
     def residual(self, theta, nodes, dist) -> np.ndarray:
-        """The residual vector of `_system` (the same entries in the same order) without the Jacobian."""
+        """The residual vector of `_system` without the Jacobian."""
         r_meas, r_def, r_dist, _ = self.evaluate(theta, nodes, dist, jacobian=False)
+        return self._stacked(r_meas, r_def, r_dist)
+
+    def _stacked(self, r_meas, r_def, r_dist) -> np.ndarray:
+        """The residual vector: piece by piece its readings (sample-major) and its defect, then the
+        free disturbances' readings (the rows of `_system`'s Jacobian)."""
         res = [np.concatenate([r_meas[k].T.ravel(), r_def[k]]) for k in range(len(self.links))]
         if self.pr.nf:
             q, j = np.nonzero(self.d_mask)
@@ -432,7 +437,6 @@ class Solver:
         r_meas, r_def, r_dist, jac = self.evaluate(theta, nodes, dist)
         L, ny, nx, ne, nf = pr.segment, pr.ny, pr.nx, pr.ne, pr.nf
         rows, cols, vals = [], [], []
-        res = []
         offset = 0
         kinks = 0
         node_col = ne
@@ -440,7 +444,6 @@ class Solver:
         d_scale = np.tile(pr.d_scale, L + 1)             # vec of nf x (L + 1): sample-major
         for k, (a, b) in enumerate(self.links):
             mask = self.mask[k].T.ravel()                # L x ny -> sample-major like vec(Y)
-            r = r_meas[k].T.ravel()
             J = jac[k]
             Jm = J[:ny * L] / sig[:, None]
             Jm = Jm * mask[:, None]
@@ -452,8 +455,6 @@ class Solver:
                 # pole, a kink evaluated at it): there its sensitivities count 0, and the fit says so
                 block = np.where(finite, block, 0.0)
                 kinks += 1
-            block_res = np.concatenate([r, r_def[k]])
-            n_rows = len(block_res)
             # columns: the node (scaled), the parameters (scaled), the free disturbances (scaled)
             node_part = block[:, :nx] * pr.x_scale[None, :]
             theta_part = block[:, nx:nx + ne] * pr.theta_scale[None, :]
@@ -472,18 +473,16 @@ class Solver:
             # the defect's -I on the next node
             rows.append(offset + ny * L + np.arange(nx)), cols.append(node_col + b * nx + np.arange(nx))
             vals.append(-pr.x_scale / (self.defect_std * pr.x_scale))
-            res.append(block_res)
-            offset += n_rows
+            offset += ny * L + nx
         if nf:
             q, j = np.nonzero(self.d_mask)
             rows.append(offset + np.arange(len(q))), cols.append(self.d_col + q * nf + j)
             vals.append(pr.d_scale[j] / pr.d_sigma[j])
-            res.append(r_dist[q, j])
             offset += len(q)
         n_cols = self.d_col + self.d_read.shape[0] * nf
         J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(offset, n_cols))
-        return np.concatenate(res), J, r_meas, r_dist, kinks
+        return self._stacked(r_meas, r_def, r_dist), J, r_meas, r_dist, kinks
 
     def reading_rows(self, fit: Fit) -> sp.csr_matrix:
         """The rows of the weighted readings in the fit's Jacobian (the defects' rows left out; the
