@@ -50,6 +50,13 @@ JIT_WORK = 20000
 #: Levenberg-Marquardt: iterations at most, the relative decrease of the cost that ends them
 MAX_ITERATIONS = 60
 COST_TOLERANCE = 1e-9
+#: a stage also ends where the accepted step moved every estimated parameter by less than this
+#: fraction of its standard deviation (the Gauss-Newton one of the damped normal equations, about
+#: three times the sandwich's that `parameter_covariance` reports): the earlier stages only bring
+#: the last one a start; in the last, the cost still creeps down by 1 % over 15 iterations on the
+#: cylinder's 25,000 samples (the nodes around the friction's jump) while no estimate moves in its
+#: sixth digit
+STEP_TOLERANCE = {"smoothed": 0.1, "exact": 3e-3}
 
 
 @dataclass(frozen=True)
@@ -382,6 +389,26 @@ class Solver:
         self.d_mask = np.isfinite(self.d_read)
         #: the first column of the free disturbances in the unknowns (after theta and the nodes)
         self.d_col = problem.ne + self.n_nodes * problem.nx
+        self.order = self._time_order()
+
+    def _time_order(self) -> np.ndarray:
+        """The unknowns (of the full normal equations) in the order the factorization takes them:
+        the nodes' and the free disturbances' in the order of their samples (a piece couples only its
+        node, its samples and the next node: a band), the parameters last (they couple to all: the
+        border of an arrow).  Eliminated in that order the band does not fill beyond itself, where a
+        fill-reducing ordering of the whole found nothing as good on the cylinder's 25,000 samples."""
+        pr = self.pr
+        nx, ne, nf = pr.nx, pr.ne, pr.nf
+        node_time = np.zeros(self.n_nodes)
+        for k, (a, b) in enumerate(self.links):
+            node_time[a] = self.samples[k][0] - 0.5
+            if b >= 0:
+                node_time[b] = max(node_time[b], self.samples[k][-1] - 0.5)
+        keys = [np.repeat(node_time, nx)]
+        if nf:
+            keys.append(np.repeat(np.arange(self.d_read.shape[0], dtype=float), nf))
+        banded = np.argsort(np.concatenate(keys), kind="stable") + ne
+        return np.concatenate([banded, np.arange(ne)])
 
     def evaluate(self, theta, nodes, dist, jacobian=True):
         pr = self.pr
@@ -510,13 +537,13 @@ class Solver:
         dist0 = self.pr.d_start() if dist0 is None else dist0
         for std, width in STAGES:
             self.defect_std, self.width = std, width
-            fit = self._solve(theta0, nodes0, dist0, bounds)
+            fit = self._solve(theta0, nodes0, dist0, bounds, STEP_TOLERANCE["exact" if width == 0 else "smoothed"])
             theta0, nodes0, dist0 = fit.theta, fit.nodes, fit.disturbances
             iterations += fit.iterations
         fit.iterations = iterations
         return fit
 
-    def _solve(self, theta0, nodes0, dist0, bounds) -> Fit:
+    def _solve(self, theta0, nodes0, dist0, bounds, step_tolerance: float = 0.0) -> Fit:
         pr = self.pr
         nx, ne, nf = pr.nx, pr.ne, pr.nf
         theta, nodes, dist = theta0.astype(float).copy(), nodes0.astype(float).copy(), dist0.astype(float).copy()
@@ -543,7 +570,8 @@ class Solver:
             for _ in range(12):
                 A = H + sp.diags(lam * diag)
                 try:
-                    step = -spla.splu(A.tocsc()).solve(g)
+                    factor = self._factor(A)
+                    step = -factor.solve(g)
                 except RuntimeError:
                     lam *= 10.0
                     continue
@@ -574,11 +602,53 @@ class Solver:
                 converged = True
                 message = "the cost no longer decreases"
                 break
+            if step_tolerance and ne and not self.fix_theta and self._settled(factor, full[:ne], cost, J.shape,
+                                                                                step_tolerance):
+                converged = True
+                message = "the parameters no longer move (each step below " \
+                          f"{step_tolerance:g} of its standard deviation)"
+                break
         free = np.ones(ne, dtype=bool)
         if ne:
             span = np.maximum(np.abs(theta), 1e-300)
             free = ~((np.isfinite(lo) & (theta - lo <= 1e-9 * span)) | (np.isfinite(hi) & (hi - theta <= 1e-9 * span)))
         return self._fit(theta, nodes, dist, cost, it, J, r_meas, r_dist, converged, message, free, kinks)
+
+
+    def _factor(self, A) -> "_Ordered":
+        """The LU factors of the damped normal equations A (symmetric positive definite: no pivoting)
+        in `order` (with theta held, the order without the parameters)."""
+        order = self.order
+        if A.shape[0] != len(order):            # theta held: its rows and columns are not in A
+            ne = self.pr.ne
+            order = order[order >= ne] - ne
+        A = A.tocsr()[order][:, order].tocsc()
+        return _Ordered(spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}),
+                        order)
+
+    @staticmethod
+    def _settled(factor, step: np.ndarray, cost: float, shape: tuple[int, int], tolerance: float) -> bool:
+        """Did the step move every parameter (the first len(step) unknowns, scaled) by less than
+        `tolerance` of its standard deviation?  The variances are the diagonal of the damped normal
+        equations' inverse (`factor`, its LU) times the residual variance (2 cost per degree of
+        freedom): smaller than the undamped ones, so the test is the stricter."""
+        ne = len(step)
+        unit = np.zeros((shape[1], ne))
+        unit[np.arange(ne), np.arange(ne)] = 1.0
+        variance = np.diag(factor.solve(unit))[:ne] * 2.0 * cost / max(shape[0] - shape[1], 1)
+        return bool(np.all(np.abs(step) < tolerance * np.sqrt(np.maximum(variance, 0.0))))
+
+
+class _Ordered:
+    """An LU factorization of a matrix taken in the order `order`, solving in the original one."""
+
+    def __init__(self, lu, order: np.ndarray):
+        self.lu, self.order = lu, order
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        x = np.empty_like(b, dtype=float)
+        x[self.order] = self.lu.solve(np.ascontiguousarray(b[self.order]))
+        return x
 
 
 def parameter_covariance(problem: Problem, fit: Fit, dof: int, readings: sp.csr_matrix) -> tuple[np.ndarray, float, np.ndarray]:
