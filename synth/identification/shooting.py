@@ -199,14 +199,18 @@ class Problem:
         before = ca.horzcat(s, X[:, :L - 1])          # the state at each sample of the piece
         Y = read.map(L)(before, D[:, :L], ca.repmat(TH, 1, L), ca.repmat(PF, 1, L))
         out = ca.vertcat(ca.vec(Y), X[:, L - 1])
-        jac = ca.jacobian(out, ca.vertcat(s, TH, ca.vec(DF)) if self.nf else ca.vertcat(s, TH))
         args = [s, U, DG, DF, DT, TH, PF, W]
-        # the pieces with their sensitivities, and their values alone (a trial step the fit rejects needs
-        # no Jacobian: on the cylinder's 25,000 samples, 20 tangent directions per piece)
-        piece, value = ca.Function("piece", args, [out, jac]), ca.Function("piece_value", args, [out])
+        # the pieces with each sample's own sensitivities (`_local`; the chain rule over the piece is
+        # `Solver.evaluate`'s), and their values alone (a trial step the fit rejects needs no Jacobian)
+        local = self._local(step, read, nd, given)
+        XL, YL, JX, JY = local.mapaccum("sensitivities", L)(s, U, DG[:, :L], DG[:, 1:], DF[:, :L], DF[:, 1:], DT,
+                                                            ca.repmat(TH, 1, L), ca.repmat(PF, 1, L), ca.repmat(W, 1, L))
+        piece = ca.Function("piece", args, [ca.vertcat(ca.vec(YL), XL[:, L - 1]), JX, JY])
+        value = ca.Function("piece_value", args, [out])
         if compiled:             # compiled with the system C compiler where one is there (3.5 s at -O2 for
             try:                 # the cylinder, then 8x faster); CasADi's virtual machine otherwise
-                piece, value = _compiled("piece", args, [out, jac]), _compiled("piece_value", args, [out])
+                piece = _compiled("piece", args, [ca.vertcat(ca.vec(YL), XL[:, L - 1]), JX, JY])
+                value = _compiled("piece_value", args, [out])
             except RuntimeError:
                 pass
         count = max(1, sum(len(pc.start) for pc in self.pieces))
@@ -216,6 +220,31 @@ class Problem:
         self.step = step.expand() if compiled else step     # called sample by sample from Python: SX
         #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi.function)
         self.plant = plant
+
+    def _local(self, step: ca.Function, read: ca.Function, nd: int, given: list[int]) -> ca.Function:
+        """One sample of a piece with its own sensitivities: (x, u, the given disturbances at the
+        sample and the next, the free ones at both, dt, theta, the parameters, the jump width) ->
+        (the next state, the sample's readings, vec d(next state)/d(x, theta, free disturbances at
+        the sample, at the next), vec d(readings)/d(x, theta, free disturbances at the sample)).
+        Forward mode over nx + ne + 2 nf directions a sample, where the piece's whole Jacobian
+        seeded every free disturbance of the piece (nx + ne + nf (L + 1)): on the cylinder's 25,000
+        samples 10 directions instead of 19."""
+        x, u, dt = ca.MX.sym("x", self.nx), ca.MX.sym("u", self.nu), ca.MX.sym("dt")
+        g0, g1 = ca.MX.sym("g0", self.nd - self.nf), ca.MX.sym("g1", self.nd - self.nf)
+        f0, f1 = ca.MX.sym("f0", self.nf), ca.MX.sym("f1", self.nf)
+        th, pf, w = ca.MX.sym("th", self.ne), ca.MX.sym("pf", len(self.p_nominal)), ca.MX.sym("w")
+
+        def disturbance(g, f):
+            if not self.nd:
+                return ca.MX.zeros(nd, 1)
+            return ca.vertcat(*[f[self.free_d.index(i)] if i in self.free_d else g[given.index(i)]
+                                for i in range(self.nd)])
+        d0, d1 = disturbance(g0, f0), disturbance(g1, f1)
+        x_next = step(x, u, d0, d1, dt, th, pf, w)
+        y = read(x, d0, th, pf)
+        jx = ca.jacobian(x_next, ca.vertcat(x, th, f0, f1))
+        jy = ca.jacobian(y, ca.vertcat(x, th, f0))
+        return ca.Function("local", [x, u, g0, g1, f0, f1, dt, th, pf, w], [x_next, y, ca.vec(jx), ca.vec(jy)])
 
     def _state_scale(self) -> np.ndarray:
         """Each state's typical magnitude (`symbolic.domain`'s rule: its bounds, its nominal value)."""
@@ -419,7 +448,7 @@ class Solver:
                 np.tile(theta[:, None], (1, len(first))) if pr.ne else np.zeros((0, len(first))),
                 np.tile(pr.p_nominal[:, None], (1, len(first))), np.full((1, len(first)), self.width))
         if jacobian:
-            out, jac = pr.piece(*args)
+            out, jx, jy = pr.piece(*args)
         else:
             out = pr.piece_value(*args)
         out = np.array(out)
@@ -436,9 +465,35 @@ class Solver:
         r_dist = np.where(self.d_mask, (dist - np.where(self.d_mask, self.d_read, 0.0)) / pr.d_sigma[None, :], 0.0)
         if not jacobian:
             return r_meas, r_def, r_dist, None
-        n_cols = nx + pr.ne + pr.nf * (L + 1)
-        jac = np.array(jac).reshape(n_out, len(first), n_cols).transpose(1, 0, 2)
-        return r_meas, r_def, r_dist, jac
+        return r_meas, r_def, r_dist, self._chained(np.array(jx), np.array(jy), len(first))
+
+    def _chained(self, jx: np.ndarray, jy: np.ndarray, pieces: int) -> np.ndarray:
+        """Each piece's Jacobian (pieces x (ny L + nx) x (nx + ne + nf (L + 1)): its readings and end
+        state by its node, theta and its free disturbances) from its samples' own (`_local`) by the
+        chain rule: S_0 = [I 0 0], S_(j+1) = A_j S_j + the sample's direct terms, its readings C_j S_j
+        + theirs."""
+        pr = self.pr
+        L, ny, nx, ne, nf = pr.segment, pr.ny, pr.nx, pr.ne, pr.nf
+        nc, ncy = nx + ne + 2 * nf, nx + ne + nf
+        jx = jx.reshape(nx, nc, L, pieces, order="F").transpose(3, 2, 0, 1)      # pieces, L, nx, nc
+        jy = jy.reshape(ny, ncy, L, pieces, order="F").transpose(3, 2, 0, 1)     # pieces, L, ny, ncy
+        n_cols = nx + ne + nf * (L + 1)
+        S = np.zeros((pieces, nx, n_cols))
+        S[:, :, :nx] = np.eye(nx)
+        jac = np.empty((pieces, ny * L + nx, n_cols))
+        for j in range(L):
+            at = slice(nx + ne + j * nf, nx + ne + (j + 1) * nf)
+            rows = jy[:, j, :, :nx] @ S
+            rows[:, :, nx:nx + ne] += jy[:, j, :, nx:nx + ne]
+            rows[:, :, at] += jy[:, j, :, nx + ne:]
+            jac[:, j * ny:(j + 1) * ny] = rows
+            nxt = jx[:, j, :, :nx] @ S
+            nxt[:, :, nx:nx + ne] += jx[:, j, :, nx:nx + ne]
+            nxt[:, :, at] += jx[:, j, :, nx + ne:nx + ne + nf]
+            nxt[:, :, nx + ne + (j + 1) * nf:nx + ne + (j + 2) * nf] += jx[:, j, :, nx + ne + nf:]
+            S = nxt
+        jac[:, ny * L:] = S
+        return jac
 
     def residual(self, theta, nodes, dist) -> np.ndarray:
         """The residual vector of `_system` without the Jacobian."""
@@ -463,44 +518,39 @@ class Solver:
         pr = self.pr
         r_meas, r_def, r_dist, jac = self.evaluate(theta, nodes, dist)
         L, ny, nx, ne, nf = pr.segment, pr.ny, pr.nx, pr.ne, pr.nf
-        rows, cols, vals = [], [], []
-        offset = 0
-        kinks = 0
-        node_col = ne
-        sig = np.tile(pr.sigma, L)                       # readings ordered sample-major (vec of ny x L)
-        d_scale = np.tile(pr.d_scale, L + 1)             # vec of nf x (L + 1): sample-major
-        for k, (a, b) in enumerate(self.links):
-            mask = self.mask[k].T.ravel()                # L x ny -> sample-major like vec(Y)
-            J = jac[k]
-            Jm = J[:ny * L] / sig[:, None]
-            Jm = Jm * mask[:, None]
-            Jd = J[ny * L:] / (self.defect_std * pr.x_scale)[:, None]
-            block = np.vstack([Jm, Jd])
-            finite = np.isfinite(block)
-            if not finite.all():
-                # the piece passes where the model has no finite derivative (a quotient through its
-                # pole, a kink evaluated at it): there its sensitivities count 0, and the fit says so
-                block = np.where(finite, block, 0.0)
-                kinks += 1
-            # columns: the node (scaled), the parameters (scaled), the free disturbances (scaled)
-            node_part = block[:, :nx] * pr.x_scale[None, :]
-            theta_part = block[:, nx:nx + ne] * pr.theta_scale[None, :]
-            rr, cc = np.nonzero(node_part)
-            rows.append(offset + rr), cols.append(node_col + a * nx + cc), vals.append(node_part[rr, cc])
-            if ne and not self.fix_theta:
-                rr, cc = np.nonzero(theta_part)
-                rows.append(offset + rr), cols.append(cc), vals.append(theta_part[rr, cc])
-            if nf:
-                dist_part = block[:, nx + ne:] * d_scale[None, :]
-                own = np.repeat(self.own[k], nf)
-                dist_part[:, ~own] = 0.0                 # a padded column is the last sample again
-                rr, cc = np.nonzero(dist_part)
-                sample = self.samples[k][cc // nf]
-                rows.append(offset + rr), cols.append(self.d_col + sample * nf + cc % nf), vals.append(dist_part[rr, cc])
-            # the defect's -I on the next node
-            rows.append(offset + ny * L + np.arange(nx)), cols.append(node_col + b * nx + np.arange(nx))
-            vals.append(-pr.x_scale / (self.defect_std * pr.x_scale))
-            offset += ny * L + nx
+        P, n_out = len(self.links), ny * L + nx
+        # every piece's block at once: the readings weighted (a missing one 0), the defect scaled
+        mask = self.mask.transpose(0, 2, 1).reshape(P, ny * L)       # L x ny -> sample-major like vec(Y)
+        block = np.concatenate([jac[:, :ny * L] / np.tile(pr.sigma, L)[None, :, None] * mask[:, :, None],
+                                jac[:, ny * L:] / (self.defect_std * pr.x_scale)[None, :, None]], axis=1)
+        finite = np.isfinite(block).reshape(P, -1).all(axis=1)
+        # a piece that passes where the model has no finite derivative (a quotient through its pole, a
+        # kink evaluated at it): there its sensitivities count 0, and the fit says so
+        kinks = int(np.sum(~finite))
+        if kinks:
+            block = np.where(np.isfinite(block), block, 0.0)
+        # per piece and column: the unknown it is (its node, the parameters, its free disturbances) and
+        # the scale of it (0: not an unknown, a held theta or a padded column, the last sample again)
+        first = np.array([a for a, _ in self.links])
+        column = np.empty((P, jac.shape[2]), dtype=np.int64)
+        scale = np.empty((P, jac.shape[2]))
+        column[:, :nx] = ne + first[:, None] * nx + np.arange(nx)[None, :]
+        scale[:, :nx] = pr.x_scale[None, :]
+        column[:, nx:nx + ne] = np.arange(ne)[None, :]
+        scale[:, nx:nx + ne] = 0.0 if self.fix_theta else pr.theta_scale[None, :]
+        if nf:
+            cc = np.arange(nf * (L + 1))
+            column[:, nx + ne:] = self.d_col + self.samples[:, cc // nf] * nf + (cc % nf)[None, :]
+            scale[:, nx + ne:] = np.where(np.repeat(self.own, nf, axis=1), np.tile(pr.d_scale, L + 1)[None, :], 0.0)
+        values = block * scale[:, None, :]
+        k, r, c = np.nonzero(values)
+        rows, cols, vals = [k * n_out + r], [column[k, c]], [values[k, r, c]]
+        # the defect's -I on the next node
+        nxt = np.array([b for _, b in self.links])
+        rows.append((np.arange(P)[:, None] * n_out + ny * L + np.arange(nx)[None, :]).ravel())
+        cols.append((ne + nxt[:, None] * nx + np.arange(nx)[None, :]).ravel())
+        vals.append(np.tile(-pr.x_scale / (self.defect_std * pr.x_scale), P))
+        offset = P * n_out
         if nf:
             q, j = np.nonzero(self.d_mask)
             rows.append(offset + np.arange(len(q))), cols.append(self.d_col + q * nf + j)
