@@ -489,3 +489,112 @@ def test_records_with_and_without_the_force_sensor_are_one_located_line(tmp_path
     line = err.getvalue().strip()
     assert code == 1 and len(line.splitlines()) == 1, line
     assert line.startswith(f"{without}:1: header: ") and "disturbance sensors none, the first one F" in line, line
+
+
+def _whole_piece_jacobians(problem, solver, theta, nodes, dist) -> np.ndarray:
+    """Each piece's Jacobian (readings and end state by its node, theta and its free disturbances) as
+    CasADi's own derivative of the whole piece: the piece integrated sample by sample from the
+    problem's `step` and read by its `read`, differentiated by AD through all of it (what the fit
+    computed before its per-sample sensitivities were chained)."""
+    import casadi as ca
+    pr, L = problem, problem.segment
+    nd = max(pr.nd, 1)
+    given = [i for i in range(pr.nd) if i not in pr.free_d]
+    s, U, DT = ca.MX.sym("s", pr.nx), ca.MX.sym("U", pr.nu, L), ca.MX.sym("DT", 1, L)
+    DG, DF = ca.MX.sym("DG", pr.nd - pr.nf, L + 1), ca.MX.sym("DF", pr.nf, L + 1)
+    TH, PF, W = ca.MX.sym("TH", pr.ne), ca.MX.sym("PF", len(pr.p_nominal)), ca.MX.sym("W")
+    D = ca.vertcat(*[DF[pr.free_d.index(i), :] if i in pr.free_d else DG[given.index(i), :]
+                     for i in range(pr.nd)]) if pr.nd else ca.MX.zeros(nd, L + 1)
+    x, readings = s, []
+    for j in range(L):
+        readings.append(pr.read(x, D[:, j], TH, PF))
+        x = pr.step(x, U[:, j], D[:, j], D[:, j + 1], DT[0, j], TH, PF, W)
+    out = ca.vertcat(*readings, x)
+    wrt = ca.vertcat(s, TH, ca.vec(DF)) if pr.nf else ca.vertcat(s, TH)
+    whole = ca.Function("whole", [s, U, DG, DF, DT, TH, PF, W], [ca.jacobian(out, wrt)])
+    DFv = dist[solver.samples.ravel()].T if pr.nf else np.zeros((0, solver.samples.size))
+    jacobians = []
+    for k, (a, _) in enumerate(solver.links):
+        cols, cols1 = slice(k * L, (k + 1) * L), slice(k * (L + 1), (k + 1) * (L + 1))
+        jacobians.append(np.array(whole(nodes[a], solver.U[:, cols], solver.DG[:, cols1], DFv[:, cols1],
+                                        solver.DT[:, cols], theta, pr.p_nominal, solver.width)))
+    return np.array(jacobians)
+
+
+def _check_chained_jacobian(problem, theta, seed: int) -> None:
+    from synth.identification.shooting import Solver
+    solver = Solver(problem)
+    rng = np.random.default_rng(seed)
+    nodes = problem.initial_nodes(theta)
+    nodes = nodes * (1 + 1e-2 * rng.standard_normal(nodes.shape))
+    dist = problem.d_start()
+    dist = dist + 1e-2 * np.abs(dist).max(initial=1.0) * rng.standard_normal(dist.shape)
+    chained = solver.evaluate(theta, nodes, dist)[3]
+    whole = _whole_piece_jacobians(problem, solver, theta, nodes, dist)
+    assert chained.shape == whole.shape
+    finite = np.isfinite(whole)
+    np.testing.assert_array_equal(np.isfinite(chained), finite)
+    scale = np.max(np.abs(np.where(finite, whole, 0.0)), axis=(0, 1), keepdims=True) + 1e-300
+    np.testing.assert_allclose(np.where(finite, chained, 0.0) / scale, np.where(finite, whole, 0.0) / scale,
+                               rtol=0, atol=1e-10)
+
+
+@fuzz_settings(4)
+@given(identification_plants.cases)
+def test_the_chained_sensitivities_are_the_whole_pieces_derivative_on_random_plants(spec):
+    """The fit's Jacobian, each piece's from its samples' own sensitivities by the chain rule
+    (`Solver._chained`), against CasADi's AD through the whole piece, on random oscillators with a
+    random nonlinearity (tests/identification_plants.py, beyond the zoo), away from the start."""
+    import tempfile
+    from synth.identification.shooting import Problem
+    with tempfile.TemporaryDirectory() as tmp:
+        made = identification_plants.case(spec, Path(tmp))
+        if made is None:
+            return
+        model_path, record, truth = made
+        model = synth.load_model(str(model_path))
+        problem = Problem(model, [read_record(model, record)], list(truth), 10, 4)
+    _check_chained_jacobian(problem, np.array([truth[n] for n in problem.estimate]) * 1.1, spec[3])
+
+
+def _cylinder_run(tmp_path, samples: int):
+    """The example and a short made-up record of it at 4 ms (the valve and the pressures moving, the
+    force sensor read), for the solver's parts."""
+    model = synth.load_model("examples/hydraulic_cylinder.yaml")
+    t = np.arange(samples) * 0.004
+    rows = np.column_stack([t, 0.1 * np.sin(30 * t), 0.25 + 0.01 * t, 30e5 + 1e5 * np.sin(40 * t),
+                            np.full(samples, 40e5), 1000.0 + 50.0 * np.sin(20 * t)])
+    path = tmp_path / "run.csv"
+    np.savetxt(path, rows, delimiter=",", header="t,U,s,p_A,p_B,F", comments="")
+    return model, read_record(model, path)
+
+
+def test_the_chained_sensitivities_hold_with_a_disturbance_fitted_at_every_sample(tmp_path):
+    """The same on the cylinder with its force sensor (a free disturbance at every sample: its two
+    columns per sample chained into the piece's) and a record that ends within a piece (padding)."""
+    from synth.identification.shooting import Problem
+    model, record = _cylinder_run(tmp_path, 37)
+    problem = Problem(model, [record], ["m_ta", "E_oil"], 10, 4)
+    assert problem.nf == 1
+    _check_chained_jacobian(problem, np.array([110.0, 1.3e9]), 3)
+
+
+def test_the_time_ordered_factorization_solves_the_normal_equations(tmp_path):
+    """`Solver._factor` (the band in time order, the parameters last, no pivoting) against SciPy's
+    general sparse solve on the damped normal equations of a fit, also with theta held."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    from synth.identification.shooting import Problem, Solver
+    model, record = _cylinder_run(tmp_path, 45)
+    problem = Problem(model, [record], ["m_ta", "F_c"], 10, 4)
+    for fix in (False, True):
+        solver = Solver(problem, fix_theta=fix)
+        theta = np.array([100.0, 300.0])
+        r, J, *_ = solver._system(theta, problem.initial_nodes(theta), problem.d_start())
+        H, g = (J.T @ J).tocsc(), J.T @ r
+        if fix:
+            H, g = H[2:, 2:], g[2:]
+        A = (H + sp.diags(1e-3 * H.diagonal())).tocsc()
+        assert sorted(solver.order.tolist()) == list(range(J.shape[1]))
+        x = solver._factor(A).solve(g)
+        np.testing.assert_allclose(x, spla.spsolve(A, g), rtol=1e-8, atol=1e-12 * np.abs(x).max())
