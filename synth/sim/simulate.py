@@ -518,6 +518,8 @@ class _Sensors:
         # the design's measurement expressions have the model's definitions written out already
         exprs = [e.xreplace(values) for e in design.meas_exprs]
         self._fn = sympy.lambdify([plant_states, list(plant.disturbance_syms)], exprs, modules="math")
+        #: the plant's disturbances (the disturbance grid has one column, of zeros, where it has none)
+        self._nd = len(plant.disturbance_syms)
         by_name = {se.measurement: se for se in scenario.sensors}
         self.specs = [by_name.get(mm.name) for mm in design.measurements]
 
@@ -564,7 +566,7 @@ class _Sensors:
         return out
 
     def measure(self, k: int, x: np.ndarray, d: np.ndarray) -> np.ndarray:
-        raw = np.array(self._fn(list(x), list(d)), dtype=float)
+        raw = np.array(self._fn(list(x), list(d[:self._nd])), dtype=float)
         for i, se in enumerate(self.specs):
             if se is None:
                 continue
