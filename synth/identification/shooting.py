@@ -51,11 +51,14 @@ JIT_WORK = 20000
 MAX_ITERATIONS = 60
 COST_TOLERANCE = 1e-9
 #: a stage also ends where the accepted step moved every estimated parameter by less than this
-#: fraction of its standard deviation (the Gauss-Newton one of the damped normal equations, about
-#: three times the sandwich's that `parameter_covariance` reports): the earlier stages only bring
-#: the last one a start; in the last, the cost still creeps down by 1 % over 15 iterations on the
-#: cylinder's 25,000 samples (the nodes around the friction's jump) while no estimate moves in its
-#: sixth digit
+#: fraction of its standard deviation (from the damped normal equations the step solved: about three
+#: times the sandwich's that `parameter_covariance` reports where the damping is small).  The earlier
+#: stages only bring the last one a start.  In the last, on the cylinder's 25,000 samples, the fit
+#: crawls at the friction's jump: the Gauss-Newton step keeps failing there, the damping climbs to
+#: 1e5-1e7, and each accepted step lowers the cost by about 3e-6 of itself; since both the step and
+#: that standard deviation shrink with the damping, this test is what ends the crawl, 8 iterations
+#: before the cost tolerance alone did, with every estimate within 0.05 reported std of where that
+#: ended (m_ta 107.073 against 107.057, std 0.358)
 STEP_TOLERANCE = {"smoothed": 0.1, "exact": 3e-3}
 
 
@@ -681,7 +684,8 @@ class Solver:
         """Did the step move every parameter (the first len(step) unknowns, scaled) by less than
         `tolerance` of its standard deviation?  The variances are the diagonal of the damped normal
         equations' inverse (`factor`, its LU) times the residual variance (2 cost per degree of
-        freedom): smaller than the undamped ones, so the test is the stricter."""
+        freedom): those of the step's own damping (see STEP_TOLERANCE for what that means where the
+        damping is large)."""
         ne = len(step)
         unit = np.zeros((shape[1], ne))
         unit[np.arange(ne), np.arange(ne)] = 1.0
