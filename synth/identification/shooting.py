@@ -658,8 +658,7 @@ class Solver:
             if step_tolerance and ne and not self.fix_theta and self._settled(factor, full[:ne], cost, J.shape,
                                                                                 step_tolerance):
                 converged = True
-                message = "the parameters no longer move (each step below " \
-                          f"{step_tolerance:g} of its standard deviation)"
+                message = f"every parameter's step below {step_tolerance:g} of its standard deviation"
                 break
         free = np.ones(ne, dtype=bool)
         if ne:
