@@ -59,7 +59,7 @@ typedef double hydraulic_cylinder_real_t;
 #define HYDRAULIC_CYLINDER_STATUS_DOMAIN 32
 #define HYDRAULIC_CYLINDER_STATUS_MEAS_NONFINITE 64  /* hydraulic_cylinder_step: a measurement or raw setpoint was NaN or Inf: it was skipped, the last value kept */
 #define HYDRAULIC_CYLINDER_STATUS_ESTIMATOR 128  /* hydraulic_cylinder_step: an estimator step was not finite (or an innovation variance not positive, or the covariance not positive definite): it was skipped or repaired */
-#define HYDRAULIC_CYLINDER_STATUS_REJECTED 256  /* hydraulic_cylinder_step: a reading was outside its innovation gate or its physical range: it was not fused */
+#define HYDRAULIC_CYLINDER_STATUS_REJECTED 256  /* hydraulic_cylinder_step: a reading was outside its innovation gate or its physical range: it was not fused; or a setpoint was outside its output's declared range: the last one was held */
 #define HYDRAULIC_CYLINDER_STATUS_RESET 512  /* hydraulic_cylinder_step: the quantities a sensor observes were re-initialized from it (back after a dropout, or rejected but consistent, for longer than its reset time) */
 #define HYDRAULIC_CYLINDER_STATUS_UNREACHABLE 1024  /* hydraulic_cylinder_step: a reading was farther from the estimate than the machine could have moved since the sensor's last fused reading: not fused, and no reset to it made */
 

@@ -32,7 +32,8 @@ STEP_STATUS = (
     ("MEAS_NONFINITE", 64, "a measurement or raw setpoint was NaN or Inf: it was skipped, the last value kept"),
     ("ESTIMATOR", 128, "an estimator step was not finite (or an innovation variance not positive, or the "
                        "covariance not positive definite): it was skipped or repaired"),
-    ("REJECTED", 256, "a reading was outside its innovation gate or its physical range: it was not fused"),
+    ("REJECTED", 256, "a reading was outside its innovation gate or its physical range: it was not fused; or "
+                      "a setpoint was outside its output's declared range: the last one was held"),
     ("RESET", 512, "the quantities a sensor observes were re-initialized from it (back after a dropout, or "
                    "rejected but consistent, for longer than its reset time)"),
     ("UNREACHABLE", 1024, "a reading was farther from the estimate than the machine could have moved since "
