@@ -324,7 +324,7 @@ class Problem:
         return np.array(index, dtype=int), np.array(own, dtype=bool)
 
     def node_map(self):
-        """Per piece: (its node, the node its end must meet or -1, its last reading's sample + 1)."""
+        """(per piece: (its node, the node its end must meet), how many nodes)."""
         out = []
         node = 0
         for pc in self.pieces:
@@ -414,6 +414,8 @@ class Solver:
         self.DG = D[[i for i in range(problem.nd) if i not in problem.free_d]]
         self.samples, self.own = problem.piece_samples()
         self.links, self.n_nodes = problem.node_map()
+        #: per piece its node and the next node, the one its end must meet
+        self.first, self.next = np.array(self.links, dtype=np.int64).reshape(-1, 2).T
         self.fix_theta = fix_theta
         self.mask = np.isfinite(self.Y)
         self.Yz = np.where(self.mask, self.Y, 0.0)
@@ -432,10 +434,8 @@ class Solver:
         pr = self.pr
         nx, ne, nf = pr.nx, pr.ne, pr.nf
         node_time = np.zeros(self.n_nodes)
-        for k, (a, b) in enumerate(self.links):
-            node_time[a] = self.samples[k][0] - 0.5
-            if b >= 0:
-                node_time[b] = max(node_time[b], self.samples[k][-1] - 0.5)
+        node_time[self.next] = self.samples[:, -1] - 0.5      # a chain's final node: after its last sample
+        node_time[self.first] = self.samples[:, 0] - 0.5
         keys = [np.repeat(node_time, nx)]
         if nf:
             keys.append(np.repeat(np.arange(self.d_read.shape[0], dtype=float), nf))
@@ -444,7 +444,7 @@ class Solver:
 
     def evaluate(self, theta, nodes, dist, jacobian=True):
         pr = self.pr
-        first = np.array([a for a, _ in self.links])
+        first = self.first
         S = nodes[first].T
         DF = dist[self.samples.ravel()].T if pr.nf else np.zeros((0, self.samples.size))
         args = (S, self.U, self.DG, DF, self.DT,
@@ -462,9 +462,8 @@ class Solver:
         xend = out[ny * L:].T
         sigma = pr.sigma[None, :, None]
         r_meas = np.where(self.mask, (Yhat - self.Yz) / sigma, 0.0)
-        ends = np.array([b for _, b in self.links])
         defect_scale = self.defect_std * pr.x_scale
-        r_def = (xend - nodes[ends]) / defect_scale
+        r_def = (xend - nodes[self.next]) / defect_scale
         r_dist = np.where(self.d_mask, (dist - np.where(self.d_mask, self.d_read, 0.0)) / pr.d_sigma[None, :], 0.0)
         if not jacobian:
             return r_meas, r_def, r_dist, None
@@ -534,10 +533,9 @@ class Solver:
             block = np.where(np.isfinite(block), block, 0.0)
         # per piece and column: the unknown it is (its node, the parameters, its free disturbances) and
         # the scale of it (0: not an unknown, a held theta or a padded column, the last sample again)
-        first = np.array([a for a, _ in self.links])
         column = np.empty((P, jac.shape[2]), dtype=np.int64)
         scale = np.empty((P, jac.shape[2]))
-        column[:, :nx] = ne + first[:, None] * nx + np.arange(nx)[None, :]
+        column[:, :nx] = ne + self.first[:, None] * nx + np.arange(nx)[None, :]
         scale[:, :nx] = pr.x_scale[None, :]
         column[:, nx:nx + ne] = np.arange(ne)[None, :]
         scale[:, nx:nx + ne] = 0.0 if self.fix_theta else pr.theta_scale[None, :]
@@ -549,9 +547,8 @@ class Solver:
         k, r, c = np.nonzero(values)
         rows, cols, vals = [k * n_out + r], [column[k, c]], [values[k, r, c]]
         # the defect's -I on the next node
-        nxt = np.array([b for _, b in self.links])
         rows.append((np.arange(P)[:, None] * n_out + ny * L + np.arange(nx)[None, :]).ravel())
-        cols.append((ne + nxt[:, None] * nx + np.arange(nx)[None, :]).ravel())
+        cols.append((ne + self.next[:, None] * nx + np.arange(nx)[None, :]).ravel())
         vals.append(np.tile(-pr.x_scale / (self.defect_std * pr.x_scale), P))
         offset = P * n_out
         if nf:
