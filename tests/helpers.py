@@ -237,3 +237,48 @@ def simulated_sample(runner, params, plant_vector, x, k: int) -> np.ndarray:
     compiled.advance(pp.ctypes.data, x.ctypes.data, out.ctypes.data, u.ctypes.data, lag.ctypes.data,
                      lag_out.ctypes.data, grid.ctypes.data, runner.substeps, h, lo.ctypes.data, hi.ctypes.data)
     return out
+
+
+#: the noise of the random axis's position sensor (`random_axis_text`), as the model file writes it
+RANDOM_AXIS_NOISE_TEXT = "1.0e-4"
+RANDOM_AXIS_NOISE = float(RANDOM_AXIS_NOISE_TEXT)
+
+
+def random_axis_text(name: str, f: str, g: str, *, x1_range: float, inputs: str, duration: float, reference: str,
+                     sample_time: float, scenario_extra: str = "") -> str:
+    """An axis x1' = x2, x2' = F + k (2 + sin(G)) u with random expression trees F and G (tests/trees.py),
+    its position read by one sensor (noise RANDOM_AXIS_NOISE) and an EKF step: the random-plant tests of the
+    firmware on sensors (test_random_fallback, test_random_refusals).  `inputs` is u's entry (its
+    limits, a fallback), `scenario_extra` lines added to the scenario `track` (indented by four)."""
+    return f"""name: {name}
+states: {{x1: {{min: {-x1_range}, max: {x1_range}}}, x2: {{min: -4, max: 4}}}}
+inputs: {{u: {inputs}}}
+parameters:
+  k: {{value: 1.0}}
+outputs: {{y: x1}}
+definitions:
+  F: "{f}"
+  G: "{g}"
+dynamics:
+  x1: x2
+  x2: F + k*(2 + sin(G))*u
+controller:
+  poles: {{y: [-20, -25]}}
+  sample_time: {sample_time}
+measurements:
+  pos: {{expr: x1, noise: {RANDOM_AXIS_NOISE_TEXT}}}
+estimator: {{type: ekf}}
+scenarios:
+  track:
+    duration: {duration}
+    sample_time: {sample_time}
+    reference: {{y: "{reference}"}}
+    initial_state: {{x1: 0.0, x2: 0.0}}
+{scenario_extra}"""
+
+
+def simulated_columns(csv: Path) -> dict[str, np.ndarray]:
+    """The columns of a run `synth simulate` wrote, by name (a unit in brackets dropped)."""
+    header = [h.split(" [")[0] for h in csv.read_text().splitlines()[0].split(",")]
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    return {name: rows[:, k] for k, name in enumerate(header)}

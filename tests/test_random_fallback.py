@@ -26,7 +26,7 @@ from synth.emit.c.estimator import TIMEOUT_STATUS
 from synth.errors import SynthError
 
 from estimator_helpers import CStep
-from helpers import fuzz_settings, rk4
+from helpers import fuzz_settings, random_axis_text, rk4
 from test_random_plants import ALLOWED_REFUSALS
 from trees import expressions
 
@@ -40,31 +40,9 @@ SAMPLES = 100
 
 def plant_text(f: str, g: str, then: str) -> str:
     rate = f", rate: {RATE}" if then == "rate" else ""
-    return f"""name: fallback_axis
-states: {{x1: {{min: -2, max: 2}}, x2: {{min: -4, max: 4}}}}
-inputs: {{u: {{min: {-LIMIT}, max: {LIMIT}, fallback: {{after: {AFTER}, then: {then}{rate}}}}}}}
-parameters:
-  k: {{value: 1.0}}
-outputs: {{y: x1}}
-definitions:
-  F: "{f}"
-  G: "{g}"
-dynamics:
-  x1: x2
-  x2: F + k*(2 + sin(G))*u
-controller:
-  poles: {{y: [-20, -25]}}
-  sample_time: {T}
-measurements:
-  pos: {{expr: x1, noise: 1.0e-4}}
-estimator: {{type: ekf}}
-scenarios:
-  track:
-    duration: 1.0
-    sample_time: {T}
-    reference: {{y: "0.3*sin(2*t)"}}
-    initial_state: {{x1: 0.0, x2: 0.0}}
-"""
+    return random_axis_text("fallback_axis", f, g, x1_range=2, duration=1.0, reference="0.3*sin(2*t)",
+                            sample_time=T, inputs=f"{{min: {-LIMIT}, max: {LIMIT}, fallback: {{after: {AFTER}, "
+                                                  f"then: {then}{rate}}}}}")
 
 
 def closed_loop(step: CStep, f: str, g: str, substeps: int = 10):

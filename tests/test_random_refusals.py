@@ -27,45 +27,21 @@ from synth.cli import main
 from synth.errors import SynthError
 from synth.symbolic.estimator import estimator_of
 
-from helpers import fuzz_settings
+from helpers import RANDOM_AXIS_NOISE, fuzz_settings, random_axis_text, simulated_columns
 from test_random_plants import ALLOWED_REFUSALS
 from trees import expressions
 
 T = 0.01
-NOISE = 1.0e-4
+NOISE = RANDOM_AXIS_NOISE
 RANGE = 0.2
 #: the status bit of a refused reading (`<NAME>_STATUS_REJECTED`)
 REJECTED = 256
 
 
 def plant_text(f: str, g: str) -> str:
-    return f"""name: refusing_axis
-states: {{x1: {{min: {-RANGE}, max: {RANGE}}}, x2: {{min: -4, max: 4}}}}
-inputs: {{u: {{min: -50, max: 50}}}}
-parameters:
-  k: {{value: 1.0}}
-outputs: {{y: x1}}
-definitions:
-  F: "{f}"
-  G: "{g}"
-dynamics:
-  x1: x2
-  x2: F + k*(2 + sin(G))*u
-controller:
-  poles: {{y: [-20, -25]}}
-  sample_time: {T}
-measurements:
-  pos: {{expr: x1, noise: {NOISE}}}
-estimator: {{type: ekf}}
-scenarios:
-  track:
-    duration: 2.0
-    sample_time: {T}
-    reference: {{y: "0.3*sin(2*t)"}}
-    initial_state: {{x1: 0.0, x2: 0.0}}
-    sensors:
-      pos: {{noise: {NOISE}}}
-"""
+    return random_axis_text("refusing_axis", f, g, x1_range=RANGE, inputs="{min: -50, max: 50}", duration=2.0,
+                            reference="0.3*sin(2*t)", sample_time=T,
+                            scenario_extra=f"    sensors:\n      pos: {{noise: {NOISE}}}\n")
 
 
 @fuzz_settings(3)
@@ -89,17 +65,15 @@ def test_readings_outside_what_the_model_allows_are_refused_and_counted_on_rando
             return
         assert code == 0, err.getvalue()
         metrics = json.loads((Path(tmp) / "sim" / "track.json").read_text())
-        csv = Path(tmp) / "sim" / "track.csv"
-        header = [h.split(" [")[0] for h in csv.read_text().splitlines()[0].split(",")]
-        rows = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-    status = rows[:, header.index("status")].astype(np.int64)
-    reading = rows[:, header.index("pos")]
+        columns = simulated_columns(Path(tmp) / "sim" / "track.csv")
+    status = columns["status"].astype(np.int64)
+    reading = columns["pos"]
     refused = metrics["refused_readings"]["pos"]
     rejected = (status & REJECTED) != 0
     gate = estimator_of(law).gates[0][1]          # the sensor's gate, in noise stds
     outside = np.isfinite(reading) & (np.abs(reading) > RANGE + gate * NOISE)
     assert np.all(rejected[outside]), (f, g, np.flatnonzero(outside & ~rejected)[:10])
-    setpoint_out = np.abs(rows[:, header.index("y_ref")]) > RANGE
+    setpoint_out = np.abs(columns["y_ref"]) > RANGE
     counted = outside | (rejected & ~setpoint_out)
     assert int(np.count_nonzero(counted)) <= refused <= int(np.count_nonzero(rejected)), \
         (f, g, refused, int(np.count_nonzero(counted)), int(np.count_nonzero(rejected)))

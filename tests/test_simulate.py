@@ -12,7 +12,7 @@ from synth.cli import main
 from synth.errors import ModelError, ScenarioError
 from synth.sim.signals import estimate_derivatives, filter_corner
 
-from helpers import CYLINDER, paper_law, paper_model
+from helpers import CYLINDER, paper_law, paper_model, simulated_columns
 
 
 @pytest.fixture(scope="module")
@@ -211,9 +211,7 @@ def test_readings_the_firmware_refused_are_counted_per_sensor_and_said(tmp_path,
     assert refused["p_A"] > 50 and refused["s"] == refused["p_B"] == refused["F"] == 0, refused
     assert f"readings refused (outside the gate or the declared range of what they read): p_A {refused['p_A']} " \
            "samples" in line and "state violations: x3 min bound left" in line, line
-    csv = tmp_path / "damped_measured.csv"
-    header = [h.split(" [")[0] for h in csv.read_text().splitlines()[0].split(",")]
-    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
-    rejected = (rows[:, header.index("status")].astype(np.int64) & 256) != 0
+    columns = simulated_columns(tmp_path / "damped_measured.csv")
+    rejected = (columns["status"].astype(np.int64) & 256) != 0
     assert int(np.count_nonzero(rejected)) == refused["p_A"]     # the status bit, sample for sample
-    assert np.all(rows[rejected, header.index("p_A")] < 0.0)      # each refused reading is of a pressure below 0
+    assert np.all(columns["p_A"][rejected] < 0.0)                 # each refused reading is of a pressure below 0
