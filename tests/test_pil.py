@@ -14,7 +14,7 @@ from synth.sim import pil
 from synth.sim.simulate import run_scenario
 from synth.design.shipped import shipped_law
 
-from helpers import CYLINDER, MODELS
+from helpers import CYLINDER, MODELS, RANDOM_AXIS_NOISE_TEXT, random_axis_text
 
 LACKING = pil.missing_tools()
 needs_tools = pytest.mark.skipif(bool(LACKING), reason=f"processor in the loop needs {', '.join(LACKING)} "
@@ -42,6 +42,25 @@ def test_pil_is_bit_identical_to_sil_where_the_libraries_agree():
     assert 0 < fw["instructions"]["control"]["max"] <= fw["instructions"]["step"]["max"]
     assert fw["firmware_object_bytes"]["text"] > 0 and fw["firmware_object_bytes"]["data"] == 0
     assert fw["stack_bytes_painted"]["step"] >= fw["stack_bytes_gcc_static"]["step"] > 0
+
+
+@needs_tools
+def test_pil_runs_a_model_without_disturbances_as_sil_does(tmp_path):
+    """A random axis with no disturbance on its sensor (helpers.random_axis_text with F = G = x1): its
+    _step's state has no dist member, and the PIL target took the law's dist from it (an internal
+    error before; the host's float32 build ran).  It tracks as the float32 build does (its sin is
+    newlib's on the target, glibc's on the host: ulps apart, not bit for bit)."""
+    path = tmp_path / "axis.yaml"
+    path.write_text(random_axis_text("axis", "x1", "x1", x1_range=2, inputs="{min: -50, max: 50}", duration=1.0,
+                                     reference="0.3*sin(2*t)", sample_time=0.01,
+                                     scenario_extra=f"    sensors:\n      pos: {{noise: {RANDOM_AXIS_NOISE_TEXT}}}\n"))
+    model = synth.load_model(str(path))
+    assert not model.disturbances
+    law = synth.derive_law(synth.analyze(model))
+    sil, target = (run_scenario(model, "track", law, firmware=f) for f in ("float", "pil"))
+    assert len(target.t) == 100 and target.metrics["firmware"]["kind"] == "pil"
+    assert np.max(np.abs(sil.u - target.u)) < 1e-3 and np.mean(sil.status == target.status) > 0.99
+    assert abs(target.metrics["max_abs_error"]["y"] - sil.metrics["max_abs_error"]["y"]) < 1e-4
 
 
 @needs_tools

@@ -127,7 +127,8 @@ class TargetFirmware:
             for member, size, _ in state_layout(design):
                 offsets[member] = (at, size)
                 at += size
-            self._law_inputs = [offsets[m] for m in ("x", "ref", "dist")]
+            # a model without disturbances has no dist member: the law's dist is then empty
+            self._law_inputs = [offsets.get(m, (0, 0)) for m in ("x", "ref", "dist")]
         self.instructions: dict[str, list[float]] = {e: [] for e in ENTRIES}
         # unbuffered pipes: select() then sees every byte the target wrote
         self._proc = subprocess.Popen(
