@@ -964,24 +964,29 @@ def bench_identify_real(tmp: Path) -> None:
           "a validation fit on the second record; <= 120 s")
     folder = ROOT / "tests" / "records" / "emps"
     published = {"M": 95.1089, "F_v": 203.5034, "F_c": 20.3935, "OF": -3.1648}
-    result = identify(synth.load_model(str(folder / "emps.yaml")), [folder / "estimation.csv"], list(published),
-                      validate=[folder / "validation.csv"])
-    print(f"{result.seconds:.1f} s, {result.method['iterations']} iterations")
-    for e in result.estimates:
-        print(f"   {e.name:<4} {e.value:.6g} (std {e.std:.3g}, 95 % [{e.interval[0]:.6g}, {e.interval[1]:.6g}], "
-              f"from {e.initial:g}): {100 * (e.value / published[e.name] - 1):+.2f} % of the published "
-              f"{published[e.name]:g}")
-    for path, val in result.validation.items():
-        fits = ", ".join(f"{n} {v['fit_percent']:.3f} % (rms {v['rms']:.3g})" for n, v in val["sensors"].items())
-        print(f"   validation {Path(path).name} ({val['kind'].split(' (')[0]}): {fits}")
-    for w in result.warnings:
-        print(f"   warning: {w}")
+    for method in ("shooting", "inverse-dynamics"):
+        result = identify(synth.load_model(str(folder / "emps.yaml")), [folder / "estimation.csv"], list(published),
+                          validate=[folder / "validation.csv"], method=method)
+        extra = (f", cutoff {result.method['cutoff_hz']:g} Hz, {result.method['rows']} rows"
+                 if "cutoff_hz" in result.method else "")
+        print(f"{method}: {result.seconds:.1f} s, {result.method['iterations']} iterations{extra}")
+        for e in result.estimates:
+            inside = "inside" if e.interval[0] <= published[e.name] <= e.interval[1] else "outside"
+            print(f"   {e.name:<4} {e.value:.6g} (std {e.std:.3g}, 95 % [{e.interval[0]:.6g}, {e.interval[1]:.6g}], "
+                  f"from {e.initial:g}): {100 * (e.value / published[e.name] - 1):+.2f} % of the published "
+                  f"{published[e.name]:g} ({inside})")
+        for path, val in result.validation.items():
+            fits = ", ".join(f"{n} {v['fit_percent']:.3f} % (rms {v['rms']:.3g})" for n, v in val["sensors"].items())
+            print(f"   validation {Path(path).name} ({val['kind'].split(' (')[0]}): {fits}")
+        for w in result.warnings:
+            print(f"   warning: {w}")
 
 
 def bench_identify_coverage(tmp: Path) -> None:
     """Issue 37's coverage: random oscillators with a random bounded nonlinearity
     (tests/identification_plants.py), simulated by NumPy, identified back from guesses 20-45 % off;
-    how often the truth is inside the reported 95 % interval (measured, not assumed)."""
+    how often the truth is inside the reported 95 % interval (measured, not assumed), by multiple
+    shooting and by the inverse model (`inverse.fit`, the same records)."""
     import math
     from hypothesis import given
     sys.path.insert(0, str(ROOT / "tests"))
@@ -990,8 +995,11 @@ def bench_identify_coverage(tmp: Path) -> None:
     from synth.errors import SynthError
     from synth.identification.fit import identify
     print("\n== Identification: random plants, the truth inside the 95 % interval (goal: about 95 %)")
+    from synth.identification import inverse
+    from synth.identification.data import read_record
     found = {"skipped": 0, "refused": 0, "inside": 0, "determined": 0, "undetermined": 0, "seconds": 0.0}
-    worst = []
+    by_inverse = {"refused": 0, "inside": 0, "estimates": 0}
+    worst, worst_inverse = [], []
 
     @fuzz_settings(60)
     @given(identification_plants.cases)
@@ -1015,6 +1023,16 @@ def bench_identify_coverage(tmp: Path) -> None:
             found["determined"] += 1
             found["inside"] += e.interval[0] <= truth[e.name] <= e.interval[1]
             worst.append((abs(e.value - truth[e.name]) / e.std, e.name, spec[0]))
+        model = synth.load_model(str(model_path))
+        try:
+            fit = inverse.fit(model, [read_record(model, record)], list(truth))
+        except SynthError:
+            by_inverse["refused"] += 1
+            return
+        for name, value, std in zip(truth, fit.theta, np.sqrt(np.diag(fit.covariance))):
+            by_inverse["estimates"] += 1
+            by_inverse["inside"] += abs(value - truth[name]) <= 1.959963984540054 * std
+            worst_inverse.append((abs(value - truth[name]) / std, name, spec[0]))
     one()
     plants = 60 - found["skipped"]
     print(f"{plants} plants identified ({found['skipped']} of 60 trees leave the finite numbers, "
@@ -1023,6 +1041,11 @@ def bench_identify_coverage(tmp: Path) -> None:
           f"({100 * found['inside'] / max(found['determined'], 1):.1f} %); {found['undetermined']} estimates named "
           "undetermined (std infinite)")
     for z, name, tree in sorted(worst, reverse=True)[:3]:
+        print(f"   worst: {name} {z:.2f} stds off, tree {tree[:70]}")
+    print(f"inverse dynamics: truth inside the 95 % interval for {by_inverse['inside']} of {by_inverse['estimates']} "
+          f"estimates ({100 * by_inverse['inside'] / max(by_inverse['estimates'], 1):.1f} %), "
+          f"{by_inverse['refused']} plants refused")
+    for z, name, tree in sorted(worst_inverse, reverse=True)[:3]:
         print(f"   worst: {name} {z:.2f} stds off, tree {tree[:70]}")
 
 

@@ -57,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     design.add_argument("-o", "--output", help="where to write the design (default: MODEL.design.yaml beside "
                                                 "the model, where the build reads it)")
     ident = sub.add_parser("identify", help="estimate the model's parameters from records of the machine "
-                                            "(multiple shooting) and record them in MODEL.identification.yaml")
+                                            "(multiple shooting or inverse dynamics) and record them in MODEL.identification.yaml")
     ident.add_argument("model", help="model file (YAML)")
     ident.add_argument("--data", action="append", required=True, metavar="RUN.csv",
                        help="a record (CSV with a header: t, the inputs, the sensors; a unit in brackets is "
@@ -68,6 +68,13 @@ def _parser() -> argparse.ArgumentParser:
     ident.add_argument("--json", action="store_true", help="print exactly one JSON object")
     ident.add_argument("-o", "--output", help="where to write the record (default: MODEL.identification.yaml "
                                               "beside the model; its figure beside it, .png)")
+    ident.add_argument("--method", choices=("shooting", "inverse-dynamics"), default="shooting",
+                       help="multiple shooting (default: any model, any sampling) or inverse dynamics (IDIM-LS: "
+                            "models linear in the estimated parameters whose states are read or derivatives of "
+                            "read ones, uniform sampling; no simulation, no start)")
+    ident.add_argument("--cutoff", type=float, metavar="HZ",
+                       help="with --method inverse-dynamics: the filter's cutoff (default: 5 times the band of "
+                            "the differentiated readings, at most 0.4 of the Nyquist frequency)")
     ident.add_argument("--substeps", type=int, metavar="N",
                        help="RK4 substeps per sample of the fit (default: 10, or 40 where the model jumps in a "
                             "state, such as a Coulomb friction's sign)")
@@ -317,7 +324,8 @@ def _identify(args) -> int:
                             file=model.source, line=1, key="ranges")
     from synth.progress import Progress
     with Progress("identify: Levenberg-Marquardt", unit="iterations") as progress:
-        result = identify(model, args.data, estimate, args.validate, substeps=args.substeps, progress=progress)
+        result = identify(model, args.data, estimate, args.validate, substeps=args.substeps, progress=progress,
+                          method=args.method, cutoff=args.cutoff)
     update = args.update or args.ranges is not None
     if update and result.unidentifiable:
         raise IdentifyError("not written into the model: " + "; ".join(result.unidentifiable),

@@ -87,3 +87,21 @@ def case(spec, directory: Path):
     model = directory / "random_oscillator.yaml"
     model.write_text(MODEL.format(parameters="\n".join(lines), tree=tree.replace('"', "'"), noise=NOISE))
     return model, record, truth
+
+
+def loaded(spec, directory: Path):
+    """(the model loaded, its record read, truth) of one spec of `cases`, or None (see `case`;
+    also where the loader refuses the tree, with its located line: an exponent over its limit)."""
+    import synth
+    from synth.errors import ModelError
+    from synth.identification.data import read_record
+    made = case(spec, directory)
+    if made is None:
+        return None
+    model_path, record, truth = made
+    try:
+        model = synth.load_model(str(model_path))
+    except ModelError as exc:
+        assert str(exc).startswith(f"{model_path}:"), exc           # refused as a user's file is
+        return None
+    return model, read_record(model, record), truth

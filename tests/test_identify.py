@@ -548,12 +548,11 @@ def test_the_chained_sensitivities_are_the_whole_pieces_derivative_on_random_pla
     import tempfile
     from synth.identification.shooting import Problem
     with tempfile.TemporaryDirectory() as tmp:
-        made = identification_plants.case(spec, Path(tmp))
+        made = identification_plants.loaded(spec, Path(tmp))
         if made is None:
             return
-        model_path, record, truth = made
-        model = synth.load_model(str(model_path))
-        problem = Problem(model, [read_record(model, record)], list(truth), 10, 4)
+        model, record, truth = made
+        problem = Problem(model, [record], list(truth), 10, 4)
     _check_chained_jacobian(problem, np.array([truth[n] for n in problem.estimate]) * 1.1, spec[3])
 
 
@@ -598,3 +597,163 @@ def test_the_time_ordered_factorization_solves_the_normal_equations(tmp_path):
         assert sorted(solver.order.tolist()) == list(range(J.shape[1]))
         x = solver._factor(A).solve(g)
         np.testing.assert_allclose(x, spla.spsolve(A, g), rtol=1e-8, atol=1e-12 * np.abs(x).max())
+
+
+# --- inverse dynamics (synth/identification/inverse.py, --method inverse-dynamics)
+
+def test_inverse_dynamics_gives_the_published_values_of_a_real_record(tmp_path):
+    """The EMPS estimation record, whole, by inverse dynamics (the published values are the
+    benchmark's own IDIM-LS): the goals of issue 37 (mass 3 %, viscous 5 %, Coulomb 10 %), every
+    published value inside its 95 % interval, the offset's sign and size; no start, no iteration;
+    the record says the method and its filter; validated on the first 6 s of the other record."""
+    from synth.identification.fit import INVERSE, identification_data, record_text
+    check = tmp_path / "validation.csv"
+    check.write_text("\n".join((EMPS / "validation.csv").read_text().splitlines()[:1201]) + "\n")
+    model = synth.load_model(str(EMPS / "emps.yaml"))
+    result = identify(model, [EMPS / "estimation.csv"], ["M", "F_v", "F_c", "OF"], validate=[check],
+                      method=INVERSE)
+    found = {e.name: e for e in result.estimates}
+    for name, (published, within) in EMPS_PUBLISHED.items():
+        assert abs(found[name].value / published - 1) <= within, (name, found[name].value, published)
+        assert found[name].interval[0] <= published <= found[name].interval[1], (name, found[name])
+    assert found["OF"].interval[0] <= -3.1648 <= found["OF"].interval[1]
+    assert result.method["name"] == "inverse dynamics" and result.method["equations"]["v"]["equation"] == \
+        "M*dv/dt = -F_c*tanh(v/v_s) + F_d - F_v*v - OF + U*gtau"
+    assert result.method["rows_left_out_near_jumps"] == 0          # a tanh does not jump
+    assert "method: {name: \"inverse dynamics\", cutoff_hz: " in record_text(result, "test")
+    assert json.dumps(identification_data(result), allow_nan=False)
+    val = result.validation[str(check)]
+    assert val["sensors"]["pos"]["fit_percent"] > 99.0, val
+
+
+@fuzz_settings(5)
+@given(identification_plants.cases)
+def test_random_plants_are_identified_back_by_inverse_dynamics(spec):
+    """The random oscillators of the shooting's round trip (simulated by NumPy, not synth; each
+    linear in a, b, c, k, some with a jump or a pole in their nonlinearity) identified back by
+    the inverse model: every parameter within 5 of its reported stds of the truth.  Before the
+    rows near a jump were left out, a pole met along the record put c 83 stds off."""
+    import tempfile
+    from synth.identification import inverse
+    with tempfile.TemporaryDirectory() as tmp:
+        made = identification_plants.loaded(spec, Path(tmp))
+        if made is None:
+            return
+        model, record, truth = made
+        result = inverse.fit(model, [record], list(truth))
+    std = np.sqrt(np.diag(result.covariance))
+    for name, value, s in zip(truth, result.theta, std):
+        if math.isinf(s):            # a nonlinearity that is constant along the record: c not determined
+            assert np.linalg.matrix_rank(result.information, tol=1e-10 * np.abs(result.information).max()) < len(truth)
+            continue
+        assert 0 < s and abs(value - truth[name]) <= 5 * s, (name, value, truth[name], s, spec[0])
+
+
+def test_inverse_dynamics_on_a_closed_loop_record(axis_record):
+    """The axis under synth's own firmware (an integrator, Coulomb friction, the readings as the
+    firmware got them), by the inverse model: the goals of issue 37 for a closed-loop record (mass
+    3 %, viscous 5 %, Coulomb 10 %; measured +0.5, +1.8, -1.8 % at the default cutoff of 39.5 Hz),
+    the fit per sensor reported as the shooting's is (10-sample predictions with the estimates
+    fixed).  Its intervals do not cover the filter's bias where the friction reverses within a
+    sample or two (the truth 2.4-2.8 stds off; the shooting's intervals hold it): the guide says so."""
+    model_path, csv = axis_record
+    result = identify(synth.load_model(str(model_path)), [csv], list(TRUTH), method="inverse-dynamics")
+    within = {"m": 0.03, "b": 0.05, "F_c": 0.10}
+    for e in result.estimates:
+        assert abs(e.value / TRUTH[e.name] - 1) <= within[e.name] and 0 < e.std < math.inf, e
+    assert result.fit[str(csv)]["pos"]["fit_percent"] > 99.0
+
+
+def _emps_part(tmp_path, lines: int, edit=None) -> Path:
+    rows = (EMPS / "estimation.csv").read_text().splitlines()[:lines]
+    if edit:
+        rows = edit(rows)
+    path = tmp_path / "part.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def _slower_sample(rows):
+    rows[101] = "0.5004," + rows[101].split(",", 1)[1]
+    return rows
+
+
+@pytest.mark.parametrize("estimate, lines, edit, model_text, where, message", [
+    (["M", "v_s"], 801, None, None, ":27: dynamics.v:", "not linear in v_s"),
+    (["M", "F_v", "F_c", "OF", "gtau"], 801, None, None, ": parameters:", "scale is not determined"),
+    (["M", "F_v"], 801, _slower_sample, None, "part.csv:102: t:", "needs a uniform sampling"),
+    (["M", "F_v"], 30, None, None, "part.csv:1: t:", "too few"),
+    (["M", "F_v"], 801, None, ("  q: v\n", "  q: v*(1 + F_v*v/F_c)\n"), ":26: dynamics.q:", "uses v"),
+])
+def test_inverse_dynamics_refuses_what_it_cannot_take(tmp_path, capsys, estimate, lines, edit, model_text,
+                                                      where, message):
+    """Each model or record the inverse model cannot take is one located line, exit 1, naming
+    what the other method does: a parameter that enters nonlinearly, a scale no term fixes (the
+    drive gain with every other force term estimated and no force pulse), a sample that breaks
+    the uniform sampling, too few rows, a state neither read nor the derivative of one that is
+    (the position's rate made to depend on the viscous friction)."""
+    model_path = EMPS / "emps.yaml"
+    if model_text:
+        model_path = tmp_path / "emps.yaml"
+        model_path.write_text((EMPS / "emps.yaml").read_text().replace(*model_text))
+    data = _emps_part(tmp_path, lines, edit)
+    code = main(["identify", str(model_path), "--data", str(data), "--estimate", ",".join(estimate),
+                 "--method", "inverse-dynamics", "-o", str(tmp_path / "r.yaml")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and where in err[0] and message in err[0], err
+    assert not (tmp_path / "r.yaml").exists()
+
+
+@pytest.mark.parametrize("reading, where, message", [
+    ("x2", "dynamics.x2", "uses x1, which the records neither read"),
+    ("x1 + x2", "dynamics.x2", "needs dx2/dt, and x2 is neither read"),
+])
+def test_inverse_dynamics_names_the_state_it_lacks(tmp_path, reading, where, message):
+    """The random oscillator read through its velocity (its position then has no source: x1' = x2
+    gives x2 from x1, not x1 from x2) or through a sum of its states (neither is read)."""
+    from synth.identification.inverse import InverseDynamicsError
+    lines = [f"  {n}: {{value: 1.0, min: {lo}, max: {hi}}}" for n, _, _, lo, hi in identification_plants.PARAMETERS]
+    model_path = tmp_path / "oscillator.yaml"
+    model_path.write_text(identification_plants.MODEL.format(parameters="\n".join(lines), tree="x1",
+                                                               noise=1e-3).replace("expr: x1,", f"expr: {reading},"))
+    t = np.arange(200) * 0.01
+    record = tmp_path / "run.csv"
+    np.savetxt(record, np.column_stack([t, np.sin(t), np.cos(t)]), delimiter=",", header="t,u,pos", comments="")
+    with pytest.raises(InverseDynamicsError) as err:
+        identify(synth.load_model(str(model_path)), [record], ["a", "b"], method="inverse-dynamics")
+    assert err.value.key == where and message in err.value.message, str(err.value)
+
+
+def test_cutoff_and_method_outside_what_they_take_are_refused(tmp_path):
+    from synth.identification.fit import IdentifyError
+    model = synth.load_model(str(EMPS / "emps.yaml"))
+    data = _emps_part(tmp_path, 801)
+    for kwargs in ({"cutoff": 10.0}, {"method": "idim"}, {"method": "inverse-dynamics", "cutoff": -1.0}):
+        with pytest.raises(IdentifyError):
+            identify(model, [data], ["M"], **kwargs)
+
+
+def test_a_given_cutoff_is_used_and_recorded(tmp_path):
+    from synth.identification import inverse
+    model = synth.load_model(str(EMPS / "emps.yaml"))
+    record = read_record(model, _emps_part(tmp_path, 2401))
+    low, default = inverse.fit(model, [record], ["M", "F_v"], 6.0), inverse.fit(model, [record], ["M", "F_v"])
+    assert low.cutoff == 6.0 and default.cutoff == inverse.default_cutoff(model, [record], inverse.structure(
+        model, ["M", "F_v"], record.signals)) and low.cutoff != default.cutoff
+    assert not np.allclose(low.theta, default.theta)
+
+
+def test_identifiability_does_not_depend_on_the_variables_scale():
+    """`identifiability` takes the curvature in theta / scale; what it finds must not depend on the
+    scale chosen (it judges relative changes).  Before, it divided by (theta / scale)^2 where it
+    must multiply: with theta 100 times its scale, a determined pair was called undetermined."""
+    from synth.identification.shooting import identifiability
+    theta = np.array([200.0, 3.0])
+    h = np.array([[1.0, 0.0], [0.0, 1.0]]) / np.outer(theta, theta)     # curvature per relative change: 1
+    for scale in (theta, np.ones(2), np.array([2.0, 0.03])):
+        messages, undetermined = identifiability(["a", "b"], h * np.outer(scale, scale), theta, scale, limit=1e3)
+        assert messages == [] and undetermined == set(), (scale, messages)
+    h_null = np.array([[1.0, 1.0], [1.0, 1.0]]) / np.outer(theta, theta)
+    for scale in (theta, np.ones(2)):
+        _, undetermined = identifiability(["a", "b"], h_null * np.outer(scale, scale), theta, scale)
+        assert undetermined == {"a", "b"}

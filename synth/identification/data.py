@@ -28,7 +28,7 @@ import csv
 import hashlib
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +73,12 @@ class Record:
     #: unknown at each sample, with the reading as its measurement (errors in variables)
     d_sensor: tuple[int, ...] = ()
     d_read: np.ndarray | None = None
+    #: each sample's line in the file (for located messages about a sample)
+    line_of: tuple[int, ...] = field(default=(), compare=False, repr=False)
+
+    def line(self, k: int) -> int:
+        """The file line of sample k (1: not known)."""
+        return self.line_of[k] if 0 <= k < len(self.line_of) else 1
 
     @property
     def missing(self) -> int:
@@ -138,7 +144,8 @@ def read_record(model: Model, path: str | Path, minimum_samples: int = 2) -> Rec
         raise DataError(f"{len(t)} samples; at least {minimum_samples} are needed for what is estimated",
                         file=path, line=line_of[-1] if line_of else 1, key="t")
     return Record(path, "sha256:" + hashlib.sha256(raw).hexdigest(), t, u, d, y, tuple(signals),
-                  tuple(columns), tuple(names), tuple(ignored), tuple(unmeasured), _segments(t), d_sensor, d_read)
+                  tuple(columns), tuple(names), tuple(ignored), tuple(unmeasured), _segments(t), d_sensor, d_read,
+                  tuple(line_of))
 
 
 class _Kinds:

@@ -127,19 +127,85 @@ def _round(v: float) -> float:
     return float(f"{v:.{DIGITS}g}") if math.isfinite(v) and v != 0 else float(v)
 
 
+#: the methods `identify` takes (see the guide: which fits when)
+SHOOTING, INVERSE = "shooting", "inverse-dynamics"
+METHODS = (SHOOTING, INVERSE)
+
+
+@dataclass(frozen=True)
+class _Solution:
+    """What a method gives the common tail of `identify`: the estimates, their covariance, the
+    curvature of the parameters' block in the scaled variables theta / scale, which are free of
+    their bounds, the fit per record and sensor, the plotted series, the method's record."""
+    theta: np.ndarray
+    covariance: np.ndarray
+    curvature: np.ndarray
+    scale: np.ndarray
+    free: tuple[bool, ...]
+    fit: dict
+    series: tuple[dict, ...]
+    method: dict
+    starts: tuple[dict, ...]
+    sigma: np.ndarray
+    warnings: tuple[str, ...] = ()
+
+
 def identify(model: Model, data, estimate, validate=(), segment: int = 10, substeps: int | None = None,
-             progress=QUIET) -> Identification:
+             progress=QUIET, method: str = SHOOTING, cutoff: float | None = None) -> Identification:
     """Fit `estimate` (parameter names) to the records `data` (paths or Records); `validate` are
     held-out records; `substeps` the RK4 substeps per sample (default: `smoothing.fit_substeps`);
-    `progress` (synth.progress) is told of every iteration.  See the module docstring."""
+    `method` one of METHODS; `cutoff` the inverse model's filter cutoff in Hz (default: from the
+    records, `inverse.default_cutoff`); `progress` (synth.progress) is told of every iteration.
+    See the module docstring."""
     started = time.perf_counter()
-    if substeps is None:
-        substeps = fit_substeps(model)
-    elif not (isinstance(substeps, int) and 1 <= substeps <= MAX_SUBSTEPS):
-        raise IdentifyError(f"substeps must be a whole number from 1 to {MAX_SUBSTEPS}, not {substeps!r}",
-                            file=model.source, line=1, key="substeps")
+    substeps = _substeps(model, substeps)
+    if method not in METHODS:
+        raise IdentifyError(f"the method is one of {', '.join(METHODS)}, not {method!r}",
+                            file=model.source, line=1, key="method")
+    if cutoff is not None and (method != INVERSE or not (isinstance(cutoff, (int, float)) and 0 < cutoff < math.inf)):
+        raise IdentifyError("the cutoff (a frequency in Hz above 0) is the inverse model's filter: give it with "
+                            f"--method {INVERSE}", file=model.source, line=1, key="cutoff")
     estimate = list(estimate)
     _check_estimate(model, estimate)
+    records, held = _records(model, data, validate, estimate)
+    params = {p.name: p for p in model.parameters}
+    solve = _by_shooting if method == SHOOTING else _by_inverse_dynamics
+    sol = solve(model, records, estimate, segment, substeps, progress, cutoff)
+    std = np.sqrt(np.maximum(np.diag(sol.covariance), 0.0))
+    unidentifiable, undetermined = identifiability(estimate, sol.curvature, sol.theta, sol.scale)
+    corr = sol.covariance / np.outer(np.where(std > 0, std, 1.0), np.where(std > 0, std, 1.0))
+    from synth.model.quantities import QuantityUnits
+    q = QuantityUnits(model)
+
+    def interval(n, v, s):
+        """The 95 % interval; for a parameter the records do not determine, its declared range (the
+        data showed nothing more; unbounded where none is declared), its std infinite."""
+        if n not in undetermined:
+            return _round(s), (_round(v - Z95 * s), _round(v + Z95 * s))
+        p = params[n]
+        return math.inf, (-math.inf if p.min is None else p.min, math.inf if p.max is None else p.max)
+    estimates = tuple(Estimate(n, _round(v), *interval(n, v, s), q.of(n) or params[n].unit,
+                               float(params[n].value), not free)
+                      for n, v, s, free in zip(estimate, sol.theta, std, sol.free))
+    warnings = list(sol.warnings) + _warnings(estimates, records, sol.fit)
+    validation = {r.path: _validate(model, r, estimate, sol.theta, segment, substeps, sol.sigma) for r in held}
+    return Identification(model, tuple(records), estimates,
+                          tuple(tuple(_round(float(c)) for c in row) for row in corr), sol.method, sol.fit,
+                          validation, tuple(unidentifiable), tuple(warnings),
+                          time.perf_counter() - started, sol.starts, sol.series)
+
+
+def _substeps(model: Model, substeps: int | None) -> int:
+    if substeps is None:
+        return fit_substeps(model)
+    if not (isinstance(substeps, int) and 1 <= substeps <= MAX_SUBSTEPS):
+        raise IdentifyError(f"substeps must be a whole number from 1 to {MAX_SUBSTEPS}, not {substeps!r}",
+                            file=model.source, line=1, key="substeps")
+    return substeps
+
+
+def _records(model: Model, data, validate, estimate) -> tuple[list[Record], list[Record]]:
+    """The records and the held-out ones, read and checked alike (the same sensors, enough readings)."""
     records = [r if isinstance(r, Record) else read_record(model, r) for r in data]
     held = [r if isinstance(r, Record) else read_record(model, r) for r in validate]
     if not records:
@@ -158,6 +224,12 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
         last = records[-1]
         raise DataError(f"{n_readings} readings for {len(estimate)} parameters: too few to estimate them "
                         "(at least ten readings per parameter)", file=last.path, line=1, key="t")
+    return records, held
+
+
+def _by_shooting(model, records, estimate, segment, substeps, progress, cutoff) -> _Solution:
+    """Multiple shooting from the model's values and, where needed, further starts; then each
+    sensor weighed by its own residuals (see the module docstring)."""
     params = {p.name: p for p in model.parameters}
     bounds = [(params[n].min, params[n].max) for n in estimate]
     problem = Problem(model, records, estimate, segment, substeps)
@@ -189,51 +261,70 @@ def identify(model: Model, data, estimate, validate=(), segment: int = 10, subst
     n_res = int(np.sum(np.isfinite(best.residuals)))
     cov, s2, schur = parameter_covariance(problem, best, n_res - n_unknown + best.nodes.size,
                                           solver.reading_rows(best))
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    names = estimate
-    unidentifiable, undetermined = identifiability(names, schur, best.theta, problem.theta_scale)
-    corr = cov / np.outer(np.where(std > 0, std, 1.0), np.where(std > 0, std, 1.0))
-    from synth.model.quantities import QuantityUnits
-    q = QuantityUnits(model)
-
-    def interval(n, v, s):
-        """The 95 % interval; for a parameter the records do not determine, its declared range (the
-        data showed nothing more; unbounded where none is declared), its std infinite."""
-        if n not in undetermined:
-            return _round(s), (_round(v - Z95 * s), _round(v + Z95 * s))
-        p = params[n]
-        return math.inf, (-math.inf if p.min is None else p.min, math.inf if p.max is None else p.max)
-    estimates = tuple(Estimate(n, _round(v), *interval(n, v, s), q.of(n) or params[n].unit,
-                               float(params[n].value), not free)
-                      for n, v, s, free in zip(names, best.theta, std, best.free))
-    fit_table = _fit_table(problem, best)
-    warnings = _warnings(estimates, best, len(solver.links), records, fit_table)
-    validation = {}
-    for r in held:
-        validation[r.path] = _validate(model, r, estimate, best.theta, segment, substeps, problem.sigma)
+    notes = []
+    if best.nondifferentiable:
+        notes.append(f"{best.nondifferentiable} of the {len(solver.links)} pieces of the records pass where the model "
+                     "has no finite derivative (a quotient through its pole, a kink met exactly): their sensitivities "
+                     "there count 0, and the intervals are less certain for it")
     method = {"name": "multiple shooting", "segment_samples": segment, "substeps": substeps,
               "disturbances_fitted": [model.disturbances[i].name for i in problem.free_d],
               "solver": "Levenberg-Marquardt on the sparse normal equations (CasADi derivatives)",
               "iterations": best.iterations, "converged": best.converged, "stop": best.message,
               "residual_variance_factor": _round(s2), "starts": len(tried)}
-    return Identification(model, tuple(records), estimates,
-                          tuple(tuple(_round(float(c)) for c in row) for row in corr), method, fit_table,
-                          validation, tuple(unidentifiable), tuple(warnings),
-                          time.perf_counter() - started, tuple(tried), _series(problem, best))
+    return _Solution(best.theta, cov, schur, problem.theta_scale, tuple(best.free), _fit_table(problem, best),
+                     _series(problem, best), method, tuple(tried), problem.sigma, tuple(notes))
 
 
-def _warnings(estimates, best: Fit, pieces: int, records, fit_table: dict) -> list[str]:
-    """What the fit's figures should be read with: estimates at a bound, pieces without a finite
-    derivative, disturbances the records lack, residuals that are correlated (model error)."""
+def _by_inverse_dynamics(model, records, estimate, segment, substeps, progress, cutoff) -> _Solution:
+    """The inverse model's least squares (`inverse.fit`); the fit per record and sensor is then the
+    `segment`-sample prediction with the estimates fixed, as the validation of a record whose plant
+    is not stable is, so that both methods' figures compare."""
+    from synth.identification import inverse
+    given = cutoff is not None
+    sol = inverse.fit(model, records, estimate, cutoff)
+    problem, fixed = _predicted(model, records, estimate, sol.theta, segment, substeps, None)
+    equations = {n: {k: (_round(v) if isinstance(v, float) else v) for k, v in row.items()}
+                 for n, row in sol.equations.items()}
+    notes = [f"the inverse model's equation of {n} leaves correlated residuals (lag-1 {row['autocorrelation_lag1']:.2f} "
+             "after the decimation): the model does not explain all of the records; the intervals allow for the "
+             "correlation (Newey-West), not for a model error" for n, row in equations.items()
+             if row["autocorrelation_lag1"] is not None and row["autocorrelation_lag1"] > CORRELATED_RESIDUALS]
+    if sol.left_out:
+        notes.append(f"{sol.left_out} samples gave no row of the inverse model (runs between missing readings or "
+                     "gaps too short for its filter, or rows that are not finite)")
+    method = {"name": "inverse dynamics", "filter": f"Butterworth order {inverse.FILTER_ORDER}, zero phase",
+              "cutoff_hz": sol.cutoff, "cutoff_from": "given" if given else "the records (5 x their band)",
+              "decimation": sol.decimation, "rows": sol.rows, "rows_left_out_near_jumps": sol.near_jumps,
+              "equations": equations,
+              "solver": "bounded weighted least squares, two steps (each equation weighed by its residuals), "
+                        "Newey-West covariance",
+              "iterations": 2, "converged": True, "stop": "least squares: one solution",
+              "residual_variance_factor": _round(sol.residual_variance), "starts": 1,
+              "fit_kind": f"{segment}-sample prediction from states fitted at the nodes, the estimates fixed"}
+    scale = np.array([abs(model.parameters[i].value) or 1.0 for i in problem.index])
+    return _Solution(sol.theta, sol.covariance, sol.information * np.outer(scale, scale), scale,
+                     tuple(not b for b in sol.at_bound), _fit_table(problem, fixed), _series(problem, fixed), method,
+                     ({"start": [], "cost": None, "iterations": 2},), problem.sigma, tuple(notes))
+
+
+def _predicted(model, records, estimate, theta, segment, substeps, sigma) -> tuple[Problem, Fit]:
+    """The records' pieces of `segment` samples predicted from states fitted at their nodes, the
+    estimates `theta` fixed (`sigma`: the sensors' weights; None: their declared noise)."""
+    problem = Problem(model, list(records), estimate, segment, substeps)
+    if sigma is not None:
+        problem.sigma = sigma
+    solver = Solver(problem, fix_theta=True)
+    return problem, solver.solve(theta, problem.initial_nodes(theta), [(None, None)] * len(estimate))
+
+
+def _warnings(estimates, records, fit_table: dict) -> list[str]:
+    """What the fit's figures should be read with: estimates at a bound, disturbances the records
+    lack, residuals that are correlated (model error)."""
     warnings = []
     for e in estimates:
         if e.at_bound:
             warnings.append(f"{e.name} ended at its declared bound ({e.value:g}): the data may want it "
                             "outside the range; its interval is not meaningful there")
-    if best.nondifferentiable:
-        warnings.append(f"{best.nondifferentiable} of the {pieces} pieces of the records pass where the model has no finite "
-                        "derivative (a quotient through its pole, a kink met exactly): their sensitivities there "
-                        "count 0, and the intervals are less certain for it")
     for r in records:
         if r.unmeasured_disturbances:
             warnings.append(f"{r.path}: no column for {', '.join(r.unmeasured_disturbances)}: taken as 0")
@@ -316,10 +407,7 @@ def _validate(model, record, estimate, theta, segment, substeps, sigma) -> dict:
     states' mean in the open left half plane) the validation is the free run from the first node,
     else (an integrator: a position axis) each piece of `segment` samples predicted from its node,
     since a free run of a plant that is not stable says little; `kind` says which."""
-    problem = Problem(model, [record], estimate, segment, substeps)
-    problem.sigma = sigma
-    solver = Solver(problem, fix_theta=True)
-    fit = solver.solve(theta, problem.initial_nodes(theta), [(None, None)] * len(estimate))
+    problem, fit = _predicted(model, [record], estimate, theta, segment, substeps, sigma)
     growth = _largest_growth(problem, fit, theta)
     if growth is not None and growth < 0:
         predicted = _free_run(problem, fit.nodes[0], theta)
@@ -425,6 +513,10 @@ def identification_text(result: Identification) -> str:
         lines.append("correlation: " + "; ".join(
             f"{a.name}-{b.name} {result.correlation[i][j]:+.2f}" for i, a in enumerate(result.estimates)
             for j, b in enumerate(result.estimates) if j > i))
+    for name, row in result.method.get("equations", {}).items():
+        lines.append(f"equation of {name} ({row['equation']}): residual rms {row['rms']:.3g}"
+                     + (f", {row['fit_percent']:.2f} %" if row["fit_percent"] is not None else "")
+                     + f", {row['rows']} rows (cutoff {result.method['cutoff_hz']:g} Hz)")
     for path, rows in result.fit.items():
         lines.append(f"fit {path}: " + "; ".join(
             f"{n} rms {v['rms']:.3g}" + (f" (noise {v['noise']:.3g})" if v["noise"] else "") +
@@ -459,9 +551,14 @@ def record_text(result: Identification, version: str) -> str:
              "data:"]
     for r in result.records:
         lines.append(f"  - {{file: {q(Path(r.path).name)}, digest: {q(r.digest)}, samples: {len(r.t)}}}")
-    fitted = ", ".join(q(n) for n in result.method["disturbances_fitted"])
-    lines.append(f"method: {{name: {q(result.method['name'])}, segment_samples: {result.method['segment_samples']}, "
-                 f"substeps: {result.method['substeps']}, disturbances_fitted: [{fitted}]}}")
+    meth = result.method
+    if "cutoff_hz" in meth:
+        lines.append(f"method: {{name: {q(meth['name'])}, cutoff_hz: {number_text(meth['cutoff_hz'])}, "
+                     f"decimation: {meth['decimation']}, rows: {meth['rows']}}}")
+    else:
+        fitted = ", ".join(q(n) for n in meth["disturbances_fitted"])
+        lines.append(f"method: {{name: {q(meth['name'])}, segment_samples: {meth['segment_samples']}, "
+                     f"substeps: {meth['substeps']}, disturbances_fitted: [{fitted}]}}")
     def num(v: float) -> str:
         return number_text(v) if math.isfinite(v) else "null"
     lines.append("parameters:")

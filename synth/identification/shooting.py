@@ -750,7 +750,7 @@ def identifiability(names: list[str], schur: np.ndarray, theta: np.ndarray, scal
         return [], set()
     rel = np.abs(theta) / scale
     rel[rel == 0] = 1.0
-    H = schur / np.outer(rel, rel)             # curvature per relative change of each parameter
+    H = schur * np.outer(rel, rel)             # curvature per relative change of each parameter
     w, v = np.linalg.eigh(0.5 * (H + H.T))
     top = max(float(w[-1]), 1e-300)
     out, undetermined = [], set()
