@@ -620,7 +620,9 @@ def test_inverse_dynamics_gives_the_published_values_of_a_real_record(tmp_path):
     assert result.method["name"] == "inverse dynamics" and result.method["equations"]["v"]["equation"] == \
         "M*dv/dt = -F_c*tanh(v/v_s) + F_d - F_v*v - OF + U*gtau"
     assert result.method["rows_left_out_near_jumps"] == 0          # a tanh does not jump
-    assert "method: {name: \"inverse dynamics\", cutoff_hz: " in record_text(result, "test")
+    import yaml
+    written = yaml.safe_load(record_text(result, "test"))["method"]
+    assert written["name"] == "inverse dynamics" and written["cutoff_hz"] == result.method["cutoff_hz"] > 0
     assert json.dumps(identification_data(result), allow_nan=False)
     val = result.validation[str(check)]
     assert val["sensors"]["pos"]["fit_percent"] > 99.0, val
@@ -731,6 +733,10 @@ def test_cutoff_and_method_outside_what_they_take_are_refused(tmp_path):
     for kwargs in ({"cutoff": 10.0}, {"method": "idim"}, {"method": "inverse-dynamics", "cutoff": -1.0}):
         with pytest.raises(IdentifyError):
             identify(model, [data], ["M"], **kwargs)
+    from synth.identification.inverse import InverseDynamicsError
+    with pytest.raises(InverseDynamicsError, match="not below this record's Nyquist frequency") as err:
+        identify(model, [data], ["M"], method="inverse-dynamics", cutoff=100.0)       # a sample every 5 ms
+    assert err.value.file == str(data) and err.value.line == 2
 
 
 def test_a_given_cutoff_is_used_and_recorded(tmp_path):

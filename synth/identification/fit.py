@@ -1,7 +1,9 @@
 """`synth identify`: a model's parameters from the machine's records, with what the data showed.
 
-`identify(model, records, estimate)` fits the named parameters (and every unmeasured state at the
-nodes) by multiple shooting (`shooting`), from the model file's values and, where the fit from
+`identify(model, records, estimate)` fits the named parameters by one of two methods: inverse
+dynamics (`method=INVERSE`, `inverse`: least squares on the model's own equations, for models
+linear in their parameters whose states the readings give) or, by default, multiple shooting
+(`shooting`), which fits every unmeasured state at the nodes too, from the model file's values and, where the fit from
 there leaves residuals well above the sensors' noise, from further starts inside the declared
 ranges; it returns the estimates with standard deviations (the fit's sandwich covariance scaled by
 the residuals: `shooting.parameter_covariance`), 95 % intervals, the correlation matrix, the parameters the records cannot tell

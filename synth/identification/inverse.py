@@ -420,6 +420,14 @@ def fit(model: Model, records, estimate: list[str], cutoff: float | None = None)
     st = structure(model, estimate, records[0].signals)
     if cutoff is None:
         cutoff = default_cutoff(model, records, st)
+    for r in records:
+        for a, b in r.segments:
+            h = uniform_step(r, a, b)
+            if cutoff * 2.0 * h >= 1.0 - 1e-9:
+                raise InverseDynamicsError(
+                    f"the cutoff {cutoff:g} Hz is not below this record's Nyquist frequency ({0.5 / h:g} Hz, a sample "
+                    f"every {h:g} s): give one under it (the default takes at most {MAX_CUTOFF:g} of it)",
+                    file=r.path, line=r.line(a), key="cutoff")
     rows = _Rows(model, st, estimate, cutoff)
     for r in records:
         rows.add(r)
