@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from synth.model.numbers import number_text, pole_text
+from synth.model.numbers import key_text, number_text, pole_text, string_text
 from synth.errors import SynthError
 from synth.model.model import key_line
 
@@ -90,60 +90,17 @@ def _number(v: float | None) -> str:
     return "null" if v is None or not math.isfinite(v) else number_text(v)
 
 
-def _string(text: str) -> str:
-    r"""A YAML double-quoted scalar that reads back as `text`: printable characters as they are, the
-    rest escaped (YAML allows no control character or DEL unescaped and folds its line breaks NEL,
-    LS and PS); a lone surrogate, from a file name that is not UTF-8, becomes U+FFFD.
-
-    Example:
-        >>> import yaml
-        >>> text = 'a "b" \\ c\x7f\n\x85\u2028 \u00e9\U0001f600'
-        >>> yaml.safe_load(_string(text)) == text
-        True
-    """
-    out = []
-    for ch in text:
-        code = ord(ch)
-        if ch in '"\\':
-            out.append("\\" + ch)
-        elif 0xD800 <= code <= 0xDFFF:
-            out.append("\ufffd")
-        elif (0x20 <= code <= 0x7E or 0xA0 <= code <= 0xFFFD or code >= 0x10000) and code not in (0x2028, 0x2029,
-                                                                                                0xFEFF):
-            out.append(ch)
-        elif code <= 0xFF:
-            out.append(f"\\x{code:02x}")
-        else:
-            out.append(f"\\u{code:04x}")
-    return '"' + "".join(out) + '"'
-
-
 def _shown(text: str) -> str:
-    """Text for a comment line: as `_string` escapes it, without the quotes."""
-    return _string(text)[1:-1]
-
-
-#: the plain scalars YAML 1.1's resolvers (PyYAML's among them) read as a boolean or null, not as the
-#: name they spell (the specification's y and n are read as names by PyYAML and by YAML 1.2, so an
-#: output named y stays plain)
-_NOT_NAMES = frozenset("yes Yes YES no No NO true True TRUE false False FALSE on On ON off Off OFF "
-                       "null Null NULL".split())
-
-
-def _key(name: str) -> str:
-    """A mapping key that reads back as the name: plain where YAML takes it as a string, else quoted
-    (a scenario named `no` is the boolean false to YAML 1.1)."""
-    plain = name and name not in _NOT_NAMES and all(c.isascii() and (c.isalnum() or c in "_.") for c in name) \
-        and name[0].isalpha()
-    return name if plain else _string(name)
+    """Text for a comment line: as `string_text` escapes it, without the quotes."""
+    return string_text(text)[1:-1]
 
 
 def _poles(poles: Mapping[str, tuple[complex, ...]], indent: str) -> list[str]:
-    return [f"{indent}{_key(name)}: [{', '.join(pole_text(p) for p in values)}]" for name, values in poles.items()]
+    return [f"{indent}{key_text(name)}: [{', '.join(pole_text(p) for p in values)}]" for name, values in poles.items()]
 
 
 def _flow(mapping: Mapping[str, Any]) -> str:
-    return "{" + ", ".join(f"{_key(k)}: {_number(v) if not isinstance(v, str) else _string(v)}"
+    return "{" + ", ".join(f"{key_text(k)}: {_number(v) if not isinstance(v, str) else string_text(v)}"
                            for k, v in mapping.items()) + "}"
 
 
@@ -156,19 +113,19 @@ def record_text(r: DesignRecord) -> str:
         "# A build ships these poles while model_digest is the model's (comments and layout do not",
         "# count); after a change to the model, run `synth design` again.  Every build verifies the",
         "# poles on every declared plant itself; `plants` is what the design verified.",
-        f"design_of: {_string(r.model_file)}",
-        f"model_digest: {_string(r.model_digest)}",
-        f"synth: {_string(r.synth_version)}",
+        f"design_of: {string_text(r.model_file)}",
+        f"model_digest: {string_text(r.model_digest)}",
+        f"synth: {string_text(r.synth_version)}",
         "given_poles:", *_poles(r.given, "  "),
         "poles:", *_poles(r.poles, "  "),
         f"changed: {'true' if r.changed else 'false'}",
-        f"reason: {_string(r.reason)}",
+        f"reason: {string_text(r.reason)}",
         f"sample_time: {_number(r.sample_time)}",
-        f"scenarios: [{', '.join(_string(s) for s in r.scenarios)}]",
+        f"scenarios: [{', '.join(string_text(s) for s in r.scenarios)}]",
         "plants:",
     ]
     for c in r.cases:
-        lines += [f"  - plant: {_string(c.label)}",
+        lines += [f"  - plant: {string_text(c.label)}",
                   f"    parameters: {_flow(c.parameters)}",
                   f"    rho: {_flow(c.rho)}",
                   f"    verdict: {c.verdict}"]
@@ -177,7 +134,7 @@ def record_text(r: DesignRecord) -> str:
     if r.schedule is not None:
         lines.append("schedule:")
         for at, poles in r.schedule:
-            lines += [f"  - at: {{{', '.join(f'{_key(k)}: {v}' for k, v in at.items())}}}", *_poles(poles, "    ")]
+            lines += [f"  - at: {{{', '.join(f'{key_text(k)}: {v}' for k, v in at.items())}}}", *_poles(poles, "    ")]
     if r.controller_model:
         lines.append(f"controller_model: {_flow(r.controller_model)}")
     if r.process_noise:

@@ -3,12 +3,13 @@
 `identify(model, records, estimate)` fits the named parameters by one of two methods: inverse
 dynamics (`method=INVERSE`, `inverse`: least squares on the model's own equations, for models
 linear in their parameters whose states the readings give) or, by default, multiple shooting
-(`shooting`), which fits every unmeasured state at the nodes too, from the model file's values and, where the fit from
-there leaves residuals well above the sensors' noise, from further starts inside the declared
-ranges; it returns the estimates with standard deviations (the fit's sandwich covariance scaled by
-the residuals: `shooting.parameter_covariance`), 95 % intervals, the correlation matrix, the parameters the records cannot tell
-apart, the fit per record and sensor (rms against the declared noise, fit %, the residuals' lag-1
-autocorrelation) and, on held-out records, the validation fit.
+(`shooting`), which fits every unmeasured state at the nodes too, from the model file's values
+and, where the fit from there leaves residuals well above the sensors' noise, from further starts
+inside the declared ranges; it returns the estimates with standard deviations (the fit's sandwich
+covariance scaled by the residuals: `shooting.parameter_covariance`), 95 % intervals, the
+correlation matrix, the parameters the records cannot tell apart, the fit per record and sensor
+(rms against the declared noise, fit %, the residuals' lag-1 autocorrelation) and, on held-out
+records, the validation fit.
 
 Each sensor's weight is its declared noise; after the first fit each weight is set to the rms of
 that sensor's residuals and the fit repeated (sensors of different scales weigh as they deserve),
@@ -48,7 +49,7 @@ from synth.identification.data import DataError, Record, read_record
 from synth.identification.shooting import Fit, Problem, Solver, identifiability, parameter_covariance
 from synth.identification.smoothing import fit_substeps
 from synth.model.model import Model
-from synth.model.numbers import number_text
+from synth.model.numbers import key_text, number_text, string_text
 from synth.progress import QUIET
 
 #: the two-sided 95 % quantile of the normal distribution
@@ -287,7 +288,8 @@ def _by_inverse_dynamics(model, records, estimate, segment, substeps, progress, 
     problem, fixed = _predicted(model, records, estimate, sol.theta, segment, substeps, None)
     equations = {n: {k: (_round(v) if isinstance(v, float) else v) for k, v in row.items()}
                  for n, row in sol.equations.items()}
-    notes = [f"the inverse model's equation of {n} leaves correlated residuals (lag-1 {row['autocorrelation_lag1']:.2f} "
+    notes = [f"the inverse model's equation of {n} leaves correlated residuals "
+             f"(lag-1 {row['autocorrelation_lag1']:.2f} "
              "after the decimation): the model does not explain all of the records; the intervals allow for the "
              "correlation (Newey-West), not for a model error" for n, row in equations.items()
              if row["autocorrelation_lag1"] is not None and row["autocorrelation_lag1"] > CORRELATED_RESIDUALS]
@@ -541,10 +543,10 @@ def identification_path(model_source: str) -> Path:
 def record_text(result: Identification, version: str) -> str:
     """The identification record (YAML that any 1.1 or 1.2 reader takes as it is): the model's and
     every data file's digest, the method, the estimates with their std and 95 % interval."""
-    def q(text: str) -> str:
-        return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+    q = string_text
     m = result.model
-    lines = [f"# The identification of {Path(m.source).name} by `synth identify` (synth {version}): the",
+    lines = [f"# The identification of {q(Path(m.source).name)[1:-1]} by `synth identify` "
+             f"(synth {q(version)[1:-1]}): the",
              "# estimates are in the model's units; `interval` is the 95 % interval from the fit's",
              "# sandwich covariance scaled by the residuals (it assumes the model explains the data).",
              f"identification_of: {q(Path(m.source).name)}",
@@ -565,7 +567,7 @@ def record_text(result: Identification, version: str) -> str:
         return number_text(v) if math.isfinite(v) else "null"
     lines.append("parameters:")
     for e in result.estimates:
-        lines.append(f"  {e.name}: {{value: {num(e.value)}, std: {num(e.std)}, "
+        lines.append(f"  {key_text(e.name)}: {{value: {num(e.value)}, std: {num(e.std)}, "
                      f"interval: [{num(e.interval[0])}, {num(e.interval[1])}], unit: {q(e.unit)}}}")
     if result.unidentifiable:
         lines.append("not_identifiable:")

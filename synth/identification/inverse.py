@@ -13,19 +13,20 @@ iteration; but it differentiates the readings, and noise and the filter's band s
 The filter: a Butterworth low-pass of order FILTER_ORDER run forwards and backwards (zero phase) on
 every column of the equations alike (readings, inputs, disturbances), so that the filtered
 equation holds where the model does.  Its cutoff (`cutoff`, Hz; default `default_cutoff`):
-CUTOFF_FACTOR times the frequency under which 99 % of the power of the differentiated readings lies
-(the motion's band), at most MAX_CUTOFF of the Nyquist frequency, rounded to three digits.  An
-input is held over its sample (the firmware holds it, as the other methods take it): the filtered
-staircase at a sample is the filtered sequence half a sample earlier.  The samples within
-EDGE_PERIODS periods of the cutoff of a segment's ends are left out (the filter's transient), the
-rest decimated by `decimation` (the filtered rows' band is the cutoff: one row in
-fs / (4 cutoff) keeps it, as in Gautier's parallel decimation).  A column of the equations that
-can jump as the states move (`can_jump`: a switch, a sign, a pole) is wrong by the jump's height
-where the filter smears the states across it: the rows within JUMP_PERIODS periods of the cutoff
-of a jump met along the record are left out (counted).  Weights: each equation's residual rms of an unweighted first solution (two steps); bounds:
-the declared min/max (bounded least squares).  The covariance is the sandwich of weighted least
-squares with the scores' long-run covariance (Newey-West), since the residuals of a filtered record
-are correlated (by the filter, and by what the model does not explain).
+CUTOFF_FACTOR times the band under which 99 % of the differentiated readings' power lies (the
+motion), higher up to where the readings fall to NOISE_MARGIN times their noise, at most
+MAX_CUTOFF of the Nyquist frequency, three digits.  An input is held over its sample (the
+firmware holds it, as the other methods take it): the filtered staircase at a sample is the
+filtered sequence half a sample earlier.  The samples within EDGE_PERIODS periods of the cutoff
+of a segment's ends are left out (the filter's transient), the rest decimated by `decimation`
+(the filtered rows' band is the cutoff: one row in fs / (4 cutoff) keeps it, as in Gautier's
+parallel decimation).  A column of the equations that can jump as the states move (`can_jump`:
+a switch, a sign, a pole) is wrong by the jump's height where the filter smears the states across
+it: the rows within JUMP_PERIODS periods of the cutoff of a jump met along the record are left
+out (counted).  Weights: each equation's residual rms of an unweighted first solution (two
+steps); bounds: the declared min/max (bounded least squares).  The covariance is the sandwich of
+weighted least squares with the scores' long-run covariance (Newey-West), since the residuals of
+a filtered record are correlated (by the filter, and by what the model does not explain).
 
 Example (the EMPS positioning axis of tests/records/emps, its position read by the encoder):
     >>> from synth.model.loader import load_model

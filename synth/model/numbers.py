@@ -1,8 +1,9 @@
-"""Numbers and poles as the model file and the design record write them.
+"""Numbers, strings, keys and poles as the files synth writes spell them.
 
-Every file synth writes and reads again (the design record, the report's lines) spells a number
-so that any YAML 1.1 or 1.2 reader reads it back as the same double; this module is that spelling,
-below the stages that write (the design, the report).
+Every file synth writes and reads again (the design record, the identification record, the
+report's lines) spells a number so that any YAML 1.1 or 1.2 reader reads it back as the same
+double, and a string or a key as the same text; this module is that spelling, below the stages
+that write (identification, design, the report).
 
 Example:
     >>> number_text(8e-05), pole_text(complex(-89, 89)), pole_text(-89.5)
@@ -49,3 +50,46 @@ def poles_line(poles: Mapping[str, tuple[complex, ...]]) -> str:
         'y: [-49.3, -75.6+228j, -75.6-228j]'
     """
     return "; ".join(f"{n}: [{', '.join(pole_text(p).strip(chr(34)) for p in ps)}]" for n, ps in poles.items())
+
+
+def string_text(text: str) -> str:
+    r"""A YAML double-quoted scalar that reads back as `text`: printable characters as they are, the
+    rest escaped (YAML allows no control character or DEL unescaped and folds its line breaks NEL,
+    LS and PS); a lone surrogate, from a file name that is not UTF-8, becomes U+FFFD.
+
+    Example:
+        >>> import yaml
+        >>> text = 'a "b" \\ c\x7f\n\x85\u2028 \u00e9\U0001f600'
+        >>> yaml.safe_load(string_text(text)) == text
+        True
+    """
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif 0xD800 <= code <= 0xDFFF:
+            out.append("\ufffd")
+        elif (0x20 <= code <= 0x7E or 0xA0 <= code <= 0xFFFD or code >= 0x10000) and code not in (0x2028, 0x2029,
+                                                                                                0xFEFF):
+            out.append(ch)
+        elif code <= 0xFF:
+            out.append(f"\\x{code:02x}")
+        else:
+            out.append(f"\\u{code:04x}")
+    return '"' + "".join(out) + '"'
+
+
+#: the plain scalars YAML 1.1's resolvers (PyYAML's among them) read as a boolean or null, not as the
+#: name they spell (the specification's y and n are read as names by PyYAML and by YAML 1.2, so an
+#: output named y stays plain)
+_NOT_NAMES = frozenset("yes Yes YES no No NO true True TRUE false False FALSE on On ON off Off OFF "
+                       "null Null NULL".split())
+
+
+def key_text(name: str) -> str:
+    """A mapping key that reads back as the name: plain where YAML takes it as a string, else quoted
+    (a scenario named `no` is the boolean false to YAML 1.1)."""
+    plain = name and name not in _NOT_NAMES and all(c.isascii() and (c.isalnum() or c in "_.") for c in name) \
+        and name[0].isalpha()
+    return name if plain else string_text(name)
