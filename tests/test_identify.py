@@ -578,6 +578,50 @@ def test_the_chained_sensitivities_hold_with_a_disturbance_fitted_at_every_sampl
     _check_chained_jacobian(problem, np.array([110.0, 1.3e9]), 3)
 
 
+def _nodes_sample_by_sample(problem, theta):
+    """`Problem.initial_nodes` as it was written before it integrated a piece per call: each
+    sample's step from Python, the directly read states put back at each node."""
+    direct = {j: j for j in range(problem.nx) if ("state", j) in problem.signals}
+    m = problem.model
+    for j, (kind, i) in enumerate(problem.signals):
+        if kind == "meas" and m.measurements[i].expr in m.state_syms:
+            direct[m.state_syms.index(m.measurements[i].expr)] = j
+    nodes = []
+    for r, pc in zip(problem.records, problem.pieces):
+        x = np.array([v.nominal if v.nominal is not None else 0.5 * (v.min + v.max)
+                      if v.min is not None and v.max is not None else 0.0 for v in m.states], dtype=float)
+        for k, (a, n) in enumerate(zip(pc.start, pc.length)):
+            for i, j in direct.items():
+                if np.isfinite(r.y[a, j]):
+                    x[i] = r.y[a, j]
+            nodes.append(x.copy())
+            x = problem._stepped(x, r, a, n, theta)
+            if pc.chain_end[k]:
+                for i, j in direct.items():
+                    if np.isfinite(r.y[a + n, j]):
+                        x[i] = r.y[a + n, j]
+                nodes.append(x.copy())
+    return np.array(nodes)
+
+
+def test_the_initial_nodes_a_piece_per_call_are_the_sample_by_sample_integration(tmp_path):
+    """The nodes' first states, each piece integrated in one call of its function, against each
+    sample stepped from Python (the cylinder: a free disturbance, a record that ends within a piece,
+    a reading missing at a node; and at 40 substeps with its first stage's function at 10)."""
+    from synth.identification.shooting import Problem
+    from synth.identification.smoothing import SMOOTH_SUBSTEPS
+    model, record = _cylinder_run(tmp_path, 37)
+    record.y[20, 0] = np.nan
+    theta = np.array([110.0, 1.3e9])
+    for substeps in (4, 40):
+        problem = Problem(model, [record], ["m_ta", "E_oil"], 10, substeps)
+        assert sorted(problem.functions) == sorted({substeps, min(substeps, SMOOTH_SUBSTEPS)})
+        nodes = problem.initial_nodes(theta)
+        expected = _nodes_sample_by_sample(problem, theta)
+        assert nodes.shape == expected.shape == (5, problem.nx)
+        np.testing.assert_allclose(nodes, expected, rtol=1e-12, atol=0)
+
+
 def test_the_time_ordered_factorization_solves_the_normal_equations(tmp_path):
     """`Solver._factor` (the band in time order, the parameters last, no pivoting) against SciPy's
     general sparse solve on the damped normal equations of a fit, also with theta held."""

@@ -34,7 +34,7 @@ import scipy.sparse.linalg as spla
 
 from synth.emit.casadi.function import plant_function
 from synth.identification.data import Record
-from synth.identification.smoothing import smoothed_plant
+from synth.identification.smoothing import SMOOTH_SUBSTEPS, smoothed_plant
 from synth.model.model import Model
 from synth.progress import QUIET
 from synth.symbolic.casadi_bridge import Translator
@@ -43,8 +43,13 @@ from synth.symbolic.domain import _scale
 #: the fit's stages: the defect's standard deviation, relative to each state's scale, loose first
 #: (the pieces may disagree while the parameters move), then tight (a continuity constraint in all
 #: but name); with it the width over which the model's jumps in a state are blended, relative to
-#: each surface's scale (`smoothing`), narrowed to 0 (the model itself) in the last stage
-STAGES = ((1e-2, 1e-2), (1e-3, 1e-3), (1e-4, 0.0))
+#: each surface's scale (`smoothing`), narrowed to 0 (the model itself) in the last stage; and the
+#: RK4 substeps a sample it integrates with at most (None: the fit's).  The widest blend is smooth
+#: at SMOOTH_SUBSTEPS: the cylinder's first stage ends at the same cost to six digits at 10 as at
+#: 40 substeps, in a quarter of the time (25,000 samples: 8 s against 34 s); the narrower is not:
+#: its round trip's second stage at 10 ended at nine times the cost it reaches at 40, and the
+#: last stage from there at 27 times
+STAGES = ((1e-2, 1e-2, SMOOTH_SUBSTEPS), (1e-3, 1e-3, None), (1e-4, 0.0, None))
 #: records of more samples times substeps than this have their pieces compiled (JIT)
 JIT_WORK = 20000
 #: Levenberg-Marquardt: iterations at most, the relative decrease of the cost that ends them
@@ -56,10 +61,12 @@ COST_TOLERANCE = 1e-9
 #: stages only bring the last one a start.  In the last, on the cylinder's 25,000 samples, the fit
 #: crawls at the friction's jump: the Gauss-Newton step keeps failing there, the damping climbs to
 #: 1e5-1e7, and each accepted step lowers the cost by about 3e-6 of itself; since both the step and
-#: that standard deviation shrink with the damping, this test is what ends the crawl, 8 iterations
-#: before the cost tolerance alone did, with every estimate within 0.05 reported std of where that
-#: ended (m_ta 107.073 against 107.057, std 0.358)
-STEP_TOLERANCE = {"smoothed": 0.1, "exact": 3e-3}
+#: that standard deviation shrink with the damping, this test is what ends the crawl.  At 0.03 it
+#: ends 7 iterations before 0.003 did (13 against 20) and 15 before the cost tolerance alone, every
+#: estimate the same to six digits as at 0.003 (m_ta 107.073, F_c 341.574; the round trip's five
+#: the same to five digits, 7 iterations against 14), and within 0.05 reported std of where the cost
+#: tolerance ended (m_ta 107.057, std 0.358)
+STEP_TOLERANCE = {"smoothed": 0.1, "exact": 0.03}
 
 
 @dataclass(frozen=True)
@@ -167,32 +174,50 @@ class Problem:
         k3 = blended(x + h / 2 * k2, u, real(dm), p, width)
         k4 = blended(x + h * k3, u, real(db), p, width)
         substep = ca.Function("substep", [x, u, da, db, h, th, pf, width], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-        xm, um, dm0, dm1 = (ca.MX.sym(n, k) for n, k in (("x", self.nx), ("u", self.nu), ("d", nd),
-                                                          ("d_next", nd)))
-        dtm, thm, pfm, wm = ca.MX.sym("dt"), ca.MX.sym("th", self.ne), ca.MX.sym("pf", len(self.p_nominal)), ca.MX.sym("w")
-        start = ca.DM(np.arange(substeps)[None, :] / substeps)
-        n = substeps
-        xs = substep.mapaccum("substeps", n)(
-            xm, ca.repmat(um, 1, n), ca.repmat(dm0, 1, n) + ca.mtimes(dm1 - dm0, start),
-            ca.repmat(dm0, 1, n) + ca.mtimes(dm1 - dm0, start + 1.0 / n), ca.repmat(dtm / n, 1, n),
-            ca.repmat(thm, 1, n), ca.repmat(pfm, 1, n), ca.repmat(wm, 1, n))[:, n - 1]
-        step = ca.Function("step", [xm, um, dm0, dm1, dtm, thm, pfm, wm], [xs])
-        work = sum(len(r.t) for r in self.records) * substeps
-        compiled = work > JIT_WORK
-        if not compiled:         # CasADi's virtual machine runs the substeps inlined faster
-            step = step.expand()
         env = dict(zip(m.state_syms, ca.vertsplit(x)))
         env.update(zip(m.disturbance_syms, ca.vertsplit(d)))
         env.update(zip([q.sym for q in m.parameters], ca.vertsplit(p)))
         tr = Translator(env)       # a measurement's expression has its definitions inlined
         readings = [tr(m.measurements[i].expr) if kind == "meas" else x[i] for kind, i in self.signals]
         read = ca.Function("read", [x, d, th, pf], [ca.vertcat(*readings)])
+        given = [i for i in range(self.nd) if i not in self.free_d]
+        #: per count of RK4 substeps a sample, the pieces' functions: (with their sensitivities, their
+        #: values alone, one sample's step, one piece's values), for the fit's substeps and each stage's cap (STAGES)
+        self.functions = {n: self._pieces(substep, read, nd, given, n, threads)
+                          for n in sorted({substeps} | {min(substeps, cap) for *_, cap in STAGES if cap})}
+        self.substeps = substeps
+        self.piece, self.piece_value, self.step, _ = self.functions[substeps]
+        self.read = read
+        #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi.function)
+        self.plant = plant
+
+    def functions_at(self, cap: int | None) -> tuple[ca.Function, ...]:
+        """The pieces' functions of a stage that integrates with at most `cap` substeps a sample
+        (None: the fit's own; STAGES)."""
+        return self.functions[self.substeps if cap is None else min(self.substeps, cap)]
+
+    def _pieces(self, substep: ca.Function, read: ca.Function, nd: int, given: list[int], n: int,
+                threads: int) -> tuple[ca.Function, ...]:
+        """The pieces' functions at n RK4 substeps a sample: every piece with its sensitivities, every
+        piece's values alone, one sample's step, one piece's values."""
+        xm, um, dm0, dm1 = (ca.MX.sym(name, k) for name, k in (("x", self.nx), ("u", self.nu), ("d", nd),
+                                                                ("d_next", nd)))
+        dtm, thm, pfm, wm = ca.MX.sym("dt"), ca.MX.sym("th", self.ne), ca.MX.sym("pf", len(self.p_nominal)), ca.MX.sym("w")
+        start = ca.DM(np.arange(n)[None, :] / n)
+        xs = substep.mapaccum("substeps", n)(
+            xm, ca.repmat(um, 1, n), ca.repmat(dm0, 1, n) + ca.mtimes(dm1 - dm0, start),
+            ca.repmat(dm0, 1, n) + ca.mtimes(dm1 - dm0, start + 1.0 / n), ca.repmat(dtm / n, 1, n),
+            ca.repmat(thm, 1, n), ca.repmat(pfm, 1, n), ca.repmat(wm, 1, n))[:, n - 1]
+        step = ca.Function("step", [xm, um, dm0, dm1, dtm, thm, pfm, wm], [xs])
+        work = sum(len(r.t) for r in self.records) * n
+        compiled = work > JIT_WORK
+        if not compiled:         # CasADi's virtual machine runs the substeps inlined faster
+            step = step.expand()
         L = self.segment
         s = ca.MX.sym("s", self.nx)
         U, DT = ca.MX.sym("U", self.nu, L), ca.MX.sym("DT", 1, L)
         # the disturbances in two parts: given (fed as they are) and free (fitted at each sample)
         DG, DF = ca.MX.sym("DG", self.nd - self.nf, L + 1), ca.MX.sym("DF", self.nf, L + 1)
-        given = [i for i in range(self.nd) if i not in self.free_d]
         D = ca.vertcat(*[DF[self.free_d.index(i), :] if i in self.free_d else DG[given.index(i), :]
                          for i in range(self.nd)]) if self.nd else ca.MX.zeros(1, L + 1)
         TH, PF = ca.MX.sym("TH", self.ne), ca.MX.sym("PF", len(self.p_nominal))
@@ -217,12 +242,9 @@ class Problem:
             except RuntimeError:
                 pass
         count = max(1, sum(len(pc.start) for pc in self.pieces))
-        self.piece = piece.map(count, "thread", threads)
-        self.piece_value = value.map(count, "thread", threads)
-        self.read = read
-        self.step = step.expand() if compiled else step     # called sample by sample from Python: SX
-        #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi.function)
-        self.plant = plant
+        # one sample's step is called sample by sample from Python: SX
+        return (piece.map(count, "thread", threads), value.map(count, "thread", threads),
+                step.expand() if compiled else step, value)
 
     def _local(self, step: ca.Function, read: ca.Function, nd: int, given: list[int]) -> ca.Function:
         """One sample of a piece with its own sensitivities: (x, u, the given disturbances at the
@@ -351,19 +373,26 @@ class Problem:
             guess.append(v.nominal if v.nominal is not None else 0.5 * (lo + hi) if lo is not None and hi is not None
                          else 0.0)
         guess = np.array(guess, dtype=float)
+        # each piece integrated in one call of its compiled function (on the cylinder's 25,000
+        # samples 0.5 s against 12 s sample by sample); sample by sample where that ends non-finite
+        piece_end = self.functions[self.substeps][3]
+        U, D, DT, _ = self.arrays()
+        DG = D[[i for i in range(self.nd) if i not in self.free_d]]
+        DF = self.d_start()[self.piece_samples()[0].ravel()].T if self.nf else np.zeros((0, D.shape[1]))
+        L, index = self.segment, 0
         nodes = []
         for r, pc in zip(self.records, self.pieces):
             x = guess.copy()
-            dist = self.dist(r)
             for k, (a, n) in enumerate(zip(pc.start, pc.length)):
                 for i, j in direct.items():
                     if np.isfinite(r.y[a, j]):
                         x[i] = r.y[a, j]
                 nodes.append(x.copy())
-                for q in range(a, a + n):
-                    nxt = np.array(self.step(x, r.u[q], dist[q], dist[q + 1], r.t[q + 1] - r.t[q], theta,
-                                             self.p_nominal, 0.0)).ravel()
-                    x = nxt if np.all(np.isfinite(nxt)) else x
+                cu, cd = slice(index * L, (index + 1) * L), slice(index * (L + 1), (index + 1) * (L + 1))
+                end = np.array(piece_end(x, U[:, cu], DG[:, cd], DF[:, cd], DT[:, cu], theta, self.p_nominal,
+                                         0.0)).ravel()[self.ny * L:]
+                x = end if np.all(np.isfinite(end)) else self._stepped(x, r, a, n, theta)
+                index += 1
                 if pc.chain_end[k]:
                     end = a + n
                     for i, j in direct.items():
@@ -371,6 +400,16 @@ class Problem:
                             x[i] = r.y[end, j]
                     nodes.append(x.copy())
         return np.array(nodes)
+
+    def _stepped(self, x: np.ndarray, record: Record, a: int, n: int, theta: np.ndarray) -> np.ndarray:
+        """The state after samples a .. a + n - 1 of `record` from x, sample by sample, a step that
+        ends non-finite left out (the state kept)."""
+        dist = self.dist(record)
+        for q in range(a, a + n):
+            nxt = np.array(self.step(x, record.u[q], dist[q], dist[q + 1], record.t[q + 1] - record.t[q], theta,
+                                     self.p_nominal, 0.0)).ravel()
+            x = nxt if np.all(np.isfinite(nxt)) else x
+        return x
 
 
 @dataclass
@@ -409,7 +448,7 @@ class Solver:
         self.pr = problem
         #: told of each Levenberg-Marquardt iteration (synth.progress)
         self.progress = progress
-        self.defect_std, self.width = STAGES[-1]
+        self.defect_std, self.width, self.cap = STAGES[-1]
         self.U, D, self.DT, self.Y = problem.arrays()
         self.DG = D[[i for i in range(problem.nd) if i not in problem.free_d]]
         self.samples, self.own = problem.piece_samples()
@@ -450,10 +489,11 @@ class Solver:
         args = (S, self.U, self.DG, DF, self.DT,
                 np.tile(theta[:, None], (1, len(first))) if pr.ne else np.zeros((0, len(first))),
                 np.tile(pr.p_nominal[:, None], (1, len(first))), np.full((1, len(first)), self.width))
+        piece, piece_value, *_ = pr.functions_at(self.cap)
         if jacobian:
-            out, jx, jy = pr.piece(*args)
+            out, jx, jy = piece(*args)
         else:
-            out = pr.piece_value(*args)
+            out = piece_value(*args)
         out = np.array(out)
         L, ny, nx = pr.segment, pr.ny, pr.nx
         n_out = ny * L + nx
@@ -585,8 +625,8 @@ class Solver:
         fit = None
         iterations = 0
         dist0 = self.pr.d_start() if dist0 is None else dist0
-        for std, width in STAGES:
-            self.defect_std, self.width = std, width
+        for std, width, cap in STAGES:
+            self.defect_std, self.width, self.cap = std, width, cap
             fit = self._solve(theta0, nodes0, dist0, bounds, STEP_TOLERANCE["exact" if width == 0 else "smoothed"])
             theta0, nodes0, dist0 = fit.theta, fit.nodes, fit.disturbances
             iterations += fit.iterations
