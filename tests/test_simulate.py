@@ -215,3 +215,28 @@ def test_readings_the_firmware_refused_are_counted_per_sensor_and_said(tmp_path,
     rejected = (columns["status"].astype(np.int64) & 256) != 0
     assert int(np.count_nonzero(rejected)) == refused["p_A"]     # the status bit, sample for sample
     assert np.all(columns["p_A"][rejected] < 0.0)                 # each refused reading is of a pressure below 0
+
+
+def test_the_runs_of_a_mask_are_those_a_walk_over_it_finds():
+    """`_intervals` (from the mask's edges) against a walk over every sample, on random masks
+    (hypothesis: empty, all True, all False, runs at both ends)."""
+    from hypothesis import given, settings, strategies as st
+
+    def walked(mask):
+        runs, start = [], None
+        for k, flag in enumerate(mask):
+            if flag and start is None:
+                start = k
+            if not flag and start is not None:
+                runs.append((start, k - 1))
+                start = None
+        return runs + ([(start, len(mask) - 1)] if start is not None else [])
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.lists(st.booleans(), max_size=60))
+    def check(flags):
+        mask = np.array(flags, dtype=bool)
+        found = simulate._intervals(mask)
+        assert found == walked(flags)
+        assert all(type(a) is int and type(b) is int for a, b in found)
+    check()
