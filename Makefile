@@ -44,8 +44,10 @@ TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); [ $$n -gt 4 ] && n=4;
 test: $(STAMP) tools
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal
 
+# The benchmark figures, each section written to docs/bench/<section>.txt as it completes (the
+# Measurements page and the guides' figures read them); SECTIONS="identify pil" runs those alone.
 bench: $(STAMP) tools
-	$(PY) bench/run.py
+	$(PY) bench/run.py $(SECTIONS)
 
 # The documentation site (docs/, Sphinx with MyST) as HTML in build/docs, offline; a warning is an
 # error. The suite builds it too (tests/test_docs.py), and runs its examples.

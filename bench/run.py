@@ -1,7 +1,10 @@
 """`make bench`: analysis/law/build times, C instructions per call, Cortex-M4F code size, simulation speed,
 the measured-signal firmware in the loop, the step's sensitivity to its readings' last bits, sweeps, processor in the loop, the Eva proof of every law, faults.
 
-Prints figures; asserts nothing.  Instruction counts come from valgrind's
+Prints figures; asserts nothing.  Each section (SECTIONS) also writes what it printed to
+docs/bench/<section>.txt when it completes (`python bench/run.py identify pil` runs those alone):
+the Measurements page shows those files and the guides read their figures from them
+(docs/_ext/bench_figures.py).  Instruction counts come from valgrind's
 callgrind with collection toggled on inside the measured function only
 (inclusive of the libm calls it makes), averaged over the same 1000 operating
 points for synth's controller and the two baselines of eq. 19.
@@ -1050,7 +1053,7 @@ def bench_identify_coverage(tmp: Path) -> None:
 
 
 class _Tee:
-    """Standard output, also kept to be written into docs/bench-output.txt once the bench completes."""
+    """Standard output, also kept to be written into the section's file once the section completes."""
 
     def __init__(self, stream):
         self.stream, self.kept = stream, []
@@ -1063,45 +1066,57 @@ class _Tee:
         self.stream.flush()
 
 
-OUTPUT = ROOT / "docs" / "bench-output.txt"
+#: `make bench`'s sections in their order; each prints its figures and, once it completes, writes
+#: them to OUTPUT/<its name without bench_>.txt: the Measurements page shows those files, and the
+#: guides' figures are read from them (docs/_ext/bench_figures.py), so none is typed by hand
+SECTIONS = (bench_analysis, bench_build, bench_reproducible_build, bench_units, bench_instructions,
+            bench_operation_counts, bench_size, bench_simulation, bench_estimation, bench_lag_estimation,
+            bench_field, bench_identify, bench_identify_real, bench_identify_coverage, bench_fragility,
+            bench_robustness, bench_sweep, bench_pil, bench_proof, bench_faults)
+OUTPUT = ROOT / "docs" / "bench"
 
 
-def main() -> None:
-    tee = _Tee(sys.stdout)
-    sys.stdout = tee
+def section_name(section) -> str:
+    """A section's name on the command line and in OUTPUT: its function's without `bench_`."""
+    return section.__name__.removeprefix("bench_")
+
+
+def provenance() -> str:
+    """The first line of each section's file: the commit the bench ran at ("+changes" where the
+    checkout had uncommitted ones) and the day."""
     try:
-        run_all()
-    finally:
-        sys.stdout = tee.stream
-    # the docs' Measurements page, with the paths of this checkout relative to it (no machine's paths)
-    OUTPUT.write_text("".join(tee.kept).replace(f"{ROOT}/", ""), encoding="utf-8")
-    print(f"written to {OUTPUT.relative_to(ROOT)}")
+        commit = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--abbrev=7", "--dirty=+changes"],
+                                capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    return f"# make bench at commit {commit}, {time.strftime('%Y-%m-%d')}"
 
 
-def run_all() -> None:
+def main(argv: list[str]) -> int:
+    """Run the named sections (all without a name; `make bench SECTIONS="identify pil"`), in
+    SECTIONS' order, each written to its file as it completes (an interrupted bench keeps the
+    sections it finished)."""
+    known = {section_name(s): s for s in SECTIONS}
+    unknown = [n for n in argv if n not in known]
+    if unknown:
+        print(f"bench: no section {', '.join(unknown)}; the sections: {', '.join(known)}", file=sys.stderr)
+        return 1
+    OUTPUT.mkdir(exist_ok=True)
+    stamp = provenance()
     with tempfile.TemporaryDirectory() as tmpdir:
-        tmp = Path(tmpdir)
-        bench_analysis(tmp)
-        bench_build(tmp)
-        bench_reproducible_build(tmp)
-        bench_units(tmp)
-        bench_instructions(tmp)
-        bench_operation_counts(tmp)
-        bench_size(tmp)
-        bench_simulation(tmp)
-        bench_estimation(tmp)
-        bench_lag_estimation(tmp)
-        bench_field(tmp)
-        bench_identify(tmp)
-        bench_identify_real(tmp)
-        bench_identify_coverage(tmp)
-        bench_fragility(tmp)
-        bench_robustness(tmp)
-        bench_sweep(tmp)
-        bench_pil(tmp)
-        bench_proof(tmp)
-        bench_faults(tmp)
+        for name in [n for n in known if n in argv or not argv]:
+            tee = _Tee(sys.stdout)
+            sys.stdout = tee
+            try:
+                known[name](Path(tmpdir))
+            finally:
+                sys.stdout = tee.stream
+            # the paths of this checkout relative to it (no machine's paths)
+            text = "".join(tee.kept).replace(f"{ROOT}/", "").lstrip("\n")
+            (OUTPUT / f"{name}.txt").write_text(f"{stamp}\n{text}", encoding="utf-8")
+            print(f"written to {(OUTPUT / f'{name}.txt').relative_to(ROOT)}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main(sys.argv[1:]))

@@ -191,3 +191,51 @@ def test_every_block_is_of_a_kind_the_suite_checks():
     allowed = {"python", "console", "yaml", "c", "sh", "text"}
     assert {name: k - allowed for name, k in kinds.items()
             if {lang for lang in k - allowed if not lang.startswith("{")}} == {}
+
+
+# --- the benchmark's figures (docs/_ext/bench_figures.py, docs/bench/, bench/run.py SECTIONS)
+def _bench_figures():
+    sys.path.insert(0, str(DOCS / "_ext"))
+    import bench_figures
+    return bench_figures
+
+
+SUBSTITUTION = re.compile(r"\{\{\s*(\w+)\s*\}\}")
+
+
+def test_every_figure_a_page_quotes_is_read_from_the_bench():
+    """Each `{{ name }}` of a page is a figure of FIGURES, each figure is quoted somewhere (none
+    left over), and each reads from its section's file exactly once (as the docs' build does)."""
+    figures = _bench_figures()
+    used = {name for path in PAGES for name in SUBSTITUTION.findall(FENCE.sub("", path.read_text()))}
+    assert used - set(figures.FIGURES) == set()
+    assert set(figures.FIGURES) - used == set()
+    values = figures.substitutions()
+    assert all(re.fullmatch(r"[-+]?[\d.]+", v) for v in values.values()), values
+
+
+def test_every_bench_section_has_its_file_with_where_it_ran():
+    """The Measurements page shows one file per section of `make bench` (bench/run.py SECTIONS),
+    each saying the commit and day it ran at; no file of a section the bench no longer has."""
+    figures = _bench_figures()
+    names = figures.section_names()
+    assert sorted(p.stem for p in figures.BENCH.glob("*.txt")) == sorted(names)
+    for name in names:
+        first, _, rest = figures.section_text(name).partition("\n")
+        assert re.fullmatch(r"# make bench at commit [0-9a-f]{7,}(\+changes)?, \d{4}-\d\d-\d\d", first), (name, first)
+        assert rest.startswith("== "), name
+
+
+def test_a_figure_that_is_not_printed_once_stops_the_docs(tmp_path, monkeypatch):
+    """A pattern that matches no line, or two, is an error naming the figure (a bench that prints
+    otherwise cannot leave a guide quoting a figure it no longer measures)."""
+    figures = _bench_figures()
+    monkeypatch.setitem(figures.FIGURES, "made_up", ("made", r"^x: ([\d.]+) s"))
+    (tmp_path / "made.txt").write_text("# make bench at commit 0000000, 2026-01-01\n== made\nx: 1.5 s\n")
+    assert figures.figure("made_up", tmp_path) == "1.5"
+    for text in ("== made\ny: 1.5 s\n", "== made\nx: 1.5 s\nx: 2.5 s\n"):
+        (tmp_path / "made.txt").write_text(text)
+        with pytest.raises(ValueError, match="figure made_up: its pattern matches [02] times"):
+            figures.figure("made_up", tmp_path)
+    with pytest.raises(FileNotFoundError, match="make bench SECTIONS=gone"):
+        figures.section_text("gone", tmp_path)

@@ -1,0 +1,112 @@
+"""The benchmark's figures in the docs: the Measurements page and the guides' quoted figures, both
+read from the files `make bench` writes (docs/bench/<section>.txt, bench/run.py), none typed.
+
+`bench-output` (a directive) shows every section's file in the bench's order.  FIGURES names each
+figure a guide quotes: its section and a pattern of the line that prints it (its first group is
+the figure); `substitutions` reads them into MyST substitutions (`{{ identify_25k_seconds }}` in a
+guide), and a pattern that does not match exactly once in its section stops the docs' build, so a
+bench that prints otherwise cannot leave a guide quoting what it no longer measures.
+"""
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+from docutils import nodes
+from sphinx.util.docutils import SphinxDirective
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCH = ROOT / "docs" / "bench"
+
+_NUM = r"([-+]?[\d.]+)"
+
+#: figure name -> (the bench section that prints it, the pattern of its line; group 1 the figure)
+FIGURES: dict[str, tuple[str, str]] = {
+    # identification (docs/guides/identify.md)
+    "identify_trip_seconds": ("identify", rf"^2500 samples, 5 parameters: {_NUM} s"),
+    "identify_trip_iterations": ("identify", r"^2500 samples, 5 parameters: [\d.]+ s, (\d+) iterations"),
+    "identify_trip_inside": ("identify", r"^2500 samples, 5 parameters: .*interval for (\d+) of 5"),
+    "identify_trip_E_oil": ("identify", rf"(?s)^2500 samples.*?^   E_oil [^\n]*: {_NUM} % of the truth"),
+    "identify_trip_m_ta": ("identify", rf"(?s)^2500 samples.*?^   m_ta [^\n]*: {_NUM} % of the truth"),
+    "identify_trip_F_c": ("identify", rf"(?s)^2500 samples.*?^   F_c [^\n]*: {_NUM} % of the truth"),
+    "identify_trip_F_s": ("identify", rf"(?s)^2500 samples.*?^   F_s [^\n]*: {_NUM} % of the truth"),
+    "identify_trip_f_vi": ("identify", rf"(?s)^2500 samples.*?^   f_vi [^\n]*: {_NUM} % of the truth"),
+    "identify_25k_seconds": ("identify", rf"^25000 samples, 4 parameters: {_NUM} s"),
+    "identify_25k_iterations": ("identify", r"^25000 samples, 4 parameters: [\d.]+ s, (\d+) iterations"),
+    "emps_seconds": ("identify_real", rf"^shooting: {_NUM} s"),
+    "emps_M": ("identify_real", rf"(?s)^shooting:.*?^   M [^\n]*: {_NUM} % of the published"),
+    "emps_F_v": ("identify_real", rf"(?s)^shooting:.*?^   F_v [^\n]*: {_NUM} % of the published"),
+    "emps_F_c": ("identify_real", rf"(?s)^shooting:.*?^   F_c [^\n]*: {_NUM} % of the published"),
+    "emps_OF": ("identify_real", rf"(?s)^shooting:.*?^   OF [^\n]*: {_NUM} % of the published"),
+    "emps_validation": ("identify_real", rf"(?s)^shooting:.*?^   validation [^\n]*: pos {_NUM} %"),
+    "emps_inverse_seconds": ("identify_real", rf"^inverse-dynamics: {_NUM} s"),
+    "emps_inverse_M": ("identify_real", rf"(?s)^inverse-dynamics:.*?^   M [^\n]*: {_NUM} % of the published"),
+    "emps_inverse_F_v": ("identify_real", rf"(?s)^inverse-dynamics:.*?^   F_v [^\n]*: {_NUM} % of the published"),
+    "emps_inverse_F_c": ("identify_real", rf"(?s)^inverse-dynamics:.*?^   F_c [^\n]*: {_NUM} % of the published"),
+    "emps_inverse_OF": ("identify_real", rf"(?s)^inverse-dynamics:.*?^   OF [^\n]*: {_NUM} % of the published"),
+    "emps_inverse_cutoff": ("identify_real", rf"^inverse-dynamics: [^\n]*, cutoff {_NUM} Hz"),
+    "emps_inverse_rows": ("identify_real", r"^inverse-dynamics: [^\n]*, (\d+) rows"),
+    "coverage_plants": ("identify_coverage", r"^(\d+) plants identified"),
+    "coverage_inside": ("identify_coverage", r"^truth inside the 95 % interval: (\d+) of"),
+    "coverage_determined": ("identify_coverage", r"^truth inside the 95 % interval: \d+ of (\d+) determined"),
+    "coverage_percent": ("identify_coverage", rf"^truth inside the 95 % interval: .*estimates \({_NUM} %\)"),
+    "coverage_undetermined": ("identify_coverage", r"; (\d+) estimates named undetermined"),
+    "coverage_inverse_inside": ("identify_coverage", r"^inverse dynamics: truth inside the 95 % interval for (\d+) of"),
+    "coverage_inverse_estimates": ("identify_coverage",
+                                   r"^inverse dynamics: truth inside the 95 % interval for \d+ of (\d+) estimates"),
+    "coverage_inverse_worst": ("identify_coverage", rf"(?s)^inverse dynamics: truth.*?^   worst: \w+ {_NUM} stds off"),
+}
+
+
+def section_names() -> list[str]:
+    """The bench's sections in its order (bench/run.py SECTIONS)."""
+    sys.path.insert(0, str(ROOT))
+    from bench.run import SECTIONS, section_name
+    return [section_name(s) for s in SECTIONS]
+
+
+def section_text(name: str, directory: Path = BENCH) -> str:
+    path = directory / f"{name}.txt"
+    if not path.is_file():
+        where = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+        raise FileNotFoundError(f"{where} is missing: run `make bench SECTIONS={name}`")
+    return path.read_text(encoding="utf-8")
+
+
+def figure(name: str, directory: Path = BENCH) -> str:
+    """FIGURES[name] read from its section's file; ValueError unless its pattern matches once."""
+    section, pattern = FIGURES[name]
+    found = [m.group(1) for m in re.finditer(pattern, section_text(section, directory), re.M)]
+    if len(found) != 1:
+        raise ValueError(f"figure {name}: its pattern matches {len(found)} times in docs/bench/{section}.txt "
+                         f"(once expected): {pattern}")
+    return found[0]
+
+
+def substitutions(directory: Path = BENCH) -> dict[str, str]:
+    """Every figure of FIGURES by name (MyST substitutions)."""
+    return {name: figure(name, directory) for name in FIGURES}
+
+
+class BenchOutput(SphinxDirective):
+    """Every section's file of the last `make bench` runs, in the bench's order."""
+
+    def run(self):
+        out = []
+        for name in section_names():
+            path = BENCH / f"{name}.txt"
+            self.env.note_dependency(str(path))
+            try:
+                text = section_text(name)
+            except FileNotFoundError as exc:
+                raise self.error(str(exc)) from None
+            block = nodes.literal_block(text, text)
+            block["language"] = "text"
+            out.append(block)
+        return out
+
+
+def setup(app):
+    app.add_directive("bench-output", BenchOutput)
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
