@@ -240,3 +240,54 @@ def test_the_runs_of_a_mask_are_those_a_walk_over_it_finds():
         assert found == walked(flags)
         assert all(type(a) is int and type(b) is int for a, b in found)
     check()
+
+
+def _both_loops(runner, **changes):
+    """One run in C (`synth_run`) and one in the Python loop it replaces, the same arrays."""
+    results = []
+    for in_c in (True, False):
+        runner.c_loop = in_c
+        results.append(runner.run(**changes))
+    return results
+
+
+def _same_bytes(a, b) -> None:
+    for field in ("t", "x", "u", "status", "x_lo", "x_hi", "plant_x", "u_applied", "u_lag"):
+        assert np.asarray(getattr(a, field)).tobytes() == np.asarray(getattr(b, field)).tobytes(), field
+    assert {k: v for k, v in a.metrics.items() if k != "wall_time_s"} == \
+        {k: v for k, v in b.metrics.items() if k != "wall_time_s"}
+
+
+def test_a_full_state_run_in_c_is_the_python_loop_byte_for_byte():
+    """Each full-state scenario of the cylinder, on its nominal plant and behind a 5 ms spool with
+    E_oil at its declared min (the lag's state and the plant changes through `synth_run`)."""
+    model = synth.load_model(str(CYLINDER))
+    law = paper_law()
+    full = [s.name for s in model.scenarios if not s.sensors]
+    assert len(full) >= 3
+    for name in full:
+        runner = simulate.ScenarioRunner(model, name, law=law)
+        for changes in ({}, {"plant": {"U.lag": 0.005, "E_oil": 8e8}}):
+            _same_bytes(*_both_loops(runner, **changes))
+
+
+def test_a_full_state_run_in_c_is_the_python_loop_on_random_plants():
+    """The same on random axes x2' = F + k (2 + sin G) u (random trees F, G: tests/trees.py, beyond
+    the zoo), also where the run leaves the finite numbers (the C stops at the same sample)."""
+    from hypothesis import given
+    from helpers import fuzz_settings, random_axis_text
+    from synth.errors import SynthError
+    from trees import expressions
+
+    @fuzz_settings(4)
+    @given(expressions(("x1", "x2"), max_leaves=4), expressions(("x1", "x2"), max_leaves=4))
+    def check(f, g):
+        text = random_axis_text("c_loop_axis", f, g, x1_range=1.0, inputs="{min: -50, max: 50}", duration=0.5,
+                                reference="0.3*sin(2*t)", sample_time=0.01)
+        try:
+            model = synth.load_model_text(text, "c_loop_axis.yaml")
+            runner = simulate.ScenarioRunner(model, "track")
+        except SynthError:
+            return          # a tree the loader or the analysis refuses (test_random_plants says which may be)
+        _same_bytes(*_both_loops(runner))
+    check()

@@ -186,7 +186,8 @@ class Problem:
         self.functions = {n: self._pieces(substep, read, nd, given, n, threads)
                           for n in sorted({substeps} | {min(substeps, cap) for *_, cap in STAGES if cap})}
         self.substeps = substeps
-        self.piece, self.piece_value, self.step, _ = self.functions[substeps]
+        #: one sample's step at the fit's substeps (the validation's free run, `_stepped`)
+        self.step = self.functions[substeps][2]
         self.read = read
         #: `<name>_plant(x, u, dist, p) -> xdot` (emit.casadi.function)
         self.plant = plant

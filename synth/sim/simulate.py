@@ -33,7 +33,7 @@ from synth.symbolic.analysis import analyze
 from synth.emit.c.code import emit_c, params_struct
 from synth.symbolic.contract import STATUS
 from synth.symbolic.interface import Interface
-from synth.emit.plant.code import emit_plant
+from synth.emit.plant.code import emit_plant, emit_run
 from synth.errors import ScenarioError
 from synth.symbolic.law import ControlLaw, derive_law
 from synth.model.model import Model, Scenario, delay_name, inline_definitions, lag_name, plant_of
@@ -118,7 +118,7 @@ class _Compiled:
         for rel, text in sources:
             (d / rel).write_text(text)
         self._names = (name, plant_name or name)
-        self._pending = PendingLibrary(d, [d / f"{name}.c", d / "plant.c"], "sim", "the simulation")
+        self._pending = PendingLibrary(d, [d / f"{name}.c", d / "plant.c", d / "run.c"], "sim", "the simulation")
 
     def __getattr__(self, attr: str):
         # the library's functions (dll, control, advance, init, step) once the compiler is done
@@ -137,6 +137,12 @@ class _Compiled:
         self.advance = getattr(self.dll, f"{plant_name}_plant_advance")
         self.advance.argtypes = [vp, vp, vp, vp, vp, vp, vp, ctypes.c_int, ctypes.c_double, vp, vp]
         self.advance.restype = ctypes.c_int
+        #: a full-state run's sample loop in one call (emit.plant.code.emit_run)
+        self.run = self.dll.synth_run
+        self.run.argtypes = ([ctypes.c_long] + [vp] * 3 + [ctypes.c_long, vp, ctypes.c_long, vp, ctypes.c_long, vp,
+                                                           ctypes.c_long, vp, ctypes.c_long] + [vp] * 4
+                             + [ctypes.c_long, vp, ctypes.c_long, vp, ctypes.c_int, ctypes.c_double])
+        self.run.restype = ctypes.c_long
         self.init = getattr(self.dll, f"{name}_init", None)
         self.step = getattr(self.dll, f"{name}_step", None)
         if self.step is not None:
@@ -159,7 +165,8 @@ def compiled_loop(law: ControlLaw, limits=(), plant: Model | None = None) -> _Co
     plant's acting limits (a scenario's `plant:` section).
     """
     plant = plant or law.model
-    sources = tuple(emit_c(law, "double").items()) + (("plant.c", emit_plant(plant, limits)),)
+    sources = tuple(emit_c(law, "double").items()) + (("plant.c", emit_plant(plant, limits)),
+                                                      ("run.c", emit_run(law.model.name, plant)))
     return _compile(law.model.name, sources, plant.name)
 
 
@@ -289,6 +296,9 @@ class ScenarioRunner:
                 self.dropped = tuple(p for p in full.model.estimator.parameters if p not in kept)
         self.law = law
         self.compiled = compiled_loop(law, scenario.plant.limits, plant)
+        #: a full-state run's samples in one C call (`synth_run`); False: the Python loop, which makes
+        #: the same calls (tests/test_simulate.py compares the two byte for byte)
+        self.c_loop = True
         self.n = int(round(scenario.duration / scenario.sample_time))
         self.times = np.arange(self.n) * scenario.sample_time
         self.ref, self.dist = _signals(scenario, law, self.times)
@@ -360,8 +370,13 @@ class ScenarioRunner:
         if firmware is not None:
             firmware.start(values)
             nref, ndist = ref_c.shape[1], len(law.disturbances)
+        in_c = self.c_loop and sensors is None and firmware is None and same and not actuate and not any(delay)
         start = time.perf_counter()
-        for k in range(n):
+        if in_c:      # the same calls as the loop below, in one (emit.plant.code.emit_run): the same bytes
+            steps = compiled.run(n, p_ptr, pp_ptr, x0, xs_s // 8, u0, us_s // 8, r0, r_s // 8, d0, d_s // 8, g0,
+                                 g_s // 8, g_ptr, l_ptr, _ptr(u_lag), lo0, lo_s // 8, hi0, hi_s // 8, _ptr(status),
+                                 substeps, h)
+        for k in range(0 if in_c else n):
             x_k, u_k = x0 + k * xs_s, u0 + k * us_s
             if not same:
                 xc[k] = xs[k, gather]
@@ -396,10 +411,18 @@ class ScenarioRunner:
         wall = time.perf_counter() - start
         if not same:   # xc was filled row by row in the loop; the extremes are the plant's
             lo, hi = lo[:, gather], hi[:, gather]
-        result = SimulationResult(scenario, law, self.times[:steps], xc[:steps], us[:steps], ref[:steps],
-                                  dist[:steps], self.outputs(xc[:steps]), self._output_references(steps),
-                                  status[:steps], lo[:steps], hi[:steps])
-        result.metrics = _metrics(result, wall, steps < n, substeps)
+        result = self._result(steps, n, wall, firmware, xc, us, status, lo, hi, xs, applied, u_lag)
+        if sensors is not None:
+            self._add_estimation(result, est[:steps], readings[:steps], plant_values)
+        return result
+
+    def _result(self, steps: int, n: int, wall: float, firmware, xc, us, status, lo, hi, xs, applied,
+                u_lag) -> SimulationResult:
+        """A run's result over its first `steps` samples of n, with its metrics (`run`'s arrays)."""
+        result = SimulationResult(self.scenario, self.law, self.times[:steps], xc[:steps], us[:steps],
+                                  self.ref[:steps], self.dist[:steps], self.outputs(xc[:steps]),
+                                  self._output_references(steps), status[:steps], lo[:steps], hi[:steps])
+        result.metrics = _metrics(result, wall, steps < n, self.substeps)
         result.metrics["firmware"] = firmware.report() if firmware is not None else \
             {"kind": "sil", "real": "double", "runs_on": "this machine (the system compiler)"}
         result.plant_x = xs[:steps]
@@ -407,8 +430,6 @@ class ScenarioRunner:
         result.u_lag = u_lag[:steps]     # each declared lag's output at the start of each sample
         result.estimates = None
         result.readings = None
-        if sensors is not None:
-            self._add_estimation(result, est[:steps], readings[:steps], plant_values)
         return result
 
     def _controller_values(self, controller: Mapping[str, float]) -> list[float]:

@@ -66,3 +66,15 @@ def emit_plant(model: Model, limits=()) -> str:
                   clamps=clamps,
                   nd_stride=max(len(model.disturbances), 1), guards=used_guards(source),
                   real_t="double", zero="0.0", one="1.0", suffix="")
+
+
+def emit_run(law_name: str, plant: Model) -> str:
+    """C source with `synth_run`: a full-state simulation's sample loop in one call (the law's
+    `<law_name>_control`, then `<plant>_plant_advance`, per sample; templates/run.c.j2).
+
+    Example:
+        >>> from synth import load_model
+        >>> "long synth_run(" in emit_run("first_order", load_model("tests/models/first_order.yaml"))
+        True
+    """
+    return render("plant/run.c.j2", name=law_name, plant=plant.name, nu=len(plant.inputs))
