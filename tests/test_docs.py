@@ -211,7 +211,7 @@ def test_every_figure_a_page_quotes_is_read_from_the_bench():
     assert used - set(figures.FIGURES) == set()
     assert set(figures.FIGURES) - used == set()
     values = figures.substitutions()
-    assert all(re.fullmatch(r"[-+]?[\d.]+", v) for v in values.values()), values
+    assert all(re.fullmatch(r"[-+]?[\d.]+(-[\d.]+)?", v) for v in values.values()), values
 
 
 def test_every_bench_section_has_its_file_with_where_it_ran():

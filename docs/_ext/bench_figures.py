@@ -56,6 +56,48 @@ FIGURES: dict[str, tuple[str, str]] = {
     "coverage_inverse_estimates": ("identify_coverage",
                                    r"^inverse dynamics: truth inside the 95 % interval for \d+ of (\d+) estimates"),
     "coverage_inverse_worst": ("identify_coverage", rf"(?s)^inverse dynamics: truth.*?^   worst: \w+ {_NUM} stds off"),
+    # the estimators (docs/guides/estimators.md): max|e| mm nominal, the 6 seeds' range, rms
+    **{f"estimation_{model}_{scenario}": ("estimation", rf"^{label}\s+{scenario}\s+{_NUM}")
+       for model, label in (("paper", r"paper's friction \(the example\)"), ("smooth", r"friction smoothed, eps 5 mm/s"))
+       for scenario in ("bell", "bell_measured", "damped_measured", "bell_no_force_sensor")},
+    **{f"estimation_{model}_{scenario}_seeds": ("estimation", rf"^{label}\s+{scenario}\s+[\d.]+\s+([\d.]+-[\d.]+)")
+       for model, label in (("paper", r"paper's friction \(the example\)"), ("smooth", r"friction smoothed, eps 5 mm/s"))
+       for scenario in ("bell_measured", "damped_measured", "bell_no_force_sensor")},
+    "estimation_paper_bell_measured_rms": ("estimation", r"^paper's friction \(the example\)\s+bell_measured\s+[\d.]+\s+"
+                                                         r"[\d.]+-[\d.]+\s+([\d.]+)"),
+    "estimation_smooth_bell_measured_rms": ("estimation", r"^friction smoothed, eps 5 mm/s\s+bell_measured\s+[\d.]+\s+"
+                                                          r"[\d.]+-[\d.]+\s+([\d.]+)"),
+    "step_instructions": ("instructions", rf"^synth _step: EKF update, law, prediction \(4x RK4\)\s+{_NUM} instructions"),
+    "control_instructions": ("instructions", rf"^synth \(branch choice, saturation, guards\)\s+{_NUM} instructions"),
+    # an unmodelled spool (docs/guides/design.md)
+    **{f"lag_{kind}_{what}": ("lag_estimation", rf"^{label}\s+{pattern}")
+       for kind, label in (("unmodelled", "EKF without the lag"), ("modelled", r"EKF with lags: \{U: 5 ms\}"))
+       for what, pattern in (("error", rf"max\|e\| {_NUM} mm"), ("E_oil", rf"max\|e\| [\d.]+ mm; E_oil {_NUM} %"),
+                             ("m_ta", rf".*, m_ta {_NUM} %"))},
+    # units (docs/guides/model-format.md)
+    "units_seconds": ("units", rf"in load_model \(pint, its registry, the check\): \+{_NUM} s"),
+    "units_percent": ("units", rf"in load_model \(pint, its registry, the check\): \+[\d.]+ s = \+{_NUM} %"),
+    # processor in the loop (docs/guides/pil.md): the cylinder's bell_measured, then measured_cart's step
+    "pil_first_difference": ("pil", r"^hydraulic_cylinder bell_measured: .*first difference at sample (\d+)"),
+    "pil_u_samples": ("pil", r"^hydraulic_cylinder bell_measured: .*above 1e-5 in (\d+) samples"),
+    "pil_u_max": ("pil", rf"^hydraulic_cylinder bell_measured: .*max\|u_PIL - u_SIL\| {_NUM},"),
+    "pil_error": ("pil", rf"^hydraulic_cylinder bell_measured: .*max\|e_y\| PIL {_NUM} /"),
+    "pil_rms": ("pil", rf"^hydraulic_cylinder bell_measured: .*, rms {_NUM} %"),
+    **{f"pil_{key}_{what}": ("pil", rf"(?s)^{head}.*?{pattern}")
+       for key, head in (("cylinder", "hydraulic_cylinder bell_measured:"), ("cart", "measured_cart step:"))
+       for what, pattern in (
+           ("wall", rf"samples, {_NUM} s wall"),
+           ("control", rf"target instructions per call: [^\n]*_control (\d+)"),
+           ("control_max", rf"target instructions per call: [^\n]*_control \d+ \(min \d+, max (\d+)\)"),
+           ("step", rf"target instructions per call: [^\n]*_step (\d+)"),
+           ("step_max", rf"target instructions per call: [^\n]*_step \d+ \(min \d+, max (\d+)\)"),
+           ("params_update", r"target instructions per call: _params_update (\d+)"),
+           ("init", r"target instructions per call: [^\n]*_init (\d+)"),
+           ("text", r"firmware object: text (\d+) B"),
+           ("painted_control", r"stack painted \{[^}]*'control': (\d+)"),
+           ("painted_step", r"stack painted \{[^}]*'step': (\d+)"),
+           ("usage_control", r"-fstack-usage \{[^}]*'control': (\d+)"),
+           ("usage_step", r"-fstack-usage \{[^}]*'step': (\d+)"))},
 }
 
 
