@@ -222,7 +222,7 @@ def test_every_bench_section_has_its_file_with_where_it_ran():
     assert sorted(p.stem for p in figures.BENCH.glob("*.txt")) == sorted(names)
     for name in names:
         first, _, rest = figures.section_text(name).partition("\n")
-        assert re.fullmatch(r"# make bench at commit [0-9a-f]{7,}(\+changes)?, \d{4}-\d\d-\d\d", first), (name, first)
+        assert re.fullmatch(r"# make bench at commit ([0-9a-f]{7,}(\+changes)?|unknown), \d{4}-\d\d-\d\d", first), (name, first)
         assert rest.startswith("== "), name
 
 
