@@ -1084,9 +1084,11 @@ def section_name(section) -> str:
 def provenance() -> str:
     """The first line of each section's file: the commit the bench ran at ("+changes" where the
     checkout had uncommitted ones) and the day."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True, check=True).stdout.strip()
     try:
-        commit = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--abbrev=7", "--dirty=+changes"],
-                                capture_output=True, text=True, check=True).stdout.strip()
+        commit = git("rev-parse", "--short=7", "HEAD") + ("+changes" if git("status", "--porcelain",
+                                                                             "--untracked-files=no") else "")
     except (OSError, subprocess.CalledProcessError):
         commit = "unknown"
     return f"# make bench at commit {commit}, {time.strftime('%Y-%m-%d')}"
