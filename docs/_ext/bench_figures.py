@@ -23,6 +23,10 @@ _NUM = r"([-+]?[\d.]+)"
 
 #: figure name -> (the bench section that prints it, the pattern of its line; group 1 the figure)
 FIGURES: dict[str, tuple[str, str]] = {
+    # the plants of the field (docs/guides/design.md): the design's time, nominal max|e| x 1000
+    "field_pneumatic_seconds": ("field", rf"^pneumatic_cylinder\s+design exit 0 in {_NUM} s"),
+    "field_rotary_seconds": ("field", rf"^rotary_actuator\s+design exit 0 in {_NUM} s"),
+    "field_rotary_load_measured": ("field", rf"(?s)^rotary_actuator.*?load_measured {_NUM}"),
     # identification (docs/guides/identify.md)
     "identify_trip_seconds": ("identify", rf"^2500 samples, 5 parameters: {_NUM} s"),
     "identify_trip_iterations": ("identify", r"^2500 samples, 5 parameters: [\d.]+ s, (\d+) iterations"),
