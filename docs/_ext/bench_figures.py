@@ -107,7 +107,8 @@ FIGURES: dict[str, tuple[str, str]] = {
 
 def section_names() -> list[str]:
     """The bench's sections in its order (bench/run.py SECTIONS)."""
-    sys.path.insert(0, str(ROOT))
+    if str(ROOT) not in sys.path:        # conf.py puts it there; a test importing this module may not
+        sys.path.insert(0, str(ROOT))
     from bench.run import SECTIONS, section_name
     return [section_name(s) for s in SECTIONS]
 

@@ -46,6 +46,7 @@ import numpy as np
 
 from synth.errors import SynthError
 from synth.identification.data import DataError, Record, read_record
+from synth.identification.residuals import residual_figures
 from synth.identification.shooting import Fit, Problem, Solver, identifiability, parameter_covariance
 from synth.identification.smoothing import fit_substeps
 from synth.model.model import Model
@@ -394,13 +395,11 @@ def _sensor_row(model, signal, e: np.ndarray, y: np.ndarray, autocorrelation: bo
     the sensor's unit), its declared noise, the fit % (100 (1 - |e| / |y - mean y|)), with
     `autocorrelation` the residuals' lag-1 autocorrelation, and the samples."""
     kind, i = signal
-    spread = float(np.linalg.norm(y - y.mean())) if y.size else 0.0
-    row = {"rms": _round(float(np.sqrt(np.mean(e ** 2)))) if e.size else None,
-           "noise": model.measurements[i].noise if kind == "meas" else None,
-           "fit_percent": _round(100.0 * (1.0 - float(np.linalg.norm(e)) / spread)) if spread else None}
+    figures = {k: None if v is None else _round(v) for k, v in residual_figures(e, y).items()}
+    row = {"rms": figures["rms"], "noise": model.measurements[i].noise if kind == "meas" else None,
+           "fit_percent": figures["fit_percent"]}
     if autocorrelation:
-        row["autocorrelation_lag1"] = (_round(float(np.corrcoef(e[:-1], e[1:])[0, 1]))
-                                       if e.size > 2 and np.std(e) > 0 else None)
+        row["autocorrelation_lag1"] = figures["autocorrelation_lag1"]
     row["samples"] = int(e.size)
     return row
 

@@ -45,6 +45,7 @@ import sympy
 
 from synth.errors import SynthError
 from synth.identification.data import Record
+from synth.identification.residuals import residual_figures
 from synth.model.model import Model, inline_definitions
 from synth.symbolic.casadi_bridge import Translator
 
@@ -482,11 +483,6 @@ def fit(model: Model, records, estimate: list[str], cutoff: float | None = None)
     table = {}
     for e, b, res in zip(st.equations, blocks, residuals):
         target = -b[:, 0]                   # the terms without an estimated parameter: what the rest explains
-        spread = float(np.linalg.norm(target - target.mean())) if len(target) else 0.0
-        table[e.name] = {"equation": str(e), "rms": float(np.sqrt(np.mean(res ** 2))) if len(res) else None,
-                         "fit_percent": 100.0 * (1.0 - float(np.linalg.norm(res)) / spread) if spread else None,
-                         "autocorrelation_lag1": (float(np.corrcoef(res[:-1], res[1:])[0, 1])
-                                                  if len(res) > 2 and np.std(res) > 0 else None),
-                         "rows": int(len(res))}
+        table[e.name] = {"equation": str(e), **residual_figures(res, target), "rows": int(len(res))}
     return InverseFit(z * scale, cov, info / np.outer(scale, scale), at_bound, s2, table, cutoff,
                       rows.decimation, total, rows.dropped, rows.near_jumps)
